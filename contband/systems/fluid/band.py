@@ -55,6 +55,7 @@ import scipy.sparse.linalg as spla
 from contband.systems._base import Excitation, LinearDerivative, Parameter, System
 from contband.systems.fluid.acoustic import assemble
 from contband.systems.fluid.mesh import BoxMesh
+from contband.systems.fluid.reduced import CondensationBasis
 from contband.systems.string.vacuum import VacuumString
 
 #: ``radiation`` choices and the outer faces they name.
@@ -91,6 +92,10 @@ FLUID_PARAMETERS = (
               choices=("full", "diagonal")),
     Parameter("static_correction", "yes", doc="residual flexibility of truncated modes",
               kind="choice", choices=("yes", "no")),
+    Parameter("fluid_solver", "reduced",
+              doc="decomposed condensation: reduced (certified reduced basis, residual "
+                  "<= 1e-8) or direct (one sparse LU per harmonic and frequency)",
+              kind="choice", choices=("reduced", "direct")),
 )
 _FLUID_NAMES = tuple(p.name for p in FLUID_PARAMETERS)
 
@@ -130,6 +135,13 @@ def _modes(key, n_modes: int):
         theta, phi = theta[order], phi[:, order]
     # drop the constant-pressure mode (theta = 0); it does not couple: S^T 1 = 0
     return theta[1:], phi[:, 1:]
+
+
+@lru_cache(maxsize=8)
+def _basis(key) -> CondensationBasis:
+    """The reduced basis of one fluid geometry, shared by all systems on it (it only grows)."""
+    mesh, fl = _fluid(*key)
+    return CondensationBasis(fl.H, fl.L, fl.D, fl.S.toarray())
 
 
 @final
@@ -307,15 +319,18 @@ class BandInAir(System):
             if self._static is not None:
                 g = g + self._static
         else:
-            fl = self.fluid
-            z = (fl.H - (s * s) * fl.L + (1j * s) * fl.D).tocsc()
-            # Z is complex symmetric: a symmetric ordering with diagonal pivots
-            lu = spla.splu(z, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                           options={"SymmetricMode": True})
-            sw = self._S_w  # only the transverse DOFs couple to the air
-            y = lu.solve(sw)
-            gw = sw.T @ y
-            dgw = -(y.T @ ((-2.0 * s) * (fl.L @ y) + 1j * (fl.D @ y)))
+            if self.p["fluid_solver"] == "reduced":
+                gw, dgw = _basis(self._key).condensed(s)
+            else:
+                fl = self.fluid
+                z = (fl.H - (s * s) * fl.L + (1j * s) * fl.D).tocsc()
+                # Z is complex symmetric: a symmetric ordering with diagonal pivots
+                lu = spla.splu(z, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                               options={"SymmetricMode": True})
+                sw = self._S_w  # only the transverse DOFs couple to the air
+                y = lu.solve(sw)
+                gw = sw.T @ y
+                dgw = -(y.T @ ((-2.0 * s) * (fl.L @ y) + 1j * (fl.D @ y)))
             n = self._n_s
             g = np.zeros((n, n), complex)
             dg = np.zeros((n, n), complex)
