@@ -27,6 +27,10 @@ class ContinuationProblem(Protocol):
        ``(n, n)`` or scipy sparse, ``dR/dlam`` has shape ``(n,)``;
     4. ``scale(u)`` -- positive weights ``(n,)`` that make the unknowns comparable
        in the arclength norm (return ones when nothing better is known).
+
+    Optional: ``factor_blocks`` -- index blocks of unknowns on which ``dR/du`` is block
+    diagonal, passed to :class:`~contband._core.linalg.Factorization` (exact block
+    elimination, e.g. of a linear fluid per harmonic); absent or None for a plain LU.
     """
 
     @property

@@ -75,6 +75,11 @@ class _HBProblem:
         """The discretization at parameter ``lam`` (differs only for parameter problems)."""
         return self.hb
 
+    @property
+    def factor_blocks(self):
+        """Linear-DOF blocks for block elimination (the HB coefficients come first in ``u``)."""
+        return self.hb.factor_blocks()
+
 
 class ForcedResponse(_HBProblem):
     """Forced response: :math:`R(x; \\omega) = 0`, continued in :math:`\\omega`."""

@@ -26,7 +26,7 @@ def linear_guess(hb: HarmonicBalance, omega: float) -> np.ndarray:
     """Solution of the linearised HB equations at ``omega`` (start guess)."""
     ev = hb.evaluate(np.zeros(hb.size), omega, jacobian=True)
     try:
-        return Factorization(ev.jac_x).solve(-ev.residual)
+        return Factorization(ev.jac_x, hb.factor_blocks()).solve(-ev.residual)
     except SingularJacobianError:  # e.g. no static stiffness: least-squares guess
         jac = ev.jac_x.toarray() if hasattr(ev.jac_x, "toarray") else ev.jac_x
         return np.linalg.lstsq(jac, -ev.residual, rcond=None)[0]
@@ -44,7 +44,8 @@ def response_scale(hb: HarmonicBalance, w0: float, w1: float, n: int = 17) -> fl
     for w in np.linspace(w0, w1, n):
         try:
             ev = hb1.evaluate(x, w, jacobian=True)
-            sizes.append(np.max(np.abs(Factorization(ev.jac_x).solve(-ev.residual))))
+            lu = Factorization(ev.jac_x, hb1.factor_blocks())
+            sizes.append(np.max(np.abs(lu.solve(-ev.residual))))
         except SingularJacobianError:
             continue
     sizes = np.array([s for s in sizes if np.isfinite(s)])

@@ -27,7 +27,8 @@ def second_tangent(problem, point: Point, iterations: int = 4) -> np.ndarray:
     w = np.asarray(problem.scale(point.u), dtype=float)
     t1 = point.tangent
     j_u, j_lam = problem.jacobian(point.u, point.lam)
-    lu = Factorization(bordered(j_u, np.asarray(j_lam), t1 * w * w))
+    lu = Factorization(bordered(j_u, np.asarray(j_lam), t1 * w * w),
+                       getattr(problem, "factor_blocks", None))
     v = np.random.default_rng(0).normal(size=t1.size) / w
     for _ in range(iterations):
         v = lu.solve(v)

@@ -126,9 +126,10 @@ class Continuer(ABC):
         self.n_jacobian += 1
         return problem.jacobian(u, lam)
 
-    def _factor(self, a) -> Factorization:
+    def _factor(self, a, problem=None) -> Factorization:
         self.n_factorizations += 1
-        return Factorization(a)
+        # optional protocol member: blocks the factorization may eliminate on their own
+        return Factorization(a, getattr(problem, "factor_blocks", None))
 
     def _tangent(self, problem, u, lam, ref: np.ndarray, w: np.ndarray):
         """Unit tangent at ``(u, lam)`` oriented along ``ref``; also the det sign.
@@ -137,7 +138,7 @@ class Continuer(ABC):
         :math:`\\|t\\|_W = 1` (Allgower & Georg, ch. 2).
         """
         j_u, j_lam = self._jac(problem, u, lam)
-        lu = self._factor(bordered(j_u, np.asarray(j_lam), ref * w * w))
+        lu = self._factor(bordered(j_u, np.asarray(j_lam), ref * w * w), problem)
         rhs = np.zeros(problem.size + 1)
         rhs[-1] = 1.0
         t = lu.solve(rhs)
@@ -169,7 +170,7 @@ class Continuer(ABC):
                 return None, it
             j_u, j_lam = self._jac(problem, z[:n], z[-1])
             try:
-                lu = self._factor(bordered(j_u, np.asarray(j_lam), row))
+                lu = self._factor(bordered(j_u, np.asarray(j_lam), row), problem)
             except SingularJacobianError:
                 return None, it
             g = 0.0 if fixed else float(row @ (z - z0))

@@ -151,6 +151,25 @@ class HarmonicBalance(Discretization):
         """View ``x`` as the coefficient array of shape ``(2H + 1, n_dof)``."""
         return np.asarray(x).reshape(2 * self.n_harmonics + 1, self.n_dof)
 
+    def factor_blocks(self):
+        """Index blocks of the system's linear DOFs per harmonic, for block elimination.
+
+        ``[P_0, (P_c1, P_s1), ..., (P_cH, P_sH)]`` in the coefficient layout, or None
+        when the Jacobian is dense or the system has no linear DOFs. The nonlinear
+        tangent must not touch them (checked).
+        """
+        if "_blocks" not in self.__dict__:
+            dofs = self.system.linear_dofs()
+            self._blocks = None
+            if self.sparse and dofs is not None and len(dofs):
+                dofs = np.asarray(dofs)
+                if np.isin(self._pr, dofs).any() or np.isin(self._pc, dofs).any():
+                    raise ParameterError("linear_dofs must not carry nonlinear forces")
+                n = self.n_dof
+                self._blocks = [dofs] + [((2 * k - 1) * n + dofs, 2 * k * n + dofs)
+                                         for k in range(1, self.n_harmonics + 1)]
+        return self._blocks
+
     def resize(self, n_harmonics: int) -> HarmonicBalance:
         """A discretization of the same system with ``n_harmonics`` harmonics."""
         return HarmonicBalance(self.system, n_harmonics,

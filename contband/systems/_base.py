@@ -345,6 +345,15 @@ class System(ABC):
         """Reference DOF for amplitude and phase conditions (default: the first)."""
         return 0
 
+    def linear_dofs(self) -> np.ndarray | None:
+        """DOFs whose equations are linear and time-invariant (e.g. fluid pressures), or None.
+
+        No nonlinear force may act on their rows or columns, and no harmonic operator
+        beyond the static one may couple them. The solvers then eliminate them harmonic
+        by harmonic (:class:`~contband._core.linalg.BlockSchur`), which is exact.
+        """
+        return None
+
     def span_dofs(self) -> np.ndarray | None:
         """DOFs over which the alternative "maximum over the span" amplitude is taken."""
         return None

@@ -237,6 +237,12 @@ class BandInAir(System):
         ms = sp.csr_matrix(self.string.mass())
         return sp.block_diag([ms, sp.csr_matrix((self.n_fluid, self.n_fluid))], format="csr")
 
+    def linear_dofs(self):
+        """The pressures of the ``full`` formulation (linear, per-harmonic), else None."""
+        if self._form != "full":
+            return None
+        return np.arange(self._n_s, self.n_dof)
+
     # -- nonlinear part (string DOFs only) ---------------------------------------------------
     @property
     def tangent_pattern(self):

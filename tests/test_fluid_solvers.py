@@ -1,0 +1,142 @@
+"""Fast fluid solvers are exact: the reduced condensation basis and the block elimination.
+
+``CondensationBasis`` (decomposed formulation) must return the directly solved
+condensed operator to the accuracy its residual bound implies; ``BlockSchur`` (full
+formulation) must solve and give the determinant sign like a plain LU.
+"""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+import contband as cb
+from contband._core.linalg import BlockSchur, Factorization, bordered
+from contband.analyses.response import linear_guess
+from contband.discretizations.harmonic_balance import HarmonicBalance
+from contband.systems.fluid.band import BandInAir
+from contband.systems.fluid.reduced import CondensationBasis
+
+COARSE = dict(mesh_level=0, n_elements=6, velocity=0.5)
+
+
+def _direct(fl, S, s):
+    z = (fl.H - s * s * fl.L + 1j * s * fl.D).tocsc()
+    y = spla.splu(z).solve(S.astype(complex))
+    return S.T @ y, -(y.T @ ((-2 * s) * (fl.L @ y) + 1j * (fl.D @ y))), y
+
+
+@pytest.mark.parametrize("rad", ["none", "all"])
+def test_reduced_condensation_equals_direct_solve(rad):
+    band = BandInAir(radiation=rad, **COARSE)
+    fl, S = band.fluid, band.fluid.S.toarray()
+    basis = CondensationBasis(fl.H, fl.L, fl.D, S)
+    w0 = band.omega_l0
+    rng = np.random.default_rng(3)
+    # a branch-like sequence: 16 harmonics of frequencies in a band, in random order
+    train = np.concatenate([k * np.linspace(0.2, 0.35, 40) * w0 for k in range(1, 17)])
+    rng.shuffle(train)
+    for s in train:
+        basis.condensed(s)
+    assert basis.n_factorizations <= 40  # of 640 evaluations
+    assert basis.size < fl.n_fluid // 2
+    errs_g, errs_dg, res = [], [], []
+    for s in rng.uniform(0.2 * w0, 16 * 0.35 * w0, 25):
+        g, dg = basis.condensed(s)
+        ge, dge, ye = _direct(fl, S, s)
+        errs_g.append(np.abs(g - ge).max() / np.abs(ge).max())
+        errs_dg.append(np.abs(dg - dge).max() / np.abs(dge).max())
+        # the guarantee behind it: the true (not sketched) relative residual is small
+        y, _ = basis._reduced(s)
+        yy = basis.V @ y
+        r = S - (fl.H @ yy - s * s * (fl.L @ yy) + 1j * s * (fl.D @ yy))
+        res.append(np.linalg.norm(r) / np.linalg.norm(S))
+    print(f"\n{rad}: {basis.n_factorizations} LUs for {basis.n_solves} solves, basis "
+          f"{basis.size}; max rel. error G {max(errs_g):.1e}, dG/ds {max(errs_dg):.1e}, "
+          f"true residual {max(res):.1e}")
+    assert max(errs_g) <= 1e-10
+    assert max(errs_dg) <= 1e-8
+    assert max(res) <= 5 * basis.tol
+
+
+def test_decomposed_reduced_equals_direct_along_forced_response():
+    branches = {}
+    for solver in ("reduced", "direct"):
+        band = BandInAir(formulation="decomposed", radiation="all", force=0.02, damping=0.002,
+                         fluid_solver=solver, **COARSE)
+        w0 = band.omega_l0
+        branches[solver] = cb.forced_response(band, (0.25 * w0, 0.3 * w0), harmonics=3,
+                                              report_at=[0.26 * w0, 0.28 * w0])
+    a, b = branches["reduced"], branches["direct"]
+    assert a.success and b.success
+    ua = np.array([p.data["amplitude"] for _, p in a.special() if p.label == "UZ"])
+    ub = np.array([p.data["amplitude"] for _, p in b.special() if p.label == "UZ"])
+    assert ua.size == 2
+    assert np.max(np.abs(ua - ub) / ub) <= 1e-9
+
+
+def _block_matrix(rng, n_r=7, n_b=9, harmonic=True):
+    """A random sparse matrix with one real block and two cosine/sine pair blocks."""
+    def sprand(m, n, d=0.4):
+        return sp.random(m, n, density=d, random_state=rng, format="csr")
+
+    a0 = sprand(n_b, n_b) + 4 * sp.identity(n_b)
+    a1, b1 = sprand(n_b, n_b) + 4 * sp.identity(n_b), sprand(n_b, n_b)
+    a2, b2 = sprand(n_b, n_b) - 4 * sp.identity(n_b), sprand(n_b, n_b)
+    p1 = sp.bmat([[a1, b1], [-b1, a1]]) if harmonic else sprand(2 * n_b, 2 * n_b) + \
+        3 * sp.identity(2 * n_b)
+    p2 = sp.bmat([[a2, b2], [-b2, a2]])
+    app = sp.block_diag([a0, p1, p2])
+    n_p = app.shape[0]
+    a = sp.bmat([[app, sprand(n_p, n_r, 0.3)], [sprand(n_r, n_p, 0.3), sprand(n_r, n_r, 1.0)]])
+    o = n_b
+    blocks = [np.arange(n_b), (np.arange(o, o + n_b), np.arange(o + n_b, o + 2 * n_b)),
+              (np.arange(o + 2 * n_b, o + 3 * n_b), np.arange(o + 3 * n_b, o + 4 * n_b))]
+    return a.tocsr(), blocks
+
+
+@pytest.mark.parametrize("harmonic", [True, False])
+def test_block_schur_solves_and_gives_the_determinant_sign(harmonic):
+    rng = np.random.default_rng(5)
+    signs = set()
+    for _ in range(12):
+        a, blocks = _block_matrix(rng, harmonic=harmonic)
+        f = BlockSchur(a, blocks)
+        b = rng.standard_normal((a.shape[0], 3))
+        x = f.solve(b)
+        assert np.abs(a @ x - b).max() <= 1e-11 * np.abs(b).max() * np.abs(a).max()
+        x0 = f.solve(b[:, 0])  # a vector right-hand side takes the same path
+        assert np.abs(x0 - x[:, 0]).max() <= 1e-10 * np.abs(x).max()
+        sign = int(np.sign(np.linalg.det(a.toarray())))
+        assert f.det_sign == sign
+        signs.add(sign)
+    assert signs == {-1, 1}  # both signs were exercised
+
+
+def test_full_band_block_elimination_equals_plain_lu():
+    band = BandInAir(formulation="full", radiation="all", force=0.02, damping=0.002, **COARSE)
+    hb = HarmonicBalance(band, 3)
+    blocks = hb.factor_blocks()
+    assert len(blocks) == 4 and isinstance(blocks[1], tuple)
+    w = 0.27 * band.omega_l0
+    x = linear_guess(hb, w)
+    x = x * (1 + 0.2 * np.random.default_rng(0).standard_normal(x.size))
+    ev = hb.evaluate(x, w, jacobian=True)
+    for sign_flip in (1.0, -1.0):
+        row = sign_flip * np.random.default_rng(1).standard_normal(hb.size + 1)
+        a = bordered(ev.jac_x, ev.dr_domega, row)
+        fb, fp = Factorization(a, blocks), Factorization(a)
+        rhs = np.random.default_rng(2).standard_normal(hb.size + 1)
+        xb, xp = fb.solve(rhs), fp.solve(rhs)
+        assert np.linalg.norm(xb - xp) <= 1e-9 * np.linalg.norm(xp)
+        assert fb.det_sign == fp.det_sign
+    # the complex path was taken for every harmonic (the cosine/sine pairs)
+    kinds = [blk[0] for blk in BlockSchur(a, blocks)._blocks]
+    assert kinds == ["real", "pair", "pair", "pair"]
+
+
+def test_linear_dofs_must_be_free_of_nonlinear_forces():
+    band = BandInAir(formulation="decomposed", **COARSE)
+    assert HarmonicBalance(band, 2).factor_blocks() is None  # no pressure DOFs
+    full = BandInAir(formulation="full", **COARSE)
+    assert HarmonicBalance(full, 2, sparse=False).factor_blocks() is None  # dense: plain LU
