@@ -11,6 +11,7 @@ from contband._core.errors import ContbandError as ContbandError
 from contband._core.errors import ParameterError as ParameterError
 from contband._core.status import Status as Status
 from contband.analyses.backbone import backbone as backbone
+from contband.analyses.fold import fold_continuation as fold_continuation
 from contband.analyses.response import forced_response as forced_response
 from contband.analyses.sweep import parameter_continuation as parameter_continuation
 from contband.analyses.tracer import HarmonicControl as HarmonicControl

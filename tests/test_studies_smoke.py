@@ -42,3 +42,11 @@ def test_fig3_and_bench_smoke(tmp_path):
         rows = bench.table1(0, 1, 1, (0.22, 0.223), formulations=("decomposed", "modal"))
     assert {r["formulation"] for r in rows} == {"decomposed", "modal"}
     assert all(r["success"] and r["solve"] > 0 for r in rows)
+
+
+def test_fold_curve_duffing_smoke(tmp_path):
+    run = _load("studies/fold_curve_duffing/run.py")
+    curve, responses, rows = run.main(**run.SMOKE, out=tmp_path)
+    assert curve.success and len(curve.special("CP")) == 1
+    assert rows and all(r[3] <= 1e-7 for r in rows)  # folds of the check responses on the curve
+    assert (tmp_path / "fold_curve.h5").exists() and (tmp_path / "fold_curve.png").exists()
