@@ -140,3 +140,34 @@ def test_linear_dofs_must_be_free_of_nonlinear_forces():
     assert HarmonicBalance(band, 2).factor_blocks() is None  # no pressure DOFs
     full = BandInAir(formulation="full", **COARSE)
     assert HarmonicBalance(full, 2, sparse=False).factor_blocks() is None  # dense: plain LU
+
+
+def test_coupling_symmetry_class_gives_the_all_mode_operator():
+    import scipy.linalg as sla
+
+    from contband.systems.fluid.band import coupling_class_basis
+
+    band = BandInAir(radiation="all", **COARSE)
+    mesh, fl = band.mesh, band.fluid
+    for axis in "yz":
+        perm = mesh.mirror(axis)
+        assert np.array_equal(perm[perm], np.arange(perm.size))  # a reflection
+        c = "xyz".index(axis)
+        assert np.allclose(mesh.nodes[perm, c], -mesh.nodes[:, c])
+    t = coupling_class_basis(mesh, fl)
+    assert abs((t.T @ t) - sp.identity(t.shape[1])).max() < 1e-14
+    assert t.shape[1] < fl.n_fluid / 3
+    # the class modes give the same condensed operator as all modes of the whole fluid
+    theta, phi = sla.eigh(fl.H.toarray(), fl.L.toarray())
+    th_c, psi = sla.eigh((t.T @ fl.H @ t).toarray(), (t.T @ fl.L @ t).toarray())
+    phi_c = t @ psi
+    S = fl.S.toarray()
+
+    def g(th, ph, s):
+        sig = ph.T @ S
+        return sig.T @ np.linalg.solve(np.diag(th - s * s) + 1j * s * (ph.T @ fl.D @ ph), sig)
+
+    for f in (0.3, 1.5, 4.0):
+        s = f * band.omega_l0
+        ga, gc = g(theta[1:], phi[:, 1:], s), g(th_c, phi_c, s)
+        assert np.abs(ga - gc).max() <= 1e-9 * np.abs(ga).max()

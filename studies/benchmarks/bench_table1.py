@@ -94,7 +94,8 @@ def run_curve(formulation: str, radiation: str, level: int, f_range=F_RANGE,
               report_at=(), **extra):
     """One traced curve AB. Returns (branch, modal_time, solve_time, counter)."""
     band_module._modes.cache_clear()  # the modal analysis is part of what we time
-    band_module._basis.cache_clear()  # and so is building the reduced fluid basis
+    band_module._basis.cache_clear()  # and so is building the reduced fluid bases
+    band_module._modal_basis.cache_clear()
     t0 = time.perf_counter()
     system = make_system(formulation, radiation, level, **extra)
     t1 = time.perf_counter()

@@ -119,12 +119,54 @@ def _fluid(length, width, n_elements, x_margin, y_margin, z_extent, level, gradi
     return mesh, assemble(mesh, sound_speed, faces)
 
 
+def coupling_class_basis(mesh: BoxMesh, fluid) -> sp.csr_matrix | None:
+    """Orthonormal basis of the pressure fields odd in ``z`` and even in ``y``.
+
+    The band's load :math:`S` has this symmetry (opposite normals on the two faces,
+    uniform deflection across the width), and :math:`H, L, D` commute with both
+    reflections, so fluid modes of the other symmetry classes have
+    :math:`\\Sigma = \\Phi^TS = 0` and no damping coupling to this class: they never
+    respond. Returns ``T`` (one column per node orbit, at most 4 entries) or None when
+    the mesh or the matrices lack the symmetry (checked).
+    """
+    n = fluid.n_fluid
+    eye = sp.identity(n, format="csr")
+    proj, reps = eye, np.arange(n)
+    for axis, parity in (("z", -1.0), ("y", 1.0)):
+        perm = mesh.mirror(axis)
+        if perm is None:
+            continue
+        p = sp.csr_matrix((np.ones(n), (np.arange(n), perm)), shape=(n, n))
+        for a in (fluid.H, fluid.L, fluid.D):
+            if a.nnz and abs(p @ a @ p.T - a).max() > 1e-12 * abs(a).max():
+                return None
+        proj = proj @ (0.5 * (eye + parity * p))
+        reps = np.minimum(reps, reps[perm])  # smallest node index of each orbit
+    if proj is eye:
+        return None
+    t = proj[:, np.unique(reps)].tocsc()
+    norms = np.sqrt(np.asarray(t.multiply(t).sum(axis=0))).ravel()
+    keep = norms > 1e-12  # nodes fixed by the odd reflection carry no odd field
+    return (t[:, keep] @ sp.diags(1.0 / norms[keep])).tocsr()
+
+
 @lru_cache(maxsize=8)
 def _modes(key, n_modes: int):
-    """L-orthonormal fluid modes without the constant mode: ``theta, Phi``."""
+    """L-orthonormal fluid modes that the band can excite: ``theta, Phi``.
+
+    All modes (``n_modes = 0``): those of the symmetry class of :math:`S`
+    (:func:`coupling_class_basis`), a quarter of the DOFs, which is exact; the others
+    never respond. A truncated set: the lowest ``n_modes`` of the whole fluid
+    (the paper's count), without the constant mode.
+    """
     mesh, fl = _fluid(*key)
     n = fl.n_fluid
     if n_modes == 0 or n_modes >= n - 1:
+        t = coupling_class_basis(mesh, fl)
+        if t is not None:
+            theta, psi = sla.eigh((t.T @ fl.H @ t).toarray(), (t.T @ fl.L @ t).toarray(),
+                                  driver="gvd")
+            return theta, np.asarray(t @ psi)
         theta, phi = sla.eigh(fl.H.toarray(), fl.L.toarray(), driver="gvd")
     else:
         # shift-invert about a small negative shift (H is singular)
@@ -142,6 +184,15 @@ def _basis(key) -> CondensationBasis:
     """The reduced basis of one fluid geometry, shared by all systems on it (it only grows)."""
     mesh, fl = _fluid(*key)
     return CondensationBasis(fl.H, fl.L, fl.D, fl.S.toarray())
+
+
+@lru_cache(maxsize=8)
+def _modal_basis(key, n_modes: int) -> CondensationBasis:
+    """Reduced basis of the modal system :math:`\\Theta - s^2I + is\\Delta` (full damping)."""
+    mesh, fl = _fluid(*key)
+    theta, phi = _modes(key, n_modes)
+    band_w = np.asarray(phi.T @ fl.S)  # Sigma on the transverse DOFs
+    return CondensationBasis(np.diag(theta), np.eye(theta.size), phi.T @ (fl.D @ phi), band_w)
 
 
 @final
@@ -303,27 +354,29 @@ class BandInAir(System):
             full = np.asarray(S.T @ spla.splu(h.tocsc()).solve(rhs))
             kept = self._sigma.T @ (self._sigma / theta[:, None])
             self._static = full - kept
+        ix = np.ix_(self._wcols, self._wcols)
+        self._sigma_w = np.ascontiguousarray(self._sigma[:, self._wcols])
+        self._static_w = None if self._static is None else self._static[ix]
+        if not self._delta_diagonal:
+            self._modal_basis = _modal_basis(self._key, n_modes)
 
     def _condensed(self, s: float) -> tuple[np.ndarray, np.ndarray]:
         """:math:`G(s) = S^T\\hat Z(s)^{-1}S` and :math:`dG/ds` (cached per ``s``)."""
         if s in self._cache:
             self._cache.move_to_end(s)
             return self._cache[s]
+        # only the transverse DOFs couple to the air: work on their columns
         if self._form == "modal" and self._delta_diagonal:
             # diagonal modal damping (or none): divisions only, [KL09] Eq. 24
+            sw = self._sigma_w
             d = self.modal_theta - s * s + 1j * s * np.diag(self._delta)
-            y = self._sigma / d[:, None]
-            g = self._sigma.T @ y
-            dg = -y.T @ (((-2.0 * s) + 1j * np.diag(self._delta))[:, None] * y)
-            if self._static is not None:
-                g = g + self._static
+            y = sw / d[:, None]
+            gw = sw.T @ y
+            dgw = -y.T @ (((-2.0 * s) + 1j * np.diag(self._delta))[:, None] * y)
         elif self._form == "modal":
-            a = np.diag(self.modal_theta - s * s) + 1j * s * self._delta
-            y = np.linalg.solve(a, self._sigma.astype(complex))
-            g = self._sigma.T @ y
-            dg = -y.T @ ((-2.0 * s) * y + 1j * (self._delta @ y))
-            if self._static is not None:
-                g = g + self._static
+            # full projected damping: a dense modal system per s, solved through a
+            # certified reduced basis like the decomposed fluid
+            gw, dgw = self._modal_basis.condensed(s)
         else:
             if self.p["fluid_solver"] == "reduced":
                 gw, dgw = _basis(self._key).condensed(s)
@@ -337,11 +390,13 @@ class BandInAir(System):
                 y = lu.solve(sw)
                 gw = sw.T @ y
                 dgw = -(y.T @ ((-2.0 * s) * (fl.L @ y) + 1j * (fl.D @ y)))
-            n = self._n_s
-            g = np.zeros((n, n), complex)
-            dg = np.zeros((n, n), complex)
-            ix = np.ix_(self._wcols, self._wcols)
-            g[ix], dg[ix] = gw, dgw
+        if self._form == "modal" and self._static is not None:
+            gw = gw + self._static_w
+        n = self._n_s
+        g = np.zeros((n, n), complex)
+        dg = np.zeros((n, n), complex)
+        ix = np.ix_(self._wcols, self._wcols)
+        g[ix], dg[ix] = gw, dgw
         g, dg = self._sym * np.asarray(g), self._sym * np.asarray(dg)
         self._cache[s] = (g, dg)
         if len(self._cache) > 64:

@@ -475,6 +475,35 @@ class BoxMesh:
         i, j, k = self.node_ijk.T
         return (k == self.nz) & (i >= i0) & (i <= i1) & (j >= j0) & (j <= j1)
 
+    def mirror(self, axis: str) -> np.ndarray | None:
+        """Node permutation of the reflection ``z -> -z`` or ``y -> -y`` (None if absent).
+
+        The slit's two copies swap under ``z -> -z`` (the upper face is the mirror
+        image of the lower one). ``y``: only for the full (not half) model.
+        """
+        nx, ny, nzt = self.shape
+        i, j, k = self.node_ijk.T
+        if axis == "z":
+            ti, tj, tk = i, j, nzt - k
+        elif axis == "y" and not self.symmetric_half:
+            ti, tj, tk = i, ny - j, k
+        elif axis == "y":
+            return None
+        else:
+            raise ParameterError(f"mirror axis must be 'y' or 'z', got {axis!r}")
+        target = (tk * (ny + 1) + tj) * (nx + 1) + ti  # grid node of the image
+        up = self.upper_copy[target]
+        if axis == "z":
+            # on the slit a lower copy maps to its upper copy; an upper copy's grid-node
+            # image is already the lower copy
+            lower = (k == self.nz) & ~self.is_upper_copy & (up >= 0)
+            target = np.where(lower, up, target)
+        else:
+            target = np.where(self.is_upper_copy, up, target)
+        if np.any(target < 0) or np.unique(target).size != target.size:
+            return None  # not a symmetry of this mesh
+        return target
+
     def summary(self) -> dict[str, object]:
         """Mesh parameters and sizes, for archives (``metadata()``)."""
         d: dict[str, object] = {

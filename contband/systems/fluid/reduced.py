@@ -29,6 +29,8 @@ matrices stay real symmetric and :math:`V^T\hat ZV` complex symmetric like :math
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 # new directions below this (relative to the column norm) are round-off; keeping them
@@ -42,7 +44,8 @@ class CondensationBasis:
     Parameters
     ----------
     H, L, D
-        Sparse fluid stiffness, mass and radiation matrices (``n_f`` square).
+        Fluid stiffness, mass and radiation matrices (``n_f`` square): sparse (the FE
+        fluid, sparse LU to enrich) or dense (e.g. modal coordinates, dense LU).
     S
         Dense coupling columns (``n_f`` by ``n_c``), the band DOFs that load the air.
     tol
@@ -53,10 +56,15 @@ class CondensationBasis:
 
     def __init__(self, H, L, D, S: np.ndarray, tol: float = 1e-8, n_sketch: int = 40,
                  seed: int = 0) -> None:
-        self.H, self.L, self.D = H.tocsr(), L.tocsr(), D.tocsr()
+        self.sparse = all(sp.issparse(a) for a in (H, L, D))
+        if self.sparse:
+            self.H, self.L, self.D = H.tocsr(), L.tocsr(), D.tocsr()
+        else:
+            self.H, self.L, self.D = (a.toarray() if sp.issparse(a) else np.asarray(a, float)
+                                      for a in (H, L, D))
         self.S = np.asarray(S, dtype=float)
         self.tol = float(tol)
-        self.radiating = self.D.nnz > 0
+        self.radiating = bool(abs(self.D).max() > 0) if self.D.size else False
         rng = np.random.default_rng(seed)
         n = self.S.shape[0]
         self._omega = rng.standard_normal((n_sketch, n)) / np.sqrt(n_sketch)
@@ -122,11 +130,13 @@ class CondensationBasis:
                 g = self._vs.T @ y
                 dz = (-2.0 * s) * p["L"] + 1j * p["D"]
                 return g, -(y.T @ (dz @ y))
-        z = self._matrix(s).tocsc()
-        # complex symmetric: a symmetric ordering with diagonal pivots
-        lu = spla.splu(z, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                       options={"SymmetricMode": True})
-        y = lu.solve(self.S.astype(complex))
+        if self.sparse:
+            # complex symmetric: a symmetric ordering with diagonal pivots
+            lu = spla.splu(self._matrix(s).tocsc(), permc_spec="MMD_AT_PLUS_A",
+                           diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+            y = lu.solve(self.S.astype(complex))
+        else:
+            y = sla.solve(self._matrix(s), self.S.astype(complex), assume_a="sym")
         self.n_factorizations += 1
         self._enrich(y)
         g = self.S.T @ y
