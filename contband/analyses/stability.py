@@ -22,13 +22,20 @@ asymptotically stable iff all :math:`|\mu| < 1`. Autonomous solutions (backbones
 trivial multipliers at +1 (phase and, for conservative families, energy); they are
 removed before classifying and their deviation from 1 is reported.
 
-Systems with a condensed fluid operator (``decomposed``/``modal`` band) are not
-handled here, since their fluid term depends on :math:`\lambda`; use the ``full``
-formulation, whose state model keeps the fluid.
+Systems with a condensed fluid operator (``decomposed``/``modal`` band) have no state
+model of their own: their fluid term :math:`Z_k(\omega)` would be needed at the complex
+frequencies :math:`k\omega - i\lambda`. :func:`floquet` then switches to the band's
+state model in fluid modal coordinates
+(:class:`~contband.systems.fluid.modal_state.ModalStateBand`, see
+:func:`band_floquet`): exact for the ``modal`` formulation (its own modes), converging
+with the number of modes for ``decomposed``. The ``full`` formulation keeps the
+pressures as states and is handled directly.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +44,9 @@ import scipy.sparse as sp
 
 from contband._core.errors import ParameterError
 from contband.discretizations.harmonic_balance import HarmonicBalance
+from contband.systems._base import System
+from contband.systems.fluid.band import BandInAir
+from contband.systems.fluid.modal_state import ModalStateBand
 
 
 @dataclass(frozen=True)
@@ -56,6 +66,9 @@ class Floquet:
         Number of multipliers with :math:`|\\mu| > 1 + \\text{tol}`.
     stable
         ``n_unstable == 0``.
+    model
+        The model Hill's method ran on when it is not the discretized system itself
+        (e.g. ``"modal state model: 10 string DOFs + 20 fluid modes"``), else ``""``.
     """
 
     exponents: np.ndarray
@@ -63,16 +76,16 @@ class Floquet:
     trivial: np.ndarray
     n_unstable: int
     stable: bool
+    model: str = ""
 
 
 def hill_matrices(hb: HarmonicBalance, x: np.ndarray, omega: float, xi: float = 0.0):
     """:math:`J_x, \\Delta_1, \\Delta_2` of Hill's quadratic eigenproblem (dense or sparse)."""
     sysm = hb.system
-    if sysm.has_harmonic_operator and any(
-            op is not None for op in hb._harmonic_ops(omega)[1:]):
+    if needs_state_model(hb, omega):
         raise ParameterError(
             "Hill's method needs a state model: the condensed fluid operator depends on the "
-            "Floquet exponent; use formulation=full")
+            "Floquet exponent; floquet() and band_floquet() switch to the modal state model")
     ev = hb.evaluate(x, omega, xi, jacobian=True)
     r = 2 * hb.n_harmonics + 1
     M, C, Me = hb._m, hb._c, hb._me
@@ -104,7 +117,8 @@ def hill_matrices(hb: HarmonicBalance, x: np.ndarray, omega: float, xi: float = 
 
 def floquet(hb: HarmonicBalance, x: np.ndarray, omega: float, xi: float = 0.0, *,
             autonomous: bool = False, n_trivial: int | None = None,
-            criterion: str = "eigenvector", tol: float = 1e-6) -> Floquet:
+            criterion: str = "eigenvector", tol: float = 1e-6,
+            n_harmonics: int | None = None, n_modes: int | None = None) -> Floquet:
     """Floquet multipliers of an HB solution by Hill's method.
 
     Parameters
@@ -120,17 +134,31 @@ def floquet(hb: HarmonicBalance, x: np.ndarray, omega: float, xi: float = 0.0, *
         ``"eigenvector"`` or ``"imaginary"`` (see the module docstring).
     tol
         A multiplier counts as unstable when :math:`|\\mu| > 1 + \\text{tol}`.
+    n_harmonics
+        Harmonics of the perturbation basis (default: those of ``hb``). The solution is
+        zero-padded, which is exact; a larger basis converges the exponents of modes
+        far from the base frequency (Hill's truncation), see docs/stability.md.
+    n_modes
+        Condensed fluid only: fluid modes of the state model (:func:`band_floquet`).
     """
     if criterion not in ("eigenvector", "imaginary"):
         raise ParameterError(f"criterion must be 'eigenvector' or 'imaginary', got {criterion!r}")
+    if needs_state_model(hb, omega):
+        return band_floquet(hb, x, omega, xi, n_modes=n_modes, autonomous=autonomous,
+                            n_trivial=n_trivial, criterion=criterion, tol=tol,
+                            n_harmonics=n_harmonics)
+    if n_harmonics is not None and int(n_harmonics) != hb.n_harmonics:
+        if n_harmonics < hb.n_harmonics:
+            raise ParameterError(f"n_harmonics must be >= the solution's {hb.n_harmonics}, "
+                                 f"got {n_harmonics}")
+        x = HarmonicBalance.pad(x, hb.n_dof, int(n_harmonics))
+        hb = hb.resize(int(n_harmonics))
     jac, d1, d2 = hill_matrices(hb, x, omega, xi)
     jac, d1, d2 = (a.toarray() if sp.issparse(a) else np.asarray(a) for a in (jac, d1, d2))
     N = jac.shape[0]
     n = hb.n_dof
-    # companion linearisation: [0 I; -J -D1] z = lambda [I 0; 0 D2] z
-    a = np.block([[np.zeros((N, N)), np.eye(N)], [-jac, -d1]])
-    b = np.block([[np.eye(N), np.zeros((N, N))], [np.zeros((N, N)), d2]])
-    lam, vec = sla.eig(a, b)
+    m = hb._m.toarray() if sp.issparse(hb._m) else np.asarray(hb._m, dtype=float)
+    lam, vec = _companion_eig(jac, d1, d2, m)
     ok = np.isfinite(lam)
     lam, vec = lam[ok], vec[:N, ok]
     if criterion == "imaginary":
@@ -151,6 +179,126 @@ def floquet(hb: HarmonicBalance, x: np.ndarray, omega: float, xi: float = 0.0, *
     lam, mu = lam[order], mu[order]
     n_unst = int(np.count_nonzero(np.abs(mu) > 1.0 + tol))
     return Floquet(lam, mu, trivial, n_unst, n_unst == 0)
+
+
+def _companion_eig(jac: np.ndarray, d1: np.ndarray, d2: np.ndarray, m: np.ndarray):
+    """Eigenpairs of :math:`(\\lambda^2\\Delta_2 + \\lambda\\Delta_1 + J)y = 0` in companion form.
+
+    The pencil :math:`[0\\ I;\\ -J\\ {-\\Delta_1}]z = \\lambda[I\\ 0;\\ 0\\ \\Delta_2]z`,
+    :math:`z = (y, \\lambda y)`. :math:`\\Delta_2 = I\\otimes M`; when the mass matrix is
+    well conditioned (pivot ratio of its LU above 1e-10) it is inverted block by block and
+    the standard eigenproblem is solved (measured about 15 times faster than the QZ
+    algorithm at 2N = 1700), otherwise the generalized one. Returns all eigenvalues and
+    the full vectors.
+    """
+    N = jac.shape[0]
+    n = m.shape[0]
+    lu, piv = sla.lu_factor(m, check_finite=False)
+    u = np.abs(np.diag(lu))
+    if u.min() > 1e-10 * u.max():  # cheap conditioning test on the pivots
+        mi = sla.lu_solve((lu, piv), np.eye(n))
+        r = N // n
+
+        def solve(a):
+            return (mi @ a.reshape(r, n, N)).reshape(N, N)
+
+        a = np.block([[np.zeros((N, N)), np.eye(N)], [-solve(jac), -solve(d1)]])
+        return np.linalg.eig(a)
+    a = np.block([[np.zeros((N, N)), np.eye(N)], [-jac, -d1]])
+    b = np.block([[np.eye(N), np.zeros((N, N))], [np.zeros((N, N)), d2]])
+    return sla.eig(a, b)
+
+
+def needs_state_model(hb: HarmonicBalance, omega: float) -> bool:
+    """True if the system condenses states into harmonic operators (:math:`k \\ge 1`).
+
+    Such operators are linear per-harmonic dynamic stiffnesses that depend on the
+    frequency; Hill's method needs the states they eliminated. A static-harmonic
+    operator alone (the pressure gauge of the ``full`` band) does not count.
+    """
+    sysm = hb.system
+    return sysm.has_harmonic_operator and any(
+        op is not None for op in hb._harmonic_ops(omega)[1:])
+
+
+#: State models already built, per system object and mode count (systems are immutable).
+_STATE_MODELS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def state_model(system: System, n_modes: int | None = None) -> ModalStateBand:
+    """The state model used for the stability of ``system`` (cached per system object).
+
+    Parameters
+    ----------
+    system
+        A :class:`~contband.systems.fluid.band.BandInAir` (any formulation).
+    n_modes
+        Fluid modes of the state model: ``None`` keeps a ``modal`` band's own modes
+        (exact) and gives the others
+        :data:`~contband.systems.fluid.modal_state.DEFAULT_STATE_MODES`; ``0`` keeps all.
+    """
+    if not isinstance(system, BandInAir):
+        raise ParameterError(
+            f"model '{system.name}' condenses states into harmonic operators but has no "
+            "state model for Hill's method")
+    per = _STATE_MODELS.setdefault(system, {})
+    if n_modes not in per:
+        per[n_modes] = ModalStateBand.from_band(system, n_modes)
+    return per[n_modes]
+
+
+def to_state_model(hb: HarmonicBalance, x: np.ndarray, omega: float, *,
+                   n_modes: int | None = None) -> tuple[HarmonicBalance, np.ndarray]:
+    """Lift an HB solution of a condensed band to its modal state model.
+
+    The string coefficients are kept and the fluid modal coordinates are solved
+    harmonic by harmonic from the linear fluid equation
+    (:meth:`~contband.systems.fluid.modal_state.ModalStateBand.lift`). For a ``modal``
+    band with its own modes the result solves the state model's HB equations exactly.
+
+    Returns
+    -------
+    hb_state : HarmonicBalance
+        The state model discretized with the same harmonics and time samples.
+    x_state : numpy.ndarray
+        Its coefficients.
+    """
+    st = state_model(hb.system, n_modes)
+    if hb.n_dof != st.n_string:
+        raise ParameterError(f"expected {st.n_string} string DOFs, the solution has {hb.n_dof}")
+    hb_state = HarmonicBalance(st, hb.n_harmonics, hb.n_time, hb.nonlinearity_degree)
+    return hb_state, st.lift(hb.coefficients(x), omega).ravel()
+
+
+def band_floquet(hb: HarmonicBalance, x: np.ndarray, omega: float, xi: float = 0.0, *,
+                 n_modes: int | None = None, autonomous: bool = False,
+                 n_trivial: int | None = None, criterion: str = "eigenvector",
+                 tol: float = 1e-6, n_harmonics: int | None = None) -> Floquet:
+    r"""Floquet multipliers of a condensed band solution by Hill's method on its state model.
+
+    The HB solution ``x`` of a ``decomposed`` or ``modal``
+    :class:`~contband.systems.fluid.band.BandInAir` is lifted to the state model
+    (string DOFs + fluid modal coordinates, :func:`to_state_model`) and :func:`floquet`
+    runs there. Only the string motion :math:`q(t)` enters the variational equation
+    (the fluid is linear), so the result is exact for a ``modal`` band with its own
+    modes and, for ``decomposed``, converges with ``n_modes`` (the truncated modes act
+    through the static correction, an added mass).
+
+    Parameters
+    ----------
+    hb, x, omega, xi
+        The band's discretization and solution.
+    n_modes
+        Fluid modes of the state model, see :func:`state_model`.
+    autonomous, n_trivial, criterion, tol, n_harmonics
+        As for :func:`floquet`.
+    """
+    hb_s, x_s = to_state_model(hb, x, omega, n_modes=n_modes)
+    fl = floquet(hb_s, x_s, omega, xi, autonomous=autonomous, n_trivial=n_trivial,
+                 criterion=criterion, tol=tol, n_harmonics=n_harmonics)
+    st = hb_s.system
+    return dataclasses.replace(
+        fl, model=f"modal state model: {st.n_string} string DOFs + {st.n_modes} fluid modes")
 
 
 def _distinct_classes(ranked: np.ndarray, omega: float, count: int) -> np.ndarray:

@@ -256,6 +256,8 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
             p.data.update(stable=float(fl.stable), n_unstable=fl.n_unstable,
                           max_multiplier=float(np.max(np.abs(fl.multipliers))),
                           _multipliers=fl.multipliers)
+            if fl.model:  # e.g. the modal state model of a condensed fluid
+                branch.settings["stability_model"] = fl.model
         p.data["elapsed"] = time.perf_counter() - started
         branch.points.append(p)
         if progress is not None:
@@ -312,12 +314,31 @@ def _finish(branch: Branch, cont: Continuer) -> Branch:
     return branch
 
 
+#: A backbone point counts as conservative when :math:`|\\xi| \\le` this times :math:`|\\omega|`.
+EPMC_NEGLIGIBLE = 1e-8
+
+
 def point_floquet(problem, point: Point):
-    """Floquet multipliers of ``point`` of ``problem`` (cached in ``point.data``)."""
+    """Floquet multipliers of ``point`` of ``problem`` (cached in ``point.data``).
+
+    Forced points and conservative backbone points (:math:`\\xi \\approx 0`) use the
+    variational equation of the solution itself; autonomous ones drop their trivial
+    multipliers. On a *dissipative* backbone the solution is periodic only because of
+    the EPMC term :math:`-\\xi M_\\xi\\dot q`, which also drives every less damped
+    mode (e.g. the band's longitudinal modes, which do not radiate: there
+    :math:`|\\mu| = e^{(\\xi - c/m)T/2}`). The multipliers recorded there are those of the
+    physical variational equation (:math:`\\xi = 0`) about the EPMC orbit
+    ("frozen amplitude"); it has no trivial multipliers. Condensed fluid models switch
+    to their state model inside :func:`~contband.analyses.stability.floquet`.
+    """
     fl = point.data.get("_floquet")
     if fl is None:
         x, omega, xi = problem.state(point.u, point.lam)
-        fl = floquet(problem.hb_at(point.lam), x, omega, xi, autonomous=problem.autonomous)
+        hb = problem.hb_at(point.lam)
+        if problem.autonomous and abs(xi) > EPMC_NEGLIGIBLE * abs(omega):
+            fl = floquet(hb, x, omega, 0.0)
+        else:
+            fl = floquet(hb, x, omega, xi, autonomous=problem.autonomous)
         point.data["_floquet"] = fl
     return fl
 
