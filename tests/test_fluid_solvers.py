@@ -113,26 +113,46 @@ def test_block_schur_solves_and_gives_the_determinant_sign(harmonic):
     assert signs == {-1, 1}  # both signs were exercised
 
 
-def test_full_band_block_elimination_equals_plain_lu():
-    band = BandInAir(formulation="full", radiation="all", force=0.02, damping=0.002, **COARSE)
+@pytest.mark.parametrize("rad", ["none", "all"])
+def test_full_band_block_elimination_equals_plain_lu(rad):
+    band = BandInAir(formulation="full", radiation=rad, force=0.02, damping=0.002, **COARSE)
     hb = HarmonicBalance(band, 3)
     blocks = hb.factor_blocks()
-    assert len(blocks) == 4 and isinstance(blocks[1], tuple)
+    groups = band.linear_dofs()
+    assert len(groups) == 4  # the pressures' four symmetry classes
+    assert len(blocks) == 4 * 4 and isinstance(blocks[4], tuple)
     w = 0.27 * band.omega_l0
     x = linear_guess(hb, w)
     x = x * (1 + 0.2 * np.random.default_rng(0).standard_normal(x.size))
     ev = hb.evaluate(x, w, jacobian=True)
+    rng = np.random.default_rng(1)
     for sign_flip in (1.0, -1.0):
-        row = sign_flip * np.random.default_rng(1).standard_normal(hb.size + 1)
+        row = sign_flip * rng.standard_normal(hb.size + 1)
         a = bordered(ev.jac_x, ev.dr_domega, row)
         fb, fp = Factorization(a, blocks), Factorization(a)
-        rhs = np.random.default_rng(2).standard_normal(hb.size + 1)
+        rhs = rng.standard_normal(hb.size + 1)
         xb, xp = fb.solve(rhs), fp.solve(rhs)
         assert np.linalg.norm(xb - xp) <= 1e-9 * np.linalg.norm(xp)
         assert fb.det_sign == fp.det_sign
-    # the complex path was taken for every harmonic (the cosine/sine pairs)
-    kinds = [blk[0] for blk in BlockSchur(a, blocks)._blocks]
-    assert kinds == ["real", "pair", "pair", "pair"]
+    # a tangent-like bordering row: zero on the pressures the band does not load
+    loaded = np.zeros(hb.size + 1, dtype=bool)
+    loaded[np.flatnonzero(x)] = True
+    loaded[-1] = True
+    row = np.where(loaded, rng.standard_normal(hb.size + 1), 0.0)
+    a = bordered(ev.jac_x, ev.dr_domega, row)
+    schur = BlockSchur(a, blocks)
+    kinds = [b["kind"] for b in schur._blocks]
+    pair = "pair" if rad == "all" else "pair-real"  # B = omega k D vanishes without radiation
+    # blocks: the 4 classes' static blocks, then the 4 classes' pairs of each harmonic; only
+    # the band-loaded class (the first of each four) couples and is factorized up front
+    assert kinds == ["real", None, None, None] + [pair, None, None, None] * 3
+    res = hb.evaluate(linear_guess(hb, w), w).residual
+    schur.solve(np.append(res, 0.0))  # a Newton right-hand side: zero on the other classes
+    assert schur.det_sign in (-1, 1)  # factorizes the uncoupled static blocks for the sign
+    assert [b["kind"] for b in schur._blocks[:4]] == ["real"] * 4
+    assert all(b["lu"] is None for i, b in enumerate(schur._blocks[4:]) if i % 4)
+    # the nodal pressures of the full formulation are those the decomposed fluid implies
+    assert band.nodal_pressure(np.zeros(band.n_dof)).shape == (band.n_fluid,)
 
 
 def test_linear_dofs_must_be_free_of_nonlinear_forces():
@@ -171,3 +191,18 @@ def test_coupling_symmetry_class_gives_the_all_mode_operator():
         s = f * band.omega_l0
         ga, gc = g(theta[1:], phi[:, 1:], s), g(th_c, phi_c, s)
         assert np.abs(ga - gc).max() <= 1e-9 * np.abs(ga).max()
+
+
+def test_full_epsilon2_equals_decomposed():
+    """epsilon2 of the full model is the structure's, as in a condensed formulation."""
+    eps = {}
+    for form in ("full", "decomposed"):
+        band = BandInAir(formulation=form, radiation="all", force=0.02, damping=0.002,
+                         **COARSE)
+        w0 = band.omega_l0
+        br = cb.forced_response(band, (0.25 * w0, 0.3 * w0), harmonics=3,
+                                report_at=[0.27 * w0])
+        eps[form] = [p.data["epsilon2"] for _, p in br.special() if p.label == "UZ"]
+    assert len(eps["full"]) == 1 and eps["full"][0] > 0.0
+    # the two states agree to the solver tolerance, not to rounding
+    assert abs(eps["full"][0] - eps["decomposed"][0]) <= 1e-6 * eps["decomposed"][0]

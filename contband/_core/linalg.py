@@ -122,9 +122,11 @@ class BlockSchur:
     :math:`A_{PP}` block diagonal. Each block is factorized on its own. A pair block
     ``(c, s)`` whose matrix has the harmonic form :math:`[[A, B], [-B, A]]` (the cosine and
     sine rows of a linear time-invariant operator) is factorized as the complex
-    :math:`A + iB` of half the size (:math:`\det = |\det(A + iB)|^2 > 0`). The Schur
-    complement :math:`\Sigma` is dense and only as large as :math:`R`. Exact: no
-    approximation is made, only the order of elimination differs from a plain LU.
+    :math:`A + iB` of half the size (:math:`\det = |\det(A + iB)|^2 > 0`), or as the real
+    :math:`A` when :math:`B = 0`. The Schur complement :math:`\Sigma` is dense and only as
+    large as :math:`R`. A block that does not couple to :math:`R` at all is factorized
+    only when a right-hand side reaches it (or its determinant sign is asked for). Exact:
+    no approximation is made, only the order of elimination differs from a plain LU.
 
     Parameters
     ----------
@@ -133,85 +135,131 @@ class BlockSchur:
     blocks
         Sequence of index arrays (a real block) or pairs ``(c, s)`` of index arrays (a
         cosine/sine pair), disjoint; ``a`` must have no entries between different blocks.
+        A pair is checked for the harmonic form when it is factorized; one that is never
+        factorized counts as positive in the determinant sign.
     """
 
     def __init__(self, a, blocks) -> None:
         a = sp.csr_matrix(a)
         if not np.all(np.isfinite(a.data)):
             raise SingularJacobianError("the Jacobian contains NaN or inf")
+        if np.any(a.data == 0.0):  # stored zeros would make uncoupled blocks look coupled
+            a = a.copy()
+            a.eliminate_zeros()
+        self._a = a
         n = a.shape[0]
         in_p = np.zeros(n, dtype=bool)
-        self._blocks = []
-        sign = 1
         for blk in blocks:
-            if isinstance(blk, tuple):
-                c, s_ = (np.asarray(i) for i in blk)
-                idx = np.concatenate([c, s_])
-            else:
-                c, s_, idx = np.asarray(blk), None, np.asarray(blk)
-            in_p[idx] = True
-            rows = a[idx]
-            if s_ is not None:
-                aa, bb = rows[:c.size][:, c], rows[:c.size][:, s_]
-                scale = max(abs(aa).max(), abs(bb).max(), 1e-300)
-                harmonic = (abs(rows[c.size:][:, s_] - aa).max() <= 1e-13 * scale
-                            and abs(rows[c.size:][:, c] + bb).max() <= 1e-13 * scale)
-                if harmonic:
-                    z = (aa + 1j * bb).tocsc()
-                    lu = _sparse_lu(z, _is_symmetric(z))
-                    self._blocks.append(("pair", c, s_, idx, lu))
-                    continue
-            m = rows[:, idx].tocsc()
-            lu = _sparse_lu(m, _is_symmetric(m))
-            diag = lu.U.diagonal()
-            if np.any(diag == 0.0):
-                raise SingularJacobianError("the Jacobian is exactly singular")
-            sign *= int(np.prod(np.sign(diag))) * _permutation_parity(lu.perm_r) \
-                * _permutation_parity(lu.perm_c)
-            self._blocks.append(("real", c, s_, idx, lu))
-        self._r = np.flatnonzero(~in_p)
-        r = self._r
-        self._a_rp = a[r]  # rows of R; its P columns are used block by block
-        schur = self._a_rp[:, r].toarray()
-        self._x = []
-        for blk in self._blocks:
-            idx = blk[3]
-            a_pr = a[idx][:, r].tocsc()
-            nz = np.flatnonzero(np.diff(a_pr.indptr))  # R columns that reach this block
-            x = self._block_solve(blk, a_pr[:, nz].toarray())
-            a_rb = self._a_rp[:, idx]
-            schur[:, nz] -= a_rb @ x
-            self._x.append((nz, x, a_rb))
+            in_p[np.concatenate(blk) if isinstance(blk, tuple) else np.asarray(blk)] = True
+        self._r = r = np.flatnonzero(~in_p)
+        a_rp = a[r]
+        schur = a_rp[:, r].toarray()
+        # which rows of P reach R, which columns of P are reached from R: a block that does
+        # neither is left alone (classified and factorized only on demand)
+        row_hits = np.diff(a[:, r].indptr) > 0
+        col_hits = np.bincount(a_rp.indices, minlength=n) > 0
+        self._blocks = []
+        for blk in blocks:
+            idx = np.concatenate(blk) if isinstance(blk, tuple) else np.asarray(blk)
+            if not (row_hits[idx].any() or col_hits[idx].any()):
+                self._blocks.append(dict(kind=None, spec=blk, idx=idx, x=None, lu=None))
+                continue
+            b = self._block(a, blk)
+            a_pr = a[b["idx"]][:, r].tocsc()
+            b["nz"] = np.flatnonzero(np.diff(a_pr.indptr))  # R columns reaching the block
+            b["a_rb"] = a_rp[:, b["idx"]]
+            b["x"] = self._block_solve(b, a_pr[:, b["nz"]].toarray())
+            schur[:, b["nz"]] -= b["a_rb"] @ b["x"]
+            self._blocks.append(b)
         if not np.all(np.isfinite(schur)):
             raise SingularJacobianError("the Schur complement is not finite")
         self._schur = Factorization(schur)
-        self.det_sign = sign * self._schur.det_sign
 
     @staticmethod
-    def _block_solve(blk, b: np.ndarray) -> np.ndarray:
-        kind, c, s_, idx, lu = blk
-        if kind == "real":
-            return lu.solve(b)
-        nc = c.size
-        z = lu.solve(b[:nc] - 1j * b[nc:])  # z = x_c - i x_s
+    def _block(a, blk) -> dict:
+        """Classify one block: real, or a harmonic pair (complex, or real if B = 0)."""
+        if not isinstance(blk, tuple):
+            idx = np.asarray(blk)
+            return dict(kind="real", idx=idx, mat=a[idx][:, idx].tocsc(), lu=None)
+        c, s_ = (np.asarray(i) for i in blk)
+        idx = np.concatenate([c, s_])
+        top, bottom = a[c], a[s_]
+        aa, bb = top[:, c], top[:, s_]
+        scale = max(abs(aa).max(), abs(bb).max() if bb.nnz else 0.0, 1e-300)
+        d1 = bottom[:, s_] - aa
+        d2 = bottom[:, c] + bb
+        if (not d1.nnz or abs(d1).max() <= 1e-13 * scale) and \
+                (not d2.nnz or abs(d2).max() <= 1e-13 * scale):
+            if not bb.nnz or abs(bb).max() == 0.0:
+                return dict(kind="pair-real", idx=idx, nc=c.size, mat=aa.tocsc(), lu=None)
+            return dict(kind="pair", idx=idx, nc=c.size, mat=(aa + 1j * bb).tocsc(), lu=None)
+        return dict(kind="real", idx=idx, mat=a[idx][:, idx].tocsc(), lu=None)
+
+    def _lu(self, b: dict):
+        if b["kind"] is None:  # an uncoupled block, needed now
+            b.update(self._block(self._a, b["spec"]))
+        if b["lu"] is None:
+            b["lu"] = _sparse_lu(b["mat"], _is_symmetric(b["mat"]))
+            if b["kind"] == "real" and np.any(b["lu"].U.diagonal() == 0.0):
+                raise SingularJacobianError("the Jacobian is exactly singular")
+        return b["lu"]
+
+    def _block_solve(self, b: dict, rhs: np.ndarray) -> np.ndarray:
+        lu = self._lu(b)
+        if b["kind"] == "real":
+            return lu.solve(rhs)
+        nc = b["nc"]
+        if b["kind"] == "pair-real":  # [[A, 0], [0, A]]: both halves with one real LU
+            return np.concatenate([lu.solve(rhs[:nc]), lu.solve(rhs[nc:])])
+        z = lu.solve(rhs[:nc] - 1j * rhs[nc:])  # z = x_c - i x_s
         return np.concatenate([z.real, -z.imag])
 
+    @property
+    def det_sign(self) -> int:
+        """Sign of :math:`\\det A`: the real blocks' and the Schur complement's."""
+        sign = self._schur.det_sign
+        for b in self._blocks:
+            # pairs have det = |det(A + iB)|^2 or det(A)^2 > 0 (an uncoupled pair is taken
+            # to have the harmonic form it is declared to have; it is checked if factorized)
+            if b["kind"] == "real" or (b["kind"] is None and not isinstance(b["spec"], tuple)):
+                lu = self._lu(b)
+                sign *= int(np.prod(np.sign(lu.U.diagonal()))) \
+                    * _permutation_parity(lu.perm_r) * _permutation_parity(lu.perm_c)
+        return sign
+
     def solve(self, b: np.ndarray) -> np.ndarray:
-        """Solve :math:`A x = b` (``b`` of shape ``(n,)`` or ``(n, k)``)."""
+        """Solve :math:`A x = b` (``b`` of shape ``(n,)`` or ``(n, k)``).
+
+        One step of iterative refinement when the residual is above 1e-14 of ``b``:
+        the blocks are factorized with diagonal pivots (symmetric mode), which can leave
+        a relative residual of 1e-10 on indefinite blocks.
+        """
         b = np.asarray(b, dtype=float)
+        x = self._solve(b)
+        r = b - self._a @ x
+        if np.abs(r).max(initial=0.0) <= 1e-14 * np.abs(b).max(initial=0.0):
+            return x
+        return x + self._solve(r)
+
+    def _solve(self, b: np.ndarray) -> np.ndarray:
         vec = b.ndim == 1
         b2 = b[:, None] if vec else b
         x = np.empty_like(b2)
         rhs = b2[self._r].copy()
         ys = []
-        for blk, (_, _, a_rb) in zip(self._blocks, self._x):
-            y = self._block_solve(blk, b2[blk[3]])
-            rhs -= a_rb @ y
+        for blk in self._blocks:
+            part = b2[blk["idx"]]
+            if blk["x"] is None and not np.any(part):
+                y = np.zeros_like(part)  # an uncoupled block without load stays zero
+            else:
+                y = self._block_solve(blk, part)
+            if blk["x"] is not None:
+                rhs -= blk["a_rb"] @ y
             ys.append(y)
         xr = self._schur.solve(rhs)
         x[self._r] = xr
-        for blk, (nz, xb, _), y in zip(self._blocks, self._x, ys):
-            x[blk[3]] = y - xb @ xr[nz]
+        for blk, y in zip(self._blocks, ys):
+            x[blk["idx"]] = y if blk["x"] is None else y - blk["x"] @ xr[blk["nz"]]
         return x[:, 0] if vec else x
 
 

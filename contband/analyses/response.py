@@ -41,11 +41,14 @@ def response_scale(hb: HarmonicBalance, w0: float, w1: float, n: int = 17) -> fl
     sizes = []
     hb1 = hb if hb.n_harmonics == 1 else hb.resize(1)
     x = np.zeros(hb1.size)
+    # in the units of the arclength weights: DOFs of other kinds (pressures) divided by
+    # their scale, so that they do not set the size of the displacements
+    scale = np.tile(np.asarray(hb.system.dof_scale(), dtype=float), 3)
     for w in np.linspace(w0, w1, n):
         try:
             ev = hb1.evaluate(x, w, jacobian=True)
             lu = Factorization(ev.jac_x, hb1.factor_blocks())
-            sizes.append(np.max(np.abs(lu.solve(-ev.residual))))
+            sizes.append(np.max(np.abs(lu.solve(-ev.residual)) / scale))
         except SingularJacobianError:
             continue
     sizes = np.array([s for s in sizes if np.isfinite(s)])

@@ -154,20 +154,22 @@ class HarmonicBalance(Discretization):
     def factor_blocks(self):
         """Index blocks of the system's linear DOFs per harmonic, for block elimination.
 
-        ``[P_0, (P_c1, P_s1), ..., (P_cH, P_sH)]`` in the coefficient layout, or None
-        when the Jacobian is dense or the system has no linear DOFs. The nonlinear
-        tangent must not touch them (checked).
+        For every group ``P`` of :meth:`System.linear_dofs`: ``P_0`` and the pairs
+        ``(P_c1, P_s1), ..., (P_cH, P_sH)`` in the coefficient layout. None when the
+        Jacobian is dense or the system has no linear DOFs. The nonlinear tangent must
+        not touch them (checked).
         """
         if "_blocks" not in self.__dict__:
-            dofs = self.system.linear_dofs()
+            groups = self._linear_groups()
             self._blocks = None
-            if self.sparse and dofs is not None and len(dofs):
-                dofs = np.asarray(dofs)
-                if np.isin(self._pr, dofs).any() or np.isin(self._pc, dofs).any():
+            if self.sparse and groups:
+                every = np.concatenate(groups)
+                if np.isin(self._pr, every).any() or np.isin(self._pc, every).any():
                     raise ParameterError("linear_dofs must not carry nonlinear forces")
                 n = self.n_dof
-                self._blocks = [dofs] + [((2 * k - 1) * n + dofs, 2 * k * n + dofs)
-                                         for k in range(1, self.n_harmonics + 1)]
+                self._blocks = [g for g in groups] + [
+                    ((2 * k - 1) * n + g, 2 * k * n + g)
+                    for k in range(1, self.n_harmonics + 1) for g in groups]
         return self._blocks
 
     def resize(self, n_harmonics: int) -> HarmonicBalance:
@@ -380,6 +382,8 @@ class HarmonicBalance(Discretization):
             drdw += self._apply_ops(X, [None if o is None else o[1] for o in ops])
             jac = self._add_ops_jacobian(jac, [None if o is None else o[0] for o in ops])
         out["dr_domega"] = drdw.ravel()
+        if self._on_plan(jac):  # hand out a matrix that shares nothing with the plan
+            jac = sp.csr_matrix((jac.data, jac.indices, jac.indptr.copy()), shape=jac.shape)
         out["jac_x"] = jac.tocsr() if sp.issparse(jac) else jac
         return Evaluation(**out)
 
@@ -404,15 +408,59 @@ class HarmonicBalance(Discretization):
         np.add.at(out.T, self._pr, prod.T)
         return out
 
+    def _sparse_plan(self):
+        r"""Fixed sparsity of the sparse Jacobian and every term's data on it (built once).
+
+        The union pattern of :math:`D^2\otimes M`, :math:`D\otimes C`, :math:`D\otimes M_e`,
+        :math:`I\otimes K`, the nonlinear tangent blocks and the static diagonal. Each
+        Jacobian is then one vector combination of the terms' data plus a ``bincount``
+        of the nonlinear blocks, with no sparse additions or format conversions.
+        """
+        if "_plan" in self.__dict__:
+            return self._plan
+        n, r = self.n_dof, 2 * self.n_harmonics + 1
+        size = n * r
+        terms = [sp.kron(sp.csr_matrix(self._d2), sp.csr_matrix(self._m)).tocoo(),
+                 sp.kron(sp.csr_matrix(self._d), sp.csr_matrix(self._c)).tocoo(),
+                 sp.kron(sp.csr_matrix(self._d), sp.csr_matrix(self._me)).tocoo(),
+                 sp.kron(sp.identity(r), sp.csr_matrix(self._k)).tocoo()]
+        rr = np.arange(r)[:, None, None] * n + self._pr[None, None, :]
+        cc = np.arange(r)[None, :, None] * n + self._pc[None, None, :]
+        rr, cc = (a.ravel() for a in np.broadcast_arrays(rr, cc))
+        diag = np.arange(size)
+        keys = [t.row.astype(np.int64) * size + t.col for t in terms]
+        keys += [rr.astype(np.int64) * size + cc, diag * size + diag]
+        pattern, inverse = np.unique(np.concatenate(keys), return_inverse=True)
+        edges = np.cumsum([0] + [k.size for k in keys])
+        inv = [inverse[a:b] for a, b in zip(edges[:-1], edges[1:])]
+        nnz = pattern.size
+        data = [np.bincount(i, t.data, nnz) for i, t in zip(inv[:4], terms)]
+        rows = pattern // size
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=size))])
+        indptr = indptr.astype(np.int32)
+        indptr.flags.writeable = False  # shared by the matrices built on it
+        self._plan = dict(pattern=pattern, indices=(pattern % size).astype(np.int32),
+                          indptr=indptr, data=data, nl=inv[4], size=size)
+        return self._plan
+
+    def _on_plan(self, jac) -> bool:
+        """Whether ``jac`` is a matrix on the fixed pattern (entries can be added in place)."""
+        plan = self.__dict__.get("_plan")
+        return (plan is not None and isinstance(jac, sp.csr_matrix)
+                and jac.indptr is plan["indptr"])
+
+    def _on_pattern(self, data: np.ndarray) -> sp.csr_matrix:
+        plan = self._plan
+        return sp.csr_matrix((data, plan["indices"], plan["indptr"]),
+                             shape=(plan["size"], plan["size"]))
+
     def _linear_jacobian(self, omega: float, xi: float):
         M, C, K, Me = self._m, self._c, self._k, self._me
-        D, D2 = self._d, self._d2
         r = 2 * self.n_harmonics + 1
         if self.sparse:
-            Ms, Cs, Ks, Mes = (sp.csr_matrix(a) for a in (M, C, K, Me))
-            return (sp.kron(sp.csr_matrix(D2), Ms) * omega**2
-                    + sp.kron(sp.csr_matrix(D), Cs - xi * Mes) * omega
-                    + sp.kron(sp.identity(r), Ks)).tocoo()
+            plan = self._sparse_plan()
+            a2, a1, a1x, a0 = plan["data"]
+            return self._on_pattern(omega**2 * a2 + omega * (a1 - xi * a1x) + a0)
         h, n = self.n_harmonics, self.n_dof
         k = np.arange(1, h + 1)[:, None, None]
         dyn = K[None] - (k * omega) ** 2 * M[None]
@@ -425,6 +473,9 @@ class HarmonicBalance(Discretization):
     def _add_pattern_blocks(self, jac, blocks: np.ndarray):
         """Add nonlinear blocks ``(r, s, nnz)`` on the tangent pattern to the Jacobian."""
         n, r = self.n_dof, 2 * self.n_harmonics + 1
+        if self._on_plan(jac):
+            jac.data += np.bincount(self._plan["nl"], blocks.ravel(), jac.data.size)
+            return jac
         if sp.issparse(jac):
             rr = (np.arange(r)[:, None, None] * n + self._pr[None, None, :])
             cc = (np.arange(r)[None, :, None] * n + self._pc[None, None, :])
@@ -471,6 +522,14 @@ class HarmonicBalance(Discretization):
             if not parts:
                 return jac
             data, rows, cols = (np.concatenate(v) for v in zip(*parts))
+            if self._on_plan(jac):
+                plan = self._plan
+                # entries inside the fixed pattern are added in place
+                keys = rows.astype(np.int64) * plan["size"] + cols
+                pos = np.minimum(np.searchsorted(plan["pattern"], keys), plan["pattern"].size - 1)
+                if np.all(plan["pattern"][pos] == keys):
+                    jac.data += np.bincount(pos, data, jac.data.size)
+                    return jac
             return (jac + sp.coo_matrix((data, (rows, cols)), shape=(r * n, r * n))).tocoo()
         j4 = jac.reshape(r, n, r, n)
         for i, j, blk in blocks:
@@ -529,7 +588,13 @@ class HarmonicBalance(Discretization):
         """
         X = self.coefficients(x)
         h = self.n_harmonics
-        denom = np.linalg.norm(X[1:])
+        groups = self._linear_groups()
+        # linear DOFs (e.g. pressures in Pa) are eliminated, not counted: the estimate is
+        # that of the structure, the same as for a condensed formulation of the model
+        struct = np.arange(self.n_dof)
+        if groups:
+            struct = np.setdiff1d(struct, np.concatenate(groups))
+        denom = np.linalg.norm(X[1:, struct])
         if denom == 0.0 or not self.system.is_nonlinear:
             return 0.0
         k_max = min(max(2 * h, h + 2), self.n_time - self.nonlinearity_degree * h - 1,
@@ -549,7 +614,9 @@ class HarmonicBalance(Discretization):
                     z = z + op[0]
             rk = 2.0 * c[j]  # complex amplitude a_k - i b_k of the residual
             try:
-                if sp.issparse(z):
+                if groups:
+                    qk = -_eliminated_solve(sp.csr_matrix(z), rk, struct, groups)
+                elif sp.issparse(z):
                     qk = -spla.spsolve(sp.csc_matrix(z), rk.astype(complex))
                 else:
                     qk = -np.linalg.solve(z, rk)
@@ -559,6 +626,15 @@ class HarmonicBalance(Discretization):
                 return float("inf")
             total += float(np.vdot(qk, qk).real)
         return float(np.sqrt(total) / denom)
+
+    def _linear_groups(self) -> list[np.ndarray]:
+        """The system's linear DOF groups (empty when it has none)."""
+        groups = self.system.linear_dofs()
+        if groups is None:
+            return []
+        if isinstance(groups, np.ndarray) and groups.ndim == 1:
+            return [groups]
+        return [np.asarray(g) for g in groups]
 
     # -- reconstruction ------------------------------------------------------------------
     def time_history(self, x: np.ndarray, omega: float, n_samples: int = 256):
@@ -572,6 +648,25 @@ class HarmonicBalance(Discretization):
         return {"discretization": "HarmonicBalance", "n_harmonics": self.n_harmonics,
                 "n_time": self.n_time, "nonlinearity_degree": self.nonlinearity_degree,
                 "fft": "pyfftw" if _fft.HAS_PYFFTW else "numpy", "sparse": self.sparse}
+
+
+def _eliminated_solve(z, rk: np.ndarray, struct: np.ndarray, groups) -> np.ndarray:
+    """Structural part of :math:`z^{-1}r` for a load ``r`` on the structural DOFs only.
+
+    The linear groups are eliminated one by one (a group that does not couple to the
+    structure stays unloaded and is skipped): the Schur complement on ``struct``.
+    """
+    zr = z[struct]
+    schur = zr[:, struct].toarray().astype(complex)
+    for g in groups:
+        z_gs = z[g][:, struct].tocsc()
+        cols = np.flatnonzero(np.diff(z_gs.indptr))
+        if not cols.size:
+            continue
+        x = spla.splu(z[g][:, g].tocsc().astype(complex)).solve(
+            z_gs[:, cols].toarray().astype(complex))
+        schur[:, cols] -= zr[:, g] @ x
+    return np.linalg.solve(schur, rk[struct])
 
 
 def _real(a):

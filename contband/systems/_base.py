@@ -345,12 +345,14 @@ class System(ABC):
         """Reference DOF for amplitude and phase conditions (default: the first)."""
         return 0
 
-    def linear_dofs(self) -> np.ndarray | None:
+    def linear_dofs(self) -> np.ndarray | list[np.ndarray] | None:
         """DOFs whose equations are linear and time-invariant (e.g. fluid pressures), or None.
 
-        No nonlinear force may act on their rows or columns, and no harmonic operator
+        An index array, or a list of groups with no linear coupling between them. No
+        nonlinear force may act on their rows or columns, and no harmonic operator
         beyond the static one may couple them. The solvers then eliminate them harmonic
-        by harmonic (:class:`~contband._core.linalg.BlockSchur`), which is exact.
+        by harmonic and group by group (:class:`~contband._core.linalg.BlockSchur`),
+        which is exact.
         """
         return None
 

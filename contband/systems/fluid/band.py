@@ -119,8 +119,11 @@ def _fluid(length, width, n_elements, x_margin, y_margin, z_extent, level, gradi
     return mesh, assemble(mesh, sound_speed, faces)
 
 
-def coupling_class_basis(mesh: BoxMesh, fluid) -> sp.csr_matrix | None:
+def coupling_class_basis(mesh: BoxMesh, fluid, parity_z: float = -1.0,
+                         parity_y: float = 1.0) -> sp.csr_matrix | None:
     """Orthonormal basis of the pressure fields odd in ``z`` and even in ``y``.
+
+    (Other ``parity_z``, ``parity_y`` = +-1 give the other symmetry classes.)
 
     The band's load :math:`S` has this symmetry (opposite normals on the two faces,
     uniform deflection across the width), and :math:`H, L, D` commute with both
@@ -132,7 +135,7 @@ def coupling_class_basis(mesh: BoxMesh, fluid) -> sp.csr_matrix | None:
     n = fluid.n_fluid
     eye = sp.identity(n, format="csr")
     proj, reps = eye, np.arange(n)
-    for axis, parity in (("z", -1.0), ("y", 1.0)):
+    for axis, parity in (("z", parity_z), ("y", parity_y)):
         perm = mesh.mirror(axis)
         if perm is None:
             continue
@@ -148,6 +151,28 @@ def coupling_class_basis(mesh: BoxMesh, fluid) -> sp.csr_matrix | None:
     norms = np.sqrt(np.asarray(t.multiply(t).sum(axis=0))).ravel()
     keep = norms > 1e-12  # nodes fixed by the odd reflection carry no odd field
     return (t[:, keep] @ sp.diags(1.0 / norms[keep])).tocsr()
+
+
+@lru_cache(maxsize=8)
+def _class_coordinates(key):
+    """Symmetry-class coordinates of the pressures: ``(T, sizes)`` or None.
+
+    ``T`` is orthogonal, its columns the bases of the classes (odd, even), (odd, odd),
+    (even, even), (even, odd) in (z, y), the coupling class first; without a ``y``
+    mirror (half model) only the two z-classes. In these coordinates H, L, D are block
+    diagonal by class and only the first block is loaded by the band.
+    """
+    mesh, fl = _fluid(*key)
+    parities = ((-1.0, 1.0), (-1.0, -1.0), (1.0, 1.0), (1.0, -1.0))
+    if mesh.mirror("y") is None:
+        parities = ((-1.0, 1.0), (1.0, 1.0))
+    blocks = [coupling_class_basis(mesh, fl, pz, py) for pz, py in parities]
+    if any(b is None for b in blocks):
+        return None
+    t = sp.hstack(blocks).tocsr()
+    if t.shape[1] != fl.n_fluid:
+        return None
+    return t, tuple(b.shape[1] for b in blocks)
 
 
 @lru_cache(maxsize=8)
@@ -250,17 +275,74 @@ class BandInAir(System):
         return self._n_s + (self.n_fluid if self._form == "full" else 0)
 
     # -- linear part -----------------------------------------------------------------------
+    def _pressure_coordinates(self):
+        """``(T, sizes)``: pressures ``p = T q`` in symmetry-class coordinates ``q``.
+
+        Without a mirror symmetry ``T`` is the identity (nodal pressures, one class).
+        """
+        if "_pq" not in self.__dict__:
+            cc = _class_coordinates(self._key)
+            n = self.n_fluid
+            self._pq = cc if cc is not None else (sp.identity(n, format="csr"), (n,))
+        return self._pq
+
+    def _fluid_q(self):
+        """H, L, D and the coupling in class coordinates (``T^T H T``, ..., ``T^T S``).
+
+        Only the first class is loaded: the coupling rows of the others vanish by
+        symmetry (checked) and are set to exact zeros, so those pressures stay exactly
+        zero and their blocks are never factorized.
+        """
+        fl = self.fluid
+        t, sizes = self._pressure_coordinates()
+        tt = t.T.tocsr()
+        edges = np.cumsum((0,) + sizes)
+        mats = []
+        for a in (fl.H, fl.L, fl.D):
+            full = (tt @ a @ t).tocsr()
+            # block diagonal by symmetry; the couplings between classes are round-off
+            blocks = [full[i:j, i:j] for i, j in zip(edges[:-1], edges[1:])]
+            diag = sp.block_diag(blocks, format="csr")
+            off = full - diag
+            if off.nnz and abs(off).max() > 1e-12 * max(abs(full).max(), 1e-300):
+                raise RuntimeError("the fluid matrices are not block diagonal by class")
+            mats.append(diag)
+        h, lm, d = mats
+        s = (tt @ self._S).tocsr()
+        if len(sizes) > 1:
+            rest = abs(s[sizes[0]:]).max() if s[sizes[0]:].nnz else 0.0
+            if rest > 1e-12 * abs(s).max():
+                raise RuntimeError("the band load is not in the first symmetry class")
+            s = sp.vstack([s[:sizes[0]], sp.csr_matrix((self.n_fluid - sizes[0],
+                                                        s.shape[1]))]).tocsr()
+        for a in (h, lm, d):
+            a.eliminate_zeros()
+        return h, lm, d, s
+
     def _full_block(self, ms, cs, ks):
         """Eq. 10 blocks ``[[M, 0], [rho S, L]]``, ``[[C, 0], [0, D]]``, ``[[K, -g S^T], [0, H]]``.
 
         ``g`` is the symmetry factor (2 for a half model: the structure carries the load
-        of both halves, the fluid equation is that of the meshed half).
+        of both halves, the fluid equation is that of the meshed half). The pressures
+        are in symmetry-class coordinates (:meth:`nodal_pressure` maps them back).
         """
-        fl, S = self.fluid, self._S
-        m = sp.bmat([[sp.csr_matrix(ms), None], [self._rho * S, fl.L]], format="csr")
-        c = sp.bmat([[sp.csr_matrix(cs), None], [None, fl.D]], format="csr")
-        k = sp.bmat([[sp.csr_matrix(ks), -self._sym * S.T], [None, fl.H]], format="csr")
+        h, lm, d, S = self._fluid_q()
+        m = sp.bmat([[sp.csr_matrix(ms), None], [self._rho * S, lm]], format="csr")
+        c = sp.bmat([[sp.csr_matrix(cs), None], [None, d]], format="csr")
+        k = sp.bmat([[sp.csr_matrix(ks), -self._sym * S.T], [None, h]], format="csr")
         return m, c, k
+
+    def nodal_pressure(self, q: np.ndarray) -> np.ndarray:
+        """Nodal pressures from ``full`` DOF vectors ``q`` (last axis ``n_dof``).
+
+        The ``full`` formulation's pressure unknowns are symmetry-class coordinates
+        :math:`q_p` with :math:`p = Tq_p` (:func:`coupling_class_basis`).
+        """
+        if self._form != "full":
+            raise ValueError("nodal_pressure needs formulation='full'")
+        t, _ = self._pressure_coordinates()
+        q = np.asarray(q)
+        return np.asarray(t @ q[..., self._n_s:].T).T
 
     def _matrices(self):
         if "_mck" not in self.__dict__:
@@ -289,10 +371,12 @@ class BandInAir(System):
         return sp.block_diag([ms, sp.csr_matrix((self.n_fluid, self.n_fluid))], format="csr")
 
     def linear_dofs(self):
-        """The pressures of the ``full`` formulation (linear, per-harmonic), else None."""
+        """The pressures of the ``full`` formulation, one group per symmetry class."""
         if self._form != "full":
             return None
-        return np.arange(self._n_s, self.n_dof)
+        _, sizes = self._pressure_coordinates()
+        edges = self._n_s + np.cumsum((0,) + sizes)
+        return [np.arange(a, b) for a, b in zip(edges[:-1], edges[1:])]
 
     # -- nonlinear part (string DOFs only) ---------------------------------------------------
     @property
@@ -408,8 +492,11 @@ class BandInAir(System):
         if self._form == "full":
             if k != 0:
                 return None
-            # fix the free mean pressure of the static harmonic at node 0 (exact)
-            i = self._n_s
+            # fix the free mean pressure of the static harmonic (exact, S^T 1 = 0): at the
+            # first coordinate of the class of even fields, which the constant belongs to
+            _, sizes = self._pressure_coordinates()
+            i = self._n_s + (sizes[0] + sizes[1] if len(sizes) == 4 else
+                             sizes[0] if len(sizes) == 2 else 0)
             scale = float(abs(self.fluid.H.diagonal()).mean())
             z = sp.csr_matrix(([scale], ([i], [i])), shape=(self.n_dof, self.n_dof))
             return z, sp.csr_matrix((self.n_dof, self.n_dof))
@@ -436,7 +523,7 @@ class BandInAir(System):
             if self._form == "full":
                 ns, nf = self._n_s, self.n_fluid
                 dm = sp.bmat([[sp.csr_matrix((ns, ns)), sp.csr_matrix((ns, nf))],
-                              [self._S, sp.csr_matrix((nf, nf))]], format="csr")
+                              [self._fluid_q()[3], sp.csr_matrix((nf, nf))]], format="csr")
                 return LinearDerivative(dM=dm)
             return LinearDerivative()
         d = self.string.linear_derivative(name)
@@ -516,7 +603,8 @@ class BandInAir(System):
         fl = self.fluid
         z = (fl.H - omega**2 * fl.L + 1j * omega * fl.D).astype(complex).tocsc()
         p = spla.splu(z).solve(self._rho * omega**2 * (self._S @ phi))
-        return omega, np.concatenate([phi, p])
+        t, _ = self._pressure_coordinates()
+        return omega, np.concatenate([phi, t.T @ p])
 
     def metadata(self) -> dict[str, Any]:
         """String metadata, fluid mesh summary and the fluid settings."""
