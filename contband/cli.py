@@ -112,6 +112,12 @@ def _parser() -> argparse.ArgumentParser:
                    help="non-dimensional amplitude range (A/L for strings)")
     b.add_argument("--mode", type=int, default=1, help="linear mode number (1 = fundamental)")
     r = sub.add_parser("response", parents=[common], help="forced response vs frequency")
+    r.add_argument("--fold-in", default=None, metavar="PARAMETER",
+                   help="then continue a fold of the response in this parameter (e.g. force)")
+    r.add_argument("--fold-values", default=None, metavar="P0:P1",
+                   help="parameter range of the fold curve (with --fold-in)")
+    r.add_argument("--fold-at", default="LP1", metavar="LABEL",
+                   help="which fold to continue (default LP1)")
     r.add_argument("--frequency", default=None, metavar="F0:F1",
                    help="non-dimensional frequency range (F = omega/omega_l0 for strings, "
                         "omega for duffing)")
@@ -290,6 +296,18 @@ def _run(args) -> int:
             other = period_doubled_branch(branch, index, max_points=args.max_points)
         print(_summary(other, time.perf_counter() - t1))
         branches.append(other)
+    fold_in = getattr(args, "fold_in", None)
+    if fold_in:
+        from contband.analyses.fold import fold_continuation
+
+        if not args.fold_values:
+            raise ParameterError("--fold-in needs --fold-values P0:P1")
+        t1 = time.perf_counter()
+        curve = fold_continuation(branch, fold_in, _range(args.fold_values, "fold-values"),
+                                  at=args.fold_at, max_points=args.max_points,
+                                  progress=None if args.quiet else _progress)
+        print(_summary(curve, time.perf_counter() - t1))
+        branches.append(curve)
     if args.out:
         from contband.io.hdf5 import write
         write(args.out, branches)
@@ -299,10 +317,15 @@ def _run(args) -> int:
         matplotlib.use("Agg")
         from contband.plotting import save_plot
         x = "lam" if args.command == "sweep" else "F"
-        save_plot(branches, args.plot, x=x, y="F" if args.command == "sweep" and
-                  args.amplitude is not None else "amplitude",
-                  title=f"{args.command} {args.model}")
+        save_plot(branches[:1 + (switch is not None)], args.plot, x=x,
+                  y="F" if args.command == "sweep" and args.amplitude is not None
+                  else "amplitude", title=f"{args.command} {args.model}")
         print(f"wrote {args.plot}")
+        if fold_in:  # the fold curve: where the response jumps, in (parameter, F)
+            fold_png = str(args.plot).removesuffix(".png") + "_fold.png"
+            save_plot(branches[-1:], fold_png, x=fold_in, y="F",
+                      title=f"fold of {args.model} in {fold_in}")
+            print(f"wrote {fold_png}")
     return 0 if branch.success else 1
 
 

@@ -69,3 +69,19 @@ def test_console_script_runs_response():
                        timeout=120)
     assert r.returncode == 0, r.stderr
     assert r.stdout.count("LP") >= 2 and "F=" in r.stderr  # progress lines on stderr
+
+
+def test_cli_fold_curve_of_a_response(tmp_path, capsys):
+    """``response --fold-in force``: the fold curve is traced, passes the cusp and is saved."""
+    from contband.cli import main
+
+    out = tmp_path / "fold.h5"
+    rc = main(["response", "duffing", "--set", "c=0.1", "--set", "force=0.2", "--frequency",
+               "0.5:2", "--harmonics", "5", "--fold-in", "force", "--fold-values", "0.03:0.4",
+               "--quiet", "--out", str(out), "--plot", str(tmp_path / "r.png")])
+    text = capsys.readouterr().out
+    assert rc == 0 and "CP@" in text
+    tables = cb.load(out)
+    assert len(tables) == 2 and (tmp_path / "r_fold.png").exists()
+    curve = tables[[k for k in tables if k.startswith("fold")][0]]
+    assert curve["force"].min() < 0.06 < curve["force"].max()  # the cusp is near 0.0516

@@ -26,7 +26,8 @@ def test_fig45_smoke_decomposed_equals_full_and_truncation(tmp_path):
         _, err = run.run(0, (0.22, 0.224), modes=(10, 200), fig4=run.FIG4[:1],
                          radiations=("none",), out=tmp_path / "f.h5")
     e = err["none"]
-    assert np.max(np.abs(e["decomposed"])) <= 1e-8  # percent
+    assert len(e["amplitude"]) >= 8 and np.all(np.isfinite(e["decomposed"]))
+    assert np.max(np.abs(e["decomposed"])) <= 1e-8  # percent, at the same amplitudes
     # with the static correction the truncation error decreases with the mode count
     assert np.max(np.abs(e["modal_200_scyes"])) < np.max(np.abs(e["modal_10_scyes"]))
     assert (tmp_path / "f.h5").exists()

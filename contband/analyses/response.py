@@ -12,7 +12,7 @@ from contband._core.status import Status
 from contband.analyses._common import check_range, harmonic_control, resolve_step
 from contband.analyses.backbone import _control_settings
 from contband.analyses.problems import ForcedResponse
-from contband.analyses.tracer import trace
+from contband.analyses.tracer import peak, trace
 from contband.continuation._base import Event, parameter_bound_event
 from contband.continuation.branch import Branch
 from contband.continuation.options import NewtonOptions, StepOptions
@@ -71,6 +71,7 @@ def forced_response(
     progress=None,
     name: str = "response",
     report_at=(),
+    report_amplitude=(),
     stability: bool = False,
 ) -> Branch:
     """Trace the forced response over the angular-frequency range ``frequency``.
@@ -88,6 +89,10 @@ def forced_response(
     report_at
         Frequencies at which points are located exactly and labelled ``"UZ"`` (every
         crossing, also on overhanging parts of the curve).
+    report_amplitude
+        Amplitudes (the reported ``amplitude``, e.g. A/L) at which points are located
+        exactly and labelled ``"UA"``: every crossing, e.g. to compare models at the same
+        amplitude as in [KL09] Figs. 4-5.
 
     stability
         Compute Floquet multipliers by Hill's method at every point (``stable``,
@@ -116,6 +121,13 @@ def forced_response(
               parameter_bound_event(w0 - sign * 0.5 * abs(w1 - w0),
                                     end_status=Status.LEFT_DOMAIN)]
     events += [Event("UZ", lambda p, w=float(w): float(p.lam - w)) for w in report_at]
+    ref, a_scale = system.amplitude_dof(), system.amplitude_scale()
+
+    def amplitude(p, a):
+        # the tracer's amplitude record; u holds the coefficients (2H + 1, n_dof) at any H
+        return peak(p.u.reshape(-1, system.n_dof)[:, ref]) / a_scale - a
+
+    events += [Event("UA", lambda p, a=float(a): amplitude(p, a)) for a in report_amplitude]
     branch = trace(problem, x0, w0, control=control, continuer=continuer, step=step,
                    newton=newton, events=events, direction=sign, progress=progress, name=name,
                    stability=stability)

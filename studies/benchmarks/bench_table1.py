@@ -15,7 +15,7 @@ Usage::
 
     python studies/benchmarks/bench_table1.py --quick           # mesh level 0, smoke test
     python studies/benchmarks/bench_table1.py                   # mesh level 1 (2872 DOFs)
-    python studies/benchmarks/bench_table1.py --levels 0 1 2    # per-step cost vs DOFs
+    python studies/benchmarks/bench_table1.py --no-table --levels 0 1 2 3   # cost vs DOFs
     python studies/benchmarks/bench_table1.py --profile         # cProfile decomposed + full
 
 BLAS is pinned to one thread. Timings are medians of ``--repeats`` runs; the ``full``
@@ -36,7 +36,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 import contband
-from contband._core.linalg import Factorization
+from contband._core.linalg import Factorization, bordered
 from contband.analyses.response import linear_guess
 from contband.discretizations.harmonic_balance import HarmonicBalance
 from contband.systems.fluid import band as band_module
@@ -90,6 +90,12 @@ def frequency_range(system: BandInAir, f_range=F_RANGE) -> tuple[float, float]:
     return f_range[0] * system.omega_l0, f_range[1] * system.omega_l0
 
 
+#: Table rows: (formulation, extra parameters). ``modal-diag`` is the paper's modal row
+#: with radiation (diagonal modal damping, [KL09] Eq. 23, an approximation).
+VARIANTS = {"full": ("full", {}), "decomposed": ("decomposed", {}), "modal": ("modal", {}),
+            "modal-diag": ("modal", {"modal_damping": "diagonal"})}
+
+
 def run_curve(formulation: str, radiation: str, level: int, f_range=F_RANGE,
               report_at=(), **extra):
     """One traced curve AB. Returns (branch, modal_time, solve_time, counter)."""
@@ -109,15 +115,18 @@ def run_curve(formulation: str, radiation: str, level: int, f_range=F_RANGE,
 
 
 def table1(level: int, repeats: int, full_repeats: int, f_range=F_RANGE,
-           formulations=("full", "decomposed", "modal")) -> list[dict]:
+           formulations=("full", "decomposed", "modal", "modal-diag")) -> list[dict]:
     """Measure every (formulation, radiation) pair; returns one row per pair."""
     rows = []
     for radiation in ("none", RADIATION_ON):
         for form in formulations:
             n = full_repeats if form == "full" else repeats
             solves, modals = [], []
+            if form == "modal-diag" and radiation == "none":
+                continue  # without radiation there is no damping to approximate
             for _ in range(n):
-                br, tm, ts, cnt = run_curve(form, radiation, level, f_range)
+                base, extra = VARIANTS[form]
+                br, tm, ts, cnt = run_curve(base, radiation, level, f_range, **extra)
                 solves.append(ts)
                 modals.append(tm)
             amp = br.column("amplitude") if len(br) else np.array([np.nan])
@@ -147,9 +156,10 @@ def print_table(rows: list[dict], level: int, n_fluid: int) -> None:
         total = r["modal"] + r["solve"]
         ref = full.get(r["radiation"])
         speed = f"{ref / total:9.1f}" if ref else f"{'-':>9s}"
-        target = TARGETS[r["formulation"]]
+        base = VARIANTS[r["formulation"]][0]
+        target = TARGETS[base]
         paper = (f"{PAPER['modal_analysis']:.0f}+{PAPER['modal']:.0f}"
-                 if r["formulation"] == "modal" else f"{PAPER[r['formulation']]:.0f}")
+                 if base == "modal" else f"{PAPER[base]:.0f}")
         print(f"{r['formulation']:11s} {r['radiation']:5s} {r['points']:4d} {r['n_res']:5d} "
               f"{r['n_jac']:5d} {r['modal']:9.2f} {r['solve']:9.2f} {total:9.2f} {speed} "
               f"{r['max_amp']:8.5f} {r['F_peak']:7.4f} {target:7.0f} "
@@ -158,62 +168,96 @@ def print_table(rows: list[dict], level: int, n_fluid: int) -> None:
           "of located events). Paper: Matlab R2007b, no radiation specified.")
 
 
-def step_cost(formulation: str, level: int, radiation: str, repeats: int) -> dict:
-    """Cost of one Newton step at fixed state: evaluate (+Jacobian) and factorize.
+def step_cost(level: int, radiation: str, repeats: int) -> dict:
+    """Cost of one Newton step of the ``full`` formulation at ``level``.
 
-    The per-harmonic fluid cache is cleared before every evaluation (a new frequency
-    in the continuation). For ``modal`` the modal analysis is timed separately.
+    Evaluation with Jacobian, bordering, block-elimination factorization and one solve,
+    at a state near the start of curve AB (medians of ``repeats``).
     """
-    band_module._modes.cache_clear()
-    t0 = time.perf_counter()
-    system = make_system(formulation, radiation, level)
-    t_modal = time.perf_counter() - t0 if formulation == "modal" else 0.0
+    system = make_system("full", radiation, level)
     hb = HarmonicBalance(system, HARMONICS)
     omega = 0.26 * system.omega_l0
     x = linear_guess(hb, omega)
-    ev_t, lu_t = [], []
+    row = np.append(np.where(x != 0.0, 1.0, 0.0), 1.0)
+    times = {"evaluate": [], "factor": [], "solve": []}
     for i in range(repeats):
-        system._cache.clear()
         w = omega * (1.0 + 1e-6 * (i + 1))
         t0 = time.perf_counter()
         ev = hb.evaluate(x, w, jacobian=True)
         t1 = time.perf_counter()
-        Factorization(ev.jac_x)
+        lu = Factorization(bordered(ev.jac_x, ev.dr_domega, row), hb.factor_blocks())
         t2 = time.perf_counter()
-        ev_t.append(t1 - t0)
-        lu_t.append(t2 - t1)
-    return dict(formulation=formulation, level=level, n_fluid=system.n_fluid, size=hb.size,
-                modal=t_modal, evaluate=statistics.median(ev_t), factor=statistics.median(lu_t))
+        lu.solve(np.append(-ev.residual, 0.0))
+        t3 = time.perf_counter()
+        times["evaluate"].append(t1 - t0)
+        times["factor"].append(t2 - t1)
+        times["solve"].append(t3 - t2)
+    out = {k: statistics.median(v) for k, v in times.items()}
+    out.update(level=level, n_fluid=system.n_fluid, size=hb.size)
+    return out
 
 
-def scaling(levels, repeats: int, radiation: str, max_full_level: int,
-            max_modal_level: int) -> list[dict]:
-    """Per-step cost against the fluid DOF count; log-log exponents."""
+def scaling(levels, repeats: int, radiation: str, max_curve_level: dict) -> list[dict]:
+    """Cost against the fluid DOF count: whole curve AB where affordable, else per step.
+
+    ``max_curve_level`` gives, per formulation, the finest level whose whole curve is run:
+    ``decomposed`` (basis LUs grow with the mesh), ``modal`` (all modes: a dense
+    eigenproblem of a quarter of the fluid) and ``modal_200`` (200 modes with the static
+    correction, sparse shift-invert). ``full`` is timed per Newton step at every level and
+    as a whole curve up to its ``max_curve_level``.
+    """
     rows = []
-    for form in ("full", "decomposed", "modal"):
-        for level in levels:
-            if (form == "full" and level > max_full_level) or \
-               (form == "modal" and level > max_modal_level):
+    for level in levels:
+        for form in ("decomposed", "modal", "modal_200", "full"):
+            if level > max_curve_level.get(form, -1):
                 continue
-            rows.append(step_cost(form, level, radiation, repeats))
+            extra = {"n_modes": 200} if form == "modal_200" else {}
+            try:
+                br, tm, ts, _ = run_curve("modal" if form == "modal_200" else form, radiation,
+                                          level, **extra)
+            except MemoryError:
+                print(f"  {form} level {level}: out of memory", flush=True)
+                continue
+            system = make_system("decomposed", radiation, level)
+            lus = size = ""
+            if form == "decomposed":  # the run's basis (cached per fluid geometry)
+                basis = band_module._basis(system._key)
+                lus, size = basis.n_factorizations, basis.size
+            rows.append(dict(kind="curve", formulation=form, level=level,
+                             n_fluid=system.n_fluid, modal=tm, solve=ts, points=len(br),
+                             success=br.success, lus=lus, basis=size))
             r = rows[-1]
-            print(f"  {form:10s} level {level} n_fluid {r['n_fluid']:6d}: modal {r['modal']:.3f} s,"
-                  f" evaluate {r['evaluate']:.3f} s, factor {r['factor']:.3f} s", flush=True)
-    print(f"\nCost of one Newton step vs fluid DOFs (radiation={radiation}, H = {HARMONICS})")
-    print(f"{'formulation':11s} {'level':>5s} {'n_fluid':>7s} {'HB size':>7s} {'modal[s]':>9s} "
-          f"{'eval[s]':>9s} {'LU[s]':>9s}")
+            print(f"  curve {form:10s} level {level} ({r['n_fluid']} DOFs): modal {tm:.2f} s, "
+                  f"solve {ts:.2f} s, {len(br)} points, {br.message}", flush=True)
+        r = step_cost(level, radiation, repeats)
+        r.update(kind="step", formulation="full")
+        rows.append(r)
+        print(f"  step full level {level} ({r['n_fluid']} DOFs, {r['size']} unknowns): "
+              f"evaluate {r['evaluate']:.3f} s, factorize {r['factor']:.3f} s, "
+              f"solve {r['solve']:.3f} s", flush=True)
+    print(f"\nCost against fluid DOFs (radiation={radiation}, H = {HARMONICS})")
     for r in rows:
-        print(f"{r['formulation']:11s} {r['level']:5d} {r['n_fluid']:7d} {r['size']:7d} "
-              f"{r['modal']:9.3f} {r['evaluate']:9.4f} {r['factor']:9.4f}")
-    for form in ("full", "decomposed", "modal"):
-        sel = [r for r in rows if r["formulation"] == form]
-        if len(sel) < 2:
-            continue
+        if r["kind"] == "curve":
+            print(f"{r['formulation']:10s} curve  n_fluid {r['n_fluid']:6d}: "
+                  f"{r['modal'] + r['solve']:8.2f} s total ({r['modal']:.2f} modal), "
+                  f"{r['points']} points, basis LUs {r['lus']}, basis size {r['basis']}")
+        else:
+            print(f"full       step   n_fluid {r['n_fluid']:6d}: evaluate {r['evaluate']:.3f}"
+                  f" s, factorize {r['factor']:.3f} s, solve {r['solve']:.3f} s")
+    for form in ("decomposed", "modal", "modal_200"):
+        sel = [r for r in rows if r["kind"] == "curve" and r["formulation"] == form]
+        if len(sel) >= 2:
+            n = np.log([r["n_fluid"] for r in sel])
+            t = np.log([r["modal"] + r["solve"] for r in sel])
+            print(f"  exponent {form:10s} curve: {np.polyfit(n[-2:], t[-2:], 1)[0]:.2f} "
+                  f"(last two levels)")
+    sel = [r for r in rows if r["kind"] == "step"]
+    if len(sel) >= 2:
         n = np.log([r["n_fluid"] for r in sel])
-        for key in ("evaluate", "factor", "modal"):
-            t = np.array([r[key] for r in sel])
-            if np.all(t > 0):
-                print(f"  exponent {form:10s} {key:8s}: {np.polyfit(n, np.log(t), 1)[0]:.2f}")
+        for key in ("evaluate", "factor"):
+            t = np.log([r[key] for r in sel])
+            print(f"  exponent full step {key}: {np.polyfit(n[-2:], t[-2:], 1)[0]:.2f} "
+                  f"(last two levels)")
     return rows
 
 
@@ -241,15 +285,18 @@ def main(argv=None) -> int:
     ap.add_argument("--no-table", action="store_true", help="skip Table 1")
     ap.add_argument("--levels", type=int, nargs="*", default=None,
                     help="mesh levels of the per-step scaling study (e.g. 0 1 2)")
-    ap.add_argument("--max-full-level", type=int, default=1)
-    ap.add_argument("--max-modal-level", type=int, default=1,
-                    help="all-modes dense eigh: level 2 (20k DOFs) needs > 10 GB")
+    ap.add_argument("--max-full-level", type=int, default=1,
+                    help="finest level of a whole full curve in the scaling study")
+    ap.add_argument("--max-modal-level", type=int, default=2,
+                    help="all modes: dense eigenproblem of a quarter of the fluid")
+    ap.add_argument("--max-decomposed-level", type=int, default=3)
+    ap.add_argument("--scaling-radiation", default="none", choices=("none", RADIATION_ON))
     ap.add_argument("--profile", action="store_true")
     args = ap.parse_args(argv)
     level = 0 if args.quick else args.level
     repeats = 1 if args.quick else args.repeats
     f_range = (0.22, 0.232) if args.quick else F_RANGE
-    forms = ("decomposed", "modal") if args.no_full else ("full", "decomposed", "modal")
+    forms = ("decomposed", "modal", "modal-diag") if args.no_full else tuple(VARIANTS)
     with threadpool_limits(1):
         if not args.no_table:
             rows = table1(level, repeats, args.full_repeats, f_range, forms)
@@ -261,8 +308,9 @@ def main(argv=None) -> int:
                     print(f"  points full/decomposed/modal ({rad}): {r['full']['points']}/"
                           f"{r['decomposed']['points']}/{r['modal']['points']}")
         if args.levels:
-            scaling(args.levels, 1 if args.quick else 3, RADIATION_ON, args.max_full_level,
-                    args.max_modal_level)
+            scaling(args.levels, 1 if args.quick else 3, args.scaling_radiation,
+                    {"decomposed": args.max_decomposed_level, "full": args.max_full_level,
+                     "modal": args.max_modal_level, "modal_200": args.max_decomposed_level})
         if args.profile:
             profile(level)
     return 0

@@ -1,18 +1,18 @@
 """[KL09] Figs. 4 and 5: frequency error of the condensed/modal models vs the full model.
 
 Every model traces curve AB (V = 0.5, 8 harmonics, force 0.5 N, damping 0.5 N s/m^2, as
-``studies/benchmarks/bench_table1.py``). Comparison: on the rising part of each curve
-(start to the first fold LP, where F(A) is single-valued) F is interpolated linearly in
-ln A at common amplitudes; the error is 100 (F_model - F_full) / F_full. Interpolation
-error cancels to O(step^2) differences; with identical models (decomposed) the points are
-the same to solver precision.
+``studies/benchmarks/bench_table1.py``). Comparison at exactly the same amplitudes: each
+curve locates its crossings of ``N_LEVELS`` amplitude levels (``report_amplitude``, points
+labelled ``UA``, located to the continuation's tolerance); the k-th crossing of a level
+on one curve is compared with the k-th crossing on the full model's curve, before and
+after the folds. The error is 100 (F_model - F_full) / F_full, with no interpolation.
 
 Fig. 4: decomposed, modal (all modes, full projected damping), modal (diagonal damping,
 [KL09] Eq. 23), each with radiation none and all. Fig. 5: modal with truncated mode sets
 with and without the static correction (radiation none).
 
-Default mesh level 0 (652 fluid DOFs): level 1 costs ~1 h per curve set on our machine.
-Usage: ``python studies/formulation_errors_fig45/run.py [--level L] [--smoke]``.
+Usage: ``python studies/formulation_errors_fig45/run.py [--level L] [--smoke]`` (level 1,
+the paper's 2872 fluid DOFs, is the default; about 10 min), then ``plot.py``.
 """
 
 from __future__ import annotations
@@ -37,34 +37,46 @@ FIG4 = [("decomposed", {"formulation": "decomposed"}),
 MODES = (10, 50, 200, 600)
 
 
-def curve(level, f_range, name, **p):
+N_LEVELS = 16
+
+
+def curve(level, f_range, name, amplitudes=(), **p):
     system = BandInAir(mesh_level=level, **BASE, **p)
     w = (f_range[0] * system.omega_l0, f_range[1] * system.omega_l0)
-    return contband.forced_response(system, w, harmonics=8, name=name)
+    return contband.forced_response(system, w, harmonics=8, name=name,
+                                    report_amplitude=amplitudes)
 
 
-def rising(branch):
-    """(A, F) from the start to the first fold (or to the maximum amplitude)."""
-    amp, f = branch.column("amplitude"), branch.column("F")
-    lps = [i for i, _ in branch.special("LP")]
-    end = lps[0] if lps else int(np.argmax(amp))
-    return amp[: end + 1], f[: end + 1]
+def crossings(branch):
+    """``{(level, k): F}`` of the k-th crossing of every amplitude level, along the curve."""
+    out, seen = {}, {}
+    for _, p in branch.special("UA"):
+        a = round(float(p.data["amplitude"]), 12)
+        k = seen.get(a, 0)
+        seen[a] = k + 1
+        out[(a, k)] = float(p.data["F"])
+    return out
 
 
-def error(ref, other, amps):
-    """Percent frequency difference at common amplitudes (interpolation in ln A)."""
-    a0, f0 = rising(ref)
-    a1, f1 = rising(other)
-    fr = np.interp(np.log(amps), np.log(a0), f0)
-    fo = np.interp(np.log(amps), np.log(a1), f1)
-    return 100.0 * (fo - fr) / fr
+def error(ref, other):
+    """Percent frequency difference at the reference's crossings (NaN where missing)."""
+    r, o = crossings(ref), crossings(other)
+    return [100.0 * (o[key] - f) / f if key in o else float("nan") for key, f in r.items()]
 
 
-def run(level=0, f_range=F_RANGE, modes=MODES, fig4=FIG4, radiations=("none", "all"),
+def levels(level, f_range, rad):
+    """Amplitude levels spanning the curve (from a quick decomposed trace)."""
+    probe = curve(level, f_range, "probe", formulation="decomposed", radiation=rad)
+    amp = probe.column("amplitude")
+    return np.geomspace(1.05 * amp.min(), 0.98 * amp.max(), N_LEVELS)
+
+
+def run(level=1, f_range=F_RANGE, modes=MODES, fig4=FIG4, radiations=("none", "all"),
         out=None):
     branches, errors = [], {}
     for rad in radiations:
-        ref = curve(level, f_range, f"full_{rad}", formulation="full", radiation=rad)
+        amps = levels(level, f_range, rad)
+        ref = curve(level, f_range, f"full_{rad}", amps, formulation="full", radiation=rad)
         branches.append(ref)
         models = [(n, p) for n, p in fig4]
         if rad == "none":
@@ -72,14 +84,12 @@ def run(level=0, f_range=F_RANGE, modes=MODES, fig4=FIG4, radiations=("none", "a
                 for sc in ("yes", "no"):
                     models.append((f"modal_{m}_sc{sc}", {"formulation": "modal", "n_modes": m,
                                                          "static_correction": sc}))
-        brs = [curve(level, f_range, f"{n}_{rad}", radiation=rad, **p) for n, p in models]
+        brs = [curve(level, f_range, f"{n}_{rad}", amps, radiation=rad, **p)
+               for n, p in models]
         branches += brs
-        top = min(rising(b)[0].max() for b in [ref, *brs])
-        bottom = max(rising(b)[0].min() for b in [ref, *brs])
-        amps = np.geomspace(bottom, top, 25)
-        errors[rad] = {"amplitude": amps.tolist()}
+        errors[rad] = {"amplitude": [a for a, _ in crossings(ref)]}
         for (n, _), b in zip(models, brs):
-            errors[rad][n] = error(ref, b, amps).tolist()
+            errors[rad][n] = error(ref, b)
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
         contband.write(out, branches)
@@ -89,7 +99,7 @@ def run(level=0, f_range=F_RANGE, modes=MODES, fig4=FIG4, radiations=("none", "a
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--level", type=int, default=0)
+    ap.add_argument("--level", type=int, default=1)
     ap.add_argument("--smoke", action="store_true")
     ap.add_argument("--out", type=pathlib.Path, default=HERE / "output" / "fig45.h5")
     a = ap.parse_args(argv)
@@ -102,7 +112,8 @@ def main(argv=None) -> int:
     for rad, d in err.items():
         for k, v in d.items():
             if k != "amplitude":
-                print(f"{rad:5s} {k:18s} max |dF/F| = {np.max(np.abs(v)):.3e} %")
+                print(f"{rad:5s} {k:18s} max |dF/F| = {np.nanmax(np.abs(v)):.3e} % "
+                      f"({np.count_nonzero(np.isfinite(v))}/{len(v)} crossings)")
     return 0
 
 
