@@ -105,7 +105,11 @@ class HarmonicControl:
 
 def make_continuer(continuer, step: StepOptions | None, newton: NewtonOptions | None,
                    events: list[Event]) -> Continuer:
-    """Build a continuer from a registered name or pass an instance through."""
+    """Build a continuer from a registered name or pass an instance through.
+
+    An instance keeps its own ``step`` and ``newton`` options (those of the analysis
+    apply to a continuer built from a name).
+    """
     if isinstance(continuer, Continuer):
         # a copy: the caller's instance keeps its own events for the next analysis
         cont = copy.copy(continuer)

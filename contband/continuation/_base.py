@@ -262,7 +262,7 @@ class Continuer(ABC):
                 else:
                     changed = v0 != 0 and np.sign(v) != np.sign(v0)
                 if changed:
-                    hit = self._locate(problem, point, ds, e, v0, w)
+                    hit = self._locate(problem, point, ds, e, v0, w, v)
                     if hit is not None and e.classify is not None:
                         hit.label = e.classify(hit) or ""
                     if hit is not None and hit.label:
@@ -296,10 +296,15 @@ class Continuer(ABC):
             ds *= opts.shrink
         return min(max(ds, opts.ds_min), opts.ds_max)
 
-    def _locate(self, problem, point: Point, ds: float, event: Event, v0: float, w):
-        """Locate the zero of ``event`` within the step ``ds`` (Illinois, or bisection)."""
+    def _locate(self, problem, point: Point, ds: float, event: Event, v0: float, w,
+                v1: float | None = None):
+        """Locate the zero of ``event`` within the step ``ds`` (Illinois, or bisection).
+
+        ``v0`` and ``v1`` are the event's values at the step's two ends; the first trial
+        is then already a secant step.
+        """
         lo, hi = 0.0, ds
-        f_lo, f_hi = v0, None
+        f_lo, f_hi = v0, (None if v1 is None or event.discrete else v1)
         best = None
         side = 0
         for _ in range(60):
