@@ -206,9 +206,20 @@ def _modes(key, n_modes: int):
 
 @lru_cache(maxsize=8)
 def _basis(key) -> CondensationBasis:
-    """The reduced basis of one fluid geometry, shared by all systems on it (it only grows)."""
+    r"""The reduced basis of one fluid geometry, shared by all systems on it (it only grows).
+
+    It works on the loaded symmetry class (:func:`coupling_class_basis`, a quarter of the
+    fluid), which is exact: :math:`S^T\hat Z^{-1}S = S_c^T\hat Z_c^{-1}S_c` with
+    :math:`S_c = T^TS`, :math:`\hat Z_c = T^T\hat ZT`, since :math:`S` lies in that class and
+    :math:`\hat Z` keeps it.
+    """
     mesh, fl = _fluid(*key)
-    return CondensationBasis(fl.H, fl.L, fl.D, fl.S.toarray())
+    t = coupling_class_basis(mesh, fl)
+    if t is None:
+        return CondensationBasis(fl.H, fl.L, fl.D, fl.S.toarray())
+    tt = t.T.tocsr()
+    return CondensationBasis(tt @ fl.H @ t, tt @ fl.L @ t, tt @ fl.D @ t,
+                             np.asarray(tt @ fl.S.toarray()))
 
 
 @lru_cache(maxsize=8)
