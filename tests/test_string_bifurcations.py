@@ -1,23 +1,159 @@
-"""Smoke run of the string branch-point study (issue 4, item 5)."""
+"""Branch points of the vacuum-string backbone at V = 0.5 (issue 4, item 5).
 
+Reference values: studies/backbone_string_bifurcations (24 elements, H = 8; docs/stability.md,
+"Branch points of the vacuum-string backbones"). The modal labels (``k2w2`` = harmonic 2 in
+transverse mode 2 of the moving string) come from the energy decomposition of the study's
+``ModalBasis``.
+"""
+
+import csv
 import importlib.util
+import math
 import pathlib
 
+import numpy as np
+import pytest
+from threadpoolctl import threadpool_limits
+
+import contband as cb
+from contband.analyses.switching import switch_branch
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+STUDY = ROOT / "studies/backbone_string_bifurcations"
 
 
-def test_string_backbone_branch_points_are_found_and_passed(tmp_path):
-    spec = importlib.util.spec_from_file_location(
-        "bif_run", ROOT / "studies/backbone_string_bifurcations/run.py")
+def _load(name):
+    spec = importlib.util.spec_from_file_location(f"bif_{name}", STUDY / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    branches, rows = mod.main(**{**mod.SMOKE, "max_points": 80}, out=tmp_path)
-    backbone = branches[0]
-    bps = backbone.special("BP")
-    assert bps, "no branch point on the V = 0.5 backbone with H = 8"
-    # the continuation passes the branch points instead of stalling
-    assert len(backbone) > bps[0][0] + 5
-    # the crossing branch involves a higher mode at a higher harmonic (internal resonance)
-    v, i, a, f, k, n, share = rows[0]
-    assert k >= 2 and n >= 2 and 0 < a < 0.02
-    assert (tmp_path / "bifurcations.h5").exists()
+    return mod
+
+
+RUN = _load("run")
+
+
+@pytest.fixture(scope="module")
+def backbone24():
+    """24 elements, H = 8, V = 0.5, up to A/L = 0.02: the first BPs and the fold."""
+    with threadpool_limits(limits=1):
+        return RUN.run_backbone(0.5, 24, 8, 0.02, 60)
+
+
+def _distance(q, polyline):
+    a, b = polyline[:-1], polyline[1:]
+    t = np.clip(np.einsum("ij,ij->i", q - a, b - a) / np.einsum("ij,ij->i", b - a, b - a), 0, 1)
+    return np.min(np.linalg.norm(q - (a + t[:, None] * (b - a)), axis=1))
+
+
+def _top2(content):
+    return {tuple(c[:2]) for c in content[:2]}
+
+
+def test_fe_detuning_is_exact_at_rest_and_second_order_when_moving():
+    # V = 0: discrete sines are exact eigenvectors of the P1 consistent-mass string,
+    # omega_n h / c = sqrt(6 (1 - cos t) / (2 + cos t)), t = n pi h / L
+    ne = 24
+    t = np.arange(1, 5) * math.pi / ne
+    exact = np.sqrt((1 - np.cos(t)) / (2 + np.cos(t)))
+    det0 = RUN.fe_detuning(cb.VacuumString(velocity=0.0, n_elements=ne))
+    for n in (2, 3, 4):
+        assert det0[n] == pytest.approx(exact[n - 1] / (n * exact[0]) - 1, rel=1e-8)
+        # leading term (n^2 - 1) (pi h / L)^2 / 24
+        assert det0[n] == pytest.approx((n * n - 1) * (math.pi / ne) ** 2 / 24, rel=0.02)
+    # moving string: the FE detuning is positive and O(h^2), with a larger constant
+    for v in (0.5, 0.8):
+        d24, d48 = (RUN.fe_detuning(cb.VacuumString(velocity=v, n_elements=m)) for m in (24, 48))
+        for n in (2, 3):
+            assert d24[n] > det0[n] > 0
+            assert math.log2(d24[n] / d48[n]) == pytest.approx(2.0, abs=0.05)
+
+
+def test_branch_points_found_described_and_passed(backbone24):
+    branch, rec = backbone24
+    sp = rec["special"]
+    labels = [s["label"] for s in sp]
+    assert labels[:3] == ["BP", "LP", "BP"]
+    bp1, lp, bp2 = sp[:3]
+    # the pair of symmetry-breaking BPs straddles the fold (1:3 resonance with mode 3)
+    assert lp["A"] == pytest.approx(0.013614, rel=2e-3)
+    assert lp["F"] == pytest.approx(0.97945, rel=2e-3)
+    assert bp1["A"] == pytest.approx(0.013609, rel=2e-3)
+    assert bp2["A"] == pytest.approx(0.013263, rel=2e-3)
+    assert _top2(lp["state"]) == {(1, "w1"), (3, "w3")}
+    assert _top2(bp1["crossing"]) == {(4, "w4"), (2, "w2")}
+    # on the part of the branch that has turned into mode 3 (harmonic 3): a BP whose
+    # crossing branch is mostly harmonic 2 of mode 2
+    kp = RUN.key_points(rec)
+    bp3 = kp["BP3"]
+    assert bp3["A"] == pytest.approx(0.004654, rel=5e-3)
+    assert bp3["F"] == pytest.approx(0.92088, rel=2e-3)
+    assert tuple(bp3["state"][0][:2]) == (3, "w3") and bp3["state"][0][2] > 0.8
+    assert tuple(bp3["crossing"][0][:2]) == (2, "w2") and bp3["crossing"][0][2] > 0.4
+    # the continuation passes every BP: points follow, beyond the BP amplitude
+    i3 = bp3["index"]
+    after = branch.column("amplitude")[i3 + 1:]
+    assert after.size >= 5 and after.max() > bp3["A"]
+    assert np.all(np.diff(branch.column("s")[1:]) > 0)  # [0] is the exact linear limit
+    # the mode-1 backbone keeps the symmetry w(tau + pi) = -w(tau) throughout
+    assert np.nanmax(branch.column("asymmetry")) < 1e-8
+
+
+def test_switching_gives_the_second_harmonic_of_mode_two(backbone24):
+    branch, rec = backbone24
+    basis, system = branch.context["basis"], branch.context["system"]
+    index = RUN.key_points(rec)["BP3"]["index"]
+    with threadpool_limits(limits=1):
+        plus = switch_branch(branch, index, direction=1.0, max_points=25)
+        minus = switch_branch(branch, index, direction=-1.0, max_points=25)
+    assert len(plus) >= 20
+    # symmetry-breaking pitchfork: the two directions are mirror images (w -> -w), the
+    # same curve in (A/L, F); the step sequences differ, so compare each point of one with
+    # the polyline of the other (normalised by the BP; chord error ~ 6e-5)
+    bp = RUN.key_points(rec)["BP3"]
+    other = np.c_[plus.column("amplitude") / bp["A"], plus.column("F") / bp["F"]]
+    travelled = np.ptp(other, axis=0).max()
+    mirror = np.c_[minus.column("amplitude") / bp["A"], minus.column("F") / bp["F"]]
+    mirror = mirror[mirror[:, 1] <= other[:, 1].max()]
+    assert len(mirror) >= 10
+    for q in mirror:
+        assert _distance(q, other) < 2e-3 * travelled
+    p = plus.points[-1]
+    problem = plus.context["holder"]["by_size"][p.u.size]
+    x, omega, _ = problem.state(p.u, p.lam)
+    coeffs = np.asarray(x).reshape(-1, system.n_dof)
+    # the new branch carries even harmonics, mostly harmonic 2 of mode 2
+    assert basis.asymmetry(coeffs, omega) > 0.1
+    e = basis.energy(coeffs, omega)
+    e[1::2] = 0.0  # keep the even (symmetry-breaking) harmonics only
+    k, j = np.unravel_index(np.argmax(e), e.shape)
+    assert (k, basis.names[j]) == (2, "w2")
+
+
+def test_fold_moves_towards_the_origin_under_refinement(backbone24):
+    """The FE detuning delta3 = O(h^2) sets where the 1:3 resonance is met: not converged."""
+    _, rec24 = backbone24
+    with threadpool_limits(limits=1):
+        _, rec48 = RUN.run_backbone(0.5, 48, 8, 0.02, 30)
+    lp24, lp48 = RUN.key_points(rec24)["LP"], RUN.key_points(rec48)["LP"]
+    assert lp48["A"] == pytest.approx(0.00778, rel=5e-3)
+    assert lp24["A"] / lp48["A"] > 1.5
+    assert (lp24["F"] - rec24["F0"]) / (lp48["F"] - rec48["F0"]) > 2.5
+    assert rec24["detuning"][3] / rec48["detuning"][3] == pytest.approx(4.0, rel=0.02)
+
+
+def test_quick_study_writes_archive_table_and_plots(tmp_path):
+    branches, records = RUN.main(**RUN.QUICK, out=tmp_path)
+    for name in ("bifurcations.h5", "convergence.csv", "convergence.txt", "backbones.png",
+                 "convergence.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    tables = cb.load(tmp_path / "bifurcations.h5")
+    main = [t for t in tables.values() if t.settings.get("study_role") == "main"]
+    assert len(main) == 1 and main[0].special("BP")
+    secondary = [t for t in tables.values() if t.settings.get("study_role") == "secondary"]
+    assert secondary and all(t.settings["study_parent"] == main[0].name for t in secondary)
+    assert max(np.nanmax(t["asymmetry"]) for t in secondary) > 0.1
+    with open(tmp_path / "convergence.csv") as f:
+        rows = list(csv.DictReader(f))
+    # 12 elements: no special point up to A/L = 0.02; 24 elements, H = 8: BPs and the fold
+    assert {r["label"] for r in rows if r["n_elements"] == "12"} == {"none"}
+    assert {"BP", "LP"} <= {r["label"] for r in rows if (r["n_elements"], r["H"]) == ("24", "8")}
