@@ -120,10 +120,69 @@ class CondensationBasis:
         r = self._omega_s - (sk["H"] @ y - (s * s) * (sk["L"] @ y) + (1j * s) * (sk["D"] @ y))
         return y, float(np.linalg.norm(r)) / self._norm_s
 
+    def _poles(self):
+        """Pole-residue form of the reduced model, rebuilt when the basis grows (or None).
+
+        Without radiation, :math:`V^THV x = \\theta V^TLV x` (``eigh``); with it, the
+        quadratic pencil :math:`\\hat Z_r(\\mu) = H_r + \\mu D_r + \\mu^2 L_r`,
+        :math:`\\mu = is`, linearised to a companion matrix of size :math:`2m`. Then every
+        ``s`` costs only divisions and products with ``n_c`` columns; the sketched residual
+        still certifies the result (an ill-conditioned eigenbasis is not used).
+        """
+        if self.__dict__.get("_poles_size") == self.size:
+            return self._pole_data
+        self._poles_size, self._pole_data = self.size, None
+        p, sk = self._proj, self._sketch
+        m = self.size
+        try:
+            if not self.radiating:
+                theta, x = sla.eigh(p["H"], p["L"])
+                xs = x.T @ self._vs
+                self._pole_data = ("real", theta, xs, sk["H"] @ x, sk["L"] @ x)
+                return self._pole_data
+            lr_inv_h = np.linalg.solve(p["L"], p["H"])
+            lr_inv_d = np.linalg.solve(p["L"], p["D"])
+            comp = np.block([[np.zeros((m, m)), np.eye(m)], [-lr_inv_h, -lr_inv_d]])
+            lam, w = np.linalg.eig(comp)
+            if np.linalg.cond(w) > 1e8:
+                return None
+            rhs = np.vstack([np.zeros_like(self._vs), np.linalg.solve(p["L"], self._vs)])
+            qb = np.linalg.solve(w, rhs.astype(complex))
+            top = w[:m]
+            self._pole_data = ("complex", lam, qb, self._vs.T @ top,
+                               sk["H"] @ top, sk["L"] @ top, sk["D"] @ top)
+        except (np.linalg.LinAlgError, ValueError):
+            self._pole_data = None
+        return self._pole_data
+
+    def _fast(self, s: float):
+        """``(G, dG/ds, estimated relative residual)`` from the pole-residue form."""
+        data = self._poles()
+        if data is None:
+            return None
+        if data[0] == "real":
+            _, theta, xs, sh, sl = data
+            d = 1.0 / (theta - s * s)
+            z = xs * d[:, None]
+            g = xs.T @ z
+            dg = xs.T @ (xs * (2.0 * s * d * d)[:, None])
+            r = self._omega_s - (sh @ z - (s * s) * (sl @ z))
+        else:
+            _, lam, qb, rv, sh, sl, sd = data
+            d = 1.0 / (1j * s - lam)
+            z = qb * d[:, None]
+            g = rv @ z
+            dg = -1j * (rv @ (qb * (d * d)[:, None]))
+            r = self._omega_s - (sh @ z - (s * s) * (sl @ z) + (1j * s) * (sd @ z))
+        return g, dg, float(np.linalg.norm(r)) / self._norm_s
+
     def condensed(self, s: float) -> tuple[np.ndarray, np.ndarray]:
         """:math:`G(s) = S^T\\hat Z(s)^{-1}S` and :math:`dG/ds`, residual below ``tol``."""
         self.n_solves += 1
         if self.size:
+            fast = self._fast(s)
+            if fast is not None and fast[2] <= self.tol:
+                return fast[0], fast[1]
             y, res = self._reduced(s)
             if res <= self.tol:
                 p = self._proj
