@@ -206,3 +206,24 @@ def test_full_epsilon2_equals_decomposed():
     assert len(eps["full"]) == 1 and eps["full"][0] > 0.0
     # the two states agree to the solver tolerance, not to rounding
     assert abs(eps["full"][0] - eps["decomposed"][0]) <= 1e-6 * eps["decomposed"][0]
+
+
+def test_block_schur_refuses_coupled_blocks_and_survives_a_singular_block():
+    rng = np.random.default_rng(7)
+    a, blocks = _block_matrix(rng)
+    bad = a.tolil()
+    bad[0, 10] = 1.0  # couples the real block to the first pair
+    with pytest.raises(ValueError, match="coupled"):
+        BlockSchur(bad.tocsr(), blocks)
+    # a singular block inside a regular matrix (an acoustic resonance of a closed box):
+    # the elimination is flagged unreliable and Factorization factorizes the whole matrix
+    n_b = blocks[0].size
+    a = a.tolil()
+    a[:n_b, :n_b] = np.diag(np.r_[0.0, np.ones(n_b - 1)])
+    a[0, -1] = a[-1, 0] = 1.0  # the border keeps the whole matrix regular
+    a = a.tocsr()
+    assert not BlockSchur(a, blocks).reliable
+    f = Factorization(a, blocks)
+    b = rng.standard_normal(a.shape[0])
+    assert np.abs(a @ f.solve(b) - b).max() <= 1e-10 * np.abs(b).max()
+    assert f.det_sign == int(np.sign(np.linalg.det(a.toarray())))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import warnings
 
 import numpy as np
@@ -10,6 +11,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from contband._core.errors import SingularJacobianError
+
+log = logging.getLogger("contband")
 
 
 def _permutation_parity(perm: np.ndarray) -> int:
@@ -49,8 +52,14 @@ class Factorization:
         self.sparse = sp.issparse(a)
         self._schur = None
         if self.sparse and blocks:
-            self._schur = BlockSchur(a, blocks)
-            return
+            schur = BlockSchur(a, blocks)
+            if schur.reliable:
+                self._schur = schur
+                return
+            # a (nearly) singular block, e.g. at an acoustic resonance of the closed box:
+            # the coupled matrix is fine, so factorize it as a whole
+            log.debug("block elimination inaccurate (residual %.1e); plain sparse LU",
+                      schur.block_residual)
         if self.sparse:
             a = sp.csc_matrix(a)
             if not np.all(np.isfinite(a.data)):
@@ -147,11 +156,13 @@ class BlockSchur:
             a = a.copy()
             a.eliminate_zeros()
         self._a = a
+        self._amax = float(np.abs(a.data).max(initial=0.0))
         n = a.shape[0]
         in_p = np.zeros(n, dtype=bool)
         for blk in blocks:
             in_p[np.concatenate(blk) if isinstance(blk, tuple) else np.asarray(blk)] = True
         self._r = r = np.flatnonzero(~in_p)
+        self._check_block_diagonal(a, blocks, n)
         a_rp = a[r]
         schur = a_rp[:, r].toarray()
         # which rows of P reach R, which columns of P are reached from R: a block that does
@@ -159,6 +170,7 @@ class BlockSchur:
         row_hits = np.diff(a[:, r].indptr) > 0
         col_hits = np.bincount(a_rp.indices, minlength=n) > 0
         self._blocks = []
+        worst = 0.0
         for blk in blocks:
             idx = np.concatenate(blk) if isinstance(blk, tuple) else np.asarray(blk)
             if not (row_hits[idx].any() or col_hits[idx].any()):
@@ -168,12 +180,60 @@ class BlockSchur:
             a_pr = a[b["idx"]][:, r].tocsc()
             b["nz"] = np.flatnonzero(np.diff(a_pr.indptr))  # R columns reaching the block
             b["a_rb"] = a_rp[:, b["idx"]]
-            b["x"] = self._block_solve(b, a_pr[:, b["nz"]].toarray())
+            rhs = a_pr[:, b["nz"]].toarray()
+            try:
+                b["x"] = self._block_solve(b, rhs)
+            except SingularJacobianError:  # the block alone is singular: whole-matrix LU
+                worst = np.inf
+                break
+            worst = max(worst, self._residual(b, rhs, b["x"]))
             schur[:, b["nz"]] -= b["a_rb"] @ b["x"]
             self._blocks.append(b)
+        #: relative residual of the block solves; above 1e-8 the elimination is unreliable
+        self.block_residual = worst
+        self.reliable = bool(np.isfinite(worst) and worst <= 1e-8)
+        if not self.reliable:
+            return
         if not np.all(np.isfinite(schur)):
             raise SingularJacobianError("the Schur complement is not finite")
         self._schur = Factorization(schur)
+        self._plain = None
+
+    _checked: set = set()  # (id(blocks), shape, nnz) already verified: same structure
+
+    @classmethod
+    def _check_block_diagonal(cls, a, blocks, n: int) -> None:
+        """Raise if ``a`` couples two different blocks (the elimination would be wrong).
+
+        Checked once per block list and matrix structure (the HB Jacobian's is fixed).
+        """
+        key = (id(blocks), a.shape, a.nnz)
+        if key in cls._checked:
+            return
+        bid = np.full(n, -1, dtype=np.int64)
+        for i, blk in enumerate(blocks):
+            bid[np.concatenate(blk) if isinstance(blk, tuple) else np.asarray(blk)] = i
+        rows = np.repeat(bid, np.diff(a.indptr))
+        cols = bid[a.indices]
+        if np.any((rows >= 0) & (cols >= 0) & (rows != cols)):
+            raise ValueError("factor blocks are coupled to each other: the matrix is not "
+                             "block diagonal on them (check System.linear_dofs)")
+        if len(cls._checked) > 64:
+            cls._checked.clear()
+        cls._checked.add(key)
+
+    def _residual(self, b: dict, rhs: np.ndarray, x: np.ndarray) -> float:
+        """Relative residual of a block solve."""
+        nc = b.get("nc")
+        if b["kind"] == "pair":
+            z = x[:nc] - 1j * x[nc:]
+            r = b["mat"] @ z - (rhs[:nc] - 1j * rhs[nc:])
+        elif b["kind"] == "pair-real":
+            r = np.concatenate([b["mat"] @ x[:nc] - rhs[:nc], b["mat"] @ x[nc:] - rhs[nc:]])
+        else:
+            r = b["mat"] @ x - rhs
+        scale = np.abs(rhs).max(initial=0.0)
+        return float(np.abs(r).max(initial=0.0) / scale) if scale else 0.0
 
     @staticmethod
     def _block(a, blk) -> dict:
@@ -217,6 +277,12 @@ class BlockSchur:
     @property
     def det_sign(self) -> int:
         """Sign of :math:`\\det A`: the real blocks' and the Schur complement's."""
+        try:
+            return self._det_sign()
+        except SingularJacobianError:
+            return self._whole().det_sign
+
+    def _det_sign(self) -> int:
         sign = self._schur.det_sign
         for b in self._blocks:
             # pairs have det = |det(A + iB)|^2 or det(A)^2 > 0 (an uncoupled pair is taken
@@ -235,11 +301,26 @@ class BlockSchur:
         a relative residual of 1e-10 on indefinite blocks.
         """
         b = np.asarray(b, dtype=float)
-        x = self._solve(b)
+        try:
+            x = self._solve(b)
+        except SingularJacobianError:  # an uncoupled block, factorized now, is singular
+            return self._whole().solve(b)
+        bmax = np.abs(b).max(initial=0.0)
         r = b - self._a @ x
-        if np.abs(r).max(initial=0.0) <= 1e-14 * np.abs(b).max(initial=0.0):
+        if np.abs(r).max(initial=0.0) <= 1e-14 * bmax:
             return x
-        return x + self._solve(r)
+        x = x + self._solve(r)
+        scale = bmax + self._amax * np.abs(x).max(initial=0.0)
+        if np.abs(b - self._a @ x).max(initial=0.0) <= 1e-12 * scale:
+            return x
+        # still inaccurate (a lazily factorized block near singular): plain LU
+        return self._whole().solve(b)
+
+    def _whole(self) -> Factorization:
+        """Plain LU of the whole matrix, the fallback (built once)."""
+        if self._plain is None:
+            self._plain = Factorization(self._a)
+        return self._plain
 
     def _solve(self, b: np.ndarray) -> np.ndarray:
         vec = b.ndim == 1

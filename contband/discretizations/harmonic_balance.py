@@ -383,7 +383,8 @@ class HarmonicBalance(Discretization):
             jac = self._add_ops_jacobian(jac, [None if o is None else o[0] for o in ops])
         out["dr_domega"] = drdw.ravel()
         if self._on_plan(jac):  # hand out a matrix that shares nothing with the plan
-            jac = sp.csr_matrix((jac.data, jac.indices, jac.indptr.copy()), shape=jac.shape)
+            jac = sp.csr_matrix((jac.data, jac.indices.copy(), jac.indptr.copy()),
+                                shape=jac.shape)
         out["jac_x"] = jac.tocsr() if sp.issparse(jac) else jac
         return Evaluation(**out)
 
@@ -437,10 +438,11 @@ class HarmonicBalance(Discretization):
         data = [np.bincount(i, t.data, nnz) for i, t in zip(inv[:4], terms)]
         rows = pattern // size
         indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=size))])
-        indptr = indptr.astype(np.int32)
-        indptr.flags.writeable = False  # shared by the matrices built on it
-        self._plan = dict(pattern=pattern, indices=(pattern % size).astype(np.int32),
-                          indptr=indptr, data=data, nl=inv[4], size=size)
+        indptr, indices = indptr.astype(np.int32), (pattern % size).astype(np.int32)
+        for a in (indptr, indices):
+            a.flags.writeable = False  # shared by the matrices built on it
+        self._plan = dict(pattern=pattern, indices=indices, indptr=indptr, data=data,
+                          nl=inv[4], size=size)
         return self._plan
 
     def _on_plan(self, jac) -> bool:

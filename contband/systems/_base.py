@@ -352,7 +352,9 @@ class System(ABC):
         nonlinear force may act on their rows or columns, and no harmonic operator
         beyond the static one may couple them. The solvers then eliminate them harmonic
         by harmonic and group by group (:class:`~contband._core.linalg.BlockSchur`),
-        which is exact.
+        which is exact. :meth:`~contband.discretizations.harmonic_balance.HarmonicBalance.epsilon2`
+        then measures the other DOFs only (the linear ones are eliminated), as a condensed
+        model of the same system would.
         """
         return None
 

@@ -115,6 +115,10 @@ class Subharmonic(System):
         """As the wrapped system."""
         return self.inner.harmonic_operator_derivative(name, k, omega)
 
+    def linear_dofs(self):
+        """As the wrapped system."""
+        return self.inner.linear_dofs()
+
     def amplitude_dof(self) -> int:
         """As the wrapped system."""
         return self.inner.amplitude_dof()

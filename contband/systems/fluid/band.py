@@ -150,7 +150,13 @@ def coupling_class_basis(mesh: BoxMesh, fluid, parity_z: float = -1.0,
     t = proj[:, np.unique(reps)].tocsc()
     norms = np.sqrt(np.asarray(t.multiply(t).sum(axis=0))).ravel()
     keep = norms > 1e-12  # nodes fixed by the odd reflection carry no odd field
-    return (t[:, keep] @ sp.diags(1.0 / norms[keep])).tocsr()
+    t = (t[:, keep] @ sp.diags(1.0 / norms[keep])).tocsr()
+    if parity_z == -1.0 and parity_y == 1.0:
+        # the reductions rely on the load lying in this class: check it
+        s = fluid.S.toarray()
+        if np.linalg.norm(s - t @ (t.T @ s)) > 1e-12 * np.linalg.norm(s):
+            return None
+    return t
 
 
 @lru_cache(maxsize=8)
@@ -304,6 +310,8 @@ class BandInAir(System):
         symmetry (checked) and are set to exact zeros, so those pressures stay exactly
         zero and their blocks are never factorized.
         """
+        if "_fq" in self.__dict__:
+            return self._fq
         fl = self.fluid
         t, sizes = self._pressure_coordinates()
         tt = t.T.tocsr()
@@ -328,7 +336,8 @@ class BandInAir(System):
                                                         s.shape[1]))]).tocsr()
         for a in (h, lm, d):
             a.eliminate_zeros()
-        return h, lm, d, s
+        self._fq = (h, lm, d, s)
+        return self._fq
 
     def _full_block(self, ms, cs, ks):
         """Eq. 10 blocks ``[[M, 0], [rho S, L]]``, ``[[C, 0], [0, D]]``, ``[[K, -g S^T], [0, H]]``.
