@@ -156,6 +156,7 @@ class BlockSchur:
             a = a.copy()
             a.eliminate_zeros()
         self._a = a
+        self._plain = None  # whole-matrix LU, the fallback (built on demand)
         self._amax = float(np.abs(a.data).max(initial=0.0))
         n = a.shape[0]
         in_p = np.zeros(n, dtype=bool)
@@ -197,7 +198,6 @@ class BlockSchur:
         if not np.all(np.isfinite(schur)):
             raise SingularJacobianError("the Schur complement is not finite")
         self._schur = Factorization(schur)
-        self._plain = None
 
     _checked: set = set()  # (id(blocks), shape, nnz) already verified: same structure
 
