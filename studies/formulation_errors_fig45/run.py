@@ -47,21 +47,26 @@ def curve(level, f_range, name, amplitudes=(), **p):
                                     report_amplitude=amplitudes)
 
 
-def crossings(branch):
-    """``{(level, k): F}`` of the k-th crossing of every amplitude level, along the curve."""
+def crossings(branch, amps):
+    """``{(level, k): (A, F)}`` of the k-th crossing of every amplitude level ``amps[level]``.
+
+    The level is the nearest of ``amps`` (the located amplitudes equal it to rounding).
+    """
     out, seen = {}, {}
     for _, p in branch.special("UA"):
-        a = round(float(p.data["amplitude"]), 12)
-        k = seen.get(a, 0)
-        seen[a] = k + 1
-        out[(a, k)] = float(p.data["F"])
+        a = float(p.data["amplitude"])
+        level = int(np.argmin(np.abs(np.asarray(amps) - a)))
+        k = seen.get(level, 0)
+        seen[level] = k + 1
+        out[(level, k)] = (a, float(p.data["F"]))
     return out
 
 
-def error(ref, other):
+def error(ref, other, amps):
     """Percent frequency difference at the reference's crossings (NaN where missing)."""
-    r, o = crossings(ref), crossings(other)
-    return [100.0 * (o[key] - f) / f if key in o else float("nan") for key, f in r.items()]
+    r, o = crossings(ref, amps), crossings(other, amps)
+    return [100.0 * (o[key][1] - f) / f if key in o else float("nan")
+            for key, (_, f) in r.items()]
 
 
 def levels(level, f_range, rad):
@@ -87,9 +92,9 @@ def run(level=1, f_range=F_RANGE, modes=MODES, fig4=FIG4, radiations=("none", "a
         brs = [curve(level, f_range, f"{n}_{rad}", amps, radiation=rad, **p)
                for n, p in models]
         branches += brs
-        errors[rad] = {"amplitude": [a for a, _ in crossings(ref)]}
+        errors[rad] = {"amplitude": [a for a, _ in crossings(ref, amps).values()]}
         for (n, _), b in zip(models, brs):
-            errors[rad][n] = error(ref, b)
+            errors[rad][n] = error(ref, b, amps)
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
         contband.write(out, branches)
