@@ -64,10 +64,7 @@ class Factorization:
             a = sp.csc_matrix(a)
             if not np.all(np.isfinite(a.data)):
                 raise SingularJacobianError("the Jacobian contains NaN or inf")
-            try:
-                self._lu = spla.splu(a)
-            except RuntimeError as exc:  # "Factor is exactly singular"
-                raise SingularJacobianError(str(exc)) from None
+            self._lu = _sparse_lu(a, symmetric=False)
             diag = self._lu.U.diagonal()
         else:
             a = np.asarray(a, dtype=float)
@@ -159,11 +156,12 @@ class BlockSchur:
         self._plain = None  # whole-matrix LU, the fallback (built on demand)
         self._amax = float(np.abs(a.data).max(initial=0.0))
         n = a.shape[0]
+        indices = [np.concatenate(b) if isinstance(b, tuple) else np.asarray(b) for b in blocks]
         in_p = np.zeros(n, dtype=bool)
-        for blk in blocks:
-            in_p[np.concatenate(blk) if isinstance(blk, tuple) else np.asarray(blk)] = True
+        for idx in indices:
+            in_p[idx] = True
         self._r = r = np.flatnonzero(~in_p)
-        self._check_block_diagonal(a, blocks, n)
+        self._check_block_diagonal(a, blocks, indices, n)
         a_rp = a[r]
         schur = a_rp[:, r].toarray()
         # which rows of P reach R, which columns of P are reached from R: a block that does
@@ -172,8 +170,7 @@ class BlockSchur:
         col_hits = np.bincount(a_rp.indices, minlength=n) > 0
         self._blocks = []
         worst = 0.0
-        for blk in blocks:
-            idx = np.concatenate(blk) if isinstance(blk, tuple) else np.asarray(blk)
+        for blk, idx in zip(blocks, indices):
             if not (row_hits[idx].any() or col_hits[idx].any()):
                 self._blocks.append(dict(kind=None, spec=blk, idx=idx, x=None, lu=None))
                 continue
@@ -202,7 +199,7 @@ class BlockSchur:
     _checked: set = set()  # (id(blocks), shape, nnz) already verified: same structure
 
     @classmethod
-    def _check_block_diagonal(cls, a, blocks, n: int) -> None:
+    def _check_block_diagonal(cls, a, blocks, indices, n: int) -> None:
         """Raise if ``a`` couples two different blocks (the elimination would be wrong).
 
         Checked once per block list and matrix structure (the HB Jacobian's is fixed).
@@ -211,8 +208,8 @@ class BlockSchur:
         if key in cls._checked:
             return
         bid = np.full(n, -1, dtype=np.int64)
-        for i, blk in enumerate(blocks):
-            bid[np.concatenate(blk) if isinstance(blk, tuple) else np.asarray(blk)] = i
+        for i, idx in enumerate(indices):
+            bid[idx] = i
         rows = np.repeat(bid, np.diff(a.indptr))
         cols = bid[a.indices]
         if np.any((rows >= 0) & (cols >= 0) & (rows != cols)):

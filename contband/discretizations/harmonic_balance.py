@@ -167,7 +167,7 @@ class HarmonicBalance(Discretization):
                 if np.isin(self._pr, every).any() or np.isin(self._pc, every).any():
                     raise ParameterError("linear_dofs must not carry nonlinear forces")
                 n = self.n_dof
-                self._blocks = [g for g in groups] + [
+                self._blocks = list(groups) + [
                     ((2 * k - 1) * n + g, 2 * k * n + g)
                     for k in range(1, self.n_harmonics + 1) for g in groups]
         return self._blocks
