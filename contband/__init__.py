@@ -6,9 +6,17 @@ axially moving string in vacuum (and, with :mod:`contband.systems.fluid`, in air
 Koivurova & Laukkanen, J. Sound Vib. 324 (2009) 903--915 [KL09].
 """
 
+from contband._core.errors import ArchiveError as ArchiveError
 from contband._core.errors import ArchiveFormatError as ArchiveFormatError
+from contband._core.errors import ArchiveLockedError as ArchiveLockedError
+from contband._core.errors import ArchiveWriteError as ArchiveWriteError
 from contband._core.errors import ContbandError as ContbandError
+from contband._core.errors import ContbandWarning as ContbandWarning
+from contband._core.errors import NoSolutionError as NoSolutionError
 from contband._core.errors import ParameterError as ParameterError
+from contband._core.errors import PathError as PathError
+from contband._core.errors import ResourceError as ResourceError
+from contband._core.errors import SingularJacobianError as SingularJacobianError
 from contband._core.status import Status as Status
 from contband.analyses.backbone import backbone as backbone
 from contband.analyses.fold import fold_continuation as fold_continuation
