@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
 MARKERS = {"LP": ("o", "tab:red"), "BP": ("s", "tab:green"), "EP": ("x", "k"),
            "PD": ("D", "tab:purple"), "NS": ("^", "tab:orange")}
@@ -52,8 +53,9 @@ def plot_branch(branch, x: str = "F", y: str = "amplitude", ax=None, label: str 
 
 
 def save_plot(branches, path, x: str = "F", y: str = "amplitude", title: str | None = None):
-    """Plot one or more branches and write a PNG."""
-    fig, ax = plt.subplots(figsize=(6, 4.5))
+    """Plot one or more branches and write a PNG (no GUI backend is needed)."""
+    fig = Figure(figsize=(6, 4.5))
+    ax = fig.subplots()
     for b in branches if isinstance(branches, (list, tuple)) else [branches]:
         plot_branch(b, x, y, ax=ax)
     if title:
@@ -62,5 +64,4 @@ def save_plot(branches, path, x: str = "F", y: str = "amplitude", title: str | N
         ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path

@@ -40,5 +40,5 @@ def test_heavy_dependencies_live_in_one_module():
         rel = f.relative_to(ROOT).as_posix()
         for mod in _imports(f):
             for dep, home in ONLY_HERE.items():
-                if mod.split(".")[0] == dep and rel not in (home, "cli.py"):
+                if mod.split(".")[0] == dep and rel != home:
                     pytest.fail(f"{rel} imports {dep}; only {home} may")

@@ -181,3 +181,15 @@ def load(path) -> dict[str, BranchTable]:
             out[name] = BranchTable(name, cols, labels, dict(g.attrs), coeffs,
                                     g["multipliers"][()] if "multipliers" in g else None)
         return out
+
+
+def write_modes(path, columns: dict[str, np.ndarray], *, model: str, frequency_scale: float,
+                parameters: dict[str, Any]) -> None:
+    """Write a table of linear modes (``contband modes --out``) as ``/modes/<column>``."""
+    with h5py.File(path, "w") as fh:
+        g = fh.create_group("modes")
+        for k, v in columns.items():
+            g[k] = v
+        g.attrs["model"] = model
+        g.attrs["frequency_scale"] = frequency_scale
+        g.attrs["parameters"] = _json(parameters)

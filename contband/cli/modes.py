@@ -1,0 +1,85 @@
+"""``contband modes``: the table of linear natural frequencies of a model."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from contband._core.errors import ParameterError
+from contband.cli._common import MODELS, add_model_arguments, build_model
+from contband.systems.fluid.band import BandInAir
+
+
+def register(sub) -> None:
+    """Add the ``modes`` command."""
+    m = sub.add_parser("modes", help="table of linear natural frequencies",
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    add_model_arguments(m)
+    m.add_argument("--n-modes", type=int, default=4, help="number of modes")
+    m.add_argument("--no-complex", action="store_true",
+                   help="band: skip the true complex eigenvalue of the damped coupled problem")
+    m.add_argument("--out", default=None, help="write the table to this HDF5 file")
+    m.set_defaults(run=run)
+
+
+def run(args) -> int:
+    """Linear frequencies, vacuum (QEP) or coupled with the air."""
+    from contband.analyses.linear_air import complex_eigenvalue, linear_frequency
+
+    if args.model not in MODELS:
+        raise ParameterError(f"unknown model {args.model!r}; valid models: {', '.join(MODELS)}")
+    model = build_model(args.model, args.set)
+    if args.n_modes < 1:
+        raise ParameterError(f"--n-modes must be >= 1, got {args.n_modes}")
+    scale = model.frequency_scale()
+    in_air = isinstance(model, BandInAir)
+    want_complex = in_air and not args.no_complex
+    rows = []
+    if not in_air:
+        import warnings
+
+        from contband.systems.linear import ComplexFrequencyWarning, linear_modes
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ComplexFrequencyWarning)
+            lm = linear_modes(model, args.n_modes)
+        for n, lam in enumerate(lm.eigenvalues, start=1):
+            rows.append((n, lam.imag, lam.imag / scale, -lam.real / abs(lam),
+                         complex(np.nan, np.nan)))
+        if lm.unstable.size:
+            import sys
+            print(f"note: {lm.unstable.size} unstable (divergence/flutter) eigenvalue(s) "
+                  "excluded", file=sys.stderr)
+    for n in range(1, args.n_modes + 1) if in_air else ():
+        f, zeta, phi = linear_frequency(model, n)
+        lam = complex(np.nan, np.nan)
+        if want_complex:
+            from contband.systems.linear import coupled_mode
+            om, xi, ph = coupled_mode(model, n)
+            lam, _ = complex_eigenvalue(model, n, start=(om, xi, ph))
+        rows.append((n, f * scale, f, zeta, lam))
+    head = f"{'mode':>4} {'omega [rad/s]':>14} {'F':>10} {'zeta':>10}"
+    if want_complex:
+        head += f" {'Re lam/w_l0':>12} {'Im lam/w_l0':>12} {'zeta_true':>10}"
+    kind = "EPMC xi/(2 omega)" if in_air else "-Re lam/|lam|"
+    lines = [f"linear modes of '{args.model}' (F = omega/{scale:.6g} rad/s; zeta: {kind})",
+             head]
+    for n, om, f, zeta, lam in rows:
+        line = f"{n:4d} {om:14.6f} {f:10.6f} {zeta:10.3e}"
+        if want_complex:
+            line += (f" {lam.real / scale:12.4e} {lam.imag / scale:12.6f}"
+                     f" {-lam.real / abs(lam):10.3e}")
+        lines.append(line)
+    print("\n".join(lines))
+    if args.out:
+        from contband.io.hdf5 import write_modes
+
+        write_modes(args.out, {
+            "mode": np.array([r[0] for r in rows]),
+            "omega": np.array([r[1] for r in rows]),
+            "F": np.array([r[2] for r in rows]),
+            "damping_ratio": np.array([r[3] for r in rows]),
+            "eigenvalue": np.array([r[4] for r in rows], dtype=complex),
+        }, model=args.model, frequency_scale=scale, parameters=dict(model.p))
+        print(f"wrote {args.out}")
+    return 0
