@@ -50,7 +50,7 @@ def test_modes_band_coupled_and_complex(capsys, tmp_path):
 
 @pytest.mark.parametrize("argv, needle", [
     (["modes", "band", "--set", "mesh_lvl=0"], "unknown parameter(s) mesh_lvl"),
-    (["modes", "string", "--n-modes", "0"], "--n-modes must be >= 1"),
+    (["modes", "string", "--n-modes", "0"], "--n-modes: must be an integer >= 1"),
     (["modes", "nosuchmodel"], "valid models"),
     (["modes", "string", "--set", "velocity=-1"], "0 <= velocity <= 5"),
 ])

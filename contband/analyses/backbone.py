@@ -6,9 +6,16 @@ import math
 
 import numpy as np
 
+from contband._core.checks import integer, numbers_list
 from contband._core.errors import ParameterError
 from contband._core.status import Status
-from contband.analyses._common import check_range, harmonic_control, resolve_step
+from contband.analyses._common import (
+    check_harmonics,
+    check_memory,
+    check_range,
+    harmonic_control,
+    resolve_step,
+)
 from contband.analyses.problems import Backbone
 from contband.analyses.tracer import peak, point_data, trace
 from contband.continuation._base import Event
@@ -18,12 +25,18 @@ from contband.discretizations.harmonic_balance import HarmonicBalance
 from contband.systems._base import System
 
 
-def linear_start(system: System, mode: int, n_harmonics: int, ref: int):
+def linear_start(system: System, mode: int, n_harmonics: int, ref: int,
+                 ref_given: bool = False):
     """Unknowns ``[psi, omega, xi]`` of the linear mode ``mode`` (1-based), with psi_ref = 1."""
     omega, phi = system.linear_mode(mode)
     if abs(phi[ref]) < 1e-8 * np.max(np.abs(phi)):
+        if ref_given:
+            raise ParameterError(f"mode {mode} has a node at ref_dof = {ref}; choose another "
+                                 "mode or ref_dof")
         raise ParameterError(
-            f"mode {mode} has a node at the reference DOF {ref}; choose another mode or ref_dof")
+            f"mode {mode} of model '{system.name}' does not move the point where the "
+            "amplitude is measured (e.g. mid-span for the string: an even mode); choose "
+            "another mode")
     phi = phi / phi[ref]
     psi = np.zeros((2 * n_harmonics + 1, system.n_dof))
     psi[1], psi[2] = phi.real, -phi.imag  # q = Re(phi e^{i tau}) = Re phi cos - Im phi sin
@@ -95,14 +108,17 @@ def backbone(
     a0, a1 = check_range("amplitude", amplitude, positive=True)
     if a1 <= a0:
         raise ParameterError(f"amplitude must increase: START < END, got {a0}:{a1}")
+    mode = integer("mode", mode, 1)
+    report_at = numbers_list("report_at", report_at, positive=True)
+    check_harmonics(harmonics, eps2, h_range)
     control = harmonic_control(harmonics, eps2, h_range)
-    ref = system.amplitude_dof() if ref_dof is None else int(ref_dof)
-    if not 0 <= ref < system.n_dof:
-        raise ParameterError(f"ref_dof must satisfy 0 <= ref_dof < {system.n_dof}, got {ref}")
+    ref = system.amplitude_dof() if ref_dof is None else integer("ref_dof", ref_dof, 0,
+                                                                 system.n_dof - 1)
+    check_memory(system, control)
     free = system.with_params(force=0.0) if "force" in system.p else system
     scale = free.amplitude_scale()
     hb = HarmonicBalance(free, control.h_start)
-    u0, omega0 = linear_start(free, mode, control.h_start, ref)
+    u0, omega0 = linear_start(free, mode, control.h_start, ref, ref_dof is not None)
     problem = Backbone(hb, ref, omega0)
     a_start = (a0 if a0 > 0 else 1e-3 * a1) * scale
     first_points = []

@@ -47,6 +47,7 @@ any event and passed by pseudo-arclength continuation.
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import warnings
 
@@ -418,13 +419,16 @@ def fold_continuation(
     events += [Event("UZ", lambda p, v=float(v): float(p.lam - v)) for v in report_at]
     step = resolve_step(step, max_points,
                         StepOptions(ds=0.02, ds_min=1e-7, ds_max=0.1, max_points=400))
-    cont = PseudoArclength(step=step, newton=newton,
-                           events=[cusp_event(1.0 / omega_ref), branch_point_event()])
     label = name or f"fold_{parameter}"
     sides = [d for d in ((-direction, direction) if bothside else (direction,))
              if not (d > 0 and p0 == hi or d < 0 and p0 == lo)]  # no room beyond a bound
     parts = []
-    for d in sides:
+    for k, d in enumerate(sides):
+        # max_points counts the joined curve: the two sides share their start point
+        side = step if len(sides) == 1 else dataclasses.replace(
+            step, max_points=(step.max_points + 2 - k) // 2)
+        cont = PseudoArclength(step=side, newton=newton,
+                               events=[cusp_event(1.0 / omega_ref), branch_point_event()])
         prob = make_problem()
         parts.append(trace(prob, u0, p0, control=control, continuer=cont, events=events,
                            direction=d, progress=_Recorder(prob, progress), name=label))

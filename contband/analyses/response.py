@@ -6,10 +6,17 @@ import logging
 
 import numpy as np
 
+from contband._core.checks import numbers_list
 from contband._core.errors import ParameterError, SingularJacobianError
 from contband._core.linalg import Factorization
 from contband._core.status import Status
-from contband.analyses._common import check_range, harmonic_control, resolve_step
+from contband.analyses._common import (
+    check_harmonics,
+    check_memory,
+    check_range,
+    harmonic_control,
+    resolve_step,
+)
 from contband.analyses.backbone import _control_settings
 from contband.analyses.problems import ForcedResponse
 from contband.analyses.tracer import peak, trace
@@ -109,7 +116,11 @@ def forced_response(
         raise ParameterError(f"frequency must be > 0, got {w0}:{w1}")
     if not system.excitation():
         raise ParameterError(f"model '{system.name}' has no excitation; set force != 0")
+    report_at = numbers_list("report_at", report_at, positive=True)
+    report_amplitude = numbers_list("report_amplitude", report_amplitude, nonnegative=True)
+    check_harmonics(harmonics, eps2, h_range)
     control = harmonic_control(harmonics, eps2, h_range)
+    check_memory(system, control)
     hb = HarmonicBalance(system, control.h_start)
     x_ref = response_scale(hb, min(w0, w1), max(w0, w1))
     problem = ForcedResponse(hb, x_ref, abs(w1 - w0))

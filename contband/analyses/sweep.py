@@ -7,9 +7,16 @@ import math
 
 import numpy as np
 
+from contband._core.checks import integer, number
 from contband._core.errors import ParameterError
 from contband._core.status import Status
-from contband.analyses._common import check_range, harmonic_control, resolve_step
+from contband.analyses._common import (
+    check_harmonics,
+    check_memory,
+    check_range,
+    harmonic_control,
+    resolve_step,
+)
 from contband.analyses.backbone import _control_settings, backbone
 from contband.analyses.problems import ForcedParameter, FreeParameter
 from contband.analyses.response import linear_guess, response_scale
@@ -58,7 +65,14 @@ def parameter_continuation(
     p0, p1 = check_range(name, values)
     par = system.parameter(name)
     p0, p1 = par.validate(p0), par.validate(p1)
+    if frequency is not None:
+        frequency = number("frequency", frequency, positive=True)
+    else:
+        amplitude = number("amplitude", amplitude, positive=True)
+    mode = integer("mode", mode, 1)
+    check_harmonics(harmonics, eps2, h_range)
     control = harmonic_control(harmonics, eps2, h_range)
+    check_memory(system, control)
     sys0 = system.with_params(**{name: p0})
     p_ref = abs(p1 - p0)
     events = [parameter_bound_event(p1),

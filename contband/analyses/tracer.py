@@ -239,6 +239,10 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
         and Neimark-Sacker (NS) bifurcations.
     """
     holder = {"problem": problem, "by_size": {problem.size: problem}}
+    n_given = len(first_points or [])
+    if step is not None and step.max_points < n_given + 1:
+        raise ParameterError(f"max_points must be >= {n_given + 1} here (the exact linear "
+                             f"limit and the first computed point), got {step.max_points}")
     events = list(events or [])
     user_events = list(events)
     if stability:
@@ -277,11 +281,12 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
         holder["by_size"][problem.size] = problem
         record(first, problem)
         below = 0
-        budget = cont.step.max_points  # over all restarts (changes of H)
-        n_before = len(branch.points)
+        # max_points counts every point of the branch (the first, a linear-limit point and
+        # located special points included), over all restarts (changes of H)
+        budget = cont.step.max_points
         while True:
             restarted = False
-            remaining = budget - (len(branch.points) - n_before)
+            remaining = budget - len(branch.points)
             if remaining < 1:
                 branch.status = Status.MAX_POINTS
                 return _finish(branch, cont)
@@ -300,6 +305,9 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
                     holder["by_size"][problem.size] = problem
                     break
                 record(p, problem)
+                if len(branch.points) >= budget:
+                    branch.status = p.data.get("_end_status", Status.MAX_POINTS)
+                    return _finish(branch, cont)
                 eps2 = p.data["epsilon2"]
                 below = below + 1 if eps2 < control.low * control.eps2 else 0
             if not restarted:

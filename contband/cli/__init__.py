@@ -4,12 +4,16 @@ Each command lives in its own module of this package and registers its parser wi
 :func:`register` (``register(subparsers)`` adds the sub-command and sets ``run``):
 
 * :mod:`~contband.cli.trace` -- ``backbone``, ``response``, ``sweep``;
-* :mod:`~contband.cli.modes` -- ``modes``.
+* :mod:`~contband.cli.modes` -- ``modes``;
+* :mod:`~contband.cli.params` -- ``params``.
 
-Errors the library foresees (:class:`~contband._core.errors.ContbandError`) print one
-line ``contband: error: ...`` and exit with code 2. Ctrl-C (or SIGTERM) ends a run with
-one line and exit code 130, after the command has kept what it finished. A closed
-standard output (``contband ... | head -1``) ends quietly.
+Every option is checked before any computation. Errors the library foresees
+(:class:`~contband._core.errors.ContbandError`) and bad options print one line
+``contband: error: ...`` and exit with code 2; warnings print one line
+``contband: warning: ...``. Ctrl-C (or SIGTERM) ends a run with one line and exit code
+130, after the command has kept what it finished; inside a long factorization that
+does not return to Python, the process ends within :data:`GRACE` seconds anyway. A
+closed standard output (``contband ... | head -1``) ends quietly.
 """
 
 from __future__ import annotations
@@ -17,16 +21,25 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import re
 import signal
 import sys
+import threading
+import time
+import warnings
 
 from contband._core.errors import ContbandError
-from contband.cli import modes, trace
+from contband.cli import modes, params, trace
 
 #: Command modules, in the order of ``contband --help``.
-COMMANDS = (trace, modes)
+COMMANDS = (trace, modes, params)
+#: Seconds the main thread has to react to Ctrl-C before the process is ended anyway.
+GRACE = 2.0
 
 log = logging.getLogger("contband")
+
+# a value that starts with '-' and a digit: a negative number or range, not an option
+_NEGATIVE = re.compile(r"^-(\d|\.\d)")
 
 
 def _version() -> str:
@@ -34,9 +47,33 @@ def _version() -> str:
     return __version__
 
 
-def build_parser() -> argparse.ArgumentParser:
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Show ``(default: X)`` for options that have a default, not for None or flags."""
+
+    def _get_help_string(self, action):
+        if action.default in (None, False, [], argparse.SUPPRESS) or "default" in (
+                action.help or ""):
+            return action.help
+        return super()._get_help_string(action)
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (and exit code 2), as the library's."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str):
+        """Print ``contband: error: message (see 'contband COMMAND --help')``, exit with 2."""
+        message = " ".join(message.split())
+        print(f"contband: error: {message} (see '{self.prog} --help')", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def build_parser() -> Parser:
     """The ``contband`` argument parser with every registered command."""
-    p = argparse.ArgumentParser(
+    p = Parser(
         prog="contband",
         description="Continuation and bifurcation analysis of nonlinear periodic vibrations "
                     "by harmonic balance: backbones, forced responses, parameter sweeps.")
@@ -47,28 +84,123 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _sigterm(signum, frame):  # pragma: no cover - exercised by the OS
-    raise KeyboardInterrupt
+def _value_options(parser: argparse.ArgumentParser) -> set[str]:
+    """Option strings (of the parser and its sub-commands) that take a value."""
+    out = set()
+    stack = [parser]
+    while stack:
+        p = stack.pop()
+        for a in p._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                stack.extend(a.choices.values())
+            elif a.option_strings and a.nargs != 0:
+                out.update(a.option_strings)
+    return out
+
+
+def join_negative_values(argv: list[str], options: set[str]) -> list[str]:
+    """``["--amplitude", "-0.01:0.01"]`` -> ``["--amplitude=-0.01:0.01"]``.
+
+    argparse takes a value that starts with ``-`` for an option unless it is a plain
+    negative number, so ``--frequency -1:1`` would fail with "expected one argument".
+    """
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        if a in options and i + 1 < len(argv) and _NEGATIVE.match(argv[i + 1]):
+            out.append(f"{a}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(a)
+        i += 1
+    return out
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    text = " ".join(str(message).split())
+    print(f"contband: warning: {text}", file=file or sys.stderr)
+
+
+class _Interrupts:
+    """Ctrl-C and SIGTERM: KeyboardInterrupt in the main thread, and a watcher.
+
+    Python runs signal handlers only between bytecodes of the main thread, so during a
+    long sparse factorization (SuperLU releases the GIL but does not return) nothing
+    would happen until it ends. The C-level handler writes the signal to a wakeup
+    pipe; a watcher thread reads it and, if the Python handler has not run within
+    :data:`GRACE` seconds, prints the one line and ends the process (exit code 130).
+    A second Ctrl-C ends it at once.
+    """
+
+    def __init__(self) -> None:
+        self.raised_at: float | None = None
+        rfd, wfd = os.pipe()
+        os.set_blocking(wfd, False)
+        self._rfd = rfd
+        signal.set_wakeup_fd(wfd, warn_on_full_buffer=False)
+        signal.signal(signal.SIGINT, self._handler)
+        signal.signal(signal.SIGTERM, self._handler)
+        threading.Thread(target=self._watch, name="contband-interrupts", daemon=True).start()
+
+    def _handler(self, signum, frame):
+        if self.raised_at is not None:  # second interrupt: the user insists
+            _exit_interrupted()
+        self.raised_at = time.monotonic()
+        raise KeyboardInterrupt
+
+    def _watch(self) -> None:
+        while True:
+            try:
+                data = os.read(self._rfd, 16)
+            except OSError:  # pragma: no cover
+                return
+            if not data:  # pragma: no cover
+                return
+            deadline = time.monotonic() + GRACE
+            while time.monotonic() < deadline:
+                if self.raised_at is not None:
+                    break  # the main thread is handling it (writing what it finished)
+                time.sleep(0.05)
+            else:
+                _exit_interrupted()
+
+
+def _exit_interrupted() -> None:
+    try:
+        sys.stderr.write("contband: interrupted\n")
+        sys.stderr.flush()
+    finally:
+        os._exit(130)
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``contband`` command; returns the exit code."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    raw = sys.argv[1:] if argv is None else list(argv)
+    try:
+        args = parser.parse_args(join_negative_values(raw, _value_options(parser)))
+    except SystemExit as exc:  # --help, --version, or a one-line option error
+        return int(exc.code or 0)
     quiet = getattr(args, "quiet", True)
     logging.basicConfig(level=logging.WARNING if quiet else logging.INFO,
                         format="%(message)s", stream=sys.stderr)
-    if argv is None:  # a real command line, not a call from Python
-        signal.signal(signal.SIGTERM, _sigterm)
-    try:
-        return args.run(args)
-    except ContbandError as exc:
-        print(f"contband: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("contband: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:
-        # the reader of stdout went away: end quietly (no traceback at exit either)
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return 0
+    if argv is None and threading.current_thread() is threading.main_thread():
+        _Interrupts()  # a real command line, not a call from Python
+    with warnings.catch_warnings():
+        warnings.showwarning = _one_line_warning
+        try:
+            rc = args.run(args)
+            sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
+            return rc
+        except ContbandError as exc:
+            print(f"contband: error: {' '.join(str(exc).split())}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print("contband: interrupted", file=sys.stderr)
+            return 130
+        except BrokenPipeError:
+            # the reader of stdout went away: end quietly (no traceback at exit either)
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+            return 0

@@ -1,12 +1,14 @@
-"""Pieces shared by the command modules: models, option parsing, tables, progress lines."""
+"""Pieces shared by the command modules: models, option types, checks, tables, progress lines."""
 
 from __future__ import annotations
 
 import argparse
 import logging
+import math
 
 import numpy as np
 
+from contband import quantities
 from contband._core.errors import ParameterError
 from contband.systems._base import System
 from contband.systems.coupled_duffing import CoupledDuffing
@@ -21,45 +23,42 @@ MODELS: dict[str, tuple[type[System], dict[str, str]]] = {
     "band": (BandInAir, {"amplitude": "0:0.01", "frequency": "0.2:0.3"}),
     "coupled_duffing": (CoupledDuffing, {"amplitude": "0.01:2", "frequency": "0.8:2.0"}),
 }
+#: Largest fixed or adaptive harmonic count the command line accepts.
+MAX_HARMONICS = 64
 
 log = logging.getLogger("contband")
 
 
+# -- option values -------------------------------------------------------------------------
 def parse_range(text: str, name: str) -> tuple[float, float]:
     """``"A:B"`` -> ``(A, B)`` with a one-line error naming ``--name``."""
-    parts = text.split(":")
+    parts = str(text).split(":")
     if len(parts) != 2:
         raise ParameterError(f"--{name} must be START:END, got {text!r}")
     try:
-        return float(parts[0]), float(parts[1])
+        a, b = float(parts[0]), float(parts[1])
     except ValueError:
         raise ParameterError(f"--{name} must be two numbers START:END, got {text!r}") from None
+    if not (math.isfinite(a) and math.isfinite(b)):
+        raise ParameterError(f"--{name} must be two finite numbers START:END, got {text!r}")
+    if a == b:
+        raise ParameterError(f"--{name} must have START != END, got {text!r}")
+    return a, b
 
 
-def parse_settings(pairs: list[str]) -> dict[str, str]:
-    """``["a=1", "b=x"]`` -> ``{"a": "1", "b": "x"}``."""
-    out = {}
-    for item in pairs:
-        if "=" not in item:
-            raise ParameterError(f"--set expects NAME=VALUE, got {item!r}")
-        k, v = item.split("=", 1)
-        out[k.strip()] = v.strip()
-    return out
-
-
-def build_model(name: str, pairs: list[str]) -> System:
-    """The model called ``name`` with ``--set`` values applied (validated)."""
-    if name not in MODELS:
-        raise ParameterError(f"unknown model {name!r}; valid models: {', '.join(MODELS)}")
-    cls = MODELS[name][0]
-    values = parse_settings(pairs)
-    known = {p.name: p for p in cls.parameters}
-    unknown = sorted(set(values) - set(known))
-    if unknown:
-        ranges = "; ".join(p.describe_range() for p in cls.parameters)
-        raise ParameterError(f"unknown parameter(s) {', '.join(unknown)} for model '{name}'. "
-                             f"Valid: {ranges}")
-    return cls(**values)
+def parse_h_range(text: str) -> tuple[int, int]:
+    """``"4:32"`` -> ``(4, 32)``: two integers with ``1 <= HMIN <= HMAX <= 64``."""
+    rule = f"two integers HMIN:HMAX with 1 <= HMIN <= HMAX <= {MAX_HARMONICS}"
+    parts = str(text).split(":")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        lo, hi = (int(v) for v in parts)  # int("4.5") fails: no silent truncation
+    except ValueError:
+        raise ParameterError(f"--h-range must be {rule}, got {text!r}") from None
+    if not 1 <= lo <= hi <= MAX_HARMONICS:
+        raise ParameterError(f"--h-range must be {rule}, got {text!r}")
+    return lo, hi
 
 
 def parse_harmonics(text: str):
@@ -69,42 +68,194 @@ def parse_harmonics(text: str):
     try:
         n = int(text)
     except ValueError:
-        raise ParameterError(f"--harmonics must be 'auto' or an integer in 1..64, got {text!r}") \
-            from None
-    if not 1 <= n <= 64:
-        raise ParameterError(f"--harmonics must be 'auto' or an integer in 1..64, got {n}")
+        raise ParameterError(f"--harmonics must be 'auto' or an integer in 1..{MAX_HARMONICS}, "
+                             f"got {text!r}") from None
+    if not 1 <= n <= MAX_HARMONICS:
+        raise ParameterError(f"--harmonics must be 'auto' or an integer in 1..{MAX_HARMONICS}, "
+                             f"got {n}")
     return n
+
+
+def positive_int(text: str) -> int:
+    """Argparse type: an integer >= 1 (``0``, ``-1`` and ``1.5`` are refused)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
+    return n
+
+
+def finite_float(text: str) -> float:
+    """Argparse type: a finite number."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return v
+
+
+def parse_settings(pairs: list[str]) -> dict[str, str]:
+    """``["a=1", "b=x"]`` -> ``{"a": "1", "b": "x"}``; a name given twice is refused."""
+    out = {}
+    for item in pairs:
+        if "=" not in item:
+            raise ParameterError(f"--set expects NAME=VALUE, got {item!r}")
+        k, v = (s.strip() for s in item.split("=", 1))
+        if not k or not v:
+            raise ParameterError(f"--set expects NAME=VALUE with both parts, got {item!r}")
+        if k in out and out[k] != v:
+            raise ParameterError(f"--set {k} is given twice ({out[k]} and {v})")
+        out[k] = v
+    return out
+
+
+def model_class(name: str) -> type[System]:
+    """The model class called ``name`` on the command line."""
+    if name not in MODELS:
+        raise ParameterError(f"unknown model {name!r}; valid models: {', '.join(MODELS)}")
+    return MODELS[name][0]
+
+
+def build_model(name: str, pairs: list[str]) -> System:
+    """The model called ``name`` with ``--set`` values applied (validated)."""
+    cls = model_class(name)
+    values = parse_settings(pairs)
+    known = {p.name: p for p in cls.parameters}
+    unknown = sorted(set(values) - set(known))
+    if unknown:
+        raise ParameterError(f"unknown parameter(s) {', '.join(unknown)} for model '{name}'; "
+                             f"valid: {', '.join(known)} (see 'contband params {name}')")
+    return cls(**values)
 
 
 def add_model_arguments(p: argparse.ArgumentParser) -> None:
     """The positional ``model`` and ``--set NAME=VALUE``."""
     p.add_argument("model", nargs="?", default="string",
-                   help=f"model: {', '.join(MODELS)} (default: string)")
+                   help=f"model: {', '.join(MODELS)} (default: string; "
+                        "parameters: 'contband params MODEL')")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                   help="set a model parameter (repeatable)")
+                   help="set a model parameter (repeatable); see 'contband params MODEL'")
+
+
+def add_output_arguments(p: argparse.ArgumentParser, what: str) -> None:
+    """``--out``, ``--force`` (and nothing else: plots are the trace commands')."""
+    p.add_argument("--out", default=None, metavar="FILE.h5",
+                   help=f"write {what} to this HDF5 archive (checked before the run)")
+    p.add_argument("--force", action="store_true",
+                   help="with --out: replace an existing file that is not a contband archive")
+
+
+# -- checks before computing ---------------------------------------------------------------
+def check_output(path, force: bool = False) -> None:
+    """The one call site of the archive path check (missing directory, extension, ...).
+
+    The check itself belongs to :mod:`contband.io` (the archive module), so that the
+    command line and :func:`contband.write` refuse the same paths.
+    """
+    # TODO(issue 9): contband.io provides check_output(path, force=False); until it is
+    # merged, the archive module checks nothing here and h5py reports the fault.
+    from contband import io as cb_io
+    from contband.io import hdf5
+
+    check = getattr(cb_io, "check_output", None) or getattr(hdf5, "check_output", None)
+    if check is not None:
+        check(path, force=force)
+
+
+def check_paths(args) -> None:
+    """Check ``--out`` and ``--plot`` before any computation."""
+    if getattr(args, "out", None):
+        check_output(args.out, force=getattr(args, "force", False))
+    if getattr(args, "plot", None):
+        from contband.plotting import check_plot_path
+
+        check_plot_path(args.plot)
+        if getattr(args, "out", None) and str(args.out) == str(args.plot):
+            raise ParameterError("--out and --plot name the same file")
+
+
+# -- tables ----------------------------------------------------------------------------------
+def _fmt(v: float, width: int) -> str:
+    if v is None or not np.isfinite(v):
+        return f"{'-':>{width}}"
+    return f"{v:{width}.6g}"
+
+
+def table_columns(branch) -> list[str]:
+    """Columns of the summary table: the continued parameter first, then F and A."""
+    par = quantities.continued(branch.settings)
+    cols = ["lam"] if par else []
+    cols += ["F", "amplitude", "harmonics", "epsilon2"]
+    if branch.points and "stable" in branch.points[-1].data:
+        cols.append("stable")
+    return cols
+
+
+def _value(point, key):
+    if key == "lam":
+        return float(point.lam)
+    return point.data.get(key, np.nan)
 
 
 def summary(branch, elapsed: float) -> str:
-    """The table printed after a run: every tenth point, the last and the special ones."""
-    cols = ["F", "amplitude", "harmonics", "epsilon2"]
+    """The table printed after a run: about ten points, the last and every special one.
+
+    Columns: the continued parameter (sweep, fold curve), F (omega in rad/s for the
+    Duffing models), A, H, eps2 (``!`` where it exceeds the tolerance) and, with
+    ``--stability``, ``stable`` (yes/no).
+    """
+    meta = branch.settings.get("system", {})
+    par = quantities.continued(branch.settings)
+    cols = table_columns(branch)
+    tol = branch.settings.get("eps2_tol")
+    tol = float(tol) if tol is not None and np.isfinite(float(tol)) else None
+    names = {"lam": quantities.header(par, meta) if par else "lam"}
+    heads = [names.get(c) or quantities.header(c, meta) for c in cols]
+    widths = [max(11, len(h)) if c not in ("harmonics", "stable") else max(3, len(h))
+              for c, h in zip(cols, heads)]
     lines = [f"branch '{branch.name}': {len(branch)} points in {elapsed:.2f} s — "
-             f"{branch.message}",
-             f"{'#':>5} {'label':5} {'F':>11} {'amplitude':>11} {'H':>3} {'eps2':>9}"]
+             f"{branch.message}"]
+    lines.append(f"{'#':>5} {'label':5} " + " ".join(
+        f"{h:>{w}}" if c != "stable" else f"{h:<{w}}" for c, h, w in zip(cols, heads, widths)))
     pts = branch.points
     idx = sorted(set(list(range(0, len(pts), max(1, len(pts) // 10))) + [len(pts) - 1]
                      + [i for i, _ in branch.special()])) if pts else []
+    flagged = 0
     for i in idx:
-        d = pts[i].data
-        lines.append(f"{i:5d} {pts[i].label:5} {d.get(cols[0], np.nan):11.6f} "
-                     f"{d.get(cols[1], np.nan):11.6g} {int(d.get(cols[2], 0)):3d} "
-                     f"{d.get(cols[3], np.nan):9.2e}")
+        cells = []
+        for c, w in zip(cols, widths):
+            v = _value(pts[i], c)
+            if c == "harmonics":
+                cells.append(f"{int(v) if np.isfinite(v) else 0:{w}d}")
+            elif c == "stable":
+                cells.append(f"{'-' if not np.isfinite(v) else 'yes' if v > 0.5 else 'no':<{w}}")
+            elif c == "epsilon2":
+                bad = tol is not None and np.isfinite(v) and v > tol
+                flagged += bad
+                cells.append((f"{v:{w - 1}.2e}" if np.isfinite(v) else f"{'-':>{w - 1}}")
+                             + ("!" if bad else " "))
+            else:
+                cells.append(_fmt(v, w))
+        lines.append(f"{i:5d} {pts[i].label:5} " + " ".join(cells))
     sp = branch.special()
     if sp:
-        lines.append("special points: " + ", ".join(
-            f"{p.label}@{i} (F={p.data.get('F', np.nan):.6g}, "
-            f"A={p.data.get('amplitude', np.nan):.6g})"
-            for i, p in sp))
+        lines.append("special points: " + ", ".join(_special(i, p, par, meta) for i, p in sp))
+    if flagged:
+        lines.append(f"! eps2 above the tolerance {tol:g} (raise --h-range or the harmonics)")
     return "\n".join(lines)
+
+
+def _special(i, p, par, meta) -> str:
+    parts = []
+    if par:
+        parts.append(f"{par}={p.lam:.6g}")
+    parts.append(f"{quantities.header('F', meta).split('[')[0]}={p.data.get('F', np.nan):.6g}")
+    parts.append(f"A={p.data.get('amplitude', np.nan):.6g}")
+    return f"{p.label}@{i} ({', '.join(parts)})"
 
 
 def progress_line(i, point) -> None:

@@ -2,24 +2,30 @@
 
 from __future__ import annotations
 
-import argparse
-
 import numpy as np
 
-from contband._core.errors import ParameterError
-from contband.cli._common import MODELS, add_model_arguments, build_model
+from contband._core.resources import require_memory
+from contband.cli._common import (
+    add_model_arguments,
+    add_output_arguments,
+    build_model,
+    check_paths,
+    positive_int,
+)
 from contband.systems.fluid.band import BandInAir
 
 
 def register(sub) -> None:
     """Add the ``modes`` command."""
     m = sub.add_parser("modes", help="table of linear natural frequencies",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                       description="Linear natural frequencies and damping ratios of a model "
+                                   "(for band: coupled with the air).")
     add_model_arguments(m)
-    m.add_argument("--n-modes", type=int, default=4, help="number of modes")
+    m.add_argument("--n-modes", type=positive_int, default=4, metavar="N",
+                   help="number of modes")
     m.add_argument("--no-complex", action="store_true",
                    help="band: skip the true complex eigenvalue of the damped coupled problem")
-    m.add_argument("--out", default=None, help="write the table to this HDF5 file")
+    add_output_arguments(m, "the table")
     m.set_defaults(run=run)
 
 
@@ -27,11 +33,10 @@ def run(args) -> int:
     """Linear frequencies, vacuum (QEP) or coupled with the air."""
     from contband.analyses.linear_air import complex_eigenvalue, linear_frequency
 
-    if args.model not in MODELS:
-        raise ParameterError(f"unknown model {args.model!r}; valid models: {', '.join(MODELS)}")
     model = build_model(args.model, args.set)
-    if args.n_modes < 1:
-        raise ParameterError(f"--n-modes must be >= 1, got {args.n_modes}")
+    check_paths(args)
+    need, detail = model.analysis_memory(1)
+    require_memory(need, f"the linear modes of model '{args.model}' ({detail})")
     scale = model.frequency_scale()
     in_air = isinstance(model, BandInAir)
     want_complex = in_air and not args.no_complex

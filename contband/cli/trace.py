@@ -1,24 +1,39 @@
 """``contband backbone|response|sweep MODEL``: trace one branch and print its table.
 
-A run shows one progress line per continuation point on stderr and ends with a summary
-table on stdout; Ctrl-C (or SIGTERM) stops it and still writes every finished point.
+Every option and combination is checked before the run (:func:`plan`). A run shows one
+progress line per continuation point on stderr and ends with a summary table on stdout.
+What depends on the result (``--switch-at BP1`` on a branch without a branch point,
+``--fold-in`` on a response without a fold) fails after ``--out`` and ``--plot`` have
+been written with what was computed. Ctrl-C (or SIGTERM) stops the run and still writes
+every finished point (exit code 130).
 """
 
 from __future__ import annotations
 
 import argparse
+import re
+import sys
 import time
+from dataclasses import dataclass, field
 
+from contband import quantities
 from contband._core.errors import ParameterError
+from contband._core.status import Status
 from contband.cli._common import (
     MODELS,
     add_model_arguments,
+    add_output_arguments,
     build_model,
+    check_paths,
+    finite_float,
+    parse_h_range,
     parse_harmonics,
     parse_range,
+    positive_int,
     progress_line,
     summary,
 )
+from contband.systems._base import System
 
 
 def _common_options() -> argparse.ArgumentParser:
@@ -26,137 +41,256 @@ def _common_options() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
     add_model_arguments(common)
     common.add_argument("--harmonics", default=None,
-                        help="'auto' (eps2-adaptive within --h-range) or a fixed number; "
-                             "default: auto (backbone, sweep), 7 (response)")
+                        help="'auto' (eps2-adaptive within --h-range) or a fixed number "
+                             "1..64 (default: auto for backbone and sweep, 7 for response)")
     common.add_argument("--eps2", type=float, default=None,
-                        help="tolerance of the truncation estimate eps2 (default 0.1)")
-    common.add_argument("--h-range", default="4:32", help="adaptive harmonic range (4:32)")
-    common.add_argument("--max-points", type=int, default=None, help="maximum branch points")
-    common.add_argument("--out", default=None, help="write the branch to this HDF5 file")
-    common.add_argument("--plot", default=None, help="write a PNG plot")
+                        help="tolerance of the truncation estimate eps2 (default: 0.1)")
+    common.add_argument("--h-range", default="4:32", metavar="HMIN:HMAX",
+                        help="range of the adaptive harmonic count")
+    common.add_argument("--max-points", type=positive_int, default=None, metavar="N",
+                        help="points of the branch, the first and the located special points "
+                             "included (default: 400 for backbone and sweep, 1000 for "
+                             "response)")
+    add_output_arguments(common, "every branch of the run")
+    common.add_argument("--plot", default=None, metavar="FILE.png",
+                        help="write a plot (.png, .pdf or .svg; checked before the run)")
     common.add_argument("--quiet", action="store_true", help="no progress lines")
     common.add_argument("--stability", action="store_true",
-                        help="Floquet stability (Hill) at every point; detect PD and NS")
+                        help="Floquet stability (Hill) at every point: a 'stable' column, "
+                             "dashed unstable parts; detect PD and NS")
     common.add_argument("--switch-at", default=None, metavar="LABEL",
                         help="then follow the other branch at a special point: BP1, BP2, ... "
-                             "(branch point) or PD1, ... (period doubling)")
+                             "(branch point) or PD1, ... (period doubling, needs --stability)")
     return common
 
 
 def register(sub) -> None:
     """Add the ``backbone``, ``response`` and ``sweep`` commands."""
     common = _common_options()
-    b = sub.add_parser("backbone", parents=[common], help="free vibration: frequency vs amplitude")
+    b = sub.add_parser("backbone", parents=[common], help="free vibration: frequency vs amplitude",
+                       description="Backbone curve: free periodic vibration continued in "
+                                   "amplitude from a linear mode.")
     b.add_argument("--amplitude", default=None, metavar="A0:A1",
-                   help="non-dimensional amplitude range (A/L for strings)")
-    b.add_argument("--mode", type=int, default=1, help="linear mode number (1 = fundamental)")
-    r = sub.add_parser("response", parents=[common], help="forced response vs frequency")
-    r.add_argument("--fold-in", default=None, metavar="PARAMETER",
-                   help="then continue a fold of the response in this parameter (e.g. force)")
-    r.add_argument("--fold-values", default=None, metavar="P0:P1",
-                   help="parameter range of the fold curve (with --fold-in)")
-    r.add_argument("--fold-at", default="LP1", metavar="LABEL",
-                   help="which fold to continue (default LP1)")
+                   help="non-dimensional amplitude range: A/L for string and band (default "
+                        "0:0.01), max|x| in m for duffing (default 0.01:2); A0 = 0 starts "
+                        "from the exact linear limit")
+    b.add_argument("--mode", type=positive_int, default=1,
+                   help="linear mode number (1 = fundamental)")
+    r = sub.add_parser("response", parents=[common], help="forced response vs frequency",
+                       description="Forced response continued in the excitation frequency "
+                                   "(needs --set force=...).")
     r.add_argument("--frequency", default=None, metavar="F0:F1",
-                   help="non-dimensional frequency range (F = omega/omega_l0 for strings, "
-                        "omega for duffing)")
+                   help="frequency range, from F0 to F1 (F1 < F0 runs downwards): F = "
+                        "omega/omega_l0 for string and band (default 0.6:1.0 and 0.2:0.3), "
+                        "omega in rad/s for duffing (default 0.5:2.5)")
+    r.add_argument("--fold-in", default=None, metavar="PARAMETER",
+                   help="then continue a fold of the response in this continuable parameter "
+                        "(e.g. force); needs --fold-values")
+    r.add_argument("--fold-values", default=None, metavar="P0:P1",
+                   help="parameter range of the fold curve; must contain the model's value")
+    r.add_argument("--fold-at", default="LP1", metavar="LABEL",
+                   help="which fold to continue: LP1, LP2, ...")
     s = sub.add_parser("sweep", parents=[common],
-                       help="continuation in a parameter at fixed amplitude or frequency")
-    s.add_argument("--parameter", required=True, help="continuable parameter, e.g. velocity")
-    s.add_argument("--values", required=True, metavar="P0:P1", help="parameter range")
+                       help="continuation in a parameter at fixed amplitude or frequency",
+                       description="Continuation in a model parameter, at a fixed amplitude "
+                                   "(free vibration) or a fixed frequency (forced).")
+    s.add_argument("--parameter", required=True,
+                   help="continuable parameter, e.g. velocity ('contband params MODEL')")
+    s.add_argument("--values", required=True, metavar="P0:P1",
+                   help="parameter range, from P0 to P1")
     g = s.add_mutually_exclusive_group(required=True)
-    g.add_argument("--amplitude", type=float, help="fixed non-dimensional amplitude (free)")
-    g.add_argument("--frequency", type=float, help="fixed non-dimensional frequency (forced)")
-    s.add_argument("--mode", type=int, default=1, help="linear mode number")
+    g.add_argument("--amplitude", type=finite_float, metavar="A",
+                   help="fixed non-dimensional amplitude (free vibration)")
+    g.add_argument("--frequency", type=finite_float, metavar="F",
+                   help="fixed frequency, F for string and band, omega for duffing (forced)")
+    s.add_argument("--mode", type=positive_int, default=1,
+                   help="linear mode number (with --amplitude)")
     for p in (b, r, s):
         p.set_defaults(run=run)
 
 
-def run(args) -> int:
-    """Trace the branch of ``args.command`` and write what was asked for."""
-    from contband.analyses.backbone import backbone
-    from contband.analyses.response import forced_response
-    from contband.analyses.sweep import parameter_continuation
+@dataclass
+class Plan:
+    """Everything a run needs, checked before it starts."""
 
+    model: System
+    kwargs: dict
+    switch: tuple[str, int] | None = None
+    fold: dict | None = None
+    extra: dict = field(default_factory=dict)
+
+
+def plan(args) -> Plan:
+    """Check every option and combination of ``args``; raise ParameterError (or a subclass)."""
     model = build_model(args.model, args.set)
     defaults = MODELS[args.model][1]
-    h_range = tuple(int(v) for v in parse_range(args.h_range, "h-range"))
-    kw = {"eps2": args.eps2, "h_range": h_range, "progress": None if args.quiet else progress_line,
-          "stability": args.stability}
-    switch = _switch_label(args.switch_at) if args.switch_at else None
+    check_paths(args)
+    kw = {"h_range": parse_h_range(args.h_range), "eps2": args.eps2,
+          "progress": None if args.quiet else progress_line, "stability": args.stability}
     if args.max_points is not None:
-        if args.max_points < 1:
-            raise ParameterError(f"--max-points must be >= 1, got {args.max_points}")
         kw["max_points"] = args.max_points
-    t0 = time.perf_counter()
+    out = Plan(model, kw)
     if args.command == "backbone":
         kw["harmonics"] = parse_harmonics(args.harmonics or "auto")
-        branch = backbone(model, parse_range(args.amplitude or defaults["amplitude"], "amplitude"),
-                          mode=args.mode, **kw)
+        kw["amplitude"] = parse_range(args.amplitude or defaults["amplitude"], "amplitude")
+        kw["mode"] = args.mode
     elif args.command == "response":
         kw["harmonics"] = parse_harmonics(args.harmonics or "7")
+        if not model.excitation():
+            raise ParameterError(f"model '{args.model}' has no excitation; set force != 0 "
+                                 "(--set force=...)")
         f0, f1 = parse_range(args.frequency or defaults["frequency"], "frequency")
+        if min(f0, f1) <= 0:
+            raise ParameterError(f"--frequency must be positive, got {f0:g}:{f1:g}")
         scale = model.frequency_scale()
-        branch = forced_response(model, (f0 * scale, f1 * scale), **kw)
+        kw["frequency"] = (f0 * scale, f1 * scale)
+        out.fold = _fold_plan(args, model)
     else:
         kw["harmonics"] = parse_harmonics(args.harmonics or "auto")
-        freq = None if args.frequency is None else args.frequency * model.frequency_scale()
-        branch = parameter_continuation(model, args.parameter,
-                                        parse_range(args.values, "values"), frequency=freq,
-                                        amplitude=args.amplitude, mode=args.mode, **kw)
-    elapsed = time.perf_counter() - t0
-    print(summary(branch, elapsed))
-    branches = [branch]
-    if switch is not None:
-        from contband.analyses.switching import period_doubled_branch, switch_branch
-
-        label, number = switch
-        found = branch.special(label)
-        if len(found) < number:
-            raise ParameterError(f"--switch-at {label}{number}: the branch has {len(found)} "
-                                 f"point(s) labelled {label}")
-        index = found[number - 1][0]
-        t1 = time.perf_counter()
-        if label == "BP":
-            other = switch_branch(branch, index, max_points=args.max_points)
+        model.require_continuable(args.parameter)
+        par = model.parameter(args.parameter)
+        values = parse_range(args.values, "values")
+        kw["values"] = tuple(par.validate(v) for v in values)
+        if args.frequency is not None:
+            if args.frequency <= 0:
+                raise ParameterError(f"--frequency must be > 0, got {args.frequency:g}")
+            if not model.with_params(**{args.parameter: values[0]}).excitation():
+                raise ParameterError(f"--frequency: model '{args.model}' has no excitation "
+                                     f"at {args.parameter} = {values[0]:g}; set force != 0")
+            kw["frequency"] = args.frequency * model.frequency_scale()
+        elif args.amplitude <= 0:
+            raise ParameterError(f"--amplitude must be > 0, got {args.amplitude:g}")
         else:
-            other = period_doubled_branch(branch, index, max_points=args.max_points)
-        print(summary(other, time.perf_counter() - t1))
-        branches.append(other)
-    fold_in = getattr(args, "fold_in", None)
-    if fold_in:
-        from contband.analyses.fold import fold_continuation
+            kw["amplitude"] = args.amplitude
+        kw["mode"] = args.mode
+    if args.switch_at:
+        out.switch = _switch_label(args.switch_at)
+        if out.switch[0] == "PD" and not args.stability:
+            raise ParameterError(f"--switch-at {args.switch_at}: period doubling is detected "
+                                 "only with --stability")
+    return out
 
-        if not args.fold_values:
-            raise ParameterError("--fold-in needs --fold-values P0:P1")
-        t1 = time.perf_counter()
-        curve = fold_continuation(branch, fold_in, parse_range(args.fold_values, "fold-values"),
-                                  at=args.fold_at, max_points=args.max_points,
-                                  progress=None if args.quiet else progress_line)
-        print(summary(curve, time.perf_counter() - t1))
-        branches.append(curve)
-    if args.out:
-        from contband.io.hdf5 import write
-        write(args.out, branches)
-        print(f"wrote {args.out}")
-    if args.plot:
-        from contband.plotting import save_plot
-        x = "lam" if args.command == "sweep" else "F"
-        save_plot(branches[:1 + (switch is not None)], args.plot, x=x,
-                  y="F" if args.command == "sweep" and args.amplitude is not None
-                  else "amplitude", title=f"{args.command} {args.model}")
-        print(f"wrote {args.plot}")
-        if fold_in:  # the fold curve: where the response jumps, in (parameter, F)
-            fold_png = str(args.plot).removesuffix(".png") + "_fold.png"
-            save_plot(branches[-1:], fold_png, x=fold_in, y="F",
-                      title=f"fold of {args.model} in {fold_in}")
-            print(f"wrote {fold_png}")
-    return 0 if branch.success else 1
+
+def _fold_plan(args, model: System) -> dict | None:
+    if args.fold_in is None:
+        if args.fold_values is not None:
+            raise ParameterError("--fold-values needs --fold-in PARAMETER")
+        return None
+    if args.fold_values is None:
+        raise ParameterError("--fold-in needs --fold-values P0:P1")
+    model.require_continuable(args.fold_in)
+    par = model.parameter(args.fold_in)
+    lo, hi = sorted(par.validate(v) for v in parse_range(args.fold_values, "fold-values"))
+    value = float(model.p[args.fold_in])
+    if not lo <= value <= hi:
+        raise ParameterError(f"--fold-values {args.fold_values} must contain the model's "
+                             f"{args.fold_in} = {value:g} (the fold curve starts there)")
+    if not re.fullmatch(r"LP[1-9]\d*", args.fold_at.upper()):
+        raise ParameterError(f"--fold-at must be LP<n> with n >= 1, got {args.fold_at!r}")
+    return {"parameter": args.fold_in, "bounds": (lo, hi), "at": args.fold_at.upper()}
 
 
 def _switch_label(text: str) -> tuple[str, int]:
     """``"BP2"`` -> ``("BP", 2)``; only BP and PD points can be switched at."""
-    head, num = text[:2].upper(), text[2:] or "1"
-    if head not in ("BP", "PD") or not num.isdigit() or int(num) < 1:
+    m = re.fullmatch(r"(BP|PD)([1-9]\d*)?", text.upper())
+    if m is None:
         raise ParameterError(f"--switch-at must be BP<n> or PD<n> with n >= 1, got {text!r}")
-    return head, int(num)
+    return m.group(1), int(m.group(2) or 1)
+
+
+def _trace(args, p: Plan):
+    from contband.analyses.backbone import backbone
+    from contband.analyses.response import forced_response
+    from contband.analyses.sweep import parameter_continuation
+
+    kw = dict(p.kwargs)
+    if args.command == "backbone":
+        return backbone(p.model, kw.pop("amplitude"), **kw)
+    if args.command == "response":
+        return forced_response(p.model, kw.pop("frequency"), **kw)
+    return parameter_continuation(p.model, args.parameter, kw.pop("values"), **kw)
+
+
+def _labels_text(branch) -> str:
+    have = sorted({pt.label for _, pt in branch.special()})
+    return ", ".join(have) or "none"
+
+
+def run(args) -> int:
+    """Trace the branch of ``args.command`` and write what was asked for."""
+    p = plan(args)
+    t0 = time.perf_counter()
+    branch = _trace(args, p)
+    print(summary(branch, time.perf_counter() - t0))
+    branches, fold_curve = [branch], None
+    late_error: ParameterError | None = None
+    stopped = branch.status is Status.STOPPED_BY_USER
+    if p.switch is not None and not stopped:
+        label, number = p.switch
+        found = branch.special(label)
+        if len(found) < number:
+            late_error = ParameterError(
+                f"--switch-at {label}{number}: branch '{branch.name}' has {len(found)} point(s) "
+                f"labelled {label} (labels: {_labels_text(branch)})")
+        else:
+            from contband.analyses.switching import period_doubled_branch, switch_branch
+
+            index = found[number - 1][0]
+            t1 = time.perf_counter()
+            follow = switch_branch if label == "BP" else period_doubled_branch
+            other = follow(branch, index, max_points=args.max_points)
+            print(summary(other, time.perf_counter() - t1))
+            branches.append(other)
+            stopped = other.status is Status.STOPPED_BY_USER
+    if p.fold is not None and not stopped and late_error is None:
+        number = int(p.fold["at"][2:])
+        if len(branch.special("LP")) < number:
+            late_error = ParameterError(
+                f"--fold-at {p.fold['at']}: the response has {len(branch.special('LP'))} "
+                f"fold(s) (labels: {_labels_text(branch)}); no fold curve")
+        else:
+            from contband.analyses.fold import fold_continuation
+
+            t1 = time.perf_counter()
+            fold_curve = fold_continuation(branch, p.fold["parameter"], p.fold["bounds"],
+                                           at=p.fold["at"], max_points=args.max_points,
+                                           progress=None if args.quiet else progress_line)
+            print(summary(fold_curve, time.perf_counter() - t1))
+            branches.append(fold_curve)
+            stopped = fold_curve.status is Status.STOPPED_BY_USER
+    _write(args, branches, fold_curve)
+    if late_error is not None:
+        raise late_error
+    if stopped:
+        print("contband: interrupted", file=sys.stderr)
+        return 130
+    return 0 if all(b.success for b in branches) else 1
+
+
+def _write(args, branches, fold_curve) -> None:
+    if args.out:
+        from contband.io.hdf5 import write
+
+        write(args.out, branches)
+        print(f"wrote {args.out}")
+    if args.plot:
+        from contband.plotting import save_plot
+
+        main = [b for b in branches if b is not fold_curve]
+        settings = branches[0].settings
+        par = quantities.continued(settings)
+        x, y = "F", "amplitude"
+        if args.command == "sweep":
+            x, y = "lam", "F" if args.amplitude is not None else "amplitude"
+        save_plot(main, args.plot, x=x, y=y,
+                  title=quantities.title(args.command, settings.get("system"), par))
+        print(f"wrote {args.plot}")
+        if fold_curve is not None:  # where the response jumps: (parameter, F)
+            from pathlib import Path
+
+            path = Path(args.plot)
+            fold_path = path.with_name(f"{path.stem}_fold{path.suffix}")
+            save_plot([fold_curve], fold_path, x="lam", y="F",
+                      title=quantities.title(f"fold curve in {args.fold_in}",
+                                             settings.get("system"), args.fold_in))
+            print(f"wrote {fold_path}")

@@ -23,7 +23,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from contband._core.checks import integer
 from contband._core.errors import ParameterError
+from contband._core.resources import require_memory
 
 
 @dataclass(frozen=True)
@@ -74,6 +76,10 @@ class Parameter:
             if v not in self.choices:
                 raise ParameterError(f"invalid {self.describe_range()}, got {value!r}")
             return v
+        if isinstance(value, (bool, np.bool_)):
+            # float(True) == 1.0 would silently accept a flag where a number is meant
+            raise ParameterError(
+                f"{self.name} must be a number ({self.describe_range()}), got {value!r}")
         try:
             v = float(value)
         except (TypeError, ValueError):
@@ -81,8 +87,9 @@ class Parameter:
                 f"{self.name} must be a number ({self.describe_range()}), got {value!r}"
             ) from None
         if self.kind == "int":
-            if not float(v).is_integer():
-                raise ParameterError(f"{self.name} must be an integer, got {value!r}")
+            if not (math.isfinite(v) and float(v).is_integer()):
+                raise ParameterError(
+                    f"{self.name} must be an integer ({self.describe_range()}), got {value!r}")
             v = int(v)
         ok_lo = v > self.lower if self.open_lower else v >= self.lower
         ok_hi = v < self.upper if self.open_upper else v <= self.upper
@@ -179,6 +186,10 @@ class System(ABC):
         p = {n: par.validate(values.get(n, par.default)) for n, par in known.items()}
         self._p: Mapping[str, Any] = MappingProxyType(p)
         self._check()
+        # before the subclass allocates anything: refuse a model that cannot fit
+        need, detail = self.memory_estimate()
+        require_memory(need, f"model '{self.name}' ({detail})" if detail
+                       else f"model '{self.name}'")
 
     # -- parameters -----------------------------------------------------------------
     @property
@@ -192,6 +203,39 @@ class System(ABC):
 
     def _check(self) -> None:  # noqa: B027 - optional hook, empty by design
         """Hook for cross-parameter validation; raise :class:`ParameterError`."""
+
+    def memory_estimate(self) -> tuple[float, str]:
+        """Estimated peak memory (bytes) of building the model, and what dominates it.
+
+        :class:`System` calls it on construction, *before* the subclass allocates
+        anything, and refuses the model with a
+        :class:`~contband._core.errors.ResourceError` if it exceeds the memory available
+        (:mod:`contband._core.resources`); an override may therefore read ``self.p``
+        only. The default (small models) is ``(0, "")``.
+        """
+        return 0.0, ""
+
+    def analysis_memory(self, n_harmonics: int) -> tuple[float, str]:
+        """Estimated peak memory (bytes) of a harmonic-balance analysis with ``n_harmonics``.
+
+        The default counts the HB Jacobian and its LU factors (measured: about 150
+        bytes per nonzero of the sparse Jacobian with SuperLU, five dense copies of a
+        dense one) and the dense companion eigenproblem of the linear start
+        (:func:`~contband.systems.linear.linear_modes`, ``2 n`` square, complex).
+        Models with other costs (a condensed fluid) override it. The analyses call it
+        before computing (:func:`contband.analyses._common.check_memory`).
+        """
+        n = self.n_dof
+        r = 2 * int(n_harmonics) + 1
+        dense = n <= 40 and not any(hasattr(a, "nnz") for a in (self.mass(), self.stiffness()))
+        if dense:
+            jac = 5 * 8.0 * (r * n) ** 2
+        else:
+            nnz_t = len(self.tangent_pattern[0])
+            nnz_lin = max(nnz_t, 3 * n)
+            jac = 150.0 * (r * r * nnz_t + r * nnz_lin)
+        eig = 6 * 8.0 * (2 * n) ** 2
+        return jac + eig, f"{n} DOFs, {n_harmonics} harmonics"
 
     @classmethod
     def parameter(cls, name: str) -> Parameter:
@@ -329,11 +373,25 @@ class System(ABC):
         The default solves the gyroscopic eigenproblem of :math:`M, C, K`; systems with a
         :meth:`harmonic_operator` override it (nonlinear eigenproblem).
         """
-        from contband.systems.linear import linear_modes
+        import warnings
 
-        modes = linear_modes(self, n_modes=mode)
-        if len(modes.omega) < mode:
-            raise ParameterError(f"mode must be between 1 and {len(modes.omega)}, got {mode}")
+        from contband.systems.linear import ComplexFrequencyWarning, linear_modes
+
+        mode = integer("mode", mode, 1)
+        with warnings.catch_warnings():
+            # the unstable eigenvalues are reported below if they leave too few modes
+            warnings.simplefilter("ignore", ComplexFrequencyWarning)
+            modes = linear_modes(self, n_modes=mode)
+        n = len(modes.omega)
+        if n < mode:
+            why = (f"; {modes.unstable.size} eigenvalue(s) are real or growing (zero or "
+                   "negative stiffness, divergence or flutter)" if modes.unstable.size else "")
+            if n == 0:
+                why = why or "; its linear eigenvalues are zero (no linear stiffness)"
+                raise ParameterError(
+                    f"model '{self.name}' has no oscillating linear mode to start from{why}")
+            raise ParameterError(f"mode must be between 1 and {n} for model '{self.name}' "
+                                 f"({n} oscillating linear mode(s){why}), got {mode}")
         return float(modes.omega[mode - 1]), modes.shapes[:, mode - 1]
 
     @property

@@ -139,6 +139,10 @@ class Subharmonic(System):
         """As the wrapped system."""
         return self.inner.frequency_scale()
 
+    def analysis_memory(self, n_harmonics: int):
+        """As the wrapped system (the HB size is the same at the subharmonic base)."""
+        return self.inner.analysis_memory(n_harmonics)
+
     def metadata(self) -> dict[str, Any]:
         """The wrapped system's metadata and the ratio."""
         md = self.inner.metadata()

@@ -119,6 +119,38 @@ def _fluid(length, width, n_elements, x_margin, y_margin, z_extent, level, gradi
     return mesh, assemble(mesh, sound_speed, faces)
 
 
+def fluid_size(p) -> int:
+    """Fluid DOFs of the mesh of the parameters ``p``, counted without building it.
+
+    Grid nodes of the box plus the upper copies of the slit nodes (as in
+    :class:`~contband.systems.fluid.mesh.BoxMesh`; exact for the default full-width mesh,
+    within a few per cent otherwise).
+    """
+    level = p["mesh_level"]
+    ex, ey, ez, band = (1, 2, 3, 1) if level == 0 else (3 * level, 4 * level, 7 * level, level)
+    single = p["slit_edges"] == "single"
+    half = p["half_model"] == "yes"
+    ny = 2 * band if single else band
+    if half:
+        ny = ny // 2 if ny % 2 == 0 else ny
+    nx_band = p["n_elements"] * band
+    nx = nx_band + 2 * (ex if p["x_margin"] > 0 else 0)
+    ny_tot = ny + (1 if half else 2) * ey
+    grid = (nx + 1) * (ny_tot + 1) * (2 * ez + 1)
+    doubled = (nx_band - 1) * (ny + (0 if half else 1) - (2 if single else 0))
+    return int(grid + max(doubled, 0))
+
+
+def lu_nonzeros(n_fluid: float) -> float:
+    r"""Nonzeros of the sparse LU factors of the fluid matrix :math:`\hat Z` (model).
+
+    Measured with SuperLU: 0.85 M at 2 872 DOFs (level 1), 31.3 M at 20 456 (level 2),
+    202.8 M at 66 360 (level 3). The model :math:`2.03\cdot10^8\,(n/66360)^{5/3}` (the
+    growth of 3-D fill) gives 1.08 M, 28.6 M and 202.8 M there.
+    """
+    return 202.8e6 * (float(n_fluid) / 66360.0) ** (5.0 / 3.0)
+
+
 def coupling_class_basis(mesh: BoxMesh, fluid, parity_z: float = -1.0,
                          parity_y: float = 1.0) -> sp.csr_matrix | None:
     """Orthonormal basis of the pressure fields odd in ``z`` and even in ``y``.
@@ -274,6 +306,41 @@ class BandInAir(System):
         self._form = p["formulation"]
         if self._form == "modal":
             self._setup_modal()
+
+    # -- memory ----------------------------------------------------------------------------
+    def memory_estimate(self) -> tuple[float, str]:
+        """Mesh, assembly, coupling columns, one LU of the fluid; the modal formulation's eigh.
+
+        Measured (``tracemalloc``): 300 MiB at ``mesh_level = 3`` (66 360 fluid DOFs),
+        about 4.5 KiB per fluid DOF; 6 KiB are counted. With all fluid modes
+        (``formulation = modal``, ``n_modes = 0``) the dense generalized eigenproblem of
+        the loaded symmetry class (a quarter of the DOFs) adds five square arrays.
+        """
+        n_f = fluid_size(self.p)
+        # every analysis (modes, backbone, response) factorizes Z-hat at least once: a
+        # model that no analysis can use is refused here, before the mesh is built
+        need = 6144.0 * n_f + 16.0 * n_f * (self.p["n_elements"] - 1) + 24.0 * lu_nonzeros(n_f)
+        if self.p["formulation"] == "modal":
+            if self.p["n_modes"] == 0:
+                need += 5 * 8.0 * (n_f / 4.0) ** 2
+            else:  # sparse shift-invert modes and the static correction (real LU)
+                need += 12.0 * lu_nonzeros(n_f) + 8.0 * n_f * (self.p["n_modes"] + 1) * 3
+        return need, (f"mesh_level = {self.p['mesh_level']}: about {n_f} fluid DOFs and the "
+                      "sparse LU of the fluid matrix")
+
+    def analysis_memory(self, n_harmonics: int) -> tuple[float, str]:
+        r"""The complex sparse LU of :math:`\hat Z` (linear start, condensation) dominates.
+
+        Its fill is modelled as :func:`lu_nonzeros`; ``full`` factorizes one fluid block
+        per harmonic (:class:`~contband._core.linalg.BlockSchur`).
+        """
+        n_f = fluid_size(self.p)
+        need = 24.0 * lu_nonzeros(n_f)
+        if self._form == "full":
+            need += (2 * int(n_harmonics) + 1) * 12.0 * lu_nonzeros(n_f)
+        string, _ = self.string.analysis_memory(n_harmonics)
+        return need + string, (f"mesh_level = {self.p['mesh_level']}: {self.n_fluid} fluid "
+                               f"DOFs, {n_harmonics} harmonics")
 
     # -- sizes ---------------------------------------------------------------------------
     @property
