@@ -36,7 +36,9 @@ from contband.systems._base import Excitation as Excitation
 from contband.systems._base import LinearDerivative as LinearDerivative
 from contband.systems._base import Parameter as Parameter
 from contband.systems._base import System as System
+from contband.systems.coupled_duffing import CoupledDuffing as CoupledDuffing
 from contband.systems.duffing import Duffing as Duffing
+from contband.systems.fluid.band import BandInAir as BandInAir
 from contband.systems.linear import linear_modes as linear_modes
 from contband.systems.string.vacuum import VacuumString as VacuumString
 

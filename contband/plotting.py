@@ -43,12 +43,12 @@ def check_plot_path(path) -> Path:
     import os
 
     p = Path(path)
-    if p.suffix.lower() not in FORMATS:
-        raise PathError(f"--plot {path}: the extension must be one of "
-                        f"{', '.join(FORMATS)}, got {p.suffix or '(none)'!r}")
     if p.is_dir():
         raise PathError(f"--plot {path}: is a directory; give a file name such as "
                         f"{p / 'plot.png'}")
+    if p.suffix.lower() not in FORMATS:
+        raise PathError(f"--plot {path}: the extension must be one of "
+                        f"{', '.join(FORMATS)}, got {p.suffix or '(none)'!r}")
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.is_dir():
         raise PathError(f"--plot {path}: the directory {parent} does not exist")

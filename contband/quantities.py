@@ -63,22 +63,24 @@ def label(key: str, meta: Mapping[str, Any] | None) -> str:
             else r"$|\omega|$"
     if key == "amplitude":
         if model in STRING_MODELS:
-            return r"$A/L$ (mid-span $\max_t|w|/L$)"
-        return r"$A = \max_t|x_1|$ [m]" if model in SI_MODELS else r"$A = \max_t|q_r|$"
+            return r"$A/L$ (mid-span $\max\,|w|/L$)"
+        return r"$A = \max\,|x_1|$ [m]" if model in SI_MODELS else r"$A = \max\,|q_r|$"
     if key == "velocity":
         return r"$V = v/c$"
     unit = _unit(key, meta)
     return f"{key} [{unit}]" if unit else key
 
 
-def title(analysis: str, meta: Mapping[str, Any] | None, continued_in: str | None = None) -> str:
+def title(analysis: str, meta: Mapping[str, Any] | None, continued_in: str | None = None,
+          fixed: str = "") -> str:
     """Plot title: the analysis, the model and, for the string models, the velocity V.
 
-    The velocity is left out when it is the continued parameter (it varies).
+    The velocity is left out when it is the continued parameter (it varies); ``fixed``
+    (e.g. ``"A/L = 0.002"``) is appended.
     """
     model = _model(meta) or "model"
     params = (meta or {}).get("parameters", {})
     extra = ""
     if model in STRING_MODELS and "velocity" in params and continued_in != "velocity":
         extra = f", V = {float(params['velocity']):g}"
-    return f"{analysis}: {model}{extra}"
+    return f"{analysis}: {model}{extra}" + (f", {fixed}" if fixed else "")

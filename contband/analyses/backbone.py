@@ -105,9 +105,11 @@ def backbone(
         ``harmonics``, ``epsilon2``, ``xi`` and ``damping_ratio`` in ``point.data``;
         folds (LP) and branch points (BP) are labelled.
     """
-    a0, a1 = check_range("amplitude", amplitude, positive=True)
+    a0, a1 = check_range("amplitude", amplitude)
     if a1 <= a0:
-        raise ParameterError(f"amplitude must increase: START < END, got {a0}:{a1}")
+        raise ParameterError(f"amplitude must increase: START < END, got {a0:g}:{a1:g}")
+    if a0 < 0:
+        raise ParameterError(f"amplitude must satisfy 0 <= START < END, got {a0:g}:{a1:g}")
     mode = integer("mode", mode, 1)
     report_at = numbers_list("report_at", report_at, positive=True)
     check_harmonics(harmonics, eps2, h_range)

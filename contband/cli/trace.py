@@ -279,11 +279,15 @@ def _write(args, branches, fold_curve) -> None:
         main = [b for b in branches if b is not fold_curve]
         settings = branches[0].settings
         par = quantities.continued(settings)
-        x, y = "F", "amplitude"
+        meta = settings.get("system")
+        x, y, fixed = "F", "amplitude", ""
         if args.command == "sweep":
             x, y = "lam", "F" if args.amplitude is not None else "amplitude"
+            key, value = (("amplitude", args.amplitude) if args.amplitude is not None
+                          else ("F", args.frequency))
+            fixed = f"{quantities.header(key, meta).split('[')[0]} = {value:g}"
         save_plot(main, args.plot, x=x, y=y,
-                  title=quantities.title(args.command, settings.get("system"), par))
+                  title=quantities.title(args.command, meta, par, fixed))
         print(f"wrote {args.plot}")
         if fold_curve is not None:  # where the response jumps: (parameter, F)
             from pathlib import Path
