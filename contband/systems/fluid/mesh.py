@@ -17,7 +17,7 @@ width of the band", [KL09] §2.2); every margin has ``nx_margin`` / ``ny_margin`
 first element being ``grading``.
 
 Slit and double nodes ([KL09] §2.2, physics.md §4/§6)
-----------------------------------------------------
+-----------------------------------------------------
 The band is a zero-thickness slit so that the pressure may jump across it. The mesh
 nodes of the plane ``z = 0`` that lie on the slit are **doubled**: the original node
 (the *lower copy*) belongs to the elements below the band (``z < 0``), a new node
