@@ -72,10 +72,11 @@ def test_params_lists_every_parameter(model, capsys):
     assert main(["params", model]) == 0
     text = capsys.readouterr().out
     assert text == table(model) + "\n"
-    lines = text.splitlines()[2:]
+    head, *lines = text.splitlines()[1:]
+    col = head.index("continuable")
     assert [ln.split()[0] for ln in lines] == [p.name for p in cls.parameters]
     for ln, p in zip(lines, cls.parameters):
-        assert (" yes " in ln) == (p.name in cls.continuable)
+        assert ln[col:col + 11].strip() == ("yes" if p.name in cls.continuable else "no")
         assert f" {p.unit} " in ln
 
 
