@@ -415,7 +415,7 @@ def test_memory_of_an_analysis_is_checked_before_it_runs(monkeypatch):
 def test_memory_limit_must_be_a_size(monkeypatch):
     monkeypatch.setenv("CONTBAND_MEMORY_LIMIT", "lots")
     with pytest.raises(cb.ParameterError, match="CONTBAND_MEMORY_LIMIT"):
-        cb.VacuumString()
+        cb.VacuumString(n_elements=400)  # small models (< 1 MiB) are not checked
 
 
 def test_memory_estimates_are_close_to_measured_sizes():
@@ -474,6 +474,13 @@ def test_reversed_frequency_range_is_honoured_and_never_overrun():
     f = r.column("frequency")
     assert r.success and f[0] == pytest.approx(2.5) and f[-1] == pytest.approx(0.5)
     assert f.max() <= 2.5 * (1 + 1e-12) and f.min() >= 0.5 * (1 - 1e-12)
+
+
+def test_reversed_parameter_range_is_honoured():
+    sw = cb.parameter_continuation(_duffing(c=0.1, force=0.1), "force", (0.2, 0.1),
+                                   frequency=1.0, harmonics=5)
+    assert sw.success and sw.lam[0] == 0.2 and sw.lam[-1] == pytest.approx(0.1)
+    assert sw.lam.max() <= 0.2 and sw.lam.min() >= 0.1 * (1 - 1e-12)
 
 
 @pytest.mark.parametrize("n", [1, 2, 5, 17])

@@ -13,7 +13,7 @@ Rules (also in docs/index.md, "Examples in these pages are tested"):
 * ```` ```python ```` blocks run in order, in one namespace per page, in a fresh
   directory. A line ``print(...)  # 1.0786 [0.0938, 0.0428]`` (a comment that starts with
   a number, ``[``, ``(`` or ``-``) must print those numbers.
-* ```` ```text ```` blocks are not run.
+* ```` ```text ```` blocks and MyST directives (```` ```{toctree} ````) are not run.
 * An HTML comment on the line before a block changes that: ``<!-- docs-test: skip REASON -->``
   does not run it, ``<!-- docs-test: max-points=N -->`` appends ``--max-points N`` to each
   continuation command of a bash block (the smaller run may then end at the point limit).
@@ -41,7 +41,7 @@ CONTINUATION = ("backbone", "response", "sweep")
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
        "MPLBACKEND": "Agg"}
 
-_FENCE = re.compile(r"^```(\w*)\s*$")
+_FENCE = re.compile(r"^```([^`\s]*)(?:\s.*)?$")
 _MARK = re.compile(r"<!--\s*docs-test:\s*(.*?)\s*-->")
 _NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?(?:\.\.\.)?")
 
@@ -202,8 +202,9 @@ def run_page(page: Path, workdir: Path) -> int:
             with contextlib.redirect_stdout(io.StringIO()):
                 exec(code, namespace)  # noqa: S102 - the documented snippet itself
             n += 1
-        else:
-            assert lang in ("text", ""), f"{where}: unknown block language {lang!r}"
+        else:  # text, or a MyST directive such as {toctree}
+            assert lang in ("text", "") or lang.startswith("{"), \
+                f"{where}: unknown block language {lang!r}"
     return n
 
 
@@ -222,7 +223,8 @@ def test_every_block_is_run_or_says_why():
             where = f"{page.relative_to(ROOT)}:{line}"
             runnable = lang in ("bash", "sh", "console", "python") or (
                 lang == "" and text.lstrip().startswith("$ contband"))
-            assert runnable or lang == "text", f"{where}: mark the block ```text or make it run"
+            assert runnable or lang == "text" or lang.startswith("{"), \
+                f"{where}: mark the block ```text or make it run"
             n_run += runnable and not mark.startswith("skip")
     assert n_run >= 20
 

@@ -87,6 +87,8 @@ def require_memory(estimate: float, what: str) -> None:
 
     ``what`` names the request, e.g. ``"model 'string' (n_elements = 100000)"``.
     """
+    if estimate < 2**20:  # small requests (most models): no need to ask the system
+        return
     available = available_memory()
     if estimate > available:
         raise ResourceError(

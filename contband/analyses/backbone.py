@@ -34,9 +34,8 @@ def linear_start(system: System, mode: int, n_harmonics: int, ref: int,
             raise ParameterError(f"mode {mode} has a node at ref_dof = {ref}; choose another "
                                  "mode or ref_dof")
         raise ParameterError(
-            f"mode {mode} of model '{system.name}' does not move the point where the "
-            "amplitude is measured (e.g. mid-span for the string: an even mode); choose "
-            "another mode")
+            f"mode {mode} of model '{system.name}' has a node where the amplitude is "
+            "measured (the mid-span deflection for the string models); choose another mode")
     phi = phi / phi[ref]
     psi = np.zeros((2 * n_harmonics + 1, system.n_dof))
     psi[1], psi[2] = phi.real, -phi.imag  # q = Re(phi e^{i tau}) = Re phi cos - Im phi sin
