@@ -14,8 +14,9 @@ file or a directory, a bad ``format_version``; ``write`` into a missing director
 ``check_output(path, force=False)``; they enable themselves when it is merged.
 
 TODO(issue 10 item 3, physics helper): ``backbone string --set velocity=1`` must give
-F ~ 0 or a one-line refusal; it is marked ``xfail(strict=True)`` until the physics
-branch is merged (an XPASS then fails: remove the mark).
+F ~ 0 or a one-line refusal, and ``modes band --set velocity=1.2`` must not print negative
+frequencies; both are marked ``xfail(strict=True)`` until the physics branch is merged
+(an XPASS then fails: remove the marks).
 """
 
 from __future__ import annotations
@@ -466,6 +467,19 @@ def test_backbone_at_the_critical_speed(capsys):
     else:
         first = [ln.split() for ln in captured.out.splitlines() if ln.strip()[:1].isdigit()]
         assert abs(float(first[0][1])) < 1e-3  # F of the first point ~ 0
+
+
+@pytest.mark.xfail(strict=True, reason="TODO(issue 10 item 3): physics helper; `modes` must "
+                                       "never print a negative frequency; remove at merge")
+def test_modes_never_print_a_negative_frequency(capsys):
+    rc = main(["modes", "band", "--set", "velocity=1.2", "--set", "mesh_level=0",
+               "--n-modes", "2"])
+    captured = capsys.readouterr()
+    if rc == 2:
+        _one_line_error(captured.err)
+        return
+    rows = [ln.split() for ln in captured.out.splitlines() if ln.strip()[:1].isdigit()]
+    assert rows and all(float(r[1]) >= 0 and float(r[2]) >= 0 for r in rows)
 
 
 # -- behaviour that is honoured, not refused ----------------------------------------------------
