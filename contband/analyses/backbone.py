@@ -9,8 +9,9 @@ import numpy as np
 from contband._core.errors import ParameterError
 from contband._core.status import Status
 from contband.analyses._common import check_range, harmonic_control, resolve_step
+from contband.analyses.amplitude import peak
 from contband.analyses.problems import Backbone
-from contband.analyses.tracer import peak, point_data, trace
+from contband.analyses.tracer import point_data, trace
 from contband.continuation._base import Event
 from contband.continuation.branch import Branch, Point
 from contband.continuation.options import NewtonOptions, StepOptions
@@ -39,6 +40,11 @@ def _amplitude_event(n_dof: int, ref: int, scale: float, target: float, label: s
     return Event(label, f, terminal=terminal, end_status=end_status)
 
 
+def _frequency_event(scale: float, target: float, label: str = "UZ") -> Event:
+    """Non-terminal event :math:`|\\omega|/\\omega_{scale} - F` on ``[psi, omega, xi]`` unknowns."""
+    return Event(label, lambda p: abs(float(p.u[-2])) / scale - target)
+
+
 def backbone(
     system: System,
     amplitude: tuple[float, float],
@@ -55,6 +61,7 @@ def backbone(
     progress=None,
     name: str = "backbone",
     report_at=(),
+    report_at_frequency=(),
     stability: bool = False,
 ) -> Branch:
     """Trace the backbone (free-vibration frequency vs amplitude) of a linear mode.
@@ -79,6 +86,9 @@ def backbone(
     report_at
         Amplitudes (same units as ``amplitude``) at which points are located exactly and
         labelled ``"UZ"`` (e.g. to compare formulations or read off values).
+    report_at_frequency
+        Non-dimensional frequencies ``F`` (``|omega| / frequency_scale``) at which points
+        are located exactly and labelled ``"UZ"`` (level sets of a surface, [KL09] Fig. 7).
 
     stability
         Compute Floquet multipliers by Hill's method at every point (``stable``,
@@ -121,6 +131,7 @@ def backbone(
                                end_status=Status.LEFT_DOMAIN)]
     events += [_amplitude_event(free.n_dof, ref, scale, float(a), "UZ", terminal=False)
                for a in report_at]
+    events += [_frequency_event(free.frequency_scale(), float(f)) for f in report_at_frequency]
     branch = trace(problem, u0, math.log(a_start), control=control, continuer=continuer,
                    step=step, newton=newton, events=events, direction=1.0,
                    progress=progress, name=name, first_points=first_points,

@@ -9,7 +9,8 @@ problem                       unknowns ``u``               parameter ``lam``
 :class:`ForcedResponse`       coefficients :math:`x`       :math:`\\omega`
 :class:`Backbone`             :math:`\\psi, \\omega, \\xi`     :math:`\\ln a`
 :class:`ForcedParameter`      :math:`x`                    system parameter, fixed :math:`\\omega`
-:class:`FreeParameter`        :math:`\\psi, \\omega, \\xi`     system parameter, fixed :math:`a`
+:class:`FreeParameter`        :math:`\\psi, \\omega, \\xi`     system parameter, fixed :math:`A`
+:class:`FreeFrequency`        :math:`\\psi, a, \\xi`         system parameter, fixed :math:`\\omega`
 ============================  ===========================  ==========================
 
 For free vibration the physical coefficients are :math:`x = a\\psi` (Krack's extended
@@ -18,7 +19,12 @@ the amplitude :math:`a` spans decades, and the residual is divided by :math:`a`.
 scalar conditions close the system, on the reference DOF ``r``:
 
 * phase: :math:`\\dot q_r(0) = 0`, i.e. :math:`\\sum_k k\\,\\psi_{b_k, r} = 0`;
-* amplitude: :math:`q_r(0) - \\bar q_r = a`, i.e. :math:`\\sum_{k\\ge1}\\psi_{a_k, r} = 1`.
+* amplitude: :math:`q_r(0) - \\bar q_r = a`, i.e. :math:`\\sum_{k\\ge1}\\psi_{a_k, r} = 1`
+  (:class:`Backbone`, :class:`FreeFrequency`: smooth, and :math:`a` is only a path
+  parameter; the reported amplitude is computed from the solution), or
+  :math:`\\max_\\tau|\\psi_r(\\tau)| = 1` (:class:`FreeParameter`: with :math:`a` fixed to
+  the requested amplitude, the *reported* amplitude :math:`A = \\max_\\tau|q_r|` is held
+  exactly; its derivative is that of :func:`~contband.analyses.amplitude.peak_gradient`).
 
 The EPMC damping :math:`\\xi` (term :math:`-\\xi M\\dot q`) is the extra unknown that
 absorbs the rank deficiency of conservative systems (the energy identity makes one
@@ -31,6 +37,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from contband.analyses.amplitude import peak_gradient
 from contband.discretizations.harmonic_balance import HarmonicBalance
 
 
@@ -146,14 +153,25 @@ class _FreeBase(_HBProblem):
         n = self.hb.size
         return u[:n], u[n], u[n + 1]
 
+    def _amplitude_condition(self, psi):
+        """Value and gradient of the amplitude condition (here linear: ``sum a_k - 1``)."""
+        return self._amp @ psi - 1.0, self._amp
+
+    def _conditions(self, psi, jacobian: bool = False):
+        """Phase and amplitude residuals, and with ``jacobian`` their rows (w.r.t. psi)."""
+        g, grad = self._amplitude_condition(psi)
+        values = np.array([self._phase @ psi, g])
+        return (values, [self._phase, grad]) if jacobian else values
+
     def _free_residual(self, hb, psi, omega, xi, a):
         r = hb.evaluate(a * psi, omega, xi).residual / a
-        return np.concatenate([r, [self._phase @ psi, self._amp @ psi - 1.0]])
+        return np.concatenate([r, self._conditions(psi)])
 
     def _free_jacobian(self, hb, psi, omega, xi, a, parameter=None):
         ev = hb.evaluate(a * psi, omega, xi, jacobian=True, parameter=parameter)
         zero = np.zeros(2)
-        rows = [np.concatenate([self._phase, zero]), np.concatenate([self._amp, zero])]
+        _, grads = self._conditions(psi, jacobian=True)
+        rows = [np.concatenate([g, zero]) for g in grads]
         j_u = _augment(ev.jac_x, [ev.dr_domega / a, ev.dr_dxi / a], rows)
         return ev, j_u
 
@@ -203,6 +221,21 @@ class _ParameterMixin:
     name: str
     hb: HarmonicBalance
 
+    @property
+    def lam_bounds(self) -> tuple[float, float]:
+        """Closed interval of the parameter where the system can be built (its allowed range).
+
+        Continuers never evaluate the problem outside it and end a branch that reaches
+        it with ``Status.LEFT_DOMAIN`` (an open end is replaced by the nearest float inside).
+        """
+        par = self.hb.system.parameter(self.name)
+        lo, hi = float(par.lower), float(par.upper)
+        if par.open_lower:
+            lo = float(np.nextafter(lo, np.inf))
+        if par.open_upper:
+            hi = float(np.nextafter(hi, -np.inf))
+        return lo, hi
+
     def hb_at(self, value: float) -> HarmonicBalance:
         """The discretization with the parameter set to ``value`` (cached)."""
         if getattr(self, "_cache_value", None) != value:
@@ -250,13 +283,32 @@ class ForcedParameter(_ParameterMixin, _HBProblem):
 
 
 class FreeParameter(_ParameterMixin, _FreeBase):
-    """Free vibration at fixed amplitude :math:`a`, continued in a system parameter."""
+    """Free vibration at fixed reported amplitude, continued in a system parameter.
+
+    The physical coefficients are :math:`x = a\\psi` with :math:`a` the requested amplitude
+    :math:`A` (``amplitude``, in DOF units, i.e. :math:`A/L \\cdot L` for strings) and the
+    amplitude condition :math:`\\max_\\tau|\\psi_r(\\tau)| = 1`, so that every point has
+    exactly the reported amplitude :math:`\\max_\\tau|q_r(\\tau)| = A` of
+    :func:`~contband.analyses.amplitude.peak`. Its derivative is exact by the envelope
+    theorem (:func:`~contband.analyses.amplitude.peak_gradient`); where the maximiser jumps
+    (two equal maxima of :math:`|q_r|`) the condition has a kink, which Newton's method
+    crosses (tested).
+    """
 
     def __init__(self, hb: HarmonicBalance, name: str, amplitude: float, ref_dof: int,
                  omega_ref: float, p_ref: float) -> None:
         hb.system.require_continuable(name)
         super().__init__(hb, ref_dof, omega_ref, 1.0 / p_ref)
         self.name, self.amplitude, self.p_ref = name, amplitude, p_ref
+        nd = hb.n_dof
+        self._ref_rows = np.arange(2 * hb.n_harmonics + 1) * nd + ref_dof
+
+    def _amplitude_condition(self, psi):
+        """:math:`\\max_\\tau|\\psi_r| - 1` and its envelope-theorem gradient."""
+        value, grad_r = peak_gradient(psi[self._ref_rows])
+        grad = np.zeros(psi.size)
+        grad[self._ref_rows] = grad_r
+        return value - 1.0, grad
 
     def residual(self, u, lam):
         """Scaled HB residual plus phase and amplitude conditions at parameter ``lam``."""
@@ -281,5 +333,123 @@ class FreeParameter(_ParameterMixin, _FreeBase):
                              self.ref_dof, self.omega_ref, self.p_ref)
 
     def convert(self, u, other: FreeParameter) -> np.ndarray:
+        """Map unknowns to ``other``'s harmonic count."""
+        return self.resize_unknowns(u, other.n_harmonics)
+
+
+#: Below this fraction of the reference amplitude, :class:`FreeFrequency` evaluates
+#: :math:`R(a\\psi)/a` from its polynomial expansion in :math:`a` (exact at :math:`a = 0`;
+#: the direct quotient's :math:`a`-derivative loses digits to cancellation there).
+SMALL_AMPLITUDE = 1e-4
+
+
+class FreeFrequency(_ParameterMixin, _FreeBase):
+    """Free vibration at fixed frequency :math:`\\omega`, continued in a system parameter.
+
+    Unknowns :math:`u = (\\psi, a, \\xi)` with :math:`x = a\\psi`, the smooth phase and
+    amplitude conditions of the backbone, and the parameter :math:`p` (e.g. the velocity)
+    as continuation parameter: the curves of amplitude against velocity at constant
+    frequency of [KL09] Fig. 7. The amplitude :math:`a` is signed and the residual
+    :math:`R(a\\psi; p)/a` is regular at :math:`a = 0`, where it is the linear
+    eigenproblem: the branch passes the linear limit (a fold in :math:`p` at the speed
+    where the linear frequency equals :math:`\\omega`) as a regular point.
+
+    Parameters
+    ----------
+    hb
+        Discretization of the free system at the start value of the parameter.
+    name
+        Continued parameter.
+    omega
+        The fixed angular frequency.
+    ref_dof
+        Reference DOF of the phase and amplitude conditions.
+    a_ref
+        Typical amplitude (DOF units): the arclength weight of :math:`a` is :math:`1/a_{ref}`
+        and it sets the sample amplitudes of the expansion near :math:`a = 0`.
+    p_ref
+        Typical parameter change (weight :math:`1/p_{ref}`).
+    """
+
+    def __init__(self, hb: HarmonicBalance, name: str, omega: float, ref_dof: int,
+                 a_ref: float, p_ref: float) -> None:
+        hb.system.require_continuable(name)
+        super().__init__(hb, ref_dof, omega, 1.0 / p_ref)
+        self.weights[hb.size] = 1.0 / a_ref
+        self.name, self.omega, self.a_ref, self.p_ref = name, omega, a_ref, p_ref
+
+    def _expansion(self, hb, psi, xi, jacobian: bool):
+        """Coefficients :math:`c_k` of :math:`R(t\\psi) = \\sum_k c_k t^k` exact for polynomials.
+
+        With ``jacobian`` the rows stack the coefficients of the residual and of its
+        :math:`\\xi`- and parameter derivatives. Exact for a polynomial :math:`f_{nl}`.
+
+        The HB residual of :math:`t\\psi` is a polynomial in :math:`t` of the degree of
+        the nonlinearity (the AFT samples are linear in :math:`t`); it is interpolated at
+        :math:`t = j\\,a_{ref}`, :math:`j = -m, \\ldots, m`.
+        """
+        p = hb.nonlinearity_degree
+        m = max(1, (p + 1) // 2)
+        j = np.arange(-m, m + 1, dtype=float)
+        vander = np.vander(j, increasing=True)  # rows j^0 .. j^(2m)
+        vals = []
+        for jj in j:
+            ev = hb.evaluate(jj * self.a_ref * psi, self.omega, xi, jacobian=jacobian,
+                             parameter=self.name if jacobian else None)
+            vals.append(np.concatenate([ev.residual, ev.dr_dxi, ev.dr_dparam])
+                        if jacobian else ev.residual)
+        c = np.linalg.solve(vander, np.array(vals))
+        return c / self.a_ref ** np.arange(c.shape[0])[:, None]  # coefficients of t^k
+
+    def _quotient(self, c, a):
+        """:math:`\\sum_{k\\ge1} c_k a^{k-1}` and its :math:`a`-derivative."""
+        k = np.arange(1, c.shape[0])
+        value = (a ** (k - 1)) @ c[1:]
+        deriv = ((k[1:] - 1) * a ** (k[1:] - 2)) @ c[2:]
+        return value, deriv
+
+    def residual(self, u, lam):
+        """:math:`R(a\\psi; p)/a` plus phase and amplitude conditions, at :math:`p` = ``lam``."""
+        psi, a, xi = self._split(u)
+        hb = self.hb_at(lam)
+        if abs(a) >= SMALL_AMPLITUDE * self.a_ref:
+            r = hb.evaluate(a * psi, self.omega, xi).residual / a
+        else:
+            r = self._quotient(self._expansion(hb, psi, xi, False), a)[0]
+        return np.concatenate([r, self._conditions(psi)])
+
+    def jacobian(self, u, lam):
+        """Exact Jacobian; :math:`\\partial(R(a\\psi)/a)/\\partial a = (J_x\\psi - R/a)/a`."""
+        psi, a, xi = self._split(u)
+        hb = self.hb_at(lam)
+        n = hb.size
+        if abs(a) >= SMALL_AMPLITUDE * self.a_ref:
+            ev = hb.evaluate(a * psi, self.omega, xi, jacobian=True, parameter=self.name)
+            jac_x = ev.jac_x
+            col_a = (ev.jac_x @ psi - ev.residual / a) / a
+            col_xi, col_p = ev.dr_dxi / a, ev.dr_dparam / a
+        else:
+            jac_x = hb.evaluate(a * psi, self.omega, xi, jacobian=True).jac_x
+            c = self._expansion(hb, psi, xi, True)
+            val, der = self._quotient(c, a)
+            col_a = der[:n]
+            col_xi, col_p = val[n:2 * n], val[2 * n:]
+        zero = np.zeros(2)
+        _, grads = self._conditions(psi, jacobian=True)
+        rows = [np.concatenate([g, zero]) for g in grads]
+        j_u = _augment(jac_x, [col_a, col_xi], rows)
+        return j_u, np.concatenate([col_p, zero])
+
+    def state(self, u, lam):
+        """``(x, omega, xi)`` of a point."""
+        psi, a, xi = self._split(u)
+        return a * psi, self.omega, xi
+
+    def resized(self, n_harmonics: int) -> FreeFrequency:
+        """The same problem with another harmonic count."""
+        return FreeFrequency(self.hb.resize(n_harmonics), self.name, self.omega,
+                             self.ref_dof, self.a_ref, self.p_ref)
+
+    def convert(self, u, other: FreeFrequency) -> np.ndarray:
         """Map unknowns to ``other``'s harmonic count."""
         return self.resize_unknowns(u, other.n_harmonics)

@@ -32,13 +32,13 @@ import numpy as np
 
 from contband._core.errors import ParameterError
 from contband._core.status import Status
+from contband.analyses.amplitude import peak, span_peak
 from contband.analyses.stability import floquet
 from contband.continuation._base import Continuer, Event
 from contband.continuation.branch import Branch, Point
 from contband.continuation.natural import NaturalParameter
 from contband.continuation.options import NewtonOptions, StepOptions
 from contband.continuation.pseudo_arclength import PseudoArclength
-from contband.discretizations.harmonic_balance import synthesize
 
 log = logging.getLogger("contband")
 
@@ -124,29 +124,6 @@ def make_continuer(continuer, step: StepOptions | None, newton: NewtonOptions | 
     return cont
 
 
-def peak(X: np.ndarray) -> float:
-    """:math:`\\max_\\tau |q(\\tau)|` of a scalar Fourier series (rows :math:`a_0, a_1, b_1, ...`).
-
-    A grid search is refined by Newton iterations on :math:`q'(\\tau) = 0`, so the
-    result is exact to rounding, not to the grid spacing.
-    """
-    X = np.asarray(X).reshape(-1, 1)
-    h = (X.shape[0] - 1) // 2
-    tau = np.linspace(0.0, 2.0 * np.pi, 16 * (2 * h + 1), endpoint=False)
-    q = synthesize(X, tau)[:, 0]
-    t = tau[int(np.argmax(np.abs(q)))]
-    for _ in range(8):
-        d1 = synthesize(X, t, 1)[0]
-        d2 = synthesize(X, t, 2)[0]
-        if d2 == 0.0:
-            break
-        step = d1 / d2
-        t -= step
-        if abs(step) < 1e-15:
-            break
-    return float(max(abs(synthesize(X, t)[0]), np.max(np.abs(q))))
-
-
 def point_epsilon2(problem, point: Point) -> float:
     """ε2 of ``point`` (cached in ``point.data``: the harmonic control and the record share it)."""
     if "epsilon2" not in point.data:
@@ -178,8 +155,7 @@ def point_data(problem, point: Point) -> dict:
     }
     span = system.span_dofs()
     if span is not None:
-        tau = np.linspace(0.0, 2.0 * np.pi, 8 * (2 * hb.n_harmonics + 1), endpoint=False)
-        data["amplitude_span"] = float(np.max(np.abs(synthesize(X[:, span], tau)))) / scale
+        data["amplitude_span"] = span_peak(X, span) / scale
     for name in ("velocity",):
         if name in system.p:
             data[name] = float(system.p[name])

@@ -6,6 +6,11 @@ yields converged :class:`~contband.continuation.branch.Point` objects one by one
 ``run`` collects them into a :class:`~contband.continuation.branch.Branch`. Expected
 numerical failure (no convergence with the smallest step, a singular Jacobian) ends the
 branch with a :class:`~contband._core.status.Status`, keeping every point computed.
+
+A problem may declare ``lam_bounds``, the closed interval of the parameter in which it
+can be evaluated (e.g. a physical parameter's allowed range). Continuers never evaluate
+it outside: a step that would leave the interval lands on its bound instead (a corrector
+at the fixed bound value), and the branch ends there with ``Status.LEFT_DOMAIN``.
 """
 
 from __future__ import annotations
@@ -120,6 +125,8 @@ class Continuer(ABC):
         self.n_residual = self.n_jacobian = self.n_factorizations = 0
         self.status = Status.RUNNING
         self._last_lu: Factorization | None = None
+        #: The bound of ``problem.lam_bounds`` the last corrector tried to cross, or None.
+        self._crossed: float | None = None
 
     # -- shared linear algebra ------------------------------------------------------
     def _jac(self, problem: ContinuationProblem, u, lam):
@@ -161,9 +168,13 @@ class Continuer(ABC):
         if fixed:
             row = np.zeros(n + 1)
             row[-1] = 1.0
+        lo, hi = lam_bounds(problem)
         prev = math.inf
         growing = 0
         for it in range(1, self.newton.max_iter + 1):
+            if not lo <= z[-1] <= hi:  # never evaluate outside the problem's domain
+                self._crossed = lo if z[-1] < lo else hi
+                return None, it
             self.n_residual += 1
             r = problem.residual(z[:n], z[-1])
             if not np.all(np.isfinite(r)):
@@ -180,6 +191,9 @@ class Continuer(ABC):
             if not np.isfinite(size):
                 return None, it
             if size <= self.newton.tol * (1.0 + np.linalg.norm(z * w)):
+                if not lo <= z[-1] <= hi:
+                    self._crossed = lo if z[-1] < lo else hi
+                    return None, it
                 self._last_lu = lu
                 return z, it
             growing = growing + 1 if size > prev else 0
@@ -234,21 +248,35 @@ class Continuer(ABC):
         values = {id(e): _safe(e, point) for e in self.events}
         count = 0
         while True:
+            self._crossed = None
             new, it = self._step_impl(problem, point, ds, w)
+            boundary = False
+            if new is None and self._crossed is not None:
+                # the step would leave the domain: land on the bound instead
+                bound = self._crossed
+                new, it = self._land(problem, point, bound, ds, w)
+                boundary = new is not None
+                if not boundary:
+                    self._crossed = bound
             if new is None or _angle(point.tangent, new.tangent, w) > opts.max_angle:
                 why = (f"Newton did not converge in {it} iterations" if new is None
                        else "the tangent turned too much")
+                if self._crossed is not None:
+                    why = f"the step left the domain at parameter {self._crossed:.6g}"
                 if ds * opts.shrink < opts.ds_min:
                     log.warning("%s at ds=%.3g; the minimum step is reached, the branch ends",
                                 why, ds)
-                    self.status = Status.STEP_TOO_SMALL
+                    self.status = (Status.LEFT_DOMAIN if self._crossed is not None
+                                   else Status.STEP_TOO_SMALL)
                     return
                 log.info("step rejected: %s at ds=%.3g; retrying with ds=%.3g",
                          why, ds, ds * opts.shrink)
                 ds *= opts.shrink
                 continue
-            new.s = point.s + ds
-            new.ds = ds
+            if not boundary:
+                new.s = point.s + ds
+                new.ds = ds
+            ds_used = new.ds
             stop = False
             # events: locate each sign change between point and new
             found = []
@@ -262,7 +290,7 @@ class Continuer(ABC):
                 else:
                     changed = v0 != 0 and np.sign(v) != np.sign(v0)
                 if changed:
-                    hit = self._locate(problem, point, ds, e, v0, w, v)
+                    hit = self._locate(problem, point, ds_used, e, v0, w, v)
                     if hit is not None and e.classify is not None:
                         hit.label = e.classify(hit) or ""
                     if hit is not None and hit.label:
@@ -280,6 +308,12 @@ class Continuer(ABC):
             if stop:
                 self.status = end
                 return
+            if boundary:
+                log.info("the branch reached the bound %.6g of the parameter's domain", new.lam)
+                new.data["_end_status"] = Status.LEFT_DOMAIN
+                yield new
+                self.status = Status.LEFT_DOMAIN
+                return
             yield new
             count += 1
             point = new
@@ -287,6 +321,32 @@ class Continuer(ABC):
                 self.status = Status.MAX_POINTS
                 return
             ds = self._next_step(ds, it)
+
+    def _land(self, problem, point: Point, bound: float, ds: float, w: np.ndarray):
+        """A point at the parameter value ``bound``, reached within the step ``ds``.
+
+        Tangent predictor to :math:`\\lambda` = ``bound`` and a corrector at fixed
+        :math:`\\lambda`; ``(None, iterations)`` if the bound is not ahead along the tangent
+        within ``ds`` or the corrector fails. The point is labelled ``"EP"``.
+        """
+        n = problem.size
+        t = point.tangent
+        dlam = bound - point.lam
+        if t[-1] == 0.0 or dlam == 0.0 or np.sign(dlam) != np.sign(t[-1]):
+            return None, 0
+        length = dlam / t[-1]  # arclength of the predictor (the tangent is W-normalised)
+        if length > ds:
+            return None, 0
+        zp = np.append(point.u + length * t[:n], bound)
+        z, it = self._newton(problem, zp, None, w)
+        if z is None:
+            return None, it
+        try:
+            tn, det = self._tangent(problem, z[:n], z[-1], t, w)
+        except SingularJacobianError:
+            return None, it
+        step = float(np.linalg.norm((z - np.append(point.u, point.lam)) * w))
+        return Point(z[:n], float(bound), tn, point.s + step, it, step, det, "EP"), it
 
     def _next_step(self, ds: float, iterations: int) -> float:
         opts = self.step
@@ -363,6 +423,12 @@ class Continuer(ABC):
         except KeyboardInterrupt:
             branch.status = Status.STOPPED_BY_USER
         return branch
+
+
+def lam_bounds(problem) -> tuple[float, float]:
+    """The problem's optional ``lam_bounds`` (closed domain of the parameter), else the reals."""
+    bounds = getattr(problem, "lam_bounds", None)
+    return (-math.inf, math.inf) if bounds is None else (float(bounds[0]), float(bounds[1]))
 
 
 def _safe(event: Event, point: Point) -> float | None:
