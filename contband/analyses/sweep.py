@@ -103,7 +103,8 @@ def parameter_continuation(
     p_ref = abs(p1 - p0)
     behind = parameter_bound_event(p0 - math.copysign(0.5 * p_ref, p1 - p0),
                                    end_status=Status.LEFT_DOMAIN)
-    events = [parameter_bound_event(p1), behind]
+    # an end on the bound of the allowed range is reached by landing there (exactly)
+    events = [behind] if p1 in (par.lower, par.upper) else [parameter_bound_event(p1), behind]
     events += [dataclasses.replace(parameter_bound_event(v, "UZ"), terminal=False)
                for v in report_at]
     step = resolve_step(step, max_points,
