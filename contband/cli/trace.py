@@ -67,6 +67,12 @@ def register(sub) -> None:
     g = s.add_mutually_exclusive_group(required=True)
     g.add_argument("--amplitude", type=float, help="fixed non-dimensional amplitude (free)")
     g.add_argument("--frequency", type=float, help="fixed non-dimensional frequency (forced)")
+    g.add_argument("--free-frequency", type=float, metavar="F",
+                   help="free vibration at this fixed non-dimensional frequency: amplitude "
+                        "against the parameter ([KL09] Fig. 7)")
+    s.add_argument("--amplitude-max", type=float, default=None, metavar="A",
+                   help="with --free-frequency: top of the amplitude window (default: the "
+                        "end of the model's default backbone range, 0.01 for string/band)")
     s.add_argument("--mode", type=int, default=1, help="linear mode number")
     for p in (b, r, s):
         p.set_defaults(run=run)
@@ -100,7 +106,15 @@ def run(args) -> int:
         branch = forced_response(model, (f0 * scale, f1 * scale), **kw)
     else:
         kw["harmonics"] = parse_harmonics(args.harmonics or "auto")
-        freq = None if args.frequency is None else args.frequency * model.frequency_scale()
+        given = args.free_frequency if args.free_frequency is not None else args.frequency
+        freq = None if given is None else given * model.frequency_scale()
+        if args.free_frequency is not None:
+            a_max = args.amplitude_max
+            if a_max is None:
+                a_max = parse_range(defaults["amplitude"], "amplitude")[1]
+            kw.update(free=True, amplitude_max=a_max)
+        elif args.amplitude_max is not None:
+            raise ParameterError("--amplitude-max applies to --free-frequency only")
         branch = parameter_continuation(model, args.parameter,
                                         parse_range(args.values, "values"), frequency=freq,
                                         amplitude=args.amplitude, mode=args.mode, **kw)
