@@ -25,6 +25,10 @@ class Status(Enum):
     LEFT_DOMAIN = "the solution left the allowed domain of the continuation variable"
     STOPPED_BY_USER = "stopped by the user (KeyboardInterrupt); finished points are kept"
     START_FAILED = "the starting point did not converge; give a better initial guess"
+    NO_SOLUTION = (
+        "no periodic solution of the requested kind exists here; the branch's "
+        "settings['refusal'] says why"
+    )
 
     @property
     def success(self) -> bool:
