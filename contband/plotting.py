@@ -65,3 +65,161 @@ def save_plot(branches, path, x: str = "F", y: str = "amplitude", title: str | N
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     return path
+
+
+# -- amplitude--frequency--velocity surfaces ([KL09] Figs. 6--9) --------------------------------
+def _figure(ax, figsize=(6, 4.5)):
+    if ax is not None:
+        return ax.figure, ax
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots()
+
+
+def _branch_xy(branch, x, y):
+    if hasattr(branch, "columns"):
+        return np.asarray(branch.columns[x]), np.asarray(branch.columns[y])
+    return branch.column(x), branch.column(y)
+
+
+def plot_backbones(surface, ax=None, marks=(), every: int = 1, **kwargs):
+    """Fig. 6: A/L against F for every velocity of a surface.
+
+    ``marks`` are ``(V, point index)`` pairs drawn as circles (the points of Fig. 9);
+    ``every`` thins the legend (every n-th velocity labelled). Returns the axes.
+    """
+    fig, ax = _figure(ax)
+    for i, (v, br) in enumerate(zip(surface.velocities, surface.branches)):
+        if len(br) == 0:
+            continue
+        f, a = _branch_xy(br, "F", "amplitude")
+        ax.plot(f, a, label=f"V = {v:g}" if i % every == 0 else None, **kwargs)
+    for v, idx in marks:
+        br = surface.branch(v)
+        f, a = _branch_xy(br, "F", "amplitude")
+        ax.plot(f[idx], a[idx], "o", mfc="none", color="k", ms=7)
+    ax.set_xlabel("F")
+    ax.set_ylabel("A/L")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    return ax
+
+
+def plot_frequency_levels(surface, frequencies, ax=None, direct=(), **kwargs):
+    """Fig. 7: A/L against V at fixed F, the level sets of F on the surface.
+
+    The first crossing of each backbone (from the linear limit) is joined into a line;
+    further crossings (backbones that fold back in F) are dots. ``direct`` is a list of
+    branches continued in V at fixed frequency, drawn dashed on top.
+    """
+    fig, ax = _figure(ax)
+    for f in frequencies:
+        lev = surface.frequency_level(f)
+        v, a = lev.primary()
+        (line,) = ax.plot(v, a, "-", label=f"F = {f:g}", **kwargs)
+        other = lev.order > 0
+        ax.plot(lev.velocity[other], lev.result[other], ".", color=line.get_color())
+    for br in direct:
+        v, a = _branch_xy(br, "lam", "amplitude")
+        ax.plot(v, a, "--", color="k", lw=0.8)
+    ax.set_xlabel("V")
+    ax.set_ylabel("A/L")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    return ax
+
+
+def plot_amplitude_levels(surfaces, amplitudes, ax=None, direct=()):
+    """Fig. 8: F against V at fixed A/L, for one or more surfaces.
+
+    ``surfaces`` is a list of ``(surface, style)`` with ``style`` a dict of line options
+    and a ``"label"`` (e.g. air thick, vacuum thin, as in [KL09]). ``direct``: branches
+    continued in V at fixed amplitude, drawn dashed.
+    """
+    fig, ax = _figure(ax)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for surf, style in surfaces:
+        style = dict(style)
+        name = style.pop("label", "")
+        for k, a in enumerate(amplitudes):
+            lev = surf.amplitude_level(a)
+            v, f = lev.primary()
+            ax.plot(v, f, color=colors[k % len(colors)],
+                    label=f"{name} A/L = {a:g}".strip(), **style)
+    for br in direct:
+        v, f = _branch_xy(br, "lam", "F")
+        ax.plot(v, f, "--", color="k", lw=0.8)
+    ax.set_xlabel("V")
+    ax.set_ylabel("F")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    return ax
+
+
+def plot_surface_3d(surface, fig=None):
+    """The surface as its backbones in (V, F, A/L) space (a 3-D view). Returns the axes."""
+    fig = fig or Figure(figsize=(6.5, 5))
+    ax = fig.add_subplot(projection="3d")
+    for v, br in zip(surface.velocities, surface.branches):
+        if len(br) == 0:
+            continue
+        f, a = _branch_xy(br, "F", "amplitude")
+        ax.plot(np.full_like(f, v), f, a, color="tab:blue", lw=1)
+    ax.set_xlabel("V")
+    ax.set_ylabel("F")
+    ax.set_zlabel("A/L")
+    return ax
+
+
+def plot_surface_contour(surface, ax=None, n_amplitudes: int = 60, levels=12):
+    """Contours of F over (V, A/L) on the primary sheet (each contour is a Fig. 7 curve)."""
+    fig, ax = _figure(ax)
+    a1 = surface.settings.get("amplitude_range", [0.0, 0.01])[1]
+    amps = np.linspace(0.0, a1, n_amplitudes)
+    f = surface.sheet(amps)
+    cs = ax.contourf(surface.velocities, amps, f.T, levels=levels, cmap="viridis")
+    lines = ax.contour(surface.velocities, amps, f.T, levels=cs.levels, colors="k",
+                       linewidths=0.5)
+    ax.clabel(lines, fontsize=6, fmt="%.2g")
+    ax.figure.colorbar(cs, ax=ax, label="F")
+    ax.set_xlabel("V")
+    ax.set_ylabel("A/L")
+    return ax
+
+
+def plot_deflection(deflection, ax=None, n_snapshots: int = 8, style: str = "-",
+                    color=None, label: str | None = None):
+    """Snapshots of w(x, t)/L at ``n_snapshots`` phases over one period (Fig. 9).
+
+    A standing wave shows a fixed node pattern; a travelling one (phase varying along
+    the span) shows crests moving along x from snapshot to snapshot.
+    """
+    fig, ax = _figure(ax)
+    d = deflection
+    idx = np.linspace(0, d.tau.size, n_snapshots, endpoint=False).astype(int)
+    for j, i in enumerate(idx):
+        ax.plot(d.x, d.w[i], style, color=color, lw=1,
+                alpha=0.35 + 0.65 * (j + 1) / len(idx), label=label if j == 0 else None)
+    ax.set_xlabel("x/L")
+    ax.set_ylabel("w/L")
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
+def plot_deflection_map(deflection, ax=None):
+    """w(x, t)/L as an x-t map over one period: inclined stripes are travelling waves."""
+    fig, ax = _figure(ax)
+    d = deflection
+    lim = float(np.max(np.abs(d.w))) or 1.0
+    im = ax.pcolormesh(d.x, d.tau / (2 * np.pi), d.w, cmap="RdBu_r", vmin=-lim, vmax=lim,
+                       shading="gouraud")
+    ax.figure.colorbar(im, ax=ax, label="w/L")
+    ax.set_xlabel("x/L")
+    ax.set_ylabel("t/T")
+    return ax
+
+
+def save_figure(fig, path, dpi: int = 120):
+    """Write a Figure (from these functions' ``ax.figure``) as PNG; returns ``path``."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    return path

@@ -294,6 +294,20 @@ class Surface:
         """Crossings of :math:`A/L` = ``amplitude``: :math:`F` against :math:`V` (Fig. 8)."""
         return self._level("amplitude", "F", amplitude)
 
+    def sheet(self, amplitudes) -> np.ndarray:
+        """:math:`F` on the grid ``velocities x amplitudes``: the first crossing of each level.
+
+        The primary sheet of the surface (from the linear limit up to each amplitude),
+        NaN where a backbone does not reach the amplitude. Shape ``(n_V, n_A)``; between
+        located points the values are interpolated (:meth:`amplitude_level`).
+        """
+        out = np.full((len(self.velocities), len(amplitudes)), np.nan)
+        for j, a in enumerate(amplitudes):
+            v, f = self.amplitude_level(a).primary()
+            idx = np.searchsorted(self.velocities, v)
+            out[idx, j] = f
+        return out
+
     def point_index(self, velocity: float, amplitude: float) -> int | None:
         """Index of the first located point at ``amplitude`` on the backbone at ``velocity``.
 

@@ -4,7 +4,8 @@ Each command lives in its own module of this package and registers its parser wi
 :func:`register` (``register(subparsers)`` adds the sub-command and sets ``run``):
 
 * :mod:`~contband.cli.trace` -- ``backbone``, ``response``, ``sweep``;
-* :mod:`~contband.cli.modes` -- ``modes``.
+* :mod:`~contband.cli.modes` -- ``modes``;
+* :mod:`~contband.cli.surface` -- ``surface``.
 
 Errors the library foresees (:class:`~contband._core.errors.ContbandError`) print one
 line ``contband: error: ...`` and exit with code 2. Ctrl-C (or SIGTERM) ends a run with
@@ -21,10 +22,10 @@ import signal
 import sys
 
 from contband._core.errors import ContbandError
-from contband.cli import modes, trace
+from contband.cli import modes, surface, trace
 
 #: Command modules, in the order of ``contband --help``.
-COMMANDS = (trace, modes)
+COMMANDS = (trace, modes, surface)
 
 log = logging.getLogger("contband")
 

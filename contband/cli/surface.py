@@ -1,0 +1,186 @@
+"""``contband surface string|band``: backbones over a velocity grid ([KL09] Figs. 6--8).
+
+One backbone per velocity, stored as one surface; the tables printed at the end are the
+per-velocity summary and the exact level sets asked for with ``--frequencies`` (Fig. 7:
+A/L against V at fixed F) and ``--amplitudes`` (Fig. 8: F against V at fixed A/L).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from contband._core.errors import ParameterError
+from contband.cli._common import (
+    add_model_arguments,
+    build_model,
+    parse_harmonics,
+    parse_range,
+    progress_line,
+)
+
+#: Models with a transport velocity.
+SURFACE_MODELS = ("string", "band")
+
+
+def register(sub) -> None:
+    """Add the ``surface`` command."""
+    p = sub.add_parser("surface", help="backbones over a velocity grid (amplitude-frequency-"
+                                       "velocity surface, Figs. 6-8)")
+    add_model_arguments(p)
+    p.add_argument("--velocities", required=True, metavar="V0:V1:N",
+                   help="N velocities from V0 to V1 (or a list V0,V1,...)")
+    p.add_argument("--amplitude", default="0:0.01", metavar="A0:A1",
+                   help="amplitude range A/L of every backbone (default 0:0.01)")
+    p.add_argument("--frequencies", default="", metavar="F1,F2,...",
+                   help="frequencies F located exactly on every backbone (Fig. 7 levels)")
+    p.add_argument("--amplitudes", default="0.0025,0.005,0.0078", metavar="A1,A2,...",
+                   help="amplitudes A/L located exactly on every backbone (Fig. 8 levels; "
+                        "the end A1 always is; default 0.0025,0.005,0.0078)")
+    p.add_argument("--harmonics", default="auto",
+                   help="'auto' (eps2-adaptive within --h-range) or a fixed number")
+    p.add_argument("--eps2", type=float, default=None, help="tolerance of eps2 (default 0.1)")
+    p.add_argument("--h-range", default="4:32", help="adaptive harmonic range (4:32)")
+    p.add_argument("--mode", type=int, default=1, help="linear mode number (1 = fundamental)")
+    p.add_argument("--max-points", type=int, default=None, help="maximum points per backbone")
+    p.add_argument("--out", default=None, help="write the surface to this HDF5 file")
+    p.add_argument("--plot", default=None, metavar="PREFIX",
+                   help="write PREFIX_fig6.png, PREFIX_fig7.png (with --frequencies), "
+                        "PREFIX_fig8.png, PREFIX_surface.png (contours of F over V, A/L) "
+                        "and PREFIX_surface3d.png")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(run=run)
+
+
+def parse_velocities(text: str) -> np.ndarray:
+    """``"V0:V1:N"`` (N equally spaced values) or ``"V0,V1,..."``."""
+    try:
+        if ":" in text:
+            parts = text.split(":")
+            if len(parts) != 3:
+                raise ValueError
+            v0, v1, n = float(parts[0]), float(parts[1]), int(parts[2])
+            if n < 1 or (n > 1 and v1 <= v0):
+                raise ParameterError(f"--velocities V0:V1:N needs V0 < V1 and N >= 1, got "
+                                     f"{text!r}")
+            return np.linspace(v0, v1, n) if n > 1 else np.array([v0])
+        return np.array([float(v) for v in text.split(",")])
+    except ValueError:
+        raise ParameterError(f"--velocities must be V0:V1:N or V0,V1,..., got {text!r}") \
+            from None
+
+
+def parse_list(text: str, name: str) -> list[float]:
+    """``"a,b,c"`` -> floats (empty string: no values)."""
+    if not text.strip():
+        return []
+    try:
+        return [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ParameterError(f"--{name} must be numbers separated by commas, got {text!r}") \
+            from None
+
+
+def run(args) -> int:
+    """Compute the surface, print its tables, write the archive and plots."""
+    from contband.analyses.surface import surface
+
+    if args.model not in SURFACE_MODELS:
+        raise ParameterError(f"surface needs a model with a transport velocity: "
+                             f"{', '.join(SURFACE_MODELS)}; got {args.model!r}")
+    model = build_model(args.model, args.set)
+    velocities = parse_velocities(args.velocities)
+    amplitude = parse_range(args.amplitude, "amplitude")
+    frequencies = parse_list(args.frequencies, "frequencies")
+    amplitudes = [a for a in parse_list(args.amplitudes, "amplitudes") if a < amplitude[1]]
+    h_range = tuple(int(v) for v in parse_range(args.h_range, "h-range"))
+    if args.max_points is not None and args.max_points < 1:
+        raise ParameterError(f"--max-points must be >= 1, got {args.max_points}")
+    kw = dict(harmonics=parse_harmonics(args.harmonics), eps2=args.eps2, h_range=h_range,
+              mode=args.mode, progress=None if args.quiet else progress_line)
+    if args.max_points is not None:
+        kw["max_points"] = args.max_points
+    t0 = time.perf_counter()
+    surf = surface(model, velocities, amplitude, frequencies=frequencies,
+                   amplitudes=amplitudes, **kw)
+    print(summary(surf, time.perf_counter() - t0))
+    for f in frequencies:
+        print(level_table(surf.frequency_level(f)))
+    for a in sorted(set(amplitudes) | {amplitude[1]}):
+        print(level_table(surf.amplitude_level(a)))
+    if args.out:
+        from contband.io.hdf5 import write
+        write(args.out, surf.archive_branches())
+        print(f"wrote {args.out}")
+    if args.plot:
+        for path in plots(surf, args.plot, frequencies, sorted(set(amplitudes) | {amplitude[1]}),
+                          args.model):
+            print(f"wrote {path}")
+    ok = all(b.success or b.status.name == "NO_SOLUTION" for b in surf.branches)
+    return 0 if ok else 1
+
+
+def summary(surf, elapsed: float) -> str:
+    """One line per velocity: status, points, F at both ends, harmonics, time."""
+    lines = [f"surface: {len(surf)} backbones in {elapsed:.2f} s",
+             f"{'V':>7} {'points':>6} {'F(A0)':>10} {'F(A1)':>10} {'H max':>5} {'time':>7}  status"]
+    for v, br in zip(surf.velocities, surf.branches):
+        if len(br) == 0:
+            reason = br.settings.get("refusal", br.message)
+            lines.append(f"{v:7.4f} {0:6d} {'':>10} {'':>10} {'':>5} {'':>7}  no branch: {reason}")
+            continue
+        f = br.column("F")
+        t = br.points[-1].data.get("elapsed", math.nan)
+        lines.append(f"{v:7.4f} {len(br):6d} {f[0]:10.6f} {f[-1]:10.6f} "
+                     f"{int(np.max(br.column('harmonics'))):5d} {t:7.2f}  {br.status.name}")
+    return "\n".join(lines)
+
+
+def level_table(level) -> str:
+    """The crossings of one level set, per velocity."""
+    name = "F" if level.key == "F" else "A/L"
+    other = "A/L" if level.key == "F" else "F"
+    lines = [f"level {name} = {level.value:g}: {other} against V "
+             f"({int(level.exact.sum())} exact, {int((~level.exact).sum())} interpolated)"]
+    if not level.velocity.size:
+        lines.append("  (no backbone crosses this level)")
+    for v, r, o, ex in zip(level.velocity, level.result, level.order, level.exact):
+        lines.append(f"  V = {v:7.4f}  {other} = {r:.8g}{'' if ex else '  (interpolated)'}"
+                     f"{f'  crossing {o + 1}' if o else ''}")
+    return "\n".join(lines)
+
+
+def plots(surf, prefix: str, frequencies, amplitudes, model: str) -> list[str]:
+    """Figs. 6-8 and the 3-D view; returns the written paths."""
+    from matplotlib.figure import Figure
+
+    from contband.plotting import (
+        plot_amplitude_levels,
+        plot_backbones,
+        plot_frequency_levels,
+        plot_surface_3d,
+        plot_surface_contour,
+        save_figure,
+    )
+
+    out = []
+    prefix = str(prefix).removesuffix(".png")
+    ax = plot_backbones(surf, every=max(1, len(surf) // 12))
+    ax.set_title(f"backbones of '{model}' (Fig. 6)")
+    out.append(save_figure(ax.figure, f"{prefix}_fig6.png"))
+    if frequencies:
+        ax = plot_frequency_levels(surf, frequencies)
+        ax.set_title(f"A/L against V at fixed F, '{model}' (Fig. 7)")
+        out.append(save_figure(ax.figure, f"{prefix}_fig7.png"))
+    ax = plot_amplitude_levels([(surf, {"label": model})], amplitudes)
+    ax.set_title(f"F against V at fixed A/L, '{model}' (Fig. 8)")
+    out.append(save_figure(ax.figure, f"{prefix}_fig8.png"))
+    if len(surf) > 1:
+        ax = plot_surface_contour(surf)
+        ax.set_title(f"F over (V, A/L), '{model}'")
+        out.append(save_figure(ax.figure, f"{prefix}_surface.png"))
+    ax = plot_surface_3d(surf, Figure(figsize=(6.5, 5)))
+    out.append(save_figure(ax.figure, f"{prefix}_surface3d.png"))
+    return out
