@@ -1,0 +1,140 @@
+"""Figs. 6-9 from ``output/surface_<label>.h5`` (written by run.py); reads only the archive.
+
+Writes ``output/fig6_<label>.png`` (backbones, Fig. 9 points marked), ``fig7_<label>.png``
+(A/L against V at fixed F: level sets, direct continuations dashed), ``fig8_<label>.png``
+(F against V at fixed A/L; a reference surface, e.g. vacuum, in thin lines),
+``fig9_<label>.png`` (deflection snapshots over one period) and ``fig9map_<label>.png``
+(x-t maps), ``surface_<label>.png`` (contours of F over V, A/L), and prints the
+comparisons and the Fig. 9 table recomputed from the archive.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+
+import numpy as np
+from matplotlib.figure import Figure
+
+import contband as cb
+from contband.analyses.shapes import deflection_of_row
+from contband.analyses.surface import Surface, compare_level
+from contband.plotting import (
+    plot_amplitude_levels,
+    plot_backbones,
+    plot_deflection,
+    plot_deflection_map,
+    plot_frequency_levels,
+    plot_surface_contour,
+    save_figure,
+)
+
+OUT = pathlib.Path(__file__).resolve().parent / "output"
+FIG9 = ((0.0, (1e-4, 0.01)), (0.6, (1e-4, 0.01)), (0.99, (1e-4, 0.01)), (1.4, (0.0078, 0.01)))
+F_SUSPECT = 5.0
+
+
+def plausible(surf: Surface) -> Surface:
+    """The surface without empty backbones and those that start off the fundamental."""
+    keep = [i for i, b in enumerate(surf.branches)
+            if len(b) and b.columns["F"][0] <= F_SUSPECT]
+    return Surface(surf.velocities[keep], [surf.branches[i] for i in keep], surf.settings)
+
+
+def main(label="vacuum", reference=None, out=OUT):
+    """Draw every figure of surface ``label`` (``reference``: thin-line surface of Fig. 8)."""
+    out = pathlib.Path(out)
+    tables = cb.load(out / f"surface_{label}.h5")
+    surf = plausible(Surface.from_tables(tables, label))
+    ref = plausible(Surface.from_tables(tables, reference)) if reference else None
+    fig7 = [t for n, t in tables.items() if n.startswith(f"{label}:fig7:")]
+    fig8 = [t for n, t in tables.items() if n.startswith(f"{label}:fig8:")]
+    freqs = sorted({t.settings["fig7_frequency"] for t in fig7}) or surf.settings["frequencies"]
+    amps = sorted({t.settings["fig8_amplitude"] for t in fig8}) or [
+        surf.settings["amplitude_range"][1]]
+    written = []
+    marks, shapes = [], []
+    for v, pair in FIG9:
+        for a in pair:
+            if v not in surf.velocities or surf.point_index(v, a) is None:
+                shapes.append((v, a, None))
+                continue
+            i = surf.point_index(v, a)
+            marks.append((v, i))
+            shapes.append((v, a, deflection_of_row(surf.branch(v), i)))
+    ax = plot_backbones(surf, marks=marks, every=max(1, len(surf) // 10))
+    ax.set_title(f"Fig. 6 ({label}): A/L against F; o: points of Fig. 9")
+    written.append(save_figure(ax.figure, out / f"fig6_{label}.png"))
+    if freqs:
+        ax = plot_frequency_levels(surf, freqs, direct=fig7)
+        ax.set_title(f"Fig. 7 ({label}): A/L against V at fixed F (dashed: direct)")
+        written.append(save_figure(ax.figure, out / f"fig7_{label}.png"))
+    style = [(surf, {"label": label, "lw": 2.2})]
+    if ref is not None:
+        style.append((ref, {"label": reference, "lw": 0.8}))
+    ax = plot_amplitude_levels(style, amps, direct=fig8)
+    ax.set_title(f"Fig. 8: F against V at fixed A/L (thick: {label}"
+                 + (f", thin: {reference})" if ref is not None else ")"))
+    written.append(save_figure(ax.figure, out / f"fig8_{label}.png"))
+    written += fig9_figures(shapes, label, out)
+    if len(surf) > 2:
+        ax = plot_surface_contour(surf)
+        ax.set_title(f"F over (V, A/L), {label}")
+        written.append(save_figure(ax.figure, out / f"surface_{label}.png"))
+    print_tables(surf, fig7, fig8, shapes)
+    for w in written:
+        print(f"wrote {w}")
+    return written
+
+
+def fig9_figures(shapes, label, out) -> list:
+    """Snapshots (larger amplitude dashed, as in [KL09]) and x-t maps of the Fig. 9 points."""
+    fig = Figure(figsize=(11, 7.5))
+    axes = fig.subplots(2, 2).ravel()
+    fig_m = Figure(figsize=(14, 6))
+    maps = fig_m.subplots(2, 4)
+    for k, (v, _) in enumerate(FIG9):
+        ax = axes[k]
+        mine = [s for s in shapes if s[0] == v]
+        for j, (_, a, d) in enumerate(mine):
+            if d is None:
+                ax.text(0.05, 0.9 - 0.08 * j, f"A/L = {a:g}: no branch", transform=ax.transAxes)
+                maps[j, k].set_axis_off()
+                continue
+            plot_deflection(d, ax, style="--" if j else "-", color=f"C{j}",
+                            label=f"A/L = {a:g} (span {d.phase_span:.2f} rad)")
+            plot_deflection_map(d, maps[j, k])
+            maps[j, k].set_title(f"V = {v:g}, A/L = {a:g}", fontsize=9)
+        ax.set_title(f"({'abcd'[k]}) V = {v:g}")
+        ax.legend(fontsize=7)
+    fig.suptitle(f"Fig. 9 ({label}): w(x, t)/L at 8 phases of one period")
+    fig_m.suptitle(f"Fig. 9 ({label}): x-t maps (inclined stripes: travelling phase)")
+    return [save_figure(fig, out / f"fig9_{label}.png"),
+            save_figure(fig_m, out / f"fig9map_{label}.png")]
+
+
+def print_tables(surf, fig7, fig8, shapes) -> None:
+    """The comparisons and the Fig. 9 table, from the archive."""
+    for name, direct, key, col in (("Fig. 7", fig7, "fig7_frequency", "amplitude"),
+                                   ("Fig. 8", fig8, "fig8_amplitude", "F")):
+        for t in direct:
+            value = t.settings[key]
+            level = (surf.frequency_level(value) if col == "amplitude"
+                     else surf.amplitude_level(value))
+            rows = compare_level(level, t, col)
+            if rows.size:
+                rel = np.abs(rows[:, 3] / rows[:, 1]).max()
+                print(f"{name} level {value:g} ({t.name}): {len(rows)} grid velocities, "
+                      f"max rel. difference direct vs level set {rel:.2e}")
+    print("Fig. 9: V, A/L, F, phase span [rad], mid-span A/L, span-max A/L")
+    for v, a, d in shapes:
+        if d is None:
+            print(f"  V = {v:4.2f} A/L = {a:<7g} no branch")
+        else:
+            print(f"  V = {v:4.2f} A/L = {a:<7g} F = {d.F:.5f} span {d.phase_span:.4f} "
+                  f"mid {d.amplitude_mid:.6f} max {d.amplitude_span:.6f}")
+
+
+if __name__ == "__main__":
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
+    main()
