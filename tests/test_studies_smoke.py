@@ -51,3 +51,31 @@ def test_fold_curve_duffing_smoke(tmp_path):
     assert curve.success and len(curve.special("CP")) == 1
     assert rows and all(r[3] <= 1e-7 for r in rows)  # folds of the check responses on the curve
     assert (tmp_path / "fold_curve.h5").exists() and (tmp_path / "fold_curve.png").exists()
+
+
+def test_surface_vacuum_study_smoke(tmp_path):
+    run = _load("studies/surface_string_vacuum/run.py")
+    plot = _load("studies/surface_string_vacuum/plot.py")
+    with threadpool_limits(1):
+        res = run.main(**run.QUICK, out=tmp_path, verbose=False)
+    assert not res["refusals"] and not res["notes"]
+    # Figs. 7 and 8: direct continuation = level set (same discretization): measured 2e-12
+    for key in ("fig7", "fig8"):
+        rows = res[key]  # (level, V, surface, direct, diff, H surface, H direct)
+        assert len(rows) >= 2 and np.all(rows[:, 5] == rows[:, 6])
+        assert np.abs(rows[:, 4] / rows[:, 2]).max() <= 1e-10
+    assert all(r[2] != "no branch" for r in res["fig9"])
+    written = plot.main(out=tmp_path)
+    assert len(written) == 6 and all(p.exists() for p in written)
+
+
+@pytest.mark.slow
+def test_surface_air_study_smoke(tmp_path):
+    run = _load("studies/surface_band_air/run.py")
+    with threadpool_limits(1):
+        res = run.main(**run.QUICK, out=tmp_path, verbose=False)
+    rows = np.concatenate([res["fig7"], res["fig8"]])
+    assert len(rows) >= 4 and np.abs(rows[:, 4] / rows[:, 2]).max() <= 1e-10  # measured 2e-14
+    assert res["reference"] is not None and (tmp_path / "surface_air.h5").exists()
+    # whatever V = 1.4 gives (a branch or a recorded refusal), the other points exist
+    assert all(r[2] != "no branch" for r in res["fig9"] if r[0] < 1)

@@ -203,6 +203,8 @@ class Level:
         True for located points (to about 1e-12), False for interpolated crossings.
     index
         Point index in the backbone (located points), or -1.
+    harmonics
+        Harmonic count of the located point (NaN for interpolated crossings).
     """
 
     key: str
@@ -213,6 +215,7 @@ class Level:
     order: np.ndarray
     exact: np.ndarray
     index: np.ndarray
+    harmonics: np.ndarray | None = None
 
     def primary(self) -> tuple[np.ndarray, np.ndarray]:
         """``(V, result)`` of the first crossing of every backbone, sorted by V."""
@@ -271,20 +274,22 @@ class Surface:
         return out
 
     def _level(self, key: str, other: str, value: float) -> Level:
-        vs, res, order, exact, index = [], [], [], [], []
+        vs, res, order, exact, index, harm = [], [], [], [], [], []
         for v, br in zip(self.velocities, self.branches):
             if len(br) < 2:
                 continue
-            cols, labels = _cols(br, [key, other])
-            for o, (_pos, r, ex, ix) in enumerate(_crossings(cols[key], cols[other], labels,
-                                                            value)):
+            cols, labels = _cols(br, [key, other, "harmonics"])
+            found = _crossings(cols[key], cols[other], labels, value)
+            for o, (_pos, r, ex, ix) in enumerate(found):
                 vs.append(v)
                 res.append(r)
                 order.append(o)
                 exact.append(ex)
                 index.append(ix)
+                harm.append(cols["harmonics"][ix] if ix >= 0 else np.nan)
         return Level(key, float(value), other, np.array(vs, float), np.array(res, float),
-                     np.array(order, int), np.array(exact, bool), np.array(index, int))
+                     np.array(order, int), np.array(exact, bool), np.array(index, int),
+                     np.array(harm, float))
 
     def frequency_level(self, frequency: float) -> Level:
         """Crossings of :math:`F` = ``frequency``: :math:`A/L` against :math:`V` (Fig. 7)."""
@@ -412,20 +417,23 @@ def compare_level(level: Level, direct, column: str) -> np.ndarray:
     Returns
     -------
     numpy.ndarray
-        Rows ``(V, level value, direct value, difference)`` for every direct point on a
-        grid velocity that has a crossing (the crossing nearest the direct value), and
-        only crossings that are exact on both sides.
+        Rows ``(V, level value, direct value, difference, H level, H direct)`` for every
+        direct point on a grid velocity that has an exact crossing (the crossing nearest
+        the direct value), in the order of the direct branch. Equal harmonic counts
+        measure the level-set extraction (same discretization); different ones also
+        the truncation error of the smaller count.
     """
-    cols, _ = _cols(direct, ["lam", column])
+    cols, _ = _cols(direct, ["lam", column, "harmonics"])
     lam = cols["lam"]
     rows = []
-    for v in np.unique(level.velocity[level.exact]):
-        m = np.flatnonzero(np.abs(lam - v) <= 1e-10 * max(1.0, abs(v)))
-        for j in m:
-            val = cols[column][j]
-            sel = (np.abs(level.velocity - v) <= 1e-12 * max(1, abs(v))) & level.exact
-            if not sel.any() or not np.isfinite(val):
-                continue
-            ref = level.result[sel][np.argmin(np.abs(level.result[sel] - val))]
-            rows.append((float(v), float(ref), float(val), float(val - ref)))
-    return np.array(rows, float).reshape(-1, 4)
+    for j in range(len(lam)):
+        v, val = lam[j], cols[column][j]
+        sel = (np.abs(level.velocity - v) <= 1e-10 * max(1.0, abs(v))) & level.exact
+        if not sel.any() or not np.isfinite(val):
+            continue
+        k = np.argmin(np.abs(level.result[sel] - val))
+        ref = level.result[sel][k]
+        h = level.harmonics[sel][k] if level.harmonics is not None else np.nan
+        rows.append((float(level.velocity[sel][k]), float(ref), float(val), float(val - ref),
+                     float(h), float(cols["harmonics"][j])))
+    return np.array(rows, float).reshape(-1, 6)

@@ -106,7 +106,8 @@ def fig9_figures(shapes, label, out) -> list:
             plot_deflection_map(d, maps[j, k])
             maps[j, k].set_title(f"V = {v:g}, A/L = {a:g}", fontsize=9)
         ax.set_title(f"({'abcd'[k]}) V = {v:g}")
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
     fig.suptitle(f"Fig. 9 ({label}): w(x, t)/L at 8 phases of one period")
     fig_m.suptitle(f"Fig. 9 ({label}): x-t maps (inclined stripes: travelling phase)")
     return [save_figure(fig, out / f"fig9_{label}.png"),
@@ -123,9 +124,12 @@ def print_tables(surf, fig7, fig8, shapes) -> None:
                      else surf.amplitude_level(value))
             rows = compare_level(level, t, col)
             if rows.size:
-                rel = np.abs(rows[:, 3] / rows[:, 1]).max()
-                print(f"{name} level {value:g} ({t.name}): {len(rows)} grid velocities, "
-                      f"max rel. difference direct vs level set {rel:.2e}")
+                same = rows[:, 4] == rows[:, 5]
+                parts = [f"{what} H: {int(sel.sum())} points, max rel. difference "
+                         f"{np.abs(rows[sel, 3] / rows[sel, 1]).max():.2e}"
+                         for sel, what in ((same, "same"), (~same, "different")) if sel.any()]
+                print(f"{name} level {value:g} ({t.name}), direct vs level set: "
+                      + "; ".join(parts))
     print("Fig. 9: V, A/L, F, phase span [rad], mid-span A/L, span-max A/L")
     for v, a, d in shapes:
         if d is None:

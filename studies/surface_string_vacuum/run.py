@@ -100,8 +100,7 @@ def main(model="string", label="vacuum", velocities=GRID, amplitude_max=0.01,
             continue
         br.settings["fig7_frequency"] = f
         directs.append(br)
-        for v, ref, val, diff in compare_level(surf.frequency_level(f), br, "amplitude"):
-            rows7.append((f, v, ref, val, diff))
+        rows7.extend((f, *r) for r in compare_level(surf.frequency_level(f), br, "amplitude"))
     for k, a in enumerate(fig8):
         v0, v1 = fig8_range
         inside = [v for v in grid if v0 < v < v1]
@@ -168,12 +167,16 @@ def report(res) -> None:
     for name, rows, col in (("Fig. 7 (A/L at fixed F)", res["fig7"], "A/L"),
                             ("Fig. 8 (F at fixed A/L)", res["fig8"], "F")):
         if rows.size:
-            rel = np.abs(rows[:, 4]) / np.abs(rows[:, 2])
-            print(f"{name}: direct continuation vs level set at {len(rows)} points: "
-                  f"max |diff| = {np.abs(rows[:, 4]).max():.2e}, max rel = {rel.max():.2e}")
-            for lev, v, ref, val, diff in rows:
-                print(f"    level {lev:<7g} V = {v:5.3f}  {col} surface {ref:.8g}  direct "
-                      f"{val:.8g}  diff {diff:+.1e}")
+            print(f"{name}: direct continuation vs level set at {len(rows)} points")
+            same = rows[:, 5] == rows[:, 6]
+            for sel, what in ((same, "same H"), (~same, "different H")):
+                if sel.any():
+                    rel = np.abs(rows[sel, 4] / rows[sel, 2])
+                    print(f"  {what}: {int(sel.sum())} points, max rel. difference "
+                          f"{rel.max():.2e}")
+            for lev, v, ref, val, diff, h1, h2 in rows:
+                print(f"    level {lev:<7g} V = {v:5.3f}  {col} surface {ref:.8g} (H={h1:.0f})"
+                      f"  direct {val:.8g} (H={h2:.0f})  diff {diff:+.1e}")
     print("Fig. 9 points: V, A/L, F, phase span [rad], mid-span A/L, span-max A/L (ratio)")
     for r in res["fig9"]:
         if r[2] == "no branch":
