@@ -21,6 +21,9 @@ from contband._core.status import Status as Status
 from contband.analyses.backbone import backbone as backbone
 from contband.analyses.fold import fold_continuation as fold_continuation
 from contband.analyses.response import forced_response as forced_response
+from contband.analyses.shapes import deflection_at as deflection_at
+from contband.analyses.surface import Surface as Surface
+from contband.analyses.surface import surface as surface
 from contband.analyses.sweep import parameter_continuation as parameter_continuation
 from contband.analyses.tracer import HarmonicControl as HarmonicControl
 from contband.continuation.branch import Branch as Branch

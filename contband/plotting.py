@@ -187,20 +187,22 @@ def plot_surface_contour(surface, ax=None, n_amplitudes: int = 60, levels=12):
 
 
 def plot_deflection(deflection, ax=None, n_snapshots: int = 8, style: str = "-",
-                    color=None, label: str | None = None):
-    """Snapshots of w(x, t)/L at ``n_snapshots`` phases over one period (Fig. 9).
+                    color=None, label: str | None = None, normalize: bool = True):
+    """Snapshots of w(x, t) at ``n_snapshots`` phases over one period (Fig. 9).
 
     A standing wave shows a fixed node pattern; a travelling one (phase varying along
-    the span) shows crests moving along x from snapshot to snapshot.
+    the span) shows crests moving along x from snapshot to snapshot. ``normalize``
+    divides by the span maximum, so that shapes of different amplitudes compare.
     """
     fig, ax = _figure(ax)
     d = deflection
+    scale = d.amplitude_span if normalize and d.amplitude_span > 0 else 1.0
     idx = np.linspace(0, d.tau.size, n_snapshots, endpoint=False).astype(int)
     for j, i in enumerate(idx):
-        ax.plot(d.x, d.w[i], style, color=color, lw=1,
+        ax.plot(d.x, d.w[i] / scale, style, color=color, lw=1,
                 alpha=0.35 + 0.65 * (j + 1) / len(idx), label=label if j == 0 else None)
     ax.set_xlabel("x/L")
-    ax.set_ylabel("w/L")
+    ax.set_ylabel("w / max|w|" if scale != 1.0 else "w/L")
     ax.grid(True, alpha=0.3)
     return ax
 

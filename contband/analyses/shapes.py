@@ -110,6 +110,22 @@ def string_from_parameters(parameters: dict) -> VacuumString:
     return VacuumString(**{k: v for k, v in parameters.items() if k in names})
 
 
+def deflection_at(branch, index: int, *, n_t: int = 64) -> Deflection:
+    """:func:`deflection` of point ``index`` of a :class:`Branch` or an archived ``BranchTable``.
+
+    The string geometry comes from the branch's own model parameters (``settings`` of a
+    branch, the ``parameters`` of an archived one).
+    """
+    if hasattr(branch, "columns"):
+        return deflection_of_row(branch, index, n_t=n_t)
+    if not -len(branch) <= index < len(branch):
+        raise ParameterError(f"index must be in 0..{len(branch) - 1}, got {index}")
+    params = branch.settings.get("system", {}).get("parameters")
+    if params is None:
+        raise ParameterError(f"branch {branch.name!r} does not record its model parameters")
+    return deflection_of_point(string_from_parameters(params), branch.points[index], n_t=n_t)
+
+
 def deflection_of_row(table, index: int, *, n_t: int = 64) -> Deflection:
     """:func:`deflection` of row ``index`` of an archived branch (``contband.load``)."""
     if table.coefficients is None:

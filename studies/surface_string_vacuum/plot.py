@@ -3,21 +3,21 @@
 Writes ``output/fig6_<label>.png`` (backbones, Fig. 9 points marked), ``fig7_<label>.png``
 (A/L against V at fixed F: level sets, direct continuations dashed), ``fig8_<label>.png``
 (F against V at fixed A/L; a reference surface, e.g. vacuum, in thin lines),
-``fig9_<label>.png`` (deflection snapshots over one period) and ``fig9map_<label>.png``
-(x-t maps), ``surface_<label>.png`` (contours of F over V, A/L), and prints the
-comparisons and the Fig. 9 table recomputed from the archive.
+``fig9_<label>.png`` (deflection snapshots over one period, normalised) and
+``fig9map_<label>.png`` (x-t maps), ``surface_<label>.png`` (contours of F over V, A/L),
+and prints the comparisons and the Fig. 9 table recomputed from the archive.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import pathlib
 
-import numpy as np
 from matplotlib.figure import Figure
 
 import contband as cb
-from contband.analyses.shapes import deflection_of_row
+from contband.analyses.shapes import deflection_at
 from contband.analyses.surface import Surface, compare_level
 from contband.plotting import (
     plot_amplitude_levels,
@@ -29,39 +29,36 @@ from contband.plotting import (
     save_figure,
 )
 
-OUT = pathlib.Path(__file__).resolve().parent / "output"
-FIG9 = ((0.0, (1e-4, 0.01)), (0.6, (1e-4, 0.01)), (0.99, (1e-4, 0.01)), (1.4, (0.0078, 0.01)))
-F_SUSPECT = 5.0
+HERE = pathlib.Path(__file__).resolve().parent
+OUT = HERE / "output"
 
 
-def plausible(surf: Surface) -> Surface:
-    """The surface without empty backbones and those that start off the fundamental."""
-    keep = [i for i, b in enumerate(surf.branches)
-            if len(b) and b.columns["F"][0] <= F_SUSPECT]
-    return Surface(surf.velocities[keep], [surf.branches[i] for i in keep], surf.settings)
+def _run_module():
+    spec = importlib.util.spec_from_file_location("surface_string_vacuum_run", HERE / "run.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+RUN = _run_module()
 
 
 def main(label="vacuum", reference=None, out=OUT):
     """Draw every figure of surface ``label`` (``reference``: thin-line surface of Fig. 8)."""
     out = pathlib.Path(out)
     tables = cb.load(out / f"surface_{label}.h5")
-    surf = plausible(Surface.from_tables(tables, label))
-    ref = plausible(Surface.from_tables(tables, reference)) if reference else None
+    surf = RUN.plausible(Surface.from_tables(tables, label))
+    ref = RUN.plausible(Surface.from_tables(tables, reference)) if reference else None
     fig7 = [t for n, t in tables.items() if n.startswith(f"{label}:fig7:")]
     fig8 = [t for n, t in tables.items() if n.startswith(f"{label}:fig8:")]
     freqs = sorted({t.settings["fig7_frequency"] for t in fig7}) or surf.settings["frequencies"]
     amps = sorted({t.settings["fig8_amplitude"] for t in fig8}) or [
         surf.settings["amplitude_range"][1]]
+    points = RUN.fig9_points(surf, fig8)
+    shapes = [(v, a, src, deflection_at(br, i) if br is not None else None)
+              for v, a, src, br, i in points]
     written = []
-    marks, shapes = [], []
-    for v, pair in FIG9:
-        for a in pair:
-            if v not in surf.velocities or surf.point_index(v, a) is None:
-                shapes.append((v, a, None))
-                continue
-            i = surf.point_index(v, a)
-            marks.append((v, i))
-            shapes.append((v, a, deflection_of_row(surf.branch(v), i)))
+    marks = [(v, i) for v, _, src, _, i in points if src == "surface"]
     ax = plot_backbones(surf, marks=marks, every=max(1, len(surf) // 10))
     ax.set_title(f"Fig. 6 ({label}): A/L against F; o: points of Fig. 9")
     written.append(save_figure(ax.figure, out / f"fig6_{label}.png"))
@@ -93,23 +90,24 @@ def fig9_figures(shapes, label, out) -> list:
     axes = fig.subplots(2, 2).ravel()
     fig_m = Figure(figsize=(14, 6))
     maps = fig_m.subplots(2, 4)
-    for k, (v, _) in enumerate(FIG9):
+    for k, (v, _) in enumerate(RUN.FIG9):
         ax = axes[k]
         mine = [s for s in shapes if s[0] == v]
-        for j, (_, a, d) in enumerate(mine):
+        for j, (_, a, src, d) in enumerate(mine):
             if d is None:
                 ax.text(0.05, 0.9 - 0.08 * j, f"A/L = {a:g}: no branch", transform=ax.transAxes)
                 maps[j, k].set_axis_off()
                 continue
             plot_deflection(d, ax, style="--" if j else "-", color=f"C{j}",
-                            label=f"A/L = {a:g} (span {d.phase_span:.2f} rad)")
+                            label=f"A/L = {a:g}: F = {d.F:.4f}, span {d.phase_span:.2f} rad"
+                                  + ("" if src == "surface" else " (fixed-A branch)"))
             plot_deflection_map(d, maps[j, k])
             maps[j, k].set_title(f"V = {v:g}, A/L = {a:g}", fontsize=9)
         ax.set_title(f"({'abcd'[k]}) V = {v:g}")
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)
-    fig.suptitle(f"Fig. 9 ({label}): w(x, t)/L at 8 phases of one period")
-    fig_m.suptitle(f"Fig. 9 ({label}): x-t maps (inclined stripes: travelling phase)")
+    fig.suptitle(f"Fig. 9 ({label}): w(x, t) / max|w| at 8 phases of one period")
+    fig_m.suptitle(f"Fig. 9 ({label}): w/L over x and t (inclined stripes: travelling phase)")
     return [save_figure(fig, out / f"fig9_{label}.png"),
             save_figure(fig_m, out / f"fig9map_{label}.png")]
 
@@ -124,19 +122,16 @@ def print_tables(surf, fig7, fig8, shapes) -> None:
                      else surf.amplitude_level(value))
             rows = compare_level(level, t, col)
             if rows.size:
-                same = rows[:, 4] == rows[:, 5]
-                parts = [f"{what} H: {int(sel.sum())} points, max rel. difference "
-                         f"{np.abs(rows[sel, 3] / rows[sel, 1]).max():.2e}"
-                         for sel, what in ((same, "same"), (~same, "different")) if sel.any()]
                 print(f"{name} level {value:g} ({t.name}), direct vs level set: "
-                      + "; ".join(parts))
-    print("Fig. 9: V, A/L, F, phase span [rad], mid-span A/L, span-max A/L")
-    for v, a, d in shapes:
+                      + "; ".join(RUN.agreement(rows)))
+    print("Fig. 9: V, A/L, F, phase span [rad], mid-span A/L, span-max A/L (ratio) [source]")
+    for v, a, src, d in shapes:
         if d is None:
             print(f"  V = {v:4.2f} A/L = {a:<7g} no branch")
         else:
             print(f"  V = {v:4.2f} A/L = {a:<7g} F = {d.F:.5f} span {d.phase_span:.4f} "
-                  f"mid {d.amplitude_mid:.6f} max {d.amplitude_span:.6f}")
+                  f"mid {d.amplitude_mid:.6f} max {d.amplitude_span:.6f} "
+                  f"({d.amplitude_span / d.amplitude_mid:.3f}) [{src}]")
 
 
 if __name__ == "__main__":

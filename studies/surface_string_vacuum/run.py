@@ -26,8 +26,8 @@ import numpy as np
 
 import contband as cb
 from contband._core.errors import ContbandError
-from contband.analyses.shapes import deflection_of_point
-from contband.analyses.surface import compare_level, surface
+from contband.analyses.shapes import deflection_at
+from contband.analyses.surface import Surface, compare_level, surface
 
 OUT = pathlib.Path(__file__).resolve().parent / "output"
 
@@ -57,6 +57,44 @@ def build(model: str, n_elements: int, mesh_level: int = 1, **extra):
     return BandInAir(n_elements=n_elements, mesh_level=mesh_level, **extra)
 
 
+def _first_f(br) -> float:
+    return float(br.column("F")[0] if isinstance(br, cb.Branch) else br.columns["F"][0])
+
+
+def plausible(surf: Surface) -> Surface:
+    """The surface without empty backbones and those that start off the fundamental."""
+    keep = [i for i, b in enumerate(surf.branches) if len(b) and _first_f(b) <= F_SUSPECT]
+    return Surface(surf.velocities[keep], [surf.branches[i] for i in keep], surf.settings)
+
+
+def fig9_points(surf: Surface, directs) -> list[tuple]:
+    """``(V, A/L, source, branch, index)`` of the Fig. 9 points.
+
+    From the surface's located points where a (plausible) backbone has them, else from
+    the first pass of a direct fixed-amplitude continuation (Fig. 8) through that speed
+    (e.g. supercritical speeds in air, reached at finite amplitude through V = 1);
+    ``source = "no branch"`` otherwise.
+    """
+    out = []
+    for v, amps in FIG9:
+        for a in amps:
+            i = surf.point_index(v, a) if np.any(surf.velocities == v) else None
+            if i is not None:
+                out.append((v, a, "surface", surf.branch(v), i))
+                continue
+            hit = None
+            for br in directs:
+                if br.settings.get("fig8_amplitude") != a:
+                    continue
+                lam = br.column("lam") if isinstance(br, cb.Branch) else br.columns["lam"]
+                j = np.flatnonzero(np.abs(lam - v) <= 1e-10)
+                if j.size:
+                    hit = (v, a, f"direct {br.name}", br, int(j[0]))
+                    break
+            out.append(hit or (v, a, "no branch", None, None))
+    return out
+
+
 def _grid(velocities) -> np.ndarray:
     extra = [v for v, _ in FIG9]
     return np.unique(np.round(np.concatenate([np.asarray(velocities, float), extra]), 10))
@@ -82,9 +120,9 @@ def main(model="string", label="vacuum", velocities=GRID, amplitude_max=0.01,
     surf = surface(system, grid, (0.0, amplitude_max), frequencies=levels_f,
                    amplitudes=levels_a, name=label, **kw)
     t_surface = time.perf_counter() - t0
-    suspect = {float(v): float(br.column("F")[0]) for v, br in zip(surf.velocities,
-                                                                    surf.branches)
-               if len(br) and br.column("F")[0] > F_SUSPECT}
+    suspect = {float(v): _first_f(br) for v, br in zip(surf.velocities, surf.branches)
+               if len(br) and _first_f(br) > F_SUSPECT}
+    good = plausible(surf)  # comparisons and figures: the fundamental's backbones only
     ws = system.frequency_scale()
     directs, rows7, rows8, notes = [], [], [], []
     t1 = time.perf_counter()
@@ -100,7 +138,7 @@ def main(model="string", label="vacuum", velocities=GRID, amplitude_max=0.01,
             continue
         br.settings["fig7_frequency"] = f
         directs.append(br)
-        rows7.extend((f, *r) for r in compare_level(surf.frequency_level(f), br, "amplitude"))
+        rows7.extend((f, *r) for r in compare_level(good.frequency_level(f), br, "amplitude"))
     for k, a in enumerate(fig8):
         v0, v1 = fig8_range
         inside = [v for v in grid if v0 < v < v1]
@@ -113,9 +151,9 @@ def main(model="string", label="vacuum", velocities=GRID, amplitude_max=0.01,
             continue
         br.settings["fig8_amplitude"] = a
         directs.append(br)
-        rows8.extend((a, *r) for r in compare_level(surf.amplitude_level(a), br, "F"))
+        rows8.extend((a, *r) for r in compare_level(good.amplitude_level(a), br, "F"))
     t_direct = time.perf_counter() - t1
-    shapes = fig9_rows(surf, system)
+    shapes = fig9_rows(good, directs)
     ref_surf = None
     branches = surf.archive_branches() + directs
     if reference is not None:
@@ -137,18 +175,46 @@ def main(model="string", label="vacuum", velocities=GRID, amplitude_max=0.01,
     return res
 
 
-def fig9_rows(surf, system) -> list[tuple]:
-    """``(V, A/L, F, phase span, mid-span A/L, span-max A/L, point index)`` or "no branch"."""
+def fig9_rows(surf, directs) -> list[tuple]:
+    """``(V, A/L, F, phase span, mid-span A/L, span-max A/L, source)`` or "no branch"."""
     rows = []
-    for v, amps in FIG9:
-        for a in amps:
-            i = surf.point_index(v, a)
-            if i is None:
-                rows.append((v, a, "no branch"))
-                continue
-            d = deflection_of_point(system, surf.branch(v).points[i])
-            rows.append((v, a, d.F, d.phase_span, d.amplitude_mid, d.amplitude_span, i))
+    for v, a, source, br, i in fig9_points(surf, directs):
+        if br is None:
+            rows.append((v, a, "no branch"))
+            continue
+        d = deflection_at(br, i)
+        rows.append((v, a, d.F, d.phase_span, d.amplitude_mid, d.amplitude_span, source))
     return rows
+
+
+#: Rows differing by more than this (relative) are other solutions, not the level set's.
+SAME_SHEET = 1e-8
+
+
+def agreement(rows) -> list[str]:
+    """Summary of ``compare_level`` rows ``(V, level, direct, diff, H level, H direct)``.
+
+    Same H: the rows within ``SAME_SHEET`` measure the exactness of the level sets; the
+    others are points where the direct branch, after a fold or branch point, is on
+    another sheet of the multivalued surface (the gap between both groups is printed).
+    Different H: the truncation error of the smaller count.
+    """
+    rel = np.abs(rows[:, 3] / rows[:, 1])
+    same = rows[:, 4] == rows[:, 5]
+    out = []
+    on = same & (rel <= SAME_SHEET)
+    if on.any():
+        out.append(f"same H, same solution: {int(on.sum())} points, max rel. difference "
+                   f"{rel[on].max():.1e}")
+    off = same & ~on
+    if off.any():
+        out.append(f"same H, other solution (direct branch past a fold/branch point): "
+                   f"{int(off.sum())} points, rel. differences {rel[off].min():.1e} .. "
+                   f"{rel[off].max():.1e}")
+    if (~same).any():
+        out.append(f"different H: {int((~same).sum())} points, rel. differences "
+                   f"{rel[~same].min():.1e} .. {rel[~same].max():.1e}")
+    return out
 
 
 def report(res) -> None:
@@ -168,12 +234,8 @@ def report(res) -> None:
                             ("Fig. 8 (F at fixed A/L)", res["fig8"], "F")):
         if rows.size:
             print(f"{name}: direct continuation vs level set at {len(rows)} points")
-            same = rows[:, 5] == rows[:, 6]
-            for sel, what in ((same, "same H"), (~same, "different H")):
-                if sel.any():
-                    rel = np.abs(rows[sel, 4] / rows[sel, 2])
-                    print(f"  {what}: {int(sel.sum())} points, max rel. difference "
-                          f"{rel.max():.2e}")
+            for line in agreement(rows[:, 1:]):
+                print("  " + line)
             for lev, v, ref, val, diff, h1, h2 in rows:
                 print(f"    level {lev:<7g} V = {v:5.3f}  {col} surface {ref:.8g} (H={h1:.0f})"
                       f"  direct {val:.8g} (H={h2:.0f})  diff {diff:+.1e}")
@@ -182,9 +244,9 @@ def report(res) -> None:
         if r[2] == "no branch":
             print(f"    V = {r[0]:4.2f} A/L = {r[1]:<7g} no branch")
         else:
-            v, a, f, span, mid, top, _ = r
+            v, a, f, span, mid, top, source = r
             print(f"    V = {v:4.2f} A/L = {a:<7g} F = {f:.5f}  span {span:.4f}  mid {mid:.6f}"
-                  f"  max {top:.6f} ({top / mid:.3f})")
+                  f"  max {top:.6f} ({top / mid:.3f})  [{source}]")
     print(f"wrote {res['archive']}")
 
 
