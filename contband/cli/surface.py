@@ -154,8 +154,6 @@ def level_table(level) -> str:
 
 def plots(surf, prefix: str, frequencies, amplitudes, model: str) -> list[str]:
     """Figs. 6-8 and the 3-D view; returns the written paths."""
-    from matplotlib.figure import Figure
-
     from contband.plotting import (
         plot_amplitude_levels,
         plot_backbones,
@@ -181,6 +179,6 @@ def plots(surf, prefix: str, frequencies, amplitudes, model: str) -> list[str]:
         ax = plot_surface_contour(surf)
         ax.set_title(f"F over (V, A/L), '{model}'")
         out.append(save_figure(ax.figure, f"{prefix}_surface.png"))
-    ax = plot_surface_3d(surf, Figure(figsize=(6.5, 5)))
+    ax = plot_surface_3d(surf)
     out.append(save_figure(ax.figure, f"{prefix}_surface3d.png"))
     return out

@@ -28,6 +28,7 @@ import contband as cb
 from contband._core.errors import ContbandError
 from contband.analyses.shapes import deflection_at
 from contband.analyses.surface import Surface, compare_level, surface
+from contband.cli.surface import summary
 
 OUT = pathlib.Path(__file__).resolve().parent / "output"
 
@@ -208,7 +209,7 @@ def agreement(rows) -> list[str]:
                    f"{rel[on].max():.1e}")
     off = same & ~on
     if off.any():
-        out.append(f"same H, other solution (direct branch past a fold/branch point): "
+        out.append(f"same H, other solution (another sheet of the multivalued surface): "
                    f"{int(off.sum())} points, rel. differences {rel[off].min():.1e} .. "
                    f"{rel[off].max():.1e}")
     if (~same).any():
@@ -223,6 +224,17 @@ def report(res) -> None:
     t = res["timings"]
     print(f"surface '{s.settings['name']}': {len(s)} backbones in {t['surface']:.1f} s "
           f"({t['per_backbone']:.2f} s each); direct continuations {t['direct']:.1f} s")
+    print(summary(s, t["surface"]))
+    for br in res["directs"]:
+        lam, f = br.column("lam"), br.column("F")
+        fixed = br.settings["fixed"]
+        what = (f"F = {br.settings['fig7_frequency']:g}" if fixed == "free_frequency"
+                else f"A/L = {br.settings['fig8_amplitude']:g}")
+        start = f", start {br.settings['start']}" if "start" in br.settings else ""
+        print(f"  direct {br.name} ({what}{start}): {len(br)} points, V {lam.min():.4f} .. "
+              f"{lam.max():.4f}, last point V = {lam[-1]:.4f} F = {f[-1]:.5f} A/L = "
+              f"{br.column('amplitude')[-1]:.5f} H = {int(br.column('harmonics')[-1])}: "
+              f"{br.status.name}")
     for v, why in res["refusals"].items():
         print(f"  V = {v:g}: no branch: {why}")
     for v, f0 in res["suspect"].items():
