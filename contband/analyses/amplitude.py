@@ -32,19 +32,18 @@ GRID = 16
 CANDIDATES = 0.25
 
 
-def _series(X: np.ndarray, tau: np.ndarray, derivative: int) -> np.ndarray:
-    """``d^j q_c/dtau^j`` at ``tau[c]`` for column ``c`` of ``X`` (one phase per column)."""
+def _derivatives(X: np.ndarray, tau: np.ndarray):
+    """:math:`q_c, q_c', q_c''` at ``tau[c]`` for column ``c`` of ``X`` (one phase per column)."""
     h = (X.shape[0] - 1) // 2
-    k = np.arange(1, h + 1)
+    k = np.arange(1, h + 1, dtype=float)
     ph = tau[:, None] * k
     cos, sin = np.cos(ph), np.sin(ph)
-    rot = derivative % 4
-    ca, sa = [(cos, sin), (-sin, cos), (-cos, -sin), (sin, -cos)][rot]
-    kd = k.astype(float) ** derivative
-    out = np.einsum("ck,kc->c", ca * kd, X[1::2]) + np.einsum("ck,kc->c", sa * kd, X[2::2])
-    if derivative == 0:
-        out = out + X[0]
-    return out
+    a, b = X[1::2].T, X[2::2].T  # (m, h)
+    ca, sb = cos * a, sin * b
+    q = X[0] + np.sum(ca + sb, axis=1)
+    d1 = np.sum((cos * b - sin * a) * k, axis=1)
+    d2 = -np.sum((ca + sb) * (k * k), axis=1)
+    return q, d1, d2
 
 
 def peak_location(X: np.ndarray):
@@ -88,17 +87,23 @@ def peak_location(X: np.ndarray):
     ti, ci = np.nonzero(local)
     t = tau[ti]
     Xc = X2[:, ci]
-    step_max = 2.0 * np.pi / n
+    # start from the vertex of the parabola through the three samples around each maximum
+    dt = 2.0 * np.pi / n
+    am, ap = a[(ti - 1) % n, ci], a[(ti + 1) % n, ci]
+    curv = am - 2.0 * a[ti, ci] + ap
+    with np.errstate(divide="ignore", invalid="ignore"):
+        shift = np.where(curv < 0.0, 0.5 * (am - ap) / curv, 0.0)
+    t = t + np.clip(shift, -1.0, 1.0) * dt
     for _ in range(20):
-        d1 = _series(Xc, t, 1)
-        d2 = _series(Xc, t, 2)
+        q, d1, d2 = _derivatives(Xc, t)
         with np.errstate(divide="ignore", invalid="ignore"):
             step = np.where(d2 != 0.0, d1 / d2, 0.0)
-        step = np.clip(step, -step_max, step_max)  # stay in the grid cell's neighbourhood
+        step = np.clip(step, -dt, dt)  # stay in the grid cell's neighbourhood
+        if np.all(np.abs(step) <= 1e-15 * (1.0 + np.abs(t))):
+            break  # q(t) is stationary to rounding: keep this t and q
         t = t - step
-        if np.all(np.abs(step) <= 1e-15):
-            break
-    q = _series(Xc, t, 0)
+    else:
+        q = _derivatives(Xc, t)[0]
     v = np.abs(q)
     # a refinement that did not improve on its grid sample (a degenerate flat maximum)
     # keeps the sample

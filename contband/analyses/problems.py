@@ -305,7 +305,11 @@ class FreeParameter(_ParameterMixin, _FreeBase):
 
     def _amplitude_condition(self, psi):
         """:math:`\\max_\\tau|\\psi_r| - 1` and its envelope-theorem gradient."""
-        value, grad_r = peak_gradient(psi[self._ref_rows])
+        series = psi[self._ref_rows]
+        key = series.tobytes()  # Newton asks for residual and Jacobian at the same psi
+        if getattr(self, "_peak_key", None) != key:
+            self._peak_key, self._peak = key, peak_gradient(series)
+        value, grad_r = self._peak
         grad = np.zeros(psi.size)
         grad[self._ref_rows] = grad_r
         return value - 1.0, grad
