@@ -228,8 +228,12 @@ def report(res) -> None:
     for br in res["directs"]:
         lam, f = br.column("lam"), br.column("F")
         fixed = br.settings["fixed"]
-        what = (f"F = {br.settings['fig7_frequency']:g}" if fixed == "free_frequency"
-                else f"A/L = {br.settings['fig8_amplitude']:g}")
+        if fixed == "free_frequency":
+            what = f"F = {br.settings['fig7_frequency']:g}"
+        else:
+            a = br.settings["fig8_amplitude"]
+            err = np.abs(br.column("amplitude") / a - 1).max()
+            what = f"A/L = {a:g}, held to {err:.1e} relative"
         start = f", start {br.settings['start']}" if "start" in br.settings else ""
         print(f"  direct {br.name} ({what}{start}): {len(br)} points, V {lam.min():.4f} .. "
               f"{lam.max():.4f}, last point V = {lam[-1]:.4f} F = {f[-1]:.5f} A/L = "
