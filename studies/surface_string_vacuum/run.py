@@ -235,9 +235,13 @@ def report(res) -> None:
             err = np.abs(br.column("amplitude") / a - 1).max()
             what = f"A/L = {a:g}, held to {err:.1e} relative"
         start = f", start {br.settings['start']}" if "start" in br.settings else ""
+        a_top = float(np.nanmax(br.column("amplitude")))
+        folds = [f"{p.lam:.4f}" for _, p in br.special("LP")
+                 if p.data["amplitude"] > 1e-6 * a_top]  # not the linear-limit start
         print(f"  direct {br.name} ({what}{start}): {len(br)} points, V {lam.min():.4f} .. "
-              f"{lam.max():.4f}, last point V = {lam[-1]:.4f} F = {f[-1]:.5f} A/L = "
-              f"{br.column('amplitude')[-1]:.5f} H = {int(br.column('harmonics')[-1])}: "
+              f"{lam.max():.4f}, folds at V = {', '.join(folds) or '-'}; last point "
+              f"V = {lam[-1]:.4f} F = {f[-1]:.5f} A/L = {br.column('amplitude')[-1]:.5f} "
+              f"H = {int(br.column('harmonics')[-1])} eps2 = {br.column('epsilon2')[-1]:.2g}: "
               f"{br.status.name}")
     for v, why in res["refusals"].items():
         print(f"  V = {v:g}: no branch: {why}")
