@@ -81,6 +81,15 @@ def _branch_xy(branch, x, y):
     return branch.column(x), branch.column(y)
 
 
+def _broken(v, y, jump: float):
+    """``(v, y)`` with NaN inserted where ``|dy| > jump``: no line across separate curves."""
+    v, y = np.asarray(v, float), np.asarray(y, float)
+    if v.size < 2:
+        return v, y
+    cut = np.flatnonzero(np.abs(np.diff(y)) > jump) + 1
+    return np.insert(v, cut, np.nan), np.insert(y, cut, np.nan)
+
+
 def plot_backbones(surface, ax=None, marks=(), every: int = 1, **kwargs):
     """Fig. 6: A/L against F for every velocity of a surface.
 
@@ -107,15 +116,18 @@ def plot_backbones(surface, ax=None, marks=(), every: int = 1, **kwargs):
 def plot_frequency_levels(surface, frequencies, ax=None, direct=(), **kwargs):
     """Fig. 7: A/L against V at fixed F, the level sets of F on the surface.
 
-    The first crossing of each backbone (from the linear limit) is joined into a line;
-    further crossings (backbones that fold back in F) are dots. ``direct`` is a list of
-    branches continued in V at fixed frequency, drawn dashed on top.
+    The first crossing of each backbone (from the linear limit) is joined into a line,
+    broken where neighbouring speeds differ by more than half the amplitude window
+    (separate curves, e.g. on both sides of the critical speed); further crossings
+    (backbones that fold back in F) are dots. ``direct`` is a list of branches continued
+    in V at fixed frequency, drawn dashed on top.
     """
     fig, ax = _figure(ax)
+    window = surface.settings.get("amplitude_range", [0.0, 0.01])[1]
     for f in frequencies:
         lev = surface.frequency_level(f)
-        v, a = lev.primary()
-        (line,) = ax.plot(v, a, "-", label=f"F = {f:g}", **kwargs)
+        v, a = _broken(*lev.primary(), 0.5 * window)
+        (line,) = ax.plot(v, a, "-", marker=".", label=f"F = {f:g}", **kwargs)
         other = lev.order > 0
         ax.plot(lev.velocity[other], lev.result[other], ".", color=line.get_color())
     for br in direct:

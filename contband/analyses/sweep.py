@@ -110,7 +110,7 @@ def parameter_continuation(
     step = resolve_step(step, max_points,
                         StepOptions(ds=0.02, ds_min=1e-7, ds_max=0.1, max_points=400))
     sign = 1.0 if p1 > p0 else -1.0
-    start = None
+    start, found = None, None
     if frequency is not None and free:
         fixed = "free_frequency"
         if not frequency > 0:
@@ -131,10 +131,12 @@ def parameter_continuation(
             psi = p.u[:-2].reshape(-1, nd)[:, ref]
             return peak(p.u[-2] * psi) / scale
 
-        events += [Event("EP", reported_window(reported, amplitude_max), terminal=True),
+        events += [Event("EP", lambda p: reported(p) - amplitude_max, terminal=True),
                    Event("EP", lambda p: float(p.u[-2]), terminal=True)]  # back at a = 0
         if found == "linear":  # the start lies inside the range: both ends are ends
-            events = [e for e in events if e is not behind] + [parameter_bound_event(p0)]
+            events = [e for e in events if e is not behind]
+            if p0 not in (par.lower, par.upper):
+                events.append(parameter_bound_event(p0))
         label = branch_name or f"{name}_at_free_frequency"
     elif frequency is not None:
         fixed = "frequency"
@@ -175,8 +177,9 @@ def parameter_continuation(
     branch = trace(problem, u0, p0, control=control, continuer=continuer, step=step,
                    newton=newton, events=events, direction=sign, progress=progress,
                    name=label, stability=stability, start=start)
-    if branch.status is Status.LEFT_DOMAIN and branch.points and (
-            abs(branch.points[-1].lam - p1) <= 1e-12 * max(p_ref, abs(p1))):
+    ends = [p1, p0] if fixed == "free_frequency" and found == "linear" else [p1]
+    if branch.status is Status.LEFT_DOMAIN and branch.points and any(
+            branch.points[-1].lam == e for e in ends):
         branch.status = Status.REACHED_END  # the requested end is the domain's bound
     branch.settings.update(analysis="parameter", parameter=name, values=(p0, p1),
                            fixed=fixed,
@@ -185,11 +188,6 @@ def parameter_continuation(
     if fixed == "free_frequency":
         branch.settings.update(amplitude_max=amplitude_max, start=found)
     return branch
-
-
-def reported_window(reported, amplitude_max: float):
-    """Event function: the reported amplitude minus the top of the window."""
-    return lambda p: reported(p) - amplitude_max
 
 
 def _free(system: System) -> System:
