@@ -101,7 +101,8 @@ def plot_backbones(surface, ax=None, marks=(), every: int = 1, **kwargs):
         if len(br) == 0:
             continue
         f, a = _branch_xy(br, "F", "amplitude")
-        ax.plot(f, a, label=f"V = {v:g}" if i % every == 0 else None, **kwargs)
+        n = surface.window_length(br)  # up to where it first leaves the amplitude window
+        ax.plot(f[:n], a[:n], label=f"V = {v:g}" if i % every == 0 else None, **kwargs)
     for v, idx in marks:
         br = surface.branch(v)
         f, a = _branch_xy(br, "F", "amplitude")
@@ -175,7 +176,8 @@ def plot_surface_3d(surface, fig=None):
         if len(br) == 0:
             continue
         f, a = _branch_xy(br, "F", "amplitude")
-        ax.plot(np.full_like(f, v), f, a, color="tab:blue", lw=1)
+        n = surface.window_length(br)
+        ax.plot(np.full(n, v), f[:n], a[:n], color="tab:blue", lw=1)
     ax.set_xlabel("V")
     ax.set_ylabel("F")
     ax.set_zlabel("A/L")

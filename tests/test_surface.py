@@ -107,6 +107,19 @@ def test_level_sets_interpolated_where_not_located(small_surface):
                    / STRING.frequency_scale()) <= 1e-12
 
 
+def test_level_sets_use_the_backbone_inside_the_amplitude_window(small_surface):
+    br = small_surface.branch(0.6)
+    assert small_surface.window_length(br) == len(br)  # it ends at A1
+    # a backbone that passes A1 without its end point being located (as where the
+    # frequency passes through zero) counts only up to there
+    cut = Surface(small_surface.velocities[1:2], [br], small_surface.settings)
+    cut.settings = dict(small_surface.settings, amplitude_range=[0.0, 0.004])
+    n = cut.window_length(br)
+    assert 0 < n < len(br) and br.points[n].data["amplitude"] > 0.004
+    assert br.points[n - 1].data["amplitude"] <= 0.004
+    assert cut.amplitude_level(0.005).velocity.size == 0
+
+
 def test_surface_archive_round_trip_and_mode_shapes(small_surface, tmp_path):
     path = tmp_path / "s.h5"
     cb.write(path, small_surface.archive_branches())

@@ -276,10 +276,11 @@ class Surface:
     def _level(self, key: str, other: str, value: float) -> Level:
         vs, res, order, exact, index, harm = [], [], [], [], [], []
         for v, br in zip(self.velocities, self.branches):
-            if len(br) < 2:
+            n = self.window_length(br)
+            if n < 2:
                 continue
             cols, labels = _cols(br, [key, other, "harmonics"])
-            found = _crossings(cols[key], cols[other], labels, value)
+            found = _crossings(cols[key][:n], cols[other][:n], labels[:n], value)
             for o, (_pos, r, ex, ix) in enumerate(found):
                 vs.append(v)
                 res.append(r)
@@ -290,6 +291,20 @@ class Surface:
         return Level(key, float(value), other, np.array(vs, float), np.array(res, float),
                      np.array(order, int), np.array(exact, bool), np.array(index, int),
                      np.array(harm, float))
+
+    def window_length(self, branch) -> int:
+        """Points of ``branch`` before it first leaves the amplitude window ``(A0, A1)``.
+
+        A backbone ends at ``A1``; one that passes ``A1`` without ending there (its end
+        point could not be located, e.g. where the frequency passes through zero) is cut
+        where it first exceeds ``A1``: level sets and plots use this part only.
+        """
+        if len(branch) == 0:
+            return 0
+        a1 = self.settings.get("amplitude_range", [0.0, math.inf])[1]
+        amp = _cols(branch, ["amplitude"])[0]["amplitude"]
+        out = np.flatnonzero(amp > a1 * (1.0 + 1e-9))
+        return int(out[0]) if out.size else len(branch)
 
     def frequency_level(self, frequency: float) -> Level:
         """Crossings of :math:`F` = ``frequency``: :math:`A/L` against :math:`V` (Fig. 7)."""
