@@ -31,6 +31,8 @@ class ContinuationProblem(Protocol):
     Optional: ``factor_blocks`` -- index blocks of unknowns on which ``dR/du`` is block
     diagonal, passed to :class:`~contband._core.linalg.Factorization` (exact block
     elimination, e.g. of a linear fluid per harmonic); absent or None for a plain LU.
+    ``lam_bounds`` -- ``(lo, hi)``, the closed interval of ``lam`` where the problem can be
+    evaluated; continuers stay inside and end a branch on its bound (``LEFT_DOMAIN``).
     """
 
     @property
