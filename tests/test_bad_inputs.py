@@ -161,7 +161,7 @@ CLI_CASES = [
     (["response", "duffing", "--set", "force=0.1", "--mode", "1"], "unrecognized arguments"),
     # sweep
     (["sweep", "duffing", "--parameter", "k", "--values", "1:2"],
-     "one of the arguments --amplitude --frequency is required"),
+     "one of the arguments --amplitude --frequency --free-frequency is required"),
     (["sweep", "duffing", "--parameter", "k", "--values", "1:2", "--amplitude", "1",
       "--frequency", "1"], "not allowed with argument"),
     (["sweep", "duffing", "--parameter", "mass2", "--values", "1:2", "--amplitude", "1"],

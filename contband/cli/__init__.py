@@ -5,6 +5,7 @@ Each command lives in its own module of this package and registers its parser wi
 
 * :mod:`~contband.cli.trace` -- ``backbone``, ``response``, ``sweep``;
 * :mod:`~contband.cli.modes` -- ``modes``;
+* :mod:`~contband.cli.surface` -- ``surface``;
 * :mod:`~contband.cli.params` -- ``params``.
 
 Every option is checked before any computation. Errors the library foresees
@@ -29,10 +30,10 @@ import time
 import warnings
 
 from contband._core.errors import ContbandError
-from contband.cli import modes, params, trace
+from contband.cli import modes, params, surface, trace
 
 #: Command modules, in the order of ``contband --help``.
-COMMANDS = (trace, modes, params)
+COMMANDS = (trace, surface, modes, params)
 #: Seconds the main thread has to react to Ctrl-C before the process is ended anyway.
 GRACE = 2.0
 

@@ -100,9 +100,15 @@ def register(sub) -> None:
                    help="parameter range, from P0 to P1")
     g = s.add_mutually_exclusive_group(required=True)
     g.add_argument("--amplitude", type=finite_float, metavar="A",
-                   help="fixed non-dimensional amplitude (free vibration)")
+                   help="fixed non-dimensional amplitude (free vibration, [KL09] Fig. 8)")
     g.add_argument("--frequency", type=finite_float, metavar="F",
                    help="fixed frequency, F for string and band, omega for duffing (forced)")
+    g.add_argument("--free-frequency", type=finite_float, metavar="F",
+                   help="free vibration at this fixed frequency (F, or omega for duffing): "
+                        "amplitude against the parameter ([KL09] Fig. 7)")
+    s.add_argument("--amplitude-max", type=finite_float, default=None, metavar="A",
+                   help="with --free-frequency: top of the amplitude window (default: the "
+                        "end of the model's default backbone range, 0.01 for string/band)")
     s.add_argument("--mode", type=positive_int, default=1,
                    help="linear mode number (with --amplitude)")
     for p in (b, r, s):
@@ -151,7 +157,20 @@ def plan(args) -> Plan:
         par = model.parameter(args.parameter)
         values = parse_range(args.values, "values")
         kw["values"] = tuple(par.validate(v) for v in values)
-        if args.frequency is not None:
+        if args.amplitude_max is not None and args.free_frequency is None:
+            raise ParameterError("--amplitude-max applies to --free-frequency only")
+        if args.free_frequency is not None:
+            if args.free_frequency <= 0:
+                raise ParameterError(f"--free-frequency must be > 0, got "
+                                     f"{args.free_frequency:g}")
+            a_max = args.amplitude_max
+            if a_max is None:
+                a_max = parse_range(defaults["amplitude"], "amplitude")[1]
+            elif a_max <= 0:
+                raise ParameterError(f"--amplitude-max must be > 0, got {a_max:g}")
+            kw.update(frequency=args.free_frequency * model.frequency_scale(), free=True,
+                      amplitude_max=a_max)
+        elif args.frequency is not None:
             if args.frequency <= 0:
                 raise ParameterError(f"--frequency must be > 0, got {args.frequency:g}")
             if not model.with_params(**{args.parameter: values[0]}).excitation():
@@ -283,8 +302,12 @@ def _write(args, branches, fold_curve) -> None:
         x, y, fixed = "F", "amplitude", ""
         if args.command == "sweep":
             x, y = "lam", "F" if args.amplitude is not None else "amplitude"
-            key, value = (("amplitude", args.amplitude) if args.amplitude is not None
-                          else ("F", args.frequency))
+            if args.amplitude is not None:
+                key, value = "amplitude", args.amplitude
+            else:
+                value = (args.free_frequency if args.free_frequency is not None
+                         else args.frequency)
+                key = "F"
             fixed = f"{quantities.header(key, meta).split('[')[0]} = {value:g}"
         save_plot(main, args.plot, x=x, y=y,
                   title=quantities.title(args.command, meta, par, fixed))
