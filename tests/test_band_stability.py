@@ -14,8 +14,12 @@ coordinates). Checked here, on the coarse test mesh (``mesh_level=0``, 6 element
    operator evaluated at complex frequencies.
 """
 
+import warnings
+
 import numpy as np
 import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 from scipy.integrate import solve_ivp
 from scipy.optimize import linear_sum_assignment
 from threadpoolctl import threadpool_limits
@@ -40,8 +44,10 @@ def _solve(hb, omega, tol=1e-14):
     x = linear_guess(hb, omega)
     for _ in range(40):
         ev = hb.evaluate(x, omega, jacobian=True)
-        jac = ev.jac_x.toarray() if hasattr(ev.jac_x, "toarray") else ev.jac_x
-        dx = np.linalg.solve(jac, -ev.residual)
+        if sp.issparse(ev.jac_x):
+            dx = spla.spsolve(ev.jac_x.tocsc(), -ev.residual)
+        else:
+            dx = np.linalg.solve(ev.jac_x, -ev.residual)
         x = x + dx
         if np.abs(dx).max() <= tol * np.abs(x).max():
             return x
@@ -149,6 +155,69 @@ def test_hill_on_condensed_band_uses_the_state_model():
     assert band_floquet(hb, x, omega).n_unstable == 0
 
 
+@pytest.mark.parametrize("radiation", ["none", "all"])
+@pytest.mark.parametrize("H", [1, 2, 4])
+def test_hill_on_full_equals_all_modes_state_model(H, radiation):
+    # Hill on the full formulation (pressures as states) against the all-modes modal
+    # state model of the same band: the same model in other fluid coordinates. In the
+    # closed box the state model's largest |mu| is 1 - 7.1e-7 (H = 2), and full used to
+    # report n_unstable = 1 there (mu = 1 + 9.7e-6): its 604 neutral multipliers of the
+    # pressure classes the band does not load were left to the round-off of a Hill
+    # eigenproblem four times larger
+    kw = dict(radiation=radiation, force=0.5, damping=0.01, **COARSE)
+    full = BandInAir(formulation="full", **kw)
+    omega = 0.25 * full.frequency_scale()
+    hb = cb.HarmonicBalance(full, H)
+    fl = floquet(hb, _solve(hb, omega), omega)
+    band = BandInAir(formulation="modal", n_modes=0, **kw)  # all modes of the loaded class
+    hbm = cb.HarmonicBalance(band, H)
+    ref = floquet(hbm, _solve(hbm, omega), omega)
+    n_loaded = full._pressure_coordinates()[1][0]
+    assert f"{n_loaded} fluid modes" in ref.model and ref.multipliers.size == 2 * (10 + n_loaded)
+    assert fl.multipliers.size == 2 * full.n_dof
+    assert fl.n_unstable == ref.n_unstable == 0
+    # every state-model multiplier is among full's: measured <= 4.0e-11 (H = 1, 2, 4)
+    assert _match(ref.multipliers, fl.multipliers).max() <= 1e-9
+    # the extra ones are the uncoupled pressure classes: neutral (closed box, measured
+    # ||mu| - 1| <= 2.3e-16) or damped (radiation, |mu| <= 1 + 7.6e-13), never unstable
+    extra = fl.uncoupled
+    assert extra.size == 2 * (full.n_fluid - n_loaded)
+    if radiation == "none":
+        assert np.abs(np.abs(extra) - 1).max() <= 1e-13
+        # the constant pressure of the closed box: a neutral double multiplier at +1
+        assert np.count_nonzero(extra == 1.0) == 2
+    else:
+        assert np.abs(extra).max() <= 1 + 1e-10
+
+
+def test_hill_on_full_conservative_backbone():
+    # closed box, no damping: the full formulation's backbone point is neutral; the
+    # trivial pair (phase, neighbouring orbit) is removed from the coupled DOFs, not the
+    # constant-pressure pair at exactly +1 of an uncoupled class
+    H = 2
+    full = BandInAir(formulation="full", radiation="none", **COARSE)
+    b = cb.backbone(full, (0.0, 0.006), harmonics=H,
+                    step=cb.StepOptions(ds=0.3, ds_min=1e-6, ds_max=1.0))
+    assert b.success
+    p = b.points[-2]
+    x, omega, xi = b.context["holder"]["problem"].state(p.u, p.lam)
+    assert p.data["amplitude"] > 0.004 and abs(xi) < 1e-12 * omega
+    hb = cb.HarmonicBalance(full, H)
+    fl = floquet(hb, x, omega, xi, autonomous=True)
+    assert fl.n_unstable == 0 and fl.multipliers.size == 2 * full.n_dof - 2
+    # measured: ||mu| - 1| <= 2.1e-12; trivial pair 3.8e-7 from +1 along the circle (a
+    # Jordan block split by the Newton tolerance), |mu_trivial| - 1 = 5e-13
+    assert np.abs(np.abs(fl.multipliers) - 1).max() <= 1e-10
+    assert np.abs(fl.trivial - 1).max() <= 1e-5
+    assert np.count_nonzero(fl.uncoupled == 1.0) == 2  # kept: not trivial
+    # the all-modes state model on the same orbit (string part lifted): measured 1.5e-11
+    hbm = cb.HarmonicBalance(BandInAir(formulation="modal", n_modes=0, radiation="none",
+                                       **COARSE), H)
+    hb_s, x_s = to_state_model(hbm, hb.coefficients(x)[:, :full.string.n_dof].ravel(), omega)
+    ref = floquet(hb_s, x_s, omega, xi, autonomous=True)
+    assert _match(ref.multipliers, fl.multipliers).max() <= 1e-9
+
+
 # -- 2. stability along branches traced with stability=True --------------------------------
 
 def test_forced_response_stability_changes_at_the_folds():
@@ -176,16 +245,22 @@ def test_backbone_stability_in_air(form):
     step = cb.StepOptions(ds=0.3, ds_min=1e-6, ds_max=1.0)
     kw = dict(formulation=form, n_modes=10, **COARSE)
     # closed box, no damping: a conservative family, multipliers on the unit circle
-    cons = cb.backbone(BandInAir(radiation="none", **kw), (0.0, 0.008), harmonics=4,
-                       stability=True, step=step)
+    # the decomposed orbit is not an exact solution of the truncated state model: its
+    # trivial multipliers are off +1 by up to 0.024 (measured), which is reported
+    with (pytest.warns(cb.ContbandWarning, match="trivial") if form == "decomposed"
+          else warnings.catch_warnings()):
+        if form == "modal":
+            warnings.simplefilter("error")
+        cons = cb.backbone(BandInAir(radiation="none", **kw), (0.0, 0.008), harmonics=4,
+                           stability=True, step=step)
     assert cons.success and np.all(cons.column("stable")[1:] == 1)
     for p in cons.points[1:]:
         fl = p.data["_floquet"]
         assert np.abs(np.abs(fl.multipliers) - 1).max() < 1e-6
         # phase and neighbouring orbit: a Jordan block at +1 for the state model's own
         # solution (modal). For the decomposed solution the mode truncation splits it
-        # along the circle, with square-root sensitivity (measured 5e-4 at A/L = 1e-5 to
-        # 0.024 at 0.008 with 20 modes, 0.0097 with 80); on the unit circle either way
+        # along the circle, with square-root sensitivity (measured 4.7e-4 at A/L = 1e-5
+        # to 0.0245 at 0.008 with 20 modes); on the unit circle either way
         assert np.abs(fl.trivial - 1).max() < (1e-6 if form == "modal" else 0.05)
         assert np.abs(np.abs(fl.trivial) - 1).max() < 1e-6
     # radiation (and structural) damping: the multipliers of the damped band about the
@@ -202,7 +277,10 @@ def test_backbone_stability_in_air(form):
     p = damped.points[3]
     x, omega, xi = damped.context["holder"]["problem"].state(p.u, p.lam)
     hb = cb.HarmonicBalance(band, 4)
-    epmc = floquet(hb, x, omega, xi, autonomous=True)
+    with pytest.warns(cb.ContbandWarning, match="trivial"):
+        # dissipative: only the phase multiplier is trivial, the second one removed
+        # is a physical one (reported)
+        epmc = floquet(hb, x, omega, xi, autonomous=True)
     assert epmc.n_unstable > 0
     grow = np.exp(0.5 * (xi - band.p["damping"] / band.p["mass_per_length"]) * 2 * np.pi / omega)
     assert np.abs(epmc.multipliers).max() == pytest.approx(grow, rel=1e-3)

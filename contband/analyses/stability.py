@@ -35,6 +35,7 @@ pressures as states and is handled directly.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 import weakref
 from dataclasses import dataclass
 
@@ -42,11 +43,14 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from contband._core.errors import ParameterError
+from contband._core.errors import ContbandWarning, NoSolutionError, ParameterError
 from contband.discretizations.harmonic_balance import HarmonicBalance
 from contband.systems._base import System
 from contband.systems.fluid.band import BandInAir
 from contband.systems.fluid.modal_state import ModalStateBand
+
+#: Default distance from +1 beyond which removed "trivial" multipliers are reported.
+TRIVIAL_TOL = 1e-3
 
 
 @dataclass(frozen=True)
@@ -68,7 +72,13 @@ class Floquet:
         ``n_unstable == 0``.
     model
         The model Hill's method ran on when it is not the discretized system itself
-        (e.g. ``"modal state model: 10 string DOFs + 20 fluid modes"``), else ``""``.
+        (e.g. ``"modal state model: 10 string DOFs + 20 fluid modes"``, or the part of
+        a ``full`` band that is coupled to the string), else ``""``.
+    uncoupled
+        The multipliers (also in ``multipliers``) of linear DOF groups that nothing
+        couples to, e.g. the pressure fields of a ``full`` band in the symmetry classes
+        the band does not load: computed from their own time-invariant equation, not
+        by Hill's method, and independent of the orbit.
     """
 
     exponents: np.ndarray
@@ -77,6 +87,7 @@ class Floquet:
     n_unstable: int
     stable: bool
     model: str = ""
+    uncoupled: np.ndarray = dataclasses.field(default_factory=lambda: np.array([], complex))
 
 
 def hill_matrices(hb: HarmonicBalance, x: np.ndarray, omega: float, xi: float = 0.0):
@@ -118,7 +129,8 @@ def hill_matrices(hb: HarmonicBalance, x: np.ndarray, omega: float, xi: float = 
 def floquet(hb: HarmonicBalance, x: np.ndarray, omega: float, xi: float = 0.0, *,
             autonomous: bool = False, n_trivial: int | None = None,
             criterion: str = "eigenvector", tol: float = 1e-6,
-            n_harmonics: int | None = None, n_modes: int | None = None) -> Floquet:
+            n_harmonics: int | None = None, n_modes: int | None = None,
+            trivial_tol: float = TRIVIAL_TOL) -> Floquet:
     """Floquet multipliers of an HB solution by Hill's method.
 
     Parameters
@@ -140,13 +152,32 @@ def floquet(hb: HarmonicBalance, x: np.ndarray, omega: float, xi: float = 0.0, *
         far from the base frequency (Hill's truncation), see docs/stability.md.
     n_modes
         Condensed fluid only: fluid modes of the state model (:func:`band_floquet`).
+    trivial_tol
+        Autonomous solutions: a :class:`~contband._core.errors.ContbandWarning` is
+        issued when a multiplier removed as trivial is farther than this from +1.
+
+    Raises
+    ------
+    NoSolutionError
+        When Hill's method does not give :math:`2n` distinct exponents (the
+        perturbation basis is too small to represent every mode).
+
+    Notes
+    -----
+    The linear DOF groups that nothing couples to (:func:`_uncoupled_groups`) are
+    separated first, which is exact: their multipliers come from their own pencil and
+    Hill's method runs on the coupled DOFs. For the ``full`` band these are the pressure
+    fields of the symmetry classes that the band does not load, among them the constant
+    pressure of a closed box; undamped, they lie on the unit circle to rounding, where
+    a Hill eigenproblem 4 times larger would scatter them by the round-off of a
+    non-normal eigensolver (measured 1e-5) and count some as unstable.
     """
     if criterion not in ("eigenvector", "imaginary"):
         raise ParameterError(f"criterion must be 'eigenvector' or 'imaginary', got {criterion!r}")
     if needs_state_model(hb, omega):
         return band_floquet(hb, x, omega, xi, n_modes=n_modes, autonomous=autonomous,
                             n_trivial=n_trivial, criterion=criterion, tol=tol,
-                            n_harmonics=n_harmonics)
+                            n_harmonics=n_harmonics, trivial_tol=trivial_tol)
     if n_harmonics is not None and int(n_harmonics) != hb.n_harmonics:
         if n_harmonics < hb.n_harmonics:
             raise ParameterError(f"n_harmonics must be >= the solution's {hb.n_harmonics}, "
@@ -154,31 +185,136 @@ def floquet(hb: HarmonicBalance, x: np.ndarray, omega: float, xi: float = 0.0, *
         x = HarmonicBalance.pad(x, hb.n_dof, int(n_harmonics))
         hb = hb.resize(int(n_harmonics))
     jac, d1, d2 = hill_matrices(hb, x, omega, xi)
-    jac, d1, d2 = (a.toarray() if sp.issparse(a) else np.asarray(a) for a in (jac, d1, d2))
-    N = jac.shape[0]
     n = hb.n_dof
+    period = 2.0 * np.pi / abs(omega)
+    # linear DOF groups that nothing couples to (e.g. the pressure fields of the symmetry
+    # classes the band does not load): time-invariant subsystems, whose exponents are
+    # those of their own pencil; Hill's method runs on the rest
+    free = _uncoupled_groups(hb)
+    keep = np.arange(n) if not free else np.setdiff1d(np.arange(n), np.concatenate(free))
+    rows = (np.arange(2 * hb.n_harmonics + 1)[:, None] * n + keep[None, :]).ravel()
+    jac, d1, d2 = (_dense(a, rows) for a in (jac, d1, d2))
+    nk = keep.size
     m = hb._m.toarray() if sp.issparse(hb._m) else np.asarray(hb._m, dtype=float)
-    lam, vec = _companion_eig(jac, d1, d2, m)
+    lam, vec = _companion_eig(jac, d1, d2, m[np.ix_(keep, keep)])
     ok = np.isfinite(lam)
-    lam, vec = lam[ok], vec[:N, ok]
+    lam, vec = lam[ok], vec[:jac.shape[0], ok]
     if criterion == "imaginary":
         key = np.abs(lam.imag)
     else:
-        key = np.abs(_centroids(vec, hb.n_harmonics, n))
-    lam = _distinct_classes(lam[np.argsort(key, kind="stable")], abs(omega), 2 * n)
-    period = 2.0 * np.pi / abs(omega)
+        # centred on the DOFs the time-varying tangent acts on: the harmonic content of
+        # the linear DOFs follows theirs, and the choice must not depend on the
+        # coordinates of the linear part (full, modal and state models of the band
+        # differ only there)
+        tangent = np.isin(keep, np.concatenate([hb._pr, hb._pc]))
+        dofs = np.flatnonzero(tangent) if tangent.any() else None
+        key = np.abs(_centroids(vec, hb.n_harmonics, nk, dofs))
+    lam = _distinct_classes(lam[np.argsort(key, kind="stable")], abs(omega), 2 * nk)
+    if lam.size != 2 * nk:
+        raise NoSolutionError(
+            f"Hill's method found {lam.size} distinct Floquet exponents instead of 2n = "
+            f"{2 * nk}; raise n_harmonics (the basis does not resolve every mode)")
     mu = np.exp(lam * period)
     trivial = np.array([], dtype=complex)
     if autonomous:
         k = 2 if n_trivial is None else int(n_trivial)
         idx = np.argsort(np.abs(mu - 1.0))[:k]
         trivial = mu[idx]
-        keep = np.setdiff1d(np.arange(mu.size), idx)
-        lam, mu = lam[keep], mu[keep]
-    order = np.argsort(-np.abs(mu))
+        keep_idx = np.setdiff1d(np.arange(mu.size), idx)
+        lam, mu = lam[keep_idx], mu[keep_idx]
+        _check_trivial(trivial, trivial_tol)
+    lti = [_lti_exponents(hb, g) for g in free]
+    lam_free = np.concatenate(lti) if lti else np.array([], dtype=complex)
+    mu_free = np.exp(lam_free * period)
+    lam, mu = np.concatenate([lam, lam_free]), np.concatenate([mu, mu_free])
+    order = np.argsort(-np.abs(mu), kind="stable")
     lam, mu = lam[order], mu[order]
     n_unst = int(np.count_nonzero(np.abs(mu) > 1.0 + tol))
-    return Floquet(lam, mu, trivial, n_unst, n_unst == 0)
+    model = ""
+    if free:
+        sizes = ", ".join(str(g.size) for g in free)
+        model = (f"Hill's method on {nk} of {n} DOFs; {n - nk} uncoupled linear DOFs "
+                 f"(groups of {sizes}) from their own eigenproblem")
+    return Floquet(lam, mu, trivial, n_unst, n_unst == 0, model, mu_free)
+
+
+def _dense(a, rows: np.ndarray) -> np.ndarray:
+    """Rows and columns ``rows`` of a dense or sparse matrix, dense."""
+    if sp.issparse(a):
+        return a.tocsr()[rows][:, rows].toarray()
+    return np.asarray(a)[np.ix_(rows, rows)]
+
+
+def _uncoupled_groups(hb: HarmonicBalance) -> list[np.ndarray]:
+    r"""Linear DOF groups (:meth:`System.linear_dofs`) that are a system of their own.
+
+    A group counts when no mass, damping, stiffness or EPMC entry couples it to another
+    DOF, no excitation and no nonlinear force act on it, and no harmonic operator
+    touches it beyond its static harmonic (the pressure gauge of the ``full`` band: it
+    fixes the static solution and is not part of the dynamics). Its equation
+    :math:`M_g\ddot p + C_g\dot p + K_gp = 0` does not depend on the orbit.
+    """
+    groups = hb._linear_groups()
+    if not groups:
+        return []
+    n = hb.n_dof
+    mats = [sp.csr_matrix(a) for a in (hb._m, hb._c, hb._k, hb._me)]
+    ops = hb._harmonic_ops(1.0) if hb.system.has_harmonic_operator else [None]
+    if any(o is not None for o in ops[1:]):
+        return []
+    out = []
+    for g in groups:
+        inside = np.zeros(n, dtype=bool)
+        inside[g] = True
+        if np.isin(hb._pr, g).any() or np.isin(hb._pc, g).any():
+            continue
+        if np.any(hb.external_force()[:, g]):
+            continue
+        coupled = False
+        for a in mats + ([sp.csr_matrix(ops[0][0])] if ops[0] is not None else []):
+            c = a.tocoo()
+            cross = (inside[c.row] != inside[c.col]) & (c.data != 0)
+            if cross.any():
+                coupled = True
+                break
+        if not coupled:
+            out.append(np.asarray(g))
+    return out
+
+
+def _lti_exponents(hb: HarmonicBalance, g: np.ndarray) -> np.ndarray:
+    r"""The :math:`2|g|` exponents of :math:`(\lambda^2M_g + \lambda C_g + K_g)p = 0`.
+
+    Undamped with symmetric :math:`M_g \succ 0`, :math:`K_g`: :math:`\lambda = \pm
+    i\sqrt\theta` from the symmetric-definite problem :math:`K_g\phi = \theta M_g\phi`, so
+    the multipliers lie on the unit circle to rounding. Eigenvalues :math:`\theta` within
+    the backward error of ``eigh`` of zero (the constant pressure of a closed box,
+    :math:`K_g1 = 0`) are zero: a neutral double multiplier at +1. Otherwise the
+    companion form.
+    """
+    ix = np.ix_(g, g)
+    m, c, k = (sp.csr_matrix(a)[g][:, g].toarray() if sp.issparse(a)
+               else np.asarray(a, dtype=float)[ix] for a in (hb._m, hb._c, hb._k))
+    symmetric = (np.abs(m - m.T).max() <= 1e-14 * np.abs(m).max()
+                 and np.abs(k - k.T).max() <= 1e-14 * max(np.abs(k).max(), 1e-300))
+    if not np.any(c) and symmetric:
+        theta = sla.eigh(k, m, eigvals_only=True)
+        # eigh is backward stable: |d theta| <= p(n) eps ||M^-1/2 K M^-1/2||
+        floor = 10.0 * g.size * np.finfo(float).eps * np.abs(theta).max()
+        theta = np.where(np.abs(theta) <= floor, 0.0, theta)
+        root = np.sqrt(theta.astype(complex))  # i sqrt(theta) for theta >= 0
+        return np.concatenate([1j * root, -1j * root])
+    return _companion_eig(k, c, m, m)[0]
+
+
+def _check_trivial(trivial: np.ndarray, trivial_tol: float) -> None:
+    """Warn when the multipliers removed as trivial are not near +1."""
+    dev = float(np.abs(trivial - 1.0).max()) if trivial.size else 0.0
+    if dev > trivial_tol:
+        warnings.warn(
+            f"the multipliers removed as trivial are {dev:.2e} from +1 (trivial_tol = "
+            f"{trivial_tol:g}): the orbit is not an exact periodic solution of the model "
+            "Hill's method ran on, or it is not autonomous", ContbandWarning, stacklevel=3)
 
 
 def _companion_eig(jac: np.ndarray, d1: np.ndarray, d2: np.ndarray, m: np.ndarray):
@@ -273,7 +409,8 @@ def to_state_model(hb: HarmonicBalance, x: np.ndarray, omega: float, *,
 def band_floquet(hb: HarmonicBalance, x: np.ndarray, omega: float, xi: float = 0.0, *,
                  n_modes: int | None = None, autonomous: bool = False,
                  n_trivial: int | None = None, criterion: str = "eigenvector",
-                 tol: float = 1e-6, n_harmonics: int | None = None) -> Floquet:
+                 tol: float = 1e-6, n_harmonics: int | None = None,
+                 trivial_tol: float = TRIVIAL_TOL) -> Floquet:
     r"""Floquet multipliers of a condensed band solution by Hill's method on its state model.
 
     The HB solution ``x`` of a ``decomposed`` or ``modal``
@@ -290,12 +427,13 @@ def band_floquet(hb: HarmonicBalance, x: np.ndarray, omega: float, xi: float = 0
         The band's discretization and solution.
     n_modes
         Fluid modes of the state model, see :func:`state_model`.
-    autonomous, n_trivial, criterion, tol, n_harmonics
+    autonomous, n_trivial, criterion, tol, n_harmonics, trivial_tol
         As for :func:`floquet`.
     """
     hb_s, x_s = to_state_model(hb, x, omega, n_modes=n_modes)
     fl = floquet(hb_s, x_s, omega, xi, autonomous=autonomous, n_trivial=n_trivial,
-                 criterion=criterion, tol=tol, n_harmonics=n_harmonics)
+                 criterion=criterion, tol=tol, n_harmonics=n_harmonics,
+                 trivial_tol=trivial_tol)
     st = hb_s.system
     return dataclasses.replace(
         fl, model=f"modal state model: {st.n_string} string DOFs + {st.n_modes} fluid modes")
@@ -324,8 +462,10 @@ def _distinct_classes(ranked: np.ndarray, omega: float, count: int) -> np.ndarra
     return np.array(chosen)
 
 
-def _centroids(vec: np.ndarray, h: int, n: int) -> np.ndarray:
+def _centroids(vec: np.ndarray, h: int, n: int, dofs: np.ndarray | None = None) -> np.ndarray:
     """Mean harmonic index of each eigenvector in the complex basis :math:`e^{ik\\tau}`.
+
+    Over the DOFs ``dofs`` of each harmonic block (default: all ``n``).
 
     The real cos/sin layout merges harmonics :math:`\\pm k`; rewritten as
     :math:`z_{\\pm k} = (a_k \\mp i b_k)/2` each shifted copy :math:`\\lambda + ik\\omega` of a
@@ -333,6 +473,8 @@ def _centroids(vec: np.ndarray, h: int, n: int) -> np.ndarray:
     one centred at 0.
     """
     v = vec.reshape(2 * h + 1, n, -1)
+    if dofs is not None:
+        v = v[:, dofs]
     a, b = v[1::2], v[2::2]
     pos = np.abs(0.5 * (a - 1j * b)) ** 2  # harmonic +k
     neg = np.abs(0.5 * (a + 1j * b)) ** 2  # harmonic -k
