@@ -30,20 +30,47 @@ def test_linear_limit_of_hb_backbone(velocity):
 
 
 def test_kirchhoff_carrier_backbone_at_rest():
-    """V = 0: the u-w model reproduces Kirchhoff-Carrier within mesh + inertia error."""
-    s = cb.VacuumString(velocity=0.0)
-    b = cb.backbone(s, (0.0, 0.01), harmonics="auto")
-    assert b.success, b.message
-    A, F = b.column("amplitude"), b.column("F")
-    ref = kirchhoff_carrier_frequency(A, s.axial_stiffness / s.p["tension"])
-    rel = np.abs(F / ref - 1)
-    assert rel.max() <= 5e-3
-    assert A[-1] == pytest.approx(0.01, rel=1e-9)
-    # the non-linear frequency shift itself is captured to ~1 %
-    shift, shift_ref = F[-1] - F[0], ref[-1] - ref[0]
-    assert shift == pytest.approx(shift_ref, rel=0.02)
+    """V = 0: the u-w model reproduces Kirchhoff-Carrier within mesh + inertia error.
+
+    The linear FE error (2.9e-3 at 12 elements, O(h^2)) is removed by scaling with the
+    FE linear frequency, so the check is on the nonlinear part. What remains is the FE
+    error of the nonlinear shift (O(h^2): -5.0e-3, -9.2e-4 of the shift at 12, 24
+    elements) and the longitudinal inertia that Kirchhoff-Carrier neglects (EA/T0 =
+    1355, longitudinal modes 37 times higher: +2e-4 to +3.4e-4 of the shift at 96
+    elements, where the FE part is small).
+    """
+    shift_err = {}
+    for n_el in (12, 24, 48):
+        s = cb.VacuumString(velocity=0.0, n_elements=n_el)
+        b = cb.backbone(s, (0.0, 0.01), harmonics="auto")
+        assert b.success, b.message
+        A, F = b.column("amplitude"), b.column("F")
+        assert A[-1] == pytest.approx(0.01, rel=1e-9)
+        ref = kirchhoff_carrier_frequency(A, s.axial_stiffness / s.p["tension"])
+        f_fe = cb.linear_modes(s, 1).omega[0] / s.omega_l0
+        shift_err[n_el] = (F[-1] / f_fe - 1) / (ref[-1] - 1) - 1
+        if n_el == 48:
+            # measured: |F / F_fe / F_KC - 1| <= 9.1e-6 (48 el.), 3.6e-5 (96 el.: the
+            # inertia floor); 1e-4 is 1e-3 of the nonlinear shift (0.117)
+            assert np.abs(F / f_fe / ref - 1).max() <= 1e-4
+            assert abs(shift_err[48]) <= 1e-3  # measured 8.6e-5
+    # the FE error of the shift converges at O(h^2) (ratio 5.4 measured)
+    assert shift_err[12] < shift_err[24] < 0
+    assert abs(shift_err[12] / shift_err[24]) > 3.5
     # paper data (h = 0.49 mm): F = 1.11741 at A/L = 0.01 (exact Kirchhoff-Carrier)
     assert ref[-1] == pytest.approx(1.11741, abs=1e-5)
+
+
+def _newton_at(prob, u, lam):
+    """Newton on ``prob`` at fixed parameter ``lam`` (dense, small problems)."""
+    for _ in range(30):
+        j = prob.jacobian(u, lam)[0]
+        du = np.linalg.solve(j.toarray() if hasattr(j, "toarray") else j,
+                             -prob.residual(u, lam))
+        u = u + du
+        if np.abs(du).max() <= 1e-13 * np.abs(u).max():
+            return u
+    raise AssertionError("Newton did not converge")
 
 
 def test_backbone_through_harmonic_changes_is_continuous_and_conservative():
@@ -53,12 +80,27 @@ def test_backbone_through_harmonic_changes_is_continuous_and_conservative():
     h = b.column("harmonics")
     changes = np.flatnonzero(np.diff(h) != 0)
     assert changes.size >= 1 and h.max() > 4
-    F, A = b.column("F"), b.column("amplitude")
+    problems = {p.n_harmonics: p for p in b.context["holder"]["by_size"].values()}
     for i in changes:
-        # re-converged at the same parameter: the amplitude is unchanged and F moves
-        # by much less than along a normal step
-        j = i + 1
-        assert abs(F[j] - F[i]) < 1e-3 * F[i] or abs(A[j] - A[i]) > 0
+        # the first point after a change is the point that triggered it, re-converged
+        # with more harmonics at the same parameter: it must be the solution of the new
+        # H there (measured |dF|/F = 6.8e-16), and the old H's solution at the same
+        # parameter must differ from it by less than the old H's error estimate
+        # (measured 4.4e-5 with eps2 = 1.9e-3 at H = 4 -> 9), while H = 16 agrees
+        # with the new H to its estimate (measured 6.9e-8, eps2 = 3.9e-7)
+        p = b.points[i + 1]
+        new = problems[h[i + 1]]
+        f = {}
+        eps = {}
+        for hh in (h[i], h[i + 1], 16):
+            prob = new.resized(hh)
+            u = _newton_at(prob, new.convert(p.u, prob), p.lam)
+            x, omega, xi = prob.state(u, p.lam)
+            f[hh], eps[hh] = omega / s.omega_l0, prob.hb.epsilon2(x, omega, xi)
+        assert abs(f[h[i + 1]] / p.data["F"] - 1) <= 1e-13
+        assert eps[h[i]] > 1e-4 >= p.data["epsilon2"]  # why H was raised
+        assert 1e-7 < abs(f[h[i]] / p.data["F"] - 1) <= eps[h[i]]
+        assert abs(f[16] / p.data["F"] - 1) <= eps[h[i + 1]]
     assert np.all(np.diff(b.column("s")[1:]) >= 0)
     # the unfolding (EPMC) parameter of a conservative system stays ~0
     assert np.max(np.abs(b.column("xi")) / b.column("frequency")) < 1e-9

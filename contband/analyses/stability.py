@@ -43,7 +43,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from contband._core.errors import ContbandWarning, NoSolutionError, ParameterError
+from contband._core.errors import ContbandWarning, ParameterError
 from contband.discretizations.harmonic_balance import HarmonicBalance
 from contband.systems._base import System
 from contband.systems.fluid.band import BandInAir
@@ -156,11 +156,12 @@ def floquet(hb: HarmonicBalance, x: np.ndarray, omega: float, xi: float = 0.0, *
         Autonomous solutions: a :class:`~contband._core.errors.ContbandWarning` is
         issued when a multiplier removed as trivial is farther than this from +1.
 
-    Raises
-    ------
-    NoSolutionError
-        When Hill's method does not give :math:`2n` distinct exponents (the
-        perturbation basis is too small to represent every mode).
+    Warns
+    -----
+    ContbandWarning
+        When Hill's method gives fewer than :math:`2n` distinct exponent classes (the
+        missing ones are taken as repeated multipliers), and when the removed trivial
+        multipliers are far from +1.
 
     Notes
     -----
@@ -209,11 +210,14 @@ def floquet(hb: HarmonicBalance, x: np.ndarray, omega: float, xi: float = 0.0, *
         tangent = np.isin(keep, np.concatenate([hb._pr, hb._pc]))
         dofs = np.flatnonzero(tangent) if tangent.any() else None
         key = np.abs(_centroids(vec, hb.n_harmonics, nk, dofs))
-    lam = _distinct_classes(lam[np.argsort(key, kind="stable")], abs(omega), 2 * nk)
-    if lam.size != 2 * nk:
-        raise NoSolutionError(
-            f"Hill's method found {lam.size} distinct Floquet exponents instead of 2n = "
-            f"{2 * nk}; raise n_harmonics (the basis does not resolve every mode)")
+    lam, n_repeated = _distinct_classes(lam[np.argsort(key, kind="stable")], abs(omega),
+                                        2 * nk)
+    if n_repeated:
+        warnings.warn(
+            f"Hill's method found {2 * nk - n_repeated} distinct Floquet exponents for "
+            f"2n = {2 * nk}; the other {n_repeated} are taken as repeated multipliers "
+            "(an exact internal resonance, or too few harmonics: raise n_harmonics)",
+            ContbandWarning, stacklevel=2)
     mu = np.exp(lam * period)
     trivial = np.array([], dtype=complex)
     if autonomous:
@@ -439,14 +443,18 @@ def band_floquet(hb: HarmonicBalance, x: np.ndarray, omega: float, xi: float = 0
         fl, model=f"modal state model: {st.n_string} string DOFs + {st.n_modes} fluid modes")
 
 
-def _distinct_classes(ranked: np.ndarray, omega: float, count: int) -> np.ndarray:
+def _distinct_classes(ranked: np.ndarray, omega: float, count: int) -> tuple[np.ndarray, int]:
     """The first ``count`` exponents of ``ranked`` that are not shifted copies of each other.
 
     Two Hill eigenvalues that differ by :math:`ik\\omega`, :math:`k \\ne 0`, represent the
     same multiplier; for a negative real multiplier both copies at
     :math:`\\mathrm{Im}\\,\\lambda = \\pm\\omega/2` rank equally and only one may be kept.
+    When fewer than ``count`` classes exist (two modes whose exponents differ by exactly
+    :math:`ik\\omega` share a multiplier), the best-ranked skipped ones fill the set.
+    Returns the exponents and how many were filled in.
     """
     chosen: list[complex] = []
+    skipped: list[complex] = []
     for lam in ranked:
         dup = False
         for s in chosen:
@@ -455,11 +463,14 @@ def _distinct_classes(ranked: np.ndarray, omega: float, count: int) -> np.ndarra
             if k != 0 and abs(d - 1j * k * omega) <= 1e-6 * (abs(s) + omega):
                 dup = True
                 break
-        if not dup:
+        if dup:
+            skipped.append(lam)
+        else:
             chosen.append(lam)
             if len(chosen) == count:
                 break
-    return np.array(chosen)
+    missing = count - len(chosen)
+    return np.array(chosen + skipped[:missing]), max(missing, 0)
 
 
 def _centroids(vec: np.ndarray, h: int, n: int, dofs: np.ndarray | None = None) -> np.ndarray:
