@@ -160,6 +160,8 @@ def _summary(branch, elapsed: float) -> str:
             f"{p.label}@{i} (F={p.data.get('F', np.nan):.6g}, "
             f"A={p.data.get('amplitude', np.nan):.6g})"
             for i, p in sp))
+    # what the events could not do: failed evaluations, unlocated or imprecise points
+    lines += [f"warning: {rec['detail']} (near s = {rec['s']:.6g})" for rec in branch.issues]
     return "\n".join(lines)
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
+from contband._core.errors import ParameterError
+
 MARKERS = {"LP": ("o", "tab:red"), "BP": ("s", "tab:green"), "EP": ("x", "k"),
            "PD": ("D", "tab:purple"), "NS": ("^", "tab:orange")}
 
@@ -28,7 +30,7 @@ def plot_branch(branch, x: str = "F", y: str = "amplitude", ax=None, label: str 
     ys, _ = _col(branch, y)
     try:
         stable, _ = _col(branch, "stable")
-    except KeyError:
+    except (KeyError, ParameterError):  # a table lacks it / a branch without stability
         stable = None
     name = label if label is not None else getattr(branch, "name", None)
     if stable is None or np.all(np.isnan(stable)):

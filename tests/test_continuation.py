@@ -101,3 +101,111 @@ def test_interrupted_run_keeps_every_finished_point():
     b = cb.backbone(cb.Duffing(), (0.01, 10.0), harmonics=5, progress=progress)
     assert b.status is Status.STOPPED_BY_USER and not b.success
     assert len(b) == 6 and all(np.isfinite(b.column("frequency")))
+
+
+class Line:
+    """u = lam: one regular branch, for event bookkeeping."""
+
+    size = 1
+
+    def residual(self, u, lam):
+        return np.array([u[0] - lam])
+
+    def jacobian(self, u, lam):
+        return np.array([[1.0]]), np.array([-1.0])
+
+    def scale(self, u):
+        return np.ones(2)
+
+
+def _run_line(event, ds=0.1):
+    c = PseudoArclength(StepOptions(ds=ds, ds_max=ds, growth=1.0),
+                        events=[event, parameter_bound_event(1.0)])
+    return c.run(Line(), np.array([-1.0]), -1.0, 1.0)
+
+
+def test_failed_event_evaluations_are_recorded():
+    from contband.continuation._base import Event
+
+    def f(p):
+        if -0.45 < p.lam < -0.15:
+            raise ValueError("no value here")
+        return p.lam + 0.3  # crosses zero inside the failing stretch
+
+    b = _run_line(Event("UZ", f))
+    assert b.success
+    kinds = {r["kind"] for r in b.issues}
+    assert kinds == {"event_failed"}
+    lams = [r["lam"] for r in b.issues]
+    assert all(-0.45 < lam < -0.15 for lam in lams) and len(lams) >= 2
+    assert "no value here" in b.issues[0]["detail"]
+    assert not b.special("UZ")  # the sign change could not be tested: said, not hidden
+    # a non-finite value is a failed evaluation too
+    b = _run_line(Event("UZ", lambda p: np.nan if p.lam > 0.5 else p.lam - 0.7))
+    assert b.issues and all(r["kind"] == "event_failed" for r in b.issues)
+
+
+def test_location_that_fails_is_recorded_not_dropped():
+    from contband.continuation._base import Event
+
+    def f(p):
+        if p.label:  # trial points of the location carry the event's label
+            raise ArithmeticError("cannot evaluate while locating")
+        return p.lam - 0.05
+
+    b = _run_line(Event("UZ", f))
+    assert b.success and not b.special("UZ")
+    rec = [r for r in b.issues if r["kind"] == "location_failed"]
+    assert len(rec) == 1 and 0.0 <= rec[0]["lam"] <= 0.2
+    assert "could not be located" in rec[0]["detail"]
+
+
+def test_location_that_stops_early_is_flagged():
+    from contband.continuation._base import Event
+
+    calls = []
+
+    def f(p):
+        if p.label:
+            calls.append(p.lam)
+            if len(calls) > 3:  # the corrector "fails" after three bisection trials
+                raise ArithmeticError("singular")
+        return p.lam - 0.0123
+
+    b = _run_line(Event("UZ", f, continuous=False))
+    (i, p), = b.special("UZ")
+    assert p.data["location_converged"] == 0.0
+    assert p.data["location_error"] == pytest.approx(2.0**-3, rel=1e-12)
+    assert abs(p.lam - 0.0123) <= p.data["location_error"] * 0.1
+    rec = [r for r in b.issues if r["kind"] == "location_not_converged"]
+    assert len(rec) == 1 and "located only to 1.25e-01 of the step" in rec[0]["detail"]
+    # a location that converged says so
+    ok = _run_line(Event("UZ", lambda q: q.lam - 0.0123))
+    (_, q), = ok.special("UZ")
+    assert q.data["location_converged"] == 1.0 and not ok.issues
+    assert q.lam == pytest.approx(0.0123, abs=1e-15)  # the secant is exact on a line
+
+
+def test_branch_column_unknown_name_and_missing_entries():
+    c = PseudoArclength(StepOptions(ds=0.1, ds_max=0.2, max_points=5))
+    b = c.run(Circle(), np.array([1.0]), 0.0, 1.0)
+    b.points[1].data["x"] = 2.0
+    col = b.column("x")
+    assert col[1] == 2.0 and np.isnan(col[0])  # missing on some points: NaN there
+    with pytest.raises(ParameterError, match="no column 'amplitud'"):
+        b.column("amplitud")
+    assert b.column("iterations").dtype.kind == "i"
+    assert type(b)().column("anything").size == 0  # an empty branch has no columns
+
+
+def test_cli_summary_shows_the_issues():
+    from contband.cli import _summary
+    from contband.continuation._base import Event
+
+    def f(p):
+        if p.label:
+            raise ArithmeticError("x")
+        return p.lam - 0.05
+
+    text = _summary(_run_line(Event("UZ", f)), 0.0)
+    assert "warning: UZ: the sign change between" in text

@@ -114,6 +114,7 @@ def make_continuer(continuer, step: StepOptions | None, newton: NewtonOptions | 
         # a copy: the caller's instance keeps its own events for the next analysis
         cont = copy.copy(continuer)
         cont.events = list(continuer.events) + events
+        cont.issues = []
         return cont
     if continuer not in CONTINUERS:
         raise ParameterError(
@@ -312,9 +313,13 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
 
 
 def _finish(branch: Branch, cont: Continuer) -> Branch:
-    """Record the continuer's work counters on the branch."""
+    """Record the continuer's work counters (and what its events could not do) on the branch."""
     branch.settings["counters"] = {"n_residual": cont.n_residual, "n_jacobian": cont.n_jacobian,
                                    "n_factorizations": cont.n_factorizations}
+    # continuation-layer records (failed event evaluations and locations), see
+    # Continuer.iterate; kept apart from the harmonic control's own flags
+    if cont.issues:
+        branch.settings["issues"] = list(cont.issues)
     return branch
 
 

@@ -120,6 +120,8 @@ class Continuer(ABC):
         self.n_residual = self.n_jacobian = self.n_factorizations = 0
         self.status = Status.RUNNING
         self._last_lu: Factorization | None = None
+        #: Records of what the events could not do (see :meth:`iterate`), in order.
+        self.issues: list[dict] = []
 
     # -- shared linear algebra ------------------------------------------------------
     def _jac(self, problem: ContinuationProblem, u, lam):
@@ -224,6 +226,17 @@ class Continuer(ABC):
 
         Special points found by the events are located and yielded with their label
         in sequence. ``self.status`` tells why iteration stopped.
+
+        Nothing an event could not do is dropped silently: a located point carries
+        ``data["location_converged"]`` (1.0, or 0.0 when the location stopped before
+        ``locate_tol``, e.g. because the corrector failed next to a singular point) and
+        ``data["location_error"]`` (the final bracket as a fraction of the step); an
+        event whose value could not be evaluated at a point (an exception or a
+        non-finite value), whose sign change could therefore not be tested over the
+        neighbouring steps, and a sign change that could not be located at all are
+        appended to :attr:`issues` as dicts with ``kind`` (``"event_failed"``,
+        ``"location_failed"``, ``"location_not_converged"``), ``event``, ``s``,
+        ``lam`` and ``detail``.
         """
         opts = self.step
         w = np.asarray(problem.scale(first.u), dtype=float)
@@ -231,7 +244,7 @@ class Continuer(ABC):
         ds = first.ds if first.ds > 0 else opts.ds
         ds = min(max(ds, opts.ds_min), opts.ds_max)
         point = first
-        values = {id(e): _safe(e, point) for e in self.events}
+        values = {id(e): self._event_value(e, point) for e in self.events}
         count = 0
         while True:
             new, it = self._step_impl(problem, point, ds, w)
@@ -253,7 +266,7 @@ class Continuer(ABC):
             # events: locate each sign change between point and new
             found = []
             for e in self.events:
-                v = _safe(e, new)
+                v = self._event_value(e, new)
                 v0 = values[id(e)]
                 if v0 is None or v is None:
                     changed = False
@@ -263,9 +276,19 @@ class Continuer(ABC):
                     changed = v0 != 0 and np.sign(v) != np.sign(v0)
                 if changed:
                     hit = self._locate(problem, point, ds, e, v0, w, v)
+                    if hit is None:
+                        self._issue("location_failed", e, new,
+                                    f"{e.label}: the sign change between s = {point.s:.6g} "
+                                    f"and {new.s:.6g} could not be located (no converged "
+                                    "trial point)")
                     if hit is not None and e.classify is not None:
                         hit.label = e.classify(hit) or ""
                     if hit is not None and hit.label:
+                        if not hit.data.get("location_converged", 1.0):
+                            self._issue("location_not_converged", e, hit,
+                                        f"{hit.label} located only to "
+                                        f"{hit.data['location_error']:.2e} of the step "
+                                        f"(locate_tol = {self.locate_tol:g})")
                         found.append((hit.s, e, hit))
                 values[id(e)] = v
             found.sort(key=lambda f: f[0])
@@ -301,12 +324,21 @@ class Continuer(ABC):
         """Locate the zero of ``event`` within the step ``ds`` (Illinois, or bisection).
 
         ``v0`` and ``v1`` are the event's values at the step's two ends; the first trial
-        is then already a secant step.
+        is then already a secant step. The returned point carries
+        ``data["location_converged"]`` and ``data["location_error"]`` (the final
+        bracket over ``ds``); ``None`` when no trial point converged.
         """
         lo, hi = 0.0, ds
         f_lo, f_hi = v0, (None if v1 is None or event.discrete else v1)
         best = None
         side = 0
+
+        def done(pt, converged: bool):
+            if pt is not None:
+                pt.data["location_converged"] = 1.0 if converged else 0.0
+                pt.data["location_error"] = (hi - lo) / ds
+            return pt
+
         for _ in range(60):
             if f_hi is None or not event.continuous or event.discrete:
                 s = 0.5 * (lo + hi)
@@ -316,25 +348,25 @@ class Continuer(ABC):
                     s = 0.5 * (lo + hi)
             trial, _ = self._step_impl(problem, point, s, w)
             if trial is None:
-                return best
+                return done(best, False)
             trial.s = point.s + s
             trial.ds = s
             trial.label = event.label
-            f = _safe(event, trial)
+            f = self._event_value(event, trial)
             if f is None:
-                return best
+                return done(best, False)
             if event.discrete:
                 if f == v0:
                     lo = s
                 else:
                     hi, best = s, trial  # keep the first point with the new value
                 if (hi - lo) <= self.locate_tol * ds:
-                    return best if best is not None else trial
+                    return done(best if best is not None else trial, True)
                 continue
             best = trial
             if f == 0.0 or (hi - lo) <= self.locate_tol * ds or (
                     event.continuous and abs(f) <= 1e-14 * max(abs(v0), 1.0)):
-                return best
+                return done(best, True)
             if np.sign(f) == np.sign(f_lo):
                 lo, f_lo = s, f
                 if side == -1 and f_hi is not None:
@@ -345,7 +377,24 @@ class Continuer(ABC):
                 if side == 1:
                     f_lo *= 0.5
                 side = 1
-        return best
+        return done(best, False)
+
+    def _event_value(self, event: Event, point: Point) -> float | None:
+        """``event.function(point)`` as a finite float, or None (recorded in :attr:`issues`)."""
+        try:
+            v = float(event.function(point))
+        except (ArithmeticError, ValueError) as exc:
+            self._issue("event_failed", event, point, f"{event.label}: {exc}")
+            return None
+        if not np.isfinite(v):
+            self._issue("event_failed", event, point, f"{event.label}: value {v}")
+            return None
+        return v
+
+    def _issue(self, kind: str, event: Event, point: Point, detail: str) -> None:
+        self.issues.append({"kind": kind, "event": event.label, "s": float(point.s),
+                            "lam": float(point.lam), "detail": detail})
+        log.warning("%s", detail)
 
     def run(self, problem, u0: np.ndarray, lam0: float, direction=1.0,
             name: str = "branch") -> Branch:
@@ -362,15 +411,9 @@ class Continuer(ABC):
             branch.status = self.status
         except KeyboardInterrupt:
             branch.status = Status.STOPPED_BY_USER
+        if self.issues:
+            branch.settings["issues"] = list(self.issues)
         return branch
-
-
-def _safe(event: Event, point: Point) -> float | None:
-    try:
-        v = float(event.function(point))
-    except (ArithmeticError, ValueError):
-        return None
-    return v if np.isfinite(v) else None
 
 
 def _angle(t0: np.ndarray, t1: np.ndarray, w: np.ndarray) -> float:

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from contband._core.errors import ParameterError
 from contband._core.status import Status
 
 
@@ -84,10 +85,35 @@ class Branch:
         return np.array([p.lam for p in self.points])
 
     def column(self, key: str) -> np.ndarray:
-        """Array of ``point.data[key]`` (or of the attribute ``key``) over all points."""
-        if self.points and hasattr(self.points[0], key) and key != "data":
+        """Array of ``point.data[key]`` (or of the attribute ``key``) over all points.
+
+        Points that lack a key some other point has give NaN there (e.g. the stability
+        columns of a backbone's exact linear limit).
+
+        Raises
+        ------
+        ParameterError
+            If no point has ``key`` (an empty branch gives an empty array).
+        """
+        if not self.points:
+            return np.array([])
+        if hasattr(self.points[0], key) and key != "data":
             return np.array([getattr(p, key) for p in self.points])
+        if not any(key in p.data for p in self.points):
+            known = sorted({k for p in self.points for k in p.data if not k.startswith("_")})
+            raise ParameterError(f"branch '{self.name}' has no column {key!r}; its columns: "
+                                 f"{', '.join(known)}, and the point attributes lam, s, "
+                                 "iterations, ds, det_sign, label")
         return np.array([p.data.get(key, np.nan) for p in self.points])
+
+    @property
+    def issues(self) -> list[dict]:
+        """What the continuation's events could not do (``settings["issues"]``).
+
+        Failed event evaluations and special points that could not be located, or only
+        imprecisely; see :meth:`~contband.continuation._base.Continuer.iterate`.
+        """
+        return list(self.settings.get("issues", []))
 
     def special(self, label: str | None = None) -> list[tuple[int, Point]]:
         """Indices and points carrying a label (all labels, or just ``label``)."""

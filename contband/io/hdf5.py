@@ -8,11 +8,15 @@ Layout (``format_version = 1``)::
         F, velocity                                      (string models)
         lam, s, iterations, omega, xi, damping_ratio, amplitude_span, ...
         label                                            '' or LP/BP/PD/NS/UZ/EP per point
+        location_converged, location_error               labelled points: 1/0 and the final
+                                                         bracket over the step (NaN elsewhere)
         stable, n_unstable, max_multiplier, multipliers  (with stability=True; multipliers
                                                           complex, NaN-padded)
         coefficients                                     (n_points, 2 H_max + 1, n_dof),
                                                          zero-padded (exact for Fourier series)
 
+``settings["issues"]`` lists what the events could not do (failed evaluations,
+points that could not be located, or only imprecisely), see ``Branch.issues``.
 ``frequency`` is angular (:math:`|\\omega|`), in model time units; ``F`` and ``velocity``
 are the paper's non-dimensional frequency and speed. An interrupted run returns its
 branch with every finished point (``Status.STOPPED_BY_USER``) and the CLI writes it.
