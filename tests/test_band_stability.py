@@ -83,20 +83,21 @@ def test_state_model_hb_solution_equals_modal_formulation(kw):
         s0 = band.string
         z -= s0.stiffness() - s * s * s0.mass() + 1j * s * s0.damping()
         zb = band.harmonic_operator(j, omega)[0]
-        assert np.abs(z - zb).max() <= 1e-12 * np.abs(zb).max()
+        assert np.abs(z - zb).max() <= 3e-13 * np.abs(zb).max()  # measured 2.7e-15
     hb_band, hb_st = cb.HarmonicBalance(band, H), cb.HarmonicBalance(st, H)
     X_band = hb_band.coefficients(_solve(hb_band, omega))
     X_st = hb_st.coefficients(_solve(hb_st, omega))
     assert np.abs(X_band).max() / band.p["length"] > 2e-3  # nonlinear: A/L = 0.0024 to 0.008
     err_q = np.abs(st.restrict(X_st) - X_band).max() / np.abs(X_band).max()
-    assert err_q <= 1e-10
+    assert err_q <= 1e-13  # measured <= 8.9e-16 (four variants)
     # lifting the band's solution gives the state model's fluid coordinates ...
     lifted = st.lift(X_band, omega)
-    assert np.abs(lifted - X_st).max() <= 1e-10 * np.abs(X_st).max()
+    assert np.abs(lifted - X_st).max() <= 1e-13 * np.abs(X_st).max()  # measured 8.9e-16
     # ... and a solution of its HB equations
     hb_l, x_l = to_state_model(hb_band, X_band.ravel(), omega)
     assert hb_l.system is state_model(band)  # cached per band object
     res = hb_l.evaluate(x_l, omega).residual
+    # measured <= 9.1e-13
     assert np.abs(res).max() <= 1e-10 * np.abs(hb_l.external_force()).max()
 
 
@@ -112,7 +113,7 @@ def test_state_model_branches_equal_modal_band():
         amp[name] = np.array([p.data["amplitude"] for _, p in b.special()
                               if p.label in ("UZ", "LP")])
     assert amp["band"].size == 9  # 0.26 and 0.30 are crossed three times; two folds
-    assert np.abs(amp["state"] / amp["band"] - 1).max() <= 1e-8
+    assert np.abs(amp["state"] / amp["band"] - 1).max() <= 1e-8  # measured 2.4e-10
 
 
 def test_state_model_parameters_and_derivatives():
@@ -127,7 +128,7 @@ def test_state_model_parameters_and_derivatives():
     dm = st.linear_derivative("air_density").dM
     fd = (st.with_params(air_density=1.2 + h).mass()
           - st.with_params(air_density=1.2 - h).mass()) / (2 * h)
-    assert np.abs(dm - fd).max() <= 1e-9 * np.abs(dm).max()
+    assert np.abs(dm - fd).max() <= 2e-11 * np.abs(dm).max()  # linear in rho: 1.7e-13
     # the HB residual derivative in a string parameter through the padded blocks
     hb = cb.HarmonicBalance(st, 2)
     x = np.random.default_rng(1).normal(size=hb.size) * np.tile(st.dof_scale(), 5) * 1e-3
@@ -137,7 +138,8 @@ def test_state_model_parameters_and_derivatives():
     res = [cb.HarmonicBalance(st.with_params(tension=st.p["tension"] + d), 2)
            .evaluate(x, w).residual for d in (dt, -dt)]
     fd = (res[0] - res[1]) / (2 * dt)
-    assert np.allclose(ev.dr_dparam, fd, rtol=1e-6, atol=1e-9 * np.abs(fd).max())
+    # central difference, measured 2.0e-9 of the largest entry
+    assert np.abs(ev.dr_dparam - fd).max() <= 2e-7 * np.abs(fd).max()
 
 
 def test_hill_on_condensed_band_uses_the_state_model():
@@ -236,7 +238,8 @@ def test_forced_response_stability_changes_at_the_folds():
     n_unst = b.column("n_unstable")
     assert np.all(n_unst[lp[0] + 1: lp[1]] == 1)
     for i in lp:
-        assert b.points[i].data["max_multiplier"] == pytest.approx(1.0, abs=1e-3)
+        # measured |mu_max - 1| <= 5.6e-9
+        assert b.points[i].data["max_multiplier"] == pytest.approx(1.0, abs=1e-6)
     assert not b.special("PD") and not b.special("NS")
 
 
@@ -256,7 +259,7 @@ def test_backbone_stability_in_air(form):
     assert cons.success and np.all(cons.column("stable")[1:] == 1)
     for p in cons.points[1:]:
         fl = p.data["_floquet"]
-        assert np.abs(np.abs(fl.multipliers) - 1).max() < 1e-6
+        assert np.abs(np.abs(fl.multipliers) - 1).max() < 5e-10  # measured 5.1e-12
         # phase and neighbouring orbit: a Jordan block at +1 for the state model's own
         # solution (modal). For the decomposed solution the mode truncation splits it
         # along the circle, with square-root sensitivity (measured 4.7e-4 at A/L = 1e-5
@@ -341,8 +344,10 @@ def test_hill_multipliers_match_monodromy_of_state_model():
     assert fl.multipliers.size == mu.size
     err = _match(fl.multipliers, mu)
     top = np.argsort(-np.abs(fl.multipliers))[:6]
-    assert err[top].max() <= 1e-6
-    assert err.max() <= 1e-6
+    # measured: 4.4e-13 for the leading six (3.0e-9 with the orbit's own H = 4, 2.1e-13
+    # with 12), 4.3e-9 for all 40 (the integration's rtol is 1e-11)
+    assert err[top].max() <= 5e-11
+    assert err.max() <= 5e-7
     # the point is far from linear: the q = 0 multipliers are off by O(0.1)
     lin = floquet(hb, 0 * x, omega, n_harmonics=8)
     assert _match(lin.multipliers, mu).max() > 1e-2
@@ -426,4 +431,4 @@ def test_decomposed_exponents_converge_with_fluid_modes():
     band_all = BandInAir(formulation="modal", n_modes=0, radiation="none", **COARSE)
     z_all = band_all.harmonic_operator(1, omega)[0]
     z_dec = band.harmonic_operator(1, omega)[0]
-    assert np.abs(z_all - z_dec).max() <= 1e-12 * np.abs(z_dec).max()
+    assert np.abs(z_all - z_dec).max() <= 5e-13 * np.abs(z_dec).max()  # measured 3.6e-15

@@ -11,11 +11,12 @@ def test_backbone_h15_matches_elliptic_integral():
     b = cb.backbone(cb.Duffing(k3=1.0), (0.01, 10.0), harmonics=15)
     assert b.success, b.message
     A, w = b.column("amplitude"), b.column("frequency")
-    assert A[0] == pytest.approx(0.01, rel=1e-12) and A[-1] == pytest.approx(10.0, rel=1e-9)
+    # measured 4.4e-16 and 2.2e-16
+    assert A[0] == pytest.approx(0.01, rel=1e-13) and A[-1] == pytest.approx(10.0, rel=1e-13)
     err = np.abs(w / duffing_backbone_frequency(A) - 1.0)
-    assert err.max() <= 1e-8, err.max()
-    # the EPMC damping of a conservative system vanishes
-    assert np.max(np.abs(b.column("xi"))) < 1e-12
+    assert err.max() <= 1e-9, err.max()  # measured 1.1e-11 (the H = 15 truncation at A = 10)
+    # the EPMC damping of a conservative system vanishes: measured 5.7e-16
+    assert np.max(np.abs(b.column("xi"))) < 1e-13
 
 
 def test_backbone_adaptive_raises_h_and_meets_tolerance():
@@ -26,9 +27,10 @@ def test_backbone_adaptive_raises_h_and_meets_tolerance():
     assert h[0] == 4 and h[-1] > 4
     assert np.all(np.diff(h[b.column("amplitude") > 0]) >= 0)  # grows with amplitude here
     assert b.column("epsilon2").max() <= tol
-    # the estimate tracks the true error: frequency error well below the coefficient bound
+    # the estimate tracks the true error: frequency error below the coefficient bound
+    # (measured 1.6e-7 for eps2 <= 7.5e-7)
     err = np.abs(b.column("frequency") / duffing_backbone_frequency(b.column("amplitude")) - 1)
-    assert err.max() < 10 * tol
+    assert err.max() < tol
 
 
 def test_eps2_decreases_with_harmonics_and_is_zero_for_linear():
@@ -56,9 +58,10 @@ def test_forced_response_passes_and_locates_both_folds():
         nb = w[max(i - 3, 0): i + 4]
         assert p.lam == pytest.approx(nb.max() if i == folds[0][0] else nb.min(), abs=1e-12)
         # ... where dR/dx is singular and the tangent has no omega component
-        assert abs(p.tangent[-1]) < 1e-8
+        # (measured |t_omega| <= 3.0e-16, sigma_min / sigma_max <= 2.1e-15)
+        assert abs(p.tangent[-1]) < 5e-14
         s = np.linalg.svd(hb.evaluate(p.u, p.lam, jacobian=True).jac_x, compute_uv=False)
-        assert s[-1] / s[0] < 1e-8
+        assert s[-1] / s[0] < 2e-13
     # upper fold at higher frequency and amplitude than the lower one (hardening)
     (i1, p1), (i2, p2) = folds
     assert p1.lam > p2.lam and p1.data["amplitude"] > p2.data["amplitude"]
@@ -83,4 +86,4 @@ def test_forced_response_agrees_with_time_integration():
     period = 2 * np.pi / p.lam
     sol = solve_ivp(rhs, (0, period), [q[0, 0], qd[0, 0]], rtol=1e-12, atol=1e-13,
                     t_eval=t, method="DOP853")
-    assert np.max(np.abs(sol.y[0] - q[:, 0])) < 1e-9 * np.max(np.abs(q))
+    assert np.max(np.abs(sol.y[0] - q[:, 0])) < 1e-10 * np.max(np.abs(q))  # measured 1.0e-12

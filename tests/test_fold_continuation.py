@@ -83,9 +83,12 @@ def test_fold_curve_passes_through_the_folds_of_independent_responses(curve_h5):
         uz = uz_at(curve, force)
         assert len(lps) == len(uz) == 2
         for p_lp, p_uz in zip(lps, uz):
-            assert abs(p_uz.u[-1] / p_lp.lam - 1.0) <= 1e-7
-            # amplitude from the same peak helper as the tracer: comparable values
-            assert abs(p_uz.data["amplitude"] / p_lp.data["amplitude"] - 1.0) <= 1e-7
+            # measured 3.3e-16: both locate the same singular point exactly
+            assert abs(p_uz.u[-1] / p_lp.lam - 1.0) <= 5e-14
+            # amplitude from the same peak helper as the tracer: comparable values; at a
+            # fold the amplitude is first-order sensitive to where along the response the
+            # LP was located (measured 1.8e-10)
+            assert abs(p_uz.data["amplitude"] / p_lp.data["amplitude"] - 1.0) <= 2e-8
             assert p_uz.data["force"] == p_uz.lam
 
 
@@ -97,9 +100,11 @@ def test_cusp_at_one_harmonic_matches_the_closed_form_and_is_passed(curve_h1):
     cps = curve.special("CP")
     assert len(cps) == 1 and not curve.special("LP")
     i_cp, cp = cps[0]
-    assert abs(cp.lam / f_cp - 1.0) <= 1e-6
-    assert abs(cp.u[-1] / w_cp - 1.0) <= 1e-6
-    assert abs(cp.data["amplitude"] / a_cp - 1.0) <= 1e-6
+    # measured 0, 0 and 3.8e-11 (the amplitude is a square root at the cusp)
+    assert abs(cp.lam / f_cp - 1.0) <= 2e-14
+    assert abs(cp.u[-1] / w_cp - 1.0) <= 2e-14
+    assert abs(cp.data["amplitude"] / a_cp - 1.0) <= 4e-9
+    assert cp.data["location_converged"] == 1.0
     # the smallest force on the curve is the cusp: below it the response is single-valued
     assert curve.lam.min() == cp.lam
     # passed: the fold pairs at F = 0.1 and 0.3 lie on both sides of the cusp, at the
@@ -108,7 +113,8 @@ def test_cusp_at_one_harmonic_matches_the_closed_form_and_is_passed(curve_h1):
         idx = sorted(i for i, p in curve.special("UZ") if abs(p.lam - force) <= 1e-12)
         assert len(idx) == 2 and idx[0] < i_cp < idx[1]
         w_curve = sorted(curve.points[i].u[-1] for i in idx)
-        assert np.max(np.abs(np.array(w_curve) / np.array(folds_h1(force)) - 1.0)) <= 1e-7
+        # measured 2.2e-16
+        assert np.max(np.abs(np.array(w_curve) / np.array(folds_h1(force)) - 1.0)) <= 2e-14
 
 
 # -- 3. points of the curve are folds of the one-parameter response ---------------------
@@ -120,14 +126,14 @@ def test_points_on_the_curve_are_folds(curve_h5):
         hb = hb5.with_system(duffing(0.15))
         x, omega = p.u[:-1], p.u[-1]
         ev = hb.evaluate(x, omega, jacobian=True)
-        assert np.linalg.norm(ev.residual) <= 1e-10
+        assert np.linalg.norm(ev.residual) <= 4e-14  # measured 3.9e-16
         s = np.linalg.svd(ev.jac_x, compute_uv=False)
-        assert s[-1] / s[0] < 1e-8
+        assert s[-1] / s[0] < 2e-15  # measured 1.9e-17
         # tangent of R(x; omega) = 0 in the forced response's weighted norm
         weights = ForcedResponse(hb, resp.x_ref, resp.omega_ref).scale(x)
         a = np.column_stack([ev.jac_x, ev.dr_domega]) / weights
         t = np.linalg.svd(a)[2][-1]
-        assert abs(t[-1]) < 1e-8
+        assert abs(t[-1]) < 1e-13  # measured 6.5e-16
 
 
 # -- 4. the augmented Jacobian against finite differences of the residual --------------
@@ -202,7 +208,8 @@ def test_augmented_jacobian_matches_finite_differences(curve_h5, parameter):
         prob = FoldProblem(hb, parameter, np.ones(hb.size), point.tangent[:-2], 1.0, 1.0, 1.0)
         prob.refresh(u, lam)
         err_all, err_g = fd_errors(prob, u, lam)
-        assert err_all <= 1e-5 and err_g <= 1e-5, (err_all, err_g)
+        # measured 7.1e-11 and 1.0e-9 (the difference step of fd_errors, 1e-5 relative)
+        assert err_all <= 1e-8 and err_g <= 1e-7, (err_all, err_g)
 
 
 @pytest.mark.parametrize("parameter", ["a", "force"])
@@ -216,7 +223,7 @@ def test_augmented_jacobian_of_a_non_polynomial_force(parameter):
                        0.5, 1.0, 1.0)
     prob.refresh(u, sysm.p[parameter])
     err_all, err_g = fd_errors(prob, u, sysm.p[parameter])
-    assert err_all <= 1e-5 and err_g <= 1e-5, (err_all, err_g)
+    assert err_all <= 1e-8 and err_g <= 1e-7, (err_all, err_g)  # measured 4.3e-11, 4.1e-10
 
 
 # -- starts, archive, other parameters -----------------------------------------------------
@@ -228,7 +235,7 @@ def test_start_from_a_point_with_more_harmonics(curve_h5):
     assert one.success and one.settings["harmonics"] == 7
     (p,) = uz_at(one, 0.22)
     resp = cb.forced_response(duffing(0.22), (0.5, 2.5), harmonics=7)
-    assert abs(p.u[-1] / resp.special("LP")[0][1].lam - 1.0) <= 1e-7
+    assert abs(p.u[-1] / resp.special("LP")[0][1].lam - 1.0) <= 2e-14  # measured 2.2e-16
 
 
 def test_fold_curve_is_archived_like_other_branches(curve_h5, tmp_path):

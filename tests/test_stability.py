@@ -39,10 +39,11 @@ def test_hill_multipliers_match_monodromy(duffing_frf, criterion):
         p = b.points[i]
         fl = floquet(hb, p.u, p.lam, criterion=criterion)
         ref = monodromy_multipliers(0.1, 1.0, 1.0, 0.1, p.lam, hb.coefficients(p.u))
-        assert np.abs(np.sort_complex(fl.multipliers) - np.sort_complex(ref)).max() <= 1e-6
-        # Liouville: the product of the multipliers is exp(-c T)
+        # measured 2.2e-13 (both criteria; the integration's rtol is 1e-12)
+        assert np.abs(np.sort_complex(fl.multipliers) - np.sort_complex(ref)).max() <= 2e-11
+        # Liouville: the product of the multipliers is exp(-c T); measured 2.2e-14
         assert np.prod(fl.multipliers).real == pytest.approx(np.exp(-0.1 * 2 * np.pi / p.lam),
-                                                             rel=1e-9)
+                                                             rel=2e-12)
 
 
 def test_stability_changes_exactly_at_the_folds(duffing_frf):
@@ -55,6 +56,9 @@ def test_stability_changes_exactly_at_the_folds(duffing_frf):
     assert np.all(st[lp[0] + 1: lp[1]] == 0)
     assert np.all(st[: lp[0]] == 1) and np.all(st[lp[1] + 1:] == 1)
     assert all(lp[0] <= c <= lp[1] for c in changes)
+    # at the located folds a real multiplier sits at +1: measured |mu_max - 1| <= 3.8e-13
+    for i in lp:
+        assert abs(b.points[i].data["max_multiplier"] - 1) <= 1e-10
 
 
 @pytest.fixture(scope="module")
@@ -116,12 +120,22 @@ def test_nnm_localization_pitchfork_and_localized_branch():
     from contband.systems.coupled_duffing import CoupledDuffing
 
     kc = 0.1
+    # one harmonic: the balance above is exact, A = sqrt(4 kc / 3). A branch point makes
+    # the corrector's matrix singular, so its bisection stops where Newton no longer
+    # converges to its tolerance (measured: 3.8e-6 of the step, flagged); the amplitude
+    # is then 6.2e-7 low
+    b1 = cb.backbone(CoupledDuffing(kc=kc), (0.01, 3.0), mode=2, harmonics=1, ref_dof=0)
+    (_, p1), = b1.special("BP")
+    assert p1.data["amplitude"] == pytest.approx(np.sqrt(4 * kc / 3), rel=6e-5)
+    assert p1.data["location_converged"] == 0.0 and p1.data["location_error"] < 1e-4
+    assert [r["kind"] for r in b1.issues] == ["location_not_converged"]
     b = cb.backbone(CoupledDuffing(kc=kc), (0.01, 3.0), mode=2, harmonics=9, stability=True,
                     ref_dof=0)
     bps = b.special("BP")
     assert len(bps) == 1
     i, p = bps[0]
-    assert p.data["amplitude"] == pytest.approx(np.sqrt(4 * kc / 3), rel=5e-3)
+    # nine harmonics move it by less than the location error: measured +3.0e-7
+    assert p.data["amplitude"] == pytest.approx(np.sqrt(4 * kc / 3), rel=3e-5)
     n_unst = b.column("n_unstable")
     assert np.all(n_unst[:i] == 0) and np.all(n_unst[i + 1:] >= 1)  # stability exchange
     loc = switch_branch(b, label="BP", max_points=60)
