@@ -38,12 +38,12 @@ def test_full_equals_decomposed_along_backbone(backbones, rad):
     assert full.success and dec.success
     f_full, f_dec = _uz(full, "F"), _uz(dec, "F")
     assert f_full.size == len(AMPS) + 1
-    assert np.max(np.abs(f_dec / f_full - 1)) <= 1e-8
-    # the EPMC damping (modal damping from radiation) agrees as well
+    assert np.max(np.abs(f_dec / f_full - 1)) <= 5e-13  # measured 1.1e-15, 5.8e-15
+    # the EPMC damping (modal damping from radiation) agrees as well (measured 3.0e-13)
     x_full, x_dec = _uz(full, "xi"), _uz(dec, "xi")
-    assert np.max(np.abs(x_dec - x_full)) <= 1e-8 * np.max(_uz(full, "frequency"))
-    if rad == "none":  # conservative: the unfolding parameter vanishes
-        assert np.max(np.abs(dec.column("xi"))) < 1e-9
+    assert np.max(np.abs(x_dec - x_full)) <= 3e-11 * np.max(_uz(full, "frequency"))
+    if rad == "none":  # conservative: the unfolding parameter vanishes (measured 9.7e-15)
+        assert np.max(np.abs(dec.column("xi"))) < 1e-12
     else:  # radiation: free vibration decays, xi is the modal damping
         assert np.all(_uz(dec, "damping_ratio") > 1e-3)
 
@@ -51,14 +51,15 @@ def test_full_equals_decomposed_along_backbone(backbones, rad):
 @pytest.mark.parametrize("rad", ["none", "all"])
 def test_modal_all_modes_equals_decomposed(backbones, rad):
     f_mod, f_dec = _uz(backbones["modal", rad], "F"), _uz(backbones["decomposed", rad], "F")
-    assert np.max(np.abs(f_mod / f_dec - 1)) <= 1e-8
+    assert np.max(np.abs(f_mod / f_dec - 1)) <= 3e-13  # measured 2.6e-15
 
 
 def test_diagonal_damping_is_an_approximation_and_truncation_converges(backbones):
     ref = _uz(backbones["decomposed", "all"], "F")
     diag = _uz(_backbone("modal", "all", modal_damping="diagonal"), "F")
     err_diag = np.max(np.abs(diag / ref - 1))
-    assert 1e-6 < err_diag < 0.05  # the paper's "less than one percent" kind of error
+    # the paper's "less than one percent" kind of error (measured 8.0e-4)
+    assert 1e-4 < err_diag < 0.01
     ref0 = _uz(backbones["decomposed", "none"], "F")
     errs, errs_nc = [], []
     for n in (5, 60):
@@ -67,7 +68,8 @@ def test_diagonal_damping_is_an_approximation_and_truncation_converges(backbones
                                                    static_correction="no"), "F") / ref0 - 1)))
     assert errs[0] > errs[1] and errs_nc[0] > errs_nc[1]
     # the static (residual-flexibility) correction makes truncation far less harmful
-    assert all(e < enc / 10 for e, enc in zip(errs, errs_nc))
+    # (measured 1.2e-4 against 1.2 with 5 modes, 2.7e-5 against 0.40 with 60)
+    assert all(e < enc / 100 for e, enc in zip(errs, errs_nc))
 
 
 @pytest.mark.parametrize("rad", ["none", "all"])
@@ -75,9 +77,17 @@ def test_small_amplitude_limit_equals_linear_coupled_mode(backbones, rad):
     band = BandInAir(formulation="decomposed", radiation=rad, **COARSE)
     omega, xi, _ = coupled_mode(band, 1)
     b = backbones["decomposed", rad]
-    first = b.points[1]  # point 0 is the linear limit itself; point 1 is at A/L = 1e-5
-    assert first.data["frequency"] == pytest.approx(omega, rel=1e-6)
-    assert first.data["xi"] == pytest.approx(xi, rel=1e-4, abs=1e-9 * omega)
+    # point 0 is the linear limit itself; points 1 and 2 are at A/L = 8e-6 and 1.1e-5,
+    # where the nonlinear shift is 1.1e-7 of omega: extrapolated to A = 0 with
+    # f = f0 + c A^2 the backbone gives the linear mode (measured 6.1e-13 and 2.9e-13 in
+    # frequency, 1.5e-17 and 8.8e-14 of omega in xi)
+    p1, p2 = b.points[1], b.points[2]
+    a1, a2 = p1.data["amplitude"], p2.data["amplitude"]
+    assert 5e-6 < a1 < a2 < 2e-5
+    for key, ref in (("frequency", omega), ("xi", xi)):
+        f1, f2 = p1.data[key], p2.data[key]
+        f0 = f1 - (f2 - f1) / (a2**2 - a1**2) * a1**2
+        assert abs(f0 - ref) <= 6e-11 * omega, key
     if rad == "none":
         assert xi == pytest.approx(0.0, abs=1e-10 * omega)
 
@@ -91,7 +101,7 @@ def test_forced_response_full_equals_decomposed():
                                        report_at=[0.22 * w0, 0.235 * w0, 0.25 * w0])
     a_full, a_dec = _uz(out["full"], "amplitude"), _uz(out["decomposed"], "amplitude")
     assert a_full.size >= 4 and a_full.size == a_dec.size
-    assert np.max(np.abs(a_dec / a_full - 1)) <= 1e-8
+    assert np.max(np.abs(a_dec / a_full - 1)) <= 1e-11  # measured 1.2e-13
 
 
 def _dense(a):
@@ -115,20 +125,21 @@ def test_band_jacobians_against_finite_differences(form):
         e[j] = 1e-6 * scale[j]
         fd = (hb.evaluate(x + e, omega, xi).residual - hb.evaluate(x - e, omega, xi).residual) / (
             2 * e[j])
-        assert np.allclose(fd[rows], jac[rows, j], rtol=1e-5, atol=1e-7 * np.abs(jac).max())
+        # central difference with a 1e-6 step: measured <= 1.2e-7 of the column's size
+        assert np.abs(fd[rows] - jac[rows, j]).max() <= 1e-5 * np.abs(jac[:, j]).max()
     for h in (1e-4, 1e-5):
         dw = (hb.evaluate(x, omega + h * omega, xi).residual
               - hb.evaluate(x, omega - h * omega, xi).residual) / (2 * h * omega)
         err_w = np.abs(dw - ev.dr_domega).max() / np.abs(ev.dr_domega).max()
-        if err_w < 1e-6:
+        if err_w < 2e-7:
             break
-    assert err_w < 1e-6
+    assert err_w < 2e-7  # measured 7.6e-10 (full), 1.4e-9 (condensed) with h = 1e-4
     rho = band.p["air_density"]
     hp = cb.HarmonicBalance(band.with_params(air_density=rho * 1.01), 2)
     hm = cb.HarmonicBalance(band.with_params(air_density=rho * 0.99), 2)
     drho = (hp.evaluate(x, omega, xi).residual - hm.evaluate(x, omega, xi).residual) / (0.02 * rho)
     # the residual is linear in rho: a large step is exact
-    assert np.abs(drho - ev.dr_dparam).max() <= 1e-7 * np.abs(ev.dr_dparam).max()
+    assert np.abs(drho - ev.dr_dparam).max() <= 3e-11 * np.abs(ev.dr_dparam).max()  # 2.7e-13
 
 
 def test_mesh_convergence_of_air_frequency_with_observed_rate():

@@ -1,4 +1,11 @@
-"""Every Jacobian against central finite differences, H in {1, 4, 32}."""
+"""Every Jacobian against central finite differences, H in {1, 4, 32}.
+
+The differences are Richardson-extrapolated central differences, ``(4 D(h) - D(2h)) / 3``:
+exact for polynomials of degree <= 4 up to rounding, and the residuals of the cubic
+models are cubic in the state and quadratic in omega and the velocity. They resolve the
+Jacobians to about 1e-13 (measured values beside each check), so that a relative error
+of 1e-6 in any term fails the test by orders of magnitude.
+"""
 
 import numpy as np
 import pytest
@@ -18,13 +25,25 @@ def _state(hb, rng, size):
     return (rng.normal(size=(2 * h + 1, hb.n_dof)) * decay[:, None] * size).ravel()
 
 
-def _fd(f, x, eps):
+def _central(f, x, eps):
     cols = []
     for i in range(x.size):
         e = np.zeros_like(x)
         e[i] = eps
         cols.append((f(x + e) - f(x - e)) / (2 * eps))
     return np.column_stack(cols)
+
+
+def _fd(f, x, eps):
+    """Richardson-extrapolated central differences (error O(eps^4), none for cubics)."""
+    return (4.0 * _central(f, x, eps) - _central(f, x, 2.0 * eps)) / 3.0
+
+
+def _fd1(g, v, eps):
+    """The same for a scalar argument ``v``."""
+    def d(h):
+        return (g(v + h) - g(v - h)) / (2.0 * h)
+    return (4.0 * d(eps) - d(2.0 * eps)) / 3.0
 
 
 MODELS = {
@@ -45,23 +64,20 @@ def test_hb_jacobians(model, h, sparse):
     xi = 0.07
     ev = hb.evaluate(x, omega, xi, jacobian=True, parameter=pname)
     jac = _dense(ev.jac_x)
-    eps = 1e-6 * size
-    jfd = _fd(lambda v: hb.evaluate(v, omega, xi).residual, x, eps)
-    scale = np.abs(jac).max()
-    assert np.abs(jac - jfd).max() <= 1e-6 * scale
-    e = 1e-5 * omega
-    dw = (hb.evaluate(x, omega + e, xi).residual - hb.evaluate(x, omega - e, xi).residual) / (2 * e)
-    assert np.abs(dw - ev.dr_domega).max() <= 1e-6 * max(np.abs(dw).max(), 1e-300)
-    # R is linear in xi: a large step is exact and avoids cancellation
-    dxi = (hb.evaluate(x, omega, xi + 1e-2).residual
-           - hb.evaluate(x, omega, xi - 1e-2).residual) / 2e-2
-    assert np.abs(dxi - ev.dr_dxi).max() <= 1e-6 * max(np.abs(dxi).max(), 1e-300)
+    jfd = _fd(lambda v: hb.evaluate(v, omega, xi).residual, x, 1e-2 * size)
+    # measured <= 3.9e-14 (string), 9.1e-15 (Duffing)
+    assert np.abs(jac - jfd).max() <= 4e-12 * np.abs(jac).max()
+    # R is quadratic in omega and linear in xi and in k3 / quadratic in the velocity:
+    # large steps are exact and keep the rounding small (measured <= 4.9e-11, 3.2e-10 and
+    # 1.5e-11 for the string, whose residual is dominated by K x)
+    dw = _fd1(lambda w: hb.evaluate(x, w, xi).residual, omega, 1e-2 * omega)
+    assert np.abs(dw - ev.dr_domega).max() <= 5e-9 * np.abs(dw).max()
+    dxi = _fd1(lambda z: hb.evaluate(x, omega, z).residual, xi, 1.0)
+    assert np.abs(dxi - ev.dr_dxi).max() <= 3e-8 * np.abs(dxi).max()
     p0 = sysm.p[pname]
-    dp = 1e-5 * max(abs(p0), 1.0)
-    hp = cb.HarmonicBalance(sysm.with_params(**{pname: p0 + dp}), h)
-    hm = cb.HarmonicBalance(sysm.with_params(**{pname: p0 - dp}), h)
-    dpar = (hp.evaluate(x, omega, xi).residual - hm.evaluate(x, omega, xi).residual) / (2 * dp)
-    assert np.abs(dpar - ev.dr_dparam).max() <= 1e-6 * np.abs(dpar).max()
+    dpar = _fd1(lambda p: cb.HarmonicBalance(sysm.with_params(**{pname: p}), h)
+                .evaluate(x, omega, xi).residual, p0, 1e-2 * max(abs(p0), 1.0))
+    assert np.abs(dpar - ev.dr_dparam).max() <= 2e-9 * np.abs(dpar).max()
 
 
 @pytest.mark.parametrize("name", ["velocity", "tension", "force", "damping", "youngs_modulus"])
@@ -73,29 +89,27 @@ def test_hb_parameter_derivative_every_string_parameter(name):
     p0 = sysm.p[name]
 
     def deriv(dp):
-        r = [cb.HarmonicBalance(sysm.with_params(**{name: p0 + s * dp}), 4)
-             .evaluate(x, 90.0).residual for s in (1, -1)]
-        return (r[0] - r[1]) / (2 * dp)
+        return _fd1(lambda p: cb.HarmonicBalance(sysm.with_params(**{name: p}), 4)
+                    .evaluate(x, 90.0).residual, p0, dp)
 
     # best of several steps: truncation error falls and rounding error grows as dp shrinks
+    # (measured <= 1.7e-10; damping 1.2e-9, rounding-limited: its term is 1e-8 of K x)
     err = min(np.abs(deriv(f * abs(p0)) - ev.dr_dparam).max() / np.abs(ev.dr_dparam).max()
-              for f in (1e-2, 1e-3, 1e-4, 1e-5))
-    assert err <= 1e-6
+              for f in (1e-1, 1e-2, 1e-3, 1e-4))
+    assert err <= (2e-7 if name == "damping" else 2e-8)
 
 
-def _check_problem(problem, u, lam, rel=1e-6):
+def _check_problem(problem, u, lam):
     j_u, j_lam = problem.jacobian(u, lam)
     j_u = _dense(j_u)
     # best of several steps: truncation error falls and rounding error grows as the step shrinks
+    # (measured: J_u <= 1.6e-14, J_lambda <= 2.5e-11 of their largest entries)
     err_u = min(np.abs(j_u - _fd(lambda v: problem.residual(v, lam), u, f * np.abs(u).max())).max()
-                for f in (1e-4, 1e-6, 1e-8))
-    assert err_u <= rel * np.abs(j_u).max()
-
-    def dl(el):
-        return (problem.residual(u, lam + el) - problem.residual(u, lam - el)) / (2 * el)
-
-    err_l = min(np.abs(dl(f * max(abs(lam), 1.0)) - j_lam).max() for f in (1e-3, 1e-5, 1e-7))
-    assert err_l <= rel * np.abs(j_lam).max()
+                for f in (1e-2, 1e-3, 1e-4))
+    assert err_u <= 2e-12 * np.abs(j_u).max()
+    err_l = min(np.abs(_fd1(lambda v: problem.residual(u, v), lam, f * max(abs(lam), 1.0))
+                       - j_lam).max() for f in (1e-2, 1e-3, 1e-4))
+    assert err_l <= 3e-9 * np.abs(j_lam).max()
 
 
 @pytest.mark.parametrize("h", [1, 4])
@@ -127,4 +141,4 @@ def test_parameter_derivative_includes_the_epmc_term():
         return (r[0] - r[1]) / (2 * dp)
 
     err = min(np.abs(deriv(f) - ev.dr_dparam).max() for f in (1e-3, 1e-5))
-    assert err <= 1e-7 * np.abs(ev.dr_dparam).max()
+    assert err <= 2e-11 * np.abs(ev.dr_dparam).max()  # measured 1.8e-13
