@@ -54,8 +54,8 @@ def test_reduced_condensation_equals_direct_solve(rad):
     print(f"\n{rad}: {basis.n_factorizations} LUs for {basis.n_solves} solves, basis "
           f"{basis.size}; max rel. error G {max(errs_g):.1e}, dG/ds {max(errs_dg):.1e}, "
           f"true residual {max(res):.1e}")
-    assert max(errs_g) <= 1e-10
-    assert max(errs_dg) <= 1e-8
+    assert max(errs_g) <= 6e-11  # measured 6.3e-13 (closed box), 1.6e-14 (radiation)
+    assert max(errs_dg) <= 2e-10  # measured 1.2e-12, 4.5e-13
     assert max(res) <= 5 * basis.tol
 
 
@@ -72,7 +72,7 @@ def test_decomposed_reduced_equals_direct_along_forced_response():
     ua = np.array([p.data["amplitude"] for _, p in a.special() if p.label == "UZ"])
     ub = np.array([p.data["amplitude"] for _, p in b.special() if p.label == "UZ"])
     assert ua.size == 2
-    assert np.max(np.abs(ua - ub) / ub) <= 1e-9
+    assert np.max(np.abs(ua - ub) / ub) <= 4e-12  # measured 3.6e-14
 
 
 def _block_matrix(rng, n_r=7, n_b=9, harmonic=True):
@@ -104,9 +104,10 @@ def test_block_schur_solves_and_gives_the_determinant_sign(harmonic):
         f = BlockSchur(a, blocks)
         b = rng.standard_normal((a.shape[0], 3))
         x = f.solve(b)
-        assert np.abs(a @ x - b).max() <= 1e-11 * np.abs(b).max() * np.abs(a).max()
+        # measured 1.5e-14 and 2.1e-14
+        assert np.abs(a @ x - b).max() <= 2e-12 * np.abs(b).max() * np.abs(a).max()
         x0 = f.solve(b[:, 0])  # a vector right-hand side takes the same path
-        assert np.abs(x0 - x[:, 0]).max() <= 1e-10 * np.abs(x).max()
+        assert np.abs(x0 - x[:, 0]).max() <= 2e-12 * np.abs(x).max()
         sign = int(np.sign(np.linalg.det(a.toarray())))
         assert f.det_sign == sign
         signs.add(sign)
@@ -132,7 +133,7 @@ def test_full_band_block_elimination_equals_plain_lu(rad):
         fb, fp = Factorization(a, blocks), Factorization(a)
         rhs = rng.standard_normal(hb.size + 1)
         xb, xp = fb.solve(rhs), fp.solve(rhs)
-        assert np.linalg.norm(xb - xp) <= 1e-9 * np.linalg.norm(xp)
+        assert np.linalg.norm(xb - xp) <= 3e-12 * np.linalg.norm(xp)  # measured 2.9e-14
         assert fb.det_sign == fp.det_sign
     # a tangent-like bordering row: zero on the pressures the band does not load
     loaded = np.zeros(hb.size + 1, dtype=bool)
@@ -190,7 +191,7 @@ def test_coupling_symmetry_class_gives_the_all_mode_operator():
     for f in (0.3, 1.5, 4.0):
         s = f * band.omega_l0
         ga, gc = g(theta[1:], phi[:, 1:], s), g(th_c, phi_c, s)
-        assert np.abs(ga - gc).max() <= 1e-9 * np.abs(ga).max()
+        assert np.abs(ga - gc).max() <= 2e-13 * np.abs(ga).max()  # measured 2.2e-15
 
 
 def test_full_epsilon2_equals_decomposed():
@@ -204,8 +205,8 @@ def test_full_epsilon2_equals_decomposed():
                                 report_at=[0.27 * w0])
         eps[form] = [p.data["epsilon2"] for _, p in br.special() if p.label == "UZ"]
     assert len(eps["full"]) == 1 and eps["full"][0] > 0.0
-    # the two states agree to the solver tolerance, not to rounding
-    assert abs(eps["full"][0] - eps["decomposed"][0]) <= 1e-6 * eps["decomposed"][0]
+    # the two states agree to the solver tolerance, not to rounding (measured 7.7e-12)
+    assert abs(eps["full"][0] - eps["decomposed"][0]) <= 1e-9 * eps["decomposed"][0]
 
 
 def test_block_schur_refuses_coupled_blocks_and_survives_a_singular_block():
@@ -227,3 +228,62 @@ def test_block_schur_refuses_coupled_blocks_and_survives_a_singular_block():
     b = rng.standard_normal(a.shape[0])
     assert np.abs(a @ f.solve(b) - b).max() <= 1e-10 * np.abs(b).max()
     assert f.det_sign == int(np.sign(np.linalg.det(a.toarray())))
+
+
+def test_symmetric_solve_is_checked_refined_and_falls_back_to_pivoting(monkeypatch, caplog):
+    import contband._core.linalg as la
+
+    rng = np.random.default_rng(0)
+    # indefinite, tiny diagonal: a factorization with diagonal pivots loses everything
+    # (measured backward error 0.32), one step of refinement recovers it (5e-17)
+    blocks = [sp.csr_matrix([[1e-16 * rng.uniform(1, 2), 1.0], [1.0, 1e-16 * rng.uniform(1, 2)]])
+              for _ in range(20)]
+    a = sp.block_diag(blocks).tocsc().astype(complex)
+    b = rng.standard_normal(40) + 1j * rng.standard_normal(40)
+    lu = spla.splu(a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                   options={"SymmetricMode": True})
+    assert la.backward_error(a, lu.solve(b), b) > 1e-3
+    assert la.backward_error(a, la.solve_symmetric(a, b), b) <= 1e-15
+    # when refinement does not help, a partially pivoted LU takes over (logged)
+    real_splu = spla.splu
+
+    class Bad:
+        def __init__(self, lu):
+            self.lu = lu
+
+        def solve(self, rhs):
+            return self.lu.solve(rhs) * (1 + 1e-3 * rng.standard_normal(rhs.shape))
+
+    def splu(m, **kw):
+        lu = real_splu(m, **kw)
+        return Bad(lu) if kw.get("options", {}).get("SymmetricMode") else lu
+
+    monkeypatch.setattr(la.spla, "splu", splu)
+    with caplog.at_level("INFO", logger="contband"):
+        x = la.solve_symmetric(a, b, "the test matrix")
+    assert la.backward_error(a, x, b) <= 1e-15 and "partial pivoting" in caplog.text
+    monkeypatch.undo()
+    # singular: one clear error naming the matrix
+    z = a.tolil()
+    z[0, :] = 0.0
+    z[:, 0] = 0.0
+    with pytest.raises(cb.SingularJacobianError, match="the fluid operator at s = 1 is singular"):
+        la.solve_symmetric(z.tocsc(), b, "the fluid operator at s = 1")
+
+
+def test_direct_fluid_solves_are_backward_stable():
+    # the symmetric factorizations of the fluid (decomposed, direct solver) pass the check
+    # on both sides of the first acoustic modes (measured backward error <= 1.6e-13 on the
+    # paper's mesh, closed box; 1e-13 here)
+    from contband._core.linalg import backward_error
+
+    band = BandInAir(radiation="none", fluid_solver="direct", **COARSE)
+    fl = band.fluid
+    for s in np.linspace(0.2, 5.6, 12) * band.omega_l0:
+        z = fl.H - s * s * fl.L
+        y = spla.splu(z.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                      options={"SymmetricMode": True}).solve(fl.S.toarray())
+        assert backward_error(z, y, fl.S.toarray()) <= 1e-11
+    g_direct = band._condensed(3.0 * band.omega_l0)[0]
+    g_reduced = band.with_params(fluid_solver="reduced")._condensed(3.0 * band.omega_l0)[0]
+    assert np.abs(g_direct - g_reduced).max() <= 1e-10 * np.abs(g_direct).max()

@@ -28,6 +28,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from contband._core.errors import ContbandError, ParameterError
+from contband._core.linalg import solve_symmetric
 from contband.systems._base import System
 from contband.systems.fluid.acoustic import static_added_mass
 from contband.systems.linear import ComplexFrequencyWarning, coupled_mode, linear_modes
@@ -165,7 +166,6 @@ def undamped_frequency(band, mode: int = 1, omega0: float | None = None, n_iter:
     cheaper than :func:`coupled_mode` on the finest meshes. Returns ``omega`` (rad/s).
     """
     import scipy.linalg as sla
-    import scipy.sparse.linalg as spla
 
     if band.p["radiation"] != "none":
         raise ParameterError("undamped_frequency needs radiation=none")
@@ -187,10 +187,9 @@ def undamped_frequency(band, mode: int = 1, omega0: float | None = None, n_iter:
 
     omega = qep(static_added_mass_matrix(band)) if omega0 is None else float(omega0)
     for _ in range(n_iter):
-        z = (fl.H - omega**2 * fl.L).tocsc()
-        lu = spla.splu(z, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                       options={"SymmetricMode": True})
-        ma = rho * sym * np.asarray(sm.T @ lu.solve(rhs))
+        z = fl.H - omega**2 * fl.L
+        y = solve_symmetric(z, rhs, f"the fluid operator H - omega^2 L at omega = {omega:.6g}")
+        ma = rho * sym * np.asarray(sm.T @ y)
         new = qep(0.5 * (ma + ma.T))
         done = abs(new - omega) <= rtol * new
         omega = new

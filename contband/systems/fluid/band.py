@@ -52,6 +52,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from contband._core.linalg import solve_symmetric
 from contband.systems._base import Excitation, LinearDerivative, Parameter, System
 from contband.systems.fluid.acoustic import assemble
 from contband.systems.fluid.mesh import BoxMesh
@@ -486,12 +487,11 @@ class BandInAir(System):
                 gw, dgw = _basis(self._key).condensed(s)
             else:
                 fl = self.fluid
-                z = (fl.H - (s * s) * fl.L + (1j * s) * fl.D).tocsc()
-                # Z is complex symmetric: a symmetric ordering with diagonal pivots
-                lu = spla.splu(z, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                               options={"SymmetricMode": True})
+                z = fl.H - (s * s) * fl.L + (1j * s) * fl.D
+                # Z is complex symmetric: a symmetric ordering with diagonal pivots, with
+                # a backward-error check and a pivoted fallback
                 sw = self._S_w  # only the transverse DOFs couple to the air
-                y = lu.solve(sw)
+                y = solve_symmetric(z, sw, f"the fluid operator H - s^2 L + isD at s = {s:.6g}")
                 gw = sw.T @ y
                 dgw = -(y.T @ ((-2.0 * s) * (fl.L @ y) + 1j * (fl.D @ y)))
         if self._form == "modal" and self._static is not None:

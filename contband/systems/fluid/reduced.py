@@ -31,7 +31,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
+
+from contband._core.linalg import solve_symmetric
 
 # new directions below this (relative to the column norm) are round-off; keeping them
 # costs little and avoids stalling at a residual floor of the truncated basis
@@ -190,10 +191,9 @@ class CondensationBasis:
                 dz = (-2.0 * s) * p["L"] + 1j * p["D"]
                 return g, -(y.T @ (dz @ y))
         if self.sparse:
-            # complex symmetric: a symmetric ordering with diagonal pivots
-            lu = spla.splu(self._matrix(s).tocsc(), permc_spec="MMD_AT_PLUS_A",
-                           diag_pivot_thresh=0.0, options={"SymmetricMode": True})
-            y = lu.solve(self.S.astype(complex))
+            # complex symmetric: a symmetric ordering with diagonal pivots, checked
+            y = solve_symmetric(self._matrix(s), self.S.astype(complex),
+                                f"the fluid operator H - s^2 L + isD at s = {s:.6g}")
         else:
             y = sla.solve(self._matrix(s), self.S.astype(complex), assume_a="sym")
         self.n_factorizations += 1
