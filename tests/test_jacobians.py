@@ -142,3 +142,53 @@ def test_parameter_derivative_includes_the_epmc_term():
 
     err = min(np.abs(deriv(f) - ev.dr_dparam).max() for f in (1e-3, 1e-5))
     assert err <= 2e-11 * np.abs(ev.dr_dparam).max()  # measured 1.8e-13
+
+
+# -- the AFT sample count -----------------------------------------------------------------
+
+class Quintic(cb.Duffing):
+    """x'' + x + k3 x^5: degree 5 (aliasing needs 6H + 1 samples)."""
+
+    nonlinearity_degree = 5
+
+    def nonlinear_force(self, q, qd):
+        return self.p["k3"] * q**5
+
+    def nonlinear_tangent(self, q, qd):
+        return 5.0 * self.p["k3"] * q**4, None
+
+
+@pytest.mark.parametrize("sysm", [cb.Duffing(k3=1.5, c=0.1), Quintic(k3=1.5, c=0.1)],
+                         ids=["cubic", "quintic"])
+def test_user_n_time_is_alias_free_and_keeps_epsilon2(sysm):
+    h, p = 4, sysm.nonlinearity_degree
+    n_min = (p + 1) * h + 1
+    assert cb.HarmonicBalance.minimum_n_time(sysm, h) == n_min
+    with pytest.raises(cb.ParameterError, match=f"n_time must be an integer >= .*= {n_min}"):
+        cb.HarmonicBalance(sysm, h, n_time=n_min - 1)
+    ref = cb.HarmonicBalance(sysm, h)
+    x = _state(ref, np.random.default_rng(2), 0.8)
+    r_ref = ref.evaluate(x, 1.2, jacobian=True)
+    e_ref = ref.epsilon2(x, 1.2)
+    for n_time in (n_min, n_min + 7):
+        hb = cb.HarmonicBalance(sysm, h, n_time=n_time)
+        ev = hb.evaluate(x, 1.2, jacobian=True)
+        # alias-free: the same Galerkin projection (measured <= 1e-15 of the largest entry)
+        assert np.abs(ev.residual - r_ref.residual).max() <= 1e-13 * np.abs(r_ref.residual).max()
+        assert np.abs(ev.jac_x - r_ref.jac_x).max() <= 1e-13 * np.abs(r_ref.jac_x).max()
+        # epsilon2 is sampled on its own grid: finite and the default's
+        assert np.isfinite(hb.epsilon2(x, 1.2))
+        assert hb.epsilon2(x, 1.2) == pytest.approx(e_ref, rel=1e-12)
+    # with 4H + 1 samples the quintic aliases its retained harmonics: refused
+    if p == 5:
+        with pytest.raises(cb.ParameterError, match="alias"):
+            cb.HarmonicBalance(sysm, h, n_time=4 * h + 1)
+
+
+def test_resize_keeps_a_given_sample_count_per_harmonic():
+    s = cb.Duffing()
+    assert cb.HarmonicBalance(s, 4).resize(8).n_time == cb.HarmonicBalance(s, 8).n_time
+    hb = cb.HarmonicBalance(s, 4, n_time=40)
+    assert hb.n_time_given and hb.resize(8).n_time == 80 and hb.resize(2).n_time == 20
+    assert hb.resize(8).resize(4).n_time == 40
+    assert cb.HarmonicBalance(s, 4, n_time=17).resize(1).n_time == 5  # at least 4H + 1

@@ -97,6 +97,10 @@ class HarmonicBalance(Discretization):
         length ``>= (p + 2) H + 1`` for a polynomial nonlinearity of degree ``p``:
         the retained harmonics are then alias-free (needs ``(p + 1) H + 1``) and the
         harmonics ``H < k <= 2H`` used by :meth:`epsilon2` are observable unaliased.
+        A given ``n_time`` must be at least ``(p + 1) H + 1`` for a nonlinear system
+        (``2H + 1`` for a linear one); :meth:`epsilon2` then samples on its own grid
+        where ``n_time`` is too coarse for it, and :meth:`resize` keeps the given
+        number of samples per harmonic.
     nonlinearity_degree
         Polynomial degree :math:`p` of :math:`f_{nl}`; default: the system's
         ``nonlinearity_degree`` (3 for the string and Duffing).
@@ -122,12 +126,20 @@ class HarmonicBalance(Discretization):
                                        else nonlinearity_degree)
         # harmonics H < k <= k_eps are used by epsilon2 (at least two of them, so that odd
         # nonlinearities are seen at H = 1); they and the retained ones must be unaliased
-        k_eps = max(2 * h, h + 2)
-        n_min = max(self.nonlinearity_degree * h + k_eps + 1, 4 * h + 1)
+        self._n_eps = next_fast_len(max(self.nonlinearity_degree * h + _k_eps(h) + 1,
+                                        4 * h + 1))
+        #: whether ``n_time`` was given (then :meth:`resize` keeps samples per harmonic)
+        self.n_time_given = n_time is not None
         if n_time is None:
-            n_time = next_fast_len(n_min)
-        elif n_time < 4 * h + 1:
-            raise ParameterError(f"n_time must be >= 4*n_harmonics + 1 = {4 * h + 1}, got {n_time}")
+            n_time = self._n_eps
+        else:
+            n_min = self.minimum_n_time(system, h, self.nonlinearity_degree)
+            if int(n_time) != n_time or n_time < n_min:
+                why = (f"(p + 1) n_harmonics + 1 = {n_min} for a nonlinearity of degree "
+                       f"p = {self.nonlinearity_degree}: fewer samples alias the retained "
+                       "harmonics" if system.is_nonlinear
+                       else f"2 n_harmonics + 1 = {n_min}")
+                raise ParameterError(f"n_time must be an integer >= {why}; got {n_time!r}")
         self.n_time = int(n_time)
         self.n_dof = n = system.n_dof
         self._m = system.mass()
@@ -172,9 +184,28 @@ class HarmonicBalance(Discretization):
                     for k in range(1, self.n_harmonics + 1) for g in groups]
         return self._blocks
 
+    @staticmethod
+    def minimum_n_time(system: System, n_harmonics: int, degree: int | None = None) -> int:
+        """Fewest AFT samples that keep ``n_harmonics`` alias-free: ``(p + 1) H + 1``.
+
+        ``p`` is the polynomial degree of the nonlinear force (``2H + 1`` for a linear
+        system, where the samples only represent the motion).
+        """
+        p = int(system.nonlinearity_degree if degree is None else degree)
+        return (p + 1) * n_harmonics + 1 if system.is_nonlinear else 2 * n_harmonics + 1
+
     def resize(self, n_harmonics: int) -> HarmonicBalance:
-        """A discretization of the same system with ``n_harmonics`` harmonics."""
-        return HarmonicBalance(self.system, n_harmonics,
+        """A discretization of the same system with ``n_harmonics`` harmonics.
+
+        A given ``n_time`` is scaled with the harmonic count (the same samples per
+        harmonic, at least :meth:`minimum_n_time`); the default stays the default.
+        """
+        n_time = None
+        if self.n_time_given:
+            n_time = max(int(round(self.n_time * n_harmonics / self.n_harmonics)),
+                         self.minimum_n_time(self.system, n_harmonics,
+                                             self.nonlinearity_degree))
+        return HarmonicBalance(self.system, n_harmonics, n_time,
                                nonlinearity_degree=self.nonlinearity_degree, sparse=self.sparse)
 
     def with_system(self, system: System) -> HarmonicBalance:
@@ -212,9 +243,9 @@ class HarmonicBalance(Discretization):
         return f
 
     # -- AFT -------------------------------------------------------------------------
-    def _to_time(self, X: np.ndarray) -> np.ndarray:
+    def _to_time(self, X: np.ndarray, n_time: int | None = None) -> np.ndarray:
         """Samples :math:`q(\\tau_j)`, :math:`\\tau_j = 2\\pi j/N`, of coefficients ``X``."""
-        h, n_t = self.n_harmonics, self.n_time
+        h, n_t = self.n_harmonics, self.n_time if n_time is None else n_time
         c = np.empty((h + 1, X.shape[1]), dtype=complex)
         c[0] = X[0]
         c[1:] = 0.5 * (X[1::2] - 1j * X[2::2])
@@ -599,13 +630,13 @@ class HarmonicBalance(Discretization):
         denom = np.linalg.norm(X[1:, struct])
         if denom == 0.0 or not self.system.is_nonlinear:
             return 0.0
-        k_max = min(max(2 * h, h + 2), self.n_time - self.nonlinearity_degree * h - 1,
-                    (self.n_time - 1) // 2)
-        if k_max <= h:
-            return float("nan")
-        q = self._to_time(X)
-        qd = omega * self._to_time(self._d @ X)
-        c = _fft.rfft(self.system.nonlinear_force(q, qd))[h + 1: k_max + 1] / self.n_time
+        # sampled finely enough that harmonics H < k <= k_max are unaliased, whatever
+        # n_time the residual uses
+        k_max = _k_eps(h)
+        n_t = max(self.n_time, self._n_eps)
+        q = self._to_time(X, n_t)
+        qd = omega * self._to_time(self._d @ X, n_t)
+        c = _fft.rfft(self.system.nonlinear_force(q, qd))[h + 1: k_max + 1] / n_t
         M, C, K, Me = self._m, self._c, self._k, self._me
         total = 0.0
         for j, k in enumerate(range(h + 1, k_max + 1)):
@@ -650,6 +681,11 @@ class HarmonicBalance(Discretization):
         return {"discretization": "HarmonicBalance", "n_harmonics": self.n_harmonics,
                 "n_time": self.n_time, "nonlinearity_degree": self.nonlinearity_degree,
                 "fft": "pyfftw" if _fft.HAS_PYFFTW else "numpy", "sparse": self.sparse}
+
+
+def _k_eps(h: int) -> int:
+    """Highest harmonic of the :meth:`HarmonicBalance.epsilon2` estimate (at least H + 2)."""
+    return max(2 * h, h + 2)
 
 
 def _eliminated_solve(z, rk: np.ndarray, struct: np.ndarray, groups) -> np.ndarray:
