@@ -319,13 +319,38 @@ def test_added_mass_strip_theory_converges():
         assert 1.6 < inc[0] / inc[1] < 2.6
     ext_n, ext_d = 2 * neu[-1] - neu[-2], 2 * dir_[-1] - dir_[-2]
     assert ext_d < 1.0 < ext_n  # the two truncations bracket the infinite domain
-    assert abs(0.5 * (ext_n + ext_d) - 1.0) < 5e-3
+    # the mean cancels the box truncation to O((b/R)^4): measured 1.4e-5 from the
+    # closed form; each alone carries the O((b/R)^2) box error (+5.4e-3, -5.3e-3)
+    assert abs(0.5 * (ext_n + ext_d) - 1.0) < 1.5e-3
     assert abs(ext_n - 1.0) < 0.01 and abs(ext_d - 1.0) < 0.01
     dbl = np.array([_added_mass_per_length(_strip_mesh(k, True), ()) for k in (2, 4, 8)]) / ref
     assert np.all(np.diff(dbl) < 0) and np.all(dbl > 1.0)
 
 
-def test_added_mass_finite_band_below_strip_theory():
+@pytest.fixture(scope="module")
+def finite_band():
+    """Added mass of the rigid finite band over strip theory, fluid levels 1 and 2."""
+    strip = RHO * np.pi * 0.47**2 / 4 * 2.4
+    vals = []
+    for lvl in (1, 2):
+        mesh = BoxMesh(x_margin=1.0, y_margin=1.0, z_extent=1.0, nx_band=12 * lvl,
+                       ny_band=2 * lvl, nx_margin=5 * lvl, ny_margin=6 * lvl, nz=6 * lvl,
+                       grading=6.0, slit_x_ends=True, slit_y_edges=False, symmetric_half=True)
+        vals.append(_added_mass_per_length(mesh, ("x-", "x+", "y+", "z-", "z+"))
+                    * mesh.length / strip)
+    return vals
+
+
+def _default_mu(default):
+    mesh, m = default
+    x = mesh.string_x[1:-1]
+    w = np.sin(np.pi * x / mesh.length)
+    h = mesh.length / mesh.n_string_elements
+    return [(w @ static_added_mass(m, mesh, RHO, rel) @ w) / (0.017 * h * (w @ w))
+            for rel in ((), m.radiating_faces)]
+
+
+def test_added_mass_finite_band_below_strip_theory(finite_band):
     """Rigid band L = 2.4 m x b = 0.47 m (L/b = 5.1) in a 1 m pressure-release box.
 
     Strip theory rho pi b^2 L / 4 ignores the flow around the ends, so a finite plate
@@ -336,16 +361,8 @@ def test_added_mass_finite_band_below_strip_theory():
     0.771 / 0.849; a 2 m box at level 3 (62 k DOFs, too slow for the suite) gave 0.851 /
     0.854, still O(h)-converging -- the converged coefficient is about 0.9.
     """
-    strip = RHO * np.pi * 0.47**2 / 4 * 2.4
-    vals = []
-    for lvl in (1, 2):
-        mesh = BoxMesh(x_margin=1.0, y_margin=1.0, z_extent=1.0, nx_band=12 * lvl,
-                       ny_band=2 * lvl, nx_margin=5 * lvl, ny_margin=6 * lvl, nz=6 * lvl,
-                       grading=6.0, slit_x_ends=True, slit_y_edges=False, symmetric_half=True)
-        vals.append(_added_mass_per_length(mesh, ("x-", "x+", "y+", "z-", "z+"))
-                    * mesh.length / strip)
+    vals = finite_band
     assert 0.7 < vals[0] < vals[1] < 1.0
-    assert vals[1] == pytest.approx(0.829, abs=0.005)
 
 
 def test_default_mesh_added_mass_magnitude(default):
@@ -355,11 +372,16 @@ def test_default_mesh_added_mass_magnitude(default):
     widen the slit a little, the coarse mesh and the end relief reduce it. Observed
     mu = 10.87 (rigid walls) and 10.26 (radiating faces as p = 0).
     """
-    mesh, m = default
-    x = mesh.string_x[1:-1]
-    w = np.sin(np.pi * x / mesh.length)
-    h = mesh.length / mesh.n_string_elements
-    mu = [(w @ static_added_mass(m, mesh, RHO, rel) @ w) / (0.017 * h * (w @ w))
-          for rel in ((), m.radiating_faces)]
-    assert mu[1] < mu[0]
-    np.testing.assert_allclose(mu, [10.87, 10.26], atol=0.01)
+    mu = _default_mu(default)
+    assert mu[1] < mu[0] < 12.2  # below strip theory: end relief, the box, the FE energy
+
+
+@pytest.mark.regression
+def test_regression_pin_added_mass_values(finite_band, default):
+    """Regression pins: added masses this code computed, with no independent reference.
+
+    A failure means the computation changed (mesh, assembly, solver), not that it is
+    wrong: the verification is the bounds above and the strip-theory convergence.
+    """
+    np.testing.assert_allclose(finite_band, [0.7554777103, 0.8291353450], rtol=1e-9)
+    np.testing.assert_allclose(_default_mu(default), [10.868889131, 10.258687084], rtol=1e-9)

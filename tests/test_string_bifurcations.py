@@ -1,9 +1,13 @@
 """Branch points of the vacuum-string backbone at V = 0.5 (issue 4, item 5).
 
-Reference values: studies/backbone_string_bifurcations (24 elements, H = 8; docs/stability.md,
-"Branch points of the vacuum-string backbones"). The modal labels (``k2w2`` = harmonic 2 in
-transverse mode 2 of the moving string) come from the energy decomposition of the study's
-``ModalBasis``.
+Verification: the FE detuning against its closed form, the structure of the branch
+(order of the special points, their modal content, symmetry, switching gives mirror
+halves) and the O(h^2) detuning that moves the fold. The locations themselves have no
+independent reference: they are **regression pins** of values this code produced
+(studies/backbone_string_bifurcations, 24 elements, H = 8; docs/stability.md), kept in
+the ``test_regression_pin_*`` functions (marker ``regression``). The modal labels
+(``k2w2`` = harmonic 2 in transverse mode 2 of the moving string) come from the energy
+decomposition of the study's ``ModalBasis``.
 """
 
 import csv
@@ -75,18 +79,14 @@ def test_branch_points_found_described_and_passed(backbone24):
     assert labels[:3] == ["BP", "LP", "BP"]
     bp1, lp, bp2 = sp[:3]
     # the pair of symmetry-breaking BPs straddles the fold (1:3 resonance with mode 3)
-    assert lp["A"] == pytest.approx(0.013614, rel=2e-3)
-    assert lp["F"] == pytest.approx(0.97945, rel=2e-3)
-    assert bp1["A"] == pytest.approx(0.013609, rel=2e-3)
-    assert bp2["A"] == pytest.approx(0.013263, rel=2e-3)
+    assert bp1["A"] < lp["A"] and bp2["A"] < lp["A"]
     assert _top2(lp["state"]) == {(1, "w1"), (3, "w3")}
     assert _top2(bp1["crossing"]) == {(4, "w4"), (2, "w2")}
     # on the part of the branch that has turned into mode 3 (harmonic 3): a BP whose
     # crossing branch is mostly harmonic 2 of mode 2
     kp = RUN.key_points(rec)
     bp3 = kp["BP3"]
-    assert bp3["A"] == pytest.approx(0.004654, rel=5e-3)
-    assert bp3["F"] == pytest.approx(0.92088, rel=2e-3)
+    assert bp3["A"] < bp2["A"] and bp3["F"] < lp["F"]
     assert tuple(bp3["state"][0][:2]) == (3, "w3") and bp3["state"][0][2] > 0.8
     assert tuple(bp3["crossing"][0][:2]) == (2, "w2") and bp3["crossing"][0][2] > 0.4
     # the continuation passes every BP: points follow, beyond the BP amplitude
@@ -96,6 +96,29 @@ def test_branch_points_found_described_and_passed(backbone24):
     assert np.all(np.diff(branch.column("s")[1:]) > 0)  # [0] is the exact linear limit
     # the mode-1 backbone keeps the symmetry w(tau + pi) = -w(tau) throughout
     assert np.nanmax(branch.column("asymmetry")) < 1e-8
+
+
+@pytest.mark.regression
+def test_regression_pin_special_points_24_elements(backbone24):
+    """Regression pins: the locations this code computed (no independent reference).
+
+    A failure means the result changed, not that it became wrong (or right): rerun the
+    study and compare. Tolerances follow each point's own location precision, which
+    the branch records: the fold is located to 2e-12 of its step, the branch points
+    only to 3.8e-6, 3.1e-5 and 4.9e-4 (``location_converged = 0``: the corrector's
+    matrix is singular at a BP, Newton stops converging next to it).
+    """
+    branch, rec = backbone24
+    bp1, lp, bp2 = rec["special"][:3]
+    bp3 = RUN.key_points(rec)["BP3"]
+    assert lp["A"] == pytest.approx(0.0136136269, rel=1e-6)
+    assert lp["F"] == pytest.approx(0.9794506512, rel=1e-6)
+    assert bp1["A"] == pytest.approx(0.0136086099, rel=1e-5)
+    assert bp2["A"] == pytest.approx(0.0132629364, rel=1e-4)
+    assert bp3["A"] == pytest.approx(0.0046536057, rel=5e-3)
+    assert bp3["F"] == pytest.approx(0.9208770194, rel=2e-3)
+    flags = [p.data["location_converged"] for _, p in branch.special() if p.label in ("BP", "LP")]
+    assert flags[:3] == [0.0, 1.0, 0.0]
 
 
 def test_switching_gives_the_second_harmonic_of_mode_two(backbone24):
@@ -135,9 +158,13 @@ def test_fold_moves_towards_the_origin_under_refinement(backbone24):
     with threadpool_limits(limits=1):
         _, rec48 = RUN.run_backbone(0.5, 48, 8, 0.02, 30)
     lp24, lp48 = RUN.key_points(rec24)["LP"], RUN.key_points(rec48)["LP"]
-    assert lp48["A"] == pytest.approx(0.00778, rel=5e-3)
+    # regression pin of the 48-element fold (this code's value, 0.0077788)
+    assert lp48["A"] == pytest.approx(0.0077787618, rel=1e-6)
+    # A_LP ~ delta3^(1/2) ~ h and F_LP - F0 ~ delta3 ~ h^2 at small amplitude; at these
+    # amplitudes the observed ratios are 1.75 and 2.65 (docs/stability.md)
     assert lp24["A"] / lp48["A"] > 1.5
     assert (lp24["F"] - rec24["F0"]) / (lp48["F"] - rec48["F0"]) > 2.5
+    # O(h^2) detuning (measured ratio 4.015 for h -> h/2)
     assert rec24["detuning"][3] / rec48["detuning"][3] == pytest.approx(4.0, rel=0.02)
 
 

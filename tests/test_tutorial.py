@@ -21,49 +21,70 @@ def _module():
 @pytest.fixture(scope="module")
 def tutorial():
     mod = _module()
-    return mod, mod.main(smoke=True)
+    return mod, mod.main()  # the tutorial's own settings (harmonics="auto"): about 2 s
 
 
 def test_tangent_matches_finite_differences(tutorial):
     mod, _ = tutorial
-    assert mod.check_tangent(mod.TwoMass()) < 1e-8
+    # the tutorial prints 9.3e-11, the difference step's rounding (measured exactly that;
+    # within a factor 3 on other floating-point libraries)
+    assert 9.3e-11 / 3 < mod.check_tangent(mod.TwoMass()) < 3 * 9.3e-11
+
+
+def test_linear_modes_are_the_closed_form(tutorial):
+    mod, _ = tutorial
+    # k_i = m_i = 1, k_c = 0.5: omega^2 = 1 (in phase) and 1 + 2 k_c = 2 (out of phase)
+    omega = contband.linear_modes(mod.TwoMass()).omega
+    np.testing.assert_allclose(omega, [1.0, np.sqrt(2.0)], rtol=1e-14)
 
 
 def test_backbone_starts_at_lowest_linear_frequency(tutorial):
     mod, br = tutorial
     bb = br["backbone"]
-    assert bb.success
-    omega1 = contband.linear_modes(mod.TwoMass()).omega[0]
+    assert bb.success and len(bb) == 28  # "28 points"
     freq = bb.column("frequency")
-    assert abs(freq[0] - omega1) < 1e-6  # exact linear limit (A = 0)
-    assert abs(freq[1] - omega1) < 1e-6  # first computed point, A = 1e-3
+    assert freq[0] == pytest.approx(1.0, abs=1e-15)  # the linear limit (A = 0)
+    # first computed point, A = 1e-3: d omega = 3 k3 A^2 / 16 (one-term balance of the
+    # mass-1 Duffing term, mode (1, 1) of modal mass 2: 1.875e-7, the tutorial's "2e-7";
+    # measured 1.8749991e-7, the rest is O(A^4))
+    assert bb.column("amplitude")[1] == pytest.approx(1e-3, rel=1e-12)
+    assert freq[1] - 1.0 == pytest.approx(3 * 1e-6 / 8 / 2, rel=1e-4)
     assert np.all(np.diff(freq[1:]) > 0)  # hardening: omega grows with amplitude
-    assert bb.column("amplitude")[-1] == pytest.approx(1.0, rel=1e-6)
-    # conservative system: the EPMC damping converges to zero
-    assert np.max(np.abs(bb.column("xi"))) < 1e-10
+    assert bb.column("amplitude")[-1] == pytest.approx(1.0, rel=1e-13)
+    assert round(freq[-1], 3) == 1.116  # "hardens to omega = 1.116 at A = 1"
+    assert bb.column("epsilon2").max() < 4e-4 and bb.column("harmonics").max() == 4
+    # conservative system: the EPMC damping converges to zero (measured 1e-16)
+    assert np.max(np.abs(bb.column("xi"))) < 1e-12
 
 
 def test_forced_response_has_two_folds_bracketing_the_backbone(tutorial):
     _, br = tutorial
     fr = br["response"]
     assert fr.success
-    folds = [p for _, p in fr.special("LP")]
-    assert len(folds) == 2
-    upper, lower = sorted(folds, key=lambda p: -p.data["amplitude"])
-    assert 1.0 < lower.data["frequency"] < upper.data["frequency"] < 1.1
+    folds = fr.special("LP")
+    # the tutorial's printed lines: "24 1.0786... 0.733..." and "36 1.0489... 0.329..."
+    assert [i for i, _ in folds] == [24, 36]
+    (_, upper), (_, lower) = folds
+    assert f"{upper.data['frequency']:.4f} {upper.data['amplitude']:.3f}" == "1.0786 0.733"
+    assert f"{lower.data['frequency']:.4f} {lower.data['amplitude']:.3f}" == "1.0489 0.329"
+    assert all(p.data["location_converged"] == 1.0 for _, p in folds)
     # the jump-down fold lies next to the backbone at the same amplitude
     bb = br["backbone"]
     w_bb = np.interp(upper.data["amplitude"], bb.column("amplitude"), bb.column("frequency"))
     assert abs(upper.data["frequency"] - w_bb) < 0.01
+    # the anti-resonance of mass 1, omega^2 = (k2 + kc) / m2 = 1.5: the smallest amplitude
+    # on the branch is within a step of it
+    f, a = fr.column("frequency"), fr.column("amplitude")
+    i = int(np.argmin(a))
+    assert f[i - 1] < np.sqrt(1.5) < f[i + 1]
 
 
 def test_force_sweep_is_an_s_curve(tutorial):
     _, br = tutorial
     sw = br["force_sweep"]
     assert sw.success
-    folds = [p.lam for _, p in sw.special("LP")]
-    assert len(folds) == 2
-    assert 0.01 < min(folds) < 0.05 < max(folds) < 0.1  # three solutions at F = 0.05
+    folds = [round(p.lam, 4) for _, p in sw.special("LP")]
+    assert folds == [0.0938, 0.0428]  # as printed; three solutions at F = 0.05
 
 
 def test_archive_round_trip(tutorial):
@@ -73,3 +94,21 @@ def test_archive_round_trip(tutorial):
     for name, b in br.items():
         np.testing.assert_allclose(tables[name]["amplitude"], b.column("amplitude"))
         assert [lb for _, lb in tables[name].special()] == [p.label for _, p in b.special()]
+
+
+def test_hb_jacobian_check_of_the_tutorial(tutorial):
+    # docs/tutorial.md section 3, the second snippet: prints 1.1e-11 and 7.9e-11
+    mod, _ = tutorial
+    hb = contband.HarmonicBalance(mod.TwoMass(c=0.02, force=0.05), n_harmonics=3)
+    x, omega = 0.3 * np.random.default_rng(1).normal(size=hb.size), 1.1
+    ev = hb.evaluate(x, omega, jacobian=True)
+    h = 1e-6
+    fd = np.column_stack([(hb.evaluate(x + h * e, omega).residual
+                           - hb.evaluate(x - h * e, omega).residual) / (2 * h)
+                          for e in np.eye(hb.size)])
+    err = np.max(np.abs(ev.jac_x - fd)) / np.max(np.abs(fd))
+    fdw = (hb.evaluate(x, omega + h).residual - hb.evaluate(x, omega - h).residual) / (2 * h)
+    err_w = np.max(np.abs(ev.dr_domega - fdw)) / np.max(np.abs(fdw))
+    # rounding errors of the differences: the quoted values to within a factor 3 (they
+    # depend on the floating-point library; measured here exactly 1.1e-11 and 7.9e-11)
+    assert 1.1e-11 / 3 < err < 3 * 1.1e-11 and 7.9e-11 / 3 < err_w < 3 * 7.9e-11
