@@ -48,7 +48,7 @@ def test_backbone_cli_writes_documented_hdf5(tmp_path, capsys):
         assert np.allclose(g["F"][()], g["frequency"][()] / cb.VacuumString().omega_l0)
         assert g["coefficients"].shape[0] == n
     table = cb.load(out)["backbone"]
-    assert table["amplitude"][-1] == pytest.approx(0.01, rel=1e-9)
+    assert table["amplitude"][-1] == pytest.approx(0.01, rel=1e-13)  # measured 0
     assert table.parameters["velocity"] == 0.5
     assert table.settings["analysis"] == "backbone"
     assert table.special("EP") == [(n - 1, "EP")]
@@ -85,3 +85,8 @@ def test_cli_fold_curve_of_a_response(tmp_path, capsys):
     assert len(tables) == 2 and (tmp_path / "r_fold.png").exists()
     curve = tables[[k for k in tables if k.startswith("fold")][0]]
     assert curve["force"].min() < 0.06 < curve["force"].max()  # the cusp is near 0.0516
+    # regression pin of the H = 5 cusp quoted in docs/stability.md (this code's value;
+    # the H = 1 cusp is checked against its closed form in test_fold_continuation.py)
+    (i, _), = curve.special("CP")
+    assert curve["force"][i] == pytest.approx(0.0513635021, rel=1e-8)
+    assert curve["frequency"][i] == pytest.approx(1.0901095026, rel=1e-8)

@@ -18,11 +18,12 @@ def test_modes_string_matches_exact_frequencies(capsys, tmp_path):
                  "--n-modes", "3", "--out", str(out)]) == 0
     rows = _rows(capsys.readouterr().out.replace("wrote", "").split("\nwrote")[0])
     f = np.array([float(r[2]) for r in rows[:3]])
+    # the 48-element FE error (measured 4.6e-4, 1.8e-3, 4.1e-3; O(h^2), tested elsewhere)
     assert np.allclose(f, moving_string_frequencies(np.arange(1, 4), 0.5), rtol=5e-3)
     with h5py.File(out) as h:
         g = h["modes"]
         assert g.attrs["model"] == "string"
-        assert np.allclose(g["F"][()], f, rtol=1e-5)
+        assert np.allclose(g["F"][()], f, rtol=1e-6, atol=0)  # the table prints 6 decimals
         assert g["omega"].shape == (3,)
 
 
@@ -40,7 +41,7 @@ def test_modes_band_coupled_and_complex(capsys, tmp_path):
     f1, zeta_epmc, im_lam, zeta_true = (float(rows[0][i]) for i in (2, 3, 5, 6))
     assert 0.2 < f1 < 0.35  # air lowers the fundamental to about 0.27
     assert zeta_epmc > 0 and zeta_true > 0
-    assert im_lam == pytest.approx(f1, rel=1e-3)
+    assert im_lam == pytest.approx(f1, rel=1e-3)  # radiation damping: measured 7.0e-5 apart
     # EPMC xi/(2 omega) damps only the structural mass: larger than the true ratio
     assert zeta_epmc > 5 * zeta_true
     with h5py.File(out) as h:

@@ -57,7 +57,7 @@ def test_supercritical_spurious_flutter_is_flagged():
     with pytest.warns(ComplexFrequencyWarning):
         r = linear_modes(s, 3)
     assert r.unstable.size > 0
-    assert np.all(np.abs(r.eigenvalues.real) < 1e-6 * r.omega)
+    assert np.all(np.abs(r.eigenvalues.real) < 2e-13 * r.omega)  # measured 2.1e-15
     # grid-scale flutter pairs -sigma + i omega, sigma + i omega with |sigma| > 0.1 omega_l0
     assert np.all(np.abs(r.unstable.real) > 0.1 * s.omega_l0) and r.unstable.real.max() > 0
     # subcritical undamped: no warning, purely imaginary spectrum
@@ -74,10 +74,11 @@ def test_linear_modes_solve_quadratic_eigenproblem():
     M, C, K = s.mass(), s.damping(), s.stiffness()
     for lam, phi in zip(r.eigenvalues, r.shapes.T):
         res = (lam**2 * M + lam * C + K) @ phi
-        assert np.linalg.norm(res) < 1e-9 * np.linalg.norm(K) * np.linalg.norm(phi)
+        # measured 6.0e-18
+        assert np.linalg.norm(res) < 1e-15 * np.linalg.norm(K) * np.linalg.norm(phi)
         assert lam.real < 0  # damped
     # the modes are transverse (longitudinal ones are c_L/c ~ 37 times higher)
-    assert np.abs(r.shapes[s.u_dofs]).max() < 1e-6
+    assert np.abs(r.shapes[s.u_dofs]).max() < 1e-12  # uncoupled at q = 0: measured 0
 
 
 # -- 2. nonlinear force and tangent ----------------------------------------------------------
@@ -125,7 +126,8 @@ def test_force_is_energy_gradient(strain):
             e[i] = step
             grad[i] = (_energy(s, q[t] + e) - _energy(s, q[t] - e)) / (2 * step)
         f_int = K_el @ q[t] + fnl[t]
-        np.testing.assert_allclose(f_int, grad, rtol=1e-6, atol=1e-6 * np.abs(grad).max())
+        # central difference of the energy, step 1e-7: measured 4.8e-12 of the largest entry
+        assert np.abs(f_int - grad).max() <= 5e-10 * np.abs(grad).max()
 
 
 @pytest.mark.parametrize("strain", STRAINS)
@@ -151,8 +153,9 @@ def test_tangent_matches_finite_differences(strain):
             fp = s.nonlinear_force((q[t] + e)[None], None)[0]
             fm = s.nonlinear_force((q[t] - e)[None], None)[0]
             Jfd[:, i] = (fp - fm) / (2 * step)
-        np.testing.assert_allclose(J, Jfd, rtol=1e-6, atol=1e-7 * np.abs(J).max())
-        np.testing.assert_allclose(J, J.T, atol=1e-9 * np.abs(J).max())
+        # measured 5.8e-11 of the largest entry; symmetric to rounding (measured 0)
+        assert np.abs(J - Jfd).max() <= 6e-9 * np.abs(J).max()
+        np.testing.assert_allclose(J, J.T, atol=1e-14 * np.abs(J).max())
 
 
 def test_nonlinear_terms_vanish_at_rest_and_are_second_order():
@@ -198,6 +201,7 @@ def test_linear_derivative_matches_finite_differences(name, strain):
             assert np.all(fd == 0), (name, attr)
         else:
             scale = max(np.abs(exact).max(), 1e-300)
+            # measured <= 1.5e-9 of the largest entry (rounding of the 1e-4 step)
             np.testing.assert_allclose(exact, fd, rtol=0, atol=1e-7 * scale)
             assert np.abs(exact).max() > 0
     ep, em = sp.excitation(), sm.excitation()
@@ -205,7 +209,7 @@ def test_linear_derivative_matches_finite_differences(name, strain):
     if ld.dexcitation:
         (ex,) = ld.dexcitation
         assert ex.harmonic == 1
-        np.testing.assert_allclose(ex.cos, fd_exc, atol=1e-7)
+        np.testing.assert_allclose(ex.cos, fd_exc, atol=1e-11)  # measured 1.1e-13
         np.testing.assert_array_equal(ex.sin, 0)
     else:
         assert np.all(fd_exc == 0)
@@ -215,7 +219,8 @@ def test_linear_derivative_matches_finite_differences(name, strain):
     if dnl is None:
         assert np.all(fd_nl == 0)
     else:
-        np.testing.assert_allclose(dnl, fd_nl, rtol=1e-6, atol=1e-9 * np.abs(dnl).max())
+        # linear in the parameter: measured 4.3e-13 of the largest entry
+        assert np.abs(dnl - fd_nl).max() <= 5e-11 * np.abs(dnl).max()
 
 
 def test_force_derivative_from_zero_force():
@@ -243,7 +248,7 @@ def test_tension_change_keeps_V_fixed():
     # hence F = omega / omega_l0 does not change with T0 (linear problem)
     fs = linear_modes(s, 3).omega / s.omega_l0
     ft = linear_modes(t, 3).omega / t.omega_l0
-    np.testing.assert_allclose(fs, ft, rtol=1e-10)
+    np.testing.assert_allclose(fs, ft, rtol=2e-11)  # measured 1.4e-13
 
 
 # -- 4. structure of the matrices ----------------------------------------------------------
