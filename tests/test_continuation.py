@@ -48,7 +48,7 @@ def test_palc_passes_and_locates_folds():
     folds = b.special("LP")
     assert len(folds) >= 2
     for _, p in folds:
-        assert abs(abs(p.lam) - 1.0) < 1e-12 and abs(p.u[0]) < 1e-6
+        assert abs(abs(p.lam) - 1.0) < 1e-12 and abs(p.u[0]) < 1e-14  # measured 0, 3.5e-17
     assert b.status is Status.MAX_POINTS
     assert c.n_factorizations > 0 and c.n_residual > 0
 

@@ -27,7 +27,8 @@ def test_fig45_smoke_decomposed_equals_full_and_truncation(tmp_path):
                          radiations=("none",), out=tmp_path / "f.h5")
     e = err["none"]
     assert len(e["amplitude"]) >= 8 and np.all(np.isfinite(e["decomposed"]))
-    assert np.max(np.abs(e["decomposed"])) <= 1e-8  # percent, at the same amplitudes
+    # percent, at the same amplitudes: measured 3.5e-13
+    assert np.max(np.abs(e["decomposed"])) <= 3.5e-11
     # with the static correction the truncation error decreases with the mode count
     assert np.max(np.abs(e["modal_200_scyes"])) < np.max(np.abs(e["modal_10_scyes"]))
     assert (tmp_path / "f.h5").exists()
@@ -49,5 +50,6 @@ def test_fold_curve_duffing_smoke(tmp_path):
     run = _load("studies/fold_curve_duffing/run.py")
     curve, responses, rows = run.main(**run.SMOKE, out=tmp_path)
     assert curve.success and len(curve.special("CP")) == 1
-    assert rows and all(r[3] <= 1e-7 for r in rows)  # folds of the check responses on the curve
+    # folds of the check responses on the curve: measured <= 1.0e-15
+    assert rows and all(r[3] <= 1e-13 for r in rows)
     assert (tmp_path / "fold_curve.h5").exists() and (tmp_path / "fold_curve.png").exists()
