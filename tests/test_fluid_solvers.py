@@ -287,3 +287,14 @@ def test_direct_fluid_solves_are_backward_stable():
     g_direct = band._condensed(3.0 * band.omega_l0)[0]
     g_reduced = band.with_params(fluid_solver="reduced")._condensed(3.0 * band.omega_l0)[0]
     assert np.abs(g_direct - g_reduced).max() <= 1e-10 * np.abs(g_direct).max()
+
+
+def test_default_mesh_sizes_quoted_in_the_docs():
+    # docs/fluid.md and docs/stability.md: 2872 fluid DOFs at level 1 (the paper: 2860), a
+    # loaded symmetry class of 676 (the all-modes modal band: 676 modes instead of 2871)
+    band = BandInAir(formulation="full")
+    assert band.n_fluid == 2872 and band.string.n_dof == 22
+    assert band._pressure_coordinates()[1] == (676, 676, 760, 760)
+    # the coarse test mesh of the suite (6 elements): 388 nodes, 86 loaded
+    coarse = BandInAir(formulation="full", **COARSE)
+    assert coarse.n_fluid == 388 and coarse._pressure_coordinates()[1][0] == 86

@@ -74,6 +74,8 @@ def ueda():
 def test_symmetry_breaking_branch_point_and_switch(ueda):
     primary, secondary = ueda
     assert len(primary.special("BP")) >= 1
+    # docs/stability.md: "symmetry-breaking BP at F = 2.26" (this code's value, 2.2577)
+    assert round(primary.special("BP")[0][1].lam, 2) == 2.26
     # the primary branch is symmetric (no even harmonics), the secondary one is not
     x_prim = primary.points[-1].data["_x"]
     x_sec = secondary.points[min(5, len(secondary) - 1)].data["_x"]
@@ -85,10 +87,14 @@ def test_period_doubling_detected_where_time_integration_shows_it(ueda):
     pds = secondary.special("PD")
     assert pds, "no period doubling found on the asymmetric branch"
     i, p = pds[0]
+    # docs/stability.md: period doubling at F = 3.11 and the second PD at 3.30 (3.1125,
+    # 3.3027: this code's values, confirmed by the monodromy multiplier below)
+    assert [round(q.lam, 2) for _, q in pds[:2]] == [3.11, 3.30]
     hb = cb.HarmonicBalance(cb.Duffing(k=0.0, c=0.05, k3=1.0, force=p.lam), 24)
     X = hb.coefficients(p.u)
     mu = monodromy_multipliers(0.05, 0.0, 1.0, p.lam, 1.0, X)
     # a multiplier of the independently integrated monodromy matrix sits at -1
+    # measured 5.6e-7: the PD is located where |mu| crosses 1 + 1e-6 (the count threshold)
     assert np.min(np.abs(mu + 1.0)) < 1e-5
     # and the period-doubled branch is followed: odd harmonics of omega/2 appear
     d = period_doubled_branch(secondary, i, max_points=25)
@@ -155,6 +161,7 @@ def test_neimark_sacker_detected_and_confirmed_by_monodromy():
     assert len(ns) >= 2  # the quasi-periodic window opens and closes
     i, p = ns[0]
     assert b.points[i + 1].data["n_unstable"] == 2  # a complex pair left the circle
+    assert round(p.lam, 3) == 1.145  # docs/stability.md (this code's value, 1.14522)
     hb = cb.HarmonicBalance(sysm, 9)
     X = hb.coefficients(p.u)
     w = p.lam
@@ -171,5 +178,7 @@ def test_neimark_sacker_detected_and_confirmed_by_monodromy():
     sol = solve_ivp(rhs, (0, 2 * np.pi / w), y0, rtol=1e-12, atol=1e-14, method="DOP853")
     mu = np.linalg.eigvals(sol.y[4:, -1].reshape(4, 4))
     crit = mu[np.argmin(np.abs(np.abs(mu) - 1))]
-    assert abs(abs(crit) - 1) < 1e-5  # on the unit circle at the located point
+    # on the unit circle at the located point (measured 1.0e-6: located where |mu| crosses
+    # 1 + 1e-6, the count threshold)
+    assert abs(abs(crit) - 1) < 1e-5
     assert 0.1 < abs(np.angle(crit)) < np.pi - 0.1  # complex: Neimark-Sacker

@@ -53,3 +53,19 @@ def test_fold_curve_duffing_smoke(tmp_path):
     # folds of the check responses on the curve: measured <= 1.0e-15
     assert rows and all(r[3] <= 1e-13 for r in rows)
     assert (tmp_path / "fold_curve.h5").exists() and (tmp_path / "fold_curve.png").exists()
+
+
+@pytest.mark.slow
+def test_band_stability_study_smoke():
+    run = _load("studies/band_stability/run.py")
+    res = run.main(quick=True)
+    by_rad = {b["radiation"]: b for b in res["mode_convergence"]}
+    # the numbers of docs/stability.md's table (5 and 20 modes): closed box decay rates to
+    # 1.3e-4 and 1.2e-4, radiation 0.26 and 0.24
+    closed, rad = by_rad["none"]["modes"], by_rad["all"]["modes"]
+    assert f"{closed[5]['max_dlambda']:.2f} {closed[20]['max_dlambda']:.2f}" == "0.14 0.13"
+    assert f"{closed[5]['max_dRe']:.1e} {closed[20]['max_dRe']:.1e}" == "1.3e-04 1.2e-04"
+    assert f"{rad[5]['max_dRe']:.2f} {rad[20]['max_dRe']:.2f}" == "0.26 0.24"
+    assert 0.02 < min(by_rad["none"]["exact_decay_rates"]) < max(
+        by_rad["none"]["exact_decay_rates"]) < 0.032
+    assert res["companion"]["qz_s"] > res["companion"]["standard_s"]

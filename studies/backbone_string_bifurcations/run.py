@@ -391,7 +391,18 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="24 elements, H = 8, V = 0.5 (< 60 s)")
     ap.add_argument("--out", type=pathlib.Path, default=OUT)
+    ap.add_argument("--case", nargs=3, metavar=("V", "N_EL", "H"), default=None,
+                    help="only one backbone (e.g. 0.8 48 16, the runs docs/stability.md "
+                    "quotes beyond the study's grid): print its special points")
+    ap.add_argument("--amplitude", type=float, default=0.05, help="with --case: A/L range end")
     args = ap.parse_args()
     t_start = time.perf_counter()
-    main(**(QUICK if args.quick else FULL), out=args.out)
+    if args.case:
+        v, n_el, h = float(args.case[0]), int(args.case[1]), int(args.case[2])
+        _, rec = run_backbone(v, n_el, h, args.amplitude, 200, role="case")
+        for sp in rec["special"]:
+            print(f"{sp['label']:3s} {_fmt_point(sp)}")
+        print(f"{rec['n_points']} points, {rec['message']}; {rec['time']:.0f} s")
+    else:
+        main(**(QUICK if args.quick else FULL), out=args.out)
     print(f"total {time.perf_counter() - t_start:.0f} s")
