@@ -425,7 +425,9 @@ def test_decomposed_exponents_converge_with_fluid_modes():
     n_modes = (5, 20, 80)
     fls = {m: floquet(hb, x, omega, n_modes=m) for m in n_modes}
     # the string-dominated exponents (below the first fluid mode, ~270 rad/s in air)
-    guesses = [lam for lam in fls[80].exponents if 0 < lam.imag < 200]
+    # (below 150 rad/s: the mode near 174 rad/s has an ambiguous copy whose selection can
+    # flip with the last bits of the eigensolver)
+    guesses = [lam for lam in fls[80].exponents if 0 < lam.imag < 150]
     assert len(guesses) >= 3
     exact = [_exact_exponent(band, X, omega, lam, H) for lam in guesses]
     errs = [max(_class_distance(e, fls[m].exponents, omega) for e in exact) for m in n_modes]

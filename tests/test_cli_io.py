@@ -48,6 +48,9 @@ def test_backbone_cli_writes_documented_hdf5(tmp_path, capsys):
         assert np.allclose(g["F"][()], g["frequency"][()] / cb.VacuumString().omega_l0)
         assert g["coefficients"].shape[0] == n
     table = cb.load(out)["backbone"]
+    # docs/theory.md: at the paper's eps2 = 0.1 the V = 0.5 backbone stays at H = 4 with
+    # eps2 <= 2e-3 up to A/L = 0.01 (measured 1.9e-3)
+    assert np.all(table["harmonics"] == 4) and table["epsilon2"].max() <= 2e-3
     assert table["amplitude"][-1] == pytest.approx(0.01, rel=1e-13)  # measured 0
     assert table.parameters["velocity"] == 0.5
     assert table.settings["analysis"] == "backbone"

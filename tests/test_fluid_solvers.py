@@ -298,3 +298,5 @@ def test_default_mesh_sizes_quoted_in_the_docs():
     # the coarse test mesh of the suite (6 elements): 388 nodes, 86 loaded
     coarse = BandInAir(formulation="full", **COARSE)
     assert coarse.n_fluid == 388 and coarse._pressure_coordinates()[1][0] == 86
+    # "49 198 unknowns at level 1 and H = 8"
+    assert HarmonicBalance(band, 8).size == 49198

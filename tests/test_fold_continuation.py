@@ -268,3 +268,25 @@ def test_bad_input_is_a_clear_value_error(curve_h5):
     bb = cb.backbone(cb.Duffing(), (0.1, 0.5), harmonics=3)
     with pytest.raises(ValueError, match="starts from a forced response.*Backbone"):
         fold_continuation(bb, "force", BOUNDS, at=0)
+
+
+def test_fold_gradient_difference_step_is_second_order(monkeypatch):
+    """docs/stability.md: for a tanh^3 force the g row is off by 2e-7 and 2e-9 at relative
+    steps 1e-3 and 1e-4 (O(h^2)), so about 1e-11 at the default eps^(1/3) = 6e-6."""
+    import contband.analyses.fold as fold
+
+    sysm = Saturating()
+    hb = cb.HarmonicBalance(sysm, 5)
+    rng = np.random.default_rng(5)
+    x = 0.5 * rng.normal(size=hb.size) / np.arange(1, hb.size + 1)
+    u = np.append(x, 1.3)
+    borders = rng.normal(size=hb.size), rng.normal(size=hb.size)
+    errs = []
+    for step in (1e-3, 1e-4):
+        monkeypatch.setattr(fold, "FD_RELATIVE_STEP", step)
+        prob = FoldProblem(hb, "a", *borders, 0.5, 1.0, 1.0)
+        prob.refresh(u, sysm.p["a"])
+        errs.append(fd_errors(prob, u, sysm.p["a"])[1])
+    # measured 2.25e-7 and 2.27e-9
+    assert f"{errs[0]:.0e} {errs[1]:.0e}" == "2e-07 2e-09"
+    assert 90 < errs[0] / errs[1] < 110

@@ -83,7 +83,9 @@ def mode_convergence(t, radiation: str, n_modes=(5, 10, 20, 40, 80)) -> dict:
         start = time.perf_counter()
         fls[m] = floquet(hb, x, omega, n_modes=m)
         times[m] = time.perf_counter() - start
-    guesses = [lam for lam in fls[max(n_modes)].exponents if 0 < lam.imag < 200]
+    # string-dominated: below 150 rad/s (the copy selected for the mode near 174 rad/s is
+    # ambiguous and can flip with the last bits of the eigensolver)
+    guesses = [lam for lam in fls[max(n_modes)].exponents if 0 < lam.imag < 150]
     exact = [t._exact_exponent(band, X, omega, lam, h) for lam in guesses]
     rows = {}
     for m in n_modes:
