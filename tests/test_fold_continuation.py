@@ -92,6 +92,32 @@ def test_fold_curve_passes_through_the_folds_of_independent_responses(curve_h5):
             assert p_uz.data["force"] == p_uz.lam
 
 
+def test_fold_curve_of_an_asymmetric_oscillator():
+    # with k2 != 0 the static harmonic takes part (a0 != 0), so the whole Jacobian does;
+    # the curve still passes exactly through the folds of an independent response
+    # (measured 0 relative)
+    def sysm(force):
+        return cb.Duffing(c=C, k2=0.3, k3=K3, force=force)
+
+    start = cb.forced_response(sysm(F_START), (0.5, 2.5), harmonics=5)
+    assert abs(start.points[0].data["_x"][0, 0]) > 1e-3
+    curve = fold_continuation(start, "force", (0.05, 0.3), report_at=(0.15,))
+    resp = cb.forced_response(sysm(0.15), (0.5, 2.5), harmonics=5)
+    lps = sorted(p.lam for _, p in resp.special("LP"))
+    uz = [p.u[-1] for p in uz_at(curve, 0.15)]
+    assert len(lps) == len(uz) == 2
+    assert np.abs(np.array(uz) / np.array(lps) - 1).max() <= 5e-14
+    # the fold frequency is second order in a location error along the response, so check
+    # what g = 0 claims directly: the true HB Jacobian is singular there (measured
+    # sigma_min / sigma_max <= 3.9e-17; a relative error of 1e-6 in the static entry of the
+    # Jacobian the fold problem uses fails this, and only this, test)
+    hb = start.context["holder"]["problem"].hb.with_system(sysm(0.15))
+    for p in uz_at(curve, 0.15):
+        s = np.linalg.svd(hb.evaluate(p.u[:-1], p.u[-1], jacobian=True).jac_x,
+                          compute_uv=False)
+        assert s[-1] / s[0] < 2e-15
+
+
 # -- 2. the cusp against the closed form of the one-term balance -----------------------
 def test_cusp_at_one_harmonic_matches_the_closed_form_and_is_passed(curve_h1):
     curve = curve_h1
