@@ -182,3 +182,14 @@ def test_neimark_sacker_detected_and_confirmed_by_monodromy():
     # 1 + 1e-6, the count threshold)
     assert abs(abs(crit) - 1) < 1e-5
     assert 0.1 < abs(np.angle(crit)) < np.pi - 0.1  # complex: Neimark-Sacker
+
+
+def test_distinct_classes_fills_in_repeated_multipliers():
+    from contband.analyses.stability import _distinct_classes
+
+    # omega = 2: i, 3i and -i are shifted copies of one class (3i - i = i omega); a system
+    # with exactly these exponents has a triple multiplier -1, kept as such (and warned)
+    lam, filled = _distinct_classes(np.array([1j, 3j, -1j]), 2.0, 3)
+    assert filled == 2 and np.allclose(np.exp(lam * np.pi), -1.0)
+    lam, filled = _distinct_classes(np.array([1j, 0.5j, 3j, -0.5j]), 2.0, 2)
+    assert filled == 0 and np.allclose(lam, [1j, 0.5j])  # copies skipped while enough exist
