@@ -266,6 +266,7 @@ def test_backbone_stability_in_air(form):
         # to 0.0245 at 0.008 with 20 modes); on the unit circle either way
         assert np.abs(fl.trivial - 1).max() < (1e-6 if form == "modal" else 0.05)
         assert np.abs(np.abs(fl.trivial) - 1).max() < 1e-6
+        assert p.data["trivial_deviation"] == np.abs(fl.trivial - 1).max()  # recorded
     # radiation (and structural) damping: the multipliers of the damped band about the
     # EPMC orbit lie inside the unit circle
     band = BandInAir(radiation="all", damping=0.002, **kw)

@@ -451,4 +451,7 @@ def _join(back: Branch, fwd: Branch) -> Branch:
     out.status = back.status if fwd.success else fwd.status
     counters = [b.settings.get("counters", {}) for b in (back, fwd)]
     out.settings["counters"] = {k: sum(c.get(k, 0) for c in counters) for k in counters[1]}
+    issues = back.issues + fwd.issues  # what the events could not do, both parts
+    if issues:
+        out.settings["issues"] = issues
     return out

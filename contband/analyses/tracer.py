@@ -261,6 +261,8 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
             p.data.update(stable=float(fl.stable), n_unstable=fl.n_unstable,
                           max_multiplier=float(np.max(np.abs(fl.multipliers))),
                           _multipliers=fl.multipliers)
+            if fl.trivial.size:  # how far the removed "trivial" multipliers are from +1
+                p.data["trivial_deviation"] = float(np.abs(fl.trivial - 1.0).max())
             if fl.model:  # e.g. the modal state model of a condensed fluid
                 branch.settings["stability_model"] = fl.model
         p.data["elapsed"] = time.perf_counter() - started
