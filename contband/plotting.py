@@ -21,7 +21,7 @@ from matplotlib.lines import Line2D
 from scipy.interpolate import PchipInterpolator
 
 from contband import quantities
-from contband._core.errors import PathError
+from contband._core.errors import ParameterError, PathError
 
 MARKERS = {"LP": ("o", "tab:red"), "BP": ("s", "tab:green"), "CP": ("*", "tab:brown"),
            "PD": ("D", "tab:purple"), "NS": ("^", "tab:orange")}
@@ -125,7 +125,10 @@ def plot_branch(branch, x: str = "F", y: str = "amplitude", ax=None, label: str 
         _, ax = plt.subplots(figsize=(6, 4.5))
     xs, labels = _col(branch, x)
     ys, _ = _col(branch, y)
-    stable = _col(branch, "stable")[0] if _has(branch, "stable") else None
+    try:
+        stable, _ = _col(branch, "stable")
+    except (KeyError, ParameterError):  # a table lacks it / a branch without stability
+        stable = None
     name = label if label is not None else getattr(branch, "name", None)
     dx, dy, seg = smooth(xs, ys)
     if stable is None or np.all(np.isnan(stable)):

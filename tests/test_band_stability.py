@@ -14,8 +14,12 @@ coordinates). Checked here, on the coarse test mesh (``mesh_level=0``, 6 element
    operator evaluated at complex frequencies.
 """
 
+import warnings
+
 import numpy as np
 import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 from scipy.integrate import solve_ivp
 from scipy.optimize import linear_sum_assignment
 from threadpoolctl import threadpool_limits
@@ -40,8 +44,10 @@ def _solve(hb, omega, tol=1e-14):
     x = linear_guess(hb, omega)
     for _ in range(40):
         ev = hb.evaluate(x, omega, jacobian=True)
-        jac = ev.jac_x.toarray() if hasattr(ev.jac_x, "toarray") else ev.jac_x
-        dx = np.linalg.solve(jac, -ev.residual)
+        if sp.issparse(ev.jac_x):
+            dx = spla.spsolve(ev.jac_x.tocsc(), -ev.residual)
+        else:
+            dx = np.linalg.solve(ev.jac_x, -ev.residual)
         x = x + dx
         if np.abs(dx).max() <= tol * np.abs(x).max():
             return x
@@ -77,20 +83,21 @@ def test_state_model_hb_solution_equals_modal_formulation(kw):
         s0 = band.string
         z -= s0.stiffness() - s * s * s0.mass() + 1j * s * s0.damping()
         zb = band.harmonic_operator(j, omega)[0]
-        assert np.abs(z - zb).max() <= 1e-12 * np.abs(zb).max()
+        assert np.abs(z - zb).max() <= 3e-13 * np.abs(zb).max()  # measured 2.7e-15
     hb_band, hb_st = cb.HarmonicBalance(band, H), cb.HarmonicBalance(st, H)
     X_band = hb_band.coefficients(_solve(hb_band, omega))
     X_st = hb_st.coefficients(_solve(hb_st, omega))
     assert np.abs(X_band).max() / band.p["length"] > 2e-3  # nonlinear: A/L = 0.0024 to 0.008
     err_q = np.abs(st.restrict(X_st) - X_band).max() / np.abs(X_band).max()
-    assert err_q <= 1e-10
+    assert err_q <= 1e-13  # measured <= 8.9e-16 (four variants)
     # lifting the band's solution gives the state model's fluid coordinates ...
     lifted = st.lift(X_band, omega)
-    assert np.abs(lifted - X_st).max() <= 1e-10 * np.abs(X_st).max()
+    assert np.abs(lifted - X_st).max() <= 1e-13 * np.abs(X_st).max()  # measured 8.9e-16
     # ... and a solution of its HB equations
     hb_l, x_l = to_state_model(hb_band, X_band.ravel(), omega)
     assert hb_l.system is state_model(band)  # cached per band object
     res = hb_l.evaluate(x_l, omega).residual
+    # measured <= 9.1e-13
     assert np.abs(res).max() <= 1e-10 * np.abs(hb_l.external_force()).max()
 
 
@@ -106,7 +113,7 @@ def test_state_model_branches_equal_modal_band():
         amp[name] = np.array([p.data["amplitude"] for _, p in b.special()
                               if p.label in ("UZ", "LP")])
     assert amp["band"].size == 9  # 0.26 and 0.30 are crossed three times; two folds
-    assert np.abs(amp["state"] / amp["band"] - 1).max() <= 1e-8
+    assert np.abs(amp["state"] / amp["band"] - 1).max() <= 1e-8  # measured 2.4e-10
 
 
 def test_state_model_parameters_and_derivatives():
@@ -121,7 +128,7 @@ def test_state_model_parameters_and_derivatives():
     dm = st.linear_derivative("air_density").dM
     fd = (st.with_params(air_density=1.2 + h).mass()
           - st.with_params(air_density=1.2 - h).mass()) / (2 * h)
-    assert np.abs(dm - fd).max() <= 1e-9 * np.abs(dm).max()
+    assert np.abs(dm - fd).max() <= 2e-11 * np.abs(dm).max()  # linear in rho: 1.7e-13
     # the HB residual derivative in a string parameter through the padded blocks
     hb = cb.HarmonicBalance(st, 2)
     x = np.random.default_rng(1).normal(size=hb.size) * np.tile(st.dof_scale(), 5) * 1e-3
@@ -131,7 +138,8 @@ def test_state_model_parameters_and_derivatives():
     res = [cb.HarmonicBalance(st.with_params(tension=st.p["tension"] + d), 2)
            .evaluate(x, w).residual for d in (dt, -dt)]
     fd = (res[0] - res[1]) / (2 * dt)
-    assert np.allclose(ev.dr_dparam, fd, rtol=1e-6, atol=1e-9 * np.abs(fd).max())
+    # central difference, measured 2.0e-9 of the largest entry
+    assert np.abs(ev.dr_dparam - fd).max() <= 2e-7 * np.abs(fd).max()
 
 
 def test_hill_on_condensed_band_uses_the_state_model():
@@ -147,6 +155,69 @@ def test_hill_on_condensed_band_uses_the_state_model():
     assert np.abs(fl.multipliers - direct.multipliers).max() <= 1e-12
     assert fl.multipliers.size == 2 * hb_s.n_dof and fl.stable
     assert band_floquet(hb, x, omega).n_unstable == 0
+
+
+@pytest.mark.parametrize("radiation", ["none", "all"])
+@pytest.mark.parametrize("H", [1, 2, 4])
+def test_hill_on_full_equals_all_modes_state_model(H, radiation):
+    # Hill on the full formulation (pressures as states) against the all-modes modal
+    # state model of the same band: the same model in other fluid coordinates. In the
+    # closed box the state model's largest |mu| is 1 - 7.1e-7 (H = 2), and full used to
+    # report n_unstable = 1 there (mu = 1 + 9.7e-6): its 604 neutral multipliers of the
+    # pressure classes the band does not load were left to the round-off of a Hill
+    # eigenproblem four times larger
+    kw = dict(radiation=radiation, force=0.5, damping=0.01, **COARSE)
+    full = BandInAir(formulation="full", **kw)
+    omega = 0.25 * full.frequency_scale()
+    hb = cb.HarmonicBalance(full, H)
+    fl = floquet(hb, _solve(hb, omega), omega)
+    band = BandInAir(formulation="modal", n_modes=0, **kw)  # all modes of the loaded class
+    hbm = cb.HarmonicBalance(band, H)
+    ref = floquet(hbm, _solve(hbm, omega), omega)
+    n_loaded = full._pressure_coordinates()[1][0]
+    assert f"{n_loaded} fluid modes" in ref.model and ref.multipliers.size == 2 * (10 + n_loaded)
+    assert fl.multipliers.size == 2 * full.n_dof
+    assert fl.n_unstable == ref.n_unstable == 0
+    # every state-model multiplier is among full's: measured <= 4.0e-11 (H = 1, 2, 4)
+    assert _match(ref.multipliers, fl.multipliers).max() <= 1e-9
+    # the extra ones are the uncoupled pressure classes: neutral (closed box, measured
+    # ||mu| - 1| <= 2.3e-16) or damped (radiation, |mu| <= 1 + 7.6e-13), never unstable
+    extra = fl.uncoupled
+    assert extra.size == 2 * (full.n_fluid - n_loaded)
+    if radiation == "none":
+        assert np.abs(np.abs(extra) - 1).max() <= 1e-13
+        # the constant pressure of the closed box: a neutral double multiplier at +1
+        assert np.count_nonzero(extra == 1.0) == 2
+    else:
+        assert np.abs(extra).max() <= 1 + 1e-10
+
+
+def test_hill_on_full_conservative_backbone():
+    # closed box, no damping: the full formulation's backbone point is neutral; the
+    # trivial pair (phase, neighbouring orbit) is removed from the coupled DOFs, not the
+    # constant-pressure pair at exactly +1 of an uncoupled class
+    H = 2
+    full = BandInAir(formulation="full", radiation="none", **COARSE)
+    b = cb.backbone(full, (0.0, 0.006), harmonics=H,
+                    step=cb.StepOptions(ds=0.3, ds_min=1e-6, ds_max=1.0))
+    assert b.success
+    p = b.points[-2]
+    x, omega, xi = b.context["holder"]["problem"].state(p.u, p.lam)
+    assert p.data["amplitude"] > 0.004 and abs(xi) < 1e-12 * omega
+    hb = cb.HarmonicBalance(full, H)
+    fl = floquet(hb, x, omega, xi, autonomous=True)
+    assert fl.n_unstable == 0 and fl.multipliers.size == 2 * full.n_dof - 2
+    # measured: ||mu| - 1| <= 2.1e-12; trivial pair 3.8e-7 from +1 along the circle (a
+    # Jordan block split by the Newton tolerance), |mu_trivial| - 1 = 5e-13
+    assert np.abs(np.abs(fl.multipliers) - 1).max() <= 1e-10
+    assert np.abs(fl.trivial - 1).max() <= 1e-5
+    assert np.count_nonzero(fl.uncoupled == 1.0) == 2  # kept: not trivial
+    # the all-modes state model on the same orbit (string part lifted): measured 1.5e-11
+    hbm = cb.HarmonicBalance(BandInAir(formulation="modal", n_modes=0, radiation="none",
+                                       **COARSE), H)
+    hb_s, x_s = to_state_model(hbm, hb.coefficients(x)[:, :full.string.n_dof].ravel(), omega)
+    ref = floquet(hb_s, x_s, omega, xi, autonomous=True)
+    assert _match(ref.multipliers, fl.multipliers).max() <= 1e-9
 
 
 # -- 2. stability along branches traced with stability=True --------------------------------
@@ -167,7 +238,8 @@ def test_forced_response_stability_changes_at_the_folds():
     n_unst = b.column("n_unstable")
     assert np.all(n_unst[lp[0] + 1: lp[1]] == 1)
     for i in lp:
-        assert b.points[i].data["max_multiplier"] == pytest.approx(1.0, abs=1e-3)
+        # measured |mu_max - 1| <= 5.6e-9
+        assert b.points[i].data["max_multiplier"] == pytest.approx(1.0, abs=1e-6)
     assert not b.special("PD") and not b.special("NS")
 
 
@@ -176,23 +248,34 @@ def test_backbone_stability_in_air(form):
     step = cb.StepOptions(ds=0.3, ds_min=1e-6, ds_max=1.0)
     kw = dict(formulation=form, n_modes=10, **COARSE)
     # closed box, no damping: a conservative family, multipliers on the unit circle
-    cons = cb.backbone(BandInAir(radiation="none", **kw), (0.0, 0.008), harmonics=4,
-                       stability=True, step=step)
+    # the decomposed orbit is not an exact solution of the truncated state model: its
+    # trivial multipliers are off +1 by up to 0.024 (measured), which is reported
+    with (pytest.warns(cb.ContbandWarning, match="trivial") if form == "decomposed"
+          else warnings.catch_warnings()):
+        if form == "modal":
+            warnings.simplefilter("error")
+        cons = cb.backbone(BandInAir(radiation="none", **kw), (0.0, 0.008), harmonics=4,
+                           stability=True, step=step)
     assert cons.success and np.all(cons.column("stable")[1:] == 1)
     for p in cons.points[1:]:
         fl = p.data["_floquet"]
-        assert np.abs(np.abs(fl.multipliers) - 1).max() < 1e-6
+        assert np.abs(np.abs(fl.multipliers) - 1).max() < 5e-10  # measured 5.1e-12
         # phase and neighbouring orbit: a Jordan block at +1 for the state model's own
         # solution (modal). For the decomposed solution the mode truncation splits it
-        # along the circle, with square-root sensitivity (measured 5e-4 at A/L = 1e-5 to
-        # 0.024 at 0.008 with 20 modes, 0.0097 with 80); on the unit circle either way
+        # along the circle, with square-root sensitivity (measured 4.7e-4 at A/L = 1e-5
+        # to 0.0245 at 0.008 with 20 modes); on the unit circle either way
         assert np.abs(fl.trivial - 1).max() < (1e-6 if form == "modal" else 0.05)
         assert np.abs(np.abs(fl.trivial) - 1).max() < 1e-6
+        assert p.data["trivial_deviation"] == np.abs(fl.trivial - 1).max()  # recorded
     # radiation (and structural) damping: the multipliers of the damped band about the
     # EPMC orbit lie inside the unit circle
     band = BandInAir(radiation="all", damping=0.002, **kw)
     damped = cb.backbone(band, (0.0, 0.008), harmonics=4, stability=True, step=step)
     assert damped.success and np.all(damped.column("damping_ratio")[1:] > 0.05)
+    # docs/stability.md: 10 modes give 0.113 where the exact condensation gives 0.064 (the
+    # truncation error of the modal formulation's own solution)
+    assert round(damped.column("damping_ratio")[1:].min(), 3) == (0.113 if form == "modal"
+                                                                  else 0.064)
     assert np.all(damped.column("max_multiplier")[1:] < 1.0)
     assert np.all(damped.column("stable")[1:] == 1)
     expected = "20 fluid modes" if form == "decomposed" else "10 fluid modes"
@@ -202,10 +285,17 @@ def test_backbone_stability_in_air(form):
     p = damped.points[3]
     x, omega, xi = damped.context["holder"]["problem"].state(p.u, p.lam)
     hb = cb.HarmonicBalance(band, 4)
-    epmc = floquet(hb, x, omega, xi, autonomous=True)
+    with warnings.catch_warnings():
+        # dissipative: only the phase multiplier is trivial, the second one removed may be
+        # a physical one far from +1 (then reported: 4.7e-2 for decomposed)
+        warnings.simplefilter("ignore", cb.ContbandWarning)
+        epmc = floquet(hb, x, omega, xi, autonomous=True)
     assert epmc.n_unstable > 0
     grow = np.exp(0.5 * (xi - band.p["damping"] / band.p["mass_per_length"]) * 2 * np.pi / omega)
-    assert np.abs(epmc.multipliers).max() == pytest.approx(grow, rel=1e-3)
+    assert np.abs(epmc.multipliers).max() == pytest.approx(grow, rel=1e-3)  # 1.1e-4
+    # exp(2 pi zeta) less the structural damping: "about 2" at the modal formulation's
+    # damping ratio of 0.11 (1.48 at the decomposed 0.064)
+    assert round(grow, 1) == (2.0 if form == "modal" else 1.5)
 
 
 # -- 3. Hill = monodromy of the time-integrated variational equations ------------------------
@@ -263,8 +353,10 @@ def test_hill_multipliers_match_monodromy_of_state_model():
     assert fl.multipliers.size == mu.size
     err = _match(fl.multipliers, mu)
     top = np.argsort(-np.abs(fl.multipliers))[:6]
-    assert err[top].max() <= 1e-6
-    assert err.max() <= 1e-6
+    # measured: 4.4e-13 for the leading six (3.0e-9 with the orbit's own H = 4, 2.1e-13
+    # with 12), 4.3e-9 for all 40 (the integration's rtol is 1e-11)
+    assert err[top].max() <= 5e-11
+    assert err.max() <= 5e-7
     # the point is far from linear: the q = 0 multipliers are off by O(0.1)
     lin = floquet(hb, 0 * x, omega, n_harmonics=8)
     assert _match(lin.multipliers, mu).max() > 1e-2
@@ -334,7 +426,9 @@ def test_decomposed_exponents_converge_with_fluid_modes():
     n_modes = (5, 20, 80)
     fls = {m: floquet(hb, x, omega, n_modes=m) for m in n_modes}
     # the string-dominated exponents (below the first fluid mode, ~270 rad/s in air)
-    guesses = [lam for lam in fls[80].exponents if 0 < lam.imag < 200]
+    # (below 150 rad/s: the mode near 174 rad/s has an ambiguous copy whose selection can
+    # flip with the last bits of the eigensolver)
+    guesses = [lam for lam in fls[80].exponents if 0 < lam.imag < 150]
     assert len(guesses) >= 3
     exact = [_exact_exponent(band, X, omega, lam, H) for lam in guesses]
     errs = [max(_class_distance(e, fls[m].exponents, omega) for e in exact) for m in n_modes]
@@ -348,4 +442,4 @@ def test_decomposed_exponents_converge_with_fluid_modes():
     band_all = BandInAir(formulation="modal", n_modes=0, radiation="none", **COARSE)
     z_all = band_all.harmonic_operator(1, omega)[0]
     z_dec = band.harmonic_operator(1, omega)[0]
-    assert np.abs(z_all - z_dec).max() <= 1e-12 * np.abs(z_dec).max()
+    assert np.abs(z_all - z_dec).max() <= 5e-13 * np.abs(z_dec).max()  # measured 3.6e-15

@@ -39,10 +39,11 @@ def test_hill_multipliers_match_monodromy(duffing_frf, criterion):
         p = b.points[i]
         fl = floquet(hb, p.u, p.lam, criterion=criterion)
         ref = monodromy_multipliers(0.1, 1.0, 1.0, 0.1, p.lam, hb.coefficients(p.u))
-        assert np.abs(np.sort_complex(fl.multipliers) - np.sort_complex(ref)).max() <= 1e-6
-        # Liouville: the product of the multipliers is exp(-c T)
+        # measured 2.2e-13 (both criteria; the integration's rtol is 1e-12)
+        assert np.abs(np.sort_complex(fl.multipliers) - np.sort_complex(ref)).max() <= 2e-11
+        # Liouville: the product of the multipliers is exp(-c T); measured 2.2e-14
         assert np.prod(fl.multipliers).real == pytest.approx(np.exp(-0.1 * 2 * np.pi / p.lam),
-                                                             rel=1e-9)
+                                                             rel=2e-12)
 
 
 def test_stability_changes_exactly_at_the_folds(duffing_frf):
@@ -55,6 +56,9 @@ def test_stability_changes_exactly_at_the_folds(duffing_frf):
     assert np.all(st[lp[0] + 1: lp[1]] == 0)
     assert np.all(st[: lp[0]] == 1) and np.all(st[lp[1] + 1:] == 1)
     assert all(lp[0] <= c <= lp[1] for c in changes)
+    # at the located folds a real multiplier sits at +1: measured |mu_max - 1| <= 3.8e-13
+    for i in lp:
+        assert abs(b.points[i].data["max_multiplier"] - 1) <= 1e-10
 
 
 @pytest.fixture(scope="module")
@@ -70,6 +74,8 @@ def ueda():
 def test_symmetry_breaking_branch_point_and_switch(ueda):
     primary, secondary = ueda
     assert len(primary.special("BP")) >= 1
+    # docs/stability.md: "symmetry-breaking BP at F = 2.26" (this code's value, 2.2577)
+    assert round(primary.special("BP")[0][1].lam, 2) == 2.26
     # the primary branch is symmetric (no even harmonics), the secondary one is not
     x_prim = primary.points[-1].data["_x"]
     x_sec = secondary.points[min(5, len(secondary) - 1)].data["_x"]
@@ -81,10 +87,14 @@ def test_period_doubling_detected_where_time_integration_shows_it(ueda):
     pds = secondary.special("PD")
     assert pds, "no period doubling found on the asymmetric branch"
     i, p = pds[0]
+    # docs/stability.md: period doubling at F = 3.11 and the second PD at 3.30 (3.1125,
+    # 3.3027: this code's values, confirmed by the monodromy multiplier below)
+    assert [round(q.lam, 2) for _, q in pds[:2]] == [3.11, 3.30]
     hb = cb.HarmonicBalance(cb.Duffing(k=0.0, c=0.05, k3=1.0, force=p.lam), 24)
     X = hb.coefficients(p.u)
     mu = monodromy_multipliers(0.05, 0.0, 1.0, p.lam, 1.0, X)
     # a multiplier of the independently integrated monodromy matrix sits at -1
+    # measured 5.6e-7: the PD is located where |mu| crosses 1 + 1e-6 (the count threshold)
     assert np.min(np.abs(mu + 1.0)) < 1e-5
     # and the period-doubled branch is followed: odd harmonics of omega/2 appear
     d = period_doubled_branch(secondary, i, max_points=25)
@@ -116,12 +126,22 @@ def test_nnm_localization_pitchfork_and_localized_branch():
     from contband.systems.coupled_duffing import CoupledDuffing
 
     kc = 0.1
+    # one harmonic: the balance above is exact, A = sqrt(4 kc / 3). A branch point makes
+    # the corrector's matrix singular, so its bisection stops where Newton no longer
+    # converges to its tolerance (measured: 3.8e-6 of the step, flagged); the amplitude
+    # is then 6.2e-7 low
+    b1 = cb.backbone(CoupledDuffing(kc=kc), (0.01, 3.0), mode=2, harmonics=1, ref_dof=0)
+    (_, p1), = b1.special("BP")
+    assert p1.data["amplitude"] == pytest.approx(np.sqrt(4 * kc / 3), rel=6e-5)
+    assert p1.data["location_converged"] == 0.0 and p1.data["location_error"] < 1e-4
+    assert [r["kind"] for r in b1.issues] == ["location_not_converged"]
     b = cb.backbone(CoupledDuffing(kc=kc), (0.01, 3.0), mode=2, harmonics=9, stability=True,
                     ref_dof=0)
     bps = b.special("BP")
     assert len(bps) == 1
     i, p = bps[0]
-    assert p.data["amplitude"] == pytest.approx(np.sqrt(4 * kc / 3), rel=5e-3)
+    # nine harmonics move it by less than the location error: measured +3.0e-7
+    assert p.data["amplitude"] == pytest.approx(np.sqrt(4 * kc / 3), rel=3e-5)
     n_unst = b.column("n_unstable")
     assert np.all(n_unst[:i] == 0) and np.all(n_unst[i + 1:] >= 1)  # stability exchange
     loc = switch_branch(b, label="BP", max_points=60)
@@ -141,6 +161,7 @@ def test_neimark_sacker_detected_and_confirmed_by_monodromy():
     assert len(ns) >= 2  # the quasi-periodic window opens and closes
     i, p = ns[0]
     assert b.points[i + 1].data["n_unstable"] == 2  # a complex pair left the circle
+    assert round(p.lam, 3) == 1.145  # docs/stability.md (this code's value, 1.14522)
     hb = cb.HarmonicBalance(sysm, 9)
     X = hb.coefficients(p.u)
     w = p.lam
@@ -157,5 +178,18 @@ def test_neimark_sacker_detected_and_confirmed_by_monodromy():
     sol = solve_ivp(rhs, (0, 2 * np.pi / w), y0, rtol=1e-12, atol=1e-14, method="DOP853")
     mu = np.linalg.eigvals(sol.y[4:, -1].reshape(4, 4))
     crit = mu[np.argmin(np.abs(np.abs(mu) - 1))]
-    assert abs(abs(crit) - 1) < 1e-5  # on the unit circle at the located point
+    # on the unit circle at the located point (measured 1.0e-6: located where |mu| crosses
+    # 1 + 1e-6, the count threshold)
+    assert abs(abs(crit) - 1) < 1e-5
     assert 0.1 < abs(np.angle(crit)) < np.pi - 0.1  # complex: Neimark-Sacker
+
+
+def test_distinct_classes_fills_in_repeated_multipliers():
+    from contband.analyses.stability import _distinct_classes
+
+    # omega = 2: i, 3i and -i are shifted copies of one class (3i - i = i omega); a system
+    # with exactly these exponents has a triple multiplier -1, kept as such (and warned)
+    lam, filled = _distinct_classes(np.array([1j, 3j, -1j]), 2.0, 3)
+    assert filled == 2 and np.allclose(np.exp(lam * np.pi), -1.0)
+    lam, filled = _distinct_classes(np.array([1j, 0.5j, 3j, -0.5j]), 2.0, 2)
+    assert filled == 0 and np.allclose(lam, [1j, 0.5j])  # copies skipped while enough exist

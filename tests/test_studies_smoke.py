@@ -27,7 +27,8 @@ def test_fig45_smoke_decomposed_equals_full_and_truncation(tmp_path):
                          radiations=("none",), out=tmp_path / "f.h5")
     e = err["none"]
     assert len(e["amplitude"]) >= 8 and np.all(np.isfinite(e["decomposed"]))
-    assert np.max(np.abs(e["decomposed"])) <= 1e-8  # percent, at the same amplitudes
+    # percent, at the same amplitudes: measured 3.5e-13
+    assert np.max(np.abs(e["decomposed"])) <= 3.5e-11
     # with the static correction the truncation error decreases with the mode count
     assert np.max(np.abs(e["modal_200_scyes"])) < np.max(np.abs(e["modal_10_scyes"]))
     assert (tmp_path / "f.h5").exists()
@@ -49,7 +50,8 @@ def test_fold_curve_duffing_smoke(tmp_path):
     run = _load("studies/fold_curve_duffing/run.py")
     curve, responses, rows = run.main(**run.SMOKE, out=tmp_path)
     assert curve.success and len(curve.special("CP")) == 1
-    assert rows and all(r[3] <= 1e-7 for r in rows)  # folds of the check responses on the curve
+    # folds of the check responses on the curve: measured <= 1.0e-15
+    assert rows and all(r[3] <= 1e-13 for r in rows)
     assert (tmp_path / "fold_curve.h5").exists() and (tmp_path / "fold_curve.png").exists()
 
 
@@ -79,3 +81,19 @@ def test_surface_air_study_smoke(tmp_path):
     assert res["reference"] is not None and (tmp_path / "surface_air.h5").exists()
     # whatever V = 1.4 gives (a branch or a recorded refusal), the other points exist
     assert all(r[2] != "no branch" for r in res["fig9"] if r[0] < 1)
+
+
+@pytest.mark.slow
+def test_band_stability_study_smoke():
+    run = _load("studies/band_stability/run.py")
+    res = run.main(quick=True)
+    by_rad = {b["radiation"]: b for b in res["mode_convergence"]}
+    # the numbers of docs/stability.md's table (5 and 20 modes): closed box decay rates to
+    # 1.3e-4 and 1.2e-4, radiation 0.26 and 0.24
+    closed, rad = by_rad["none"]["modes"], by_rad["all"]["modes"]
+    assert f"{closed[5]['max_dlambda']:.2f} {closed[20]['max_dlambda']:.2f}" == "0.14 0.13"
+    assert f"{closed[5]['max_dRe']:.1e} {closed[20]['max_dRe']:.1e}" == "1.3e-04 1.2e-04"
+    assert f"{rad[5]['max_dRe']:.2f} {rad[20]['max_dRe']:.2f}" == "0.26 0.24"
+    assert 0.02 < min(by_rad["none"]["exact_decay_rates"]) < max(
+        by_rad["none"]["exact_decay_rates"]) < 0.032
+    assert res["companion"]["qz_s"] > res["companion"]["standard_s"]

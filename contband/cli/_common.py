@@ -246,6 +246,9 @@ def summary(branch, elapsed: float) -> str:
         lines.append("special points: " + ", ".join(_special(i, p, par, meta) for i, p in sp))
     if flagged:
         lines.append(f"! eps2 above the tolerance {tol:g} (raise --h-range or the harmonics)")
+    # what the events could not do: failed evaluations, unlocated or imprecise points
+    lines += [f"warning: {rec['detail']} (near s = {rec['s']:.6g})"
+              for rec in getattr(branch, "issues", [])]
     return "\n".join(lines)
 
 
