@@ -199,7 +199,7 @@ def test_branch_column_unknown_name_and_missing_entries():
 
 
 def test_cli_summary_shows_the_issues():
-    from contband.cli import _summary
+    from contband.cli._common import summary as _summary
     from contband.continuation._base import Event
 
     def f(p):
