@@ -39,7 +39,11 @@ def test_eps2_decreases_with_harmonics_and_is_zero_for_linear():
         errs.append(p.data["epsilon2"])
     assert all(e1 < e0 for e0, e1 in zip(errs, errs[1:]))
     lin = cb.backbone(cb.Duffing(k3=0.0), (0.1, 1.0), harmonics=4)
-    assert np.all(lin.column("epsilon2") == 0.0)
+    # at a fixed H the estimates are recorded at the first, last, labelled and every 10th
+    # point only (NaN elsewhere: they cost a solve with more harmonics)
+    e2, est = lin.column("epsilon2"), lin.column("error_estimate")
+    assert np.isfinite(e2).sum() >= 2 and np.all(e2[np.isfinite(e2)] == 0.0)
+    assert np.all(est[np.isfinite(est)] == 0.0)
     assert np.allclose(lin.column("frequency"), 1.0, rtol=1e-12)
 
 

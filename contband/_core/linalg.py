@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-import warnings
 
 import numpy as np
 import scipy.linalg as sla
@@ -13,6 +12,8 @@ import scipy.sparse.linalg as spla
 from contband._core.errors import SingularJacobianError
 
 log = logging.getLogger("contband")
+
+_GETRF, _GETRS = sla.get_lapack_funcs(("getrf", "getrs"), dtype=np.float64)
 
 
 def _permutation_parity(perm: np.ndarray) -> int:
@@ -41,6 +42,8 @@ class Factorization:
         Optional, sparse only: index blocks on which ``a`` is block diagonal (no entries
         between two blocks), e.g. the pressures of each harmonic of a linear fluid. The
         matrix is then factorized by block elimination, see :class:`BlockSchur`.
+    overwrite
+        Dense only: ``a`` may be overwritten by its factors (saves a copy).
 
     Raises
     ------
@@ -48,7 +51,7 @@ class Factorization:
         If the matrix is exactly singular or contains non-finite entries.
     """
 
-    def __init__(self, a, blocks=None) -> None:
+    def __init__(self, a, blocks=None, overwrite: bool = False) -> None:
         self.sparse = sp.issparse(a)
         self._schur = None
         if self.sparse and blocks:
@@ -68,13 +71,18 @@ class Factorization:
             diag = self._lu.U.diagonal()
         else:
             a = np.asarray(a, dtype=float)
-            if not np.all(np.isfinite(a)):
+            if not np.isfinite(a).all():
                 raise SingularJacobianError("the Jacobian contains NaN or inf")
-            with warnings.catch_warnings():
-                # an exactly singular factor is reported below as SingularJacobianError
-                warnings.simplefilter("ignore", sla.LinAlgWarning)
-                self._lu = sla.lu_factor(a, check_finite=False)
-            diag = np.diag(self._lu[0])
+            # LAPACK getrf directly (the scipy wrappers cost more than a small LU): a C-order
+            # array is the Fortran-order transpose, so A^T is factorized in place (of a copy
+            # unless ``overwrite``) and solves use A = (A^T)^T
+            if not (overwrite and a.flags.c_contiguous):
+                a = np.array(a, order="C")
+            lu, piv, info = _GETRF(a.T, overwrite_a=True)
+            if info < 0:  # pragma: no cover - a bad argument, not a property of the matrix
+                raise ValueError(f"getrf: illegal argument {-info}")
+            self._lu = (lu, piv)
+            diag = np.diag(lu)
         if np.any(diag == 0.0):
             raise SingularJacobianError("the Jacobian is exactly singular")
         self._diag = diag
@@ -85,7 +93,8 @@ class Factorization:
             return self._schur.solve(b)
         if self.sparse:
             return self._lu.solve(np.asarray(b, dtype=float))
-        return sla.lu_solve(self._lu, b, check_finite=False)
+        x, _ = _GETRS(self._lu[0], self._lu[1], b, trans=1)
+        return x
 
     @property
     def det_sign(self) -> int:

@@ -1,30 +1,104 @@
-"""Helpers shared by the analysis entry points."""
+"""Helpers shared by the analysis entry points, and each analysis' documented defaults."""
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from dataclasses import dataclass
 
 from contband._core.errors import ParameterError
-from contband.analyses.tracer import HarmonicControl
+from contband.analyses.tracer import DEFAULT_TOL, HarmonicControl
+from contband.continuation.options import NewtonOptions, StepOptions
 
 
-def harmonic_control(harmonics, eps2: float | None, h_range: tuple[int, int]) -> HarmonicControl:
-    """``harmonics="auto"`` (adaptive in ``h_range``) or an integer count."""
-    h_min, h_max = h_range
+@dataclass(frozen=True)
+class AnalysisDefaults:
+    """The settings an analysis uses for every argument you leave out.
+
+    Attributes
+    ----------
+    harmonics
+        ``"auto"`` (adaptive, accuracy ``tol``) or a fixed count; ``None``: that of the
+        starting point (fold curves).
+    tol
+        Accuracy tolerance of ``harmonics="auto"``: relative error of frequency,
+        amplitude and Fourier coefficients (docs/theory.md §5).
+    h_range
+        ``(h_min, h_max)`` of the adaptive count; it starts at ``h_min``.
+    step
+        Arclength step control (complete; a partial :class:`StepOptions` you pass is
+        merged into it).
+    newton
+        Corrector settings.
+    """
+
+    harmonics: int | str | None
+    tol: float
+    h_range: tuple[int, int]
+    step: StepOptions
+    newton: NewtonOptions = NewtonOptions()
+
+
+#: Defaults of each analysis (``contband.defaults(name)``); the step is in the units of
+#: each problem's arclength norm (``ln a`` for backbones, the weighted frequency for
+#: responses).
+DEFAULTS: dict[str, AnalysisDefaults] = {
+    "backbone": AnalysisDefaults(
+        "auto", DEFAULT_TOL, (4, 32),
+        StepOptions(ds=0.1, ds_min=1e-7, ds_max=0.3, max_points=400).merged()),
+    "response": AnalysisDefaults(
+        7, DEFAULT_TOL, (4, 32),
+        StepOptions(ds=0.02, ds_min=1e-7, ds_max=0.1, max_points=1000).merged()),
+    "parameter": AnalysisDefaults(
+        "auto", DEFAULT_TOL, (4, 32),
+        StepOptions(ds=0.02, ds_min=1e-7, ds_max=0.1, max_points=400).merged()),
+    "fold": AnalysisDefaults(
+        None, DEFAULT_TOL, (4, 32),
+        StepOptions(ds=0.02, ds_min=1e-7, ds_max=0.1, max_points=400).merged()),
+}
+
+
+def defaults(analysis: str) -> AnalysisDefaults:
+    """The documented defaults of ``analysis``: backbone, response, parameter or fold."""
+    if analysis not in DEFAULTS:
+        raise ParameterError(f"unknown analysis {analysis!r}; valid: {', '.join(DEFAULTS)}")
+    return DEFAULTS[analysis]
+
+
+def harmonic_control(harmonics, eps2: float | None, h_range: tuple[int, int],
+                     tol: float | None = None) -> HarmonicControl:
+    """``harmonics="auto"`` (adaptive in ``h_range``) or an integer count.
+
+    ``tol`` is the accuracy contract (default :data:`~contband.analyses.tracer.DEFAULT_TOL`
+    for ``"auto"``); ``eps2`` selects [KL09]'s criterion instead. With a fixed count, a
+    given ``tol`` (or ``eps2``) checks and flags every point; without, the error estimate
+    is only reported at some points.
+    """
+    if tol is not None and eps2 is not None:
+        raise ParameterError("give tol (the accuracy contract) or eps2 ([KL09]'s criterion), "
+                             "not both")
+    try:
+        h_min, h_max = (int(v) for v in h_range)
+    except (TypeError, ValueError):
+        raise ParameterError(f"h_range must be a pair (h_min, h_max) of integers, got "
+                             f"{h_range!r}") from None
     if harmonics == "auto":
+        if not 1 <= h_min <= h_max:
+            raise ParameterError(f"h_range must satisfy 1 <= h_min <= h_max, got {h_min}:{h_max}")
+        if eps2 is not None:
+            return HarmonicControl.kl09(eps2, h_min, h_max)
         return HarmonicControl(h_start=h_min, h_min=h_min, h_max=h_max,
-                               eps2=0.1 if eps2 is None else eps2)
+                               tol=DEFAULT_TOL if tol is None else tol)
     try:
         n = int(harmonics)
+        if n != harmonics:
+            raise ValueError
     except (TypeError, ValueError):
         raise ParameterError(f"harmonics must be 'auto' or an integer >= 1, got {harmonics!r}") \
             from None
-    control = HarmonicControl.fixed(n)
     if eps2 is not None:
-        # a fixed count with a tolerance still reports eps2; the tolerance is informative
-        control = HarmonicControl(n, n, n, eps2)
-    return control
+        return HarmonicControl.fixed(n, eps2, criterion="eps2")
+    return HarmonicControl.fixed(n, tol)
 
 
 def check_range(name: str, rng, positive: bool = False) -> tuple[float, float]:
@@ -40,11 +114,20 @@ def check_range(name: str, rng, positive: bool = False) -> tuple[float, float]:
     return a, b
 
 
-def resolve_step(step, max_points, default):
-    """``step`` (or ``default``) with ``max_points`` applied when it is given."""
-    step = step or default
+def resolve_step(step: StepOptions | None, max_points, analysis: str) -> StepOptions:
+    """The analysis' default step control with ``step``'s given fields and ``max_points``."""
+    if step is not None and not isinstance(step, StepOptions):
+        raise ParameterError(f"step must be a StepOptions, got {type(step).__name__}")
+    step = (step or StepOptions()).merged(DEFAULTS[analysis].step)
     if max_points is not None:
-        if int(max_points) != max_points or max_points < 1:
+        if isinstance(max_points, bool) or int(max_points) != max_points or max_points < 1:
             raise ParameterError(f"max_points must be an integer >= 1, got {max_points!r}")
         step = dataclasses.replace(step, max_points=int(max_points))
     return step
+
+
+def control_settings(control: HarmonicControl) -> dict:
+    """The harmonic control as branch settings."""
+    return {"h_start": control.h_start, "h_min": control.h_min, "h_max": control.h_max,
+            "tol": control.tol, "criterion": control.criterion,
+            "adaptive": control.adaptive}

@@ -8,7 +8,7 @@ import numpy as np
 
 from contband._core.errors import ParameterError
 from contband._core.status import Status
-from contband.analyses._common import check_range, harmonic_control, resolve_step
+from contband.analyses._common import check_range, control_settings, harmonic_control, resolve_step
 from contband.analyses.problems import Backbone
 from contband.analyses.tracer import peak, point_data, trace
 from contband.continuation._base import Event
@@ -44,6 +44,7 @@ def backbone(
     amplitude: tuple[float, float],
     *,
     harmonics="auto",
+    tol: float | None = None,
     eps2: float | None = None,
     h_range: tuple[int, int] = (4, 32),
     mode: int = 1,
@@ -69,8 +70,15 @@ def backbone(
         (mid-span transverse DOF for strings). With ``A0 = 0`` the exact linear limit
         is the first point and continuation starts at ``1e-3 * A1``.
     harmonics
-        ``"auto"`` (adaptive within ``h_range`` with tolerance ``eps2``, default 0.1 as in
-        [KL09]) or a fixed integer.
+        ``"auto"`` (adaptive within ``h_range``, keeping the estimated relative error of
+        frequency, amplitude and Fourier coefficients below ``tol``) or a fixed integer.
+    tol
+        Accuracy tolerance (default 1e-4; docs/theory.md §5). With a fixed count, a given
+        ``tol`` checks and flags every point (``tolerance_met``, ``accuracy_flag``).
+    eps2
+        Use [KL09]'s criterion instead: keep :math:`\\varepsilon_2` below ``eps2`` (the
+        paper uses 0.1, which allows errors of several percent and misses the internal
+        resonances of the string).
     mode
         Linear mode (1-based, ascending frequency) the backbone emanates from.
     continuer, step, newton, max_points
@@ -89,13 +97,16 @@ def backbone(
     -------
     Branch
         Points carry ``frequency``, ``F``, ``amplitude``, ``amplitude_span``,
-        ``harmonics``, ``epsilon2``, ``xi`` and ``damping_ratio`` in ``point.data``;
-        folds (LP) and branch points (BP) are labelled.
+        ``harmonics``, ``epsilon2``, ``error_estimate`` (and its parts
+        ``error_frequency``, ``error_amplitude``, ``error_coefficients``),
+        ``tolerance_met``, ``accuracy_flag``, ``xi`` and ``damping_ratio`` in
+        ``point.data``; folds (LP) and branch points (BP) are labelled;
+        ``branch.settings["accuracy"]`` summarises the accuracy.
     """
     a0, a1 = check_range("amplitude", amplitude, positive=True)
     if a1 <= a0:
         raise ParameterError(f"amplitude must increase: START < END, got {a0}:{a1}")
-    control = harmonic_control(harmonics, eps2, h_range)
+    control = harmonic_control(harmonics, eps2, h_range, tol)
     ref = system.amplitude_dof() if ref_dof is None else int(ref_dof)
     if not 0 <= ref < system.n_dof:
         raise ParameterError(f"ref_dof must satisfy 0 <= ref_dof < {system.n_dof}, got {ref}")
@@ -109,13 +120,12 @@ def backbone(
     if a0 == 0:
         lin = Point(u0.copy(), -math.inf, np.zeros(u0.size + 1), label="")
         lin.data.update(point_data(problem, Point(u0, 0.0, lin.tangent)))
-        lin.data.update(amplitude=0.0, epsilon2=0.0, linear_limit=True,
+        lin.data.update(amplitude=0.0, epsilon2=0.0, error_estimate=0.0, linear_limit=True,
                         _x=np.zeros_like(lin.data["_x"]))
         if "amplitude_span" in lin.data:
             lin.data["amplitude_span"] = 0.0
         first_points.append(lin)
-    step = resolve_step(step, max_points,
-                        StepOptions(ds=0.1, ds_min=1e-7, ds_max=0.3, max_points=400))
+    step = resolve_step(step, max_points, "backbone")
     events = [_amplitude_event(free.n_dof, ref, scale, a1, "EP"),
               _amplitude_event(free.n_dof, ref, scale, 0.1 * a_start / scale, "EP",
                                end_status=Status.LEFT_DOMAIN)]
@@ -126,10 +136,5 @@ def backbone(
                    progress=progress, name=name, first_points=first_points,
                    stability=stability)
     branch.settings.update(analysis="backbone", mode=mode, ref_dof=ref,
-                           amplitude_range=(a0, a1), **_control_settings(control))
+                           amplitude_range=(a0, a1), **control_settings(control))
     return branch
-
-
-def _control_settings(control) -> dict:
-    return {"h_start": control.h_start, "h_min": control.h_min, "h_max": control.h_max,
-            "eps2_tol": control.eps2, "adaptive": control.adaptive}

@@ -416,8 +416,7 @@ def fold_continuation(
         for w in check_range("frequency", frequency, positive=True):
             events.append(Event("EP", lambda p, w=w: float(p.u[-1] - w), terminal=True))
     events += [Event("UZ", lambda p, v=float(v): float(p.lam - v)) for v in report_at]
-    step = resolve_step(step, max_points,
-                        StepOptions(ds=0.02, ds_min=1e-7, ds_max=0.1, max_points=400))
+    step = resolve_step(step, max_points, "fold")
     cont = PseudoArclength(step=step, newton=newton,
                            events=[cusp_event(1.0 / omega_ref), branch_point_event()])
     label = name or f"fold_{parameter}"

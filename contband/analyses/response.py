@@ -9,8 +9,7 @@ import numpy as np
 from contband._core.errors import ParameterError, SingularJacobianError
 from contband._core.linalg import Factorization
 from contband._core.status import Status
-from contband.analyses._common import check_range, harmonic_control, resolve_step
-from contband.analyses.backbone import _control_settings
+from contband.analyses._common import check_range, control_settings, harmonic_control, resolve_step
 from contband.analyses.problems import ForcedResponse
 from contband.analyses.tracer import peak, trace
 from contband.continuation._base import Event, parameter_bound_event
@@ -62,6 +61,7 @@ def forced_response(
     frequency: tuple[float, float],
     *,
     harmonics=7,
+    tol: float | None = None,
     eps2: float | None = None,
     h_range: tuple[int, int] = (4, 32),
     continuer="palc",
@@ -72,6 +72,7 @@ def forced_response(
     name: str = "response",
     report_at=(),
     report_amplitude=(),
+    amplitude_maximum: bool = True,
     stability: bool = False,
 ) -> Branch:
     """Trace the forced response over the angular-frequency range ``frequency``.
@@ -85,7 +86,19 @@ def forced_response(
         starts at ``omega0`` and ends when the branch reaches ``omega1`` (it may turn
         at folds in between).
     harmonics
-        Fixed integer, or ``"auto"`` for the ε2-adaptive count in ``h_range``.
+        Fixed integer, or ``"auto"`` for the count adapted within ``h_range`` to keep the
+        estimated relative error of frequency, amplitude and Fourier coefficients below
+        ``tol``.
+    tol
+        Accuracy tolerance (default 1e-4 with ``"auto"``; docs/theory.md §5). With a fixed
+        count, a given ``tol`` checks and flags every point; without, the error estimate
+        is recorded at every 10th and every labelled point.
+    eps2
+        [KL09]'s criterion instead of ``tol``: keep :math:`\\varepsilon_2` below ``eps2``.
+    step
+        Step control; the fields you set override the defaults
+        (``contband.defaults("response")``: ``ds=0.02, ds_min=1e-7, ds_max=0.1,
+        max_points=1000`` in the weighted norm).
     report_at
         Frequencies at which points are located exactly and labelled ``"UZ"`` (every
         crossing, also on overhanging parts of the curve).
@@ -93,6 +106,10 @@ def forced_response(
         Amplitudes (the reported ``amplitude``, e.g. A/L) at which points are located
         exactly and labelled ``"UA"``: every crossing, e.g. to compare models at the same
         amplitude as in [KL09] Figs. 4-5.
+    amplitude_maximum
+        Locate every maximum of the amplitude along the branch exactly and label it
+        ``"AM"`` (the resonance peak; on a curve that bends over it lies just before the
+        upper fold).
 
     stability
         Compute Floquet multipliers by Hill's method at every point (``stable``,
@@ -102,21 +119,21 @@ def forced_response(
     Returns
     -------
     Branch
-        Folds are labelled ``"LP"``; per-point data as for :func:`backbone`.
+        Folds are labelled ``"LP"``, amplitude maxima ``"AM"``; per-point data as for
+        :func:`backbone`.
     """
     w0, w1 = check_range("frequency", frequency, positive=True)
     if w0 <= 0:
         raise ParameterError(f"frequency must be > 0, got {w0}:{w1}")
     if not system.excitation():
         raise ParameterError(f"model '{system.name}' has no excitation; set force != 0")
-    control = harmonic_control(harmonics, eps2, h_range)
+    control = harmonic_control(harmonics, eps2, h_range, tol)
     hb = HarmonicBalance(system, control.h_start)
     x_ref = response_scale(hb, min(w0, w1), max(w0, w1))
     problem = ForcedResponse(hb, x_ref, abs(w1 - w0))
     x0 = linear_guess(hb, w0)
     sign = 1.0 if w1 > w0 else -1.0
-    step = resolve_step(step, max_points,
-                        StepOptions(ds=0.02, ds_min=1e-7, ds_max=0.1, max_points=1000))
+    step = resolve_step(step, max_points, "response")
     events = [parameter_bound_event(w1),
               parameter_bound_event(w0 - sign * 0.5 * abs(w1 - w0),
                                     end_status=Status.LEFT_DOMAIN)]
@@ -130,7 +147,7 @@ def forced_response(
     events += [Event("UA", lambda p, a=float(a): amplitude(p, a)) for a in report_amplitude]
     branch = trace(problem, x0, w0, control=control, continuer=continuer, step=step,
                    newton=newton, events=events, direction=sign, progress=progress, name=name,
-                   stability=stability)
+                   stability=stability, amplitude_maximum=amplitude_maximum)
     force = system.p.get("force")
     if branch.status is Status.START_FAILED and force and "force" in system.continuable:
         # strongly nonlinear start: reach it by continuation in the force amplitude from
@@ -146,7 +163,8 @@ def forced_response(
             x0 = HarmonicBalance.pad(ramp.points[-1].u, hb.n_dof, control.h_start)
             branch = trace(problem, x0, w0, control=control, continuer=continuer,
                            step=step, newton=newton, events=events, direction=sign,
-                           progress=progress, name=name, stability=stability)
+                           progress=progress, name=name, stability=stability,
+                           amplitude_maximum=amplitude_maximum)
     branch.settings.update(analysis="response", frequency_range=(w0, w1),
-                           **_control_settings(control))
+                           **control_settings(control))
     return branch

@@ -9,8 +9,8 @@ import numpy as np
 
 from contband._core.errors import ParameterError
 from contband._core.status import Status
-from contband.analyses._common import check_range, harmonic_control, resolve_step
-from contband.analyses.backbone import _control_settings, backbone
+from contband.analyses._common import check_range, control_settings, harmonic_control, resolve_step
+from contband.analyses.backbone import backbone
 from contband.analyses.problems import ForcedParameter, FreeParameter
 from contband.analyses.response import linear_guess, response_scale
 from contband.analyses.tracer import trace
@@ -29,6 +29,7 @@ def parameter_continuation(
     frequency: float | None = None,
     amplitude: float | None = None,
     harmonics="auto",
+    tol: float | None = None,
     eps2: float | None = None,
     h_range: tuple[int, int] = (4, 32),
     mode: int = 1,
@@ -51,6 +52,8 @@ def parameter_continuation(
       A backbone at ``values[0]`` supplies the start point.
 
     The parameter must be in ``system.continuable``; its derivative is exact.
+    ``harmonics``, ``tol`` and ``eps2`` are as for :func:`~contband.analyses.backbone.backbone`;
+    the step defaults are ``contband.defaults("parameter")``.
     """
     if (frequency is None) == (amplitude is None):
         raise ParameterError("give exactly one of frequency= and amplitude=")
@@ -58,14 +61,13 @@ def parameter_continuation(
     p0, p1 = check_range(name, values)
     par = system.parameter(name)
     p0, p1 = par.validate(p0), par.validate(p1)
-    control = harmonic_control(harmonics, eps2, h_range)
+    control = harmonic_control(harmonics, eps2, h_range, tol)
     sys0 = system.with_params(**{name: p0})
     p_ref = abs(p1 - p0)
     events = [parameter_bound_event(p1),
               parameter_bound_event(p0 - math.copysign(0.5 * p_ref, p1 - p0),
                                     end_status=Status.LEFT_DOMAIN)]
-    step = resolve_step(step, max_points,
-                        StepOptions(ds=0.02, ds_min=1e-7, ds_max=0.1, max_points=400))
+    step = resolve_step(step, max_points, "parameter")
     sign = 1.0 if p1 > p0 else -1.0
     if frequency is not None:
         if frequency <= 0:
@@ -81,7 +83,7 @@ def parameter_continuation(
     else:
         if amplitude <= 0:
             raise ParameterError(f"amplitude must be > 0, got {amplitude}")
-        start = backbone(sys0, (0.0, amplitude), harmonics=harmonics, eps2=eps2,
+        start = backbone(sys0, (0.0, amplitude), harmonics=harmonics, tol=tol, eps2=eps2,
                          h_range=h_range, mode=mode, newton=newton)
         if not start.success:
             raise ParameterError(
@@ -103,5 +105,5 @@ def parameter_continuation(
     branch.settings.update(analysis="parameter", parameter=name, values=(p0, p1),
                            fixed="frequency" if frequency is not None else "amplitude",
                            fixed_value=frequency if frequency is not None else amplitude,
-                           **_control_settings(control))
+                           **control_settings(control))
     return branch

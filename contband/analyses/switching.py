@@ -14,6 +14,8 @@ it is the usual approximation refined by the corrector.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from contband._core.errors import ParameterError
@@ -95,8 +97,6 @@ def switch_branch(branch: Branch, index: int | None = None, label: str = "BP", *
 
 
 def _with_max(step, max_points: int):
-    import dataclasses
-
     return dataclasses.replace(step, max_points=max_points)
 
 
@@ -156,10 +156,10 @@ def period_doubled_branch(branch: Branch, index: int | None = None, *,
     events = list(ctx["events"])
     if isinstance(prob, ForcedResponse):  # frequency bounds of the original are in omega
         events = []
-    from contband.analyses.tracer import HarmonicControl
     control = ctx["control"]
-    control2 = HarmonicControl(h_start=2 * hb.n_harmonics, h_min=2 * hb.n_harmonics,
-                               h_max=max(2 * hb.n_harmonics, control.h_max), eps2=control.eps2)
+    control2 = dataclasses.replace(control, h_start=2 * hb.n_harmonics,
+                                   h_min=2 * hb.n_harmonics,
+                                   h_max=max(2 * hb.n_harmonics, control.h_max))
     out = trace(new_prob, new.u, new.lam, control=control2, continuer=ctx["continuer"],
                 step=ctx["step"] if max_points is None else _with_max(cont.step, max_points),
                 newton=ctx["newton"], events=events,

@@ -1,27 +1,49 @@
-"""One tracer for every analysis: continuation with an ε2-adaptive harmonic count.
+"""One tracer for every analysis: continuation with an accuracy-controlled harmonic count.
 
 The tracer drives a :class:`~contband.continuation._base.Continuer` over an HB problem
-of :mod:`contband.analyses.problems`. After each accepted point it evaluates the
-truncation estimate :math:`\\varepsilon_2`
-(:meth:`~contband.discretizations.harmonic_balance.HarmonicBalance.epsilon2`):
+of :mod:`contband.analyses.problems` and keeps every point within a stated accuracy
+(:class:`HarmonicControl`, docs/theory.md §5).
 
-* :math:`\\varepsilon_2 > \\text{tol}`: raise :math:`H` (``H -> H + max(2, H // 2)``, at most
-  ``h_max``), re-converge the same point at fixed parameter, repeat while needed;
-* :math:`\\varepsilon_2 < \\text{tol} \\cdot \\text{low}` for ``patience`` consecutive
-  points: lower :math:`H` by ``max(1, H // 4)`` (at least ``h_min``), keeping the change
-  only if the re-converged point still satisfies the tolerance (hysteresis; a point
-  where H was just raised is never lowered).
+**The accuracy contract** (``harmonics="auto"``, tolerance ``tol``, default
+:data:`DEFAULT_TOL`): at every point the *error estimate* is the change that admitting
+more harmonics makes, measured as one Newton step of the problem with
+:math:`H' = H + \\max(2, \\lfloor H/2\\rfloor)` harmonics from the zero-padded point, on
+the hyperplane through the point normal to the branch (the pseudo-arclength corrector's
+hyperplane, well posed at folds). The estimate is the largest of the relative changes of
+the frequency, of the reported amplitude and of the Fourier coefficients (weighted by
+the DOF scales). It measures the distance of the point to the branch with more
+harmonics, including the feedback of the new harmonics on the retained ones through the
+nonlinearity (near a resonance that feedback dominates: on the 20-DOF chain with 1 %
+damping the error is up to 34 times :math:`\\varepsilon_2`, and the estimate is within 8 %
+of it; studies/harmonic_accuracy/). The control then keeps ``error_estimate <= tol``:
 
-Every change restarts the continuer from the re-converged point, with the tangent
-padded to the new size (zero padding of a Fourier series is exact), so the branch is
-continuous through changes of :math:`H`. Per point the tracer records the
-harmonic count, :math:`\\varepsilon_2`, frequency, amplitudes and EPMC damping.
+* raise :math:`H` to :math:`H'` (re-converging the same point, repeated while needed, at
+  most ``h_max``) when the estimate exceeds ``tol`` or would exceed it at the next point
+  at its current growth rate (so that :math:`H` rises before the branch changes);
+* verify by a full re-solve with :math:`H'` harmonics at every labelled point (fold,
+  branch point, ...) and every ``verify_every`` points; when the answer moves by more
+  than ``tol``, :math:`H` is raised (a labelled point is then located again with the new
+  count, from the point before it);
+* lower :math:`H` by ``max(1, H // 4)`` after ``patience`` points with an estimate below
+  ``low * tol``, keeping the change only if the estimate stays below ``tol``.
+
+Points where the contract cannot be kept are flagged (``tolerance_met`` False,
+``accuracy_flag`` nonzero: :data:`ACCURACY_FLAGS`) and summarised in
+``branch.settings["accuracy"]``. ``HarmonicControl.kl09()`` is [KL09]'s criterion
+instead: :math:`\\varepsilon_2 \\le` ``eps2`` alone.
+
+Every change of :math:`H` restarts the continuer from the re-converged point, with the
+tangent padded to the new size (zero padding of a Fourier series is exact), so the
+branch is continuous through changes of :math:`H`. Per point the tracer records the
+harmonic count, :math:`\\varepsilon_2`, the error estimate, frequency, amplitudes and
+EPMC damping.
 """
 
 from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import logging
 import math
 import time
@@ -30,7 +52,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from contband._core.errors import ParameterError
+from contband._core import threads
+from contband._core.errors import ContbandError, ParameterError
+from contband._core.linalg import Factorization, bordered
 from contband._core.status import Status
 from contband.analyses.stability import floquet
 from contband.continuation._base import Continuer, Event
@@ -38,17 +62,28 @@ from contband.continuation.branch import Branch, Point
 from contband.continuation.natural import NaturalParameter
 from contband.continuation.options import NewtonOptions, StepOptions
 from contband.continuation.pseudo_arclength import PseudoArclength
-from contband.discretizations.harmonic_balance import synthesize
 
 log = logging.getLogger("contband")
 
 #: Continuers selectable by name (an instance is accepted as well).
 CONTINUERS: dict[str, type[Continuer]] = {"palc": PseudoArclength, "natural": NaturalParameter}
 
+#: Default tolerance of the accuracy contract: relative error of frequency, amplitude and
+#: Fourier coefficients.
+DEFAULT_TOL = 1e-4
+
+#: Meaning of the per-point ``accuracy_flag``.
+ACCURACY_FLAGS = {
+    0: "within the tolerance",
+    1: "above the tolerance with the maximum number of harmonics h_max",
+    2: "re-converging with more harmonics failed",
+    3: "above the tolerance at a fixed harmonic count",
+}
+
 
 @dataclass(frozen=True)
 class HarmonicControl:
-    """Harmonic count: fixed, or adapted to keep :math:`\\varepsilon_2` below ``eps2``.
+    """Harmonic count: adapted to an accuracy tolerance, or fixed.
 
     Attributes
     ----------
@@ -56,47 +91,93 @@ class HarmonicControl:
         Harmonics at the first point.
     h_min, h_max
         Range of the adaptive count ([KL09]: 4 to 32). ``h_min == h_max`` fixes it.
-    eps2
-        Tolerance of :math:`\\varepsilon_2` ([KL09] §4.3 uses 0.1).
+    tol
+        Tolerance of the accuracy contract (``criterion="error"``: the relative error of
+        frequency, amplitude and Fourier coefficients, see the module docstring) or of
+        :math:`\\varepsilon_2` (``criterion="eps2"``). ``None``: no tolerance (a fixed
+        count that only reports its error estimate).
+    criterion
+        ``"error"`` (the contract) or ``"eps2"`` ([KL09]'s criterion, :meth:`kl09`).
     low
-        Lower the count only when :math:`\\varepsilon_2 <` ``low * eps2``.
+        Lower the count only when the estimate is below ``low * tol``.
     patience
         Consecutive points below the lower threshold before lowering.
+    verify_every
+        Re-solve with more harmonics every this many points (and at every labelled
+        point); 0 turns the verification off. Adaptive ``"error"`` control only.
+    report_every
+        Without a tolerance, estimate the error at every this many points (and at the
+        labelled, first and last points); NaN elsewhere, which saves its cost.
     """
 
     h_start: int = 4
     h_min: int = 4
     h_max: int = 32
-    eps2: float = 0.1
+    tol: float | None = DEFAULT_TOL
+    criterion: str = "error"
     low: float = 0.01
     patience: int = 5
+    verify_every: int = 10
+    report_every: int = 10
 
     def __post_init__(self) -> None:
         if not 1 <= self.h_min <= self.h_start <= self.h_max:
             raise ParameterError(
                 f"harmonics must satisfy 1 <= h_min <= h_start <= h_max, got "
                 f"{self.h_min}, {self.h_start}, {self.h_max}")
-        if not self.eps2 > 0:
-            raise ParameterError(f"eps2 must be > 0, got {self.eps2}")
+        if self.criterion not in ("error", "eps2"):
+            raise ParameterError(f"criterion must be 'error' or 'eps2', got {self.criterion!r}")
+        if self.tol is None and self.adaptive:
+            raise ParameterError("an adaptive harmonic count needs a tolerance tol")
+        if self.tol is not None and not (0 < self.tol < 1):
+            name = "eps2" if self.criterion == "eps2" else "tol"
+            raise ParameterError(f"{name} must satisfy 0 < {name} < 1, got {self.tol}")
         if not 0 < self.low < 1:
             raise ParameterError(f"low must satisfy 0 < low < 1, got {self.low}")
+        for name in ("patience", "verify_every", "report_every"):
+            v = getattr(self, name)
+            if int(v) != v or v < (1 if name == "report_every" else 0):
+                raise ParameterError(f"{name} must be an integer >= "
+                                     f"{1 if name == 'report_every' else 0}, got {v!r}")
 
     @classmethod
-    def fixed(cls, n_harmonics: int) -> HarmonicControl:
-        """A fixed harmonic count (ε2 is still recorded)."""
-        if int(n_harmonics) != n_harmonics or n_harmonics < 1:
+    def fixed(cls, n_harmonics: int, tol: float | None = None,
+              criterion: str = "error") -> HarmonicControl:
+        """A fixed harmonic count; with ``tol`` every point is checked (and flagged)."""
+        if isinstance(n_harmonics, bool) or int(n_harmonics) != n_harmonics or n_harmonics < 1:
             raise ParameterError(f"harmonics must be an integer >= 1, got {n_harmonics!r}")
         n = int(n_harmonics)
-        return cls(h_start=n, h_min=n, h_max=n, eps2=math.inf)
+        return cls(h_start=n, h_min=n, h_max=n, tol=tol, criterion=criterion)
+
+    @classmethod
+    def kl09(cls, eps2: float = 0.1, h_min: int = 4, h_max: int = 32) -> HarmonicControl:
+        """[KL09]'s criterion (§4.3): raise :math:`H` while :math:`\\varepsilon_2 >` ``eps2``.
+
+        ``eps2 = 0.1`` is the paper's setting. In the terms of the contract it is loose:
+        :math:`\\varepsilon_2` is about the frequency error of the Duffing backbone, but
+        near a resonance the error is up to 34 times :math:`\\varepsilon_2` (20-DOF chain,
+        1 % damping), and internal resonances of the string are missed (docs/theory.md §5).
+        """
+        return cls(h_start=h_min, h_min=h_min, h_max=h_max, tol=eps2, criterion="eps2")
 
     @property
     def adaptive(self) -> bool:
         """True when the harmonic count may change."""
         return self.h_min < self.h_max
 
+    @property
+    def checked(self) -> bool:
+        """True when every point is assessed against a tolerance."""
+        return self.tol is not None
+
     def raised(self, h: int) -> int:
-        """Next larger harmonic count."""
-        return min(self.h_max, h + max(2, h // 2))
+        """Next larger harmonic count (at most ``h_max``)."""
+        return min(self.h_max, self.beyond(h))
+
+    @staticmethod
+    def beyond(h: int) -> int:
+        """The count :math:`H' = H + \\max(2, \\lfloor H/2\\rfloor)` the error is measured with."""
+        return h + max(2, h // 2)
 
     def lowered(self, h: int) -> int:
         """Next smaller harmonic count."""
@@ -124,44 +205,64 @@ def make_continuer(continuer, step: StepOptions | None, newton: NewtonOptions | 
     return cont
 
 
-def peak(X: np.ndarray) -> float:
-    """:math:`\\max_\\tau |q(\\tau)|` of a scalar Fourier series (rows :math:`a_0, a_1, b_1, ...`).
-
-    A grid search is refined by Newton iterations on :math:`q'(\\tau) = 0`, so the
-    result is exact to rounding, not to the grid spacing.
-    """
-    X = np.asarray(X).reshape(-1, 1)
-    h = (X.shape[0] - 1) // 2
+@functools.lru_cache(maxsize=64)
+def _phase_grid(h: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Phases ``16 (2h + 1)`` on a period with :math:`\\cos k\\tau`, :math:`\\sin k\\tau`."""
     tau = np.linspace(0.0, 2.0 * np.pi, 16 * (2 * h + 1), endpoint=False)
-    q = synthesize(X, tau)[:, 0]
-    t = tau[int(np.argmax(np.abs(q)))]
-    for _ in range(8):
-        d1 = synthesize(X, t, 1)[0]
-        d2 = synthesize(X, t, 2)[0]
+    ph = np.multiply.outer(tau, np.arange(1, h + 1))
+    return tau, np.cos(ph), np.sin(ph)
+
+
+def _peak(X: np.ndarray) -> tuple[float, float]:
+    """``(max |q|, phase of the maximum)`` of a scalar Fourier series."""
+    X = np.asarray(X, dtype=float).ravel()
+    h = (X.size - 1) // 2
+    if h == 0:
+        return float(abs(X[0])), 0.0
+    a, b = X[1:2 * h + 1:2], X[2:2 * h + 1:2]
+    tau, cos, sin = _phase_grid(h)
+    q = X[0] + cos @ a + sin @ b
+    j = int(np.argmax(np.abs(q)))
+    t = float(tau[j])
+    k = np.arange(1.0, h + 1.0)
+    ka, kb = k * a, k * b
+    k2a, k2b = k * ka, k * kb
+    for _ in range(8):  # Newton on q'(t) = 0 from the best grid phase
+        c, s = np.cos(k * t), np.sin(k * t)
+        d2 = -(k2a @ c + k2b @ s)
         if d2 == 0.0:
             break
-        step = d1 / d2
+        step = (kb @ c - ka @ s) / d2
         t -= step
         if abs(step) < 1e-15:
             break
-    return float(max(abs(synthesize(X, t)[0]), np.max(np.abs(q))))
+    qt = abs(X[0] + a @ np.cos(k * t) + b @ np.sin(k * t))
+    return (float(qt), t) if qt >= abs(q[j]) else (float(abs(q[j])), float(tau[j]))
+
+
+def peak(X: np.ndarray) -> float:
+    """:math:`\\max_\\tau |q(\\tau)|` of a scalar Fourier series (rows :math:`a_0, a_1, b_1, ...`).
+
+    The maximum over a grid of ``16 (2H + 1)`` phases is refined by Newton iterations on
+    :math:`q'(\\tau) = 0`, so the result is exact to rounding, not to the grid spacing.
+    """
+    return _peak(X)[0]
 
 
 def point_epsilon2(problem, point: Point) -> float:
     """ε2 of ``point`` (cached in ``point.data``: the harmonic control and the record share it)."""
-    if "epsilon2" not in point.data:
+    if "epsilon2" not in point.data or not np.isfinite(point.data["epsilon2"]):
         x, omega, xi = problem.state(point.u, point.lam)
         point.data["epsilon2"] = problem.hb_at(point.lam).epsilon2(x, omega, xi)
     return point.data["epsilon2"]
 
 
 def point_data(problem, point: Point) -> dict:
-    """Per-point results: frequency, amplitudes, EPMC damping, harmonic count, ε2."""
+    """Per-point results: frequency, amplitudes, EPMC damping, harmonic count."""
     hb = problem.hb_at(point.lam)  # parameter problems: the system at this point
     system = hb.system
     x, omega, xi = problem.state(point.u, point.lam)
     X = hb.coefficients(x)
-    ref = system.amplitude_dof()
     scale = system.amplitude_scale()
     # omega < 0 is the same motion run backwards in tau: the frequency is |omega|
     # (continuation in velocity passes omega = 0 at the divergence of the string)
@@ -169,21 +270,103 @@ def point_data(problem, point: Point) -> dict:
         "omega": float(omega),
         "frequency": abs(float(omega)),
         "F": abs(float(omega)) / system.frequency_scale(),
-        "amplitude": peak(X[:, ref]) / scale,
+        "amplitude": peak(X[:, system.amplitude_dof()]) / scale,
         "harmonics": hb.n_harmonics,
-        "epsilon2": point_epsilon2(problem, point),
         "xi": float(xi),
         "damping_ratio": float(xi / (2.0 * abs(omega))) if omega else 0.0,
         "_x": X.copy(),
     }
     span = system.span_dofs()
     if span is not None:
-        tau = np.linspace(0.0, 2.0 * np.pi, 8 * (2 * hb.n_harmonics + 1), endpoint=False)
-        data["amplitude_span"] = float(np.max(np.abs(synthesize(X[:, span], tau)))) / scale
+        n_t = 8 * (2 * hb.n_harmonics + 1)
+        data["amplitude_span"] = float(np.max(np.abs(hb.samples(X[:, span], n_t)))) / scale
     for name in ("velocity",):
         if name in system.p:
             data[name] = float(system.p[name])
     return data
+
+
+# -- the error estimate -------------------------------------------------------------------
+def relative_changes(problem, z0: np.ndarray, z1: np.ndarray) -> tuple[float, float, float]:
+    """Relative changes of frequency, amplitude and coefficients from ``z0`` to ``z1``.
+
+    ``z = [u, lam]`` of ``problem``. The coefficients are compared in the arclength units
+    (divided by the DOF scales, so that e.g. pressures count like displacements).
+    """
+    n = problem.size
+    x0, w0, _ = problem.state(z0[:n], z0[-1])
+    x1, w1, _ = problem.state(z1[:n], z1[-1])
+    hb0, hb1 = problem.hb_at(z0[-1]), problem.hb_at(z1[-1])
+    X0, X1 = hb0.coefficients(x0), hb1.coefficients(x1)
+    ref = hb0.system.amplitude_dof()
+    a0, a1 = peak(X0[:, ref]), peak(X1[:, ref])
+    d = 1.0 / np.asarray(hb0.system.dof_scale(), dtype=float)
+    size = np.linalg.norm(X0 * d)
+    freq = abs(abs(w1) - abs(w0)) / abs(w0) if w0 else 0.0
+    amp = abs(a1 - a0) / a0 if a0 > 0 else 0.0
+    coef = float(np.linalg.norm((X1 - X0) * d) / size) if size > 0 else 0.0
+    return float(freq), float(amp), coef
+
+
+def resized_problem(holder: dict, problem, h: int):
+    """``problem`` with ``h`` harmonics, cached per run (its discretization is reused)."""
+    cache = holder.setdefault("by_harmonics", {})
+    key = (id(problem.hb.system), h)
+    if key not in cache:
+        cache[key] = problem if problem.n_harmonics == h else problem.resized(h)
+    return cache[key]
+
+
+def more_harmonics(holder: dict, problem, point: Point, h_new: int, cont: Continuer | None):
+    """The point with ``h_new`` harmonics, on the hyperplane through it normal to the branch.
+
+    With ``cont`` the point is converged (Newton); without, one Newton step is taken
+    (the error estimate). Returns ``(new_problem, z0, z)`` with ``z0`` the zero-padded
+    point and ``z = [u, lam]`` at ``h_new`` harmonics; ``z`` is None when Newton fails.
+    """
+    new = resized_problem(holder, problem, h_new)
+    u0 = problem.convert(point.u, new)
+    t = np.append(problem.convert(point.tangent[:-1], new), point.tangent[-1])
+    w = np.asarray(new.scale(u0), dtype=float)
+    z0 = np.append(u0, point.lam)
+    row = t * w * w
+    if cont is not None:
+        z, _ = cont._newton(new, z0, row, w)
+        return new, z0, z
+    j_u, j_lam = new.jacobian(u0, point.lam)
+    r = new.residual(u0, point.lam)
+    try:
+        lu = Factorization(bordered(j_u, np.asarray(j_lam), row),
+                           getattr(new, "factor_blocks", None))
+        dz = lu.solve(-np.append(r, 0.0))
+    except ContbandError:
+        return new, z0, None
+    z = z0 + dz
+    return new, z0, (z if np.all(np.isfinite(z)) else None)
+
+
+def estimate_error(holder: dict, problem, point: Point) -> float:
+    """The error estimate of ``point`` (cached in ``point.data``; NaN if not available).
+
+    One Newton step with :math:`H'` = :meth:`HarmonicControl.beyond` harmonics normal
+    to the branch; ``point.data`` gets ``error_frequency``, ``error_amplitude``,
+    ``error_coefficients`` and their maximum ``error_estimate``.
+    """
+    d = point.data
+    if np.isfinite(d.get("error_estimate", np.nan)):
+        return d["error_estimate"]
+    if not hasattr(problem, "resized") or not np.isfinite(point.lam):
+        d["error_estimate"] = math.nan
+        return math.nan
+    new, z0, z = more_harmonics(holder, problem, point,
+                                HarmonicControl.beyond(problem.n_harmonics), None)
+    if z is None:
+        parts = (math.inf,) * 3
+    else:
+        parts = relative_changes(new, z0, z)
+    d.update(error_frequency=parts[0], error_amplitude=parts[1], error_coefficients=parts[2],
+             error_estimate=max(parts))
+    return d["error_estimate"]
 
 
 @dataclass
@@ -200,8 +383,42 @@ class Progress:
         d = point.data
         line = (f"{i:5d} {point.label or '  ':2s} F={d.get('F', np.nan):.6g} "
                 f"A={d.get('amplitude', np.nan):.4g} H={d.get('harmonics', 0):2d} "
-                f"eps2={d.get('epsilon2', np.nan):.2e} it={point.iterations} ds={point.ds:.2e}")
+                f"err={d.get('error_estimate', np.nan):.1e} "
+                f"eps2={d.get('epsilon2', np.nan):.1e} it={point.iterations} ds={point.ds:.2e}")
         (self.sink or log.info)(line)
+
+
+def amplitude_maximum_event(holder: dict, system) -> Event:
+    """Amplitude maximum (AM): :math:`dA/ds` changes sign from + to - along the branch.
+
+    With :math:`\\tau^*` the phase of the peak, :math:`A = |q_r(\\tau^*)|` and (envelope
+    theorem) :math:`dA/ds = \\mathrm{sign}\\,q_r(\\tau^*) \\sum_k (\\cos k\\tau^*\\,
+    \\dot a_{k,r} + \\sin k\\tau^*\\,\\dot b_{k,r})` from the tangent; located like a fold.
+    Minima of the amplitude are not labelled.
+    """
+    ref, n = system.amplitude_dof(), system.n_dof
+
+    def slope(p: Point) -> float:
+        X = p.u[: (p.u.size // n) * n].reshape(-1, n)[:, ref]
+        T = p.tangent[: X.size * n].reshape(-1, n)[:, ref]
+        h = (X.size - 1) // 2
+        tau = _peak(X)[1]
+        k = np.arange(1, h + 1)
+        qt = X[0] + X[1::2] @ np.cos(k * tau) + X[2::2] @ np.sin(k * tau)
+        dq = T[0] + T[1::2] @ np.cos(k * tau) + T[2::2] @ np.sin(k * tau)
+        return float(np.sign(qt) * dq)
+
+    def classify(p: Point) -> str | None:
+        last = holder.get("last")
+        if last is None:
+            return "AM"
+        return "AM" if p.data.get("amplitude", _amp(p)) >= last.data.get("amplitude", 0.0) \
+            else None
+
+    def _amp(p):
+        return peak(p.u[: (p.u.size // n) * n].reshape(-1, n)[:, ref]) / system.amplitude_scale()
+
+    return Event("AM", slope, classify=classify)
 
 
 def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
@@ -209,7 +426,8 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
           newton: NewtonOptions | None = None, events: list[Event] | None = None,
           direction=1.0, progress: Callable[[int, Point], None] | None = None,
           name: str = "branch", first_points: list[Point] | None = None,
-          stability: bool = False, start: Point | None = None) -> Branch:
+          stability: bool = False, start: Point | None = None,
+          amplitude_maximum: bool = False) -> Branch:
     """Continue ``problem`` from ``(u0, lam0)`` with harmonic control; return the branch.
 
     Parameters
@@ -237,12 +455,17 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
         Compute Floquet multipliers (Hill's method) at every point, record ``stable``,
         ``n_unstable`` and the multipliers, and detect and locate period-doubling (PD)
         and Neimark-Sacker (NS) bifurcations.
+    amplitude_maximum
+        Locate the maxima of the reported amplitude along the branch and label them
+        ``"AM"`` (forced responses).
     """
     holder = {"problem": problem, "by_size": {problem.size: problem}}
     events = list(events or [])
     user_events = list(events)
     if stability:
         events += stability_events(holder)
+    if amplitude_maximum:
+        events.append(amplitude_maximum_event(holder, problem.hb.system))
     cont = make_continuer(continuer, step, newton, events)
     branch = Branch(name=name, points=list(first_points or []))
     branch.settings.update(system=problem.hb.system.metadata(),
@@ -252,9 +475,11 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
     started = time.perf_counter()
     branch.context.update(holder=holder, control=control, continuer=continuer, step=step,
                           newton=newton, events=user_events, stability=stability)
+    run = _Run(holder, cont, control, branch)
 
     def record(p: Point, prob) -> None:
         p.data.update(point_data(prob, p))
+        run.assess(p, prob, len(branch.points))
         if stability and np.isfinite(p.lam):
             fl = point_floquet(prob, p)
             p.data.update(stable=float(fl.stable), n_unstable=fl.n_unstable,
@@ -264,58 +489,256 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
                 branch.settings["stability_model"] = fl.model
         p.data["elapsed"] = time.perf_counter() - started
         branch.points.append(p)
+        holder["last"] = p
+        run.count(p, prob)
         if progress is not None:
             progress(len(branch.points) - 1, p)
 
-    try:
-        first = cont.start(problem, u0, lam0, direction) if start is None else start
-        if first is None:
-            branch.status = Status.START_FAILED
-            return _finish(branch, cont)
-        first, problem = _adapt(problem, first, cont, control, raised_only=True)
-        holder["problem"] = problem
-        holder["by_size"][problem.size] = problem
-        record(first, problem)
-        below = 0
-        budget = cont.step.max_points  # over all restarts (changes of H)
-        n_before = len(branch.points)
-        while True:
-            restarted = False
-            remaining = budget - (len(branch.points) - n_before)
-            if remaining < 1:
-                branch.status = Status.MAX_POINTS
-                return _finish(branch, cont)
-            cont.step = dataclasses.replace(cont.step, max_points=remaining)
-            for p in cont.iterate(problem, first):
-                p2, problem2 = _adapt(problem, p, cont, control, raised_only=False,
-                                      allow_lower=below >= control.patience and not p.label)
-                if problem2 is not problem:
-                    below = 0
-                    record(p2, problem2)
-                    if "_end_status" in p.data:  # a terminal event point was resized
-                        branch.status = p.data["_end_status"]
-                        return _finish(branch, cont)
-                    problem, first, restarted = problem2, p2, True
-                    holder["problem"] = problem
-                    holder["by_size"][problem.size] = problem
-                    break
-                record(p, problem)
-                eps2 = p.data["epsilon2"]
-                below = below + 1 if eps2 < control.low * control.eps2 else 0
-            if not restarted:
-                branch.status = cont.status
-                return _finish(branch, cont)
-    except KeyboardInterrupt:
-        log.warning("interrupted: keeping the %d finished points", len(branch.points))
-        branch.status = Status.STOPPED_BY_USER
-        return _finish(branch, cont)
+    def switch(new_problem) -> None:
+        holder["problem"] = new_problem
+        holder["by_size"][new_problem.size] = new_problem
+        plan.update(new_problem.size, new_problem.hb.sparse)
+
+    with threads.solving(problem.size, problem.hb.sparse) as plan:
+        try:
+            first = cont.start(problem, u0, lam0, direction) if start is None else start
+            if first is None:
+                branch.status = Status.START_FAILED
+                return run.finish()
+            first, problem, _ = run.adapt(problem, first, raised_only=True)
+            switch(problem)
+            record(first, problem)
+            budget = cont.step.max_points  # over all restarts (changes of H)
+            n_before = len(branch.points)
+            while True:
+                restarted = False
+                remaining = budget - (len(branch.points) - n_before)
+                if remaining < 1:
+                    branch.status = Status.MAX_POINTS
+                    return run.finish()
+                cont.step = dataclasses.replace(cont.step, max_points=remaining)
+                run.new_segment()
+                for p in cont.iterate(problem, first):
+                    p2, problem2, replace_last = run.adapt(problem, p, raised_only=False)
+                    if problem2 is not problem:
+                        if replace_last:  # a special point is located again from here
+                            branch.points.pop()
+                        record(p2, problem2)
+                        if "_end_status" in p2.data:  # a terminal event point was resized
+                            branch.status = p2.data["_end_status"]
+                            return run.finish()
+                        problem, first, restarted = problem2, p2, True
+                        switch(problem)
+                        break
+                    record(p, problem)
+                if not restarted:
+                    branch.status = cont.status
+                    return run.finish()
+        except KeyboardInterrupt:
+            log.warning("interrupted: keeping the %d finished points", len(branch.points))
+            branch.status = Status.STOPPED_BY_USER
+            return run.finish()
 
 
-def _finish(branch: Branch, cont: Continuer) -> Branch:
-    """Record the continuer's work counters on the branch."""
-    branch.settings["counters"] = {"n_residual": cont.n_residual, "n_jacobian": cont.n_jacobian,
-                                   "n_factorizations": cont.n_factorizations}
-    return branch
+class _Run:
+    """The harmonic control of one :func:`trace` run: assessment, decisions, summary."""
+
+    def __init__(self, holder: dict, cont: Continuer, control: HarmonicControl,
+                 branch: Branch) -> None:
+        self.holder, self.cont, self.control, self.branch = holder, cont, control, branch
+        self.below = 0  # consecutive points below low * tol
+        self.since_check = 0  # points since the last verification
+        self.previous = None  # (point, problem) of the last regular point
+        self.last_value = math.nan  # the controlled value at the previous point
+
+    # -- per-point assessment -----------------------------------------------------------
+    def _value(self, p: Point, problem) -> float:
+        """The quantity the control compares with ``tol``."""
+        if self.control.criterion == "eps2":
+            return point_epsilon2(problem, p)
+        return estimate_error(self.holder, problem, p)
+
+    def assess(self, p: Point, problem, index: int) -> None:
+        """Record ``epsilon2``, the error estimate and the flags of a recorded point."""
+        c = self.control
+        if not np.isfinite(p.lam):  # the exact linear limit of a backbone
+            p.data.setdefault("epsilon2", 0.0)
+            p.data.setdefault("error_estimate", 0.0)
+            return
+        report = bool(p.label) or index % c.report_every == 0 or index == 0
+        if (c.checked and c.criterion == "eps2") or report:
+            point_epsilon2(problem, p)
+        if (c.checked and c.criterion == "error") or report:
+            estimate_error(self.holder, problem, p)
+        p.data.setdefault("epsilon2", math.nan)
+        p.data.setdefault("error_estimate", math.nan)
+        if not c.checked:
+            return
+        value = self._value(p, problem)
+        ok = bool(value <= c.tol) and not (p.data.get("verified_error", 0.0) > c.tol)
+        flag = p.data.get("accuracy_flag", 0)
+        if not ok and flag == 0:
+            flag = 1 if c.adaptive else 3
+        p.data.update(tolerance_met=ok if flag == 0 else False, accuracy_flag=int(flag))
+
+    def count(self, p: Point, problem) -> None:
+        """Bookkeeping after a point was recorded."""
+        c = self.control
+        value = p.data.get("error_estimate" if c.criterion == "error" else "epsilon2", np.nan)
+        if c.checked:
+            self.below = self.below + 1 if value < c.low * c.tol else 0
+        self.since_check += 1
+        self.last_value = value
+        if not p.label and np.isfinite(p.lam):
+            self.previous = (p, problem)
+
+    def new_segment(self) -> None:
+        """A restart after a change of H: the growth rate starts afresh."""
+        self.last_value = math.nan
+
+    # -- decisions ------------------------------------------------------------------------
+    def adapt(self, problem, point: Point, *, raised_only: bool):
+        """Raise, verify or lower the harmonic count at ``point``.
+
+        Returns ``(point, problem, replace_last)``: the same objects when nothing changes;
+        otherwise the re-converged point and its problem, with ``replace_last`` True when
+        a labelled point failed its verification and the previous point (the last one
+        recorded) is replaced by its re-converged copy, from which the continuer finds
+        the labelled point again.
+        """
+        c = self.control
+        if not (c.adaptive and c.checked):
+            return point, problem, False
+        value = self._value(point, problem)
+        h = problem.n_harmonics
+        growth = value / self.last_value if self.last_value > 0 else 1.0
+        predicted = value * max(1.0, growth)
+        if h < c.h_max and (value > c.tol or (c.criterion == "error" and not raised_only
+                                                and value > 0.1 * c.tol and predicted > c.tol)):
+            if point.label and self.previous is not None:
+                # locate the labelled point again with more harmonics, from the point before
+                prev, prev_problem = self.previous
+                moved = self._raise(prev_problem, prev)
+                if moved[1] is not prev_problem:
+                    return (*moved, True)
+            return (*self._raise(problem, point), False)
+        if c.criterion == "error" and c.verify_every and not raised_only and (
+                point.label or self.since_check >= c.verify_every):
+            self.since_check = 0
+            out = self._verify(problem, point)
+            if out is not None:
+                return out
+        if raised_only or self.below < c.patience or point.label or h <= c.h_min:
+            return point, problem, False
+        return (*self._lower(problem, point), False)
+
+    def _raise(self, problem, point: Point):
+        c = self.control
+        best, h = (point, problem), problem.n_harmonics
+        value = self._value(point, problem)
+        first = True
+        while h < c.h_max and (value > c.tol or first):
+            first = False
+            h_new = c.raised(h)
+            moved = self._reconverge(best[1], best[0], h_new)
+            if moved is None:
+                log.warning("re-converging with %d harmonics failed; keeping %d", h_new, h)
+                best[0].data["accuracy_flag"] = 2
+                break
+            best, h = moved, h_new
+            value = self._value(best[0], best[1])
+        log.info("harmonics raised to %d (error estimate %.2e)", h, value)
+        self.below = 0
+        return best
+
+    def _verify(self, problem, point: Point):
+        """Full re-solve with more harmonics; ``None`` when the point stands."""
+        c = self.control
+        h = problem.n_harmonics
+        h_new = c.raised(h) if h < c.h_max else c.beyond(h)
+        new, z0, z = more_harmonics(self.holder, problem, point, h_new, self.cont)
+        if z is None:
+            point.data["accuracy_flag"] = 2
+            return None
+        err = max(relative_changes(new, z0, z))
+        point.data["verified_error"] = err
+        if err <= c.tol or h >= c.h_max:
+            return None
+        log.info("verification with %d harmonics moved the point by %.2e: raising H", h_new, err)
+        self.below = 0
+        if point.label and self.previous is not None:
+            prev, prev_problem = self.previous
+            moved = self._reconverge(prev_problem, prev, h_new)
+            if moved is not None:
+                return (*moved, True)
+        return (*self._point_at(problem, new, z, point), False)
+
+    def _lower(self, problem, point: Point):
+        c = self.control
+        h_new = c.lowered(problem.n_harmonics)
+        moved = self._reconverge(problem, point, h_new)
+        if moved is None or self._value(moved[0], moved[1]) > c.tol:
+            return point, problem
+        log.info("harmonics lowered to %d", h_new)
+        self.below = 0
+        return moved
+
+    def _reconverge(self, problem, point: Point, h_new: int):
+        """``(point, problem)`` converged with ``h_new`` harmonics, normal to the branch."""
+        new, _, z = more_harmonics(self.holder, problem, point, h_new, self.cont)
+        if z is None:
+            return None
+        return self._point_at(problem, new, z, point)
+
+    def _point_at(self, problem, new, z: np.ndarray, point: Point):
+        """A :class:`Point` of ``new`` at ``z``, from ``point`` of ``problem``."""
+        n = new.size
+        w = np.asarray(new.scale(z[:n]), dtype=float)
+        t_old = np.append(problem.convert(point.tangent[:-1], new), point.tangent[-1])
+        t, det = self.cont._tangent(new, z[:n], z[-1], t_old, w)
+        p = Point(z[:n], float(z[-1]), t, point.s, point.iterations, point.ds, det, point.label)
+        if "_end_status" in point.data:
+            p.data["_end_status"] = point.data["_end_status"]
+        return p, new
+
+    def finish(self) -> Branch:
+        """Estimate the last point if needed; summarise the accuracy; record the counters."""
+        branch, cont, c = self.branch, self.cont, self.control
+        if branch.points:
+            last = branch.points[-1]
+            prob = self.holder["by_size"].get(last.u.size)
+            if prob is not None and np.isfinite(last.lam) \
+                    and not np.isfinite(last.data.get("error_estimate", np.nan)):
+                point_epsilon2(prob, last)
+                estimate_error(self.holder, prob, last)
+        branch.settings["counters"] = {"n_residual": cont.n_residual,
+                                       "n_jacobian": cont.n_jacobian,
+                                       "n_factorizations": cont.n_factorizations}
+        flagged = [i for i, p in enumerate(branch.points) if p.data.get("accuracy_flag", 0)]
+        at_max = any(p.data.get("harmonics") == c.h_max and p.data.get("accuracy_flag") == 1
+                     for p in branch.points)
+        summary = {"tol": c.tol, "criterion": c.criterion, "checked": c.checked,
+                   "met": c.checked and not flagged, "flagged": flagged,
+                   "h_max_reached": bool(at_max)}
+        est = [p.data.get("error_estimate", np.nan) for p in branch.points]
+        est = [e for e in est if np.isfinite(e)]
+        summary["max_error_estimate"] = max(est) if est else math.nan
+        if flagged:
+            reasons = sorted({ACCURACY_FLAGS[branch.points[i].data["accuracy_flag"]]
+                              for i in flagged})
+            summary["note"] = (f"{len(flagged)} of {len(branch.points)} points miss the "
+                               f"tolerance {c.tol:g} ({'; '.join(reasons)}); see the "
+                               "columns tolerance_met and accuracy_flag")
+            if at_max:
+                summary["note"] += f"; raise h_max (now {c.h_max})"
+            log.warning("branch '%s': %s", branch.name, summary["note"])
+        elif c.checked:
+            summary["note"] = f"every point within the tolerance {c.tol:g}"
+        else:
+            summary["note"] = ("no tolerance: the error estimate is reported at every "
+                               f"{c.report_every}th and every labelled point")
+        branch.settings["accuracy"] = summary
+        return branch
 
 
 #: A backbone point counts as conservative when :math:`|\\xi| \\le` this times :math:`|\\omega|`.
@@ -377,49 +800,3 @@ def stability_events(holder: dict, tol: float = 1e-6) -> list[Event]:
 def vars_of(options) -> dict:
     """Fields of a frozen options dataclass as a plain dict."""
     return dict(vars(options))
-
-
-def _adapt(problem, point: Point, cont: Continuer, control: HarmonicControl, *,
-           raised_only: bool, allow_lower: bool = False):
-    """Raise (or lower) the harmonic count at ``point``; return the point and its problem."""
-    if not control.adaptive:
-        return point, problem
-    eps2 = point_epsilon2(problem, point)
-    h = problem.n_harmonics
-    if eps2 > control.eps2 and h < control.h_max:
-        best = (point, problem)
-        while eps2 > control.eps2 and h < control.h_max:
-            h_new = control.raised(h)
-            moved = _move(best[1], best[0], cont, h_new)
-            if moved is None:
-                log.warning("re-converging with %d harmonics failed; keeping %d", h_new, h)
-                break
-            best = moved
-            h = h_new
-            eps2 = point_epsilon2(best[1], best[0])
-        log.info("harmonics raised to %d (eps2 = %.2e)", h, eps2)
-        return best
-    if raised_only or not allow_lower or h <= control.h_min:
-        return point, problem
-    h_new = control.lowered(h)
-    moved = _move(problem, point, cont, h_new)
-    if moved is None:
-        return point, problem
-    if point_epsilon2(moved[1], moved[0]) > control.eps2:
-        return point, problem
-    log.info("harmonics lowered to %d", h_new)
-    return moved
-
-
-def _move(problem, point: Point, cont: Continuer, h_new: int):
-    """Re-converge ``point`` with ``h_new`` harmonics at fixed parameter."""
-    new = problem.resized(h_new)
-    u = problem.convert(point.u, new)
-    z, it = cont._newton(new, np.append(u, point.lam), None, new.scale(u))
-    if z is None:
-        return None
-    n = new.size
-    t_old = np.append(problem.convert(point.tangent[:-1], new), point.tangent[-1])
-    t, det = cont._tangent(new, z[:n], z[-1], t_old, new.scale(u))
-    p = Point(z[:n], float(z[-1]), t, point.s, it, point.ds, det, point.label)
-    return p, new

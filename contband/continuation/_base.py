@@ -97,7 +97,8 @@ class Continuer(ABC):
     Parameters
     ----------
     step
-        Step control (:class:`StepOptions`).
+        Step control (:class:`StepOptions`); unset fields take
+        :data:`~contband.continuation.options.GENERIC_STEP`.
     newton
         Corrector settings (:class:`NewtonOptions`).
     events
@@ -113,7 +114,7 @@ class Continuer(ABC):
         events: list[Event] | None = None,
         locate_tol: float = 1e-8,
     ) -> None:
-        self.step = step or StepOptions()
+        self.step = (step or StepOptions()).merged()
         self.newton = newton or NewtonOptions()
         self.events = [fold_event(), branch_point_event()] if events is None else list(events)
         self.locate_tol = locate_tol
@@ -129,7 +130,7 @@ class Continuer(ABC):
     def _factor(self, a, problem=None) -> Factorization:
         self.n_factorizations += 1
         # optional protocol member: blocks the factorization may eliminate on their own
-        return Factorization(a, getattr(problem, "factor_blocks", None))
+        return Factorization(a, getattr(problem, "factor_blocks", None), overwrite=True)
 
     def _tangent(self, problem, u, lam, ref: np.ndarray, w: np.ndarray):
         """Unit tangent at ``(u, lam)`` oriented along ``ref``; also the det sign.
@@ -165,10 +166,11 @@ class Continuer(ABC):
         growing = 0
         for it in range(1, self.newton.max_iter + 1):
             self.n_residual += 1
+            # the Jacobian first: a problem may keep the residual it computed with it
+            j_u, j_lam = self._jac(problem, z[:n], z[-1])
             r = problem.residual(z[:n], z[-1])
             if not np.all(np.isfinite(r)):
                 return None, it
-            j_u, j_lam = self._jac(problem, z[:n], z[-1])
             try:
                 lu = self._factor(bordered(j_u, np.asarray(j_lam), row), problem)
             except SingularJacobianError:

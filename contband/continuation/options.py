@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from contband._core.errors import ParameterError
 
@@ -38,7 +38,13 @@ class NewtonOptions:
 
 @dataclass(frozen=True)
 class StepOptions:
-    """Arclength step control.
+    """Arclength step control; give only the settings you want to change.
+
+    Every field left at ``None`` takes the value of the analysis' defaults (documented
+    with each analysis, e.g. :data:`contband.analyses._common.DEFAULTS`) or, for a
+    continuer used on its own, of :data:`GENERIC_STEP`. So ``StepOptions(ds_max=0.02)``
+    keeps the analysis' other settings; a default step ``ds`` that the new bounds exclude
+    is moved inside them (:meth:`merged`). Values you give are never changed.
 
     Attributes
     ----------
@@ -58,22 +64,77 @@ class StepOptions:
         rejected and retried with half the step.
     """
 
-    ds: float = 0.05
-    ds_min: float = 1e-6
-    ds_max: float = 0.5
-    max_points: int = 500
-    target_iterations: int = 4
-    growth: float = 1.6
-    shrink: float = 0.5
-    max_angle: float = 0.5
+    ds: float | None = None
+    ds_min: float | None = None
+    ds_max: float | None = None
+    max_points: int | None = None
+    target_iterations: int | None = None
+    growth: float | None = None
+    shrink: float | None = None
+    max_angle: float | None = None
 
     def __post_init__(self) -> None:
-        _require(self.ds > 0, f"ds must be > 0, got {self.ds}")
-        _require(0 < self.ds_min <= self.ds <= self.ds_max,
-                 f"steps must satisfy 0 < ds_min <= ds <= ds_max, got "
-                 f"{self.ds_min}, {self.ds}, {self.ds_max}")
-        _require(self.max_points >= 1, f"max_points must be >= 1, got {self.max_points}")
-        _require(self.growth >= 1, f"growth must be >= 1, got {self.growth}")
-        _require(0 < self.shrink < 1, f"shrink must satisfy 0 < shrink < 1, got {self.shrink}")
-        _require(0 < self.max_angle <= math.pi,
-                 f"max_angle must satisfy 0 < max_angle <= pi, got {self.max_angle}")
+        v = {k: getattr(self, k) for k in _FIELDS if getattr(self, k) is not None}
+        for name in ("ds", "ds_min", "ds_max"):
+            if name in v:
+                _require(v[name] > 0 and math.isfinite(v[name]),
+                         f"{name} must be > 0, got {v[name]}")
+        lo, mid, hi = v.get("ds_min"), v.get("ds"), v.get("ds_max")
+        given = [x for x in (lo, mid, hi) if x is not None]
+        _require(given == sorted(given),
+                 "steps must satisfy 0 < ds_min <= ds <= ds_max, got "
+                 f"{_show(lo)}, {_show(mid)}, {_show(hi)}")
+        if "max_points" in v:
+            _require(int(v["max_points"]) == v["max_points"] and v["max_points"] >= 1,
+                     f"max_points must be an integer >= 1, got {v['max_points']}")
+        if "target_iterations" in v:
+            _require(v["target_iterations"] >= 1,
+                     f"target_iterations must be >= 1, got {v['target_iterations']}")
+        if "growth" in v:
+            _require(v["growth"] >= 1, f"growth must be >= 1, got {v['growth']}")
+        if "shrink" in v:
+            _require(0 < v["shrink"] < 1,
+                     f"shrink must satisfy 0 < shrink < 1, got {v['shrink']}")
+        if "max_angle" in v:
+            _require(0 < v["max_angle"] <= math.pi,
+                     f"max_angle must satisfy 0 < max_angle <= pi, got {v['max_angle']}")
+
+    @property
+    def complete(self) -> bool:
+        """True when every setting is given."""
+        return all(getattr(self, k) is not None for k in _FIELDS)
+
+    def merged(self, defaults: StepOptions | None = None) -> StepOptions:
+        """Every unset field from ``defaults`` (then :data:`GENERIC_STEP`); a complete copy.
+
+        Defaults are adjusted to the given values where they would conflict: a default
+        ``ds`` outside given bounds is clipped into them, and default bounds are widened
+        to contain a given ``ds`` or the other given bound.
+        """
+        base = {k: getattr(GENERIC_STEP, k) for k in _FIELDS}
+        if defaults is not None:
+            base.update({k: getattr(defaults, k) for k in _FIELDS
+                         if getattr(defaults, k) is not None})
+        mine = {k: getattr(self, k) for k in _FIELDS if getattr(self, k) is not None}
+        out = {**base, **mine}
+        lo, ds, hi = out["ds_min"], out["ds"], out["ds_max"]
+        if "ds_min" not in mine:
+            lo = min(lo, ds if "ds" in mine else hi)
+        if "ds_max" not in mine:
+            hi = max(hi, ds if "ds" in mine else lo)
+        if "ds" not in mine:
+            ds = min(max(ds, lo), hi)
+        out.update(ds_min=lo, ds=ds, ds_max=hi)
+        return StepOptions(**out)
+
+
+_FIELDS = tuple(f.name for f in fields(StepOptions))
+
+
+def _show(x) -> str:
+    return "(default)" if x is None else f"{x}"
+
+
+#: Settings of a continuer used without an analysis (analyses have their own defaults).
+GENERIC_STEP = StepOptions(ds=0.05, ds_min=1e-6, ds_max=0.5, max_points=500,
+                           target_iterations=4, growth=1.6, shrink=0.5, max_angle=0.5)

@@ -220,6 +220,20 @@ class HarmonicBalance(Discretization):
         c[1:] = 0.5 * (X[1::2] - 1j * X[2::2])
         return _fft.irfft(c * n_t, n_t)
 
+    def samples(self, X: np.ndarray, n_samples: int) -> np.ndarray:
+        """Values of the coefficient rows ``X`` (any number of columns) at ``n_samples`` phases.
+
+        :math:`\\tau_j = 2\\pi j/N`, ``N = n_samples >= 2H + 1``; one inverse FFT.
+        """
+        X = np.asarray(X, dtype=float)
+        X2 = X.reshape(X.shape[0], -1)
+        h = (X2.shape[0] - 1) // 2
+        c = np.zeros((n_samples // 2 + 1, X2.shape[1]), dtype=complex)
+        c[0] = X2[0]
+        c[1:h + 1] = 0.5 * (X2[1::2] - 1j * X2[2::2])
+        q = np.fft.irfft(c * n_samples, n_samples, axis=0)
+        return q.reshape((n_samples,) + X.shape[1:])
+
     def _to_frequency(self, f: np.ndarray, n_harmonics: int | None = None) -> np.ndarray:
         """Real Fourier coefficients (rows :math:`a_0, a_1, b_1, \\ldots`) of samples ``f``."""
         h = self.n_harmonics if n_harmonics is None else n_harmonics
@@ -346,6 +360,11 @@ class HarmonicBalance(Discretization):
         parameter
             Name of a continuable system parameter whose derivative is wanted.
         """
+        last = self.__dict__.get("_last")
+        if not jacobian and parameter is None and last is not None and last[1] == omega \
+                and last[2] == xi and np.array_equal(last[0], x):
+            # the residual of the last Jacobian evaluation: correctors ask for both
+            return Evaluation(residual=last[3].copy())
         sysm = self.system
         X = self.coefficients(x)
         D, D2 = self._d, self._d2
@@ -386,6 +405,7 @@ class HarmonicBalance(Discretization):
             jac = sp.csr_matrix((jac.data, jac.indices.copy(), jac.indptr.copy()),
                                 shape=jac.shape)
         out["jac_x"] = jac.tocsr() if sp.issparse(jac) else jac
+        self._last = (np.array(x, dtype=float), omega, xi, out["residual"].copy())
         return Evaluation(**out)
 
     def _add_velocity_tangent(self, jac, dfdq, dfdqd, Xd, omega, drdw):

@@ -1,0 +1,191 @@
+"""How many BLAS/OpenMP threads contband's own solves use (threadpoolctl).
+
+OpenBLAS starts one busy-waiting thread per core. The HB solves are mostly many small
+factorizations, where extra threads only wait, and on a loaded machine a waiting thread
+holds a core that another process needs: the CLI was measured 10-90 times slower with
+the default thread count than with one thread on a two-core machine with one core busy
+(studies/benchmarks/README.md, "Threads"). The policy, in order of precedence:
+
+1. :func:`set_threads` (or ``contband --threads N``, or :func:`limit` for one block):
+   exactly that many threads inside contband's solves;
+2. an ``OMP_NUM_THREADS``, ``OPENBLAS_NUM_THREADS`` or ``MKL_NUM_THREADS`` set in the
+   environment: contband leaves the thread pools alone (the user is in control);
+3. otherwise automatic: one thread, unless the problem is large enough for a
+   multithreaded factorization to pay off (:data:`PARALLEL_MIN_DENSE` unknowns dense,
+   :data:`PARALLEL_MIN_SPARSE` sparse, measured in ``bench_threads.py``); then as many
+   threads as there are idle cores when the analysis starts (at least one).
+
+The limits apply while an analysis runs (:func:`solving`) and are restored afterwards,
+so contband does not change the thread count of the user's own numpy code. A worker
+process of a parallel study calls :func:`set_threads` once (e.g. with
+``cores // workers``) or wraps its work in :func:`limit`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import threading
+
+from contband._core.errors import ParameterError
+
+#: Environment variables that, when set, leave the thread pools to the user.
+ENV_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+#: Smallest dense system (unknowns) whose LU is faster with more threads (bench_threads.py).
+PARALLEL_MIN_DENSE = 2000
+#: Smallest sparse system (unknowns) whose SuperLU factorization gains from BLAS threads.
+PARALLEL_MIN_SPARSE = 200_000
+
+_state = threading.local()
+_setting: int | None = None
+_controller = None
+
+
+def set_threads(n: int | None) -> None:
+    """Use ``n`` BLAS/OpenMP threads in contband's solves (``None``: automatic policy).
+
+    An explicit setting overrides the environment variables. It is process-wide, so a
+    worker process of a parallel run calls it once with its share of the cores.
+    """
+    global _setting
+    _setting = _validate(n)
+
+
+def get_threads() -> int | None:
+    """The explicit setting of :func:`set_threads` (``None`` when automatic)."""
+    return _setting
+
+
+def _validate(n):
+    if n is None:
+        return None
+    if isinstance(n, bool) or int(n) != n or n < 1:
+        raise ParameterError(f"threads must be an integer >= 1 (or None: automatic), got {n!r}")
+    return int(n)
+
+
+def user_controls_threads() -> bool:
+    """True when one of :data:`ENV_VARIABLES` is set (then the automatic policy is off)."""
+    return any(os.environ.get(v) for v in ENV_VARIABLES)
+
+
+def available_cores() -> int:
+    """Cores this process may run on (its CPU affinity)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def idle_cores() -> int:
+    """Cores not busy with other runnable tasks right now (at least 1).
+
+    Read from the instantaneous count of runnable tasks in ``/proc/loadavg`` (this
+    process is one of them); elsewhere the one-minute load average.
+    """
+    cores = available_cores()
+    try:
+        with open("/proc/loadavg") as fh:
+            running = int(fh.read().split()[3].split("/")[0]) - 1  # without ourselves
+    except (OSError, ValueError, IndexError):
+        try:
+            running = int(os.getloadavg()[0])
+        except OSError:  # pragma: no cover
+            running = 0
+    return max(1, min(cores, cores - running))
+
+
+def automatic_threads(size: int, sparse: bool) -> int:
+    """Threads the automatic policy gives a problem of ``size`` unknowns."""
+    large = size >= (PARALLEL_MIN_SPARSE if sparse else PARALLEL_MIN_DENSE)
+    return idle_cores() if large else 1
+
+
+def planned_threads(size: int, sparse: bool) -> int | None:
+    """Threads contband will use for such a problem (``None``: left to the environment)."""
+    if _setting is not None:
+        return _setting
+    if user_controls_threads():
+        return None
+    return automatic_threads(size, sparse)
+
+
+def _pools():
+    global _controller
+    if _controller is None:
+        from threadpoolctl import ThreadpoolController
+
+        _controller = ThreadpoolController()  # libraries loaded so far (numpy, scipy)
+    return _controller
+
+
+@contextlib.contextmanager
+def limit(n: int | None):
+    """Run the block with ``n`` BLAS/OpenMP threads (``None``: the automatic policy).
+
+    Also makes ``n`` the setting for the analyses run inside the block; both are
+    restored on exit. Usable in worker processes.
+    """
+    global _setting
+    n = _validate(n)
+    before = _setting
+    _setting = n
+    try:
+        if n is None:
+            yield
+        else:
+            with _pools().limit(limits=n):
+                yield
+    finally:
+        _setting = before
+
+
+class _Plan:
+    """The thread limit of one running analysis; :meth:`update` follows its size."""
+
+    def __init__(self) -> None:
+        self.threads: int | None = None
+        self._first = None
+
+    def update(self, size: int, sparse: bool) -> None:
+        """Re-apply the policy after the problem changed size (e.g. a new harmonic count)."""
+        n = planned_threads(size, sparse)
+        if n is None or n == self.threads:
+            return
+        limiter = _pools().limit(limits=n)
+        if self._first is None:
+            self._first = limiter  # it restores the limits found before the analysis
+        self.threads = n
+
+    def close(self) -> None:
+        if self._first is not None:
+            self._first.restore_original_limits()
+
+
+class _Nested:
+    """Inside an analysis already planned: nested analyses keep the outer plan."""
+
+    threads = None
+
+    def update(self, size: int, sparse: bool) -> None:
+        """Nothing: the outer analysis owns the limits."""
+
+
+@contextlib.contextmanager
+def solving(size: int, sparse: bool):
+    """Apply the policy to one analysis of ``size`` unknowns; yield its plan.
+
+    Nested analyses (e.g. a backbone started inside a parameter continuation) keep the
+    outer plan. The limits found before are restored on exit.
+    """
+    if getattr(_state, "active", False):
+        yield _Nested()
+        return
+    plan = _Plan()
+    _state.active = True
+    try:
+        plan.update(size, sparse)
+        yield plan
+    finally:
+        _state.active = False
+        plan.close()
