@@ -250,7 +250,7 @@ def test_bad_input_is_a_clear_value_error(curve_h5):
         sysm = CoupledDuffing(force=0.1)
         fold_continuation(Point(np.zeros(2 * 7), 1.0, np.zeros(15)), "mass", (0.5, 2.0),
                           system=sysm)
-    with pytest.raises(ValueError, match="no point LP3.*2 point.*labels on the branch: EP, LP"):
+    with pytest.raises(ValueError, match="no point LP3.*2 point.*labels on the branch: AM, EP, LP"):
         fold_continuation(start, "force", BOUNDS, at="LP3")
     with pytest.raises(ValueError, match="bounds of force must contain.*force = 0.2; got 0.3:0.4"):
         fold_continuation(start, "force", (0.3, 0.4))

@@ -221,23 +221,26 @@ def _peak(X: np.ndarray) -> tuple[float, float]:
         return float(abs(X[0])), 0.0
     a, b = X[1:2 * h + 1:2], X[2:2 * h + 1:2]
     tau, cos, sin = _phase_grid(h)
-    q = X[0] + cos @ a + sin @ b
-    j = int(np.argmax(np.abs(q)))
-    t = float(tau[j])
+    q = np.abs(X[0] + cos @ a + sin @ b)
+    j = int(np.argmax(q))
+    # parabola through the three samples around the maximum, then Newton on q'(t) = 0
+    q0, q1, q2 = q[j - 1], q[j], q[(j + 1) % q.size]
+    den = q0 - 2.0 * q1 + q2
+    dt = tau[1]
+    t = float(tau[j] + (0.5 * dt * (q0 - q2) / den if den < 0 else 0.0))
     k = np.arange(1.0, h + 1.0)
-    ka, kb = k * a, k * b
-    k2a, k2b = k * ka, k * kb
-    for _ in range(8):  # Newton on q'(t) = 0 from the best grid phase
-        c, s = np.cos(k * t), np.sin(k * t)
-        d2 = -(k2a @ c + k2b @ s)
+    c = a - 1j * b  # q = a0 + Re sum_k c_k e^{ik t}
+    for _ in range(8):
+        kz = k * (c * np.exp(1j * k * t))
+        d2 = -(k @ kz.real)
         if d2 == 0.0:
             break
-        step = (kb @ c - ka @ s) / d2
+        step = -kz.imag.sum() / d2
         t -= step
-        if abs(step) < 1e-15:
+        if abs(step) < 1e-8:  # the error of q is O(step^2) at a maximum: rounding level
             break
-    qt = abs(X[0] + a @ np.cos(k * t) + b @ np.sin(k * t))
-    return (float(qt), t) if qt >= abs(q[j]) else (float(abs(q[j])), float(tau[j]))
+    qt = abs(X[0] + (c * np.exp(1j * k * t)).real.sum())
+    return (float(qt), t) if qt >= q1 else (float(q1), float(tau[j]))
 
 
 def peak(X: np.ndarray) -> float:
@@ -270,7 +273,8 @@ def point_data(problem, point: Point) -> dict:
         "omega": float(omega),
         "frequency": abs(float(omega)),
         "F": abs(float(omega)) / system.frequency_scale(),
-        "amplitude": peak(X[:, system.amplitude_dof()]) / scale,
+        "amplitude": (point.data["_peak"][0] if "_peak" in point.data
+                      else peak(X[:, system.amplitude_dof()])) / scale,
         "harmonics": hb.n_harmonics,
         "xi": float(xi),
         "damping_ratio": float(xi / (2.0 * abs(omega))) if omega else 0.0,
@@ -402,7 +406,8 @@ def amplitude_maximum_event(holder: dict, system) -> Event:
         X = p.u[: (p.u.size // n) * n].reshape(-1, n)[:, ref]
         T = p.tangent[: X.size * n].reshape(-1, n)[:, ref]
         h = (X.size - 1) // 2
-        tau = _peak(X)[1]
+        amp, tau = _peak(X)
+        p.data["_peak"] = (amp, tau)  # the record's amplitude
         k = np.arange(1, h + 1)
         qt = X[0] + X[1::2] @ np.cos(k * tau) + X[2::2] @ np.sin(k * tau)
         dq = T[0] + T[1::2] @ np.cos(k * tau) + T[2::2] @ np.sin(k * tau)

@@ -212,8 +212,33 @@ class HarmonicBalance(Discretization):
         return f
 
     # -- AFT -------------------------------------------------------------------------
+    #: Below this ``n_time * (2H + 1)`` the transforms are matrix products (their FFT call
+    #: overhead exceeds the arithmetic; same values to rounding).
+    DFT_MATRIX_MAX = 1024
+
+    def _dft(self):
+        """Real DFT matrices (synthesis, analysis, tangent analysis) for small sizes, or None."""
+        if "_dft_m" not in self.__dict__:
+            h, n_t = self.n_harmonics, self.n_time
+            self._dft_m = None
+            if n_t * (2 * h + 1) <= self.DFT_MATRIX_MAX:
+                tau = 2.0 * np.pi * np.arange(n_t) / n_t
+                ph = np.multiply.outer(tau, np.arange(1, h + 1))
+                synth = np.ones((n_t, 2 * h + 1))
+                synth[:, 1::2], synth[:, 2::2] = np.cos(ph), np.sin(ph)
+                anal = np.empty((2 * h + 1, n_t))
+                anal[0] = 1.0 / n_t
+                anal[1:] = (2.0 / n_t) * synth[:, 1:].T
+                pm = np.multiply.outer(np.arange(2 * h + 1), tau)
+                tang = np.concatenate([np.cos(pm), -np.sin(pm)]) / n_t
+                self._dft_m = (synth, anal, tang)
+        return self._dft_m
+
     def _to_time(self, X: np.ndarray) -> np.ndarray:
         """Samples :math:`q(\\tau_j)`, :math:`\\tau_j = 2\\pi j/N`, of coefficients ``X``."""
+        dft = self._dft()
+        if dft is not None:
+            return dft[0] @ X
         h, n_t = self.n_harmonics, self.n_time
         c = np.empty((h + 1, X.shape[1]), dtype=complex)
         c[0] = X[0]
@@ -237,6 +262,9 @@ class HarmonicBalance(Discretization):
     def _to_frequency(self, f: np.ndarray, n_harmonics: int | None = None) -> np.ndarray:
         """Real Fourier coefficients (rows :math:`a_0, a_1, b_1, \\ldots`) of samples ``f``."""
         h = self.n_harmonics if n_harmonics is None else n_harmonics
+        dft = self._dft()
+        if dft is not None and h == self.n_harmonics:
+            return (dft[1] @ f.reshape(f.shape[0], -1)).reshape((2 * h + 1,) + f.shape[1:])
         c = _fft.rfft(f)[: h + 1] / self.n_time
         out = np.empty((2 * h + 1,) + f.shape[1:])
         out[0] = c[0].real
@@ -310,6 +338,9 @@ class HarmonicBalance(Discretization):
 
     def _tangent_coefficients(self, samples: np.ndarray) -> np.ndarray:
         """Stacked ``[Re c; Im c]`` of the tangent's Fourier coefficients 0..2H."""
+        dft = self._dft()
+        if dft is not None:
+            return dft[2] @ samples
         c = _fft.rfft(samples)[: 2 * self.n_harmonics + 1] / self.n_time
         return np.concatenate([c.real, c.imag])
 
@@ -370,12 +401,17 @@ class HarmonicBalance(Discretization):
         D, D2 = self._d, self._d2
         Xd, Xdd = D @ X, D2 @ X
         M, C, K, Me = self._m, self._c, self._k, self._me
-        res = omega**2 * _rmul(Xdd, M) + omega * (_rmul(Xd, C) - xi * _rmul(Xd, Me))
-        res += _rmul(X, K) - self._fext
+        # each matrix product once: the residual and dR/domega, dR/dxi share them
+        xm, xc = _rmul(Xdd, M), _rmul(Xd, C)
+        xme = _rmul(Xd, Me) if xi != 0.0 or jacobian else None
+        res = omega**2 * xm + omega * xc + _rmul(X, K) - self._fext
+        if xi != 0.0:
+            res -= (omega * xi) * xme
         nonlinear = sysm.is_nonlinear
         if nonlinear:
-            q = self._to_time(X)
-            qd = omega * self._to_time(Xd)
+            n = self.n_dof
+            both = self._to_time(np.concatenate([X, Xd], axis=1))  # q and dq/dtau, one FFT
+            q, qd = both[:, :n], omega * both[:, n:]
             res += self._to_frequency(sysm.nonlinear_force(q, qd))
         ops = self._harmonic_ops(omega) if sysm.has_harmonic_operator else None
         if ops is not None:
@@ -387,8 +423,10 @@ class HarmonicBalance(Discretization):
                                                           qd if nonlinear else None)
         if not jacobian:
             return Evaluation(**out)
-        drdw = 2.0 * omega * _rmul(Xdd, M) + _rmul(Xd, C) - xi * _rmul(Xd, Me)
-        out["dr_dxi"] = (-omega * _rmul(Xd, Me)).ravel()
+        drdw = 2.0 * omega * xm + xc
+        if xi != 0.0:
+            drdw -= xi * xme
+        out["dr_dxi"] = (-omega * xme).ravel()
         jac = self._linear_jacobian(omega, xi)
         if nonlinear:
             dfdq, dfdqd = sysm.nonlinear_tangent(q, qd)
@@ -623,10 +661,22 @@ class HarmonicBalance(Discretization):
                     (self.n_time - 1) // 2)
         if k_max <= h:
             return float("nan")
-        q = self._to_time(X)
-        qd = omega * self._to_time(self._d @ X)
+        n = self.n_dof
+        both = self._to_time(np.concatenate([X, self._d @ X], axis=1))
+        q, qd = both[:, :n], omega * both[:, n:]
         c = _fft.rfft(self.system.nonlinear_force(q, qd))[h + 1: k_max + 1] / self.n_time
         M, C, K, Me = self._m, self._c, self._k, self._me
+        if not (groups or self.system.has_harmonic_operator
+                or any(sp.issparse(a) for a in (M, C, K, Me))):
+            # dense and time-invariant: all harmonics in one batched solve
+            k = np.arange(h + 1, k_max + 1, dtype=float)[:, None, None]
+            z = K[None] - (k * omega) ** 2 * M[None] + 1j * k * omega * (C - xi * Me)[None]
+            try:
+                qk = np.linalg.solve(z, (2.0 * c)[..., None])
+            except np.linalg.LinAlgError:
+                return float("inf")
+            total = float(np.vdot(qk, qk).real)
+            return float(np.sqrt(total) / denom) if np.isfinite(total) else float("inf")
         total = 0.0
         for j, k in enumerate(range(h + 1, k_max + 1)):
             z = K - (k * omega) ** 2 * M + 1j * k * omega * (C - xi * Me)
