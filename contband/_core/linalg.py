@@ -44,6 +44,11 @@ class Factorization:
         matrix is then factorized by block elimination, see :class:`BlockSchur`.
     overwrite
         Dense only: ``a`` may be overwritten by its factors (saves a copy).
+    order
+        Sparse only, without ``blocks``: an ordering of the unknowns in which ``a`` is
+        banded (e.g. ``HarmonicBalance.factor_order``); the LU is computed in this order
+        instead of SuperLU's COLAMD ordering. An order of length ``n - 1`` is completed
+        with the last unknown (the bordering row).
 
     Raises
     ------
@@ -51,9 +56,10 @@ class Factorization:
         If the matrix is exactly singular or contains non-finite entries.
     """
 
-    def __init__(self, a, blocks=None, overwrite: bool = False) -> None:
+    def __init__(self, a, blocks=None, overwrite: bool = False, order=None) -> None:
         self.sparse = sp.issparse(a)
         self._schur = None
+        self._order = None
         if self.sparse and blocks:
             schur = BlockSchur(a, blocks)
             if schur.reliable:
@@ -64,10 +70,21 @@ class Factorization:
             log.debug("block elimination inaccurate (residual %.1e); plain sparse LU",
                       schur.block_residual)
         if self.sparse:
-            a = sp.csc_matrix(a)
+            # factorize A^T: the CSR arrays of A are the CSC arrays of A^T (no conversion);
+            # solves use A = (A^T)^T. With ``order``, P A^T P^T in that order (NATURAL).
+            a = a if isinstance(a, sp.csr_matrix) else sp.csr_matrix(a)
             if not np.all(np.isfinite(a.data)):
                 raise SingularJacobianError("the Jacobian contains NaN or inf")
-            self._lu = _sparse_lu(a, symmetric=False)
+            if order is not None and len(order) == a.shape[0] - 1:
+                order = np.append(order, a.shape[0] - 1)
+            if order is not None and len(order) == a.shape[0]:
+                self._order = np.asarray(order)
+                data, indices, indptr = _OrderedPattern.permuted(a, self._order)
+                at = sp.csc_matrix((data, indices, indptr), shape=a.shape)
+                self._lu = _sparse_lu(at, symmetric=False, natural=True)
+            else:
+                at = sp.csc_matrix((a.data, a.indices, a.indptr), shape=a.shape)
+                self._lu = _sparse_lu(at, symmetric=False)
             diag = self._lu.U.diagonal()
         else:
             a = np.asarray(a, dtype=float)
@@ -92,7 +109,12 @@ class Factorization:
         if self._schur is not None:
             return self._schur.solve(b)
         if self.sparse:
-            return self._lu.solve(np.asarray(b, dtype=float))
+            b = np.asarray(b, dtype=float)
+            if self._order is None:
+                return self._lu.solve(b, trans="T")
+            x = np.empty_like(b)
+            x[self._order] = self._lu.solve(b[self._order], trans="T")
+            return x
         x, _ = _GETRS(self._lu[0], self._lu[1], b, trans=1)
         return x
 
@@ -109,12 +131,18 @@ class Factorization:
         return s * (-1 if swaps % 2 else 1)
 
 
-def _sparse_lu(a, symmetric: bool):
-    """SuperLU; a symmetric ordering with diagonal pivots when ``a`` is symmetric."""
+def _sparse_lu(a, symmetric: bool, natural: bool = False):
+    """SuperLU of ``a``.
+
+    A symmetric ordering with diagonal pivots when ``a`` is symmetric; the given order
+    with ``natural`` (e.g. the DOF-major order of an HB Jacobian: a band); else COLAMD.
+    """
     try:
         if symmetric:
             return spla.splu(a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                              options={"SymmetricMode": True})
+        if natural:
+            return spla.splu(a, permc_spec="NATURAL")
         return spla.splu(a)
     except RuntimeError as exc:  # "Factor is exactly singular"
         raise SingularJacobianError(str(exc)) from None
@@ -351,15 +379,79 @@ class BlockSchur:
 
 
 def bordered(j_u, j_lam: np.ndarray, row: np.ndarray):
-    """The augmented matrix :math:`[[J_u, J_\\lambda], [c^T]]` (dense or sparse like ``j_u``)."""
+    """The augmented matrix :math:`[[J_u, J_\\lambda], [c^T]]` (dense, or CSR like ``j_u``)."""
     if sp.issparse(j_u):
-        n = j_u.shape[0]
-        return sp.bmat([[j_u, sp.csr_matrix(j_lam[:, None])],
-                        [sp.csr_matrix(row[None, :n]), sp.csr_matrix(row[None, n:])]],
-                       format="csc")
+        return append_borders(j_u, np.asarray(j_lam, dtype=float)[:, None],
+                              np.asarray(row, dtype=float)[None, :])
     n = j_u.shape[0]
     a = np.empty((n + 1, n + 1))
     a[:n, :n] = j_u
     a[:n, n] = j_lam
     a[n] = row
     return a
+
+
+def append_borders(j, cols: np.ndarray, rows: np.ndarray) -> sp.csr_matrix:
+    """CSR of ``[[J, cols], [rows]]``: sparse ``J`` (n x n), dense ``cols``, ``rows``.
+
+    ``cols`` is n x m and ``rows`` m x (n + m). Built in one vectorised pass
+    (``scipy.sparse.bmat`` costs several times more on HB Jacobians).
+    """
+    j = j if isinstance(j, sp.csr_matrix) else sp.csr_matrix(j)
+    n, m = j.shape[0], cols.shape[1]
+    counts = np.diff(j.indptr)
+    indptr = np.empty(n + m + 1, dtype=np.int64)
+    indptr[0] = 0
+    np.cumsum(counts + m, out=indptr[1:n + 1])
+    indptr[n + 1:] = indptr[n] + (n + m) * np.arange(1, m + 1)
+    size = int(indptr[-1])
+    data = np.empty(size)
+    indices = np.empty(size, dtype=np.int32)
+    shift = np.repeat(np.arange(n, dtype=np.int64) * m, counts)  # earlier rows' new entries
+    pos = np.arange(j.nnz) + shift
+    data[pos] = j.data
+    indices[pos] = j.indices
+    ends = indptr[1:n + 1, None] - m + np.arange(m)[None, :]  # the m new slots of each row
+    data[ends] = cols
+    indices[ends] = n + np.arange(m)[None, :]
+    tail = indptr[n]
+    data[tail:] = rows.ravel()
+    indices[tail:] = np.tile(np.arange(n + m, dtype=np.int32), m)
+    if indptr[-1] <= np.iinfo(np.int32).max:
+        indptr = indptr.astype(np.int32)
+    return sp.csr_matrix((data, indices, indptr), shape=(n + m, n + m))
+
+
+class _OrderedPattern:
+    """Symmetric permutation ``P A P^T`` of CSR matrices with one fixed pattern (cached).
+
+    The permuted structure and the gather of the values are computed once per pattern;
+    each matrix then costs one gather of its values.
+    """
+
+    _cache: dict = {}
+
+    def __init__(self, a: sp.csr_matrix, order: np.ndarray) -> None:
+        n = a.shape[0]
+        inv = np.empty(n, dtype=np.int64)
+        inv[order] = np.arange(n)
+        rows = inv[np.repeat(np.arange(n), np.diff(a.indptr))]
+        cols = inv[a.indices]
+        self.gather = np.argsort(rows * n + cols, kind="stable")
+        self.indices = cols[self.gather].astype(np.int32)
+        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))]
+                                     ).astype(np.int32)
+        self.key = (a.indptr.copy(), a.indices.copy(), np.asarray(order).copy())
+
+    @classmethod
+    def permuted(cls, a: sp.csr_matrix, order: np.ndarray):
+        """``(data, indices, indptr)`` of ``P A P^T`` in CSR."""
+        k = (a.shape[0], a.nnz)
+        hit = cls._cache.get(k)
+        if hit is None or not (np.array_equal(hit.key[0], a.indptr)
+                               and np.array_equal(hit.key[1], a.indices)
+                               and np.array_equal(hit.key[2], order)):
+            if len(cls._cache) > 16:
+                cls._cache.clear()
+            hit = cls._cache[k] = cls(a, order)
+        return a.data[hit.gather], hit.indices, hit.indptr

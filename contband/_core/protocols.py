@@ -31,6 +31,8 @@ class ContinuationProblem(Protocol):
     Optional: ``factor_blocks`` -- index blocks of unknowns on which ``dR/du`` is block
     diagonal, passed to :class:`~contband._core.linalg.Factorization` (exact block
     elimination, e.g. of a linear fluid per harmonic); absent or None for a plain LU.
+    ``factor_order`` -- an ordering of the unknowns in which a sparse ``dR/du`` is banded
+    (the LU then follows it instead of a generic fill-reducing ordering); absent or None.
     """
 
     @property

@@ -10,7 +10,7 @@ from contband._core.errors import ParameterError
 from contband._core.status import Status
 from contband.analyses._common import check_range, control_settings, harmonic_control, resolve_step
 from contband.analyses.problems import Backbone
-from contband.analyses.tracer import peak, point_data, trace
+from contband.analyses.tracer import _peak, point_data, trace
 from contband.continuation._base import Event
 from contband.continuation.branch import Branch, Point
 from contband.continuation.options import NewtonOptions, StepOptions
@@ -34,8 +34,9 @@ def linear_start(system: System, mode: int, n_harmonics: int, ref: int):
 def _amplitude_event(n_dof: int, ref: int, scale: float, target: float, label: str,
                      terminal: bool = True, end_status: Status = Status.REACHED_END) -> Event:
     def f(p: Point) -> float:
-        psi = p.u[:-2].reshape(-1, n_dof)[:, ref]
-        return peak(np.exp(p.lam) * psi) / scale - target
+        if "_peak" not in p.data:  # shared by the events and the record of the point
+            p.data["_peak"] = _peak(np.exp(p.lam) * p.u[:-2].reshape(-1, n_dof)[:, ref])
+        return p.data["_peak"][0] / scale - target
     return Event(label, f, terminal=terminal, end_status=end_status)
 
 

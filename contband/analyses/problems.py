@@ -31,12 +31,15 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from contband._core.linalg import append_borders
 from contband.discretizations.harmonic_balance import HarmonicBalance
 
 
 def _augment(j_x, cols: list[np.ndarray], rows: list[np.ndarray]):
     """``[[J_x, cols...], [rows..., 0]]`` with the extra rows of length ``size + len(cols)``."""
     m = len(cols)
+    if sp.issparse(j_x) and m and len(rows) == m:
+        return append_borders(j_x, np.column_stack(cols), np.vstack(rows))
     if sp.issparse(j_x):
         c = sp.csr_matrix(np.column_stack(cols)) if m else None
         r = sp.csr_matrix(np.vstack(rows))
@@ -79,6 +82,18 @@ class _HBProblem:
     def factor_blocks(self):
         """Linear-DOF blocks for block elimination (the HB coefficients come first in ``u``)."""
         return self.hb.factor_blocks()
+
+    @property
+    def factor_order(self):
+        """Banded ordering of the unknowns for a sparse LU, or None.
+
+        The HB coefficients DOF-major, the extra unknowns last; None when dense or when
+        linear DOFs are eliminated block by block.
+        """
+        order = self.hb.factor_order()
+        if order is None:
+            return None
+        return np.concatenate([order, np.arange(self.hb.size, self.size)])
 
 
 class ForcedResponse(_HBProblem):

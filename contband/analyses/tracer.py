@@ -291,19 +291,22 @@ def point_data(problem, point: Point) -> dict:
 
 
 # -- the error estimate -------------------------------------------------------------------
-def relative_changes(problem, z0: np.ndarray, z1: np.ndarray) -> tuple[float, float, float]:
+def relative_changes(problem, z0: np.ndarray, z1: np.ndarray,
+                     a0: float | None = None) -> tuple[float, float, float]:
     """Relative changes of frequency, amplitude and coefficients from ``z0`` to ``z1``.
 
-    ``z = [u, lam]`` of ``problem``. The coefficients are compared in the arclength units
-    (divided by the DOF scales, so that e.g. pressures count like displacements).
+    ``z = [u, lam]`` of ``problem``; ``a0`` is the amplitude at ``z0`` if known. The
+    coefficients are compared in the arclength units (divided by the DOF scales, so that
+    e.g. pressures count like displacements).
     """
     n = problem.size
     x0, w0, _ = problem.state(z0[:n], z0[-1])
     x1, w1, _ = problem.state(z1[:n], z1[-1])
-    hb0, hb1 = problem.hb_at(z0[-1]), problem.hb_at(z1[-1])
-    X0, X1 = hb0.coefficients(x0), hb1.coefficients(x1)
+    hb0 = problem.hb_at(z0[-1])
+    X0, X1 = hb0.coefficients(x0), hb0.coefficients(x1)
     ref = hb0.system.amplitude_dof()
-    a0, a1 = peak(X0[:, ref]), peak(X1[:, ref])
+    a0 = peak(X0[:, ref]) if a0 is None else a0
+    a1 = peak(X1[:, ref])
     d = 1.0 / np.asarray(hb0.system.dof_scale(), dtype=float)
     size = np.linalg.norm(X0 * d)
     freq = abs(abs(w1) - abs(w0)) / abs(w0) if w0 else 0.0
@@ -367,7 +370,8 @@ def estimate_error(holder: dict, problem, point: Point) -> float:
     if z is None:
         parts = (math.inf,) * 3
     else:
-        parts = relative_changes(new, z0, z)
+        known = d["_peak"][0] if "_peak" in d else None  # the point's own amplitude
+        parts = relative_changes(new, z0, z, known)
     d.update(error_frequency=parts[0], error_amplitude=parts[1], error_coefficients=parts[2],
              error_estimate=max(parts))
     return d["error_estimate"]

@@ -129,8 +129,10 @@ class Continuer(ABC):
 
     def _factor(self, a, problem=None) -> Factorization:
         self.n_factorizations += 1
-        # optional protocol member: blocks the factorization may eliminate on their own
-        return Factorization(a, getattr(problem, "factor_blocks", None), overwrite=True)
+        # optional protocol members: blocks the factorization may eliminate on their own,
+        # an ordering of the unknowns in which the Jacobian is banded
+        return Factorization(a, getattr(problem, "factor_blocks", None), overwrite=True,
+                             order=getattr(problem, "factor_order", None))
 
     def _tangent(self, problem, u, lam, ref: np.ndarray, w: np.ndarray):
         """Unit tangent at ``(u, lam)`` oriented along ``ref``; also the det sign.

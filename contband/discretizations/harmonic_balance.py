@@ -101,9 +101,12 @@ class HarmonicBalance(Discretization):
         Polynomial degree :math:`p` of :math:`f_{nl}`; default: the system's
         ``nonlinearity_degree`` (3 for the string and Duffing).
     sparse
-        Assemble the Jacobian as a sparse matrix. Default: when the system's matrices
-        are sparse or it has more than 40 DOFs (measured break-even: about 30, see
-        studies/benchmarks/README.md).
+        Assemble the Jacobian as a sparse matrix (solved in the banded
+        :meth:`factor_order`). Default: when the system's matrices are sparse, or the HB
+        system has at least :attr:`SPARSE_MIN_SIZE` unknowns and a narrow DOF coupling
+        (relative bandwidth :attr:`SPARSE_MAX_BANDWIDTH`); dense otherwise, e.g. for modal
+        damping, which couples every DOF (measured crossover:
+        studies/benchmarks/bench_solver.py).
     """
 
     def __init__(
@@ -129,17 +132,33 @@ class HarmonicBalance(Discretization):
         elif n_time < 4 * h + 1:
             raise ParameterError(f"n_time must be >= 4*n_harmonics + 1 = {4 * h + 1}, got {n_time}")
         self.n_time = int(n_time)
-        self.n_dof = n = system.n_dof
+        self.n_dof = system.n_dof
         self._m = system.mass()
         self._c = system.damping()
         self._k = system.stiffness()
         self._me = system.epmc_matrix()
-        self.sparse = (any(sp.issparse(a) for a in (self._m, self._c, self._k)) or n > 40
-                       if sparse is None else bool(sparse))
         self._d, self._d2 = harmonic_operators(h)
         self._pr, self._pc = (np.asarray(a) for a in system.tangent_pattern)
+        self._sparse_auto = sparse is None
+        self.sparse = self._choose_sparse() if sparse is None else bool(sparse)
         self._build_jacobian_tables()
         self._fext = self._excitation_coefficients(system.excitation())
+
+    #: Sparse (banded) solves when the HB system has at least this many unknowns and the
+    #: DOF coupling a relative bandwidth of at most :attr:`SPARSE_MAX_BANDWIDTH`
+    #: (studies/benchmarks/bench_solver.py measures the crossover).
+    SPARSE_MIN_SIZE = 300
+    SPARSE_MAX_BANDWIDTH = 0.35
+
+    def _choose_sparse(self) -> bool:
+        """Sparse when the matrices are, or the DOF coupling is narrow enough to pay off."""
+        if any(sp.issparse(a) for a in (self._m, self._c, self._k)):
+            return True
+        n = self.n_dof
+        if self.size < self.SPARSE_MIN_SIZE or n < 4:
+            return False
+        band = _dof_bandwidth(self.coupling(), _dof_band_order(self.coupling()))
+        return (band + 1) / n <= self.SPARSE_MAX_BANDWIDTH
 
     # -- sizes and layout ------------------------------------------------------------
     @property
@@ -172,10 +191,48 @@ class HarmonicBalance(Discretization):
                     for k in range(1, self.n_harmonics + 1) for g in groups]
         return self._blocks
 
+    def factor_order(self) -> np.ndarray | None:
+        """DOF-major ordering of the coefficients for a sparse LU, or None.
+
+        The harmonics of each DOF are kept together and the DOFs follow a reverse
+        Cuthill-McKee ordering of the DOF coupling: the Jacobian is then banded with
+        bandwidth about ``(b + 1)(2H + 1)`` for a DOF bandwidth ``b``, and SuperLU keeps
+        that band (measured: 2-7 times faster than its COLAMD ordering on FE strings,
+        studies/benchmarks/bench_solver.py). None for a dense Jacobian or when linear DOFs
+        are eliminated block by block (:meth:`factor_blocks`).
+        """
+        if not self.sparse or self.factor_blocks() is not None:
+            return None
+        if "_factor_order" not in self.__dict__:
+            dofs = _dof_band_order(self.coupling())
+            r = 2 * self.n_harmonics + 1
+            self._factor_order = (np.arange(r)[None, :] * self.n_dof + dofs[:, None]).ravel()
+        return self._factor_order
+
+    def coupling(self) -> sp.csr_matrix:
+        """Boolean DOF coupling of the Jacobian.
+
+        Nonzeros of M, C, K, the EPMC matrix and the nonlinear tangent pattern (and of
+        the first harmonic operator, if any).
+        """
+        if "_coupling" not in self.__dict__:
+            n = self.n_dof
+            pat = sp.csr_matrix((np.ones(len(self._pr)), (self._pr, self._pc)), shape=(n, n))
+            for a in (self._m, self._c, self._k, self._me):
+                pat = pat + abs(sp.csr_matrix(a))
+            if self.system.has_harmonic_operator:
+                op = self.system.harmonic_operator(1, 1.0)
+                if op is not None:
+                    pat = pat + abs(sp.csr_matrix(op[0]))
+            pat.data[:] = 1.0
+            self._coupling = pat
+        return self._coupling
+
     def resize(self, n_harmonics: int) -> HarmonicBalance:
         """A discretization of the same system with ``n_harmonics`` harmonics."""
         return HarmonicBalance(self.system, n_harmonics,
-                               nonlinearity_degree=self.nonlinearity_degree, sparse=self.sparse)
+                               nonlinearity_degree=self.nonlinearity_degree,
+                               sparse=None if self._sparse_auto else self.sparse)
 
     def with_system(self, system: System) -> HarmonicBalance:
         """The same settings applied to another system (e.g. changed parameters)."""
@@ -720,6 +777,21 @@ class HarmonicBalance(Discretization):
         return {"discretization": "HarmonicBalance", "n_harmonics": self.n_harmonics,
                 "n_time": self.n_time, "nonlinearity_degree": self.nonlinearity_degree,
                 "fft": "pyfftw" if _fft.HAS_PYFFTW else "numpy", "sparse": self.sparse}
+
+
+def _dof_band_order(coupling: sp.csr_matrix) -> np.ndarray:
+    """Reverse Cuthill-McKee ordering of the DOFs (bandwidth-reducing)."""
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+    return np.asarray(reverse_cuthill_mckee(sp.csr_matrix(coupling), symmetric_mode=False))
+
+
+def _dof_bandwidth(coupling: sp.csr_matrix, order: np.ndarray) -> int:
+    """Bandwidth of the DOF coupling in ``order``."""
+    inv = np.empty_like(order)
+    inv[order] = np.arange(order.size)
+    c = sp.coo_matrix(coupling)
+    return int(np.max(np.abs(inv[c.row] - inv[c.col]), initial=0))
 
 
 def _eliminated_solve(z, rk: np.ndarray, struct: np.ndarray, groups) -> np.ndarray:

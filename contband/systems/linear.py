@@ -35,12 +35,22 @@ class LinearModes(NamedTuple):
         ``omega`` because they are unstable or, for an undamped system, not purely
         imaginary (flutter pairs :math:`\pm\sigma + i\omega` and divergence
         :math:`\lambda` real), ascending in :math:`\operatorname{Im}\lambda`.
+    omega_undamped : numpy.ndarray
+        Undamped natural frequencies (rad/s), ascending, as many as ``omega``: the
+        eigenproblem with the dissipative (symmetric) part of :math:`C` removed and the
+        gyroscopic (skew) part kept; equal to ``omega`` for an undamped system. For light
+        damping entry ``n`` is the same mode as ``omega[n]`` (``omega`` is the damped
+        :math:`\omega_d = \omega_n\sqrt{1 - \zeta_n^2}` for viscous modal damping).
+    damping_ratio : numpy.ndarray
+        :math:`\zeta_n = -\operatorname{Re}\lambda_n/|\lambda_n|` of the selected modes.
     """
 
     omega: np.ndarray
     shapes: np.ndarray
     eigenvalues: np.ndarray
     unstable: np.ndarray
+    omega_undamped: np.ndarray = np.empty(0)
+    damping_ratio: np.ndarray = np.empty(0)
 
     @property
     def growth_rate(self) -> np.ndarray:
@@ -132,7 +142,33 @@ def linear_modes(system: System, n_modes: int = 6, rtol: float = 1e-8) -> Linear
     imax = np.argmax(np.abs(vec), axis=0)
     piv = vec[imax, np.arange(vec.shape[1])]
     vec = vec / piv
-    return LinearModes(omega=lam.imag.copy(), shapes=vec, eigenvalues=lam, unstable=unstable)
+    return LinearModes(omega=lam.imag.copy(), shapes=vec, eigenvalues=lam, unstable=unstable,
+                       omega_undamped=_undamped(m, c, k, lam.size, rtol),
+                       damping_ratio=-lam.real / np.abs(lam))
+
+
+def _undamped(m, c, k, n_modes: int, rtol: float) -> np.ndarray:
+    """Lowest ``n_modes`` frequencies without the dissipative part of ``c`` (ascending)."""
+    sym, skew = 0.5 * (c + c.T), 0.5 * (c - c.T)
+    scale = max(float(np.abs(c).max(initial=0.0)), 1e-300)
+    if np.abs(skew).max(initial=0.0) <= 1e-14 * scale:
+        try:
+            lam2 = sla.eigh(k, m, eigvals_only=True)
+        except (np.linalg.LinAlgError, ValueError):
+            lam2 = None
+        if lam2 is not None:
+            lam2 = lam2[lam2 > rtol * max(np.abs(lam2).max(initial=0.0), 1e-300)]
+            return np.sqrt(np.sort(lam2))[:n_modes]
+    elif np.abs(sym).max(initial=0.0) == 0.0:
+        pass  # purely gyroscopic: the modes above are already undamped
+    n = m.shape[0]
+    eye, zero = np.eye(n), np.zeros((n, n))
+    lam = sla.eig(np.block([[zero, eye], [-k, -skew]]), np.block([[eye, zero], [zero, m]]),
+                  right=False)
+    lam = lam[np.isfinite(lam)]
+    tol = rtol * (np.abs(lam).max(initial=0.0) or 1.0)
+    pos = lam[(lam.imag > tol) & (np.abs(lam.real) <= tol)]
+    return np.sort(pos.imag)[:n_modes]
 
 
 def frequency_ratios(system: System, n_modes: int = 6) -> np.ndarray:

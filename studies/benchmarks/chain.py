@@ -24,6 +24,9 @@ class Chain(System):
                   open_lower=True),
         Parameter("k3", 0.5, "N/m^3", "cubic stiffness of every spring"),
         Parameter("zeta", 0.01, "-", "modal damping ratio of every mode", lower=0.0),
+        Parameter("damping", "modal", "-", "modal: zeta on every mode (dense C); stiffness: "
+                  "C proportional to K with zeta on mode 1 (tridiagonal C)", kind="choice",
+                  choices=("modal", "stiffness")),
         Parameter("force", 0.1, "N", "amplitude F of F cos(Omega t) on mass 1"),
     )
     continuable = ("force",)
@@ -35,7 +38,10 @@ class Chain(System):
         self._d = np.eye(n + 1, n) - np.eye(n + 1, n, -1)
         self._k = self.p["k"] * self._d.T @ self._d
         lam, phi = np.linalg.eigh(self._k)  # unit masses: M = I, mass-normalised modes
-        self._c = phi @ np.diag(2.0 * self.p["zeta"] * np.sqrt(lam)) @ phi.T
+        if self.p["damping"] == "modal":
+            self._c = phi @ np.diag(2.0 * self.p["zeta"] * np.sqrt(lam)) @ phi.T
+        else:
+            self._c = 2.0 * self.p["zeta"] / np.sqrt(lam[0]) * self._k
 
     @property
     def n_dof(self) -> int:
@@ -47,7 +53,7 @@ class Chain(System):
         return np.eye(self.n_dof)
 
     def damping(self) -> np.ndarray:
-        """:math:`C = 2\\zeta\\sqrt{K}`: damping ratio ``zeta`` on every mode (dense)."""
+        """Modal: :math:`C = 2\\zeta\\sqrt{K}` (dense); stiffness: :math:`(2\\zeta/\\omega_1)K`."""
         return self._c
 
     def stiffness(self) -> np.ndarray:
