@@ -18,8 +18,14 @@ from contband._core.errors import PathError as PathError
 from contband._core.errors import ResourceError as ResourceError
 from contband._core.errors import SingularJacobianError as SingularJacobianError
 from contband._core.status import Status as Status
+from contband._core.threads import get_threads as get_threads
+from contband._core.threads import limit_threads as limit_threads
+from contband._core.threads import set_threads as set_threads
+from contband.analyses._common import defaults as defaults
 from contband.analyses.backbone import backbone as backbone
 from contband.analyses.fold import fold_continuation as fold_continuation
+from contband.analyses.outputs import amplitude as amplitude
+from contband.analyses.outputs import time_history as time_history
 from contband.analyses.response import forced_response as forced_response
 from contband.analyses.sweep import parameter_continuation as parameter_continuation
 from contband.analyses.tracer import HarmonicControl as HarmonicControl

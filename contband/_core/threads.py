@@ -24,6 +24,7 @@ process of a parallel study calls :func:`set_threads` once (e.g. with
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import threading
 
@@ -36,7 +37,7 @@ PARALLEL_MIN_DENSE = 2000
 #: Smallest sparse system (unknowns) whose SuperLU factorization gains from BLAS threads.
 PARALLEL_MIN_SPARSE = 200_000
 
-_state = threading.local()
+_state = threading.local()  # the plan of the running analysis (per thread)
 _setting: int | None = None
 _controller = None
 
@@ -145,10 +146,12 @@ class _Plan:
 
     def __init__(self) -> None:
         self.threads: int | None = None
+        self.size: tuple[int, bool] = (0, False)
         self._first = None
 
     def update(self, size: int, sparse: bool) -> None:
         """Re-apply the policy after the problem changed size (e.g. a new harmonic count)."""
+        self.size = (size, sparse)
         n = planned_threads(size, sparse)
         if n is None or n == self.threads:
             return
@@ -162,30 +165,45 @@ class _Plan:
             self._first.restore_original_limits()
 
 
-class _Nested:
-    """Inside an analysis already planned: nested analyses keep the outer plan."""
-
-    threads = None
-
-    def update(self, size: int, sparse: bool) -> None:
-        """Nothing: the outer analysis owns the limits."""
-
-
 @contextlib.contextmanager
 def solving(size: int, sparse: bool):
     """Apply the policy to one analysis of ``size`` unknowns; yield its plan.
 
-    Nested analyses (e.g. a backbone started inside a parameter continuation) keep the
-    outer plan. The limits found before are restored on exit.
+    Inside another analysis (e.g. the backbone that starts a parameter continuation) the
+    running plan is updated for the inner size and set back afterwards. The limits found
+    before the outermost analysis are restored on exit.
     """
-    if getattr(_state, "active", False):
-        yield _Nested()
+    outer = getattr(_state, "plan", None)
+    if outer is not None:
+        before = outer.size
+        outer.update(size, sparse)
+        try:
+            yield outer
+        finally:
+            outer.update(*before)
         return
-    plan = _Plan()
-    _state.active = True
+    plan = _state.plan = _Plan()
     try:
         plan.update(size, sparse)
         yield plan
     finally:
-        _state.active = False
+        _state.plan = None
         plan.close()
+
+
+def managed(fn):
+    """Decorator: run an analysis under the policy.
+
+    Its set-up runs with the policy for a small problem (one thread by default); the
+    :func:`solving` of its continuation then follows the size of its problem.
+    """
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        with solving(0, False):
+            return fn(*args, **kwargs)
+    return wrapper
+
+
+#: ``contband.limit_threads``: the public name of :func:`limit`.
+limit_threads = limit

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from contband._core import threads
 from contband._core.errors import ParameterError
 from contband._core.status import Status
 from contband.analyses._common import check_range, control_settings, harmonic_control, resolve_step
@@ -40,6 +41,7 @@ def _amplitude_event(n_dof: int, ref: int, scale: float, target: float, label: s
     return Event(label, f, terminal=terminal, end_status=end_status)
 
 
+@threads.managed
 def backbone(
     system: System,
     amplitude: tuple[float, float],

@@ -55,6 +55,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from contband._core import threads
 from contband._core.errors import ParameterError, SingularJacobianError
 from contband._core.linalg import bordered
 from contband._core.status import Status
@@ -307,6 +308,7 @@ class _Recorder:
             self.progress(i, point)
 
 
+@threads.managed
 def fold_continuation(
     start: Branch | Point,
     parameter: str,

@@ -6,6 +6,7 @@ import logging
 
 import numpy as np
 
+from contband._core import threads
 from contband._core.errors import ParameterError, SingularJacobianError
 from contband._core.linalg import Factorization
 from contband._core.status import Status
@@ -56,6 +57,7 @@ def response_scale(hb: HarmonicBalance, w0: float, w1: float, n: int = 17) -> fl
     return float(min(sizes.max(), 100.0 * np.median(sizes)))
 
 
+@threads.managed
 def forced_response(
     system: System,
     frequency: tuple[float, float],

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from contband._core import threads
 from contband._core.errors import ParameterError
 from contband._core.status import Status
 from contband.analyses._common import check_range, control_settings, harmonic_control, resolve_step
@@ -21,6 +22,7 @@ from contband.discretizations.harmonic_balance import HarmonicBalance
 from contband.systems._base import System
 
 
+@threads.managed
 def parameter_continuation(
     system: System,
     name: str,

@@ -18,6 +18,7 @@ import dataclasses
 
 import numpy as np
 
+from contband._core import threads
 from contband._core.errors import ParameterError
 from contband._core.linalg import Factorization, bordered
 from contband.analyses.tracer import make_continuer, trace
@@ -50,6 +51,7 @@ def _first_step(cont, problem, start: Point, ds: float, w: np.ndarray, what: str
     raise ParameterError(f"could not take the first step onto the {what} branch")
 
 
+@threads.managed
 def switch_branch(branch: Branch, index: int | None = None, label: str = "BP", *,
                   direction: float = 1.0, ds: float | None = None,
                   max_points: int | None = None, name: str | None = None) -> Branch:
@@ -100,6 +102,7 @@ def _with_max(step, max_points: int):
     return dataclasses.replace(step, max_points=max_points)
 
 
+@threads.managed
 def period_doubled_branch(branch: Branch, index: int | None = None, *,
                           direction: float = 1.0, ds: float | None = None,
                           max_points: int | None = None, name: str | None = None) -> Branch:
