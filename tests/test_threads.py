@@ -1,0 +1,94 @@
+"""The BLAS/OpenMP thread policy of contband's solves (contband._core.threads)."""
+
+import numpy as np
+import pytest
+from threadpoolctl import threadpool_info, threadpool_limits
+
+import contband as cb
+from contband._core import threads
+
+
+def _blas_threads() -> set[int]:
+    return {i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
+
+
+@pytest.fixture
+def no_env(monkeypatch):
+    for v in threads.ENV_VARIABLES:
+        monkeypatch.delenv(v, raising=False)
+    cb.set_threads(None)
+    yield
+    cb.set_threads(None)
+
+
+def _threads_inside(**kw) -> set[int]:
+    seen = set()
+    cb.forced_response(cb.Duffing(c=0.1, force=0.1), (0.5, 1.0), harmonics=5,
+                       progress=lambda i, p: seen.update(_blas_threads()), **kw)
+    return seen
+
+
+def test_small_problems_use_one_thread_and_the_limits_are_restored(no_env):
+    if not _blas_threads():
+        pytest.skip("no BLAS library visible to threadpoolctl")
+    with threadpool_limits(2):  # what the user's session had
+        before = _blas_threads()
+        assert _threads_inside() == {1}
+        assert _blas_threads() == before
+
+
+def test_environment_variables_leave_the_pools_alone(no_env, monkeypatch):
+    if not _blas_threads():
+        pytest.skip("no BLAS library visible to threadpoolctl")
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
+    with threadpool_limits(2):
+        assert threads.planned_threads(10, False) is None
+        assert _threads_inside() == {2}
+
+
+def test_explicit_setting_wins_over_the_environment(no_env, monkeypatch):
+    if not _blas_threads():
+        pytest.skip("no BLAS library visible to threadpoolctl")
+    monkeypatch.setenv("OMP_NUM_THREADS", "2")
+    cb.set_threads(1)
+    assert cb.get_threads() == 1
+    with threadpool_limits(2):
+        assert _threads_inside() == {1}
+    with cb.limit_threads(2):  # a worker's share, for one block
+        assert cb.get_threads() == 2 and _blas_threads() == {2}
+        assert _threads_inside() == {2}
+    assert cb.get_threads() == 1
+
+
+def test_large_problems_may_use_the_idle_cores(no_env):
+    assert threads.automatic_threads(threads.PARALLEL_MIN_DENSE - 1, False) == 1
+    assert threads.automatic_threads(threads.PARALLEL_MIN_SPARSE - 1, True) == 1
+    n = threads.automatic_threads(threads.PARALLEL_MIN_DENSE, False)
+    assert 1 <= n <= threads.available_cores()
+    assert 1 <= threads.idle_cores() <= threads.available_cores()
+
+
+def test_nested_analyses_follow_the_inner_size(no_env):
+    with threads.solving(0, False) as outer:
+        assert outer.threads == 1
+        with threads.solving(10, False) as inner:
+            assert inner is outer and outer.size == (10, False)
+        assert outer.size == (0, False)
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True, "2"])
+def test_bad_thread_counts(bad, no_env):
+    with pytest.raises(cb.ParameterError, match="threads must be an integer"):
+        cb.set_threads(bad)
+
+
+def test_cli_threads_option(no_env, capsys):
+    from contband.cli import main
+
+    assert main(["response", "duffing", "--set", "c=0.1", "--set", "force=0.1",
+                 "--frequency", "0.5:1", "--harmonics", "5", "--quiet", "--threads", "1"]) == 0
+    assert "accuracy:" in capsys.readouterr().out
+    assert main(["response", "duffing", "--set", "force=0.1", "--frequency", "0.5:1",
+                 "--quiet", "--threads", "0"]) == 2
+    assert "threads must be an integer" in capsys.readouterr().err
+    assert np.isfinite(threads.available_cores())
