@@ -7,19 +7,20 @@ of :mod:`contband.analyses.problems` and keeps every point within a stated accur
 **The accuracy contract** (``harmonics="auto"``, tolerance ``tol``, default
 :data:`DEFAULT_TOL`): at every point the *error estimate* is the change that admitting
 more harmonics makes, measured as one Newton step of the problem with
-:math:`H' = H + \\max(2, \\lfloor H/2\\rfloor)` harmonics from the zero-padded point, on
+:math:`H' = H + \\max(2, \\lfloor H/4\\rfloor)` harmonics from the zero-padded point, on
 the hyperplane through the point normal to the branch (the pseudo-arclength corrector's
 hyperplane, well posed at folds). The estimate is the largest of the relative changes of
 the frequency, of the reported amplitude and of the Fourier coefficients (weighted by
 the DOF scales). It measures the distance of the point to the branch with more
 harmonics, including the feedback of the new harmonics on the retained ones through the
 nonlinearity (near a resonance that feedback dominates: on the 20-DOF chain with 1 %
-damping the error is up to 34 times :math:`\\varepsilon_2`, and the estimate is within 8 %
-of it; studies/harmonic_accuracy/). The control then keeps ``error_estimate <= tol``:
+damping the error is up to 31 times :math:`\\varepsilon_2`, and the estimate is within a
+factor 1.5 of it; studies/harmonic_accuracy/). The control then keeps
+``error_estimate <= tol``:
 
-* raise :math:`H` to :math:`H'` (re-converging the same point, repeated while needed, at
-  most ``h_max``) when the estimate exceeds ``tol`` or would exceed it at the next point
-  at its current growth rate (so that :math:`H` rises before the branch changes);
+* raise :math:`H` to :math:`H'` (re-converging the same point, repeated while
+  needed, at most ``h_max``) when the estimate exceeds ``tol`` or would exceed it at the
+  next point at its current growth rate (so that :math:`H` rises before the branch changes);
 * verify by a full re-solve with :math:`H'` harmonics at every labelled point (fold,
   branch point, ...) and every ``verify_every`` points; when the answer moves by more
   than ``tol``, :math:`H` is raised (a labelled point is then located again with the new
@@ -155,7 +156,7 @@ class HarmonicControl:
 
         ``eps2 = 0.1`` is the paper's setting. In the terms of the contract it is loose:
         :math:`\\varepsilon_2` is about the frequency error of the Duffing backbone, but
-        near a resonance the error is up to 34 times :math:`\\varepsilon_2` (20-DOF chain,
+        near a resonance the error is up to 31 times :math:`\\varepsilon_2` (20-DOF chain,
         1 % damping), and internal resonances of the string are missed (docs/theory.md §5).
         """
         return cls(h_start=h_min, h_min=h_min, h_max=h_max, tol=eps2, criterion="eps2")
@@ -171,13 +172,16 @@ class HarmonicControl:
         return self.tol is not None
 
     def raised(self, h: int) -> int:
-        """Next larger harmonic count (at most ``h_max``)."""
+        """Next larger harmonic count: :meth:`beyond`, at most ``h_max``."""
         return min(self.h_max, self.beyond(h))
 
     @staticmethod
     def beyond(h: int) -> int:
-        """The count :math:`H' = H + \\max(2, \\lfloor H/2\\rfloor)` the error is measured with."""
-        return h + max(2, h // 2)
+        """:math:`H' = H + \\max(2, \\lfloor H/4\\rfloor)`: the count the error is measured with.
+
+        The error estimate is the change the next raise would make.
+        """
+        return h + max(2, h // 4)
 
     def lowered(self, h: int) -> int:
         """Next smaller harmonic count."""
