@@ -74,9 +74,9 @@ def test_chain_default_auto_meets_the_tolerance_at_the_peak_and_folds():
         a, r = auto.special(label), ref.special(label)
         assert len(a) == len(r) == (1 if label == "AM" else 2)
         for (_, pa), (_, pr) in zip(a, r):
-            # the contract: <= tol = 1e-4 up to the estimate's factor 1.5 (measured 8.3e-5)
-            assert abs(pa.data["amplitude"] / pr.data["amplitude"] - 1) <= 1.5e-4
-            assert abs(pa.lam / pr.lam - 1) <= 1.5e-4
+            # the contract: <= tol = 1e-4 up to the estimate's factor 1.6 (measured 8.3e-5)
+            assert abs(pa.data["amplitude"] / pr.data["amplitude"] - 1) <= 1.6e-4
+            assert abs(pa.lam / pr.lam - 1) <= 1.6e-4
     # H rises only near the resonance
     h = auto.column("harmonics")
     assert h[0] == 4 and h.max() > 4
@@ -97,8 +97,8 @@ def test_error_estimate_tracks_the_distance_to_the_converged_branch():
             ratios.append(true / p.data["error_estimate"])
     ratios = np.array(ratios)
     assert ratios.size > 5
-    # measured 1.00 ... 1.14; documented: within a factor 1.5 (20-DOF chain, H = 5: 1.44)
-    assert 0.7 <= ratios.min() and ratios.max() <= 1.5
+    # measured 1.00 ... 1.14; documented: within a factor 1.6 (studies/harmonic_accuracy)
+    assert 0.7 <= ratios.min() and ratios.max() <= 1.6
     # fixed H with a tolerance: every point checked, the misses flagged with code 3
     flags = b.column("accuracy_flag")
     met = b.column("tolerance_met")

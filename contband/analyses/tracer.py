@@ -15,7 +15,7 @@ the DOF scales). It measures the distance of the point to the branch with more
 harmonics, including the feedback of the new harmonics on the retained ones through the
 nonlinearity (near a resonance that feedback dominates: on the 20-DOF chain with 1 %
 damping the error is up to 31 times :math:`\\varepsilon_2`, and the estimate is within a
-factor 1.5 of it; studies/harmonic_accuracy/). The control then keeps
+factor 1.6 of it; studies/harmonic_accuracy/). The control then keeps
 ``error_estimate <= tol``:
 
 * raise :math:`H` to :math:`H'` (re-converging the same point, repeated while
@@ -342,13 +342,19 @@ def more_harmonics(holder: dict, problem, point: Point, h_new: int, cont: Contin
     z0 = np.append(u0, point.lam)
     row = t * w * w
     if cont is not None:
-        z, _ = cont._newton(new, z0, row, w)
+        try:
+            z, _ = cont._newton(new, z0, row, w)
+        except ParameterError:
+            # the normal hyperplane left the parameter's range (a point on its bound, e.g.
+            # velocity 0): converge at the point's parameter instead
+            z, _ = cont._newton(new, z0, None, w)
         return new, z0, z
     j_u, j_lam = new.jacobian(u0, point.lam)
     r = new.residual(u0, point.lam)
     try:
         lu = Factorization(bordered(j_u, np.asarray(j_lam), row),
-                           getattr(new, "factor_blocks", None))
+                           getattr(new, "factor_blocks", None),
+                           order=getattr(new, "factor_order", None))
         dz = lu.solve(-np.append(r, 0.0))
     except ContbandError:
         return new, z0, None

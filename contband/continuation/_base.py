@@ -180,6 +180,8 @@ class Continuer(ABC):
             g = 0.0 if fixed else float(row @ (z - z0))
             dz = lu.solve(-np.append(r, g))
             z = z + dz
+            if fixed:
+                z[-1] = z0[-1]  # exactly (the solve leaves rounding, e.g. -4e-34 at a bound)
             size = np.linalg.norm(dz * w)
             if not np.isfinite(size):
                 return None, it

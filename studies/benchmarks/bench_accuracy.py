@@ -71,9 +71,9 @@ def duffing(repeats: int = 9) -> dict:
                        H=sorted({int(h) for h in b.column("harmonics")}),
                        est=float(np.nanmax(b.column("error_estimate"))))
     auto = rows["auto"]
-    # the cheapest fixed count at least as accurate as auto
-    same = min((k for k in rows if k != "auto" and rows[k]["err"] <= auto["err"] * 1.0001),
-               key=lambda k: rows[k]["time"])
+    # the smallest fixed count at least as accurate as auto (the same error: H = 5 and 6
+    # give the same solution for this odd nonlinearity)
+    same = min(k for k in rows if k != "auto" and rows[k]["err"] <= auto["err"] * 1.0001)
     return dict(rows=rows, same=same, ratio=auto["time"] / rows[same]["time"])
 
 
