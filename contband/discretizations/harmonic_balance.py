@@ -381,12 +381,17 @@ class HarmonicBalance(Discretization):
         cols = np.arange(r)[None, :, None] * n + self._pc[None, None, :]
         flat = (rows * (r * n) + cols).ravel()
         order = np.argsort(flat, kind="stable")
-        pp = np.broadcast_to(np.arange(nnz), (r, r, nnz)).ravel()
         self._flat, self._order = flat[order], order
-        self._g1 = (np.broadcast_to(self._idx1[..., None], (r, r, nnz)).ravel() * nnz + pp)[order]
-        self._g2 = (np.broadcast_to(self._idx2[..., None], (r, r, nnz)).ravel() * nnz + pp)[order]
-        self._v1 = np.broadcast_to(self._w1, (r, r, nnz)).ravel()[order]
-        self._v2 = np.broadcast_to(self._w2, (r, r, nnz)).ravel()[order]
+        # the weights are 0, +-1 or +-2: fold them into the gather as rows of the stacked
+        # [c, -c, 2c, -2c, 0] (no weight arrays, no multiplications; int32 indices)
+        slot = {1.0: 0, -1.0: 1, 2.0: 2, -2.0: 3, 0.0: 4}
+        rows2 = 2 * r  # rows of [Re c; Im c]
+        for name, idx, w in (("_gc1", self._idx1, self._w1[..., 0]),
+                             ("_gc2", self._idx2, self._w2[..., 0])):
+            code = np.vectorize(slot.__getitem__, otypes=[np.int64])(w)
+            g = ((code * rows2 + idx)[..., None] * nnz + np.arange(nnz)).ravel()[order]
+            setattr(self, name, g.astype(np.int32 if g.max(initial=0) < 2**31 else np.int64))
+        self._flat = self._flat.astype(np.int32 if (r * n) ** 2 < 2**31 else np.int64)
         # harmonic blocks of the linear part: (row, col, kind) with kind 0: K - (k w)^2 M,
         # 1: +k w (C - xi M), 2: -k w (C - xi M)
         k = np.arange(1, h + 1)
@@ -406,17 +411,33 @@ class HarmonicBalance(Discretization):
         c2 = self._tangent_coefficients(samples)
         return self._w1 * c2[self._idx1] + self._w2 * c2[self._idx2]
 
-    def _add_tangent_dense(self, jac: np.ndarray, samples: np.ndarray) -> None:
-        """Add the Galerkin blocks of ``samples`` to a dense Jacobian, in memory order."""
-        c2 = self._tangent_coefficients(samples).ravel()
-        vals = np.take(c2, self._g1)
-        vals *= self._v1
-        second = np.take(c2, self._g2)
-        second *= self._v2
-        vals += second
-        flat = jac.reshape(-1)
-        vals += np.take(flat, self._flat)
-        flat[self._flat] = vals
+    def _tangent_values(self, samples: np.ndarray) -> np.ndarray:
+        """Values of the Galerkin blocks of ``samples`` at the dense positions ``_flat``."""
+        c2 = self._tangent_coefficients(samples)
+        ext = np.empty((5,) + c2.shape)
+        ext[0] = c2
+        np.negative(c2, out=ext[1])
+        np.multiply(c2, 2.0, out=ext[2])
+        np.multiply(c2, -2.0, out=ext[3])
+        ext[4] = 0.0
+        flat = ext.reshape(-1)
+        vals = np.take(flat, self._gc1)
+        vals += np.take(flat, self._gc2)
+        return vals
+
+    def _dense_tangent_jacobian(self, samples: np.ndarray, omega: float, xi: float):
+        """Dense Jacobian: the nonlinear blocks written once, then the linear blocks added.
+
+        Writing the values into a zero matrix (no read of the positions) and adding the
+        :math:`1 + 4H` linear blocks afterwards halves the memory traffic of the dense
+        path (studies/benchmarks/README.md, "Residual and Jacobian at H = 32").
+        """
+        r, n = 2 * self.n_harmonics + 1, self.n_dof
+        jac = np.zeros((r * n) ** 2)
+        jac[self._flat] = self._tangent_values(samples)
+        j4 = jac.reshape(r, n, r, n)
+        j4[self._lin_rows, :, self._lin_cols, :] += self._linear_blocks(omega, xi)
+        return jac.reshape(r * n, r * n)
 
     # -- residual and Jacobian ---------------------------------------------------------
     def external_force(self) -> np.ndarray:
@@ -484,12 +505,14 @@ class HarmonicBalance(Discretization):
         if xi != 0.0:
             drdw -= xi * xme
         out["dr_dxi"] = (-omega * xme).ravel()
-        jac = self._linear_jacobian(omega, xi)
-        if nonlinear:
-            dfdq, dfdqd = sysm.nonlinear_tangent(q, qd)
-            if dfdqd is None and not sp.issparse(jac):
-                self._add_tangent_dense(jac, dfdq)  # fast path: no (r, s, nnz) temporary
-            else:
+        dfdq, dfdqd = sysm.nonlinear_tangent(q, qd) if nonlinear else (None, None)
+        if nonlinear and dfdqd is None and not self.sparse:
+            jac = self._dense_tangent_jacobian(dfdq, omega, xi)  # fast paths
+        elif nonlinear and dfdqd is None and not self.system.has_harmonic_operator:
+            jac = self._sparse_tangent_jacobian(dfdq, omega, xi)
+        else:
+            jac = self._linear_jacobian(omega, xi)
+            if nonlinear:
                 jac = self._add_velocity_tangent(jac, dfdq, dfdqd, Xd, omega, drdw)
         if ops is not None:
 
@@ -556,9 +579,47 @@ class HarmonicBalance(Discretization):
         indptr, indices = indptr.astype(np.int32), (pattern % size).astype(np.int32)
         for a in (indptr, indices):
             a.flags.writeable = False  # shared by the matrices built on it
+        # the fast path: the nonlinear values in pattern order by weight-coded gathers (as
+        # the dense _gc1/_gc2, here unsorted: the (r, s, p) order of the blocks), and the
+        # linear terms only where they are nonzero
+        nl = inv[4]
+        by_pos = np.argsort(nl, kind="stable")
+        unsorted = np.argsort(self._order, kind="stable")  # back to the (r, s, p) order
+        codes = [g[unsorted][by_pos] for g in (self._gc1, self._gc2)]
+        lin = np.flatnonzero(np.any([d != 0 for d in data], axis=0))
         self._plan = dict(pattern=pattern, indices=indices, indptr=indptr, data=data,
-                          nl=inv[4], size=size)
+                          nl=nl, size=size, nl_pos=nl[by_pos], nl_codes=codes,
+                          nl_covers=bool(nl.size == nnz), lin=lin,
+                          lin_data=[d[lin] for d in data])
         return self._plan
+
+    def _sparse_tangent_jacobian(self, samples: np.ndarray, omega: float, xi: float):
+        """Sparse Jacobian on the plan, without full-length combinations or a bincount.
+
+        The nonlinear values by two gathers, then the linear terms at their own (few)
+        positions.
+        """
+        plan = self._sparse_plan()
+        c2 = self._tangent_coefficients(samples)
+        ext = np.empty((5,) + c2.shape)
+        ext[0] = c2
+        np.negative(c2, out=ext[1])
+        np.multiply(c2, 2.0, out=ext[2])
+        np.multiply(c2, -2.0, out=ext[3])
+        ext[4] = 0.0
+        flat = ext.reshape(-1)
+        g1, g2 = plan["nl_codes"]
+        vals = np.take(flat, g1)
+        vals += np.take(flat, g2)
+        if plan["nl_covers"]:
+            data = vals
+        else:
+            data = np.zeros(plan["pattern"].size)
+            data[plan["nl_pos"]] = vals
+        a2, a1, a1x, a0 = plan["lin_data"]
+        data[plan["lin"]] += omega**2 * a2 + omega * (a1 - xi * a1x) + a0
+        return sp.csr_matrix((data, plan["indices"].copy(), plan["indptr"].copy()),
+                             shape=(plan["size"], plan["size"]))
 
     def _on_plan(self, jac) -> bool:
         """Whether ``jac`` is a matrix on the fixed pattern (entries can be added in place)."""
@@ -572,20 +633,23 @@ class HarmonicBalance(Discretization):
                              shape=(plan["size"], plan["size"]))
 
     def _linear_jacobian(self, omega: float, xi: float):
-        M, C, K, Me = self._m, self._c, self._k, self._me
         r = 2 * self.n_harmonics + 1
         if self.sparse:
             plan = self._sparse_plan()
             a2, a1, a1x, a0 = plan["data"]
             return self._on_pattern(omega**2 * a2 + omega * (a1 - xi * a1x) + a0)
-        h, n = self.n_harmonics, self.n_dof
-        k = np.arange(1, h + 1)[:, None, None]
+        n = self.n_dof
+        jac = np.zeros((r, n, r, n))
+        jac[self._lin_rows, :, self._lin_cols, :] = self._linear_blocks(omega, xi)
+        return jac.reshape(r * n, r * n)
+
+    def _linear_blocks(self, omega: float, xi: float) -> np.ndarray:
+        """The dense blocks of the linear part at ``(_lin_rows, _lin_cols)``."""
+        M, C, K, Me = self._m, self._c, self._k, self._me
+        k = np.arange(1, self.n_harmonics + 1)[:, None, None]
         dyn = K[None] - (k * omega) ** 2 * M[None]
         gyr = k * omega * (C - xi * Me)[None]
-        blocks = np.concatenate([K[None], dyn, dyn, gyr, -gyr])
-        jac = np.zeros((r, n, r, n))
-        jac[self._lin_rows, :, self._lin_cols, :] = blocks
-        return jac.reshape(r * n, r * n)
+        return np.concatenate([K[None], dyn, dyn, gyr, -gyr])
 
     def _add_pattern_blocks(self, jac, blocks: np.ndarray):
         """Add nonlinear blocks ``(r, s, nnz)`` on the tangent pattern to the Jacobian."""

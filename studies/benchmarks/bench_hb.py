@@ -92,6 +92,12 @@ def state_at(hb: HarmonicBalance, n_elements: int, seed: int = 0) -> tuple[np.nd
     return x, omega
 
 
+def residual_only(hb: HarmonicBalance, x: np.ndarray, w: float):
+    """The residual, computed (not the one kept from the last Jacobian evaluation)."""
+    hb.__dict__.pop("_last", None)
+    return hb.evaluate(x, w, jacobian=False)
+
+
 def bordered_dense(jac: np.ndarray, col: np.ndarray, rng) -> np.ndarray:
     n = jac.shape[0]
     a = np.empty((n + 1, n + 1))
@@ -118,7 +124,7 @@ def bench_h(h_values, repeats: int, n_elements: int = 12) -> list[dict]:
         hb = HarmonicBalance(system, h, sparse=False)
         hbs = HarmonicBalance(system, h, sparse=True)
         x, w = state_at(hb, n_elements)
-        t_res = median_time(lambda: hb.evaluate(x, w, jacobian=False), repeats)
+        t_res = median_time(lambda: residual_only(hb, x, w), repeats)
         t_jac = median_time(lambda: hb.evaluate(x, w, jacobian=True), repeats)
         ev = hb.evaluate(x, w, jacobian=True)
         a = bordered_dense(ev.jac_x, ev.dr_domega, rng)
@@ -142,7 +148,7 @@ def bench_elements(ne_values, repeats: int, h: int = 8) -> list[dict]:
         hb = HarmonicBalance(system, h, sparse=False)
         hbs = HarmonicBalance(system, h, sparse=True)
         x, w = state_at(hb, ne)
-        t_res = median_time(lambda: hb.evaluate(x, w, jacobian=False), repeats)
+        t_res = median_time(lambda: residual_only(hb, x, w), repeats)
         t_jac = median_time(lambda: hb.evaluate(x, w, jacobian=True), repeats)
         ev = hb.evaluate(x, w, jacobian=True)
         a = bordered_dense(ev.jac_x, ev.dr_domega, rng)
@@ -306,9 +312,15 @@ def main(quick: bool = False, profile: bool = False) -> dict:
           % (slope(hs2, [r["res"] for r in sub]), slope(hs2, [r["jac"] for r in sub]),
              slope(hs2, [r["lu"] for r in sub])))
     r32 = next(r for r in rows_h if r["H"] == 32)
-    print(f"    target res+jac at H=32 <= {1e3 * TARGET_EVAL_H32:.1f} ms: "
-          f"{1e3 * r32['jac']:.3f} ms -> {'MET' if r32['jac'] <= TARGET_EVAL_H32 else 'NOT MET'}"
-          f" (ratio {r32['jac'] / TARGET_EVAL_H32:.2f})")
+    best = min(r32["jac"], r32["sjac"])
+    print(f"    target res+jac at H=32 <= {1e3 * TARGET_EVAL_H32:.1f} ms: dense "
+          f"{1e3 * r32['jac']:.3f} ms, sparse {1e3 * r32['sjac']:.3f} ms -> "
+          f"{'MET' if best <= TARGET_EVAL_H32 else 'NOT MET'} (ratio {best / TARGET_EVAL_H32:.2f})")
+    a = np.ones((r32["size"], r32["size"]))
+    t_fill = median_time(lambda: a.fill(1.0), repeats)
+    print(f"    memory bandwidth: writing the dense {r32['size']}^2 Jacobian once takes "
+          f"{1e3 * t_fill:.3f} ms ({a.nbytes / t_fill / 1e9:.1f} GB/s), the bound of any dense "
+          "assembly")
 
     print("\n(a-c) element sweep at H=8, V=0.5; times in ms per call")
     head = (f"{'n_el':>5}{'DOFs':>6}{'size':>6}{'res':>9}{'res+jac':>9}{'LU(n+1)':>9}"
