@@ -159,3 +159,24 @@ def test_one_documented_set_of_defaults_per_analysis():
     assert b.settings["step"] == dataclasses.asdict(cb.defaults("backbone").step)
     with pytest.raises(cb.ParameterError, match="unknown analysis"):
         cb.defaults("sweep")
+
+
+@pytest.mark.slow
+def test_default_auto_finds_the_internal_resonance_of_the_string():
+    """Reduced smoke version of bench_accuracy.py --string (48 elements there).
+
+    With eps2 = 0.1 ([KL09]) the backbone stays at H = 4 and is smooth; the default contract
+    raises H before the 1:3 internal resonance and finds the fold and branch points of the
+    H-converged branch (docs/stability.md, 24 elements, H = 16: LP 0.013605, BP 0.013471).
+    """
+    s = cb.VacuumString(velocity=0.5, n_elements=24)
+    b = cb.backbone(s, (0.0, 0.016), max_points=34)
+    assert b.settings["accuracy"]["met"] and b.column("harmonics").max() >= 12
+    (_, lp), = b.special("LP")
+    bps = b.special("BP")
+    assert len(bps) == 2 and bps[0][0] < b.special("LP")[0][0] < bps[1][0]
+    # measured: 1e-5 (LP), 2e-5 (BP) relative to the H = 16 table, which is rounded to 6 digits
+    assert lp.data["amplitude"] == pytest.approx(0.013605, rel=1e-4)
+    assert bps[0][1].data["amplitude"] == pytest.approx(0.013471, rel=1e-4)
+    kl = cb.backbone(s, (0.0, 0.016), eps2=0.1, max_points=34)
+    assert not kl.special("LP") and not kl.special("BP") and kl.column("harmonics").max() == 4

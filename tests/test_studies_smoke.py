@@ -51,3 +51,14 @@ def test_fold_curve_duffing_smoke(tmp_path):
     assert curve.success and len(curve.special("CP")) == 1
     assert rows and all(r[3] <= 1e-7 for r in rows)  # folds of the check responses on the curve
     assert (tmp_path / "fold_curve.h5").exists() and (tmp_path / "fold_curve.png").exists()
+
+
+def test_harmonic_accuracy_calibration_smoke():
+    run = _load("studies/harmonic_accuracy/run.py")
+    with threadpool_limits(1):
+        lines = run.main(quick=True)
+    rows = [ln for ln in lines if ln.startswith("Duffing backbone")]
+    assert len(rows) == 2
+    for ln in rows:  # the estimate tracks the true error (measured 1.00 .. 1.03)
+        lo, hi = (float(v) for v in ln.split()[-3:][::2])
+        assert 0.9 <= lo <= hi <= 1.1

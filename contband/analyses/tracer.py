@@ -607,8 +607,8 @@ class _Run:
         if c.checked:
             self.below = self.below + 1 if value < c.low * c.tol else 0
         self.since_check += 1
-        self.last_value = value
         if not p.label and np.isfinite(p.lam):
+            self.last_value = value
             self.previous = (p, problem)
 
     def new_segment(self) -> None:
@@ -632,8 +632,10 @@ class _Run:
         h = problem.n_harmonics
         growth = value / self.last_value if self.last_value > 0 else 1.0
         predicted = value * max(1.0, growth)
-        if h < c.h_max and (value > c.tol or (c.criterion == "error" and not raised_only
-                                                and value > 0.1 * c.tol and predicted > c.tol)):
+        # the growth test: only between regular points (a located point is not a step)
+        ahead = (c.criterion == "error" and not raised_only and not point.label
+                 and value > c.tol / 3 and predicted > c.tol)
+        if h < c.h_max and (value > c.tol or ahead):
             if point.label and self.previous is not None:
                 # locate the labelled point again with more harmonics, from the point before
                 prev, prev_problem = self.previous
