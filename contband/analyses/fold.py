@@ -347,8 +347,8 @@ def fold_continuation(
     harmonics
         Harmonic count of the fold curve (default: that of the starting point; another
         count pads or truncates the start, which the first correction then converges).
-        It stays fixed along the curve (no ε2 adaptation); ``epsilon2`` is recorded so
-        that it can be checked.
+        It stays fixed along the curve (no adaptation); ``epsilon2`` is recorded at
+        every 10th and every labelled point so that it can be checked.
     frequency
         Optional ``(omega_min, omega_max)``: also end where the fold frequency leaves
         this range. Without it the curve ends if :math:`\\omega` reaches 0.
