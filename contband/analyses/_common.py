@@ -67,13 +67,20 @@ def defaults(analysis: str) -> AnalysisDefaults:
 
 def harmonic_control(harmonics, eps2: float | None, h_range: tuple[int, int],
                      tol: float | None = None) -> HarmonicControl:
-    """``harmonics="auto"`` (adaptive in ``h_range``) or an integer count.
+    """The harmonic control of an analysis.
+
+    ``harmonics`` is ``"auto"`` (adaptive in ``h_range``), an integer count, or a
+    :class:`~contband.analyses.tracer.HarmonicControl` with every setting.
 
     ``tol`` is the accuracy contract (default :data:`~contband.analyses.tracer.DEFAULT_TOL`
     for ``"auto"``); ``eps2`` selects [KL09]'s criterion instead. With a fixed count, a
     given ``tol`` (or ``eps2``) checks and flags every point; without, the error estimate
     is only reported at some points.
     """
+    if isinstance(harmonics, HarmonicControl):  # every setting given explicitly
+        if tol is not None or eps2 is not None:
+            raise ParameterError("with a HarmonicControl as harmonics, give its tol there")
+        return harmonics
     if tol is not None and eps2 is not None:
         raise ParameterError("give tol (the accuracy contract) or eps2 ([KL09]'s criterion), "
                              "not both")

@@ -90,7 +90,7 @@ def forced_response(
     harmonics
         Fixed integer, or ``"auto"`` for the count adapted within ``h_range`` to keep the
         estimated relative error of frequency, amplitude and Fourier coefficients below
-        ``tol``.
+        ``tol``; or a :class:`~contband.analyses.tracer.HarmonicControl` with every setting.
     tol
         Accuracy tolerance (default 1e-4 with ``"auto"``; docs/theory.md §5). With a fixed
         count, a given ``tol`` checks and flags every point; without, the error estimate

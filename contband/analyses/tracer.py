@@ -342,8 +342,12 @@ def more_harmonics(holder: dict, problem, point: Point, h_new: int, cont: Contin
     z0 = np.append(u0, point.lam)
     row = t * w * w
     if cont is not None:
+        # start from the error estimate's Newton step when it was taken with h_new
+        # harmonics: it lies on the same hyperplane, one iteration closer
+        step = point.data.get("_step")
+        start = step[1] if step is not None and step[0] == h_new else z0
         try:
-            z, _ = cont._newton(new, z0, row, w)
+            z, _ = cont._newton(new, start, row, w)
         except ParameterError:
             # the normal hyperplane left the parameter's range (a point on its bound, e.g.
             # velocity 0): converge at the point's parameter instead
@@ -375,11 +379,12 @@ def estimate_error(holder: dict, problem, point: Point) -> float:
     if not hasattr(problem, "resized") or not np.isfinite(point.lam):
         d["error_estimate"] = math.nan
         return math.nan
-    new, z0, z = more_harmonics(holder, problem, point,
-                                HarmonicControl.beyond(problem.n_harmonics), None)
+    h2 = HarmonicControl.beyond(problem.n_harmonics)
+    new, z0, z = more_harmonics(holder, problem, point, h2, None)
     if z is None:
         parts = (math.inf,) * 3
     else:
+        d["_step"] = (h2, z)  # a re-solve with h2 harmonics starts here
         known = d["_peak"][0] if "_peak" in d else None  # the point's own amplitude
         parts = relative_changes(new, z0, z, known)
     d.update(error_frequency=parts[0], error_amplitude=parts[1], error_coefficients=parts[2],
@@ -569,13 +574,39 @@ class _Run:
         self.since_check = 0  # points since the last verification
         self.previous = None  # (point, problem) of the last regular point
         self.last_value = math.nan  # the controlled value at the previous point
+        self.computed: list = []  # the last two computed estimates (value, H)
+        self.skipped = 0  # extrapolated estimates since the last computed one
 
     # -- per-point assessment -----------------------------------------------------------
+    #: Far below the tolerance (estimates under ``tol`` times this) the estimate of a
+    #: regular point is extrapolated geometrically from the last two computed ones, and
+    #: computed again at least every :attr:`EXTRAPOLATE_MAX` points.
+    EXTRAPOLATE_BELOW = 1e-2
+    EXTRAPOLATE_MAX = 2
+
     def _value(self, p: Point, problem) -> float:
         """The quantity the control compares with ``tol``."""
         if self.control.criterion == "eps2":
             return point_epsilon2(problem, p)
+        d = p.data
+        if "error_estimate" not in d and not p.label and self.control.adaptive:
+            guess = self._extrapolated(problem)
+            if guess is not None:
+                d.update(error_estimate=guess, error_extrapolated=1.0)
+                return guess
         return estimate_error(self.holder, problem, p)
+
+    def _extrapolated(self, problem) -> float | None:
+        """The geometric extrapolation of the computed estimates, when it is safe."""
+        hist = self.computed
+        if (len(hist) < 2 or self.skipped >= self.EXTRAPOLATE_MAX
+                or hist[-1][1] != problem.n_harmonics or hist[-2][1] != problem.n_harmonics):
+            return None
+        (e1, _), (e2, _) = hist[-2:]
+        if not (0 < e1 and 0 < e2 < self.control.tol * self.EXTRAPOLATE_BELOW):
+            return None
+        guess = e2 * max(1.0, e2 / e1) ** (self.skipped + 1)
+        return guess if guess < self.control.tol * self.EXTRAPOLATE_BELOW else None
 
     def assess(self, p: Point, problem, index: int) -> None:
         """Record ``epsilon2``, the error estimate and the flags of a recorded point."""
@@ -587,13 +618,17 @@ class _Run:
         report = bool(p.label) or index % c.report_every == 0 or index == 0
         if (c.checked and c.criterion == "eps2") or report:
             point_epsilon2(problem, p)
-        if (c.checked and c.criterion == "error") or report:
+        if c.checked and c.criterion == "error" and not report:
+            self._value(p, problem)  # computed, or extrapolated far below the tolerance
+        elif (c.checked and c.criterion == "error") or report:
             estimate_error(self.holder, problem, p)
         p.data.setdefault("epsilon2", math.nan)
         p.data.setdefault("error_estimate", math.nan)
         if not c.checked:
             return
         value = self._value(p, problem)
+        if p.label == "BP" and self.previous is not None:  # see adapt: the neighbours'
+            value = min(value, self._value(*self.previous))
         ok = bool(value <= c.tol) and not (p.data.get("verified_error", 0.0) > c.tol)
         flag = p.data.get("accuracy_flag", 0)
         if not ok and flag == 0:
@@ -610,10 +645,17 @@ class _Run:
         if not p.label and np.isfinite(p.lam):
             self.last_value = value
             self.previous = (p, problem)
+            if p.data.get("error_extrapolated"):
+                self.skipped += 1
+            elif np.isfinite(p.data.get("error_estimate", np.nan)):
+                self.computed = self.computed[-1:] + [(p.data["error_estimate"],
+                                                       problem.n_harmonics)]
+                self.skipped = 0
 
     def new_segment(self) -> None:
         """A restart after a change of H: the growth rate starts afresh."""
         self.last_value = math.nan
+        self.computed, self.skipped = [], 0
 
     # -- decisions ------------------------------------------------------------------------
     def adapt(self, problem, point: Point, *, raised_only: bool):
@@ -626,7 +668,10 @@ class _Run:
         the labelled point again.
         """
         c = self.control
-        if not (c.adaptive and c.checked):
+        if not (c.adaptive and c.checked) or point.label == "BP":
+            # a branch point is a singular point of the bordered system, where neither the
+            # one-step estimate nor a re-solve is well posed: it has the accuracy of the
+            # regular points around it, which are estimated and verified
             return point, problem, False
         value = self._value(point, problem)
         h = problem.n_harmonics

@@ -57,7 +57,7 @@ def interleaved(variants: dict, repeats: int) -> tuple[dict, dict]:
 
 
 # -- Duffing backbone -------------------------------------------------------------------
-def duffing(repeats: int = 9) -> dict:
+def duffing(repeats: int = 15) -> dict:
     system = cb.Duffing(k3=1.0)
     variants = {"auto": lambda: cb.backbone(system, (0.01, 10.0))}
     for h in range(3, 10):
@@ -136,8 +136,8 @@ def main(which: list[str], quick: bool = False) -> dict:
     load = os.getloadavg()[0]
     with threadpool_limits(1):
         if "duffing" in which:
-            out["duffing"] = d = duffing(3 if quick else 9)
-            print(f"Duffing backbone a = 0.01..10 (medians of {3 if quick else 9}, load "
+            out["duffing"] = d = duffing(3 if quick else 15)
+            print(f"Duffing backbone a = 0.01..10 (medians of {3 if quick else 15}, load "
                   f"{load:.1f})")
             print(f"  {'harmonics':>9} {'points':>6} {'max rel. freq. error':>21} "
                   f"{'max estimate':>13} {'time [s]':>9}  H used")

@@ -270,8 +270,8 @@ def main(quick: bool = False, profile: bool = False) -> dict:
         rows_h = bench_h(h_values, repeats)
         rows_e = bench_elements(ne_values, repeats)
         rows_b = [bench_backbone(v, bb_repeats) for v in (0.5, 0.0)]
-        # the adaptive run stays at H = 4 (eps2 << 0.1); a fixed H = 32 run shows the
-        # cost when high harmonics are really needed
+        # the adaptive run raises H where the error estimate exceeds 1e-4 (the default
+        # tolerance); a fixed H = 32 run shows the cost when high harmonics are needed
         rows_b.append(bench_backbone(0.5, 1, harmonics=32))
         prof_out = None
         if profile:
