@@ -33,6 +33,15 @@ def test_default_auto_delivers_the_tolerance_on_the_duffing_backbone():
     # points verified by re-solving with more harmonics agree with their estimate
     ver = b.column("verified_error")
     assert np.isfinite(ver).sum() >= 3 and np.nanmax(ver) <= DEFAULT_TOL
+    # far below the tolerance (< tol/100) a few estimates are extrapolated: within a factor
+    # 1.5 of the computed value here (measured), and far below the tolerance either way
+    from contband.analyses.tracer import estimate_error
+    ext = np.flatnonzero(b.column("error_extrapolated") == 1)
+    prob = b.context["holder"]["by_size"][b.points[1].u.size]
+    assert 1 <= ext.size <= 10
+    for i in ext:
+        p = cb.Point(b.points[i].u, b.points[i].lam, b.points[i].tangent)
+        assert estimate_error({}, prob, p) <= 3 * est[i] < 1e-6
 
 
 def test_tighter_tolerance_raises_h_and_still_holds():
@@ -52,6 +61,16 @@ def test_h_max_is_reported_and_points_flagged():
     assert acc["flagged"] == list(np.flatnonzero(flags))
     assert np.all(b.column("error_estimate")[flags == 1] > 1e-6)
     assert np.all(b.column("harmonics")[flags == 1] == 5)
+
+
+def test_a_harmonic_control_gives_every_setting():
+    c = HarmonicControl(h_start=6, h_min=6, h_max=12, tol=1e-6, verify_every=0)
+    b = cb.backbone(cb.Duffing(k3=1.0), (0.01, 10.0), harmonics=c)
+    assert b.settings["h_min"] == 6 and b.settings["tol"] == 1e-6
+    assert np.all(np.isnan(b.column("verified_error")))  # no verification
+    assert _freq_error(b).max() <= 1e-6 and b.settings["accuracy"]["met"]
+    with pytest.raises(cb.ParameterError, match="give its tol there"):
+        cb.backbone(cb.Duffing(), (0.01, 1.0), harmonics=c, tol=1e-3)
 
 
 def test_kl09_criterion_is_available_under_its_own_name():
