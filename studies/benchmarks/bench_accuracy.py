@@ -169,7 +169,7 @@ def main(which: list[str], quick: bool = False) -> dict:
             for k, r in s["rows"].items():
                 sp = ", ".join(f"{lab} {a:.6f}/{f:.5f}" for lab, a, f in r["special"])
                 print(f"  H={str(k):>4} {r['points']:>3} pts {r['time']:7.1f} s  H in {r['H']}"
-                      f"  {sp}")
+                      f"  {sp}\n         accuracy: {r['note']}")
             for lab, a, a2, d, df in s["pairs"]:
                 print(f"  {lab}: auto A/L {a:.6f}, H=16 {a2:.6f}: rel. diff. {d:.1e} in A/L, "
                       f"{df:.1e} in F (target 1 %)")

@@ -93,7 +93,7 @@ def main(repeats: int = 3, against: pathlib.Path | None = None) -> dict:
                 t["default"].append(wall(args, env(False)))
                 t["one thread"].append(wall(args, env(True)))
             row = {k: statistics.median(v) for k, v in t.items()}
-            if against is not None:
+            if against is not None and name != "LU policy":  # the policy is not in a base
                 row["base default"] = wall(args, env(False, against))
                 row["base one thread"] = wall(args, env(True, against))
             out[name] = row
