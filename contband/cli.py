@@ -93,10 +93,16 @@ def _parser() -> argparse.ArgumentParser:
     common.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                         help="set a model parameter (repeatable)")
     common.add_argument("--harmonics", default=None,
-                        help="'auto' (eps2-adaptive within --h-range) or a fixed number; "
+                        help="'auto' (adaptive within --h-range to meet --tol) or a fixed "
+                             "number; "
                              "default: auto (backbone, sweep), 7 (response)")
+    common.add_argument("--tol", type=float, default=None,
+                        help="accuracy of --harmonics auto: relative error of frequency, "
+                             "amplitude and Fourier coefficients (default 1e-4); with a fixed "
+                             "count, check and flag every point")
     common.add_argument("--eps2", type=float, default=None,
-                        help="tolerance of the truncation estimate eps2 (default 0.1)")
+                        help="[KL09]'s criterion instead of --tol: keep the truncation "
+                             "estimate eps2 below this (the paper uses 0.1)")
     common.add_argument("--h-range", default="4:32", help="adaptive harmonic range (4:32)")
     common.add_argument("--max-points", type=int, default=None, help="maximum branch points")
     common.add_argument("--out", default=None, help="write the branch to this HDF5 file")
@@ -104,6 +110,9 @@ def _parser() -> argparse.ArgumentParser:
     common.add_argument("--quiet", action="store_true", help="no progress lines")
     common.add_argument("--stability", action="store_true",
                         help="Floquet stability (Hill) at every point; detect PD and NS")
+    common.add_argument("--threads", type=int, default=None, metavar="N",
+                        help="BLAS/OpenMP threads of the solves (default: 1, more for large "
+                             "problems, unless OMP/OPENBLAS/MKL_NUM_THREADS is set)")
     common.add_argument("--switch-at", default=None, metavar="LABEL",
                         help="then follow the other branch at a special point: BP1, BP2, ... "
                              "(branch point) or PD1, ... (period doubling)")
@@ -142,18 +151,23 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _summary(branch, elapsed: float) -> str:
-    cols = ["F", "amplitude", "harmonics", "epsilon2"]
+    cols = ["F", "amplitude", "harmonics", "error_estimate"]
     lines = [f"branch '{branch.name}': {len(branch)} points in {elapsed:.2f} s — "
              f"{branch.message}",
-             f"{'#':>5} {'label':5} {'F':>11} {'amplitude':>11} {'H':>3} {'eps2':>9}"]
+             f"{'#':>5} {'label':5} {'F':>11} {'amplitude':>11} {'H':>3} {'error':>9}"]
     pts = branch.points
-    idx = sorted(set(list(range(0, len(pts), max(1, len(pts) // 10))) + [len(pts) - 1]
+    # every 10th point (where a fixed count records its error estimate), about 10 rows
+    idx = sorted(set(list(range(0, len(pts), 10 * max(1, round(len(pts) / 100))))
+                     + [len(pts) - 1]
                      + [i for i, _ in branch.special()])) if pts else []
     for i in idx:
         d = pts[i].data
         lines.append(f"{i:5d} {pts[i].label:5} {d.get(cols[0], np.nan):11.6f} "
                      f"{d.get(cols[1], np.nan):11.6g} {int(d.get(cols[2], 0)):3d} "
                      f"{d.get(cols[3], np.nan):9.2e}")
+    note = branch.settings.get("accuracy", {}).get("note")
+    if note:
+        lines.append(f"accuracy: {note}")
     sp = branch.special()
     if sp:
         lines.append("special points: " + ", ".join(
@@ -174,8 +188,11 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING if quiet else logging.INFO,
                         format="%(message)s", stream=sys.stderr)
     signal.signal(signal.SIGTERM, _sigterm)
+    from contband._core import threads
+
     try:
-        return _run(args)
+        with threads.limit(getattr(args, "threads", None)), threads.solving(0, False):
+            return _run(args)
     except ContbandError as exc:
         print(f"contband: error: {exc}", file=sys.stderr)
         return 2
@@ -254,7 +271,8 @@ def _run(args) -> int:
     model = build_model(args.model, args.set)
     defaults = MODELS[args.model][1]
     h_range = tuple(int(v) for v in _range(args.h_range, "h-range"))
-    kw = {"eps2": args.eps2, "h_range": h_range, "progress": None if args.quiet else _progress,
+    kw = {"eps2": args.eps2, "tol": args.tol, "h_range": h_range,
+          "progress": None if args.quiet else _progress,
           "stability": args.stability}
     switch = _switch_label(args.switch_at) if args.switch_at else None
     if args.max_points is not None:
@@ -339,9 +357,9 @@ def _switch_label(text: str) -> tuple[str, int]:
 
 def _progress(i, point) -> None:
     d = point.data
-    log.info("%5d %-2s F=%.6g A=%.5g H=%d eps2=%.1e newton=%d", i, point.label,
+    log.info("%5d %-2s F=%.6g A=%.5g H=%d err=%.1e newton=%d", i, point.label,
              d.get("F", np.nan), d.get("amplitude", np.nan), d.get("harmonics", 0),
-             d.get("epsilon2", np.nan), point.iterations)
+             d.get("error_estimate", np.nan), point.iterations)
 
 
 if __name__ == "__main__":  # pragma: no cover
