@@ -45,6 +45,8 @@ def header(key: str, meta: Mapping[str, Any] | None) -> str:
         return "V"
     if key == "epsilon2":
         return "eps2"
+    if key == "error_estimate":
+        return "error"
     if key == "harmonics":
         return "H"
     unit = _unit(key, meta)

@@ -32,7 +32,8 @@ def test_bad_input_is_one_line_error_with_exit_code_2(argv, needle, capsys):
 
 def test_backbone_cli_writes_documented_hdf5(tmp_path, capsys):
     out, png = tmp_path / "bb.h5", tmp_path / "bb.png"
-    rc = main(["backbone", "string", "--set", "velocity=0.5", "--amplitude", "0:0.01",
+    rc = main(["backbone", "string", "--set", "velocity=0.5", "--amplitude", "0:0.01", "--eps2",
+               "0.1",
                "--out", str(out), "--plot", str(png), "--quiet"])
     assert rc == 0 and out.exists() and png.stat().st_size > 1000
     text = capsys.readouterr().out

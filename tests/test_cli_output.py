@@ -61,7 +61,7 @@ def test_eps2_above_the_tolerance_is_flagged(capsys):
     main(["backbone", "duffing", "--h-range", "1:1", "--amplitude", "0.01:30", "--eps2",
           "0.001", "--quiet"])
     out = capsys.readouterr().out
-    assert "e-02!" in out and "eps2 above the tolerance 0.001" in out
+    assert "e-02!" in out and "! marks the points that miss the tolerance 0.001" in out
 
 
 @pytest.mark.parametrize("model", ["duffing", "string", "band", "coupled_duffing"])
@@ -87,7 +87,7 @@ def test_help_names_the_defaults_and_version(capsys):
         build_parser().parse_args(["backbone", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     for needle in ("(default: 4:32)", "default: auto for backbone", "(default: 1)",
-                   "default: 0.1"):
+                   "default: 1e-4", "the paper uses 0.1"):
         assert needle in text
     assert main(["--version"]) == 0
     assert capsys.readouterr().out.strip() == f"contband {cb.__version__}"

@@ -97,3 +97,12 @@ def test_band_stability_study_smoke():
     assert 0.02 < min(by_rad["none"]["exact_decay_rates"]) < max(
         by_rad["none"]["exact_decay_rates"]) < 0.032
     assert res["companion"]["qz_s"] > res["companion"]["standard_s"]
+def test_harmonic_accuracy_calibration_smoke():
+    run = _load("studies/harmonic_accuracy/run.py")
+    with threadpool_limits(1):
+        lines = run.main(quick=True)
+    rows = [ln for ln in lines if ln.startswith("Duffing backbone")]
+    assert len(rows) == 2
+    for ln in rows:  # the estimate tracks the true error (measured 1.00 .. 1.03)
+        lo, hi = (float(v) for v in ln.split()[-3:][::2])
+        assert 0.9 <= lo <= hi <= 1.1

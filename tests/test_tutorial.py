@@ -52,7 +52,9 @@ def test_backbone_starts_at_lowest_linear_frequency(tutorial):
     assert np.all(np.diff(freq[1:]) > 0)  # hardening: omega grows with amplitude
     assert bb.column("amplitude")[-1] == pytest.approx(1.0, rel=1e-13)
     assert round(freq[-1], 3) == 1.116  # "hardens to omega = 1.116 at A = 1"
-    assert bb.column("epsilon2").max() < 4e-4 and bb.column("harmonics").max() == 4
+    # the accuracy contract: every estimate below the default 1e-4 (measured 3.0e-5), H 4 -> 6
+    assert np.nanmax(bb.column("error_estimate")) < 1e-4 and bb.settings["accuracy"]["met"]
+    assert bb.column("harmonics").max() == 6
     # conservative system: the EPMC damping converges to zero (measured 1e-16)
     assert np.max(np.abs(bb.column("xi"))) < 1e-12
 
@@ -62,8 +64,11 @@ def test_forced_response_has_two_folds_bracketing_the_backbone(tutorial):
     fr = br["response"]
     assert fr.success
     folds = fr.special("LP")
-    # the tutorial's printed lines: "24 1.0786... 0.733..." and "36 1.0489... 0.329..."
-    assert [i for i, _ in folds] == [24, 36]
+    # the tutorial's printed lines: "25 1.0786... 0.733..." and "37 1.0489... 0.329..."
+    assert [i for i, _ in folds] == [25, 37]
+    (i_am, am), = fr.special("AM")  # the amplitude maximum, just before the upper fold
+    assert i_am == 22 and f"{am.data['frequency']:.4f} {am.data['amplitude']:.3f}" == \
+        "1.0777 0.739"
     (_, upper), (_, lower) = folds
     assert f"{upper.data['frequency']:.4f} {upper.data['amplitude']:.3f}" == "1.0786 0.733"
     assert f"{lower.data['frequency']:.4f} {lower.data['amplitude']:.3f}" == "1.0489 0.329"

@@ -33,6 +33,8 @@ class ContinuationProblem(Protocol):
     elimination, e.g. of a linear fluid per harmonic); absent or None for a plain LU.
     ``lam_bounds`` -- ``(lo, hi)``, the closed interval of ``lam`` where the problem can be
     evaluated; continuers stay inside and end a branch on its bound (``LEFT_DOMAIN``).
+    ``factor_order`` -- an ordering of the unknowns in which a sparse ``dR/du`` is banded
+    (the LU then follows it instead of a generic fill-reducing ordering); absent or None.
     """
 
     @property

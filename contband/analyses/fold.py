@@ -56,6 +56,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from contband._core import threads
 from contband._core.errors import ParameterError, SingularJacobianError
 from contband._core.linalg import bordered
 from contband._core.status import Status
@@ -308,6 +309,7 @@ class _Recorder:
             self.progress(i, point)
 
 
+@threads.managed
 def fold_continuation(
     start: Branch | Point,
     parameter: str,
@@ -346,8 +348,8 @@ def fold_continuation(
     harmonics
         Harmonic count of the fold curve (default: that of the starting point; another
         count pads or truncates the start, which the first correction then converges).
-        It stays fixed along the curve (no ε2 adaptation); ``epsilon2`` is recorded so
-        that it can be checked.
+        It stays fixed along the curve (no adaptation); ``epsilon2`` is recorded at
+        every 10th and every labelled point so that it can be checked.
     frequency
         Optional ``(omega_min, omega_max)``: also end where the fold frequency leaves
         this range. Without it the curve ends if :math:`\\omega` reaches 0.
@@ -417,8 +419,7 @@ def fold_continuation(
         for w in check_range("frequency", frequency, positive=True):
             events.append(Event("EP", lambda p, w=w: float(p.u[-1] - w), terminal=True))
     events += [Event("UZ", lambda p, v=float(v): float(p.lam - v)) for v in report_at]
-    step = resolve_step(step, max_points,
-                        StepOptions(ds=0.02, ds_min=1e-7, ds_max=0.1, max_points=400))
+    step = resolve_step(step, max_points, "fold")
     label = name or f"fold_{parameter}"
     sides = [d for d in ((-direction, direction) if bothside else (direction,))
              if not (d > 0 and p0 == hi or d < 0 and p0 == lo)]  # no room beyond a bound

@@ -6,6 +6,7 @@ import logging
 
 import numpy as np
 
+from contband._core import threads
 from contband._core.checks import numbers_list
 from contband._core.errors import ParameterError, SingularJacobianError
 from contband._core.linalg import Factorization
@@ -14,10 +15,10 @@ from contband.analyses._common import (
     check_harmonics,
     check_memory,
     check_range,
+    control_settings,
     harmonic_control,
     resolve_step,
 )
-from contband.analyses.backbone import _control_settings
 from contband.analyses.problems import ForcedResponse
 from contband.analyses.tracer import peak, trace
 from contband.continuation._base import Event, parameter_bound_event
@@ -64,11 +65,13 @@ def response_scale(hb: HarmonicBalance, w0: float, w1: float, n: int = 17) -> fl
     return float(min(sizes.max(), 100.0 * np.median(sizes)))
 
 
+@threads.managed
 def forced_response(
     system: System,
     frequency: tuple[float, float],
     *,
     harmonics=7,
+    tol: float | None = None,
     eps2: float | None = None,
     h_range: tuple[int, int] = (4, 32),
     continuer="palc",
@@ -79,6 +82,7 @@ def forced_response(
     name: str = "response",
     report_at=(),
     report_amplitude=(),
+    amplitude_maximum: bool = True,
     stability: bool = False,
 ) -> Branch:
     """Trace the forced response over the angular-frequency range ``frequency``.
@@ -92,7 +96,19 @@ def forced_response(
         starts at ``omega0`` and ends when the branch reaches ``omega1`` (it may turn
         at folds in between).
     harmonics
-        Fixed integer, or ``"auto"`` for the ε2-adaptive count in ``h_range``.
+        Fixed integer, or ``"auto"`` for the count adapted within ``h_range`` to keep the
+        estimated relative error of frequency, amplitude and Fourier coefficients below
+        ``tol``; or a :class:`~contband.analyses.tracer.HarmonicControl` with every setting.
+    tol
+        Accuracy tolerance (default 1e-4 with ``"auto"``; docs/theory.md §5). With a fixed
+        count, a given ``tol`` checks and flags every point; without, the error estimate
+        is recorded at every 10th and every labelled point.
+    eps2
+        [KL09]'s criterion instead of ``tol``: keep :math:`\\varepsilon_2` below ``eps2``.
+    step
+        Step control; the fields you set override the defaults
+        (``contband.defaults("response")``: ``ds=0.02, ds_min=1e-7, ds_max=0.1,
+        max_points=1000`` in the weighted norm).
     report_at
         Frequencies at which points are located exactly and labelled ``"UZ"`` (every
         crossing, also on overhanging parts of the curve).
@@ -100,6 +116,10 @@ def forced_response(
         Amplitudes (the reported ``amplitude``, e.g. A/L) at which points are located
         exactly and labelled ``"UA"``: every crossing, e.g. to compare models at the same
         amplitude as in [KL09] Figs. 4-5.
+    amplitude_maximum
+        Locate every maximum of the amplitude along the branch exactly and label it
+        ``"AM"`` (the resonance peak; on a curve that bends over it lies just before the
+        upper fold).
 
     stability
         Compute Floquet multipliers by Hill's method at every point (``stable``,
@@ -109,7 +129,8 @@ def forced_response(
     Returns
     -------
     Branch
-        Folds are labelled ``"LP"``; per-point data as for :func:`backbone`.
+        Folds are labelled ``"LP"``, amplitude maxima ``"AM"``; per-point data as for
+        :func:`backbone`.
     """
     w0, w1 = check_range("frequency", frequency, positive=True)
     if w0 <= 0:
@@ -119,15 +140,14 @@ def forced_response(
     report_at = numbers_list("report_at", report_at, positive=True)
     report_amplitude = numbers_list("report_amplitude", report_amplitude, nonnegative=True)
     check_harmonics(harmonics, eps2, h_range)
-    control = harmonic_control(harmonics, eps2, h_range)
+    control = harmonic_control(harmonics, eps2, h_range, tol)
     check_memory(system, control)
     hb = HarmonicBalance(system, control.h_start)
     x_ref = response_scale(hb, min(w0, w1), max(w0, w1))
     problem = ForcedResponse(hb, x_ref, abs(w1 - w0))
     x0 = linear_guess(hb, w0)
     sign = 1.0 if w1 > w0 else -1.0
-    step = resolve_step(step, max_points,
-                        StepOptions(ds=0.02, ds_min=1e-7, ds_max=0.1, max_points=1000))
+    step = resolve_step(step, max_points, "response")
     events = [parameter_bound_event(w1),
               parameter_bound_event(w0 - sign * 0.5 * abs(w1 - w0),
                                     end_status=Status.LEFT_DOMAIN)]
@@ -141,7 +161,7 @@ def forced_response(
     events += [Event("UA", lambda p, a=float(a): amplitude(p, a)) for a in report_amplitude]
     branch = trace(problem, x0, w0, control=control, continuer=continuer, step=step,
                    newton=newton, events=events, direction=sign, progress=progress, name=name,
-                   stability=stability)
+                   stability=stability, amplitude_maximum=amplitude_maximum)
     force = system.p.get("force")
     if branch.status is Status.START_FAILED and force and "force" in system.continuable:
         # strongly nonlinear start: reach it by continuation in the force amplitude from
@@ -157,7 +177,8 @@ def forced_response(
             x0 = HarmonicBalance.pad(ramp.points[-1].u, hb.n_dof, control.h_start)
             branch = trace(problem, x0, w0, control=control, continuer=continuer,
                            step=step, newton=newton, events=events, direction=sign,
-                           progress=progress, name=name, stability=stability)
+                           progress=progress, name=name, stability=stability,
+                           amplitude_maximum=amplitude_maximum)
     branch.settings.update(analysis="response", frequency_range=(w0, w1),
-                           **_control_settings(control))
+                           **control_settings(control))
     return branch

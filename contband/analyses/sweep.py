@@ -20,6 +20,7 @@ import warnings
 
 import numpy as np
 
+from contband._core import threads
 from contband._core.checks import integer, number
 from contband._core.errors import ContbandError, NoSolutionError, ParameterError
 from contband._core.status import Status
@@ -27,11 +28,12 @@ from contband.analyses._common import (
     check_harmonics,
     check_memory,
     check_range,
+    control_settings,
     harmonic_control,
     resolve_step,
 )
 from contband.analyses.amplitude import peak
-from contband.analyses.backbone import _control_settings, backbone, linear_start
+from contband.analyses.backbone import backbone, linear_start
 from contband.analyses.problems import ForcedParameter, FreeFrequency, FreeParameter
 from contband.analyses.response import linear_guess, response_scale
 from contband.analyses.tracer import make_continuer, trace
@@ -47,6 +49,7 @@ log = logging.getLogger("contband")
 LINEAR_SCAN = 16
 
 
+@threads.managed
 def parameter_continuation(
     system: System,
     name: str,
@@ -58,6 +61,7 @@ def parameter_continuation(
     amplitude_max: float | None = None,
     report_at=(),
     harmonics="auto",
+    tol: float | None = None,
     eps2: float | None = None,
     h_range: tuple[int, int] = (4, 32),
     mode: int = 1,
@@ -96,7 +100,9 @@ def parameter_continuation(
     continuation never leaves the parameter's allowed range: a branch that reaches its
     bound ends there with ``Status.LEFT_DOMAIN``, keeping its points (e.g. a velocity
     sweep that turns back towards V < 0). ``report_at``: parameter values at which points
-    are located exactly and labelled ``"UZ"``.
+    are located exactly and labelled ``"UZ"``. ``harmonics``, ``tol`` and ``eps2`` are as
+    for :func:`~contband.analyses.backbone.backbone`; the step defaults are
+    ``contband.defaults("parameter")``.
     """
     if (frequency is None) == (amplitude is None):
         raise ParameterError("give exactly one of frequency= and amplitude=")
@@ -111,7 +117,7 @@ def parameter_continuation(
     mode = integer("mode", mode, 1)
     check_harmonics(harmonics, eps2, h_range)
     report_at = [par.validate(v) for v in report_at]
-    control = harmonic_control(harmonics, eps2, h_range)
+    control = harmonic_control(harmonics, eps2, h_range, tol)
     check_memory(system, control)
     sys0 = system.with_params(**{name: p0})
     p_ref = abs(p1 - p0)
@@ -121,8 +127,7 @@ def parameter_continuation(
     events = [behind] if p1 in (par.lower, par.upper) else [parameter_bound_event(p1), behind]
     events += [dataclasses.replace(parameter_bound_event(v, "UZ"), terminal=False)
                for v in report_at]
-    step = resolve_step(step, max_points,
-                        StepOptions(ds=0.02, ds_min=1e-7, ds_max=0.1, max_points=400))
+    step = resolve_step(step, max_points, "parameter")
     sign = 1.0 if p1 > p0 else -1.0
     start, found = None, None
     if frequency is not None and free:
@@ -135,7 +140,7 @@ def parameter_continuation(
                 f"(the top of the amplitude window), got {amplitude_max}")
         problem, u0, start, control, found = _free_frequency_start(
             sys0, name, (p0, p1), frequency, amplitude_max, mode, control,
-            dict(harmonics=harmonics, eps2=eps2, h_range=h_range, newton=newton),
+            dict(harmonics=harmonics, tol=tol, eps2=eps2, h_range=h_range, newton=newton),
             continuer, step, newton)
         scale = problem.hb.system.amplitude_scale()
         ref = problem.ref_dof
@@ -168,7 +173,7 @@ def parameter_continuation(
         fixed = "amplitude"
         if amplitude <= 0:
             raise ParameterError(f"amplitude must be > 0, got {amplitude}")
-        bb = backbone(sys0, (0.0, amplitude), harmonics=harmonics, eps2=eps2,
+        bb = backbone(sys0, (0.0, amplitude), harmonics=harmonics, tol=tol, eps2=eps2,
                       h_range=h_range, mode=mode, newton=newton)
         if not bb.success:
             raise ParameterError(
@@ -198,7 +203,7 @@ def parameter_continuation(
     branch.settings.update(analysis="parameter", parameter=name, values=(p0, p1),
                            fixed=fixed,
                            fixed_value=frequency if frequency is not None else amplitude,
-                           **_control_settings(control))
+                           **control_settings(control))
     if fixed == "free_frequency":
         branch.settings.update(amplitude_max=amplitude_max, start=found)
     return branch

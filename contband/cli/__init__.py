@@ -191,7 +191,10 @@ def main(argv: list[str] | None = None) -> int:
     with warnings.catch_warnings():
         warnings.showwarning = _one_line_warning
         try:
-            rc = args.run(args)
+            from contband._core import threads
+
+            with threads.limit(getattr(args, "threads", None)), threads.solving(0, False):
+                rc = args.run(args)
             sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
             return rc
         except ContbandError as exc:

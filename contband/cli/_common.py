@@ -87,6 +87,14 @@ def positive_int(text: str) -> int:
     return n
 
 
+def positive_float(text: str) -> float:
+    """Argparse type: a finite number > 0."""
+    v = finite_float(text)
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}")
+    return v
+
+
 def finite_float(text: str) -> float:
     """Argparse type: a finite number."""
     try:
@@ -149,6 +157,20 @@ def add_output_arguments(p: argparse.ArgumentParser, what: str) -> None:
                    help="with --out: replace an existing file that is not a contband archive")
 
 
+def add_accuracy_arguments(p: argparse.ArgumentParser) -> None:
+    """``--tol`` (the accuracy contract), ``--eps2`` ([KL09]'s criterion), ``--threads``."""
+    p.add_argument("--tol", type=positive_float, default=None, metavar="TOL",
+                   help="accuracy of --harmonics auto: relative error of frequency, amplitude "
+                        "and Fourier coefficients (default: 1e-4); with a fixed count, check "
+                        "and flag every point")
+    p.add_argument("--eps2", type=positive_float, default=None, metavar="TOL",
+                   help="[KL09]'s criterion instead of --tol: keep the truncation estimate "
+                        "eps2 below TOL (the paper uses 0.1)")
+    p.add_argument("--threads", type=positive_int, default=None, metavar="N",
+                   help="BLAS/OpenMP threads of the solves (default: 1, more for large "
+                        "problems, unless OMP/OPENBLAS/MKL_NUM_THREADS is set)")
+
+
 # -- checks before computing ---------------------------------------------------------------
 def check_output(path, force: bool = False) -> None:
     """The one call site of the archive path check (missing directory, extension, ...).
@@ -189,7 +211,8 @@ def table_columns(branch) -> list[str]:
     """Columns of the summary table: the continued parameter first, then F and A."""
     par = quantities.continued(branch.settings)
     cols = ["lam"] if par else []
-    cols += ["F", "amplitude", "harmonics", "epsilon2"]
+    eps2 = branch.settings.get("criterion") == "eps2"
+    cols += ["F", "amplitude", "harmonics", "epsilon2" if eps2 else "error_estimate"]
     if branch.points and "stable" in branch.points[-1].data:
         cols.append("stable")
     return cols
@@ -205,13 +228,15 @@ def summary(branch, elapsed: float) -> str:
     """The table printed after a run: about ten points, the last and every special one.
 
     Columns: the continued parameter (sweep, fold curve), F (omega in rad/s for the
-    Duffing models), A, H, eps2 (``!`` where it exceeds the tolerance) and, with
-    ``--stability``, ``stable`` (yes/no).
+    Duffing models), A, H, the error estimate (or eps2 with [KL09]'s criterion; ``!``
+    where the point misses the tolerance) and, with ``--stability``, ``stable`` (yes/no).
+    The rows are every 10th point (where a fixed harmonic count records its estimate),
+    about ten of them, the last and every labelled one.
     """
     meta = branch.settings.get("system", {})
     par = quantities.continued(branch.settings)
     cols = table_columns(branch)
-    tol = branch.settings.get("eps2_tol")
+    tol = branch.settings.get("tol")
     tol = float(tol) if tol is not None and np.isfinite(float(tol)) else None
     names = {"lam": quantities.header(par, meta) if par else "lam"}
     heads = [names.get(c) or quantities.header(c, meta) for c in cols]
@@ -222,8 +247,8 @@ def summary(branch, elapsed: float) -> str:
     lines.append(f"{'#':>5} {'label':5} " + " ".join(
         f"{h:>{w}}" if c != "stable" else f"{h:<{w}}" for c, h, w in zip(cols, heads, widths)))
     pts = branch.points
-    idx = sorted(set(list(range(0, len(pts), max(1, len(pts) // 10))) + [len(pts) - 1]
-                     + [i for i, _ in branch.special()])) if pts else []
+    idx = sorted(set(list(range(0, len(pts), 10 * max(1, round(len(pts) / 100))))
+                     + [len(pts) - 1] + [i for i, _ in branch.special()])) if pts else []
     flagged = 0
     for i in idx:
         cells = []
@@ -233,8 +258,8 @@ def summary(branch, elapsed: float) -> str:
                 cells.append(f"{int(v) if np.isfinite(v) else 0:{w}d}")
             elif c == "stable":
                 cells.append(f"{'-' if not np.isfinite(v) else 'yes' if v > 0.5 else 'no':<{w}}")
-            elif c == "epsilon2":
-                bad = tol is not None and np.isfinite(v) and v > tol
+            elif c in ("epsilon2", "error_estimate"):
+                bad = pts[i].data.get("tolerance_met", True) is False
                 flagged += bad
                 cells.append((f"{v:{w - 1}.2e}" if np.isfinite(v) else f"{'-':>{w - 1}}")
                              + ("!" if bad else " "))
@@ -244,8 +269,13 @@ def summary(branch, elapsed: float) -> str:
     sp = branch.special()
     if sp:
         lines.append("special points: " + ", ".join(_special(i, p, par, meta) for i, p in sp))
+    note = branch.settings.get("accuracy", {}).get("note")
+    if note:
+        lines.append(f"accuracy: {note}")
     if flagged:
-        lines.append(f"! eps2 above the tolerance {tol:g} (raise --h-range or the harmonics)")
+        lines.append("! marks the points that miss the tolerance"
+                     + (f" {tol:g}" if tol is not None else "")
+                     + " (raise --h-range or the harmonics)")
     # what the events could not do: failed evaluations, unlocated or imprecise points
     lines += [f"warning: {rec['detail']} (near s = {rec['s']:.6g})"
               for rec in getattr(branch, "issues", [])]
@@ -264,6 +294,7 @@ def _special(i, p, par, meta) -> str:
 def progress_line(i, point) -> None:
     """One progress line per point on stderr (through logging)."""
     d = point.data
-    log.info("%5d %-2s F=%.6g A=%.5g H=%d eps2=%.1e newton=%d", i, point.label,
+    err = d.get("error_estimate", np.nan)  # a fixed count estimates it at some points only
+    log.info("%5d %-2s F=%.6g A=%.5g H=%d err=%s newton=%d", i, point.label,
              d.get("F", np.nan), d.get("amplitude", np.nan), d.get("harmonics", 0),
-             d.get("epsilon2", np.nan), point.iterations)
+             f"{err:.1e}" if np.isfinite(err) else "-", point.iterations)

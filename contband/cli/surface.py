@@ -14,10 +14,13 @@ import numpy as np
 
 from contband._core.errors import ParameterError
 from contband.cli._common import (
+    add_accuracy_arguments,
     add_model_arguments,
     build_model,
+    parse_h_range,
     parse_harmonics,
     parse_range,
+    positive_int,
     progress_line,
 )
 
@@ -40,11 +43,14 @@ def register(sub) -> None:
                    help="amplitudes A/L located exactly on every backbone (Fig. 8 levels; "
                         "the end A1 always is; default 0.0025,0.005,0.0078)")
     p.add_argument("--harmonics", default="auto",
-                   help="'auto' (eps2-adaptive within --h-range) or a fixed number")
-    p.add_argument("--eps2", type=float, default=None, help="tolerance of eps2 (default 0.1)")
-    p.add_argument("--h-range", default="4:32", help="adaptive harmonic range (4:32)")
-    p.add_argument("--mode", type=int, default=1, help="linear mode number (1 = fundamental)")
-    p.add_argument("--max-points", type=int, default=None, help="maximum points per backbone")
+                   help="'auto' (adapted within --h-range to meet --tol) or a fixed number")
+    add_accuracy_arguments(p)
+    p.add_argument("--h-range", default="4:32", metavar="HMIN:HMAX",
+                   help="range of the adaptive harmonic count")
+    p.add_argument("--mode", type=positive_int, default=1,
+                   help="linear mode number (1 = fundamental)")
+    p.add_argument("--max-points", type=positive_int, default=None,
+                   help="maximum points per backbone")
     p.add_argument("--out", default=None, help="write the surface to this HDF5 file")
     p.add_argument("--plot", default=None, metavar="PREFIX",
                    help="write PREFIX_fig6.png, PREFIX_fig7.png (with --frequencies), "
@@ -95,10 +101,9 @@ def run(args) -> int:
     amplitude = parse_range(args.amplitude, "amplitude")
     frequencies = parse_list(args.frequencies, "frequencies")
     amplitudes = [a for a in parse_list(args.amplitudes, "amplitudes") if a < amplitude[1]]
-    h_range = tuple(int(v) for v in parse_range(args.h_range, "h-range"))
-    if args.max_points is not None and args.max_points < 1:
-        raise ParameterError(f"--max-points must be >= 1, got {args.max_points}")
-    kw = dict(harmonics=parse_harmonics(args.harmonics), eps2=args.eps2, h_range=h_range,
+    h_range = parse_h_range(args.h_range)
+    kw = dict(harmonics=parse_harmonics(args.harmonics), eps2=args.eps2, tol=args.tol,
+              h_range=h_range,
               mode=args.mode, progress=None if args.quiet else progress_line)
     if args.max_points is not None:
         kw["max_points"] = args.max_points

@@ -21,6 +21,7 @@ from contband._core.errors import ParameterError
 from contband._core.status import Status
 from contband.cli._common import (
     MODELS,
+    add_accuracy_arguments,
     add_model_arguments,
     add_output_arguments,
     build_model,
@@ -41,10 +42,10 @@ def _common_options() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
     add_model_arguments(common)
     common.add_argument("--harmonics", default=None,
-                        help="'auto' (eps2-adaptive within --h-range) or a fixed number "
-                             "1..64 (default: auto for backbone and sweep, 7 for response)")
-    common.add_argument("--eps2", type=float, default=None,
-                        help="tolerance of the truncation estimate eps2 (default: 0.1)")
+                        help="'auto' (adapted within --h-range to meet --tol) or a fixed "
+                             "number 1..64 (default: auto for backbone and sweep, 7 for "
+                             "response)")
+    add_accuracy_arguments(common)
     common.add_argument("--h-range", default="4:32", metavar="HMIN:HMAX",
                         help="range of the adaptive harmonic count")
     common.add_argument("--max-points", type=positive_int, default=None, metavar="N",
@@ -131,7 +132,7 @@ def plan(args) -> Plan:
     model = build_model(args.model, args.set)
     defaults = MODELS[args.model][1]
     check_paths(args)
-    kw = {"h_range": parse_h_range(args.h_range), "eps2": args.eps2,
+    kw = {"h_range": parse_h_range(args.h_range), "eps2": args.eps2, "tol": args.tol,
           "progress": None if args.quiet else progress_line, "stability": args.stability}
     if args.max_points is not None:
         kw["max_points"] = args.max_points

@@ -102,7 +102,8 @@ class Continuer(ABC):
     Parameters
     ----------
     step
-        Step control (:class:`StepOptions`).
+        Step control (:class:`StepOptions`); unset fields take
+        :data:`~contband.continuation.options.GENERIC_STEP`.
     newton
         Corrector settings (:class:`NewtonOptions`).
     events
@@ -118,7 +119,7 @@ class Continuer(ABC):
         events: list[Event] | None = None,
         locate_tol: float = 1e-8,
     ) -> None:
-        self.step = step or StepOptions()
+        self.step = (step or StepOptions()).merged()
         self.newton = newton or NewtonOptions()
         self.events = [fold_event(), branch_point_event()] if events is None else list(events)
         self.locate_tol = locate_tol
@@ -137,8 +138,10 @@ class Continuer(ABC):
 
     def _factor(self, a, problem=None) -> Factorization:
         self.n_factorizations += 1
-        # optional protocol member: blocks the factorization may eliminate on their own
-        return Factorization(a, getattr(problem, "factor_blocks", None))
+        # optional protocol members: blocks the factorization may eliminate on their own,
+        # an ordering of the unknowns in which the Jacobian is banded
+        return Factorization(a, getattr(problem, "factor_blocks", None), overwrite=True,
+                             order=getattr(problem, "factor_order", None))
 
     def _tangent(self, problem, u, lam, ref: np.ndarray, w: np.ndarray):
         """Unit tangent at ``(u, lam)`` oriented along ``ref``; also the det sign.
@@ -178,10 +181,11 @@ class Continuer(ABC):
                 self._crossed = lo if z[-1] < lo else hi
                 return None, it
             self.n_residual += 1
+            # the Jacobian first: a problem may keep the residual it computed with it
+            j_u, j_lam = self._jac(problem, z[:n], z[-1])
             r = problem.residual(z[:n], z[-1])
             if not np.all(np.isfinite(r)):
                 return None, it
-            j_u, j_lam = self._jac(problem, z[:n], z[-1])
             try:
                 lu = self._factor(bordered(j_u, np.asarray(j_lam), row), problem)
             except SingularJacobianError:
@@ -189,6 +193,8 @@ class Continuer(ABC):
             g = 0.0 if fixed else float(row @ (z - z0))
             dz = lu.solve(-np.append(r, g))
             z = z + dz
+            if fixed:
+                z[-1] = z0[-1]  # exactly (the solve leaves rounding, e.g. -4e-34 at a bound)
             size = np.linalg.norm(dz * w)
             if not np.isfinite(size):
                 return None, it

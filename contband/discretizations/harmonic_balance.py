@@ -105,9 +105,12 @@ class HarmonicBalance(Discretization):
         Polynomial degree :math:`p` of :math:`f_{nl}`; default: the system's
         ``nonlinearity_degree`` (3 for the string and Duffing).
     sparse
-        Assemble the Jacobian as a sparse matrix. Default: when the system's matrices
-        are sparse or it has more than 40 DOFs (measured break-even: about 30, see
-        studies/benchmarks/README.md).
+        Assemble the Jacobian as a sparse matrix (solved in the banded
+        :meth:`factor_order`). Default: when the system's matrices are sparse, or the HB
+        system has at least :attr:`SPARSE_MIN_SIZE` unknowns and a narrow DOF coupling
+        (relative bandwidth :attr:`SPARSE_MAX_BANDWIDTH`); dense otherwise, e.g. for modal
+        damping, which couples every DOF (measured crossover:
+        studies/benchmarks/bench_solver.py).
     """
 
     def __init__(
@@ -141,17 +144,33 @@ class HarmonicBalance(Discretization):
                        else f"2 n_harmonics + 1 = {n_min}")
                 raise ParameterError(f"n_time must be an integer >= {why}; got {n_time!r}")
         self.n_time = int(n_time)
-        self.n_dof = n = system.n_dof
+        self.n_dof = system.n_dof
         self._m = system.mass()
         self._c = system.damping()
         self._k = system.stiffness()
         self._me = system.epmc_matrix()
-        self.sparse = (any(sp.issparse(a) for a in (self._m, self._c, self._k)) or n > 40
-                       if sparse is None else bool(sparse))
         self._d, self._d2 = harmonic_operators(h)
         self._pr, self._pc = (np.asarray(a) for a in system.tangent_pattern)
+        self._sparse_auto = sparse is None
+        self.sparse = self._choose_sparse() if sparse is None else bool(sparse)
         self._build_jacobian_tables()
         self._fext = self._excitation_coefficients(system.excitation())
+
+    #: Sparse (banded) solves when the HB system has at least this many unknowns and the
+    #: DOF coupling a relative bandwidth of at most :attr:`SPARSE_MAX_BANDWIDTH`
+    #: (studies/benchmarks/bench_solver.py measures the crossover).
+    SPARSE_MIN_SIZE = 300
+    SPARSE_MAX_BANDWIDTH = 0.35
+
+    def _choose_sparse(self) -> bool:
+        """Sparse when the matrices are, or the DOF coupling is narrow enough to pay off."""
+        if any(sp.issparse(a) for a in (self._m, self._c, self._k)):
+            return True
+        n = self.n_dof
+        if self.size < self.SPARSE_MIN_SIZE or n < 4:
+            return False
+        band = _dof_bandwidth(self.coupling(), _dof_band_order(self.coupling()))
+        return (band + 1) / n <= self.SPARSE_MAX_BANDWIDTH
 
     # -- sizes and layout ------------------------------------------------------------
     @property
@@ -194,11 +213,49 @@ class HarmonicBalance(Discretization):
         p = int(system.nonlinearity_degree if degree is None else degree)
         return (p + 1) * n_harmonics + 1 if system.is_nonlinear else 2 * n_harmonics + 1
 
+    def factor_order(self) -> np.ndarray | None:
+        """DOF-major ordering of the coefficients for a sparse LU, or None.
+
+        The harmonics of each DOF are kept together and the DOFs follow a reverse
+        Cuthill-McKee ordering of the DOF coupling: the Jacobian is then banded with
+        bandwidth about ``(b + 1)(2H + 1)`` for a DOF bandwidth ``b``, and SuperLU keeps
+        that band (measured: 2-7 times faster than its COLAMD ordering on FE strings,
+        studies/benchmarks/bench_solver.py). None for a dense Jacobian or when linear DOFs
+        are eliminated block by block (:meth:`factor_blocks`).
+        """
+        if not self.sparse or self.factor_blocks() is not None:
+            return None
+        if "_factor_order" not in self.__dict__:
+            dofs = _dof_band_order(self.coupling())
+            r = 2 * self.n_harmonics + 1
+            self._factor_order = (np.arange(r)[None, :] * self.n_dof + dofs[:, None]).ravel()
+        return self._factor_order
+
+    def coupling(self) -> sp.csr_matrix:
+        """Boolean DOF coupling of the Jacobian.
+
+        Nonzeros of M, C, K, the EPMC matrix and the nonlinear tangent pattern (and of
+        the first harmonic operator, if any).
+        """
+        if "_coupling" not in self.__dict__:
+            n = self.n_dof
+            pat = sp.csr_matrix((np.ones(len(self._pr)), (self._pr, self._pc)), shape=(n, n))
+            for a in (self._m, self._c, self._k, self._me):
+                pat = pat + abs(sp.csr_matrix(a))
+            if self.system.has_harmonic_operator:
+                op = self.system.harmonic_operator(1, 1.0)
+                if op is not None:
+                    pat = pat + abs(sp.csr_matrix(op[0]))
+            pat.data[:] = 1.0
+            self._coupling = pat
+        return self._coupling
+
     def resize(self, n_harmonics: int) -> HarmonicBalance:
         """A discretization of the same system with ``n_harmonics`` harmonics.
 
         A given ``n_time`` is scaled with the harmonic count (the same samples per
-        harmonic, at least :meth:`minimum_n_time`); the default stays the default.
+        harmonic, at least :meth:`minimum_n_time`); the default stays the default. The
+        sparse/dense choice is made again for the new size unless it was given.
         """
         n_time = None
         if self.n_time_given:
@@ -206,7 +263,8 @@ class HarmonicBalance(Discretization):
                          self.minimum_n_time(self.system, n_harmonics,
                                              self.nonlinearity_degree))
         return HarmonicBalance(self.system, n_harmonics, n_time,
-                               nonlinearity_degree=self.nonlinearity_degree, sparse=self.sparse)
+                               nonlinearity_degree=self.nonlinearity_degree,
+                               sparse=None if self._sparse_auto else self.sparse)
 
     def with_system(self, system: System) -> HarmonicBalance:
         """The same settings applied to another system (e.g. changed parameters)."""
@@ -243,17 +301,63 @@ class HarmonicBalance(Discretization):
         return f
 
     # -- AFT -------------------------------------------------------------------------
+    #: Below this ``n_time * (2H + 1)`` the transforms are matrix products (their FFT call
+    #: overhead exceeds the arithmetic; same values to rounding).
+    DFT_MATRIX_MAX = 1024
+
+    def _dft(self):
+        """Real DFT matrices (synthesis, analysis, tangent analysis) for small sizes, or None."""
+        if "_dft_m" not in self.__dict__:
+            h, n_t = self.n_harmonics, self.n_time
+            self._dft_m = None
+            if n_t * (2 * h + 1) <= self.DFT_MATRIX_MAX:
+                tau = 2.0 * np.pi * np.arange(n_t) / n_t
+                ph = np.multiply.outer(tau, np.arange(1, h + 1))
+                synth = np.ones((n_t, 2 * h + 1))
+                synth[:, 1::2], synth[:, 2::2] = np.cos(ph), np.sin(ph)
+                anal = np.empty((2 * h + 1, n_t))
+                anal[0] = 1.0 / n_t
+                anal[1:] = (2.0 / n_t) * synth[:, 1:].T
+                pm = np.multiply.outer(np.arange(2 * h + 1), tau)
+                tang = np.concatenate([np.cos(pm), -np.sin(pm)]) / n_t
+                self._dft_m = (synth, anal, tang)
+        return self._dft_m
+
     def _to_time(self, X: np.ndarray, n_time: int | None = None) -> np.ndarray:
-        """Samples :math:`q(\\tau_j)`, :math:`\\tau_j = 2\\pi j/N`, of coefficients ``X``."""
+        """Samples :math:`q(\\tau_j)`, :math:`\\tau_j = 2\\pi j/N`, of coefficients ``X``.
+
+        ``N`` is ``n_time`` (default: the AFT's own sample count).
+        """
+        if n_time is None or n_time == self.n_time:
+            dft = self._dft()
+            if dft is not None:
+                return dft[0] @ X
         h, n_t = self.n_harmonics, self.n_time if n_time is None else n_time
         c = np.empty((h + 1, X.shape[1]), dtype=complex)
         c[0] = X[0]
         c[1:] = 0.5 * (X[1::2] - 1j * X[2::2])
         return _fft.irfft(c * n_t, n_t)
 
+    def samples(self, X: np.ndarray, n_samples: int) -> np.ndarray:
+        """Values of the coefficient rows ``X`` (any number of columns) at ``n_samples`` phases.
+
+        :math:`\\tau_j = 2\\pi j/N`, ``N = n_samples >= 2H + 1``; one inverse FFT.
+        """
+        X = np.asarray(X, dtype=float)
+        X2 = X.reshape(X.shape[0], -1)
+        h = (X2.shape[0] - 1) // 2
+        c = np.zeros((n_samples // 2 + 1, X2.shape[1]), dtype=complex)
+        c[0] = X2[0]
+        c[1:h + 1] = 0.5 * (X2[1::2] - 1j * X2[2::2])
+        q = np.fft.irfft(c * n_samples, n_samples, axis=0)
+        return q.reshape((n_samples,) + X.shape[1:])
+
     def _to_frequency(self, f: np.ndarray, n_harmonics: int | None = None) -> np.ndarray:
         """Real Fourier coefficients (rows :math:`a_0, a_1, b_1, \\ldots`) of samples ``f``."""
         h = self.n_harmonics if n_harmonics is None else n_harmonics
+        dft = self._dft()
+        if dft is not None and h == self.n_harmonics:
+            return (dft[1] @ f.reshape(f.shape[0], -1)).reshape((2 * h + 1,) + f.shape[1:])
         c = _fft.rfft(f)[: h + 1] / self.n_time
         out = np.empty((2 * h + 1,) + f.shape[1:])
         out[0] = c[0].real
@@ -313,12 +417,17 @@ class HarmonicBalance(Discretization):
         cols = np.arange(r)[None, :, None] * n + self._pc[None, None, :]
         flat = (rows * (r * n) + cols).ravel()
         order = np.argsort(flat, kind="stable")
-        pp = np.broadcast_to(np.arange(nnz), (r, r, nnz)).ravel()
         self._flat, self._order = flat[order], order
-        self._g1 = (np.broadcast_to(self._idx1[..., None], (r, r, nnz)).ravel() * nnz + pp)[order]
-        self._g2 = (np.broadcast_to(self._idx2[..., None], (r, r, nnz)).ravel() * nnz + pp)[order]
-        self._v1 = np.broadcast_to(self._w1, (r, r, nnz)).ravel()[order]
-        self._v2 = np.broadcast_to(self._w2, (r, r, nnz)).ravel()[order]
+        # the weights are 0, +-1 or +-2: fold them into the gather as rows of the stacked
+        # [c, -c, 2c, -2c, 0] (no weight arrays, no multiplications; int32 indices)
+        slot = {1.0: 0, -1.0: 1, 2.0: 2, -2.0: 3, 0.0: 4}
+        rows2 = 2 * r  # rows of [Re c; Im c]
+        for name, idx, w in (("_gc1", self._idx1, self._w1[..., 0]),
+                             ("_gc2", self._idx2, self._w2[..., 0])):
+            code = np.vectorize(slot.__getitem__, otypes=[np.int64])(w)
+            g = ((code * rows2 + idx)[..., None] * nnz + np.arange(nnz)).ravel()[order]
+            setattr(self, name, g.astype(np.int32 if g.max(initial=0) < 2**31 else np.int64))
+        self._flat = self._flat.astype(np.int32 if (r * n) ** 2 < 2**31 else np.int64)
         # harmonic blocks of the linear part: (row, col, kind) with kind 0: K - (k w)^2 M,
         # 1: +k w (C - xi M), 2: -k w (C - xi M)
         k = np.arange(1, h + 1)
@@ -327,6 +436,9 @@ class HarmonicBalance(Discretization):
 
     def _tangent_coefficients(self, samples: np.ndarray) -> np.ndarray:
         """Stacked ``[Re c; Im c]`` of the tangent's Fourier coefficients 0..2H."""
+        dft = self._dft()
+        if dft is not None:
+            return dft[2] @ samples
         c = _fft.rfft(samples)[: 2 * self.n_harmonics + 1] / self.n_time
         return np.concatenate([c.real, c.imag])
 
@@ -335,17 +447,33 @@ class HarmonicBalance(Discretization):
         c2 = self._tangent_coefficients(samples)
         return self._w1 * c2[self._idx1] + self._w2 * c2[self._idx2]
 
-    def _add_tangent_dense(self, jac: np.ndarray, samples: np.ndarray) -> None:
-        """Add the Galerkin blocks of ``samples`` to a dense Jacobian, in memory order."""
-        c2 = self._tangent_coefficients(samples).ravel()
-        vals = np.take(c2, self._g1)
-        vals *= self._v1
-        second = np.take(c2, self._g2)
-        second *= self._v2
-        vals += second
-        flat = jac.reshape(-1)
-        vals += np.take(flat, self._flat)
-        flat[self._flat] = vals
+    def _tangent_values(self, samples: np.ndarray) -> np.ndarray:
+        """Values of the Galerkin blocks of ``samples`` at the dense positions ``_flat``."""
+        c2 = self._tangent_coefficients(samples)
+        ext = np.empty((5,) + c2.shape)
+        ext[0] = c2
+        np.negative(c2, out=ext[1])
+        np.multiply(c2, 2.0, out=ext[2])
+        np.multiply(c2, -2.0, out=ext[3])
+        ext[4] = 0.0
+        flat = ext.reshape(-1)
+        vals = np.take(flat, self._gc1)
+        vals += np.take(flat, self._gc2)
+        return vals
+
+    def _dense_tangent_jacobian(self, samples: np.ndarray, omega: float, xi: float):
+        """Dense Jacobian: the nonlinear blocks written once, then the linear blocks added.
+
+        Writing the values into a zero matrix (no read of the positions) and adding the
+        :math:`1 + 4H` linear blocks afterwards halves the memory traffic of the dense
+        path (studies/benchmarks/README.md, "Residual and Jacobian at H = 32").
+        """
+        r, n = 2 * self.n_harmonics + 1, self.n_dof
+        jac = np.zeros((r * n) ** 2)
+        jac[self._flat] = self._tangent_values(samples)
+        j4 = jac.reshape(r, n, r, n)
+        j4[self._lin_rows, :, self._lin_cols, :] += self._linear_blocks(omega, xi)
+        return jac.reshape(r * n, r * n)
 
     # -- residual and Jacobian ---------------------------------------------------------
     def external_force(self) -> np.ndarray:
@@ -377,17 +505,27 @@ class HarmonicBalance(Discretization):
         parameter
             Name of a continuable system parameter whose derivative is wanted.
         """
+        last = self.__dict__.get("_last")
+        if not jacobian and parameter is None and last is not None and last[1] == omega \
+                and last[2] == xi and np.array_equal(last[0], x):
+            # the residual of the last Jacobian evaluation: correctors ask for both
+            return Evaluation(residual=last[3].copy())
         sysm = self.system
         X = self.coefficients(x)
         D, D2 = self._d, self._d2
         Xd, Xdd = D @ X, D2 @ X
         M, C, K, Me = self._m, self._c, self._k, self._me
-        res = omega**2 * _rmul(Xdd, M) + omega * (_rmul(Xd, C) - xi * _rmul(Xd, Me))
-        res += _rmul(X, K) - self._fext
+        # each matrix product once: the residual and dR/domega, dR/dxi share them
+        xm, xc = _rmul(Xdd, M), _rmul(Xd, C)
+        xme = _rmul(Xd, Me) if xi != 0.0 or jacobian else None
+        res = omega**2 * xm + omega * xc + _rmul(X, K) - self._fext
+        if xi != 0.0:
+            res -= (omega * xi) * xme
         nonlinear = sysm.is_nonlinear
         if nonlinear:
-            q = self._to_time(X)
-            qd = omega * self._to_time(Xd)
+            n = self.n_dof
+            both = self._to_time(np.concatenate([X, Xd], axis=1))  # q and dq/dtau, one FFT
+            q, qd = both[:, :n], omega * both[:, n:]
             res += self._to_frequency(sysm.nonlinear_force(q, qd))
         ops = self._harmonic_ops(omega) if sysm.has_harmonic_operator else None
         if ops is not None:
@@ -399,14 +537,18 @@ class HarmonicBalance(Discretization):
                                                           qd if nonlinear else None)
         if not jacobian:
             return Evaluation(**out)
-        drdw = 2.0 * omega * _rmul(Xdd, M) + _rmul(Xd, C) - xi * _rmul(Xd, Me)
-        out["dr_dxi"] = (-omega * _rmul(Xd, Me)).ravel()
-        jac = self._linear_jacobian(omega, xi)
-        if nonlinear:
-            dfdq, dfdqd = sysm.nonlinear_tangent(q, qd)
-            if dfdqd is None and not sp.issparse(jac):
-                self._add_tangent_dense(jac, dfdq)  # fast path: no (r, s, nnz) temporary
-            else:
+        drdw = 2.0 * omega * xm + xc
+        if xi != 0.0:
+            drdw -= xi * xme
+        out["dr_dxi"] = (-omega * xme).ravel()
+        dfdq, dfdqd = sysm.nonlinear_tangent(q, qd) if nonlinear else (None, None)
+        if nonlinear and dfdqd is None and not self.sparse:
+            jac = self._dense_tangent_jacobian(dfdq, omega, xi)  # fast paths
+        elif nonlinear and dfdqd is None and not self.system.has_harmonic_operator:
+            jac = self._sparse_tangent_jacobian(dfdq, omega, xi)
+        else:
+            jac = self._linear_jacobian(omega, xi)
+            if nonlinear:
                 jac = self._add_velocity_tangent(jac, dfdq, dfdqd, Xd, omega, drdw)
         if ops is not None:
 
@@ -417,6 +559,7 @@ class HarmonicBalance(Discretization):
             jac = sp.csr_matrix((jac.data, jac.indices.copy(), jac.indptr.copy()),
                                 shape=jac.shape)
         out["jac_x"] = jac.tocsr() if sp.issparse(jac) else jac
+        self._last = (np.array(x, dtype=float), omega, xi, out["residual"].copy())
         return Evaluation(**out)
 
     def _add_velocity_tangent(self, jac, dfdq, dfdqd, Xd, omega, drdw):
@@ -472,9 +615,47 @@ class HarmonicBalance(Discretization):
         indptr, indices = indptr.astype(np.int32), (pattern % size).astype(np.int32)
         for a in (indptr, indices):
             a.flags.writeable = False  # shared by the matrices built on it
+        # the fast path: the nonlinear values in pattern order by weight-coded gathers (as
+        # the dense _gc1/_gc2, here unsorted: the (r, s, p) order of the blocks), and the
+        # linear terms only where they are nonzero
+        nl = inv[4]
+        by_pos = np.argsort(nl, kind="stable")
+        unsorted = np.argsort(self._order, kind="stable")  # back to the (r, s, p) order
+        codes = [g[unsorted][by_pos] for g in (self._gc1, self._gc2)]
+        lin = np.flatnonzero(np.any([d != 0 for d in data], axis=0))
         self._plan = dict(pattern=pattern, indices=indices, indptr=indptr, data=data,
-                          nl=inv[4], size=size)
+                          nl=nl, size=size, nl_pos=nl[by_pos], nl_codes=codes,
+                          nl_covers=bool(nl.size == nnz), lin=lin,
+                          lin_data=[d[lin] for d in data])
         return self._plan
+
+    def _sparse_tangent_jacobian(self, samples: np.ndarray, omega: float, xi: float):
+        """Sparse Jacobian on the plan, without full-length combinations or a bincount.
+
+        The nonlinear values by two gathers, then the linear terms at their own (few)
+        positions.
+        """
+        plan = self._sparse_plan()
+        c2 = self._tangent_coefficients(samples)
+        ext = np.empty((5,) + c2.shape)
+        ext[0] = c2
+        np.negative(c2, out=ext[1])
+        np.multiply(c2, 2.0, out=ext[2])
+        np.multiply(c2, -2.0, out=ext[3])
+        ext[4] = 0.0
+        flat = ext.reshape(-1)
+        g1, g2 = plan["nl_codes"]
+        vals = np.take(flat, g1)
+        vals += np.take(flat, g2)
+        if plan["nl_covers"]:
+            data = vals
+        else:
+            data = np.zeros(plan["pattern"].size)
+            data[plan["nl_pos"]] = vals
+        a2, a1, a1x, a0 = plan["lin_data"]
+        data[plan["lin"]] += omega**2 * a2 + omega * (a1 - xi * a1x) + a0
+        return sp.csr_matrix((data, plan["indices"].copy(), plan["indptr"].copy()),
+                             shape=(plan["size"], plan["size"]))
 
     def _on_plan(self, jac) -> bool:
         """Whether ``jac`` is a matrix on the fixed pattern (entries can be added in place)."""
@@ -488,20 +669,23 @@ class HarmonicBalance(Discretization):
                              shape=(plan["size"], plan["size"]))
 
     def _linear_jacobian(self, omega: float, xi: float):
-        M, C, K, Me = self._m, self._c, self._k, self._me
         r = 2 * self.n_harmonics + 1
         if self.sparse:
             plan = self._sparse_plan()
             a2, a1, a1x, a0 = plan["data"]
             return self._on_pattern(omega**2 * a2 + omega * (a1 - xi * a1x) + a0)
-        h, n = self.n_harmonics, self.n_dof
-        k = np.arange(1, h + 1)[:, None, None]
+        n = self.n_dof
+        jac = np.zeros((r, n, r, n))
+        jac[self._lin_rows, :, self._lin_cols, :] = self._linear_blocks(omega, xi)
+        return jac.reshape(r * n, r * n)
+
+    def _linear_blocks(self, omega: float, xi: float) -> np.ndarray:
+        """The dense blocks of the linear part at ``(_lin_rows, _lin_cols)``."""
+        M, C, K, Me = self._m, self._c, self._k, self._me
+        k = np.arange(1, self.n_harmonics + 1)[:, None, None]
         dyn = K[None] - (k * omega) ** 2 * M[None]
         gyr = k * omega * (C - xi * Me)[None]
-        blocks = np.concatenate([K[None], dyn, dyn, gyr, -gyr])
-        jac = np.zeros((r, n, r, n))
-        jac[self._lin_rows, :, self._lin_cols, :] = blocks
-        return jac.reshape(r * n, r * n)
+        return np.concatenate([K[None], dyn, dyn, gyr, -gyr])
 
     def _add_pattern_blocks(self, jac, blocks: np.ndarray):
         """Add nonlinear blocks ``(r, s, nnz)`` on the tangent pattern to the Jacobian."""
@@ -634,10 +818,22 @@ class HarmonicBalance(Discretization):
         # n_time the residual uses
         k_max = _k_eps(h)
         n_t = max(self.n_time, self._n_eps)
-        q = self._to_time(X, n_t)
-        qd = omega * self._to_time(self._d @ X, n_t)
+        n = self.n_dof
+        both = self._to_time(np.concatenate([X, self._d @ X], axis=1), n_t)
+        q, qd = both[:, :n], omega * both[:, n:]
         c = _fft.rfft(self.system.nonlinear_force(q, qd))[h + 1: k_max + 1] / n_t
         M, C, K, Me = self._m, self._c, self._k, self._me
+        if not (groups or self.system.has_harmonic_operator
+                or any(sp.issparse(a) for a in (M, C, K, Me))):
+            # dense and time-invariant: all harmonics in one batched solve
+            k = np.arange(h + 1, k_max + 1, dtype=float)[:, None, None]
+            z = K[None] - (k * omega) ** 2 * M[None] + 1j * k * omega * (C - xi * Me)[None]
+            try:
+                qk = np.linalg.solve(z, (2.0 * c)[..., None])
+            except np.linalg.LinAlgError:
+                return float("inf")
+            total = float(np.vdot(qk, qk).real)
+            return float(np.sqrt(total) / denom) if np.isfinite(total) else float("inf")
         total = 0.0
         for j, k in enumerate(range(h + 1, k_max + 1)):
             z = K - (k * omega) ** 2 * M + 1j * k * omega * (C - xi * Me)
@@ -686,6 +882,19 @@ class HarmonicBalance(Discretization):
 def _k_eps(h: int) -> int:
     """Highest harmonic of the :meth:`HarmonicBalance.epsilon2` estimate (at least H + 2)."""
     return max(2 * h, h + 2)
+def _dof_band_order(coupling: sp.csr_matrix) -> np.ndarray:
+    """Reverse Cuthill-McKee ordering of the DOFs (bandwidth-reducing)."""
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+    return np.asarray(reverse_cuthill_mckee(sp.csr_matrix(coupling), symmetric_mode=False))
+
+
+def _dof_bandwidth(coupling: sp.csr_matrix, order: np.ndarray) -> int:
+    """Bandwidth of the DOF coupling in ``order``."""
+    inv = np.empty_like(order)
+    inv[order] = np.arange(order.size)
+    c = sp.coo_matrix(coupling)
+    return int(np.max(np.abs(inv[c.row] - inv[c.col]), initial=0))
 
 
 def _eliminated_solve(z, rk: np.ndarray, struct: np.ndarray, groups) -> np.ndarray:
