@@ -15,6 +15,7 @@ FORBIDDEN = {
     "analyses": ["io", "plotting", "cli"],
 }
 ONLY_HERE = {"h5py": "io/hdf5.py", "pyfftw": "discretizations/_fft.py",
+             "dask": "execution/dask_backend.py", "distributed": "execution/dask_backend.py",
              "matplotlib": "plotting.py"}
 
 

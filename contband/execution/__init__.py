@@ -1,0 +1,327 @@
+"""Run independent computations (tasks) in parallel; results come back in task order.
+
+API (stable; :mod:`contband.analyses` surfaces and ``contband batch`` build on it)::
+
+    from contband.execution import Task, Failure, run_tasks
+
+    tasks = [Task(backbone, {"system": VacuumString(velocity=v), "amplitude": (0, 0.01)},
+                  name=f"v={v:g}") for v in velocities]
+    results = run_tasks(tasks, workers=2)            # local processes
+    results = run_tasks(tasks, executor=my_pool)     # any concurrent.futures.Executor
+    with dask_client(workers=2) as client:           # Dask distributed (optional extra)
+        results = run_tasks(tasks, executor=client)
+
+* :class:`Task` ``(function, kwargs, name)`` -- frozen; ``function`` is a module-level
+  (picklable) callable and ``kwargs`` its keyword arguments (picklable; a
+  :class:`~contband.systems._base.System` is). A task returning a
+  :class:`~contband.continuation.branch.Branch` has the branch's run-time
+  ``context`` dropped on the worker (it holds the problem and lambdas, which neither
+  pickle nor belong in results).
+* :func:`run_tasks` ``(tasks, *, workers=None, executor=None, retries=1, on_result=None,
+  threads=None) -> list`` returns one entry per task **in task order**: the function's
+  result, or a :class:`Failure` ``(name, error, attempts)`` when the task raised on
+  every one of its ``1 + retries`` attempts (a worker process that died counts as an
+  attempt). Nothing is lost silently. ``on_result(index, task, result_or_failure)`` is
+  called in the calling (client) process as each task finishes, in completion order:
+  that is where an archive is written (workers never write files).
+* ``workers=None`` or ``1`` without ``executor`` runs the tasks one after the other in
+  this process; ``workers=N > 1`` uses ``N`` local processes. ``executor`` is any object
+  with ``submit(fn, *args) -> future`` whose futures have ``add_done_callback``,
+  ``result()`` and ``exception()`` -- every :class:`concurrent.futures.Executor` and a
+  ``dask.distributed.Client`` -- and is not shut down by :func:`run_tasks`.
+* ``threads``: BLAS/OpenMP threads per task, default ``max(1, cores // workers)``
+  (``cores // executor workers`` for a Dask client), so that parallel tasks share the
+  cores instead of oversubscribing them. Tasks are deterministic, so the results are
+  the same whatever the executor and the worker count (tested bit for bit).
+
+:func:`dask_client` lives in :mod:`contband.execution.dask_backend`, the only module
+that imports Dask (``pip install "contband[dask]"``).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import queue
+import traceback
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from typing import Any
+
+from contband._core.errors import ParameterError
+
+log = logging.getLogger("contband")
+
+__all__ = ["Failure", "Task", "cores", "dask_client", "limit_threads", "run_tasks"]
+
+
+@dataclass(frozen=True)
+class Task:
+    """One independent computation: ``function(**kwargs)``, known by ``name``.
+
+    Attributes
+    ----------
+    function
+        A module-level callable (it is pickled by reference to the workers).
+    kwargs
+        Its keyword arguments.
+    name
+        Unique within a batch; names the result (e.g. the branch in an archive).
+    """
+
+    function: Callable[..., Any]
+    kwargs: Mapping[str, Any] = field(default_factory=dict)
+    name: str = "task"
+
+    def __post_init__(self) -> None:
+        if not callable(self.function):
+            raise ParameterError(f"Task function must be callable, got {self.function!r}")
+        if not isinstance(self.name, str) or not self.name:
+            raise ParameterError(f"Task name must be a non-empty string, got {self.name!r}")
+
+
+@dataclass(frozen=True)
+class Failure:
+    """A task that raised on every attempt.
+
+    Attributes
+    ----------
+    name
+        The task's name.
+    error
+        One line: exception type and message.
+    attempts
+        How many times it was tried.
+    """
+
+    name: str
+    error: str
+    attempts: int
+
+    @property
+    def success(self) -> bool:
+        """Always False (a :class:`Branch` result has its own ``success``)."""
+        return False
+
+
+def cores() -> int:
+    """Cores this process may use (its CPU affinity, else the CPU count)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def limit_threads(n: int) -> None:
+    """Limit BLAS/OpenMP thread pools of this process to ``n`` threads.
+
+    The one place that sets thread counts (swap for the package's thread policy when
+    it exists). Environment variables cover libraries loaded later.
+    """
+    from threadpoolctl import threadpool_limits
+
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = str(n)
+    threadpool_limits(limits=n)
+
+
+def _call(task: Task, threads: int | None) -> Any:
+    """Run ``task`` on a worker (module level: picklable)."""
+    if threads is not None:
+        limit_threads(threads)
+    result = task.function(**dict(task.kwargs))
+    context = getattr(result, "context", None)
+    if isinstance(context, dict):
+        result.context = {}  # run-time objects (problem, lambdas): not results, do not pickle
+    return result
+
+
+def _failure_text(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0] if text else ''}".rstrip(": ")
+
+
+def _check(tasks: Sequence[Task], workers, retries) -> list[Task]:
+    tasks = list(tasks)
+    for t in tasks:
+        if not isinstance(t, Task):
+            raise ParameterError(f"run_tasks expects Task objects, got {type(t).__name__}")
+    names = [t.name for t in tasks]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ParameterError(f"task names must be unique; repeated: {', '.join(dup)}")
+    if workers is not None and (int(workers) != workers or workers < 1):
+        raise ParameterError(f"workers must be an integer >= 1, got {workers!r}")
+    if int(retries) != retries or retries < 0:
+        raise ParameterError(f"retries must be an integer >= 0, got {retries!r}")
+    return tasks
+
+
+def run_tasks(tasks: Sequence[Task], *, workers: int | None = None, executor=None,
+              retries: int = 1, on_result: Callable[[int, Task, Any], None] | None = None,
+              threads: int | None = None) -> list[Any]:
+    """Run ``tasks``; return their results (or :class:`Failure`) in task order.
+
+    Parameters
+    ----------
+    tasks
+        :class:`Task` objects with unique names.
+    workers
+        Local worker processes (default 1: in this process, sequentially). Ignored
+        with ``executor`` except for the default thread share.
+    executor
+        A :class:`concurrent.futures.Executor` or ``dask.distributed.Client`` to use
+        instead of local processes; it is left running.
+    retries
+        Further attempts of a task that raised (or whose worker died).
+    on_result
+        ``on_result(index, task, result)`` in this process as each task ends (result
+        is a :class:`Failure` when it failed).
+    threads
+        BLAS threads per task (default: the cores shared out among the workers).
+
+    Returns
+    -------
+    list
+        ``results[i]`` belongs to ``tasks[i]``.
+    """
+    tasks = _check(tasks, workers, retries)
+    if executor is None and (workers or 1) == 1:
+        return _run_here(tasks, retries, on_result, threads)
+    if executor is None:
+        n = min(int(workers), max(1, len(tasks)))
+        share = threads if threads is not None else max(1, cores() // int(workers))
+        pool = _LocalPool(n)
+        try:
+            return _run_on(pool, tasks, retries, on_result, share)
+        finally:
+            pool.shutdown()
+    n = _executor_workers(executor) or workers or 1
+    share = threads if threads is not None else max(1, cores() // n)
+    return _run_on(executor, tasks, retries, on_result, share)
+
+
+def _run_here(tasks, retries, on_result, threads) -> list[Any]:
+    results: list[Any] = []
+    for i, task in enumerate(tasks):
+        for attempt in range(1, retries + 2):
+            try:
+                out = _call(task, threads)
+                break
+            except (KeyboardInterrupt, SystemExit):
+                raise
+            except Exception as exc:  # a task's failure is a result, not a crash
+                log.warning("task %s failed (attempt %d): %s", task.name, attempt,
+                            _failure_text(exc))
+                log.debug("%s", traceback.format_exc())
+                out = Failure(task.name, _failure_text(exc), attempt)
+        results.append(out)
+        if on_result is not None:
+            on_result(i, task, out)
+    return results
+
+
+class _LocalPool:
+    """Local worker processes that can be restarted when one of them dies."""
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self._pool = self._new()
+
+    def _new(self) -> ProcessPoolExecutor:
+        import multiprocessing as mp
+
+        # forkserver: workers fork from a clean server that imported contband once
+        # (fast start, and no fork of this process's BLAS or pyfftw threads)
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload(["contband"])
+        return ProcessPoolExecutor(max_workers=self.n, mp_context=ctx)
+
+    def submit(self, fn, *args):
+        """Submit ``fn(*args)``."""
+        return self._pool.submit(fn, *args)
+
+    def renew(self) -> None:
+        """Replace a broken pool by a new one."""
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        self._pool = self._new()
+
+    def shutdown(self) -> None:
+        """Stop the workers (pending tasks are cancelled)."""
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _executor_workers(executor) -> int | None:
+    """Worker count of a Dask client (its thread total), else None."""
+    info = getattr(executor, "nthreads", None)
+    if callable(info):
+        try:
+            return max(1, sum(info().values()))
+        except Exception:  # noqa: BLE001 - a client that cannot tell
+            return None
+    return None
+
+
+def _run_on(executor, tasks, retries, on_result, threads) -> list[Any]:
+    """Submit every task to ``executor``; collect results as they complete."""
+    done: queue.Queue = queue.Queue()
+    results: list[Any] = [None] * len(tasks)
+    attempts = [0] * len(tasks)
+    current: dict[int, Any] = {}  # task index -> its live future
+
+    def submit(i: int) -> None:
+        attempts[i] += 1
+        fut = executor.submit(_call, tasks[i], threads)
+        current[i] = fut
+        fut.add_done_callback(lambda f, i=i: done.put((i, f)))
+
+    def finish(i: int, out) -> None:
+        current.pop(i, None)
+        results[i] = out
+        if on_result is not None:
+            on_result(i, tasks[i], out)
+
+    for i in range(len(tasks)):
+        submit(i)
+    while current:
+        i, fut = done.get()
+        if current.get(i) is not fut:
+            continue  # an attempt superseded by a resubmission
+        try:
+            finish(i, fut.result())
+            continue
+        except (KeyboardInterrupt, SystemExit):
+            raise
+        except BrokenProcessPool:
+            # a local worker died (killed, out of memory): every running task is lost
+            log.warning("a worker process died")
+            renew = getattr(executor, "renew", None)  # a user's pool stays broken
+            if renew is not None:
+                renew()
+            for j in sorted(current):
+                if attempts[j] > retries or renew is None:
+                    finish(j, Failure(tasks[j].name, "BrokenProcessPool: a worker process "
+                                      "died", attempts[j]))
+                else:
+                    submit(j)
+            continue
+        except Exception as exc:  # noqa: BLE001 - a task's failure is a result
+            text = _failure_text(exc)
+        log.warning("task %s failed (attempt %d): %s", tasks[i].name, attempts[i], text)
+        if attempts[i] <= retries:
+            submit(i)
+        else:
+            finish(i, Failure(tasks[i].name, text, attempts[i]))
+    return results
+
+
+def dask_client(scheduler: str | None = None, workers: int | None = None):
+    """A ``dask.distributed.Client``: to ``scheduler`` or to a loopback ``LocalCluster``.
+
+    See :func:`contband.execution.dask_backend.dask_client`.
+    """
+    from contband.execution.dask_backend import dask_client as _client
+
+    return _client(scheduler, workers)
