@@ -29,10 +29,12 @@ API (stable; :mod:`contband.analyses` surfaces and ``contband batch`` build on i
   with ``submit(fn, *args) -> future`` whose futures have ``add_done_callback``,
   ``result()`` and ``exception()`` -- every :class:`concurrent.futures.Executor` and a
   ``dask.distributed.Client`` -- and is not shut down by :func:`run_tasks`.
-* ``threads``: BLAS/OpenMP threads per task, default ``max(1, cores // workers)``
-  (``cores // executor workers`` for a Dask client), so that parallel tasks share the
-  cores instead of oversubscribing them. Tasks are deterministic, so the results are
-  the same whatever the executor and the worker count (tested bit for bit).
+* ``threads``: BLAS/OpenMP threads per task, default 1, in every executor (also in this
+  process, restored afterwards). Workers therefore never oversubscribe the cores (use
+  ``workers <= cores``), and since the bits of a BLAS result depend on its thread count
+  (measured: 2 threads vs 1 changes F by 9e-16 on a string backbone) while tasks are
+  otherwise deterministic, the results are the same bit for bit whatever the executor
+  and the worker count (tested) as long as ``threads`` is the same.
 
 :func:`dask_client` lives in :mod:`contband.execution.dask_backend`, the only module
 that imports Dask (``pip install "contband[dask]"``).
@@ -114,24 +116,25 @@ def cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def limit_threads(n: int) -> None:
-    """Limit BLAS/OpenMP thread pools of this process to ``n`` threads.
+def limit_threads(n: int):
+    """Limit the BLAS/OpenMP thread pools of this process to ``n`` threads.
 
-    The one place that sets thread counts (swap for the package's thread policy when
-    it exists). Environment variables cover libraries loaded later.
+    The one place that sets thread counts (to be swapped for the package's thread
+    policy when it exists). Returns the threadpoolctl limiter, whose
+    ``restore_original_limits()`` undoes it.
     """
     from threadpoolctl import threadpool_limits
 
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = str(n)
-    threadpool_limits(limits=n)
+    return threadpool_limits(limits=int(n))
 
 
-def _call(task: Task, threads: int | None) -> Any:
-    """Run ``task`` on a worker (module level: picklable)."""
-    if threads is not None:
-        limit_threads(threads)
-    result = task.function(**dict(task.kwargs))
+def _call(task: Task, threads: int) -> Any:
+    """Run ``task`` (module level: picklable to the workers)."""
+    limiter = limit_threads(threads)
+    try:
+        result = task.function(**dict(task.kwargs))
+    finally:
+        limiter.restore_original_limits()
     context = getattr(result, "context", None)
     if isinstance(context, dict):
         result.context = {}  # run-time objects (problem, lambdas): not results, do not pickle
@@ -180,7 +183,7 @@ def run_tasks(tasks: Sequence[Task], *, workers: int | None = None, executor=Non
         ``on_result(index, task, result)`` in this process as each task ends (result
         is a :class:`Failure` when it failed).
     threads
-        BLAS threads per task (default: the cores shared out among the workers).
+        BLAS threads per task (default 1; see the module docstring).
 
     Returns
     -------
@@ -188,19 +191,21 @@ def run_tasks(tasks: Sequence[Task], *, workers: int | None = None, executor=Non
         ``results[i]`` belongs to ``tasks[i]``.
     """
     tasks = _check(tasks, workers, retries)
+    threads = 1 if threads is None else int(threads)
+    if threads < 1:
+        raise ParameterError(f"threads must be an integer >= 1, got {threads}")
     if executor is None and (workers or 1) == 1:
         return _run_here(tasks, retries, on_result, threads)
     if executor is None:
-        n = min(int(workers), max(1, len(tasks)))
-        share = threads if threads is not None else max(1, cores() // int(workers))
-        pool = _LocalPool(n)
+        if workers > cores():
+            log.warning("%d workers on %d cores: they will compete for the cores",
+                        workers, cores())
+        pool = _LocalPool(min(int(workers), max(1, len(tasks))))
         try:
-            return _run_on(pool, tasks, retries, on_result, share)
+            return _run_on(pool, tasks, retries, on_result, threads)
         finally:
             pool.shutdown()
-    n = _executor_workers(executor) or workers or 1
-    share = threads if threads is not None else max(1, cores() // n)
-    return _run_on(executor, tasks, retries, on_result, share)
+    return _run_on(executor, tasks, retries, on_result, threads)
 
 
 def _run_here(tasks, retries, on_result, threads) -> list[Any]:
@@ -251,17 +256,6 @@ class _LocalPool:
     def shutdown(self) -> None:
         """Stop the workers (pending tasks are cancelled)."""
         self._pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _executor_workers(executor) -> int | None:
-    """Worker count of a Dask client (its thread total), else None."""
-    info = getattr(executor, "nthreads", None)
-    if callable(info):
-        try:
-            return max(1, sum(info().values()))
-        except Exception:  # noqa: BLE001 - a client that cannot tell
-            return None
-    return None
 
 
 def _run_on(executor, tasks, retries, on_result, threads) -> list[Any]:

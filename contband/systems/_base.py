@@ -93,6 +93,11 @@ class Parameter:
         return v
 
 
+def _rebuild(cls, parameters: dict[str, Any]):
+    """Unpickle a :class:`System` from its class and parameters."""
+    return cls(**parameters)
+
+
 def _fmt(x: float) -> str:
     if math.isinf(x):
         return "inf" if x > 0 else "-inf"
@@ -189,6 +194,10 @@ class System(ABC):
     def with_params(self, **changes: Any) -> System:
         """Return a copy with some parameters changed (validated again)."""
         return type(self)(**{**dict(self._p), **changes})
+
+    def __reduce__(self):
+        # pickled as class + parameters (rebuilt on the other side): parallel workers
+        return (_rebuild, (type(self), dict(self._p)))
 
     def _check(self) -> None:  # noqa: B027 - optional hook, empty by design
         """Hook for cross-parameter validation; raise :class:`ParameterError`."""

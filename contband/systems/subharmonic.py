@@ -32,6 +32,9 @@ class Subharmonic(System):
         self.nonlinearity_degree = system.nonlinearity_degree
         self._p = system.p
 
+    def __reduce__(self):
+        return (Subharmonic, (self.inner, self.ratio))
+
     def parameter(self, name: str):  # type: ignore[override]
         """As the wrapped system."""
         return self.inner.parameter(name)
