@@ -30,8 +30,8 @@ from contband.continuation.options import NewtonOptions as NewtonOptions
 from contband.continuation.options import StepOptions as StepOptions
 from contband.continuation.pseudo_arclength import PseudoArclength as PseudoArclength
 from contband.discretizations.harmonic_balance import HarmonicBalance as HarmonicBalance
-from contband.io.hdf5 import load as load
-from contband.io.hdf5 import write as write
+from contband.io.archive import load as load
+from contband.io.archive import write as write
 from contband.systems._base import Excitation as Excitation
 from contband.systems._base import LinearDerivative as LinearDerivative
 from contband.systems._base import Parameter as Parameter

@@ -56,6 +56,7 @@ def backbone(
     name: str = "backbone",
     report_at=(),
     stability: bool = False,
+    sink=None,
 ) -> Branch:
     """Trace the backbone (free-vibration frequency vs amplitude) of a linear mode.
 
@@ -84,6 +85,10 @@ def backbone(
         Compute Floquet multipliers by Hill's method at every point (``stable``,
         ``n_unstable``, ``max_multiplier``) and detect period doubling (PD) and
         Neimark-Sacker (NS) bifurcations (:mod:`contband.analyses.stability`).
+
+    sink
+        Observer of the tracer (e.g. an archive writer streaming every point); see
+        :func:`~contband.analyses.tracer.trace`.
 
     Returns
     -------
@@ -124,7 +129,7 @@ def backbone(
     branch = trace(problem, u0, math.log(a_start), control=control, continuer=continuer,
                    step=step, newton=newton, events=events, direction=1.0,
                    progress=progress, name=name, first_points=first_points,
-                   stability=stability)
+                   stability=stability, sink=sink)
     branch.settings.update(analysis="backbone", mode=mode, ref_dof=ref,
                            amplitude_range=(a0, a1), **_control_settings(control))
     return branch

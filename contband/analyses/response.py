@@ -73,6 +73,7 @@ def forced_response(
     report_at=(),
     report_amplitude=(),
     stability: bool = False,
+    sink=None,
 ) -> Branch:
     """Trace the forced response over the angular-frequency range ``frequency``.
 
@@ -98,6 +99,10 @@ def forced_response(
         Compute Floquet multipliers by Hill's method at every point (``stable``,
         ``n_unstable``, ``max_multiplier``) and detect period doubling (PD) and
         Neimark-Sacker (NS) bifurcations (:mod:`contband.analyses.stability`).
+
+    sink
+        Observer of the tracer (e.g. an archive writer streaming every point); see
+        :func:`~contband.analyses.tracer.trace`.
 
     Returns
     -------
@@ -130,7 +135,7 @@ def forced_response(
     events += [Event("UA", lambda p, a=float(a): amplitude(p, a)) for a in report_amplitude]
     branch = trace(problem, x0, w0, control=control, continuer=continuer, step=step,
                    newton=newton, events=events, direction=sign, progress=progress, name=name,
-                   stability=stability)
+                   stability=stability, sink=sink)
     force = system.p.get("force")
     if branch.status is Status.START_FAILED and force and "force" in system.continuable:
         # strongly nonlinear start: reach it by continuation in the force amplitude from
@@ -146,7 +151,7 @@ def forced_response(
             x0 = HarmonicBalance.pad(ramp.points[-1].u, hb.n_dof, control.h_start)
             branch = trace(problem, x0, w0, control=control, continuer=continuer,
                            step=step, newton=newton, events=events, direction=sign,
-                           progress=progress, name=name, stability=stability)
+                           progress=progress, name=name, stability=stability, sink=sink)
     branch.settings.update(analysis="response", frequency_range=(w0, w1),
                            **_control_settings(control))
     return branch

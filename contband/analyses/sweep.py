@@ -39,6 +39,7 @@ def parameter_continuation(
     progress=None,
     branch_name: str | None = None,
     stability: bool = False,
+    sink=None,
 ) -> Branch:
     """Continue periodic solutions in the system parameter ``name`` over ``values``.
 
@@ -50,7 +51,8 @@ def parameter_continuation(
       fixed amplitude, e.g. frequency against velocity at A/L = 0.005 ([KL09] Fig. 8).
       A backbone at ``values[0]`` supplies the start point.
 
-    The parameter must be in ``system.continuable``; its derivative is exact.
+    The parameter must be in ``system.continuable``; its derivative is exact. ``sink``
+    observes the tracer (see :func:`~contband.analyses.tracer.trace`).
     """
     if (frequency is None) == (amplitude is None):
         raise ParameterError("give exactly one of frequency= and amplitude=")
@@ -99,7 +101,7 @@ def parameter_continuation(
         label = branch_name or f"{name}_at_amplitude"
     branch = trace(problem, u0, p0, control=control, continuer=continuer, step=step,
                    newton=newton, events=events, direction=sign, progress=progress,
-                   name=label, stability=stability)
+                   name=label, stability=stability, sink=sink)
     branch.settings.update(analysis="parameter", parameter=name, values=(p0, p1),
                            fixed="frequency" if frequency is not None else "amplitude",
                            fixed_value=frequency if frequency is not None else amplitude,

@@ -209,7 +209,7 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
           newton: NewtonOptions | None = None, events: list[Event] | None = None,
           direction=1.0, progress: Callable[[int, Point], None] | None = None,
           name: str = "branch", first_points: list[Point] | None = None,
-          stability: bool = False, start: Point | None = None) -> Branch:
+          stability: bool = False, start: Point | None = None, sink=None) -> Branch:
     """Continue ``problem`` from ``(u0, lam0)`` with harmonic control; return the branch.
 
     Parameters
@@ -237,6 +237,12 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
         Compute Floquet multipliers (Hill's method) at every point, record ``stable``,
         ``n_unstable`` and the multipliers, and detect and locate period-doubling (PD)
         and Neimark-Sacker (NS) bifurcations.
+    sink
+        Observer of the run, e.g. :class:`contband.io.archive.ArchiveWriter`:
+        ``sink.on_start(branch)`` before the first point (it may return a stored state
+        to resume from: ``points``, ``start``, ``n_harmonics``, ``max_points``),
+        ``sink.on_point(branch, point)`` for each point recorded, and
+        ``sink.on_end(branch)`` when the branch ends.
     """
     holder = {"problem": problem, "by_size": {problem.size: problem}}
     events = list(events or [])
@@ -251,7 +257,16 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
                            newton=vars_of(cont.newton))
     started = time.perf_counter()
     branch.context.update(holder=holder, control=control, continuer=continuer, step=step,
-                          newton=newton, events=user_events, stability=stability)
+                          newton=newton, events=user_events, stability=stability, sink=sink)
+    # -- sink hook (archive streaming and resume, contband.io.archive) ----------------
+    resumed = sink.on_start(branch) if sink is not None else None
+    if resumed is not None:  # continue a stored run from its exact restart state
+        branch.points = list(resumed.points)
+        start = resumed.start
+        if resumed.n_harmonics != problem.n_harmonics:
+            problem = problem.resized(resumed.n_harmonics)
+        cont.step = dataclasses.replace(cont.step, max_points=resumed.max_points)
+    # -- end of sink hook ---------------------------------------------------------------
 
     def record(p: Point, prob) -> None:
         p.data.update(point_data(prob, p))
@@ -264,6 +279,8 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
                 branch.settings["stability_model"] = fl.model
         p.data["elapsed"] = time.perf_counter() - started
         branch.points.append(p)
+        if sink is not None:
+            sink.on_point(branch, p)
         if progress is not None:
             progress(len(branch.points) - 1, p)
 
@@ -312,9 +329,12 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
 
 
 def _finish(branch: Branch, cont: Continuer) -> Branch:
-    """Record the continuer's work counters on the branch."""
+    """Record the continuer's work counters on the branch (and tell the sink)."""
     branch.settings["counters"] = {"n_residual": cont.n_residual, "n_jacobian": cont.n_jacobian,
                                    "n_factorizations": cont.n_factorizations}
+    sink = branch.context.pop("sink", None)
+    if sink is not None:
+        sink.on_end(branch)
     return branch
 
 

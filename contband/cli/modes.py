@@ -72,7 +72,7 @@ def run(args) -> int:
         lines.append(line)
     print("\n".join(lines))
     if args.out:
-        from contband.io.hdf5 import write_modes
+        from contband.io.archive import write_modes
 
         write_modes(args.out, {
             "mode": np.array([r[0] for r in rows]),

@@ -136,7 +136,7 @@ def run(args) -> int:
         print(summary(curve, time.perf_counter() - t1))
         branches.append(curve)
     if args.out:
-        from contband.io.hdf5 import write
+        from contband.io.archive import write
         write(args.out, branches)
         print(f"wrote {args.out}")
     if args.plot:

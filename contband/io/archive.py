@@ -1,0 +1,903 @@
+"""Crash-safe archives: a writer that streams points, readers, checks, and resume.
+
+How a file stays consistent (see ``docs/archive.md``)
+-----------------------------------------------------
+``run.h5`` is only ever *replaced*, never modified: every write builds the whole HDF5
+file in memory (:func:`contband.io.hdf5.encode`), writes it to a temporary file in the
+same directory, ``fsync``'s it and ``os.replace``'s it over ``run.h5`` -- atomic on
+POSIX, so a reader (or a crash) sees the old file or the new one, never a mixture, and
+a failed write (bad name, exception, full disk) leaves the previous archive intact.
+
+While a run computes, each change (a new point, a finished branch or task) is first
+appended to the journal ``run.h5.journal`` (:mod:`contband.io.journal`: framed, CRC'd
+records; a SIGKILL leaves at most a torn last frame, which is ignored), and the HDF5 file
+is re-written from the in-memory state at most every ``snapshot_interval`` seconds (and
+never more often than 10 times the time a snapshot takes, so that it costs under ~10 %).
+The snapshot records how far into the journal it reaches (``journal_id``,
+``journal_offset``); :func:`read` and :func:`load` add the journal's newer records, so
+after a crash they return every finished point. A successful run ends with a final
+snapshot and deletes the journal. HDF5's SWMR mode was tried and not used: a file whose
+SWMR writer was killed does not open with plain ``h5py.File(path)`` (20 of 20 trials),
+and plain appends with ``flush`` left 3 of 20 killed files unreadable
+(``studies/benchmarks/archive_kill_experiment.py``).
+
+One writer at a time: the writer holds an exclusive ``fcntl.flock`` on ``run.h5.lock``
+(the OS releases it when the process dies, so no lock is ever stale), taken before
+anything is written; a second writer fails at once with :class:`ArchiveLockedError`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import enum
+import errno
+import fcntl
+import importlib
+import json
+import logging
+import math
+import os
+import platform
+import socket
+import sys
+import time
+import uuid
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from contband._core.errors import (
+    ArchiveError,
+    ArchiveFormatError,
+    ArchiveLockedError,
+    ArchiveWriteError,
+    ParameterError,
+    PathError,
+)
+from contband._core.status import Status
+from contband.continuation.branch import Branch, Point
+from contband.io import hdf5, journal
+from contband.io.records import (
+    ArchiveState,
+    BranchRecord,
+    SurfaceRecord,
+    branch_attrs,
+    branch_record,
+    check_name,
+    columns,
+    point_record,
+    record_branch,
+    stacked,
+)
+
+log = logging.getLogger("contband")
+
+EXTENSIONS = (".h5", ".hdf5")
+
+
+def _version() -> str:
+    from contband import __version__
+    return __version__
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+
+
+def provenance(command: Sequence[str] | None = None) -> dict[str, Any]:
+    """Root attributes saying what wrote the file: version, command line, date, host."""
+    return {"contband_version": _version(), "created": _now(),
+            "command": list(sys.argv if command is None else command),
+            "host": socket.gethostname(), "python": platform.python_version()}
+
+
+# -- paths, locks, atomic replacement ------------------------------------------------
+def journal_path(path) -> Path:
+    """The journal beside ``path`` (``run.h5`` -> ``run.h5.journal``)."""
+    return Path(os.fspath(path) + ".journal")
+
+
+def lock_path(path) -> Path:
+    """The lock file beside ``path``."""
+    return Path(os.fspath(path) + ".lock")
+
+
+def check_output(path, force: bool = False) -> Path:
+    """Check that ``path`` can receive an archive; raise one line if not.
+
+    Raises
+    ------
+    PathError
+        Wrong extension (``.h5``/``.hdf5``), a directory, a missing or unwritable
+        directory.
+    ArchiveError
+        An existing file that is not a contband archive (unless ``force``).
+    ArchiveLockedError
+        Another process is writing it.
+    """
+    p = Path(os.fspath(path))
+    if p.suffix.lower() not in EXTENSIONS:
+        raise PathError(f"--out {p}: the archive must end in .h5 or .hdf5")
+    if p.is_dir():
+        raise PathError(f"--out {p} is a directory; give a file name ending in .h5")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise PathError(f"--out {p}: the directory {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise PathError(f"--out {p}: the directory {parent} is not writable")
+    if p.exists() and not force and not hdf5.is_archive(p):
+        raise ArchiveError(f"--out {p} exists and is not a contband archive; use --force to "
+                           f"overwrite it")
+    holder = _lock_holder(p)
+    if holder is not None:
+        raise ArchiveLockedError(f"{p} is being written by another process ({holder}); "
+                                 f"wait for it to finish or write another file")
+    return p
+
+
+def _lock_holder(path) -> str | None:
+    """Who holds the write lock of ``path`` (``'pid N'``), or None when nobody does."""
+    lp = lock_path(path)
+    try:
+        fd = os.open(lp, os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except OSError:
+        try:
+            text = os.pread(fd, 64, 0).decode(errors="replace").strip()
+        except OSError:
+            text = ""
+        return f"pid {text}" if text else "another process"
+    finally:
+        os.close(fd)
+    return None
+
+
+class _Lock:
+    """Exclusive ``flock`` on ``path.lock`` (released by the OS if the process dies)."""
+
+    def __init__(self, path) -> None:
+        self.path = lock_path(path)
+        while True:
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as exc:
+                raise PathError(f"cannot create the lock file {self.path}: "
+                                f"{exc.strerror}") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                holder = os.pread(fd, 64, 0).decode(errors="replace").strip()
+                os.close(fd)
+                raise ArchiveLockedError(
+                    f"{os.fspath(path)} is being written by another process"
+                    f"{' (pid ' + holder + ')' if holder else ''}; wait for it to finish "
+                    f"or write another file") from None
+            # the file may have been unlinked by the previous holder meanwhile: retry
+            try:
+                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, str(os.getpid()).encode(), 0)
+        self.fd = fd
+
+    def release(self) -> None:
+        """Remove the lock file and release the lock."""
+        if self.fd < 0:
+            return
+        try:
+            os.unlink(self.path)
+        except OSError:
+            pass
+        os.close(self.fd)
+        self.fd = -1
+
+
+def _write_error(path, exc: OSError) -> ArchiveWriteError:
+    why = exc.strerror or str(exc)
+    if exc.errno == errno.ENOSPC:
+        why = "no space left on the device"
+    return ArchiveWriteError(f"cannot write {os.fspath(path)}: {why}; the previous archive "
+                             f"is unchanged")
+
+
+def replace_atomically(path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file and ``os.replace``."""
+    p = Path(os.fspath(path))
+    tmp = p.parent / f".{p.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    try:
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view):]
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, p)
+    except OSError as exc:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise _write_error(p, exc) from None
+    try:  # make the rename durable too
+        dfd = os.open(p.parent, os.O_RDONLY)
+        try:
+            os.fsync(dfd)
+        finally:
+            os.close(dfd)
+    except OSError:
+        pass
+
+
+def _clean_temporaries(path) -> None:
+    p = Path(os.fspath(path))
+    for tmp in p.parent.glob(f".{p.name}.tmp-*"):
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+
+
+# -- calls: how a branch is computed again --------------------------------------------
+def _qualname(obj) -> str:
+    mod, qn = getattr(obj, "__module__", None), getattr(obj, "__qualname__", None)
+    if not mod or not qn or "<" in qn:
+        raise ArchiveError(f"{obj!r} is not a module-level object")
+    return f"{mod}:{qn}"
+
+
+def _resolve(text: str):
+    mod, _, qn = text.partition(":")
+    try:
+        obj = importlib.import_module(mod)
+    except ImportError as exc:
+        raise ArchiveError(f"cannot import {text}: {exc}; put its module on PYTHONPATH") \
+            from None
+    for part in qn.split("."):
+        try:
+            obj = getattr(obj, part)
+        except AttributeError:
+            raise ArchiveError(f"cannot import {text}: module {mod} has no {qn}") from None
+    return obj
+
+
+def encode_value(v):
+    """A JSON form of ``v`` from which :func:`decode_value` rebuilds it exactly."""
+    from contband.systems._base import System
+
+    if v is None or isinstance(v, (bool, str)):
+        return v
+    if isinstance(v, (int, float, np.integer, np.floating)):
+        return v.item() if isinstance(v, np.generic) else v
+    if isinstance(v, tuple):
+        return {"__tuple__": [encode_value(x) for x in v]}
+    if isinstance(v, list):
+        return [encode_value(x) for x in v]
+    if isinstance(v, dict):
+        return {"__dict__": {str(k): encode_value(x) for k, x in v.items()}}
+    if isinstance(v, np.ndarray):
+        return {"__array__": encode_value(v.tolist()), "dtype": v.dtype.str}
+    if isinstance(v, System):
+        fn, args = v.__reduce__()
+        return {"__reduce__": _qualname(fn), "args": [encode_value(a) for a in args]}
+    if isinstance(v, type):
+        return {"__type__": _qualname(v)}
+    if isinstance(v, enum.Enum):
+        return {"__enum__": _qualname(type(v)), "name": v.name}
+    if dataclasses.is_dataclass(v):
+        return {"__dataclass__": _qualname(type(v)),
+                "fields": {f.name: encode_value(getattr(v, f.name))
+                           for f in dataclasses.fields(v) if f.init}}
+    if callable(v):
+        name = _qualname(v)
+        if _resolve(name) is not v:
+            raise ArchiveError(f"{v!r} cannot be found again by its name {name}")
+        return {"__function__": name}
+    raise ArchiveError(f"cannot store a {type(v).__name__} ({v!r:.60}) in an archive")
+
+
+def decode_value(v):
+    """Inverse of :func:`encode_value` (imports the classes it names)."""
+    if isinstance(v, list):
+        return [decode_value(x) for x in v]
+    if not isinstance(v, dict):
+        return v
+    if "__tuple__" in v:
+        return tuple(decode_value(x) for x in v["__tuple__"])
+    if "__dict__" in v:
+        return {k: decode_value(x) for k, x in v["__dict__"].items()}
+    if "__array__" in v:
+        return np.array(decode_value(v["__array__"]), dtype=np.dtype(v["dtype"]))
+    if "__reduce__" in v:
+        return _resolve(v["__reduce__"])(*[decode_value(a) for a in v["args"]])
+    if "__type__" in v:
+        return _resolve(v["__type__"])
+    if "__enum__" in v:
+        return _resolve(v["__enum__"])[v["name"]]
+    if "__dataclass__" in v:
+        return _resolve(v["__dataclass__"])(**{k: decode_value(x)
+                                               for k, x in v["fields"].items()})
+    if "__function__" in v:
+        return _resolve(v["__function__"])
+    raise ArchiveFormatError(f"unknown stored value {v!r:.80}")
+
+
+#: Keyword arguments never stored with a call (presentation and output, not results).
+NOT_STORED = ("progress", "sink")
+
+
+def encode_call(function, kwargs: dict[str, Any]) -> dict[str, Any]:
+    """``{"function": "module:qualname", "kwargs": {...}}`` for a resume."""
+    kw = {k: v for k, v in kwargs.items() if k not in NOT_STORED}
+    return {"function": _qualname(function),
+            "kwargs": {k: encode_value(v) for k, v in kw.items()}}
+
+
+def try_encode_call(function, kwargs) -> tuple[dict | None, str]:
+    """:func:`encode_call`, or ``(None, why)`` when the call cannot be stored."""
+    try:
+        return encode_call(function, kwargs), ""
+    except ArchiveError as exc:
+        return None, str(exc)
+
+
+def decode_call(call: dict[str, Any], what: str) -> tuple[Callable, dict[str, Any]]:
+    """The function and keyword arguments of a stored call; one line if impossible."""
+    try:
+        fn = _resolve(call["function"])
+        kwargs = {k: decode_value(v) for k, v in call["kwargs"].items()}
+    except ArchiveError as exc:
+        raise ArchiveError(f"cannot resume {what}: {exc}") from None
+    except (KeyError, TypeError) as exc:
+        raise ArchiveFormatError(f"cannot resume {what}: its stored call is malformed "
+                                 f"({exc})") from None
+    return fn, kwargs
+
+
+# -- replaying changes ----------------------------------------------------------------
+def _container(state: ArchiveState, surface: str | None) -> dict[str, BranchRecord]:
+    return state.branches if surface is None else state.surfaces[surface].branches
+
+
+def apply(state: ArchiveState, rec: dict[str, Any]) -> None:
+    """Apply one journal record to ``state`` (the writer and the readers share this)."""
+    t = rec["t"]
+    if t == "meta":
+        state.attrs.update(rec["attrs"])
+    elif t == "start":
+        _container(state, rec.get("s"))[rec["b"]] = BranchRecord(rec["b"], dict(rec["attrs"]))
+    elif t == "point":
+        _container(state, rec.get("s"))[rec["b"]].points.append(rec["p"])
+    elif t == "rewind":
+        br = _container(state, rec.get("s"))[rec["b"]]
+        del br.points[rec["n"]:]
+    elif t == "end":
+        _container(state, rec.get("s"))[rec["b"]].attrs.update(rec["attrs"])
+    elif t == "branch":
+        _container(state, rec.get("s"))[rec["b"]] = BranchRecord(rec["b"], dict(rec["attrs"]),
+                                                                 list(rec["points"]))
+    elif t == "surface":
+        state.surfaces[rec["s"]] = SurfaceRecord(rec["s"], rec["parameter"], dict(rec["attrs"]),
+                                                 [dict(x) for x in rec["tasks"]])
+    elif t == "task":
+        state.surfaces[rec["s"]].task(rec["name"]).update(rec["fields"])
+    elif t != "journal":
+        raise ArchiveFormatError(f"unknown journal record type {t!r}")
+
+
+def _state_of(path) -> tuple[ArchiveState, int]:
+    """The archive's state with the journal's newer records; also their count."""
+    state = hdf5.decode(path)
+    jp = journal_path(path)
+    jid = state.attrs.get("journal_id", "")
+    if not jid or not jp.exists():
+        return state, 0
+    first = next(journal.records(jp), None)
+    if first is None or first[1].get("t") != "journal" or first[1].get("id") != jid:
+        log.warning("%s does not belong to %s; ignored", jp, path)
+        return state, 0
+    n = 0
+    for _, rec in journal.records(jp, int(state.attrs.get("journal_offset", 0))):
+        apply(state, rec)
+        n += 1
+    return state, n
+
+
+# -- reading ----------------------------------------------------------------------------
+@dataclass
+class BranchTable:
+    """A branch read back from an archive: columns, labels and settings.
+
+    ``columns`` has one array per scalar result (``F``, ``amplitude``, ``harmonics``,
+    ``epsilon2``, ...) and the state (``lam``, ``s``, ``ds``, ``iterations``,
+    ``det_sign``); ``coefficients`` is ``(n, 2 H_max + 1, n_dof)``, zero-padded.
+    """
+
+    name: str
+    columns: dict[str, np.ndarray]
+    labels: list[str]
+    attrs: dict[str, Any] = field(default_factory=dict)
+    coefficients: np.ndarray | None = None
+    multipliers: np.ndarray | None = None
+    record: BranchRecord | None = field(default=None, repr=False)
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.columns[key]
+
+    def __len__(self) -> int:
+        return len(self.labels)
+
+    @property
+    def settings(self) -> dict[str, Any]:
+        """Solver, system and analysis settings stored with the branch."""
+        return dict(self.attrs.get("settings", {}))
+
+    @property
+    def parameters(self) -> dict[str, Any]:
+        """Model parameters stored with the branch."""
+        return dict(self.attrs.get("parameters", {}))
+
+    @property
+    def status(self) -> str:
+        """Status name: ``REACHED_END``, ..., ``RUNNING`` (interrupted or still running)."""
+        return str(self.attrs.get("status", "RUNNING"))
+
+    @property
+    def success(self) -> bool:
+        """True when the requested range was covered."""
+        return self.status == Status.REACHED_END.name
+
+    def special(self, label: str | None = None) -> list[tuple[int, str]]:
+        """Indices and labels of labelled points."""
+        return [(i, lb) for i, lb in enumerate(self.labels)
+                if lb and (label is None or lb == label)]
+
+    def to_branch(self) -> Branch:
+        """The stored points as a :class:`Branch` (no run-time context)."""
+        if self.record is None or any(p["u"] is None for p in self.record.points):
+            raise ArchiveFormatError(f"branch '{self.name}' has no stored states")
+        return record_branch(self.record)
+
+
+def table(rec: BranchRecord) -> BranchTable:
+    """A :class:`BranchTable` of a record."""
+    cols = columns(rec.points)
+    cols["lam"] = np.array([p["lam"] for p in rec.points], dtype=float)
+    cols["s"] = np.array([p["s"] for p in rec.points], dtype=float)
+    return BranchTable(rec.name, cols, [p["label"] for p in rec.points], dict(rec.attrs),
+                       stacked(rec.points, "coefficients"), stacked(rec.points, "multipliers"),
+                       rec)
+
+
+@dataclass
+class SurfaceTable:
+    """A surface read back: its tasks (in order) and the branches computed so far."""
+
+    name: str
+    parameter: str
+    tasks: list[dict[str, Any]]
+    branches: dict[str, BranchTable]
+    attrs: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def values(self) -> np.ndarray:
+        """Parameter value of every task."""
+        return np.array([t["value"] for t in self.tasks], dtype=float)
+
+    def failed(self) -> list[dict[str, Any]]:
+        """Tasks that failed."""
+        return [t for t in self.tasks if t["status"] == "failed"]
+
+
+@dataclass
+class Archive:
+    """Everything in an archive file (with its journal's newer records)."""
+
+    path: Path
+    attrs: dict[str, Any]
+    branches: dict[str, BranchTable]
+    surfaces: dict[str, SurfaceTable]
+    modes: dict[str, Any] | None
+    #: Journal records newer than the HDF5 snapshot that were added (0 after a clean run).
+    recovered: int = 0
+    #: Who is writing the file now (``'pid N'``), or None.
+    writer: str | None = None
+
+    @property
+    def format_version(self) -> int:
+        """The file's format version."""
+        return int(self.attrs.get("format_version", hdf5.FORMAT_VERSION))
+
+
+def read(path) -> Archive:
+    """Read an archive, adding the journal's newer records (after a crash: every point).
+
+    Raises
+    ------
+    ArchiveError, ArchiveFormatError
+        One line: missing file, a directory, not HDF5, truncated, unknown or malformed
+        ``format_version``, missing datasets, invalid JSON settings.
+    """
+    state, n = _state_of(path)
+    surfaces = {k: SurfaceTable(k, s.parameter, s.tasks,
+                                {b: table(r) for b, r in s.branches.items()}, s.attrs)
+                for k, s in state.surfaces.items()}
+    return Archive(Path(os.fspath(path)), state.attrs,
+                   {k: table(r) for k, r in state.branches.items()}, surfaces, state.modes,
+                   n, _lock_holder(path))
+
+
+def load(path) -> dict[str, BranchTable]:
+    """Every branch of an archive, by name (surface branches as ``surface/task``).
+
+    Raises
+    ------
+    ArchiveFormatError
+        If the file is not a contband archive of a known format version.
+    """
+    a = read(path)
+    if not a.branches and not a.surfaces and a.modes is not None:
+        raise ArchiveFormatError(f"{path} holds linear modes (contband modes --out), not "
+                                 f"branches; read it with h5py (/modes)")
+    out = dict(a.branches)
+    for s in a.surfaces.values():
+        for k, b in s.branches.items():
+            out[f"{s.name}/{k}"] = b
+    return out
+
+
+# -- writing ----------------------------------------------------------------------------
+@dataclass
+class ResumeState:
+    """Where :func:`~contband.analyses.tracer.trace` continues a stored branch.
+
+    Attributes
+    ----------
+    points
+        The stored points before the restart point (become the branch's first points).
+    start
+        The restart point, its ``ds`` set to the step the continuer takes next.
+    n_harmonics
+        Harmonic count at ``start``.
+    max_points
+        Point budget left.
+    """
+
+    points: list[Point]
+    start: Point
+    n_harmonics: int
+    max_points: int
+
+
+class ArchiveWriter:
+    """Writes an archive crash-safely while a run computes (the tracer's ``sink``).
+
+    Parameters
+    ----------
+    path
+        The archive (``.h5``/``.hdf5``).
+    force
+        Overwrite an existing file that is not a contband archive.
+    command
+        The command line to record (default ``sys.argv``).
+    resume
+        Continue the archive at ``path`` (and its journal) instead of replacing it.
+    snapshot_interval
+        Seconds between re-writes of the HDF5 file during a run (the journal has
+        every point at once); 0 re-writes after every change.
+    durable
+        ``fsync`` the journal after every record (survives power loss, not just a
+        killed process; costs ~4 ms per point here).
+
+    The tracer calls :meth:`on_start`, :meth:`on_point`, :meth:`on_end`; results of
+    parallel tasks arrive through :meth:`surface` callbacks; :meth:`close` writes the
+    final file. Use it as a context manager: on an exception the file keeps every
+    finished point (the branch stays ``RUNNING``: ``contband resume`` continues it).
+    """
+
+    def __init__(self, path, *, force: bool = False, command: Sequence[str] | None = None,
+                 resume: bool = False, snapshot_interval: float = 2.0,
+                 durable: bool = False) -> None:
+        self.path = Path(os.fspath(path))
+        if not resume:
+            check_output(self.path, force)
+        self._lock = _Lock(self.path)
+        self._journal: journal.Journal | None = None
+        self._durable = durable
+        try:
+            _clean_temporaries(self.path)
+            self.snapshot_interval = float(snapshot_interval)
+            self._calls: dict[str, tuple[dict | None, str]] = {}
+            self._resume: dict[str, BranchRecord] = {}
+            self._resuming: dict[str, int] = {}
+            self._stored_start: dict[str, tuple[int, Point]] = {}
+            self._streamed: set[str] = set()
+            self._pending_call: tuple[dict | None, str] | None = None
+            self._last = self._cost = 0.0
+            if resume:
+                self.state, _ = _state_of(self.path)
+                self.state.attrs["resumed"] = _now()
+                self._begin()
+            else:
+                self.state = ArchiveState(provenance(command))
+        except BaseException:
+            self._release()
+            raise
+
+    # -- context manager ---------------------------------------------------------------
+    def __enter__(self) -> ArchiveWriter:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if self._lock.fd < 0:
+            return
+        try:
+            if exc_type is not None and self._journal is not None:
+                self._snapshot(final=False)
+        except ArchiveWriteError:
+            pass  # the journal still has everything
+        finally:
+            self._release()
+
+    def _release(self) -> None:
+        if self._journal is not None:
+            self._journal.close()
+        self._lock.release()
+
+    # -- journal and snapshots ---------------------------------------------------------
+    def _begin(self) -> None:
+        """Replace the file by a consistent snapshot, then open a new journal for it.
+
+        Deferred to the first change, so that a run refused before computing anything
+        (bad input) leaves an existing archive as it was.
+        """
+        jid = uuid.uuid4().hex
+        header = {"t": "journal", "id": jid}
+        self.state.attrs["journal_id"] = jid
+        self.state.attrs["journal_offset"] = len(journal.pack(header))
+        self._snapshot()
+        try:
+            self._journal = journal.Journal(journal_path(self.path), truncate_to=0,
+                                            durable=self._durable)
+            self._journal.append(header)
+        except OSError as exc:
+            raise _write_error(journal_path(self.path), exc) from None
+
+    def _record(self, rec: dict[str, Any]) -> None:
+        if self._journal is None:
+            self._begin()
+        try:
+            self.state.attrs["journal_offset"] = self._journal.append(rec)
+        except OSError as exc:
+            raise _write_error(journal_path(self.path), exc) from None
+        apply(self.state, rec)
+        now = time.perf_counter()
+        if now - self._last >= max(self.snapshot_interval, 10.0 * self._cost):
+            self._snapshot()
+
+    def _snapshot(self, final: bool = False) -> None:
+        t0 = time.perf_counter()
+        self.state.attrs["updated"] = _now()
+        if final:
+            self.state.attrs["journal_id"] = ""
+            self.state.attrs["journal_offset"] = 0
+        replace_atomically(self.path, hdf5.encode(self.state))
+        self._last = time.perf_counter()
+        self._cost = self._last - t0
+
+    # -- declaring what will be computed ----------------------------------------------
+    def expect(self, function, kwargs: dict[str, Any], name: str | None = None) -> None:
+        """Record how a branch is computed (``function(**kwargs)``), for a resume.
+
+        Without ``name`` the call belongs to the next branch the tracer starts.
+        """
+        call = try_encode_call(function, kwargs)
+        if name is None:
+            self._pending_call = call
+        else:
+            self._calls[check_name(name)] = call
+
+    def plan_resume(self, name: str) -> None:
+        """Continue the stored branch ``name`` when the tracer starts it next."""
+        self._resume[name] = self.state.branches[name]
+
+    # -- the tracer's sink protocol ------------------------------------------------------
+    def on_start(self, branch: Branch) -> ResumeState | None:
+        """A branch starts: journal its settings; return where to resume it, if asked."""
+        name = check_name(branch.name)
+        self._streamed.add(name)
+        if name in self._resume:
+            from contband.io.resume import resume_state
+
+            state = resume_state(self._resume.pop(name), branch)
+            if state is not None:
+                self._record({"t": "rewind", "b": name, "n": len(state.points) + 1})
+                self._resuming[name] = len(state.points)
+                return state
+        if name not in self._calls and self._pending_call is not None:
+            self._calls[name], self._pending_call = self._pending_call, None
+        call, why = self._calls.get(name, (None, "not computed by a stored call"))
+        attrs = branch_attrs(branch)
+        attrs.update(status=Status.RUNNING.name, message=Status.RUNNING.value,
+                     success=False, call=call, resumable=why or "yes",
+                     first_index=len(branch.points), contband_version=_version())
+        self._record({"t": "start", "b": name, "attrs": attrs})
+        for p in branch.points:  # points put before the computed ones (linear limit)
+            self._record({"t": "point", "b": name, "p": point_record(p)})
+        return None
+
+    def on_point(self, branch: Branch, point: Point) -> None:
+        """A point was computed: journal it (the resumed start point is already stored)."""
+        if branch.name in self._resuming:
+            self._stored_start[branch.name] = (self._resuming.pop(branch.name), point)
+            return
+        self._record({"t": "point", "b": branch.name, "p": point_record(point)})
+
+    def on_end(self, branch: Branch) -> None:
+        """The tracer finished a branch: journal its status."""
+        kept = self._stored_start.pop(branch.name, None)
+        if kept is not None:  # the resumed start point gets its stored step and time back
+            index, point = kept
+            rec = self.state.branches[branch.name].points[index]
+            point.ds = rec["ds"]
+            if "elapsed" in rec["data"]:
+                point.data["elapsed"] = rec["data"]["elapsed"]
+        self._record({"t": "end", "b": branch.name,
+                      "attrs": {"status": branch.status.name, "message": branch.message,
+                                "success": bool(branch.success)}})
+
+    # -- whole branches and surfaces ---------------------------------------------------
+    def add_branch(self, branch: Branch, surface: str | None = None) -> None:
+        """Store a whole computed branch (replacing one of the same name)."""
+        rec = branch_record(branch)
+        attrs = dict(rec.attrs)
+        call, why = self._calls.get(branch.name, (None, "not computed by a stored call"))
+        attrs.update(call=call, resumable=why or "yes", first_index=0,
+                     contband_version=_version())
+        self._record({"t": "branch", "b": rec.name, "s": surface, "attrs": attrs,
+                      "points": rec.points})
+
+    def surface(self, name: str, tasks: Sequence, *, parameter: str = "",
+                values: Sequence[float] | None = None,
+                settings: dict[str, Any] | None = None) -> Callable[[int, Any, Any], None]:
+        """Declare a surface of ``tasks``; return the ``on_result`` for ``run_tasks``.
+
+        Each task's call is stored, so that ``contband resume`` can compute the tasks
+        that did not finish (or failed).
+        """
+        check_name(name, "surface")
+        values = list(values) if values is not None else [math.nan] * len(tasks)
+        if len(values) != len(tasks):
+            raise ParameterError(f"surface {name}: {len(tasks)} tasks but {len(values)} "
+                                 f"values")
+        if name in self.state.surfaces:  # resuming: keep what is done
+            return self._surface_callback(name)
+        entries = []
+        for t, v in zip(tasks, values):
+            call, why = try_encode_call(t.function, dict(t.kwargs))
+            entries.append({"name": check_name(t.name, "task"), "value": float(v),
+                            "status": "pending", "message": why, "attempts": 0,
+                            "call": call})
+        self._record({"t": "surface", "s": name, "parameter": parameter,
+                      "attrs": {"settings": settings or {}}, "tasks": entries})
+        return self._surface_callback(name)
+
+    def _surface_callback(self, name: str):
+        def on_result(index: int, task, result) -> None:
+            if isinstance(result, Branch):
+                result.name = task.name
+                self.add_branch(result, surface=name)
+                fields = {"status": "done", "message": result.message}
+            else:
+                fields = {"status": "failed",
+                          "message": getattr(result, "error", repr(result))}
+            prev = self.state.surfaces[name].task(task.name).get("attempts", 0)
+            fields["attempts"] = prev + int(getattr(result, "attempts", 1))
+            self._record({"t": "task", "s": name, "name": task.name, "fields": fields})
+        return on_result
+
+    # -- ending -----------------------------------------------------------------------------
+    def close(self, branches: Sequence[Branch] = ()) -> None:
+        """Write the final file and delete the journal.
+
+        ``branches`` are the finished :class:`Branch` objects: the ones streamed
+        through the sink get their final settings (the analysis adds some after the
+        tracer returns); the others are stored whole.
+        """
+        try:
+            for br in branches:
+                if br.name in self._streamed:  # points are in the journal already
+                    self._record({"t": "end", "b": br.name, "attrs": branch_attrs(br)})
+                else:
+                    self.add_branch(br)
+            if self._journal is None:
+                return  # nothing was computed: an existing file stays as it was
+            self._snapshot(final=True)
+            try:
+                journal_path(self.path).unlink()
+            except OSError:
+                pass
+        finally:
+            self._release()
+
+
+def write(path, branches: Branch | list[Branch], coefficients: list | None = None,
+          mode: str = "w", *, force: bool = False,
+          command: Sequence[str] | None = None) -> None:
+    """Write one or several branches to ``path`` (atomically; nothing changes on error).
+
+    Parameters
+    ----------
+    branches
+        A :class:`Branch` or a non-empty list of them with distinct names.
+    coefficients
+        Optional per-branch list of per-point coefficient arrays ``(2H + 1, n_dof)``;
+        by default ``point.data["_x"]`` (set by the analyses).
+    mode
+        ``"w"`` (replace the file) or ``"a"`` (add or replace branches of an archive).
+    force
+        Overwrite an existing file that is not a contband archive.
+    """
+    if isinstance(branches, Branch):
+        branches = [branches]
+    branches = list(branches)
+    if mode not in ("w", "a"):
+        raise ParameterError(f"mode must be 'w' or 'a', got {mode!r}")
+    if not branches:
+        raise ParameterError("write() needs at least one branch")
+    names = [check_name(b.name) for b in branches]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ParameterError(f"branch names must differ; repeated: {', '.join(dup)}")
+    if coefficients is not None and len(coefficients) != len(branches):
+        raise ParameterError(f"coefficients must have one entry per branch "
+                             f"({len(branches)}), got {len(coefficients)}")
+    records = []
+    for i, br in enumerate(branches):
+        rec = branch_record(br)
+        rec.attrs.update(call=None, first_index=0, contband_version=_version())
+        if coefficients is not None:
+            for p, c in zip(rec.points, coefficients[i]):
+                p["coefficients"] = None if c is None else np.asarray(c)
+        records.append(rec)
+    p = check_output(path, force)
+    lock = _Lock(p)
+    try:
+        if mode == "a" and p.exists():
+            state, _ = _state_of(p)
+        else:
+            state = ArchiveState(provenance(command))
+        for rec in records:
+            state.branches[rec.name] = rec
+        state.attrs.update(updated=_now(), journal_id="", journal_offset=0)
+        replace_atomically(p, hdf5.encode(state))
+    finally:
+        lock.release()
+
+
+def write_modes(path, columns: dict[str, np.ndarray], *, model: str, frequency_scale: float,
+                parameters: dict[str, Any], force: bool = False) -> None:
+    """Write a table of linear modes (``contband modes --out``) as ``/modes/<column>``."""
+    p = check_output(path, force)
+    state = ArchiveState(provenance())
+    state.modes = {"columns": {k: np.asarray(v) for k, v in columns.items()},
+                   "attrs": {"model": model, "frequency_scale": float(frequency_scale),
+                             "parameters": json.dumps(parameters, default=float,
+                                                      sort_keys=True)}}
+    lock = _Lock(p)
+    try:
+        replace_atomically(p, hdf5.encode(state))
+    finally:
+        lock.release()
