@@ -4,7 +4,10 @@ Each command lives in its own module of this package and registers its parser wi
 :func:`register` (``register(subparsers)`` adds the sub-command and sets ``run``):
 
 * :mod:`~contband.cli.trace` -- ``backbone``, ``response``, ``sweep``;
-* :mod:`~contband.cli.modes` -- ``modes``.
+* :mod:`~contband.cli.modes` -- ``modes``;
+* :mod:`~contband.cli.archive` -- ``info``, ``plot``, ``resume`` (archives) and ``batch``
+  (many branches in parallel; :mod:`~contband.cli._execution` has the shared
+  ``--workers/--executor/--scheduler`` options).
 
 Errors the library foresees (:class:`~contband._core.errors.ContbandError`) print one
 line ``contband: error: ...`` and exit with code 2. Ctrl-C (or SIGTERM) ends a run with
@@ -21,10 +24,10 @@ import signal
 import sys
 
 from contband._core.errors import ContbandError
-from contband.cli import modes, trace
+from contband.cli import archive, modes, trace
 
 #: Command modules, in the order of ``contband --help``.
-COMMANDS = (trace, modes)
+COMMANDS = (trace, modes, archive)
 
 log = logging.getLogger("contband")
 

@@ -10,6 +10,9 @@ import argparse
 import time
 
 from contband._core.errors import ParameterError
+from contband.analyses.backbone import backbone
+from contband.analyses.response import forced_response
+from contband.analyses.sweep import parameter_continuation
 from contband.cli._common import (
     MODELS,
     add_model_arguments,
@@ -32,7 +35,11 @@ def _common_options() -> argparse.ArgumentParser:
                         help="tolerance of the truncation estimate eps2 (default 0.1)")
     common.add_argument("--h-range", default="4:32", help="adaptive harmonic range (4:32)")
     common.add_argument("--max-points", type=int, default=None, help="maximum branch points")
-    common.add_argument("--out", default=None, help="write the branch to this HDF5 file")
+    common.add_argument("--out", default=None,
+                        help="write the branch to this HDF5 archive (.h5), point by point; "
+                             "an interrupted run is continued by 'contband resume FILE'")
+    common.add_argument("--force", action="store_true",
+                        help="overwrite an existing --out file that is not a contband archive")
     common.add_argument("--plot", default=None, help="write a PNG plot")
     common.add_argument("--quiet", action="store_true", help="no progress lines")
     common.add_argument("--stability", action="store_true",
@@ -74,10 +81,6 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """Trace the branch of ``args.command`` and write what was asked for."""
-    from contband.analyses.backbone import backbone
-    from contband.analyses.response import forced_response
-    from contband.analyses.sweep import parameter_continuation
-
     model = build_model(args.model, args.set)
     defaults = MODELS[args.model][1]
     h_range = tuple(int(v) for v in parse_range(args.h_range, "h-range"))
@@ -88,22 +91,39 @@ def run(args) -> int:
         if args.max_points < 1:
             raise ParameterError(f"--max-points must be >= 1, got {args.max_points}")
         kw["max_points"] = args.max_points
+    if not args.out:
+        return _run(args, model, defaults, kw, switch, None)
+    from contband.io.archive import ArchiveWriter
+
+    # checked and locked before computing; every point is streamed to it
+    with ArchiveWriter(args.out, force=args.force) as writer:
+        return _run(args, model, defaults, kw, switch, writer)
+
+
+def _run(args, model, defaults, kw, switch, writer) -> int:
+    """Compute, print and write (``writer`` is the archive or None)."""
+    if writer is not None:
+        kw["sink"] = writer
     t0 = time.perf_counter()
     if args.command == "backbone":
         kw["harmonics"] = parse_harmonics(args.harmonics or "auto")
-        branch = backbone(model, parse_range(args.amplitude or defaults["amplitude"], "amplitude"),
-                          mode=args.mode, **kw)
+        call = (backbone, {"system": model, "mode": args.mode, "amplitude": parse_range(
+            args.amplitude or defaults["amplitude"], "amplitude"), **kw})
     elif args.command == "response":
         kw["harmonics"] = parse_harmonics(args.harmonics or "7")
         f0, f1 = parse_range(args.frequency or defaults["frequency"], "frequency")
         scale = model.frequency_scale()
-        branch = forced_response(model, (f0 * scale, f1 * scale), **kw)
+        call = (forced_response, {"system": model, "frequency": (f0 * scale, f1 * scale), **kw})
     else:
         kw["harmonics"] = parse_harmonics(args.harmonics or "auto")
         freq = None if args.frequency is None else args.frequency * model.frequency_scale()
-        branch = parameter_continuation(model, args.parameter,
-                                        parse_range(args.values, "values"), frequency=freq,
-                                        amplitude=args.amplitude, mode=args.mode, **kw)
+        call = (parameter_continuation, {"system": model, "name": args.parameter,
+                                         "values": parse_range(args.values, "values"),
+                                         "frequency": freq, "amplitude": args.amplitude,
+                                         "mode": args.mode, **kw})
+    if writer is not None:
+        writer.expect(*call)
+    branch = call[0](**call[1])
     elapsed = time.perf_counter() - t0
     print(summary(branch, elapsed))
     branches = [branch]
@@ -135,9 +155,8 @@ def run(args) -> int:
                                   progress=None if args.quiet else progress_line)
         print(summary(curve, time.perf_counter() - t1))
         branches.append(curve)
-    if args.out:
-        from contband.io.archive import write
-        write(args.out, branches)
+    if writer is not None:
+        writer.close(branches)
         print(f"wrote {args.out}")
     if args.plot:
         from contband.plotting import save_plot

@@ -1,0 +1,287 @@
+"""``contband info|plot|resume FILE`` and ``contband batch MODEL``: archives and batches.
+
+* ``info FILE`` -- what an archive holds: branches, points, status, special points,
+  settings, surfaces and their tasks, and whether the run is complete, interrupted
+  (``contband resume FILE`` continues it) or still being written;
+* ``plot FILE [--out PNG]`` -- redraw its branches (surfaces: one curve per task);
+* ``resume FILE`` -- continue every interrupted branch and surface task;
+* ``batch MODEL --parameter P --values P0:P1 --count N`` -- one backbone (or response)
+  per parameter value, computed in parallel (``--workers``, ``--executor dask``) and
+  stored as a surface of the archive as each finishes.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from contband._core.errors import ParameterError
+from contband.cli._common import (
+    MODELS,
+    add_model_arguments,
+    build_model,
+    parse_harmonics,
+    parse_range,
+    progress_line,
+    summary,
+)
+from contband.cli._execution import add_execution_arguments, executor_from_args
+
+
+def register(sub) -> None:
+    """Add the ``info``, ``plot``, ``resume`` and ``batch`` commands."""
+    i = sub.add_parser("info", help="summarise an archive (branches, status, settings)")
+    i.add_argument("file", help="archive (.h5)")
+    i.add_argument("--settings", action="store_true", help="also print every setting")
+    i.set_defaults(run=run_info, quiet=True)
+    p = sub.add_parser("plot", help="redraw the branches of an archive")
+    p.add_argument("file", help="archive (.h5)")
+    p.add_argument("--out", default=None, help="PNG to write (default: FILE with .png)")
+    p.add_argument("--x", default=None, help="column on the x axis (default by analysis)")
+    p.add_argument("--y", default=None, help="column on the y axis (default by analysis)")
+    p.set_defaults(run=run_plot, quiet=True)
+    r = sub.add_parser("resume", help="continue the interrupted branches of an archive")
+    r.add_argument("file", help="archive (.h5) of an interrupted run")
+    r.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_execution_arguments(r)
+    r.set_defaults(run=run_resume)
+    b = sub.add_parser("batch", help="backbones (or responses) over values of a parameter, "
+                                     "in parallel")
+    add_model_arguments(b)
+    b.add_argument("--parameter", required=True, help="model parameter, e.g. velocity")
+    b.add_argument("--values", required=True, metavar="P0:P1", help="parameter range")
+    b.add_argument("--count", type=int, default=16, help="number of values (default 16)")
+    b.add_argument("--analysis", choices=("backbone", "response"), default="backbone")
+    b.add_argument("--amplitude", default=None, metavar="A0:A1",
+                   help="amplitude range of the backbones")
+    b.add_argument("--frequency", default=None, metavar="F0:F1",
+                   help="non-dimensional frequency range of the responses")
+    b.add_argument("--harmonics", default=None,
+                   help="'auto' or a fixed number (default: auto for backbones, 7)")
+    b.add_argument("--max-points", type=int, default=None, help="maximum points per branch")
+    b.add_argument("--out", default=None, help="write the surface to this archive (.h5)")
+    b.add_argument("--force", action="store_true",
+                   help="overwrite an existing --out file that is not a contband archive")
+    b.add_argument("--plot", default=None, help="write a PNG plot of all branches")
+    add_execution_arguments(b)
+    b.set_defaults(run=run_batch, quiet=True)
+
+
+# -- info -------------------------------------------------------------------------------
+def _fmt_params(params: dict) -> str:
+    return ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                     for k, v in params.items())
+
+
+def _branch_lines(name: str, t, indent: str = "") -> list[str]:
+    h = t.columns.get("harmonics")
+    hs = f", H {int(np.min(h))}..{int(np.max(h))}" if h is not None and len(h) else ""
+    status = "interrupted" if t.status == "RUNNING" else t.status
+    lines = [f"{indent}branch '{name}': {len(t)} points, {status}{hs} -- "
+             f"{t.attrs.get('message', '')}"]
+    an = t.attrs.get("analysis") or t.settings.get("analysis", "")
+    model = t.attrs.get("model", "")
+    lines.append(f"{indent}  {an or 'analysis ?'} of {model or 'model ?'} "
+                 f"({_fmt_params(t.parameters)})")
+    sp = t.special()
+    if sp:
+        parts = []
+        for i, lb in sp:
+            f = t.columns.get("F", np.full(len(t), np.nan))[i]
+            a = t.columns.get("amplitude", np.full(len(t), np.nan))[i]
+            parts.append(f"{lb}@{i} (F={f:.6g}, A={a:.6g})")
+        lines.append(f"{indent}  special points: " + ", ".join(parts))
+    return lines
+
+
+def run_info(args) -> int:
+    """Print what an archive holds."""
+    from contband.io.archive import read
+    from contband.io.resume import UNFINISHED
+
+    a = read(args.file)
+    at = a.attrs
+    cmd = at.get("command", "")
+    if isinstance(cmd, str) and cmd.startswith("["):
+        import json
+        cmd = " ".join(json.loads(cmd))
+    print(f"archive {a.path}: format_version {a.format_version}, written by contband "
+          f"{at.get('contband_version', '?')} on {at.get('host', '?')}")
+    print(f"  created {at.get('created', '?')}, updated {at.get('updated', '?')}"
+          + (f", resumed {at['resumed']}" if "resumed" in at else ""))
+    if cmd:
+        print(f"  command: {cmd}")
+    unfinished = [n for n, t in a.branches.items() if t.status in UNFINISHED]
+    pending = sum(t["status"] != "done" for s in a.surfaces.values() for t in s.tasks)
+    if a.writer:
+        state = f"being written now ({a.writer})"
+    elif unfinished or pending:
+        state = (f"interrupted ({len(unfinished)} branch(es), {pending} task(s) unfinished); "
+                 f"continue with: contband resume {a.path}")
+    else:
+        state = "complete"
+    if a.recovered:
+        state += f"; {a.recovered} change(s) recovered from the journal"
+    print(f"  state: {state}")
+    for name, t in a.branches.items():
+        for line in _branch_lines(name, t, "  "):
+            print(line)
+        if args.settings:
+            print(f"    settings: {t.settings}")
+    for name, s in a.surfaces.items():
+        counts = {k: sum(t["status"] == k for t in s.tasks) for k in ("done", "failed",
+                                                                      "pending")}
+        print(f"  surface '{name}' over {s.parameter or '?'}: {len(s.tasks)} tasks, "
+              f"{counts['done']} done, {counts['failed']} failed, {counts['pending']} pending")
+        for t in s.tasks:
+            b = s.branches.get(t["name"])
+            what = (f"{len(b)} points, {b.status}" if b is not None else t["status"])
+            msg = f" -- {t['message']}" if t["status"] == "failed" else ""
+            print(f"    {t['name']}: {what}{msg}")
+    if a.modes is not None:
+        n = len(next(iter(a.modes["columns"].values()), []))
+        print(f"  linear modes of {a.modes['attrs'].get('model', '?')}: {n}")
+    return 0
+
+
+# -- plot -------------------------------------------------------------------------------
+def _axes(t) -> tuple[str, str]:
+    s = t.settings
+    if s.get("analysis") == "parameter":
+        return "lam", "F" if s.get("fixed") == "amplitude" else "amplitude"
+    return "F", "amplitude"
+
+
+def run_plot(args) -> int:
+    """Redraw an archive's branches into a PNG."""
+    from contband.io.archive import read
+    from contband.plotting import save_plot
+
+    a = read(args.file)
+    tables = list(a.branches.values())
+    for s in a.surfaces.values():
+        tables += list(s.branches.values())
+    if not tables:
+        raise ParameterError(f"{args.file} has no branches to plot")
+    x, y = _axes(tables[0])
+    x, y = args.x or x, args.y or y
+    for t in tables:
+        for k in (x, y):
+            if k not in t.columns:
+                raise ParameterError(f"branch '{t.name}' has no column {k!r}; columns: "
+                                     f"{', '.join(sorted(t.columns))}")
+    out = args.out or str(Path(args.file).with_suffix(".png"))
+    if not out.lower().endswith(".png"):
+        raise ParameterError(f"--out must end in .png, got {out!r}")
+    save_plot(tables, out, x=x, y=y, title=Path(args.file).name)
+    print(f"wrote {out}")
+    return 0
+
+
+# -- resume -----------------------------------------------------------------------------
+def run_resume(args) -> int:
+    """Continue an interrupted archive."""
+    from contband.io.resume import resume
+
+    t0 = time.perf_counter()
+    with executor_from_args(args) as ex:
+        out = resume(args.file, progress=None if args.quiet else progress_line, **ex)
+    for br in out["branches"]:
+        print(summary(br, time.perf_counter() - t0))
+    if out["tasks"]:
+        print(f"computed {out['tasks']} task(s); {len(out['failed'])} failed")
+    if not out["branches"] and not out["tasks"]:
+        print(f"{args.file}: nothing to resume (complete)")
+    print(f"wrote {args.file}")
+    ok = all(b.success for b in out["branches"]) and not out["failed"]
+    return 0 if ok else 1
+
+
+# -- batch ------------------------------------------------------------------------------
+def batch_tasks(model, parameter: str, values, analysis: str, kwargs: dict):
+    """One :class:`~contband.execution.Task` per parameter value."""
+    from contband.analyses.backbone import backbone
+    from contband.analyses.response import forced_response
+    from contband.execution import Task
+
+    fn = backbone if analysis == "backbone" else forced_response
+    par = model.parameter(parameter)
+    tasks = []
+    for v in values:
+        sysv = model.with_params(**{parameter: par.validate(float(v))})
+        kw = dict(kwargs)
+        if analysis == "response":
+            f0, f1 = kw.pop("frequency_nd")
+            kw["frequency"] = (f0 * sysv.frequency_scale(), f1 * sysv.frequency_scale())
+        tasks.append(Task(fn, {"system": sysv, **kw}, name=f"{parameter}={float(v):.6g}"))
+    return tasks
+
+
+def run_batch(args) -> int:
+    """Backbones (or responses) over ``--count`` values of ``--parameter``."""
+    model = build_model(args.model, args.set)
+    model.parameter(args.parameter)
+    p0, p1 = parse_range(args.values, "values")
+    if args.count < 1:
+        raise ParameterError(f"--count must be >= 1, got {args.count}")
+    values = np.linspace(p0, p1, args.count) if args.count > 1 else np.array([p0])
+    defaults = MODELS[args.model][1]
+    kw: dict = {}
+    if args.analysis == "backbone":
+        kw["amplitude"] = parse_range(args.amplitude or defaults["amplitude"], "amplitude")
+        kw["harmonics"] = parse_harmonics(args.harmonics or "auto")
+    else:
+        kw["frequency_nd"] = parse_range(args.frequency or defaults["frequency"], "frequency")
+        kw["harmonics"] = parse_harmonics(args.harmonics or "7")
+    if args.max_points is not None:
+        if args.max_points < 1:
+            raise ParameterError(f"--max-points must be >= 1, got {args.max_points}")
+        kw["max_points"] = args.max_points
+    tasks = batch_tasks(model, args.parameter, values, args.analysis, kw)
+    writer = None
+    if args.out:
+        from contband.io.archive import ArchiveWriter
+        writer = ArchiveWriter(args.out, force=args.force)
+    t0 = time.perf_counter()
+    try:
+        with executor_from_args(args) as ex:
+            from contband.execution import run_tasks
+
+            on_result = None
+            if writer is not None:
+                on_result = writer.surface(f"{args.analysis}_vs_{args.parameter}", tasks,
+                                           parameter=args.parameter, values=values)
+            results = run_tasks(tasks, on_result=on_result, **ex)
+        if writer is not None:
+            writer.close()
+    except BaseException:
+        if writer is not None:
+            writer.__exit__(*sys.exc_info())
+        raise
+    elapsed = time.perf_counter() - t0
+    print(f"{len(tasks)} {args.analysis}s over {args.parameter} = {p0:g}..{p1:g} in "
+          f"{elapsed:.2f} s")
+    print(f"{args.parameter:>12} {'points':>7} {'F(end)':>11} {'A(end)':>11}  status")
+    ok = True
+    for v, r in zip(values, results):
+        if hasattr(r, "points"):
+            d = r.points[-1].data if r.points else {}
+            print(f"{v:12.6g} {len(r):7d} {d.get('F', np.nan):11.6g} "
+                  f"{d.get('amplitude', np.nan):11.6g}  {r.message}")
+            ok &= r.success
+        else:
+            print(f"{v:12.6g} {'-':>7} {'':11} {'':11}  failed: {r.error}")
+            ok = False
+    if writer is not None:
+        print(f"wrote {args.out}")
+    if args.plot:
+        from contband.plotting import save_plot
+        branches = [r for r in results if hasattr(r, "points")]
+        x = "F"
+        save_plot(branches, args.plot, x=x, y="amplitude",
+                  title=f"{args.analysis} {args.model} over {args.parameter}")
+        print(f"wrote {args.plot}")
+    return 0 if ok else 1
