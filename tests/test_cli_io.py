@@ -38,15 +38,16 @@ def test_backbone_cli_writes_documented_hdf5(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "reached the end" in text and "EP" in text
     with h5py.File(out) as f:
-        assert f.attrs["format_version"] == 1 and f.attrs["contband_version"] == cb.__version__
+        assert f.attrs["format_version"] == 2 and f.attrs["contband_version"] == cb.__version__
         g = f["branches/backbone"]
-        n = g["amplitude"].shape[0]
+        n = g["table/amplitude"].shape[0]
         for key in ("amplitude", "frequency", "harmonics", "epsilon2", "F", "velocity"):
-            assert g[key].shape == (n,)
+            assert g[f"table/{key}"].shape == (n,)
         assert g.attrs["model"] == "string"
-        assert np.allclose(g["velocity"][()], 0.5)
-        assert np.allclose(g["F"][()], g["frequency"][()] / cb.VacuumString().omega_l0)
-        assert g["coefficients"].shape[0] == n
+        assert np.allclose(g["table/velocity"][()], 0.5)
+        assert np.allclose(g["table/F"][()],
+                           g["table/frequency"][()] / cb.VacuumString().omega_l0)
+        assert g["states/coefficients"].shape[0] == n
     table = cb.load(out)["backbone"]
     assert table["amplitude"][-1] == pytest.approx(0.01, rel=1e-9)
     assert table.parameters["velocity"] == 0.5

@@ -6,6 +6,7 @@ of shape ``(n_time, m)`` (forward) or ``(n_time // 2 + 1, m)`` (backward).
 
 from __future__ import annotations
 
+import threading
 import warnings
 from functools import lru_cache
 
@@ -26,9 +27,17 @@ except ImportError:  # pragma: no cover - exercised only without pyfftw
     )
 
 
-@lru_cache(maxsize=128)
 def _plans(n_time: int, m: int):
-    """Forward and inverse real-FFT plans for ``(n_time, m)`` arrays (cached)."""
+    """Forward and inverse real-FFT plans for ``(n_time, m)`` arrays (cached per thread).
+
+    A pyfftw plan owns its input and output arrays, so two threads must not share one
+    (tasks of a thread pool would otherwise overwrite each other's transforms).
+    """
+    return _thread_plans(n_time, m, threading.get_ident())
+
+
+@lru_cache(maxsize=256)
+def _thread_plans(n_time: int, m: int, thread: int):
     a = pyfftw.empty_aligned((n_time, m), dtype="float64")
     fwd = pyfftw.builders.rfft(a, axis=0, threads=1, planner_effort="FFTW_ESTIMATE",
                                avoid_copy=False)

@@ -20,10 +20,11 @@ API (stable; :mod:`contband.analyses` surfaces and ``contband batch`` build on i
 * :func:`run_tasks` ``(tasks, *, workers=None, executor=None, retries=1, on_result=None,
   threads=None) -> list`` returns one entry per task **in task order**: the function's
   result, or a :class:`Failure` ``(name, error, attempts)`` when the task raised on
-  every one of its ``1 + retries`` attempts (a worker process that died counts as an
-  attempt). Nothing is lost silently. ``on_result(index, task, result_or_failure)`` is
-  called in the calling (client) process as each task finishes, in completion order:
-  that is where an archive is written (workers never write files).
+  every one of its ``1 + retries`` attempts (a local worker process that dies breaks
+  the pool: it is restarted, and every task running at that moment loses an attempt).
+  Nothing is lost silently. ``on_result(index, task, result_or_failure)`` is called
+  in the calling (client) process as each task finishes, in completion order: that is
+  where an archive is written (workers never write files).
 * ``workers=None`` or ``1`` without ``executor`` runs the tasks one after the other in
   this process; ``workers=N > 1`` uses ``N`` local processes. ``executor`` is any object
   with ``submit(fn, *args) -> future`` whose futures have ``add_done_callback``,
@@ -47,7 +48,7 @@ import os
 import queue
 import traceback
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from typing import Any
@@ -128,13 +129,14 @@ def limit_threads(n: int):
     return threadpool_limits(limits=int(n))
 
 
-def _call(task: Task, threads: int) -> Any:
-    """Run ``task`` (module level: picklable to the workers)."""
-    limiter = limit_threads(threads)
+def _call(task: Task, threads: int | None) -> Any:
+    """Run ``task`` (module level: picklable to the workers); ``threads=None``: as set."""
+    limiter = limit_threads(threads) if threads is not None else None
     try:
         result = task.function(**dict(task.kwargs))
     finally:
-        limiter.restore_original_limits()
+        if limiter is not None:
+            limiter.restore_original_limits()
     context = getattr(result, "context", None)
     if isinstance(context, dict):
         result.context = {}  # run-time objects (problem, lambdas): not results, do not pickle
@@ -205,6 +207,13 @@ def run_tasks(tasks: Sequence[Task], *, workers: int | None = None, executor=Non
             return _run_on(pool, tasks, retries, on_result, threads)
         finally:
             pool.shutdown()
+    if isinstance(executor, ThreadPoolExecutor):
+        # threads share this process's thread pools: limit them once, around the batch
+        limiter = limit_threads(threads)
+        try:
+            return _run_on(executor, tasks, retries, on_result, None)
+        finally:
+            limiter.restore_original_limits()
     return _run_on(executor, tasks, retries, on_result, threads)
 
 

@@ -90,8 +90,10 @@ def _now() -> str:
 
 def provenance(command: Sequence[str] | None = None) -> dict[str, Any]:
     """Root attributes saying what wrote the file: version, command line, date, host."""
-    return {"contband_version": _version(), "created": _now(),
-            "command": list(sys.argv if command is None else command),
+    argv = list(sys.argv if command is None else command)
+    if argv and os.path.basename(argv[0]) in ("contband", "__main__.py"):
+        argv[0] = "contband"
+    return {"contband_version": _version(), "created": _now(), "command": argv,
             "host": socket.gethostname(), "python": platform.python_version()}
 
 
@@ -644,7 +646,7 @@ class ArchiveWriter:
         if self._lock.fd < 0:
             return
         try:
-            if exc_type is not None and self._journal is not None:
+            if self._journal is not None:  # not closed: keep the journal for a resume
                 self._snapshot(final=False)
         except ArchiveWriteError:
             pass  # the journal still has everything

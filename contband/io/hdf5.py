@@ -183,13 +183,16 @@ def version_of(f: h5py.File, path) -> int:
     v = f.attrs["format_version"]
     if isinstance(v, bytes):
         v = v.decode(errors="replace")
+    if isinstance(v, np.generic):
+        v = v.item()
     try:
         ok = float(v) == int(float(v)) and not isinstance(v, (bool, np.bool_))
     except (TypeError, ValueError, OverflowError):
         ok = False
     if not ok:
         raise ArchiveFormatError(f"{path}: format_version {v!r} is not an integer; "
-                                 f"this contband reads versions {READABLE}")
+                                 f"this contband reads versions "
+                                 f"{', '.join(map(str, READABLE))}")
     n = int(float(v))
     if n not in READABLE:
         newer = " (written by a newer contband?)" if n > FORMAT_VERSION else ""
