@@ -12,7 +12,9 @@ FORBIDDEN = {
     "continuation": ["systems", "discretizations", "analyses", "io", "plotting", "cli"],
     "systems": ["discretizations", "continuation", "analyses", "io", "plotting", "cli"],
     "discretizations": ["continuation", "analyses", "io", "plotting", "cli"],
-    "analyses": ["io", "plotting", "cli"],
+    "analyses": ["io", "plotting", "cli", "execution"],
+    "execution": ["systems", "discretizations", "continuation", "analyses", "io", "plotting",
+                  "cli"],
 }
 ONLY_HERE = {"h5py": "io/hdf5.py", "pyfftw": "discretizations/_fft.py",
              "dask": "execution/dask_backend.py", "distributed": "execution/dask_backend.py",

@@ -73,7 +73,7 @@ def register(sub) -> None:
 # -- info -------------------------------------------------------------------------------
 def _fmt_params(params: dict) -> str:
     return ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
-                     for k, v in params.items())
+                     for k, v in sorted(params.items()))
 
 
 def _branch_lines(name: str, t, indent: str = "") -> list[str]:
@@ -82,7 +82,9 @@ def _branch_lines(name: str, t, indent: str = "") -> list[str]:
     status = "interrupted" if t.status == "RUNNING" else t.status
     lines = [f"{indent}branch '{name}': {len(t)} points, {status}{hs} -- "
              f"{t.attrs.get('message', '')}"]
-    an = t.attrs.get("analysis") or t.settings.get("analysis", "")
+    call = t.attrs.get("call") or {}
+    an = (t.attrs.get("analysis") or t.settings.get("analysis", "")
+          or str(call.get("function", "")).rpartition(":")[2])
     model = t.attrs.get("model", "")
     lines.append(f"{indent}  {an or 'analysis ?'} of {model or 'model ?'} "
                  f"({_fmt_params(t.parameters)})")
@@ -195,7 +197,8 @@ def run_resume(args) -> int:
         print(f"computed {out['tasks']} task(s); {len(out['failed'])} failed")
     if not out["branches"] and not out["tasks"]:
         print(f"{args.file}: nothing to resume (complete)")
-    print(f"wrote {args.file}")
+    if out["written"]:
+        print(f"wrote {args.file}")
     ok = all(b.success for b in out["branches"]) and not out["failed"]
     return 0 if ok else 1
 

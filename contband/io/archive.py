@@ -631,7 +631,8 @@ class ArchiveWriter:
             if resume:
                 self.state, _ = _state_of(self.path)
                 self.state.attrs["resumed"] = _now()
-                self._begin()
+                if journal_path(self.path).exists():  # fold the journal into the file
+                    self._begin()
             else:
                 self.state = ArchiveState(provenance(command))
         except BaseException:
@@ -811,6 +812,11 @@ class ArchiveWriter:
         return on_result
 
     # -- ending -----------------------------------------------------------------------------
+    @property
+    def written(self) -> bool:
+        """True once this writer has changed the file."""
+        return self._journal is not None
+
     def close(self, branches: Sequence[Branch] = ()) -> None:
         """Write the final file and delete the journal.
 

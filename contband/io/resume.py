@@ -99,7 +99,7 @@ def resume(path, *, workers: int | None = None, executor=None, retries: int = 1,
     Branches whose status is ``RUNNING`` (killed) or ``STOPPED_BY_USER`` are continued
     from their stored state; pending or failed surface tasks are computed (in parallel
     with ``workers`` or ``executor``). Returns ``{"branches": [...], "tasks": n,
-    "failed": [...]}``.
+    "failed": [...], "written": bool}`` (nothing to do: the file is left as it is).
 
     Raises
     ------
@@ -153,7 +153,7 @@ def resume(path, *, workers: int | None = None, executor=None, retries: int = 1,
             n_tasks += len(tasks)
             failed += [r for r in results if not isinstance(r, Branch)]
         writer.close(done)
-    return {"branches": done, "tasks": n_tasks, "failed": failed}
+    return {"branches": done, "tasks": n_tasks, "failed": failed, "written": writer.written}
 
 
 __all__ = ["UNFINISHED", "resume", "resume_state"]

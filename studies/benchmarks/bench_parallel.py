@@ -1,0 +1,100 @@
+"""Parallel speed-up of a batch of backbones: 16 string velocities, 1 vs 2 workers (+ Dask).
+
+Run from the repository root::
+
+    python studies/benchmarks/bench_parallel.py              # full (~2-4 min)
+    python studies/benchmarks/bench_parallel.py --dask       # also a Dask LocalCluster
+    python studies/benchmarks/bench_parallel.py --smoke      # 4 small tasks (tests)
+
+Each task is the adaptive backbone (A/L 0 -> ``amplitude``) of the vacuum string with
+``n_elements`` elements at one velocity V in 0.05..0.85. Every executor runs each task
+with one BLAS thread (the default of :func:`contband.execution.run_tasks`), so the
+arrays are compared bit for bit between 1 worker (in this process), 2 local worker
+processes and, with ``--dask``, a 2-worker ``LocalCluster`` on 127.0.0.1. Wall times
+include starting the workers; the variants are alternated ``repeats`` times and the
+medians compared as ratios. The machine is shared: the load average (``os.getloadavg``)
+is printed before and after.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+
+import numpy as np
+
+import contband as cb
+from contband.execution import Task, run_tasks
+
+FULL = {"count": 16, "n_elements": 32, "amplitude": 0.01, "repeats": 3}
+SMOKE = {"count": 4, "n_elements": 8, "amplitude": 0.005, "repeats": 1}
+
+
+def tasks(count: int, n_elements: int, amplitude: float) -> list[Task]:
+    """One backbone task per velocity."""
+    return [Task(cb.backbone, {"system": cb.VacuumString(velocity=float(v),
+                                                         n_elements=n_elements),
+                               "amplitude": (0.0, amplitude)}, name=f"V={v:.4f}")
+            for v in np.linspace(0.05, 0.85, count)]
+
+
+def same_bits(a, b) -> bool:
+    """Every point's unknowns, tangent and parameter identical."""
+    return len(a) == len(b) and all(
+        len(x) == len(y) and all(np.array_equal(p.u, q.u) and np.array_equal(p.tangent,
+                                                                              q.tangent)
+                                 and p.lam == q.lam for p, q in zip(x.points, y.points))
+        for x, y in zip(a, b))
+
+
+def main(count=16, n_elements=32, amplitude=0.01, repeats=3, dask=False) -> dict:
+    """Time the variants; return medians, speed-up and the bitwise comparisons."""
+    load0 = os.getloadavg()
+    batch = tasks(count, n_elements, amplitude)
+    variants = {"1 worker": {"workers": 1}, "2 workers": {"workers": 2}}
+    times: dict[str, list[float]] = {k: [] for k in variants}
+    results = {}
+    client = None
+    if dask:
+        from contband.execution import dask_client
+        ctx = dask_client(workers=2)
+        client = ctx.__enter__()
+        variants["dask 2 workers"] = {"executor": client}
+        times["dask 2 workers"] = []
+    try:
+        for _ in range(repeats):
+            for name, kw in variants.items():
+                t0 = time.perf_counter()
+                results[name] = run_tasks(batch, **kw)
+                times[name].append(time.perf_counter() - t0)
+    finally:
+        if client is not None:
+            ctx.__exit__(None, None, None)
+    med = {k: statistics.median(v) for k, v in times.items()}
+    out = {"medians": med, "times": times, "load_before": load0, "load_after": os.getloadavg(),
+           "speedup": med["1 worker"] / med["2 workers"],
+           "points": sum(len(b) for b in results["1 worker"]),
+           "success": all(b.success for b in results["1 worker"])}
+    for name in variants:
+        out[f"bits {name}"] = same_bits(results["1 worker"], results[name])
+    return out
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--smoke", action="store_true")
+    ap.add_argument("--dask", action="store_true")
+    args = ap.parse_args()
+    params = SMOKE if args.smoke else FULL
+    r = main(**params, dask=args.dask)
+    print(f"{params['count']} backbones (n_elements={params['n_elements']}, A/L 0.."
+          f"{params['amplitude']}), {r['points']} points, all reached the end: {r['success']}")
+    print(f"load average before {r['load_before'][0]:.2f}, after {r['load_after'][0]:.2f} "
+          f"(2 cores)")
+    for k, v in r["medians"].items():
+        runs = ", ".join(f"{t:.2f}" for t in r["times"][k])
+        print(f"  {k:15s} median {v:7.2f} s  (runs {runs})  same bits as 1 worker: "
+              f"{r['bits ' + k]}")
+    print(f"speed-up 2 workers / 1 worker: {r['speedup']:.2f}x")
