@@ -48,7 +48,7 @@ import os
 import queue
 import traceback
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from typing import Any
@@ -276,7 +276,11 @@ def _run_on(executor, tasks, retries, on_result, threads) -> list[Any]:
 
     def submit(i: int) -> None:
         attempts[i] += 1
-        fut = executor.submit(_call, tasks[i], threads)
+        try:
+            fut = executor.submit(_call, tasks[i], threads)
+        except BrokenProcessPool as exc:  # broke meanwhile: handled like a broken future
+            fut = Future()
+            fut.set_exception(exc)
         current[i] = fut
         fut.add_done_callback(lambda f, i=i: done.put((i, f)))
 
