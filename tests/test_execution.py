@@ -111,3 +111,27 @@ def test_batch_cli_dask_and_processes_agree(tmp_path):
             if k != "elapsed":
                 assert np.array_equal(t[k], b.branches[name][k], equal_nan=True)
         assert np.array_equal(t.coefficients, b.branches[name].coefficients)
+
+
+def _load(rel):
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).resolve().parents[1] / rel
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_parallel_benchmark_smoke():
+    bench = _load("studies/benchmarks/bench_parallel.py")
+    r = bench.main(**bench.SMOKE)
+    assert r["success"] and r["bits 2 workers"] and r["speedup"] > 0
+
+
+def test_kill_experiment_smoke():
+    exp = _load("studies/benchmarks/archive_kill_experiment.py")
+    out = exp.main(trials=1)
+    assert out["journal"] == (1, 1, 1)  # contband's writer: readable by plain h5py
+    assert out["swmr"][1] == 0  # a killed SWMR writer's file needs swmr=True

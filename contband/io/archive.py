@@ -18,7 +18,7 @@ The snapshot records how far into the journal it reaches (``journal_id``,
 after a crash they return every finished point. A successful run ends with a final
 snapshot and deletes the journal. HDF5's SWMR mode was tried and not used: a file whose
 SWMR writer was killed does not open with plain ``h5py.File(path)`` (20 of 20 trials),
-and plain appends with ``flush`` left 3 of 20 killed files unreadable
+and plain appends with ``flush`` left 1 of 20 killed files unreadable
 (``studies/benchmarks/archive_kill_experiment.py``).
 
 One writer at a time: the writer holds an exclusive ``fcntl.flock`` on ``run.h5.lock``
