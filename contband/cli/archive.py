@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import logging
 import sys
 import time
 from pathlib import Path
@@ -29,6 +30,8 @@ from contband.cli._common import (
     summary,
 )
 from contband.cli._execution import add_execution_arguments, executor_from_args
+
+log = logging.getLogger("contband")
 
 
 def register(sub) -> None:
@@ -66,8 +69,9 @@ def register(sub) -> None:
     b.add_argument("--force", action="store_true",
                    help="overwrite an existing --out file that is not a contband archive")
     b.add_argument("--plot", default=None, help="write a PNG plot of all branches")
+    b.add_argument("--quiet", action="store_true", help="no line per finished task")
     add_execution_arguments(b)
-    b.set_defaults(run=run_batch, quiet=True)
+    b.set_defaults(run=run_batch)
 
 
 # -- info -------------------------------------------------------------------------------
@@ -253,10 +257,20 @@ def run_batch(args) -> int:
         with executor_from_args(args) as ex:
             from contband.execution import run_tasks
 
-            on_result = None
+            store = None
             if writer is not None:
-                on_result = writer.surface(f"{args.analysis}_vs_{args.parameter}", tasks,
-                                           parameter=args.parameter, values=values)
+                store = writer.surface(f"{args.analysis}_vs_{args.parameter}", tasks,
+                                       parameter=args.parameter, values=values)
+            finished = []
+
+            def on_result(i, task, result):
+                if store is not None:
+                    store(i, task, result)
+                finished.append(i)
+                what = (f"{len(result)} points, {result.message}" if hasattr(result, "points")
+                        else f"failed: {result.error}")
+                log.info("%3d/%d %s: %s", len(finished), len(tasks), task.name, what)
+
             results = run_tasks(tasks, on_result=on_result, **ex)
         if writer is not None:
             writer.close()

@@ -204,9 +204,12 @@ def run_tasks(tasks: Sequence[Task], *, workers: int | None = None, executor=Non
                         workers, cores())
         pool = _LocalPool(min(int(workers), max(1, len(tasks))))
         try:
-            return _run_on(pool, tasks, retries, on_result, threads)
-        finally:
-            pool.shutdown()
+            out = _run_on(pool, tasks, retries, on_result, threads)
+        except BaseException:  # Ctrl-C, or an error in on_result: stop the workers now
+            pool.shutdown(kill=True)
+            raise
+        pool.shutdown()
+        return out
     if isinstance(executor, ThreadPoolExecutor):
         # threads share this process's thread pools: limit them once, around the batch
         limiter = limit_threads(threads)
@@ -262,8 +265,11 @@ class _LocalPool:
         self._pool.shutdown(wait=False, cancel_futures=True)
         self._pool = self._new()
 
-    def shutdown(self) -> None:
-        """Stop the workers (pending tasks are cancelled)."""
+    def shutdown(self, kill: bool = False) -> None:
+        """Stop the workers (pending tasks are cancelled; ``kill``: running ones too)."""
+        if kill:
+            for proc in list(getattr(self._pool, "_processes", {}).values()):
+                proc.kill()
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
