@@ -833,10 +833,7 @@ class ArchiveWriter:
             if self._journal is None:
                 return  # nothing was computed: an existing file stays as it was
             self._snapshot(final=True)
-            try:
-                journal_path(self.path).unlink()
-            except OSError:
-                pass
+            _drop_journal(self.path)
         finally:
             self._release()
 
@@ -891,8 +888,16 @@ def write(path, branches: Branch | list[Branch], coefficients: list | None = Non
             state.branches[rec.name] = rec
         state.attrs.update(updated=_now(), journal_id="", journal_offset=0)
         replace_atomically(p, hdf5.encode(state))
+        _drop_journal(p)  # of an earlier interrupted run: the file replaces it
     finally:
         lock.release()
+
+
+def _drop_journal(path) -> None:
+    try:
+        journal_path(path).unlink()
+    except OSError:
+        pass
 
 
 def write_modes(path, columns: dict[str, np.ndarray], *, model: str, frequency_scale: float,
@@ -907,5 +912,6 @@ def write_modes(path, columns: dict[str, np.ndarray], *, model: str, frequency_s
     lock = _Lock(p)
     try:
         replace_atomically(p, hdf5.encode(state))
+        _drop_journal(p)
     finally:
         lock.release()
