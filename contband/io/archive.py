@@ -601,7 +601,7 @@ class ArchiveWriter:
         every point at once); 0 re-writes after every change.
     durable
         ``fsync`` the journal after every record (survives power loss, not just a
-        killed process; costs ~4 ms per point here).
+        killed process; ~4 ms per record here, archive_kill_experiment.py).
 
     The tracer calls :meth:`on_start`, :meth:`on_point`, :meth:`on_end`; results of
     parallel tasks arrive through :meth:`surface` callbacks; :meth:`close` writes the
@@ -777,8 +777,10 @@ class ArchiveWriter:
                 settings: dict[str, Any] | None = None) -> Callable[[int, Any, Any], None]:
         """Declare a surface of ``tasks``; return the ``on_result`` for ``run_tasks``.
 
-        Each task's call is stored, so that ``contband resume`` can compute the tasks
-        that did not finish (or failed).
+        Each task must return a :class:`Branch` (stored under the task's name in
+        ``/surfaces/<name>/branches``) and its call is stored, so that ``contband
+        resume`` can compute the tasks that did not finish (or failed). ``values`` are
+        the tasks' values of ``parameter``; ``settings`` any JSON-able description.
         """
         check_name(name, "surface")
         values = list(values) if values is not None else [math.nan] * len(tasks)
@@ -803,9 +805,11 @@ class ArchiveWriter:
                 result.name = task.name
                 self.add_branch(result, surface=name)
                 fields = {"status": "done", "message": result.message}
+            elif hasattr(result, "error"):  # a Failure of run_tasks
+                fields = {"status": "failed", "message": result.error}
             else:
-                fields = {"status": "failed",
-                          "message": getattr(result, "error", repr(result))}
+                fields = {"status": "failed", "message": f"the task returned a "
+                          f"{type(result).__name__}, not a Branch"}
             prev = self.state.surfaces[name].task(task.name).get("attempts", 0)
             fields["attempts"] = prev + int(getattr(result, "attempts", 1))
             self._record({"t": "task", "s": name, "name": task.name, "fields": fields})

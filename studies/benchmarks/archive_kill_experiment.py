@@ -16,7 +16,7 @@ random moment after they started writing (0.1-1.0 s later):
 
 For each killed file it tries ``h5py.File(path, "r")`` (what a plain h5py user does),
 then ``h5py.File(path, "r", swmr=True)``, and counts the files that opened and whose
-rows are all readable.
+rows are all readable. It also times the ``fsync`` that ``durable=True`` adds per record.
 """
 
 from __future__ import annotations
@@ -102,6 +102,23 @@ def _check(mode: str, path: Path) -> tuple[bool, bool]:
     return out == "plain ok", out in ("plain ok", "swmr ok")
 
 
+def fsync_cost(n: int = 100, size: int = 4000) -> float:
+    """Median seconds of ``os.write`` + ``os.fsync`` of ``size`` bytes (a journal record)."""
+    import os
+    import statistics
+
+    with tempfile.TemporaryDirectory(dir=".") as tmp:
+        fd = os.open(Path(tmp) / "j", os.O_WRONLY | os.O_CREAT | os.O_APPEND)
+        times = []
+        for _ in range(n):
+            t0 = time.perf_counter()
+            os.write(fd, b"x" * size)
+            os.fsync(fd)
+            times.append(time.perf_counter() - t0)
+        os.close(fd)
+    return statistics.median(times)
+
+
 def main(trials: int = 20, seed: int = 1) -> dict[str, tuple[int, int, int]]:
     """Per mode: (trials, files plain h5py opens, files readable at all)."""
     rng = random.Random(seed)
@@ -132,3 +149,4 @@ if __name__ == "__main__":
     for mode, (n, plain, readable) in main(args.trials).items():
         print(f"{mode:8s} killed {n}: opened by plain h5py.File(path) {plain}/{n}, "
               f"readable at all (also swmr=True) {readable}/{n}")
+    print(f"fsync of a 4 kB journal record here: {1e3 * fsync_cost():.1f} ms (median)")
