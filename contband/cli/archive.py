@@ -92,6 +92,8 @@ def _branch_lines(name: str, t, indent: str = "") -> list[str]:
     model = t.attrs.get("model", "")
     lines.append(f"{indent}  {an or 'analysis ?'} of {model or 'model ?'} "
                  f"({_fmt_params(t.parameters)})")
+    if t.status == "RUNNING" and not call:
+        lines.append(f"{indent}  not resumable: {t.attrs.get('resumable', 'no stored call')}")
     sp = t.special()
     if sp:
         parts = []
