@@ -2,12 +2,13 @@
 
 Run from the repository root::
 
-    python studies/benchmarks/bench_parallel.py              # full (~2-4 min)
+    python studies/benchmarks/bench_parallel.py              # full (~4 min idle)
     python studies/benchmarks/bench_parallel.py --dask       # also a Dask LocalCluster
     python studies/benchmarks/bench_parallel.py --smoke      # 4 small tasks (tests)
 
-Each task is the adaptive backbone (A/L 0 -> ``amplitude``) of the vacuum string with
-``n_elements`` elements at one velocity V in 0.05..0.85. Every executor runs each task
+Each task is the adaptive backbone (A/L 0 -> ``amplitude``, steps of at most 0.05 in
+ln a: about 150 points) of the vacuum string with ``n_elements`` elements at one velocity
+V in 0.05..0.85. Every executor runs each task
 with one BLAS thread (the default of :func:`contband.execution.run_tasks`), so the
 arrays are compared bit for bit between 1 worker (in this process), 2 local worker
 processes and, with ``--dask``, a 2-worker ``LocalCluster`` on 127.0.0.1. Wall times
@@ -28,15 +29,18 @@ import numpy as np
 import contband as cb
 from contband.execution import Task, run_tasks
 
-FULL = {"count": 16, "n_elements": 32, "amplitude": 0.01, "repeats": 3}
+FULL = {"count": 16, "n_elements": 24, "amplitude": 0.01, "repeats": 3}
 SMOKE = {"count": 4, "n_elements": 8, "amplitude": 0.005, "repeats": 1}
+#: Dense output (about 150 points per backbone), as for a surface to be interpolated.
+STEP = cb.StepOptions(ds=0.02, ds_min=1e-7, ds_max=0.05, max_points=400)
 
 
 def tasks(count: int, n_elements: int, amplitude: float) -> list[Task]:
     """One backbone task per velocity."""
     return [Task(cb.backbone, {"system": cb.VacuumString(velocity=float(v),
                                                          n_elements=n_elements),
-                               "amplitude": (0.0, amplitude)}, name=f"V={v:.4f}")
+                               "amplitude": (0.0, amplitude), "step": STEP},
+                 name=f"V={v:.4f}")
             for v in np.linspace(0.05, 0.85, count)]
 
 
