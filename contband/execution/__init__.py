@@ -33,9 +33,10 @@ API (stable; :mod:`contband.analyses` surfaces and ``contband batch`` build on i
 * ``threads``: BLAS/OpenMP threads per task, default 1, in every executor (also in this
   process, restored afterwards). Workers therefore never oversubscribe the cores (use
   ``workers <= cores``), and since the bits of a BLAS result depend on its thread count
-  (2 threads vs 1 change F by up to 7e-16 on string backbones, bench_parallel.py) while tasks are
-  otherwise deterministic, the results are the same bit for bit whatever the executor
-  and the worker count (tested) as long as ``threads`` is the same.
+  (2 threads vs 1: F changes by 7e-16 on a string backbone, by 8e-9 on a dense one
+  whose step sizes then differ; bench_parallel.py) while tasks are otherwise
+  deterministic, the results are the same bit for bit whatever the executor and the
+  worker count (tested) as long as ``threads`` is the same.
 
 :func:`dask_client` lives in :mod:`contband.execution.dask_backend`, the only module
 that imports Dask (``pip install "contband[dask]"``).

@@ -53,11 +53,15 @@ def same_bits(a, b) -> bool:
         for x, y in zip(a, b))
 
 
-def thread_bits(n_elements: int = 12, amplitude: float = 0.01) -> float:
+def thread_bits(n_elements: int = 12, amplitude: float = 0.01, dense: bool = False) -> float:
     """Largest change of F between 1 and 2 BLAS threads on two string backbones."""
     batch = tasks(2, n_elements, amplitude)
+    if not dense:
+        batch = [Task(t.function, {k: v for k, v in t.kwargs.items() if k != "step"}, t.name)
+                 for t in batch]
     one, two = run_tasks(batch, threads=1), run_tasks(batch, threads=2)
-    return max(float(np.max(np.abs(a.column("F") - b.column("F")))) for a, b in zip(one, two))
+    return max(float(np.max(np.abs(a.column("F") - b.column("F")))) if len(a) == len(b)
+               else float("inf") for a, b in zip(one, two))
 
 
 def main(count=16, n_elements=32, amplitude=0.01, repeats=3, dask=False) -> dict:
@@ -109,5 +113,5 @@ if __name__ == "__main__":
         print(f"  {k:15s} median {v:7.2f} s  (runs {runs})  same bits as 1 worker: "
               f"{r['bits ' + k]}")
     print(f"speed-up 2 workers / 1 worker: {r['speedup']:.2f}x")
-    print(f"BLAS threads 2 vs 1 change F by up to {thread_bits():.1e} (why threads=1 is the "
-          f"default)")
+    print(f"BLAS threads 2 vs 1 change F by up to {thread_bits():.1e} (default steps), "
+          f"{thread_bits(dense=True):.1e} (dense steps): why threads=1 is the default")
