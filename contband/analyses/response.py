@@ -84,6 +84,7 @@ def forced_response(
     report_amplitude=(),
     amplitude_maximum: bool = True,
     stability: bool = False,
+    sink=None,
 ) -> Branch:
     """Trace the forced response over the angular-frequency range ``frequency``.
 
@@ -126,6 +127,10 @@ def forced_response(
         ``n_unstable``, ``max_multiplier``) and detect period doubling (PD) and
         Neimark-Sacker (NS) bifurcations (:mod:`contband.analyses.stability`).
 
+    sink
+        Observer of the tracer (e.g. an archive writer streaming every point); see
+        :func:`~contband.analyses.tracer.trace`.
+
     Returns
     -------
     Branch
@@ -161,7 +166,7 @@ def forced_response(
     events += [Event("UA", lambda p, a=float(a): amplitude(p, a)) for a in report_amplitude]
     branch = trace(problem, x0, w0, control=control, continuer=continuer, step=step,
                    newton=newton, events=events, direction=sign, progress=progress, name=name,
-                   stability=stability, amplitude_maximum=amplitude_maximum)
+                   stability=stability, amplitude_maximum=amplitude_maximum, sink=sink)
     force = system.p.get("force")
     if branch.status is Status.START_FAILED and force and "force" in system.continuable:
         # strongly nonlinear start: reach it by continuation in the force amplitude from
@@ -178,7 +183,7 @@ def forced_response(
             branch = trace(problem, x0, w0, control=control, continuer=continuer,
                            step=step, newton=newton, events=events, direction=sign,
                            progress=progress, name=name, stability=stability,
-                           amplitude_maximum=amplitude_maximum)
+                           amplitude_maximum=amplitude_maximum, sink=sink)
     branch.settings.update(analysis="response", frequency_range=(w0, w1),
                            **control_settings(control))
     return branch

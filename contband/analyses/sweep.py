@@ -72,6 +72,7 @@ def parameter_continuation(
     progress=None,
     branch_name: str | None = None,
     stability: bool = False,
+    sink=None,
 ) -> Branch:
     """Continue periodic solutions in the system parameter ``name`` over ``values``.
 
@@ -102,7 +103,8 @@ def parameter_continuation(
     sweep that turns back towards V < 0). ``report_at``: parameter values at which points
     are located exactly and labelled ``"UZ"``. ``harmonics``, ``tol`` and ``eps2`` are as
     for :func:`~contband.analyses.backbone.backbone`; the step defaults are
-    ``contband.defaults("parameter")``.
+    ``contband.defaults("parameter")``. ``sink`` observes the tracer (see
+    :func:`~contband.analyses.tracer.trace`).
     """
     if (frequency is None) == (amplitude is None):
         raise ParameterError("give exactly one of frequency= and amplitude=")
@@ -195,7 +197,7 @@ def parameter_continuation(
         label = branch_name or f"{name}_at_amplitude"
     branch = trace(problem, u0, p0, control=control, continuer=continuer, step=step,
                    newton=newton, events=events, direction=sign, progress=progress,
-                   name=label, stability=stability, start=start)
+                   name=label, stability=stability, start=start, sink=sink)
     ends = [p1, p0] if fixed == "free_frequency" and found == "linear" else [p1]
     if branch.status is Status.LEFT_DOMAIN and branch.points and any(
             branch.points[-1].lam == e for e in ends):

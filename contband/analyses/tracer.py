@@ -404,7 +404,7 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
           direction=1.0, progress: Callable[[int, Point], None] | None = None,
           name: str = "branch", first_points: list[Point] | None = None,
           stability: bool = False, start: Point | None = None,
-          amplitude_maximum: bool = False) -> Branch:
+          amplitude_maximum: bool = False, sink=None) -> Branch:
     """Continue ``problem`` from ``(u0, lam0)`` with harmonic control; return the branch.
 
     Parameters
@@ -435,6 +435,12 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
     amplitude_maximum
         Locate the maxima of the reported amplitude along the branch and label them
         ``"AM"`` (forced responses).
+    sink
+        Observer of the run, e.g. :class:`contband.io.archive.ArchiveWriter`:
+        ``sink.on_start(branch)`` before the first point (it may return a stored state
+        to resume from: ``points``, ``start``, ``n_harmonics``, ``max_points``),
+        ``sink.on_point(branch, point)`` for each point recorded, and
+        ``sink.on_end(branch)`` when the branch ends.
     """
     holder = {"problem": problem, "by_size": {problem.size: problem}}
     n_given = len(first_points or [])
@@ -455,7 +461,18 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
                            newton=vars_of(cont.newton))
     started = time.perf_counter()
     branch.context.update(holder=holder, control=control, continuer=continuer, step=step,
-                          newton=newton, events=user_events, stability=stability)
+                          newton=newton, events=user_events, stability=stability, sink=sink)
+    # -- sink hook (archive streaming and resume, contband.io.archive) ----------------
+    resumed = sink.on_start(branch) if sink is not None else None
+    if resumed is not None:  # continue a stored run from its exact restart state
+        branch.points = list(resumed.points)
+        start = resumed.start
+        if resumed.n_harmonics != problem.n_harmonics:
+            problem = problem.resized(resumed.n_harmonics)
+            holder["problem"] = problem
+            holder["by_size"][problem.size] = problem
+        cont.step = dataclasses.replace(cont.step, max_points=resumed.max_points)
+    # -- end of sink hook ---------------------------------------------------------------
     run = _Run(holder, cont, control, branch)
 
     def record(p: Point, prob) -> None:
@@ -474,6 +491,8 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
         branch.points.append(p)
         holder["last"] = p
         run.count(p, prob)
+        if sink is not None:
+            sink.on_point(branch, p)
         if progress is not None:
             progress(len(branch.points) - 1, p)
 
@@ -771,6 +790,9 @@ class _Run:
             summary["note"] = ("no tolerance: the error estimate is reported at every "
                                f"{c.report_every}th and every labelled point")
         branch.settings["accuracy"] = summary
+        sink = branch.context.pop("sink", None)  # the archive writer, if any
+        if sink is not None:
+            sink.on_end(branch)
         return branch
 
 

@@ -6,6 +6,9 @@ Each command lives in its own module of this package and registers its parser wi
 * :mod:`~contband.cli.trace` -- ``backbone``, ``response``, ``sweep``;
 * :mod:`~contband.cli.modes` -- ``modes``;
 * :mod:`~contband.cli.surface` -- ``surface``;
+* :mod:`~contband.cli.archive` -- ``info``, ``plot``, ``resume`` (archives) and ``batch``
+  (many branches in parallel; :mod:`~contband.cli._execution` has the shared
+  ``--workers/--executor/--scheduler`` options);
 * :mod:`~contband.cli.params` -- ``params``.
 
 Every option is checked before any computation. Errors the library foresees
@@ -30,10 +33,10 @@ import time
 import warnings
 
 from contband._core.errors import ContbandError
-from contband.cli import modes, params, surface, trace
+from contband.cli import archive, modes, params, surface, trace
 
 #: Command modules, in the order of ``contband --help``.
-COMMANDS = (trace, surface, modes, params)
+COMMANDS = (trace, surface, archive, modes, params)
 #: Seconds the main thread has to react to Ctrl-C before the process is ended anyway.
 GRACE = 2.0
 

@@ -218,17 +218,23 @@ def _switch_label(text: str) -> tuple[str, int]:
     return m.group(1), int(m.group(2) or 1)
 
 
-def _trace(args, p: Plan):
+def _trace(args, p: Plan, writer=None):
+    """Compute the branch; ``writer`` (an archive) records the call and every point."""
     from contband.analyses.backbone import backbone
     from contband.analyses.response import forced_response
     from contband.analyses.sweep import parameter_continuation
 
     kw = dict(p.kwargs)
     if args.command == "backbone":
-        return backbone(p.model, kw.pop("amplitude"), **kw)
-    if args.command == "response":
-        return forced_response(p.model, kw.pop("frequency"), **kw)
-    return parameter_continuation(p.model, args.parameter, kw.pop("values"), **kw)
+        call = (backbone, {"system": p.model, **kw})
+    elif args.command == "response":
+        call = (forced_response, {"system": p.model, **kw})
+    else:
+        call = (parameter_continuation, {"system": p.model, "name": args.parameter, **kw})
+    if writer is not None:
+        call[1]["sink"] = writer
+        writer.expect(*call)  # what `contband resume` computes again
+    return call[0](**call[1])
 
 
 def _labels_text(branch) -> str:
@@ -239,8 +245,19 @@ def _labels_text(branch) -> str:
 def run(args) -> int:
     """Trace the branch of ``args.command`` and write what was asked for."""
     p = plan(args)
+    if not args.out:
+        return _run(args, p, None)
+    from contband.io.archive import ArchiveWriter
+
+    # checked and locked before computing; every point is streamed to it
+    with ArchiveWriter(args.out, force=args.force) as writer:
+        return _run(args, p, writer)
+
+
+def _run(args, p: Plan, writer) -> int:
+    """Compute, print and write (``writer`` is the archive or None)."""
     t0 = time.perf_counter()
-    branch = _trace(args, p)
+    branch = _trace(args, p, writer)
     print(summary(branch, time.perf_counter() - t0))
     branches, fold_curve = [branch], None
     late_error: ParameterError | None = None
@@ -278,7 +295,7 @@ def run(args) -> int:
             print(summary(fold_curve, time.perf_counter() - t1))
             branches.append(fold_curve)
             stopped = fold_curve.status is Status.STOPPED_BY_USER
-    _write(args, branches, fold_curve)
+    _write(args, branches, fold_curve, writer)
     if late_error is not None:
         raise late_error
     if stopped:
@@ -287,11 +304,9 @@ def run(args) -> int:
     return 0 if all(b.success for b in branches) else 1
 
 
-def _write(args, branches, fold_curve) -> None:
-    if args.out:
-        from contband.io.hdf5 import write
-
-        write(args.out, branches)
+def _write(args, branches, fold_curve, writer) -> None:
+    if writer is not None:
+        writer.close(branches)
         print(f"wrote {args.out}")
     if args.plot:
         from contband.plotting import save_plot
