@@ -21,6 +21,8 @@ from contband.io.archive import ArchiveWriter, check_output, read, write
 #: with two folds and stability: every kind of restart state of the tracer.
 RUN = ["response", "duffing", "--set", "c=0.05", "--set", "k3=1", "--set", "force=0.3",
        "--frequency", "0.5:3", "--harmonics", "auto", "--eps2", "0.001", "--stability"]
+# the default accuracy contract: extrapolated estimates, re-solves every 10th point, H 6-5-4
+RUN_TOL = RUN[:-3] + ["--stability"]
 PROGRESS = re.compile(r"^\s*(\d+) ")
 
 
@@ -94,7 +96,7 @@ def test_plain_h5py_layout_with_dimension_scales(tmp_path, branches):
         assert [d.name for d in g["table/F"].dims[0].values()][:3] == \
                ["/branches/response/index", "/branches/response/s", "/branches/response/lam"]
         assert g["states/coefficients"].shape[:2] == (n, 2 * g["table/harmonics"][()].max() + 1)
-        assert list(g["special/label"].asstr()[()]) == ["LP", "LP", "EP"]
+        assert list(g["special/label"].asstr()[()]) == ["AM", "LP", "LP", "EP"]
         assert g.attrs["model"] == "duffing" and "Duffing" in g.attrs["model_class"]
 
 
@@ -266,9 +268,9 @@ def _cli(*args, **kw):
                           text=True, timeout=300, **kw)
 
 
-def _kill_after(out, n_lines=None, seconds=None):
+def _kill_after(out, n_lines=None, seconds=None, run=RUN):
     """Start the run, SIGKILL it after ``n_lines`` progress lines (or ``seconds``)."""
-    proc = subprocess.Popen([sys.executable, "-m", "contband.cli", *RUN, "--out", str(out)],
+    proc = subprocess.Popen([sys.executable, "-m", "contband.cli", *run, "--out", str(out)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     seen = -1
     try:
@@ -291,9 +293,10 @@ def _kill_after(out, n_lines=None, seconds=None):
     return seen
 
 
-def test_sigkill_at_random_moments_then_resume_equals_an_uninterrupted_run(tmp_path):
+@pytest.mark.parametrize("run", [RUN, RUN_TOL], ids=["eps2", "tol"])
+def test_sigkill_at_random_moments_then_resume_equals_an_uninterrupted_run(tmp_path, run):
     ref = tmp_path / "ref.h5"
-    assert _cli(*RUN, "--out", str(ref), "--quiet").returncode == 0
+    assert _cli(*run, "--out", str(ref), "--quiet").returncode == 0
     want = read(ref).branches["response"]
     assert len(set(want["harmonics"])) == 3 and len(want.special("LP")) == 2
     rng = random.Random(9)
@@ -301,7 +304,7 @@ def test_sigkill_at_random_moments_then_resume_equals_an_uninterrupted_run(tmp_p
     kills.append({"seconds": rng.uniform(0.3, 1.5)})  # also during start-up
     for i, how in enumerate(kills):
         out = tmp_path / f"k{i}.h5"
-        seen = _kill_after(out, **how)
+        seen = _kill_after(out, **how, run=run)
         if not out.exists():  # killed before the first point: nothing to keep
             assert seen < 0
             continue
@@ -328,7 +331,7 @@ def test_resume_refuses_a_model_it_cannot_import(tmp_path, branches):
     with ArchiveWriter(path) as w:
         w.expect(cb.backbone, {"system": cb.Duffing(), "amplitude": (0.01, 1.0)})
         br = cb.backbone(cb.Duffing(), (0.01, 1.0), sink=w, max_points=3)
-        assert len(br) == 4
+        assert len(br) == 3  # max_points counts every point
     # as if interrupted, and its call pointing at a class nobody can import
     with h5py.File(path, "r+") as f:
         g = f["branches/backbone"]

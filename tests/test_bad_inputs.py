@@ -6,12 +6,11 @@ offending option or parameter, print no traceback, and leave the working directo
 unchanged. The Python API must raise a :class:`contband.ContbandError` with a one-line
 message. A few cases run the real command in a subprocess: Ctrl-C, a closed stdout.
 
-TODO(issue 9, archive helper): the cases marked ``ARCHIVE_PENDING`` (``--out`` into a
-missing directory, onto a directory, with a wrong extension, onto an existing file that
-is not an archive, ``--force``; ``contband.load`` of a text, empty, truncated or missing
-file or a directory, a bad ``format_version``; ``write`` into a missing directory,
-``write([])`` and ``write([br, br])``) are skipped until ``contband.io`` provides
-``check_output(path, force=False)``; they enable themselves when it is merged.
+The archive cases (``--out`` into a missing directory, onto a directory, with a wrong
+extension, onto an existing file that is not an archive, ``--force``; ``contband.load`` of
+a text, empty, truncated or missing file or a directory, a bad ``format_version``;
+``write`` into a missing directory, ``write([])`` and ``write([br, br])``) go through
+:func:`contband.io.check_output` and the archive reader.
 
 TODO(issue 10 item 3, physics helper): ``backbone string --set velocity=1`` must give
 F ~ 0 or a one-line refusal, and ``modes band --set velocity=1.2`` must not print negative
@@ -31,12 +30,7 @@ import numpy as np
 import pytest
 
 import contband as cb
-import contband.io as cb_io
 from contband.cli import main
-
-ARCHIVE_READY = hasattr(cb_io, "check_output") or hasattr(cb_io.hdf5, "check_output")
-ARCHIVE_PENDING = pytest.mark.skipif(
-    not ARCHIVE_READY, reason="TODO(issue 9): needs contband.io check_output (archive helper)")
 
 
 def _snapshot(path):
@@ -128,7 +122,7 @@ CLI_CASES = [
     (["backbone", "duffing", "--plot", "plot.txt"], "extension must be one of .png"),
     (["backbone", "duffing", "--plot", "missing/plot.png"], "does not exist"),
     (["backbone", "duffing", "--plot", "."], "is a directory"),
-    (["backbone", "duffing", "--plot", "a.png", "--out", "a.png"], "the same file"),
+    (["backbone", "duffing", "--plot", "a.png", "--out", "a.png"], "must end in .h5 or .hdf5"),
     (["backbone", "duffing", "--foo"], "unrecognized arguments: --foo"),
     (["backbone", "duffing", "--frequency", "1:2"], "unrecognized arguments"),
     (["backbone", "duffing", "--stability=yes"], "--stability"),
@@ -228,7 +222,6 @@ def test_cli_bad_input(argv, needle, tmp_path, monkeypatch, capsys):
     assert _snapshot(tmp_path) == before
 
 
-@ARCHIVE_PENDING
 @pytest.mark.parametrize("argv, needle", ARCHIVE_CLI_CASES,
                          ids=[" ".join(a) for a, _ in ARCHIVE_CLI_CASES])
 def test_cli_bad_archive_path(argv, needle, tmp_path, monkeypatch, capsys):
@@ -243,7 +236,6 @@ def test_cli_bad_archive_path(argv, needle, tmp_path, monkeypatch, capsys):
     assert _snapshot(tmp_path) == before
 
 
-@ARCHIVE_PENDING
 def test_cli_force_replaces_a_foreign_file(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "existing.h5").write_text("my notes, not an archive\n")
@@ -434,7 +426,6 @@ def test_memory_estimates_are_close_to_measured_sizes():
         assert fluid_size(band.p) == band.n_fluid  # exact for full-width meshes
 
 
-@ARCHIVE_PENDING
 @pytest.mark.parametrize("content", [b"plain text\n", b"", b"\x89HDF\r\n\x1a\n\x00\x00"],
                          ids=["text", "empty", "truncated"])
 def test_load_of_a_file_that_is_no_archive(tmp_path, content):
@@ -445,7 +436,6 @@ def test_load_of_a_file_that_is_no_archive(tmp_path, content):
     assert len(str(info.value).splitlines()) == 1
 
 
-@ARCHIVE_PENDING
 def test_load_and_write_paths(tmp_path):
     br = cb.backbone(_duffing(), (0.01, 0.5), max_points=5)
     for call in (lambda: cb.load(tmp_path / "missing.h5"), lambda: cb.load(tmp_path),

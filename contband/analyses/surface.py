@@ -353,6 +353,7 @@ class Surface:
         if not all(isinstance(b, Branch) for b in self.branches):
             raise ParameterError("a surface read from an archive is already archived")
         index = Branch(name=self.index_name, status=Status.REACHED_END)
+        index.settings.update(analysis="surface", system=self.settings.get("model", {}))
         index.settings["surface"] = dict(
             self.settings, kind="surface", velocities=[float(v) for v in self.velocities],
             branches=[b.name for b in self.branches],
@@ -368,7 +369,11 @@ class Surface:
             raise ParameterError(f"the archive holds no surface {key!r}; it has "
                                  f"{', '.join(sorted(tables))}")
         meta = tables[key].settings["surface"]
-        branches = [tables[n] for n in meta["branches"]]
+        # the backbones are branches of their own or (contband surface --out) the
+        # members of the archive's surface group: "surface/V=0.500"
+        group = meta.get("group", "surface")
+        branches = [tables[n] if n in tables else tables[f"{group}/{n}"]
+                    for n in meta["branches"]]
         settings = {k: v for k, v in meta.items() if k not in ("velocities", "branches")}
         return cls(np.asarray(meta["velocities"], float), branches, settings)
 

@@ -466,12 +466,10 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
     resumed = sink.on_start(branch) if sink is not None else None
     if resumed is not None:  # continue a stored run from its exact restart state
         branch.points = list(resumed.points)
-        start = resumed.start
         if resumed.n_harmonics != problem.n_harmonics:
             problem = problem.resized(resumed.n_harmonics)
             holder["problem"] = problem
             holder["by_size"][problem.size] = problem
-        cont.step = dataclasses.replace(cont.step, max_points=resumed.max_points)
     # -- end of sink hook ---------------------------------------------------------------
     run = _Run(holder, cont, control, branch)
 
@@ -491,6 +489,7 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
         branch.points.append(p)
         holder["last"] = p
         run.count(p, prob)
+        p.data["_control"] = run.snapshot()  # archived: an exact resume continues from it
         if sink is not None:
             sink.on_point(branch, p)
         if progress is not None:
@@ -503,13 +502,22 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
 
     with threads.solving(problem.size, problem.hb.sparse) as plan:
         try:
-            first = cont.start(problem, u0, lam0, direction) if start is None else start
-            if first is None:
-                branch.status = Status.START_FAILED
-                return run.finish()
-            first, problem, _ = run.adapt(problem, first, raised_only=True)
-            switch(problem)
-            record(first, problem)
+            new_segment = True
+            if resumed is None:
+                first = cont.start(problem, u0, lam0, direction) if start is None else start
+                if first is None:
+                    branch.status = Status.START_FAILED
+                    return run.finish()
+                first, problem, _ = run.adapt(problem, first, raised_only=True)
+                switch(problem)
+                record(first, problem)
+            else:  # the stored restart point: the control's state and the next step
+                stored = branch.points[-1]
+                switch(problem)
+                run.restore(stored.data["_control"], stored, problem)
+                holder["last"] = stored
+                first = dataclasses.replace(stored, ds=resumed.ds)
+                new_segment = resumed.new_segment
             # max_points counts every point of the branch (the first, a linear-limit point
             # and located special points included), over all restarts (changes of H)
             budget = cont.step.max_points
@@ -520,12 +528,16 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
                     branch.status = Status.MAX_POINTS
                     return run.finish()
                 cont.step = dataclasses.replace(cont.step, max_points=remaining)
-                run.new_segment()
+                if new_segment:
+                    run.new_segment()
+                new_segment = True
                 for p in cont.iterate(problem, first):
                     p2, problem2, replace_last = run.adapt(problem, p, raised_only=False)
                     if problem2 is not problem:
                         if replace_last:  # a special point is located again from here
                             branch.points.pop()
+                            if sink is not None:
+                                sink.on_rewind(branch)
                         record(p2, problem2)
                         if "_end_status" in p2.data:  # a terminal event point was resized
                             branch.status = p2.data["_end_status"]
@@ -633,6 +645,29 @@ class _Run:
                 self.computed = self.computed[-1:] + [(p.data["error_estimate"],
                                                        problem.n_harmonics)]
                 self.skipped = 0
+
+    #: Length of :meth:`snapshot` (first entry 1: a snapshot is present).
+    SNAPSHOT_SIZE = 10
+
+    def snapshot(self) -> np.ndarray:
+        """The control's state after the last recorded point, as floats (for a resume).
+
+        ``[1, below, since_check, last_value, skipped, n_computed, e1, h1, e2, h2]``;
+        the previous regular point is the restart point itself.
+        """
+        comp = list(self.computed[-2:])
+        pad = [(0.0, 0.0)] * (2 - len(comp)) + [(float(e), float(h)) for e, h in comp]
+        return np.array([1.0, self.below, self.since_check, self.last_value, self.skipped,
+                         len(comp), *pad[0], *pad[1]], dtype=float)
+
+    def restore(self, state: np.ndarray, point: Point, problem) -> None:
+        """Continue with the state :meth:`snapshot` stored after the regular ``point``."""
+        s = np.asarray(state, dtype=float)
+        self.below, self.since_check = int(s[1]), int(s[2])
+        self.last_value, self.skipped = float(s[3]), int(s[4])
+        pairs = [(float(s[6]), int(s[7])), (float(s[8]), int(s[9]))]
+        self.computed = pairs[2 - int(s[5]):]
+        self.previous = (point, problem)
 
     def new_segment(self) -> None:
         """A restart after a change of H: the growth rate starts afresh."""

@@ -172,32 +172,16 @@ def add_accuracy_arguments(p: argparse.ArgumentParser) -> None:
 
 
 # -- checks before computing ---------------------------------------------------------------
-def check_output(path, force: bool = False) -> None:
-    """The one call site of the archive path check (missing directory, extension, ...).
-
-    The check itself belongs to :mod:`contband.io` (the archive module), so that the
-    command line and :func:`contband.write` refuse the same paths.
-    """
-    # TODO(issue 9): contband.io provides check_output(path, force=False); until it is
-    # merged, the archive module checks nothing here and h5py reports the fault.
-    from contband import io as cb_io
-    from contband.io import hdf5
-
-    check = getattr(cb_io, "check_output", None) or getattr(hdf5, "check_output", None)
-    if check is not None:
-        check(path, force=force)
-
-
 def check_paths(args) -> None:
     """Check ``--out`` and ``--plot`` before any computation."""
     if getattr(args, "out", None):
+        from contband.io.archive import check_output
+
         check_output(args.out, force=getattr(args, "force", False))
     if getattr(args, "plot", None):
         from contband.plotting import check_plot_path
 
         check_plot_path(args.plot)
-        if getattr(args, "out", None) and str(args.out) == str(args.plot):
-            raise ParameterError("--out and --plot name the same file")
 
 
 # -- tables ----------------------------------------------------------------------------------

@@ -22,6 +22,7 @@ import numpy as np
 from contband._core.errors import ParameterError
 from contband.cli._common import (
     MODELS,
+    add_accuracy_arguments,
     add_model_arguments,
     build_model,
     parse_harmonics,
@@ -64,6 +65,7 @@ def register(sub) -> None:
                    help="non-dimensional frequency range of the responses")
     b.add_argument("--harmonics", default=None,
                    help="'auto' or a fixed number (default: auto for backbones, 7)")
+    add_accuracy_arguments(b)
     b.add_argument("--max-points", type=int, default=None, help="maximum points per branch")
     b.add_argument("--out", default=None, help="write the surface to this archive (.h5)")
     b.add_argument("--force", action="store_true",
@@ -249,6 +251,7 @@ def run_batch(args) -> int:
         if args.max_points < 1:
             raise ParameterError(f"--max-points must be >= 1, got {args.max_points}")
         kw["max_points"] = args.max_points
+    kw.update(tol=args.tol, eps2=args.eps2)
     tasks = batch_tasks(model, args.parameter, values, args.analysis, kw)
     writer = None
     if args.out:

@@ -8,6 +8,7 @@ A/L against V at fixed F) and ``--amplitudes`` (Fig. 8: F against V at fixed A/L
 from __future__ import annotations
 
 import math
+import sys
 import time
 
 import numpy as np
@@ -16,6 +17,7 @@ from contband._core.errors import ParameterError
 from contband.cli._common import (
     add_accuracy_arguments,
     add_model_arguments,
+    add_output_arguments,
     build_model,
     parse_h_range,
     parse_harmonics,
@@ -23,6 +25,7 @@ from contband.cli._common import (
     positive_int,
     progress_line,
 )
+from contband.cli._execution import add_execution_arguments, executor_from_args
 
 #: Models with a transport velocity.
 SURFACE_MODELS = ("string", "band")
@@ -51,12 +54,13 @@ def register(sub) -> None:
                    help="linear mode number (1 = fundamental)")
     p.add_argument("--max-points", type=positive_int, default=None,
                    help="maximum points per backbone")
-    p.add_argument("--out", default=None, help="write the surface to this HDF5 file")
+    add_output_arguments(p, "the surface: one group of backbones indexed by V, and its index")
     p.add_argument("--plot", default=None, metavar="PREFIX",
                    help="write PREFIX_fig6.png, PREFIX_fig7.png (with --frequencies), "
                         "PREFIX_fig8.png, PREFIX_surface.png (contours of F over V, A/L) "
                         "and PREFIX_surface3d.png")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_execution_arguments(p)
     p.set_defaults(run=run)
 
 
@@ -107,17 +111,34 @@ def run(args) -> int:
               mode=args.mode, progress=None if args.quiet else progress_line)
     if args.max_points is not None:
         kw["max_points"] = args.max_points
+    if args.plot:
+        from pathlib import Path
+
+        folder = Path(args.plot).parent
+        if not folder.is_dir():
+            raise ParameterError(f"--plot {args.plot}: the directory {folder} does not exist")
+    writer = None
+    if args.out:
+        from contband.io.archive import ArchiveWriter
+
+        writer = ArchiveWriter(args.out, force=args.force)  # checked and locked now
     t0 = time.perf_counter()
-    surf = surface(model, velocities, amplitude, frequencies=frequencies,
-                   amplitudes=amplitudes, **kw)
+    try:
+        with executor_from_args(args) as ex:
+            surf = surface(model, velocities, amplitude, frequencies=frequencies,
+                           amplitudes=amplitudes, runner=_runner(writer, ex), **kw)
+        if writer is not None:
+            writer.close(surf.archive_branches()[:1])  # the index; the backbones are stored
+    except BaseException:
+        if writer is not None:
+            writer.__exit__(*sys.exc_info())
+        raise
     print(summary(surf, time.perf_counter() - t0))
     for f in frequencies:
         print(level_table(surf.frequency_level(f)))
     for a in sorted(set(amplitudes) | {amplitude[1]}):
         print(level_table(surf.amplitude_level(a)))
-    if args.out:
-        from contband.io.hdf5 import write
-        write(args.out, surf.archive_branches())
+    if writer is not None:
         print(f"wrote {args.out}")
     if args.plot:
         for path in plots(surf, args.plot, frequencies, sorted(set(amplitudes) | {amplitude[1]}),
@@ -125,6 +146,37 @@ def run(args) -> int:
             print(f"wrote {path}")
     ok = all(b.success or b.status.name == "NO_SOLUTION" for b in surf.branches)
     return 0 if ok else 1
+
+
+def _runner(writer, executor_kwargs):
+    """``runner(tasks, workers)`` for :func:`~contband.analyses.surface.surface`.
+
+    The backbones run through :func:`contband.execution.run_tasks` (local processes or
+    Dask, ``--workers``); each finished one is streamed into the archive's surface group
+    (``/surfaces/surface``), so a killed run keeps it and ``contband resume`` computes
+    the rest. A task that failed every attempt becomes an empty branch that says why.
+    """
+    from contband._core.status import Status
+    from contband.continuation.branch import Branch
+    from contband.execution import Task, run_tasks
+
+    def runner(tasks, workers):
+        jobs = [Task(fn, kwargs, name) for fn, kwargs, name in tasks]
+        store = None
+        if writer is not None:
+            store = writer.surface("surface", jobs, parameter="velocity",
+                                   values=[kw["velocity"] for _, kw, _ in tasks])
+        out = []
+        for job, r in zip(jobs, run_tasks(jobs, on_result=store, **executor_kwargs)):
+            if not isinstance(r, Branch):  # a Failure: recorded in the archive, kept here
+                error = getattr(r, "error", repr(r))
+                r = Branch(name=job.name, status=Status.START_FAILED)
+                r.settings.update(velocity=job.kwargs["velocity"],
+                                  refusal=f"the task failed: {error}")
+            out.append(r)
+        return out
+
+    return runner
 
 
 def summary(surf, elapsed: float) -> str:

@@ -118,26 +118,24 @@ def cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def limit_threads(n: int):
-    """Limit the BLAS/OpenMP thread pools of this process to ``n`` threads.
+def limit_threads(n: int | None):
+    """Context manager: this process' BLAS/OpenMP pools and analyses use ``n`` threads.
 
-    The one place that sets thread counts (to be swapped for the package's thread
-    policy when it exists). Returns the threadpoolctl limiter, whose
-    ``restore_original_limits()`` undoes it.
+    :func:`contband._core.threads.limit`, the package's thread policy (``None``: its
+    automatic choice); the analyses run inside respect it.
     """
-    from threadpoolctl import threadpool_limits
+    from contband._core import threads as thread_policy
 
-    return threadpool_limits(limits=int(n))
+    return thread_policy.limit(n)
 
 
 def _call(task: Task, threads: int | None) -> Any:
     """Run ``task`` (module level: picklable to the workers); ``threads=None``: as set."""
-    limiter = limit_threads(threads) if threads is not None else None
-    try:
+    if threads is None:
         result = task.function(**dict(task.kwargs))
-    finally:
-        if limiter is not None:
-            limiter.restore_original_limits()
+    else:
+        with limit_threads(threads):
+            result = task.function(**dict(task.kwargs))
     context = getattr(result, "context", None)
     if isinstance(context, dict):
         result.context = {}  # run-time objects (problem, lambdas): not results, do not pickle
@@ -213,11 +211,8 @@ def run_tasks(tasks: Sequence[Task], *, workers: int | None = None, executor=Non
         return out
     if isinstance(executor, ThreadPoolExecutor):
         # threads share this process's thread pools: limit them once, around the batch
-        limiter = limit_threads(threads)
-        try:
+        with limit_threads(threads):
             return _run_on(executor, tasks, retries, on_result, None)
-        finally:
-            limiter.restore_original_limits()
     return _run_on(executor, tasks, retries, on_result, threads)
 
 

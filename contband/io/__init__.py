@@ -7,3 +7,5 @@
 * :mod:`~contband.io.journal` -- the append-only journal that makes writing crash-safe;
 * :mod:`~contband.io.records` -- the in-memory model shared by all of them.
 """
+
+from contband.io.archive import check_output as check_output

@@ -568,19 +568,21 @@ class ResumeState:
     Attributes
     ----------
     points
-        The stored points before the restart point (become the branch's first points).
-    start
-        The restart point, its ``ds`` set to the step the continuer takes next.
+        The stored points up to and including the restart point (the branch's first
+        points; the last one is where the continuer goes on from).
     n_harmonics
-        Harmonic count at ``start``.
-    max_points
-        Point budget left.
+        Harmonic count at the restart point.
+    ds
+        The step the continuer takes next from the restart point.
+    new_segment
+        The restart point is where the tracer (re)started the continuer: its first point
+        or one where the harmonic count changed.
     """
 
     points: list[Point]
-    start: Point
     n_harmonics: int
-    max_points: int
+    ds: float
+    new_segment: bool
 
 
 class ArchiveWriter:
@@ -623,8 +625,6 @@ class ArchiveWriter:
             self.snapshot_interval = float(snapshot_interval)
             self._calls: dict[str, tuple[dict | None, str]] = {}
             self._resume: dict[str, BranchRecord] = {}
-            self._resuming: dict[str, int] = {}
-            self._stored_start: dict[str, tuple[int, Point]] = {}
             self._streamed: set[str] = set()
             self._pending_call: tuple[dict | None, str] | None = None
             self._last = self._cost = 0.0
@@ -725,9 +725,8 @@ class ArchiveWriter:
             from contband.io.resume import resume_state
 
             state = resume_state(self._resume.pop(name), branch)
-            if state is not None:
-                self._record({"t": "rewind", "b": name, "n": len(state.points) + 1})
-                self._resuming[name] = len(state.points)
+            if state is not None:  # the points after the restart point are computed again
+                self._record({"t": "rewind", "b": name, "n": len(state.points)})
                 return state
         if name not in self._calls and self._pending_call is not None:
             self._calls[name], self._pending_call = self._pending_call, None
@@ -742,21 +741,15 @@ class ArchiveWriter:
         return None
 
     def on_point(self, branch: Branch, point: Point) -> None:
-        """A point was computed: journal it (the resumed start point is already stored)."""
-        if branch.name in self._resuming:
-            self._stored_start[branch.name] = (self._resuming.pop(branch.name), point)
-            return
+        """A point was computed: journal it."""
         self._record({"t": "point", "b": branch.name, "p": point_record(point)})
+
+    def on_rewind(self, branch: Branch) -> None:
+        """The tracer dropped its last points: keep the first ``len(branch.points)``."""
+        self._record({"t": "rewind", "b": branch.name, "n": len(branch.points)})
 
     def on_end(self, branch: Branch) -> None:
         """The tracer finished a branch: journal its status."""
-        kept = self._stored_start.pop(branch.name, None)
-        if kept is not None:  # the resumed start point gets its stored step and time back
-            index, point = kept
-            rec = self.state.branches[branch.name].points[index]
-            point.ds = rec["ds"]
-            if "elapsed" in rec["data"]:
-                point.data["elapsed"] = rec["data"]["elapsed"]
         self._record({"t": "end", "b": branch.name,
                       "attrs": {"status": branch.status.name, "message": branch.message,
                                 "success": bool(branch.success)}})

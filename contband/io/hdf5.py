@@ -19,6 +19,8 @@ string holding one JSON value)::
                                       higher harmonics of a point with H < H_max are 0)
         states/u, states/tangent      (n, max size), zero-padded; states/size (n,)
         states/multipliers            (n, m) complex, NaN-padded (with stability)
+        states/control                (n, 10) the harmonic control's state after each
+                                      point (for an exact resume; row of zeros: none)
         special/index, special/label  the labelled points
     /surfaces/<name>/                 attrs: parameter, settings (JSON)
         tasks/name, tasks/value, tasks/status, tasks/message, tasks/attempts, tasks/call
@@ -334,6 +336,8 @@ def _read_branch(g, path) -> BranchRecord:
             elif k == "coefficients":
                 h = int(rec["data"].get("harmonics", -1))
                 rec[k] = a[i, : 2 * h + 1].copy() if h >= 0 else a[i].copy()
+            elif k == "control":  # the harmonic control's state; first entry 1 = present
+                rec[k] = a[i].copy() if a.shape[1] and a[i, 0] == 1.0 else None
             else:
                 row = a[i]
                 rec[k] = None if np.all(np.isnan(row)) else row[~np.isnan(row)].copy()

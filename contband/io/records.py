@@ -23,7 +23,8 @@ from contband._core.status import Status
 from contband.continuation.branch import Branch, Point
 
 #: Arrays of a point record and the ``point.data`` keys they come from.
-ARRAYS = {"u": None, "tangent": None, "coefficients": "_x", "multipliers": "_multipliers"}
+ARRAYS = {"u": None, "tangent": None, "coefficients": "_x", "multipliers": "_multipliers",
+          "control": "_control"}
 #: Scalar fields of the continuation state (besides ``data``).
 STATE = ("lam", "s", "ds", "iterations", "det_sign", "label")
 

@@ -5,14 +5,13 @@ that the resumed run computes the same points, bit for bit, as an uninterrupted 
 
 * the point ``p`` itself (``u``, ``lam``, ``tangent``, ``s``, ``det_sign``: stored
   exactly) and the step the continuer takes next: ``_next_step(p.ds, p.iterations)``
-  after a regular point, ``p.ds`` after a point where the harmonic count changed (the
-  tracer restarts the continuer there); event values are recomputed from ``p``;
-* the harmonic count of ``p`` and the harmonic control's counter of consecutive points
-  with a small :math:`\\varepsilon_2`: ``p`` is a point where it is zero (or does not
-  matter: fixed count, or already at ``h_min``), so points after the last such point
-  are recomputed;
-* the point budget left: the tracer's ``max_points`` minus the points since the start,
-  counted the way the tracer counts them.
+  after a regular point, ``p.ds`` after a point where the tracer (re)started the
+  continuer (its first point, or one where the harmonic count changed); event values
+  are recomputed from ``p``;
+* the harmonic count of ``p`` and the harmonic control's state after ``p`` (the
+  ``control`` array stored with every point: counters, the last estimates);
+* the point budget: ``max_points`` counts every point of the branch, the stored ones
+  included, so it needs no correction.
 
 Located special points (LP, BP, ...) are never restart points: they are recomputed from
 the regular point before them.
@@ -22,6 +21,7 @@ from __future__ import annotations
 
 import inspect
 import logging
+import math
 from typing import Any
 
 from contband._core.errors import ArchiveError
@@ -39,9 +39,9 @@ UNFINISHED = (Status.RUNNING.name, Status.STOPPED_BY_USER.name)
 def resume_state(rec: BranchRecord, branch: Branch):
     """The :class:`~contband.io.archive.ResumeState` of stored branch ``rec``, or None.
 
-    ``branch`` is the new run's branch at the tracer's start (its ``context`` has the
-    harmonic control and its ``settings`` the step options). None means: nothing
-    usable is stored; compute the branch again from its start.
+    ``branch`` is the new run's branch at the tracer's start (its ``settings`` have the
+    step options and the continuer). None means: nothing usable is stored; compute the
+    branch again from its start.
     """
     from contband.analyses.tracer import CONTINUERS
     from contband.io.archive import ResumeState
@@ -50,7 +50,6 @@ def resume_state(rec: BranchRecord, branch: Branch):
     n0 = int(rec.attrs.get("first_index", 0))
     if len(pts) <= n0 or any(p["u"] is None for p in pts):
         return None
-    control = branch.context["control"]
     step = StepOptions(**branch.settings["step"])
     by_name = {cls.__name__: cls for cls in CONTINUERS.values()}
     cls = by_name.get(branch.settings.get("continuer"))
@@ -58,30 +57,15 @@ def resume_state(rec: BranchRecord, branch: Branch):
         return None
     cont = cls(step=step)
     harm = [int(p["data"].get("harmonics", -1)) for p in pts]
-    seg_start = n0
-    candidates = []  # (index, segment start, regular points in the segment so far)
-    regular = 0
-    for i in range(n0, len(pts)):
-        if i == n0 or harm[i] != harm[i - 1]:
-            seg_start, regular = i, 0
-            candidates.append((i, seg_start, regular))
-            continue
-        if pts[i]["label"]:
-            continue  # located special point
-        regular += 1
-        eps2 = float(pts[i]["data"].get("epsilon2", 0.0))
-        if (not control.adaptive or harm[i] <= control.h_min
-                or eps2 >= control.low * control.eps2):
-            candidates.append((i, seg_start, regular))
-    for i, seg, count in reversed(candidates):
-        left = step.max_points - (seg - n0) - count
-        if left < 1:
-            continue
-        start = record_point(pts[i])
-        if i != seg:
-            start.ds = cont._next_step(start.ds, start.iterations)
+    for i in range(len(pts) - 1, n0 - 1, -1):
+        p = pts[i]
+        if p["label"] or p.get("control") is None or not math.isfinite(p["lam"]):
+            continue  # located special point, or no stored control state
+        new_segment = i == n0 or harm[i] != harm[i - 1]
+        ds = p["ds"] if new_segment else cont._next_step(p["ds"], p["iterations"])
         log.info("resuming branch '%s' at point %d of %d", rec.name, i, len(pts))
-        return ResumeState([record_point(p) for p in pts[:i]], start, harm[i], left)
+        return ResumeState([record_point(q) for q in pts[:i + 1]], harm[i], float(ds),
+                           new_segment)
     return None
 
 
