@@ -191,8 +191,27 @@ def _modes_table(args) -> int:
     scale = model.frequency_scale()
     in_air = isinstance(model, BandInAir)
     want_complex = in_air and not args.no_complex
-    rows = []
-    if not in_air:
+    rows, notes = [], []
+    if hasattr(model, "grid_scale_fraction") or in_air:
+        # strings: each mode identified physically (critical speed, supercritical
+        # tracking, grid-scale FE modes); a mode without a real frequency gets a note
+        from contband._core.errors import NoSolutionError
+
+        for n in range(1, args.n_modes + 1):
+            try:
+                f, zeta, phi = linear_frequency(model, n)
+            except NoSolutionError as exc:
+                notes.append(f"mode {n}: {exc}")
+                rows.append((n, np.nan, np.nan, np.nan, complex(np.nan, np.nan)))
+                continue
+            lam = complex(np.nan, np.nan)
+            if want_complex:
+                om, xi, ph = model.coupled_linear_mode(n)
+                lam, _ = complex_eigenvalue(model, n, start=(om, xi, ph))
+            rows.append((n, f * scale, f, zeta, lam))
+        if all(np.isnan(r[1]) for r in rows):
+            raise NoSolutionError(notes[0].split(": ", 1)[1])
+    else:
         import warnings
 
         from contband.systems.linear import ComplexFrequencyWarning, linear_modes
@@ -205,14 +224,6 @@ def _modes_table(args) -> int:
         if lm.unstable.size:
             print(f"note: {lm.unstable.size} unstable (divergence/flutter) eigenvalue(s) "
                   "excluded", file=sys.stderr)
-    for n in range(1, args.n_modes + 1) if in_air else ():
-        f, zeta, phi = linear_frequency(model, n)
-        lam = complex(np.nan, np.nan)
-        if want_complex:
-            from contband.systems.linear import coupled_mode
-            om, xi, ph = coupled_mode(model, n)
-            lam, _ = complex_eigenvalue(model, n, start=(om, xi, ph))
-        rows.append((n, f * scale, f, zeta, lam))
     head = f"{'mode':>4} {'omega [rad/s]':>14} {'F':>10} {'zeta':>10}"
     if want_complex:
         head += f" {'Re lam/w_l0':>12} {'Im lam/w_l0':>12} {'zeta_true':>10}"
@@ -220,12 +231,17 @@ def _modes_table(args) -> int:
     lines = [f"linear modes of '{args.model}' (F = omega/{scale:.6g} rad/s; zeta: {kind})",
              head]
     for n, om, f, zeta, lam in rows:
+        if np.isnan(om):
+            lines.append(f"{n:4d} {'none':>14} (no periodic linear mode; see the note)")
+            continue
         line = f"{n:4d} {om:14.6f} {f:10.6f} {zeta:10.3e}"
         if want_complex:
             line += (f" {lam.real / scale:12.4e} {lam.imag / scale:12.6f}"
                      f" {-lam.real / abs(lam):10.3e}")
         lines.append(line)
     print("\n".join(lines))
+    for note in notes:
+        print(f"note: {note}", file=sys.stderr)
     if args.out:
         import json
 

@@ -27,7 +27,7 @@ def test_static_added_mass_formula_at_rest_and_compressibility():
     for c in (343.0, 1e5):
         b = _band(sound_speed=c)
         f, zeta, phi = linear_frequency(b)
-        assert zeta == 0.0
+        assert abs(zeta) < 1e-16  # closed box, no damping: round-off only (measured 2.6e-19)
         mu = modal_mass_ratio(b, phi)
         m, k = b.string.mass(), b.string.stiffness()
         m = m.toarray() if hasattr(m, "toarray") else m

@@ -29,8 +29,11 @@ import numpy as np
 
 from contband._core.errors import ContbandError, ParameterError
 from contband.systems._base import System
-from contband.systems.fluid.acoustic import static_added_mass
-from contband.systems.linear import ComplexFrequencyWarning, coupled_mode, linear_modes
+from contband.systems.linear import (
+    ComplexFrequencyWarning,
+    linear_modes,
+    string_mode,
+)
 
 
 def _dense(a) -> np.ndarray:
@@ -42,16 +45,22 @@ def _in_air(system: System) -> bool:
 
 
 def linear_frequency(system: System, mode: int = 1) -> tuple[float, float, np.ndarray]:
-    """``(F, zeta, phi)`` of linear mode ``mode``: ``F = omega/omega_l0``, EPMC damping ratio.
+    """``(F, zeta, phi)`` of linear mode ``mode``: ``F = omega/omega_l0``, damping ratio.
 
-    For a model in air the coupled problem (:func:`coupled_mode`) is solved; otherwise the
-    quadratic eigenproblem (:func:`linear_modes`; spurious FE flutter modes above V = 1
-    are skipped silently). ``zeta = xi/(2 omega)`` (air) or ``-Re lambda/|lambda|``.
+    The mode is identified physically at any speed: in air by
+    ``BandInAir.coupled_linear_mode`` (then ``zeta = xi/(2 omega)``, the EPMC ratio), for a
+    vacuum string by :func:`~contband.systems.linear.string_mode` (``zeta = -Re lambda /
+    |lambda|``). Both raise :class:`~contband._core.errors.NoSolutionError` at the
+    critical speed, for modes that lose their real frequency above it, and for grid-scale
+    FE modes. Other systems: the quadratic eigenproblem (:func:`linear_modes`).
     """
     scale = system.frequency_scale()
     if _in_air(system):
-        omega, xi, phi = coupled_mode(system, mode)
+        omega, xi, phi = system.coupled_linear_mode(mode)  # type: ignore[attr-defined]
         return omega / scale, xi / (2.0 * omega), phi
+    if hasattr(system, "grid_scale_fraction"):
+        omega, phi, lam = string_mode(system, mode, return_eigenvalue=True)
+        return float(omega / scale), float(-lam.real / abs(lam)), phi
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ComplexFrequencyWarning)
         lm = linear_modes(system, mode)
@@ -81,20 +90,11 @@ def frequency_vs_velocity(system_factory: Callable[[float], System], velocities:
 def static_added_mass_matrix(band) -> np.ndarray:
     """Incompressible added mass :math:`\\rho_f S^TH^+S` of a :class:`BandInAir`, string DOFs.
 
-    Uses :func:`contband.systems.fluid.acoustic.static_added_mass` (rigid walls; the
-    radiation faces do not enter the incompressible limit) and scatters it to the
-    string's ``(n_dof, n_dof)`` layout; a half model is doubled (symmetry factor).
+    ``band.static_added_mass()``: rigid walls (the radiation faces do not enter the
+    incompressible limit), in the string's ``(n_dof, n_dof)`` layout; a half model is
+    doubled (symmetry factor).
     """
-    rho = float(band.p["air_density"])
-    s = band.string
-    n = s.n_dof
-    if rho == 0.0:
-        return np.zeros((n, n))
-    ma = static_added_mass(band.fluid, band.mesh, rho) * band.mesh.symmetry_factor
-    idx = np.asarray(s.w_dofs)[band.fluid.string_nodes - 1]
-    out = np.zeros((n, n))
-    out[np.ix_(idx, idx)] = ma
-    return out
+    return band.static_added_mass()
 
 
 def modal_mass_ratio(band, phi: np.ndarray) -> float:
@@ -130,7 +130,7 @@ def complex_eigenvalue(band, mode: int = 1, tol: float = 1e-11, max_iter: int = 
     m, c, k = (_dense(a).astype(float) for a in (band.mass(), band.damping(), band.stiffness()))
     n = m.shape[0]
     r = band.amplitude_dof()
-    omega, xi, phi = coupled_mode(band, mode) if start is None else start
+    omega, xi, phi = band.coupled_linear_mode(mode) if start is None else start
     lam = complex(-0.5 * xi, omega)
     phi = np.asarray(phi, dtype=complex).copy()
     free = np.flatnonzero(np.arange(n) != r)

@@ -8,7 +8,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.linalg as sla
 
-from contband._core.errors import ParameterError
+from contband._core.errors import ContbandWarning, NoSolutionError, ParameterError
 from contband.systems._base import System
 
 
@@ -35,12 +35,18 @@ class LinearModes(NamedTuple):
         ``omega`` because they are unstable or, for an undamped system, not purely
         imaginary (flutter pairs :math:`\pm\sigma + i\omega` and divergence
         :math:`\lambda` real), ascending in :math:`\operatorname{Im}\lambda`.
+    grid_scale : numpy.ndarray or None
+        Per mode, the share of its transverse energy at grid-scale wavenumbers
+        (:meth:`VacuumString.grid_scale_fraction`); above :data:`GRID_SCALE_LIMIT` the
+        mode is a discretisation artefact, not a mode of the continuum. ``None`` for
+        systems without a spatial grid.
     """
 
     omega: np.ndarray
     shapes: np.ndarray
     eigenvalues: np.ndarray
     unstable: np.ndarray
+    grid_scale: np.ndarray | None = None
 
     @property
     def growth_rate(self) -> np.ndarray:
@@ -132,7 +138,10 @@ def linear_modes(system: System, n_modes: int = 6, rtol: float = 1e-8) -> Linear
     imax = np.argmax(np.abs(vec), axis=0)
     piv = vec[imax, np.arange(vec.shape[1])]
     vec = vec / piv
-    return LinearModes(omega=lam.imag.copy(), shapes=vec, eigenvalues=lam, unstable=unstable)
+    grid = getattr(system, "grid_scale_fraction", None)
+    frac = None if grid is None else np.array([grid(v) for v in vec.T])
+    return LinearModes(omega=lam.imag.copy(), shapes=vec, eigenvalues=lam, unstable=unstable,
+                       grid_scale=frac)
 
 
 def frequency_ratios(system: System, n_modes: int = 6) -> np.ndarray:
@@ -156,7 +165,9 @@ def frequency_ratios(system: System, n_modes: int = 6) -> np.ndarray:
 
 
 def coupled_mode(system: System, mode: int = 1, ref_dof: int | None = None,
-                 tol: float = 1e-12, max_iter: int = 30) -> tuple[float, float, np.ndarray]:
+                 tol: float = 1e-12, max_iter: int = 30,
+                 start: tuple[float, np.ndarray] | None = None
+                 ) -> tuple[float, float, np.ndarray]:
     r"""Linear mode of a system with a frequency-dependent harmonic operator (EPMC form).
 
     For a condensed subsystem (e.g. the fluid of [KL09] §3.1) the linear problem is a
@@ -172,8 +183,12 @@ def coupled_mode(system: System, mode: int = 1, ref_dof: int | None = None,
     (:class:`~contband.analyses.problems.Backbone`); :math:`\xi/(2\omega)` is the modal
     damping ratio (radiation). Without dissipation :math:`\xi = 0` and :math:`\omega` is
     the undamped coupled eigenfrequency. The start comes from a few fixed-point passes
-    with the added mass :math:`-\mathrm{Re}\,Z_1(\omega)/\omega^2`, then Newton with the
-    exact :math:`\partial Z_1/\partial\omega`.
+    with the added mass :math:`-\mathrm{Re}\,Z_1(\omega)/\omega^2` (the ``mode``-th
+    frequency of each pass), or from ``start = (omega, phi)`` (e.g. a physically
+    identified mode, :func:`string_mode`), then Newton with the exact
+    :math:`\partial Z_1/\partial\omega`. From a given start, the result must stay
+    that mode (positive frequency within 25 %, shape overlap >= 0.9), else
+    :class:`NoSolutionError`.
 
     Returns
     -------
@@ -198,7 +213,13 @@ def coupled_mode(system: System, mode: int = 1, ref_dof: int | None = None,
 
     # start: QEP with the added mass at the current frequency estimate
     omega = None
-    for _ in range(6):
+    if start is not None:
+        omega = float(start[0])
+        phi0 = np.asarray(start[1], dtype=complex)
+        if ref_dof is None and abs(phi0[r]) < 0.1 * np.max(np.abs(phi0)):
+            r = int(np.argmax(np.abs(phi0)))
+        phi = phi0 / phi0[r]
+    for _ in range(6 if start is None else 0):
         ma = np.zeros((n, n)) if omega is None else -np.real(zop(omega)[0]) / omega**2
         a = np.block([[np.zeros((n, n)), np.eye(n)], [-k, -c]])
         b = np.block([[np.eye(n), np.zeros((n, n))], [np.zeros((n, n)), m + ma]])
@@ -237,5 +258,265 @@ def coupled_mode(system: System, mode: int = 1, ref_dof: int | None = None,
         omega += step[-2]
         xi += step[-1]
     else:
-        raise ParameterError(f"the coupled linear mode {mode} did not converge")
+        raise NoSolutionError(f"the coupled linear mode {mode} did not converge in {max_iter} "
+                              "Newton steps")
+    if start is not None:
+        ref = np.asarray(start[1], dtype=complex)
+        mac = abs(np.vdot(ref, phi)) / (np.linalg.norm(ref) * np.linalg.norm(phi))
+        if not (omega > 0.0 and abs(omega - start[0]) <= 0.25 * start[0] and mac >= 0.9):
+            raise NoSolutionError(
+                f"the coupled linear mode {mode} left its start (omega {start[0]:.6g} -> "
+                f"{omega:.6g} rad/s, shape overlap {mac:.3f}): no real-frequency mode there")
     return float(omega), float(xi), phi
+
+
+# -- identifying the physical mode of a moving string at any speed ----------------------------
+
+#: A transverse mode with more than this share of its energy at grid-scale wavenumbers
+#: (the upper half of the mesh's sine spectrum) is a discretisation artefact.
+GRID_SCALE_LIMIT = 0.25
+#: ``|1 - V^2|`` below which the speed counts as critical (every linear frequency is 0).
+CRITICAL_TOL = 1e-9
+#: Supercritical modes are numbered at ``V = 1 + SUPERCRITICAL_START`` and followed in V.
+SUPERCRITICAL_START = 1e-3
+#: Relative change of the FE frequency from the continuum one above which a warning is
+#: issued (the mesh does not resolve the mode).
+FE_ERROR_WARN = 0.10
+
+
+class PoorlyResolvedModeWarning(ContbandWarning):
+    """The FE frequency of a mode differs much from the continuum value: refine the mesh."""
+
+
+class ModeTrack(NamedTuple):
+    """Result of :func:`follow_mode`: one neutral mode followed in a parameter.
+
+    Attributes
+    ----------
+    values : numpy.ndarray
+        Accepted parameter values, from ``start`` towards ``target``.
+    eigenvalues : numpy.ndarray
+        The tracked eigenvalue :math:`\\lambda = i\\omega` at those values (rad/s).
+    shape : numpy.ndarray
+        Complex shape at the last accepted value (unit 2-norm).
+    reached : bool
+        True if the mode stayed neutral up to ``target``.
+    end : float
+        Last accepted value (``target`` if reached).
+    reason : str
+        Why the track stopped before ``target`` ("" if reached), with the evidence.
+    """
+
+    values: np.ndarray
+    eigenvalues: np.ndarray
+    shape: np.ndarray
+    reached: bool
+    end: float
+    reason: str
+
+
+def _neutral_modes(m, c, k, rtol: float, near: complex | None = None, count: int = 8):
+    """Eigenpairs with ``Im lambda >= 0`` of ``lambda^2 M + lambda C + K`` and a mask.
+
+    ``neutral``: ``Im lambda > 0`` and purely imaginary (undamped: a periodic mode) or
+    not growing (damped ``C``: a decaying mode, periodic under EPMC damping).
+    Shapes are the displacement parts, unit 2-norm. With ``near`` (and more than 40
+    DOFs) only the ``count`` eigenvalues nearest to it are computed (shift-invert
+    Arnoldi on the companion pencil), which is what a tracking step needs.
+    """
+    n = m.shape[0]
+    a = np.block([[np.zeros((n, n)), np.eye(n)], [-k, -c]])
+    b = np.block([[np.eye(n), np.zeros((n, n))], [np.zeros((n, n)), m]])
+    if near is None or n <= 40:
+        lam, vec = sla.eig(a, b)
+        ok = np.isfinite(lam)
+        lam, vec = lam[ok], vec[:n, ok]
+        tol = rtol * (np.max(np.abs(lam)) if lam.size else 1.0)
+    else:
+        import scipy.sparse.linalg as spla
+
+        lu = sla.lu_factor(a - near * b)
+        op = spla.LinearOperator((2 * n, 2 * n), dtype=complex,
+                                 matvec=lambda x: sla.lu_solve(lu, b @ x))
+        mu, vec = spla.eigs(op, k=min(count, 2 * n - 2), which="LM")
+        lam = near + 1.0 / mu
+        vec = vec[:n]
+        tol = 1e-7 * max(np.max(np.abs(lam)), abs(near))
+    keep = lam.imag >= -tol
+    lam, vec = lam[keep], vec[:, keep]
+    vec = vec / np.linalg.norm(vec, axis=0)
+    undamped = np.allclose(c, -c.T, atol=1e-14 * max(1.0, np.abs(c).max()))
+    decays = np.abs(lam.real) <= tol if undamped else lam.real <= tol
+    neutral = decays & (lam.imag > tol)
+    return lam, vec, neutral
+
+
+def follow_mode(matrices, start: float, target: float, mode: int, *, max_step: float = 0.02,
+                min_step: float = 1e-5, rtol: float = 1e-8, match: float = 0.98,
+                distinct: float = 0.9, scale: float = 1.0) -> ModeTrack:
+    r"""Follow a neutral mode of :math:`(\lambda^2M + \lambda C + K)\varphi = 0` in a parameter.
+
+    At ``start`` the mode is the ``mode``-th neutral eigenpair by ascending frequency.
+    Each step recomputes all eigenpairs and takes the one whose shape overlaps the previous
+    shape most, :math:`|\varphi_{new}^H\varphi_{old}| \ge` ``match`` with every other
+    overlap below ``distinct`` (otherwise the step is halved: near a collision two
+    shapes become parallel). The track stops where the followed eigenvalue leaves the
+    imaginary axis (flutter or divergence: no periodic free vibration of that mode) or two
+    modes collide, located to ``min_step``.
+
+    Parameters
+    ----------
+    matrices
+        ``value -> (M, C, K)``, dense arrays (e.g. the transverse block of a string at
+        transport speed ``value``).
+    start, target
+        Parameter interval.
+    mode
+        1-based index among the neutral modes at ``start``.
+    scale
+        Frequency unit of the messages (e.g. :math:`\omega_{l0}`, so that they quote F).
+
+    Returns
+    -------
+    ModeTrack
+    """
+    lam, vec, neu = _neutral_modes(*matrices(start), rtol)
+    cand = np.flatnonzero(neu)
+    cand = cand[np.argsort(lam[cand].imag)]
+    if cand.size < mode:
+        raise NoSolutionError(f"mode {mode} does not exist at {start:g}: only {cand.size} "
+                              "neutral (periodic) linear modes")
+    j = cand[mode - 1]
+    v, cur_lam, cur_vec = float(start), lam[j], vec[:, j]
+    values, eigs = [v], [cur_lam]
+    sign = 1.0 if target >= start else -1.0
+    step = min(max_step, abs(target - start))
+    reason = ""
+    while abs(target - v) > 0.0:
+        vn = target if abs(target - v) <= step else v + sign * step
+        guess = eigs[-1] if len(eigs) < 2 else eigs[-1] + (eigs[-1] - eigs[-2]) * (
+            (vn - v) / (values[-1] - values[-2]))
+        lam, vec, neu = _neutral_modes(*matrices(vn), rtol, near=guess)
+        mac = np.abs(vec.conj().T @ cur_vec)
+        order = np.argsort(mac)[::-1]
+        best = order[0]
+        second = mac[order[1]] if order.size > 1 else 0.0
+        if mac[best] >= match and second < distinct and neu[best]:
+            v, cur_lam, cur_vec = vn, lam[best], vec[:, best]
+            values.append(v)
+            eigs.append(cur_lam)
+            step = min(1.5 * step, max_step)
+            continue
+        if step > min_step:
+            step *= 0.5
+            continue
+        if mac[best] >= match and second < distinct:
+            z = lam[best] / scale
+            reason = (f"at {vn:.5g} its eigenvalue leaves the imaginary axis (lambda = "
+                      f"{z.real:.3g}{z.imag:+.3g}i in frequency units): "
+                      + ("divergence" if abs(z.imag) < abs(z.real) else "flutter"))
+        else:
+            other = lam[order[1]] / scale if order.size > 1 else np.nan
+            reason = (f"there it collides with another mode (frequencies "
+                      f"{cur_lam.imag / scale:.4g} and {other.imag:.4g}, shapes parallel to "
+                      f"{second:.3f}) and the pair becomes a flutter pair")
+        break
+    return ModeTrack(values=np.array(values), eigenvalues=np.array(eigs), shape=cur_vec,
+                     reached=not reason, end=v, reason=reason)
+
+
+def string_mode(string, mode: int = 1, added_mass: np.ndarray | None = None,
+                label: str | None = None, return_eigenvalue: bool = False):
+    r"""Physical linear transverse mode ``mode`` of a moving string at any speed.
+
+    The transverse block of :math:`(\lambda^2(M + M_a) + \lambda G + K)\varphi = 0`
+    (``added_mass`` :math:`M_a`, e.g. the incompressible air, in the string's DOF layout)
+    is solved and the mode identified physically:
+
+    * :math:`|1 - V^2| \le` :data:`CRITICAL_TOL`: every linear frequency
+      :math:`n|1 - V^2|` is zero (the transverse stiffness :math:`T_0(1-V^2)` vanishes);
+      :class:`NoSolutionError`.
+    * :math:`V < 1`: the ``mode``-th neutral mode by ascending frequency (the
+      subcritical string is gyroscopically conservative with :math:`K > 0`: all modes are
+      neutral and keep their order).
+    * :math:`V > 1`: the FE string has spurious grid-scale flutter and divergence modes
+      there, and with air the physical modes may lose their real frequency too. The mode
+      is numbered at :math:`V = 1 +` :data:`SUPERCRITICAL_START`, where
+      :math:`F_n \approx n|1 - V^2|`, and followed in V (:func:`follow_mode`); if it
+      stops being neutral before V, :class:`NoSolutionError` says where and why.
+
+    A mode whose transverse energy lies mostly at grid scale
+    (``string.grid_scale_fraction`` > :data:`GRID_SCALE_LIMIT`) is refused; a vacuum
+    mode whose FE frequency is more than :data:`FE_ERROR_WARN` off the continuum
+    :math:`n|1-V^2|` gets a :class:`PoorlyResolvedModeWarning`.
+
+    Returns
+    -------
+    omega : float
+        Frequency (rad/s).
+    phi : numpy.ndarray
+        Complex shape on all string DOFs (u part zero: u and w decouple linearly).
+    lam : complex
+        Only with ``return_eigenvalue``: the eigenvalue :math:`\lambda` (rad/s; its real
+        part is the decay rate with damping).
+    """
+    if int(mode) != mode or mode < 1:
+        raise ParameterError(f"mode must be an integer >= 1, got {mode!r}")
+    label = label or f"'{string.name}'"
+    vel = float(string.p["velocity"])
+    if abs(1.0 - vel * vel) <= CRITICAL_TOL:
+        raise NoSolutionError(
+            f"velocity = {vel:g} is the critical speed: the transverse stiffness "
+            "T0 (1 - V^2) vanishes and every linear frequency n |1 - V^2| is 0, so no free "
+            "vibration starts from a linear mode (choose velocity != 1)")
+    w = np.asarray(string.w_dofs)
+    ma = None if added_mass is None else np.asarray(added_mass)[np.ix_(w, w)]
+
+    def matrices(v, conservative=True):
+        s = string if v == vel else string.with_params(velocity=v)
+        m, c, k = (a[np.ix_(w, w)] for a in (s.mass(), s.damping(), s.stiffness()))
+        # identify on the conservative part (G, the skew part of C): damping can make
+        # supercritical modes overdamped or growing (Kelvin-Tait-Chetaev)
+        c = 0.5 * (c - c.T) if conservative else c
+        return (m if ma is None else m + ma), c, k
+
+    start = vel if vel < 1.0 or vel <= 1.0 + SUPERCRITICAL_START else 1.0 + SUPERCRITICAL_START
+    track = follow_mode(matrices, start, vel, mode, scale=string.omega_l0)
+    if not track.reached:
+        om0 = track.eigenvalues[0].imag / string.omega_l0
+        om1 = track.eigenvalues[-1].imag / string.omega_l0
+        raise NoSolutionError(
+            f"no periodic free vibration of linear mode {mode} of {label} at velocity = "
+            f"{vel:g}: followed from V = {start:g} (F = {om0:.4g}), it stays neutral up to "
+            f"V = {track.end:.5g} (F = {om1:.4g}); {track.reason}")
+    lam, shape = track.eigenvalues[-1], track.shape
+    m, c, k = matrices(vel, conservative=False)
+    if not np.allclose(c, -c.T, atol=1e-14 * max(1.0, np.abs(c).max())):
+        dl, dv, _ = _neutral_modes(m, c, k, 1e-8, near=lam)
+        j = int(np.argmax(np.abs(dv.conj().T @ shape)))
+        if dl[j].imag <= 1e-8 * abs(dl[j]):
+            raise NoSolutionError(
+                f"linear mode {mode} of {label} at velocity = {vel:g} is overdamped with "
+                f"damping = {string.p['damping']:g} (lambda = {dl[j] / string.omega_l0:.4g} "
+                "omega_l0): no free oscillation starts from it")
+        lam, shape = dl[j], dv[:, j]
+    omega = float(lam.imag)
+    phi = np.zeros(string.n_dof, dtype=complex)
+    phi[w] = shape
+    phi /= phi[np.argmax(np.abs(phi))]
+    frac = string.grid_scale_fraction(phi)
+    if frac > GRID_SCALE_LIMIT:
+        raise NoSolutionError(
+            f"linear mode {mode} of {label} at velocity = {vel:g} (F = "
+            f"{omega / string.omega_l0:.4g}) is a grid-scale FE mode ({100 * frac:.0f} % of "
+            f"its energy above half the mesh wavenumber), not a mode of the continuum; "
+            f"increase n_elements (now {string.p['n_elements']})")
+    if added_mass is None:
+        exact = mode * abs(1.0 - vel * vel)
+        err = omega / string.omega_l0 / exact - 1.0
+        if abs(err) > FE_ERROR_WARN:
+            warnings.warn(
+                f"FE frequency of mode {mode} at V = {vel:g} is {100 * err:+.0f} % off the "
+                f"continuum n|1 - V^2| = {exact:.4g} (n_elements = {string.p['n_elements']}): "
+                "refine the mesh", PoorlyResolvedModeWarning, stacklevel=2)
+    return (omega, phi, complex(lam)) if return_eigenvalue else (omega, phi)

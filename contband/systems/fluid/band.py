@@ -53,7 +53,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from contband.systems._base import Excitation, LinearDerivative, Parameter, System
-from contband.systems.fluid.acoustic import assemble
+from contband.systems.fluid.acoustic import assemble, static_added_mass
 from contband.systems.fluid.mesh import BoxMesh
 from contband.systems.fluid.reduced import CondensationBasis
 from contband.systems.string.vacuum import VacuumString
@@ -235,6 +235,13 @@ def _modal_basis(key, n_modes: int) -> CondensationBasis:
     theta, phi = _modes(key, n_modes)
     band_w = np.asarray(phi.T @ fl.S)  # Sigma on the transverse DOFs
     return CondensationBasis(np.diag(theta), np.eye(theta.size), phi.T @ (fl.D @ phi), band_w)
+
+
+@lru_cache(maxsize=8)
+def _unit_added_mass(key) -> np.ndarray:
+    """Incompressible added mass :math:`S^TH^+S` per unit density (fluid string nodes)."""
+    mesh, fl = _fluid(*key)
+    return static_added_mass(fl, mesh, 1.0) * mesh.symmetry_factor
 
 
 @final
@@ -607,17 +614,82 @@ class BandInAir(System):
         y = spla.splu(z).solve(self._S.toarray().astype(complex))
         return -self._rho * omega**2 * self._sym * np.asarray(self._S.T @ y)
 
+    def static_added_mass(self) -> np.ndarray:
+        """Incompressible added mass :math:`\\rho_f S^TH^+S` in the string's DOF layout.
+
+        The low-frequency limit of :math:`-Z_1(\\omega)/\\omega^2`: rigid walls (the
+        radiation faces do not enter the incompressible limit), a half model doubled
+        (symmetry factor). The ``modal`` formulation returns the limit of its own
+        (possibly truncated) fluid model, :math:`-\\mathrm{Re}\\,Z_1(\\omega)/\\omega^2` at
+        :math:`\\omega = 10^{-4}\\omega_{l0}`, so that it matches that model.
+        """
+        s = self.string
+        out = np.zeros((s.n_dof, s.n_dof))
+        if self._rho == 0.0:
+            return out
+        if self._form == "modal":
+            w = 1e-4 * self.omega_l0
+            ma = -np.real(self.harmonic_operator(1, w)[0]) / w**2
+            return 0.5 * (ma + ma.T)
+        idx = np.asarray(s.w_dofs)[self.fluid.string_nodes - 1]
+        out[np.ix_(idx, idx)] = self._rho * _unit_added_mass(self._key)
+        return out
+
+    def added_mass_ratio(self, mode: int = 1) -> float:
+        """Added-to-band mass ratio :math:`\\mu` of transverse mode ``mode`` at V = 0.
+
+        :math:`\\mu = \\varphi^TM_a\\varphi/\\varphi^TM\\varphi`.
+
+        :math:`M_a` is :meth:`static_added_mass`, :math:`\\varphi` the mode of the band
+        with that added mass at rest (real). The stationary-added-mass formula
+        :math:`F_n = n(1-V^2)/\\sqrt{1+\\mu(1-V^2)}` (physics notes §3) uses it.
+        """
+        s = self.string.with_params(velocity=0.0)
+        w = np.asarray(s.w_dofs)
+        ma = self.static_added_mass()[np.ix_(w, w)]
+        m = s.mass()[np.ix_(w, w)]
+        _, vec = sla.eigh(s.stiffness()[np.ix_(w, w)], m + ma)
+        phi = vec[:, mode - 1]
+        return float(phi @ ma @ phi / (phi @ m @ phi))
+
+    def coupled_linear_mode(self, mode: int = 1):
+        """``(omega, xi, phi)`` of the physical coupled linear mode ``mode`` (string DOFs).
+
+        The mode is identified on the string with the incompressible added mass
+        (:func:`~contband.systems.linear.string_mode`: refuses V = 1, follows supercritical
+        modes in V from V = 1+ and says where a mode loses its real frequency), then
+        refined on the exact condensed fluid (:func:`~contband.systems.linear.coupled_mode`
+        started from it: compressibility and radiation damping).
+        """
+        from contband._core.errors import NoSolutionError
+        from contband.systems.linear import coupled_mode, string_mode
+
+        ma = self.static_added_mass()
+        try:
+            omega0, phi0 = string_mode(self.string, mode, added_mass=ma,
+                                       label="'band' (incompressible added mass)")
+        except NoSolutionError as exc:
+            if self.p["velocity"] <= 1.0 or self._rho == 0.0:
+                raise
+            mu = self.added_mass_ratio(mode)
+            vd = float(np.sqrt(1.0 + 1.0 / mu))
+            raise NoSolutionError(
+                f"{exc}; first-principles check: with a stationary added mass the continuum "
+                f"gives F = n(1 - V^2)/sqrt(1 + mu (1 - V^2)), real only for V < sqrt(1 + 1/mu) "
+                f"= {vd:.4f} (mu = {mu:.3g}, added-to-band mass ratio of mode {mode} at "
+                "V = 0)") from None
+        cond = self if self._form != "full" else self.with_params(formulation="decomposed")
+        return coupled_mode(cond, mode, start=(omega0, phi0))
+
     def linear_mode(self, mode: int):
         """Linear coupled mode ``mode`` for backbone starts (real-frequency EPMC problem).
 
         Solves :math:`(K - \\omega^2M + i\\omega(C - \\xi M) + Z_1(\\omega))\\varphi = 0` for real
-        :math:`\\omega, \\xi` (see :func:`contband.systems.linear.coupled_mode`); for the
-        ``full`` formulation the pressures follow from the fluid equation.
+        :math:`\\omega, \\xi` from the physically identified mode
+        (:meth:`coupled_linear_mode`); for the ``full`` formulation the pressures follow
+        from the fluid equation.
         """
-        from contband.systems.linear import coupled_mode
-
-        cond = self if self._form != "full" else self.with_params(formulation="decomposed")
-        omega, xi, phi = coupled_mode(cond, mode)
+        omega, xi, phi = self.coupled_linear_mode(mode)
         if self._form != "full":
             return omega, phi
         fl = self.fluid

@@ -358,6 +358,37 @@ class VacuumString(System):
         f[self.force_dof] = self.p["force"]
         return (Excitation(1, f),)
 
+    def grid_scale_fraction(self, phi: np.ndarray) -> float:
+        r"""Share of the transverse energy of a shape at grid-scale wavenumbers.
+
+        The nodal :math:`w` of ``phi`` (complex) is expanded in the mesh's discrete sines
+        :math:`\sin(j\pi x/L)`, :math:`j = 1 \dots n_e - 1` (DST-I, orthogonal); the share of
+        :math:`\sum_j |c_j|^2` with :math:`j > n_e/2` is returned. Resolved modes of the
+        continuum have almost none (mode 1: < 1e-3 on 12 elements at any speed); the
+        spurious modes of the FE string (at V = 1, or its supercritical flutter modes) sit
+        near the grid scale with about one half.
+        """
+        from scipy.fft import dst
+
+        w = np.asarray(phi)[..., self.w_dofs]
+        c = np.abs(dst(w.real, type=1)) ** 2 + np.abs(dst(w.imag, type=1)) ** 2
+        total = float(c.sum())
+        if total == 0.0:
+            return 0.0
+        j = np.arange(1, self._nn + 1)
+        return float(c[j > self._ne / 2].sum() / total)
+
+    def linear_mode(self, mode: int):
+        """Physical transverse mode ``mode`` at any speed (see ``systems.linear.string_mode``).
+
+        Refuses the critical speed V = 1 (every linear frequency is 0), follows the mode in
+        V above it (the FE string has spurious supercritical flutter modes) and refuses
+        grid-scale FE modes, each with a one-line :class:`NoSolutionError`.
+        """
+        from contband.systems.linear import string_mode
+
+        return string_mode(self, mode)
+
     def amplitude_dof(self) -> int:
         """The mid-span w-DOF :attr:`mid_span_dof`."""
         return self.mid_span_dof
