@@ -305,6 +305,8 @@ class ModeTrack(NamedTuple):
         Last accepted value (``target`` if reached).
     reason : str
         Why the track stopped before ``target`` ("" if reached), with the evidence.
+    partner : numpy.ndarray or None
+        At a collision, the shape of the other mode (e.g. to tell a grid-scale FE mode).
     """
 
     values: np.ndarray
@@ -313,6 +315,7 @@ class ModeTrack(NamedTuple):
     reached: bool
     end: float
     reason: str
+    partner: np.ndarray | None = None
 
 
 def _neutral_modes(m, c, k, rtol: float, near: complex | None = None, count: int = 8):
@@ -391,7 +394,7 @@ def follow_mode(matrices, start: float, target: float, mode: int, *, max_step: f
     values, eigs = [v], [cur_lam]
     sign = 1.0 if target >= start else -1.0
     step = min(max_step, abs(target - start))
-    reason = ""
+    reason, partner = "", None
     while abs(target - v) > 0.0:
         vn = target if abs(target - v) <= step else v + sign * step
         guess = eigs[-1] if len(eigs) < 2 else eigs[-1] + (eigs[-1] - eigs[-2]) * (
@@ -417,12 +420,21 @@ def follow_mode(matrices, start: float, target: float, mode: int, *, max_step: f
                       + ("divergence" if abs(z.imag) < abs(z.real) else "flutter"))
         else:
             other = lam[order[1]] / scale if order.size > 1 else np.nan
+            partner = vec[:, order[1]] if order.size > 1 else None
             reason = (f"there it collides with another mode (frequencies "
                       f"{cur_lam.imag / scale:.4g} and {other.imag:.4g}, shapes parallel to "
                       f"{second:.3f}) and the pair becomes a flutter pair")
         break
     return ModeTrack(values=np.array(values), eigenvalues=np.array(eigs), shape=cur_vec,
-                     reached=not reason, end=v, reason=reason)
+                     reached=not reason, end=v, reason=reason, partner=partner)
+
+
+def _resolution(string) -> str:
+    """``"n_elements = 12"`` or ``"n_modes = 15"``: what sets a string model's resolution."""
+    for name in ("n_elements", "n_modes"):
+        if name in string.p:
+            return f"{name} = {string.p[name]}"
+    return "its discretization"
 
 
 def string_mode(string, mode: int = 1, added_mass: np.ndarray | None = None,
@@ -485,10 +497,21 @@ def string_mode(string, mode: int = 1, added_mass: np.ndarray | None = None,
     if not track.reached:
         om0 = track.eigenvalues[0].imag / string.omega_l0
         om1 = track.eigenvalues[-1].imag / string.omega_l0
+        why = track.reason
+        if track.partner is not None:
+            full = np.zeros((string.n_dof, 2), dtype=complex)
+            full[w] = np.column_stack([track.shape, track.partner])
+            g_self, g_other = (string.grid_scale_fraction(f) for f in full.T)
+            if max(g_self, g_other) > GRID_SCALE_LIMIT:
+                why += (f"; the partner is a grid-scale FE mode ({100 * g_other:.0f} % of its "
+                        f"energy above half the mesh wavenumber; mode {mode}: "
+                        f"{100 * g_self:.0f} %), so this end is set by the mesh "
+                        f"({_resolution(string)}): refine it to follow the "
+                        "mode further")
         raise NoSolutionError(
             f"no periodic free vibration of linear mode {mode} of {label} at velocity = "
             f"{vel:g}: followed from V = {start:g} (F = {om0:.4g}), it stays neutral up to "
-            f"V = {track.end:.5g} (F = {om1:.4g}); {track.reason}")
+            f"V = {track.end:.5g} (F = {om1:.4g}); {why}")
     lam, shape = track.eigenvalues[-1], track.shape
     m, c, k = matrices(vel, conservative=False)
     if not np.allclose(c, -c.T, atol=1e-14 * max(1.0, np.abs(c).max())):
@@ -510,13 +533,13 @@ def string_mode(string, mode: int = 1, added_mass: np.ndarray | None = None,
             f"linear mode {mode} of {label} at velocity = {vel:g} (F = "
             f"{omega / string.omega_l0:.4g}) is a grid-scale FE mode ({100 * frac:.0f} % of "
             f"its energy above half the mesh wavenumber), not a mode of the continuum; "
-            f"increase n_elements (now {string.p['n_elements']})")
+            f"refine the discretization (now {_resolution(string)})")
     if added_mass is None:
         exact = mode * abs(1.0 - vel * vel)
         err = omega / string.omega_l0 / exact - 1.0
         if abs(err) > FE_ERROR_WARN:
             warnings.warn(
                 f"FE frequency of mode {mode} at V = {vel:g} is {100 * err:+.0f} % off the "
-                f"continuum n|1 - V^2| = {exact:.4g} (n_elements = {string.p['n_elements']}): "
+                f"continuum n|1 - V^2| = {exact:.4g} ({_resolution(string)}): "
                 "refine the mesh", PoorlyResolvedModeWarning, stacklevel=2)
     return (omega, phi, complex(lam)) if return_eigenvalue else (omega, phi)

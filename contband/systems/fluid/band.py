@@ -674,10 +674,10 @@ class BandInAir(System):
             mu = self.added_mass_ratio(mode)
             vd = float(np.sqrt(1.0 + 1.0 / mu))
             raise NoSolutionError(
-                f"{exc}; first-principles check: with a stationary added mass the continuum "
-                f"gives F = n(1 - V^2)/sqrt(1 + mu (1 - V^2)), real only for V < sqrt(1 + 1/mu) "
-                f"= {vd:.4f} (mu = {mu:.3g}, added-to-band mass ratio of mode {mode} at "
-                "V = 0)") from None
+                f"{exc} (for comparison, a uniform stationary added mass, mu = {mu:.3g} as on "
+                f"mode {mode} at V = 0, would lose the real frequency at V = sqrt(1 + 1/mu) = "
+                f"{vd:.4f}; the FE air's added mass falls as the mode's wavenumber grows "
+                "along the supercritical branch)") from None
         cond = self if self._form != "full" else self.with_params(formulation="decomposed")
         return coupled_mode(cond, mode, start=(omega0, phi0))
 

@@ -183,6 +183,11 @@ class BoxMesh:
     grading
         Ratio of the last to the first element size in every margin (``>= 1``,
         elements grow away from the band).
+    band_grading
+        Ratio of the widest (centre) to the narrowest (edge) element across the band
+        (``>= 1``; ``1`` = uniform). Elements shrink smoothly towards the free edges, where
+        the pressure jump has its square-root singularity: nodes at
+        ``y = b (t - a sin(2 pi t)/(2 pi)) - b/2``, ``a = (g - 1)/(g + 1)``, ``t`` uniform.
     n_string_elements
         Number of linear string elements of the structure; every string node is a fluid
         node (``nx_band % n_string_elements == 0``).
@@ -225,6 +230,7 @@ class BoxMesh:
     ny_margin: int = 4
     nz: int = 7
     grading: float = 3.0
+    band_grading: float = 1.0
     n_string_elements: int = 12
     slit_x_ends: bool = False
     slit_y_edges: bool = True
@@ -252,11 +258,10 @@ class BoxMesh:
         half_b = 0.5 * self.width
         ym = graded_coordinates(self.y_margin, self.ny_margin, g)
         if self.symmetric_half:
-            y = np.concatenate((np.linspace(0.0, half_b, self.ny_band + 1)[:-1], half_b + ym))
+            y = np.concatenate((self._band_y(0.5, self.ny_band)[:-1], half_b + ym))
         else:
             y = np.concatenate(
-                (-half_b - ym[::-1], np.linspace(-half_b, half_b, self.ny_band + 1)[1:-1],
-                 half_b + ym)
+                (-half_b - ym[::-1], self._band_y(0.0, self.ny_band)[1:-1], half_b + ym)
             )
         zm = graded_coordinates(self.z_extent, self.nz, g)
         z = np.concatenate((-zm[::-1], zm[1:]))
@@ -307,6 +312,12 @@ class BoxMesh:
         is_upper[n_grid:] = True
         object.__setattr__(self, "is_upper_copy", _readonly(is_upper))
 
+    def _band_y(self, t0: float, n: int) -> np.ndarray:
+        """Node positions across the band for ``t`` in ``[t0, 1]`` (``n`` elements)."""
+        a = (self.band_grading - 1.0) / (self.band_grading + 1.0)
+        t = np.linspace(t0, 1.0, n + 1)
+        return self.width * (t - a * np.sin(2.0 * np.pi * t) / (2.0 * np.pi) - 0.5)
+
     def _validate(self) -> None:
         for name in ("length", "width", "y_margin", "z_extent"):
             _check_positive(name, getattr(self, name))
@@ -324,8 +335,10 @@ class BoxMesh:
                 f"nx_band ({self.nx_band}) must be an integer multiple of n_string_elements "
                 f"({self.n_string_elements}) so that string nodes are fluid nodes"
             )
-        if not (np.isfinite(self.grading) and self.grading >= 1.0):
-            raise ParameterError(f"grading must be finite and >= 1, got {self.grading!r}")
+        for name in ("grading", "band_grading"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 1.0):
+                raise ParameterError(f"{name} must be finite and >= 1, got {value!r}")
 
     def _band_j_range(self) -> tuple[int, int]:
         """Grid indices ``j`` of the first and last band node across the width."""
