@@ -79,8 +79,10 @@ class _Counter:
 
 def make_system(formulation: str, radiation: str, level: int, **extra) -> BandInAir:
     """The Table 1 model (V = 0.5, force and damping as documented above)."""
+    # the paper's mesh layout (one element across the band, 2872 DOFs at level 1 against
+    # [KL09]'s 2860), not the graded default: Table 1 compares costs at the paper's size
     values = dict(velocity=VELOCITY, force=FORCE, damping=DAMPING, mesh_level=level,
-                  formulation=formulation, radiation=radiation)
+                  formulation=formulation, radiation=radiation, fluid_mesh="paper")
     values.update(extra)
     return BandInAir(**values)
 

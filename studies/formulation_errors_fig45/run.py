@@ -41,7 +41,8 @@ N_LEVELS = 16
 
 
 def curve(level, f_range, name, amplitudes=(), **p):
-    system = BandInAir(mesh_level=level, **BASE, **p)
+    # the paper's mesh layout (2872 DOFs at level 1), as for the documented results
+    system = BandInAir(mesh_level=level, fluid_mesh="paper", **BASE, **p)
     w = (f_range[0] * system.omega_l0, f_range[1] * system.omega_l0)
     return contband.forced_response(system, w, harmonics=8, name=name,
                                     report_amplitude=amplitudes)

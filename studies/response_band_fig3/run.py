@@ -29,7 +29,7 @@ F_RANGE = (0.22, 0.31)
 def run(level: int = 0, formulation: str = "decomposed", radiation: str = "none",
         f_range=F_RANGE, out: pathlib.Path | None = None):
     system = BandInAir(velocity=VELOCITY, force=FORCE, damping=DAMPING, mesh_level=level,
-                       formulation=formulation, radiation=radiation)
+                       formulation=formulation, radiation=radiation, fluid_mesh="paper")
     w = (f_range[0] * system.omega_l0, f_range[1] * system.omega_l0)
     t0 = time.perf_counter()
     branch = contband.forced_response(system, w, harmonics=HARMONICS, name="AB")

@@ -52,6 +52,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from contband._core.errors import ParameterError
 from contband.systems._base import Excitation, LinearDerivative, Parameter, System
 from contband.systems.fluid.acoustic import assemble, static_added_mass
 from contband.systems.fluid.mesh import BoxMesh
@@ -76,15 +77,22 @@ FLUID_PARAMETERS = (
     Parameter("z_extent", 1.0, "m", "air above and below the band", lower=0.0,
               open_lower=True),
     Parameter("mesh_level", 1, "-",
-              "fluid mesh refinement (0: coarse test mesh, 1: about 2870 DOFs as in [KL09])",
-              lower=0, upper=6, kind="int"),
-    Parameter("grading", 3.0, "-", "ratio of outer to inner element size in the margins",
-              lower=1.0),
+              "fluid mesh refinement (0: coarse test mesh; l >= 1: l times the density of "
+              "the fluid_mesh family's level 1)", lower=0, upper=6, kind="int"),
+    Parameter("fluid_mesh", "graded",
+              doc="mesh family for mesh_level >= 1: graded (8 elements across the band, "
+                  "finest at its edges, margins graded 50:1; F(V = 0) within 1 % of the "
+                  "converged value at level 1, 4088 DOFs) or paper (one element across the "
+                  "band, margins 3:1, 2872 DOFs like [KL09]'s 2860; +4 % on F(V = 0))",
+              kind="choice", choices=("graded", "paper")),
+    Parameter("grading", 0.0, "-",
+              "ratio of outer to inner element size in the margins (0: the family's own, "
+              "50 graded, 3 paper and level 0)", lower=0.0),
     Parameter("half_model", "no", doc="mesh only y >= 0 (exact by symmetry)", kind="choice",
               choices=("no", "yes")),
     Parameter("slit_edges", "doubled",
-              doc="band edge nodes: doubled (two fluid nodes across the width, [KL09] Fig. 1) "
-                  "or single (exact slit geometry, two elements per level across the width)",
+              doc="band edge nodes: doubled (carry the pressure jump, [KL09] Fig. 1) or "
+                  "single (exact slit geometry, the jump vanishes at the edges)",
               kind="choice", choices=("doubled", "single")),
     Parameter("n_modes", 0, "-", "fluid modes of the modal formulation (0 = all)",
               lower=0, kind="int"),
@@ -100,20 +108,42 @@ FLUID_PARAMETERS = (
 _FLUID_NAMES = tuple(p.name for p in FLUID_PARAMETERS)
 
 
+#: Graded family (``fluid_mesh="graded"``) at level 1: margin elements along x, elements
+#: across the full band width, across one y margin, above/below the band; edge grading of
+#: the band (centre/edge element width) and the margin grading.
+GRADED = dict(nx_margin=2, ny_band=8, ny_margin=4, nz=6, band_grading=10.0, grading=50.0)
+
+
 @lru_cache(maxsize=8)
 def _fluid(length, width, n_elements, x_margin, y_margin, z_extent, level, grading, half,
-           sound_speed, radiation, slit_edges="doubled"):
-    """Mesh and matrices for one fluid geometry (cached: parameter sweeps reuse them)."""
-    # level 0: a coarse mesh for fast checks; level l >= 1: l times the default density
-    ex, ey, ez, band = (1, 2, 3, 1) if level == 0 else (3 * level, 4 * level, 7 * level, level)
+           sound_speed, radiation, slit_edges="doubled", layout="paper"):
+    """Mesh and matrices for one fluid geometry (cached: parameter sweeps reuse them).
+
+    ``layout="paper"`` (and every level 0): one element across the band per level, margins
+    3 / 4 / 7 elements per level, grading 3 (level 1: 2872 DOFs). ``layout="graded"``:
+    :data:`GRADED` times the level. Why the graded family is the default: the pressure
+    jump has a square-root singularity at the free edges; with doubled edge nodes the
+    discrete jump decays over the first margin element (the slit is effectively wider by
+    about half of it), with single ones over the last band element (narrower). The paper
+    layout's level 1 lands 4 % above the converged F(V = 0); grading the band and margins
+    towards the edges makes both errors small (docs/fluid.md, studies/linear_band_mesh).
+    """
     single = slit_edges == "single"
-    ny = 2 * band if single else band  # elements across the full width
+    if level == 0 or layout == "paper":
+        ex, ey, ez, band = (1, 2, 3, 1) if level == 0 else (3 * level, 4 * level, 7 * level,
+                                                             level)
+        ny = 2 * band if single else band  # elements across the full width
+        nxb, bgrad, g = n_elements * band, 1.0, (grading or 3.0)
+    else:
+        ex, ey, ez = (GRADED[k] * level for k in ("nx_margin", "ny_margin", "nz"))
+        ny, nxb = GRADED["ny_band"] * level, n_elements * level
+        bgrad, g = GRADED["band_grading"], (grading or GRADED["grading"])
     if half:  # elements across the half width (the same mesh when ny is even)
         ny = ny // 2 if ny % 2 == 0 else ny
     mesh = BoxMesh(length=length, width=width, x_margin=x_margin, y_margin=y_margin,
-                   z_extent=z_extent, nx_band=n_elements * band, ny_band=ny,
-                   nx_margin=ex if x_margin > 0 else 0, ny_margin=ey, nz=ez, grading=grading,
-                   n_string_elements=n_elements, symmetric_half=half,
+                   z_extent=z_extent, nx_band=nxb, ny_band=ny,
+                   nx_margin=ex if x_margin > 0 else 0, ny_margin=ey, nz=ez, grading=g,
+                   band_grading=bgrad, n_string_elements=n_elements, symmetric_half=half,
                    slit_y_edges=not single)
     faces = tuple(f for f in RADIATION[radiation] if not (half and f == "y-"))
     return mesh, assemble(mesh, sound_speed, faces)
@@ -265,7 +295,7 @@ class BandInAir(System):
         p = self.p
         self._key = (p["length"], p["width"], p["n_elements"], p["x_margin"], p["y_margin"],
                      p["z_extent"], p["mesh_level"], p["grading"], p["half_model"] == "yes",
-                     p["sound_speed"], p["radiation"], p["slit_edges"])
+                     p["sound_speed"], p["radiation"], p["slit_edges"], p["fluid_mesh"])
         self.mesh, self.fluid = _fluid(*self._key)
         s = self.string
         # fluid nodes of the string's interior transverse DOFs; a half model carries half
@@ -281,6 +311,11 @@ class BandInAir(System):
         self._form = p["formulation"]
         if self._form == "modal":
             self._setup_modal()
+
+    def _check(self) -> None:
+        g = self.p["grading"]
+        if 0.0 < g < 1.0:
+            raise ParameterError(f"grading must be 0 (the mesh family's own) or >= 1, got {g}")
 
     # -- sizes ---------------------------------------------------------------------------
     @property
