@@ -276,7 +276,7 @@ def coupled_mode(system: System, mode: int = 1, ref_dof: int | None = None,
 #: (the upper half of the mesh's sine spectrum) is a discretisation artefact.
 GRID_SCALE_LIMIT = 0.25
 #: ``|1 - V^2|`` below which the speed counts as critical (every linear frequency is 0).
-CRITICAL_TOL = 1e-9
+CRITICAL_TOL = 1e-6
 #: Supercritical modes are numbered at ``V = 1 + SUPERCRITICAL_START`` and followed in V.
 SUPERCRITICAL_START = 1e-3
 #: Relative change of the FE frequency from the continuum one above which a warning is
@@ -356,7 +356,7 @@ def _neutral_modes(m, c, k, rtol: float, near: complex | None = None, count: int
 
 def follow_mode(matrices, start: float, target: float, mode: int, *, max_step: float = 0.02,
                 min_step: float = 1e-5, rtol: float = 1e-8, match: float = 0.98,
-                distinct: float = 0.9, scale: float = 1.0) -> ModeTrack:
+                distinct: float = 0.9, scale: float = 1.0, record=None) -> ModeTrack:
     r"""Follow a neutral mode of :math:`(\lambda^2M + \lambda C + K)\varphi = 0` in a parameter.
 
     At ``start`` the mode is the ``mode``-th neutral eigenpair by ascending frequency.
@@ -378,6 +378,8 @@ def follow_mode(matrices, start: float, target: float, mode: int, *, max_step: f
         1-based index among the neutral modes at ``start``.
     scale
         Frequency unit of the messages (e.g. :math:`\omega_{l0}`, so that they quote F).
+    record
+        Optional ``record(value, lam, shape)``, called at every accepted value.
 
     Returns
     -------
@@ -392,6 +394,8 @@ def follow_mode(matrices, start: float, target: float, mode: int, *, max_step: f
     j = cand[mode - 1]
     v, cur_lam, cur_vec = float(start), lam[j], vec[:, j]
     values, eigs = [v], [cur_lam]
+    if record is not None:
+        record(v, cur_lam, cur_vec)
     sign = 1.0 if target >= start else -1.0
     step = min(max_step, abs(target - start))
     reason, partner = "", None
@@ -408,6 +412,8 @@ def follow_mode(matrices, start: float, target: float, mode: int, *, max_step: f
             v, cur_lam, cur_vec = vn, lam[best], vec[:, best]
             values.append(v)
             eigs.append(cur_lam)
+            if record is not None:
+                record(v, cur_lam, cur_vec)
             step = min(1.5 * step, max_step)
             continue
         if step > min_step:
