@@ -51,3 +51,52 @@ def test_fold_curve_duffing_smoke(tmp_path):
     assert curve.success and len(curve.special("CP")) == 1
     assert rows and all(r[3] <= 1e-7 for r in rows)  # folds of the check responses on the curve
     assert (tmp_path / "fold_curve.h5").exists() and (tmp_path / "fold_curve.png").exists()
+
+
+# -- studies of issue 8 (physics and convergence); each < ~6 s -------------------------------
+@pytest.mark.filterwarnings("ignore")
+def test_linear_band_fig2_smoke(tmp_path):
+    run = _load("studies/linear_band_fig2/run.py")
+    with threadpool_limits(1):
+        res = run.main(**run.SMOKE, out=tmp_path)
+    f_air = np.array(res["F_air"], dtype=float)
+    # V = 1 and 1.2 have no mode 1 (critical speed; lost to FE flutter): NaN with a reason
+    assert np.isnan(f_air[2]) and np.isnan(f_air[4]) and {"1", "1.2"} <= set(
+        res["reasons"]["air"])
+    assert np.all(f_air[~np.isnan(f_air)] < 0.3)  # never a spurious root
+    assert (tmp_path / "fig2.json").exists()
+
+
+@pytest.mark.filterwarnings("ignore")
+def test_linear_band_mesh_smoke(tmp_path):
+    run = _load("studies/linear_band_mesh/run.py")
+    with threadpool_limits(1):
+        res = run.main(**run.SMOKE, out=tmp_path)
+    f = {(r["fluid_mesh"], r["slit_edges"], r["level"]): r["F0"] for r in res["levels"]}
+    # the graded default is within 1 % of the converged 0.2788 (full study), the paper
+    # layout's level 1 is 4 % high (measured 0.27871 and 0.28957)
+    assert abs(f["graded", "doubled", 1] / 0.2788 - 1) < 0.01
+    assert f["paper", "doubled", 1] / 0.2788 - 1 > 0.03
+    assert (tmp_path / "mesh.json").exists()
+
+
+@pytest.mark.filterwarnings("ignore")
+def test_backbone_string_supercritical_smoke(tmp_path):
+    run = _load("studies/backbone_string_supercritical/run.py")
+    with threadpool_limits(1):
+        res = run.main(**run.SMOKE, out=tmp_path)
+    fe, rw = res["fe"][0], res["rotating_wave"][0]
+    # 12 elements: the HB backbone from the linear limit is the rotating wave (0.4965/0.4960)
+    assert fe["F"]["0.0100"] == pytest.approx(rw["0.0100"], rel=3e-3)
+
+
+@pytest.mark.filterwarnings("ignore")
+def test_backbone_band_supercritical_smoke(tmp_path):
+    run = _load("studies/backbone_band_supercritical/run.py")
+    with threadpool_limits(1):
+        res = run.main(**run.SMOKE, out=tmp_path)
+    hb, rw = res["hb"][0], res["rotating_wave"][0]
+    # the HB solution started from the rotating-wave estimate at A/L = 0.01 is that estimate
+    # (12 elements, graded level 1, H = 6: both 0.1747, measured difference < 1e-4)
+    assert hb["first"]["0.0100"]["F"] == pytest.approx(rw["F_0.0100"], rel=1e-3)
+    assert rw["amplitude_max"] > 0.0165  # the branch ends where T -> m v^2 (F -> 0)

@@ -43,12 +43,14 @@ FULL = dict(velocity=1.4, configs=[(12, 4, 1, "graded"), (12, 8, 1, "graded"),
                                    (12, 12, 1, "graded"), (12, 16, 1, "graded"),
                                    (12, 8, 1, "paper"), (12, 8, 2, "graded"),
                                    (24, 8, 1, "graded"), (24, 12, 1, "graded")],
-            rotating_wave_elements=(12, 24, 48, 96), homotopy=True, max_points=150)
+            rotating_wave_elements=(12, 24, 48, 96), layouts=("graded", "paper"),
+            homotopy=True, max_points=150)
 QUICK = dict(velocity=1.4, configs=[(12, 8, 1, "graded"), (12, 12, 1, "graded"),
                                     (12, 8, 1, "paper")],
-             rotating_wave_elements=(12, 24), homotopy=False, max_points=120)
-SMOKE = dict(velocity=1.4, configs=[(12, 6, 0, "graded")], rotating_wave_elements=(12,),
-             homotopy=False, max_points=60)
+             rotating_wave_elements=(12, 24), layouts=("graded", "paper"), homotopy=False,
+             max_points=120)
+SMOKE = dict(velocity=1.4, configs=[(12, 4, 1, "graded")], rotating_wave_elements=(12,),
+             layouts=("graded",), homotopy=False, max_points=15)
 
 
 def _families(branch):
@@ -67,16 +69,21 @@ def _families(branch):
                                   "epsilon2": p.data["epsilon2"]})
     out["top"] = {"amplitude": float(amp[top]), "F": float(pts[top].data["F"]),
                   "label": pts[top].label}
+    # the start point (on the first family) when no UZ was located there
+    start = min(pts, key=lambda p: abs(p.s))  # arclength 0 at the start after the join
+    out["first"].setdefault(f"{start.data['amplitude']:.4f}", {
+        "F": start.data["F"], "amplitude_span": start.data.get("amplitude_span"),
+        "epsilon2": start.data["epsilon2"]})
     return out
 
 
-def main(velocity, configs, rotating_wave_elements, homotopy, max_points, out=OUT):
+def main(velocity, configs, rotating_wave_elements, layouts, homotopy, max_points, out=OUT):
     """Run every configuration; return the results dict (also written to JSON)."""
     out.mkdir(parents=True, exist_ok=True)
     warnings.simplefilter("ignore")
     res = {"velocity": velocity, "report_amplitudes": REPORT, "rotating_wave": [], "hb": []}
     for ne in rotating_wave_elements:
-        for level, layout in ((1, "graded"), (1, "paper")):
+        for level, layout in ((1, lay) for lay in layouts):
             band = BandInAir(velocity=velocity, n_elements=ne, mesh_level=level,
                              fluid_mesh=layout)
             row = {"n_elements": ne, "mesh_level": level, "fluid_mesh": layout}
