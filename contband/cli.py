@@ -111,6 +111,12 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--amplitude", default=None, metavar="A0:A1",
                    help="non-dimensional amplitude range (A/L for strings)")
     b.add_argument("--mode", type=int, default=1, help="linear mode number (1 = fundamental)")
+    b.add_argument("--start", default="linear",
+                   choices=("linear", "rotating-wave", "air-density"),
+                   help="where the branch starts: the linear mode (default), or above the "
+                        "critical speed at finite amplitude (the middle of --amplitude): the "
+                        "rotating-wave estimate or the air-density homotopy from vacuum "
+                        "(fixed --harmonics, default 8; docs/supercritical.md)")
     r = sub.add_parser("response", parents=[common], help="forced response vs frequency")
     r.add_argument("--fold-in", default=None, metavar="PARAMETER",
                    help="then continue a fold of the response in this parameter (e.g. force)")
@@ -279,9 +285,10 @@ def _run(args) -> int:
         kw["max_points"] = args.max_points
     t0 = time.perf_counter()
     if args.command == "backbone":
-        kw["harmonics"] = _harmonics(args.harmonics or "auto")
+        start = args.start.replace("-", "_")
+        kw["harmonics"] = _harmonics(args.harmonics or ("auto" if start == "linear" else "8"))
         branch = backbone(model, _range(args.amplitude or defaults["amplitude"], "amplitude"),
-                          mode=args.mode, **kw)
+                          mode=args.mode, start=start, **kw)
     elif args.command == "response":
         kw["harmonics"] = _harmonics(args.harmonics or "7")
         f0, f1 = _range(args.frequency or defaults["frequency"], "frequency")

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from contband._core.errors import ParameterError
+from contband._core.errors import NoSolutionError, ParameterError
 from contband._core.status import Status
 from contband.analyses._common import check_range, harmonic_control, resolve_step
 from contband.analyses.problems import Backbone
@@ -56,6 +56,7 @@ def backbone(
     name: str = "backbone",
     report_at=(),
     stability: bool = False,
+    start: str = "linear",
 ) -> Branch:
     """Trace the backbone (free-vibration frequency vs amplitude) of a linear mode.
 
@@ -84,6 +85,14 @@ def backbone(
         Compute Floquet multipliers by Hill's method at every point (``stable``,
         ``n_unstable``, ``max_multiplier``) and detect period doubling (PD) and
         Neimark-Sacker (NS) bifurcations (:mod:`contband.analyses.stability`).
+    start
+        ``"linear"`` (the linear mode ``mode``; refused, with the reason, where it has no
+        real frequency, e.g. the band in air above V = 1.06 on the default mesh), or, above
+        the critical speed, a finite-amplitude start in the middle of ``amplitude``:
+        ``"rotating_wave"`` or ``"air_density"``
+        (:func:`~contband.analyses.supercritical.supercritical_backbone`; fixed harmonic
+        count, 8 for ``"auto"``; the branch is traced both ways from the start and ends
+        where it ends).
 
     Returns
     -------
@@ -95,6 +104,9 @@ def backbone(
     a0, a1 = check_range("amplitude", amplitude, positive=True)
     if a1 <= a0:
         raise ParameterError(f"amplitude must increase: START < END, got {a0}:{a1}")
+    if start != "linear":
+        return _finite_amplitude_start(system, (a0, a1), start, harmonics, eps2, h_range,
+                                       mode, max_points, progress, name, report_at)
     control = harmonic_control(harmonics, eps2, h_range)
     ref = system.amplitude_dof() if ref_dof is None else int(ref_dof)
     if not 0 <= ref < system.n_dof:
@@ -102,7 +114,15 @@ def backbone(
     free = system.with_params(force=0.0) if "force" in system.p else system
     scale = free.amplitude_scale()
     hb = HarmonicBalance(free, control.h_start)
-    u0, omega0 = linear_start(free, mode, control.h_start, ref)
+    try:
+        u0, omega0 = linear_start(free, mode, control.h_start, ref)
+    except NoSolutionError as exc:
+        if "velocity" in system.p and system.p["velocity"] > 1.0 and hasattr(
+                system, "static_added_mass"):
+            raise NoSolutionError(
+                f"{exc}; a finite-amplitude branch may exist: start it with "
+                "start='rotating_wave' (CLI: --start rotating-wave)") from None
+        raise
     problem = Backbone(hb, ref, omega0)
     a_start = (a0 if a0 > 0 else 1e-3 * a1) * scale
     first_points = []
@@ -127,6 +147,26 @@ def backbone(
                    stability=stability)
     branch.settings.update(analysis="backbone", mode=mode, ref_dof=ref,
                            amplitude_range=(a0, a1), **_control_settings(control))
+    return branch
+
+
+def _finite_amplitude_start(system, amplitude, start, harmonics, eps2, h_range, mode,
+                            max_points, progress, name, report_at) -> Branch:
+    """``backbone(start="rotating_wave" | "air_density")``: see ``supercritical_backbone``."""
+    from contband.analyses.supercritical import supercritical_backbone
+
+    if start not in ("rotating_wave", "air_density"):
+        raise ParameterError(
+            f"start must be 'linear', 'rotating_wave' or 'air_density', got {start!r}")
+    if "velocity" not in system.p or system.p["velocity"] <= 1.0:
+        raise ParameterError(f"start={start!r} is for speeds above the critical one (V > 1)")
+    h = 8 if harmonics == "auto" else harmonics
+    branch, info = supercritical_backbone(system, amplitude, start=start, harmonics=h,
+                                          eps2=eps2, h_range=h_range, mode=mode,
+                                          max_points=max_points, progress=progress,
+                                          report_at=report_at)
+    branch.name = name
+    branch.settings["start_info"] = {k: v for k, v in info.get("rotating_wave", {}).items()}
     return branch
 
 
