@@ -21,6 +21,8 @@ from contband._core.status import Status as Status
 from contband.analyses.backbone import backbone as backbone
 from contband.analyses.fold import fold_continuation as fold_continuation
 from contband.analyses.response import forced_response as forced_response
+from contband.analyses.supercritical import rotating_wave as rotating_wave
+from contband.analyses.supercritical import supercritical_backbone as supercritical_backbone
 from contband.analyses.sweep import parameter_continuation as parameter_continuation
 from contband.analyses.tracer import HarmonicControl as HarmonicControl
 from contband.continuation.branch import Branch as Branch
@@ -38,6 +40,7 @@ from contband.systems._base import Parameter as Parameter
 from contband.systems._base import System as System
 from contband.systems.duffing import Duffing as Duffing
 from contband.systems.linear import linear_modes as linear_modes
+from contband.systems.string.kirchhoff import KirchhoffString as KirchhoffString
 from contband.systems.string.vacuum import VacuumString as VacuumString
 
 __version__ = "0.1.0"
