@@ -46,7 +46,8 @@ FULL = dict(level=1, velocities=V_ALL, radiation=True,
 QUICK = dict(level=1, velocities=V_ALL[::3], radiation=True, string_elements=(12, 24, 48, 96),
              super_velocities=(1.03, 1.05, 1.1, 1.2), dependence=True)
 SMOKE = dict(level=0, velocities=(0.0, 0.5, 1.0, 1.03, 1.2), radiation=False,
-             string_elements=(12, 24), super_velocities=(1.05,), dependence=False)
+             string_elements=(12, 24), super_velocities=(1.05,), dependence=False,
+             super_layouts=("graded",))
 
 
 def _curve(factory, velocities):
@@ -61,7 +62,7 @@ def _curve(factory, velocities):
 
 
 def main(level, velocities, radiation, string_elements, super_velocities, dependence,
-         out=OUT):
+         super_layouts=("graded", "paper"), out=OUT):
     """Compute every part; return the results dict (also written to JSON and HDF5)."""
     out.mkdir(parents=True, exist_ok=True)
     warnings.simplefilter("ignore")
@@ -93,10 +94,10 @@ def main(level, velocities, radiation, string_elements, super_velocities, depend
             print(f"  {key} at V = {vv}: {msg[:160]}...")
     # the supercritical fundamental in air against the string mesh (incompressible air)
     sup = []
-    for ne in string_elements:
-        band = BandInAir(mesh_level=level, n_elements=ne)
+    for layout, ne in ((lay, n) for lay in super_layouts for n in string_elements):
+        band = BandInAir(mesh_level=level, n_elements=ne, fluid_mesh=layout)
         ma = band.static_added_mass()
-        row = {"n_elements": ne}
+        row = {"n_elements": ne, "fluid_mesh": layout}
         for vv in super_velocities:
             try:
                 om, _ = string_mode(band.string.with_params(velocity=vv), 1, added_mass=ma)
@@ -105,7 +106,7 @@ def main(level, velocities, radiation, string_elements, super_velocities, depend
                 row[f"{vv:g}"] = None
                 row[f"reason_{vv:g}"] = str(exc)
         sup.append(row)
-        print(f"air, {ne:3d} string elements: " + ", ".join(
+        print(f"air ({layout} L{level}), {ne:3d} string elements: " + ", ".join(
             f"F({vv:g}) = " + (f"{row[f'{vv:g}']:.4f}" if row[f"{vv:g}"] else "lost")
             for vv in super_velocities), flush=True)
     res["supercritical_vs_elements"] = sup

@@ -109,6 +109,13 @@ def main(levels, family, domain_level, domain, find_fifth, out=OUT):
                                       "n_fluid": n, "F0": f,
                                       "seconds": time.perf_counter() - t0})
                 print(f"{layout:>8} {edges:>8} {lv:5d} {n:8d} {f:9.5f}", flush=True)
+    gs = [r["F0"] for r in res["levels"] if r["fluid_mesh"] == "graded"
+          and r["slit_edges"] == "single" and r["level"] >= 1]
+    if len(gs) >= 3:  # graded single-edge levels 1, 2, 3: h = 1, 1/2, 1/3
+        res["graded_single_extrapolated"], res["graded_single_rate"] = extrapolate(
+            1.0 / np.arange(1, len(gs) + 1), np.array(gs))
+        print(f"graded single-edge levels extrapolated: F(V = 0) = "
+              f"{res['graded_single_extrapolated']:.5f} (rate {res['graded_single_rate']:.2f})")
     hs, fs = [], []
     for r in family:
         t0 = time.perf_counter()
