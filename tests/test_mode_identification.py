@@ -93,3 +93,23 @@ def test_band_supercritical_fundamental_converges_in_the_string_mesh():
     d = np.abs(np.diff(f))
     assert d[0] > 4 * d[1] and abs(f[2] / f[1] - 1) < 0.05
     assert 1.0 < f[2] < 1.5
+
+
+def test_supercritical_band_backbone_refuses_or_starts_at_finite_amplitude(capsys):
+    """V = 1.4 in air: the linear start is refused with the reason and the way out; the
+    rotating-wave start gives the finite-amplitude branch (HB = estimate at the start)."""
+    argv = ["backbone", "band", "--set", "velocity=1.4", "--set", "mesh_level=0", "--quiet"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--start rotating-wave" in err
+    band = BandInAir(velocity=1.4, mesh_level=0)
+    br = cb.backbone(band, (0.0095, 0.0105), start="rotating_wave", harmonics=4,
+                     max_points=6)
+    est = cb.rotating_wave(band, 0.01)
+    start = min(br.points, key=lambda p: abs(p.s))
+    assert start.data["amplitude"] == pytest.approx(0.01, rel=1e-9)
+    # an estimate, not a numerical error: it keeps the tension exactly constant and has one
+    # harmonic; measured 3.4e-3 relative here (level 0, H = 4), < 1e-4 on level 1 with H = 8
+    # (studies/backbone_band_supercritical)
+    assert start.data["F"] == pytest.approx(est["F"], rel=1e-2)
+    assert start.data["epsilon2"] < 1e-3
