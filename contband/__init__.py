@@ -28,6 +28,8 @@ from contband.analyses.outputs import amplitude as amplitude
 from contband.analyses.outputs import time_history as time_history
 from contband.analyses.response import forced_response as forced_response
 from contband.analyses.shapes import deflection_at as deflection_at
+from contband.analyses.supercritical import rotating_wave as rotating_wave
+from contband.analyses.supercritical import supercritical_backbone as supercritical_backbone
 from contband.analyses.surface import Surface as Surface
 from contband.analyses.surface import surface as surface
 from contband.analyses.sweep import parameter_continuation as parameter_continuation
@@ -49,6 +51,7 @@ from contband.systems.coupled_duffing import CoupledDuffing as CoupledDuffing
 from contband.systems.duffing import Duffing as Duffing
 from contband.systems.fluid.band import BandInAir as BandInAir
 from contband.systems.linear import linear_modes as linear_modes
+from contband.systems.string.kirchhoff import KirchhoffString as KirchhoffString
 from contband.systems.string.vacuum import VacuumString as VacuumString
 
 __version__ = "0.1.0"

@@ -8,7 +8,7 @@ import numpy as np
 
 from contband._core import threads
 from contband._core.checks import integer, numbers_list
-from contband._core.errors import ParameterError
+from contband._core.errors import NoSolutionError, ParameterError
 from contband._core.status import Status
 from contband.analyses._common import (
     check_harmonics,
@@ -81,6 +81,7 @@ def backbone(
     report_at_frequency=(),
     stability: bool = False,
     sink=None,
+    start: str = "linear",
 ) -> Branch:
     """Trace the backbone (free-vibration frequency vs amplitude) of a linear mode.
 
@@ -120,6 +121,14 @@ def backbone(
         Compute Floquet multipliers by Hill's method at every point (``stable``,
         ``n_unstable``, ``max_multiplier``) and detect period doubling (PD) and
         Neimark-Sacker (NS) bifurcations (:mod:`contband.analyses.stability`).
+    start
+        ``"linear"`` (the linear mode ``mode``; refused, with the reason, where it has no
+        real frequency, e.g. the band in air above V = 1.06 on the default mesh), or, above
+        the critical speed, a finite-amplitude start in the middle of ``amplitude``:
+        ``"rotating_wave"`` or ``"air_density"``
+        (:func:`~contband.analyses.supercritical.supercritical_backbone`; fixed harmonic
+        count, 8 for ``"auto"``; the branch is traced both ways from the start and ends
+        where it ends).
 
     sink
         Observer of the tracer (e.g. an archive writer streaming every point); see
@@ -143,6 +152,9 @@ def backbone(
     mode = integer("mode", mode, 1)
     report_at = numbers_list("report_at", report_at, positive=True)
     check_harmonics(harmonics, eps2, h_range)
+    if start != "linear":
+        return _finite_amplitude_start(system, (a0, a1), start, harmonics, eps2, h_range,
+                                       mode, max_points, progress, name, report_at)
     control = harmonic_control(harmonics, eps2, h_range, tol)
     ref = system.amplitude_dof() if ref_dof is None else integer("ref_dof", ref_dof, 0,
                                                                  system.n_dof - 1)
@@ -150,7 +162,15 @@ def backbone(
     free = system.with_params(force=0.0) if "force" in system.p else system
     scale = free.amplitude_scale()
     hb = HarmonicBalance(free, control.h_start)
-    u0, omega0 = linear_start(free, mode, control.h_start, ref, ref_dof is not None)
+    try:
+        u0, omega0 = linear_start(free, mode, control.h_start, ref, ref_dof is not None)
+    except NoSolutionError as exc:
+        if "velocity" in system.p and system.p["velocity"] > 1.0 and hasattr(
+                system, "static_added_mass"):
+            raise NoSolutionError(
+                f"{exc}; a finite-amplitude branch may exist: start it with "
+                "start='rotating_wave' (CLI: --start rotating-wave)") from None
+        raise
     problem = Backbone(hb, ref, omega0)
     a_start = (a0 if a0 > 0 else 1e-3 * a1) * scale
     first_points = []
@@ -176,3 +196,24 @@ def backbone(
     branch.settings.update(analysis="backbone", mode=mode, ref_dof=ref,
                            amplitude_range=(a0, a1), **control_settings(control))
     return branch
+
+
+def _finite_amplitude_start(system, amplitude, start, harmonics, eps2, h_range, mode,
+                            max_points, progress, name, report_at) -> Branch:
+    """``backbone(start="rotating_wave" | "air_density")``: see ``supercritical_backbone``."""
+    from contband.analyses.supercritical import supercritical_backbone
+
+    if start not in ("rotating_wave", "air_density"):
+        raise ParameterError(
+            f"start must be 'linear', 'rotating_wave' or 'air_density', got {start!r}")
+    if "velocity" not in system.p or system.p["velocity"] <= 1.0:
+        raise ParameterError(f"start={start!r} is for speeds above the critical one (V > 1)")
+    h = 8 if harmonics == "auto" else harmonics
+    branch, info = supercritical_backbone(system, amplitude, start=start, harmonics=h,
+                                          eps2=eps2, h_range=h_range, mode=mode,
+                                          max_points=max_points, progress=progress,
+                                          report_at=report_at)
+    branch.name = name
+    branch.settings["start_info"] = {k: v for k, v in info.get("rotating_wave", {}).items()}
+    return branch
+

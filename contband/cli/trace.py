@@ -77,6 +77,12 @@ def register(sub) -> None:
                         "from the exact linear limit")
     b.add_argument("--mode", type=positive_int, default=1,
                    help="linear mode number (1 = fundamental)")
+    b.add_argument("--start", default="linear",
+                   choices=("linear", "rotating-wave", "air-density"),
+                   help="where the branch starts: the linear mode, or above the critical "
+                        "speed at finite amplitude (the middle of --amplitude): the "
+                        "rotating-wave estimate or the air-density homotopy from vacuum "
+                        "(fixed --harmonics, default 8; docs/supercritical.md)")
     r = sub.add_parser("response", parents=[common], help="forced response vs frequency",
                        description="Forced response continued in the excitation frequency "
                                    "(needs --set force=...).")
@@ -138,9 +144,13 @@ def plan(args) -> Plan:
         kw["max_points"] = args.max_points
     out = Plan(model, kw)
     if args.command == "backbone":
-        kw["harmonics"] = parse_harmonics(args.harmonics or "auto")
+        start = args.start.replace("-", "_")
+        kw["harmonics"] = parse_harmonics(args.harmonics or ("auto" if start == "linear"
+                                                             else "8"))
         kw["amplitude"] = parse_range(args.amplitude or defaults["amplitude"], "amplitude")
         kw["mode"] = args.mode
+        if start != "linear":
+            kw["start"] = start
     elif args.command == "response":
         kw["harmonics"] = parse_harmonics(args.harmonics or "7")
         if not model.excitation():

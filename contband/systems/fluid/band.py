@@ -52,9 +52,10 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from contband._core.errors import ParameterError
 from contband._core.linalg import solve_symmetric
 from contband.systems._base import Excitation, LinearDerivative, Parameter, System
-from contband.systems.fluid.acoustic import assemble
+from contband.systems.fluid.acoustic import assemble, static_added_mass
 from contband.systems.fluid.mesh import BoxMesh
 from contband.systems.fluid.reduced import CondensationBasis
 from contband.systems.string.vacuum import VacuumString
@@ -77,15 +78,22 @@ FLUID_PARAMETERS = (
     Parameter("z_extent", 1.0, "m", "air above and below the band", lower=0.0,
               open_lower=True),
     Parameter("mesh_level", 1, "-",
-              "fluid mesh refinement (0: coarse test mesh, 1: about 2870 DOFs as in [KL09])",
-              lower=0, upper=6, kind="int"),
-    Parameter("grading", 3.0, "-", "ratio of outer to inner element size in the margins",
-              lower=1.0),
+              "fluid mesh refinement (0: coarse test mesh; l >= 1: l times the density of "
+              "the fluid_mesh family's level 1)", lower=0, upper=6, kind="int"),
+    Parameter("fluid_mesh", "graded",
+              doc="mesh family for mesh_level >= 1: graded (8 elements across the band, "
+                  "finest at its edges, margins graded 50:1; F(V = 0) within 1 % of the "
+                  "converged value at level 1, 4088 DOFs) or paper (one element across the "
+                  "band, margins 3:1, 2872 DOFs like [KL09]'s 2860; +4 % on F(V = 0))",
+              kind="choice", choices=("graded", "paper")),
+    Parameter("grading", 0.0, "-",
+              "ratio of outer to inner element size in the margins (0: the family's own, "
+              "50 graded, 3 paper and level 0)", lower=0.0),
     Parameter("half_model", "no", doc="mesh only y >= 0 (exact by symmetry)", kind="choice",
               choices=("no", "yes")),
     Parameter("slit_edges", "doubled",
-              doc="band edge nodes: doubled (two fluid nodes across the width, [KL09] Fig. 1) "
-                  "or single (exact slit geometry, two elements per level across the width)",
+              doc="band edge nodes: doubled (carry the pressure jump, [KL09] Fig. 1) or "
+                  "single (exact slit geometry, the jump vanishes at the edges)",
               kind="choice", choices=("doubled", "single")),
     Parameter("n_modes", 0, "-", "fluid modes of the modal formulation (0 = all)",
               lower=0, kind="int"),
@@ -101,20 +109,42 @@ FLUID_PARAMETERS = (
 _FLUID_NAMES = tuple(p.name for p in FLUID_PARAMETERS)
 
 
+#: Graded family (``fluid_mesh="graded"``) at level 1: margin elements along x, elements
+#: across the full band width, across one y margin, above/below the band; edge grading of
+#: the band (centre/edge element width) and the margin grading.
+GRADED = dict(nx_margin=2, ny_band=8, ny_margin=4, nz=6, band_grading=10.0, grading=50.0)
+
+
 @lru_cache(maxsize=8)
 def _fluid(length, width, n_elements, x_margin, y_margin, z_extent, level, grading, half,
-           sound_speed, radiation, slit_edges="doubled"):
-    """Mesh and matrices for one fluid geometry (cached: parameter sweeps reuse them)."""
-    # level 0: a coarse mesh for fast checks; level l >= 1: l times the default density
-    ex, ey, ez, band = (1, 2, 3, 1) if level == 0 else (3 * level, 4 * level, 7 * level, level)
+           sound_speed, radiation, slit_edges="doubled", layout="paper"):
+    """Mesh and matrices for one fluid geometry (cached: parameter sweeps reuse them).
+
+    ``layout="paper"`` (and every level 0): one element across the band per level, margins
+    3 / 4 / 7 elements per level, grading 3 (level 1: 2872 DOFs). ``layout="graded"``:
+    :data:`GRADED` times the level. Why the graded family is the default: the pressure
+    jump has a square-root singularity at the free edges; with doubled edge nodes the
+    discrete jump decays over the first margin element (the slit is effectively wider by
+    about half of it), with single ones over the last band element (narrower). The paper
+    layout's level 1 lands 4 % above the converged F(V = 0); grading the band and margins
+    towards the edges makes both errors small (docs/fluid.md, studies/linear_band_mesh).
+    """
     single = slit_edges == "single"
-    ny = 2 * band if single else band  # elements across the full width
+    if level == 0 or layout == "paper":
+        ex, ey, ez, band = (1, 2, 3, 1) if level == 0 else (3 * level, 4 * level, 7 * level,
+                                                             level)
+        ny = 2 * band if single else band  # elements across the full width
+        nxb, bgrad, g = n_elements * band, 1.0, (grading or 3.0)
+    else:
+        ex, ey, ez = (GRADED[k] * level for k in ("nx_margin", "ny_margin", "nz"))
+        ny, nxb = GRADED["ny_band"] * level, n_elements * level
+        bgrad, g = GRADED["band_grading"], (grading or GRADED["grading"])
     if half:  # elements across the half width (the same mesh when ny is even)
         ny = ny // 2 if ny % 2 == 0 else ny
     mesh = BoxMesh(length=length, width=width, x_margin=x_margin, y_margin=y_margin,
-                   z_extent=z_extent, nx_band=n_elements * band, ny_band=ny,
-                   nx_margin=ex if x_margin > 0 else 0, ny_margin=ey, nz=ez, grading=grading,
-                   n_string_elements=n_elements, symmetric_half=half,
+                   z_extent=z_extent, nx_band=nxb, ny_band=ny,
+                   nx_margin=ex if x_margin > 0 else 0, ny_margin=ey, nz=ez, grading=g,
+                   band_grading=bgrad, n_string_elements=n_elements, symmetric_half=half,
                    slit_y_edges=not single)
     faces = tuple(f for f in RADIATION[radiation] if not (half and f == "y-"))
     return mesh, assemble(mesh, sound_speed, faces)
@@ -128,13 +158,17 @@ def fluid_size(p) -> int:
     within a few per cent otherwise).
     """
     level = p["mesh_level"]
-    ex, ey, ez, band = (1, 2, 3, 1) if level == 0 else (3 * level, 4 * level, 7 * level, level)
     single = p["slit_edges"] == "single"
     half = p["half_model"] == "yes"
-    ny = 2 * band if single else band
+    if level == 0 or p.get("fluid_mesh", "paper") == "paper":  # as _fluid builds them
+        ex, ey, ez, band = (1, 2, 3, 1) if level == 0 else (3 * level, 4 * level,
+                                                             7 * level, level)
+        ny, nx_band = (2 * band if single else band), p["n_elements"] * band
+    else:
+        ex, ey, ez = (GRADED[k] * level for k in ("nx_margin", "ny_margin", "nz"))
+        ny, nx_band = GRADED["ny_band"] * level, p["n_elements"] * level
     if half:
         ny = ny // 2 if ny % 2 == 0 else ny
-    nx_band = p["n_elements"] * band
     nx = nx_band + 2 * (ex if p["x_margin"] > 0 else 0)
     ny_tot = ny + (1 if half else 2) * ey
     grid = (nx + 1) * (ny_tot + 1) * (2 * ez + 1)
@@ -270,6 +304,13 @@ def _modal_basis(key, n_modes: int) -> CondensationBasis:
     return CondensationBasis(np.diag(theta), np.eye(theta.size), phi.T @ (fl.D @ phi), band_w)
 
 
+@lru_cache(maxsize=8)
+def _unit_added_mass(key) -> np.ndarray:
+    """Incompressible added mass :math:`S^TH^+S` per unit density (fluid string nodes)."""
+    mesh, fl = _fluid(*key)
+    return static_added_mass(fl, mesh, 1.0) * mesh.symmetry_factor
+
+
 @final
 class BandInAir(System):
     """Axially moving band coupled to a 3-D acoustic air domain ([KL09]).
@@ -291,7 +332,7 @@ class BandInAir(System):
         p = self.p
         self._key = (p["length"], p["width"], p["n_elements"], p["x_margin"], p["y_margin"],
                      p["z_extent"], p["mesh_level"], p["grading"], p["half_model"] == "yes",
-                     p["sound_speed"], p["radiation"], p["slit_edges"])
+                     p["sound_speed"], p["radiation"], p["slit_edges"], p["fluid_mesh"])
         self.mesh, self.fluid = _fluid(*self._key)
         s = self.string
         # fluid nodes of the string's interior transverse DOFs; a half model carries half
@@ -342,6 +383,10 @@ class BandInAir(System):
         string, _ = self.string.analysis_memory(n_harmonics)
         return need + string, (f"mesh_level = {self.p['mesh_level']}: {self.n_fluid} fluid "
                                f"DOFs, {n_harmonics} harmonics")
+    def _check(self) -> None:
+        g = self.p["grading"]
+        if 0.0 < g < 1.0:
+            raise ParameterError(f"grading must be 0 (the mesh family's own) or >= 1, got {g}")
 
     # -- sizes ---------------------------------------------------------------------------
     @property
@@ -674,17 +719,82 @@ class BandInAir(System):
         y = spla.splu(z).solve(self._S.toarray().astype(complex))
         return -self._rho * omega**2 * self._sym * np.asarray(self._S.T @ y)
 
+    def static_added_mass(self) -> np.ndarray:
+        """Incompressible added mass :math:`\\rho_f S^TH^+S` in the string's DOF layout.
+
+        The low-frequency limit of :math:`-Z_1(\\omega)/\\omega^2`: rigid walls (the
+        radiation faces do not enter the incompressible limit), a half model doubled
+        (symmetry factor). The ``modal`` formulation returns the limit of its own
+        (possibly truncated) fluid model, :math:`-\\mathrm{Re}\\,Z_1(\\omega)/\\omega^2` at
+        :math:`\\omega = 10^{-4}\\omega_{l0}`, so that it matches that model.
+        """
+        s = self.string
+        out = np.zeros((s.n_dof, s.n_dof))
+        if self._rho == 0.0:
+            return out
+        if self._form == "modal":
+            w = 1e-4 * self.omega_l0
+            ma = -np.real(self.harmonic_operator(1, w)[0]) / w**2
+            return 0.5 * (ma + ma.T)
+        idx = np.asarray(s.w_dofs)[self.fluid.string_nodes - 1]
+        out[np.ix_(idx, idx)] = self._rho * _unit_added_mass(self._key)
+        return out
+
+    def added_mass_ratio(self, mode: int = 1) -> float:
+        """Added-to-band mass ratio :math:`\\mu` of transverse mode ``mode`` at V = 0.
+
+        :math:`\\mu = \\varphi^TM_a\\varphi/\\varphi^TM\\varphi`.
+
+        :math:`M_a` is :meth:`static_added_mass`, :math:`\\varphi` the mode of the band
+        with that added mass at rest (real). The stationary-added-mass formula
+        :math:`F_n = n(1-V^2)/\\sqrt{1+\\mu(1-V^2)}` (physics notes §3) uses it.
+        """
+        s = self.string.with_params(velocity=0.0)
+        w = np.asarray(s.w_dofs)
+        ma = self.static_added_mass()[np.ix_(w, w)]
+        m = s.mass()[np.ix_(w, w)]
+        _, vec = sla.eigh(s.stiffness()[np.ix_(w, w)], m + ma)
+        phi = vec[:, mode - 1]
+        return float(phi @ ma @ phi / (phi @ m @ phi))
+
+    def coupled_linear_mode(self, mode: int = 1):
+        """``(omega, xi, phi)`` of the physical coupled linear mode ``mode`` (string DOFs).
+
+        The mode is identified on the string with the incompressible added mass
+        (:func:`~contband.systems.linear.string_mode`: refuses V = 1, follows supercritical
+        modes in V from V = 1+ and says where a mode loses its real frequency), then
+        refined on the exact condensed fluid (:func:`~contband.systems.linear.coupled_mode`
+        started from it: compressibility and radiation damping).
+        """
+        from contband._core.errors import NoSolutionError
+        from contband.systems.linear import coupled_mode, string_mode
+
+        ma = self.static_added_mass()
+        try:
+            omega0, phi0 = string_mode(self.string, mode, added_mass=ma,
+                                       label="'band' (incompressible added mass)")
+        except NoSolutionError as exc:
+            if self.p["velocity"] <= 1.0 or self._rho == 0.0:
+                raise
+            mu = self.added_mass_ratio(mode)
+            vd = float(np.sqrt(1.0 + 1.0 / mu))
+            raise NoSolutionError(
+                f"{exc} (for comparison, a uniform stationary added mass, mu = {mu:.3g} as on "
+                f"mode {mode} at V = 0, would lose the real frequency at V = sqrt(1 + 1/mu) = "
+                f"{vd:.4f}; the FE air's added mass falls as the mode's wavenumber grows "
+                "along the supercritical branch)") from None
+        cond = self if self._form != "full" else self.with_params(formulation="decomposed")
+        return coupled_mode(cond, mode, start=(omega0, phi0))
+
     def linear_mode(self, mode: int):
         """Linear coupled mode ``mode`` for backbone starts (real-frequency EPMC problem).
 
         Solves :math:`(K - \\omega^2M + i\\omega(C - \\xi M) + Z_1(\\omega))\\varphi = 0` for real
-        :math:`\\omega, \\xi` (see :func:`contband.systems.linear.coupled_mode`); for the
-        ``full`` formulation the pressures follow from the fluid equation.
+        :math:`\\omega, \\xi` from the physically identified mode
+        (:meth:`coupled_linear_mode`); for the ``full`` formulation the pressures follow
+        from the fluid equation.
         """
-        from contband.systems.linear import coupled_mode
-
-        cond = self if self._form != "full" else self.with_params(formulation="decomposed")
-        omega, xi, phi = coupled_mode(cond, mode)
+        omega, xi, phi = self.coupled_linear_mode(mode)
         if self._form != "full":
             return omega, phi
         fl = self.fluid
