@@ -12,10 +12,9 @@ a text, empty, truncated or missing file or a directory, a bad ``format_version`
 ``write`` into a missing directory, ``write([])`` and ``write([br, br])``) go through
 :func:`contband.io.check_output` and the archive reader.
 
-TODO(issue 10 item 3, physics helper): ``backbone string --set velocity=1`` must give
-F ~ 0 or a one-line refusal, and ``modes band --set velocity=1.2`` must not print negative
-frequencies; both are marked ``xfail(strict=True)`` until the physics branch is merged
-(an XPASS then fails: remove the marks).
+The physics of the critical and supercritical speeds: ``backbone string --set velocity=1``
+is refused with one line (every linear frequency is 0 there), and ``modes`` prints a mode
+that does not exist at a speed as ``none`` with a note, never a negative frequency.
 """
 
 from __future__ import annotations
@@ -447,9 +446,8 @@ def test_load_and_write_paths(tmp_path):
 
 
 # -- must show: the critical speed ------------------------------------------------------------
-@pytest.mark.xfail(strict=True, reason="TODO(issue 10 item 3): physics helper's linear-mode "
-                                       "selection at V = 1; remove this mark at merge")
 def test_backbone_at_the_critical_speed(capsys):
+    # every linear frequency n|1 - V^2| is 0 at V = 1: a one-line refusal (docs/supercritical.md)
     rc = main(["backbone", "string", "--set", "velocity=1", "--quiet", "--max-points", "5"])
     captured = capsys.readouterr()
     if rc == 2:
@@ -459,8 +457,6 @@ def test_backbone_at_the_critical_speed(capsys):
         assert abs(float(first[0][1])) < 1e-3  # F of the first point ~ 0
 
 
-@pytest.mark.xfail(strict=True, reason="TODO(issue 10 item 3): physics helper; `modes` must "
-                                       "never print a negative frequency; remove at merge")
 def test_modes_never_print_a_negative_frequency(capsys):
     rc = main(["modes", "band", "--set", "velocity=1.2", "--set", "mesh_level=0",
                "--n-modes", "2"])
@@ -469,7 +465,8 @@ def test_modes_never_print_a_negative_frequency(capsys):
         _one_line_error(captured.err)
         return
     rows = [ln.split() for ln in captured.out.splitlines() if ln.strip()[:1].isdigit()]
-    assert rows and all(float(r[1]) >= 0 and float(r[2]) >= 0 for r in rows)
+    assert rows  # a mode that does not exist is 'none' (with a note), never a negative F
+    assert all(r[1] == "none" or (float(r[1]) >= 0 and float(r[2]) >= 0) for r in rows)
 
 
 # -- behaviour that is honoured, not refused ----------------------------------------------------

@@ -290,9 +290,11 @@ def test_direct_fluid_solves_are_backward_stable():
 
 
 def test_default_mesh_sizes_quoted_in_the_docs():
-    # docs/fluid.md and docs/stability.md: 2872 fluid DOFs at level 1 (the paper: 2860), a
-    # loaded symmetry class of 676 (the all-modes modal band: 676 modes instead of 2871)
-    band = BandInAir(formulation="full")
+    # docs/fluid.md and docs/stability.md: the paper layout has 2872 fluid DOFs at level 1
+    # (the paper: 2860), a loaded symmetry class of 676 (the all-modes modal band: 676 modes
+    # instead of 2871); the graded default has 3856
+    assert BandInAir().n_fluid == 3856
+    band = BandInAir(formulation="full", fluid_mesh="paper")
     assert band.n_fluid == 2872 and band.string.n_dof == 22
     assert band._pressure_coordinates()[1] == (676, 676, 760, 760)
     # the coarse test mesh of the suite (6 elements): 388 nodes, 86 loaded

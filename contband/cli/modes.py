@@ -31,6 +31,14 @@ def register(sub) -> None:
     m.set_defaults(run=run)
 
 
+#: Damping ratios and decay rates below this are the eigensolvers' round-off (printed as 0).
+ROUND_OFF = 1e-10
+
+
+def _clean(value: float) -> float:
+    return 0.0 if abs(value) < ROUND_OFF else value
+
+
 def run(args) -> int:
     """Linear frequencies, vacuum (QEP) or coupled with the air."""
     from contband.analyses.linear_air import complex_eigenvalue, linear_frequency
@@ -85,10 +93,10 @@ def run(args) -> int:
         if np.isnan(om):
             lines.append(f"{n:4d} {'none':>14} (no periodic linear mode; see the note)")
             continue
-        line = f"{n:4d} {om:14.6f} {f:10.6f} {zeta:10.3e}"
+        line = f"{n:4d} {om:14.6f} {f:10.6f} {_clean(zeta):10.3e}"
         if want_complex:
-            line += (f" {lam.real / scale:12.4e} {lam.imag / scale:12.6f}"
-                     f" {-lam.real / abs(lam):10.3e}")
+            line += (f" {_clean(lam.real / scale):12.4e} {lam.imag / scale:12.6f}"
+                     f" {_clean(-lam.real / abs(lam)):10.3e}")
         lines.append(line)
     print("\n".join(lines))
     for note in notes:

@@ -279,7 +279,10 @@ def coupled_mode(system: System, mode: int = 1, ref_dof: int | None = None,
         z, dz = zop(omega)
         a = k - omega**2 * m + 1j * omega * (c - xi * me) + z
         res = a @ phi
-        if np.linalg.norm(res) <= tol * np.linalg.norm(k) * np.linalg.norm(phi):
+        # relative to the forces of this mode: ||K|| would be set by the longitudinal
+        # stiffness EA/h (about 1e3 times the transverse one) and accept a poor start
+        scale = max(np.linalg.norm(k @ phi), omega**2 * np.linalg.norm(m @ phi))
+        if np.linalg.norm(res) <= tol * scale:
             break
         da_dw = -2.0 * omega * m + 1j * (c - xi * me) + dz
         cols = np.column_stack([a[:, free], da_dw @ phi, -1j * omega * (me @ phi)])
