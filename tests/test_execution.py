@@ -72,6 +72,16 @@ def test_a_dead_worker_is_retried_then_recorded():
     assert out[1] == 2
 
 
+def test_tasks_that_die_with_a_killer_are_not_charged():
+    # the pool breaks with every task in it; the culprit is found by running the suspects
+    # alone, so the innocent ones succeed whatever the timing (measured: always)
+    tasks = [Task(_die, {"value": 1}, name="dies")] + [
+        Task(_double, {"x": x}, name=f"ok{x}") for x in range(1, 6)]
+    out = run_tasks(tasks, workers=2, retries=1)
+    assert isinstance(out[0], Failure) and out[0].attempts == 2
+    assert out[1:] == [2, 4, 6, 8, 10]
+
+
 def test_bad_tasks_are_refused():
     with pytest.raises(cb.ParameterError, match="unique"):
         run_tasks([Task(_double, {"x": 1}, name="a"), Task(_double, {"x": 2}, name="a")])

@@ -44,6 +44,7 @@ that imports Dask (``pip install "contband[dask]"``).
 
 from __future__ import annotations
 
+import collections
 import logging
 import os
 import queue
@@ -270,11 +271,19 @@ class _LocalPool:
 
 
 def _run_on(executor, tasks, retries, on_result, threads) -> list[Any]:
-    """Submit every task to ``executor``; collect results as they complete."""
+    """Submit every task to ``executor``; collect results as they complete.
+
+    A local worker that dies (killed, out of memory) breaks the whole pool and every task
+    in it. The culprit is not known then, so those tasks are not charged an attempt: they
+    become *suspects* and run again one at a time, alone in a fresh pool, after the
+    others; a suspect that breaks the pool alone is the culprit and is charged.
+    """
     done: queue.Queue = queue.Queue()
     results: list[Any] = [None] * len(tasks)
     attempts = [0] * len(tasks)
     current: dict[int, Any] = {}  # task index -> its live future
+    suspects: collections.deque[int] = collections.deque()
+    solo: list[int] = []  # the suspect running alone, if any
 
     def submit(i: int) -> None:
         attempts[i] += 1
@@ -286,41 +295,61 @@ def _run_on(executor, tasks, retries, on_result, threads) -> list[Any]:
         current[i] = fut
         fut.add_done_callback(lambda f, i=i: done.put((i, f)))
 
+    def pump() -> None:
+        """Run the next suspect alone once the pool is idle."""
+        if not solo and suspects and not current:
+            solo.append(suspects.popleft())
+            submit(solo[0])
+
     def finish(i: int, out) -> None:
         current.pop(i, None)
         results[i] = out
         if on_result is not None:
             on_result(i, tasks[i], out)
 
+    def broken(j: int) -> Failure:
+        return Failure(tasks[j].name, "BrokenProcessPool: a worker process died", attempts[j])
+
     for i in range(len(tasks)):
         submit(i)
-    while current:
+    while current or suspects:
+        pump()
         i, fut = done.get()
         if current.get(i) is not fut:
             continue  # an attempt superseded by a resubmission
+        alone = solo == [i]
+        if alone:
+            solo.clear()
         try:
             finish(i, fut.result())
             continue
         except (KeyboardInterrupt, SystemExit):
             raise
         except BrokenProcessPool:
-            # a local worker died (killed, out of memory): every running task is lost
             log.warning("a worker process died")
             renew = getattr(executor, "renew", None)  # a user's pool stays broken
             if renew is not None:
                 renew()
-            for j in sorted(current):
-                if attempts[j] > retries or renew is None:
-                    finish(j, Failure(tasks[j].name, "BrokenProcessPool: a worker process "
-                                      "died", attempts[j]))
-                else:
-                    submit(j)
+            lost = sorted(current)
+            culprit = lost if len(lost) == 1 or alone else []
+            for j in lost:
+                current.pop(j)
+                if renew is None or (j in culprit and attempts[j] > retries):
+                    finish(j, broken(j))
+                    continue
+                if j not in culprit:
+                    attempts[j] -= 1  # died with others: not known to be its fault
+                suspects.append(j)
             continue
         except Exception as exc:  # noqa: BLE001 - a task's failure is a result
             text = _failure_text(exc)
         log.warning("task %s failed (attempt %d): %s", tasks[i].name, attempts[i], text)
         if attempts[i] <= retries:
-            submit(i)
+            current.pop(i, None)
+            if alone:
+                suspects.appendleft(i)
+            else:
+                submit(i)
         else:
             finish(i, Failure(tasks[i].name, text, attempts[i]))
     return results
