@@ -387,3 +387,13 @@ def save_figure(fig, path, dpi: int = 120):
     fig.tight_layout()
     fig.savefig(path, dpi=dpi)
     return path
+
+
+def new_axes(figsize=(6, 4.5), ncols: int = 1, nrows: int = 1):
+    """A new Figure's axes (an array when ``ncols * nrows > 1``), for custom figures.
+
+    Modules that draw their own figures (e.g. :mod:`contband.paper`) get their axes here
+    and write them with :func:`save_figure`, so that matplotlib stays in this module.
+    """
+    fig = Figure(figsize=figsize)
+    return fig.subplots(nrows, ncols)

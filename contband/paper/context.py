@@ -1,0 +1,100 @@
+"""What every reproduction section gets: resolution mode, output folder, workers, archive.
+
+A section is a module of :mod:`contband.paper` with ``run(ctx: Context) -> Section``.
+It reads its resolution from ``ctx.mode`` ("quick", "default" or "full"), writes its
+PNG figures through :meth:`Context.figure`, runs independent backbones through
+:meth:`Context.runner` (local worker processes or Dask, streamed into the archive as
+they finish) and says what it is doing through :meth:`Context.log`.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+#: The resolutions of ``contband reproduce``.
+MODES = ("quick", "default", "full")
+
+
+@dataclass
+class Context:
+    """The run a section belongs to.
+
+    Attributes
+    ----------
+    mode
+        "quick" (about a minute in all), "default" (within 10 minutes on 2 cores) or
+        "full" (converged resolution, long).
+    out
+        Output folder (exists); figures go there.
+    execution
+        Keyword arguments of :func:`contband.execution.run_tasks` (``workers``,
+        ``executor``, ``retries``).
+    writer
+        The run's :class:`~contband.io.archive.ArchiveWriter`, or ``None``.
+    log
+        Progress lines (``print`` to stderr by default; ``None`` is silent).
+    """
+
+    mode: str = "default"
+    out: Path = Path(".")
+    execution: dict[str, Any] = field(default_factory=dict)
+    writer: Any = None
+    log_to: Callable[[str], None] | None = None
+    started: float = field(default_factory=time.perf_counter)
+
+    def pick(self, quick, default, full):
+        """The value for this run's mode."""
+        return {"quick": quick, "default": default, "full": full}[self.mode]
+
+    def log(self, text: str) -> None:
+        """One progress line, prefixed with the elapsed time."""
+        line = f"[{time.perf_counter() - self.started:6.1f} s] {text}"
+        if self.log_to is None:
+            print(line, file=sys.stderr, flush=True)
+        else:
+            self.log_to(line)
+
+    def figure(self, ax_or_fig, name: str) -> str:
+        """Write a figure (axes or Figure) as ``out/name``; returns ``name``."""
+        from contband.plotting import save_figure
+
+        fig = getattr(ax_or_fig, "figure", ax_or_fig)
+        if not hasattr(fig, "savefig"):  # an array of axes
+            fig = ax_or_fig.flat[0].figure
+        save_figure(fig, self.out / name)
+        return name
+
+    def runner(self, surface_name: str):
+        """``runner(tasks, workers)`` for :func:`contband.analyses.surface.surface`.
+
+        The backbones run through :func:`contband.execution.run_tasks` with this run's
+        workers; each finished one is stored in the archive's surface group
+        ``surface_name`` at once (a killed run keeps it). A task that failed every
+        attempt becomes an empty branch that says why.
+        """
+        from contband._core.status import Status
+        from contband.continuation.branch import Branch
+        from contband.execution import Task, run_tasks
+
+        def run(tasks, workers):
+            jobs = [Task(fn, kwargs, name) for fn, kwargs, name in tasks]
+            store = None
+            if self.writer is not None:
+                store = self.writer.surface(surface_name, jobs, parameter="velocity",
+                                            values=[kw["velocity"] for _, kw, _ in tasks])
+            out = []
+            for job, r in zip(jobs, run_tasks(jobs, on_result=store, **self.execution)):
+                if not isinstance(r, Branch):  # a Failure: recorded in the archive, kept here
+                    error = getattr(r, "error", repr(r))
+                    r = Branch(name=job.name, status=Status.START_FAILED)
+                    r.settings.update(velocity=job.kwargs["velocity"],
+                                      refusal=f"the task failed: {error}")
+                out.append(r)
+            return out
+
+        return run
