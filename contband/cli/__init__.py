@@ -3,6 +3,7 @@
 Each command lives in its own module of this package and registers its parser with
 :func:`register` (``register(subparsers)`` adds the sub-command and sets ``run``):
 
+* :mod:`~contband.cli.reproduce` -- ``reproduce`` (the paper's results, :mod:`contband.paper`);
 * :mod:`~contband.cli.trace` -- ``backbone``, ``response``, ``sweep``;
 * :mod:`~contband.cli.modes` -- ``modes``;
 * :mod:`~contband.cli.surface` -- ``surface``;
@@ -33,10 +34,10 @@ import time
 import warnings
 
 from contband._core.errors import ContbandError
-from contband.cli import archive, modes, params, surface, trace
+from contband.cli import archive, modes, params, reproduce, surface, trace
 
 #: Command modules, in the order of ``contband --help``.
-COMMANDS = (trace, surface, archive, modes, params)
+COMMANDS = (reproduce, trace, surface, archive, modes, params)
 #: Seconds the main thread has to react to Ctrl-C before the process is ended anyway.
 GRACE = 2.0
 

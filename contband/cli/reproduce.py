@@ -1,0 +1,64 @@
+"""``contband reproduce [--quick | --full] [--out DIR]``: the paper's results in one command.
+
+Writes ``DIR/report.md`` (every number [KL09] quotes beside ours, with the difference,
+the resolution it was computed at and a one-line explanation, then each section's
+tables and figures), the figures as PNG, ``DIR/reproduce.h5`` (every branch) and
+``DIR/values.json``. See :mod:`contband.paper`.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from contband.cli._execution import add_execution_arguments, executor_from_args
+
+
+def register(sub) -> None:
+    """Add the ``reproduce`` command."""
+    from contband.paper.reproduce import EXPECTED, SECTIONS
+
+    p = sub.add_parser(
+        "reproduce", help="reproduce [KL09]: report.md with every quoted number beside "
+                          "ours, the figures (Figs. 2-9, Table 1) and an archive",
+        description=f"Reproduce Koivurova & Laukkanen (2009). Default: about "
+                    f"{EXPECTED['default'] // 60} min on 2 cores (2 workers); --quick about "
+                    f"{EXPECTED['quick']} s (coarse: a first look); --full: converged "
+                    f"resolution (hours).")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--quick", action="store_const", dest="mode", const="quick",
+                   help="coarse meshes and few speeds (about a minute) instead of the default "
+                        "resolution")
+    g.add_argument("--full", action="store_const", dest="mode", const="full",
+                   help="converged resolution (hours) instead of the default one")
+    p.add_argument("--out", default="reproduce", metavar="DIR",
+                   help="output folder: report.md, figures, reproduce.h5 (default: "
+                        "./reproduce)")
+    p.add_argument("--sections", default=None, metavar="S1,S2",
+                   help=f"run only these sections, of {','.join(SECTIONS)} (default all)")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite DIR/reproduce.h5 even if it is not a contband archive")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_execution_arguments(p)
+    for action in p._actions:
+        if action.dest == "workers":
+            action.help = "parallel worker processes (default: one per core)"
+    p.set_defaults(run=run, mode="default", workers=None)
+
+
+def run(args) -> int:
+    """Run every section, print where the report is and which sections failed."""
+    from contband.execution import cores
+    from contband.paper.reproduce import check_out, check_sections, reproduce
+
+    if args.workers is None:  # the backbones of the surfaces are independent: every core
+        args.workers = cores()
+    sections = check_sections(args.sections.split(",")) if args.sections else None
+    check_out(args.out)
+    with executor_from_args(args) as execution:
+        report, failures = reproduce(
+            args.mode, args.out, sections=sections, execution=execution, force=args.force,
+            log=(lambda line: None) if args.quiet else None, command=sys.argv)
+    for name, why in failures.items():
+        print(f"contband: error: section {name} did not finish: {why}", file=sys.stderr)
+    print(f"wrote {report}")
+    return 1 if failures else 0

@@ -1,0 +1,159 @@
+"""Run the reproduction: every section in turn, an archive that keeps each finished one,
+and ``report.md`` rewritten after each section (a killed run keeps a report of what it
+finished).
+
+Output folder::
+
+    DIR/report.md         every quoted number beside ours, then each section's evidence
+    DIR/reproduce.h5      every branch computed (surfaces as surface groups)
+    DIR/values.json       the reproduced numbers with their settings (machine-readable)
+    DIR/fig*.png ...      the figures
+"""
+
+from __future__ import annotations
+
+import datetime
+import importlib
+import json
+import os
+import platform
+import sys
+import traceback
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from contband._core.errors import ContbandError, ParameterError, PathError
+from contband.execution import cores
+from contband.paper.context import MODES, Context
+from contband.paper.report import render
+from contband.paper.results import Section
+
+#: Sections in the order of the paper (module names of :mod:`contband.paper`).
+SECTIONS = ("linear", "formulations", "surfaces", "supercritical", "convergence", "domain")
+#: Expected wall time per mode on 2 idle cores with 2 workers [s] (measured; the CLI prints it).
+EXPECTED = {"quick": 60, "default": 480, "full": 7200}
+ARCHIVE, REPORT, VALUES = "reproduce.h5", "report.md", "values.json"
+
+
+def check_sections(names: Sequence[str] | None) -> tuple[str, ...]:
+    """The sections to run, in paper order; unknown names are refused."""
+    if names is None:
+        return SECTIONS
+    names = [n.strip() for n in names if n.strip()]
+    bad = [n for n in names if n not in SECTIONS]
+    if bad or not names:
+        raise ParameterError(f"sections must be among {', '.join(SECTIONS)}; got "
+                             f"{', '.join(bad) or 'none'}")
+    return tuple(s for s in SECTIONS if s in names)
+
+
+def check_out(out) -> Path:
+    """The output folder: created if missing; a file or an unwritable folder is refused."""
+    p = Path(os.fspath(out))
+    if p.exists() and not p.is_dir():
+        raise PathError(f"--out {out}: is a file; give a folder for the report, figures "
+                        f"and archive")
+    parent = p if p.exists() else p.parent if str(p.parent) else Path(".")
+    while not parent.exists():  # mkdir -p: the first existing ancestor must be writable
+        parent = parent.parent
+    if not os.access(parent, os.W_OK):
+        raise PathError(f"--out {out}: {parent} is not writable")
+    return p
+
+
+def reproduce(mode: str = "default", out="reproduce", *, sections: Sequence[str] | None = None,
+              execution: dict | None = None, force: bool = False,
+              log: Callable[[str], None] | None = None,
+              command: Sequence[str] | None = None) -> tuple[Path, dict[str, str]]:
+    """Reproduce [KL09] into the folder ``out``; returns ``(report path, failures)``.
+
+    Parameters
+    ----------
+    mode
+        "quick" (about a minute), "default" (within 10 minutes on 2 cores) or "full"
+        (converged resolution, hours).
+    out
+        Output folder (created).
+    sections
+        Names of :data:`SECTIONS` to run (default all).
+    execution
+        Keyword arguments of :func:`contband.execution.run_tasks` for the independent
+        backbones (``workers``, ``executor``, ``retries``).
+    force
+        Overwrite ``out/reproduce.h5`` even if it is not a contband archive.
+    log
+        Progress lines (default: stderr).
+
+    A section that raises is reported as failed (one line in ``failures`` and in the
+    report) and the others still run.
+    """
+    if mode not in MODES:
+        raise ParameterError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    names = check_sections(sections)
+    folder = check_out(out)
+    from contband.io.archive import ArchiveWriter, check_output
+
+    if folder.exists():
+        check_output(folder / ARCHIVE, force)  # before anything is computed
+    folder.mkdir(parents=True, exist_ok=True)
+    modules = [importlib.import_module(f"contband.paper.{n}") for n in names]
+    started = datetime.datetime.now(datetime.timezone.utc)
+    ctx = Context(mode=mode, out=folder, execution=dict(execution or {}), log_to=log)
+    header = {"mode": f"{mode} ({', '.join(names)})",
+              "started": started.strftime("%Y-%m-%d %H:%M UTC"),
+              "machine": f"{platform.machine()}, {cores()} cores, Python "
+                         f"{platform.python_version()}",
+              "command": " ".join(command if command is not None else sys.argv)}
+    done: list[Section] = []
+    failures: dict[str, str] = {}
+    with ArchiveWriter(folder / ARCHIVE, force=force, command=command) as writer:
+        ctx.writer = writer
+        for name, module in zip(names, modules):
+            ctx.log(f"section {name} ({mode})")
+            load0 = _load()
+            try:
+                sec = module.run(ctx)
+            except ContbandError as exc:
+                failures[name] = f"{type(exc).__name__}: {exc}"
+                ctx.log(f"section {name} failed: {failures[name]}")
+            except Exception as exc:  # a bug: the other sections still run, the report says it
+                where = traceback.extract_tb(exc.__traceback__)[-1]
+                failures[name] = (f"internal error {type(exc).__name__}: {exc} (at "
+                                  f"{Path(where.filename).name}:{where.lineno}; please report)")
+                ctx.log(f"section {name} failed: {failures[name]}")
+            else:
+                for br in sec.branches:
+                    br.name = f"{sec.name}:{br.name}"
+                    writer.add_branch(br)
+                done.append(sec)
+                ctx.log(f"section {name} done in {sec.seconds:.1f} s (load {load0:.1f} -> "
+                        f"{_load():.1f})")
+            _write(folder, done, header, failures, started)
+        writer.close()
+    return folder / REPORT, failures
+
+
+def _write(folder: Path, done, header, failures, started) -> None:
+    """``report.md`` and ``values.json`` of the sections done so far (atomic renames)."""
+    elapsed = datetime.datetime.now(datetime.timezone.utc) - started
+    head = dict(header, **{"wall time": f"{elapsed.total_seconds():.0f} s",
+                           "load average": f"{_load():.2f}"})
+    _replace(folder / REPORT, render(done, header=head, failures=failures))
+    values = {sec.name: {k: {"value": v.value, "text": v.shown(), "settings": v.settings,
+                             "note": v.note} for k, v in sec.values.items()}
+              for sec in done}
+    _replace(folder / VALUES, json.dumps({"header": head, "failures": failures,
+                                          "values": values}, indent=1, default=float))
+
+
+def _replace(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _load() -> float:
+    try:
+        return os.getloadavg()[0]
+    except OSError:
+        return float("nan")
