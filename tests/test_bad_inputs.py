@@ -194,6 +194,11 @@ CLI_CASES = [
     (["modes", "band", "--set", "mesh_lvl=0"], "unknown parameter(s) mesh_lvl"),
     (["modes", "band", "--set", "mesh_level=6"], "needs about"),
     (["modes", "string", "--set", "velocity=-1"], "0 <= velocity <= 5"),
+    # reproduce
+    (["reproduce", "--quick", "--full"], "not allowed with argument --quick"),
+    (["reproduce", "--sections", "linear,nope"], "sections must be among linear"),
+    (["reproduce", "--sections", ","], "sections must be among"),
+    (["reproduce", "--workers", "0"], "--workers must be >= 1"),
     # the command itself
     ([], "the following arguments are required: COMMAND"),
     (["nosuchcommand"], "invalid choice: 'nosuchcommand'"),
@@ -205,6 +210,7 @@ ARCHIVE_CLI_CASES = [
     (["backbone", "duffing", "--out", "notes.txt"], "notes.txt"),
     (["backbone", "duffing", "--out", "existing.h5"], "existing.h5"),  # a text file
     (["modes", "duffing", "--out", "missing/modes.h5"], "missing"),
+    (["reproduce", "--out", "existing.h5"], "is a file"),
 ]
 
 

@@ -1,0 +1,127 @@
+"""``contband reproduce``: the report holds every quoted number, a failed or killed
+section loses nothing finished, and the formulations section measures what [KL09] §4.2
+claims (the sections' own numbers: tests/test_paper_*.py)."""
+
+from __future__ import annotations
+
+import json
+import sys
+import types
+
+import numpy as np
+import pytest
+
+import contband as cb
+from contband.cli import main
+from contband.io.archive import read
+from contband.paper import reproduce as rp
+from contband.paper.context import Context
+from contband.paper.quotes import QUOTES
+from contband.paper.results import Section, Value
+
+
+def _fake_sections(monkeypatch, **behaviour):
+    """Install fake section modules ``name -> run`` in place of the real ones."""
+    monkeypatch.setattr(rp, "SECTIONS", tuple(behaviour))
+    for name, run in behaviour.items():
+        mod = types.ModuleType(f"contband.paper.{name}")
+        mod.run = run
+        monkeypatch.setitem(sys.modules, f"contband.paper.{name}", mod)
+
+
+def _good(ctx: Context) -> Section:
+    br = cb.backbone(cb.Duffing(k3=1.0), (0.01, 1.0), harmonics=3)
+    ax = __import__("contband.plotting", fromlist=["new_axes"]).new_axes()
+    ax.plot([0, 1], [0, 1])
+    sec = Section("good", "A good section", branches=[br],
+                  values={"fig2_F0_air": Value(0.25, "12 elements, fluid level 1",
+                                               "the domain")},
+                  figures=[(ctx.figure(ax, "good.png"), "a line")])
+    sec.tables.append("| a |\n|---|\n| 1 |")
+    return sec
+
+
+def _bad(ctx: Context) -> Section:
+    raise cb.NoSolutionError("no periodic solution here")
+
+
+def _buggy(ctx: Context) -> Section:
+    return {}["missing"]
+
+
+def test_report_lists_every_quote_and_keeps_going_after_a_failure(tmp_path, monkeypatch):
+    _fake_sections(monkeypatch, good=_good, bad=_bad, buggy=_buggy)
+    lines = []
+    report, failures = rp.reproduce("quick", tmp_path / "out", log=lines.append)
+    assert set(failures) == {"bad", "buggy"}
+    assert "NoSolutionError: no periodic solution here" in failures["bad"]
+    assert "internal error KeyError" in failures["buggy"]
+    text = report.read_text()
+    rows = [ln for ln in text.splitlines() if ln.startswith("| §") or ln.startswith("| Fig")
+            or ln.startswith("| Table")]
+    assert len(rows) == len(QUOTES)  # every quote has its row, computed or not
+    row = next(ln for ln in rows if "one fifth" in ln)
+    assert "| 0.25 |" in row and "+25 %" in row and "12 elements, fluid level 1" in row
+    assert "`bad`: NoSolutionError" in text and "![a line](good.png)" in text
+    assert (tmp_path / "out" / "good.png").stat().st_size > 1000
+    tables = cb.load(tmp_path / "out" / "reproduce.h5")
+    assert list(tables) == ["good:backbone"]
+    values = json.loads((tmp_path / "out" / "values.json").read_text())
+    assert values["values"]["good"]["fig2_F0_air"]["value"] == 0.25
+    assert any("section good done" in ln for ln in lines)
+
+
+def test_an_interrupted_run_keeps_the_finished_sections(tmp_path, monkeypatch):
+    def interrupted(ctx):
+        raise KeyboardInterrupt
+
+    _fake_sections(monkeypatch, good=_good, interrupted=interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        rp.reproduce("quick", tmp_path, log=lambda line: None)
+    assert "A good section" in (tmp_path / "report.md").read_text()
+    arc = read(tmp_path / "reproduce.h5")  # readable, with the finished branch
+    assert "good:backbone" in arc.branches
+
+
+def test_cli_refuses_an_output_folder_holding_a_foreign_archive(tmp_path, monkeypatch,
+                                                               capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "d").mkdir()
+    (tmp_path / "d" / "reproduce.h5").write_text("notes\n")
+    assert main(["reproduce", "--quick", "--out", "d"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("contband: error:") and len(err.splitlines()) == 1
+    assert (tmp_path / "d" / "reproduce.h5").read_text() == "notes\n"
+
+
+def test_cli_runs_the_sections_asked_for(tmp_path, monkeypatch, capsys):
+    _fake_sections(monkeypatch, good=_good, bad=_bad)
+    assert main(["reproduce", "--quick", "--sections", "good", "--out",
+                 str(tmp_path / "r"), "--quiet"]) == 0
+    assert capsys.readouterr().out.strip() == f"wrote {tmp_path / 'r' / 'report.md'}"
+    assert main(["reproduce", "--quick", "--out", str(tmp_path / "r"), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "contband: error: section bad did not finish: NoSolutionError" in err
+
+
+def test_formulations_quick(tmp_path):
+    """[KL09] Figs. 4-5 at fluid level 0: the exact reformulations agree to round-off, the
+    paper's diagonal modal damping differs by about 1 %, the static correction wins."""
+    from contband.paper import formulations
+
+    sec = formulations.run(Context(mode="quick", out=tmp_path, log_to=lambda line: None))
+    v = sec.values
+    # measured 8.5e-13 % (modal vs decomposed, no radiation) and 3.6e-11 % (radiation)
+    assert v["fig4_error_no_radiation"].value < 1e-10
+    none, rad = sec.data["errors"]["none"], sec.data["errors"]["all"]
+    assert np.nanmax(np.abs(rad["modal"][1])) < 1e-8
+    assert 0.3 < v["fig4_max_error"].value < 3.0  # measured 1.07 %: an approximation
+    for m in formulations.SETTINGS["quick"]["modes"]:
+        with_sc = np.nanmax(np.abs(none[f"modal, {m} modes, static correction yes"][1]))
+        without = np.nanmax(np.abs(none[f"modal, {m} modes, static correction no"][1]))
+        assert with_sc < 0.1 * without
+    assert v["n_fluid"].value == 652 and v["n_structure"].value == 22
+    assert v["t_full"].value is None and "--quick" in v["t_full"].note
+    for name, _ in sec.figures:
+        assert (tmp_path / name).stat().st_size > 5000
+    assert np.isfinite(none["modal"][1]).all() and none["modal"][1].size >= 8
