@@ -1,4 +1,4 @@
-"""Reproduce [KL09]: every quoted number beside ours, the figures, an archive (``contband reproduce``).
+"""Reproduce [KL09] (``contband reproduce``): every quoted number beside ours, figures.
 
 Sections (one module each, ``run(ctx) -> Section``):
 

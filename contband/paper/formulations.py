@@ -1,5 +1,4 @@
-"""[KL09] §4.2: curve AB (Fig. 3), the cost of the three fluid formulations (Table 1) and
-their differences (Figs. 4-5).
+"""[KL09] §4.2: curve AB (Fig. 3), cost (Table 1) and differences (Figs. 4-5) of the formulations.
 
 Curve AB is the forced response of the band in air at V = 0.5 near its fundamental,
 8 harmonics, a mid-span point force, on the paper's fluid mesh layout

@@ -17,8 +17,11 @@ from contband.paper.results import Section, Value
 
 
 def difference(paper: float | None, ours: Value | None, unit: str = "-") -> str:
-    """``ours - paper`` relative to the paper, in percent (absolute when the paper's is 0;
-    a ratio for times, which differ by orders of magnitude)."""
+    """``ours - paper`` relative to the paper, in percent.
+
+    Absolute when the paper's value is 0; a ratio for times (they differ by orders of
+    magnitude).
+    """
     if paper is None or ours is None or ours.value is None:
         return "-"
     v = float(ours.value)
@@ -85,8 +88,11 @@ def section_text(sec: Section) -> str:
 
 def render(sections: Sequence[Section], *, header: dict[str, str],
            failures: dict[str, str]) -> str:
-    """The whole report. ``header``: run facts (mode, time, machine, command);
-    ``failures``: section name -> one line why it did not finish."""
+    """The whole report.
+
+    ``header``: run facts (mode, time, machine, command); ``failures``: section name ->
+    one line why it did not finish.
+    """
     missing = {}
     lines = ["# Reproduction of Koivurova & Laukkanen, J. Sound Vib. 324 (2009) 903-915", ""]
     lines += [f"- **{k}**: {v}" for k, v in header.items()]

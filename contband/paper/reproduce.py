@@ -1,6 +1,7 @@
-"""Run the reproduction: every section in turn, an archive that keeps each finished one,
-and ``report.md`` rewritten after each section (a killed run keeps a report of what it
-finished).
+"""Run the reproduction: the sections in turn, an archive and a report kept after each.
+
+The archive keeps every finished section's branches, and ``report.md`` is rewritten
+after each section, so a killed run keeps a report of what it finished.
 
 Output folder::
 
