@@ -52,7 +52,9 @@ def _buggy(ctx: Context) -> Section:
 def test_report_lists_every_quote_and_keeps_going_after_a_failure(tmp_path, monkeypatch):
     _fake_sections(monkeypatch, good=_good, bad=_bad, buggy=_buggy)
     lines = []
-    report, failures = rp.reproduce("quick", tmp_path / "out", log=lines.append)
+    done = rp.reproduce("quick", tmp_path / "out", log=lines.append)
+    report, failures = done.report, done.failures
+    assert [s.name for s in done.sections] == ["good"]
     assert set(failures) == {"bad", "buggy"}
     assert "NoSolutionError: no periodic solution here" in failures["bad"]
     assert "internal error KeyError" in failures["buggy"]

@@ -55,10 +55,10 @@ def run(args) -> int:
     sections = check_sections(args.sections.split(",")) if args.sections else None
     check_out(args.out)
     with executor_from_args(args) as execution:
-        report, failures = reproduce(
+        done = reproduce(
             args.mode, args.out, sections=sections, execution=execution, force=args.force,
             log=(lambda line: None) if args.quiet else None, command=sys.argv)
-    for name, why in failures.items():
+    for name, why in done.failures.items():
         print(f"contband: error: section {name} did not finish: {why}", file=sys.stderr)
-    print(f"wrote {report}")
-    return 1 if failures else 0
+    print(f"wrote {done.report}")
+    return 1 if done.failures else 0

@@ -21,6 +21,7 @@ import platform
 import sys
 import traceback
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 from contband._core.errors import ContbandError, ParameterError, PathError
@@ -34,6 +35,22 @@ SECTIONS = ("linear", "formulations", "surfaces", "supercritical", "convergence"
 #: Expected wall time per mode on 2 idle cores with 2 workers [s] (measured; the CLI prints it).
 EXPECTED = {"quick": 60, "default": 480, "full": 7200}
 ARCHIVE, REPORT, VALUES = "reproduce.h5", "report.md", "values.json"
+
+
+@dataclass
+class Reproduction:
+    """What :func:`reproduce` did: ``report`` (path), ``failures``, ``sections``."""
+
+    report: Path
+    failures: dict[str, str]
+    sections: list[Section]
+
+    def section(self, name: str) -> Section:
+        """The finished section ``name``."""
+        for sec in self.sections:
+            if sec.name == name:
+                return sec
+        raise KeyError(f"section {name} did not finish: {self.failures.get(name, 'not run')}")
 
 
 def check_sections(names: Sequence[str] | None) -> tuple[str, ...]:
@@ -65,8 +82,8 @@ def check_out(out) -> Path:
 def reproduce(mode: str = "default", out="reproduce", *, sections: Sequence[str] | None = None,
               execution: dict | None = None, force: bool = False,
               log: Callable[[str], None] | None = None,
-              command: Sequence[str] | None = None) -> tuple[Path, dict[str, str]]:
-    """Reproduce [KL09] into the folder ``out``; returns ``(report path, failures)``.
+              command: Sequence[str] | None = None) -> Reproduction:
+    """Reproduce [KL09] into the folder ``out``.
 
     Parameters
     ----------
@@ -85,8 +102,12 @@ def reproduce(mode: str = "default", out="reproduce", *, sections: Sequence[str]
     log
         Progress lines (default: stderr).
 
-    A section that raises is reported as failed (one line in ``failures`` and in the
-    report) and the others still run.
+    Returns
+    -------
+    Reproduction
+        The report's path, the failed sections (name -> one line why) and the finished
+        :class:`~contband.paper.results.Section` objects. A section that raises is
+        reported as failed (in ``failures`` and in the report) and the others still run.
     """
     if mode not in MODES:
         raise ParameterError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
@@ -131,7 +152,7 @@ def reproduce(mode: str = "default", out="reproduce", *, sections: Sequence[str]
                         f"{_load():.1f})")
             _write(folder, done, header, failures, started)
         writer.close()
-    return folder / REPORT, failures
+    return Reproduction(folder / REPORT, failures, done)
 
 
 def _write(folder: Path, done, header, failures, started) -> None:
