@@ -174,8 +174,9 @@ def run(ctx: Context) -> Section:
     n_class = band_module._modes(system._key, 0)[0].size
     sec.values["fig5_all_modes"] = Value(
         None, where + ", no radiation",
-        "with the static correction a few modes suffice; without it the error falls "
-        "slowly with the number of modes (table)",
+        "with the static correction 10 modes are within 0.02 %; without it the error "
+        "stays at several percent up to 600 modes (table): the paper's statement holds "
+        "for the uncorrected modal sum",
         text=f"{cfg['modes'][0]} modes: {trunc[0][2]} % without, {trunc[0][1]} % with the "
              f"static correction")
     sec.tables.append(markdown_table(
