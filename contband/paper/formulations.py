@@ -172,11 +172,12 @@ def run(ctx: Context) -> Section:
     trunc = [[m] + [f"{_worst(errors['none'][f'modal, {m} modes, static correction {sc}'][1]):.2e}"
                     for sc in ("yes", "no")] for m in cfg["modes"]]
     n_class = band_module._modes(system._key, 0)[0].size
+    lowest = min(float(r[2]) for r in trunc)
     sec.values["fig5_all_modes"] = Value(
         None, where + ", no radiation",
-        "with the static correction 10 modes are within 0.02 %; without it the error "
-        "stays at several percent up to 600 modes (table): the paper's statement holds "
-        "for the uncorrected modal sum",
+        f"without the static correction the error stays above {lowest:.2g} % up to "
+        f"{cfg['modes'][-1]} modes: the paper's statement holds for the plain modal sum; "
+        f"with the correction {cfg['modes'][0]} modes suffice",
         text=f"{cfg['modes'][0]} modes: {trunc[0][2]} % without, {trunc[0][1]} % with the "
              f"static correction")
     sec.tables.append(markdown_table(
