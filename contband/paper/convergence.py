@@ -1,0 +1,281 @@
+r"""Convergence: string elements, fluid mesh levels, harmonics.
+
+* **string elements** (12 ... 96): the linear fundamental in vacuum at V = 0 and 0.5
+  (exact 1 and 0.75; at V = 0 the FE value has a closed form, the P1 dispersion
+  relation), in air at V = 0, and the backbone at A/L = 0.01: V = 0 (against the
+  Kirchhoff-Carrier exact backbone) and V = 0.5 (where finer strings meet the 1:3
+  internal resonance below A/L = 0.01, docs/stability.md);
+* **fluid mesh** levels 0 ... 3 of F(V = 0) in air, for the graded (default) and the
+  paper layout (incompressible added mass, rigid walls, 12 string elements; a half
+  model where it is the same mesh); is the default within 1 % of the finest level?
+* **harmonics**: one backbone point, A/L = 0.01 at V = 0.5, in vacuum and in air, for
+  H = 1 ... 16.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+
+import numpy as np
+from scipy.optimize import brentq
+
+import contband as cb
+from contband.analyses.linear_air import linear_frequency
+from contband.paper._common import f0_incompressible, fluid_text, settings
+from contband.paper.context import Context
+from contband.paper.results import Section, Value, markdown_table
+from contband.references import kirchhoff_carrier_frequency
+from contband.systems.fluid.band import BandInAir
+
+#: F(V = 0) of the converged fluid: two single-edge (exact slit) families extrapolated to
+#: the same limit (docs/fluid.md; re-measured by the full mode from the graded levels).
+F0_CONVERGED = (0.279, 0.0005)
+
+
+def p1_string_frequency(n_elements: int) -> float:
+    r"""Exact F(V = 0) of mode 1 of the P1 consistent-mass FE string (the discrete sine).
+
+    :math:`\omega h/c = \sqrt{6(1 - \cos\theta)/(2 + \cos\theta)}`, :math:`\theta = \pi h/L`.
+    """
+    th = math.pi / n_elements
+    return math.sqrt(6 * (1 - math.cos(th)) / (2 + math.cos(th))) / th
+
+
+def extrapolate(h, f) -> tuple[float, float]:
+    """Limit and observed rate p from the last three (h, F): F = F_inf + C h^p."""
+    (h1, h2, h3), (f1, f2, f3) = np.asarray(h, float)[-3:], np.asarray(f, float)[-3:]
+    ratio = (f1 - f2) / (f2 - f3)
+    p = brentq(lambda q: (h1**q - h2**q) / (h2**q - h3**q) - ratio, 0.05, 8.0)
+    c = (f2 - f3) / (h2**p - h3**p)
+    return float(f3 - c * h3**p), float(p)
+
+
+def fluid_level(layout: str, level: int, slit_edges: str = "doubled") -> tuple[float, int, float]:
+    """``(F(V = 0), fluid DOFs of the full model, seconds)`` on one fluid mesh.
+
+    The half model (``y >= 0``) is used where it is the same mesh as the full one (an even
+    number of elements across the band: every graded level, even paper levels).
+    """
+    t0 = time.perf_counter()
+    full = BandInAir(mesh_level=level, fluid_mesh=layout, slit_edges=slit_edges)
+    across = (8 * level if layout == "graded" else level) if level else 1
+    if slit_edges == "single":
+        across *= 2 if layout == "paper" or level == 0 else 1
+    band = full.with_params(half_model="yes") if level and across % 2 == 0 else full
+    return f0_incompressible(band), full.n_fluid, time.perf_counter() - t0
+
+
+def _backbone_at(system, harmonics, amplitude=0.01, max_points=60):
+    """F at ``amplitude`` on the backbone from the linear limit, or the first LP/BP met."""
+    br = cb.backbone(system, (0.0, 1.01 * amplitude), harmonics=harmonics,
+                     report_at=(amplitude,), max_points=max_points)
+    first = None
+    for p in br.points:
+        if p.label in ("LP", "BP") and first is None:
+            first = (p.label, p.data["amplitude"], p.data["F"])
+        if p.label == "UZ":
+            return p.data["F"], first
+    return None, first
+
+
+def _order(errors, elements):
+    """Observed orders between successive meshes (h halves)."""
+    out = ["–"]
+    for (e1, n1), (e2, n2) in zip(zip(errors, elements), zip(errors[1:], elements[1:])):
+        out.append(f"{math.log(abs(e1 / e2)) / math.log(n2 / n1):.2f}" if e1 and e2 else "–")
+    return out
+
+
+def _figure(ctx, elements, err_lin, err_bb, levels, h_rows):
+    from contband.plotting import new_axes
+
+    axs = new_axes(figsize=(13, 4.2), ncols=3)
+    ax = axs[0]
+    for label, e in err_lin.items():
+        ax.loglog(elements, np.abs(e), "o-", label=label)
+    ax.loglog(elements[:len(err_bb)], np.abs(err_bb), "s--",
+              label="vacuum V = 0, A/L = 0.01 vs KC")
+    ax.loglog(elements, 0.3 * np.asarray(elements, float) ** -2.0, "k:", label="h²")
+    ax.set_xticks(elements, [str(n) for n in elements])
+    ax.minorticks_off()
+    ax.set_xlabel("string elements")
+    ax.set_ylabel("|F - F_exact| / F_exact")
+    ax.legend(fontsize=7)
+    ax.grid(True, alpha=0.3)
+    ax = axs[1]
+    for layout, style in (("graded", "bo-"), ("paper", "rs-")):
+        pts = [(lv, f) for (lay, lv), (f, _, _) in levels.items() if lay == layout]
+        ax.plot(*zip(*pts), style, label=f"{layout} layout")
+    ax.axhspan(F0_CONVERGED[0] - F0_CONVERGED[1], F0_CONVERGED[0] + F0_CONVERGED[1],
+               color="0.8", label="converged 0.279 ± 0.0005")
+    ax.set_xlabel("fluid mesh level")
+    ax.set_ylabel("F(V = 0) in air")
+    ax.legend(fontsize=7)
+    ax.grid(True, alpha=0.3)
+    ax = axs[2]
+    for label, rows in h_rows.items():
+        hs = [h for h, _ in rows[:-1]]
+        ref = rows[-1][1]
+        ax.semilogy(hs, [max(abs(f / ref - 1), 1e-16) for _, f in rows[:-1]], "o-",
+                    label=f"{label} (vs H = {rows[-1][0]})")
+    ax.set_xlabel("harmonics H")
+    ax.set_ylabel("relative change of F(A/L = 0.01)")
+    ax.legend(fontsize=7)
+    ax.grid(True, alpha=0.3)
+    return ctx.figure(axs, "convergence.png")
+
+
+def run(ctx: Context) -> Section:
+    """Tables and a figure of the convergence in string elements, fluid level and H."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return _run(ctx)
+
+
+def _run(ctx: Context) -> Section:
+    t0 = time.perf_counter()
+    sec = Section("convergence", "Convergence: string elements, fluid mesh, harmonics")
+    elements = ctx.pick((12, 24, 48), (12, 24, 48, 96), (12, 24, 48, 96, 192))
+    bb_elements = ctx.pick((12, 24), (12, 24, 48), (12, 24, 48, 96))
+    air_elements = ctx.pick((12, 24), (12, 24, 48), (12, 24, 48, 96))
+    graded_levels = ctx.pick((0, 1, 2), (0, 1, 2, 3), (0, 1, 2, 3))
+    paper_levels = ctx.pick((0, 1), (0, 1, 2), (0, 1, 2, 3))
+    h_vac = ctx.pick((1, 2, 4, 8), (1, 2, 3, 4, 6, 8, 12), (1, 2, 3, 4, 6, 8, 12, 16))
+    h_air = ctx.pick((1, 2, 4), (1, 2, 4, 8), (1, 2, 4, 8, 12))
+
+    # -- string elements --------------------------------------------------------------------
+    ctx.log(f"convergence: string elements {elements}")
+    lin = {0.0: [], 0.5: []}
+    for ne in elements:
+        for v in lin:
+            lin[v].append(linear_frequency(cb.VacuumString(velocity=v, n_elements=ne))[0])
+    p1 = [p1_string_frequency(ne) for ne in elements]
+    air0 = [f0_incompressible(BandInAir(n_elements=ne)) for ne in air_elements]
+    ea_t0 = cb.VacuumString().axial_stiffness / cb.VacuumString().p["tension"]
+    kc = float(kirchhoff_carrier_frequency(0.01, ea_t0))
+    bb0, bb5 = [], []
+    for ne in bb_elements:
+        ctx.log(f"convergence: backbones at A/L = 0.01, {ne} elements, H = 8")
+        bb0.append(_backbone_at(cb.VacuumString(velocity=0.0, n_elements=ne), 8))
+        bb5.append(_backbone_at(cb.VacuumString(velocity=0.5, n_elements=ne), 8))
+    err = {"vacuum V = 0": np.array(lin[0.0]) - 1.0,
+           "vacuum V = 0.5": np.array(lin[0.5]) / 0.75 - 1.0}
+    err_bb = [f / kc - 1.0 for f, _ in bb0]
+    rows = []
+    for i, ne in enumerate(elements):
+        r = [ne, f"{lin[0.0][i]:.6f}", f"{abs(lin[0.0][i] - p1[i]):.1e}", f"{lin[0.5][i]:.6f}"]
+        r.append(f"{air0[i]:.5f}" if i < len(air0) else "–")
+        if i < len(bb0):
+            r.append(f"{bb0[i][0]:.5f}")
+            f5, first = bb5[i]
+            r.append(f"{f5:.5f}" if f5 is not None and first is None else
+                     (f"{f5:.5f} (after {first[0]} at A/L = {first[1]:.4f})" if f5 is not None
+                      else f"none: {first[0]} at A/L = {first[1]:.4f}, F = {first[2]:.4f}"
+                      if first else "not reached"))
+        else:
+            r += ["–", "–"]
+        rows.append(r)
+    sec.tables.append(
+        "String elements (vacuum linear: exact 1 and 0.75; 'P1 gap': |FE - closed-form P1 "
+        "dispersion| at V = 0; air: graded fluid L1, incompressible; backbones H = 8, "
+        f"Kirchhoff-Carrier exact at V = 0: {kc:.5f}):\n\n" + markdown_table(
+            ["string elements", "F(V = 0)", "P1 gap", "F(V = 0.5)", "air F(V = 0)",
+             "F(V = 0, A/L = 0.01)", "F(V = 0.5, A/L = 0.01)"], rows))
+    sec.tables.append("Observed orders (errors against the exact values):\n\n" + markdown_table(
+        ["string elements", "V = 0", "V = 0.5", "V = 0, A/L = 0.01 vs KC"],
+        [list(r) for r in zip(elements, _order(err["vacuum V = 0"], elements),
+                              _order(err["vacuum V = 0.5"], elements),
+                              _order(err_bb, bb_elements) + ["–"] * (len(elements)
+                                                                    - len(bb_elements)))]))
+
+    # -- fluid levels -----------------------------------------------------------------------
+    levels = {}
+    for layout, lvs in (("graded", graded_levels), ("paper", paper_levels)):
+        for lv in lvs:
+            ctx.log(f"convergence: fluid {layout} level {lv}")
+            levels[layout, lv] = fluid_level(layout, lv)
+    finest = max(graded_levels)
+    f_def, f_fin = levels["graded", 1][0], levels["graded", finest][0]
+    within = abs(f_def / f_fin - 1)
+    comp = linear_frequency(BandInAir())[0]
+    rows = [[lay, lv, n, f"{f:.5f}", f"{100 * (f / f_fin - 1):+.2f} %",
+             f"{100 * (f / F0_CONVERGED[0] - 1):+.2f} %", f"{s:.1f}"]
+            for (lay, lv), (f, n, s) in levels.items()]
+    extra = []
+    if ctx.mode == "full":
+        ctx.log("convergence: graded single-edge levels 1-3 (exact slit, extrapolated)")
+        single = [fluid_level("graded", lv, "single")[0] for lv in (1, 2, 3)]
+        limit, rate = extrapolate([1, 1 / 2, 1 / 3], single)
+        extra = ["Graded single-edge (exact slit) levels 1-3: "
+                 + ", ".join(f"{f:.5f}" for f in single)
+                 + f", extrapolated {limit:.5f} (observed rate {rate:.2f})."]
+        sec.data["single_edge_extrapolated"] = (limit, rate)
+    sec.tables.append(
+        "F(V = 0) in air against the fluid mesh (incompressible added mass, rigid walls, 12 "
+        "string elements, doubled slit edges; level 0 is the same coarse mesh for both "
+        f"layouts; vs the finest graded level {finest} and vs the converged "
+        f"{F0_CONVERGED[0]}):\n\n" + markdown_table(
+            ["layout", "level", "fluid DOFs", "F(V = 0)", f"vs graded L{finest}",
+             "vs 0.279", "s"], rows))
+    sec.values["F0_air_default_vs_finest"] = Value(
+        f_def / f_fin - 1.0, settings(12, f"graded level 1 vs level {finest}, incompressible"),
+        f"the default mesh is {'within' if within < 0.01 else 'NOT within'} 1 % of the finest "
+        f"level ({f_def:.5f} vs {f_fin:.5f}); the compressible coupled mode on level 1 is "
+        f"{comp:.5f}", text=f"{100 * (f_def / f_fin - 1):+.2f} %")
+
+    # -- harmonics --------------------------------------------------------------------------
+    h_rows = {"vacuum": [], "air": []}
+    ctx.log(f"convergence: harmonics {h_vac} (vacuum), {h_air} (air) at V = 0.5, A/L = 0.01")
+    for h in h_vac:
+        h_rows["vacuum"].append((h, _backbone_at(cb.VacuumString(velocity=0.5), h)[0]))
+    air_band = BandInAir(velocity=0.5)
+    for h in h_air:
+        h_rows["air"].append((h, _backbone_at(air_band, h)[0]))
+    rows = []
+    for label, rs in h_rows.items():
+        ref = rs[-1][1]
+        rows += [[label, h, f"{f:.7f}", f"{f / ref - 1:+.1e}" if h != rs[-1][0] else "ref"]
+                 for h, f in rs]
+    sec.tables.append(
+        "Harmonics: F at A/L = 0.01, V = 0.5, 12 string elements (air: "
+        f"{fluid_text(air_band)}), against the largest H:\n\n"
+        + markdown_table(["model", "H", "F", "vs largest H"], rows))
+
+    # -- text and figure --------------------------------------------------------------------
+    orders = _order(err["vacuum V = 0"], elements)
+    sec.text += [
+        "String: the linear fundamental converges at O(h²) (observed orders "
+        f"{', '.join(orders[1:])} at V = 0), and at V = 0 the FE value is the closed-form P1 "
+        "dispersion relation to "
+        f"{max(abs(a - b) for a, b in zip(lin[0.0], p1)):.0e}. The V = 0 backbone at "
+        f"A/L = 0.01 converges to the Kirchhoff-Carrier value {kc:.5f} (12 el.: "
+        f"{bb0[0][0]:.5f}, {bb_elements[-1]} el.: {bb0[-1][0]:.5f}; the FE model keeps the "
+        "longitudinal inertia that Kirchhoff-Carrier averages out). At V = 0.5 the backbone "
+        "at A/L = 0.01 exists on coarse strings only: finer ones meet the 1:3 internal "
+        "resonance below it (its amplitude falls like h, docs/stability.md).",
+        f"Fluid: the default graded level 1 gives F(V = 0) = {f_def:.5f}, "
+        f"{100 * (f_def / f_fin - 1):+.2f} % from the finest graded level {finest} "
+        f"({f_fin:.5f}): {'within' if within < 0.01 else 'NOT within'} the 1 % required, and "
+        f"{100 * (f_def / F0_CONVERGED[0] - 1):+.2f} % from the converged 0.279 ± 0.0005 "
+        "(single-edge extrapolations, docs/fluid.md). The paper layout does not converge "
+        "monotonically: its level 1 is "
+        f"{100 * (levels['paper', 1][0] / F0_CONVERGED[0] - 1):+.1f} % off, its other levels "
+        "agree with each other through a cancellation of the slit-edge errors. The "
+        f"compressible coupled mode on level 1 ({comp:.5f}) differs from the incompressible "
+        f"value by {abs(comp / f_def - 1):.0e}.",
+        "Harmonics: at V = 0.5, A/L = 0.01 the backbone point changes by "
+        + ", ".join(f"{label} {abs(rs[-2][1] / rs[-1][1] - 1):.0e}" for label, rs in
+                    h_rows.items())
+        + " between the two largest H.",
+    ] + extra
+    sec.figures.append((_figure(ctx, elements, err, err_bb, levels, h_rows),
+                        "Convergence: (a) relative error against the string elements, (b) "
+                        "F(V = 0) in air against the fluid mesh level, (c) the change of a "
+                        "backbone point with H"))
+    sec.data.update(levels={f"{k[0]}_L{k[1]}": v[0] for k, v in levels.items()},
+                    elements=list(elements), F_linear=lin, backbone_V0=[f for f, _ in bb0])
+    sec.seconds = time.perf_counter() - t0
+    ctx.log(f"convergence: done in {sec.seconds:.1f} s")
+    return sec

@@ -1,0 +1,123 @@
+"""The reproduction sections of ``contband reproduce`` in quick mode (about 16 s in all).
+
+Each section runs into ``tmp_path``; its values must carry their settings and a note,
+its figures must exist, and its numbers are checked against references: closed forms,
+an independent construction, or a root-finder's own tolerance.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from threadpoolctl import threadpool_limits
+
+from contband.paper import convergence, domain, linear, supercritical
+from contband.paper.context import Context
+
+
+def _run(module, tmp_path):
+    lines: list[str] = []
+    with threadpool_limits(1):
+        sec = module.run(Context(mode="quick", out=tmp_path, log_to=lines.append))
+    assert lines and sec.seconds > 0 and sec.tables and sec.text
+    for key, v in sec.values.items():
+        assert "string elements" in v.settings and ";" in v.settings, key
+        assert v.note and "\n" not in v.note, key
+    for name, caption in sec.figures:
+        assert caption and (tmp_path / name).stat().st_size > 10_000, name
+    return sec
+
+
+@pytest.mark.filterwarnings("ignore")
+def test_linear_fig2(tmp_path):
+    sec = _run(linear, tmp_path)
+    v = sec.values
+    assert set(v) == {"fig2_F0_air", "F_air_V103_A0", "F_vac_V105_A0", "pramila_ratio"}
+    # vacuum FE, 12 elements, V = 1.05: measured 0.1051697, +2.6 % off |1 - V^2| (O(h^2))
+    exact = abs(1 - 1.05**2)
+    assert v["F_vac_V105_A0"].value == pytest.approx(0.1051697, rel=1e-5)
+    assert 0 < v["F_vac_V105_A0"].value / exact - 1 < 0.03
+    # air at V = 0 on the default mesh: 0.2786, within 0.2 % of the converged 0.279
+    assert v["fig2_F0_air"].value == pytest.approx(0.279, rel=5e-3)
+    assert 0.15 < v["pramila_ratio"].value < 0.30
+    # above V = 1 the air raises F over the vacuum value (12 elements: 0.1105 vs 0.0609)
+    assert 0.1 < v["F_air_V103_A0"].value < 0.12
+    c = sec.data["fig2"]
+    vv, f_air = np.asarray(c["V"]), np.asarray(c["F_air"])
+    sub = vv < 1
+    # quasi-static air: the stationary added mass follows the FE curve (measured <= 1.1 %
+    # up to V = 0.9; the mode shape changes with V, the formula keeps it)
+    rel = np.abs(np.asarray(c["F_stationary_fe"])[sub] / f_air[sub] - 1)
+    assert rel[vv[sub] <= 0.9].max() < 0.02
+    # V = 1 and 1.4 have no mode (critical speed; lost to FE flutter): NaN and a reason
+    assert np.isnan(f_air[vv == 1.0]).all() and np.isnan(f_air[vv == 1.4]).all()
+    assert "critical speed" in sec.tables[1] and "flutter" in sec.tables[1]
+    assert np.nanmax(f_air) < 0.5  # never a spurious root
+
+
+@pytest.mark.filterwarnings("ignore")
+def test_supercritical_V14(tmp_path):
+    sec = _run(supercritical, tmp_path)
+    vac, air = sec.values["F_vac_V14_A001"], sec.values["F_air_V14_A001"]
+    assert "H = 8" in vac.settings and "graded level 1" in air.settings
+    # 12 elements: the vacuum HB backbone from the linear limit is the rotating wave
+    # (measured 0.49651 against 0.49600: the one-mode construction's error, 1.0e-3)
+    assert vac.value == pytest.approx(0.4960, rel=3e-3)
+    row = sec.data["air_rows"][0]
+    # the first family in air is the rotating-wave estimate (measured 0.17473 / 0.17468)
+    assert air.value == pytest.approx(row["estimate"], rel=1e-3)
+    assert air.value == pytest.approx(0.1747, rel=1e-3)
+    # it ends where the tension reaches m v^2: F -> 0 at A/L = 0.0167 (measured)
+    assert 0.0165 < row["top"]["amplitude"] < 0.0172 and row["top"]["F"] < 0.02
+    # the return family passes A/L = 0.01 lower (measured 0.1263 at H = 8)
+    assert row["return"]["0.0100"]["F"] == pytest.approx(0.1263, rel=1e-2)
+    assert len(sec.branches) >= 2 and all(len(b) > 5 for b in sec.branches)
+
+
+@pytest.mark.filterwarnings("ignore")
+def test_convergence(tmp_path):
+    sec = _run(convergence, tmp_path)
+    d = sec.data
+    elements = np.array(d["elements"])
+    f0 = np.array(d["F_linear"][0.0])
+    # at V = 0 the FE fundamental is the closed-form P1 dispersion (measured 4e-14)
+    p1 = np.array([convergence.p1_string_frequency(n) for n in elements])
+    assert np.max(np.abs(f0 - p1)) < 1e-11
+    # O(h^2) in the string elements (measured orders 2.00) at V = 0 and 0.5
+    for f, exact in ((f0, 1.0), (np.array(d["F_linear"][0.5]), 0.75)):
+        p = np.log(np.abs(f[:-1] / exact - 1) / np.abs(f[1:] / exact - 1)) / math.log(2)
+        assert np.all(np.abs(p - 2) < 0.05)
+    # the V = 0 backbone at A/L = 0.01 approaches Kirchhoff-Carrier (12 -> 24: order 1.95)
+    kc = 1.11741
+    e = np.abs(np.array(d["backbone_V0"]) / kc - 1)
+    assert e[1] < e[0] / 3
+    lv = d["levels"]
+    # the default graded level 1 is within 1 % of level 2 (measured 0.79 %); converging:
+    # the step 1 -> 2 is smaller than 0 -> 1 (measured 0.22 % < 2.5 %)
+    assert abs(lv["graded_L1"] / lv["graded_L2"] - 1) < 0.01
+    assert abs(lv["graded_L2"] - lv["graded_L1"]) < abs(lv["graded_L1"] - lv["graded_L0"])
+    # the paper layout's level 1 is 3.8 % above the converged 0.279 (measured)
+    assert lv["paper_L1"] / 0.279 - 1 > 0.03
+    assert sec.values["F0_air_default_vs_finest"].text.endswith("%")
+
+
+@pytest.mark.filterwarnings("ignore")
+def test_domain_one_fifth(tmp_path):
+    sec = _run(domain, tmp_path)
+    roots = sec.data["roots"]
+    assert {"z_extent", "air_density"} <= set(roots)
+    for name, r in roots.items():
+        # Brent's xtol 1e-7 on the parameter; |dF/dx| < 1 per m (or per kg/m^3) there
+        f = domain.f0_domain(name, r["value"], r["level"])
+        assert abs(f - 0.2) < 1e-6, name
+        assert sec.values[f"domain_{name}_fifth"].value == r["value"]
+    # walls at z = +-0.064 m (measured 0.06393 on level 1)
+    assert 0.05 < roots["z_extent"]["value"] < 0.08
+    # the added mass is linear in the density, and mode 1 hardly changes its shape: the
+    # density root is 1.2 mu(1/5)/mu(1.2) (the stationary formula; measured 1.1e-6)
+    f_vac = convergence.p1_string_frequency(12)
+    f12 = domain.f0_domain("air_density", 1.2, 1)
+    rho = 1.2 * ((f_vac / 0.2) ** 2 - 1) / ((f_vac / f12) ** 2 - 1)
+    assert roots["air_density"]["value"] == pytest.approx(rho, rel=1e-4)
