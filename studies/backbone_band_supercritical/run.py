@@ -34,6 +34,7 @@ from contband.analyses.supercritical import (
     rotating_wave,
     supercritical_backbone,
 )
+from contband.paper.supercritical import families
 from contband.systems.fluid.band import BandInAir
 
 OUT = pathlib.Path(__file__).resolve().parent / "output"
@@ -51,30 +52,6 @@ QUICK = dict(velocity=1.4, configs=[(12, 8, 1, "graded"), (12, 12, 1, "graded"),
              max_points=120)
 SMOKE = dict(velocity=1.4, configs=[(12, 4, 1, "graded")], rotating_wave_elements=(12,),
              layouts=("graded",), homotopy=False, max_points=15)
-
-
-def _families(branch):
-    """UZ values on the first (rotating-wave) family and on the return family."""
-    pts = branch.points
-    amp = np.array([p.data["amplitude"] for p in pts])
-    top = int(np.argmax(amp))  # the fold where F -> 0
-    out = {"first": {}, "return": {}}
-    for i, p in enumerate(pts):
-        if p.label != "UZ":
-            continue
-        fam = "first" if i < top else "return"
-        key = f"{p.data['amplitude']:.4f}"
-        out[fam].setdefault(key, {"F": p.data["F"], "amplitude_span":
-                                  p.data.get("amplitude_span"),
-                                  "epsilon2": p.data["epsilon2"]})
-    out["top"] = {"amplitude": float(amp[top]), "F": float(pts[top].data["F"]),
-                  "label": pts[top].label}
-    # the start point (on the first family) when no UZ was located there
-    start = min(pts, key=lambda p: abs(p.s))  # arclength 0 at the start after the join
-    out["first"].setdefault(f"{start.data['amplitude']:.4f}", {
-        "F": start.data["F"], "amplitude_span": start.data.get("amplitude_span"),
-        "epsilon2": start.data["epsilon2"]})
-    return out
 
 
 def main(velocity, configs, rotating_wave_elements, layouts, homotopy, max_points, out=OUT):
@@ -103,7 +80,7 @@ def main(velocity, configs, rotating_wave_elements, layouts, homotopy, max_point
         bb, info = supercritical_backbone(band, (0.007, 0.03), start_amplitude=0.01,
                                           harmonics=h, max_points=max_points,
                                           report_at=REPORT)
-        fam = _families(bb)
+        fam = families(bb)
         row = {"n_elements": ne, "harmonics": h, "mesh_level": level, "fluid_mesh": layout,
                "n_fluid": band.n_fluid, "estimate_F_0.0100": info["rotating_wave"]["F"],
                "points": len(bb), "ends": bb.settings["ends"],

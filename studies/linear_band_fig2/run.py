@@ -27,19 +27,13 @@ import time
 import warnings
 
 import h5py
-import numpy as np
 
-from contband._core.errors import ContbandError
-from contband.analyses.linear_air import linear_frequency, modal_mass_ratio
-from contband.references import moving_string_frequencies, stationary_added_mass_frequency
-from contband.systems.fluid.band import BandInAir
-from contband.systems.linear import string_mode
-from contband.systems.string.vacuum import VacuumString
+from contband.paper.domain import open_choices
+from contband.paper.linear import V_FIG2, fig2_curves, supercritical_vs_elements
+from contband.references import stationary_added_mass_frequency
 
 OUT = pathlib.Path(__file__).resolve().parent / "output"
-V_ALL = tuple(np.round(np.concatenate([np.linspace(0, 0.95, 20),
-                                       [0.97, 0.99, 1.0, 1.01, 1.02, 1.03, 1.04],
-                                       np.linspace(1.05, 1.5, 10)]), 4))
+V_ALL = V_FIG2
 FULL = dict(level=1, velocities=V_ALL, radiation=True,
             string_elements=(12, 24, 48, 96, 192), super_velocities=(1.03, 1.05, 1.1, 1.2),
             dependence=True)
@@ -50,88 +44,66 @@ SMOKE = dict(level=0, velocities=(0.0, 0.5, 1.0, 1.03, 1.2), radiation=False,
              super_layouts=("graded",))
 
 
-def _curve(factory, velocities):
-    """F(V) (NaN where no mode) and the one-line reason for every missing value."""
-    f, reasons = np.full(len(velocities), np.nan), {}
-    for i, v in enumerate(velocities):
-        try:
-            f[i] = linear_frequency(factory(float(v)))[0]
-        except ContbandError as exc:
-            reasons[f"{v:g}"] = str(exc)
-    return f, reasons
-
-
 def main(level, velocities, radiation, string_elements, super_velocities, dependence,
          super_layouts=("graded", "paper"), out=OUT):
-    """Compute every part; return the results dict (also written to JSON and HDF5)."""
+    """Compute every part; return the results dict (also written to JSON and HDF5).
+
+    The computations are those of the reproduction's Fig. 2 section
+    (:func:`contband.paper.linear.fig2_curves`, :func:`~contband.paper.linear.
+    supercritical_vs_elements`, :func:`contband.paper.domain.open_choices`); this script
+    writes them in its own files.
+    """
     out.mkdir(parents=True, exist_ok=True)
     warnings.simplefilter("ignore")
     t0 = time.time()
-    v = np.asarray(velocities, dtype=float)
+    c = fig2_curves(velocities, level=level, radiation=radiation)
+    v, mu = c["V"], c["mu"]
+    reasons = {k: {f"{x:g}": why for x, why in r.items()} for k, r in c["reasons"].items()}
     res: dict = {"V": v.tolist(), "mesh_level": level, "fluid_mesh": "graded",
-                 "n_elements": 12}
-    f_exact = moving_string_frequencies(1, v)
-    f_fe, why_fe = _curve(lambda x: VacuumString(velocity=x), v)
-    f_air, why_air = _curve(lambda x: BandInAir(velocity=x, mesh_level=level), v)
-    f_rad, why_rad = (_curve(lambda x: BandInAir(velocity=x, mesh_level=level,
-                                                 radiation="all"), v)
-                      if radiation else (np.full(v.size, np.nan), {}))
-    b0 = BandInAir(mesh_level=level)
-    rho, b, length, m = 1.2, b0.p["width"], b0.p["length"], b0.p["mass_per_length"]
-    f0, _, phi = linear_frequency(b0)
-    mu = {"strip": rho * np.pi * b**2 / 4 / m, "sine": 2 * rho * b * length / np.pi / m,
-          "fe_static": modal_mass_ratio(b0, phi), "fe_F0": 1.0 / f0**2 - 1.0}
-    res.update(F_vacuum_exact=f_exact.tolist(), F_vacuum_fe=f_fe.tolist(),
-               F_air=f_air.tolist(), F_air_radiation=f_rad.tolist(), mu=mu,
-               reasons={"vacuum": why_fe, "air": why_air, "air_radiation": why_rad})
+                 "n_elements": 12, "F_vacuum_exact": c["F_vacuum_exact"].tolist(),
+                 "F_vacuum_fe": c["F_vacuum_fe"].tolist(), "F_air": c["F_air"].tolist(),
+                 "F_air_radiation": c["F_air_radiation"].tolist(), "mu": mu,
+                 "reasons": {"vacuum": reasons["vacuum FE"], "air": reasons["air"],
+                             "air_radiation": reasons["air, radiation"]}}
     print(f"mu: strip {mu['strip']:.2f}, sine {mu['sine']:.2f}, FE static {mu['fe_static']:.2f}"
           f", from F(0) {mu['fe_F0']:.2f}; [KL09] F(0) ~ 1/5 implies mu ~ 24")
     print(f"{'V':>6} {'vac exact':>9} {'vac FE':>8} {'air':>8} {'air rad':>8}")
     for i, vv in enumerate(v):
-        print(f"{vv:6.3f} {f_exact[i]:9.4f} {f_fe[i]:8.4f} {f_air[i]:8.4f} {f_rad[i]:8.4f}")
-    for key, why in (("vacuum FE", why_fe), ("air", why_air)):
+        print(f"{vv:6.3f} {c['F_vacuum_exact'][i]:9.4f} {c['F_vacuum_fe'][i]:8.4f} "
+              f"{c['F_air'][i]:8.4f} {c['F_air_radiation'][i]:8.4f}")
+    for key, why in reasons.items():
         for vv, msg in list(why.items())[:3]:
-            print(f"  {key} at V = {vv}: {msg[:160]}...")
+            print(f"  {key} at V = {vv}: {msg}")
     # the supercritical fundamental in air against the string mesh (incompressible air)
     sup = []
-    for layout, ne in ((lay, n) for lay in super_layouts for n in string_elements):
-        band = BandInAir(mesh_level=level, n_elements=ne, fluid_mesh=layout)
-        ma = band.static_added_mass()
-        row = {"n_elements": ne, "fluid_mesh": layout}
+    for row in supercritical_vs_elements(string_elements, super_velocities, level=level,
+                                         layouts=super_layouts):
+        flat = {"n_elements": row["n_elements"], "fluid_mesh": row["fluid_mesh"]}
         for vv in super_velocities:
-            try:
-                om, _ = string_mode(band.string.with_params(velocity=vv), 1, added_mass=ma)
-                row[f"{vv:g}"] = om / band.omega_l0
-            except ContbandError as exc:
-                row[f"{vv:g}"] = None
-                row[f"reason_{vv:g}"] = str(exc)
-        sup.append(row)
-        print(f"air ({layout} L{level}), {ne:3d} string elements: " + ", ".join(
-            f"F({vv:g}) = " + (f"{row[f'{vv:g}']:.4f}" if row[f"{vv:g}"] else "lost")
-            for vv in super_velocities), flush=True)
+            flat[f"{vv:g}"] = row["F"][vv]
+            if vv in row["reason"]:
+                flat[f"reason_{vv:g}"] = row["reason"][vv]
+        sup.append(flat)
+        print(f"air ({row['fluid_mesh']} L{level}), {row['n_elements']:3d} string elements: "
+              + ", ".join(f"F({vv:g}) = " + (f"{row['F'][vv]:.4f}" if row["F"][vv] else "lost")
+                          for vv in super_velocities), flush=True)
     res["supercritical_vs_elements"] = sup
-    rows = []
-    if dependence:  # F(V = 0) against what [KL09] leaves open
-        cases = ([("air_density", x) for x in (1.0, 1.2, 1.4)]
-                 + [("z_extent", x) for x in (0.5, 1.0, 2.0)]
-                 + [("y_margin", x) for x in (0.25, 0.5, 1.0)]
-                 + [("radiation", x) for x in ("none", "z", "all")])
-        for name, x in cases:
-            f, z, _ = linear_frequency(BandInAir(mesh_level=level, **{name: x}))
-            rows.append({"parameter": name, "value": x, "F0": f, "zeta_epmc": z})
-            print(f"{name:>12} {x!s:>6}: F(V=0) = {f:.5f}, zeta = {z:.2e}")
+    rows = open_choices(level) if dependence else []
+    for r in rows:
+        print(f"{r['parameter']:>12} {r['value']!s:>6}: F(V=0) = {r['F0']:.5f}, "
+              f"zeta = {r['zeta_epmc']:.2e}")
     res["dependence"] = rows
     with h5py.File(out / "fig2.h5", "w") as h:
         h["V"] = v
-        h["F_vacuum_exact"] = f_exact
-        h["F_vacuum_fe12"] = f_fe
-        h["F_air"] = f_air
-        h["F_air_radiation_all"] = f_rad
-        for k, val in mu.items():
+        h["F_vacuum_exact"] = c["F_vacuum_exact"]
+        h["F_vacuum_fe12"] = c["F_vacuum_fe"]
+        h["F_air"] = c["F_air"]
+        h["F_air_radiation_all"] = c["F_air_radiation"]
+        for k, val in mu.items():  # the stationary-added-mass formula with each mu
             h[f"F_stationary_mu_{k}"] = stationary_added_mass_frequency(1, v, val)
         h.attrs["mu"] = json.dumps(mu)
         h.attrs["mesh_level"] = level
-        h.attrs["parameters"] = json.dumps(dict(b0.p), default=str)
+        h.attrs["parameters"] = json.dumps(dict(c["band"].p), default=str)
     (out / "fig2.json").write_text(json.dumps(res, indent=1, default=float))
     print(f"done in {time.time() - t0:.0f} s; wrote {out / 'fig2.h5'}")
     return res

@@ -25,9 +25,10 @@ import pathlib
 import time
 
 import numpy as np
-import scipy.linalg as sla
-from scipy.optimize import brentq
 
+from contband.paper._common import f0_incompressible, f0_of_added_mass
+from contband.paper.convergence import extrapolate
+from contband.paper.domain import one_fifth
 from contband.systems.fluid.acoustic import assemble, static_added_mass
 from contband.systems.fluid.band import BandInAir
 from contband.systems.fluid.mesh import BoxMesh, graded_coordinates
@@ -44,19 +45,10 @@ SMOKE = dict(levels=(0, 1), family=(1,), domain_level=1, domain=(("y_margin", (0
              find_fifth=False)
 
 
-def f0_of_added_mass(ma_w: np.ndarray, string: VacuumString) -> float:
-    """Fundamental F at V = 0 of the string with the added mass on its w DOFs."""
-    w = np.asarray(string.w_dofs)
-    m = string.mass()[np.ix_(w, w)] + ma_w
-    return float(np.sqrt(sla.eigh(string.stiffness()[np.ix_(w, w)], m,
-                                  eigvals_only=True)[0]) / string.omega_l0)
-
-
 def f0_band(**kw) -> tuple[float, int]:
     """Incompressible F(V = 0) of ``BandInAir(**kw)`` and its fluid DOF count."""
     band = BandInAir(**kw)
-    w = np.asarray(band.string.w_dofs)
-    return f0_of_added_mass(band.static_added_mass()[np.ix_(w, w)], band.string), band.n_fluid
+    return f0_incompressible(band), band.n_fluid
 
 
 def family_mesh(r: int) -> BoxMesh:
@@ -82,15 +74,6 @@ def f0_mesh(mesh: BoxMesh) -> float:
     out = np.zeros((s.n_dof // 2, s.n_dof // 2))
     out[np.ix_(fl.string_nodes - 1, fl.string_nodes - 1)] = ma
     return f0_of_added_mass(out, s)
-
-
-def extrapolate(h: np.ndarray, f: np.ndarray) -> tuple[float, float]:
-    """Limit and observed rate p from the last three (h, F): F = F_inf + C h^p."""
-    (h1, h2, h3), (f1, f2, f3) = h[-3:], f[-3:]
-    ratio = (f1 - f2) / (f2 - f3)
-    p = brentq(lambda q: (h1**q - h2**q) / (h2**q - h3**q) - ratio, 0.05, 8.0)
-    c = (f2 - f3) / (h2**p - h3**p)
-    return float(f3 - c * h3**p), float(p)
 
 
 def main(levels, family, domain_level, domain, find_fifth, out=OUT):
@@ -140,8 +123,7 @@ def main(levels, family, domain_level, domain, find_fifth, out=OUT):
             print(f"{name:>8} {edges:>8}: " + ", ".join(f"{v}: {f:.4f}" for v, f in
                                                        zip(values, row["F0"])), flush=True)
     if find_fifth:  # confinement that gives [KL09]'s F ~ 1/5 with the exact slit
-        z5 = brentq(lambda z: f0_band(**base, slit_edges="single", z_extent=z)[0] - 0.2,
-                    0.03, 0.3, xtol=1e-4)
+        z5 = one_fifth("z_extent", level=domain_level)[0]  # single edges, half model
         res["z_extent_for_one_fifth"] = z5
         paper = [f0_band(mesh_level=1, fluid_mesh="paper", y_margin=y)[0] for y in (1, 2, 3)]
         res["paper_layout_y_margin_1_2_3"] = paper
