@@ -140,27 +140,32 @@ def _at(curves: dict, key: str, v: float) -> float:
 def _figure(ctx: Context, c: dict, level: int) -> str:
     from contband.plotting import new_axes
 
-    ax = new_axes(figsize=(7, 5))
+    axs = new_axes(figsize=(12, 4.8), ncols=2)
     v = c["V"]
-    vv = np.linspace(0, float(v.max()), 301)
-    ax.plot(vv, moving_string_frequencies(1, vv), "k-", lw=1, label="vacuum, exact |1 - V²|")
-    ax.plot(v, c["F_vacuum_fe"], "ko", ms=3, mfc="none", label="vacuum, FE 12 el.")
-    ax.plot(v, c["F_air"], "b.-", label=f"air, rigid walls (graded L{level})")
-    if np.isfinite(c["F_air_radiation"]).any():
-        ax.plot(v, c["F_air_radiation"], "c--", label="air, radiation on all faces")
-    with np.errstate(invalid="ignore"):
-        ax.plot(vv, stationary_added_mass_frequency(1, vv, c["mu"]["fe_F0"]), "g:",
-                label=f"stationary added mass, μ = {c['mu']['fe_F0']:.1f}")
-        ax.plot(vv, stationary_added_mass_frequency(1, vv, MU_FIFTH), "m-.", lw=1,
-                label="stationary added mass, μ = 24 (F(0) = 1/5)")
-    ax.plot([0.0, 1.03], [0.2, 0.17], "rs", mfc="none", ms=8, label="[KL09] air: 1/5, 0.17")
-    ax.plot([1.05], [0.1], "r^", mfc="none", ms=8, label="[KL09] vacuum: 0.1")
-    ax.set_xlabel("V = v/c")
-    ax.set_ylabel("F = ω/ω_l0")
-    ax.set_ylim(0, 1.1)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
-    return ctx.figure(ax, "fig2_linear.png")
+    for ax, (lo, hi), top in zip(axs, ((0.0, float(v.max())), (0.9, 1.1)), (1.1, 0.5)):
+        vv = np.linspace(lo, hi, 401)
+        ax.plot(vv, moving_string_frequencies(1, vv), "k-", lw=1,
+                label="vacuum, exact |1 - V²|")
+        ax.plot(v, c["F_vacuum_fe"], "ko", ms=3, mfc="none", label="vacuum, FE 12 el.")
+        ax.plot(v, c["F_air"], "b.-", label=f"air, rigid walls (graded L{level})")
+        if np.isfinite(c["F_air_radiation"]).any():
+            ax.plot(v, c["F_air_radiation"], "c--", label="air, radiation on all faces")
+        with np.errstate(invalid="ignore"):
+            ax.plot(vv, stationary_added_mass_frequency(1, vv, c["mu"]["fe_F0"]), "g:",
+                    label=f"stationary added mass, μ = {c['mu']['fe_F0']:.1f}")
+            ax.plot(vv, stationary_added_mass_frequency(1, vv, MU_FIFTH), "m-.", lw=1,
+                    label="stationary added mass, μ = 24 (F(0) = 1/5)")
+        ax.plot([0.0, 1.03], [0.2, 0.17], "rs", mfc="none", ms=8,
+                label="[KL09] air: 1/5, 0.17")
+        ax.plot([1.05], [0.1], "r^", mfc="none", ms=8, label="[KL09] vacuum: 0.1")
+        ax.set_xlim(lo, hi)
+        ax.set_ylim(0, top)
+        ax.set_xlabel("V = v/c")
+        ax.set_ylabel("F = ω/ω_l0")
+        ax.grid(True, alpha=0.3)
+    axs[0].legend(fontsize=7)
+    axs[1].set_title("near the critical speed (no mode at V = 1)", fontsize=9)
+    return ctx.figure(axs, "fig2_linear.png")
 
 
 def run(ctx: Context) -> Section:
