@@ -275,6 +275,15 @@ def _run(ctx: Context) -> Section:
            "margins, a mesh artefact" if wide else "")
         + ") or different air data.",
     ]
+    if finer:
+        sec.text.append(
+            f"Mesh dependence: on level {check} the level-{level} roots give F = "
+            + ", ".join(f"{f:.4f} ({name})" for name, f in finer.items())
+            + "; re-found there: " + ", ".join(
+                f"{name} = {x:.4g} {unit[name]}" for name, (x, _) in refined.items())
+            + ". A side-margin root of a few millimetres sits in the edge singularity of the "
+            "pressure jump and moves most with the mesh; it is an order of magnitude, not a "
+            "converged value.")
     sec.figures.append((_figure(ctx, sweeps, roots, f_vac),
                         "F(V = 0) in air against the domain size (left) and the air density "
                         "(right); stars: the values that give the paper's 1/5"))
