@@ -22,6 +22,7 @@ import time
 import numpy as np
 
 from contband.analyses.response import forced_response
+from contband.paper._common import fluid_text, settings
 from contband.paper.context import Context
 from contband.paper.results import Section, Value, markdown_table
 from contband.systems.fluid import band as band_module
@@ -131,24 +132,26 @@ def run(ctx: Context) -> Section:
                              f"{_worst(errors[rad][label][1]):.2e}"])
     system = BandInAir(mesh_level=level, fluid_mesh="paper")
     n_fluid, n_s = system.n_fluid, system.string.n_dof
-    where = f"fluid_mesh=paper level {level}, 12 elements, H = {HARMONICS}"
-    sec.values["n_fluid"] = Value(n_fluid, f"fluid_mesh=paper level {level}",
+    where = settings(system.p["n_elements"], fluid_text(system), HARMONICS)
+    where_all = settings(system.p["n_elements"],
+                         fluid_text(system.with_params(radiation="all")), HARMONICS)
+    sec.values["n_fluid"] = Value(n_fluid, where,
                                   "the paper's layout; its 2860 probably counts the slit "
                                   "edges once" if level == 1 else "coarse level of --quick")
-    sec.values["n_structure"] = Value(n_s, "12 elements", "w and u at 11 interior nodes")
+    sec.values["n_structure"] = Value(n_s, where, "w and u at 11 interior nodes")
     sec.values["n_unknowns"] = Value((n_fluid + n_s) * (2 * HARMONICS + 1), where,
                                      "(fluid + structure DOFs) x (2H + 1)")
     note_t = "wall time, this machine (2 cores); paper: cpu time in Matlab on 16 cores"
     if ("full", "none") in times:
-        sec.values["t_full"] = Value(times[("full", "none")][0], where + ", no radiation",
+        sec.values["t_full"] = Value(times[("full", "none")][0], where,
                                      note_t + "; the pressures are eliminated per harmonic "
                                      "by a sparse LU, so our full model is far cheaper")
     else:
         sec.values["t_full"] = Value(None, where, "the full model is run only without "
                                      "--quick (the decomposed model equals it exactly)")
     sec.values["t_decomposed"] = Value(times[("decomposed", "none")][0],
-                                       where + ", no radiation", note_t)
-    sec.values["t_modal"] = Value(times[("modal", "none")][0], where + ", no radiation",
+                                       where, note_t)
+    sec.values["t_modal"] = Value(times[("modal", "none")][0], where,
                                   note_t + "; all fluid modes of the loaded class")
     sec.values["t_modal_analysis"] = Value(times[("modal", "none")][1], where,
                                            "dense eigenproblem of one symmetry class")
@@ -162,19 +165,19 @@ def run(ctx: Context) -> Section:
     worst = max(_worst(errors["all"][k][1]) for k in fig4)
     ref_all = "full" if "all" in cfg["full"] else "decomposed"
     sec.values["fig4_max_error"] = Value(
-        worst, where + f", radiation on all faces, reference {ref_all}",
+        worst, where_all + f"; reference {ref_all}",
         "only the paper's diagonal modal damping (Eq. 23) approximates; decomposed and "
         "all-modes modal are exact reformulations")
     exact = [k for k in ("decomposed", "modal") if k in errors["none"]]
     sec.values["fig4_error_no_radiation"] = Value(
-        max(_worst(errors["none"][k][1]) for k in exact), where + ", no radiation",
+        max(_worst(errors["none"][k][1]) for k in exact), where,
         "round-off and the continuation's tolerance: the condensation is exact")
     trunc = [[m] + [f"{_worst(errors['none'][f'modal, {m} modes, static correction {sc}'][1]):.2e}"
                     for sc in ("yes", "no")] for m in cfg["modes"]]
     n_class = band_module._modes(system._key, 0)[0].size
     lowest = min(float(r[2]) for r in trunc)
     sec.values["fig5_all_modes"] = Value(
-        None, where + ", no radiation",
+        None, where,
         f"without the static correction the error stays above {lowest:.2g} % up to "
         f"{cfg['modes'][-1]} modes: the paper's statement holds for the plain modal sum; "
         f"with the correction {cfg['modes'][0]} modes suffice",
