@@ -66,7 +66,7 @@ def test_surface_vacuum_study_smoke(tmp_path):
         rows = res[key]  # (level, V, surface, direct, diff, H surface, H direct)
         assert len(rows) >= 2 and np.all(rows[:, 5] == rows[:, 6])
         assert np.abs(rows[:, 4] / rows[:, 2]).max() <= 1e-10
-    assert all(r[2] != "no branch" for r in res["fig9"])
+    assert all("F" in r for r in res["fig9"])  # every Fig. 9 point has a branch
     written = plot.main(out=tmp_path)
     assert len(written) == 6 and all(p.exists() for p in written)
 
@@ -80,7 +80,7 @@ def test_surface_air_study_smoke(tmp_path):
     assert len(rows) >= 4 and np.abs(rows[:, 4] / rows[:, 2]).max() <= 1e-10  # measured 2e-14
     assert res["reference"] is not None and (tmp_path / "surface_air.h5").exists()
     # whatever V = 1.4 gives (a branch or a recorded refusal), the other points exist
-    assert all(r[2] != "no branch" for r in res["fig9"] if r[0] < 1)
+    assert all("F" in r for r in res["fig9"] if r["V"] < 1)
 
 
 @pytest.mark.slow

@@ -29,6 +29,7 @@ computation for one model without a :class:`~contband.paper.context.Context` (us
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -59,6 +60,9 @@ F_SUSPECT = 5.0
 SAME_SHEET = 1e-8
 #: The amplitude window of every backbone (A/L), as in [KL09] Figs. 6-8.
 AMPLITUDE_MAX = 0.01
+#: The amplitude whose nonlinear critical speed (smallest F in Fig. 8) is the value of
+#: ``fig8_critical_speed`` (its direct continuation reaches V = 1.5 in vacuum and in air).
+FIG8_CRITICAL = 0.005
 
 #: The full grid of the studies: 34 speeds, sub- and supercritical.
 GRID_FULL = tuple(float(v) for v in np.round(np.r_[np.arange(0.0, 0.951, 0.05), 0.97, 0.99,
@@ -95,6 +99,8 @@ class Plan:
     supercritical_harmonics
         H of the rotating-wave-started backbone at V = 1.4 (air), where the linear
         fundamental does not exist.
+    mode
+        The resolution mode it belongs to (:func:`plans`).
     """
 
     label: str
@@ -109,6 +115,7 @@ class Plan:
     fig8_range: tuple[float, float] = (0.0, 1.5)
     max_points: int | None = None
     supercritical_harmonics: int = 8
+    mode: str = ""
 
     def system(self):
         """The model: ``VacuumString`` or ``BandInAir`` (decomposed, default fluid mesh)."""
@@ -156,6 +163,14 @@ def model_text(system) -> str:
 
 def plans(mode: str) -> dict[str, Plan]:
     """The vacuum and air plans of a resolution mode (``quick``, ``default``, ``full``).
+
+    See :func:`_plans` for what each mode computes.
+    """
+    return {lab: dataclasses.replace(p, mode=mode) for lab, p in _plans(mode).items()}
+
+
+def _plans(mode: str) -> dict[str, Plan]:
+    """The plans of each mode.
 
     quick: 6 elements, fluid level 0, H = 4 fixed, five speeds, one level of each figure
     (a few seconds). default: 12 elements (the paper's), fluid level 1, [KL09]'s
@@ -380,6 +395,39 @@ def _located(br: Branch, amplitude: float) -> int | None:
     return None
 
 
+def continuous_length(br: Branch) -> int:
+    """Points of a continuation in V before it first jumps to another solution.
+
+    A branch continued in V turns back only at a fold, which is located and labelled
+    ``LP``; a reversal of the direction of V without one is a jump (e.g. when a raised
+    harmonic count re-converges onto another solution near V = 1). The figures, the
+    critical-speed search and the Fig. 9 notes use the points before it.
+    """
+    lam = br.column("lam") if len(br) else np.zeros(0)
+    for i in range(1, lam.size - 1):
+        if (lam[i] - lam[i - 1]) * (lam[i + 1] - lam[i]) < 0 and "LP" not in (
+                br.points[i].label, br.points[i + 1].label, br.points[i - 1].label):
+            return i + 1
+    return lam.size
+
+
+def _prefix(br: Branch) -> Branch:
+    """``br`` up to :func:`continuous_length` (the same object if it does not jump)."""
+    n = continuous_length(br)
+    if n == len(br):
+        return br
+    return Branch(list(br.points[:n]), br.status, br.name, dict(br.settings))
+
+
+def _jump_text(br: Branch) -> str:
+    n = continuous_length(br)
+    if n == len(br):
+        return ""
+    h = br.column("harmonics")
+    return (f"jumps to another solution after V = {br.column('lam')[n - 1]:.4f} "
+            f"(H {h[n - 1]:.0f} -> {h[n]:.0f}); drawn up to there")
+
+
 def fig9_points(res_surface: Surface, directs: list) -> list[tuple]:
     """``(V, A/L, source, branch, index)`` of the Fig. 9 points.
 
@@ -406,7 +454,8 @@ def fig9_points(res_surface: Surface, directs: list) -> list[tuple]:
                         break
             for br in directs if hit is None else ():
                 if br.settings.get("paper_kind") == "fig8" and br.settings["paper_level"] == a:
-                    j = np.flatnonzero(np.abs(br.column("lam") - v) <= 1e-10) if len(br) else []
+                    lam = br.column("lam")[:continuous_length(br)] if len(br) else []
+                    j = np.flatnonzero(np.abs(lam - v) <= 1e-10) if len(br) else []
                     if len(j):
                         hit = (v, a, "fixed-A continuation", br, int(j[0]))
                         break
@@ -438,10 +487,12 @@ def fig9_rows(res_surface: Surface, directs: list, refusals: dict) -> list[dict]
             if (other is br or other.settings.get("paper_kind") != "fig8"
                     or other.settings["paper_level"] != a or not len(other)):
                 continue
-            j = np.flatnonzero(np.abs(other.column("lam") - v) <= 1e-10)
+            n = continuous_length(other)
+            j = np.flatnonzero(np.abs(other.column("lam")[:n] - v) <= 1e-10)
             if j.size and abs(other.points[int(j[0])].data["F"] / d.F - 1) > 1e-6:
+                q = other.points[int(j[0])].data
                 row["other"] = (f"fixed-A continuation from V = 0 passes here at F = "
-                                f"{other.points[int(j[0])].data['F']:.4f}")
+                                f"{q['F']:.4f} (H = {int(q['harmonics'])})")
         rows.append(row)
     return rows
 
@@ -478,6 +529,7 @@ def compute_surface(plan: Plan, system, runner=None, log: Callable[[str], None] 
                    amplitudes=sorted(set(plan.fig8) | fig9_amps | {AMPLITUDE_MAX}),
                    name=plan.label, runner=runner, **plan.backbone_kwargs())
     dt = time.perf_counter() - t0
+    surf.settings["paper_mode"] = plan.mode
     if log:
         log(f"surfaces: {plan.label}: {len(surf)} backbones in {dt:.1f} s")
         for v, why in surf.refusals.items():
@@ -496,12 +548,18 @@ def compute(plan: Plan, *, runner=None, execution: dict | None = None,
                     {"surface": t_s, "directs": time.perf_counter() - t0})
 
 
-def from_archive(tables: dict, plan: Plan) -> ModelResult:
-    """The :class:`ModelResult` of ``plan.label`` from an archive read with ``contband.load``."""
-    tab = Surface.from_tables(tables, plan.label)
+def from_archive(tables: dict, label: str) -> ModelResult:
+    """The :class:`ModelResult` of ``label`` from an archive read with ``contband.load``.
+
+    The archive holds the surface (its index and backbones) and the direct branches
+    (``<label>:fig7:...``, ...) as written by ``studies/surface_*/run.py`` or
+    ``contband reproduce``; comparisons and Fig. 9 rows are recomputed from them.
+    """
+    tab = Surface.from_tables(tables, label)
+    plan = plans(tab.settings.get("paper_mode") or "full")[label]
     surf = Surface(tab.velocities, [t.to_branch() for t in tab.branches], tab.settings)
     directs = [t.to_branch() for n, t in tables.items()
-               if n.startswith(f"{plan.label}:") and "paper_kind" in t.settings]
+               if n.startswith(f"{label}:") and "paper_kind" in t.settings]
     return assemble(plan, plan.system(), surf, directs, {})
 
 
@@ -529,11 +587,15 @@ def agreement(rows: np.ndarray) -> dict:
 
 
 def minimum_speed(br: Branch) -> tuple[float, float] | None:
-    """``(V, F)`` where F is smallest along a fixed-amplitude branch (parabola through 3 points)."""
-    lam, f = br.column("lam"), br.column("F")
-    if lam.size < 3:
-        return None
-    i = int(np.clip(np.argmin(f), 1, lam.size - 2))
+    """``(V, F)`` where F is smallest along a fixed-amplitude branch (parabola through 3 points).
+
+    ``None`` when the smallest F is at an end of the branch's continuous part.
+    """
+    n = continuous_length(br)
+    lam, f = br.column("lam")[:n], br.column("F")[:n]
+    if lam.size < 3 or int(np.argmin(f)) in (0, lam.size - 1):
+        return None  # no interior minimum (still falling where the branch ends or jumps)
+    i = int(np.argmin(f))
     x, y = lam[i - 1:i + 2], f[i - 1:i + 2]
     if len(set(x)) < 3:
         return float(lam[i]), float(f[i])
@@ -602,7 +664,7 @@ def draw(results: dict[str, ModelResult], save: Callable[[Any, str], str]) -> li
     for ax, lab in zip(axes, labels):
         r = results[lab]
         freqs = sorted({f for f, _ in r.plan.fig7})
-        plot_frequency_levels(r.good, freqs, ax=ax, direct=r.kind("fig7"))
+        plot_frequency_levels(r.good, freqs, ax=ax, direct=[_prefix(b) for b in r.kind("fig7")])
         ax.set_title(f"Fig. 7, {lab}: A/L against V at fixed F (dashed: direct)", fontsize=9)
     out.append((save(axes, "fig7_fixed_frequency.png"),
                 "Fig. 7: A/L against V at fixed F; lines with dots: level sets of the surface, "
@@ -613,7 +675,7 @@ def draw(results: dict[str, ModelResult], save: Callable[[Any, str], str]) -> li
     for lab, lw in (("air", 2.2), ("vacuum", 0.8)):
         if lab in results:
             styles.append((results[lab].good, {"label": lab, "lw": lw}))
-            directs += results[lab].kind("fig8")
+            directs += [_prefix(b) for b in results[lab].kind("fig8")]
     ax = plot_amplitude_levels(styles, amps, ax=new_axes(figsize=(7, 5)), direct=directs)
     ax.set_title("Fig. 8: F against V at fixed A/L (thick: air, thin: vacuum; dashed: direct)",
                  fontsize=9)
@@ -719,6 +781,8 @@ def comparison_table(results: dict[str, ModelResult]) -> str:
                 held = f"{np.abs(br.column('amplitude') / lev - 1).max():.1e}"
             start = br.settings.get("start", "")
             span = f"V {lam.min():.3f}..{lam.max():.3f}" + (f", start {start}" if start else "")
+            if _jump_text(br):
+                span += f", {_jump_text(br)}"
             rows.append([lab, what, f"{w[0]:g}..{w[1]:g}", len(br),
                          f"{span}, H {int(br.column('harmonics').max())}, {br.status.name}",
                          same, rest, held])
@@ -761,15 +825,20 @@ def values(results: dict[str, ModelResult]) -> tuple[dict[str, Value], list[str]
             ratios.append((float(v), br.column("F")[0] / vac.good.branch(v).column("F")[0]))
     if ratios:
         rv = np.array(ratios)
-        main = rv[rv[:, 0] <= 0.95 + 1e-9]
         r0 = dict(ratios).get(0.0, math.nan)
-        near = [f"{r:.2f} at V = {v:g}" for v, r in ratios if v > 0.95]
+        # a stationary added mass mu (per unit string mass) gives F_air / F_vac =
+        # 1 / sqrt(1 + mu (1 - V^2)): the ratio rises towards 1 at the critical speed
+        mu = 1.0 / r0**2 - 1.0
+        model = 1.0 / np.sqrt(1.0 + mu * (1.0 - rv[:, 0] ** 2))
+        listed = ", ".join(f"{r:.3f} at V = {v:g}" for v, r in ratios)
         out["fig6_air_over_vacuum"] = Value(
-            r0, both, "the domain and fluid mesh set the added mass (the paper's 'one fifth' "
-            "needs another domain, see the domain section); near V = 1 both frequencies "
-            "vanish and the ratio is not defined" + (f" ({', '.join(near)})" if near else ""),
-            text=f"{main[:, 1].min():.2f}–{main[:, 1].max():.2f} (V = {main[0, 0]:g}..."
-                 f"{main[-1, 0]:g}, A/L = 0)")
+            r0, both, f"not constant: {listed}; it follows a stationary added mass, "
+            f"1/sqrt(1 + mu(1 - V^2)) with mu = {mu:.2f} from V = 0, to "
+            f"{np.abs(rv[:, 1] / model - 1).max():.1%} (the paper's 'about one fifth' at V < 1); "
+            "the value at V = 0 differs from 0.2 through the fluid domain and mesh (see the "
+            "domain section)",
+            text=f"{rv[:, 1].min():.2f}–{rv[:, 1].max():.2f} (V = {rv[0, 0]:g}...{rv[-1, 0]:g}, "
+                 "A/L = 0)")
     # Fig. 7: the frequency limit = the linear F(V = 0) in air
     f0 = float(air.good.branch(0.0).column("F")[0]) if np.any(air.good.velocities == 0) \
         else math.nan
@@ -824,35 +893,42 @@ def values(results: dict[str, ModelResult]) -> tuple[dict[str, Value], list[str]
     # Fig. 8: the speed where F at fixed A/L is smallest
     stmt, v_air = [], None
     for a in sorted({br.settings["paper_level"] for r in results.values()
-                     for br in r.kind("fig8")}, reverse=True):
+                     for br in r.kind("fig8")}):
         bits = []
         for r in (air, vac):
             br = next((b for b in r.kind("fig8") if b.settings["paper_level"] == a), None)
             m = minimum_speed(br) if br is not None and len(br) else None
-            reach = br is not None and len(br) and br.column("lam").max() >= 1.0
-            if m is not None and reach:
-                f1 = _at(br, 1.0)
-                bits.append(f"{r.plan.label} V = {m[0]:.3f} (F = {m[1]:.4f}; F(V=1) = "
-                            f"{f1:.4f})")
-                if r is air and v_air is None:
+            if m is not None:
+                f1 = _at(_prefix(br), 1.0)
+                bits.append(f"{r.plan.label} V = {m[0]:.3f} (F = {m[1]:.4f}"
+                            + (f", F(V=1) = {f1:.4f}" if math.isfinite(f1) else "") + ")")
+                if r is air and a == FIG8_CRITICAL:
                     v_air = m[0]
+                continue
+            why = "no branch"
+            if br is not None and len(br):
+                n = continuous_length(br)
+                why = (f"F still falls where the direct branch {'jumps' if n < len(br) else 'ends'}"
+                       f" at V = {br.column('lam')[n - 1]:.3f}")
+            lv, lf = r.good.amplitude_level(a).primary()
+            if lf.size:
+                k = int(np.argmin(lf))
+                bits.append(f"{r.plan.label} V = {lv[k]:g} on the grid (F = {lf[k]:.4f}; {why})")
             else:
-                lv, lf = r.good.amplitude_level(a).primary()
-                if lf.size:
-                    k = int(np.argmin(lf))
-                    bits.append(f"{r.plan.label} V = {lv[k]:g} on the grid (F = {lf[k]:.4f}; "
-                                "the fixed-A branch does not reach V = 1)")
+                bits.append(f"{r.plan.label}: {why}")
         if bits:
             stmt.append(f"A/L = {a:g}: " + ", ".join(bits))
     out["fig8_critical_speed"] = Value(
-        v_air, both, "the speed of the smallest F at fixed amplitude (the nonlinear critical "
-        "speed) against V = 1 in the linear limit; the paper states the trend only",
-        text="; ".join(stmt) or "no fixed-amplitude branch reached V = 1")
+        v_air, both, f"value: air at A/L = {FIG8_CRITICAL:g}; the speed of the smallest F at "
+        "fixed amplitude (the nonlinear critical speed) against V = 1 in the linear limit; "
+        "the paper states the trend only ('increases slightly due to the combined effect of "
+        "the surrounding air and the geometrical nonlinearity')",
+        text="; ".join(stmt) or "no fixed-amplitude branch")
     # Fig. 9: phase spans
     spans = []
     for r in (air, vac):
         bits = []
-        for v, amps in FIG9:
+        for v, _ in FIG9:
             rr = [row for row in r.fig9 if row["V"] == v]
             s = " → ".join(f"{row['span']:.2f}" if "span" in row else "none" for row in rr)
             bits.append(f"V = {v:g}: {s}")
@@ -890,7 +966,11 @@ def run(ctx) -> Section:
             if not len(b):
                 ctx.log(f"surfaces: {b.name}: no branch: {b.settings.get('refusal', '')}")
     ctx.log(f"surfaces: direct continuations in {t_dir:.1f} s")
-    sec.branches = branches
+    # the backbones are in the archive's surface groups (ctx.runner); their index
+    # branches make the surfaces readable with Surface.from_tables
+    for lab, surf in surfs.items():
+        surf.settings["group"] = f"surface_{lab}"
+    sec.branches = [s.archive_branches()[0] for s in surfs.values()] + branches
     sec.values, text = values(results)
     sec.tables = [backbone_table(results), comparison_table(results), fig9_table(results)]
     sec.figures = draw(results, ctx.figure)

@@ -1,7 +1,8 @@
 """Figs. 6-9 of the band in air from ``output/surface_air.h5`` (vacuum as Fig. 8's thin lines).
 
 Reads only the archive written by run.py; the figures are those of
-``studies/surface_string_vacuum/plot.py`` (whose ``main`` it calls).
+``studies/surface_string_vacuum/plot.py`` (whose ``main`` it calls), drawn by
+:func:`contband.paper.surfaces.draw`.
 """
 
 from __future__ import annotations
