@@ -397,3 +397,50 @@ def new_axes(figsize=(6, 4.5), ncols: int = 1, nrows: int = 1):
     """
     fig = Figure(figsize=figsize)
     return fig.subplots(nrows, ncols)
+
+
+# -- level sets joined between neighbouring speeds only (used by contband.paper.surfaces) -----
+def plot_level_sets(surface, key: str, values, ax=None, direct=(), label: str = "", **line):
+    """Level sets of a surface against V: Fig. 7 (``key="F"``) or Fig. 8 (``key="amplitude"``).
+
+    Fig. 7 draws A/L against V at fixed F, Fig. 8 F against V at fixed A/L. The first
+    crossing of each backbone (from the linear limit) is a point of the curve; two points
+    are joined only when their speeds are neighbours among the surface's backbones (a
+    backbone in between without a crossing leaves a gap) and lie on the same side of the
+    critical speed V = 1 (the sub- and supercritical curves are separate). Further
+    crossings (backbones that fold back) are dots. ``direct`` holds ``(level, branch)``
+    pairs, branches continued in V at that fixed level, drawn dashed in the level's
+    colour. ``label`` prefixes the legend entries (e.g. "air"); ``line`` styles the
+    level-set lines (e.g. ``lw``). Returns the axes.
+    """
+    fig, ax = _figure(ax)
+    other = "amplitude" if key == "F" else "F"
+    speeds = np.array([v for v, b in zip(surface.velocities, surface.branches) if len(b)],
+                      float)
+    values = list(values)
+    lw = float(line.get("lw", 1.5))
+    for k, value in enumerate(values):
+        color = f"C{k % 10}"
+        lev = surface.frequency_level(value) if key == "F" else surface.amplitude_level(value)
+        v, y = lev.primary()
+        if v.size:
+            pos = np.searchsorted(speeds, v)
+            cut = np.flatnonzero((np.diff(pos) != 1)
+                                 | (np.sign(v[1:] - 1.0) != np.sign(v[:-1] - 1.0))) + 1
+            v, y = np.insert(v, cut, np.nan), np.insert(y, cut, np.nan)
+        name = "F" if key == "F" else "A/L"
+        ax.plot(v, y, "-", marker=".", color=color, label=f"{label} {name} = {value:g}".strip(),
+                **line)
+        more = lev.order > 0
+        ax.plot(lev.velocity[more], lev.result[more], ".", color=color)
+    for value, br in direct:
+        if len(br) == 0:
+            continue
+        k = values.index(value) if value in values else len(values)
+        v, y = _branch_xy(br, "lam", other)
+        ax.plot(v, y, "--", color=f"C{k % 10}", lw=max(0.8, 0.6 * lw))
+    ax.set_xlabel("V")
+    ax.set_ylabel("A/L" if key == "F" else "F")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    return ax

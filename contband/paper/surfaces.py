@@ -589,9 +589,12 @@ def agreement(rows: np.ndarray) -> dict:
 def minimum_speed(br: Branch) -> tuple[float, float] | None:
     """``(V, F)`` where F is smallest along a fixed-amplitude branch (parabola through 3 points).
 
-    ``None`` when the smallest F is at an end of the branch's continuous part.
+    Only the part from the start up to the first fold in V (and before any jump) counts;
+    ``None`` when the smallest F is at an end of that part.
     """
     n = continuous_length(br)
+    folds = [i for i, p in enumerate(br.points[:n]) if p.label == "LP"]
+    n = folds[0] + 1 if folds else n  # the curve from V0 up to its first fold in V
     lam, f = br.column("lam")[:n], br.column("F")[:n]
     if lam.size < 3 or int(np.argmin(f)) in (0, lam.size - 1):
         return None  # no interior minimum (still falling where the branch ends or jumps)
@@ -631,12 +634,11 @@ def draw(results: dict[str, ModelResult], save: Callable[[Any, str], str]) -> li
     """
     from contband.plotting import (
         new_axes,
-        plot_amplitude_levels,
         plot_backbones,
         plot_branch,
         plot_deflection,
         plot_deflection_map,
-        plot_frequency_levels,
+        plot_level_sets,
         plot_surface_contour,
     )
 
@@ -664,21 +666,22 @@ def draw(results: dict[str, ModelResult], save: Callable[[Any, str], str]) -> li
     for ax, lab in zip(axes, labels):
         r = results[lab]
         freqs = sorted({f for f, _ in r.plan.fig7})
-        plot_frequency_levels(r.good, freqs, ax=ax, direct=[_prefix(b) for b in r.kind("fig7")])
+        plot_level_sets(r.good, "F", freqs, ax=ax,
+                        direct=[(b.settings["paper_level"], _prefix(b)) for b in r.kind("fig7")])
         ax.set_title(f"Fig. 7, {lab}: A/L against V at fixed F (dashed: direct)", fontsize=9)
     out.append((save(axes, "fig7_fixed_frequency.png"),
-                "Fig. 7: A/L against V at fixed F; lines with dots: level sets of the surface, "
-                "dashed: direct continuation in V at fixed F."))
-    styles = []
+                "Fig. 7: A/L against V at fixed F; lines with dots: level sets of the surface "
+                "(joined between neighbouring speeds only), dashed: direct continuation in V at "
+                "fixed F."))
     amps = sorted({a for lab in labels for a in results[lab].plan.fig8} | {AMPLITUDE_MAX})
-    directs = []
+    ax = new_axes(figsize=(7.5, 5.2))
     for lab, lw in (("air", 2.2), ("vacuum", 0.8)):
         if lab in results:
-            styles.append((results[lab].good, {"label": lab, "lw": lw}))
-            directs += [_prefix(b) for b in results[lab].kind("fig8")]
-    ax = plot_amplitude_levels(styles, amps, ax=new_axes(figsize=(7, 5)), direct=directs)
-    ax.set_title("Fig. 8: F against V at fixed A/L (thick: air, thin: vacuum; dashed: direct)",
-                 fontsize=9)
+            plot_level_sets(results[lab].good, "amplitude", amps, ax=ax, label=lab, lw=lw,
+                            direct=[(b.settings["paper_level"], _prefix(b))
+                                    for b in results[lab].kind("fig8")])
+    ax.set_title("Fig. 8: F against V at fixed A/L (thick: air, thin: vacuum; dashed: direct, "
+                 "the same colour)", fontsize=9)
     out.append((save(ax, "fig8_fixed_amplitude.png"),
                 "Fig. 8: F against V at fixed A/L, air thick and vacuum thin (level sets of "
                 "the surfaces), direct fixed-amplitude continuations dashed."))
@@ -905,15 +908,20 @@ def values(results: dict[str, ModelResult]) -> tuple[dict[str, Value], list[str]
                 if r is air and a == FIG8_CRITICAL:
                     v_air = m[0]
                 continue
-            why = "no branch"
+            why = "no direct continuation at this level"
             if br is not None and len(br):
                 n = continuous_length(br)
-                why = (f"F still falls where the direct branch {'jumps' if n < len(br) else 'ends'}"
-                       f" at V = {br.column('lam')[n - 1]:.3f}")
+                folds = [i for i, p in enumerate(br.points[:n]) if p.label == "LP"]
+                end = "folds" if folds else "jumps" if n < len(br) else "ends"
+                n = folds[0] + 1 if folds else n
+                why = (f"F still falls where the direct branch {end} at V = "
+                       f"{br.column('lam')[n - 1]:.3f}")
             lv, lf = r.good.amplitude_level(a).primary()
             if lf.size:
                 k = int(np.argmin(lf))
-                bits.append(f"{r.plan.label} V = {lv[k]:g} on the grid (F = {lf[k]:.4f}; {why})")
+                edge = ", the last speed with a backbone" if k == lf.size - 1 else ""
+                bits.append(f"{r.plan.label} V = {lv[k]:g} on the grid{edge} (F = {lf[k]:.4f};"
+                            f" {why})")
             else:
                 bits.append(f"{r.plan.label}: {why}")
         if bits:
