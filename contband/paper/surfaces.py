@@ -590,14 +590,16 @@ def minimum_speed(br: Branch) -> tuple[float, float] | None:
     """``(V, F)`` where F is smallest along a fixed-amplitude branch (parabola through 3 points).
 
     Only the part from the start up to the first fold in V (and before any jump) counts;
-    ``None`` when the smallest F is at an end of that part.
+    ``None`` when the smallest F is at an end of that part, or the part does not reach the
+    linear critical speed V = 1 (a local minimum on a branch folding back at low V is not
+    a critical speed).
     """
     n = continuous_length(br)
     folds = [i for i, p in enumerate(br.points[:n]) if p.label == "LP"]
     n = folds[0] + 1 if folds else n  # the curve from V0 up to its first fold in V
     lam, f = br.column("lam")[:n], br.column("F")[:n]
-    if lam.size < 3 or int(np.argmin(f)) in (0, lam.size - 1):
-        return None  # no interior minimum (still falling where the branch ends or jumps)
+    if lam.size < 3 or int(np.argmin(f)) in (0, lam.size - 1) or lam.max() < 1.0:
+        return None  # no interior minimum, or the part does not pass the linear critical V
     i = int(np.argmin(f))
     x, y = lam[i - 1:i + 2], f[i - 1:i + 2]
     if len(set(x)) < 3:
@@ -914,8 +916,8 @@ def values(results: dict[str, ModelResult]) -> tuple[dict[str, Value], list[str]
                 folds = [i for i, p in enumerate(br.points[:n]) if p.label == "LP"]
                 end = "folds" if folds else "jumps" if n < len(br) else "ends"
                 n = folds[0] + 1 if folds else n
-                why = (f"F still falls where the direct branch {end} at V = "
-                       f"{br.column('lam')[n - 1]:.3f}")
+                why = (f"the direct branch {end} at V = {br.column('lam')[n - 1]:.3f} "
+                       f"(F = {br.column('F')[n - 1]:.4f}) before a minimum past V = 1")
             lv, lf = r.good.amplitude_level(a).primary()
             if lf.size:
                 k = int(np.argmin(lf))
