@@ -548,18 +548,19 @@ def compute(plan: Plan, *, runner=None, execution: dict | None = None,
                     {"surface": t_s, "directs": time.perf_counter() - t0})
 
 
-def from_archive(tables: dict, label: str) -> ModelResult:
+def from_archive(tables: dict, label: str, prefix: str = "") -> ModelResult:
     """The :class:`ModelResult` of ``label`` from an archive read with ``contband.load``.
 
     The archive holds the surface (its index and backbones) and the direct branches
-    (``<label>:fig7:...``, ...) as written by ``studies/surface_*/run.py`` or
-    ``contband reproduce``; comparisons and Fig. 9 rows are recomputed from them.
+    (``<label>:fig7:...``, ...) as written by ``studies/surface_*/run.py``, or by
+    ``contband reproduce`` with ``prefix="surfaces:"`` (it prefixes every section branch
+    with the section's name); comparisons and Fig. 9 rows are recomputed from them.
     """
-    tab = Surface.from_tables(tables, label)
+    tab = Surface.from_tables(tables, prefix + label)
     plan = plans(tab.settings.get("paper_mode") or "full")[label]
     surf = Surface(tab.velocities, [t.to_branch() for t in tab.branches], tab.settings)
     directs = [t.to_branch() for n, t in tables.items()
-               if n.startswith(f"{label}:") and "paper_kind" in t.settings]
+               if n.startswith(f"{prefix}{label}:") and "paper_kind" in t.settings]
     return assemble(plan, plan.system(), surf, directs, {})
 
 
