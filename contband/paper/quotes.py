@@ -25,7 +25,8 @@ class Quote:
     value
         The paper's value (``None`` for a qualitative statement).
     unit
-        Unit or ``"-"`` for non-dimensional values.
+        Unit, ``"-"`` for non-dimensional values, ``"ratio"`` for ratios of times
+        (compared as a factor, like times).
     conditions
         The conditions the paper states for it.
     """
@@ -55,9 +56,9 @@ QUOTES: tuple[Quote, ...] = (
     Quote("t_modal", "Table 1", "cpu time, decomposed and mode superposed (periodic solution)",
           84, "s", "curve AB, modal analysis excluded"),
     Quote("t_modal_analysis", "Table 1", "cpu time of the fluid modal analysis", 294, "s", ""),
-    Quote("speedup_decomposed", "§4.2", "decomposition reduces the cpu time to", 0.01, "-",
+    Quote("speedup_decomposed", "§4.2", "decomposition reduces the cpu time to", 0.01, "ratio",
           "'one hundredth' of the full model"),
-    Quote("speedup_modal", "§4.2", "modal superposition reduces the cpu time to", 0.001, "-",
+    Quote("speedup_modal", "§4.2", "modal superposition reduces the cpu time to", 0.001, "ratio",
           "'one thousandth' of the full model"),
     Quote("fig4_max_error", "Fig. 4 / §4.2", "largest frequency difference of the decomposed "
           "and modal models from the full model, with boundary damping", 1.0, "%",

@@ -27,7 +27,7 @@ def difference(paper: float | None, ours: Value | None, unit: str = "-") -> str:
     v = float(ours.value)
     if not math.isfinite(v):
         return "-"
-    if unit == "s" and paper > 0:
+    if unit in ("s", "ratio") and paper > 0:
         return f"x {v / paper:.2g}"
     if paper == 0:
         return f"{v - paper:+.3g}"
@@ -48,7 +48,7 @@ def quote_table(sections: Sequence[Section], missing: dict[str, str]) -> str:
     for q in QUOTES:
         ours = values.get(q.key)
         paper = "-" if q.value is None else f"{q.value:g}"
-        if q.unit not in ("-", ""):
+        if q.unit not in ("-", "", "ratio"):
             paper += f" {q.unit}"
         if q.conditions:
             paper += f" ({q.conditions})"
@@ -57,7 +57,7 @@ def quote_table(sections: Sequence[Section], missing: dict[str, str]) -> str:
             row = [q.where, q.quantity, paper, "not computed", "-", "-", why]
         else:
             shown = ours.shown()
-            if ours.value is not None and q.unit not in ("-", "", "%"):
+            if ours.value is not None and q.unit not in ("-", "", "%", "ratio"):
                 shown += f" {q.unit}"
             elif q.unit == "%" and ours.value is not None:
                 shown += " %"
