@@ -26,6 +26,15 @@ def _die(value):
     os._exit(3)  # a worker process that dies (segfault, OOM killer)
 
 
+def _warns(x):
+    import logging
+    import warnings
+
+    logging.getLogger("contband").warning("step %d rejected", x)
+    warnings.warn(f"value {x} is odd", cb.ContbandWarning, stacklevel=1)
+    return 2 * x
+
+
 def _tasks(n=4):
     return [Task(cb.backbone, {"system": cb.Duffing(k3=k), "amplitude": (0.01, 1.0),
                                "harmonics": "auto", "eps2": 1e-4}, name=f"k3={k:g}")
@@ -145,3 +154,22 @@ def test_kill_experiment_smoke():
     out = exp.main(trials=1)
     assert out["journal"] == (1, 1, 1)  # contband's writer: readable by plain h5py
     assert out["swmr"][1] == 0  # a killed SWMR writer's file needs swmr=True
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_warnings_of_a_task_reach_the_client_named_by_the_task(workers, caplog):
+    """Workers' log records and warnings are re-emitted in the client, not on the
+    workers' stderr, the same whether the task ran here or in a worker process."""
+    import warnings
+
+    caplog.set_level("WARNING", logger="contband")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = run_tasks([Task(_warns, {"x": i}, name=f"t{i}") for i in (1, 3)],
+                        workers=workers)
+    assert out == [2, 6]
+    assert sorted(r.getMessage() for r in caplog.records) == ["t1: step 1 rejected",
+                                                               "t3: step 3 rejected"]
+    assert sorted(str(w.message) for w in caught) == ["t1: value 1 is odd",
+                                                      "t3: value 3 is odd"]
+    assert all(issubclass(w.category, cb.ContbandWarning) for w in caught)

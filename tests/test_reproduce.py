@@ -30,6 +30,12 @@ def _fake_sections(monkeypatch, **behaviour):
 
 
 def _good(ctx: Context) -> Section:
+    import logging
+    import warnings
+
+    for tol in (1e-4, 2e-5):
+        logging.getLogger("contband").warning("LP located only to %g of the step", tol)
+    warnings.warn("a loose end", cb.ContbandWarning, stacklevel=1)
     br = cb.backbone(cb.Duffing(k3=1.0), (0.01, 1.0), harmonics=3)
     ax = __import__("contband.plotting", fromlist=["new_axes"]).new_axes()
     ax.plot([0, 1], [0, 1])
@@ -49,7 +55,8 @@ def _buggy(ctx: Context) -> Section:
     return {}["missing"]
 
 
-def test_report_lists_every_quote_and_keeps_going_after_a_failure(tmp_path, monkeypatch):
+def test_report_lists_every_quote_and_keeps_going_after_a_failure(tmp_path, monkeypatch,
+                                                                  capsys):
     _fake_sections(monkeypatch, good=_good, bad=_bad, buggy=_buggy)
     lines = []
     done = rp.reproduce("quick", tmp_path / "out", log=lines.append)
@@ -70,7 +77,11 @@ def test_report_lists_every_quote_and_keeps_going_after_a_failure(tmp_path, monk
     assert list(tables) == ["good:backbone"]
     values = json.loads((tmp_path / "out" / "values.json").read_text())
     assert values["values"]["good"]["fig2_F0_air"]["value"] == 0.25
-    assert any("section good done" in ln for ln in lines)
+    assert any("section good done" in ln and "3 library warnings" in ln for ln in lines)
+    # the warnings are in the report, grouped, not on the terminal
+    assert "- 2 x LP located only to 0.0001 of the step" in text
+    assert "- 1 x ContbandWarning: a loose end" in text
+    assert capsys.readouterr().err == ""
 
 
 def test_an_interrupted_run_keeps_the_finished_sections(tmp_path, monkeypatch):

@@ -49,9 +49,11 @@ import logging
 import os
 import queue
 import traceback
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -130,17 +132,78 @@ def limit_threads(n: int | None):
     return thread_policy.limit(n)
 
 
-def _call(task: Task, threads: int | None) -> Any:
+@dataclass
+class _Outcome:
+    """A task's result and the warnings it raised, to be re-emitted in the client.
+
+    ``messages``: ``("log", level, text)`` of the ``contband`` logger and
+    ``("warning", category, text)`` of :mod:`warnings`.
+    """
+
+    result: Any
+    messages: list[tuple[str, Any, str]]
+
+
+@contextmanager
+def _captured():
+    """Collect the ``contband`` log records (WARNING and up) and Python warnings.
+
+    A worker process has no handler of its own: its warnings would go to its stderr,
+    unformatted and interleaved with the other workers'. They are collected instead and
+    re-emitted in the client (:func:`_deliver`), where the command's handlers format
+    them -- the same lines whether the task ran here or in a worker. If the task raises,
+    they are emitted where they are, as without capture.
+    """
+    logger = logging.getLogger("contband")
+    messages: list[tuple[str, Any, str]] = []
+
+    class Collect(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            messages.append(("log", record.levelno, record.getMessage()))
+
+    saved = logger.handlers[:], logger.propagate
+    logger.handlers[:] = [Collect(logging.WARNING)]
+    logger.propagate = False
+    ok = False
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            yield messages
+        ok = True
+    finally:
+        logger.handlers[:], logger.propagate = saved
+        messages.extend(("warning", w.category, str(w.message)) for w in caught)
+        if not ok:
+            _emit(messages, "")
+
+
+def _emit(messages, prefix: str) -> None:
+    for kind, what, text in messages:
+        if kind == "log":
+            log.log(what, "%s%s", prefix, text)
+        else:
+            warnings.warn(f"{prefix}{text}", what, stacklevel=2)
+
+
+def _deliver(task: Task, out: Any) -> Any:
+    """The result of ``out``, after re-emitting its task's warnings (named by the task)."""
+    if isinstance(out, _Outcome):
+        _emit(out.messages, f"{task.name}: ")
+        return out.result
+    return out
+
+
+def _call(task: Task, threads: int | None) -> _Outcome:
     """Run ``task`` (module level: picklable to the workers); ``threads=None``: as set."""
-    if threads is None:
-        result = task.function(**dict(task.kwargs))
-    else:
-        with limit_threads(threads):
+    with _captured() as messages:
+        if threads is None:
             result = task.function(**dict(task.kwargs))
+        else:
+            with limit_threads(threads):
+                result = task.function(**dict(task.kwargs))
     context = getattr(result, "context", None)
     if isinstance(context, dict):
         result.context = {}  # run-time objects (problem, lambdas): not results, do not pickle
-    return result
+    return _Outcome(result, messages)
 
 
 def _failure_text(exc: BaseException) -> str:
@@ -222,7 +285,7 @@ def _run_here(tasks, retries, on_result, threads) -> list[Any]:
     for i, task in enumerate(tasks):
         for attempt in range(1, retries + 2):
             try:
-                out = _call(task, threads)
+                out = _deliver(task, _call(task, threads))
                 break
             except (KeyboardInterrupt, SystemExit):
                 raise
@@ -321,7 +384,7 @@ def _run_on(executor, tasks, retries, on_result, threads) -> list[Any]:
         if alone:
             solo.clear()
         try:
-            finish(i, fut.result())
+            finish(i, _deliver(tasks[i], fut.result()))
             continue
         except (KeyboardInterrupt, SystemExit):
             raise

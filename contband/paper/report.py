@@ -83,6 +83,12 @@ def section_text(sec: Section) -> str:
         out += [table, ""]
     for name, caption in sec.figures:
         out += [f"![{caption}]({name})", "", f"*{caption}* (`{name}`)", ""]
+    if sec.warnings:
+        total = sum(n for n, _ in sec.warnings)
+        out += [f"Warnings of the library during this section ({total}; the points they "
+                f"concern carry their flags in the archive):", ""]
+        out += [f"- {n} x {_cell(text)}" for n, text in sec.warnings]
+        out.append("")
     return "\n".join(out)
 
 

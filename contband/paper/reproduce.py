@@ -16,11 +16,15 @@ from __future__ import annotations
 import datetime
 import importlib
 import json
+import logging
 import os
 import platform
+import re
 import sys
 import traceback
+import warnings
 from collections.abc import Callable, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -134,7 +138,8 @@ def reproduce(mode: str = "default", out="reproduce", *, sections: Sequence[str]
             ctx.log(f"section {name} ({mode})")
             load0 = _load()
             try:
-                sec = module.run(ctx)
+                with _collected() as messages:
+                    sec = module.run(ctx)
             except ContbandError as exc:
                 failures[name] = f"{type(exc).__name__}: {exc}"
                 ctx.log(f"section {name} failed: {failures[name]}")
@@ -147,12 +152,51 @@ def reproduce(mode: str = "default", out="reproduce", *, sections: Sequence[str]
                 for br in sec.branches:
                     br.name = f"{sec.name}:{br.name}"
                     writer.add_branch(br)
+                sec.warnings = grouped(messages)
                 done.append(sec)
+                said = (f"; {len(messages)} library warnings, listed in the report"
+                        if messages else "")
                 ctx.log(f"section {name} done in {sec.seconds:.1f} s (load {load0:.1f} -> "
-                        f"{_load():.1f})")
+                        f"{_load():.1f}){said}")
             _write(folder, done, header, failures, started)
         writer.close()
     return Reproduction(folder / REPORT, failures, done)
+
+
+@contextmanager
+def _collected():
+    """The ``contband`` warnings and Python warnings of a section, kept for its report.
+
+    A section runs hundreds of continuations; their warnings (a special point located
+    less precisely, a re-convergence that failed) are flags on the points concerned,
+    archived with them, and would bury the progress lines on the terminal.
+    """
+    logger = logging.getLogger("contband")
+    messages: list[str] = []
+
+    class Collect(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            messages.append(record.getMessage())
+
+    saved = logger.handlers[:], logger.propagate
+    logger.handlers[:] = [Collect(logging.WARNING)]
+    logger.propagate = False
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            yield messages
+    finally:
+        logger.handlers[:], logger.propagate = saved
+        messages.extend(f"{w.category.__name__}: {w.message}" for w in caught)
+
+
+def grouped(messages: Sequence[str]) -> list[tuple[int, str]]:
+    """``(count, first text)`` of messages that differ only in their numbers, most first."""
+    groups: dict[str, list] = {}
+    for m in messages:
+        key = re.sub(r"[-+]?\d[\d.eE+-]*", "#", m)
+        groups.setdefault(key, [0, m])[0] += 1
+    return sorted(((n, m) for n, m in groups.values()), key=lambda x: -x[0])
 
 
 def _write(folder: Path, done, header, failures, started) -> None:

@@ -60,6 +60,9 @@ class Section:
         Arrays for the figures (e.g. the error curves of Figs. 4-5).
     seconds
         Wall time of the section.
+    warnings
+        What the library warned about while the section ran, grouped: ``(count,
+        example text)`` (filled in by :func:`contband.paper.reproduce.reproduce`).
     """
 
     name: str
@@ -71,6 +74,7 @@ class Section:
     text: list[str] = field(default_factory=list)
     data: dict[str, Any] = field(default_factory=dict)
     seconds: float = 0.0
+    warnings: list[tuple[int, str]] = field(default_factory=list)
 
 
 def markdown_table(header: list[str], rows: list[list[Any]]) -> str:
