@@ -21,15 +21,17 @@ def register(sub) -> None:
         "reproduce", help="reproduce [KL09]: report.md with every quoted number beside "
                           "ours, the figures (Figs. 2-9, Table 1) and an archive",
         description=f"Reproduce Koivurova & Laukkanen (2009). Default: about "
-                    f"{EXPECTED['default'] // 60} min on 2 cores (2 workers); --quick about "
-                    f"{EXPECTED['quick']} s (coarse: a first look); --full: converged "
-                    f"resolution (hours).")
+                    f"{EXPECTED['default'] // 60} min on 2 idle cores (2 workers); --quick "
+                    f"about {EXPECTED['quick']} s (coarse: a first look); --full: the "
+                    f"paper's 34 speeds under the accuracy contract and the finest meshes "
+                    f"of the convergence studies (more than an hour).")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--quick", action="store_const", dest="mode", const="quick",
                    help="coarse meshes and few speeds (about a minute) instead of the default "
                         "resolution")
     g.add_argument("--full", action="store_const", dest="mode", const="full",
-                   help="converged resolution (hours) instead of the default one")
+                   help="the finest resolution (more than an hour) instead of the default "
+                        "one")
     p.add_argument("--out", default="reproduce", metavar="DIR",
                    help="output folder: report.md, figures, reproduce.h5 (default: "
                         "./reproduce)")

@@ -36,8 +36,9 @@ from contband.paper.results import Section
 
 #: Sections in the order of the paper (module names of :mod:`contband.paper`).
 SECTIONS = ("linear", "formulations", "surfaces", "supercritical", "convergence", "domain")
-#: Expected wall time per mode on 2 idle cores with 2 workers [s] (measured; the CLI prints it).
-EXPECTED = {"quick": 60, "default": 480, "full": 7200}
+#: Wall time on 2 idle cores with 2 workers [s], measured (2026-12-15: quick 35 s, default
+#: 295 s at load 1); the CLI's help quotes them. Full was not timed to the end (> 1 hour).
+EXPECTED = {"quick": 40, "default": 300}
 ARCHIVE, REPORT, VALUES = "reproduce.h5", "report.md", "values.json"
 
 
