@@ -83,7 +83,7 @@ def backbone_task(system: System, velocity: float, amplitude, name: str, **kwarg
         br = Branch(name=name, status=Status.NO_SOLUTION)
         br.settings.update(system=system.with_params(velocity=velocity).metadata(),
                            refusal=f"{type(exc).__name__}: {exc}")
-        log.warning("V = %g: no backbone (%s)", velocity, exc)
+        log.info("V = %g: no backbone (%s)", velocity, exc)  # the branch says why
     br.settings["velocity"] = float(velocity)
     return br
 
