@@ -35,11 +35,13 @@ SMOKE = {"count": 4, "n_elements": 8, "amplitude": 0.005, "repeats": 1}
 STEP = cb.StepOptions(ds=0.02, ds_min=1e-7, ds_max=0.05, max_points=400)
 
 
-def tasks(count: int, n_elements: int, amplitude: float) -> list[Task]:
-    """One backbone task per velocity."""
+def tasks(count: int, n_elements: int, amplitude: float, eps2: float | None = None
+          ) -> list[Task]:
+    """One backbone task per velocity (``eps2``: [KL09]'s criterion instead of tol)."""
+    extra = {} if eps2 is None else {"eps2": eps2}
     return [Task(cb.backbone, {"system": cb.VacuumString(velocity=float(v),
                                                          n_elements=n_elements),
-                               "amplitude": (0.0, amplitude), "step": STEP},
+                               "amplitude": (0.0, amplitude), "step": STEP, **extra},
                  name=f"V={v:.4f}")
             for v in np.linspace(0.05, 0.85, count)]
 
@@ -64,10 +66,14 @@ def thread_bits(n_elements: int = 12, amplitude: float = 0.01, dense: bool = Fal
                else float("inf") for a, b in zip(one, two))
 
 
-def main(count=16, n_elements=32, amplitude=0.01, repeats=3, dask=False) -> dict:
-    """Time the variants; return medians, speed-up and the bitwise comparisons."""
+def main(count=16, n_elements=32, amplitude=0.01, repeats=3, dask=False, eps2=None) -> dict:
+    """Time the variants; return medians, speed-up and the bitwise comparisons.
+
+    Also the bound that the slowest task puts on any schedule: ``sum / max`` of the
+    task times of the 1-worker run (measured per task in that run).
+    """
     load0 = os.getloadavg()
-    batch = tasks(count, n_elements, amplitude)
+    batch = tasks(count, n_elements, amplitude, eps2)
     variants = {"1 worker": {"workers": 1}, "2 workers": {"workers": 2}}
     times: dict[str, list[float]] = {k: [] for k in variants}
     results = {}
@@ -88,7 +94,11 @@ def main(count=16, n_elements=32, amplitude=0.01, repeats=3, dask=False) -> dict
         if client is not None:
             ctx.__exit__(None, None, None)
     med = {k: statistics.median(v) for k, v in times.items()}
-    out = {"medians": med, "times": times, "load_before": load0, "load_after": os.getloadavg(),
+    # each branch's elapsed time (its last point) in the 1-worker run
+    cost = [float(b.points[-1].data.get("elapsed", np.nan)) for b in results["1 worker"]]
+    out = {"medians": med, "task_seconds": cost,
+           "bound": float(np.sum(cost) / np.max(cost)), "times": times,
+           "load_before": load0, "load_after": os.getloadavg(),
            "speedup": med["1 worker"] / med["2 workers"],
            "points": sum(len(b) for b in results["1 worker"]),
            "success": all(b.success for b in results["1 worker"])}
@@ -101,9 +111,16 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--smoke", action="store_true")
     ap.add_argument("--dask", action="store_true")
+    ap.add_argument("--n-elements", type=int, default=None, help="string elements")
+    ap.add_argument("--eps2", type=float, default=None,
+                    help="[KL09]'s criterion instead of the default tol = 1e-4")
+    ap.add_argument("--repeats", type=int, default=None)
     args = ap.parse_args()
-    params = SMOKE if args.smoke else FULL
-    r = main(**params, dask=args.dask)
+    params = dict(SMOKE if args.smoke else FULL)
+    for key in ("n_elements", "repeats"):
+        if getattr(args, key) is not None:
+            params[key] = getattr(args, key)
+    r = main(**params, dask=args.dask, eps2=args.eps2)
     print(f"{params['count']} backbones (n_elements={params['n_elements']}, A/L 0.."
           f"{params['amplitude']}), {r['points']} points, all reached the end: {r['success']}")
     print(f"load average before {r['load_before'][0]:.2f}, after {r['load_after'][0]:.2f} "
@@ -113,5 +130,8 @@ if __name__ == "__main__":
         print(f"  {k:15s} median {v:7.2f} s  (runs {runs})  same bits as 1 worker: "
               f"{r['bits ' + k]}")
     print(f"speed-up 2 workers / 1 worker: {r['speedup']:.2f}x")
+    c = r["task_seconds"]
+    print(f"task times {min(c):.2f} .. {max(c):.2f} s (sum {sum(c):.1f} s): the slowest task "
+          f"bounds any 2-worker schedule to a speed-up of {min(2.0, r['bound']):.2f}x")
     print(f"BLAS threads 2 vs 1 change F by up to {thread_bits():.1e} (default steps), "
           f"{thread_bits(dense=True):.1e} (dense steps): why threads=1 is the default")
