@@ -96,6 +96,7 @@ def parse_list(text: str, name: str) -> list[float]:
 def run(args) -> int:
     """Compute the surface, print its tables, write the archive and plots."""
     from contband.analyses.surface import surface
+    from contband.io.archive import surface_runner
 
     if args.model not in SURFACE_MODELS:
         raise ParameterError(f"surface needs a model with a transport velocity: "
@@ -126,7 +127,8 @@ def run(args) -> int:
     try:
         with executor_from_args(args) as ex:
             surf = surface(model, velocities, amplitude, frequencies=frequencies,
-                           amplitudes=amplitudes, runner=_runner(writer, ex), **kw)
+                           amplitudes=amplitudes, runner=surface_runner(writer, "surface", **ex),
+                           **kw)
         if writer is not None:
             writer.close(surf.archive_branches()[:1])  # the index; the backbones are stored
     except BaseException:
@@ -146,37 +148,6 @@ def run(args) -> int:
             print(f"wrote {path}")
     ok = all(b.success or b.status.name == "NO_SOLUTION" for b in surf.branches)
     return 0 if ok else 1
-
-
-def _runner(writer, executor_kwargs):
-    """``runner(tasks, workers)`` for :func:`~contband.analyses.surface.surface`.
-
-    The backbones run through :func:`contband.execution.run_tasks` (local processes or
-    Dask, ``--workers``); each finished one is streamed into the archive's surface group
-    (``/surfaces/surface``), so a killed run keeps it and ``contband resume`` computes
-    the rest. A task that failed every attempt becomes an empty branch that says why.
-    """
-    from contband._core.status import Status
-    from contband.continuation.branch import Branch
-    from contband.execution import Task, run_tasks
-
-    def runner(tasks, workers):
-        jobs = [Task(fn, kwargs, name) for fn, kwargs, name in tasks]
-        store = None
-        if writer is not None:
-            store = writer.surface("surface", jobs, parameter="velocity",
-                                   values=[kw["velocity"] for _, kw, _ in tasks])
-        out = []
-        for job, r in zip(jobs, run_tasks(jobs, on_result=store, **executor_kwargs)):
-            if not isinstance(r, Branch):  # a Failure: recorded in the archive, kept here
-                error = getattr(r, "error", repr(r))
-                r = Branch(name=job.name, status=Status.START_FAILED)
-                r.settings.update(velocity=job.kwargs["velocity"],
-                                  refusal=f"the task failed: {error}")
-            out.append(r)
-        return out
-
-    return runner
 
 
 def summary(surf, elapsed: float) -> str:

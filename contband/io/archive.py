@@ -912,3 +912,33 @@ def write_modes(path, columns: dict[str, np.ndarray], *, model: str, frequency_s
         _drop_journal(p)
     finally:
         lock.release()
+
+
+def surface_runner(writer: ArchiveWriter | None, name: str = "surface", **execution):
+    """``runner(tasks, workers)`` for :func:`contband.analyses.surface.surface`.
+
+    The backbones run through :func:`contband.execution.run_tasks` with ``execution``
+    (``workers``, ``executor``, ``retries``); each finished one is stored in the surface
+    group ``name`` of ``writer`` at once (a killed run keeps it, ``contband resume``
+    computes the rest). A task that failed every attempt is recorded as failed in the
+    archive and comes back as an empty branch that says why.
+    """
+    from contband.execution import Task, run_tasks
+
+    def runner(tasks, workers):
+        jobs = [Task(fn, kwargs, job) for fn, kwargs, job in tasks]
+        store = None
+        if writer is not None:
+            store = writer.surface(name, jobs, parameter="velocity",
+                                   values=[kw["velocity"] for _, kw, _ in tasks])
+        out = []
+        for job, r in zip(jobs, run_tasks(jobs, on_result=store, **execution)):
+            if not isinstance(r, Branch):  # a Failure: recorded in the archive, kept here
+                error = getattr(r, "error", repr(r))
+                r = Branch(name=job.name, status=Status.START_FAILED)
+                r.settings.update(velocity=job.kwargs["velocity"],
+                                  refusal=f"the task failed: {error}")
+            out.append(r)
+        return out
+
+    return runner

@@ -77,24 +77,6 @@ class Context:
         ``surface_name`` at once (a killed run keeps it). A task that failed every
         attempt becomes an empty branch that says why.
         """
-        from contband._core.status import Status
-        from contband.continuation.branch import Branch
-        from contband.execution import Task, run_tasks
+        from contband.io.archive import surface_runner
 
-        def run(tasks, workers):
-            jobs = [Task(fn, kwargs, name) for fn, kwargs, name in tasks]
-            store = None
-            if self.writer is not None:
-                store = self.writer.surface(surface_name, jobs, parameter="velocity",
-                                            values=[kw["velocity"] for _, kw, _ in tasks])
-            out = []
-            for job, r in zip(jobs, run_tasks(jobs, on_result=store, **self.execution)):
-                if not isinstance(r, Branch):  # a Failure: recorded in the archive, kept here
-                    error = getattr(r, "error", repr(r))
-                    r = Branch(name=job.name, status=Status.START_FAILED)
-                    r.settings.update(velocity=job.kwargs["velocity"],
-                                      refusal=f"the task failed: {error}")
-                out.append(r)
-            return out
-
-        return run
+        return surface_runner(self.writer, surface_name, **self.execution)

@@ -26,6 +26,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 import contband
+from contband.paper.formulations import crossings
 from contband.systems.fluid.band import BandInAir
 
 HERE = pathlib.Path(__file__).resolve().parent
@@ -46,21 +47,6 @@ def curve(level, f_range, name, amplitudes=(), **p):
     w = (f_range[0] * system.omega_l0, f_range[1] * system.omega_l0)
     return contband.forced_response(system, w, harmonics=8, name=name,
                                     report_amplitude=amplitudes)
-
-
-def crossings(branch, amps):
-    """``{(level, k): (A, F)}`` of the k-th crossing of every amplitude level ``amps[level]``.
-
-    The level is the nearest of ``amps`` (the located amplitudes equal it to rounding).
-    """
-    out, seen = {}, {}
-    for _, p in branch.special("UA"):
-        a = float(p.data["amplitude"])
-        level = int(np.argmin(np.abs(np.asarray(amps) - a)))
-        k = seen.get(level, 0)
-        seen[level] = k + 1
-        out[(level, k)] = (a, float(p.data["F"]))
-    return out
 
 
 def error(ref, other, amps):
