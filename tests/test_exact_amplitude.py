@@ -153,3 +153,23 @@ def test_land_requires_the_bound_ahead_within_the_step():
     p = Point(np.array([1.0]), 0.0, np.array([0.0, 1.0]))
     assert cont._land(_Circle(), p, -0.5, 0.1, np.ones(2))[0] is None  # behind
     assert cont._land(_Circle(), p, 2.0, 0.1, np.ones(2))[0] is None  # too far
+
+
+@pytest.mark.filterwarnings("ignore")
+def test_raising_harmonics_does_not_jump_back_along_the_branch():
+    """The band in air at fixed A/L = 0.01 continued in V from 0 ([KL09] Fig. 8) under
+    eps2 = 0.1: at V = 0.9965 raising H from 6 to 8 re-converged the point onto an earlier
+    part of the 8-harmonic branch (V = 0.967, behind the previous point), and the
+    continuation then retraced the branch (V reversed without a fold). The tracer now
+    raises H at the previous point instead, and the branch passes V = 1."""
+    from contband.paper.surfaces import continuous_length
+    from contband.systems.fluid.band import BandInAir
+
+    report = [0.2, 0.4, 0.6, 0.8, 0.9, 0.95, 0.99, 1.01, 1.03, 1.05, 1.1, 1.2, 1.3, 1.4]
+    br = cb.parameter_continuation(BandInAir(), "velocity", (0.0, 1.5), amplitude=0.01,
+                                   eps2=0.1, max_points=45, report_at=report)
+    lam = br.column("lam")
+    k = continuous_length(br)
+    # measured: without the fix the first reversal is at point 28, V = 0.99645 (H 6 -> 8)
+    assert lam[:k].max() > 1.02 and k > 35
+    assert np.allclose(br.column("amplitude"), 0.01, rtol=1e-9)

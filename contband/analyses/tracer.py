@@ -704,7 +704,10 @@ class _Run:
                 moved = self._raise(prev_problem, prev)
                 if moved[1] is not prev_problem:
                     return (*moved, True)
-            return (*self._raise(problem, point), False)
+            best = self._raise(problem, point)
+            if best[1] is not problem and self._behind(best):
+                return self._step_back(problem, point)
+            return (*best, False)
         if c.criterion == "error" and c.verify_every and not raised_only and (
                 point.label or self.since_check >= c.verify_every):
             self.since_check = 0
@@ -733,6 +736,43 @@ class _Run:
         log.info("harmonics raised to %d (error estimate %.2e)", h, value)
         self.below = 0
         return best
+
+    def _behind(self, moved) -> bool:
+        """Whether a re-converged point lies behind the previous regular point.
+
+        Re-converging on the hyperplane normal to the branch can land on another part of
+        the branch with more harmonics when the fewer-harmonic branch has gone past one
+        of its features (e.g. a fold in the parameter, near V = 1): the point then lies
+        behind the last recorded one, and continuing from it would retrace the branch.
+        """
+        if self.previous is None:
+            return False
+        new_point, new = moved
+        prev, prev_problem = self.previous
+        zp = np.append(prev_problem.convert(prev.u, new), prev.lam)
+        tp = np.append(prev_problem.convert(prev.tangent[:-1], new), prev.tangent[-1])
+        w = np.asarray(new.scale(zp[:-1]), dtype=float)
+        zn = np.append(new_point.u, new_point.lam)
+        return float(np.dot(tp * w * w, zn - zp)) <= 0.0
+
+    def _step_back(self, problem, point: Point):
+        """Raise H at the previous regular point instead (it replaces the last recorded).
+
+        Used when raising H at ``point`` landed behind the previous point
+        (:meth:`_behind`). If the previous point is not the last recorded one, or raising
+        H there fails too, ``point`` is kept with its harmonics and flagged.
+        """
+        prev, prev_problem = self.previous
+        if self.branch.points and self.branch.points[-1] is prev:
+            moved = self._raise(prev_problem, prev)
+            if moved[1] is not prev_problem:
+                log.info("more harmonics moved the point behind the previous one (another "
+                         "part of the branch): raising them at the previous point")
+                return (*moved, True)
+        log.warning("re-converging with more harmonics than %d jumped to another part of the "
+                    "branch; keeping %d", problem.n_harmonics, problem.n_harmonics)
+        point.data["accuracy_flag"] = 2
+        return point, problem, False
 
     def _verify(self, problem, point: Point):
         """Full re-solve with more harmonics; ``None`` when the point stands."""
