@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 
 import numpy as np
 from scipy.optimize import brentq
@@ -129,12 +128,6 @@ def _figure(ctx, elements, err_lin, err_bb, levels, h_rows):
 
 def run(ctx: Context) -> Section:
     """Tables and a figure of the convergence in string elements, fluid level and H."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return _run(ctx)
-
-
-def _run(ctx: Context) -> Section:
     t0 = time.perf_counter()
     sec = Section("convergence", "Convergence: string elements, fluid mesh, harmonics")
     elements = ctx.pick((12, 24, 48), (12, 24, 48, 96), (12, 24, 48, 96, 192))

@@ -23,7 +23,6 @@ same question on the default mesh (used by ``studies/linear_band_fig2``).
 from __future__ import annotations
 
 import time
-import warnings
 
 import numpy as np
 from scipy.optimize import brentq
@@ -159,12 +158,6 @@ def _figure(ctx, sweeps, roots, f_vac):
 
 def run(ctx: Context) -> Section:
     """The domain study: F(V = 0) against the domain and the density, and the 1/5 roots."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return _run(ctx)
-
-
-def _run(ctx: Context) -> Section:
     t0 = time.perf_counter()
     sec = Section("domain", "The domain: what gives the paper's F(V = 0) = 1/5")
     level = ctx.pick(1, 1, 2)

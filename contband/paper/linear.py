@@ -19,7 +19,6 @@ The functions :func:`fig2_curves` and :func:`supercritical_vs_elements` are the 
 from __future__ import annotations
 
 import time
-import warnings
 
 import numpy as np
 
@@ -170,12 +169,6 @@ def _figure(ctx: Context, c: dict, level: int) -> str:
 
 def run(ctx: Context) -> Section:
     """Fig. 2 and the linear quotes of §1, §4.3 (``fig2_F0_air``, ``F_air_V103_A0``, ...)."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # PoorlyResolvedModeWarning of coarse supercritical FE
-        return _run(ctx)
-
-
-def _run(ctx: Context) -> Section:
     t0 = time.perf_counter()
     level = 1
     velocities = ctx.pick(V_QUICK, V_FIG2, V_FIG2)

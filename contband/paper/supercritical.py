@@ -22,7 +22,6 @@ and is reached by three independent routes. The return family is tabulated besid
 from __future__ import annotations
 
 import time
-import warnings
 
 import numpy as np
 
@@ -148,12 +147,6 @@ def _figure(ctx, vac_branch, air_branch, rw_curves):
 
 def run(ctx: Context) -> Section:
     """§4.3 at V = 1.4: ``F_vac_V14_A001`` and ``F_air_V14_A001`` with their convergence."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # imprecise BP locations in the tangle near A/L 0.008
-        return _run(ctx)
-
-
-def _run(ctx: Context) -> Section:
     t0 = time.perf_counter()
     sec = Section("supercritical", "§4.3: free vibration at V = 1.4, A/L = 0.01")
     vac_cases = ctx.pick([(12, 8), (12, 4)], [(12, 4), (12, 8), (12, 12), (24, 8), (48, 8)],
