@@ -447,16 +447,20 @@ class HarmonicBalance(Discretization):
         c2 = self._tangent_coefficients(samples)
         return self._w1 * c2[self._idx1] + self._w2 * c2[self._idx2]
 
-    def _tangent_values(self, samples: np.ndarray) -> np.ndarray:
-        """Values of the Galerkin blocks of ``samples`` at the dense positions ``_flat``."""
-        c2 = self._tangent_coefficients(samples)
+    @staticmethod
+    def _coded_values(c2: np.ndarray) -> np.ndarray:
+        """``[c2, -c2, 2 c2, -2 c2, 0]`` flattened: what the weight-coded gathers index."""
         ext = np.empty((5,) + c2.shape)
         ext[0] = c2
         np.negative(c2, out=ext[1])
         np.multiply(c2, 2.0, out=ext[2])
         np.multiply(c2, -2.0, out=ext[3])
         ext[4] = 0.0
-        flat = ext.reshape(-1)
+        return ext.reshape(-1)
+
+    def _tangent_values(self, samples: np.ndarray) -> np.ndarray:
+        """Values of the Galerkin blocks of ``samples`` at the dense positions ``_flat``."""
+        flat = self._coded_values(self._tangent_coefficients(samples))
         vals = np.take(flat, self._gc1)
         vals += np.take(flat, self._gc2)
         return vals
@@ -636,14 +640,7 @@ class HarmonicBalance(Discretization):
         positions.
         """
         plan = self._sparse_plan()
-        c2 = self._tangent_coefficients(samples)
-        ext = np.empty((5,) + c2.shape)
-        ext[0] = c2
-        np.negative(c2, out=ext[1])
-        np.multiply(c2, 2.0, out=ext[2])
-        np.multiply(c2, -2.0, out=ext[3])
-        ext[4] = 0.0
-        flat = ext.reshape(-1)
+        flat = self._coded_values(self._tangent_coefficients(samples))
         g1, g2 = plan["nl_codes"]
         vals = np.take(flat, g1)
         vals += np.take(flat, g2)
