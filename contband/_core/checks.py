@@ -26,15 +26,20 @@ def _range_text(lo, hi) -> str:
     return ""
 
 
-def integer(name: str, value, lo: int | None = None, hi: int | None = None) -> int:
-    """``value`` as an ``int`` if it is an integer (``4.0`` is, ``4.5`` and ``True`` are not)."""
-    what = f"{name} must be an integer {_range_text(lo, hi)}".rstrip()
+def _real(value, what: str) -> float:
+    """``value`` (a real number or its text; not a bool) as a float, else ``what``'s error."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, str)):
         raise ParameterError(f"{what}, got {value!r}")
     try:
-        v = float(value)
+        return float(value)
     except ValueError:
         raise ParameterError(f"{what}, got {value!r}") from None
+
+
+def integer(name: str, value, lo: int | None = None, hi: int | None = None) -> int:
+    """``value`` as an ``int`` if it is an integer (``4.0`` is, ``4.5`` and ``True`` are not)."""
+    what = f"{name} must be an integer {_range_text(lo, hi)}".rstrip()
+    v = _real(value, what)
     if not (math.isfinite(v) and v.is_integer()):
         raise ParameterError(f"{what}, got {value!r}")
     n = int(v)
@@ -47,12 +52,7 @@ def number(name: str, value, *, positive: bool = False, nonnegative: bool = Fals
     """``value`` as a finite ``float``; ``> 0`` with ``positive``, ``>= 0`` with ``nonnegative``."""
     cond = " > 0" if positive else " >= 0" if nonnegative else ""
     what = f"{name} must be a finite number{cond}"
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, str)):
-        raise ParameterError(f"{what}, got {value!r}")
-    try:
-        v = float(value)
-    except ValueError:
-        raise ParameterError(f"{what}, got {value!r}") from None
+    v = _real(value, what)
     if not math.isfinite(v) or (positive and v <= 0) or (nonnegative and v < 0):
         raise ParameterError(f"{what}, got {value!r}")
     return v
