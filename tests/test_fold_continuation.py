@@ -24,13 +24,15 @@ def duffing(force):
 @pytest.fixture(scope="module")
 def curve_h5():
     start = cb.forced_response(duffing(F_START), (0.5, 2.5), harmonics=5)
-    return start, fold_continuation(start, "force", BOUNDS, report_at=CHECK_FORCES)
+    # the fold curve at the start's fixed H = 5: compared exactly with H = 5 responses
+    return start, fold_continuation(start, "force", BOUNDS, report_at=CHECK_FORCES,
+                                    harmonics=None)
 
 
 @pytest.fixture(scope="module")
 def curve_h1():
     start = cb.forced_response(duffing(F_START), (0.5, 2.5), harmonics=1)
-    return fold_continuation(start, "force", BOUNDS, report_at=(0.1, 0.3))
+    return fold_continuation(start, "force", BOUNDS, report_at=(0.1, 0.3), harmonics=1)
 
 
 def uz_at(curve, force):
@@ -101,7 +103,7 @@ def test_fold_curve_of_an_asymmetric_oscillator():
 
     start = cb.forced_response(sysm(F_START), (0.5, 2.5), harmonics=5)
     assert abs(start.points[0].data["_x"][0, 0]) > 1e-3
-    curve = fold_continuation(start, "force", (0.05, 0.3), report_at=(0.15,))
+    curve = fold_continuation(start, "force", (0.05, 0.3), report_at=(0.15,), harmonics=5)
     resp = cb.forced_response(sysm(0.15), (0.5, 2.5), harmonics=5)
     lps = sorted(p.lam for _, p in resp.special("LP"))
     uz = [p.u[-1] for p in uz_at(curve, 0.15)]

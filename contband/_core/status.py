@@ -19,8 +19,16 @@ class Status(Enum):
     )
     SINGULAR = "the augmented Jacobian became singular; the branch cannot be followed further"
     MAX_HARMONICS = (
-        "the error estimate epsilon2 exceeds its tolerance with the maximum number of "
-        "harmonics; raise h_max or relax eps2"
+        "the error estimate exceeds the tolerance with the maximum number of harmonics "
+        "h_max (the harmonic budget); raise h_max or the tolerance"
+    )
+    MAX_SECONDS = "stopped at the time budget max_seconds; raise it to go on"
+    INTERNAL_RESONANCE = (
+        "ended at the fold of an internal resonance: the branch turns back onto another mode"
+    )
+    STALLED = (
+        "the branch stopped making progress: the steps shrank far below the initial one "
+        "point after point (a nearly singular Jacobian)"
     )
     LEFT_DOMAIN = "the solution left the allowed domain of the continuation variable"
     STOPPED_BY_USER = "stopped by the user (KeyboardInterrupt); finished points are kept"
@@ -34,3 +42,13 @@ class Status(Enum):
     def success(self) -> bool:
         """True when the requested range was covered."""
         return self is Status.REACHED_END
+
+    @property
+    def conclusive(self) -> bool:
+        """True when the branch ended where the model ends it, with the reason.
+
+        The requested end, a refusal (no periodic solution of that kind), or the fold of
+        an internal resonance: the result is complete for what was asked, even where it
+        does not cover the range. Budgets, failures and interruptions are not.
+        """
+        return self in (Status.REACHED_END, Status.NO_SOLUTION, Status.INTERNAL_RESONANCE)

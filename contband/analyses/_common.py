@@ -20,8 +20,7 @@ class AnalysisDefaults:
     Attributes
     ----------
     harmonics
-        ``"auto"`` (adaptive, accuracy ``tol``) or a fixed count; ``None``: that of the
-        starting point (fold curves).
+        ``"auto"`` (adaptive, accuracy ``tol``; every analysis) or a fixed count.
     tol
         Accuracy tolerance of ``harmonics="auto"``: relative error of frequency,
         amplitude and Fourier coefficients (docs/theory.md §5).
@@ -49,13 +48,13 @@ DEFAULTS: dict[str, AnalysisDefaults] = {
         "auto", DEFAULT_TOL, (4, 32),
         StepOptions(ds=0.1, ds_min=1e-7, ds_max=0.3, max_points=400).merged()),
     "response": AnalysisDefaults(
-        7, DEFAULT_TOL, (4, 32),
+        "auto", DEFAULT_TOL, (4, 32),
         StepOptions(ds=0.02, ds_min=1e-7, ds_max=0.1, max_points=1000).merged()),
     "parameter": AnalysisDefaults(
         "auto", DEFAULT_TOL, (4, 32),
         StepOptions(ds=0.02, ds_min=1e-7, ds_max=0.1, max_points=400).merged()),
     "fold": AnalysisDefaults(
-        None, DEFAULT_TOL, (4, 32),
+        "auto", DEFAULT_TOL, (4, 32),
         StepOptions(ds=0.02, ds_min=1e-7, ds_max=0.1, max_points=400).merged()),
 }
 
@@ -133,6 +132,30 @@ def check_harmonics(harmonics, eps2, h_range) -> None:
     lo, hi = (integer(f"h_range[{i}]", v, 1) for i, v in enumerate(h_range))
     if lo > hi:
         raise ParameterError(f"h_range must satisfy 1 <= h_min <= h_max, got {lo}:{hi}")
+
+
+def controlled(harmonics, eps2, h_range, tol, h_max=None,
+               max_seconds=None) -> tuple[HarmonicControl, float | None]:
+    """The checked harmonic control and time budget of an analysis.
+
+    ``h_max`` (the harmonic budget) replaces the upper end of ``h_range`` (and the
+    ``h_max`` of a :class:`~contband.analyses.tracer.HarmonicControl`); a fixed count
+    above it is refused. ``max_seconds`` is checked (> 0) and returned.
+    """
+    from contband.analyses.limits import check_budgets
+
+    max_seconds, h_range = check_budgets(max_seconds, h_max, h_range)
+    check_harmonics(harmonics, eps2, h_range)
+    control = harmonic_control(harmonics, eps2, h_range, tol)
+    if h_max is not None:
+        if control.adaptive:
+            if h_max < control.h_start:
+                raise ParameterError(f"h_max must be >= the starting harmonic count "
+                                     f"{control.h_start}, got {h_max}")
+            control = dataclasses.replace(control, h_max=int(h_max))
+        elif control.h_max > h_max:
+            raise ParameterError(f"harmonics = {control.h_max} exceeds h_max = {h_max}")
+    return control, max_seconds
 
 
 def check_memory(system, control: HarmonicControl) -> None:

@@ -11,14 +11,14 @@ from contband._core.checks import integer, numbers_list
 from contband._core.errors import NoSolutionError, ParameterError
 from contband._core.status import Status
 from contband.analyses._common import (
-    check_harmonics,
     check_memory,
     check_range,
     control_settings,
-    harmonic_control,
+    controlled,
     resolve_step,
 )
 from contband.analyses.amplitude import peak_location
+from contband.analyses.limits import Limits
 from contband.analyses.problems import Backbone
 from contband.analyses.tracer import point_data, trace
 from contband.continuation._base import Event
@@ -82,6 +82,9 @@ def backbone(
     stability: bool = False,
     sink=None,
     start: str = "linear",
+    h_max: int | None = None,
+    max_seconds: float | None = None,
+    resonance: str = "end",
 ) -> Branch:
     """Trace the backbone (free-vibration frequency vs amplitude) of a linear mode.
 
@@ -126,13 +129,26 @@ def backbone(
         real frequency, e.g. the band in air above V = 1.06 on the default mesh), or, above
         the critical speed, a finite-amplitude start in the middle of ``amplitude``:
         ``"rotating_wave"`` or ``"air_density"``
-        (:func:`~contband.analyses.supercritical.supercritical_backbone`; fixed harmonic
-        count, 8 for ``"auto"``; the branch is traced both ways from the start and ends
-        where it ends).
+        (:func:`~contband.analyses.supercritical.supercritical_backbone`: ``"auto"``
+        starts with 8 harmonics and adapts them to ``tol``; the branch is traced both
+        ways from the start and ends where it ends).
 
     sink
         Observer of the tracer (e.g. an archive writer streaming every point); see
         :func:`~contband.analyses.tracer.trace`.
+    h_max
+        Harmonic budget (default: the end of ``h_range``): where the error estimate
+        exceeds ``tol`` with ``h_max`` harmonics the branch ends with
+        ``Status.MAX_HARMONICS`` and the reason (which harmonic and mode need more).
+    max_seconds
+        Time budget: the branch ends with ``Status.MAX_SECONDS`` after this long.
+    resonance
+        ``"end"`` (default): at a fold in amplitude caused by an internal resonance
+        (harmonic ``k`` of the backbone driving another linear mode ``m``; the branch
+        turns back onto that mode) the branch ends with ``Status.INTERNAL_RESONANCE``;
+        ``settings["reason"]`` names ``k`` and ``m`` and ``settings["resonance"]`` holds
+        the diagnosis. ``"follow"``: follow the branch through the fold with the
+        harmonics it needs (until the range, a budget, or a stall ends it).
 
     Returns
     -------
@@ -151,11 +167,12 @@ def backbone(
         raise ParameterError(f"amplitude must satisfy 0 <= START < END, got {a0:g}:{a1:g}")
     mode = integer("mode", mode, 1)
     report_at = numbers_list("report_at", report_at, positive=True)
-    check_harmonics(harmonics, eps2, h_range)
+    control, max_seconds = controlled(harmonics, eps2, h_range, tol, h_max, max_seconds)
+    limits = Limits(max_seconds=max_seconds, resonance=resonance, mode=mode)
     if start != "linear":
         return _finite_amplitude_start(system, (a0, a1), start, harmonics, eps2, h_range,
-                                       mode, max_points, progress, name, report_at)
-    control = harmonic_control(harmonics, eps2, h_range, tol)
+                                       mode, max_points, progress, name, report_at, tol,
+                                       limits, control)
     ref = system.amplitude_dof() if ref_dof is None else integer("ref_dof", ref_dof, 0,
                                                                  system.n_dof - 1)
     check_memory(system, control)
@@ -192,14 +209,15 @@ def backbone(
     branch = trace(problem, u0, math.log(a_start), control=control, continuer=continuer,
                    step=step, newton=newton, events=events, direction=1.0,
                    progress=progress, name=name, first_points=first_points,
-                   stability=stability, sink=sink)
+                   stability=stability, sink=sink, limits=limits)
     branch.settings.update(analysis="backbone", mode=mode, ref_dof=ref,
                            amplitude_range=(a0, a1), **control_settings(control))
     return branch
 
 
 def _finite_amplitude_start(system, amplitude, start, harmonics, eps2, h_range, mode,
-                            max_points, progress, name, report_at) -> Branch:
+                            max_points, progress, name, report_at, tol, limits,
+                            control) -> Branch:
     """``backbone(start="rotating_wave" | "air_density")``: see ``supercritical_backbone``."""
     from contband.analyses.supercritical import supercritical_backbone
 
@@ -208,11 +226,11 @@ def _finite_amplitude_start(system, amplitude, start, harmonics, eps2, h_range, 
             f"start must be 'linear', 'rotating_wave' or 'air_density', got {start!r}")
     if "velocity" not in system.p or system.p["velocity"] <= 1.0:
         raise ParameterError(f"start={start!r} is for speeds above the critical one (V > 1)")
-    h = 8 if harmonics == "auto" else harmonics
+    h = "auto" if control.adaptive else control.h_start
     branch, info = supercritical_backbone(system, amplitude, start=start, harmonics=h,
-                                          eps2=eps2, h_range=h_range, mode=mode,
-                                          max_points=max_points, progress=progress,
-                                          report_at=report_at)
+                                          eps2=eps2, h_range=(control.h_min, control.h_max),
+                                          mode=mode, max_points=max_points, progress=progress,
+                                          report_at=report_at, tol=tol, limits=limits)
     branch.name = name
     branch.settings["start_info"] = {k: v for k, v in info.get("rotating_wave", {}).items()}
     return branch

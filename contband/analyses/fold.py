@@ -60,7 +60,8 @@ from contband._core import threads
 from contband._core.errors import ParameterError, SingularJacobianError
 from contband._core.linalg import bordered
 from contband._core.status import Status
-from contband.analyses._common import check_range, resolve_step
+from contband.analyses._common import check_range, control_settings, controlled, resolve_step
+from contband.analyses.limits import Limits
 from contband.analyses.problems import (
     ForcedResponse,
     _augment,
@@ -68,7 +69,7 @@ from contband.analyses.problems import (
     _HBProblem,
     _ParameterMixin,
 )
-from contband.analyses.tracer import HarmonicControl, trace
+from contband.analyses.tracer import trace
 from contband.continuation._base import Event, branch_point_event, parameter_bound_event
 from contband.continuation.branch import Branch, Point
 from contband.continuation.options import NewtonOptions, StepOptions
@@ -227,6 +228,22 @@ class FoldProblem(_ParameterMixin, _HBProblem):
         """``(x, omega, xi)`` of a point."""
         return u[:-1], float(u[-1]), 0.0
 
+    def accepted(self, u, lam) -> None:
+        """Called by the tracer for every recorded point: refresh the borders there."""
+        self.refresh(u, lam)
+
+    def resized(self, n_harmonics: int) -> FoldProblem:
+        """The same fold problem with another harmonic count (borders zero-padded)."""
+        n = self.hb.n_dof
+        return FoldProblem(self.hb.resize(n_harmonics), self.name,
+                           HarmonicBalance.pad(self.b, n, n_harmonics),
+                           HarmonicBalance.pad(self.c, n, n_harmonics),
+                           self.x_ref, self.omega_ref, self.p_ref)
+
+    def convert(self, u, other: FoldProblem) -> np.ndarray:
+        """Map ``[x, omega]`` (or a tangent without its last entry) to ``other``'s size."""
+        return np.append(HarmonicBalance.pad(u[:-1], self.hb.n_dof, other.n_harmonics), u[-1])
+
 
 def cusp_event(omega_weight: float, tol: float = 1e-4) -> Event:
     """Turning point of the fold curve in the parameter: cusp (CP) or limit point (LP).
@@ -297,14 +314,16 @@ def _start(start, at, system: System | None):
 
 
 class _Recorder:
-    """Per accepted point: store the parameter value, refresh the borders, report progress."""
+    """Per accepted point: store the parameter value, report progress.
 
-    def __init__(self, problem: FoldProblem, progress) -> None:
-        self.problem, self.progress = problem, progress
+    (The borders are refreshed by the problem's ``accepted``, which the tracer calls.)
+    """
+
+    def __init__(self, name: str, progress) -> None:
+        self.name, self.progress = name, progress
 
     def __call__(self, i: int, point: Point) -> None:
-        point.data[self.problem.name] = float(point.lam)
-        self.problem.refresh(point.u, point.lam)
+        point.data[self.name] = float(point.lam)
         if self.progress is not None:
             self.progress(i, point)
 
@@ -317,7 +336,12 @@ def fold_continuation(
     *,
     at: str | int = "LP1",
     system: System | None = None,
-    harmonics: int | None = None,
+    harmonics="auto",
+    tol: float | None = None,
+    eps2: float | None = None,
+    h_range: tuple[int, int] = (4, 32),
+    h_max: int | None = None,
+    max_seconds: float | None = None,
     frequency: tuple[float, float] | None = None,
     bothside: bool = True,
     direction: float = 1.0,
@@ -346,10 +370,14 @@ def fold_continuation(
     system
         The forced system, only when ``start`` is a :class:`Point`.
     harmonics
-        Harmonic count of the fold curve (default: that of the starting point; another
-        count pads or truncates the start, which the first correction then converges).
-        It stays fixed along the curve (no adaptation); ``epsilon2`` is recorded at
-        every 10th and every labelled point so that it can be checked.
+        ``"auto"`` (default): the count starts at that of the starting point and is
+        adapted within ``h_range`` to keep the error estimate below ``tol`` (the accuracy
+        contract of every analysis); an integer fixes it (padding or truncating the
+        start, which the first correction converges); ``None`` fixes the starting
+        point's count. A fixed count without ``tol`` records the error estimate at every
+        10th and every labelled point.
+    tol, eps2, h_range, h_max, max_seconds
+        Accuracy and budgets, as for :func:`~contband.analyses.response.forced_response`.
     frequency
         Optional ``(omega_min, omega_max)``: also end where the fold frequency leaves
         this range. Without it the curve ends if :math:`\\omega` reaches 0.
@@ -392,12 +420,15 @@ def fold_continuation(
         raise ParameterError(f"direction must be +1 or -1, got {direction!r}")
     x, omega = point.u, float(point.lam)
     tangent_x = point.tangent[:-1]
-    if harmonics is not None and harmonics != hb.n_harmonics:
-        control = HarmonicControl.fixed(harmonics)  # validates the count
+    control, max_seconds = controlled(hb.n_harmonics if harmonics is None else harmonics,
+                                      eps2, h_range, tol, h_max, max_seconds)
+    if control.adaptive:  # from the starting fold's own count on
+        control = dataclasses.replace(control, h_start=min(max(hb.n_harmonics, control.h_min),
+                                                           control.h_max))
+    if control.h_start != hb.n_harmonics:
         x = HarmonicBalance.pad(x, hb.n_dof, control.h_start)
         tangent_x = HarmonicBalance.pad(tangent_x, hb.n_dof, control.h_start)
         hb = hb.resize(control.h_start)
-    control = HarmonicControl.fixed(hb.n_harmonics)
     u0 = np.append(x, omega)
 
     # initial borders: at a fold the tangent of the response is the right null vector,
@@ -432,12 +463,14 @@ def fold_continuation(
                                events=[cusp_event(1.0 / omega_ref), branch_point_event()])
         prob = make_problem()
         parts.append(trace(prob, u0, p0, control=control, continuer=cont, events=events,
-                           direction=d, progress=_Recorder(prob, progress), name=label))
+                           direction=d, progress=_Recorder(parameter, progress), name=label,
+                           limits=Limits(max_seconds=max_seconds)))
     branch = parts[0] if len(parts) == 1 else _join(parts[0], parts[1])
     branch.settings.update(
         analysis="fold", parameter=parameter, bounds=(lo, hi),
         started_from=getattr(start, "name", "point"), start=dict(omega=omega, value=p0),
-        harmonics=hb.n_harmonics, fd_relative_step=FD_RELATIVE_STEP)
+        fd_relative_step=FD_RELATIVE_STEP, **control_settings(control),
+        harmonics="auto" if control.adaptive else control.h_start)
     return branch
 
 

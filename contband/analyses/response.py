@@ -12,13 +12,13 @@ from contband._core.errors import ParameterError, SingularJacobianError
 from contband._core.linalg import Factorization
 from contband._core.status import Status
 from contband.analyses._common import (
-    check_harmonics,
     check_memory,
     check_range,
     control_settings,
-    harmonic_control,
+    controlled,
     resolve_step,
 )
+from contband.analyses.limits import Limits
 from contband.analyses.problems import ForcedResponse
 from contband.analyses.tracer import peak, trace
 from contband.continuation._base import Event, parameter_bound_event
@@ -70,7 +70,7 @@ def forced_response(
     system: System,
     frequency: tuple[float, float],
     *,
-    harmonics=7,
+    harmonics="auto",
     tol: float | None = None,
     eps2: float | None = None,
     h_range: tuple[int, int] = (4, 32),
@@ -85,6 +85,8 @@ def forced_response(
     amplitude_maximum: bool = True,
     stability: bool = False,
     sink=None,
+    h_max: int | None = None,
+    max_seconds: float | None = None,
 ) -> Branch:
     """Trace the forced response over the angular-frequency range ``frequency``.
 
@@ -97,13 +99,15 @@ def forced_response(
         starts at ``omega0`` and ends when the branch reaches ``omega1`` (it may turn
         at folds in between).
     harmonics
-        Fixed integer, or ``"auto"`` for the count adapted within ``h_range`` to keep the
-        estimated relative error of frequency, amplitude and Fourier coefficients below
-        ``tol``; or a :class:`~contband.analyses.tracer.HarmonicControl` with every setting.
+        ``"auto"`` (default): the count adapted within ``h_range`` to keep the estimated
+        relative error of frequency, amplitude and Fourier coefficients below ``tol``; a
+        fixed integer; or a :class:`~contband.analyses.tracer.HarmonicControl` with every
+        setting.
     tol
         Accuracy tolerance (default 1e-4 with ``"auto"``; docs/theory.md §5). With a fixed
         count, a given ``tol`` checks and flags every point; without, the error estimate
-        is recorded at every 10th and every labelled point.
+        is recorded at every 10th and every labelled point (and the branch says that it
+        has no tolerance).
     eps2
         [KL09]'s criterion instead of ``tol``: keep :math:`\\varepsilon_2` below ``eps2``.
     step
@@ -130,6 +134,9 @@ def forced_response(
     sink
         Observer of the tracer (e.g. an archive writer streaming every point); see
         :func:`~contband.analyses.tracer.trace`.
+    h_max, max_seconds
+        Harmonic and time budgets, as for :func:`~contband.analyses.backbone.backbone`
+        (``Status.MAX_HARMONICS``, ``Status.MAX_SECONDS``).
 
     Returns
     -------
@@ -144,8 +151,8 @@ def forced_response(
         raise ParameterError(f"model '{system.name}' has no excitation; set force != 0")
     report_at = numbers_list("report_at", report_at, positive=True)
     report_amplitude = numbers_list("report_amplitude", report_amplitude, nonnegative=True)
-    check_harmonics(harmonics, eps2, h_range)
-    control = harmonic_control(harmonics, eps2, h_range, tol)
+    control, max_seconds = controlled(harmonics, eps2, h_range, tol, h_max, max_seconds)
+    limits = Limits(max_seconds=max_seconds)
     check_memory(system, control)
     hb = HarmonicBalance(system, control.h_start)
     x_ref = response_scale(hb, min(w0, w1), max(w0, w1))
@@ -166,7 +173,8 @@ def forced_response(
     events += [Event("UA", lambda p, a=float(a): amplitude(p, a)) for a in report_amplitude]
     branch = trace(problem, x0, w0, control=control, continuer=continuer, step=step,
                    newton=newton, events=events, direction=sign, progress=progress, name=name,
-                   stability=stability, amplitude_maximum=amplitude_maximum, sink=sink)
+                   stability=stability, amplitude_maximum=amplitude_maximum, sink=sink,
+                   limits=limits)
     force = system.p.get("force")
     if branch.status is Status.START_FAILED and force and "force" in system.continuable:
         # strongly nonlinear start: reach it by continuation in the force amplitude from
@@ -183,7 +191,7 @@ def forced_response(
             branch = trace(problem, x0, w0, control=control, continuer=continuer,
                            step=step, newton=newton, events=events, direction=sign,
                            progress=progress, name=name, stability=stability,
-                           amplitude_maximum=amplitude_maximum, sink=sink)
+                           amplitude_maximum=amplitude_maximum, sink=sink, limits=limits)
     branch.settings.update(analysis="response", frequency_range=(w0, w1),
                            **control_settings(control))
     return branch

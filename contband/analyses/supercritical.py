@@ -28,6 +28,7 @@ and the last.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -42,6 +43,7 @@ from contband.analyses._common import (
     resolve_step,
 )
 from contband.analyses.backbone import _amplitude_event
+from contband.analyses.limits import Limits
 from contband.analyses.problems import Backbone
 from contband.analyses.sweep import parameter_continuation
 from contband.analyses.tracer import trace
@@ -209,14 +211,16 @@ def backbone_from_point(branch: Branch, amplitude: tuple[float, float], *, index
                         harmonics=None, eps2: float | None = None,
                         h_range: tuple[int, int] = (4, 32), step: StepOptions | None = None,
                         newton: NewtonOptions | None = None, max_points: int | None = None,
-                        progress=None, name: str = "backbone", report_at=()) -> Branch:
+                        progress=None, name: str = "backbone", report_at=(),
+                        tol: float | None = None, limits: Limits | None = None) -> Branch:
     """Continue the free-vibration point ``branch.points[index]`` in amplitude, both ways.
 
     ``branch`` is a fixed-amplitude parameter continuation (or a backbone); its system at
     that point (e.g. the air density reached by :func:`air_density_homotopy`) is kept.
     The branch is traced from the point down to ``amplitude[0]`` and up to
     ``amplitude[1]`` (or until it ends: a fold, F -> 0, a failed step) and joined, ordered
-    by increasing arclength from the lower end. ``harmonics`` defaults to the point's.
+    by increasing arclength from the lower end. ``harmonics`` defaults to the point's
+    count (fixed); ``"auto"`` adapts it to ``tol`` from the point's count on.
     """
     from contband.analyses.fold import _join
 
@@ -229,7 +233,10 @@ def backbone_from_point(branch: Branch, amplitude: tuple[float, float], *, index
     prob = holder["by_size"].get(point.u.size) or holder["problem"]
     hb = prob.hb_at(point.lam).resize(h_pt)
     a_pt = float(getattr(prob, "amplitude", math.exp(point.lam)))
-    control = harmonic_control(h_pt if harmonics is None else harmonics, eps2, h_range)
+    control = harmonic_control(h_pt if harmonics is None else harmonics, eps2, h_range, tol)
+    if control.adaptive:  # adapted from the point's own count on
+        control = dataclasses.replace(control, h_start=min(max(h_pt, control.h_min),
+                                                           control.h_max))
     if control.h_start != h_pt:
         hb = hb.resize(control.h_start)
     problem = Backbone(hb, prob.ref_dof, float(point.data["frequency"]))
@@ -247,7 +254,7 @@ def backbone_from_point(branch: Branch, amplitude: tuple[float, float], *, index
     for direction in (-1.0, 1.0):
         parts.append(trace(problem, u0.copy(), math.log(a_pt), control=control, step=step,
                            newton=newton, events=events, direction=direction,
-                           progress=progress, name=name))
+                           progress=progress, name=name, limits=limits))
     out = _join(parts[0], parts[1])
     out.settings.update(analysis="backbone", started_from=branch.name,
                         start=dict(amplitude=a_pt, frequency=float(point.data["frequency"]),
@@ -276,10 +283,11 @@ def _backbone_problem(system: System, phi: np.ndarray, omega: float, n_harmonics
 
 def supercritical_backbone(system: System, amplitude: tuple[float, float], *,
                            start: str = "rotating_wave", start_amplitude: float | None = None,
-                           harmonics=8, eps2: float | None = None,
+                           harmonics="auto", eps2: float | None = None,
                            h_range: tuple[int, int] = (4, 32), mode: int = 1,
                            max_points: int | None = None, progress=None,
-                           report_at=()) -> tuple[Branch, dict]:
+                           report_at=(), tol: float | None = None,
+                           limits: Limits | None = None) -> tuple[Branch, dict]:
     """Backbone of a moving string (in air or vacuum) at a speed above the critical one.
 
     The branch is started at ``start_amplitude`` (default: the middle of ``amplitude``
@@ -290,8 +298,9 @@ def supercritical_backbone(system: System, amplitude: tuple[float, float], *,
     * ``start="air_density"``: :func:`air_density_homotopy` from the vacuum solution;
 
     and traced in amplitude both ways over ``amplitude`` (:func:`backbone_from_point`) until
-    it ends. Returns ``(backbone, info)``, ``info`` with the start (rotating-wave estimate
-    or homotopy branch).
+    it ends. ``harmonics="auto"`` (default) starts with :data:`SEED_HARMONICS` and adapts
+    the count to ``tol`` along the branch; an integer fixes it. Returns ``(backbone,
+    info)``, ``info`` with the start (rotating-wave estimate or homotopy branch).
     """
     from contband.analyses.tracer import HarmonicControl
     from contband.continuation.branch import Point
@@ -299,14 +308,16 @@ def supercritical_backbone(system: System, amplitude: tuple[float, float], *,
     a0, a1 = check_range("amplitude", amplitude, positive=True)
     if start not in ("rotating_wave", "air_density"):
         raise ParameterError(f"start must be 'rotating_wave' or 'air_density', got {start!r}")
-    if int(harmonics) != harmonics or harmonics < 1:
-        raise ParameterError(f"harmonics must be an integer >= 1, got {harmonics!r}")
-    h = int(harmonics)
+    auto = isinstance(harmonics, str) and harmonics == "auto"
+    if not auto and (isinstance(harmonics, (str, bool)) or int(harmonics) != harmonics
+                     or harmonics < 1):
+        raise ParameterError(f"harmonics must be 'auto' or an integer >= 1, got {harmonics!r}")
+    h = SEED_HARMONICS if auto else int(harmonics)
     info: dict = {"start": start}
     if start == "air_density":
         a_s = a1 if start_amplitude is None else float(start_amplitude)
-        seed = air_density_homotopy(system, a_s, harmonics=h, eps2=eps2, h_range=h_range,
-                                    mode=mode, progress=progress)
+        seed = air_density_homotopy(system, a_s, harmonics=harmonics if auto else h,
+                                    eps2=eps2, h_range=h_range, mode=mode, progress=progress)
         info["homotopy"] = seed
     else:
         branch = rotating_wave_branch(system, mode)
@@ -331,9 +342,10 @@ def supercritical_backbone(system: System, amplitude: tuple[float, float], *,
                 f"(F = {est['F']:.4g}, velocity = {system.p['velocity']:g})")
         pt = seed.points[0]
         seed.points = [Point(pt.u, pt.lam, pt.tangent, label="", data=pt.data)]
-    bb = backbone_from_point(seed, (a0, a1), harmonics=h, eps2=eps2, h_range=h_range,
-                             max_points=max_points, progress=progress,
-                             name="supercritical_backbone", report_at=report_at)
+    bb = backbone_from_point(seed, (a0, a1), harmonics="auto" if auto else h, eps2=eps2,
+                             h_range=h_range, max_points=max_points, progress=progress,
+                             name="supercritical_backbone", report_at=report_at, tol=tol,
+                             limits=limits)
     bb.settings["supercritical_start"] = start
     return bb, info
 

@@ -25,15 +25,15 @@ from contband._core.checks import integer, number
 from contband._core.errors import ContbandError, NoSolutionError, ParameterError
 from contband._core.status import Status
 from contband.analyses._common import (
-    check_harmonics,
     check_memory,
     check_range,
     control_settings,
-    harmonic_control,
+    controlled,
     resolve_step,
 )
 from contband.analyses.amplitude import peak
 from contband.analyses.backbone import backbone, linear_start
+from contband.analyses.limits import Limits
 from contband.analyses.problems import ForcedParameter, FreeFrequency, FreeParameter
 from contband.analyses.response import linear_guess, response_scale
 from contband.analyses.tracer import make_continuer, trace
@@ -73,6 +73,8 @@ def parameter_continuation(
     branch_name: str | None = None,
     stability: bool = False,
     sink=None,
+    h_max: int | None = None,
+    max_seconds: float | None = None,
 ) -> Branch:
     """Continue periodic solutions in the system parameter ``name`` over ``values``.
 
@@ -104,7 +106,8 @@ def parameter_continuation(
     are located exactly and labelled ``"UZ"``. ``harmonics``, ``tol`` and ``eps2`` are as
     for :func:`~contband.analyses.backbone.backbone`; the step defaults are
     ``contband.defaults("parameter")``. ``sink`` observes the tracer (see
-    :func:`~contband.analyses.tracer.trace`).
+    :func:`~contband.analyses.tracer.trace`). ``h_max`` and ``max_seconds`` are the
+    harmonic and time budgets (``Status.MAX_HARMONICS``, ``Status.MAX_SECONDS``).
     """
     if (frequency is None) == (amplitude is None):
         raise ParameterError("give exactly one of frequency= and amplitude=")
@@ -117,9 +120,9 @@ def parameter_continuation(
     else:
         amplitude = number("amplitude", amplitude, positive=True)
     mode = integer("mode", mode, 1)
-    check_harmonics(harmonics, eps2, h_range)
+    control, max_seconds = controlled(harmonics, eps2, h_range, tol, h_max, max_seconds)
+    h_range = (control.h_min, control.h_max)
     report_at = [par.validate(v) for v in report_at]
-    control = harmonic_control(harmonics, eps2, h_range, tol)
     check_memory(system, control)
     sys0 = system.with_params(**{name: p0})
     p_ref = abs(p1 - p0)
@@ -197,7 +200,8 @@ def parameter_continuation(
         label = branch_name or f"{name}_at_amplitude"
     branch = trace(problem, u0, p0, control=control, continuer=continuer, step=step,
                    newton=newton, events=events, direction=sign, progress=progress,
-                   name=label, stability=stability, start=start, sink=sink)
+                   name=label, stability=stability, start=start, sink=sink,
+                   limits=Limits(max_seconds=max_seconds, mode=mode))
     ends = [p1, p0] if fixed == "free_frequency" and found == "linear" else [p1]
     if branch.status is Status.LEFT_DOMAIN and branch.points and any(
             branch.points[-1].lam == e for e in ends):

@@ -57,6 +57,7 @@ from contband._core.errors import ContbandError, ParameterError
 from contband._core.linalg import Factorization, bordered
 from contband._core.status import Status
 from contband.analyses.amplitude import peak, peak_location, span_peak
+from contband.analyses.limits import Limits, Monitor
 from contband.analyses.stability import floquet
 from contband.continuation._base import Continuer, Event
 from contband.continuation.branch import Branch, Point
@@ -404,7 +405,7 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
           direction=1.0, progress: Callable[[int, Point], None] | None = None,
           name: str = "branch", first_points: list[Point] | None = None,
           stability: bool = False, start: Point | None = None,
-          amplitude_maximum: bool = False, sink=None) -> Branch:
+          amplitude_maximum: bool = False, sink=None, limits: Limits | None = None) -> Branch:
     """Continue ``problem`` from ``(u0, lam0)`` with harmonic control; return the branch.
 
     Parameters
@@ -441,6 +442,9 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
         to resume from: ``points``, ``start``, ``n_harmonics``, ``max_points``),
         ``sink.on_point(branch, point)`` for each point recorded, and
         ``sink.on_end(branch)`` when the branch ends.
+    limits
+        Budgets and end rules (:class:`~contband.analyses.limits.Limits`: time budget,
+        internal-resonance folds, stalls); the harmonic budget is ``control.h_max``.
     """
     holder = {"problem": problem, "by_size": {problem.size: problem}}
     n_given = len(first_points or [])
@@ -471,7 +475,20 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
             holder["problem"] = problem
             holder["by_size"][problem.size] = problem
     # -- end of sink hook ---------------------------------------------------------------
-    run = _Run(holder, cont, control, branch)
+    monitor = Monitor(limits or Limits(), control, cont.step.ds, holder)
+    run = _Run(holder, cont, control, branch, monitor)
+
+    def ended(p: Point, prob) -> bool:
+        """Whether the branch ends early at the recorded ``p`` (sets status and reason)."""
+        verdict = monitor.check(p, prob, branch)
+        if verdict is None:
+            return False
+        branch.status, branch.settings["reason"] = verdict
+        res = p.data.get("_resonance")
+        if res is not None and res.internal:
+            branch.settings["resonance"] = res.record()
+        log.info("branch '%s' ends: %s", branch.name, branch.message)
+        return True
 
     def record(p: Point, prob) -> None:
         p.data.update(point_data(prob, p))
@@ -486,6 +503,9 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
             if fl.model:  # e.g. the modal state model of a condensed fluid
                 branch.settings["stability_model"] = fl.model
         p.data["elapsed"] = time.perf_counter() - started
+        hook = getattr(prob, "accepted", None)  # optional: e.g. refresh a fold's borders
+        if hook is not None and np.isfinite(p.lam):
+            hook(p.u, p.lam)
         branch.points.append(p)
         holder["last"] = p
         run.count(p, prob)
@@ -511,6 +531,8 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
                 first, problem, _ = run.adapt(problem, first, raised_only=True)
                 switch(problem)
                 record(first, problem)
+                if ended(first, problem):
+                    return run.finish()
             else:  # the stored restart point: the control's state and the next step
                 stored = branch.points[-1]
                 switch(problem)
@@ -542,10 +564,14 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
                         if "_end_status" in p2.data:  # a terminal event point was resized
                             branch.status = p2.data["_end_status"]
                             return run.finish()
+                        if ended(p2, problem2):
+                            return run.finish()
                         problem, first, restarted = problem2, p2, True
                         switch(problem)
                         break
                     record(p, problem)
+                    if "_end_status" not in p.data and ended(p, problem):
+                        return run.finish()
                     if len(branch.points) >= budget:
                         branch.status = p.data.get("_end_status", Status.MAX_POINTS)
                         return run.finish()
@@ -562,8 +588,9 @@ class _Run:
     """The harmonic control of one :func:`trace` run: assessment, decisions, summary."""
 
     def __init__(self, holder: dict, cont: Continuer, control: HarmonicControl,
-                 branch: Branch) -> None:
+                 branch: Branch, monitor: Monitor) -> None:
         self.holder, self.cont, self.control, self.branch = holder, cont, control, branch
+        self.monitor = monitor
         self.below = 0  # consecutive points below low * tol
         self.since_check = 0  # points since the last verification
         self.previous = None  # (point, problem) of the last regular point
@@ -733,8 +760,16 @@ class _Run:
                 break
             best, h = moved, h_new
             value = self._value(best[0], best[1])
-        log.info("harmonics raised to %d (error estimate %.2e)", h, value)
         self.below = 0
+        res = self.monitor.diagnose(best[1], best[0]) if best[0] is not point else None
+        if res is not None and res.internal:
+            seen = self.branch.settings.setdefault("resonances", [])
+            if not any(r["harmonic"] == res.harmonic and r["mode"] == res.mode for r in seen):
+                seen.append(dict(res.record(), index=len(self.branch.points)))
+            log.info("harmonics raised to %d (error estimate %.2e): %s", h, value,
+                     res.describe())
+        else:
+            log.info("harmonics raised to %d (error estimate %.2e)", h, value)
         return best
 
     def _behind(self, moved) -> bool:
@@ -862,8 +897,11 @@ class _Run:
         elif c.checked:
             summary["note"] = f"every point within the tolerance {c.tol:g}"
         else:
-            summary["note"] = ("no tolerance: the error estimate is reported at every "
-                               f"{c.report_every}th and every labelled point")
+            summary["fixed_harmonics"] = c.h_start
+            summary["note"] = (f"fixed H = {c.h_start} with no tolerance: the error estimate "
+                               f"is only reported, at every {c.report_every}th and every "
+                               "labelled point (harmonics='auto' keeps it below "
+                               f"{DEFAULT_TOL:g})")
         branch.settings["accuracy"] = summary
         sink = branch.context.pop("sink", None)  # the archive writer, if any
         if sink is not None:

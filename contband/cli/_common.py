@@ -169,6 +169,19 @@ def add_accuracy_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--threads", type=positive_int, default=None, metavar="N",
                    help="BLAS/OpenMP threads of the solves (default: 1, more for large "
                         "problems, unless OMP/OPENBLAS/MKL_NUM_THREADS is set)")
+    p.add_argument("--h-max", type=positive_int, default=None, metavar="N",
+                   help="harmonic budget: a branch whose error estimate exceeds --tol with N "
+                        "harmonics ends there (status MAX_HARMONICS; default: the end of "
+                        "--h-range, 32)")
+    p.add_argument("--max-seconds", type=positive_float, default=None, metavar="S",
+                   help="time budget of each branch: it ends after S seconds (status "
+                        "MAX_SECONDS), keeping its points")
+
+
+def budget_kwargs(args) -> dict:
+    """``h_max`` and ``max_seconds`` of the analyses from ``--h-max`` and ``--max-seconds``."""
+    return {"h_max": getattr(args, "h_max", None),
+            "max_seconds": getattr(args, "max_seconds", None)}
 
 
 # -- checks before computing ---------------------------------------------------------------
@@ -226,8 +239,11 @@ def summary(branch, elapsed: float) -> str:
     heads = [names.get(c) or quantities.header(c, meta) for c in cols]
     widths = [max(11, len(h)) if c not in ("harmonics", "stable") else max(3, len(h))
               for c, h in zip(cols, heads)]
+    acc = branch.settings.get("accuracy", {})
+    fixed = ("" if acc.get("checked", True) else
+             f" [fixed H = {branch.settings.get('h_start', '?')}, no tolerance]")
     lines = [f"branch '{branch.name}': {len(branch)} points in {elapsed:.2f} s — "
-             f"{branch.message}"]
+             f"{branch.message}{fixed}"]
     lines.append(f"{'#':>5} {'label':5} " + " ".join(
         f"{h:>{w}}" if c != "stable" else f"{h:<{w}}" for c, h, w in zip(cols, heads, widths)))
     pts = branch.points

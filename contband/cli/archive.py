@@ -24,6 +24,7 @@ from contband.cli._common import (
     MODELS,
     add_accuracy_arguments,
     add_model_arguments,
+    budget_kwargs,
     build_model,
     parse_harmonics,
     parse_range,
@@ -63,8 +64,8 @@ def register(sub) -> None:
                    help="amplitude range of the backbones")
     b.add_argument("--frequency", default=None, metavar="F0:F1",
                    help="non-dimensional frequency range of the responses")
-    b.add_argument("--harmonics", default=None,
-                   help="'auto' or a fixed number (default: auto for backbones, 7)")
+    b.add_argument("--harmonics", default="auto",
+                   help="'auto' (adapted to meet --tol) or a fixed number")
     add_accuracy_arguments(b)
     b.add_argument("--max-points", type=int, default=None, help="maximum points per branch")
     b.add_argument("--out", default=None, help="write the surface to this archive (.h5)")
@@ -243,15 +244,14 @@ def run_batch(args) -> int:
     kw: dict = {}
     if args.analysis == "backbone":
         kw["amplitude"] = parse_range(args.amplitude or defaults["amplitude"], "amplitude")
-        kw["harmonics"] = parse_harmonics(args.harmonics or "auto")
     else:
         kw["frequency_nd"] = parse_range(args.frequency or defaults["frequency"], "frequency")
-        kw["harmonics"] = parse_harmonics(args.harmonics or "7")
+    kw["harmonics"] = parse_harmonics(args.harmonics)
     if args.max_points is not None:
         if args.max_points < 1:
             raise ParameterError(f"--max-points must be >= 1, got {args.max_points}")
         kw["max_points"] = args.max_points
-    kw.update(tol=args.tol, eps2=args.eps2)
+    kw.update(tol=args.tol, eps2=args.eps2, **budget_kwargs(args))
     tasks = batch_tasks(model, args.parameter, values, args.analysis, kw)
     writer = None
     if args.out:
@@ -293,7 +293,7 @@ def run_batch(args) -> int:
             d = r.points[-1].data if r.points else {}
             print(f"{v:12.6g} {len(r):7d} {d.get('F', np.nan):11.6g} "
                   f"{d.get('amplitude', np.nan):11.6g}  {r.message}")
-            ok &= r.success
+            ok &= r.status.conclusive
         else:
             print(f"{v:12.6g} {'-':>7} {'':11} {'':11}  failed: {r.error}")
             ok = False

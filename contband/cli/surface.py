@@ -18,6 +18,7 @@ from contband.cli._common import (
     add_accuracy_arguments,
     add_model_arguments,
     add_output_arguments,
+    budget_kwargs,
     build_model,
     parse_h_range,
     parse_harmonics,
@@ -52,6 +53,9 @@ def register(sub) -> None:
                    help="range of the adaptive harmonic count")
     p.add_argument("--mode", type=positive_int, default=1,
                    help="linear mode number (1 = fundamental)")
+    p.add_argument("--resonance", default="end", choices=("end", "follow"),
+                   help="at a fold in amplitude caused by an internal resonance: end the "
+                        "backbone there with the reason, or follow it")
     p.add_argument("--max-points", type=positive_int, default=None,
                    help="maximum points per backbone")
     add_output_arguments(p, "the surface: one group of backbones indexed by V, and its index")
@@ -108,8 +112,11 @@ def run(args) -> int:
     amplitudes = [a for a in parse_list(args.amplitudes, "amplitudes") if a < amplitude[1]]
     h_range = parse_h_range(args.h_range)
     kw = dict(harmonics=parse_harmonics(args.harmonics), eps2=args.eps2, tol=args.tol,
-              h_range=h_range,
+              h_range=h_range, resonance=args.resonance, **budget_kwargs(args),
               mode=args.mode, progress=None if args.quiet else progress_line)
+    if args.h_max is not None and args.h_max < h_range[0]:
+        raise ParameterError(f"--h-max must be >= HMIN = {h_range[0]} of --h-range, "
+                             f"got {args.h_max}")
     if args.max_points is not None:
         kw["max_points"] = args.max_points
     if args.plot:
@@ -136,6 +143,8 @@ def run(args) -> int:
             writer.__exit__(*sys.exc_info())
         raise
     print(summary(surf, time.perf_counter() - t0))
+    for line in end_reasons(surf, args):
+        print(line)
     for f in frequencies:
         print(level_table(surf.frequency_level(f)))
     for a in sorted(set(amplitudes) | {amplitude[1]}):
@@ -146,8 +155,30 @@ def run(args) -> int:
         for path in plots(surf, args.plot, frequencies, sorted(set(amplitudes) | {amplitude[1]}),
                           args.model):
             print(f"wrote {path}")
-    ok = all(b.success or b.status.name == "NO_SOLUTION" for b in surf.branches)
+    ok = all(b.status.conclusive for b in surf.branches)
     return 0 if ok else 1
+
+
+def end_reasons(surf, args) -> list[str]:
+    """One line per backbone that ended before its range, with the reason and what to run."""
+    from contband.cli.trace import continue_hint
+
+    lines = []
+    for v, br in zip(surf.velocities, surf.branches):
+        reason = br.settings.get("reason")
+        if not reason or len(br) == 0:
+            continue
+        lines.append(f"V = {v:.4f}: {br.status.name}: {reason}")
+        # the single backbone, with the surface's model settings
+        sets = [s for s in args.set if s.split("=", 1)[0].strip() != "velocity"]
+        argv = ["backbone", args.model, *[f"--set={s}" for s in sets],
+                f"--set=velocity={v:.6g}", f"--amplitude={args.amplitude}"]
+        if args.harmonics != "auto":
+            argv.append(f"--harmonics={args.harmonics}")
+        hint = continue_hint(br, argv)
+        if hint:
+            lines.append(f"  {hint}")
+    return lines
 
 
 def summary(surf, elapsed: float) -> str:
@@ -162,8 +193,18 @@ def summary(surf, elapsed: float) -> str:
         f = br.column("F")
         t = br.points[-1].data.get("elapsed", math.nan)
         lines.append(f"{v:7.4f} {len(br):6d} {f[0]:10.6f} {f[-1]:10.6f} "
-                     f"{int(np.max(br.column('harmonics'))):5d} {t:7.2f}  {br.status.name}")
+                     f"{int(np.max(br.column('harmonics'))):5d} {t:7.2f}  {br.status.name}"
+                     f"{_within(br)}")
     return "\n".join(lines)
+
+
+def _within(br) -> str:
+    """``""`` when every point met the tolerance, else how many missed it."""
+    acc = br.settings.get("accuracy", {})
+    if not acc.get("checked", False):
+        return "  (no tolerance)"
+    flagged = acc.get("flagged", [])
+    return f"  ({len(flagged)} points miss the tolerance)" if flagged else ""
 
 
 def level_table(level) -> str:

@@ -24,6 +24,7 @@ from contband.cli._common import (
     add_accuracy_arguments,
     add_model_arguments,
     add_output_arguments,
+    budget_kwargs,
     build_model,
     check_paths,
     finite_float,
@@ -41,10 +42,10 @@ def _common_options() -> argparse.ArgumentParser:
     """Options shared by ``backbone``, ``response`` and ``sweep``."""
     common = argparse.ArgumentParser(add_help=False)
     add_model_arguments(common)
-    common.add_argument("--harmonics", default=None,
+    common.add_argument("--harmonics", default="auto",
                         help="'auto' (adapted within --h-range to meet --tol) or a fixed "
-                             "number 1..64 (default: auto for backbone and sweep, 7 for "
-                             "response)")
+                             "number 1..64 (without --tol a fixed count only reports its "
+                             "error estimate)")
     add_accuracy_arguments(common)
     common.add_argument("--h-range", default="4:32", metavar="HMIN:HMAX",
                         help="range of the adaptive harmonic count")
@@ -82,7 +83,11 @@ def register(sub) -> None:
                    help="where the branch starts: the linear mode, or above the critical "
                         "speed at finite amplitude (the middle of --amplitude): the "
                         "rotating-wave estimate or the air-density homotopy from vacuum "
-                        "(fixed --harmonics, default 8; docs/supercritical.md)")
+                        "(docs/supercritical.md)")
+    b.add_argument("--resonance", default="end", choices=("end", "follow"),
+                   help="at a fold in amplitude caused by an internal resonance: end the "
+                        "branch there with the reason (harmonic and mode), or follow it "
+                        "with the harmonics it needs")
     r = sub.add_parser("response", parents=[common], help="forced response vs frequency",
                        description="Forced response continued in the excitation frequency "
                                    "(needs --set force=...).")
@@ -139,20 +144,24 @@ def plan(args) -> Plan:
     defaults = MODELS[args.model][1]
     check_paths(args)
     kw = {"h_range": parse_h_range(args.h_range), "eps2": args.eps2, "tol": args.tol,
-          "progress": None if args.quiet else progress_line, "stability": args.stability}
+          "progress": None if args.quiet else progress_line, "stability": args.stability,
+          **budget_kwargs(args)}
+    if args.h_max is not None and args.h_max < kw["h_range"][0]:
+        raise ParameterError(f"--h-max must be >= HMIN = {kw['h_range'][0]} of --h-range, "
+                             f"got {args.h_max}")
     if args.max_points is not None:
         kw["max_points"] = args.max_points
     out = Plan(model, kw)
     if args.command == "backbone":
         start = args.start.replace("-", "_")
-        kw["harmonics"] = parse_harmonics(args.harmonics or ("auto" if start == "linear"
-                                                             else "8"))
+        kw["harmonics"] = parse_harmonics(args.harmonics)
         kw["amplitude"] = parse_range(args.amplitude or defaults["amplitude"], "amplitude")
         kw["mode"] = args.mode
+        kw["resonance"] = args.resonance
         if start != "linear":
             kw["start"] = start
     elif args.command == "response":
-        kw["harmonics"] = parse_harmonics(args.harmonics or "7")
+        kw["harmonics"] = parse_harmonics(args.harmonics)
         if not model.excitation():
             raise ParameterError(f"model '{args.model}' has no excitation; set force != 0 "
                                  "(--set force=...)")
@@ -163,7 +172,7 @@ def plan(args) -> Plan:
         kw["frequency"] = (f0 * scale, f1 * scale)
         out.fold = _fold_plan(args, model)
     else:
-        kw["harmonics"] = parse_harmonics(args.harmonics or "auto")
+        kw["harmonics"] = parse_harmonics(args.harmonics)
         model.require_continuable(args.parameter)
         par = model.parameter(args.parameter)
         values = parse_range(args.values, "values")
@@ -269,6 +278,9 @@ def _run(args, p: Plan, writer) -> int:
     t0 = time.perf_counter()
     branch = _trace(args, p, writer)
     print(summary(branch, time.perf_counter() - t0))
+    hint = continue_hint(branch, sys.argv[1:])
+    if hint:
+        print(hint)
     branches, fold_curve = [branch], None
     late_error: ParameterError | None = None
     stopped = branch.status is Status.STOPPED_BY_USER
@@ -301,7 +313,10 @@ def _run(args, p: Plan, writer) -> int:
             t1 = time.perf_counter()
             fold_curve = fold_continuation(branch, p.fold["parameter"], p.fold["bounds"],
                                            at=p.fold["at"], max_points=args.max_points,
-                                           progress=None if args.quiet else progress_line)
+                                           progress=None if args.quiet else progress_line,
+                                           harmonics=p.kwargs["harmonics"], tol=args.tol,
+                                           eps2=args.eps2, h_range=p.kwargs["h_range"],
+                                           **budget_kwargs(args))
             print(summary(fold_curve, time.perf_counter() - t1))
             branches.append(fold_curve)
             stopped = fold_curve.status is Status.STOPPED_BY_USER
@@ -311,7 +326,38 @@ def _run(args, p: Plan, writer) -> int:
     if stopped:
         print("contband: interrupted", file=sys.stderr)
         return 130
-    return 0 if all(b.success for b in branches) else 1
+    return 0 if all(b.status.conclusive for b in branches) else 1
+
+
+def continue_hint(branch, argv) -> str:
+    """The command that goes on where ``branch`` ended early with a reason, or ``""``.
+
+    ``argv`` is the command line without the program name; the option that lifts the
+    limit replaces or extends it.
+    """
+    from contband._core.status import Status
+
+    add = {Status.INTERNAL_RESONANCE: ["--resonance", "follow"],
+           Status.MAX_HARMONICS: ["--h-max", str(_more(branch.settings.get("h_max", 32)))],
+           Status.MAX_SECONDS: ["--max-seconds", "<more>"]}.get(branch.status)
+    if add is None or not argv:
+        return ""
+    args = list(argv)
+    if add[0] in args:  # replace the option's value
+        i = args.index(add[0])
+        del args[i:i + 2]
+    return "to go on: contband " + " ".join(_quote(a) for a in args + add)
+
+
+def _more(h) -> int:
+    h = int(h)
+    return h + max(8, h // 2)
+
+
+def _quote(text: str) -> str:
+    import shlex
+
+    return shlex.quote(text)
 
 
 def _write(args, branches, fold_curve, writer) -> None:

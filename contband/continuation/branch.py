@@ -76,8 +76,9 @@ class Branch:
 
     @property
     def message(self) -> str:
-        """Why the branch ended, in words."""
-        return self.status.value
+        """Why the branch ended, in words (with ``settings["reason"]``, the details)."""
+        reason = self.settings.get("reason")
+        return f"{self.status.value}: {reason}" if reason else self.status.value
 
     @property
     def lam(self) -> np.ndarray:

@@ -1,0 +1,172 @@
+"""When a branch ends before its range: budgets, stalls and internal resonances.
+
+The tracer asks a :class:`Monitor` after every recorded point whether the branch should
+end there, and with which :class:`~contband._core.status.Status` and one-line reason
+(``branch.settings["reason"]``, shown in ``branch.message``):
+
+* ``MAX_SECONDS``: the run has used its time budget ``max_seconds``;
+* ``MAX_HARMONICS``: the error estimate exceeds the tolerance with ``h_max`` harmonics
+  (the harmonic budget) -- continuing would only add points that miss the contract;
+* ``INTERNAL_RESONANCE`` (``resonance="end"``, the backbones' default): the point is a
+  fold of the continuation parameter caused by an internal resonance
+  (:func:`~contband.analyses.resonance.diagnose` names harmonic and mode). On a backbone
+  (parameter :math:`\\ln a`) such a fold turns the branch back in amplitude onto the
+  other mode; the range cannot be covered along it;
+* ``STALLED``: the steps have stayed far below the initial one for many points (the
+  Jacobian is nearly singular along the branch, e.g. where a resonant harmonic is no
+  longer phase locked): instead of crawling to ``ds_min``, the branch ends with what
+  drives it.
+
+Each reason says how to go on (raise the budget, follow the resonance, switch at a
+branch point).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from contband._core.checks import integer, number
+from contband._core.errors import ParameterError
+from contband._core.status import Status
+from contband.analyses.resonance import Resonance, diagnose
+
+log = logging.getLogger("contband")
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Budgets and end rules of one traced branch.
+
+    Attributes
+    ----------
+    max_seconds
+        Time budget of the branch (None: none).
+    resonance
+        ``"end"``: end at a fold of the parameter caused by an internal resonance;
+        ``"follow"``: follow the branch through it with the harmonics it needs.
+    mode
+        The branch's linear mode (names the other mode of a resonance), or None.
+    stall_points, stall_step
+        End when ``stall_points`` consecutive regular points were reached with steps
+        below ``stall_step`` times the initial step.
+    """
+
+    max_seconds: float | None = None
+    resonance: str = "follow"
+    mode: int | None = None
+    stall_points: int = 10
+    stall_step: float = 1e-3
+
+    def __post_init__(self) -> None:
+        if self.max_seconds is not None:
+            number("max_seconds", self.max_seconds, positive=True)
+        if self.resonance not in ("end", "follow"):
+            raise ParameterError(f"resonance must be 'end' or 'follow', got {self.resonance!r}")
+        integer("stall_points", self.stall_points, 1)
+        if not 0 < self.stall_step < 1:
+            raise ParameterError(f"stall_step must satisfy 0 < stall_step < 1, got "
+                                 f"{self.stall_step}")
+
+
+def check_budgets(max_seconds, h_max, h_range) -> tuple[float | None, tuple[int, int]]:
+    """Validate ``max_seconds`` and ``h_max``; ``h_range`` with ``h_max`` as its upper end."""
+    if max_seconds is not None:
+        max_seconds = number("max_seconds", max_seconds, positive=True)
+    if h_max is not None:
+        h_max = integer("h_max", h_max, 1)
+        try:
+            lo = int(h_range[0])
+        except (TypeError, ValueError, IndexError):
+            lo = 1
+        if h_max < lo:
+            raise ParameterError(f"h_max must be >= h_min = {lo} (h_range), got {h_max}")
+        h_range = (h_range[0], h_max)
+    return max_seconds, h_range
+
+
+class Monitor:
+    """Decides, point by point, whether a branch ends early (see the module docstring)."""
+
+    def __init__(self, limits: Limits, control, step_ds: float, holder: dict) -> None:
+        self.limits, self.control, self.holder = limits, control, holder
+        self.small_steps = 0
+        self.threshold = limits.stall_step * step_ds
+
+    def diagnose(self, problem, point) -> Resonance | None:
+        """The resonance diagnosis at ``point`` (cached in ``point.data``)."""
+        if "_resonance" not in point.data and np.isfinite(point.lam):
+            x, omega, _ = problem.state(point.u, point.lam)
+            hb = problem.hb_at(point.lam)
+            point.data["_resonance"] = diagnose(hb.system, hb.coefficients(x), omega,
+                                                self.limits.mode,
+                                                self.holder.setdefault("modes", {}))
+        return point.data.get("_resonance")
+
+    def check(self, point, problem, branch) -> tuple[Status, str] | None:
+        """``(status, reason)`` when the branch should end at ``point``, else None."""
+        lim, c, d = self.limits, self.control, point.data
+        if lim.max_seconds is not None and d.get("elapsed", 0.0) > lim.max_seconds:
+            return Status.MAX_SECONDS, (f"{d['elapsed']:.1f} s > max_seconds = "
+                                        f"{lim.max_seconds:g} at {_where(point)}")
+        if (c.adaptive and c.checked and d.get("accuracy_flag") == 1
+                and d.get("harmonics", 0) >= c.h_max):
+            value = d.get("error_estimate" if c.criterion == "error" else "epsilon2", math.nan)
+            res = self.diagnose(problem, point)
+            why = f"; {res.describe(_symbol(problem))}" if res is not None and res.internal \
+                else ""
+            return Status.MAX_HARMONICS, (
+                f"{'error estimate' if c.criterion == 'error' else 'eps2'} {value:.2e} > "
+                f"{c.tol:g} with h_max = {c.h_max} harmonics at {_where(point)}{why}; raise "
+                f"h_max (e.g. h_max={_more(c.h_max)}, CLI --h-max {_more(c.h_max)}) or the "
+                "tolerance")
+        if lim.resonance == "end" and point.label == "LP":
+            res = self.diagnose(problem, point)
+            if res is not None and res.internal:
+                return Status.INTERNAL_RESONANCE, _resonance_reason(point, problem, res,
+                                                                    branch)
+        if not point.label:
+            small = 0.0 < point.ds < self.threshold
+            self.small_steps = self.small_steps + 1 if small else 0
+            if self.small_steps >= lim.stall_points:
+                res = self.diagnose(problem, point)
+                why = (f"; {res.describe(_symbol(problem))}" if res is not None
+                       and res.internal else "")
+                return Status.STALLED, (
+                    f"{self.small_steps} steps in a row below {self.threshold:.2g} (the "
+                    f"initial step times {lim.stall_step:g}) at {_where(point)}{why}"
+                    f"{_switch_hint(branch)}")
+        return None
+
+
+def _more(h: int) -> int:
+    return h + max(8, h // 2)
+
+
+def _symbol(problem) -> str:
+    return "F" if problem.hb.system.frequency_scale() != 1.0 else "w"
+
+
+def _where(point) -> str:
+    d = point.data
+    return f"A = {d.get('amplitude', math.nan):.6g}, F = {d.get('F', math.nan):.6g}"
+
+
+def _switch_hint(branch) -> str:
+    bps = [p for p in branch.points if p.label == "BP"]
+    if not bps:
+        return ""
+    return (f"; {len(bps)} branch point(s) on the way (first at {_where(bps[0])}): "
+            "switch_branch(branch, index) follows the other branch (CLI --switch-at BP1)")
+
+
+def _resonance_reason(point, problem, res: Resonance, branch) -> str:
+    """The one-line reason of an ``INTERNAL_RESONANCE`` end."""
+    log.info("fold of an internal resonance at %s: %s", _where(point),
+             res.describe(_symbol(problem)))
+    return (f"fold LP at {_where(point)}, {res.describe(_symbol(problem))}; to follow the "
+            f"branch beyond the fold: resonance='follow' (CLI --resonance follow)"
+            f"{_switch_hint(branch)}")

@@ -1,0 +1,169 @@
+"""Internal resonances: which harmonic of a periodic solution drives which linear mode.
+
+A harmonic :math:`k \\ge 2` of a solution of frequency :math:`\\omega` is resonant with a
+linear mode :math:`m` when :math:`k\\omega` comes near :math:`\\omega_m` (the string's
+spectrum is harmonic, :math:`F_n = n(1 - V^2)`, so every harmonic has a partner; a chain
+of equal springs is nearly so for its low modes). The harmonic then grows out of the
+geometric decay of the spectrum, the harmonic count must grow with it, and the branch
+bends towards the other mode: a fold (a tongue of the backbone) or a branch point.
+
+:func:`diagnose` names the pair from the solution itself: the harmonic ``k`` with the
+largest share of the motion beyond the first (in the DOF-scaled norm), and the linear
+mode ``m`` that carries it (the largest coefficient of the harmonic's complex shape
+expanded in the linear mode shapes of :math:`M, C, K`). Projecting onto shapes rather
+than matching frequencies keeps the answer right where the amplitude has detuned the
+frequencies (the band at V = 0.8: :math:`5\\omega` is 12 % above the linear
+:math:`\\omega_4` at the fold, stiffened by the mean tension).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Largest number of DOFs for which the linear modes are computed (a dense eigenproblem of
+#: twice this size); larger models get the harmonic only.
+MODAL_MAX_DOF = 200
+
+#: A harmonic with a smaller share of the motion than this (relative to the first) is not
+#: called a resonance.
+SHARE_MIN = 1e-3
+
+#: Largest detuning :math:`|\ln(k\omega/\omega_m)|` of a resonance: a factor 2 either way
+#: (the amplitude detunes the linear frequencies by tens of percent; a harmonic far below
+#: a stiff mode, e.g. the second harmonic of the string's longitudinal motion, is a
+#: quasi-static response, not a resonance).
+DETUNING_MAX = math.log(2.0)
+
+
+@dataclass(frozen=True)
+class Resonance:
+    """A harmonic of the solution and the linear mode that carries it.
+
+    Attributes
+    ----------
+    harmonic
+        :math:`k`.
+    mode
+        Linear mode :math:`m` (1-based, ascending frequency), or 0 when unknown (large
+        models).
+    own_mode
+        The mode that carries the first harmonic (the branch's own mode).
+    share
+        :math:`\\|X_k\\| / \\|X_1\\|` in the DOF-scaled norm.
+    frequency
+        :math:`k|\\omega|` divided by the model's frequency scale.
+    mode_frequency
+        Linear :math:`\\omega_m` divided by the frequency scale (NaN when unknown).
+    grid_scale
+        The mode is a grid-scale FE mode, not a mode of the continuum.
+    """
+
+    harmonic: int
+    mode: int
+    own_mode: int
+    share: float
+    frequency: float
+    mode_frequency: float
+    grid_scale: bool = False
+
+    @property
+    def internal(self) -> bool:
+        """True when another mode than the branch's own carries a significant harmonic."""
+        near = (np.isfinite(self.mode_frequency) and self.mode_frequency > 0
+                and abs(math.log(self.frequency / self.mode_frequency)) <= DETUNING_MAX)
+        return (self.mode != self.own_mode and self.mode > 0 and self.share >= SHARE_MIN
+                and bool(near))
+
+    def describe(self, symbol: str = "F") -> str:
+        """One line: ``harmonic 5 drives mode 4 (5F = 2.303, linear F_4 = 1.871; ...)``."""
+        k, m = self.harmonic, self.mode
+        if m <= 0:
+            return (f"harmonic {k} grows ({100 * self.share:.3g} % of the first; "
+                    f"{k}{symbol} = {self.frequency:.4g})")
+        text = (f"harmonic {k} drives mode {m} ({k}{symbol} = {self.frequency:.4g}, linear "
+                f"{symbol}_{m} = {self.mode_frequency:.4g}; harmonic {k} is "
+                f"{100 * self.share:.3g} % of the first)")
+        if self.grid_scale:
+            text += f"; mode {m} is a grid-scale mode of the mesh: refine it"
+        return text
+
+    def record(self) -> dict:
+        """The diagnosis as plain values (branch settings, archives)."""
+        return {"harmonic": self.harmonic, "mode": self.mode, "own_mode": self.own_mode,
+                "share": self.share, "frequency": self.frequency,
+                "mode_frequency": self.mode_frequency, "grid_scale": self.grid_scale}
+
+
+def harmonic_shares(X: np.ndarray, dof_scale) -> np.ndarray:
+    """:math:`\\|X_k\\|/\\|X_1\\|`, :math:`k = 0 \\dots H` (DOF-scaled); ``X`` is ``(2H+1, n)``."""
+    d = 1.0 / np.asarray(dof_scale, dtype=float)
+    Xw = np.asarray(X, dtype=float) * d
+    h = (Xw.shape[0] - 1) // 2
+    norms = np.empty(h + 1)
+    norms[0] = np.linalg.norm(Xw[0])
+    norms[1:] = np.hypot(np.linalg.norm(Xw[1::2], axis=1), np.linalg.norm(Xw[2::2], axis=1))
+    first = norms[1] if h >= 1 else 0.0
+    return norms / first if first > 0 else np.full(h + 1, math.nan)
+
+
+def modal_basis(system, cache: dict | None = None):
+    """``(omega, shapes, grid)`` of the linear modes of ``system``, or None (too large).
+
+    Cached in ``cache`` by the model's parameters.
+    """
+    key = ("modes", type(system).__name__, tuple(sorted(
+        (k, v) for k, v in system.p.items() if isinstance(v, (int, float, str)))))
+    if cache is not None and key in cache:
+        return cache[key]
+    out = None
+    if system.n_dof <= MODAL_MAX_DOF:
+        from contband.systems.linear import GRID_SCALE_LIMIT, linear_modes
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # flutter or poorly resolved modes: named below
+            try:
+                lm = linear_modes(system, system.n_dof)
+            except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+                lm = None
+        if lm is not None and lm.omega.size:
+            grid = (np.zeros(lm.omega.size, bool) if lm.grid_scale is None
+                    else np.asarray(lm.grid_scale) > GRID_SCALE_LIMIT)
+            out = (lm.omega, lm.shapes, grid)
+    if cache is not None:
+        cache[key] = out
+    return out
+
+
+def _dominant_mode(shapes: np.ndarray, z: np.ndarray) -> int:
+    """Index of the mode with the largest coefficient of ``z`` in the (complex) shapes."""
+    c = np.linalg.lstsq(shapes, z, rcond=None)[0]
+    return int(np.argmax(np.abs(c) * np.linalg.norm(shapes, axis=0)))
+
+
+def diagnose(system, X: np.ndarray, omega: float, own_mode: int | None = None,
+             cache: dict | None = None) -> Resonance | None:
+    """The harmonic :math:`k \\ge 2` with the largest share and the mode that carries it.
+
+    ``X`` are the coefficients ``(2H + 1, n_dof)`` of a solution of angular frequency
+    ``omega``; ``own_mode`` the branch's mode (default: the mode carrying the first
+    harmonic). None when the solution has fewer than two harmonics or no motion.
+    """
+    shares = harmonic_shares(X, system.dof_scale())
+    if shares.size < 3 or not np.all(np.isfinite(shares)):
+        return None
+    k = int(np.argmax(shares[2:]) + 2)
+    scale = system.frequency_scale()
+    basis = modal_basis(system, cache)
+    freq = k * abs(float(omega)) / scale
+    if basis is None:
+        return Resonance(k, 0, own_mode or 0, float(shares[k]), freq, math.nan)
+    w, shapes, grid = basis
+    z = lambda j: X[2 * j - 1] - 1j * X[2 * j]  # noqa: E731 - complex harmonic j
+    m = _dominant_mode(shapes, z(k))
+    own = own_mode if own_mode is not None else _dominant_mode(shapes, z(1)) + 1
+    return Resonance(k, m + 1, int(own), float(shares[k]), freq, float(w[m] / scale),
+                     bool(grid[m]))
