@@ -52,14 +52,15 @@ class Limits:
         The branch's linear mode (names the other mode of a resonance), or None.
     stall_points, stall_step
         End when ``stall_points`` consecutive regular points were reached with steps
-        below ``stall_step`` times the initial step.
+        below ``stall_step`` times the largest step of the branch so far (at least the
+        initial step).
     """
 
     max_seconds: float | None = None
     resonance: str = "follow"
     mode: int | None = None
-    stall_points: int = 10
-    stall_step: float = 1e-3
+    stall_points: int = 15
+    stall_step: float = 1e-2
 
     def __post_init__(self) -> None:
         if self.max_seconds is not None:
@@ -94,7 +95,7 @@ class Monitor:
     def __init__(self, limits: Limits, control, step_ds: float, holder: dict) -> None:
         self.limits, self.control, self.holder = limits, control, holder
         self.small_steps = 0
-        self.threshold = limits.stall_step * step_ds
+        self.largest = step_ds  # the largest step so far (the initial one at first)
 
     def diagnose(self, problem, point) -> Resonance | None:
         """The resonance diagnosis at ``point`` (cached in ``point.data``)."""
@@ -128,17 +129,17 @@ class Monitor:
             if res is not None and res.internal:
                 return Status.INTERNAL_RESONANCE, _resonance_reason(point, problem, res,
                                                                     branch)
-        if not point.label:
-            small = 0.0 < point.ds < self.threshold
-            self.small_steps = self.small_steps + 1 if small else 0
+        if not point.label and point.ds > 0.0:
+            threshold = lim.stall_step * self.largest
+            self.largest = max(self.largest, point.ds)
+            self.small_steps = self.small_steps + 1 if point.ds < threshold else 0
             if self.small_steps >= lim.stall_points:
                 res = self.diagnose(problem, point)
                 why = (f"; {res.describe(_symbol(problem))}" if res is not None
                        and res.internal else "")
                 return Status.STALLED, (
-                    f"{self.small_steps} steps in a row below {self.threshold:.2g} (the "
-                    f"initial step times {lim.stall_step:g}) at {_where(point)}{why}"
-                    f"{_switch_hint(branch)}")
+                    f"{self.small_steps} steps in a row below {threshold:.2g} ({lim.stall_step:g}"
+                    f" of the largest step) at {_where(point)}{why}{_switch_hint(branch)}")
         return None
 
 

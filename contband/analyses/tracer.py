@@ -22,9 +22,10 @@ factor 1.6 of it; studies/harmonic_accuracy/). The control then keeps
   needed, at most ``h_max``) when the estimate exceeds ``tol`` or would exceed it at the
   next point at its current growth rate (so that :math:`H` rises before the branch changes);
 * verify by a full re-solve with :math:`H'` harmonics at every labelled point (fold,
-  branch point, ...) and every ``verify_every`` points; when the answer moves by more
-  than ``tol``, :math:`H` is raised (a labelled point is then located again with the new
-  count, from the point before it);
+  branch point, ...) and every ``verify_every`` points whose estimate is above a third
+  of the tolerance (further below, a re-solve cannot change :math:`H`); when the answer
+  moves by more than ``tol``, :math:`H` is raised (a labelled point is then located
+  again with the new count, from the point before it);
 * lower :math:`H` by ``max(1, H // 4)`` after ``patience`` points with an estimate below
   ``low * tol``, keeping the change only if the estimate stays below ``tol``.
 
@@ -250,12 +251,16 @@ def point_data(problem, point: Point) -> dict:
 
 # -- the error estimate -------------------------------------------------------------------
 def relative_changes(problem, z0: np.ndarray, z1: np.ndarray,
-                     a0: float | None = None) -> tuple[float, float, float]:
+                     peak0=None) -> tuple[float, float, float]:
     """Relative changes of frequency, amplitude and coefficients from ``z0`` to ``z1``.
 
-    ``z = [u, lam]`` of ``problem``; ``a0`` is the amplitude at ``z0`` if known. The
-    coefficients are compared in the arclength units (divided by the DOF scales, so that
-    e.g. pressures count like displacements).
+    ``z = [u, lam]`` of ``problem``; ``peak0`` is ``(amplitude, tau*, ...)`` of
+    :func:`~contband.analyses.amplitude.peak_location` at ``z0`` if known. The change of
+    the amplitude :math:`A = \max_\tau|q_r|` is its first-order change by the envelope
+    theorem, :math:`\mathrm{sign}\,q_r(\tau^*)\,[1, \cos k\tau^*, \sin k\tau^*]\cdot
+    \Delta X_r` (the changes measured here are of the order of the tolerance: the
+    second-order term is below rounding). The coefficients are compared in the arclength
+    units (divided by the DOF scales, so that e.g. pressures count like displacements).
     """
     n = problem.size
     x0, w0, _ = problem.state(z0[:n], z0[-1])
@@ -263,12 +268,17 @@ def relative_changes(problem, z0: np.ndarray, z1: np.ndarray,
     hb0 = problem.hb_at(z0[-1])
     X0, X1 = hb0.coefficients(x0), hb0.coefficients(x1)
     ref = hb0.system.amplitude_dof()
-    a0 = peak(X0[:, ref]) if a0 is None else a0
-    a1 = peak(X1[:, ref])
+    a0, tau = (peak_location(X0[:, ref])[:2] if peak0 is None else peak0[:2])
+    k = np.arange(1, (X0.shape[0] - 1) // 2 + 1)
+    basis = np.empty(X0.shape[0])
+    basis[0] = 1.0
+    basis[1::2], basis[2::2] = np.cos(k * tau), np.sin(k * tau)
+    sign = 1.0 if basis @ X0[:, ref] >= 0 else -1.0
+    da = sign * float(basis @ (X1[:, ref] - X0[:, ref]))
     d = 1.0 / np.asarray(hb0.system.dof_scale(), dtype=float)
     size = np.linalg.norm(X0 * d)
     freq = abs(abs(w1) - abs(w0)) / abs(w0) if w0 else 0.0
-    amp = abs(a1 - a0) / a0 if a0 > 0 else 0.0
+    amp = abs(da) / a0 if a0 > 0 else 0.0
     coef = float(np.linalg.norm((X1 - X0) * d) / size) if size > 0 else 0.0
     return float(freq), float(amp), coef
 
@@ -339,8 +349,7 @@ def estimate_error(holder: dict, problem, point: Point) -> float:
         parts = (math.inf,) * 3
     else:
         d["_step"] = (h2, z)  # a re-solve with h2 harmonics starts here
-        known = d["_peak"][0] if "_peak" in d else None  # the point's own amplitude
-        parts = relative_changes(new, z0, z, known)
+        parts = relative_changes(new, z0, z, d.get("_peak"))  # the point's own peak
     d.update(error_frequency=parts[0], error_amplitude=parts[1], error_coefficients=parts[2],
              error_estimate=max(parts))
     return d["error_estimate"]
@@ -604,6 +613,9 @@ class _Run:
     #: computed again at least every :attr:`EXTRAPOLATE_MAX` points.
     EXTRAPOLATE_BELOW = 1e-2
     EXTRAPOLATE_MAX = 2
+    #: Verify (re-solve with more harmonics) only points whose estimate exceeds this
+    #: fraction of the tolerance: below it the re-solve cannot raise H.
+    VERIFY_ABOVE = 1.0 / 3.0
 
     def _value(self, p: Point, problem) -> float:
         """The quantity the control compares with ``tol``."""
@@ -738,9 +750,12 @@ class _Run:
         if c.criterion == "error" and c.verify_every and not raised_only and (
                 point.label or self.since_check >= c.verify_every):
             self.since_check = 0
-            out = self._verify(problem, point)
-            if out is not None:
-                return out
+            # far below the tolerance a re-solve cannot change H: the one-step estimate is
+            # within a factor 1.6 of the converged change (module docstring)
+            if value > self.VERIFY_ABOVE * c.tol:
+                out = self._verify(problem, point)
+                if out is not None:
+                    return out
         if raised_only or self.below < c.patience or point.label or h <= c.h_min:
             return point, problem, False
         return (*self._lower(problem, point), False)
@@ -818,7 +833,7 @@ class _Run:
         if z is None:
             point.data["accuracy_flag"] = 2
             return None
-        err = max(relative_changes(new, z0, z))
+        err = max(relative_changes(new, z0, z, point.data.get("_peak")))
         point.data["verified_error"] = err
         if err <= c.tol or h >= c.h_max:
             return None
