@@ -172,8 +172,9 @@ def test_one_documented_set_of_defaults_per_analysis():
     for name in ("backbone", "response", "parameter", "fold"):
         d = cb.defaults(name)
         assert d.step.complete and d.tol == DEFAULT_TOL and d.h_range == (4, 32)
-    assert cb.defaults("backbone").harmonics == "auto"
-    assert cb.defaults("response").harmonics == 7
+    # one default for every analysis: the accuracy contract (issue 16)
+    assert all(cb.defaults(n).harmonics == "auto" for n in ("backbone", "response",
+                                                             "parameter", "fold"))
     b = cb.backbone(cb.Duffing(), (0.01, 1.0), harmonics=5)
     assert b.settings["step"] == dataclasses.asdict(cb.defaults("backbone").step)
     with pytest.raises(cb.ParameterError, match="unknown analysis"):
@@ -189,9 +190,15 @@ def test_default_auto_finds_the_internal_resonance_of_the_string():
     H-converged branch (docs/stability.md, 24 elements, H = 16: LP 0.013605, BP 0.013471).
     """
     s = cb.VacuumString(velocity=0.5, n_elements=24)
-    b = cb.backbone(s, (0.0, 0.016), max_points=34)
+    # by default the backbone ends at the fold the resonance causes, naming it (issue 16)
+    end = cb.backbone(s, (0.0, 0.016), max_points=34)
+    assert end.status is cb.Status.INTERNAL_RESONANCE and end.points[-1].label == "LP"
+    res = end.settings["resonance"]
+    assert (res["harmonic"], res["mode"]) == (3, 3) and "--resonance follow" in end.message
+    b = cb.backbone(s, (0.0, 0.016), max_points=34, resonance="follow")
     assert b.settings["accuracy"]["met"] and b.column("harmonics").max() >= 12
     (_, lp), = b.special("LP")
+    assert end.points[-1].data["amplitude"] == lp.data["amplitude"]
     bps = b.special("BP")
     assert len(bps) == 2 and bps[0][0] < b.special("LP")[0][0] < bps[1][0]
     # measured: 1e-5 (LP), 2e-5 (BP) relative to the H = 16 table, which is rounded to 6 digits

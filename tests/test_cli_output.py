@@ -86,7 +86,7 @@ def test_help_names_the_defaults_and_version(capsys):
     with pytest.raises(SystemExit):
         build_parser().parse_args(["backbone", "--help"])
     text = " ".join(capsys.readouterr().out.split())
-    for needle in ("(default: 4:32)", "default: auto for backbone", "(default: 1)",
+    for needle in ("(default: 4:32)", "(default: auto)", "(default: 1)",
                    "default: 1e-4", "the paper uses 0.1"):
         assert needle in text
     assert main(["--version"]) == 0

@@ -167,3 +167,47 @@ def diagnose(system, X: np.ndarray, omega: float, own_mode: int | None = None,
     own = own_mode if own_mode is not None else _dominant_mode(shapes, z(1)) + 1
     return Resonance(k, m + 1, int(own), float(shares[k]), freq, float(w[m] / scale),
                      bool(grid[m]))
+
+
+def _complex_harmonics(X: np.ndarray) -> np.ndarray:
+    """``(H, n)``: :math:`a_k - i b_k` of every harmonic ``k = 1 .. H`` and DOF."""
+    return X[1::2] - 1j * X[2::2]
+
+
+def resonance_jump(problem, point, new) -> str | None:
+    """Why the step from ``point`` to ``new`` jumped over a resonance, or None.
+
+    A harmonic component :math:`z_{k,j} = a_{k,j} - i b_{k,j}` (:math:`k \ge 2`, DOF
+    :math:`j`) of at least :data:`SHARE_MIN` of the first harmonic that grows along the
+    tangent at ``point`` (its modulus increases) but points the other way at ``new``
+    (:math:`\mathrm{Re}(\bar z_0 z_1) < 0`) cannot have got there smoothly within the
+    step: the step crossed the resonance of that harmonic, where it changes sign through
+    a pole, jumping over the narrow tongue of the branch around it. A component passing
+    through zero shrinks first and is not flagged. The continuer retries with a smaller
+    step, which resolves the tongue (and its fold) instead.
+    """
+    if point.u.size != new.u.size or not np.isfinite(point.lam):
+        return None
+    n = problem.size
+    hb = problem.hb_at(point.lam)
+    d = 1.0 / np.asarray(hb.system.dof_scale(), dtype=float)
+
+    def harmonics(u, lam):
+        return _complex_harmonics(hb.coefficients(problem.state(u, lam)[0]) * d)
+
+    z0, z1 = harmonics(point.u, point.lam), harmonics(new.u, new.lam)
+    if z0.shape[0] < 2:
+        return None
+    first = np.linalg.norm(z0[0])
+    big = np.abs(z0) >= SHARE_MIN * first
+    big[0] = False  # the first harmonic carries the branch
+    if first == 0.0 or not big.any():
+        return None
+    eps = 1e-6  # the tangent is a unit vector in the weighted norm
+    dz = harmonics(point.u + eps * point.tangent[:n], point.lam + eps * point.tangent[-1]) - z0
+    hit = big & ((np.conj(z0) * dz).real > 0.0) & ((np.conj(z0) * z1).real < 0.0)
+    if not hit.any():
+        return None
+    k, _ = np.unravel_index(np.argmax(np.where(hit, np.abs(z0), 0.0)), z0.shape)
+    return (f"harmonic {k + 1} changed sign against the tangent (the step passed its "
+            "resonance)")

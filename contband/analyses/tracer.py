@@ -59,6 +59,7 @@ from contband._core.linalg import Factorization, bordered
 from contband._core.status import Status
 from contband.analyses.amplitude import peak, peak_location, span_peak
 from contband.analyses.limits import Limits, Monitor
+from contband.analyses.resonance import resonance_jump
 from contband.analyses.stability import floquet
 from contband.continuation._base import Continuer, Event
 from contband.continuation.branch import Branch, Point
@@ -256,9 +257,9 @@ def relative_changes(problem, z0: np.ndarray, z1: np.ndarray,
 
     ``z = [u, lam]`` of ``problem``; ``peak0`` is ``(amplitude, tau*, ...)`` of
     :func:`~contband.analyses.amplitude.peak_location` at ``z0`` if known. The change of
-    the amplitude :math:`A = \max_\tau|q_r|` is its first-order change by the envelope
-    theorem, :math:`\mathrm{sign}\,q_r(\tau^*)\,[1, \cos k\tau^*, \sin k\tau^*]\cdot
-    \Delta X_r` (the changes measured here are of the order of the tolerance: the
+    the amplitude :math:`A = \\max_\\tau|q_r|` is its first-order change by the envelope
+    theorem, :math:`\\mathrm{sign}\\,q_r(\\tau^*)\\,[1, \\cos k\\tau^*, \\sin k\\tau^*]\\cdot
+    \\Delta X_r` (the changes measured here are of the order of the tolerance: the
     second-order term is below rounding). The coefficients are compared in the arclength
     units (divided by the DOF scales, so that e.g. pressures count like displacements).
     """
@@ -467,6 +468,7 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
     if amplitude_maximum:
         events.append(amplitude_maximum_event(holder, problem.hb.system))
     cont = make_continuer(continuer, step, newton, events)
+    cont.step_check = resonance_jump  # a step never jumps over a resonance tongue
     branch = Branch(name=name, points=list(first_points or []))
     branch.settings.update(system=problem.hb.system.metadata(),
                            discretization=problem.hb.metadata(),

@@ -130,6 +130,10 @@ class Continuer(ABC):
         self._crossed: float | None = None
         #: Records of what the events could not do (see :meth:`iterate`), in order.
         self.issues: list[dict] = []
+        #: Optional ``step_check(problem, point, new) -> str | None``: a reason to reject the
+        #: converged step from ``point`` to ``new`` (it is retried with a smaller step), e.g.
+        #: a step that jumped over a narrow feature of the branch.
+        self.step_check: Callable | None = None
 
     # -- shared linear algebra ------------------------------------------------------
     def _jac(self, problem: ContinuationProblem, u, lam):
@@ -277,9 +281,11 @@ class Continuer(ABC):
                 boundary = new is not None
                 if not boundary:
                     self._crossed = bound
-            if new is None or _angle(point.tangent, new.tangent, w) > opts.max_angle:
+            check = (None if new is None or self.step_check is None
+                     else self.step_check(problem, point, new))
+            if new is None or _angle(point.tangent, new.tangent, w) > opts.max_angle or check:
                 why = (f"Newton did not converge in {it} iterations" if new is None
-                       else "the tangent turned too much")
+                       else check or "the tangent turned too much")
                 if self._crossed is not None:
                     why = f"the step left the domain at parameter {self._crossed:.6g}"
                 if ds * opts.shrink < opts.ds_min:
