@@ -12,7 +12,7 @@ largest share of the motion beyond the first (in the DOF-scaled norm), and the l
 mode ``m`` that carries it (the largest coefficient of the harmonic's complex shape
 expanded in the linear mode shapes of :math:`M, C, K`). Projecting onto shapes rather
 than matching frequencies keeps the answer right where the amplitude has detuned the
-frequencies (the band at V = 0.8: :math:`5\\omega` is 12 % above the linear
+frequencies (the band at V = 0.8: :math:`5\\omega` is 23 % above the linear
 :math:`\\omega_4` at the fold, stiffened by the mean tension).
 """
 
@@ -177,10 +177,10 @@ def _complex_harmonics(X: np.ndarray) -> np.ndarray:
 def resonance_jump(problem, point, new) -> str | None:
     """Why the step from ``point`` to ``new`` jumped over a resonance, or None.
 
-    A harmonic component :math:`z_{k,j} = a_{k,j} - i b_{k,j}` (:math:`k \ge 2`, DOF
+    A harmonic component :math:`z_{k,j} = a_{k,j} - i b_{k,j}` (:math:`k \\ge 2`, DOF
     :math:`j`) of at least :data:`SHARE_MIN` of the first harmonic that grows along the
     tangent at ``point`` (its modulus increases) but points the other way at ``new``
-    (:math:`\mathrm{Re}(\bar z_0 z_1) < 0`) cannot have got there smoothly within the
+    (:math:`\\mathrm{Re}(\\bar z_0 z_1) < 0`) cannot have got there smoothly within the
     step: the step crossed the resonance of that harmonic, where it changes sign through
     a pole, jumping over the narrow tongue of the branch around it. A component passing
     through zero shrinks first and is not flagged. The continuer retries with a smaller

@@ -187,6 +187,7 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(join_negative_values(raw, _value_options(parser)))
     except SystemExit as exc:  # --help, --version, or a one-line option error
         return int(exc.code or 0)
+    args.argv = raw  # the command line, for the "to go on" hints
     quiet = getattr(args, "quiet", True)
     logging.basicConfig(level=logging.WARNING if quiet else logging.INFO,
                         format="%(message)s", stream=sys.stderr)

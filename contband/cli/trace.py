@@ -278,7 +278,7 @@ def _run(args, p: Plan, writer) -> int:
     t0 = time.perf_counter()
     branch = _trace(args, p, writer)
     print(summary(branch, time.perf_counter() - t0))
-    hint = continue_hint(branch, sys.argv[1:])
+    hint = continue_hint(branch, getattr(args, "argv", None) or sys.argv[1:])
     if hint:
         print(hint)
     branches, fold_curve = [branch], None
