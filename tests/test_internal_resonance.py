@@ -73,6 +73,14 @@ def test_the_fold_of_a_1_to_3_resonance_is_found_named_and_ends_the_backbone(end
     assert abs(3 * duffing_backbone_frequency(a_star) / R - 1) <= 3e-2
 
 
+@pytest.mark.parametrize("eps", [0.2, 0.05])
+def test_the_fold_tends_to_the_resonance_as_eps_squared(eps):
+    # measured |3 omega_LP / omega_2 - 1| = 1.8e-4 (eps = 0.2), 1.1e-5 (0.05): 4.5 eps^2
+    b = cb.backbone(OneToThree(eps=eps), (0.01, 1.0))
+    assert b.status is cb.Status.INTERNAL_RESONANCE
+    assert abs(3 * b.points[-1].data["frequency"] / R - 1) <= 10 * eps**2
+
+
 def test_without_the_step_check_the_tongue_is_jumped(monkeypatch, ended):
     # the fix: a step whose growing 3rd harmonic arrives with the other sign is retried;
     # without it the backbone jumps over the tongue and reaches the end with no fold
@@ -186,3 +194,27 @@ def test_cli_backbone_at_an_internal_resonance_exits_0_with_the_command_to_go_on
     assert "harmonic 5 drives mode 4" in out and "grid-scale" in out
     assert "to go on: contband backbone string --set velocity=0.8 --quiet --resonance follow" \
         in out
+
+
+@pytest.mark.slow
+def test_surface_of_the_default_grid_exits_0(capsys):
+    """``contband surface string --velocities 0:1.2:16 --amplitude 0:0.01`` (issue 16).
+
+    Every backbone reaches A/L = 0.01 within the tolerance but V = 0.8, which ends at the
+    fold of its 1:5 resonance with a grid-scale mode, in a few times the median time
+    (measured 2.8 times: 3.3 s against 1.2 s, under load 13).
+    """
+    from contband.cli import main
+
+    rc = main(["surface", "string", "--velocities", "0:1.2:16", "--amplitude", "0:0.01",
+               "--quiet", "--workers", "1"])
+    out = capsys.readouterr().out
+    assert rc == 0, out
+    rows = [ln.split() for ln in out.splitlines()[2:18]]
+    status = {float(r[0]): r[6] for r in rows}
+    assert status.pop(0.8) == "INTERNAL_RESONANCE"
+    assert set(status.values()) == {"REACHED_END"}
+    assert not any(len(r) > 7 for r in rows)  # no "(n points miss the tolerance)"
+    times = np.array([float(r[5]) for r in rows])
+    assert times.max() <= 5 * np.median(times)
+    assert "to go on: contband backbone string --set=velocity=0.8" in out

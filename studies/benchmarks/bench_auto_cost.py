@@ -126,8 +126,9 @@ def cases(band: bool) -> dict:
     for v in (0.2, 0.5, 0.9):
         out[f"string_V{v}"] = backbone(cb.VacuumString(velocity=v), (0.0, 0.01), **levels)
     if band:
-        b = cb.BandInAir(formulation="modal", velocity=0.5, damping=0.02, force=0.02)
-        out["band_modal"] = forced(b, (0.2, 0.3))
+        # curve AB of [KL09] Fig. 3 with the modal air (the README's response band line)
+        b = cb.BandInAir(formulation="modal", velocity=0.5, damping=0.5, force=0.5)
+        out["band_modal"] = forced(b, (0.22 * b.frequency_scale(), 0.31 * b.frequency_scale()))
     return out
 
 
