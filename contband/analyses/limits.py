@@ -113,8 +113,9 @@ class Monitor:
         if lim.max_seconds is not None and d.get("elapsed", 0.0) > lim.max_seconds:
             return Status.MAX_SECONDS, (f"{d['elapsed']:.1f} s > max_seconds = "
                                         f"{lim.max_seconds:g} at {_where(point)}")
+        h = int(d.get("harmonics", 0))
         if (c.adaptive and c.checked and d.get("accuracy_flag") == 1
-                and d.get("harmonics", 0) >= c.h_max):
+                and c.raised(h, d.get("_odd", False)) <= h):  # no count left below h_max
             value = d.get("error_estimate" if c.criterion == "error" else "epsilon2", math.nan)
             res = self.diagnose(problem, point)
             why = f"; {res.describe(_symbol(problem))}" if res is not None and res.internal \

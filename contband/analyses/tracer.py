@@ -174,21 +174,47 @@ class HarmonicControl:
         """True when every point is assessed against a tolerance."""
         return self.tol is not None
 
-    def raised(self, h: int) -> int:
-        """Next larger harmonic count: :meth:`beyond`, at most ``h_max``."""
-        return min(self.h_max, self.beyond(h))
+    def raised(self, h: int, odd: bool = False) -> int:
+        """Next larger harmonic count: :meth:`beyond`, at most ``h_max`` (``h``: none left)."""
+        r = min(self.h_max, self.beyond(h, odd))
+        if odd and r % 2 == 0 and r - 1 > h:
+            r -= 1
+        return r if r > h else h
 
     @staticmethod
-    def beyond(h: int) -> int:
+    def beyond(h: int, odd: bool = False) -> int:
         """:math:`H' = H + \\max(2, \\lfloor H/4\\rfloor)`: the count the error is measured with.
 
-        The error estimate is the change the next raise would make.
+        The error estimate is the change the next raise would make. With ``odd`` (a
+        solution without even harmonics, e.g. an odd nonlinearity under odd forcing, whose
+        even harmonics stay zero at any count) the count is rounded down to an odd one:
+        an even count costs one more harmonic than the odd one below and is no more exact.
         """
-        return h + max(2, h // 4)
+        b = h + max(2, h // 4)
+        return b - 1 if odd and b % 2 == 0 else b
 
-    def lowered(self, h: int) -> int:
-        """Next smaller harmonic count."""
-        return max(self.h_min, h - max(1, h // 4))
+    def lowered(self, h: int, odd: bool = False) -> int:
+        """Next smaller harmonic count (odd where it can be, with ``odd``)."""
+        low = max(self.h_min, h - max(1, h // 4))
+        if odd and low % 2 == 0 and low - 1 >= self.h_min:
+            low -= 1
+        return low
+
+
+#: Even harmonics below this fraction of the largest coefficient count as absent.
+ODD_RTOL = 1e-12
+
+
+def odd_only(problem, point: Point) -> bool:
+    """Whether the solution at ``point`` has no even harmonics (cached in ``point.data``)."""
+    if "_odd" not in point.data:
+        x = problem.state(point.u, point.lam)[0]
+        X = problem.hb_at(point.lam).coefficients(x)
+        h = (X.shape[0] - 1) // 2
+        even = [0] + [r for k in range(2, h + 1, 2) for r in (2 * k - 1, 2 * k)]
+        top = float(np.max(np.abs(X))) if X.size else 0.0
+        point.data["_odd"] = bool(top > 0 and np.max(np.abs(X[even])) <= ODD_RTOL * top)
+    return point.data["_odd"]
 
 
 def make_continuer(continuer, step: StepOptions | None, newton: NewtonOptions | None,
@@ -344,7 +370,7 @@ def estimate_error(holder: dict, problem, point: Point) -> float:
     if not hasattr(problem, "resized") or not np.isfinite(point.lam):
         d["error_estimate"] = math.nan
         return math.nan
-    h2 = HarmonicControl.beyond(problem.n_harmonics)
+    h2 = HarmonicControl.beyond(problem.n_harmonics, odd_only(problem, point))
     new, z0, z = more_harmonics(holder, problem, point, h2, None)
     if z is None:
         parts = (math.inf,) * 3
@@ -767,9 +793,12 @@ class _Run:
         best, h = (point, problem), problem.n_harmonics
         value = self._value(point, problem)
         first = True
+        odd = odd_only(problem, point)
         while h < c.h_max and (value > c.tol or first):
             first = False
-            h_new = c.raised(h)
+            h_new = c.raised(h, odd)
+            if h_new <= h:  # no odd count left below h_max
+                break
             moved = self._reconverge(best[1], best[0], h_new)
             if moved is None:
                 log.warning("re-converging with %d harmonics failed; keeping %d", h_new, h)
@@ -830,14 +859,15 @@ class _Run:
         """Full re-solve with more harmonics; ``None`` when the point stands."""
         c = self.control
         h = problem.n_harmonics
-        h_new = c.raised(h) if h < c.h_max else c.beyond(h)
+        odd = odd_only(problem, point)
+        h_new = c.raised(h, odd) if c.raised(h, odd) > h else c.beyond(h, odd)
         new, z0, z = more_harmonics(self.holder, problem, point, h_new, self.cont)
         if z is None:
             point.data["accuracy_flag"] = 2
             return None
         err = max(relative_changes(new, z0, z, point.data.get("_peak")))
         point.data["verified_error"] = err
-        if err <= c.tol or h >= c.h_max:
+        if err <= c.tol or c.raised(h, odd) <= h:
             return None
         log.info("verification with %d harmonics moved the point by %.2e: raising H", h_new, err)
         self.below = 0
@@ -850,7 +880,9 @@ class _Run:
 
     def _lower(self, problem, point: Point):
         c = self.control
-        h_new = c.lowered(problem.n_harmonics)
+        h_new = c.lowered(problem.n_harmonics, odd_only(problem, point))
+        if h_new >= problem.n_harmonics:
+            return point, problem
         moved = self._reconverge(problem, point, h_new)
         if moved is None or self._value(moved[0], moved[1]) > c.tol:
             return point, problem
