@@ -21,7 +21,7 @@ from contband.io.archive import ArchiveWriter, check_output, read, write
 #: with two folds and stability: every kind of restart state of the tracer.
 RUN = ["response", "duffing", "--set", "c=0.05", "--set", "k3=1", "--set", "force=0.3",
        "--frequency", "0.5:3", "--harmonics", "auto", "--eps2", "0.001", "--stability"]
-# the default accuracy contract: extrapolated estimates, re-solves every 10th point, H 6-5-4
+# the default accuracy contract: extrapolated estimates, re-solves near the tolerance, H 5-4
 RUN_TOL = RUN[:-3] + ["--stability"]
 PROGRESS = re.compile(r"^\s*(\d+) ")
 
@@ -298,7 +298,9 @@ def test_sigkill_at_random_moments_then_resume_equals_an_uninterrupted_run(tmp_p
     ref = tmp_path / "ref.h5"
     assert _cli(*run, "--out", str(ref), "--quiet").returncode == 0
     want = read(ref).branches["response"]
-    assert len(set(want["harmonics"])) == 3 and len(want.special("LP")) == 2
+    # the count changes along the branch (odd counts, the Duffing response being odd:
+    # 4 -> 5 -> 4 with eps2, 5 -> 4 with the contract), so resumes cross changes of H
+    assert np.count_nonzero(np.diff(want["harmonics"])) >= 1 and len(want.special("LP")) == 2
     rng = random.Random(9)
     kills = [{"n_lines": rng.randint(2, len(want) - 3)} for _ in range(4)]
     kills.append({"seconds": rng.uniform(0.3, 1.5)})  # also during start-up

@@ -36,11 +36,44 @@ def _load(name):
 RUN = _load("run")
 
 
+def _steps_of_the_study():
+    """The continuation as the study's table was computed: without the resonance step check.
+
+    Since issue 16 a step over which a growing harmonic component changes sign is retried
+    smaller (``contband.analyses.resonance.resonance_jump``). On this branch that resolves
+    a 7th-harmonic tongue after the fold (a second fold at A/L = 0.012919, where the branch
+    turns back up; ``ds_max = 0.02`` without the check turns there too): the study's
+    default steps jumped over it onto the k3w3 part of its table. These tests reproduce
+    the study's table (and its branch points on that part) with its own stepping;
+    :func:`test_the_step_check_resolves_the_tongue_after_the_fold` checks the default.
+    """
+    import contband.analyses.tracer as tracer
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(tracer, "resonance_jump", lambda *args: None)
+    return mp
+
+
 @pytest.fixture(scope="module")
 def backbone24():
     """24 elements, H = 8, V = 0.5, up to A/L = 0.02: the first BPs and the fold."""
+    mp = _steps_of_the_study()
+    try:
+        with threadpool_limits(limits=1):
+            yield RUN.run_backbone(0.5, 24, 8, 0.02, 60)
+    finally:
+        mp.undo()
+
+
+def test_the_step_check_resolves_the_tongue_after_the_fold():
     with threadpool_limits(limits=1):
-        return RUN.run_backbone(0.5, 24, 8, 0.02, 60)
+        branch, rec = RUN.run_backbone(0.5, 24, 8, 0.02, 60)
+    labels = [s["label"] for s in rec["special"]]
+    assert labels[:4] == ["BP", "LP", "BP", "LP"] and branch.success
+    lp2 = rec["special"][3]
+    # the second fold: where the branch turns back up (measured 0.0129190)
+    assert lp2["A"] == pytest.approx(0.012919, rel=1e-4) and lp2["A"] < rec["special"][2]["A"]
+    assert branch.column("amplitude")[-1] == pytest.approx(0.02, rel=1e-12)
 
 
 def _distance(q, polyline):
@@ -169,7 +202,11 @@ def test_fold_moves_towards_the_origin_under_refinement(backbone24):
 
 
 def test_quick_study_writes_archive_table_and_plots(tmp_path):
-    branches, records = RUN.main(**RUN.QUICK, out=tmp_path)
+    mp = _steps_of_the_study()  # the study's table (see _steps_of_the_study)
+    try:
+        branches, records = RUN.main(**RUN.QUICK, out=tmp_path)
+    finally:
+        mp.undo()
     for name in ("bifurcations.h5", "convergence.csv", "convergence.txt", "backbones.png",
                  "convergence.png"):
         assert (tmp_path / name).stat().st_size > 0

@@ -52,9 +52,10 @@ def test_backbone_starts_at_lowest_linear_frequency(tutorial):
     assert np.all(np.diff(freq[1:]) > 0)  # hardening: omega grows with amplitude
     assert bb.column("amplitude")[-1] == pytest.approx(1.0, rel=1e-13)
     assert round(freq[-1], 3) == 1.116  # "hardens to omega = 1.116 at A = 1"
-    # the accuracy contract: every estimate below the default 1e-4 (measured 3.0e-5), H 4 -> 6
+    # the accuracy contract: every estimate below the default 1e-4, H 4 -> 5 (an odd
+    # solution: odd counts)
     assert np.nanmax(bb.column("error_estimate")) < 1e-4 and bb.settings["accuracy"]["met"]
-    assert bb.column("harmonics").max() == 6
+    assert bb.column("harmonics").max() == 5
     # conservative system: the EPMC damping converges to zero (measured 1e-16)
     assert np.max(np.abs(bb.column("xi"))) < 1e-12
 

@@ -183,8 +183,10 @@ def run_backbone(velocity: float, n_elements: int, harmonics: int, amplitude: fl
     system = cb.VacuumString(velocity=velocity, n_elements=n_elements)
     basis = ModalBasis(system)
     t0 = time.perf_counter()
+    # followed through the 1:3 resonance fold (the study describes the branch beyond it)
     branch = cb.backbone(system, (0.0, amplitude), harmonics=harmonics, max_points=max_points,
-                         name=f"backbone_V{velocity}_ne{n_elements}_H{harmonics}")
+                         name=f"backbone_V{velocity}_ne{n_elements}_H{harmonics}",
+                         resonance="follow")
     elapsed = time.perf_counter() - t0
     special = annotate(branch, system, basis)
     detuning = fe_detuning(system)

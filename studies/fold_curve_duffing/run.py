@@ -32,7 +32,7 @@ def main(c, k3, force0, bounds, harmonics, check_forces, frequency, out=OUT):
     start = cb.forced_response(system, frequency, harmonics=harmonics, name=f"response_F{force0}")
     t0 = time.perf_counter()
     curve = cb.fold_continuation(start, "force", bounds, report_at=check_forces,
-                                 name="fold_force")
+                                 harmonics=harmonics, name="fold_force")
     elapsed = time.perf_counter() - t0
     print(f"fold curve: {len(curve)} points in {elapsed:.2f} s, {curve.message}")
     for _, p in curve.special("CP"):
