@@ -22,9 +22,10 @@ factor 1.6 of it; studies/harmonic_accuracy/). The control then keeps
   needed, at most ``h_max``) when the estimate exceeds ``tol`` or would exceed it at the
   next point at its current growth rate (so that :math:`H` rises before the branch changes);
 * verify by a full re-solve with :math:`H'` harmonics at every labelled point (fold,
-  branch point, ...) and every ``verify_every`` points; when the answer moves by more
-  than ``tol``, :math:`H` is raised (a labelled point is then located again with the new
-  count, from the point before it);
+  branch point, ...) and every ``verify_every`` points whose estimate is above a third
+  of the tolerance (further below, a re-solve cannot change :math:`H`); when the answer
+  moves by more than ``tol``, :math:`H` is raised (a labelled point is then located
+  again with the new count, from the point before it);
 * lower :math:`H` by ``max(1, H // 4)`` after ``patience`` points with an estimate below
   ``low * tol``, keeping the change only if the estimate stays below ``tol``.
 
@@ -57,6 +58,8 @@ from contband._core.errors import ContbandError, ParameterError
 from contband._core.linalg import Factorization, bordered
 from contband._core.status import Status
 from contband.analyses.amplitude import peak, peak_location, span_peak
+from contband.analyses.limits import Limits, Monitor
+from contband.analyses.resonance import resonance_jump
 from contband.analyses.stability import floquet
 from contband.continuation._base import Continuer, Event
 from contband.continuation.branch import Branch, Point
@@ -171,21 +174,47 @@ class HarmonicControl:
         """True when every point is assessed against a tolerance."""
         return self.tol is not None
 
-    def raised(self, h: int) -> int:
-        """Next larger harmonic count: :meth:`beyond`, at most ``h_max``."""
-        return min(self.h_max, self.beyond(h))
+    def raised(self, h: int, odd: bool = False) -> int:
+        """Next larger harmonic count: :meth:`beyond`, at most ``h_max`` (``h``: none left)."""
+        r = min(self.h_max, self.beyond(h, odd))
+        if odd and r % 2 == 0 and r - 1 > h:
+            r -= 1
+        return r if r > h else h
 
     @staticmethod
-    def beyond(h: int) -> int:
+    def beyond(h: int, odd: bool = False) -> int:
         """:math:`H' = H + \\max(2, \\lfloor H/4\\rfloor)`: the count the error is measured with.
 
-        The error estimate is the change the next raise would make.
+        The error estimate is the change the next raise would make. With ``odd`` (a
+        solution without even harmonics, e.g. an odd nonlinearity under odd forcing, whose
+        even harmonics stay zero at any count) the count is rounded down to an odd one:
+        an even count costs one more harmonic than the odd one below and is no more exact.
         """
-        return h + max(2, h // 4)
+        b = h + max(2, h // 4)
+        return b - 1 if odd and b % 2 == 0 else b
 
-    def lowered(self, h: int) -> int:
-        """Next smaller harmonic count."""
-        return max(self.h_min, h - max(1, h // 4))
+    def lowered(self, h: int, odd: bool = False) -> int:
+        """Next smaller harmonic count (odd where it can be, with ``odd``)."""
+        low = max(self.h_min, h - max(1, h // 4))
+        if odd and low % 2 == 0 and low - 1 >= self.h_min:
+            low -= 1
+        return low
+
+
+#: Even harmonics below this fraction of the largest coefficient count as absent.
+ODD_RTOL = 1e-12
+
+
+def odd_only(problem, point: Point) -> bool:
+    """Whether the solution at ``point`` has no even harmonics (cached in ``point.data``)."""
+    if "_odd" not in point.data:
+        x = problem.state(point.u, point.lam)[0]
+        X = problem.hb_at(point.lam).coefficients(x)
+        h = (X.shape[0] - 1) // 2
+        even = [0] + [r for k in range(2, h + 1, 2) for r in (2 * k - 1, 2 * k)]
+        top = float(np.max(np.abs(X))) if X.size else 0.0
+        point.data["_odd"] = bool(top > 0 and np.max(np.abs(X[even])) <= ODD_RTOL * top)
+    return point.data["_odd"]
 
 
 def make_continuer(continuer, step: StepOptions | None, newton: NewtonOptions | None,
@@ -249,12 +278,16 @@ def point_data(problem, point: Point) -> dict:
 
 # -- the error estimate -------------------------------------------------------------------
 def relative_changes(problem, z0: np.ndarray, z1: np.ndarray,
-                     a0: float | None = None) -> tuple[float, float, float]:
+                     peak0=None) -> tuple[float, float, float]:
     """Relative changes of frequency, amplitude and coefficients from ``z0`` to ``z1``.
 
-    ``z = [u, lam]`` of ``problem``; ``a0`` is the amplitude at ``z0`` if known. The
-    coefficients are compared in the arclength units (divided by the DOF scales, so that
-    e.g. pressures count like displacements).
+    ``z = [u, lam]`` of ``problem``; ``peak0`` is ``(amplitude, tau*, ...)`` of
+    :func:`~contband.analyses.amplitude.peak_location` at ``z0`` if known. The change of
+    the amplitude :math:`A = \\max_\\tau|q_r|` is its first-order change by the envelope
+    theorem, :math:`\\mathrm{sign}\\,q_r(\\tau^*)\\,[1, \\cos k\\tau^*, \\sin k\\tau^*]\\cdot
+    \\Delta X_r` (the changes measured here are of the order of the tolerance: the
+    second-order term is below rounding). The coefficients are compared in the arclength
+    units (divided by the DOF scales, so that e.g. pressures count like displacements).
     """
     n = problem.size
     x0, w0, _ = problem.state(z0[:n], z0[-1])
@@ -262,12 +295,17 @@ def relative_changes(problem, z0: np.ndarray, z1: np.ndarray,
     hb0 = problem.hb_at(z0[-1])
     X0, X1 = hb0.coefficients(x0), hb0.coefficients(x1)
     ref = hb0.system.amplitude_dof()
-    a0 = peak(X0[:, ref]) if a0 is None else a0
-    a1 = peak(X1[:, ref])
+    a0, tau = (peak_location(X0[:, ref])[:2] if peak0 is None else peak0[:2])
+    k = np.arange(1, (X0.shape[0] - 1) // 2 + 1)
+    basis = np.empty(X0.shape[0])
+    basis[0] = 1.0
+    basis[1::2], basis[2::2] = np.cos(k * tau), np.sin(k * tau)
+    sign = 1.0 if basis @ X0[:, ref] >= 0 else -1.0
+    da = sign * float(basis @ (X1[:, ref] - X0[:, ref]))
     d = 1.0 / np.asarray(hb0.system.dof_scale(), dtype=float)
     size = np.linalg.norm(X0 * d)
     freq = abs(abs(w1) - abs(w0)) / abs(w0) if w0 else 0.0
-    amp = abs(a1 - a0) / a0 if a0 > 0 else 0.0
+    amp = abs(da) / a0 if a0 > 0 else 0.0
     coef = float(np.linalg.norm((X1 - X0) * d) / size) if size > 0 else 0.0
     return float(freq), float(amp), coef
 
@@ -332,14 +370,13 @@ def estimate_error(holder: dict, problem, point: Point) -> float:
     if not hasattr(problem, "resized") or not np.isfinite(point.lam):
         d["error_estimate"] = math.nan
         return math.nan
-    h2 = HarmonicControl.beyond(problem.n_harmonics)
+    h2 = HarmonicControl.beyond(problem.n_harmonics, odd_only(problem, point))
     new, z0, z = more_harmonics(holder, problem, point, h2, None)
     if z is None:
         parts = (math.inf,) * 3
     else:
         d["_step"] = (h2, z)  # a re-solve with h2 harmonics starts here
-        known = d["_peak"][0] if "_peak" in d else None  # the point's own amplitude
-        parts = relative_changes(new, z0, z, known)
+        parts = relative_changes(new, z0, z, d.get("_peak"))  # the point's own peak
     d.update(error_frequency=parts[0], error_amplitude=parts[1], error_coefficients=parts[2],
              error_estimate=max(parts))
     return d["error_estimate"]
@@ -404,7 +441,7 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
           direction=1.0, progress: Callable[[int, Point], None] | None = None,
           name: str = "branch", first_points: list[Point] | None = None,
           stability: bool = False, start: Point | None = None,
-          amplitude_maximum: bool = False, sink=None) -> Branch:
+          amplitude_maximum: bool = False, sink=None, limits: Limits | None = None) -> Branch:
     """Continue ``problem`` from ``(u0, lam0)`` with harmonic control; return the branch.
 
     Parameters
@@ -441,6 +478,9 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
         to resume from: ``points``, ``start``, ``n_harmonics``, ``max_points``),
         ``sink.on_point(branch, point)`` for each point recorded, and
         ``sink.on_end(branch)`` when the branch ends.
+    limits
+        Budgets and end rules (:class:`~contband.analyses.limits.Limits`: time budget,
+        internal-resonance folds, stalls); the harmonic budget is ``control.h_max``.
     """
     holder = {"problem": problem, "by_size": {problem.size: problem}}
     n_given = len(first_points or [])
@@ -454,6 +494,7 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
     if amplitude_maximum:
         events.append(amplitude_maximum_event(holder, problem.hb.system))
     cont = make_continuer(continuer, step, newton, events)
+    cont.step_check = resonance_jump  # a step never jumps over a resonance tongue
     branch = Branch(name=name, points=list(first_points or []))
     branch.settings.update(system=problem.hb.system.metadata(),
                            discretization=problem.hb.metadata(),
@@ -471,7 +512,20 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
             holder["problem"] = problem
             holder["by_size"][problem.size] = problem
     # -- end of sink hook ---------------------------------------------------------------
-    run = _Run(holder, cont, control, branch)
+    monitor = Monitor(limits or Limits(), control, cont.step.ds, holder)
+    run = _Run(holder, cont, control, branch, monitor)
+
+    def ended(p: Point, prob) -> bool:
+        """Whether the branch ends early at the recorded ``p`` (sets status and reason)."""
+        verdict = monitor.check(p, prob, branch)
+        if verdict is None:
+            return False
+        branch.status, branch.settings["reason"] = verdict
+        res = p.data.get("_resonance")
+        if res is not None and res.internal:
+            branch.settings["resonance"] = res.record()
+        log.info("branch '%s' ends: %s", branch.name, branch.message)
+        return True
 
     def record(p: Point, prob) -> None:
         p.data.update(point_data(prob, p))
@@ -486,6 +540,9 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
             if fl.model:  # e.g. the modal state model of a condensed fluid
                 branch.settings["stability_model"] = fl.model
         p.data["elapsed"] = time.perf_counter() - started
+        hook = getattr(prob, "accepted", None)  # optional: e.g. refresh a fold's borders
+        if hook is not None and np.isfinite(p.lam):
+            hook(p.u, p.lam)
         branch.points.append(p)
         holder["last"] = p
         run.count(p, prob)
@@ -511,6 +568,8 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
                 first, problem, _ = run.adapt(problem, first, raised_only=True)
                 switch(problem)
                 record(first, problem)
+                if ended(first, problem):
+                    return run.finish()
             else:  # the stored restart point: the control's state and the next step
                 stored = branch.points[-1]
                 switch(problem)
@@ -542,10 +601,14 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
                         if "_end_status" in p2.data:  # a terminal event point was resized
                             branch.status = p2.data["_end_status"]
                             return run.finish()
+                        if ended(p2, problem2):
+                            return run.finish()
                         problem, first, restarted = problem2, p2, True
                         switch(problem)
                         break
                     record(p, problem)
+                    if "_end_status" not in p.data and ended(p, problem):
+                        return run.finish()
                     if len(branch.points) >= budget:
                         branch.status = p.data.get("_end_status", Status.MAX_POINTS)
                         return run.finish()
@@ -562,8 +625,9 @@ class _Run:
     """The harmonic control of one :func:`trace` run: assessment, decisions, summary."""
 
     def __init__(self, holder: dict, cont: Continuer, control: HarmonicControl,
-                 branch: Branch) -> None:
+                 branch: Branch, monitor: Monitor) -> None:
         self.holder, self.cont, self.control, self.branch = holder, cont, control, branch
+        self.monitor = monitor
         self.below = 0  # consecutive points below low * tol
         self.since_check = 0  # points since the last verification
         self.previous = None  # (point, problem) of the last regular point
@@ -577,6 +641,9 @@ class _Run:
     #: computed again at least every :attr:`EXTRAPOLATE_MAX` points.
     EXTRAPOLATE_BELOW = 1e-2
     EXTRAPOLATE_MAX = 2
+    #: Verify (re-solve with more harmonics) only points whose estimate exceeds this
+    #: fraction of the tolerance: below it the re-solve cannot raise H.
+    VERIFY_ABOVE = 1.0 / 3.0
 
     def _value(self, p: Point, problem) -> float:
         """The quantity the control compares with ``tol``."""
@@ -711,9 +778,12 @@ class _Run:
         if c.criterion == "error" and c.verify_every and not raised_only and (
                 point.label or self.since_check >= c.verify_every):
             self.since_check = 0
-            out = self._verify(problem, point)
-            if out is not None:
-                return out
+            # far below the tolerance a re-solve cannot change H: the one-step estimate is
+            # within a factor 1.6 of the converged change (module docstring)
+            if value > self.VERIFY_ABOVE * c.tol:
+                out = self._verify(problem, point)
+                if out is not None:
+                    return out
         if raised_only or self.below < c.patience or point.label or h <= c.h_min:
             return point, problem, False
         return (*self._lower(problem, point), False)
@@ -723,9 +793,12 @@ class _Run:
         best, h = (point, problem), problem.n_harmonics
         value = self._value(point, problem)
         first = True
+        odd = odd_only(problem, point)
         while h < c.h_max and (value > c.tol or first):
             first = False
-            h_new = c.raised(h)
+            h_new = c.raised(h, odd)
+            if h_new <= h:  # no odd count left below h_max
+                break
             moved = self._reconverge(best[1], best[0], h_new)
             if moved is None:
                 log.warning("re-converging with %d harmonics failed; keeping %d", h_new, h)
@@ -733,8 +806,16 @@ class _Run:
                 break
             best, h = moved, h_new
             value = self._value(best[0], best[1])
-        log.info("harmonics raised to %d (error estimate %.2e)", h, value)
         self.below = 0
+        res = self.monitor.diagnose(best[1], best[0]) if best[0] is not point else None
+        if res is not None and res.internal:
+            seen = self.branch.settings.setdefault("resonances", [])
+            if not any(r["harmonic"] == res.harmonic and r["mode"] == res.mode for r in seen):
+                seen.append(dict(res.record(), index=len(self.branch.points)))
+            log.info("harmonics raised to %d (error estimate %.2e): %s", h, value,
+                     res.describe())
+        else:
+            log.info("harmonics raised to %d (error estimate %.2e)", h, value)
         return best
 
     def _behind(self, moved) -> bool:
@@ -778,14 +859,15 @@ class _Run:
         """Full re-solve with more harmonics; ``None`` when the point stands."""
         c = self.control
         h = problem.n_harmonics
-        h_new = c.raised(h) if h < c.h_max else c.beyond(h)
+        odd = odd_only(problem, point)
+        h_new = c.raised(h, odd) if c.raised(h, odd) > h else c.beyond(h, odd)
         new, z0, z = more_harmonics(self.holder, problem, point, h_new, self.cont)
         if z is None:
             point.data["accuracy_flag"] = 2
             return None
-        err = max(relative_changes(new, z0, z))
+        err = max(relative_changes(new, z0, z, point.data.get("_peak")))
         point.data["verified_error"] = err
-        if err <= c.tol or h >= c.h_max:
+        if err <= c.tol or c.raised(h, odd) <= h:
             return None
         log.info("verification with %d harmonics moved the point by %.2e: raising H", h_new, err)
         self.below = 0
@@ -798,7 +880,9 @@ class _Run:
 
     def _lower(self, problem, point: Point):
         c = self.control
-        h_new = c.lowered(problem.n_harmonics)
+        h_new = c.lowered(problem.n_harmonics, odd_only(problem, point))
+        if h_new >= problem.n_harmonics:
+            return point, problem
         moved = self._reconverge(problem, point, h_new)
         if moved is None or self._value(moved[0], moved[1]) > c.tol:
             return point, problem
@@ -862,8 +946,11 @@ class _Run:
         elif c.checked:
             summary["note"] = f"every point within the tolerance {c.tol:g}"
         else:
-            summary["note"] = ("no tolerance: the error estimate is reported at every "
-                               f"{c.report_every}th and every labelled point")
+            summary["fixed_harmonics"] = c.h_start
+            summary["note"] = (f"fixed H = {c.h_start} with no tolerance: the error estimate "
+                               f"is only reported, at every {c.report_every}th and every "
+                               "labelled point (harmonics='auto' keeps it below "
+                               f"{DEFAULT_TOL:g})")
         branch.settings["accuracy"] = summary
         sink = branch.context.pop("sink", None)  # the archive writer, if any
         if sink is not None:
