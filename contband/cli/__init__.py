@@ -10,7 +10,8 @@ Each command lives in its own module of this package and registers its parser wi
 * :mod:`~contband.cli.archive` -- ``info``, ``plot``, ``resume`` (archives) and ``batch``
   (many branches in parallel; :mod:`~contband.cli._execution` has the shared
   ``--workers/--executor/--scheduler`` options);
-* :mod:`~contband.cli.params` -- ``params``.
+* :mod:`~contband.cli.params` -- ``params``;
+* :mod:`~contband.cli.verify` -- ``verify`` (archived points checked by time integration).
 
 Every option is checked before any computation. Errors the library foresees
 (:class:`~contband._core.errors.ContbandError`) and bad options print one line
@@ -34,10 +35,10 @@ import time
 import warnings
 
 from contband._core.errors import ContbandError
-from contband.cli import archive, modes, params, reproduce, surface, trace
+from contband.cli import archive, modes, params, reproduce, surface, trace, verify
 
 #: Command modules, in the order of ``contband --help``.
-COMMANDS = (reproduce, trace, surface, archive, modes, params)
+COMMANDS = (reproduce, trace, surface, archive, verify, modes, params)
 #: Seconds the main thread has to react to Ctrl-C before the process is ended anyway.
 GRACE = 2.0
 
