@@ -34,6 +34,7 @@ from contband.analyses.surface import Surface as Surface
 from contband.analyses.surface import surface as surface
 from contband.analyses.sweep import parameter_continuation as parameter_continuation
 from contband.analyses.tracer import HarmonicControl as HarmonicControl
+from contband.analyses.verify import verify as verify
 from contband.continuation.branch import Branch as Branch
 from contband.continuation.branch import Point as Point
 from contband.continuation.natural import NaturalParameter as NaturalParameter

@@ -45,6 +45,10 @@ def _dense(a) -> np.ndarray:
     return a.toarray() if sp.issparse(a) else np.asarray(a, dtype=float)
 
 
+def _full(a) -> np.ndarray:
+    return a.toarray() if sp.issparse(a) else a
+
+
 def _is_diagonal(a) -> bool:
     if sp.issparse(a):
         c = a.tocoo()
@@ -114,6 +118,11 @@ class FirstOrder:
             self._minv = minv
             self._aq = minv @ _dense(k)
             self._av = minv @ _dense(c)
+        me = system.epmc_matrix()
+        if leading is None:
+            self._ame = (minv @ sp.csr_matrix(me)).tocsr() if sparse else minv @ _dense(me)
+        else:
+            self._ame = None
         exc = system.excitation()
         self._k = np.array([e.harmonic for e in exc], dtype=float)
         self._gc = np.array([self._minv @ np.asarray(e.cos, float) for e in exc]).reshape(-1, n)
@@ -217,6 +226,45 @@ class FirstOrder:
         out[n:, :n] = -jq
         out[n:, n:] = -jv
         return out
+
+    # -- copies integrated together (Newton shooting, contband.analyses.shooting) --------
+    def rhs_batch(self, t: float, y: np.ndarray, dxi: np.ndarray) -> np.ndarray:
+        """:math:`\\dot z` of ``m`` copies (``y`` flattened ``(m, 2 n)``).
+
+        Copy ``i`` has the EPMC damping ``xi + dxi[i]``.
+        """
+        n = self.n
+        z = y.reshape(-1, 2 * n)
+        q, v = z[:, :n], z[:, n:]
+        a = self._forcing(t)[None, :] - q @ self._aq.T - v @ self._av.T
+        a += dxi[:, None] * (v @ self._ame.T)
+        if self._nl:
+            a -= self.system.nonlinear_force(q, v) @ self._minv.T
+        return np.hstack([v, a]).ravel()
+
+    def jacobian_batch(self, t: float, y: np.ndarray, dxi: np.ndarray) -> sp.csc_matrix:
+        """Exact Jacobian of :meth:`rhs_batch`: block diagonal, one block per copy."""
+        n = self.n
+        z = y.reshape(-1, 2 * n)
+        m = z.shape[0]
+        dq = dv = None
+        if self._nl:
+            dq, dv = self.system.nonlinear_tangent(z[:, :n], z[:, n:])
+        aq, av, ame = (_full(a) for a in (self._aq, self._av, self._ame))
+        minv = _full(self._minv)
+        blocks = np.zeros((m, 2 * n, 2 * n))
+        blocks[:, :n, n:] = np.eye(n)
+        blocks[:, n:, :n] = -aq
+        blocks[:, n:, n:] = -av + dxi[:, None, None] * ame
+        if dq is not None:
+            tq = np.zeros((m, n, n))
+            np.add.at(tq, (slice(None), self._pr, self._pc), dq)
+            blocks[:, n:, :n] -= minv @ tq
+            if dv is not None:
+                tv = np.zeros((m, n, n))
+                np.add.at(tv, (slice(None), self._pr, self._pc), dv)
+                blocks[:, n:, n:] -= minv @ tv
+        return sp.block_diag(list(blocks), format="csc")
 
     def integrate(self, z0: np.ndarray, t_end: float, *, method: str = "Radau",
                   rtol: float = 1e-9, atol=1e-12, events=None):

@@ -53,7 +53,6 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -63,110 +62,27 @@ from contband._core import threads
 from contband._core.checks import integer, number
 from contband._core.errors import ContbandError, ParameterError
 from contband.analyses.integration import FirstOrder, Orbit
+from contband.analyses.shooting import SHOOT_MAX, shoot
 from contband.analyses.tracer import DEFAULT_TOL, EPMC_NEGLIGIBLE
+from contband.analyses.verification import PointCheck, Verification, select_points
 from contband.systems._base import System
 
 #: Periods integrated from the HB state of a point not known to be unstable.
 DEFAULT_PERIODS = 3
 #: Integrator rtol = min(RTOL_MAX, RTOL_FACTOR * tol): far below the tolerance checked
 #: (the measured floor of the defect and distance is about 0.4 rtol, tests/test_verify.py).
-RTOL_MAX, RTOL_FACTOR = 1e-8, 1e-4
+RTOL_MAX, RTOL_FACTOR = 1e-7, 1e-3
 #: Hill's method is run for the Floquet expectation when n (2H + 1) is at most this.
 HILL_MAX = 400
 #: A point counts as unstable (one period integrated) when its largest multiplier exceeds
 #: 1 + this (a growth of 0.3 % over a few periods does not matter to the check).
 UNSTABLE = 1e-3
-#: Points checked by default: the labelled ones and about this many spread along the branch.
-DEFAULT_SPREAD = 8
+#: Largest deviation (relative to the amplitude) that a point's expected error, tol times
+#: its Floquet growth over one period, may reach: beyond it the deviation is no longer
+#: linear in the HB error and the point is not verifiable in time.
+MAX_DEVIATION = 0.1
 #: Analyses whose points are free vibration (autonomous).
 _FREE = {"backbone": True, "response": False, "fold": False}
-
-
-# -- results ------------------------------------------------------------------------------
-@dataclass
-class PointCheck:
-    """The verification of one point (see the module docstring for the measures)."""
-
-    index: int
-    label: str = ""
-    F: float = math.nan
-    amplitude: float = math.nan
-    harmonics: int = -1
-    kind: str = ""
-    periods: int = 0
-    multiplier: float = math.nan
-    multiplier_source: str = ""
-    defect: float = math.nan
-    defect_velocity: float = math.nan
-    distance: float = math.nan
-    frequency_error: float = math.nan
-    limit: float = math.nan
-    ok: bool = False
-    skipped: bool = False
-    note: str = ""
-    seconds: float = 0.0
-    steps: int = 0
-
-
-@dataclass
-class Verification:
-    """The result of :func:`verify` for one branch."""
-
-    branch: str
-    tol: float
-    model: str
-    integrator: dict[str, Any]
-    rows: list[PointCheck] = field(default_factory=list)
-    n_points: int = 0
-
-    @property
-    def checked(self) -> list[PointCheck]:
-        """Rows of the points that were integrated (not skipped)."""
-        return [r for r in self.rows if not r.skipped]
-
-    @property
-    def ok(self) -> bool:
-        """True when at least one point was checked and every checked point meets the contract."""
-        return bool(self.checked) and all(r.ok for r in self.checked)
-
-    def lines(self) -> list[str]:
-        """The report: header, one row per point, a summary line."""
-        it = self.integrator
-        out = [f"branch '{self.branch}': {self.model}; {len(self.rows)} of {self.n_points} "
-               f"points",
-               f"  time integration: {it['method']}, rtol {it['rtol']:.0e}, atol "
-               f"{it['rtol']:.0e} x amplitude per state, exact {it['jacobian']} Jacobian "
-               f"({it['states']} states); tol {self.tol:.0e}"]
-        out.append(f"  {'point':>5} {'label':5} {'F':>10} {'amplitude':>10} {'H':>3} "
-                   f"{'kind':6} {'T':>2} {'|mu|':>12} {'defect':>8} {'distance':>8} "
-                   f"{'dfreq':>8} {'limit':>8}  ok")
-        for r in self.rows:
-            mu = (f"{r.multiplier:.4g} {r.multiplier_source}" if math.isfinite(r.multiplier)
-                  else "-")
-            if r.skipped:
-                vals = f"{'':6} {'':>2} {'':>12} {'':>8} {'':>8} {'':>8} {'':>8}  skipped"
-            else:
-                vals = (f"{r.kind:6} {r.periods:2d} {mu:>12} {_e(r.defect)} {_e(r.distance)} "
-                        f"{_e(r.frequency_error)} {_e(r.limit)}  {'yes' if r.ok else 'NO'}")
-            out.append(f"  {r.index:5d} {r.label or '-':5} {r.F:10.6g} {r.amplitude:10.4g} "
-                       f"{r.harmonics:3d} {vals}" + (f"  ({r.note})" if r.note else ""))
-        bad = [r for r in self.checked if not r.ok]
-        n = len(self.checked)
-        if not n:
-            out.append("  nothing verified: no selected point could be integrated")
-        elif bad:
-            out.append(f"  {len(bad)} of {n} checked points miss the contract (tol "
-                       f"{self.tol:g}): {', '.join(str(r.index) for r in bad)}")
-        else:
-            out.append(f"  all {n} checked points meet the contract: defect and distance "
-                       f"<= tol {self.tol:g} x Floquet growth")
-        skipped = len(self.rows) - n
-        if skipped:
-            out[-1] += f"; {skipped} skipped (see their notes)"
-        return out
-
-    def __str__(self) -> str:
-        return "\n".join(self.lines())
 
 
 def _changed(system: System) -> str:
@@ -174,10 +90,6 @@ def _changed(system: System) -> str:
     defaults = {p.name: p.default for p in system.parameters}
     return ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
                      for k, v in system.p.items() if defaults.get(k) != v) or "defaults"
-
-
-def _e(x: float) -> str:
-    return f"{x:8.1e}" if math.isfinite(x) else f"{'-':>8}"
 
 
 # -- rebuilding the model ------------------------------------------------------------------
@@ -291,70 +203,6 @@ def _entries(branch) -> list[dict[str, Any]]:
              "X": p.data.get("_x")} for i, p in enumerate(branch.points)]
 
 
-def select_points(spec, entries: list[dict]) -> list[int]:
-    """Indices chosen by ``spec``.
-
-    ``None`` or ``"auto"``: the labelled points and about :data:`DEFAULT_SPREAD` spread
-    evenly (first and last included); ``"all"``; ``"special"`` (labelled points); or a
-    comma-separated list (or a sequence) of indices (negative from the end), ranges
-    ``I:J`` (inclusive) and labels (``LP``: every fold, ``LP2``: the second).
-    """
-    n = len(entries)
-    labels = [e["label"] for e in entries]
-    if spec is None or spec == "auto":
-        spread = np.unique(np.linspace(0, n - 1, min(n, DEFAULT_SPREAD)).round().astype(int))
-        return sorted(set(spread.tolist()) | {i for i, lb in enumerate(labels) if lb})
-    if spec == "all":
-        return list(range(n))
-    if spec == "special":
-        return [i for i, lb in enumerate(labels) if lb]
-    items = spec.split(",") if isinstance(spec, str) else list(spec)
-    out: set[int] = set()
-    rule = ("points must be 'auto', 'all', 'special' or a comma-separated list of indices "
-            f"(0..{n - 1}, negative from the end), ranges I:J and labels (LP, LP2, ...)")
-    for item in items:
-        text = str(item).strip()
-        try:
-            if ":" in text:
-                a, b = (_index(int(v), n) for v in text.split(":"))
-                if b < a:
-                    raise ValueError
-                out.update(range(a, b + 1))
-            elif text.lstrip("-").isdigit():
-                out.add(_index(int(text), n))
-            else:
-                out.update(_by_label(text, labels))
-        except ParameterError:
-            raise
-        except ValueError:
-            raise ParameterError(f"{rule}; got {text!r}") from None
-    return sorted(out)
-
-
-def _index(i: int, n: int) -> int:
-    j = i + n if i < 0 else i
-    if not 0 <= j < n:
-        raise ValueError
-    return j
-
-
-def _by_label(text: str, labels: list[str]) -> list[int]:
-    base = text.rstrip("0123456789")
-    idx = [i for i, lb in enumerate(labels) if lb == base]
-    if base and not idx and base.isalpha() and base.isupper():
-        have = sorted({lb for lb in labels if lb})
-        raise ParameterError(f"points: the branch has no point labelled {base!r} (its "
-                             f"labels: {', '.join(have) or 'none'})")
-    if not base or not idx:
-        raise ValueError
-    if base == text:
-        return idx
-    k = int(text[len(base):])
-    if not 1 <= k <= len(idx):
-        raise ValueError
-    return [idx[k - 1]]
-
-
 def _is_free(settings: dict, system: System, xi: float) -> bool:
     an = settings.get("analysis", "")
     if an in _FREE:
@@ -446,57 +294,110 @@ def _tolerances(fo: FirstOrder, orbit: Orbit, scale: np.ndarray, amp: float,
     return rtol * np.maximum(out, 1e-12 * amp)
 
 
-def _measure(model: System, orbit: Orbit, xi: float, dofs: np.ndarray, leading,
-             free: bool, n_periods: int, method: str, rtol: float) -> dict[str, Any]:
-    """Integrate ``n_periods`` from the HB state; the defects, distance, frequency error."""
-    n = model.n_dof
-    T, w = orbit.period, abs(orbit.omega)
-    scale = np.asarray(model.dof_scale(), dtype=float)
-    sub = orbit.X[:, dofs] / scale[dofs]
-    amp = Orbit(sub, orbit.omega).oscillation(np.arange(dofs.size))
-    if not amp > 0:
-        return {"skip": "zero amplitude (an equilibrium or the linear limit)"}
-    fo = FirstOrder(model, orbit.omega, xi, leading=leading)
-    z0 = fo.to_state(orbit.state(0.0))  # the structural DOFs are unchanged
-    atol = _tolerances(fo, orbit, scale, amp, rtol)
-    t_end = (n_periods + (0.25 if free else 0.0)) * T
+class _Point:
+    """One point's model, HB orbit and integrator settings, shared by the measures."""
 
-    def blow_up(t, z):  # far from the orbit: no point integrating on
-        return 10.0 * amp - np.max(np.abs(z[dofs] / scale[dofs] - orbit.X[0, dofs] / scale[dofs]))
-    blow_up.terminal = True
-    with threads.solving(fo.size, fo.sparse):  # Radau's LUs are of size 2 n
-        sol = fo.integrate(z0, t_end, method=method, rtol=rtol, atol=atol, events=blow_up)
+    def __init__(self, model: System, orbit: Orbit, xi: float, dofs: np.ndarray, leading,
+                 free: bool, method: str, rtol: float) -> None:
+        self.orbit, self.dofs, self.free, self.method, self.rtol = (orbit, dofs, free,
+                                                                     method, rtol)
+        self.n, self.w = model.n_dof, abs(orbit.omega)
+        self.scale = np.asarray(model.dof_scale(), dtype=float)
+        sub = orbit.X[:, dofs] / self.scale[dofs]
+        self.amp = Orbit(sub, orbit.omega).oscillation(np.arange(dofs.size))
+        if not self.amp > 0:
+            return
+        self.fo = FirstOrder(model, orbit.omega, xi, leading=leading)
+        self.z0 = self.fo.to_state(orbit.state(0.0))  # the structural DOFs are unchanged
+        self.atol = _tolerances(self.fo, orbit, self.scale, self.amp, rtol)
+        self.sel = np.concatenate([dofs, self.n + dofs])
+        self.wts = 1.0 / (self.amp * np.concatenate([self.scale[dofs],
+                                                     self.w * self.scale[dofs]]))
+
+    def distance(self, sol, t0: float, t1: float, retime: float | None = None) -> float:
+        """:math:`\\max_t\\|q(t) - q_{HB}(t)\\|_\\infty / A` on ``[t0, t1]`` of ``sol``.
+
+        ``retime``: compare with the HB orbit re-timed to the period ``retime`` (free).
+        Sampled 32 times per period of the highest harmonic, then the largest sample
+        refined on the dense output.
+        """
+        orbit, dofs, sc = self.orbit, self.dofs, self.scale[self.dofs]
+        T = orbit.period
+
+        def dev(t):
+            tau = orbit.omega * (t if retime is None else (t - t0) * T / retime)
+            q_hb, _ = orbit.at_phase(tau)
+            return np.abs((sol.sol(t)[:self.n].T - q_hb)[:, dofs] / sc)
+
+        t = np.linspace(t0, t1, max(128, 32 * (2 * orbit.n_harmonics + 1)) + 1)
+        d = dev(t)
+        i, j = np.unravel_index(np.argmax(d), d.shape)
+        a, b = t[max(i - 1, 0)], t[min(i + 1, t.size - 1)]
+        res = minimize_scalar(lambda x: -float(dev(np.array([x]))[0, j]), bounds=(a, b),
+                              method="bounded", options={"xatol": 1e-10 * T})
+        return max(float(d[i, j]), -float(res.fun)) / self.amp
+
+    def integrate(self, z0, t_end):
+        """Integrate from ``z0``; stop if the orbit leaves 10 times its amplitude."""
+        dofs, sc, a0 = self.dofs, self.scale[self.dofs], self.orbit.X[0, self.dofs]
+
+        def blow_up(t, z):
+            return 10.0 * self.amp - np.max(np.abs((z[dofs] - a0) / sc))
+        blow_up.terminal = True
+        with threads.solving(self.fo.size, self.fo.sparse):  # Radau's LUs: 2 n states
+            return self.fo.integrate(z0, t_end, method=self.method, rtol=self.rtol,
+                                     atol=self.atol, events=blow_up)
+
+
+def _trajectory(pt: _Point, n_periods: int) -> dict[str, Any]:
+    """Integrate ``n_periods`` from the HB state: defects, distance, return-time frequency."""
+    T, free = pt.orbit.period, pt.free
+    t_end = (n_periods + (0.25 if free else 0.0)) * T
+    sol = pt.integrate(pt.z0, t_end)
     if sol.status != 0:
         why = "the orbit left 10x its amplitude" if sol.status == 1 else sol.message
         return {"fail": f"integration stopped at t = {sol.t[-1] / T:.3g} T: {why}",
-                "steps": sol.t.size, "jacobian": "sparse" if fo.sparse else "dense",
-                "states": fo.size}
-    sel = np.concatenate([dofs, n + dofs])
-    wts = 1.0 / (amp * np.concatenate([scale[dofs], w * scale[dofs]]))
+                "steps": sol.t.size}
     ends = [0.0]
     for k in range(1, n_periods + 1):
         if free:
             guess = ends[-1] + (ends[1] if k > 1 else T)
-            ends.append(_return_time(sol, z0, guess, T, sel, wts, t_end))
+            ends.append(_return_time(sol, pt.z0, guess, T, pt.sel, pt.wts, t_end))
         else:
             ends.append(k * T)
-    zs = [z0] + [sol.y[:, -1] if t == t_end else sol.sol(t) for t in ends[1:]]
-    dz = (zs[1] - zs[0])[sel] * wts
-    defect_q = float(np.max(np.abs(dz[:dofs.size])))
-    defect_v = float(np.max(np.abs(dz[dofs.size:])))
-    m = max(64, 16 * (2 * orbit.n_harmonics + 1))
-    dist = 0.0
-    for k in range(1, len(ends)):
-        t = np.linspace(ends[k - 1], ends[k], m + 1)
-        # forced: the HB phase omega t; free: the HB orbit re-timed to this return time
-        tau = orbit.omega * (t if not free else (t - ends[k - 1]) * T / (ends[k] - ends[k - 1]))
-        q_hb, _ = orbit.at_phase(tau)
-        q = sol.sol(t)[:n].T
-        dist = max(dist, float(np.max(np.abs((q - q_hb)[:, dofs] / scale[dofs])) / amp))
-    return {"defect": defect_q, "defect_velocity": defect_v, "distance": dist,
+    z1 = sol.y[:, -1] if ends[1] == t_end else sol.sol(ends[1])
+    dz = (z1 - pt.z0)[pt.sel] * pt.wts
+    nd = pt.dofs.size
+    dist = max(pt.distance(sol, ends[k - 1], ends[k], ends[k] - ends[k - 1] if free else None)
+               for k in range(1, len(ends)))
+    return {"defect": float(np.max(np.abs(dz[:nd]))),
+            "defect_velocity": float(np.max(np.abs(dz[nd:]))), "distance": dist,
             "frequency_error": abs(ends[1] - T) / T if free else math.nan,
-            "steps": sol.t.size, "jacobian": "sparse" if fo.sparse else "dense",
-            "states": fo.size}
+            "steps": sol.t.size}
+
+
+def _shooting(pt: _Point, epmc: bool, tol: float, ref: int) -> dict[str, Any]:
+    """The true periodic orbit by Newton shooting: the HB error and the multipliers."""
+    T = pt.orbit.period
+    scale = pt.atol / pt.rtol
+    shot = shoot(pt.fo, pt.z0, T, scale, free=pt.free, ref=ref, atol=pt.atol, rtol=pt.rtol,
+                 method=pt.method, step_tol=1e-3 * tol)
+    mu = np.abs(shot.multipliers)
+    if pt.free and mu.size:  # drop the trivial multipliers (phase; energy if conservative)
+        k = 1 if epmc else 2
+        mu = np.delete(mu, np.argsort(np.abs(shot.multipliers - 1.0))[:k])
+    out = {"multiplier": float(mu.max()) if mu.size else 1.0}
+    if not shot.converged:
+        near = shot.multipliers[np.argsort(np.abs(shot.multipliers - 1.0))]
+        fold = not pt.free and near.size and abs(near[0] - 1.0) < 1e-2
+        out["note"] = ("a fold: shooting at its frequency is singular (a multiplier at +1)"
+                       if fold else f"shooting: {shot.message}")
+        return out
+    sol = pt.fo.integrate(shot.z, shot.period, method=pt.method, rtol=pt.rtol, atol=pt.atol)
+    out["error"] = pt.distance(sol, 0.0, shot.period, shot.period if pt.free else None)
+    if pt.free:
+        out["frequency_error"] = abs(shot.period - T) / T
+    return out
 
 
 def _check(entry: dict, system: System, settings: dict, *, periods: int, tol: float,
@@ -516,42 +417,51 @@ def _check(entry: dict, system: System, settings: dict, *, periods: int, tol: fl
     sysp = _point_system(system, settings, entry["lam"])
     free = _is_free(settings, sysp, xi)
     epmc = free and abs(xi) > EPMC_NEGLIGIBLE * abs(omega)
-    if not free:
-        xi = 0.0
+    xi = xi if free else 0.0
     row.kind = "EPMC" if epmc else ("free" if free else "forced")
-    if d.get("linear_limit") or not np.any(X[1:]):
+    model, Xm, dofs, leading, what = _integrable(sysp, X, omega)
+    pt = _Point(model, Orbit(Xm, omega), xi, dofs, leading, free, method, rtol)
+    if d.get("linear_limit") or not pt.amp > 0:
         row.skipped, row.note = True, "zero amplitude (an equilibrium or the linear limit)"
         return row
-    model, Xm, dofs, leading, what = _integrable(sysp, X, omega)
     info.setdefault("model", what)
-    mu, row.multiplier_source = _floquet(entry, sysp, X, omega, xi, free, epmc)
-    unstable = mu > 1.0 + UNSTABLE
-    if rtol * mu > 1e-2 * tol:
-        row.multiplier, row.skipped = mu, True
+    info.setdefault("jacobian", "sparse" if pt.fo.sparse else "dense")
+    info.setdefault("states", pt.fo.size)
+    shot: dict[str, Any] = {}
+    mu = float(d.get("max_multiplier", math.nan)) if not epmc else math.nan
+    row.multiplier_source = "stored" if math.isfinite(mu) else ""
+    if leading is None and pt.fo.size <= SHOOT_MAX and not tol * mu > MAX_DEVIATION:
+        shot = _shooting(pt, epmc, tol, sysp.amplitude_dof())
+        mu, row.multiplier_source = shot["multiplier"], "monodromy"
+    if not math.isfinite(mu):
+        mu, row.multiplier_source = _floquet(entry, sysp, X, omega, xi, free, epmc)
+    row.multiplier = mu
+    if tol * mu > MAX_DEVIATION:
+        row.skipped = True
         row.note = (f"not verifiable in time: unstable, a deviation grows x{mu:.2g} per "
-                    f"period (the integrator's rtol {rtol:.0e} would reach 1e-2 tol within "
-                    "one period)")
+                    f"period (one of tol would exceed {MAX_DEVIATION:g} of the amplitude "
+                    "within one period)")
         return row
+    unstable = mu > 1.0 + UNSTABLE
     row.periods = 1 if unstable else periods
-    m = _measure(model, Orbit(Xm, omega), xi, dofs, leading, free, row.periods, method, rtol)
+    m = _trajectory(pt, row.periods)
     row.steps = int(m.get("steps", 0))
-    info.setdefault("jacobian", m.get("jacobian"))
-    info.setdefault("states", m.get("states"))
-    if "skip" in m:
-        row.skipped, row.note = True, m["skip"]
-        return row
     if "fail" in m:
         row.note = m["fail"]
         return row
-    row.multiplier = mu
     g = max(1.0, mu)
-    row.defect, row.distance = m["defect"], m["distance"]
-    row.defect_velocity = m["defect_velocity"]
-    row.frequency_error = m["frequency_error"]
+    row.defect, row.defect_velocity = m["defect"], m["defect_velocity"]
+    row.distance, row.frequency_error = m["distance"], m["frequency_error"]
+    row.error = shot.get("error", math.nan)
+    row.frequency_error = shot.get("frequency_error", row.frequency_error)
     row.limit = tol * g ** row.periods
-    row.ok = bool(row.defect <= tol * g and row.distance <= row.limit
-                  and not (row.frequency_error > tol))
-    notes = []
+    freq_ok = not row.frequency_error > tol
+    notes = [shot["note"]] if "note" in shot else []
+    if math.isfinite(row.error):  # the HB error itself
+        row.ok = bool(row.error <= tol and freq_ok)
+    else:  # the trajectory from the HB state only: a bound (docs/theory.md §10)
+        row.ok = bool(row.defect <= tol * g and row.distance <= row.limit and freq_ok)
+        notes.append("judged on defect and distance")
     if unstable:
         notes.append(f"unstable: one period, a deviation grows x{mu:.3g} per period")
     if epmc:
@@ -586,7 +496,7 @@ def verify(branch, system: System | None = None, *, points=None, periods: int | 
     method
         ``"Radau"`` (default) or ``"BDF"`` (:func:`scipy.integrate.solve_ivp`).
     rtol
-        Integrator tolerance (default ``min(1e-8, 1e-4 tol)``); ``atol`` is ``rtol`` times
+        Integrator tolerance (default ``min(1e-7, 1e-3 tol)``); ``atol`` is ``rtol`` times
         the oscillation amplitude in each state's units (DOF scale, times
         :math:`|\\omega|` for velocities).
     progress
@@ -619,7 +529,7 @@ def verify(branch, system: System | None = None, *, points=None, periods: int | 
     from contband.analyses.integration import METHODS
     if method not in METHODS:
         raise ParameterError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    chosen = select_points(points, entries)
+    chosen = select_points(points, [e["label"] for e in entries])
     if system is None:
         system = system_from_settings(settings)
     elif not isinstance(system, System):

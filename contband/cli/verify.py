@@ -39,7 +39,7 @@ def register(sub) -> None:
     v.add_argument("--tol", type=positive_float, default=None, metavar="TOL",
                    help="tolerance checked (default: the branch's, else 1e-4)")
     v.add_argument("--rtol", type=positive_float, default=None, metavar="R",
-                   help="integrator tolerance (default: min(1e-8, 1e-4 TOL))")
+                   help="integrator tolerance (default: min(1e-7, 1e-3 TOL))")
     v.add_argument("--method", choices=("Radau", "BDF"), default="Radau",
                    help="implicit integrator of scipy's solve_ivp")
     v.add_argument("--threads", type=positive_int, default=None, metavar="N",
@@ -106,7 +106,7 @@ def run_verify(args) -> int:
     tables = _branches(args.file, args.branch)
     for name, t in tables.items():  # bad options: one line before any computation
         if len(t):
-            select_points(args.points, [{"label": lb} for lb in t.labels])
+            select_points(args.points, t.labels)
         tol = args.tol or t.settings.get("tol") or DEFAULT_TOL
         if args.rtol is not None and args.rtol > 1e-2 * tol:
             raise ParameterError(f"--rtol must be well below the tolerance (<= 1e-2 x "
