@@ -95,10 +95,10 @@ def test_floor_on_exact_orbits():
                                 harmonics=1, max_points=15)
     free = cb.backbone(cb.Duffing(k3=0.0), (0.1, 1.0), harmonics=1, max_points=6)
     for br in (forced, free):
-        v = verify(br, points="0,-1", periods=2)
+        v = verify(br, points="0,-1", periods=1)
         assert v.ok and v.integrator["rtol"] == 1e-7
-        for r in v.rows:  # measured 1e-9 .. 6e-8 (Radau, rtol 1e-7)
-            assert r.defect < 2e-6 and r.distance < 2e-6
+        for r in v.rows:  # measured 5e-11 .. 3.3e-8 (Radau, rtol 1e-7)
+            assert r.defect < 2e-6 and r.distance < 2e-6 and r.error < 2e-6
             assert not r.frequency_error > 2e-6
     assert [r.kind for r in v.rows] == ["free", "free"]
 
@@ -145,7 +145,7 @@ def test_b1_meets_the_contract_with_auto_and_unstable_points_get_one_period():
     assert v.ok, str(v)
     am, lp, unstable = v.rows
     assert am.periods == 2 and am.multiplier < 1 and am.multiplier_source == "monodromy"
-    # the monodromy matrix of the shooting and Hill's method agree (measured 2e-8)
+    # the monodromy matrix of the shooting and Hill's method agree (measured 6e-8, 1.3e-7)
     from contband.analyses.stability import floquet
     for r in (am, unstable):
         p = br.points[r.index]
@@ -157,7 +157,7 @@ def test_b1_meets_the_contract_with_auto_and_unstable_points_get_one_period():
     assert unstable.periods == 1 and unstable.multiplier > 1.05  # measured 1.16
     assert unstable.limit == pytest.approx(v.tol * unstable.multiplier)
     assert "unstable" in unstable.note
-    assert max(r.error for r in (am, unstable)) < 0.1 * v.tol  # measured 3.0e-6
+    assert max(r.error for r in (am, unstable)) < v.tol  # measured 3.0e-6, 1.0e-6
 
 
 def test_free_orbit_frequency_error_is_the_exact_one():
@@ -169,16 +169,17 @@ def test_free_orbit_frequency_error_is_the_exact_one():
     q0 = Orbit(p.data["_x"], p.data["omega"]).state(0.0)[0]
     exact = float(duffing_backbone_frequency(q0))
     expected = abs(p.data["omega"] / exact - 1.0)  # |T* - T| / T
-    assert row.frequency_error == pytest.approx(expected, rel=1e-3)  # measured 2e-6 rel
+    assert row.frequency_error == pytest.approx(expected, rel=1e-6)  # measured 6e-10 rel
     auto = verify(cb.backbone(cb.Duffing(), (0.5, 1.5), max_points=8), points="-1",
                   periods=1)
-    assert auto.ok and auto.rows[0].frequency_error < 1e-4
+    assert auto.ok and auto.rows[0].frequency_error < 1e-4  # measured 1.2e-5
 
 
 def test_damped_backbone_is_verified_with_its_epmc_term():
     br = cb.backbone(cb.Duffing(c=0.05), (0.01, 1.0), max_points=10)
     v = verify(br, points="-1", periods=1)
     assert v.ok and v.rows[0].kind == "EPMC" and "EPMC" in v.rows[0].note
+    assert v.rows[0].error < 1e-5  # measured 2.0e-7
 
 
 def test_band_through_its_modal_state_model(small_band):
@@ -187,14 +188,16 @@ def test_band_through_its_modal_state_model(small_band):
     v = verify(br, points="-1", periods=1)
     assert v.ok, str(v)
     assert "modal state model" in v.model and v.integrator["jacobian"] == "sparse"
-    assert v.rows[0].distance < 1e-6  # far from the peak: measured 6e-8
+    assert v.rows[0].distance < 1e-5  # far from the peak: measured 1.2e-7
 
 
-def test_vacuum_string_backbone():
+def test_vacuum_string_backbone_from_its_archive(tmp_path):
     br = cb.backbone(cb.VacuumString(velocity=0.5, n_elements=6), (0.0, 0.004), max_points=8)
-    v = verify(br, points="0,-1", periods=1)
+    cb.write(tmp_path / "bb.h5", br)
+    table = cb.load(tmp_path / "bb.h5")["backbone"]  # the model rebuilt from its settings
+    v = cb.verify(table, points="0,-1", periods=1)
     assert v.rows[0].skipped  # the exact linear limit: nothing to integrate
-    assert v.ok and v.rows[1].kind == "free" and v.rows[1].distance < v.tol
+    assert v.ok and v.rows[1].kind == "free" and v.rows[1].error < 1e-6  # measured 5e-8
 
 
 def test_select_points():

@@ -48,7 +48,8 @@ class Shot:
     z, period, xi
         Initial state on the orbit, its period and (free vibration) EPMC damping.
     multipliers
-        Eigenvalues of the monodromy matrix at the last iterate.
+        Eigenvalues of the monodromy matrix at the last iterate (at the starting state
+        when Newton did not converge).
     iterations
         Newton steps taken.
     converged
@@ -88,7 +89,7 @@ def _flow(fo: FirstOrder, z: np.ndarray, period: float, dxi0: float, eps: np.nda
 
 def shoot(fo: FirstOrder, z0: np.ndarray, period: float, scale: np.ndarray, *,
           free: bool, ref: int, atol: np.ndarray, rtol: float, method: str = "Radau",
-          step_tol: float = 1e-7, max_iter: int = 5) -> Shot:
+          step_tol: float = 1e-7, max_iter: int = 8) -> Shot:
     """Newton shooting from ``z0`` (see the module docstring).
 
     Parameters
@@ -118,6 +119,8 @@ def shoot(fo: FirstOrder, z0: np.ndarray, period: float, scale: np.ndarray, *,
         if zt is None:
             return Shot(z, T, fo.xi + dxi, mu, it, False, f"integration failed: {why}")
         mu = np.linalg.eigvals(phi)
+        if it == 1:
+            mu0 = mu  # at the HB state: returned if Newton does not converge
         r = zt - z
         if free:
             a = np.zeros((n2 + 2, n2 + 2))
@@ -131,13 +134,13 @@ def shoot(fo: FirstOrder, z0: np.ndarray, period: float, scale: np.ndarray, *,
         try:
             d = np.linalg.solve(a, b)
         except np.linalg.LinAlgError:
-            return Shot(z, T, fo.xi + dxi, mu, it, False,
+            return Shot(z, T, fo.xi + dxi, mu0, it, False,
                         "the shooting matrix is singular (a multiplier at +1: a fold?)")
         step = float(np.max(np.abs(d[:n2] / scale)))
         if free:  # the period and the EPMC damping (a rate: relative to |omega|)
             step = max(step, abs(d[n2]) / T, abs(d[n2 + 1]) / abs(fo.omega))
         if not np.isfinite(step) or step > 0.1:
-            return Shot(z, T, fo.xi + dxi, mu, it, False,
+            return Shot(z, T, fo.xi + dxi, mu0, it, False,
                         f"Newton step {step:.2g} of the amplitude: no orbit nearby (a fold, "
                         "where Phi - I is singular?)")
         z = z + d[:n2]
@@ -145,7 +148,7 @@ def shoot(fo: FirstOrder, z0: np.ndarray, period: float, scale: np.ndarray, *,
             T, dxi = T + d[n2], dxi + d[n2 + 1]
         if step <= step_tol:
             return Shot(z, T, fo.xi + dxi, mu, it, True)
-    return Shot(z, T, fo.xi + dxi, mu, max_iter, False,
+    return Shot(z, T, fo.xi + dxi, mu0, max_iter, False,
                 f"not converged in {max_iter} Newton steps")
 
 

@@ -2,50 +2,60 @@ r"""Independent verification of harmonic-balance points by time integration.
 
 The accuracy contract (``tol``, default 1e-4: the relative error of frequency, amplitude
 and Fourier coefficients, docs/theory.md §5) is checked here without harmonic balance:
-each chosen point's model is rebuilt, integrated in time from the HB state
-:math:`z(0) = (q_{HB}(0), \dot q_{HB}(0))` with a stiff implicit integrator and the exact
-Jacobian (:mod:`contband.analyses.integration`), and two numbers are reported, both
-relative to the oscillation amplitude :math:`A = \max_{t,j}|q_j(t) - a_{0,j}|` (so that a
-static offset, e.g. the buckled equilibrium of a supercritical string, hides nothing):
+each chosen point's model is rebuilt, written in first order and integrated in time by
+a stiff implicit integrator with the exact Jacobian
+(:mod:`contband.analyses.integration`; scipy's ``Radau`` by default, ``rtol`` =
+min(1e-7, 1e-3 tol), ``atol`` = ``rtol`` times the amplitude in each state's units, so
+that the integration error, measured at about 0.4 ``rtol``, is 1e-3 of what is checked).
+All measures are relative to the oscillation amplitude
+:math:`A = \max_{t,j}|q_j(t) - a_{0,j}|` (a static offset, e.g. the buckled equilibrium
+of a supercritical string, hides nothing):
 
-* the **periodicity defect** :math:`\|z(T) - z(0)\|_\infty / A` after one period
-  (velocities divided by :math:`|\omega|`): zero for an exact periodic orbit;
-* the **distance** from the HB orbit, :math:`\max_t\|q(t) - q_{HB}(t)\|_\infty / A` over all
-  integrated periods.
+* from the HB state :math:`z(0) = (q_{HB}(0), \dot q_{HB}(0))`, the **periodicity defect**
+  :math:`\|q(T) - q(0)\|_\infty / A` (the velocity part, :math:`v/|\omega|`, is reported
+  as ``defect_velocity``: harmonic :math:`k` enters it :math:`k` times, so it is not
+  the contract's measure) and the **distance** from the HB orbit,
+  :math:`\max_t\|q(t) - q_{HB}(t)\|_\infty / A`, over ``periods`` periods;
+* where the model is small enough (:data:`~contband.analyses.shooting.SHOOT_MAX`
+  states), the **error**: the true periodic orbit :math:`q^*` is found by Newton
+  shooting from the HB state (:mod:`contband.analyses.shooting`) and
+  :math:`\max_t\|q^*(t) - q_{HB}(t)\|_\infty / A` is the HB error itself; the monodromy
+  matrix gives the Floquet multipliers as a by-product.
 
-If the HB state is :math:`\delta` off the true orbit, the defect is about
-:math:`|(\Phi - I)\delta|` and the distance after :math:`n` periods at most
-:math:`(1 + |\mu|^n)|\delta|` (monodromy :math:`\Phi`, largest Floquet multiplier
-:math:`\mu`). A point **meets the contract** when the defect is at most
-:math:`\text{tol}\cdot g_1` and the distance at most :math:`\text{tol}\cdot g_n`, with
-:math:`g_n = \max(1, |\mu|)^n` the Floquet growth over the integrated span (1 for
-stable orbits), and, for free vibration, the measured frequency error at most ``tol``.
+A point **meets the contract** when its error is at most ``tol`` (free vibration: and
+the frequency error :math:`|T^* - T|/T`); without an error (a large model, or a fold,
+where shooting at fixed frequency is singular), when the defect is at most
+:math:`\text{tol}\cdot g_1` and the distance at most :math:`\text{tol}\cdot g_n`,
+:math:`g_n = \max(1, |\mu|)^n` the Floquet growth over the :math:`n` integrated periods.
+That is a bound, not the error: a trajectory started :math:`\delta` off the orbit
+deviates by :math:`|\Phi(t)\delta|`, which the velocity error of the truncated
+harmonics dominates (measured 0.7 to 9 times the error on B1), so it can refuse a
+point that meets the contract but not accept one that misses it by more.
 
 Kinds of points:
 
 * **forced**: period :math:`T = 2\pi/|\omega|` of the excitation (or of the subharmonic
   base frequency);
-* **free** (backbones, sweeps at fixed amplitude): autonomous, the phase is free. The
-  period :math:`T^*` of the integrated orbit is its first return to :math:`z(0)` (the
-  minimum of :math:`\|z(t) - z(0)\|` near :math:`T`), the defect is taken there, the
-  frequency error is :math:`|T^* - T|/T` and the distance compares each period with
-  the HB orbit re-timed to its return time;
+* **free** (backbones, sweeps at fixed amplitude): autonomous. The trajectory's period is
+  its first return to :math:`z(0)` and each period is compared with the HB orbit re-timed
+  to it; shooting solves for the period and an EPMC damping :math:`\xi` (which makes a
+  conservative family regular and converges to zero) at the HB amplitude;
 * **EPMC** (a free-vibration point of a damped model, :math:`\xi \ne 0`): the HB solution
   is a periodic orbit only of the model with the artificial term
   :math:`-\xi M_\xi\dot q`; that model is integrated (the physical free motion decays),
   so the check verifies the HB solution of the EPMC problem, not a physical orbit.
 
-Unstable orbits diverge from any state off them: a point known to be unstable
-(:math:`|\mu| > 1`) is integrated over one period only. The multipliers come from the
-branch (traced with ``stability=True``; not used for EPMC points, whose stored ones are
-those of the physical variational equation), else from Hill's method where it is cheap,
-else they are estimated from the integration itself: the ratio of successive one-period
-defects is a power iteration on :math:`\Phi` ("observed").
+Unstable orbits diverge from any state off them: a point with :math:`|\mu| > 1` is
+integrated over one period only, and one whose growth in one period would carry a
+deviation of ``tol`` beyond :data:`MAX_DEVIATION` of the amplitude is not verifiable in
+time (skipped, with the reason). The multipliers come from the shooting, else from the
+branch (traced with ``stability=True``; not for EPMC points, whose stored ones are
+those of the physical variational equation), else from Hill's method on a small basis.
 
 The condensed fluid of the band is integrated through its modal state model
 (:class:`~contband.systems.fluid.modal_state.ModalStateBand`; exact for a ``modal`` band
-with its own modes, and with all modes for ``decomposed`` and ``full``); the defect and
-distance are measured on the string DOFs.
+with its own modes, and with all modes for ``decomposed`` and ``full``), in coordinates
+in which its first-order Jacobian is sparse; the measures are taken on the string DOFs.
 """
 
 from __future__ import annotations
@@ -203,6 +213,16 @@ def _entries(branch) -> list[dict[str, Any]]:
              "X": p.data.get("_x")} for i, p in enumerate(branch.points)]
 
 
+def _num(data: dict, key: str, default: float = math.nan) -> float:
+    """``data[key]`` as a float; ``default`` where missing (an archive stores NaN there)."""
+    v = data.get(key)
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return default
+    return v if math.isfinite(v) else default
+
+
 def _is_free(settings: dict, system: System, xi: float) -> bool:
     an = settings.get("analysis", "")
     if an in _FREE:
@@ -214,25 +234,19 @@ def _is_free(settings: dict, system: System, xi: float) -> bool:
 
 
 # -- one point ---------------------------------------------------------------------------------
-def _floquet(entry: dict, system: System, X: np.ndarray, omega: float, xi: float,
-             free: bool, epmc: bool) -> tuple[float, str]:
-    """Largest Floquet multiplier magnitude and where it comes from.
+def _floquet(system: System, X: np.ndarray, omega: float, xi: float, free: bool,
+             epmc: bool) -> tuple[float, str]:
+    """Largest Floquet multiplier magnitude by Hill's method, and ``"Hill"``/``"Hill~"``.
 
-    The branch's own multipliers when it was traced with ``stability=True`` (not for EPMC
-    points: those are of the physical variational equation); else Hill's method, on a
-    perturbation basis of at most :data:`HILL_MAX` unknowns (the solution truncated to
-    fewer harmonics, and the band's state model with
+    On a perturbation basis of at most :data:`HILL_MAX` unknowns: the solution truncated
+    to fewer harmonics, and the band's state model with
     :data:`~contband.systems.fluid.modal_state.DEFAULT_STATE_MODES` fluid modes, where
-    needed: an approximation, marked ``Hill~``; it only sets the expectation).
+    needed (an approximation, marked ``Hill~``; it only sets the expectation).
     """
     from contband.analyses.stability import floquet
     from contband.discretizations.harmonic_balance import HarmonicBalance
     from contband.systems.fluid.band import BandInAir
     from contband.systems.fluid.modal_state import DEFAULT_STATE_MODES
-
-    mu = entry["data"].get("max_multiplier")
-    if mu is not None and math.isfinite(mu) and not epmc:
-        return float(mu), "stored"
     from contband.systems.subharmonic import Subharmonic
 
     h = (X.shape[0] - 1) // 2
@@ -404,16 +418,16 @@ def _check(entry: dict, system: System, settings: dict, *, periods: int, tol: fl
            method: str, rtol: float, info: dict) -> PointCheck:
     """Verify one point (``info`` receives the model description and the Jacobian kind)."""
     d = entry["data"]
-    row = PointCheck(entry["index"], entry["label"], float(d.get("F", math.nan)),
-                     float(d.get("amplitude", math.nan)), int(d.get("harmonics", -1)))
+    row = PointCheck(entry["index"], entry["label"], _num(d, "F"), _num(d, "amplitude"),
+                     int(_num(d, "harmonics", -1)))
     X = entry["X"]
-    if X is None or "omega" not in d:
+    if X is None or not math.isfinite(_num(d, "omega")):
         row.skipped, row.note = True, "no stored HB state (coefficients and omega)"
         return row
     X = np.asarray(X, dtype=float)
     if row.harmonics < 1:
         row.harmonics = (X.shape[0] - 1) // 2
-    omega, xi = float(d["omega"]), float(d.get("xi", 0.0))
+    omega, xi = _num(d, "omega"), _num(d, "xi", 0.0)
     sysp = _point_system(system, settings, entry["lam"])
     free = _is_free(settings, sysp, xi)
     epmc = free and abs(xi) > EPMC_NEGLIGIBLE * abs(omega)
@@ -421,20 +435,20 @@ def _check(entry: dict, system: System, settings: dict, *, periods: int, tol: fl
     row.kind = "EPMC" if epmc else ("free" if free else "forced")
     model, Xm, dofs, leading, what = _integrable(sysp, X, omega)
     pt = _Point(model, Orbit(Xm, omega), xi, dofs, leading, free, method, rtol)
-    if d.get("linear_limit") or not pt.amp > 0:
+    if _num(d, "linear_limit", 0.0) == 1.0 or not pt.amp > 0:
         row.skipped, row.note = True, "zero amplitude (an equilibrium or the linear limit)"
         return row
     info.setdefault("model", what)
     info.setdefault("jacobian", "sparse" if pt.fo.sparse else "dense")
     info.setdefault("states", pt.fo.size)
     shot: dict[str, Any] = {}
-    mu = float(d.get("max_multiplier", math.nan)) if not epmc else math.nan
+    mu = _num(d, "max_multiplier") if not epmc else math.nan
     row.multiplier_source = "stored" if math.isfinite(mu) else ""
     if leading is None and pt.fo.size <= SHOOT_MAX and not tol * mu > MAX_DEVIATION:
         shot = _shooting(pt, epmc, tol, sysp.amplitude_dof())
         mu, row.multiplier_source = shot["multiplier"], "monodromy"
     if not math.isfinite(mu):
-        mu, row.multiplier_source = _floquet(entry, sysp, X, omega, xi, free, epmc)
+        mu, row.multiplier_source = _floquet(sysp, X, omega, xi, free, epmc)
     row.multiplier = mu
     if tol * mu > MAX_DEVIATION:
         row.skipped = True

@@ -92,7 +92,7 @@ def _system(table):
 
 def _progress(done, total, row) -> None:
     what = ("skipped" if row.skipped else
-            f"defect {row.defect:.1e} distance {row.distance:.1e} "
+            f"defect {row.defect:.1e} distance {row.distance:.1e} error {row.error:.1e} "
             f"{'ok' if row.ok else 'MISSES'}")
     log.info("  %d/%d point %d: %s (%.1f s, %d steps)", done, total, row.index, what,
              row.seconds, row.steps)
