@@ -132,8 +132,8 @@ def test_too_few_harmonics_are_flagged_and_the_error_is_the_hb_error(b1_low):
     q, _ = Orbit(X, omega).at_phase(tau)
     err = np.abs(q1 - q).max() / Orbit(X1, omega).oscillation([0])
     # shooting finds the true orbit: its distance from the HB orbit is the HB error
-    assert row.error == pytest.approx(err, rel=1e-4)  # measured 1e-6 relative
-    # the trajectory from the HB state is a bound of another kind (here 2.8 err)
+    assert row.error == pytest.approx(err, rel=1e-4)  # measured 1.1e-7 relative
+    # the trajectory from the HB state is a bound of another kind (here 2.9 err)
     assert row.distance > err
 
 
@@ -180,6 +180,17 @@ def test_damped_backbone_is_verified_with_its_epmc_term():
     v = verify(br, points="-1", periods=1)
     assert v.ok and v.rows[0].kind == "EPMC" and "EPMC" in v.rows[0].note
     assert v.rows[0].error < 1e-5  # measured 2.0e-7
+
+
+def test_static_offset_is_not_counted_as_amplitude():
+    """A quadratic stiffness shifts the orbit: A is the oscillation about the mean."""
+    br = cb.forced_response(cb.Duffing(c=0.1, k2=0.6, k3=0.0, force=0.3), (0.5, 0.6),
+                            harmonics="auto", max_points=6)
+    X = br.points[-1].data["_x"]
+    amp = Orbit(X, br.points[-1].data["omega"]).oscillation([0])
+    assert abs(X[0, 0]) > 0.05 * amp  # measured 0.099: a real offset
+    v = verify(br, points="-1", periods=1)
+    assert v.ok and v.rows[0].error < 1e-4  # measured 1.9e-6
 
 
 def test_band_through_its_modal_state_model(small_band):

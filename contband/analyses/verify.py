@@ -27,10 +27,9 @@ the frequency error :math:`|T^* - T|/T`); without an error (a large model, or a 
 where shooting at fixed frequency is singular), when the defect is at most
 :math:`\text{tol}\cdot g_1` and the distance at most :math:`\text{tol}\cdot g_n`,
 :math:`g_n = \max(1, |\mu|)^n` the Floquet growth over the :math:`n` integrated periods.
-That is a bound, not the error: a trajectory started :math:`\delta` off the orbit
-deviates by :math:`|\Phi(t)\delta|`, which the velocity error of the truncated
-harmonics dominates (measured 0.7 to 9 times the error on B1), so it can refuse a
-point that meets the contract but not accept one that misses it by more.
+That is evidence within a factor, not the error: a trajectory started :math:`\delta` off
+the orbit deviates by :math:`|\Phi(t)\delta|`, in which the velocity error of the
+truncated harmonics rings (measured 0.4 to 10 times the error on B1).
 
 Kinds of points:
 
