@@ -483,6 +483,23 @@ def _check(entry: dict, system: System, settings: dict, *, periods: int, tol: fl
     return row
 
 
+def _options(settings: dict, tol, periods, rtol, method) -> tuple[float, int, float]:
+    """Checked ``tol``, ``periods`` and ``rtol`` (defaults filled in) and ``method``."""
+    from contband.analyses.integration import METHODS
+
+    tol = number("tol", settings.get("tol") or DEFAULT_TOL if tol is None else tol,
+                 positive=True)
+    periods = DEFAULT_PERIODS if periods is None else integer("periods", periods, 1, 1000)
+    rtol = min(RTOL_MAX, RTOL_FACTOR * tol) if rtol is None else number("rtol", rtol,
+                                                                       positive=True)
+    if rtol > 1e-2 * tol:
+        raise ParameterError(f"rtol must be well below tol (<= 1e-2 tol = {1e-2 * tol:g}) so "
+                             f"that the check measures the HB error, got {rtol:g}")
+    if method not in METHODS:
+        raise ParameterError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    return tol, periods, rtol
+
+
 @threads.managed
 def verify(branch, system: System | None = None, *, points=None, periods: int | None = None,
            tol: float | None = None, method: str = "Radau", rtol: float | None = None,
@@ -530,18 +547,7 @@ def verify(branch, system: System | None = None, *, points=None, periods: int | 
     entries = _entries(branch)
     if not entries:
         raise ParameterError(f"branch '{name}' has no points to verify")
-    if tol is None:
-        tol = settings.get("tol") or DEFAULT_TOL
-    tol = number("tol", tol, positive=True)
-    periods = DEFAULT_PERIODS if periods is None else integer("periods", periods, 1, 1000)
-    rtol = min(RTOL_MAX, RTOL_FACTOR * tol) if rtol is None else number("rtol", rtol,
-                                                                       positive=True)
-    if rtol > 1e-2 * tol:
-        raise ParameterError(f"rtol must be well below tol (<= 1e-2 tol = {1e-2 * tol:g}) so "
-                             f"that the check measures the HB error, got {rtol:g}")
-    from contband.analyses.integration import METHODS
-    if method not in METHODS:
-        raise ParameterError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    tol, periods, rtol = _options(settings, tol, periods, rtol, method)
     chosen = select_points(points, [e["label"] for e in entries])
     if system is None:
         system = system_from_settings(settings)
