@@ -490,8 +490,9 @@ def _options(settings: dict, tol, periods, rtol, method) -> tuple[float, int, fl
     tol = number("tol", settings.get("tol") or DEFAULT_TOL if tol is None else tol,
                  positive=True)
     periods = DEFAULT_PERIODS if periods is None else integer("periods", periods, 1, 1000)
-    rtol = min(RTOL_MAX, RTOL_FACTOR * tol) if rtol is None else number("rtol", rtol,
-                                                                       positive=True)
+    if rtol is None:  # BDF's error grows over a period ~100 times more (measured)
+        rtol = min(RTOL_MAX, RTOL_FACTOR * tol) * (1e-2 if method == "BDF" else 1.0)
+    rtol = number("rtol", rtol, positive=True)
     if rtol > 1e-2 * tol:
         raise ParameterError(f"rtol must be well below tol (<= 1e-2 tol = {1e-2 * tol:g}) so "
                              f"that the check measures the HB error, got {rtol:g}")
@@ -526,7 +527,8 @@ def verify(branch, system: System | None = None, *, points=None, periods: int | 
     method
         ``"Radau"`` (default) or ``"BDF"`` (:func:`scipy.integrate.solve_ivp`).
     rtol
-        Integrator tolerance (default ``min(1e-7, 1e-3 tol)``); ``atol`` is ``rtol`` times
+        Integrator tolerance (default ``min(1e-7, 1e-3 tol)``, 100 times smaller for
+        ``BDF``, whose error over a period is about that much larger); ``atol`` is ``rtol`` times
         the oscillation amplitude in each state's units (DOF scale, times
         :math:`|\\omega|` for velocities).
     progress

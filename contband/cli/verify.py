@@ -39,7 +39,8 @@ def register(sub) -> None:
     v.add_argument("--tol", type=positive_float, default=None, metavar="TOL",
                    help="tolerance checked (default: the branch's, else 1e-4)")
     v.add_argument("--rtol", type=positive_float, default=None, metavar="R",
-                   help="integrator tolerance (default: min(1e-7, 1e-3 TOL))")
+                   help="integrator tolerance (default: min(1e-7, 1e-3 TOL); 100 times "
+                        "smaller for BDF)")
     v.add_argument("--method", choices=("Radau", "BDF"), default="Radau",
                    help="implicit integrator of scipy's solve_ivp")
     v.add_argument("--threads", type=positive_int, default=None, metavar="N",
