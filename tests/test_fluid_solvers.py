@@ -149,7 +149,8 @@ def test_full_band_block_elimination_equals_plain_lu(rad):
     assert kinds == ["real", None, None, None] + [pair, None, None, None] * 3
     res = hb.evaluate(linear_guess(hb, w), w).residual
     schur.solve(np.append(res, 0.0))  # a Newton right-hand side: zero on the other classes
-    assert schur.det_sign in (-1, 1)  # factorizes the uncoupled static blocks for the sign
+    # the sign factorizes the uncoupled static blocks; a plain LU of the matrix agrees
+    assert schur.det_sign == Factorization(a).det_sign
     assert [b["kind"] for b in schur._blocks[:4]] == ["real"] * 4
     assert all(b["lu"] is None for i, b in enumerate(schur._blocks[4:]) if i % 4)
     # the nodal pressures of the full formulation are those the decomposed fluid implies
@@ -216,9 +217,20 @@ def test_block_schur_refuses_coupled_blocks_and_survives_a_singular_block():
     bad[0, 10] = 1.0  # couples the real block to the first pair
     with pytest.raises(ValueError, match="coupled"):
         BlockSchur(bad.tocsr(), blocks)
+    # the same block list, shape and number of nonzeros as an accepted matrix: a coupled
+    # one is still refused (every matrix is checked, nothing is cached)
+    BlockSchur(a, blocks)
+    coo = a.tocoo()
+    n_b = blocks[0].size
+    k = np.flatnonzero((coo.row < n_b) & (coo.col < n_b) & (coo.row != coo.col))[0]
+    col = coo.col.copy()
+    col[k] = n_b  # from inside the real block to the first pair: coupled, same nnz
+    moved = sp.csr_matrix((coo.data, (coo.row, col)), shape=a.shape)
+    assert moved.nnz == a.nnz
+    with pytest.raises(ValueError, match="coupled"):
+        BlockSchur(moved, blocks)
     # a singular block inside a regular matrix (an acoustic resonance of a closed box):
     # the elimination is flagged unreliable and Factorization factorizes the whole matrix
-    n_b = blocks[0].size
     a = a.tolil()
     a[:n_b, :n_b] = np.diag(np.r_[0.0, np.ones(n_b - 1)])
     a[0, -1] = a[-1, 0] = 1.0  # the border keeps the whole matrix regular

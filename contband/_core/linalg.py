@@ -262,7 +262,7 @@ class BlockSchur:
         for idx in indices:
             in_p[idx] = True
         self._r = r = np.flatnonzero(~in_p)
-        self._check_block_diagonal(a, blocks, indices, n)
+        self._check_block_diagonal(a, indices, n)
         a_rp = a[r]
         schur = a_rp[:, r].toarray()
         # which rows of P reach R, which columns of P are reached from R: a block that does
@@ -297,28 +297,23 @@ class BlockSchur:
             raise SingularJacobianError("the Schur complement is not finite")
         self._schur = Factorization(schur)
 
-    _checked: set = set()  # (id(blocks), shape, nnz) already verified: same structure
-
-    @classmethod
-    def _check_block_diagonal(cls, a, blocks, indices, n: int) -> None:
+    @staticmethod
+    def _check_block_diagonal(a, indices, n: int) -> None:
         """Raise if ``a`` couples two different blocks (the elimination would be wrong).
 
-        Checked once per block list and matrix structure (the HB Jacobian's is fixed).
+        Every matrix is checked (one pass over its nonzeros, int32): a cache keyed on the
+        block list and the matrix shape would accept a coupled matrix with the same
+        number of nonzeros.
         """
-        key = (id(blocks), a.shape, a.nnz)
-        if key in cls._checked:
-            return
-        bid = np.full(n, -1, dtype=np.int64)
+        bid = np.full(n, -1, dtype=np.int32)
         for i, idx in enumerate(indices):
             bid[idx] = i
         rows = np.repeat(bid, np.diff(a.indptr))
         cols = bid[a.indices]
-        if np.any((rows >= 0) & (cols >= 0) & (rows != cols)):
+        # both in P (no -1: the bitwise or of two block ids >= 0 is >= 0) and different
+        if np.any((rows != cols) & ((rows | cols) >= 0)):
             raise ValueError("factor blocks are coupled to each other: the matrix is not "
                              "block diagonal on them (check System.linear_dofs)")
-        if len(cls._checked) > 64:
-            cls._checked.clear()
-        cls._checked.add(key)
 
     def _residual(self, b: dict, rhs: np.ndarray, x: np.ndarray) -> float:
         """Relative residual of a block solve."""
