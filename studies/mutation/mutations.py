@@ -1,0 +1,322 @@
+"""The planted bugs of the mutation check (``run.py``): one plausible slip per entry.
+
+Each entry names the file, an exact text of it (it must occur once), the mutated text,
+why the slip is plausible, and the tests to run, cheapest and most specific first (the
+first failure stops the run). The first four are the bugs a review found uncaught
+(issue 19); the others cover the core: harmonic balance, the tracer and its harmonic
+control, continuation, stability, the fluid coupling, the archive and resume.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+
+class Mutation(NamedTuple):
+    id: str
+    file: str
+    original: str
+    mutated: str
+    why: str
+    tests: tuple[str, ...]
+
+
+HB = "contband/discretizations/harmonic_balance.py"
+TRACER = "contband/analyses/tracer.py"
+BASE = "contband/continuation/_base.py"
+PALC = "contband/continuation/pseudo_arclength.py"
+NATURAL = "contband/continuation/natural.py"
+STAB = "contband/analyses/stability.py"
+BAND = "contband/systems/fluid/band.py"
+ARCHIVE = "contband/io/archive.py"
+RESUME = "contband/io/resume.py"
+
+T_EPS = "tests/test_epsilon2_definition.py"
+T_JAC = "tests/test_jacobians.py"
+T_DUFF = "tests/test_duffing.py"
+T_ACC = "tests/test_accuracy.py"
+T_CONT = "tests/test_continuation.py"
+T_STAB = "tests/test_stability.py"
+T_BSTAB = "tests/test_band_stability.py"
+T_HALF = "tests/test_half_model.py"
+T_BAND = "tests/test_band.py"
+T_FLUID = "tests/test_fluid_solvers.py"
+T_KILL = "tests/test_archive_kills.py"
+T_ARCH = "tests/test_archive.py"
+T_CHAIN = "tests/test_chain.py"
+T_EXACT = "tests/test_exact_amplitude.py"
+T_FOLD = "tests/test_fold_continuation.py"
+T_BIF = "tests/test_string_bifurcations.py"
+
+MUTATIONS = [
+    # -- the four the review found uncaught ------------------------------------------------
+    Mutation("eps2-upper-harmonic", HB,
+             "return max(2 * h, h + 2)", "return max(2 * h + 1, h + 2)",
+             "ε2 sums the harmonics up to 2H + 1 instead of 2H", (T_EPS, T_DUFF, T_JAC)),
+    Mutation("half-model-factor", BAND,
+             "-self._sym * S.T", "-S.T",
+             "the full formulation drops the half model's symmetry factor 2 on the coupling",
+             (T_HALF, T_BAND, T_FLUID)),
+    Mutation("archive-apply-after-snapshot", ARCHIVE,
+             """        apply(self.state, rec)
+        now = time.perf_counter()
+        if now - self._last >= max(self.snapshot_interval, 10.0 * self._cost):
+            self._snapshot()""",
+             """        now = time.perf_counter()
+        if now - self._last >= max(self.snapshot_interval, 10.0 * self._cost):
+            self._snapshot()
+        apply(self.state, rec)""",
+             "a record is applied after the snapshot that claims to contain it",
+             (T_KILL, T_ARCH)),
+    Mutation("resume-one-point-early", RESUME,
+             "for i in range(len(pts) - 1, n0 - 1, -1):",
+             "for i in range(len(pts) - 2, n0 - 1, -1):",
+             "resume restarts from the point before the last stored one", (T_KILL, T_ARCH)),
+    Mutation("resume-next-step", RESUME,
+             'ds = p["ds"] if new_segment else cont._next_step(p["ds"], p["iterations"])',
+             'ds = p["ds"]',
+             "resume takes the restart point's step again instead of the next one",
+             (T_KILL, T_ARCH)),
+    # -- harmonic balance ------------------------------------------------------------------
+    Mutation("hb-derivative-sign", HB,
+             "d[2 * k, 2 * k - 1] = -k", "d[2 * k, 2 * k - 1] = k",
+             "d/dtau of cos k tau taken as +k sin k tau", (T_JAC, T_DUFF)),
+    Mutation("hb-excitation-sine", HB,
+             "f[2 * e.harmonic] += e.sin", "f[2 * e.harmonic] -= e.sin",
+             "the sine part of a harmonic force enters with the wrong sign", (T_JAC, T_DUFF,
+                                                                              T_CHAIN)),
+    Mutation("hb-synthesis-sine", HB,
+             "c[1:] = 0.5 * (X[1::2] - 1j * X[2::2])", "c[1:] = 0.5 * (X[1::2] + 1j * X[2::2])",
+             "the FFT synthesis (large n_time (2H + 1)) flips the sines", (T_JAC, T_DUFF)),
+    Mutation("hb-analysis-sine", HB,
+             "out[2::2] = -2.0 * c[1:].imag", "out[2::2] = 2.0 * c[1:].imag",
+             "the FFT analysis returns -b_k", (T_JAC, T_DUFF)),
+    Mutation("hb-dft-factor", HB,
+             "anal[1:] = (2.0 / n_t) * synth[:, 1:].T", "anal[1:] = (1.0 / n_t) * synth[:, 1:].T",
+             "the DFT-matrix analysis drops the factor 2 of the cos/sin coefficients",
+             (T_JAC, T_DUFF)),
+    Mutation("hb-jacobian-table-sign", HB,
+             "b1[sc], b2[sc] = -sgn[sc], -1.0", "b1[sc], b2[sc] = sgn[sc], -1.0",
+             "a sign of the product-to-sum table of the sine-cosine blocks", (T_JAC, T_DUFF)),
+    Mutation("hb-jacobian-table-ss", HB,
+             "a1[ss], a2[ss] = 1.0, -1.0", "a1[ss], a2[ss] = 1.0, 1.0",
+             "sin k sin l = (cos(k-l) - cos(k+l))/2 taken with +", (T_JAC, T_DUFF)),
+    Mutation("hb-gyroscopic-epmc-sign", HB,
+             "gyr = k * omega * (C - xi * Me)[None]", "gyr = k * omega * (C + xi * Me)[None]",
+             "the dense Jacobian's EPMC term with the wrong sign", (T_JAC, T_DUFF)),
+    Mutation("hb-domega-factor", HB,
+             "drdw = 2.0 * omega * xm + xc", "drdw = omega * xm + xc",
+             "dR/domega of omega^2 M q'' drops the factor 2", (T_JAC, T_DUFF)),
+    Mutation("hb-dxi-sign", HB,
+             'out["dr_dxi"] = (-omega * xme).ravel()', 'out["dr_dxi"] = (omega * xme).ravel()',
+             "dR/dxi with the wrong sign", (T_JAC, T_DUFF)),
+    Mutation("hb-epmc-residual-sign", HB,
+             "res -= (omega * xi) * xme", "res += (omega * xi) * xme",
+             "the EPMC damping -xi M q' added with the wrong sign", (T_JAC, T_DUFF, T_CHAIN)),
+    Mutation("hb-sparse-epmc-sign", HB,
+             """        data[plan["lin"]] += omega**2 * a2 + omega * (a1 - xi * a1x) + a0""",
+             """        data[plan["lin"]] += omega**2 * a2 + omega * (a1 + xi * a1x) + a0""",
+             "the sparse fast path's EPMC term with the wrong sign", (T_JAC, T_DUFF)),
+    Mutation("hb-velocity-tangent-sign", HB,
+             "bvd[:, 1::2] = -ll * bv[:, 2::2]", "bvd[:, 1::2] = ll * bv[:, 2::2]",
+             "the chain rule through qd = omega D x with the wrong sign", (T_JAC, T_FOLD)),
+    Mutation("hb-operator-sine", HB,
+             "out[2 * k - 1], out[2 * k] = y.real, -y.imag",
+             "out[2 * k - 1], out[2 * k] = y.real, y.imag",
+             "a harmonic operator (condensed fluid) returns -b_k", (T_HALF, T_BAND, T_JAC)),
+    Mutation("hb-operator-jacobian", HB,
+             "(2 * k, 2 * k - 1, -b)", "(2 * k, 2 * k - 1, b)",
+             "the Jacobian block -Im Z of a harmonic operator with the wrong sign",
+             (T_HALF, T_BAND, T_JAC)),
+    Mutation("hb-min-samples", HB,
+             "return (p + 1) * n_harmonics + 1 if", "return p * n_harmonics + 1 if",
+             "the alias-free sample count off by H", (T_JAC, T_EPS)),
+    Mutation("hb-eps2-factor", HB,
+             "rk = 2.0 * c[j]", "rk = c[j]",
+             "ε2 (per-harmonic path) drops the factor 2 of the complex amplitude", (T_EPS,
+                                                                                   T_FLUID)),
+    Mutation("hb-eps2-damping-sign", HB,
+             "z = K[None] - (k * omega) ** 2 * M[None] + 1j * k * omega * (C - xi * Me)[None]",
+             "z = K[None] - (k * omega) ** 2 * M[None] + 1j * k * omega * (C + xi * Me)[None]",
+             "ε2 (batched path) with the EPMC damping's sign flipped", (T_EPS, T_DUFF)),
+    Mutation("hb-eps2-first-harmonic", HB,
+             "[h + 1: k_max + 1] / n_t", "[h + 2: k_max + 1] / n_t",
+             "ε2 skips harmonic H + 1 (off by one)", (T_EPS, T_DUFF)),
+    Mutation("hb-pad-rows", HB,
+             "        rows = 2 * n_harmonics + 1\n        out = np.zeros((rows, n_dof))",
+             "        rows = 2 * n_harmonics\n        out = np.zeros((rows + 1, n_dof))",
+             "zero padding drops the sine of the last harmonic", (T_ACC, T_DUFF)),
+    # -- the tracer and its harmonic control -------------------------------------------------
+    Mutation("tracer-beyond", TRACER,
+             "return h + max(2, h // 4)", "return h + max(1, h // 4)",
+             "the error is measured with one harmonic more instead of two", (T_ACC, T_DUFF)),
+    Mutation("tracer-raise-condition", TRACER,
+             "if h < c.h_max and (value > c.tol or ahead):",
+             "if h < c.h_max and (value > c.tol and ahead):",
+             "H is raised only when the estimate both exceeds tol and grows", (T_ACC, T_DUFF)),
+    Mutation("tracer-tolerance-met", TRACER,
+             'ok = bool(value <= c.tol) and not (p.data.get("verified_error", 0.0) > c.tol)',
+             'ok = bool(value <= c.tol) or not (p.data.get("verified_error", 0.0) > c.tol)',
+             "a point counts as within the tolerance when only one check passes",
+             (T_ACC, T_DUFF)),
+    Mutation("tracer-amplitude-change", TRACER,
+             "amp = abs(a1 - a0) / a0 if a0 > 0 else 0.0", "amp = abs(a1 - a0) if a0 > 0 else 0.0",
+             "the amplitude error is absolute, not relative", (T_ACC, T_DUFF, T_CHAIN)),
+    Mutation("tracer-low-threshold", TRACER,
+             "self.below = self.below + 1 if value < c.low * c.tol else 0",
+             "self.below = self.below + 1 if value < c.tol else 0",
+             "H is lowered as soon as the estimate is below tol (not low * tol)",
+             (T_ACC, T_DUFF, T_KILL)),
+    Mutation("tracer-extrapolation-power", TRACER,
+             "guess = e2 * max(1.0, e2 / e1) ** (self.skipped + 1)",
+             "guess = e2 * max(1.0, e2 / e1) ** self.skipped",
+             "the extrapolated estimate lags one point", (T_ACC, T_KILL, T_DUFF)),
+    Mutation("tracer-restore-pairs", TRACER,
+             "self.computed = pairs[2 - int(s[5]):]", "self.computed = pairs[int(s[5]):]",
+             "a resume restores the wrong estimates of the control", (T_KILL, T_ARCH)),
+    Mutation("tracer-snapshot-before-count", TRACER,
+             """        run.count(p, prob)
+        p.data["_control"] = run.snapshot()""",
+             """        p.data["_control"] = run.snapshot()
+        run.count(p, prob)""",
+             "the control state is stored before the point is counted", (T_KILL, T_ARCH)),
+    Mutation("tracer-hyperplane-weights", TRACER,
+             "    row = t * w * w\n    if cont is not None:",
+             "    row = t * w\n    if cont is not None:",
+             "the error estimate's hyperplane with the weights once instead of squared",
+             (T_ACC, T_DUFF, T_CHAIN)),
+    Mutation("tracer-pd-threshold", TRACER,
+             "if arg > np.pi - 0.05:", "if arg > np.pi / 2:",
+             "a Neimark-Sacker crossing above pi/2 classified as period doubling", (T_STAB,)),
+    Mutation("tracer-floquet-epmc", TRACER,
+             "            fl = floquet(hb, x, omega, 0.0)",
+             "            fl = floquet(hb, x, omega, xi)",
+             "a dissipative backbone's stability with the EPMC term kept", (T_BSTAB, T_STAB)),
+    Mutation("tracer-resume-ds", TRACER,
+             "first = dataclasses.replace(stored, ds=resumed.ds)", "first = stored",
+             "the resumed continuer starts with the stored point's step", (T_KILL, T_ARCH)),
+    # -- continuation ----------------------------------------------------------------------
+    Mutation("cont-fold-event", BASE,
+             'return Event("LP", lambda p: float(p.tangent[-1]))',
+             'return Event("LP", lambda p: float(p.tangent[0]))',
+             "the fold test function reads the first component of the tangent",
+             (T_CONT, T_DUFF)),
+    Mutation("cont-tangent-orientation", BASE,
+             "        if np.dot(t * w, ref * w) < 0:\n            t = -t\n        return t, lu.det"
+             "_sign",
+             "        if np.dot(t * w, ref * w) > 0:\n            t = -t\n        return t, lu.det"
+             "_sign",
+             "the tangent is oriented against the reference", (T_CONT, T_DUFF)),
+    Mutation("cont-newton-unweighted", BASE,
+             "size = np.linalg.norm(dz * w)", "size = np.linalg.norm(dz)",
+             "Newton's convergence test on the unweighted step", (T_CONT, T_DUFF, T_BAND)),
+    Mutation("cont-constraint-sign", BASE,
+             "g = 0.0 if fixed else float(row @ (z - z0))",
+             "g = 0.0 if fixed else float(row @ (z0 - z))",
+             "the arclength constraint's residual with the wrong sign", (T_CONT, T_DUFF)),
+    Mutation("cont-step-growth", BASE,
+             "elif iterations > opts.target_iterations + 2:\n            ds *= opts.shrink",
+             "elif iterations > opts.target_iterations + 2:\n            ds *= opts.growth",
+             "the step grows after a hard corrector", (T_CONT, T_DUFF, T_ACC)),
+    Mutation("cont-illinois-branch", BASE,
+             "            if np.sign(f) == np.sign(f_lo):\n                lo, f_lo = s, f",
+             "            if np.sign(f) != np.sign(f_lo):\n                lo, f_lo = s, f",
+             "the location keeps the wrong half of the bracket", (T_CONT, T_DUFF)),
+    Mutation("cont-land-length", BASE,
+             "        if length > ds:\n            return None, 0",
+             "        if length < ds:\n            return None, 0",
+             "a step lands on the parameter bound only when the bound is beyond it",
+             (T_CONT, T_FOLD)),
+    Mutation("cont-arclength-s", BASE,
+             "                new.s = point.s + ds\n",
+             "                new.s = point.s\n",
+             "the arclength of a new point is not advanced", (T_CONT, T_KILL)),
+    Mutation("palc-predictor-weight", PALC,
+             "row = point.tangent * w * w", "row = point.tangent * w",
+             "the corrector hyperplane weighted once", (T_CONT, T_DUFF)),
+    Mutation("natural-step", NATURAL,
+             "dlam = np.sign(t[-1]) * ds / w[-1]", "dlam = np.sign(t[-1]) * ds * w[-1]",
+             "the natural step multiplies by the parameter weight", (T_CONT, T_BIF)),
+    # -- stability ---------------------------------------------------------------------------
+    Mutation("stab-period", STAB,
+             "period = 2.0 * np.pi / abs(omega)", "period = np.pi / abs(omega)",
+             "the period of the multipliers halved", (T_STAB,)),
+    Mutation("stab-gyroscopic-factor", STAB,
+             "d1 = 2.0 * omega * np.kron(D, M) + np.kron(np.eye(r), C - xi * Me)",
+             "d1 = omega * np.kron(D, M) + np.kron(np.eye(r), C - xi * Me)",
+             "Hill's Delta_1 drops the factor 2 of 2 omega D M (dense)", (T_STAB,)),
+    Mutation("stab-centroid-sign", STAB,
+             "num = (k * (pos - neg)).sum(axis=(0, 1))", "num = (k * (pos + neg)).sum(axis=(0, 1))",
+             "the eigenvector centroid adds both harmonic signs", (T_STAB, T_BSTAB)),
+    Mutation("stab-unstable-tolerance", STAB,
+             "n_unst = int(np.count_nonzero(np.abs(mu) > 1.0 + tol))",
+             "n_unst = int(np.count_nonzero(np.abs(mu) > 1.0 - tol))",
+             "multipliers on the unit circle count as unstable", (T_STAB, T_BSTAB)),
+    Mutation("stab-trivial-count", STAB,
+             "k = 2 if n_trivial is None else int(n_trivial)",
+             "k = 1 if n_trivial is None else int(n_trivial)",
+             "only one trivial multiplier removed from a backbone point", (T_STAB, T_BSTAB)),
+    Mutation("stab-companion-sign", STAB,
+             "a = np.block([[np.zeros((N, N)), np.eye(N)], [-solve(jac), -solve(d1)]])",
+             "a = np.block([[np.zeros((N, N)), np.eye(N)], [-solve(jac), solve(d1)]])",
+             "the companion matrix with the damping block's sign flipped", (T_STAB,)),
+    Mutation("stab-duplicate-shift", STAB,
+             "if k != 0 and abs(d - 1j * k * omega) <= 1e-6 * (abs(s) + omega):",
+             "if abs(d - 1j * k * omega) <= 1e-6 * (abs(s) + omega):",
+             "a repeated exponent (k = 0) is taken as a shifted copy", (T_STAB, T_BSTAB)),
+    # -- fluid coupling -------------------------------------------------------------------------
+    Mutation("fluid-condensed-symmetry", BAND,
+             "g, dg = self._sym * np.asarray(g), self._sym * np.asarray(dg)",
+             "g, dg = np.asarray(g), self._sym * np.asarray(dg)",
+             "the condensed operator drops the half model's factor 2", (T_HALF, T_BAND)),
+    Mutation("fluid-operator-chain", BAND,
+             "dz = -self._rho * k * (2.0 * s * g + s * s * dg)",
+             "dz = -self._rho * (2.0 * s * g + s * s * dg)",
+             "dZ_k/domega drops the chain factor k of s = k omega", (T_BAND, T_HALF)),
+    Mutation("fluid-operator-sign", BAND,
+             "z = -self._rho * s * s * g", "z = self._rho * s * s * g",
+             "the condensed fluid acts as a stiffness instead of an added mass", (T_HALF,
+                                                                                T_BAND)),
+    Mutation("fluid-modal-derivative", BAND,
+             "dgw = -y.T @ (((-2.0 * s) + 1j * np.diag(self._delta))[:, None] * y)",
+             "dgw = -y.T @ (((2.0 * s) + 1j * np.diag(self._delta))[:, None] * y)",
+             "dG/ds of the modal fluid with the wrong sign of -2s", (T_BAND, T_HALF)),
+    Mutation("fluid-full-mass", BAND,
+             "[[sp.csr_matrix(ms), None], [self._rho * S, lm]]",
+             "[[sp.csr_matrix(ms), None], [S, lm]]",
+             "the full formulation's mass block drops the air density", (T_HALF, T_BAND)),
+    Mutation("fluid-density-derivative", BAND,
+             "return -s * s * self._condensed(s)[0]", "return -s * self._condensed(s)[0]",
+             "dZ_k/drho drops a factor s", (T_JAC, T_BAND)),
+    # -- archive ---------------------------------------------------------------------------------
+    Mutation("archive-drop-journal-first", ARCHIVE,
+             "            self._snapshot(final=True)\n            _drop_journal(self.path)",
+             "            _drop_journal(self.path)\n            self._snapshot(final=True)",
+             "the journal is deleted before the final snapshot holds its records",
+             (T_KILL, T_ARCH)),
+    Mutation("archive-rewind-count", ARCHIVE,
+             'self._record({"t": "rewind", "b": name, "n": len(state.points)})',
+             'self._record({"t": "rewind", "b": name, "n": len(state.points) - 1})',
+             "a resume drops the restart point from the archive", (T_KILL, T_ARCH)),
+    Mutation("archive-replay-from-start", ARCHIVE,
+             'journal.records(jp, int(state.attrs.get("journal_offset", 0)))',
+             "journal.records(jp, 0)",
+             "a reader replays the whole journal over the snapshot", (T_KILL, T_ARCH)),
+    Mutation("archive-rewind-apply", ARCHIVE,
+             'del br.points[rec["n"]:]', 'del br.points[rec["n"] + 1:]',
+             "a rewind keeps one point too many", (T_KILL, T_ARCH)),
+    Mutation("archive-offset-before-append", ARCHIVE,
+             'self.state.attrs["journal_offset"] = self._journal.append(rec)',
+             'self.state.attrs["journal_offset"] = self._journal.length\n'
+             '            self._journal.append(rec)',
+             "the snapshot's journal offset stops before the record it holds",
+             (T_KILL, T_ARCH)),
+    # -- resume ----------------------------------------------------------------------------------
+    Mutation("resume-new-segment", RESUME,
+             "new_segment = i == n0 or harm[i] != harm[i - 1]", "new_segment = i == n0",
+             "a restart where the harmonic count changed is taken as a regular step",
+             (T_KILL, T_ARCH)),
+    Mutation("resume-from-label", RESUME,
+             'if p["label"] or p.get("control") is None', 'if p.get("control") is None',
+             "a located special point is used as the restart point", (T_KILL, T_ARCH)),
+]
