@@ -10,9 +10,8 @@ from __future__ import annotations
 from typing import Protocol, runtime_checkable
 
 import numpy as np
-import scipy.sparse as sp
 
-Matrix = "np.ndarray | sp.spmatrix | sp.sparray"
+Matrix = "np.ndarray | scipy.sparse.spmatrix | scipy.sparse.sparray"
 
 
 @runtime_checkable
@@ -53,8 +52,3 @@ class ContinuationProblem(Protocol):
     def scale(self, u: np.ndarray) -> np.ndarray:
         """Weights of the unknowns in the arclength norm."""
         ...
-
-
-def is_sparse(a: object) -> bool:
-    """True for scipy sparse matrices and arrays."""
-    return sp.issparse(a)

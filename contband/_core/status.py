@@ -17,7 +17,6 @@ class Status(Enum):
         "the corrector did not converge even with the minimum step; lower ds_min, raise "
         "newton max_iter, or add harmonics"
     )
-    SINGULAR = "the augmented Jacobian became singular; the branch cannot be followed further"
     MAX_HARMONICS = (
         "the error estimate epsilon2 exceeds its tolerance with the maximum number of "
         "harmonics; raise h_max or relax eps2"

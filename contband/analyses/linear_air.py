@@ -2,10 +2,10 @@ r"""Linear frequencies of the band in air ([KL09] Fig. 2): helpers for studies a
 
 Three small tools on top of :func:`contband.systems.linear.coupled_mode`:
 
-* :func:`linear_frequency` / :func:`frequency_vs_velocity`: the non-dimensional frequency
-  :math:`F = \omega/\omega_{l0}` and the EPMC damping ratio :math:`\xi/(2\omega)` of a
-  model (vacuum: :func:`~contband.systems.linear.linear_modes`; in air: the coupled
-  real-frequency problem), optionally over a range of transport speeds.
+* :func:`linear_frequency`: the non-dimensional frequency :math:`F = \omega/\omega_{l0}`
+  and the EPMC damping ratio :math:`\xi/(2\omega)` of a model (vacuum:
+  :func:`~contband.systems.linear.linear_modes`; in air: the coupled real-frequency
+  problem).
 * :func:`static_added_mass_matrix` / :func:`modal_mass_ratio`: the incompressible FE added
   mass :math:`\rho_f S^TH^+S` in the string's DOF layout and its Rayleigh quotient
   :math:`\mu = \varphi^HM_a\varphi/\varphi^HM\varphi` on a mode shape, for the
@@ -23,12 +23,10 @@ Note: the EPMC :math:`\xi` damps the *structural* mass only, so in air
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from contband._core.errors import ContbandError, ParameterError
-from contband._core.linalg import solve_symmetric
+from contband._core.errors import ParameterError
 from contband.systems._base import System
 from contband.systems.linear import (
     ComplexFrequencyWarning,
@@ -69,23 +67,6 @@ def linear_frequency(system: System, mode: int = 1) -> tuple[float, float, np.nd
         raise ParameterError(f"mode must be between 1 and {lm.omega.size}, got {mode}")
     lam = lm.eigenvalues[mode - 1]
     return float(lm.omega[mode - 1] / scale), float(-lam.real / abs(lam)), lm.shapes[:, mode - 1]
-
-
-def frequency_vs_velocity(system_factory: Callable[[float], System], velocities: Sequence[float],
-                          mode: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """``F(V)`` and ``zeta(V)`` of mode ``mode`` for ``system_factory(V)``.
-
-    Speeds at which the linear problem fails (e.g. divergence of a coupled mode above
-    V = 1) give NaN.
-    """
-    f = np.full(len(velocities), np.nan)
-    z = np.full(len(velocities), np.nan)
-    for i, v in enumerate(velocities):
-        try:
-            f[i], z[i], _ = linear_frequency(system_factory(float(v)), mode)
-        except (ContbandError, np.linalg.LinAlgError):
-            pass
-    return f, z
 
 
 def static_added_mass_matrix(band) -> np.ndarray:
@@ -154,45 +135,3 @@ def complex_eigenvalue(band, mode: int = 1, tol: float = 1e-11, max_iter: int = 
         lam += step[-1]
     raise ParameterError(f"the complex eigenvalue of coupled mode {mode} did not converge")
 
-
-def undamped_frequency(band, mode: int = 1, omega0: float | None = None, n_iter: int = 4,
-                       rtol: float = 1e-10) -> float:
-    """Undamped coupled frequency by a real fixed point on the added mass (large meshes).
-
-    Without radiation the condensed fluid is real: :math:`M_a(\\omega) = \\rho_f S^T(H -
-    \\omega^2L)^{-1}S` (rigid walls). The quadratic eigenproblem with :math:`M + M_a(\\omega_j)`
-    gives :math:`\\omega_{j+1}`; the map contracts strongly (compressibility is weak), so a
-    good ``omega0`` needs one or two real sparse LUs (symmetric ordering), several times
-    cheaper than :func:`coupled_mode` on the finest meshes. Returns ``omega`` (rad/s).
-    """
-    import scipy.linalg as sla
-
-    if band.p["radiation"] != "none":
-        raise ParameterError("undamped_frequency needs radiation=none")
-    s = band.string
-    m, c, k = (_dense(a).astype(float) for a in (s.mass(), s.damping(), s.stiffness()))
-    n = m.shape[0]
-    fl = band.fluid
-    cols = fl.string_nodes - 1
-    sm = fl.coupling(np.asarray(s.w_dofs)[cols], n)
-    rhs = sm.toarray()
-    rho, sym = float(band.p["air_density"]), band.mesh.symmetry_factor
-
-    def qep(ma):
-        a = np.block([[np.zeros((n, n)), np.eye(n)], [-k, -c]])
-        b = np.block([[np.eye(n), np.zeros((n, n))], [np.zeros((n, n)), m + ma]])
-        lam = sla.eig(a, b, right=False)
-        lam = lam[np.isfinite(lam) & (lam.imag > 0) & (np.abs(lam.real) < 1e-8 * np.abs(lam))]
-        return float(np.sort(lam.imag)[mode - 1])
-
-    omega = qep(static_added_mass_matrix(band)) if omega0 is None else float(omega0)
-    for _ in range(n_iter):
-        z = fl.H - omega**2 * fl.L
-        y = solve_symmetric(z, rhs, f"the fluid operator H - omega^2 L at omega = {omega:.6g}")
-        ma = rho * sym * np.asarray(sm.T @ y)
-        new = qep(0.5 * (ma + ma.T))
-        done = abs(new - omega) <= rtol * new
-        omega = new
-        if done:
-            break
-    return omega

@@ -495,21 +495,3 @@ def _centroids(vec: np.ndarray, h: int, n: int, dofs: np.ndarray | None = None) 
     den = total.sum(axis=0) + (pos + neg).sum(axis=(0, 1))
     return num / np.maximum(den, 1e-300)
 
-
-def classify_crossing(mu_before: np.ndarray, mu_after: np.ndarray, tol: float = 1e-6) -> str:
-    """Type of a change of stability between two points: ``LP``/``BP``, ``PD`` or ``NS``.
-
-    The multiplier that crossed the unit circle is the one of the point with more
-    unstable multipliers closest to the circle; classified by its argument (HBSS_Cont
-    rule): near 0 -> fold/branch point (``"LP"``), near pi -> ``"PD"``, otherwise ``"NS"``.
-    """
-    nb = np.count_nonzero(np.abs(mu_before) > 1 + tol)
-    na = np.count_nonzero(np.abs(mu_after) > 1 + tol)
-    mus = mu_after if na > nb else mu_before
-    crit = mus[np.argmin(np.abs(np.abs(mus) - 1.0))]
-    arg = abs(np.angle(crit))
-    if arg < 0.1:
-        return "LP"
-    if arg > np.pi - 0.1:
-        return "PD"
-    return "NS"

@@ -31,7 +31,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import brentq
 
 from contband._core.errors import NoSolutionError, ParameterError
 from contband._core.status import Status
@@ -159,6 +158,8 @@ def rotating_wave(system: System, amplitude: float, mode: int = 1) -> dict:
     k = int(np.searchsorted(-a, -amplitude))  # a decreases along the branch
     ev = br["evaluate"]
     t_lo, t_hi = float(br["tension"][k]), float(br["tension"][k - 1])
+    from scipy.optimize import brentq  # scipy.optimize costs 0.1 s at import: when used
+
     t = brentq(lambda x: ev(x, k)[0] - amplitude, t_lo, t_hi, xtol=1e-12 * t_hi,
                rtol=1e-12)
     _, omega, phi = ev(t, k)
@@ -337,13 +338,3 @@ def supercritical_backbone(system: System, amplitude: tuple[float, float], *,
     bb.settings["supercritical_start"] = start
     return bb, info
 
-
-def branch_summary(branch: Branch) -> dict:
-    """Amplitude range, frequency range and special points of a branch (for reports)."""
-    amp = np.array([p.data.get("amplitude", np.nan) for p in branch.points])
-    f = np.array([p.data.get("F", np.nan) for p in branch.points])
-    return {"n_points": len(branch), "status": branch.status.name,
-            "amplitude": (float(np.nanmin(amp)), float(np.nanmax(amp))),
-            "F": (float(np.nanmin(f)), float(np.nanmax(f))),
-            "special": [(p.label, float(p.data.get("amplitude", np.nan)),
-                         float(p.data.get("F", np.nan))) for p in branch.points if p.label]}

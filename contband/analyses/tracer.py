@@ -646,9 +646,6 @@ class _Run:
                                                        problem.n_harmonics)]
                 self.skipped = 0
 
-    #: Length of :meth:`snapshot` (first entry 1: a snapshot is present).
-    SNAPSHOT_SIZE = 10
-
     def snapshot(self) -> np.ndarray:
         """The control's state after the last recorded point, as floats (for a resume).
 

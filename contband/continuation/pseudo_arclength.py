@@ -48,7 +48,7 @@ class PseudoArclength(Continuer):
             except SingularJacobianError:
                 return None, it
         else:
+            # oriented along the previous tangent by construction: its bordering row gives
+            # (t_i W^2) . t = 1 > 0
             t, det = t / norm, lu.det_sign
-            if np.dot(t * w, point.tangent * w) < 0:
-                t = -t
         return Point(z[:n], float(z[-1]), t, iterations=it, det_sign=det), it

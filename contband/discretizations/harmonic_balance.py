@@ -40,8 +40,6 @@ from contband.discretizations import _fft
 from contband.discretizations._base import Discretization
 from contband.systems._base import System
 
-H_MAX_DEFAULT = 32
-
 
 @dataclass(frozen=True)
 class Evaluation:

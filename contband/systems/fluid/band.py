@@ -552,7 +552,6 @@ class BandInAir(System):
         S = self._S
         self._sigma = np.asarray(phi.T @ S)  # (n_modes, n_s)
         delta = phi.T @ (self.fluid.D @ phi)
-        self.modal_delta = delta
         if self.p["modal_damping"] == "diagonal":
             delta = np.diag(np.diag(delta))
         self._delta = delta

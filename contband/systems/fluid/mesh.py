@@ -401,11 +401,6 @@ class BoxMesh:
         return 2.0 if self.symmetric_half else 1.0
 
     @property
-    def band_area(self) -> float:
-        """Meshed band area ``L b`` (``L b / 2`` for the half model) [m^2]."""
-        return self.length * self.width / self.symmetry_factor
-
-    @property
     def refinement(self) -> int:
         """Fluid elements per string element along the span."""
         return self.nx_band // self.n_string_elements
