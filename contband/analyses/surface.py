@@ -37,7 +37,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.optimize import brentq
 
 from contband._core.errors import ContbandError, ParameterError
 from contband._core.status import Status
@@ -407,6 +406,8 @@ def _crossings(y: np.ndarray, z: np.ndarray, labels: list[str], y0: float):
 
 def _interpolate(y, z, i, y0, span_y, span_z) -> float:
     """``z`` where the cubic through points ``i-1..i+2`` meets ``y = y0`` between ``i, i+1``."""
+    from scipy.optimize import brentq  # scipy.optimize costs 0.1 s at import: when used
+
     lo, hi = max(0, i - 1), min(len(y), i + 3)
     yy, zz = y[lo:hi], z[lo:hi]
     t = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(yy) / span_y, np.diff(zz) / span_z))])

@@ -6,25 +6,46 @@ of shape ``(n_time, m)`` (forward) or ``(n_time // 2 + 1, m)`` (backward).
 
 from __future__ import annotations
 
+import importlib.util
+import sys
 import threading
 import warnings
 from functools import lru_cache
 
 import numpy as np
 
-try:
-    import pyfftw
-    import pyfftw.builders
-
-    HAS_PYFFTW = True
-except ImportError:  # pragma: no cover - exercised only without pyfftw
-    HAS_PYFFTW = False
+#: Whether pyfftw is installed (it is imported at the first transform, see :func:`_pyfftw`).
+HAS_PYFFTW = importlib.util.find_spec("pyfftw") is not None
+if not HAS_PYFFTW:  # pragma: no cover - exercised only without pyfftw
     warnings.warn(
         "pyfftw is not installed; contband falls back to numpy.fft (slower). "
         "Install it with 'pip install pyfftw'.",
         RuntimeWarning,
         stacklevel=2,
     )
+
+
+@lru_cache(maxsize=1)
+def _pyfftw():
+    """``pyfftw`` with its ``builders``, imported on first use.
+
+    ``import pyfftw`` also imports ``pyfftw.interfaces``, which imports ``dask.array``
+    (0.4 s) whenever dask is installed, for an interface contband does not use. Unless
+    dask.array is loaded already, ``dask.array.fft`` is marked unavailable while pyfftw
+    loads (a ``None`` entry in ``sys.modules``: the import fails at once, without loading
+    dask), so pyfftw skips that interface; ``import pyfftw.interfaces.dask_fft`` still
+    works afterwards.
+    """
+    hide = "dask.array" not in sys.modules and "dask.array.fft" not in sys.modules
+    if hide:
+        sys.modules["dask.array.fft"] = None  # type: ignore[assignment]
+    try:
+        import pyfftw
+        import pyfftw.builders
+    finally:
+        if hide and sys.modules.get("dask.array.fft", 0) is None:
+            del sys.modules["dask.array.fft"]
+    return pyfftw
 
 
 def _plans(n_time: int, m: int):
@@ -38,6 +59,7 @@ def _plans(n_time: int, m: int):
 
 @lru_cache(maxsize=256)
 def _thread_plans(n_time: int, m: int, thread: int):
+    pyfftw = _pyfftw()
     a = pyfftw.empty_aligned((n_time, m), dtype="float64")
     fwd = pyfftw.builders.rfft(a, axis=0, threads=1, planner_effort="FFTW_ESTIMATE",
                                avoid_copy=False)

@@ -40,7 +40,6 @@ import math
 import os
 from typing import Any
 
-import h5py
 import numpy as np
 
 from contband._core.errors import ArchiveError, ArchiveFormatError
@@ -59,7 +58,18 @@ FORMAT_VERSION = 2
 #: Versions :func:`decode` reads.
 READABLE = (1, 2)
 KIND = "contband archive"
-_STR = h5py.string_dtype()
+#: h5py and its string dtype, imported on first use (:func:`_load`): ``import contband``
+#: should not pay for h5py (about 0.1 s) when nothing is read or written.
+h5py: Any = None
+_STR: Any = None
+
+
+def _load() -> None:
+    global h5py, _STR
+    if h5py is None:
+        import h5py as module
+
+        h5py, _STR = module, module.string_dtype()
 
 
 def dumps(obj: Any) -> str:
@@ -78,6 +88,7 @@ def dumps(obj: Any) -> str:
 # -- writing --------------------------------------------------------------------------
 def encode(state: ArchiveState) -> bytes:
     """The whole archive as the bytes of an HDF5 file."""
+    _load()
     buf = io.BytesIO()
     with h5py.File(buf, "w") as f:
         f.attrs["format_version"] = FORMAT_VERSION
@@ -169,6 +180,7 @@ def _open(path) -> h5py.File:
         raise ArchiveError(f"{p} is a directory, not an archive")
     if os.path.getsize(p) == 0:
         raise ArchiveFormatError(f"{p} is empty, not a contband archive")
+    _load()
     if not h5py.is_hdf5(p):
         raise ArchiveFormatError(f"{p} is not an HDF5 file (not a contband archive)")
     try:
@@ -205,6 +217,7 @@ def version_of(f: h5py.File, path) -> int:
 
 def is_archive(path) -> bool:
     """True when ``path`` is an HDF5 file with a ``format_version`` attribute."""
+    _load()
     try:
         if not h5py.is_hdf5(os.fspath(path)):
             return False
