@@ -2,6 +2,8 @@
 
 import ast
 import pathlib
+import subprocess
+import sys
 
 import pytest
 
@@ -45,3 +47,19 @@ def test_heavy_dependencies_live_in_one_module():
             for dep, home in ONLY_HERE.items():
                 if mod.split(".")[0] == dep and rel != home:
                     pytest.fail(f"{rel} imports {dep}; only {home} may")
+
+
+def test_import_loads_no_heavy_dependency():
+    """``import contband`` costs numpy and scipy only: h5py, pyfftw (and through it dask),
+    matplotlib and scipy.optimize load when an archive, an FFT, a plot or a root is needed."""
+    code = ("import sys, contband; print(' '.join(m for m in ('h5py', 'pyfftw', 'dask', "
+            "'distributed', 'matplotlib', 'scipy.optimize') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == []
+    # the first FFT loads pyfftw, still without dask
+    code = ("import sys, numpy as np; from contband.discretizations import _fft; "
+            "_fft.rfft(np.ones((64, 2))); print('pyfftw' in sys.modules, 'dask' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == ["True", "False"]
