@@ -92,3 +92,43 @@ def test_cli_threads_option(no_env, capsys):
                  "--quiet", "--threads", "0"]) == 2
     assert "--threads: must be an integer >= 1" in capsys.readouterr().err
     assert np.isfinite(threads.available_cores())
+
+
+def test_linear_algebra_outside_the_analyses_follows_the_policy(no_env, monkeypatch):
+    """Linear modes, Floquet multipliers, the fluid's modes and the rotating wave run
+    dense eigenproblems outside any continuation: one thread there too (two threads on a
+    loaded 2-core machine made a linear-mode test 5.4 times slower: 168 s against 31 s at
+    load 11), and the user's setting is back afterwards."""
+    if not _blas_threads():
+        pytest.skip("no BLAS library visible to threadpoolctl")
+    import scipy.linalg as sla
+
+    from contband.analyses.stability import floquet
+    from contband.systems import linear as lin
+    from contband.systems.fluid import band as band_module
+
+    seen = []
+    real_eig, real_eigh = sla.eig, sla.eigh
+
+    def eig(*a, **k):
+        seen.append(_blas_threads())
+        return real_eig(*a, **k)
+
+    def eigh(*a, **k):
+        seen.append(_blas_threads())
+        return real_eigh(*a, **k)
+
+    monkeypatch.setattr(lin.sla, "eig", eig)
+    monkeypatch.setattr(band_module.sla, "eigh", eigh)
+    with threadpool_limits(2):  # what the user's session had
+        before = _blas_threads()
+        cb.VacuumString(velocity=0.5).linear_mode(1)
+        band_module._modes.cache_clear()
+        band = cb.BandInAir(formulation="modal", mesh_level=0, n_elements=6)
+        band.coupled_linear_mode(1)
+        hb = cb.HarmonicBalance(cb.Duffing(c=0.1, force=0.1), 3)
+        x = np.zeros(hb.size)
+        x[1] = 0.1
+        floquet(hb, x, 1.0)
+        assert _blas_threads() == before
+    assert len(seen) >= 3 and all(s == {1} for s in seen)

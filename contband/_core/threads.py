@@ -15,8 +15,12 @@ the default thread count than with one thread on a two-core machine with one cor
    :data:`PARALLEL_MIN_SPARSE` sparse, measured in ``bench_threads.py``); then as many
    threads as there are idle cores when the analysis starts (at least one).
 
-The limits apply while an analysis runs (:func:`solving`) and are restored afterwards,
-so contband does not change the thread count of the user's own numpy code. A worker
+The limits apply while an analysis runs (:func:`solving`), and while any other entry point
+that runs dense linear algebra of its own runs (:func:`managed`: linear modes, Floquet
+multipliers, the fluid's modes and added masses, the rotating wave, ``reproduce``; two
+threads there made a linear-mode computation 5.4 times slower on a loaded 2-core
+machine), and are restored afterwards, so contband does not change the thread count of
+the user's own numpy code. A worker
 process of a parallel study calls :func:`set_threads` once (e.g. with
 ``cores // workers``) or wraps its work in :func:`limit`.
 """
@@ -192,10 +196,10 @@ def solving(size: int, sparse: bool):
 
 
 def managed(fn):
-    """Decorator: run an analysis under the policy.
+    """Decorator: run an analysis, or any entry point with linear algebra, under the policy.
 
-    Its set-up runs with the policy for a small problem (one thread by default); the
-    :func:`solving` of its continuation then follows the size of its problem.
+    It runs with the policy for a small problem (one thread by default); the
+    :func:`solving` of a continuation inside then follows the size of its problem.
     """
 
     @functools.wraps(fn)

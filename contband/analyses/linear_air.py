@@ -26,6 +26,7 @@ import warnings
 
 import numpy as np
 
+from contband._core import threads
 from contband._core.errors import ParameterError
 from contband.systems._base import System
 from contband.systems.linear import (
@@ -43,6 +44,7 @@ def _in_air(system: System) -> bool:
     return hasattr(system, "condensed_operator")
 
 
+@threads.managed
 def linear_frequency(system: System, mode: int = 1) -> tuple[float, float, np.ndarray]:
     """``(F, zeta, phi)`` of linear mode ``mode``: ``F = omega/omega_l0``, damping ratio.
 
@@ -87,6 +89,7 @@ def modal_mass_ratio(band, phi: np.ndarray) -> float:
     return float(np.real(np.vdot(phi, ma @ phi)) / np.real(np.vdot(phi, m @ phi)))
 
 
+@threads.managed
 def complex_eigenvalue(band, mode: int = 1, tol: float = 1e-11, max_iter: int = 40,
                        start: tuple[float, float, np.ndarray] | None = None
                        ) -> tuple[complex, np.ndarray]:

@@ -43,6 +43,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
+from contband._core import threads
 from contband._core.errors import ContbandWarning, ParameterError
 from contband.discretizations.harmonic_balance import HarmonicBalance
 from contband.systems._base import System
@@ -126,6 +127,7 @@ def hill_matrices(hb: HarmonicBalance, x: np.ndarray, omega: float, xi: float = 
     return ev.jac_x, d1, d2
 
 
+@threads.managed
 def floquet(hb: HarmonicBalance, x: np.ndarray, omega: float, xi: float = 0.0, *,
             autonomous: bool = False, n_trivial: int | None = None,
             criterion: str = "eigenvector", tol: float = 1e-6,

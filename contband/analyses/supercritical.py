@@ -32,6 +32,7 @@ import math
 
 import numpy as np
 
+from contband._core import threads
 from contband._core.errors import NoSolutionError, ParameterError
 from contband._core.status import Status
 from contband.analyses._common import (
@@ -59,6 +60,7 @@ def _string_and_added_mass(system: System):
     raise ParameterError(f"model '{system.name}' is not a finite-element string model")
 
 
+@threads.managed
 def rotating_wave_branch(system: System, mode: int = 1, max_step: float = 0.01) -> dict:
     r"""The whole rotating-wave branch of mode ``mode`` at a supercritical speed (arrays).
 
@@ -127,6 +129,7 @@ def rotating_wave_branch(system: System, mode: int = 1, max_step: float = 0.01) 
             "end": "" if tr.reached else tr.reason, "evaluate": evaluate}
 
 
+@threads.managed
 def rotating_wave(system: System, amplitude: float, mode: int = 1) -> dict:
     r"""Rotating-wave estimate at mid-span ``amplitude`` (A/L).
 

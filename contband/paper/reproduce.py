@@ -28,6 +28,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
+from contband._core import threads
 from contband._core.errors import ContbandError, ParameterError, PathError
 from contband.execution import cores
 from contband.paper.context import MODES, Context
@@ -84,6 +85,7 @@ def check_out(out) -> Path:
     return p
 
 
+@threads.managed
 def reproduce(mode: str = "default", out="reproduce", *, sections: Sequence[str] | None = None,
               execution: dict | None = None, force: bool = False,
               log: Callable[[str], None] | None = None,

@@ -8,6 +8,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.linalg as sla
 
+from contband._core import threads
 from contband._core.errors import ContbandWarning, NoSolutionError, ParameterError
 from contband.systems._base import System
 
@@ -64,6 +65,7 @@ class LinearModes(NamedTuple):
         return self.eigenvalues.real
 
 
+@threads.managed
 def linear_modes(system: System, n_modes: int = 6, rtol: float = 1e-8) -> LinearModes:
     r"""Natural frequencies and complex modes of :math:`M\ddot q + C\dot q + Kq = 0`.
 
@@ -199,6 +201,7 @@ def frequency_ratios(system: System, n_modes: int = 6) -> np.ndarray:
     return linear_modes(system, n_modes).omega / system.omega_l0  # type: ignore[attr-defined]
 
 
+@threads.managed
 def coupled_mode(system: System, mode: int = 1, ref_dof: int | None = None,
                  tol: float = 1e-12, max_iter: int = 30,
                  start: tuple[float, np.ndarray] | None = None
@@ -392,6 +395,7 @@ def _neutral_modes(m, c, k, rtol: float, near: complex | None = None, count: int
     return lam, vec, neutral
 
 
+@threads.managed
 def follow_mode(matrices, start: float, target: float, mode: int, *, max_step: float = 0.02,
                 min_step: float = 1e-5, rtol: float = 1e-8, match: float = 0.98,
                 distinct: float = 0.9, scale: float = 1.0, record=None) -> ModeTrack:
@@ -481,6 +485,7 @@ def _resolution(string) -> str:
     return "its discretization"
 
 
+@threads.managed
 def string_mode(string, mode: int = 1, added_mass: np.ndarray | None = None,
                 label: str | None = None, return_eigenvalue: bool = False):
     r"""Physical linear transverse mode ``mode`` of a moving string at any speed.

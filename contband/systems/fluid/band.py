@@ -52,6 +52,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from contband._core import threads
 from contband._core.errors import ParameterError
 from contband._core.linalg import solve_symmetric
 from contband.systems._base import Excitation, LinearDerivative, Parameter, System
@@ -249,6 +250,7 @@ def _class_coordinates(key):
 
 
 @lru_cache(maxsize=8)
+@threads.managed
 def _modes(key, n_modes: int):
     """L-orthonormal fluid modes that the band can excite: ``theta, Phi``.
 
@@ -278,6 +280,7 @@ def _modes(key, n_modes: int):
 
 
 @lru_cache(maxsize=8)
+@threads.managed
 def _basis(key) -> CondensationBasis:
     r"""The reduced basis of one fluid geometry, shared by all systems on it (it only grows).
 
@@ -296,6 +299,7 @@ def _basis(key) -> CondensationBasis:
 
 
 @lru_cache(maxsize=8)
+@threads.managed
 def _modal_basis(key, n_modes: int) -> CondensationBasis:
     """Reduced basis of the modal system :math:`\\Theta - s^2I + is\\Delta` (full damping)."""
     mesh, fl = _fluid(*key)
@@ -305,6 +309,7 @@ def _modal_basis(key, n_modes: int) -> CondensationBasis:
 
 
 @lru_cache(maxsize=8)
+@threads.managed
 def _unit_added_mass(key) -> np.ndarray:
     """Incompressible added mass :math:`S^TH^+S` per unit density (fluid string nodes)."""
     mesh, fl = _fluid(*key)
@@ -708,6 +713,7 @@ class BandInAir(System):
         """:math:`\\omega_{l0} = \\pi c/L`."""
         return self.string.omega_l0
 
+    @threads.managed
     def condensed_operator(self, omega: complex):
         """:math:`Z(\\omega) = -\\rho_f\\omega^2 S^T\\hat Z(\\omega)^{-1}S`, complex frequency.
 
@@ -718,6 +724,7 @@ class BandInAir(System):
         y = spla.splu(z).solve(self._S.toarray().astype(complex))
         return -self._rho * omega**2 * self._sym * np.asarray(self._S.T @ y)
 
+    @threads.managed
     def static_added_mass(self) -> np.ndarray:
         """Incompressible added mass :math:`\\rho_f S^TH^+S` in the string's DOF layout.
 
@@ -739,6 +746,7 @@ class BandInAir(System):
         out[np.ix_(idx, idx)] = self._rho * _unit_added_mass(self._key)
         return out
 
+    @threads.managed
     def added_mass_ratio(self, mode: int = 1) -> float:
         """Added-to-band mass ratio :math:`\\mu` of transverse mode ``mode`` at V = 0.
 
@@ -756,6 +764,7 @@ class BandInAir(System):
         phi = vec[:, mode - 1]
         return float(phi @ ma @ phi / (phi @ m @ phi))
 
+    @threads.managed
     def coupled_linear_mode(self, mode: int = 1):
         """``(omega, xi, phi)`` of the physical coupled linear mode ``mode`` (string DOFs).
 
