@@ -20,7 +20,9 @@ MESHES = (12, 24, 48, 96)
 def _ratios(V, ne, n_modes=3):
     s = VacuumString(velocity=V, n_elements=ne)
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ComplexFrequencyWarning)
+        # above V = 1 the FE mesh has spurious flutter pairs (reported; not the modes here)
+        warnings.filterwarnings("ignore", r".* complex \(flutter\) non-imaginary eigenvalues",
+                                ComplexFrequencyWarning)
         r = linear_modes(s, n_modes)
     exact = moving_string_frequencies(np.arange(1, n_modes + 1), V)
     return r.omega / s.omega_l0 / exact
@@ -170,17 +172,26 @@ def test_nonlinear_terms_vanish_at_rest_and_are_second_order():
     assert 3.9 < np.linalg.norm(f2) / np.linalg.norm(f1) < 4.1
 
 
-def test_nonlinear_evaluation_is_fast():
+def test_nonlinear_evaluation_is_vectorised_over_time_samples():
+    """256 samples cost far less than 256 single ones: no Python loop per sample.
+
+    A ratio of two timings taken alternately in one run (absolute times move with the
+    machine's load; benchmarks are in studies/benchmarks). Measured 14; a loop over the
+    samples would give about 256.
+    """
     s = VacuumString()
-    q = _random_states(s, 256)
-    qd = np.zeros_like(q)
 
-    def run():
-        s.nonlinear_force(q, qd)
-        s.nonlinear_tangent(q, qd)
+    def run(n):
+        q = _random_states(s, n)
+        qd = np.zeros_like(q)
+        return lambda: (s.nonlinear_force(q, qd), s.nonlinear_tangent(q, qd))
 
-    per_call = min(timeit.repeat(run, number=50, repeat=5)) / 50
-    assert per_call < 1e-3, per_call
+    one, many = run(1), run(256)
+    t1, t256 = [], []
+    for _ in range(5):
+        t1.append(timeit.timeit(one, number=50))
+        t256.append(timeit.timeit(many, number=50))
+    assert min(t256) / min(t1) < 60
 
 
 # -- 3. parameter derivatives ------------------------------------------------------------------
