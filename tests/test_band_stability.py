@@ -243,9 +243,22 @@ def test_forced_response_stability_changes_at_the_folds():
     assert not b.special("PD") and not b.special("NS")
 
 
-@pytest.mark.parametrize("form", ["modal", "decomposed"])
-def test_backbone_stability_in_air(form):
-    step = cb.StepOptions(ds=0.3, ds_min=1e-6, ds_max=1.0)
+BACKBONE_STEP = cb.StepOptions(ds=0.3, ds_min=1e-6, ds_max=1.0)
+
+
+@pytest.fixture(scope="module", params=["modal", "decomposed"])
+def damped_backbone(request):
+    """The band with radiation and structural damping: its backbone with stability."""
+    with threadpool_limits(1):
+        band = BandInAir(radiation="all", damping=0.002, formulation=request.param,
+                         n_modes=10, **COARSE)
+        return request.param, band, cb.backbone(band, (0.0, 0.008), harmonics=4,
+                                                stability=True, step=BACKBONE_STEP)
+
+
+def test_backbone_stability_in_air(damped_backbone):
+    form, band, damped = damped_backbone
+    step = BACKBONE_STEP
     kw = dict(formulation=form, n_modes=10, **COARSE)
     # closed box, no damping: a conservative family, multipliers on the unit circle
     # the decomposed orbit is not an exact solution of the truncated state model: its
@@ -269,13 +282,7 @@ def test_backbone_stability_in_air(form):
         assert p.data["trivial_deviation"] == np.abs(fl.trivial - 1).max()  # recorded
     # radiation (and structural) damping: the multipliers of the damped band about the
     # EPMC orbit lie inside the unit circle
-    band = BandInAir(radiation="all", damping=0.002, **kw)
-    damped = cb.backbone(band, (0.0, 0.008), harmonics=4, stability=True, step=step)
     assert damped.success and np.all(damped.column("damping_ratio")[1:] > 0.05)
-    # docs/stability.md: 10 modes give 0.113 where the exact condensation gives 0.064 (the
-    # truncation error of the modal formulation's own solution)
-    assert round(damped.column("damping_ratio")[1:].min(), 3) == (0.113 if form == "modal"
-                                                                  else 0.064)
     assert np.all(damped.column("max_multiplier")[1:] < 1.0)
     assert np.all(damped.column("stable")[1:] == 1)
     expected = "20 fluid modes" if form == "decomposed" else "10 fluid modes"
@@ -288,13 +295,27 @@ def test_backbone_stability_in_air(form):
     with warnings.catch_warnings():
         # dissipative: only the phase multiplier is trivial, the second one removed may be
         # a physical one far from +1 (then reported: 4.7e-2 for decomposed)
-        warnings.simplefilter("ignore", cb.ContbandWarning)
+        warnings.filterwarnings("ignore", "the multipliers removed as trivial are",
+                                cb.ContbandWarning)
         epmc = floquet(hb, x, omega, xi, autonomous=True)
     assert epmc.n_unstable > 0
     grow = np.exp(0.5 * (xi - band.p["damping"] / band.p["mass_per_length"]) * 2 * np.pi / omega)
     assert np.abs(epmc.multipliers).max() == pytest.approx(grow, rel=1e-3)  # 1.1e-4
-    # exp(2 pi zeta) less the structural damping: "about 2" at the modal formulation's
-    # damping ratio of 0.11 (1.48 at the decomposed 0.064)
+
+
+@pytest.mark.regression
+def test_regression_pin_damping_ratios_in_air(damped_backbone):
+    """docs/stability.md: 10 fluid modes give the damping ratio 0.113 where the exact
+    condensation gives 0.064 (the truncation error of the modal formulation's own
+    solution), and the EPMC growth exp(2 pi zeta), less the structural damping, is "about
+    2" (1.5 for decomposed). This code's values; the test above checks the multipliers
+    against exp(xi T / 2) independently."""
+    form, band, damped = damped_backbone
+    zeta = damped.column("damping_ratio")[1:]
+    assert round(zeta.min(), 3) == (0.113 if form == "modal" else 0.064)
+    p = damped.points[3]
+    _, omega, xi = damped.context["holder"]["problem"].state(p.u, p.lam)
+    grow = np.exp(0.5 * (xi - band.p["damping"] / band.p["mass_per_length"]) * 2 * np.pi / omega)
     assert round(grow, 1) == (2.0 if form == "modal" else 1.5)
 
 

@@ -42,10 +42,12 @@ def test_fold_curve_table_shows_the_force_at_the_cusp(capsys):
     fold = out[out.index("branch 'fold_force'"):]
     head, rows = _rows(fold)
     assert head[2:4] == ["force[N]", "omega[rad/s]"]
-    m = re.search(r"CP@\d+ \(force=([0-9.]+), omega=([0-9.]+)", fold)
-    # the cusp of the H = 5 balance (docs/stability.md: 0.0513635, 1.09011)
-    assert float(m.group(1)) == pytest.approx(0.0513635, abs=1e-6)
-    assert float(m.group(2)) == pytest.approx(1.09011, abs=1e-5)
+    m = re.search(r"CP@(\d+) \(force=([0-9.]+), omega=([0-9.]+)", fold)
+    # the summary's cusp is the table's CP row, the least force printed (its value:
+    # test_cli_io.py's regression pin)
+    cp = next(r.split() for r in rows if r.split()[0] == m.group(1))
+    assert cp[1] == "CP" and cp[2:4] == [m.group(2), m.group(3)]
+    assert float(cp[2]) == min(float(r.split()[-5]) for r in rows)
 
 
 def test_stability_column(capsys):

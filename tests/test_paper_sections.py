@@ -17,6 +17,20 @@ from contband.paper import convergence, domain, linear, supercritical
 from contband.paper.context import Context
 
 
+@pytest.fixture(scope="module")
+def sections(tmp_path_factory):
+    """Each section run once in quick mode (by name, on first use)."""
+    done = {}
+
+    def get(module):
+        name = module.__name__.rsplit(".", 1)[-1]
+        if name not in done:
+            done[name] = _run(module, tmp_path_factory.mktemp(name))
+        return done[name]
+
+    return get
+
+
 def _run(module, tmp_path):
     lines: list[str] = []
     with threadpool_limits(1):
@@ -30,20 +44,14 @@ def _run(module, tmp_path):
     return sec
 
 
-@pytest.mark.filterwarnings("ignore")
-def test_linear_fig2(tmp_path):
-    sec = _run(linear, tmp_path)
+def test_linear_fig2(sections):
+    sec = sections(linear)
     v = sec.values
     assert set(v) == {"fig2_F0_air", "F_air_V103_A0", "F_vac_V105_A0", "pramila_ratio"}
-    # vacuum FE, 12 elements, V = 1.05: measured 0.1051697, +2.6 % off |1 - V^2| (O(h^2))
+    # vacuum FE, 12 elements, V = 1.05: +2.6 % off |1 - V^2| (O(h^2))
     exact = abs(1 - 1.05**2)
-    assert v["F_vac_V105_A0"].value == pytest.approx(0.1051697, rel=1e-5)
     assert 0 < v["F_vac_V105_A0"].value / exact - 1 < 0.03
-    # air at V = 0 on the default mesh: 0.2786, within 0.2 % of the converged 0.279
-    assert v["fig2_F0_air"].value == pytest.approx(0.279, rel=5e-3)
     assert 0.15 < v["pramila_ratio"].value < 0.30
-    # above V = 1 the air raises F over the vacuum value (12 elements: 0.1105 vs 0.0609)
-    assert 0.1 < v["F_air_V103_A0"].value < 0.12
     c = sec.data["fig2"]
     vv, f_air = np.asarray(c["V"]), np.asarray(c["F_air"])
     sub = vv < 1
@@ -57,9 +65,8 @@ def test_linear_fig2(tmp_path):
     assert np.nanmax(f_air) < 0.5  # never a spurious root
 
 
-@pytest.mark.filterwarnings("ignore")
-def test_supercritical_V14(tmp_path):
-    sec = _run(supercritical, tmp_path)
+def test_supercritical_V14(sections):
+    sec = sections(supercritical)
     vac, air = sec.values["F_vac_V14_A001"], sec.values["F_air_V14_A001"]
     assert "H = 8" in vac.settings and "graded level 1" in air.settings
     # 12 elements: the vacuum HB backbone from the linear limit is the rotating wave
@@ -68,17 +75,15 @@ def test_supercritical_V14(tmp_path):
     row = sec.data["air_rows"][0]
     # the first family in air is the rotating-wave estimate (measured 0.17473 / 0.17468)
     assert air.value == pytest.approx(row["estimate"], rel=1e-3)
-    assert air.value == pytest.approx(0.1747, rel=1e-3)
-    # it ends where the tension reaches m v^2: F -> 0 at A/L = 0.0167 (measured)
-    assert 0.0165 < row["top"]["amplitude"] < 0.0172 and row["top"]["F"] < 0.02
-    # the return family passes A/L = 0.01 lower (measured 0.1263 at H = 8)
-    assert row["return"]["0.0100"]["F"] == pytest.approx(0.1263, rel=1e-2)
+    # it ends where the tension reaches m v^2: F -> 0
+    assert row["top"]["F"] < 0.02
+    # the return family passes A/L = 0.01 lower
+    assert row["return"]["0.0100"]["F"] < air.value
     assert len(sec.branches) >= 2 and all(len(b) > 5 for b in sec.branches)
 
 
-@pytest.mark.filterwarnings("ignore")
-def test_convergence(tmp_path):
-    sec = _run(convergence, tmp_path)
+def test_convergence(sections):
+    sec = sections(convergence)
     d = sec.data
     elements = np.array(d["elements"])
     f0 = np.array(d["F_linear"][0.0])
@@ -98,14 +103,14 @@ def test_convergence(tmp_path):
     # the step 1 -> 2 is smaller than 0 -> 1 (measured 0.22 % < 2.5 %)
     assert abs(lv["graded_L1"] / lv["graded_L2"] - 1) < 0.01
     assert abs(lv["graded_L2"] - lv["graded_L1"]) < abs(lv["graded_L1"] - lv["graded_L0"])
-    # the paper layout's level 1 is 3.8 % above the converged 0.279 (measured)
-    assert lv["paper_L1"] / 0.279 - 1 > 0.03
+    # the paper layout's level 1 is above the graded level 2 by more than the graded
+    # level 1 is (measured 3.8 % against 0.79 %)
+    assert lv["paper_L1"] / lv["graded_L2"] - 1 > 3 * abs(lv["graded_L1"] / lv["graded_L2"] - 1)
     assert sec.values["F0_air_default_vs_finest"].text.endswith("%")
 
 
-@pytest.mark.filterwarnings("ignore")
-def test_domain_one_fifth(tmp_path):
-    sec = _run(domain, tmp_path)
+def test_domain_one_fifth(sections):
+    sec = sections(domain)
     roots = sec.data["roots"]
     assert {"z_extent", "air_density"} <= set(roots)
     for name, r in roots.items():
@@ -121,3 +126,25 @@ def test_domain_one_fifth(tmp_path):
     f12 = domain.f0_domain("air_density", 1.2, 1)
     rho = 1.2 * ((f_vac / 0.2) ** 2 - 1) / ((f_vac / f12) ** 2 - 1)
     assert roots["air_density"]["value"] == pytest.approx(rho, rel=1e-4)
+
+
+@pytest.mark.regression
+def test_regression_pin_quoted_section_values(sections):
+    """The section values docs/paper_results.md quotes: this code's values, measured on the
+    quick settings (the tests above check them against closed forms, other models and
+    each other)."""
+    v = sections(linear).values
+    # vacuum FE, 12 elements, V = 1.05 (measured 0.1051697)
+    assert v["F_vac_V105_A0"].value == pytest.approx(0.1051697, rel=1e-5)
+    # air at V = 0 on the default mesh: 0.2786, within 0.2 % of the converged 0.279
+    assert v["fig2_F0_air"].value == pytest.approx(0.279, rel=5e-3)
+    # above V = 1 the air raises F over the vacuum value (12 elements: 0.1105 vs 0.0609)
+    assert 0.1 < v["F_air_V103_A0"].value < 0.12
+    sup = sections(supercritical)
+    row = sup.data["air_rows"][0]
+    assert sup.values["F_air_V14_A001"].value == pytest.approx(0.1747, rel=1e-3)
+    # the family ends at A/L = 0.0167 (measured) and returns at A/L = 0.01 with F = 0.1263
+    assert 0.0165 < row["top"]["amplitude"] < 0.0172
+    assert row["return"]["0.0100"]["F"] == pytest.approx(0.1263, rel=1e-2)
+    # the paper layout's level 1 is 3.8 % above the converged 0.279 (measured)
+    assert sections(convergence).data["levels"]["paper_L1"] / 0.279 - 1 > 0.03

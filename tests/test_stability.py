@@ -74,8 +74,6 @@ def ueda():
 def test_symmetry_breaking_branch_point_and_switch(ueda):
     primary, secondary = ueda
     assert len(primary.special("BP")) >= 1
-    # docs/stability.md: "symmetry-breaking BP at F = 2.26" (this code's value, 2.2577)
-    assert round(primary.special("BP")[0][1].lam, 2) == 2.26
     # the primary branch is symmetric (no even harmonics), the secondary one is not
     x_prim = primary.points[-1].data["_x"]
     x_sec = secondary.points[min(5, len(secondary) - 1)].data["_x"]
@@ -87,9 +85,6 @@ def test_period_doubling_detected_where_time_integration_shows_it(ueda):
     pds = secondary.special("PD")
     assert pds, "no period doubling found on the asymmetric branch"
     i, p = pds[0]
-    # docs/stability.md: period doubling at F = 3.11 and the second PD at 3.30 (3.1125,
-    # 3.3027: this code's values, confirmed by the monodromy multiplier below)
-    assert [round(q.lam, 2) for _, q in pds[:2]] == [3.11, 3.30]
     hb = cb.HarmonicBalance(cb.Duffing(k=0.0, c=0.05, k3=1.0, force=p.lam), 24)
     X = hb.coefficients(p.u)
     mu = monodromy_multipliers(0.05, 0.0, 1.0, p.lam, 1.0, X)
@@ -114,6 +109,16 @@ def test_period_doubling_detected_where_time_integration_shows_it(ueda):
                     method="DOP853")
     assert np.abs(sol.y[:, 1] - y0).max() < 1e-6 * np.abs(X2).max()
     assert np.abs(sol.y[:, 0] - y0).max() > 100 * np.abs(sol.y[:, 1] - y0).max()
+
+
+@pytest.mark.regression
+def test_regression_pin_ueda_bifurcations(ueda):
+    """docs/stability.md: BP at F = 2.26, PD at 3.11 and 3.30 (this code's values 2.2577,
+    3.1125, 3.3027; that they are a BP and PDs is checked above, by the symmetry of the
+    branches and the monodromy multiplier at -1)."""
+    primary, secondary = ueda
+    assert round(primary.special("BP")[0][1].lam, 2) == 2.26
+    assert [round(q.lam, 2) for _, q in secondary.special("PD")[:2]] == [3.11, 3.30]
 
 
 def test_nnm_localization_pitchfork_and_localized_branch():
@@ -151,17 +156,27 @@ def test_nnm_localization_pitchfork_and_localized_branch():
     assert abs(loc.points[-1].data["xi"]) < 1e-9  # conservative family
 
 
-def test_neimark_sacker_detected_and_confirmed_by_monodromy():
+NS_MODEL = dict(kc=0.1, force=0.1, c=0.02)
+
+
+@pytest.fixture(scope="module")
+def ns_response():
     from contband.systems.coupled_duffing import CoupledDuffing
 
-    kc, F, c = 0.1, 0.1, 0.02
-    sysm = CoupledDuffing(kc=kc, force=F, c=c)
-    b = cb.forced_response(sysm, (0.8, 2.0), harmonics=9, stability=True)
+    return cb.forced_response(CoupledDuffing(**NS_MODEL), (0.8, 2.0), harmonics=9,
+                              stability=True)
+
+
+def test_neimark_sacker_detected_and_confirmed_by_monodromy(ns_response):
+    from contband.systems.coupled_duffing import CoupledDuffing
+
+    kc, F, c = NS_MODEL["kc"], NS_MODEL["force"], NS_MODEL["c"]
+    sysm = CoupledDuffing(**NS_MODEL)
+    b = ns_response
     ns = b.special("NS")
     assert len(ns) >= 2  # the quasi-periodic window opens and closes
     i, p = ns[0]
     assert b.points[i + 1].data["n_unstable"] == 2  # a complex pair left the circle
-    assert round(p.lam, 3) == 1.145  # docs/stability.md (this code's value, 1.14522)
     hb = cb.HarmonicBalance(sysm, 9)
     X = hb.coefficients(p.u)
     w = p.lam
@@ -193,3 +208,10 @@ def test_distinct_classes_fills_in_repeated_multipliers():
     assert filled == 2 and np.allclose(np.exp(lam * np.pi), -1.0)
     lam, filled = _distinct_classes(np.array([1j, 0.5j, 3j, -0.5j]), 2.0, 2)
     assert filled == 0 and np.allclose(lam, [1j, 0.5j])  # copies skipped while enough exist
+
+
+@pytest.mark.regression
+def test_regression_pin_neimark_sacker_frequency(ns_response):
+    """docs/stability.md: NS at omega = 1.145 (this code's value 1.14522; that it is an NS
+    point is checked by the monodromy multipliers above)."""
+    assert round(ns_response.special("NS")[0][1].lam, 3) == 1.145

@@ -152,20 +152,29 @@ def test_switching_gives_the_second_harmonic_of_mode_two(backbone24):
     assert (k, basis.names[j]) == (2, "w2")
 
 
-def test_fold_moves_towards_the_origin_under_refinement(backbone24):
+@pytest.fixture(scope="module")
+def backbone48():
+    with threadpool_limits(limits=1):
+        return RUN.run_backbone(0.5, 48, 8, 0.02, 30)
+
+
+def test_fold_moves_towards_the_origin_under_refinement(backbone24, backbone48):
     """The FE detuning delta3 = O(h^2) sets where the 1:3 resonance is met: not converged."""
     _, rec24 = backbone24
-    with threadpool_limits(limits=1):
-        _, rec48 = RUN.run_backbone(0.5, 48, 8, 0.02, 30)
+    _, rec48 = backbone48
     lp24, lp48 = RUN.key_points(rec24)["LP"], RUN.key_points(rec48)["LP"]
-    # regression pin of the 48-element fold (this code's value, 0.0077788)
-    assert lp48["A"] == pytest.approx(0.0077787618, rel=1e-6)
     # A_LP ~ delta3^(1/2) ~ h and F_LP - F0 ~ delta3 ~ h^2 at small amplitude; at these
     # amplitudes the observed ratios are 1.75 and 2.65 (docs/stability.md)
     assert lp24["A"] / lp48["A"] > 1.5
     assert (lp24["F"] - rec24["F0"]) / (lp48["F"] - rec48["F0"]) > 2.5
     # O(h^2) detuning (measured ratio 4.015 for h -> h/2)
     assert rec24["detuning"][3] / rec48["detuning"][3] == pytest.approx(4.0, rel=0.02)
+
+
+@pytest.mark.regression
+def test_regression_pin_fold_48_elements(backbone48):
+    """docs/theory.md: the 48-element fold at A/L = 0.0077788 (this code's value)."""
+    assert RUN.key_points(backbone48[1])["LP"]["A"] == pytest.approx(0.0077787618, rel=1e-6)
 
 
 def test_quick_study_writes_archive_table_and_plots(tmp_path):
