@@ -10,9 +10,6 @@ from contband.references import moving_string_frequencies
 from contband.systems.fluid.band import BandInAir
 from contband.systems.linear import GRID_SCALE_LIMIT, linear_modes, string_mode
 
-pytestmark = pytest.mark.filterwarnings("ignore::contband.ContbandWarning",
-                                        "ignore::contband.systems.linear.ComplexFrequencyWarning")
-
 
 def test_critical_speed_is_refused():
     for s in (cb.VacuumString(velocity=1.0), BandInAir(velocity=1.0, mesh_level=0)):
@@ -30,6 +27,9 @@ def test_backbone_at_critical_speed_is_a_one_line_refusal(capsys):
     assert len(err.splitlines()) == 1
 
 
+# at V = 2 the 12-element mode 1 is 16 % off n|1 - V^2| and says so (it converges below)
+@pytest.mark.filterwarnings("ignore:FE frequency of mode 1 at V = 2 is:"
+                            "contband.systems.linear.PoorlyResolvedModeWarning")
 @pytest.mark.parametrize("velocity", [0.5, 1.05, 1.4, 2.0])
 def test_fundamental_is_the_physical_mode(velocity):
     """Mode 1 at any V != 1: continuous with n|1 - V^2|, smooth, converging in the mesh."""

@@ -9,7 +9,9 @@ from contband.references import kirchhoff_carrier_frequency, moving_string_frequ
 
 # above V = 1 the FE mesh has spurious grid-scale flutter modes (reported as a warning by
 # linear_modes); the physical fundamental is unaffected and converges at O(h^2)
-@pytest.mark.filterwarnings("ignore::contband.systems.linear.ComplexFrequencyWarning")
+@pytest.mark.filterwarnings("ignore:.* real \\(divergence\\) and .* complex \\(flutter\\) "
+                            "non-imaginary eigenvalues:"
+                            "contband.systems.linear.ComplexFrequencyWarning")
 @pytest.mark.parametrize("velocity", [0.0, 0.5, 0.9, 1.2, 1.5])
 def test_linear_limit_of_hb_backbone(velocity):
     """Small-amplitude HB backbone = FE eigenfrequency -> |1 - V^2| at O(h^2)."""

@@ -109,7 +109,6 @@ def test_harmonic_accuracy_calibration_smoke():
         lo, hi = (float(v) for v in ln.split()[-3:][::2])
         assert 0.9 <= lo <= hi <= 1.1
 # -- studies of issue 8 (physics and convergence); each < ~6 s -------------------------------
-@pytest.mark.filterwarnings("ignore")
 def test_linear_band_fig2_smoke(tmp_path):
     run = _load("studies/linear_band_fig2/run.py")
     with threadpool_limits(1):
@@ -122,7 +121,6 @@ def test_linear_band_fig2_smoke(tmp_path):
     assert (tmp_path / "fig2.json").exists()
 
 
-@pytest.mark.filterwarnings("ignore")
 def test_linear_band_mesh_smoke(tmp_path):
     run = _load("studies/linear_band_mesh/run.py")
     with threadpool_limits(1):
@@ -135,7 +133,6 @@ def test_linear_band_mesh_smoke(tmp_path):
     assert (tmp_path / "mesh.json").exists()
 
 
-@pytest.mark.filterwarnings("ignore")
 def test_backbone_string_supercritical_smoke(tmp_path):
     run = _load("studies/backbone_string_supercritical/run.py")
     with threadpool_limits(1):
@@ -145,7 +142,6 @@ def test_backbone_string_supercritical_smoke(tmp_path):
     assert fe["F"]["0.0100"] == pytest.approx(rw["0.0100"], rel=3e-3)
 
 
-@pytest.mark.filterwarnings("ignore")
 def test_backbone_band_supercritical_smoke(tmp_path):
     run = _load("studies/backbone_band_supercritical/run.py")
     with threadpool_limits(1):

@@ -36,6 +36,7 @@ from contband.analyses.supercritical import (
 )
 from contband.paper.supercritical import families
 from contband.systems.fluid.band import BandInAir
+from contband.systems.linear import ComplexFrequencyWarning
 
 OUT = pathlib.Path(__file__).resolve().parent / "output"
 REPORT = (0.0078, 0.01)  # [KL09] Fig. 9(d) amplitudes at V = 1.4
@@ -57,7 +58,10 @@ SMOKE = dict(velocity=1.4, configs=[(12, 4, 1, "graded")], rotating_wave_element
 def main(velocity, configs, rotating_wave_elements, layouts, homotopy, max_points, out=OUT):
     """Run every configuration; return the results dict (also written to JSON)."""
     out.mkdir(parents=True, exist_ok=True)
-    warnings.simplefilter("ignore")
+    # above V = 1 the FE string has spurious grid-scale flutter pairs; the study follows
+    # the physical mode and reports where it is lost: that warning only is not shown
+    warnings.filterwarnings("ignore", r".* complex \(flutter\) non-imaginary eigenvalues",
+                            ComplexFrequencyWarning)
     res = {"velocity": velocity, "report_amplitudes": REPORT, "rotating_wave": [], "hb": []}
     for ne in rotating_wave_elements:
         for level, layout in ((1, lay) for lay in layouts):

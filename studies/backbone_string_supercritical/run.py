@@ -28,6 +28,7 @@ import numpy as np
 
 import contband as cb
 from contband.analyses.supercritical import rotating_wave
+from contband.systems.linear import ComplexFrequencyWarning
 from contband.systems.string.kirchhoff import KirchhoffString
 
 OUT = pathlib.Path(__file__).resolve().parent / "output"
@@ -58,7 +59,10 @@ def _trace(system, h, max_points):
 def main(velocity, fe, kc, rotating_wave_elements, max_points, out=OUT):
     """Run all three computations; return the results dict (also written to JSON)."""
     out.mkdir(parents=True, exist_ok=True)
-    warnings.simplefilter("ignore")
+    # above V = 1 the FE string has spurious grid-scale flutter pairs; the study follows
+    # the physical mode and reports where it is lost: that warning only is not shown
+    warnings.filterwarnings("ignore", r".* complex \(flutter\) non-imaginary eigenvalues",
+                            ComplexFrequencyWarning)
     res = {"velocity": velocity, "amplitudes": AMPS, "fe": [], "kc": [], "rotating_wave": []}
     for ne in rotating_wave_elements:
         s = cb.VacuumString(velocity=velocity, n_elements=ne)

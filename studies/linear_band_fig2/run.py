@@ -31,6 +31,7 @@ import h5py
 from contband.paper.domain import open_choices
 from contband.paper.linear import V_FIG2, fig2_curves, supercritical_vs_elements
 from contband.references import stationary_added_mass_frequency
+from contband.systems.linear import ComplexFrequencyWarning
 
 OUT = pathlib.Path(__file__).resolve().parent / "output"
 V_ALL = V_FIG2
@@ -54,7 +55,10 @@ def main(level, velocities, radiation, string_elements, super_velocities, depend
     writes them in its own files.
     """
     out.mkdir(parents=True, exist_ok=True)
-    warnings.simplefilter("ignore")
+    # above V = 1 the FE string has spurious grid-scale flutter pairs; the study follows
+    # the physical mode and reports where it is lost: that warning only is not shown
+    warnings.filterwarnings("ignore", r".* complex \(flutter\) non-imaginary eigenvalues",
+                            ComplexFrequencyWarning)
     t0 = time.time()
     c = fig2_curves(velocities, level=level, radiation=radiation)
     v, mu = c["V"], c["mu"]
