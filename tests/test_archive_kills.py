@@ -27,6 +27,9 @@ CALL = dict(system=cb.Duffing(c=0.05, k3=1.0, force=0.3), frequency=(0.5, 3.0),
             harmonics="auto", eps2=1e-3, stability=True, max_points=46)
 #: Its first 16 points (the harmonic count rises at point 14): every kind of record.
 SHORT = dict(CALL, max_points=16)
+#: The same under the default accuracy contract: extrapolated estimates (the control's
+#: state after each point matters), re-solves every 10th point, H 6 -> 5 at point 46.
+CALL_TOL = dict(CALL, eps2=None, max_points=50)
 
 
 def _same_points(a, b, n=None, skip=("elapsed",)):
@@ -114,12 +117,15 @@ def _uninterrupted(path, call):
     return table
 
 
-@pytest.fixture(scope="module")
-def reference(tmp_path_factory):
-    """The uninterrupted run, archived without interference."""
-    table = _uninterrupted(tmp_path_factory.mktemp("ref") / "ref.h5", CALL)
-    assert len(set(table["harmonics"])) == 3 and len(table.special("LP")) == 2
-    return table
+@pytest.fixture(scope="module", params=["eps2", "tol"])
+def reference(request, tmp_path_factory):
+    """The uninterrupted run, archived without interference: its call and table."""
+    call = CALL if request.param == "eps2" else CALL_TOL
+    table = _uninterrupted(tmp_path_factory.mktemp("ref") / "ref.h5", call)
+    assert len(set(table["harmonics"])) >= 2 and len(table.special("LP")) == 2
+    if request.param == "tol":
+        assert np.nansum(table["error_extrapolated"]) > 0
+    return call, table
 
 
 @pytest.fixture(scope="module")
@@ -179,7 +185,8 @@ def _restart_index(table, n):
 
 
 def test_resume_after_a_kill_at_each_kind_of_restart_point(tmp_path, monkeypatch, reference):
-    rec = _killed_states(monkeypatch, tmp_path, 1e9)
+    call, reference = reference
+    rec = _killed_states(monkeypatch, tmp_path, 1e9, call)
     ds, h, labels = reference["ds"], reference["harmonics"], reference.labels
     n_ref = len(reference)
     # kills right after point i was journaled, for each kind of point i

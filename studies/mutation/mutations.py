@@ -2,9 +2,11 @@
 
 Each entry names the file, an exact text of it (it must occur once), the mutated text,
 why the slip is plausible, and the tests to run, cheapest and most specific first (the
-first failure stops the run). The first four are the bugs a review found uncaught
-(issue 19); the others cover the core: harmonic balance, the tracer and its harmonic
-control, continuation, stability, the fluid coupling, the archive and resume.
+first failure stops the run). An entry with ``harmless`` says why that slip cannot
+change any result; it is planted to show that it survives for that reason only. The
+first four are the bugs a review found uncaught (issue 19); the others cover the core:
+harmonic balance, the tracer and its harmonic control, continuation, stability, the
+fluid coupling, the archive and resume.
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ class Mutation(NamedTuple):
     mutated: str
     why: str
     tests: tuple[str, ...]
+    #: Why the slip cannot change a result, for one that survives by design.
+    harmless: str = ""
 
 
 HB = "contband/discretizations/harmonic_balance.py"
@@ -47,6 +51,9 @@ T_CHAIN = "tests/test_chain.py"
 T_EXACT = "tests/test_exact_amplitude.py"
 T_FOLD = "tests/test_fold_continuation.py"
 T_BIF = "tests/test_string_bifurcations.py"
+T_HBDEF = "tests/test_hb_definitions.py"
+T_HCTRL = "tests/test_tracer_rules.py"
+T_CRULE = "tests/test_continuation_rules.py"
 
 MUTATIONS = [
     # -- the four the review found uncaught ------------------------------------------------
@@ -71,7 +78,16 @@ MUTATIONS = [
     Mutation("resume-one-point-early", RESUME,
              "for i in range(len(pts) - 1, n0 - 1, -1):",
              "for i in range(len(pts) - 2, n0 - 1, -1):",
-             "resume restarts from the point before the last stored one", (T_KILL, T_ARCH)),
+             "resume restarts from the regular point before the last stored one", (T_KILL,),
+             harmless="every stored regular point carries its full restart state (point, "
+                      "next step, control state), so restarting one earlier recomputes the "
+                      "same points bit for bit (test_archive_kills checks it); it only costs "
+                      "one point"),
+    Mutation("resume-restart-list", RESUME,
+             "ResumeState([record_point(q) for q in pts[:i + 1]]",
+             "ResumeState([record_point(q) for q in pts[:i]]",
+             "resume continues from the point before the restart point, with its step",
+             (T_KILL, T_ARCH)),
     Mutation("resume-next-step", RESUME,
              'ds = p["ds"] if new_segment else cont._next_step(p["ds"], p["iterations"])',
              'ds = p["ds"]',
@@ -83,8 +99,8 @@ MUTATIONS = [
              "d/dtau of cos k tau taken as +k sin k tau", (T_JAC, T_DUFF)),
     Mutation("hb-excitation-sine", HB,
              "f[2 * e.harmonic] += e.sin", "f[2 * e.harmonic] -= e.sin",
-             "the sine part of a harmonic force enters with the wrong sign", (T_JAC, T_DUFF,
-                                                                              T_CHAIN)),
+             "the sine part of a harmonic force enters with the wrong sign",
+             (T_HBDEF, T_JAC, T_DUFF, T_CHAIN)),
     Mutation("hb-synthesis-sine", HB,
              "c[1:] = 0.5 * (X[1::2] - 1j * X[2::2])", "c[1:] = 0.5 * (X[1::2] + 1j * X[2::2])",
              "the FFT synthesis (large n_time (2H + 1)) flips the sines", (T_JAC, T_DUFF)),
@@ -145,7 +161,7 @@ MUTATIONS = [
     Mutation("hb-pad-rows", HB,
              "        rows = 2 * n_harmonics + 1\n        out = np.zeros((rows, n_dof))",
              "        rows = 2 * n_harmonics\n        out = np.zeros((rows + 1, n_dof))",
-             "zero padding drops the sine of the last harmonic", (T_ACC, T_DUFF)),
+             "truncation drops the sine of the last kept harmonic", (T_HBDEF, T_ACC, T_DUFF)),
     # -- the tracer and its harmonic control -------------------------------------------------
     Mutation("tracer-beyond", TRACER,
              "return h + max(2, h // 4)", "return h + max(1, h // 4)",
@@ -158,7 +174,7 @@ MUTATIONS = [
              'ok = bool(value <= c.tol) and not (p.data.get("verified_error", 0.0) > c.tol)',
              'ok = bool(value <= c.tol) or not (p.data.get("verified_error", 0.0) > c.tol)',
              "a point counts as within the tolerance when only one check passes",
-             (T_ACC, T_DUFF)),
+             (T_HCTRL, T_ACC, T_DUFF)),
     Mutation("tracer-amplitude-change", TRACER,
              "amp = abs(a1 - a0) / a0 if a0 > 0 else 0.0", "amp = abs(a1 - a0) if a0 > 0 else 0.0",
              "the amplitude error is absolute, not relative", (T_ACC, T_DUFF, T_CHAIN)),
@@ -166,7 +182,7 @@ MUTATIONS = [
              "self.below = self.below + 1 if value < c.low * c.tol else 0",
              "self.below = self.below + 1 if value < c.tol else 0",
              "H is lowered as soon as the estimate is below tol (not low * tol)",
-             (T_ACC, T_DUFF, T_KILL)),
+             (T_HCTRL, T_ACC, T_DUFF, T_KILL)),
     Mutation("tracer-extrapolation-power", TRACER,
              "guess = e2 * max(1.0, e2 / e1) ** (self.skipped + 1)",
              "guess = e2 * max(1.0, e2 / e1) ** self.skipped",
@@ -184,10 +200,11 @@ MUTATIONS = [
              "    row = t * w * w\n    if cont is not None:",
              "    row = t * w\n    if cont is not None:",
              "the error estimate's hyperplane with the weights once instead of squared",
-             (T_ACC, T_DUFF, T_CHAIN)),
+             (T_HCTRL, T_ACC, T_DUFF)),
     Mutation("tracer-pd-threshold", TRACER,
              "if arg > np.pi - 0.05:", "if arg > np.pi / 2:",
-             "a Neimark-Sacker crossing above pi/2 classified as period doubling", (T_STAB,)),
+             "a Neimark-Sacker crossing above pi/2 classified as period doubling",
+             (T_HCTRL, T_STAB)),
     Mutation("tracer-floquet-epmc", TRACER,
              "            fl = floquet(hb, x, omega, 0.0)",
              "            fl = floquet(hb, x, omega, xi)",
@@ -200,43 +217,45 @@ MUTATIONS = [
              'return Event("LP", lambda p: float(p.tangent[-1]))',
              'return Event("LP", lambda p: float(p.tangent[0]))',
              "the fold test function reads the first component of the tangent",
-             (T_CONT, T_DUFF)),
+             (T_CRULE, T_CONT, T_DUFF)),
     Mutation("cont-tangent-orientation", BASE,
              "        if np.dot(t * w, ref * w) < 0:\n            t = -t\n        return t, lu.det"
              "_sign",
              "        if np.dot(t * w, ref * w) > 0:\n            t = -t\n        return t, lu.det"
              "_sign",
-             "the tangent is oriented against the reference", (T_CONT, T_DUFF)),
+             "the tangent is oriented against the reference", (T_CRULE, T_CONT, T_DUFF)),
     Mutation("cont-newton-unweighted", BASE,
              "size = np.linalg.norm(dz * w)", "size = np.linalg.norm(dz)",
-             "Newton's convergence test on the unweighted step", (T_CONT, T_DUFF, T_BAND)),
+             "Newton's convergence test on the unweighted step", (T_CRULE, T_CONT, T_DUFF, T_BAND)),
     Mutation("cont-constraint-sign", BASE,
              "g = 0.0 if fixed else float(row @ (z - z0))",
              "g = 0.0 if fixed else float(row @ (z0 - z))",
-             "the arclength constraint's residual with the wrong sign", (T_CONT, T_DUFF)),
+             "the arclength constraint's residual with the wrong sign", (T_CRULE, T_CONT),
+             harmless="Newton starts on the hyperplane (z = z0, g = 0) and the constraint is "
+                      "linear, so every step keeps g = 0 to rounding: its sign never enters"),
     Mutation("cont-step-growth", BASE,
              "elif iterations > opts.target_iterations + 2:\n            ds *= opts.shrink",
              "elif iterations > opts.target_iterations + 2:\n            ds *= opts.growth",
-             "the step grows after a hard corrector", (T_CONT, T_DUFF, T_ACC)),
+             "the step grows after a hard corrector", (T_CRULE, T_CONT, T_DUFF, T_ACC)),
     Mutation("cont-illinois-branch", BASE,
              "            if np.sign(f) == np.sign(f_lo):\n                lo, f_lo = s, f",
              "            if np.sign(f) != np.sign(f_lo):\n                lo, f_lo = s, f",
-             "the location keeps the wrong half of the bracket", (T_CONT, T_DUFF)),
+             "the location keeps the wrong half of the bracket", (T_CRULE, T_CONT, T_DUFF)),
     Mutation("cont-land-length", BASE,
              "        if length > ds:\n            return None, 0",
              "        if length < ds:\n            return None, 0",
              "a step lands on the parameter bound only when the bound is beyond it",
-             (T_CONT, T_FOLD)),
+             (T_CRULE, T_CONT, T_FOLD)),
     Mutation("cont-arclength-s", BASE,
              "                new.s = point.s + ds\n",
              "                new.s = point.s\n",
-             "the arclength of a new point is not advanced", (T_CONT, T_KILL)),
+             "the arclength of a new point is not advanced", (T_CRULE, T_CONT, T_KILL)),
     Mutation("palc-predictor-weight", PALC,
              "row = point.tangent * w * w", "row = point.tangent * w",
-             "the corrector hyperplane weighted once", (T_CONT, T_DUFF)),
+             "the corrector hyperplane weighted once", (T_CRULE, T_CONT, T_DUFF)),
     Mutation("natural-step", NATURAL,
              "dlam = np.sign(t[-1]) * ds / w[-1]", "dlam = np.sign(t[-1]) * ds * w[-1]",
-             "the natural step multiplies by the parameter weight", (T_CONT, T_BIF)),
+             "the natural step multiplies by the parameter weight", (T_CRULE, T_CONT, T_BIF)),
     # -- stability ---------------------------------------------------------------------------
     Mutation("stab-period", STAB,
              "period = 2.0 * np.pi / abs(omega)", "period = np.pi / abs(omega)",

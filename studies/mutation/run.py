@@ -129,7 +129,8 @@ def apply(copy: Path, m: Mutation) -> str:
 def table(rows) -> str:
     lines = ["| # | mutation | file | caught by | s |", "|---|---|---|---|---|"]
     for i, (m, caught, dt, note) in enumerate(rows, 1):
-        where = f"`{caught}`" if caught else "**SURVIVED**"
+        where = f"`{caught}`" if caught else (f"survives, harmless: {m.harmless}"
+                                               if m.harmless else "**SURVIVED**")
         if note:
             where += f" ({note})"
         lines.append(f"| {i} | `{m.id}`: {m.why} | {m.file.removeprefix('contband/')} | "
@@ -139,13 +140,15 @@ def table(rows) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("-k", default="", help="run only mutations whose id contains this text")
+    ap.add_argument("-k", default="", help="run only mutations whose id contains one of these "
+                                            "comma-separated texts")
     ap.add_argument("--suite", action="store_true",
                     help="run the whole default suite on mutations the listed tests miss")
     ap.add_argument("--timeout", type=float, default=900.0, help="seconds per pytest run")
     ap.add_argument("--list", action="store_true", help="list the mutations and stop")
     args = ap.parse_args(argv)
-    mutations = [m for m in MUTATIONS if args.k in m.id]
+    keys = [k for k in args.k.split(",") if k] or [""]
+    mutations = [m for m in MUTATIONS if any(k in m.id for k in keys)]
     check_texts(MUTATIONS)
     if args.list:
         for m in mutations:
@@ -169,8 +172,9 @@ def main(argv=None) -> int:
             finally:
                 (copy / m.file).write_text(original)
             rows.append((m, caught, dt, note))
-            print(f"{m.id:28s} {'caught by ' + caught if caught else 'SURVIVED'} "
-                  f"({dt:.0f} s)", flush=True)
+            state = ("caught by " + caught if caught
+                     else "survives (harmless)" if m.harmless else "SURVIVED")
+            print(f"{m.id:28s} {state} ({dt:.0f} s)", flush=True)
         # a test that fails without any mutation catches nothing: check each catcher
         unmutated: dict[str, str | None] = {}
         for i, (m, caught, dt, _note) in enumerate(rows):
@@ -181,7 +185,7 @@ def main(argv=None) -> int:
             if unmutated[caught] is not None:
                 rows[i] = (m, None, dt, f"INVALID: {caught} fails without the mutation")
     text = table(rows)
-    survivors = [m for m, c, _, _ in rows if c is None]
+    survivors = [m for m, c, _, _ in rows if c is None and not m.harmless]
     summary = (f"\n{len(rows) - len(survivors)} of {len(rows)} mutations caught"
                + (f"; survived: {', '.join(m.id for m in survivors)}" if survivors else ""))
     print("\n" + text + summary)
