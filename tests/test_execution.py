@@ -104,6 +104,7 @@ def test_dask_local_cluster_on_loopback_gives_the_same_bits():
 
     tasks = _tasks(3)
     here = run_tasks(tasks)
+    environment = dict(os.environ)
     with dask_client(workers=2) as client:
         addr = client.scheduler.address
         assert addr.startswith("tcp://127.0.0.1:")
@@ -111,6 +112,8 @@ def test_dask_local_cluster_on_loopback_gives_the_same_bits():
         out = run_tasks([Task(cb.backbone, {"system": cb.Duffing(), "amplitude": (1.0, 0.5)},
                               name="bad")], executor=client, retries=0)
         assert isinstance(out[0], Failure) and "ParameterError" in out[0].error
+    # the nannies set OMP_NUM_THREADS=1 etc. here for their workers: restored on exit
+    assert dict(os.environ) == environment
 
 
 def test_batch_cli_dask_and_processes_agree(tmp_path):

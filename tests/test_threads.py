@@ -1,5 +1,7 @@
 """The BLAS/OpenMP thread policy of contband's solves (contband._core.threads)."""
 
+import os
+
 import numpy as np
 import pytest
 from threadpoolctl import threadpool_info, threadpool_limits
@@ -16,6 +18,7 @@ def _blas_threads() -> set[int]:
 def no_env(monkeypatch):
     for v in threads.ENV_VARIABLES:
         monkeypatch.delenv(v, raising=False)
+        monkeypatch.setitem(threads.USER_ENVIRONMENT, v, None)  # as if started without
     cb.set_threads(None)
     yield
     cb.set_threads(None)
@@ -40,7 +43,7 @@ def test_small_problems_use_one_thread_and_the_limits_are_restored(no_env):
 def test_environment_variables_leave_the_pools_alone(no_env, monkeypatch):
     if not _blas_threads():
         pytest.skip("no BLAS library visible to threadpoolctl")
-    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
+    monkeypatch.setitem(threads.USER_ENVIRONMENT, "OPENBLAS_NUM_THREADS", "2")
     with threadpool_limits(2):
         assert threads.planned_threads(10, False) is None
         assert _threads_inside() == {2}
@@ -49,7 +52,7 @@ def test_environment_variables_leave_the_pools_alone(no_env, monkeypatch):
 def test_explicit_setting_wins_over_the_environment(no_env, monkeypatch):
     if not _blas_threads():
         pytest.skip("no BLAS library visible to threadpoolctl")
-    monkeypatch.setenv("OMP_NUM_THREADS", "2")
+    monkeypatch.setitem(threads.USER_ENVIRONMENT, "OMP_NUM_THREADS", "2")
     cb.set_threads(1)
     assert cb.get_threads() == 1
     with threadpool_limits(2):
@@ -58,6 +61,25 @@ def test_explicit_setting_wins_over_the_environment(no_env, monkeypatch):
         assert cb.get_threads() == 2 and _blas_threads() == {2}
         assert _threads_inside() == {2}
     assert cb.get_threads() == 1
+
+
+def test_variables_set_after_import_leave_the_policy_on(no_env, monkeypatch):
+    """Dask's local cluster sets OMP/OPENBLAS/MKL_NUM_THREADS=1 in the client process for
+    its workers; that must not hand the (already started) pools over to the user."""
+    if not _blas_threads():
+        pytest.skip("no BLAS library visible to threadpoolctl")
+    for v in threads.ENV_VARIABLES:
+        monkeypatch.setenv(v, "1")
+    assert not threads.user_controls_threads()
+    with threadpool_limits(2):
+        assert _threads_inside() == {1}
+    # the user's own setting at start-up is read at import, in a fresh process
+    import subprocess
+    import sys
+    code = "from contband._core import threads; print(threads.user_controls_threads())"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**os.environ, "OMP_NUM_THREADS": "2"}, check=True)
+    assert out.stdout.strip() == "True"
 
 
 def test_large_problems_may_use_the_idle_cores(no_env):

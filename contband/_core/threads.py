@@ -9,7 +9,12 @@ the default thread count than with one thread on a two-core machine with one cor
 1. :func:`set_threads` (or ``contband --threads N``, or :func:`limit` for one block):
    exactly that many threads inside contband's solves;
 2. an ``OMP_NUM_THREADS``, ``OPENBLAS_NUM_THREADS`` or ``MKL_NUM_THREADS`` set in the
-   environment: contband leaves the thread pools alone (the user is in control);
+   environment the process started with (read when contband is imported): contband
+   leaves the thread pools alone (the user is in control). A variable set later, by a
+   library, does not count: it does not resize pools that exist already, and Dask's
+   local cluster sets all three to 1 in the client process for its workers (the policy
+   then left every later analysis at the default thread count: a test of the
+   formulations section took 486 s of CPU after the Dask tests instead of 30 s);
 3. otherwise automatic: one thread, unless the problem is large enough for a
    multithreaded factorization to pay off (:data:`PARALLEL_MIN_DENSE` unknowns dense,
    :data:`PARALLEL_MIN_SPARSE` sparse, measured in ``bench_threads.py``); then as many
@@ -36,6 +41,8 @@ from contband._core.errors import ParameterError
 
 #: Environment variables that, when set, leave the thread pools to the user.
 ENV_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+#: Their values when contband was imported (the user's; see the module docstring).
+USER_ENVIRONMENT = {v: os.environ.get(v) for v in ENV_VARIABLES}
 #: Smallest dense system (unknowns) whose LU is faster with more threads (bench_threads.py).
 PARALLEL_MIN_DENSE = 2000
 #: Smallest sparse system (unknowns) whose SuperLU factorization gains from BLAS threads.
@@ -70,8 +77,8 @@ def _validate(n):
 
 
 def user_controls_threads() -> bool:
-    """True when one of :data:`ENV_VARIABLES` is set (then the automatic policy is off)."""
-    return any(os.environ.get(v) for v in ENV_VARIABLES)
+    """True when one of :data:`ENV_VARIABLES` was set at import (then the policy is off)."""
+    return any(USER_ENVIRONMENT.values())
 
 
 def available_cores() -> int:

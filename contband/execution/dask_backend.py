@@ -7,6 +7,7 @@ the executor protocol of :func:`~contband.execution.run_tasks` (``submit`` -> fu
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -28,7 +29,8 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
 
     The local cluster has ``workers`` single-threaded worker processes (default: the
     cores), listens on the loopback interface only and has no dashboard; it and the
-    client are closed on exit.
+    client are closed on exit, and the environment variables its nannies set in this
+    process for their workers (``OMP_NUM_THREADS=1`` and the like) are restored then.
     """
     try:
         from distributed import Client, LocalCluster
@@ -52,13 +54,21 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     from contband.execution import cores
 
     n = workers or cores()
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address=None)
+    saved = dict(os.environ)
     try:
-        client = Client(cluster)
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               host="127.0.0.1", dashboard_address=None)
         try:
-            yield client
+            client = Client(cluster)
+            try:
+                yield client
+            finally:
+                client.close()
         finally:
-            client.close()
-    finally:
-        cluster.close()
+            cluster.close()
+    finally:  # only what changed, so that nothing else sees an emptied environment
+        for key in set(os.environ) - set(saved):
+            del os.environ[key]
+        for key, value in saved.items():
+            if os.environ.get(key) != value:
+                os.environ[key] = value
