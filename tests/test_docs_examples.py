@@ -18,7 +18,8 @@ Rules (also in docs/index.md, "Examples in these pages are tested"):
   does not run it, ``<!-- docs-test: max-points=N -->`` appends ``--max-points N`` to each
   continuation command of a bash block (the smaller run may then end at the point limit).
 
-All pages run in about 40 s on 2 cores (measured at merge time; most of it the band).
+All pages run in about 40 s on 2 cores (measured at merge time; most of it the band); the
+slow ones (:data:`SLOW_PAGES`) run with ``pytest -m slow``.
 """
 
 from __future__ import annotations
@@ -208,8 +209,13 @@ def run_page(page: Path, workdir: Path) -> int:
     return n
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("page", PAGES, ids=[p.name for p in PAGES])
+#: Pages whose examples take long (band models, whole CLI reference): `pytest -m slow`.
+SLOW_PAGES = ("README.md", "cli.md", "fluid.md", "paper_results.md")
+
+
+@pytest.mark.parametrize("page", [pytest.param(p, marks=pytest.mark.slow)
+                                  if p.name in SLOW_PAGES else p for p in PAGES],
+                         ids=[p.name for p in PAGES])
 def test_page_runs(page, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("MPLBACKEND", "Agg")

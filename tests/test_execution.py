@@ -146,12 +146,14 @@ def _load(rel):
     return mod
 
 
+@pytest.mark.slow
 def test_parallel_benchmark_smoke():
     bench = _load("studies/benchmarks/bench_parallel.py")
     r = bench.main(**bench.SMOKE)
     assert r["success"] and r["bits 2 workers"] and r["speedup"] > 0
 
 
+@pytest.mark.slow
 def test_kill_experiment_smoke():
     exp = _load("studies/benchmarks/archive_kill_experiment.py")
     out = exp.main(trials=1)

@@ -1,4 +1,4 @@
-"""The surfaces section of ``contband reproduce`` (Figs. 6-9), in quick mode (about 10 s)."""
+"""The surfaces section of ``contband reproduce`` (Figs. 6-9), in quick mode (marked slow)."""
 
 from __future__ import annotations
 
@@ -11,6 +11,9 @@ from threadpoolctl import threadpool_limits
 import contband as cb
 from contband.paper import surfaces
 from contband.paper.context import Context
+
+#: the surfaces section is a long run: `pytest -m slow` (and CI) runs it
+pytestmark = pytest.mark.slow
 
 KEYS = ("fig6_air_over_vacuum", "fig7_limit_F", "harmonics_range", "fig8_critical_speed",
         "fig9_phase")

@@ -117,6 +117,7 @@ def test_cli_runs_the_sections_asked_for(tmp_path, monkeypatch, capsys):
     assert "contband: error: section bad did not finish: NoSolutionError" in err
 
 
+@pytest.mark.slow
 def test_formulations_quick(tmp_path):
     """[KL09] Figs. 4-5 at fluid level 0: the exact reformulations agree to round-off, the
     paper's diagonal modal damping differs by about 1 %, the static correction wins."""

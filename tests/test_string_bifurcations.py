@@ -177,6 +177,7 @@ def test_regression_pin_fold_48_elements(backbone48):
     assert RUN.key_points(backbone48[1])["LP"]["A"] == pytest.approx(0.0077787618, rel=1e-6)
 
 
+@pytest.mark.slow
 def test_quick_study_writes_archive_table_and_plots(tmp_path):
     branches, records = RUN.main(**RUN.QUICK, out=tmp_path)
     for name in ("bifurcations.h5", "convergence.csv", "convergence.txt", "backbones.png",

@@ -1,4 +1,4 @@
-"""Smoke tests of the Table 1 benchmark and the Fig. 3/4/5 studies (coarse mesh, short range)."""
+"""Smoke runs of the studies and the Table 1 benchmark (coarse mesh, short range; marked slow)."""
 
 from __future__ import annotations
 
@@ -10,6 +10,8 @@ import pytest
 from threadpoolctl import threadpool_limits
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+#: study smoke runs are long checks: `pytest -m slow` (and CI) runs them
+pytestmark = pytest.mark.slow
 
 
 def _load(rel):
@@ -19,7 +21,6 @@ def _load(rel):
     return mod
 
 
-@pytest.mark.slow
 def test_fig45_smoke_decomposed_equals_full_and_truncation(tmp_path):
     run = _load("studies/formulation_errors_fig45/run.py")
     with threadpool_limits(1):
@@ -34,7 +35,6 @@ def test_fig45_smoke_decomposed_equals_full_and_truncation(tmp_path):
     assert (tmp_path / "f.h5").exists()
 
 
-@pytest.mark.slow
 def test_fig3_and_bench_smoke(tmp_path):
     fig3 = _load("studies/response_band_fig3/run.py")
     bench = _load("studies/benchmarks/bench_table1.py")
@@ -71,7 +71,6 @@ def test_surface_vacuum_study_smoke(tmp_path):
     assert len(written) == 6 and all(p.exists() for p in written)
 
 
-@pytest.mark.slow
 def test_surface_air_study_smoke(tmp_path):
     run = _load("studies/surface_band_air/run.py")
     with threadpool_limits(1):
@@ -83,7 +82,6 @@ def test_surface_air_study_smoke(tmp_path):
     assert all("F" in r for r in res["fig9"] if r["V"] < 1)
 
 
-@pytest.mark.slow
 def test_band_stability_study_smoke():
     run = _load("studies/band_stability/run.py")
     res = run.main(quick=True)
