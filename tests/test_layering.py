@@ -50,10 +50,12 @@ def test_heavy_dependencies_live_in_one_module():
 
 
 def test_import_loads_no_heavy_dependency():
-    """``import contband`` costs numpy and scipy only: h5py, pyfftw (and through it dask),
-    matplotlib and scipy.optimize load when an archive, an FFT, a plot or a root is needed."""
+    """``import contband`` costs numpy, scipy.linalg and scipy.sparse only: h5py, pyfftw
+    (and through it dask), matplotlib, scipy.optimize and scipy.fft (with scipy.special) load
+    when an archive, an FFT, a plot, a root or a harmonic balance is needed."""
     code = ("import sys, contband; print(' '.join(m for m in ('h5py', 'pyfftw', 'dask', "
-            "'distributed', 'matplotlib', 'scipy.optimize') if m in sys.modules))")
+            "'distributed', 'matplotlib', 'scipy.optimize', 'scipy.fft', 'scipy.special') "
+            "if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.split()
     assert out == []

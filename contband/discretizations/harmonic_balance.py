@@ -33,7 +33,6 @@ from typing import Any, final
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from scipy.fft import next_fast_len
 
 from contband._core.errors import ParameterError
 from contband.discretizations import _fft
@@ -127,6 +126,8 @@ class HarmonicBalance(Discretization):
                                        else nonlinearity_degree)
         # harmonics H < k <= k_eps are used by epsilon2 (at least two of them, so that odd
         # nonlinearities are seen at H = 1); they and the retained ones must be unaliased
+        from scipy.fft import next_fast_len  # scipy.fft (and scipy.special) on first use
+
         self._n_eps = next_fast_len(max(self.nonlinearity_degree * h + _k_eps(h) + 1,
                                         4 * h + 1))
         #: whether ``n_time`` was given (then :meth:`resize` keeps samples per harmonic)
