@@ -54,6 +54,7 @@ T_BIF = "tests/test_string_bifurcations.py"
 T_HBDEF = "tests/test_hb_definitions.py"
 T_HCTRL = "tests/test_tracer_rules.py"
 T_CRULE = "tests/test_continuation_rules.py"
+T_HILL = "tests/test_hill_rules.py"
 
 MUTATIONS = [
     # -- the four the review found uncaught ------------------------------------------------
@@ -245,7 +246,7 @@ MUTATIONS = [
              "        if length > ds:\n            return None, 0",
              "        if length < ds:\n            return None, 0",
              "a step lands on the parameter bound only when the bound is beyond it",
-             (T_CRULE, T_CONT, T_FOLD)),
+             (T_EXACT, T_CRULE, T_CONT)),
     Mutation("cont-arclength-s", BASE,
              "                new.s = point.s + ds\n",
              "                new.s = point.s\n",
@@ -266,7 +267,7 @@ MUTATIONS = [
              "Hill's Delta_1 drops the factor 2 of 2 omega D M (dense)", (T_STAB,)),
     Mutation("stab-centroid-sign", STAB,
              "num = (k * (pos - neg)).sum(axis=(0, 1))", "num = (k * (pos + neg)).sum(axis=(0, 1))",
-             "the eigenvector centroid adds both harmonic signs", (T_STAB, T_BSTAB)),
+             "the eigenvector centroid adds both harmonic signs", (T_HILL, T_STAB)),
     Mutation("stab-unstable-tolerance", STAB,
              "n_unst = int(np.count_nonzero(np.abs(mu) > 1.0 + tol))",
              "n_unst = int(np.count_nonzero(np.abs(mu) > 1.0 - tol))",
