@@ -32,3 +32,22 @@ def test_centroids_weigh_the_harmonics_by_their_energy():
     w = np.zeros((2 * h + 1, 2), complex)
     w[:, 0], w[0, 1] = v[:, 0], 5.0
     assert _centroids(w.reshape(-1, 1), h, 2, np.array([0]))[0] == pytest.approx(8 / 5)
+
+
+def test_a_conservative_backbone_point_has_exactly_two_trivial_multipliers():
+    """Phase and the neighbouring member of the family: both at +1, removed; the other
+    2n - 2 multipliers of the conservative orbit lie on the unit circle away from +1."""
+    import contband as cb
+    from contband.analyses.stability import floquet
+
+    sysm = cb.CoupledDuffing(kc=0.3)
+    b = cb.backbone(sysm, (0.05, 0.5), mode=1, harmonics=5, max_points=8)
+    p = b.points[-2]
+    problem = b.context["holder"]["by_size"][p.u.size]
+    x, omega, xi = problem.state(p.u, p.lam)
+    fl = floquet(problem.hb, x, omega, xi, autonomous=True)
+    # measured 1.4e-8 (the Jordan block at +1 splits by the square root of rounding)
+    assert fl.trivial.size == 2 and np.abs(fl.trivial - 1).max() < 1e-6
+    assert fl.multipliers.size == 2 * sysm.n_dof - 2
+    assert np.abs(np.abs(fl.multipliers) - 1).max() < 1e-13  # measured 1.1e-16
+    assert np.abs(fl.multipliers - 1).min() > 0.5  # measured 1.50

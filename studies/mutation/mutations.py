@@ -275,7 +275,7 @@ MUTATIONS = [
     Mutation("stab-trivial-count", STAB,
              "k = 2 if n_trivial is None else int(n_trivial)",
              "k = 1 if n_trivial is None else int(n_trivial)",
-             "only one trivial multiplier removed from a backbone point", (T_STAB, T_BSTAB)),
+             "only one trivial multiplier removed from a backbone point", (T_HILL, T_STAB)),
     Mutation("stab-companion-sign", STAB,
              "a = np.block([[np.zeros((N, N)), np.eye(N)], [-solve(jac), -solve(d1)]])",
              "a = np.block([[np.zeros((N, N)), np.eye(N)], [-solve(jac), solve(d1)]])",
