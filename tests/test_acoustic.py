@@ -350,6 +350,7 @@ def _default_mu(default):
             for rel in ((), m.radiating_faces)]
 
 
+@pytest.mark.slow
 def test_added_mass_finite_band_below_strip_theory(finite_band):
     """Rigid band L = 2.4 m x b = 0.47 m (L/b = 5.1) in a 1 m pressure-release box.
 

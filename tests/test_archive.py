@@ -293,7 +293,10 @@ def _kill_after(out, n_lines=None, seconds=None, run=RUN):
     return seen
 
 
-@pytest.mark.parametrize("run", [RUN, RUN_TOL], ids=["eps2", "tol"])
+# the contract's variant is slow: test_archive_kills.py resumes it in-process at every kind
+# of restart point; this one kills real processes
+@pytest.mark.parametrize("run", [RUN, pytest.param(RUN_TOL, marks=pytest.mark.slow)],
+                         ids=["eps2", "tol"])
 def test_sigkill_at_random_moments_then_resume_equals_an_uninterrupted_run(tmp_path, run):
     ref = tmp_path / "ref.h5"
     assert _cli(*run, "--out", str(ref), "--quiet").returncode == 0

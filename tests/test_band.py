@@ -92,6 +92,7 @@ def test_small_amplitude_limit_equals_linear_coupled_mode(backbones, rad):
         assert xi == pytest.approx(0.0, abs=1e-10 * omega)
 
 
+@pytest.mark.slow  # the equality is also tested along backbones and by eps2 (fluid_solvers)
 def test_forced_response_full_equals_decomposed():
     out = {}
     for form in ("full", "decomposed"):
@@ -142,6 +143,7 @@ def test_band_jacobians_against_finite_differences(form):
     assert np.abs(drho - ev.dr_dparam).max() <= 3e-11 * np.abs(ev.dr_dparam).max()  # 2.7e-13
 
 
+@pytest.mark.slow
 def test_mesh_convergence_of_air_frequency_with_observed_rate():
     """F(V = 0) in air converges monotonically under uniform refinement of the exact-slit mesh.
 

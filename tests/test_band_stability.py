@@ -158,7 +158,7 @@ def test_hill_on_condensed_band_uses_the_state_model():
 
 
 @pytest.mark.parametrize("radiation", ["none", "all"])
-@pytest.mark.parametrize("H", [1, 2, 4])
+@pytest.mark.parametrize("H", [1, 2, pytest.param(4, marks=pytest.mark.slow)])
 def test_hill_on_full_equals_all_modes_state_model(H, radiation):
     # Hill on the full formulation (pressures as states) against the all-modes modal
     # state model of the same band: the same model in other fluid coordinates. In the

@@ -155,6 +155,7 @@ def test_land_requires_the_bound_ahead_within_the_step():
     assert cont._land(_Circle(), p, 2.0, 0.1, np.ones(2))[0] is None  # too far
 
 
+@pytest.mark.slow
 def test_raising_harmonics_does_not_jump_back_along_the_branch():
     """The band in air at fixed A/L = 0.01 continued in V from 0 ([KL09] Fig. 8) under
     eps2 = 0.1: at V = 0.9965 raising H from 6 to 8 re-converged the point onto an earlier

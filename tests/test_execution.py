@@ -116,6 +116,7 @@ def test_dask_local_cluster_on_loopback_gives_the_same_bits():
     assert dict(os.environ) == environment
 
 
+@pytest.mark.slow
 def test_batch_cli_dask_and_processes_agree(tmp_path):
     pytest.importorskip("distributed")
     from contband.cli import main

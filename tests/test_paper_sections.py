@@ -65,6 +65,7 @@ def test_linear_fig2(sections):
     assert np.nanmax(f_air) < 0.5  # never a spurious root
 
 
+@pytest.mark.slow
 def test_supercritical_V14(sections):
     sec = sections(supercritical)
     vac, air = sec.values["F_vac_V14_A001"], sec.values["F_air_V14_A001"]
@@ -82,6 +83,7 @@ def test_supercritical_V14(sections):
     assert len(sec.branches) >= 2 and all(len(b) > 5 for b in sec.branches)
 
 
+@pytest.mark.slow
 def test_convergence(sections):
     sec = sections(convergence)
     d = sec.data
@@ -129,10 +131,9 @@ def test_domain_one_fifth(sections):
 
 
 @pytest.mark.regression
-def test_regression_pin_quoted_section_values(sections):
-    """The section values docs/paper_results.md quotes: this code's values, measured on the
-    quick settings (the tests above check them against closed forms, other models and
-    each other)."""
+def test_regression_pin_quoted_linear_values(sections):
+    """The linear section's values docs/paper_results.md quotes: this code's values on the
+    quick settings (the tests above check them against closed forms and other models)."""
     v = sections(linear).values
     # vacuum FE, 12 elements, V = 1.05 (measured 0.1051697)
     assert v["F_vac_V105_A0"].value == pytest.approx(0.1051697, rel=1e-5)
@@ -140,6 +141,13 @@ def test_regression_pin_quoted_section_values(sections):
     assert v["fig2_F0_air"].value == pytest.approx(0.279, rel=5e-3)
     # above V = 1 the air raises F over the vacuum value (12 elements: 0.1105 vs 0.0609)
     assert 0.1 < v["F_air_V103_A0"].value < 0.12
+
+
+@pytest.mark.slow
+@pytest.mark.regression
+def test_regression_pin_quoted_supercritical_and_convergence_values(sections):
+    """The supercritical and convergence values docs/paper_results.md quotes (this code's
+    values on the quick settings)."""
     sup = sections(supercritical)
     row = sup.data["air_rows"][0]
     assert sup.values["F_air_V14_A001"].value == pytest.approx(0.1747, rel=1e-3)
