@@ -109,9 +109,12 @@ def _dense(a):
     return a.toarray() if sp.issparse(a) else np.asarray(a)
 
 
-@pytest.mark.parametrize("form", ["full", "decomposed", "modal"])
+@pytest.mark.parametrize("form", ["full", "decomposed", "modal", "modal-diagonal"])
 def test_band_jacobians_against_finite_differences(form):
-    band = BandInAir(formulation=form, radiation="all", force=0.1, damping=0.01, **COARSE)
+    # "modal-diagonal": [KL09]'s diagonal modal damping, the operator's divisions-only path
+    kw = dict(formulation="modal", modal_damping="diagonal") if form == "modal-diagonal" \
+        else dict(formulation=form)
+    band = BandInAir(radiation="all", force=0.1, damping=0.01, **kw, **COARSE)
     hb = cb.HarmonicBalance(band, 2)
     rng = np.random.default_rng(3)
     scale = np.tile(band.dof_scale(), 5) * 1e-3
