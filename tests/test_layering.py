@@ -2,6 +2,8 @@
 
 import ast
 import pathlib
+import subprocess
+import sys
 
 import pytest
 
@@ -45,3 +47,21 @@ def test_heavy_dependencies_live_in_one_module():
             for dep, home in ONLY_HERE.items():
                 if mod.split(".")[0] == dep and rel != home:
                     pytest.fail(f"{rel} imports {dep}; only {home} may")
+
+
+def test_import_loads_no_heavy_dependency():
+    """``import contband`` costs numpy, scipy.linalg and scipy.sparse only: h5py, pyfftw
+    (and through it dask), matplotlib, scipy.optimize and scipy.fft (with scipy.special) load
+    when an archive, an FFT, a plot, a root or a harmonic balance is needed."""
+    code = ("import sys, contband; print(' '.join(m for m in ('h5py', 'pyfftw', 'dask', "
+            "'distributed', 'matplotlib', 'scipy.optimize', 'scipy.fft', 'scipy.special') "
+            "if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == []
+    # the first FFT loads pyfftw, still without dask
+    code = ("import sys, numpy as np; from contband.discretizations import _fft; "
+            "_fft.rfft(np.ones((64, 2))); print('pyfftw' in sys.modules, 'dask' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == ["True", "False"]

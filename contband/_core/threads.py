@@ -9,14 +9,23 @@ the default thread count than with one thread on a two-core machine with one cor
 1. :func:`set_threads` (or ``contband --threads N``, or :func:`limit` for one block):
    exactly that many threads inside contband's solves;
 2. an ``OMP_NUM_THREADS``, ``OPENBLAS_NUM_THREADS`` or ``MKL_NUM_THREADS`` set in the
-   environment: contband leaves the thread pools alone (the user is in control);
+   environment the process started with (read when contband is imported): contband
+   leaves the thread pools alone (the user is in control). A variable set later, by a
+   library, does not count: it does not resize pools that exist already, and Dask's
+   local cluster sets all three to 1 in the client process for its workers (the policy
+   then left every later analysis at the default thread count: a test of the
+   formulations section took 486 s of CPU after the Dask tests instead of 30 s);
 3. otherwise automatic: one thread, unless the problem is large enough for a
    multithreaded factorization to pay off (:data:`PARALLEL_MIN_DENSE` unknowns dense,
    :data:`PARALLEL_MIN_SPARSE` sparse, measured in ``bench_threads.py``); then as many
    threads as there are idle cores when the analysis starts (at least one).
 
-The limits apply while an analysis runs (:func:`solving`) and are restored afterwards,
-so contband does not change the thread count of the user's own numpy code. A worker
+The limits apply while an analysis runs (:func:`solving`), and while any other entry point
+that runs dense linear algebra of its own runs (:func:`managed`: linear modes, Floquet
+multipliers, the fluid's modes and added masses, the rotating wave, ``reproduce``; two
+threads there made a linear-mode computation 5.4 times slower on a loaded 2-core
+machine), and are restored afterwards, so contband does not change the thread count of
+the user's own numpy code. A worker
 process of a parallel study calls :func:`set_threads` once (e.g. with
 ``cores // workers``) or wraps its work in :func:`limit`.
 """
@@ -32,6 +41,8 @@ from contband._core.errors import ParameterError
 
 #: Environment variables that, when set, leave the thread pools to the user.
 ENV_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+#: Their values when contband was imported (the user's; see the module docstring).
+USER_ENVIRONMENT = {v: os.environ.get(v) for v in ENV_VARIABLES}
 #: Smallest dense system (unknowns) whose LU is faster with more threads (bench_threads.py).
 PARALLEL_MIN_DENSE = 2000
 #: Smallest sparse system (unknowns) whose SuperLU factorization gains from BLAS threads.
@@ -66,8 +77,8 @@ def _validate(n):
 
 
 def user_controls_threads() -> bool:
-    """True when one of :data:`ENV_VARIABLES` is set (then the automatic policy is off)."""
-    return any(os.environ.get(v) for v in ENV_VARIABLES)
+    """True when one of :data:`ENV_VARIABLES` was set at import (then the policy is off)."""
+    return any(USER_ENVIRONMENT.values())
 
 
 def available_cores() -> int:
@@ -192,10 +203,10 @@ def solving(size: int, sparse: bool):
 
 
 def managed(fn):
-    """Decorator: run an analysis under the policy.
+    """Decorator: run an analysis, or any entry point with linear algebra, under the policy.
 
-    Its set-up runs with the policy for a small problem (one thread by default); the
-    :func:`solving` of its continuation then follows the size of its problem.
+    It runs with the policy for a small problem (one thread by default); the
+    :func:`solving` of a continuation inside then follows the size of its problem.
     """
 
     @functools.wraps(fn)

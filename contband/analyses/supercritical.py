@@ -32,8 +32,8 @@ import dataclasses
 import math
 
 import numpy as np
-from scipy.optimize import brentq
 
+from contband._core import threads
 from contband._core.errors import NoSolutionError, ParameterError
 from contband._core.status import Status
 from contband.analyses._common import (
@@ -62,6 +62,7 @@ def _string_and_added_mass(system: System):
     raise ParameterError(f"model '{system.name}' is not a finite-element string model")
 
 
+@threads.managed
 def rotating_wave_branch(system: System, mode: int = 1, max_step: float = 0.01) -> dict:
     r"""The whole rotating-wave branch of mode ``mode`` at a supercritical speed (arrays).
 
@@ -130,6 +131,7 @@ def rotating_wave_branch(system: System, mode: int = 1, max_step: float = 0.01) 
             "end": "" if tr.reached else tr.reason, "evaluate": evaluate}
 
 
+@threads.managed
 def rotating_wave(system: System, amplitude: float, mode: int = 1) -> dict:
     r"""Rotating-wave estimate at mid-span ``amplitude`` (A/L).
 
@@ -161,6 +163,8 @@ def rotating_wave(system: System, amplitude: float, mode: int = 1) -> dict:
     k = int(np.searchsorted(-a, -amplitude))  # a decreases along the branch
     ev = br["evaluate"]
     t_lo, t_hi = float(br["tension"][k]), float(br["tension"][k - 1])
+    from scipy.optimize import brentq  # scipy.optimize costs 0.1 s at import: when used
+
     t = brentq(lambda x: ev(x, k)[0] - amplitude, t_lo, t_hi, xtol=1e-12 * t_hi,
                rtol=1e-12)
     _, omega, phi = ev(t, k)
@@ -349,13 +353,3 @@ def supercritical_backbone(system: System, amplitude: tuple[float, float], *,
     bb.settings["supercritical_start"] = start
     return bb, info
 
-
-def branch_summary(branch: Branch) -> dict:
-    """Amplitude range, frequency range and special points of a branch (for reports)."""
-    amp = np.array([p.data.get("amplitude", np.nan) for p in branch.points])
-    f = np.array([p.data.get("F", np.nan) for p in branch.points])
-    return {"n_points": len(branch), "status": branch.status.name,
-            "amplitude": (float(np.nanmin(amp)), float(np.nanmax(amp))),
-            "F": (float(np.nanmin(f)), float(np.nanmax(f))),
-            "special": [(p.label, float(p.data.get("amplitude", np.nan)),
-                         float(p.data.get("F", np.nan))) for p in branch.points if p.label]}
