@@ -9,6 +9,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from contband._core.banded import BlockTridiagonalLU, block_cost, merge_levels
 from contband._core.errors import SingularJacobianError
 
 log = logging.getLogger("contband")
@@ -32,7 +33,7 @@ def _permutation_parity(perm: np.ndarray) -> int:
 
 
 class Factorization:
-    """LU factorization of a square matrix (dense LAPACK or sparse SuperLU).
+    """LU factorization of a square matrix (dense LAPACK, level blocks or sparse SuperLU).
 
     Parameters
     ----------
@@ -49,6 +50,12 @@ class Factorization:
         banded (e.g. ``HarmonicBalance.factor_order``); the LU is computed in this order
         instead of SuperLU's COLAMD ordering. An order of length ``n - 1`` is completed
         with the last unknown (the bordering row).
+    levels
+        Sparse only, with ``order``: unknowns per level of ``order`` on which ``a`` is
+        block tridiagonal (``HarmonicBalance.factor_levels``); the unknowns after the last
+        level are a dense border. When the levels save enough work (:func:`choose_levels`)
+        the matrix is factorized level by level (:class:`BlockTridiagonalLU`, exact, with
+        a growth check), else by SuperLU in ``order``.
 
     Raises
     ------
@@ -56,10 +63,12 @@ class Factorization:
         If the matrix is exactly singular or contains non-finite entries.
     """
 
-    def __init__(self, a, blocks=None, overwrite: bool = False, order=None) -> None:
+    def __init__(self, a, blocks=None, overwrite: bool = False, order=None,
+                 levels=None) -> None:
         self.sparse = sp.issparse(a)
         self._schur = None
         self._order = None
+        self._levels = None
         if self.sparse and blocks:
             schur = BlockSchur(a, blocks)
             if schur.reliable:
@@ -77,6 +86,15 @@ class Factorization:
                 raise SingularJacobianError("the Jacobian contains NaN or inf")
             if order is not None and len(order) == a.shape[0] - 1:
                 order = np.append(order, a.shape[0] - 1)
+            if order is not None and len(order) == a.shape[0] and levels is not None:
+                sizes = choose_levels(levels, a.shape[0], a.nnz)
+                if sizes is not None:
+                    try:
+                        self._levels = BlockTridiagonalLU(a, np.asarray(order), sizes)
+                        return
+                    except (SingularJacobianError, ValueError) as exc:
+                        # a zero pivot inside a level, or levels that do not fit the matrix
+                        log.debug("level elimination not used (%s); sparse LU", exc)
             if order is not None and len(order) == a.shape[0]:
                 self._order = np.asarray(order)
                 data, indices, indptr = _OrderedPattern.permuted(a, self._order)
@@ -104,10 +122,23 @@ class Factorization:
             raise SingularJacobianError("the Jacobian is exactly singular")
         self._diag = diag
 
+    @property
+    def method(self) -> str:
+        """How the matrix was factorized: dense, levels, schur, banded or sparse."""
+        if self._schur is not None:
+            return "schur"
+        if self._levels is not None:
+            return "levels"
+        if not self.sparse:
+            return "dense"
+        return "banded" if self._order is not None else "sparse"
+
     def solve(self, b: np.ndarray) -> np.ndarray:
         """Solve :math:`A x = b`."""
         if self._schur is not None:
             return self._schur.solve(b)
+        if self._levels is not None:
+            return self._levels.solve(b)
         if self.sparse:
             b = np.asarray(b, dtype=float)
             if self._order is None:
@@ -123,12 +154,90 @@ class Factorization:
         """Sign of :math:`\\det A` (from the LU factors and the permutations)."""
         if self._schur is not None:
             return self._schur.det_sign
+        if self._levels is not None:
+            return self._levels.det_sign
         s = int(np.prod(np.sign(self._diag)))
         if self.sparse:
             return s * _permutation_parity(self._lu.perm_r) * _permutation_parity(self._lu.perm_c)
         piv = self._lu[1]
         swaps = int(np.count_nonzero(piv != np.arange(piv.size)))
         return s * (-1 if swaps % 2 else 1)
+
+
+#: Fewest unknowns of a level block: smaller neighbouring levels are merged (a LAPACK call
+#: costs about as much as the arithmetic of a block of 50 unknowns).
+LEVEL_MIN = 48
+#: The levels are used when their LU takes at most this fraction of a dense LU's flops and
+#: the blocks are at least :data:`LEVEL_MIN_DENSITY` full (else SuperLU, which skips zeros).
+LEVEL_MAX_COST = 0.5
+LEVEL_MIN_DENSITY = 0.05
+
+
+def choose_levels(levels, n: int, nnz: int):
+    """The (merged) level sizes to factorize an ``n``-unknown matrix with, or None.
+
+    None when the merged levels are fewer than two, would cost more than
+    :data:`LEVEL_MAX_COST` of a dense LU, or the matrix fills less than
+    :data:`LEVEL_MIN_DENSITY` of the level blocks (studies/benchmarks/bench_solver.py).
+    """
+    sizes = merge_levels(levels, LEVEL_MIN)
+    if sizes.size < 2 or int(sizes.sum()) > n:
+        return None
+    m = n - int(sizes.sum())
+    b = np.concatenate([[0], sizes, [0]])
+    area = float(np.sum(sizes * (b[:-2] + b[1:-1] + b[2:]))) + 2.0 * m * n
+    if nnz < LEVEL_MIN_DENSITY * area or block_cost(sizes, n) > LEVEL_MAX_COST:
+        return None
+    return sizes
+
+
+def factorize(a, problem=None, overwrite: bool = False) -> Factorization:
+    """:class:`Factorization` of ``a`` with the structure a problem declares.
+
+    Reads the optional protocol members ``factor_blocks``, ``factor_order`` and
+    ``factor_levels`` of ``problem`` (see :mod:`contband._core.protocols`).
+    """
+    return Factorization(a, getattr(problem, "factor_blocks", None), overwrite=overwrite,
+                         order=getattr(problem, "factor_order", None),
+                         levels=getattr(problem, "factor_levels", None))
+
+
+class RowUpdate:
+    r"""A factorization of :math:`A` used for :math:`A'`, :math:`A` with its last row replaced.
+
+    :math:`A' = A + e_n(r' - r)^T` (Sherman--Morrison): with :math:`t = A^{-1}e_n`,
+
+    .. math:: A'^{-1}b = y - t\,\frac{r'^Ty - b_n}{r'^Tt},\quad y = A^{-1}b,\qquad
+              \det A' = \det A\; r'^Tt.
+
+    For a bordered Jacobian :math:`[J;\ r^T]` with :math:`t` the (unnormalised) tangent it
+    changes the bordering row (e.g. to the new tangent) without a new factorization.
+
+    Raises
+    ------
+    SingularJacobianError
+        If :math:`|r'^Tt|` is below :math:`10^{-10}\|r'\|\|t\|` (nearly singular
+        :math:`A'`).
+    """
+
+    def __init__(self, lu, t: np.ndarray, row: np.ndarray) -> None:
+        self.lu, self.t, self.row = lu, np.asarray(t, dtype=float), np.asarray(row, float)
+        self.denominator = float(self.row @ self.t)
+        scale = float(np.linalg.norm(self.row) * np.linalg.norm(self.t))
+        if not abs(self.denominator) > 1e-10 * scale:
+            raise SingularJacobianError("the bordering row is (nearly) parallel to J's rows")
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """Solve :math:`A'x = b`."""
+        b = np.asarray(b, dtype=float)
+        y = self.lu.solve(b)
+        c = (self.row @ y - b[-1]) / self.denominator
+        return y - np.multiply.outer(self.t, c)
+
+    @property
+    def det_sign(self) -> int:
+        """Sign of :math:`\\det A'`."""
+        return self.lu.det_sign * (1 if self.denominator > 0 else -1)
 
 
 def _sparse_lu(a, symmetric: bool, natural: bool = False):

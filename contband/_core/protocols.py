@@ -35,6 +35,10 @@ class ContinuationProblem(Protocol):
     evaluated; continuers stay inside and end a branch on its bound (``LEFT_DOMAIN``).
     ``factor_order`` -- an ordering of the unknowns in which a sparse ``dR/du`` is banded
     (the LU then follows it instead of a generic fill-reducing ordering); absent or None.
+    ``factor_levels`` -- with ``factor_order``: the number of unknowns in each consecutive
+    level of that order on which ``dR/du`` is block tridiagonal (each level coupled only to
+    its neighbours; the unknowns after the last level couple to everything); the LU is then
+    computed level by level (:class:`~contband._core.banded.BlockTridiagonalLU`).
     """
 
     @property

@@ -102,6 +102,11 @@ class _HBProblem:
             return None
         return np.concatenate([order, np.arange(self.hb.size, self.size)])
 
+    @property
+    def factor_levels(self):
+        """Unknowns per level of :attr:`factor_order` (the extra unknowns are the border)."""
+        return self.hb.factor_levels()
+
 
 class ForcedResponse(_HBProblem):
     """Forced response: :math:`R(x; \\omega) = 0`, continued in :math:`\\omega`."""

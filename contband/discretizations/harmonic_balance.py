@@ -216,20 +216,31 @@ class HarmonicBalance(Discretization):
     def factor_order(self) -> np.ndarray | None:
         """DOF-major ordering of the coefficients for a sparse LU, or None.
 
-        The harmonics of each DOF are kept together and the DOFs follow a reverse
-        Cuthill-McKee ordering of the DOF coupling: the Jacobian is then banded with
-        bandwidth about ``(b + 1)(2H + 1)`` for a DOF bandwidth ``b``, and SuperLU keeps
-        that band (measured: 2-7 times faster than its COLAMD ordering on FE strings,
-        studies/benchmarks/bench_solver.py). None for a dense Jacobian or when linear DOFs
-        are eliminated block by block (:meth:`factor_blocks`).
+        The harmonics of each DOF are kept together and the DOFs follow the breadth-first
+        levels of their coupling (:meth:`factor_levels`): the Jacobian is then block
+        tridiagonal on the levels and banded with bandwidth about ``(b + 1)(2H + 1)`` for a
+        DOF bandwidth ``b`` (SuperLU keeps that band: 2-7 times faster than its COLAMD
+        ordering on FE strings, studies/benchmarks/bench_solver.py). None for a dense
+        Jacobian or when linear DOFs are eliminated block by block (:meth:`factor_blocks`).
         """
         if not self.sparse or self.factor_blocks() is not None:
             return None
         if "_factor_order" not in self.__dict__:
-            dofs = _dof_band_order(self.coupling())
+            dofs, per_level = _dof_levels(self.coupling())
             r = 2 * self.n_harmonics + 1
             self._factor_order = (np.arange(r)[None, :] * self.n_dof + dofs[:, None]).ravel()
+            self._factor_levels = per_level * r
         return self._factor_order
+
+    def factor_levels(self) -> np.ndarray | None:
+        """Unknowns per level of :meth:`factor_order`, or None (with it).
+
+        Level ``k`` holds all harmonics of the DOFs at coupling distance ``k`` from a
+        pseudo-peripheral DOF (George and Liu), so the Jacobian couples each level only to
+        the levels next to it: block tridiagonal, factorized level by level
+        (:class:`~contband._core.banded.BlockTridiagonalLU`).
+        """
+        return None if self.factor_order() is None else self._factor_levels
 
     def coupling(self) -> sp.csr_matrix:
         """Boolean DOF coupling of the Jacobian.
@@ -884,6 +895,38 @@ def _dof_band_order(coupling: sp.csr_matrix) -> np.ndarray:
     from scipy.sparse.csgraph import reverse_cuthill_mckee
 
     return np.asarray(reverse_cuthill_mckee(sp.csr_matrix(coupling), symmetric_mode=False))
+
+
+def _dof_levels(coupling: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
+    """DOFs sorted by breadth-first level of their (symmetrized) coupling, and DOFs per level.
+
+    Each connected component from a pseudo-peripheral DOF (George and Liu: restart from a
+    least-connected DOF of the last level while the depth grows), so the levels are many
+    and narrow; components follow one another (they are not coupled at all).
+    """
+    from scipy.sparse.csgraph import connected_components, shortest_path
+
+    g = sp.csr_matrix(coupling, dtype=float)
+    g = (g + g.T).tocsr()
+    g.data[:] = 1.0
+    degree = np.diff(g.indptr)
+    _, labels = connected_components(g, directed=False)
+    order, sizes = [], []
+    for comp in np.unique(labels):
+        nodes = np.flatnonzero(labels == comp)
+        start = nodes[np.argmin(degree[nodes])]
+        depth = shortest_path(g, unweighted=True, indices=start)[nodes]
+        for _ in range(8):
+            far = nodes[depth == depth.max()]
+            cand = far[np.argmin(degree[far])]
+            d2 = shortest_path(g, unweighted=True, indices=cand)[nodes]
+            if d2.max() <= depth.max():
+                break
+            depth = d2
+        level = depth.astype(np.int64)
+        order.append(nodes[np.argsort(level, kind="stable")])
+        sizes.append(np.bincount(level))
+    return np.concatenate(order), np.concatenate(sizes)
 
 
 def _dof_bandwidth(coupling: sp.csr_matrix, order: np.ndarray) -> int:
