@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from contband._core.errors import SingularJacobianError
-from contband._core.linalg import Factorization, bordered
+from contband._core.linalg import Factorization, RowUpdate, bordered, factorize
 from contband._core.protocols import ContinuationProblem
 from contband._core.status import Status
 from contband.continuation.branch import Branch, Point
@@ -126,6 +126,12 @@ class Continuer(ABC):
         self.n_residual = self.n_jacobian = self.n_factorizations = 0
         self.status = Status.RUNNING
         self._last_lu: Factorization | None = None
+        #: Factorizations kept at recent points for chord steps (see :meth:`_reused`).
+        self._kept: list = []
+        #: Newton iterations the last chord corrector stands for (step control), or None.
+        self._step_iterations: int | None = None
+        #: Inside an event location (its trial steps start from kept factorizations).
+        self._locating = False
         #: The bound of ``problem.lam_bounds`` the last corrector tried to cross, or None.
         self._crossed: float | None = None
         #: Records of what the events could not do (see :meth:`iterate`), in order.
@@ -139,76 +145,175 @@ class Continuer(ABC):
     def _factor(self, a, problem=None) -> Factorization:
         self.n_factorizations += 1
         # optional protocol members: blocks the factorization may eliminate on their own,
-        # an ordering of the unknowns in which the Jacobian is banded
-        return Factorization(a, getattr(problem, "factor_blocks", None), overwrite=True,
-                             order=getattr(problem, "factor_order", None))
+        # an ordering of the unknowns in which the Jacobian is banded, its levels
+        return factorize(a, problem, overwrite=True)
 
     def _tangent(self, problem, u, lam, ref: np.ndarray, w: np.ndarray):
         """Unit tangent at ``(u, lam)`` oriented along ``ref``; also the det sign.
 
         Solves :math:`[J_u\\ J_\\lambda;\\ (W r)^T] t = [0; 1]` and normalises
-        :math:`\\|t\\|_W = 1` (Allgower & Georg, ch. 2).
+        :math:`\\|t\\|_W = 1` (Allgower & Georg, ch. 2). The factorization is kept for the
+        next corrector (:meth:`_reused`).
         """
         j_u, j_lam = self._jac(problem, u, lam)
         lu = self._factor(bordered(j_u, np.asarray(j_lam), ref * w * w), problem)
         rhs = np.zeros(problem.size + 1)
         rhs[-1] = 1.0
-        t = lu.solve(rhs)
-        t /= np.linalg.norm(t * w)
+        raw = lu.solve(rhs)
+        self._keep(problem, np.append(u, lam), lu, raw)
+        t = raw / np.linalg.norm(raw * w)
         if np.dot(t * w, ref * w) < 0:
             t = -t
         return t, lu.det_sign
 
-    def _newton(self, problem, z0: np.ndarray, row: np.ndarray | None, w: np.ndarray):
+    # -- reused factorizations (chord steps) ---------------------------------------------
+    #: Factorizations kept at recent points (a step and the event location from its start).
+    KEEP = 3
+
+    def _keep(self, problem, z: np.ndarray, lu, t: np.ndarray) -> None:
+        """Keep ``lu`` = factors of ``[J(z); r]`` and ``t = lu^{-1} e_{n+1}`` for chord steps."""
+        if not self.newton.chord:
+            return
+        self._kept = [k for k in self._kept if not (k[0] is problem and k[1] == z.tobytes())]
+        self._kept.append((problem, z.tobytes(), z.copy(), lu, t))
+        del self._kept[:-self.KEEP]
+
+    def _reused(self, problem, point: Point, row: np.ndarray | None):
+        """``(factorization of [J(point); row], point)`` from a kept one, or None.
+
+        The kept factorization's bordering row is replaced by ``row`` (``None``: the fixed
+        parameter, ``e_{n+1}``) without a new LU (:class:`~contband._core.linalg.RowUpdate`).
+        Only for the trial steps of an event location: a step of the branch factorizes at
+        its predictor, so that its first two corrections are Newton's and the step control
+        sees the iterations full Newton would take (:func:`_newton_count`).
+        """
+        if not (self.newton.chord and self._locating):
+            return None
+        z = np.append(point.u, point.lam)
+        key = z.tobytes()
+        for k in self._kept:
+            if k[0] is problem and k[1] == key:
+                self._kept.remove(k)
+                self._kept.append(k)  # most recently used last
+                if row is None:
+                    row = np.zeros(z.size)
+                    row[-1] = 1.0
+                try:
+                    return RowUpdate(k[3], k[4], row), k[2]
+                except SingularJacobianError:
+                    return None
+        return None
+
+    def _newton(self, problem, z0: np.ndarray, row: np.ndarray | None, w: np.ndarray,
+                chord=None):
         """Newton on :math:`R(z) = 0` plus the linear constraint ``row @ (z - z0) = 0``.
 
-        With ``row = None`` the parameter is held fixed (natural corrector).
-        Returns ``(z, iterations)`` or ``(None, iterations)`` on failure; the last
-        factorization of ``[J; row]`` is kept in ``self._last_lu`` (it is reused for the
-        tangent, which saves one Jacobian and one factorization per step).
+        With ``row = None`` the parameter is held fixed (natural corrector). ``chord`` is
+        ``(factorization of [J; row] at z_c, z_c)`` from a nearby point to start from
+        (:meth:`_reused`). With :attr:`NewtonOptions.chord` a factorization is reused
+        while the corrections contract by ``max_contraction`` per iteration and computed
+        again at the current iterate where they do not (Shamanskii); such a corrector ends
+        with one Newton step from a fresh factorization, so its answer is as accurate as
+        full Newton's. Returns ``(z, iterations)`` or ``(None, iterations)`` on failure.
+        The last factorization of ``[J; row]`` is kept in ``self._last_lu``: one within
+        the Newton tolerance of ``z`` (the tangent and the determinant sign are taken from
+        it: one factorization per step of a chord corrector).
         """
-        n = problem.size
-        z = z0.copy()
         fixed = row is None
         if fixed:
-            row = np.zeros(n + 1)
+            row = np.zeros(problem.size + 1)
             row[-1] = 1.0
         lo, hi = lam_bounds(problem)
-        prev = math.inf
-        growing = 0
-        for it in range(1, self.newton.max_iter + 1):
+        opts = self.newton
+        lu = chord[0] if chord is not None and opts.chord else None
+        inherited = lu is not None  # the factorization is the previous point's
+        z = z0.copy()
+        sizes: list[float] = []
+        growing = factorized = uses = 0
+        pair = closing = False
+        for it in range(1, opts.max_iter + 1):
             if not lo <= z[-1] <= hi:  # never evaluate outside the problem's domain
                 self._crossed = lo if z[-1] < lo else hi
                 return None, it
-            self.n_residual += 1
-            # the Jacobian first: a problem may keep the residual it computed with it
-            j_u, j_lam = self._jac(problem, z[:n], z[-1])
-            r = problem.residual(z[:n], z[-1])
-            if not np.all(np.isfinite(r)):
+            fresh = lu is None
+            step = self._correction(problem, z, z0, row, fixed, lu)
+            if step is None:
                 return None, it
-            try:
-                lu = self._factor(bordered(j_u, np.asarray(j_lam), row), problem)
-            except SingularJacobianError:
-                return None, it
-            g = 0.0 if fixed else float(row @ (z - z0))
-            dz = lu.solve(-np.append(r, g))
-            z = z + dz
-            if fixed:
-                z[-1] = z0[-1]  # exactly (the solve leaves rounding, e.g. -4e-34 at a bound)
-            size = np.linalg.norm(dz * w)
+            dz, lu = step
+            size = float(np.linalg.norm(dz * w))
             if not np.isfinite(size):
                 return None, it
-            if size <= self.newton.tol * (1.0 + np.linalg.norm(z * w)):
+            tol = opts.tol * (1.0 + np.linalg.norm(z * w))
+            if closing:
+                # the closing Newton step. Larger than the tolerance, although the chord
+                # iterate has converged (its error is below the last correction), it is
+                # from a factorization next to a singular point (a branch point) and less
+                # accurate than the chord iterate, which is kept (the fresh factors are
+                # at it, for the tangent and the determinant sign)
+                self._last_lu = lu
+                return (self._apply(z, dz, z0, fixed) if size <= tol else z), it
+            factorized += fresh
+            theta = size / sizes[-1] if sizes and sizes[-1] > 0 else 0.0
+            uses = 1 if fresh else uses + 1  # iterations with the current factorization
+            pair = pair or (it == 2 and uses == 2 and not inherited)
+            if inherited and not factorized and theta >= 1.0:
+                # the previous point's factorization sent the first iterate off: start
+                # again from the predictor with a Newton step
+                z, sizes, lu = z0.copy(), [], None
+                continue
+            z = self._apply(z, dz, z0, fixed)
+            sizes.append(size)
+            # a reused factorization converges linearly: it goes on to POLISH * tol, so
+            # that the closing Newton step (its factors give the tangent and the sign of
+            # the determinant) is as close to the solution as full Newton's last one
+            # usually is; where it contracts slowly (next to a branch point) to tol
+            target = POLISH * tol if theta <= opts.max_contraction else tol
+            if fresh and size <= tol or not fresh and (
+                    size <= target and theta <= 0.5 or _contracted(sizes, uses, target)):
                 if not lo <= z[-1] <= hi:
                     self._crossed = lo if z[-1] < lo else hi
                     return None, it
+                if opts.chord and not inherited:
+                    # for the step control: the iterations full Newton would have taken
+                    self._step_iterations = _newton_count(sizes, pair, tol, it)
+                if not fresh:
+                    closing, lu = True, None
+                    continue
                 self._last_lu = lu
                 return z, it
-            growing = growing + 1 if size > prev else 0
+            if not opts.chord or _refresh(theta, fresh, size, target, opts, it):
+                lu = None
+            growing = growing + 1 if len(sizes) > 1 and size > sizes[-2] and fresh else 0
             if growing >= 3:
                 return None, it
-            prev = size
-        return None, self.newton.max_iter
+        return None, opts.max_iter
+
+    def _correction(self, problem, z, z0, row, fixed: bool, lu):
+        """``(dz, factorization)`` of one corrector iteration (factorized anew if no ``lu``).
+
+        None where the residual is not finite or the matrix singular.
+        """
+        n = problem.size
+        self.n_residual += 1
+        if lu is None:  # the Jacobian first: a problem may keep the residual it computed
+            j_u, j_lam = self._jac(problem, z[:n], z[-1])
+        r = problem.residual(z[:n], z[-1])
+        if not np.all(np.isfinite(r)):
+            return None
+        if lu is None:
+            try:
+                lu = self._factor(bordered(j_u, np.asarray(j_lam), row), problem)
+            except SingularJacobianError:
+                return None
+        g = 0.0 if fixed else float(row @ (z - z0))
+        return lu.solve(-np.append(r, g)), lu
+
+    @staticmethod
+    def _apply(z: np.ndarray, dz: np.ndarray, z0: np.ndarray, fixed: bool) -> np.ndarray:
+        z = z + dz
+        if fixed:
+            z[-1] = z0[-1]  # exactly (the solve leaves rounding, e.g. -4e-34 at a bound)
+        return z
 
     # -- iteration ---------------------------------------------------------------------
     @abstractmethod
@@ -268,7 +373,10 @@ class Continuer(ABC):
         count = 0
         while True:
             self._crossed = None
+            self._step_iterations = None
             new, it = self._step_impl(problem, point, ds, w)
+            # the Newton iterations the step stands for (a chord corrector takes more)
+            step_it = it if self._step_iterations is None else self._step_iterations
             boundary = False
             if new is None and self._crossed is not None:
                 # the step would leave the domain: land on the bound instead
@@ -309,7 +417,11 @@ class Continuer(ABC):
                 else:
                     changed = v0 != 0 and np.sign(v) != np.sign(v0)
                 if changed:
-                    hit = self._locate(problem, point, ds_used, e, v0, w, v)
+                    self._locating = True
+                    try:
+                        hit = self._locate(problem, point, ds_used, e, v0, w, v)
+                    finally:
+                        self._locating = False
                     if hit is None:
                         self._issue("location_failed", e, new,
                                     f"{e.label}: the sign change between s = {point.s:.6g} "
@@ -349,7 +461,7 @@ class Continuer(ABC):
             if count >= opts.max_points:
                 self.status = Status.MAX_POINTS
                 return
-            ds = self._next_step(ds, it)
+            ds = self._next_step(ds, step_it)
 
     def _land(self, problem, point: Point, bound: float, ds: float, w: np.ndarray):
         """A point at the parameter value ``bound``, reached within the step ``ds``.
@@ -480,6 +592,67 @@ class Continuer(ABC):
         if self.issues:
             branch.settings["issues"] = list(self.issues)
         return branch
+
+
+#: A chord corrector converges to this fraction of the Newton tolerance before its closing
+#: Newton step (measured: the folds' Floquet multiplier then sits at 1 to 1e-13, as with
+#: full Newton, against 1.5e-10 when closing at the tolerance).
+POLISH = 1e-2
+
+
+def _newton_count(sizes: list[float], pair: bool, tol: float, it: int) -> int:
+    """Iterations full Newton takes from the same predictor (for the step control).
+
+    The first correction from the predictor's factorization is Newton's; the second, from
+    the same factorization at the first iterate, equals Newton's second to leading order
+    (the factorization is one correction away), so :math:`\\kappa_1 = d_2/d_1^2` estimates
+    Newton's quadratic constant; the third gives a second estimate from the contraction,
+    :math:`\\kappa_2 = (d_3/d_2)/(2d_1)` (the factorization is about :math:`d_1` from the
+    solution). Newton's corrections are modelled as :math:`d_{j+1} = \\kappa d_j^2`,
+    :math:`\\kappa = \\sqrt{\\kappa_1\\kappa_2}`, until one is below ``tol``; this gives
+    Newton's count in 91 % of the steps measured and is off by one otherwise, either way
+    (studies/benchmarks/bench_newton.py). Without the pair: ``it``.
+    """
+    if not pair or len(sizes) < 2:
+        return min(it, len(sizes))
+    d = sizes[0]
+    kappa = sizes[1] / d**2
+    if len(sizes) > 2 and sizes[1] > 0 and sizes[2] < sizes[1]:
+        kappa = math.sqrt(kappa * sizes[2] / sizes[1] / (2.0 * d))
+    k = 1
+    while d > tol and k < 50:
+        d = kappa * d * d
+        k += 1
+    return k
+
+
+def _contracted(sizes: list[float], uses: int, tol: float) -> bool:
+    """A linearly converging corrector whose error left is below ``tol``.
+
+    After three corrections with one factorization the contraction rate is estimated as
+    the larger of the last two ratios; the error left after the last correction is about
+    rate / (1 - rate) of it. Only a last correction within 10 ``tol`` is accepted so (one
+    chord iteration saved, never more).
+    """
+    if uses < 3 or sizes[-1] > 10.0 * tol:
+        return False
+    rate = max(sizes[-1] / sizes[-2], sizes[-2] / sizes[-3])
+    return rate <= 0.25 and sizes[-1] * rate / (1.0 - rate) <= tol
+
+
+def _refresh(theta: float, fresh: bool, size: float, tol: float, opts, it: int) -> bool:
+    """Whether to factorize again at the next iterate (the corrections contract too slowly).
+
+    Too slowly: by more than ``max_contraction`` per iteration, or so that the tolerance
+    would not be reached within the iterations left; a reused factorization is also given
+    up as soon as a correction grows.
+    """
+    if theta > opts.max_contraction or (theta >= 1.0 and not fresh):
+        return True
+    if theta <= 0.0:
+        return False
+    needed = math.log(tol / size) / math.log(theta)
+    return it + needed > opts.max_iter
 
 
 def lam_bounds(problem) -> tuple[float, float]:

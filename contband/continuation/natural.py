@@ -28,11 +28,38 @@ class NaturalParameter(Continuer):
             return None, 0
         dlam = np.sign(t[-1]) * ds / w[-1]
         zp = np.append(point.u + dlam * t[:n] / t[-1], point.lam + dlam)
-        z, it = self._newton(problem, zp, None, w)
+        # a chord corrector from the point's kept factorization
+        z, it = self._newton(problem, zp, None, w, self._reused(problem, point, None))
         if z is None:
             return None, it
-        try:
-            tn, det = self._tangent(problem, z[:n], z[-1], t, w)
-        except SingularJacobianError:
-            return None, it
+        if self.newton.chord:
+            tn, det = self._tangent_from_last(problem, z, t, w)
+        else:
+            tn = None
+        if tn is None:
+            try:
+                tn, det = self._tangent(problem, z[:n], z[-1], t, w)
+            except SingularJacobianError:
+                return None, it
         return Point(z[:n], float(z[-1]), tn, iterations=it, det_sign=det), it
+
+    def _tangent_from_last(self, problem, z: np.ndarray, ref: np.ndarray, w: np.ndarray):
+        """Tangent and det sign from the corrector's last factorization of ``[J; e_{n+1}]``.
+
+        With :math:`\\hat t = [J; e_{n+1}^T]^{-1}e_{n+1}` (so :math:`J\\hat t = 0`) the
+        tangent is :math:`\\hat t` normalised, and :math:`[J; (Wr)^T]` differs from the
+        factorized matrix in its last row only: its determinant sign is that of the
+        factorization times the sign of :math:`(Wr)^T\\hat t`. ``(None, 0)`` where
+        :math:`\\hat t_\\lambda` vanishes (no tangent from a fixed parameter: a fold).
+        """
+        lu = self._last_lu
+        rhs = np.zeros(z.size)
+        rhs[-1] = 1.0
+        raw = lu.solve(rhs)
+        norm = float(np.linalg.norm(raw * w))
+        cos = float(np.dot(raw * w, ref * w))
+        if not np.isfinite(norm) or norm == 0.0 or abs(cos) < 1e-8 * norm:
+            return None, 0
+        self._keep(problem, z, lu, raw)
+        sign = 1.0 if cos > 0 else -1.0
+        return sign * raw / norm, lu.det_sign * int(sign)

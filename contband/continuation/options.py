@@ -24,16 +24,32 @@ class NewtonOptions:
         weighted norm of the state, plus one).
     max_iter
         Iterations before the corrector gives up (then the step is halved).
+    chord
+        Reuse factorizations (chord/Shamanskii steps): a continuation step starts from
+        the factorization of the previous point (its bordering row replaced, no new LU),
+        and the Jacobian is factorized again only where the corrections stop contracting
+        by ``max_contraction`` per iteration. The converged point passes the same test
+        (and a contraction of at most 1/2), so it agrees with full Newton's to ``tol``;
+        the tangent and the determinant sign come from a factorization at the point.
+    max_contraction
+        Largest ratio of successive corrections accepted from a reused factorization.
+
     A corrector whose step norm grows three iterations in a row is stopped early
     (divergence), and the step is halved.
     """
 
     tol: float = 1e-10
     max_iter: int = 12
+    chord: bool = True
+    max_contraction: float = 0.3
 
     def __post_init__(self) -> None:
         _require(0 < self.tol < 1, f"newton tol must satisfy 0 < tol < 1, got {self.tol}")
         _require(self.max_iter >= 1, f"newton max_iter must be >= 1, got {self.max_iter}")
+        _require(isinstance(self.chord, bool), f"newton chord must be True or False, got "
+                 f"{self.chord!r}")
+        _require(0 < self.max_contraction < 1, "newton max_contraction must satisfy "
+                 f"0 < max_contraction < 1, got {self.max_contraction}")
 
 
 @dataclass(frozen=True)

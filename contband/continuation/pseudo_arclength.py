@@ -32,15 +32,18 @@ class PseudoArclength(Continuer):
         z0 = np.append(point.u, point.lam)
         zp = z0 + ds * point.tangent
         row = point.tangent * w * w
-        z, it = self._newton(problem, zp, row, w)
+        # chord steps start from the factorization kept at the point, its row made t_i W^2
+        z, it = self._newton(problem, zp, row, w, self._reused(problem, point, row))
         if z is None:
             return None, it
         # the corrector's last factorization is [J; t_i^T W^2] at the previous iterate,
-        # within the Newton tolerance of the solution: it gives the new tangent directly
+        # within the Newton tolerance of the solution: it gives the new tangent directly,
+        # and is kept for the next step's chord corrector
         lu = self._last_lu
         rhs = np.zeros(n + 1)
         rhs[-1] = 1.0
         t = lu.solve(rhs)
+        self._keep(problem, z, lu, t)
         norm = np.linalg.norm(t * w)
         if not np.isfinite(norm) or norm == 0.0:
             try:
