@@ -263,13 +263,8 @@ class Continuer(ABC):
                 continue
             z = self._apply(z, dz, z0, fixed)
             sizes.append(size)
-            # a reused factorization converges linearly: it goes on to POLISH * tol, so
-            # that the closing Newton step (its factors give the tangent and the sign of
-            # the determinant) is as close to the solution as full Newton's last one
-            # usually is; where it contracts slowly (next to a branch point) to tol
             target = POLISH * tol if theta <= opts.max_contraction else tol
-            if fresh and size <= tol or not fresh and (
-                    size <= target and theta <= 0.5 or _contracted(sizes, uses, target)):
+            if _converged(fresh, sizes, uses, tol, target):
                 if not lo <= z[-1] <= hi:
                     self._crossed = lo if z[-1] < lo else hi
                     return None, it
@@ -417,25 +412,8 @@ class Continuer(ABC):
                 else:
                     changed = v0 != 0 and np.sign(v) != np.sign(v0)
                 if changed:
-                    self._locating = True
-                    try:
-                        hit = self._locate(problem, point, ds_used, e, v0, w, v)
-                    finally:
-                        self._locating = False
-                    if hit is None:
-                        self._issue("location_failed", e, new,
-                                    f"{e.label}: the sign change between s = {point.s:.6g} "
-                                    f"and {new.s:.6g} could not be located (no converged "
-                                    "trial point)")
-                    if hit is not None and e.classify is not None:
-                        hit.label = e.classify(hit) or ""
-                    if hit is not None and hit.label:
-                        if not hit.data.get("location_converged", 1.0):
-                            self._issue("location_not_converged", e, hit,
-                                        f"{hit.label} located only to "
-                                        f"{hit.data['location_error']:.2e} of the step "
-                                        f"(locate_tol = {self.locate_tol:g})")
-                        found.append((hit.s, e, hit))
+                    found += [(h.s, e, h) for h in self._located(problem, point, new, ds_used,
+                                                                  e, v0, v, w)]
                 values[id(e)] = v
             found.sort(key=lambda f: f[0])
             end = None
@@ -462,6 +440,52 @@ class Continuer(ABC):
                 self.status = Status.MAX_POINTS
                 return
             ds = self._next_step(ds, step_it)
+
+    def _located(self, problem, point: Point, new: Point, ds: float, event: Event, v0: float,
+                 v1: float, w) -> list[Point]:
+        """The labelled points where ``event`` changes between ``point`` and ``new``.
+
+        A discrete value can change more than once within a step (e.g. a fold, 1 -> 0
+        unstable multipliers, and right after it a Neimark-Sacker point, 0 -> 2): after a
+        located change whose value is not yet ``new``'s, the rest of the step is searched
+        again. A change within 5 % of the step from the one located is not reported: the
+        count settles there, next to a singular point (measured: 1 -> 0 -> 2 within 1.5 %
+        of the step at a fold of two coupled Duffing oscillators). What could not be done
+        is recorded in :attr:`issues`.
+        """
+        hits: list[Point] = []
+        start, length, before = point, ds, v0
+        for _ in range(8):
+            self._locating = True  # trial steps start from the kept factorizations
+            try:
+                hit = self._locate(problem, start, length, event, before, w, v1)
+            finally:
+                self._locating = False
+            if hit is None:
+                self._issue("location_failed", event, new,
+                            f"{event.label}: the sign change between s = {start.s:.6g} "
+                            f"and {new.s:.6g} could not be located (no converged trial "
+                            "point)")
+                break
+            if start is not point and hit.s - start.s <= 0.05 * ds:
+                break  # the value settling next to the singular point just located
+            if event.classify is not None:
+                hit.label = event.classify(hit) or ""
+            if hit.label:
+                if not hit.data.get("location_converged", 1.0):
+                    self._issue("location_not_converged", event, hit,
+                                f"{hit.label} located only to "
+                                f"{hit.data['location_error']:.2e} of the step "
+                                f"(locate_tol = {self.locate_tol:g})")
+                hits.append(hit)
+            if not event.discrete:
+                break
+            after = self._event_value(event, hit)
+            rest = new.s - hit.s
+            if after is None or after == v1 or rest <= self.locate_tol * ds:
+                break
+            start, length, before = hit, rest, after
+        return hits
 
     def _land(self, problem, point: Point, bound: float, ds: float, w: np.ndarray):
         """A point at the parameter value ``bound``, reached within the step ``ds``.
@@ -624,6 +648,22 @@ def _newton_count(sizes: list[float], pair: bool, tol: float, it: int) -> int:
         d = kappa * d * d
         k += 1
     return k
+
+
+def _converged(fresh: bool, sizes: list[float], uses: int, tol: float, target: float) -> bool:
+    """Whether the last correction ends the corrector.
+
+    After a fresh factorization: below ``tol`` (Newton). A reused factorization converges
+    linearly: it goes on to ``target`` (``POLISH * tol``, so that the closing Newton step,
+    whose factors give the tangent and the sign of the determinant, is as close to the
+    solution as full Newton's last one usually is; ``tol`` where it contracts slowly, next
+    to a branch point), with a contraction of at most 1/2.
+    """
+    size = sizes[-1]
+    if fresh:
+        return size <= tol
+    theta = size / sizes[-2] if len(sizes) > 1 and sizes[-2] > 0 else 0.0
+    return size <= target and theta <= 0.5 or _contracted(sizes, uses, target)
 
 
 def _contracted(sizes: list[float], uses: int, tol: float) -> bool:
