@@ -11,6 +11,7 @@ import scipy.sparse.linalg as spla
 
 from contband._core.banded import BlockTridiagonalLU, block_cost, merge_levels
 from contband._core.errors import SingularJacobianError
+from contband._core.schur import SchurPattern
 
 log = logging.getLogger("contband")
 
@@ -321,11 +322,6 @@ def solve_symmetric(a, b: np.ndarray, what: str = "the matrix",
     return x
 
 
-def _is_symmetric(a, tol: float = 1e-13) -> bool:
-    d = abs(a - a.T)
-    return d.nnz == 0 or d.max() <= tol * abs(a).max()
-
-
 class BlockSchur:
     r"""Block elimination for a sparse matrix with a block-diagonal part.
 
@@ -356,39 +352,31 @@ class BlockSchur:
     """
 
     def __init__(self, a, blocks) -> None:
-        a = sp.csr_matrix(a)
+        a = a if isinstance(a, sp.csr_matrix) else sp.csr_matrix(a)
         if not np.all(np.isfinite(a.data)):
             raise SingularJacobianError("the Jacobian contains NaN or inf")
-        if np.any(a.data == 0.0):  # stored zeros would make uncoupled blocks look coupled
-            a = a.copy()
-            a.eliminate_zeros()
         self._a = a
         self._plain = None  # whole-matrix LU, the fallback (built on demand)
         self._amax = float(np.abs(a.data).max(initial=0.0))
-        n = a.shape[0]
-        indices = [np.concatenate(b) if isinstance(b, tuple) else np.asarray(b) for b in blocks]
-        in_p = np.zeros(n, dtype=bool)
-        for idx in indices:
-            in_p[idx] = True
-        self._r = r = np.flatnonzero(~in_p)
-        self._check_block_diagonal(a, blocks, indices, n)
-        a_rp = a[r]
-        schur = a_rp[:, r].toarray()
-        # which rows of P reach R, which columns of P are reached from R: a block that does
-        # neither is left alone (classified and factorized only on demand)
-        row_hits = np.diff(a[:, r].indptr) > 0
-        col_hits = np.bincount(a_rp.indices, minlength=n) > 0
+        pattern = SchurPattern.of(a, blocks)
+        if pattern.cross.size and np.any(a.data[pattern.cross]):
+            raise ValueError("factor blocks are coupled to each other: the matrix is not "
+                             "block diagonal on them (check System.linear_dofs)")
+        self._r = pattern.r
+        # the values with a zero slot at the end (the pattern's gathers of absent entries)
+        self._data = data = np.append(a.data, 0.0)
+        schur = pattern.rr_matrix(data)
         self._blocks = []
         worst = 0.0
-        for blk, idx in zip(blocks, indices):
-            if not (row_hits[idx].any() or col_hits[idx].any()):
-                self._blocks.append(dict(kind=None, spec=blk, idx=idx, x=None, lu=None))
+        for part in pattern.parts:
+            # a block without a nonzero coupling to R is left alone (classified and
+            # factorized only on demand)
+            if not part.coupled(data):
+                self._blocks.append(dict(kind=None, part=part, idx=part.idx, x=None, lu=None))
                 continue
-            b = self._block(a, blk)
-            a_pr = a[b["idx"]][:, r].tocsc()
-            b["nz"] = np.flatnonzero(np.diff(a_pr.indptr))  # R columns reaching the block
-            b["a_rb"] = a_rp[:, b["idx"]]
-            rhs = a_pr[:, b["nz"]].toarray()
+            b = part.classify(data)
+            b["part"] = part
+            b["nz"], rhs, b["a_rb"] = part.couplings(data)
             try:
                 b["x"] = self._block_solve(b, rhs)
             except SingularJacobianError:  # the block alone is singular: whole-matrix LU
@@ -442,33 +430,28 @@ class BlockSchur:
         scale = np.abs(rhs).max(initial=0.0)
         return float(np.abs(r).max(initial=0.0) / scale) if scale else 0.0
 
-    @staticmethod
-    def _block(a, blk) -> dict:
-        """Classify one block: real, or a harmonic pair (complex, or real if B = 0)."""
-        if not isinstance(blk, tuple):
-            idx = np.asarray(blk)
-            return dict(kind="real", idx=idx, mat=a[idx][:, idx].tocsc(), lu=None)
-        c, s_ = (np.asarray(i) for i in blk)
-        idx = np.concatenate([c, s_])
-        top, bottom = a[c], a[s_]
-        aa, bb = top[:, c], top[:, s_]
-        scale = max(abs(aa).max(), abs(bb).max() if bb.nnz else 0.0, 1e-300)
-        d1 = bottom[:, s_] - aa
-        d2 = bottom[:, c] + bb
-        if (not d1.nnz or abs(d1).max() <= 1e-13 * scale) and \
-                (not d2.nnz or abs(d2).max() <= 1e-13 * scale):
-            if not bb.nnz or abs(bb).max() == 0.0:
-                return dict(kind="pair-real", idx=idx, nc=c.size, mat=aa.tocsc(), lu=None)
-            return dict(kind="pair", idx=idx, nc=c.size, mat=(aa + 1j * bb).tocsc(), lu=None)
-        return dict(kind="real", idx=idx, mat=a[idx][:, idx].tocsc(), lu=None)
+    #: LUs of real blocks by pattern part, with the values they were computed from: a
+    #: block that does not change along a branch (the static harmonic of a linear fluid)
+    #: is factorized once.
+    _kept: dict = {}
 
     def _lu(self, b: dict):
         if b["kind"] is None:  # an uncoupled block, needed now
-            b.update(self._block(self._a, b["spec"]))
+            b.update(b["part"].classify(self._data))
         if b["lu"] is None:
-            b["lu"] = _sparse_lu(b["mat"], _is_symmetric(b["mat"]))
-            if b["kind"] == "real" and np.any(b["lu"].U.diagonal() == 0.0):
+            real = b["kind"] == "real"
+            kept = BlockSchur._kept.get(id(b["part"])) if real else None
+            if kept is not None and kept[0] is b["part"] and \
+                    np.array_equal(kept[1], b["mat"].data):
+                b["lu"] = kept[2]
+                return b["lu"]
+            b["lu"] = _sparse_lu(b["mat"], b["sym"])
+            if real and np.any(b["lu"].U.diagonal() == 0.0):
                 raise SingularJacobianError("the Jacobian is exactly singular")
+            if real:
+                if len(BlockSchur._kept) > 64:
+                    BlockSchur._kept.clear()
+                BlockSchur._kept[id(b["part"])] = (b["part"], b["mat"].data.copy(), b["lu"])
         return b["lu"]
 
     def _block_solve(self, b: dict, rhs: np.ndarray) -> np.ndarray:
@@ -477,7 +460,12 @@ class BlockSchur:
             return lu.solve(rhs)
         nc = b["nc"]
         if b["kind"] == "pair-real":  # [[A, 0], [0, A]]: both halves with one real LU
-            return np.concatenate([lu.solve(rhs[:nc]), lu.solve(rhs[nc:])])
+            two = rhs.ndim == 1
+            both = lu.solve(np.column_stack([rhs[:nc], rhs[nc:]]) if two else
+                            np.hstack([rhs[:nc], rhs[nc:]]))
+            k = 1 if two else rhs.shape[1]
+            out = np.concatenate([both[:, :k], both[:, k:]])
+            return out[:, 0] if two else out
         z = lu.solve(rhs[:nc] - 1j * rhs[nc:])  # z = x_c - i x_s
         return np.concatenate([z.real, -z.imag])
 
@@ -494,7 +482,7 @@ class BlockSchur:
         for b in self._blocks:
             # pairs have det = |det(A + iB)|^2 or det(A)^2 > 0 (an uncoupled pair is taken
             # to have the harmonic form it is declared to have; it is checked if factorized)
-            if b["kind"] == "real" or (b["kind"] is None and not isinstance(b["spec"], tuple)):
+            if b["kind"] == "real" or (b["kind"] is None and not b["part"].pair):
                 lu = self._lu(b)
                 sign *= int(np.prod(np.sign(lu.U.diagonal()))) \
                     * _permutation_parity(lu.perm_r) * _permutation_parity(lu.perm_c)

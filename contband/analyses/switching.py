@@ -20,7 +20,7 @@ import numpy as np
 
 from contband._core import threads
 from contband._core.errors import ParameterError
-from contband._core.linalg import Factorization, bordered
+from contband._core.linalg import bordered, factorize
 from contband.analyses.tracer import make_continuer, trace
 from contband.continuation.branch import Branch, Point
 
@@ -30,8 +30,7 @@ def second_tangent(problem, point: Point, iterations: int = 4) -> np.ndarray:
     w = np.asarray(problem.scale(point.u), dtype=float)
     t1 = point.tangent
     j_u, j_lam = problem.jacobian(point.u, point.lam)
-    lu = Factorization(bordered(j_u, np.asarray(j_lam), t1 * w * w),
-                       getattr(problem, "factor_blocks", None))
+    lu = factorize(bordered(j_u, np.asarray(j_lam), t1 * w * w), problem)
     v = np.random.default_rng(0).normal(size=t1.size) / w
     for _ in range(iterations):
         v = lu.solve(v)

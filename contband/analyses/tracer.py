@@ -54,7 +54,7 @@ import numpy as np
 
 from contband._core import threads
 from contband._core.errors import ContbandError, ParameterError
-from contband._core.linalg import Factorization, bordered
+from contband._core.linalg import bordered, factorize
 from contband._core.status import Status
 from contband.analyses.amplitude import peak, peak_location, span_peak
 from contband.analyses.stability import floquet
@@ -309,9 +309,7 @@ def more_harmonics(holder: dict, problem, point: Point, h_new: int, cont: Contin
     j_u, j_lam = new.jacobian(u0, point.lam)
     r = new.residual(u0, point.lam)
     try:
-        lu = Factorization(bordered(j_u, np.asarray(j_lam), row),
-                           getattr(new, "factor_blocks", None),
-                           order=getattr(new, "factor_order", None))
+        lu = factorize(bordered(j_u, np.asarray(j_lam), row), new)
         dz = lu.solve(-np.append(r, 0.0))
     except ContbandError:
         return new, z0, None
