@@ -491,9 +491,10 @@ class BlockSchur:
     def solve(self, b: np.ndarray) -> np.ndarray:
         """Solve :math:`A x = b` (``b`` of shape ``(n,)`` or ``(n, k)``).
 
-        One step of iterative refinement when the residual is above 1e-14 of ``b``:
-        the blocks are factorized with diagonal pivots (symmetric mode), which can leave
-        a relative residual of 1e-10 on indefinite blocks.
+        One step of iterative refinement when the residual is above 1e-14 of
+        :math:`|b| + \\max|A|\\,|x|` (a backward error of a plain LU's size): the blocks are
+        factorized with diagonal pivots (symmetric mode), which can leave a relative
+        residual of 1e-10 on indefinite blocks.
         """
         b = np.asarray(b, dtype=float)
         try:
@@ -502,7 +503,8 @@ class BlockSchur:
             return self._whole().solve(b)
         bmax = np.abs(b).max(initial=0.0)
         r = b - self._a @ x
-        if np.abs(r).max(initial=0.0) <= 1e-14 * bmax:
+        if np.abs(r).max(initial=0.0) <= 1e-14 * (bmax + self._amax * np.abs(x).max(
+                initial=0.0)):
             return x
         x = x + self._solve(r)
         scale = bmax + self._amax * np.abs(x).max(initial=0.0)

@@ -75,11 +75,22 @@ class BlockPart:
     def __init__(self, spec, idx, e_in, lr_in, lc_in, e_pr, lr_pr, rc_pr, e_rp, rr_rp, lc_rp,
                  n_r: int, zero: int) -> None:
         self.spec, self.idx = spec, idx
-        m = idx.size
         self.pair = isinstance(spec, tuple)
-        self.nc = nc = len(spec[0]) if self.pair else m
-        self.whole = _Matrix(lr_in, lc_in, e_in, (m, m))
+        self.nc = len(spec[0]) if self.pair else idx.size
         self.pr, self.rp = e_pr, e_rp
+        # the maps are built when the block is first needed (blocks that never couple to
+        # R, e.g. the pressures of unloaded symmetry classes, mostly are not)
+        self._args = (e_in, lr_in, lc_in, lr_pr, rc_pr, rr_rp, lc_rp, n_r, zero)
+        self._built = False
+
+    def _build(self) -> None:
+        if self._built:
+            return
+        e_in, lr_in, lc_in, lr_pr, rc_pr, rr_rp, lc_rp, n_r, zero = self._args
+        e_rp, idx, nc = self.rp, self.idx, self.nc
+        m = idx.size
+        self._built = True
+        self.whole = _Matrix(lr_in, lc_in, e_in, (m, m))
         # R columns that reach the block (structurally), and the dense right-hand side
         self.cols = np.unique(rc_pr)
         self.pr_pos = lr_pr.astype(np.int64) * self.cols.size + np.searchsorted(self.cols,
@@ -113,6 +124,7 @@ class BlockPart:
 
         ``data`` has a zero appended (the zero slot of the gathers).
         """
+        self._build()
         if self.pair:
             a, d = data[self.ad[0]], data[self.ad[1]]
             b, c = data[self.bc[0]], data[self.bc[1]]
@@ -132,6 +144,7 @@ class BlockPart:
 
     def couplings(self, data: np.ndarray):
         """``(nz, rhs, a_rb)``: R columns with nonzero coupling, ``A_PR[:, nz]``, ``A_RP``."""
+        self._build()
         vals = data[self.pr]
         rhs = np.zeros((self.idx.size, self.cols.size))
         rhs.ravel()[self.pr_pos] = vals
