@@ -559,14 +559,15 @@ class HarmonicBalance(Discretization):
         dfdq, dfdqd = sysm.nonlinear_tangent(q, qd) if nonlinear else (None, None)
         if nonlinear and dfdqd is None and not self.sparse:
             jac = self._dense_tangent_jacobian(dfdq, omega, xi)  # fast paths
-        elif nonlinear and dfdqd is None and not self.system.has_harmonic_operator:
+        elif nonlinear and dfdqd is None:
+            # on the plan's arrays: the harmonic operators are added in place, and the
+            # matrix handed out gets its own index arrays below
             jac = self._sparse_tangent_jacobian(dfdq, omega, xi)
         else:
             jac = self._linear_jacobian(omega, xi)
             if nonlinear:
                 jac = self._add_velocity_tangent(jac, dfdq, dfdqd, Xd, omega, drdw)
         if ops is not None:
-
             drdw += self._apply_ops(X, [None if o is None else o[1] for o in ops])
             jac = self._add_ops_jacobian(jac, [None if o is None else o[0] for o in ops])
         out["dr_domega"] = drdw.ravel()
@@ -662,8 +663,7 @@ class HarmonicBalance(Discretization):
             data[plan["nl_pos"]] = vals
         a2, a1, a1x, a0 = plan["lin_data"]
         data[plan["lin"]] += omega**2 * a2 + omega * (a1 - xi * a1x) + a0
-        return sp.csr_matrix((data, plan["indices"].copy(), plan["indptr"].copy()),
-                             shape=(plan["size"], plan["size"]))
+        return self._on_pattern(data)
 
     def _on_plan(self, jac) -> bool:
         """Whether ``jac`` is a matrix on the fixed pattern (entries can be added in place)."""
