@@ -443,15 +443,19 @@ class BlockSchur:
             kept = BlockSchur._kept.get(id(b["part"])) if real else None
             if kept is not None and kept[0] is b["part"] and \
                     np.array_equal(kept[1], b["mat"].data):
-                b["lu"] = kept[2]
+                b["lu"], b["sign"] = kept[2], kept[3]
                 return b["lu"]
-            b["lu"] = _sparse_lu(b["mat"], b["sym"])
-            if real and np.any(b["lu"].U.diagonal() == 0.0):
-                raise SingularJacobianError("the Jacobian is exactly singular")
+            b["lu"] = lu = _sparse_lu(b["mat"], b["sym"])
             if real:
+                diag = lu.U.diagonal()
+                if np.any(diag == 0.0):
+                    raise SingularJacobianError("the Jacobian is exactly singular")
+                b["sign"] = int(np.prod(np.sign(diag))) * _permutation_parity(lu.perm_r) \
+                    * _permutation_parity(lu.perm_c)
                 if len(BlockSchur._kept) > 64:
                     BlockSchur._kept.clear()
-                BlockSchur._kept[id(b["part"])] = (b["part"], b["mat"].data.copy(), b["lu"])
+                BlockSchur._kept[id(b["part"])] = (b["part"], b["mat"].data.copy(), lu,
+                                                   b["sign"])
         return b["lu"]
 
     def _block_solve(self, b: dict, rhs: np.ndarray) -> np.ndarray:
@@ -483,9 +487,8 @@ class BlockSchur:
             # pairs have det = |det(A + iB)|^2 or det(A)^2 > 0 (an uncoupled pair is taken
             # to have the harmonic form it is declared to have; it is checked if factorized)
             if b["kind"] == "real" or (b["kind"] is None and not b["part"].pair):
-                lu = self._lu(b)
-                sign *= int(np.prod(np.sign(lu.U.diagonal()))) \
-                    * _permutation_parity(lu.perm_r) * _permutation_parity(lu.perm_c)
+                self._lu(b)
+                sign *= b["sign"]
         return sign
 
     def solve(self, b: np.ndarray) -> np.ndarray:
@@ -558,31 +561,57 @@ def append_borders(j, cols: np.ndarray, rows: np.ndarray) -> sp.csr_matrix:
     """CSR of ``[[J, cols], [rows]]``: sparse ``J`` (n x n), dense ``cols``, ``rows``.
 
     ``cols`` is n x m and ``rows`` m x (n + m). Built in one vectorised pass
-    (``scipy.sparse.bmat`` costs several times more on HB Jacobians).
+    (``scipy.sparse.bmat`` costs several times more on HB Jacobians); the positions are
+    computed once per pattern of ``J`` (:class:`_BorderedPattern`).
     """
     j = j if isinstance(j, sp.csr_matrix) else sp.csr_matrix(j)
-    n, m = j.shape[0], cols.shape[1]
-    counts = np.diff(j.indptr)
-    indptr = np.empty(n + m + 1, dtype=np.int64)
-    indptr[0] = 0
-    np.cumsum(counts + m, out=indptr[1:n + 1])
-    indptr[n + 1:] = indptr[n] + (n + m) * np.arange(1, m + 1)
-    size = int(indptr[-1])
-    data = np.empty(size)
-    indices = np.empty(size, dtype=np.int32)
-    shift = np.repeat(np.arange(n, dtype=np.int64) * m, counts)  # earlier rows' new entries
-    pos = np.arange(j.nnz) + shift
-    data[pos] = j.data
-    indices[pos] = j.indices
-    ends = indptr[1:n + 1, None] - m + np.arange(m)[None, :]  # the m new slots of each row
-    data[ends] = cols
-    indices[ends] = n + np.arange(m)[None, :]
-    tail = indptr[n]
-    data[tail:] = rows.ravel()
-    indices[tail:] = np.tile(np.arange(n + m, dtype=np.int32), m)
-    if indptr[-1] <= np.iinfo(np.int32).max:
-        indptr = indptr.astype(np.int32)
-    return sp.csr_matrix((data, indices, indptr), shape=(n + m, n + m))
+    p = _BorderedPattern.of(j, cols.shape[1])
+    data = np.empty(p.size)
+    data[p.pos] = j.data
+    data[p.ends] = cols
+    data[p.tail:] = rows.ravel()
+    return sp.csr_matrix((data, p.indices, p.indptr), shape=p.shape)
+
+
+class _BorderedPattern:
+    """Where ``J``'s entries and the borders go in ``[[J, cols], [rows]]`` (per pattern)."""
+
+    _cache: dict = {}
+
+    def __init__(self, j: sp.csr_matrix, m: int) -> None:
+        n = j.shape[0]
+        counts = np.diff(j.indptr)
+        indptr = np.empty(n + m + 1, dtype=np.int64)
+        indptr[0] = 0
+        np.cumsum(counts + m, out=indptr[1:n + 1])
+        indptr[n + 1:] = indptr[n] + (n + m) * np.arange(1, m + 1)
+        self.size = size = int(indptr[-1])
+        indices = np.empty(size, dtype=np.int32)
+        shift = np.repeat(np.arange(n, dtype=np.int64) * m, counts)  # earlier rows' new ones
+        self.pos = np.arange(j.nnz) + shift
+        indices[self.pos] = j.indices
+        self.ends = indptr[1:n + 1, None] - m + np.arange(m)[None, :]  # each row's m new
+        indices[self.ends] = n + np.arange(m)[None, :]
+        self.tail = int(indptr[n])
+        indices[self.tail:] = np.tile(np.arange(n + m, dtype=np.int32), m)
+        if indptr[-1] <= np.iinfo(np.int32).max:
+            indptr = indptr.astype(np.int32)
+        self.indices, self.indptr = indices, indptr
+        for a in (indices, indptr):
+            a.flags.writeable = False  # shared by the matrices built on it
+        self.shape = (n + m, n + m)
+        self.key = (j.indptr.copy(), j.indices.copy())
+
+    @classmethod
+    def of(cls, j: sp.csr_matrix, m: int) -> _BorderedPattern:
+        k = (j.shape[0], j.nnz, m)
+        hit = cls._cache.get(k)
+        if hit is None or not (np.array_equal(hit.key[0], j.indptr)
+                               and np.array_equal(hit.key[1], j.indices)):
+            if len(cls._cache) > 16:
+                cls._cache.clear()
+            hit = cls._cache[k] = cls(j, m)
+        return hit
 
 
 class _OrderedPattern:

@@ -658,11 +658,23 @@ class HarmonicBalance(Discretization):
         vals += np.take(flat, g2)
         if plan["nl_covers"]:
             data = vals
+            a2, a1, a1x, a0 = plan["lin_data"]
+            data[plan["lin"]] += omega**2 * a2 + omega * (a1 - xi * a1x) + a0
+        elif 2 * plan["lin"].size > plan["pattern"].size:
+            # mostly linear entries (a linear fluid): the full-length combination, then
+            # the nonlinear values where they are
+            a2, a1, a1x, a0 = plan["data"]
+            data = omega**2 * a2
+            data += a0
+            data += omega * a1
+            if xi != 0.0:
+                data -= (omega * xi) * a1x
+            data[plan["nl_pos"]] += vals
         else:
             data = np.zeros(plan["pattern"].size)
             data[plan["nl_pos"]] = vals
-        a2, a1, a1x, a0 = plan["lin_data"]
-        data[plan["lin"]] += omega**2 * a2 + omega * (a1 - xi * a1x) + a0
+            a2, a1, a1x, a0 = plan["lin_data"]
+            data[plan["lin"]] += omega**2 * a2 + omega * (a1 - xi * a1x) + a0
         return self._on_pattern(data)
 
     def _on_plan(self, jac) -> bool:
