@@ -241,6 +241,30 @@ class RowUpdate:
         return self.lu.det_sign * (1 if self.denominator > 0 else -1)
 
 
+def _solve_columns(lu, rhs: np.ndarray) -> np.ndarray:
+    """``lu.solve(rhs)``, solving each distinct nonzero column once.
+
+    The couplings of a harmonic pair to the rest hold the same columns twice (the cosine
+    and the sine rows of a harmonic-diagonal coupling) and zeros in each half.
+    """
+    if rhs.ndim == 1 or rhs.shape[1] < 2:
+        return lu.solve(rhs)
+    cols = np.ascontiguousarray(rhs.T)
+    nonzero = np.flatnonzero(np.any(cols != 0, axis=1))
+    first: dict = {}
+    where = np.full(cols.shape[0], -1)
+    for j in nonzero:
+        where[j] = first.setdefault(cols[j].tobytes(), len(first))
+    if len(first) == cols.shape[0]:
+        return lu.solve(rhs)
+    unique = np.empty(len(first), dtype=np.int64)
+    unique[where[nonzero]] = nonzero
+    x = np.zeros(rhs.shape, dtype=rhs.dtype)
+    if unique.size:
+        x[:, nonzero] = lu.solve(np.ascontiguousarray(rhs[:, unique]))[:, where[nonzero]]
+    return x
+
+
 def _sparse_lu(a, symmetric: bool, natural: bool = False):
     """SuperLU of ``a``.
 
@@ -461,16 +485,16 @@ class BlockSchur:
     def _block_solve(self, b: dict, rhs: np.ndarray) -> np.ndarray:
         lu = self._lu(b)
         if b["kind"] == "real":
-            return lu.solve(rhs)
+            return _solve_columns(lu, rhs)
         nc = b["nc"]
         if b["kind"] == "pair-real":  # [[A, 0], [0, A]]: both halves with one real LU
             two = rhs.ndim == 1
-            both = lu.solve(np.column_stack([rhs[:nc], rhs[nc:]]) if two else
-                            np.hstack([rhs[:nc], rhs[nc:]]))
+            both = _solve_columns(lu, np.column_stack([rhs[:nc], rhs[nc:]]) if two else
+                                  np.hstack([rhs[:nc], rhs[nc:]]))
             k = 1 if two else rhs.shape[1]
             out = np.concatenate([both[:, :k], both[:, k:]])
             return out[:, 0] if two else out
-        z = lu.solve(rhs[:nc] - 1j * rhs[nc:])  # z = x_c - i x_s
+        z = _solve_columns(lu, rhs[:nc] - 1j * rhs[nc:])  # z = x_c - i x_s
         return np.concatenate([z.real, -z.imag])
 
     @property

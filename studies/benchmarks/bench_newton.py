@@ -110,7 +110,8 @@ if sys.argv[1] == "newton":
 with threadpool_limits(1):
     s = bt.make_system("full", "none", 1)
     t0 = time.perf_counter()
-    br = cb.forced_response(s, bt.frequency_range(s), harmonics=8, **kw)
+    br = cb.forced_response(s, bt.frequency_range(s, (0.22, float(sys.argv[3]))), harmonics=8,
+                            **kw)
     dt = time.perf_counter() - t0
 c = br.settings.get("counters", {})
 print(json.dumps({"time": dt, "points": len(br), "factorizations": c.get("n_factorizations"),
@@ -118,10 +119,15 @@ print(json.dumps({"time": dt, "points": len(br), "factorizations": c.get("n_fact
 """
 
 
+#: End of the frequency range of curve AB (F = omega / omega_l0; ``--end`` for a part).
+F_END = 0.31
+
+
 def _curve_run(tree: pathlib.Path, variant: str) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1",
                OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    out = subprocess.run([sys.executable, "-c", CURVE, variant, str(tree)], env=env, cwd="/",
+    out = subprocess.run([sys.executable, "-c", CURVE, variant, str(tree), str(F_END)],
+                         env=env, cwd="/",
                          capture_output=True, text=True, check=True)
     res = json.loads(out.stdout.strip().splitlines()[-1])
     res["load"] = os.getloadavg()[0]
@@ -206,7 +212,9 @@ if __name__ == "__main__":
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--rounds", type=int, default=1)
     ap.add_argument("--against", type=pathlib.Path, default=None)
+    ap.add_argument("--end", type=float, default=F_END, help="curve AB up to this F")
     a = ap.parse_args()
+    F_END = a.end
     if a.what == "step":
         step(a.repeats)
     elif a.what == "curve":
