@@ -167,8 +167,9 @@ class Continuer(ABC):
         return t, lu.det_sign
 
     # -- reused factorizations (chord steps) ---------------------------------------------
-    #: Factorizations kept at recent points (a step and the event location from its start).
-    KEEP = 3
+    #: Factorizations kept at recent points: the start of an event location and its last
+    #: trial (each holds a factorization's memory).
+    KEEP = 2
 
     def _keep(self, problem, z: np.ndarray, lu, t: np.ndarray) -> None:
         """Keep ``lu`` = factors of ``[J(z); r]`` and ``t = lu^{-1} e_{n+1}`` for chord steps."""
