@@ -117,24 +117,34 @@ class LevelPattern:
         self.positions = pos
         self.total = int(off[-1]) + m * n
         self.key = (a.indptr.copy(), a.indices.copy(), np.asarray(order).copy(), sizes.copy())
+        self._shared = a.indices  # read-only index arrays (a bordered Jacobian's) are shared
+        # scratch of the slabs: only pattern positions are ever written (the eliminations
+        # copy what they change elsewhere), so the zeros stay zeros between matrices
+        self._scratch = np.zeros(self.total)
+
+    def matches(self, a: sp.csr_matrix, order: np.ndarray, sizes) -> bool:
+        same = a.indices is self._shared and not a.indices.flags.writeable or (
+            np.array_equal(self.key[0], a.indptr) and np.array_equal(self.key[1], a.indices))
+        return same and np.array_equal(self.key[2], order) and np.array_equal(self.key[3],
+                                                                               sizes)
 
     @classmethod
     def of(cls, a: sp.csr_matrix, order: np.ndarray, sizes) -> LevelPattern:
         """The (cached) pattern of ``a`` in ``order`` and ``sizes``."""
         k = (a.shape[0], a.nnz, len(sizes))
         hit = cls._cache.get(k)
-        if hit is None or not (np.array_equal(hit.key[0], a.indptr)
-                               and np.array_equal(hit.key[1], a.indices)
-                               and np.array_equal(hit.key[2], order)
-                               and np.array_equal(hit.key[3], sizes)):
+        if hit is None or not hit.matches(a, order, sizes):
             if len(cls._cache) > 16:
                 cls._cache.clear()
             hit = cls._cache[k] = cls(a, order, sizes)
         return hit
 
     def blocks(self, data: np.ndarray):
-        """Slabs ``[rows of level k x (levels k-1..k+1, border)]`` and the border rows."""
-        buf = np.zeros(self.total)
+        """Slabs ``[rows of level k x (levels k-1..k+1, border)]`` and the border rows.
+
+        Views of the pattern's scratch: valid until the next call.
+        """
+        buf = self._scratch
         buf[self.positions] = data
         off, w, s = self.offsets, self.widths, self.sizes
         slabs = [buf[off[k]:off[k + 1]].reshape(w[k], s[k]).T for k in range(self.levels)]
@@ -166,7 +176,7 @@ class BlockTridiagonalLU:
     def __init__(self, a: sp.csr_matrix, order: np.ndarray, sizes, method: str = "auto"):
         self.pattern = p = LevelPattern.of(a, order, sizes)
         self.order = np.asarray(order)
-        amax = float(np.abs(a.data).max(initial=0.0))
+        amax = float(np.abs(a.data).max(initial=0.0))  # NaN and inf propagate
         if not np.isfinite(amax):
             raise SingularJacobianError("the Jacobian contains NaN or inf")
         self._amax = amax if amax > 0 else 1.0
@@ -188,18 +198,18 @@ class BlockTridiagonalLU:
     def _block(self, slabs, border) -> None:
         p = self.pattern
         s, st, m, big, nl = p.sizes, p.starts, p.m, p.N, p.levels
-        c = np.asfortranarray(border)
+        c = np.array(border, order="F")  # updated: a copy, not the pattern's scratch
         steps, sign, growth = [], 1, 1.0
-        d = slabs[0][:, :s[0]]
+        d = np.array(slabs[0][:, :s[0]], order="F")
+        cols = slabs[0][:, slabs[0].shape[1] - m:]  # the border columns of the level
         for k in range(nl - 1):
             bk, b1 = s[k], s[k + 1]
             lo = s[k - 1] if k else 0
             lu, piv = _getrf(d)
             sign *= _sign(lu, piv)
-            slab = slabs[k]
             rhs = np.empty((bk, b1 + m), order="F")
-            rhs[:, :b1] = slab[:, lo + bk:lo + bk + b1]
-            rhs[:, b1:] = slab[:, slab.shape[1] - m:]
+            rhs[:, :b1] = slabs[k][:, lo + bk:lo + bk + b1]
+            rhs[:, b1:] = cols
             x, _ = _GETRS(lu, piv, rhs, overwrite_b=1)
             nxt = slabs[k + 1]
             low = np.empty((b1 + m, bk), order="F")
@@ -207,16 +217,15 @@ class BlockTridiagonalLU:
             low[b1:] = c[:, st[k]:st[k + 1]]
             upd = low @ x
             d = nxt[:, bk:bk + b1] - upd[:b1, :b1]
+            cols = nxt[:, nxt.shape[1] - m:] - upd[:b1, b1:]
             if m:
-                nxt[:, nxt.shape[1] - m:] -= upd[:b1, b1:]
                 c[:, st[k + 1]:st[k + 2]] -= upd[b1:, :b1]
                 c[:, big:] -= upd[b1:, b1:]
             growth = max(growth, np.abs(d).max(initial=0.0) / self._amax,
                          np.abs(x).max(initial=0.0) * np.abs(low).max(initial=0.0)
                          / self._amax)
             steps.append((lu, piv, x, low))
-        last = slabs[nl - 1]
-        self._final(d, last[:, last.shape[1] - m:], c[:, st[nl - 1]:], sign, growth)
+        self._final(d, cols, c[:, st[nl - 1]:], sign, growth)
         self._steps = steps
 
     def _final(self, d, b_last, c_last, sign: int, growth: float) -> None:
@@ -235,7 +244,7 @@ class BlockTridiagonalLU:
     def _pivoted(self, slabs, border) -> None:
         p = self.pattern
         s, st, m, big, nl = p.sizes, p.starts, p.m, p.N, p.levels
-        c = np.asfortranarray(border)
+        c = np.array(border, order="F")
         steps, sign, growth = [], 1, 1.0
         cur = slabs[0]  # rows of the current level over levels k, k+1 and the border
         for k in range(nl - 1):
