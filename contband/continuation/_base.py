@@ -226,6 +226,7 @@ class Continuer(ABC):
             row[-1] = 1.0
         lo, hi = lam_bounds(problem)
         opts = self.newton
+        self._step_iterations = None
         lu = chord[0] if chord is not None and opts.chord else None
         inherited = lu is not None  # the factorization is the previous point's
         z = z0.copy()

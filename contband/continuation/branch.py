@@ -25,7 +25,9 @@ class Point:
     s
         Arclength from the start (weighted norm).
     iterations
-        Newton iterations the corrector needed.
+        Newton iterations of the step: the corrector's, or for a chord corrector
+        (:attr:`NewtonOptions.chord`) those full Newton would have taken (the count the
+        step control uses).
     ds
         Step that led to this point.
     det_sign

@@ -41,7 +41,8 @@ class NaturalParameter(Continuer):
                 tn, det = self._tangent(problem, z[:n], z[-1], t, w)
             except SingularJacobianError:
                 return None, it
-        return Point(z[:n], float(z[-1]), tn, iterations=it, det_sign=det), it
+        its = it if self._step_iterations is None else self._step_iterations
+        return Point(z[:n], float(z[-1]), tn, iterations=its, det_sign=det), it
 
     def _tangent_from_last(self, problem, z: np.ndarray, ref: np.ndarray, w: np.ndarray):
         """Tangent and det sign from the corrector's last factorization of ``[J; e_{n+1}]``.

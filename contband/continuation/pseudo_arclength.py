@@ -54,4 +54,6 @@ class PseudoArclength(Continuer):
             t, det = t / norm, lu.det_sign
             if np.dot(t * w, point.tangent * w) < 0:
                 t = -t
-        return Point(z[:n], float(z[-1]), t, iterations=it, det_sign=det), it
+        # the iterations the step control uses (full Newton's, modelled for chord steps)
+        its = it if self._step_iterations is None else self._step_iterations
+        return Point(z[:n], float(z[-1]), t, iterations=its, det_sign=det), it
