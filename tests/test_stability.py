@@ -127,20 +127,20 @@ def test_nnm_localization_pitchfork_and_localized_branch():
 
     kc = 0.1
     # one harmonic: the balance above is exact, A = sqrt(4 kc / 3). A branch point makes
-    # the corrector's matrix singular there; the chord corrector (the default) keeps the
-    # factorization of the point before it and converges, so the bisection reaches
-    # locate_tol (measured: amplitude 8.8e-10 low). Full Newton factorizes at the
-    # iterates and stops short of it (1.9e-6 of the step, flagged; 4.7e-8 low)
+    # the corrector's matrix singular there: full Newton (the default for so few unknowns)
+    # factorizes at the iterates and stops short of it (measured: 1.9e-6 of the step,
+    # flagged; 4.7e-8 low); chord steps keep the factorization of the point before it and
+    # converge, so the bisection reaches locate_tol (8.8e-10 low)
     b1 = cb.backbone(CoupledDuffing(kc=kc), (0.01, 3.0), mode=2, harmonics=1, ref_dof=0)
-    (_, p1), = b1.special("BP")
-    assert p1.data["amplitude"] == pytest.approx(np.sqrt(4 * kc / 3), rel=1e-7)
-    assert p1.data["location_converged"] == 1.0 and not b1.issues
-    b1 = cb.backbone(CoupledDuffing(kc=kc), (0.01, 3.0), mode=2, harmonics=1, ref_dof=0,
-                     newton=cb.NewtonOptions(chord=False))
     (_, p1), = b1.special("BP")
     assert p1.data["amplitude"] == pytest.approx(np.sqrt(4 * kc / 3), rel=5e-6)
     assert p1.data["location_converged"] == 0.0 and p1.data["location_error"] < 1e-4
     assert [r["kind"] for r in b1.issues] == ["location_not_converged"]
+    b1 = cb.backbone(CoupledDuffing(kc=kc), (0.01, 3.0), mode=2, harmonics=1, ref_dof=0,
+                     newton=cb.NewtonOptions(chord=True))
+    (_, p1), = b1.special("BP")
+    assert p1.data["amplitude"] == pytest.approx(np.sqrt(4 * kc / 3), rel=1e-7)
+    assert p1.data["location_converged"] == 1.0 and not b1.issues
     b = cb.backbone(CoupledDuffing(kc=kc), (0.01, 3.0), mode=2, harmonics=9, stability=True,
                     ref_dof=0)
     bps = b.special("BP")

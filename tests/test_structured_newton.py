@@ -189,6 +189,9 @@ def test_newton_options_are_checked():
         cb.NewtonOptions(max_contraction=1.0)
     with pytest.raises(ParameterError, match="chord"):
         cb.NewtonOptions(chord="yes")
+    # the default: chord steps where a factorization costs more than a chord iteration
+    assert not cb.NewtonOptions().chord_for(99) and cb.NewtonOptions().chord_for(100)
+    assert cb.NewtonOptions(chord=True).chord_for(10)
 
 
 def _on_branch(hb, p, rel):
@@ -208,7 +211,7 @@ def test_chord_branch_equals_the_newton_branch(system, h, rng_):
     w0 = system.frequency_scale()
     w = (rng_[0] * w0, rng_[1] * w0)
     newton = cb.forced_response(system, w, harmonics=h, newton=cb.NewtonOptions(chord=False))
-    chord = cb.forced_response(system, w, harmonics=h)
+    chord = cb.forced_response(system, w, harmonics=h, newton=cb.NewtonOptions(chord=True))
     hb = HarmonicBalance(system, h)
     # every point of the chord branch is on the curve to the Newton tolerance (measured:
     # a Newton correction moves it by 8e-16 relative) ...

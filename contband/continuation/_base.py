@@ -173,7 +173,7 @@ class Continuer(ABC):
 
     def _keep(self, problem, z: np.ndarray, lu, t: np.ndarray) -> None:
         """Keep ``lu`` = factors of ``[J(z); r]`` and ``t = lu^{-1} e_{n+1}`` for chord steps."""
-        if not self.newton.chord:
+        if not self.newton.chord_for(problem.size):
             return
         self._kept = [k for k in self._kept if not (k[0] is problem and k[1] == z.tobytes())]
         self._kept.append((problem, z.tobytes(), z.copy(), lu, t))
@@ -188,7 +188,7 @@ class Continuer(ABC):
         its predictor, so that its first two corrections are Newton's and the step control
         sees the iterations full Newton would take (:func:`_newton_count`).
         """
-        if not (self.newton.chord and self._locating):
+        if not (self._locating and self.newton.chord_for(problem.size)):
             return None
         z = np.append(point.u, point.lam)
         key = z.tobytes()
@@ -211,8 +211,8 @@ class Continuer(ABC):
 
         With ``row = None`` the parameter is held fixed (natural corrector). ``chord`` is
         ``(factorization of [J; row] at z_c, z_c)`` from a nearby point to start from
-        (:meth:`_reused`). With :attr:`NewtonOptions.chord` a factorization is reused
-        while the corrections contract by ``max_contraction`` per iteration and computed
+        (:meth:`_reused`). With chord steps (:attr:`NewtonOptions.chord`) a factorization is
+        reused while the corrections contract by ``max_contraction`` per iteration and computed
         again at the current iterate where they do not (Shamanskii); such a corrector ends
         with one Newton step from a fresh factorization, so its answer is as accurate as
         full Newton's. Returns ``(z, iterations)`` or ``(None, iterations)`` on failure.
@@ -227,7 +227,8 @@ class Continuer(ABC):
         lo, hi = lam_bounds(problem)
         opts = self.newton
         self._step_iterations = None
-        lu = chord[0] if chord is not None and opts.chord else None
+        reuse = opts.chord_for(problem.size)
+        lu = chord[0] if chord is not None and reuse else None
         inherited = lu is not None  # the factorization is the previous point's
         z = z0.copy()
         sizes: list[float] = []
@@ -270,7 +271,7 @@ class Continuer(ABC):
                 if not lo <= z[-1] <= hi:
                     self._crossed = lo if z[-1] < lo else hi
                     return None, it
-                if opts.chord and not inherited:
+                if reuse and not inherited:
                     # for the step control: the iterations full Newton would have taken
                     self._step_iterations = _newton_count(sizes, pair, tol, it)
                 if not fresh:
@@ -278,7 +279,7 @@ class Continuer(ABC):
                     continue
                 self._last_lu = lu
                 return z, it
-            if not opts.chord or _refresh(theta, fresh, size, target, opts, it):
+            if not reuse or _refresh(theta, fresh, size, target, opts, it):
                 lu = None
             growing = growing + 1 if len(sizes) > 1 and size > sizes[-2] and fresh else 0
             if growing >= 3:

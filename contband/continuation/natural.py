@@ -32,7 +32,7 @@ class NaturalParameter(Continuer):
         z, it = self._newton(problem, zp, None, w, self._reused(problem, point, None))
         if z is None:
             return None, it
-        if self.newton.chord:
+        if self.newton.chord_for(problem.size):
             tn, det = self._tangent_from_last(problem, z, t, w)
         else:
             tn = None

@@ -13,6 +13,13 @@ def _require(ok: bool, message: str) -> None:
         raise ParameterError(message)
 
 
+#: Fewest unknowns for which chord steps are the default: below, a factorization costs no
+#: more than the residual and the solve a chord iteration adds (measured: the same time at
+#: 60-110 unknowns, 13 % more for Duffing's 15; 1.3-1.4 times less from 220 on,
+#: studies/benchmarks/bench_newton.py).
+CHORD_MIN_SIZE = 100
+
+
 @dataclass(frozen=True)
 class NewtonOptions:
     """Settings of the Newton corrector.
@@ -25,12 +32,13 @@ class NewtonOptions:
     max_iter
         Iterations before the corrector gives up (then the step is halved).
     chord
-        Reuse factorizations (chord/Shamanskii steps): a continuation step starts from
-        the factorization of the previous point (its bordering row replaced, no new LU),
-        and the Jacobian is factorized again only where the corrections stop contracting
-        by ``max_contraction`` per iteration. The converged point passes the same test
-        (and a contraction of at most 1/2), so it agrees with full Newton's to ``tol``;
-        the tangent and the determinant sign come from a factorization at the point.
+        Reuse factorizations (chord/Shamanskii steps): a step keeps the factorization of
+        its predictor while the corrections contract by ``max_contraction`` per iteration
+        and closes with one Newton step, whose factors give the tangent and the sign of
+        the determinant (so the points are as accurate as full Newton's); the trial steps
+        of an event location start from the factorization kept at the step's first point.
+        ``None`` (default): for problems of at least :data:`CHORD_MIN_SIZE` unknowns;
+        ``False``: full Newton (a factorization per iteration).
     max_contraction
         Largest ratio of successive corrections accepted from a reused factorization.
 
@@ -40,14 +48,18 @@ class NewtonOptions:
 
     tol: float = 1e-10
     max_iter: int = 12
-    chord: bool = True
+    chord: bool | None = None
     max_contraction: float = 0.3
+
+    def chord_for(self, size: int) -> bool:
+        """Whether a problem of ``size`` unknowns takes chord steps."""
+        return size >= CHORD_MIN_SIZE if self.chord is None else self.chord
 
     def __post_init__(self) -> None:
         _require(0 < self.tol < 1, f"newton tol must satisfy 0 < tol < 1, got {self.tol}")
         _require(self.max_iter >= 1, f"newton max_iter must be >= 1, got {self.max_iter}")
-        _require(isinstance(self.chord, bool), f"newton chord must be True or False, got "
-                 f"{self.chord!r}")
+        _require(self.chord is None or isinstance(self.chord, bool),
+                 f"newton chord must be None, True or False, got {self.chord!r}")
         _require(0 < self.max_contraction < 1, "newton max_contraction must satisfy "
                  f"0 < max_contraction < 1, got {self.max_contraction}")
 
