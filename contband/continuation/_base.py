@@ -233,7 +233,7 @@ class Continuer(ABC):
         z = z0.copy()
         sizes: list[float] = []
         growing = factorized = uses = 0
-        pair = closing = False
+        pair, closing = "", False
         for it in range(1, opts.max_iter + 1):
             if not lo <= z[-1] <= hi:  # never evaluate outside the problem's domain
                 self._crossed = lo if z[-1] < lo else hi
@@ -258,7 +258,14 @@ class Continuer(ABC):
             factorized += fresh
             theta = size / sizes[-1] if sizes and sizes[-1] > 0 else 0.0
             uses = 1 if fresh else uses + 1  # iterations with the current factorization
-            pair = pair or (it == 2 and uses == 2 and not inherited)
+            if it == 2 and uses == 2 and not inherited and reuse:
+                if size > tol and _borderline(sizes[0], size, tol):
+                    # whether full Newton's third correction is below the tolerance (it
+                    # decides whether the step grows) is too close to call from the model:
+                    # take Newton's second step, so that the third is measured
+                    pair, lu = "newton", None
+                    continue
+                pair = "chord"
             if inherited and not factorized and theta >= 1.0:
                 # the previous point's factorization sent the first iterate off: start
                 # again from the predictor with a Newton step
@@ -627,30 +634,56 @@ class Continuer(ABC):
 POLISH = 1e-2
 
 
-def _newton_count(sizes: list[float], pair: bool, tol: float, it: int) -> int:
+def _newton_count(sizes: list[float], pair: str, tol: float, it: int) -> int:
     """Iterations full Newton takes from the same predictor (for the step control).
 
-    The first correction from the predictor's factorization is Newton's; the second, from
-    the same factorization at the first iterate, equals Newton's second to leading order
-    (the factorization is one correction away), so :math:`\\kappa_1 = d_2/d_1^2` estimates
-    Newton's quadratic constant; the third gives a second estimate from the contraction,
+    The first correction from the predictor's factorization is Newton's; the next one,
+    from the same factorization at the first iterate, equals Newton's second to leading
+    order (the factorization is one correction away): ``pair = "chord"``. So
+    :math:`\\kappa_1 = d_2/d_1^2` estimates Newton's quadratic constant, the third
+    correction gives a second estimate from the contraction,
     :math:`\\kappa_2 = (d_3/d_2)/(2d_1)` (the factorization is about :math:`d_1` from the
-    solution). Newton's corrections are modelled as :math:`d_{j+1} = \\kappa d_j^2`,
-    :math:`\\kappa = \\sqrt{\\kappa_1\\kappa_2}`, until one is below ``tol``; this gives
-    Newton's count in 91 % of the steps measured and is off by one otherwise, either way
-    (studies/benchmarks/bench_newton.py). Without the pair: ``it``.
+    solution), and Newton's corrections are modelled as :math:`d_{j+1} = \\kappa d_j^2`,
+    :math:`\\kappa = \\sqrt{\\kappa_1\\kappa_2}`, until one is below ``tol``. Where the
+    model cannot tell whether Newton's third correction is below ``tol`` (which decides
+    whether the step grows, :func:`_borderline`), the corrector took Newton's second step
+    (``pair = "newton"``): the counts up to 3 are measured, beyond them modelled from the
+    second and third corrections. Without a pair: ``it``.
     """
     if not pair or len(sizes) < 2:
         return min(it, len(sizes))
-    d = sizes[0]
-    kappa = sizes[1] / d**2
-    if len(sizes) > 2 and sizes[1] > 0 and sizes[2] < sizes[1]:
-        kappa = math.sqrt(kappa * sizes[2] / sizes[1] / (2.0 * d))
-    k = 1
+    if pair == "newton":
+        for k in (2, 3):
+            if len(sizes) >= k and sizes[k - 1] <= tol:
+                return k
+        if len(sizes) < 3:
+            return it
+        d, kappa, k = sizes[2], sizes[2] / sizes[1] ** 2, 3
+    else:
+        d, kappa, k = sizes[0], sizes[1] / sizes[0] ** 2, 1
+        if len(sizes) > 2 and sizes[1] > 0 and sizes[2] < sizes[1]:
+            kappa = math.sqrt(kappa * sizes[2] / sizes[1] / (2.0 * sizes[0]))
     while d > tol and k < 50:
         d = kappa * d * d
         k += 1
     return k
+
+
+#: Half-width (a factor) of the window around ``tol`` in which the modelled third Newton
+#: correction is not trusted (:func:`_borderline`). Measured over 319 steps of four branches
+#: (studies/benchmarks/bench_newton.py model): with 30 the step control decides as with full
+#: Newton in all of them (8: 6 differ) at Newton's second step taken in a third of them.
+BORDERLINE = 30.0
+
+
+def _borderline(d1: float, d2: float, tol: float) -> bool:
+    """Whether Newton's third correction is too close to ``tol`` for the model.
+
+    Modelled as :math:`d_2^3/d_1^2`, it is within a factor :data:`BORDERLINE` of ``tol``
+    (the model's spread, :func:`_newton_count`).
+    """
+    d3 = d2**3 / d1**2 if d1 > 0 else 0.0
+    return tol / BORDERLINE <= d3 <= BORDERLINE * tol
 
 
 def _converged(fresh: bool, sizes: list[float], uses: int, tol: float, target: float) -> bool:

@@ -203,7 +203,13 @@ def model() -> dict:
     print(f"model - Newton's count over {len(rows)} steps: "
           + ", ".join(f"{k:+d}: {v} ({100 * v / len(rows):.0f} %)"
                       for k, v in sorted(diff.items())))
-    return dict(diff=dict(diff), steps=len(rows))
+
+    def decision(k: int) -> str:  # the step control's (default target of 4 iterations)
+        return "grow" if k < 4 else ("shrink" if k > 6 else "keep")
+
+    wrong = sum(decision(m) != decision(n) for n, m in rows)
+    print(f"different step-control decisions (grow / keep / shrink): {wrong} of {len(rows)}")
+    return dict(diff=dict(diff), steps=len(rows), decisions_differ=wrong)
 
 
 if __name__ == "__main__":
