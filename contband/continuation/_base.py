@@ -232,20 +232,23 @@ class Continuer(ABC):
         inherited = lu is not None  # the factorization is the previous point's
         z = z0.copy()
         sizes: list[float] = []
-        growing = factorized = uses = 0
+        reused: list[bool] = []  # each applied correction: from a reused factorization
+        it = growing = factorized = uses = 0
         pair, closing = "", False
-        for it in range(1, opts.max_iter + 1):
+        for _ in range(3 * opts.max_iter):  # solves, rejected chord corrections included
+            if it >= opts.max_iter:
+                break
             if not lo <= z[-1] <= hi:  # never evaluate outside the problem's domain
                 self._crossed = lo if z[-1] < lo else hi
-                return None, it
+                return None, it + 1
             fresh = lu is None
             step = self._correction(problem, z, z0, row, fixed, lu)
             if step is None:
-                return None, it
+                return None, it + 1
             dz, lu = step
             size = float(np.linalg.norm(dz * w))
             if not np.isfinite(size):
-                return None, it
+                return None, it + 1
             tol = opts.tol * (1.0 + np.linalg.norm(z * w))
             if closing:
                 # the closing Newton step. Larger than the tolerance, although the chord
@@ -254,39 +257,42 @@ class Continuer(ABC):
                 # accurate than the chord iterate, which is kept (the fresh factors are
                 # at it, for the tangent and the determinant sign)
                 self._last_lu = lu
-                return (self._apply(z, dz, z0, fixed) if size <= tol else z), it
-            factorized += fresh
+                return (self._apply(z, dz, z0, fixed) if size <= tol else z), it + 1
             theta = size / sizes[-1] if sizes and sizes[-1] > 0 else 0.0
-            uses = 1 if fresh else uses + 1  # iterations with the current factorization
-            if it == 2 and uses == 2 and not inherited and reuse:
-                if size > tol and _borderline(sizes[0], size, tol):
-                    # whether full Newton's third correction is below the tolerance (it
-                    # decides whether the step grows) is too close to call from the model:
-                    # take Newton's second step, so that the third is measured
-                    pair, lu = "newton", None
+            if not fresh and sizes:
+                second = it == 1 and not inherited
+                border = second and size > tol and _borderline(sizes[0], size, tol)
+                if theta > opts.max_contraction or border:
+                    # a reused factorization that contracts too slowly, or whose second
+                    # correction cannot tell whether Newton's third is below tol (which
+                    # decides whether the step grows): not applied; a Newton step from
+                    # the same iterate instead
+                    if inherited and not factorized and theta >= 1.0:
+                        z, sizes, reused = z0.copy(), [], []  # the first one sent z off
+                        it = 0
+                    pair = "newton" if second else pair
+                    lu = None
                     continue
-                pair = "chord"
-            if inherited and not factorized and theta >= 1.0:
-                # the previous point's factorization sent the first iterate off: start
-                # again from the predictor with a Newton step
-                z, sizes, lu = z0.copy(), [], None
-                continue
+                pair = pair or ("chord" if second else "")
+            factorized += fresh
+            uses = 1 if fresh else uses + 1  # corrections with the current factorization
+            it += 1
             z = self._apply(z, dz, z0, fixed)
             sizes.append(size)
-            target = POLISH * tol if theta <= opts.max_contraction else tol
-            if _converged(fresh, sizes, uses, tol, target):
+            reused.append(not fresh)
+            if _converged(fresh, sizes, uses, tol, POLISH * tol):
                 if not lo <= z[-1] <= hi:
                     self._crossed = lo if z[-1] < lo else hi
                     return None, it
                 if reuse and not inherited:
                     # for the step control: the iterations full Newton would have taken
-                    self._step_iterations = _newton_count(sizes, pair, tol, it)
+                    self._step_iterations = _newton_count(sizes, reused, pair, tol, it)
                 if not fresh:
                     closing, lu = True, None
                     continue
                 self._last_lu = lu
                 return z, it
-            if not reuse or _refresh(theta, fresh, size, target, opts, it):
+            if not reuse or _refresh(theta, fresh, size, POLISH * tol, opts, it):
                 lu = None
             growing = growing + 1 if len(sizes) > 1 and size > sizes[-2] and fresh else 0
             if growing >= 3:
@@ -634,7 +640,8 @@ class Continuer(ABC):
 POLISH = 1e-2
 
 
-def _newton_count(sizes: list[float], pair: str, tol: float, it: int) -> int:
+def _newton_count(sizes: list[float], reused: list[bool], pair: str, tol: float,
+                  it: int) -> int:
     """Iterations full Newton takes from the same predictor (for the step control).
 
     The first correction from the predictor's factorization is Newton's; the next one,
@@ -648,7 +655,8 @@ def _newton_count(sizes: list[float], pair: str, tol: float, it: int) -> int:
     model cannot tell whether Newton's third correction is below ``tol`` (which decides
     whether the step grows, :func:`_borderline`), the corrector took Newton's second step
     (``pair = "newton"``): the counts up to 3 are measured, beyond them modelled from the
-    second and third corrections. Without a pair: ``it``.
+    second and third corrections. Without a pair: ``it``. ``reused`` tells which
+    corrections came from a reused factorization.
     """
     if not pair or len(sizes) < 2:
         return min(it, len(sizes))
@@ -661,7 +669,7 @@ def _newton_count(sizes: list[float], pair: str, tol: float, it: int) -> int:
         d, kappa, k = sizes[2], sizes[2] / sizes[1] ** 2, 3
     else:
         d, kappa, k = sizes[0], sizes[1] / sizes[0] ** 2, 1
-        if len(sizes) > 2 and sizes[1] > 0 and sizes[2] < sizes[1]:
+        if len(sizes) > 2 and reused[2] and sizes[1] > 0 and sizes[2] < sizes[1]:
             kappa = math.sqrt(kappa * sizes[2] / sizes[1] / (2.0 * sizes[0]))
     while d > tol and k < 50:
         d = kappa * d * d
@@ -717,11 +725,12 @@ def _contracted(sizes: list[float], uses: int, tol: float) -> bool:
 
 
 def _refresh(theta: float, fresh: bool, size: float, tol: float, opts, it: int) -> bool:
-    """Whether to factorize again at the next iterate (the corrections contract too slowly).
+    """Whether to factorize again at the next iterate.
 
-    Too slowly: by more than ``max_contraction`` per iteration, or so that the tolerance
-    would not be reached within the iterations left; a reused factorization is also given
-    up as soon as a correction grows.
+    After a Newton step that contracted by more than ``max_contraction`` (full Newton goes
+    on), or a chord step at a rate that would not reach the tolerance within the iterations
+    left (a chord correction that contracts too slowly is not even applied, see
+    :meth:`Continuer._newton`).
     """
     if theta > opts.max_contraction or (theta >= 1.0 and not fresh):
         return True
