@@ -104,11 +104,11 @@ def test_regression_pin_special_points_24_elements(backbone24):
 
     A failure means the result changed, not that it became wrong (or right): rerun the
     study and compare. Tolerances follow each point's own location precision, which
-    the branch records: the fold is located to 2e-12 of its step, the first branch
-    point only to 3.1e-5 (``location_converged = 0``: the corrector's matrix is singular
-    at a BP and convergence stops next to it), the others to locate_tol (the chord
-    corrector keeps the factors of the point before them; full Newton located them only
-    to 3.1e-5 and 4.9e-4).
+    the branch records: the fold is located to 2e-12 of its step, the first and third
+    branch points only to 3.8e-6 and 4.9e-4 (``location_converged = 0``: the corrector's
+    matrix is singular at a BP and convergence stops next to it), the second to
+    locate_tol (the chord corrector keeps the factors of the point before it; full Newton
+    located it only to 3.1e-5).
     """
     branch, rec = backbone24
     bp1, lp, bp2 = rec["special"][:3]
@@ -120,7 +120,7 @@ def test_regression_pin_special_points_24_elements(backbone24):
     assert bp3["A"] == pytest.approx(0.0046536057, rel=5e-3)
     assert bp3["F"] == pytest.approx(0.9208770194, rel=2e-3)
     flags = [p.data["location_converged"] for _, p in branch.special() if p.label in ("BP", "LP")]
-    assert flags[:4] == [0.0, 1.0, 1.0, 1.0]
+    assert flags[:4] == [0.0, 1.0, 1.0, 0.0]
 
 
 def test_switching_gives_the_second_harmonic_of_mode_two(backbone24):

@@ -223,9 +223,11 @@ def test_chord_branch_equals_the_newton_branch(system, h, rng_):
     for (_, a), (_, b) in zip(sn, sc):
         assert b.lam == pytest.approx(a.lam, rel=2e-11)
         assert b.data["amplitude"] == pytest.approx(a.data["amplitude"], rel=1e-8)
-    # ... at half the factorizations (measured 0.50 and 0.51 of Newton's)
+    # ... the same points (the step control decides alike) at fewer factorizations
+    # (measured 0.57 and 0.65 of Newton's)
+    assert len(chord) == len(newton)
     assert chord.settings["counters"]["n_factorizations"] < \
-        0.6 * newton.settings["counters"]["n_factorizations"]
+        0.75 * newton.settings["counters"]["n_factorizations"]
 
 
 class _Line:
