@@ -935,10 +935,34 @@ def _dof_levels(coupling: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
             if d2.max() <= depth.max():
                 break
             depth = d2
-        level = depth.astype(np.int64)
+        level = _balanced(g, nodes, depth.astype(np.int64))
         order.append(nodes[np.argsort(level, kind="stable")])
         sizes.append(np.bincount(level))
     return np.concatenate(order), np.concatenate(sizes)
+
+
+def _balanced(g: sp.csr_matrix, nodes: np.ndarray, level: np.ndarray) -> np.ndarray:
+    """Breadth-first levels evened out (they stay block tridiagonal).
+
+    A DOF of level k + 1 without a neighbour in level k + 2 moves to level k while level
+    k is the smaller. From a single peripheral DOF the first level is that DOF and the
+    second its node's other DOFs with the next node's (the string: 1 and 3 DOFs, then 2
+    per node): evened out, every level is a node.
+    """
+    lev = np.full(g.shape[0], -1, dtype=np.int64)
+    lev[nodes] = level
+    counts = np.bincount(level)
+    for k in range(counts.size - 1):
+        if counts[k] >= counts[k + 1]:
+            continue
+        for d in nodes[level == k + 1]:
+            nb = g.indices[g.indptr[d]:g.indptr[d + 1]]
+            if counts[k] < counts[k + 1] - 1 and not np.any(lev[nb] == k + 2):
+                lev[d] = k
+                counts[k] += 1
+                counts[k + 1] -= 1
+        level = lev[nodes]
+    return lev[nodes]
 
 
 def _dof_bandwidth(coupling: sp.csr_matrix, order: np.ndarray) -> int:
