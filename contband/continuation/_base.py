@@ -262,7 +262,7 @@ class Continuer(ABC):
             if not fresh and sizes:
                 second = it == 1 and not inherited
                 border = second and size > tol and _borderline(sizes[0], size, tol)
-                if theta > opts.max_contraction or border:
+                if theta > REJECT or border:
                     # a reused factorization that contracts too slowly, or whose second
                     # correction cannot tell whether Newton's third is below tol (which
                     # decides whether the step grows): not applied; a Newton step from
@@ -633,6 +633,11 @@ class Continuer(ABC):
             branch.settings["issues"] = list(self.issues)
         return branch
 
+
+#: A chord correction that contracts the previous one by more than this is not applied
+#: (a Newton step from the same iterate instead); between ``max_contraction`` and it the
+#: correction is applied and the next one computed anew.
+REJECT = 0.5
 
 #: A chord corrector converges to this fraction of the Newton tolerance before its closing
 #: Newton step (measured: the folds' Floquet multiplier then sits at 1 to 1e-13, as with
