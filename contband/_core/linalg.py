@@ -9,7 +9,9 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from contband._core.banded import BlockTridiagonalLU, block_cost, merge_levels
 from contband._core.errors import SingularJacobianError
+from contband._core.schur import SchurPattern
 
 log = logging.getLogger("contband")
 
@@ -32,7 +34,7 @@ def _permutation_parity(perm: np.ndarray) -> int:
 
 
 class Factorization:
-    """LU factorization of a square matrix (dense LAPACK or sparse SuperLU).
+    """LU factorization of a square matrix (dense LAPACK, level blocks or sparse SuperLU).
 
     Parameters
     ----------
@@ -49,6 +51,12 @@ class Factorization:
         banded (e.g. ``HarmonicBalance.factor_order``); the LU is computed in this order
         instead of SuperLU's COLAMD ordering. An order of length ``n - 1`` is completed
         with the last unknown (the bordering row).
+    levels
+        Sparse only, with ``order``: unknowns per level of ``order`` on which ``a`` is
+        block tridiagonal (``HarmonicBalance.factor_levels``); the unknowns after the last
+        level are a dense border. When the levels save enough work (:func:`choose_levels`)
+        the matrix is factorized level by level (:class:`BlockTridiagonalLU`, exact, with
+        a growth check), else by SuperLU in ``order``.
 
     Raises
     ------
@@ -56,10 +64,12 @@ class Factorization:
         If the matrix is exactly singular or contains non-finite entries.
     """
 
-    def __init__(self, a, blocks=None, overwrite: bool = False, order=None) -> None:
+    def __init__(self, a, blocks=None, overwrite: bool = False, order=None,
+                 levels=None) -> None:
         self.sparse = sp.issparse(a)
         self._schur = None
         self._order = None
+        self._levels = None
         if self.sparse and blocks:
             schur = BlockSchur(a, blocks)
             if schur.reliable:
@@ -77,6 +87,15 @@ class Factorization:
                 raise SingularJacobianError("the Jacobian contains NaN or inf")
             if order is not None and len(order) == a.shape[0] - 1:
                 order = np.append(order, a.shape[0] - 1)
+            if order is not None and len(order) == a.shape[0] and levels is not None:
+                sizes = choose_levels(levels, a.shape[0], a.nnz)
+                if sizes is not None:
+                    try:
+                        self._levels = BlockTridiagonalLU(a, np.asarray(order), sizes)
+                        return
+                    except (SingularJacobianError, ValueError) as exc:
+                        # a zero pivot inside a level, or levels that do not fit the matrix
+                        log.debug("level elimination not used (%s); sparse LU", exc)
             if order is not None and len(order) == a.shape[0]:
                 self._order = np.asarray(order)
                 data, indices, indptr = _OrderedPattern.permuted(a, self._order)
@@ -104,10 +123,23 @@ class Factorization:
             raise SingularJacobianError("the Jacobian is exactly singular")
         self._diag = diag
 
+    @property
+    def method(self) -> str:
+        """How the matrix was factorized: dense, levels, schur, banded or sparse."""
+        if self._schur is not None:
+            return "schur"
+        if self._levels is not None:
+            return "levels"
+        if not self.sparse:
+            return "dense"
+        return "banded" if self._order is not None else "sparse"
+
     def solve(self, b: np.ndarray) -> np.ndarray:
         """Solve :math:`A x = b`."""
         if self._schur is not None:
             return self._schur.solve(b)
+        if self._levels is not None:
+            return self._levels.solve(b)
         if self.sparse:
             b = np.asarray(b, dtype=float)
             if self._order is None:
@@ -123,12 +155,114 @@ class Factorization:
         """Sign of :math:`\\det A` (from the LU factors and the permutations)."""
         if self._schur is not None:
             return self._schur.det_sign
+        if self._levels is not None:
+            return self._levels.det_sign
         s = int(np.prod(np.sign(self._diag)))
         if self.sparse:
             return s * _permutation_parity(self._lu.perm_r) * _permutation_parity(self._lu.perm_c)
         piv = self._lu[1]
         swaps = int(np.count_nonzero(piv != np.arange(piv.size)))
         return s * (-1 if swaps % 2 else 1)
+
+
+#: Fewest unknowns of a level block: smaller neighbouring levels are merged (a LAPACK call
+#: costs about as much as the arithmetic of a block of 50 unknowns).
+LEVEL_MIN = 48
+#: The levels are used when their LU takes at most this fraction of a dense LU's flops and
+#: the blocks are at least :data:`LEVEL_MIN_DENSITY` full (else SuperLU, which skips zeros).
+LEVEL_MAX_COST = 0.5
+LEVEL_MIN_DENSITY = 0.05
+
+
+def choose_levels(levels, n: int, nnz: int):
+    """The (merged) level sizes to factorize an ``n``-unknown matrix with, or None.
+
+    None when the merged levels are fewer than two, would cost more than
+    :data:`LEVEL_MAX_COST` of a dense LU, or the matrix fills less than
+    :data:`LEVEL_MIN_DENSITY` of the level blocks (studies/benchmarks/bench_solver.py).
+    """
+    sizes = merge_levels(levels, LEVEL_MIN)
+    if sizes.size < 2 or int(sizes.sum()) > n:
+        return None
+    m = n - int(sizes.sum())
+    b = np.concatenate([[0], sizes, [0]])
+    area = float(np.sum(sizes * (b[:-2] + b[1:-1] + b[2:]))) + 2.0 * m * n
+    if nnz < LEVEL_MIN_DENSITY * area or block_cost(sizes, n) > LEVEL_MAX_COST:
+        return None
+    return sizes
+
+
+def factorize(a, problem=None, overwrite: bool = False) -> Factorization:
+    """:class:`Factorization` of ``a`` with the structure a problem declares.
+
+    Reads the optional protocol members ``factor_blocks``, ``factor_order`` and
+    ``factor_levels`` of ``problem`` (see :mod:`contband._core.protocols`).
+    """
+    return Factorization(a, getattr(problem, "factor_blocks", None), overwrite=overwrite,
+                         order=getattr(problem, "factor_order", None),
+                         levels=getattr(problem, "factor_levels", None))
+
+
+class RowUpdate:
+    r"""A factorization of :math:`A` used for :math:`A'`, :math:`A` with its last row replaced.
+
+    :math:`A' = A + e_n(r' - r)^T` (Sherman--Morrison): with :math:`t = A^{-1}e_n`,
+
+    .. math:: A'^{-1}b = y - t\,\frac{r'^Ty - b_n}{r'^Tt},\quad y = A^{-1}b,\qquad
+              \det A' = \det A\; r'^Tt.
+
+    For a bordered Jacobian :math:`[J;\ r^T]` with :math:`t` the (unnormalised) tangent it
+    changes the bordering row (e.g. to the new tangent) without a new factorization.
+
+    Raises
+    ------
+    SingularJacobianError
+        If :math:`|r'^Tt|` is below :math:`10^{-10}\|r'\|\|t\|` (nearly singular
+        :math:`A'`).
+    """
+
+    def __init__(self, lu, t: np.ndarray, row: np.ndarray) -> None:
+        self.lu, self.t, self.row = lu, np.asarray(t, dtype=float), np.asarray(row, float)
+        self.denominator = float(self.row @ self.t)
+        scale = float(np.linalg.norm(self.row) * np.linalg.norm(self.t))
+        if not abs(self.denominator) > 1e-10 * scale:
+            raise SingularJacobianError("the bordering row is (nearly) parallel to J's rows")
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """Solve :math:`A'x = b`."""
+        b = np.asarray(b, dtype=float)
+        y = self.lu.solve(b)
+        c = (self.row @ y - b[-1]) / self.denominator
+        return y - np.multiply.outer(self.t, c)
+
+    @property
+    def det_sign(self) -> int:
+        """Sign of :math:`\\det A'`."""
+        return self.lu.det_sign * (1 if self.denominator > 0 else -1)
+
+
+def _solve_columns(lu, rhs: np.ndarray) -> np.ndarray:
+    """``lu.solve(rhs)``, solving each distinct nonzero column once.
+
+    The couplings of a harmonic pair to the rest hold the same columns twice (the cosine
+    and the sine rows of a harmonic-diagonal coupling) and zeros in each half.
+    """
+    if rhs.ndim == 1 or rhs.shape[1] < 2:
+        return lu.solve(rhs)
+    cols = np.ascontiguousarray(rhs.T)
+    nonzero = np.flatnonzero(np.any(cols != 0, axis=1))
+    first: dict = {}
+    where = np.full(cols.shape[0], -1)
+    for j in nonzero:
+        where[j] = first.setdefault(cols[j].tobytes(), len(first))
+    if len(first) == cols.shape[0]:
+        return lu.solve(rhs)
+    unique = np.empty(len(first), dtype=np.int64)
+    unique[where[nonzero]] = nonzero
+    x = np.zeros(rhs.shape, dtype=rhs.dtype)
+    if unique.size:
+        x[:, nonzero] = lu.solve(np.ascontiguousarray(rhs[:, unique]))[:, where[nonzero]]
+    return x
 
 
 def _sparse_lu(a, symmetric: bool, natural: bool = False):
@@ -212,11 +346,6 @@ def solve_symmetric(a, b: np.ndarray, what: str = "the matrix",
     return x
 
 
-def _is_symmetric(a, tol: float = 1e-13) -> bool:
-    d = abs(a - a.T)
-    return d.nnz == 0 or d.max() <= tol * abs(a).max()
-
-
 class BlockSchur:
     r"""Block elimination for a sparse matrix with a block-diagonal part.
 
@@ -247,39 +376,31 @@ class BlockSchur:
     """
 
     def __init__(self, a, blocks) -> None:
-        a = sp.csr_matrix(a)
+        a = a if isinstance(a, sp.csr_matrix) else sp.csr_matrix(a)
         if not np.all(np.isfinite(a.data)):
             raise SingularJacobianError("the Jacobian contains NaN or inf")
-        if np.any(a.data == 0.0):  # stored zeros would make uncoupled blocks look coupled
-            a = a.copy()
-            a.eliminate_zeros()
         self._a = a
         self._plain = None  # whole-matrix LU, the fallback (built on demand)
         self._amax = float(np.abs(a.data).max(initial=0.0))
-        n = a.shape[0]
-        indices = [np.concatenate(b) if isinstance(b, tuple) else np.asarray(b) for b in blocks]
-        in_p = np.zeros(n, dtype=bool)
-        for idx in indices:
-            in_p[idx] = True
-        self._r = r = np.flatnonzero(~in_p)
-        self._check_block_diagonal(a, indices, n)
-        a_rp = a[r]
-        schur = a_rp[:, r].toarray()
-        # which rows of P reach R, which columns of P are reached from R: a block that does
-        # neither is left alone (classified and factorized only on demand)
-        row_hits = np.diff(a[:, r].indptr) > 0
-        col_hits = np.bincount(a_rp.indices, minlength=n) > 0
+        pattern = SchurPattern.of(a, blocks)
+        if pattern.cross.size and np.any(a.data[pattern.cross]):
+            raise ValueError("factor blocks are coupled to each other: the matrix is not "
+                             "block diagonal on them (check System.linear_dofs)")
+        self._r = pattern.r
+        # the values with a zero slot at the end (the pattern's gathers of absent entries)
+        self._data = data = np.append(a.data, 0.0)
+        schur = pattern.rr_matrix(data)
         self._blocks = []
         worst = 0.0
-        for blk, idx in zip(blocks, indices):
-            if not (row_hits[idx].any() or col_hits[idx].any()):
-                self._blocks.append(dict(kind=None, spec=blk, idx=idx, x=None, lu=None))
+        for part in pattern.parts:
+            # a block without a nonzero coupling to R is left alone (classified and
+            # factorized only on demand)
+            if not part.coupled(data):
+                self._blocks.append(dict(kind=None, part=part, idx=part.idx, x=None, lu=None))
                 continue
-            b = self._block(a, blk)
-            a_pr = a[b["idx"]][:, r].tocsc()
-            b["nz"] = np.flatnonzero(np.diff(a_pr.indptr))  # R columns reaching the block
-            b["a_rb"] = a_rp[:, b["idx"]]
-            rhs = a_pr[:, b["nz"]].toarray()
+            b = part.classify(data)
+            b["part"] = part
+            b["nz"], rhs, b["a_rb"] = part.couplings(data)
             try:
                 b["x"] = self._block_solve(b, rhs)
             except SingularJacobianError:  # the block alone is singular: whole-matrix LU
@@ -297,24 +418,6 @@ class BlockSchur:
             raise SingularJacobianError("the Schur complement is not finite")
         self._schur = Factorization(schur)
 
-    @staticmethod
-    def _check_block_diagonal(a, indices, n: int) -> None:
-        """Raise if ``a`` couples two different blocks (the elimination would be wrong).
-
-        Every matrix is checked (one pass over its nonzeros, int32): a cache keyed on the
-        block list and the matrix shape would accept a coupled matrix with the same
-        number of nonzeros.
-        """
-        bid = np.full(n, -1, dtype=np.int32)
-        for i, idx in enumerate(indices):
-            bid[idx] = i
-        rows = np.repeat(bid, np.diff(a.indptr))
-        cols = bid[a.indices]
-        # both in P (no -1: the bitwise or of two block ids >= 0 is >= 0) and different
-        if np.any((rows != cols) & ((rows | cols) >= 0)):
-            raise ValueError("factor blocks are coupled to each other: the matrix is not "
-                             "block diagonal on them (check System.linear_dofs)")
-
     def _residual(self, b: dict, rhs: np.ndarray, x: np.ndarray) -> float:
         """Relative residual of a block solve."""
         nc = b.get("nc")
@@ -328,43 +431,47 @@ class BlockSchur:
         scale = np.abs(rhs).max(initial=0.0)
         return float(np.abs(r).max(initial=0.0) / scale) if scale else 0.0
 
-    @staticmethod
-    def _block(a, blk) -> dict:
-        """Classify one block: real, or a harmonic pair (complex, or real if B = 0)."""
-        if not isinstance(blk, tuple):
-            idx = np.asarray(blk)
-            return dict(kind="real", idx=idx, mat=a[idx][:, idx].tocsc(), lu=None)
-        c, s_ = (np.asarray(i) for i in blk)
-        idx = np.concatenate([c, s_])
-        top, bottom = a[c], a[s_]
-        aa, bb = top[:, c], top[:, s_]
-        scale = max(abs(aa).max(), abs(bb).max() if bb.nnz else 0.0, 1e-300)
-        d1 = bottom[:, s_] - aa
-        d2 = bottom[:, c] + bb
-        if (not d1.nnz or abs(d1).max() <= 1e-13 * scale) and \
-                (not d2.nnz or abs(d2).max() <= 1e-13 * scale):
-            if not bb.nnz or abs(bb).max() == 0.0:
-                return dict(kind="pair-real", idx=idx, nc=c.size, mat=aa.tocsc(), lu=None)
-            return dict(kind="pair", idx=idx, nc=c.size, mat=(aa + 1j * bb).tocsc(), lu=None)
-        return dict(kind="real", idx=idx, mat=a[idx][:, idx].tocsc(), lu=None)
+    #: LUs of real blocks by pattern part, with the values they were computed from: a
+    #: block that does not change along a branch (the static harmonic of a linear fluid)
+    #: is factorized once.
+    _kept: dict = {}
 
     def _lu(self, b: dict):
         if b["kind"] is None:  # an uncoupled block, needed now
-            b.update(self._block(self._a, b["spec"]))
+            b.update(b["part"].classify(self._data))
         if b["lu"] is None:
-            b["lu"] = _sparse_lu(b["mat"], _is_symmetric(b["mat"]))
-            if b["kind"] == "real" and np.any(b["lu"].U.diagonal() == 0.0):
-                raise SingularJacobianError("the Jacobian is exactly singular")
+            real = b["kind"] == "real"
+            kept = BlockSchur._kept.get(id(b["part"])) if real else None
+            if kept is not None and kept[0] is b["part"] and \
+                    np.array_equal(kept[1], b["mat"].data):
+                b["lu"], b["sign"] = kept[2], kept[3]
+                return b["lu"]
+            b["lu"] = lu = _sparse_lu(b["mat"], b["sym"])
+            if real:
+                diag = lu.U.diagonal()
+                if np.any(diag == 0.0):
+                    raise SingularJacobianError("the Jacobian is exactly singular")
+                b["sign"] = int(np.prod(np.sign(diag))) * _permutation_parity(lu.perm_r) \
+                    * _permutation_parity(lu.perm_c)
+                if len(BlockSchur._kept) > 64:
+                    BlockSchur._kept.clear()
+                BlockSchur._kept[id(b["part"])] = (b["part"], b["mat"].data.copy(), lu,
+                                                   b["sign"])
         return b["lu"]
 
     def _block_solve(self, b: dict, rhs: np.ndarray) -> np.ndarray:
         lu = self._lu(b)
         if b["kind"] == "real":
-            return lu.solve(rhs)
+            return _solve_columns(lu, rhs)
         nc = b["nc"]
         if b["kind"] == "pair-real":  # [[A, 0], [0, A]]: both halves with one real LU
-            return np.concatenate([lu.solve(rhs[:nc]), lu.solve(rhs[nc:])])
-        z = lu.solve(rhs[:nc] - 1j * rhs[nc:])  # z = x_c - i x_s
+            two = rhs.ndim == 1
+            both = _solve_columns(lu, np.column_stack([rhs[:nc], rhs[nc:]]) if two else
+                                  np.hstack([rhs[:nc], rhs[nc:]]))
+            k = 1 if two else rhs.shape[1]
+            out = np.concatenate([both[:, :k], both[:, k:]])
+            return out[:, 0] if two else out
+        z = _solve_columns(lu, rhs[:nc] - 1j * rhs[nc:])  # z = x_c - i x_s
         return np.concatenate([z.real, -z.imag])
 
     @property
@@ -380,18 +487,18 @@ class BlockSchur:
         for b in self._blocks:
             # pairs have det = |det(A + iB)|^2 or det(A)^2 > 0 (an uncoupled pair is taken
             # to have the harmonic form it is declared to have; it is checked if factorized)
-            if b["kind"] == "real" or (b["kind"] is None and not isinstance(b["spec"], tuple)):
-                lu = self._lu(b)
-                sign *= int(np.prod(np.sign(lu.U.diagonal()))) \
-                    * _permutation_parity(lu.perm_r) * _permutation_parity(lu.perm_c)
+            if b["kind"] == "real" or (b["kind"] is None and not b["part"].pair):
+                self._lu(b)
+                sign *= b["sign"]
         return sign
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """Solve :math:`A x = b` (``b`` of shape ``(n,)`` or ``(n, k)``).
 
-        One step of iterative refinement when the residual is above 1e-14 of ``b``:
-        the blocks are factorized with diagonal pivots (symmetric mode), which can leave
-        a relative residual of 1e-10 on indefinite blocks.
+        One step of iterative refinement when the residual is above 1e-14 of
+        :math:`|b| + \\max|A|\\,|x|` (a backward error of a plain LU's size): the blocks are
+        factorized with diagonal pivots (symmetric mode), which can leave a relative
+        residual of 1e-10 on indefinite blocks.
         """
         b = np.asarray(b, dtype=float)
         try:
@@ -400,7 +507,8 @@ class BlockSchur:
             return self._whole().solve(b)
         bmax = np.abs(b).max(initial=0.0)
         r = b - self._a @ x
-        if np.abs(r).max(initial=0.0) <= 1e-14 * bmax:
+        if np.abs(r).max(initial=0.0) <= 1e-14 * (bmax + self._amax * np.abs(x).max(
+                initial=0.0)):
             return x
         x = x + self._solve(r)
         scale = bmax + self._amax * np.abs(x).max(initial=0.0)
@@ -454,31 +562,57 @@ def append_borders(j, cols: np.ndarray, rows: np.ndarray) -> sp.csr_matrix:
     """CSR of ``[[J, cols], [rows]]``: sparse ``J`` (n x n), dense ``cols``, ``rows``.
 
     ``cols`` is n x m and ``rows`` m x (n + m). Built in one vectorised pass
-    (``scipy.sparse.bmat`` costs several times more on HB Jacobians).
+    (``scipy.sparse.bmat`` costs several times more on HB Jacobians); the positions are
+    computed once per pattern of ``J`` (:class:`_BorderedPattern`).
     """
     j = j if isinstance(j, sp.csr_matrix) else sp.csr_matrix(j)
-    n, m = j.shape[0], cols.shape[1]
-    counts = np.diff(j.indptr)
-    indptr = np.empty(n + m + 1, dtype=np.int64)
-    indptr[0] = 0
-    np.cumsum(counts + m, out=indptr[1:n + 1])
-    indptr[n + 1:] = indptr[n] + (n + m) * np.arange(1, m + 1)
-    size = int(indptr[-1])
-    data = np.empty(size)
-    indices = np.empty(size, dtype=np.int32)
-    shift = np.repeat(np.arange(n, dtype=np.int64) * m, counts)  # earlier rows' new entries
-    pos = np.arange(j.nnz) + shift
-    data[pos] = j.data
-    indices[pos] = j.indices
-    ends = indptr[1:n + 1, None] - m + np.arange(m)[None, :]  # the m new slots of each row
-    data[ends] = cols
-    indices[ends] = n + np.arange(m)[None, :]
-    tail = indptr[n]
-    data[tail:] = rows.ravel()
-    indices[tail:] = np.tile(np.arange(n + m, dtype=np.int32), m)
-    if indptr[-1] <= np.iinfo(np.int32).max:
-        indptr = indptr.astype(np.int32)
-    return sp.csr_matrix((data, indices, indptr), shape=(n + m, n + m))
+    p = _BorderedPattern.of(j, cols.shape[1])
+    data = np.empty(p.size)
+    data[p.pos] = j.data
+    data[p.ends] = cols
+    data[p.tail:] = rows.ravel()
+    return sp.csr_matrix((data, p.indices, p.indptr), shape=p.shape)
+
+
+class _BorderedPattern:
+    """Where ``J``'s entries and the borders go in ``[[J, cols], [rows]]`` (per pattern)."""
+
+    _cache: dict = {}
+
+    def __init__(self, j: sp.csr_matrix, m: int) -> None:
+        n = j.shape[0]
+        counts = np.diff(j.indptr)
+        indptr = np.empty(n + m + 1, dtype=np.int64)
+        indptr[0] = 0
+        np.cumsum(counts + m, out=indptr[1:n + 1])
+        indptr[n + 1:] = indptr[n] + (n + m) * np.arange(1, m + 1)
+        self.size = size = int(indptr[-1])
+        indices = np.empty(size, dtype=np.int32)
+        shift = np.repeat(np.arange(n, dtype=np.int64) * m, counts)  # earlier rows' new ones
+        self.pos = np.arange(j.nnz) + shift
+        indices[self.pos] = j.indices
+        self.ends = indptr[1:n + 1, None] - m + np.arange(m)[None, :]  # each row's m new
+        indices[self.ends] = n + np.arange(m)[None, :]
+        self.tail = int(indptr[n])
+        indices[self.tail:] = np.tile(np.arange(n + m, dtype=np.int32), m)
+        if indptr[-1] <= np.iinfo(np.int32).max:
+            indptr = indptr.astype(np.int32)
+        self.indices, self.indptr = indices, indptr
+        for a in (indices, indptr):
+            a.flags.writeable = False  # shared by the matrices built on it
+        self.shape = (n + m, n + m)
+        self.key = (j.indptr.copy(), j.indices.copy())
+
+    @classmethod
+    def of(cls, j: sp.csr_matrix, m: int) -> _BorderedPattern:
+        k = (j.shape[0], j.nnz, m)
+        hit = cls._cache.get(k)
+        if hit is None or not (np.array_equal(hit.key[0], j.indptr)
+                               and np.array_equal(hit.key[1], j.indices)):
+            if len(cls._cache) > 16:
+                cls._cache.clear()
+            hit = cls._cache[k] = cls(j, m)
+        return hit
 
 
 class _OrderedPattern:

@@ -215,20 +215,31 @@ class HarmonicBalance(Discretization):
     def factor_order(self) -> np.ndarray | None:
         """DOF-major ordering of the coefficients for a sparse LU, or None.
 
-        The harmonics of each DOF are kept together and the DOFs follow a reverse
-        Cuthill-McKee ordering of the DOF coupling: the Jacobian is then banded with
-        bandwidth about ``(b + 1)(2H + 1)`` for a DOF bandwidth ``b``, and SuperLU keeps
-        that band (measured: 2-7 times faster than its COLAMD ordering on FE strings,
-        studies/benchmarks/bench_solver.py). None for a dense Jacobian or when linear DOFs
-        are eliminated block by block (:meth:`factor_blocks`).
+        The harmonics of each DOF are kept together and the DOFs follow the breadth-first
+        levels of their coupling (:meth:`factor_levels`): the Jacobian is then block
+        tridiagonal on the levels and banded with bandwidth about ``(b + 1)(2H + 1)`` for a
+        DOF bandwidth ``b`` (SuperLU keeps that band: 2-7 times faster than its COLAMD
+        ordering on FE strings, studies/benchmarks/bench_solver.py). None for a dense
+        Jacobian or when linear DOFs are eliminated block by block (:meth:`factor_blocks`).
         """
         if not self.sparse or self.factor_blocks() is not None:
             return None
         if "_factor_order" not in self.__dict__:
-            dofs = _dof_band_order(self.coupling())
+            dofs, per_level = _dof_levels(self.coupling())
             r = 2 * self.n_harmonics + 1
             self._factor_order = (np.arange(r)[None, :] * self.n_dof + dofs[:, None]).ravel()
+            self._factor_levels = per_level * r
         return self._factor_order
+
+    def factor_levels(self) -> np.ndarray | None:
+        """Unknowns per level of :meth:`factor_order`, or None (with it).
+
+        Level ``k`` holds all harmonics of the DOFs at coupling distance ``k`` from a
+        pseudo-peripheral DOF (George and Liu), so the Jacobian couples each level only to
+        the levels next to it: block tridiagonal, factorized level by level
+        (:class:`~contband._core.banded.BlockTridiagonalLU`).
+        """
+        return None if self.factor_order() is None else self._factor_levels
 
     def coupling(self) -> sp.csr_matrix:
         """Boolean DOF coupling of the Jacobian.
@@ -547,14 +558,15 @@ class HarmonicBalance(Discretization):
         dfdq, dfdqd = sysm.nonlinear_tangent(q, qd) if nonlinear else (None, None)
         if nonlinear and dfdqd is None and not self.sparse:
             jac = self._dense_tangent_jacobian(dfdq, omega, xi)  # fast paths
-        elif nonlinear and dfdqd is None and not self.system.has_harmonic_operator:
+        elif nonlinear and dfdqd is None:
+            # on the plan's arrays: the harmonic operators are added in place, and the
+            # matrix handed out gets its own index arrays below
             jac = self._sparse_tangent_jacobian(dfdq, omega, xi)
         else:
             jac = self._linear_jacobian(omega, xi)
             if nonlinear:
                 jac = self._add_velocity_tangent(jac, dfdq, dfdqd, Xd, omega, drdw)
         if ops is not None:
-
             drdw += self._apply_ops(X, [None if o is None else o[1] for o in ops])
             jac = self._add_ops_jacobian(jac, [None if o is None else o[0] for o in ops])
         out["dr_domega"] = drdw.ravel()
@@ -645,13 +657,24 @@ class HarmonicBalance(Discretization):
         vals += np.take(flat, g2)
         if plan["nl_covers"]:
             data = vals
+            a2, a1, a1x, a0 = plan["lin_data"]
+            data[plan["lin"]] += omega**2 * a2 + omega * (a1 - xi * a1x) + a0
+        elif 2 * plan["lin"].size > plan["pattern"].size:
+            # mostly linear entries (a linear fluid): the full-length combination, then
+            # the nonlinear values where they are
+            a2, a1, a1x, a0 = plan["data"]
+            data = omega**2 * a2
+            data += a0
+            data += omega * a1
+            if xi != 0.0:
+                data -= (omega * xi) * a1x
+            data[plan["nl_pos"]] += vals
         else:
             data = np.zeros(plan["pattern"].size)
             data[plan["nl_pos"]] = vals
-        a2, a1, a1x, a0 = plan["lin_data"]
-        data[plan["lin"]] += omega**2 * a2 + omega * (a1 - xi * a1x) + a0
-        return sp.csr_matrix((data, plan["indices"].copy(), plan["indptr"].copy()),
-                             shape=(plan["size"], plan["size"]))
+            a2, a1, a1x, a0 = plan["lin_data"]
+            data[plan["lin"]] += omega**2 * a2 + omega * (a1 - xi * a1x) + a0
+        return self._on_pattern(data)
 
     def _on_plan(self, jac) -> bool:
         """Whether ``jac`` is a matrix on the fixed pattern (entries can be added in place)."""
@@ -883,6 +906,62 @@ def _dof_band_order(coupling: sp.csr_matrix) -> np.ndarray:
     from scipy.sparse.csgraph import reverse_cuthill_mckee
 
     return np.asarray(reverse_cuthill_mckee(sp.csr_matrix(coupling), symmetric_mode=False))
+
+
+def _dof_levels(coupling: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
+    """DOFs sorted by breadth-first level of their (symmetrized) coupling, and DOFs per level.
+
+    Each connected component from a pseudo-peripheral DOF (George and Liu: restart from a
+    least-connected DOF of the last level while the depth grows), so the levels are many
+    and narrow; components follow one another (they are not coupled at all).
+    """
+    from scipy.sparse.csgraph import connected_components, shortest_path
+
+    g = sp.csr_matrix(coupling, dtype=float)
+    g = (g + g.T).tocsr()
+    g.data[:] = 1.0
+    degree = np.diff(g.indptr)
+    _, labels = connected_components(g, directed=False)
+    order, sizes = [], []
+    for comp in np.unique(labels):
+        nodes = np.flatnonzero(labels == comp)
+        start = nodes[np.argmin(degree[nodes])]
+        depth = shortest_path(g, unweighted=True, indices=start)[nodes]
+        for _ in range(8):
+            far = nodes[depth == depth.max()]
+            cand = far[np.argmin(degree[far])]
+            d2 = shortest_path(g, unweighted=True, indices=cand)[nodes]
+            if d2.max() <= depth.max():
+                break
+            depth = d2
+        level = _balanced(g, nodes, depth.astype(np.int64))
+        order.append(nodes[np.argsort(level, kind="stable")])
+        sizes.append(np.bincount(level))
+    return np.concatenate(order), np.concatenate(sizes)
+
+
+def _balanced(g: sp.csr_matrix, nodes: np.ndarray, level: np.ndarray) -> np.ndarray:
+    """Breadth-first levels evened out (they stay block tridiagonal).
+
+    A DOF of level k + 1 without a neighbour in level k + 2 moves to level k while level
+    k is the smaller. From a single peripheral DOF the first level is that DOF and the
+    second its node's other DOFs with the next node's (the string: 1 and 3 DOFs, then 2
+    per node): evened out, every level is a node.
+    """
+    lev = np.full(g.shape[0], -1, dtype=np.int64)
+    lev[nodes] = level
+    counts = np.bincount(level)
+    for k in range(counts.size - 1):
+        if counts[k] >= counts[k + 1]:
+            continue
+        for d in nodes[level == k + 1]:
+            nb = g.indices[g.indptr[d]:g.indptr[d + 1]]
+            if counts[k] < counts[k + 1] - 1 and not np.any(lev[nb] == k + 2):
+                lev[d] = k
+                counts[k] += 1
+                counts[k + 1] -= 1
+        level = lev[nodes]
+    return lev[nodes]
 
 
 def _dof_bandwidth(coupling: sp.csr_matrix, order: np.ndarray) -> int:

@@ -131,9 +131,22 @@ MUTATIONS = [
              "res -= (omega * xi) * xme", "res += (omega * xi) * xme",
              "the EPMC damping -xi M q' added with the wrong sign", (T_JAC, T_DUFF, T_CHAIN)),
     Mutation("hb-sparse-epmc-sign", HB,
-             """        data[plan["lin"]] += omega**2 * a2 + omega * (a1 - xi * a1x) + a0""",
-             """        data[plan["lin"]] += omega**2 * a2 + omega * (a1 + xi * a1x) + a0""",
+             """            data = vals
+            a2, a1, a1x, a0 = plan["lin_data"]
+            data[plan["lin"]] += omega**2 * a2 + omega * (a1 - xi * a1x) + a0""",
+             """            data = vals
+            a2, a1, a1x, a0 = plan["lin_data"]
+            data[plan["lin"]] += omega**2 * a2 + omega * (a1 + xi * a1x) + a0""",
              "the sparse fast path's EPMC term with the wrong sign", (T_JAC, T_DUFF)),
+    Mutation("hb-sparse-epmc-sign-mostly-nonlinear", HB,
+             """            data[plan["nl_pos"]] = vals
+            a2, a1, a1x, a0 = plan["lin_data"]
+            data[plan["lin"]] += omega**2 * a2 + omega * (a1 - xi * a1x) + a0""",
+             """            data[plan["nl_pos"]] = vals
+            a2, a1, a1x, a0 = plan["lin_data"]
+            data[plan["lin"]] += omega**2 * a2 + omega * (a1 + xi * a1x) + a0""",
+             "the EPMC term with the wrong sign where the pattern is mostly nonlinear",
+             (T_JAC, T_DUFF)),
     Mutation("hb-velocity-tangent-sign", HB,
              "bvd[:, 1::2] = -ll * bv[:, 2::2]", "bvd[:, 1::2] = ll * bv[:, 2::2]",
              "the chain rule through qd = omega D x with the wrong sign", (T_JAC, T_FOLD)),
@@ -226,7 +239,7 @@ MUTATIONS = [
              "_sign",
              "the tangent is oriented against the reference", (T_CRULE, T_CONT, T_DUFF)),
     Mutation("cont-newton-unweighted", BASE,
-             "size = np.linalg.norm(dz * w)", "size = np.linalg.norm(dz)",
+             "size = float(np.linalg.norm(dz * w))", "size = float(np.linalg.norm(dz))",
              "Newton's convergence test on the unweighted step", (T_CRULE, T_CONT, T_DUFF, T_BAND)),
     Mutation("cont-constraint-sign", BASE,
              "g = 0.0 if fixed else float(row @ (z - z0))",
