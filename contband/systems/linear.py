@@ -356,19 +356,25 @@ class ModeTrack(NamedTuple):
     partner: np.ndarray | None = None
 
 
+#: Largest transverse DOF count for which a tracking step uses the dense eigensolver.
+DENSE_LIMIT = 200
+
+
 def _neutral_modes(m, c, k, rtol: float, near: complex | None = None, count: int = 8):
     """Eigenpairs with ``Im lambda >= 0`` of ``lambda^2 M + lambda C + K`` and a mask.
 
     ``neutral``: ``Im lambda > 0`` and purely imaginary (undamped: a periodic mode) or
     not growing (damped ``C``: a decaying mode, periodic under EPMC damping).
-    Shapes are the displacement parts, unit 2-norm. With ``near`` (and more than 40
-    DOFs) only the ``count`` eigenvalues nearest to it are computed (shift-invert
-    Arnoldi on the companion pencil), which is what a tracking step needs.
+    Shapes are the displacement parts, unit 2-norm. With ``near`` (and more than
+    :data:`DENSE_LIMIT` DOFs) only the ``count`` eigenvalues nearest to it are computed
+    (shift-invert Arnoldi on the companion pencil), which is what a tracking step needs;
+    below that the dense QZ is cheaper (measured, 47 DOFs: 7 ms against 0.34 s for the
+    Arnoldi iteration, which needs about 140 products per call here).
     """
     n = m.shape[0]
     a = np.block([[np.zeros((n, n)), np.eye(n)], [-k, -c]])
     b = np.block([[np.eye(n), np.zeros((n, n))], [np.zeros((n, n)), m]])
-    if near is None or n <= 40:
+    if near is None or n <= DENSE_LIMIT:
         lam, vec = sla.eig(a, b)
         ok = np.isfinite(lam)
         lam, vec = lam[ok], vec[:n, ok]
