@@ -7,20 +7,31 @@ gives neither the force nor a structural damping; we use 0.5 N and a mass-propor
 damping of 0.5 N s/m² (without damping the closed air box is lossless and the curve is
 unbounded), which puts the peak near A/L = 0.01 as in the paper's Fig. 3.
 
-The models are compared at exactly the same amplitudes: every curve locates its
-crossings of common amplitude levels (``report_amplitude``, points labelled ``UA``), and
-the k-th crossing of a level is compared with the k-th crossing on the reference curve --
-no interpolation. The reference is the full model where it is run; otherwise the
-decomposed model, which is the same model condensed exactly (the pressures of a linear
-fluid eliminated per harmonic), as the rows without radiation show to round-off.
+* **Fig. 4** (the exact reformulations, and the paper's diagonal modal damping): every
+  curve locates its crossings of common amplitude levels (``report_amplitude``, points
+  labelled ``UA``) and the k-th crossing of a level is compared with the k-th crossing on
+  the reference, the full model (the decomposed one in ``--quick``, which equals it to
+  round-off); the errors are drawn in the reference's arclength order.
+* **Fig. 5** (truncated fluid mode sets, with and without the static correction): a
+  truncated model resonates elsewhere (10 modes without the correction: F = 0.55 against
+  0.25), so it is compared by *like quantities*: its linear frequency, and the peak and
+  the upper fold of its own curve AB, traced over the window around its own resonance.
+* **Table 1**: each formulation with the solver that does its linear solves; the
+  decomposed model both with the certified reduced basis (our default) and with one
+  sparse LU per harmonic and frequency (``fluid_solver="direct"``, the paper's procedure),
+  timed on the first points of the curve and extrapolated per point (``--full``: the
+  whole curve); wall and CPU times of this process.
 """
 
 from __future__ import annotations
 
+import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
+from contband.analyses.linear_air import linear_frequency
 from contband.analyses.response import forced_response
 from contband.paper._common import fluid_text, settings
 from contband.paper.context import Context
@@ -34,61 +45,205 @@ F_RANGE = (0.22, 0.31)
 FIG4 = {"decomposed": {"formulation": "decomposed"},
         "modal": {"formulation": "modal"},
         "modal, diagonal damping": {"formulation": "modal", "modal_damping": "diagonal"}}
+#: What does the linear solves of each timed model (Table 1).
+SOLVERS = {
+    "full": "pressures are HB unknowns (Eq. 10); each Newton step eliminates them by a "
+            "block Schur complement per harmonic and symmetry class (sparse LU of the "
+            "loaded quarter of the fluid)",
+    "decomposed, direct": "per-harmonic condensation (Eqs. 14-22), one sparse LU of the "
+                          "fluid per harmonic and frequency: the paper's procedure",
+    "decomposed": "per-harmonic condensation through a certified reduced basis (residual "
+                  "<= 1e-8; a sparse LU only to enrich it): our default",
+    "modal": "all fluid modes of the loaded symmetry class (one dense eigenproblem, "
+             "timed apart), then the reduced basis on the modal matrices",
+}
 #: Resolution per mode: fluid level, radiations run with the full model, Fig. 5 mode
-#: counts, amplitude levels compared.
+#: counts, amplitude levels compared, points of the direct-solver timing (None: all).
 SETTINGS = {
-    "quick": dict(level=0, full=(), modes=(10, 50), n_levels=8),
-    "default": dict(level=1, full=("none",), modes=(10, 50, 200, 600), n_levels=16),
-    "full": dict(level=1, full=("none", "all"), modes=(10, 50, 200, 600), n_levels=24),
+    "quick": dict(level=0, full=(), modes=(10, 50), n_levels=8, direct_points=4),
+    "default": dict(level=1, full=("none", "all"), modes=(10, 50, 200, 600), n_levels=16,
+                    direct_points=6),
+    "full": dict(level=1, full=("none", "all"), modes=(10, 50, 200, 600), n_levels=24,
+                 direct_points=None),
 }
 
 
-def curve_ab(level: int, name: str, amplitudes=(), **parameters):
-    """Trace curve AB; returns ``(branch, solve_seconds, modal_seconds)``.
+@dataclass
+class Run:
+    """One traced curve AB with its times (wall and CPU of this process, seconds)."""
+
+    branch: object
+    wall: float
+    cpu: float
+    setup: float = 0.0  # the fluid modal analysis (modal), timed apart
+
+    @property
+    def per_point(self) -> float:
+        """CPU seconds per continuation point."""
+        return self.cpu / max(1, len(self.branch))
+
+
+def _system(level: int, **parameters) -> BandInAir:
+    return BandInAir(velocity=VELOCITY, force=FORCE, damping=DAMPING, mesh_level=level,
+                     fluid_mesh="paper", **parameters)
+
+
+def curve_ab(level: int, name: str, amplitudes=(), scale: float = 1.0,
+             max_points: int | None = None, **parameters) -> Run:
+    """Trace curve AB over ``F_RANGE`` times ``scale``.
 
     The fluid caches are cleared first, so that the time includes building the reduced
-    bases (decomposed) or the modal analysis (modal), as in the paper's Table 1.
+    bases (decomposed) or the modal analysis (modal, timed apart as in Table 1).
     """
     for cached in (band_module._modes, band_module._basis, band_module._modal_basis):
         cached.cache_clear()
     t0 = time.perf_counter()
-    system = BandInAir(velocity=VELOCITY, force=FORCE, damping=DAMPING, mesh_level=level,
-                       fluid_mesh="paper", **parameters)
-    if parameters.get("formulation") == "modal":  # the fluid modal analysis, timed apart
+    system = _system(level, **parameters)
+    if parameters.get("formulation") == "modal":
         band_module._modes(system._key, int(system.p["n_modes"]))
-    t1 = time.perf_counter()
-    w = (F_RANGE[0] * system.omega_l0, F_RANGE[1] * system.omega_l0)
+    setup = time.perf_counter() - t0
+    w = (F_RANGE[0] * scale * system.omega_l0, F_RANGE[1] * scale * system.omega_l0)
+    t1, c1 = time.perf_counter(), time.process_time()
     branch = forced_response(system, w, harmonics=HARMONICS, name=name,
-                             report_amplitude=amplitudes)
-    t2 = time.perf_counter()
-    branch.settings["seconds"] = t2 - t1
-    return branch, t2 - t1, t1 - t0
+                             report_amplitude=amplitudes, max_points=max_points)
+    run = Run(branch, time.perf_counter() - t1, time.process_time() - c1, setup)
+    branch.settings["seconds"] = run.wall
+    return run
 
 
-def crossings(branch, levels) -> dict[tuple[int, int], tuple[float, float]]:
-    """``{(level index, k): (A/L, F)}`` of the k-th crossing of each amplitude level."""
+def crossings(branch, levels) -> dict[tuple[int, int], tuple[float, float, float]]:
+    """``{(level index, k): (A/L, F, s)}`` of the k-th crossing of each amplitude level."""
     out, seen = {}, {}
     for _, p in branch.special("UA"):
         a = float(p.data["amplitude"])
         i = int(np.argmin(np.abs(np.asarray(levels) - a)))
         k = seen.get(i, 0)
         seen[i] = k + 1
-        out[(i, k)] = (a, float(p.data["F"]))
+        out[(i, k)] = (a, float(p.data["F"]), float(p.s))
     return out
 
 
 def frequency_error(ref, other, levels) -> tuple[np.ndarray, np.ndarray]:
-    """``(A/L, 100 (F - F_ref)/F_ref)`` at the reference's crossings (NaN where missing)."""
+    """``(A/L, 100 (F - F_ref)/F_ref)`` at the reference's crossings, in its arclength order.
+
+    NaN where ``other`` lacks that crossing.
+    """
     r, o = crossings(ref, levels), crossings(other, levels)
-    keys = sorted(r, key=lambda k: (r[k][1]))  # along the curve in F
+    keys = sorted(r, key=lambda k: r[k][2])
     amp = np.array([r[k][0] for k in keys])
     err = np.array([100.0 * (o[k][1] - r[k][1]) / r[k][1] if k in o else np.nan
                     for k in keys])
     return amp, err
 
 
+def features(branch) -> dict[str, float]:
+    """The peak (``AM``) and the folds (``LP``, upper = larger amplitude) of a curve AB."""
+    am = [p for _, p in branch.special("AM")]
+    lp = sorted((p for _, p in branch.special("LP")), key=lambda p: -p.data["amplitude"])
+    peak = max(am, key=lambda p: p.data["amplitude"]) if am else max(
+        branch.points, key=lambda p: p.data["amplitude"])
+    out = {"F_peak": float(peak.data["F"]), "A_peak": float(peak.data["amplitude"]),
+           "F_fold_upper": float(lp[0].data["F"]) if lp else math.nan,
+           "F_fold_lower": float(lp[1].data["F"]) if len(lp) > 1 else math.nan}
+    out["folds"] = len(lp)
+    return out
+
+
 def _worst(err: np.ndarray) -> float:
     return float(np.nanmax(np.abs(err))) if np.isfinite(err).any() else float("nan")
+
+
+def linear_f(level: int, **parameters) -> float:
+    """Undamped linear coupled F at V = 0.5 of one fluid model (the paper's mesh layout)."""
+    return linear_frequency(BandInAir(velocity=VELOCITY, mesh_level=level, fluid_mesh="paper",
+                                      **parameters))[0]
+
+
+def truncated(ctx: Context, cfg: dict, ref, ref_lin: float) -> list[dict]:
+    """Fig. 5 rows: per mode count and static correction, the like quantities and errors.
+
+    Each truncated model's curve AB is traced over ``F_RANGE`` scaled by its own linear
+    frequency (it resonates where its fluid puts it).
+    """
+    level, fr = cfg["level"], features(ref.branch)
+    rows = []
+    for m in cfg["modes"]:
+        for sc in ("no", "yes"):
+            p = {"formulation": "modal", "n_modes": m, "static_correction": sc}
+            lin = linear_f(level, **p)
+            ctx.log(f"formulations: {m} modes, static correction {sc}: F_lin = {lin:.4f}")
+            run = curve_ab(level, f"AB_modal_{m}_modes_static_correction_{sc}_none",
+                           scale=lin / ref_lin, radiation="none", **p)
+            f = features(run.branch)
+            row = {"modes": m, "static_correction": sc, "F_linear": lin, **f, "run": run}
+            for k, fk in (("F_linear", ref_lin), ("F_peak", fr["F_peak"]),
+                          ("F_fold_upper", fr["F_fold_upper"])):
+                row["error_" + k] = 100.0 * (row[k] / fk - 1.0)
+            rows.append(row)
+    return rows
+
+
+def _monotone(rows, sc: str, key: str) -> bool:
+    e = [abs(r["error_" + key]) for r in rows if r["static_correction"] == sc]
+    return all(a > b for a, b in zip(e, e[1:]))
+
+
+def _trace_all(ctx: Context, cfg: dict) -> tuple[dict, dict, np.ndarray]:
+    """Curve AB per formulation and radiation: ``(runs, errors, levels)``.
+
+    ``runs[(model, radiation)]``; ``errors[radiation][model] = (A/L, %)`` against the
+    reference of that radiation (``runs[("reference", radiation)]``, the full model where
+    it is run), and ``errors["all"]["reference, radiation"]``: the reference with
+    radiation against the one without, at the same amplitudes (the paper's "the boundary
+    damping increases the frequencies"). Every curve locates the same amplitude levels,
+    inside the range both references cover.
+    """
+    level = cfg["level"]
+    runs, errors = {}, {"none": {}, "all": {}}
+    amps = [curve_ab(level, "probe", radiation=rad).branch.column("amplitude")
+            for rad in ("none", "all")]
+    lo, hi = max(a.min() for a in amps), min(a.max() for a in amps)
+    levels = np.geomspace(1.05 * lo, 0.98 * hi, cfg["n_levels"])
+    for rad in ("none", "all"):
+        ref_form = "full" if rad in cfg["full"] else "decomposed"
+        ctx.log(f"formulations: curve AB, {ref_form} (reference), radiation {rad}, fluid "
+                f"level {level}")
+        ref = curve_ab(level, f"AB_{ref_form}_{rad}", levels, radiation=rad,
+                       formulation=ref_form)
+        runs[(ref_form, rad)] = runs[("reference", rad)] = ref
+        for label, p in FIG4.items():
+            if label == ref_form or (rad == "none" and "diagonal" in label):
+                continue  # no damping matrix to approximate without radiation
+            ctx.log(f"formulations: {label}, radiation {rad}")
+            name = f"AB_{label}_{rad}".replace(", ", "_").replace(" ", "_")
+            runs[(label, rad)] = r = curve_ab(level, name, levels, radiation=rad, **p)
+            errors[rad][label] = frequency_error(ref.branch, r.branch, levels)
+    errors["all"]["reference, radiation"] = frequency_error(
+        runs[("reference", "none")].branch, runs[("reference", "all")].branch, levels)
+    return runs, errors, levels
+
+
+def _direct(ctx: Context, cfg: dict, runs: dict, levels: dict) -> dict:
+    """The decomposed model with one sparse LU per harmonic and frequency (the paper's way).
+
+    On the first ``direct_points`` points (the reduced basis on the same points beside it)
+    and extrapolated per point to the whole curve; ``--full`` (None) traces it all.
+    """
+    level, n = cfg["level"], cfg["direct_points"]
+    ctx.log("formulations: decomposed with fluid_solver=direct "
+            + (f"(first {n} points)" if n else "(whole curve)"))
+    lv = levels if n is None else ()
+    d = curve_ab(level, "AB_decomposed_direct_none", lv, max_points=n, radiation="none",
+                 formulation="decomposed", fluid_solver="direct")
+    total = len(runs[("decomposed", "none")].branch) if ("decomposed", "none") in runs \
+        else len(runs[("reference", "none")].branch)
+    out = {"run": d, "points": len(d.branch), "total_points": total,
+           "cpu_total": d.cpu if n is None else d.per_point * total,
+           "extrapolated": n is not None}
+    if n is not None:
+        r = curve_ab(level, "timing", max_points=n, radiation="none", formulation="decomposed")
+        out["reduced_same_points"] = r
+    return out
 
 
 def run(ctx: Context) -> Section:
@@ -98,151 +253,351 @@ def run(ctx: Context) -> Section:
     sec = Section("formulations", "Curve AB, Table 1 and Figs. 3-5: the three fluid "
                                   "formulations (§4.2)")
     t_start = time.perf_counter()
-    rows, errors, refs = [], {"none": {}, "all": {}}, {}
-    times: dict[tuple[str, str], tuple[float, float]] = {}
-    for rad in ("none", "all"):
-        ctx.log(f"formulations: curve AB, radiation {rad}, fluid level {level}")
-        probe, _, _ = curve_ab(level, "probe", radiation=rad)
-        amp = probe.column("amplitude")
-        levels = np.geomspace(1.05 * amp.min(), 0.98 * amp.max(), cfg["n_levels"])
-        ref_form = "full" if rad in cfg["full"] else "decomposed"
-        ref, t_ref, _ = curve_ab(level, f"AB_{ref_form}_{rad}", levels, radiation=rad,
-                                 formulation=ref_form)
-        refs[rad] = ref
-        times[(ref_form, rad)] = (t_ref, 0.0)
-        rows.append([ref_form, rad, len(ref), round(t_ref, 2), "-", "reference"])
-        sec.branches.append(ref)
-        models = {k: v for k, v in FIG4.items() if k != ref_form}
-        if rad == "none":
-            models.pop("modal, diagonal damping")  # no damping matrix to approximate
-            for m in cfg["modes"]:
-                for sc in ("yes", "no"):
-                    models[f"modal, {m} modes, static correction {sc}"] = {
-                        "formulation": "modal", "n_modes": m, "static_correction": sc}
-        for label, p in models.items():
-            ctx.log(f"formulations: {label}, radiation {rad}")
-            name = f"AB_{label}_{rad}".replace(", ", "_").replace(" ", "_")
-            br, t, t_modal = curve_ab(level, name, levels, radiation=rad, **p)
-            sec.branches.append(br)
-            errors[rad][label] = frequency_error(ref, br, levels)
-            if label in FIG4:
-                times[(label, rad)] = (t, t_modal)
-                rows.append([label, rad, len(br), round(t, 2),
-                             round(t_modal, 2) if p.get("formulation") == "modal" else "-",
-                             f"{_worst(errors[rad][label][1]):.2e}"])
+    runs, errors, levels = _trace_all(ctx, cfg)
+    direct = _direct(ctx, cfg, runs, levels)
+    ref_lin = linear_f(level, formulation="decomposed")
+    rows5 = truncated(ctx, cfg, runs[("reference", "none")], ref_lin)
+    all_modes = {"F_linear": linear_f(level, formulation="modal"),
+                 **features(runs[("modal", "none")].branch)}
+    for br in {id(r.branch): r.branch for k, r in runs.items() if k[0] != "reference"
+               }.values():
+        sec.branches.append(br)
+    sec.branches += [r["run"].branch for r in rows5]
+    if not direct["extrapolated"]:
+        sec.branches.append(direct["run"].branch)
     system = BandInAir(mesh_level=level, fluid_mesh="paper")
-    n_fluid, n_s = system.n_fluid, system.string.n_dof
     where = settings(system.p["n_elements"], fluid_text(system), HARMONICS)
-    where_all = settings(system.p["n_elements"],
-                         fluid_text(system.with_params(radiation="all")), HARMONICS)
-    sec.values["n_fluid"] = Value(n_fluid, where,
-                                  "the paper's layout; its 2860 probably counts the slit "
-                                  "edges once" if level == 1 else "coarse level of --quick")
-    sec.values["n_structure"] = Value(n_s, where, "w and u at 11 interior nodes")
-    sec.values["n_unknowns"] = Value((n_fluid + n_s) * (2 * HARMONICS + 1), where,
-                                     "(fluid + structure DOFs) x (2H + 1)")
-    note_t = "wall time, this machine (2 cores); paper: cpu time in Matlab on 16 cores"
-    if ("full", "none") in times:
-        sec.values["t_full"] = Value(times[("full", "none")][0], where,
-                                     note_t + "; the pressures are eliminated per harmonic "
-                                     "by a sparse LU, so our full model is far cheaper")
-    else:
-        sec.values["t_full"] = Value(None, where, "the full model is run only without "
-                                     "--quick (the decomposed model equals it exactly)")
-    sec.values["t_decomposed"] = Value(times[("decomposed", "none")][0],
-                                       where, note_t)
-    sec.values["t_modal"] = Value(times[("modal", "none")][0], where,
-                                  note_t + "; all fluid modes of the loaded class")
-    sec.values["t_modal_analysis"] = Value(times[("modal", "none")][1], where,
-                                           "dense eigenproblem of one symmetry class")
-    if ("full", "none") in times:
-        t_full = times[("full", "none")][0]
-        for key, form in (("speedup_decomposed", "decomposed"), ("speedup_modal", "modal")):
-            sec.values[key] = Value(times[(form, "none")][0] / t_full, where,
-                                    "ratio of our times; our full model is not the "
-                                    "paper's brute-force one, so the ratios are smaller")
-    fig4 = [k for k in FIG4 if k in errors["all"]]
-    worst = max(_worst(errors["all"][k][1]) for k in fig4)
-    ref_all = "full" if "all" in cfg["full"] else "decomposed"
-    sec.values["fig4_max_error"] = Value(
-        worst, where_all + f"; reference {ref_all}",
-        "only the paper's diagonal modal damping (Eq. 23) approximates; decomposed and "
-        "all-modes modal are exact reformulations")
-    exact = [k for k in ("decomposed", "modal") if k in errors["none"]]
-    sec.values["fig4_error_no_radiation"] = Value(
-        max(_worst(errors["none"][k][1]) for k in exact), where,
-        "round-off and the continuation's tolerance: the condensation is exact")
-    trunc = [[m] + [f"{_worst(errors['none'][f'modal, {m} modes, static correction {sc}'][1]):.2e}"
-                    for sc in ("yes", "no")] for m in cfg["modes"]]
-    n_class = band_module._modes(system._key, 0)[0].size
-    lowest = min(float(r[2]) for r in trunc)
-    sec.values["fig5_all_modes"] = Value(
-        None, where,
-        f"without the static correction the error stays above {lowest:.2g} % up to "
-        f"{cfg['modes'][-1]} modes: the paper's statement holds for the plain modal sum; "
-        f"with the correction {cfg['modes'][0]} modes suffice",
-        text=f"{cfg['modes'][0]} modes: {trunc[0][2]} % without, {trunc[0][1]} % with the "
-             f"static correction")
-    sec.tables.append(markdown_table(
-        ["model", "radiation", "points", "solve [s]", "modal analysis [s]",
-         "max abs dF/F vs reference [%]"], rows))
-    sec.tables.append(markdown_table(
-        ["Table 1", "[KL09] cpu time [s]", "ours [s]"],
-        [["full", 86873, _fmt(times.get(("full", "none"), (None,))[0])],
-         ["decomposed", 862, _fmt(times[("decomposed", "none")][0])],
-         ["decomposed + mode superposition", 84, _fmt(times[("modal", "none")][0])],
-         ["fluid modal analysis", 294, _fmt(times[("modal", "none")][1])]]))
-    sec.tables.append(markdown_table(
-        ["fluid modes (Fig. 5)", "max abs dF/F [%] with static correction", "without"], trunc))
-    sec.text.append(
-        f"Curve AB: band in air, V = {VELOCITY}, H = {HARMONICS}, force {FORCE} N at mid-span, "
-        f"mass-proportional damping {DAMPING} N s/m² (the paper gives neither), F = "
-        f"{F_RANGE[0]} ... {F_RANGE[1]}, fluid_mesh=paper level {level} ({n_fluid} fluid "
-        f"DOFs). Differences are taken at the located crossings of {cfg['n_levels']} "
-        f"amplitude levels, without interpolation. The modal model uses all {n_class} fluid "
-        f"modes of the symmetry class the band loads (a truncated set: the lowest of the "
-        f"whole fluid, the paper's count).")
-    sec.data.update(errors=errors)
-    sec.figures.append((_fig3(ctx, refs), "Fig. 3: curve AB, A/L against F, without and "
+    _values(sec, cfg, runs, errors, direct, rows5, system, where)
+    sec.tables += _tables(cfg, runs, errors, direct, rows5, all_modes, ref_lin)
+    sec.text += _text(cfg, runs, levels, direct, rows5, system)
+    sec.data.update(errors=errors, truncated=[{k: v for k, v in r.items() if k != "run"}
+                                              for r in rows5], all_modes=all_modes,
+                    reference_linear=ref_lin)
+    sec.figures.append((_fig3(ctx, runs), "Fig. 3: curve AB, A/L against F, without and "
                                           "with radiation damping"))
-    sec.figures.append((_fig_errors(ctx, errors, "all", fig4, "fig4.png"),
-                        "Fig. 4: frequency difference from the reference along curve AB, "
-                        "radiation on all faces"))
-    sec.figures.append((_fig_errors(ctx, errors, "none",
-                                    [k for k in errors["none"] if "modes" in k], "fig5.png"),
-                        "Fig. 5: truncated fluid mode sets, with and without the static "
-                        "correction (no radiation)"))
+    sec.figures.append((_fig4(ctx, errors, cfg), "Fig. 4: frequency difference from the "
+                        f"{'full' if cfg['full'] else 'decomposed'} model along curve AB, "
+                        "rigid walls and radiation on all faces"))
+    sec.figures.append((_fig5(ctx, rows5, all_modes, ref_lin, runs), "Fig. 5: truncated "
+                        "fluid mode sets compared by like quantities: the linear F and the "
+                        "peak and upper fold of each model's own curve AB"))
     sec.seconds = time.perf_counter() - t_start
     return sec
 
 
-def _fmt(t) -> str:
-    return "not run" if t is None else f"{t:.3g}"
+def _values(sec, cfg, runs, errors, direct, rows5, system, where) -> None:
+    level = cfg["level"]
+    n_fluid, n_s = system.n_fluid, system.string.n_dof
+    where_all = settings(system.p["n_elements"],
+                         fluid_text(system.with_params(radiation="all")), HARMONICS)
+    v = sec.values
+    v["n_fluid"] = Value(n_fluid, where, "the paper's layout; its 2860 probably counts the "
+                         "slit edges once" if level == 1 else "coarse level of --quick")
+    v["n_structure"] = Value(n_s, where, "w and u at 11 interior nodes")
+    v["n_unknowns"] = Value((n_fluid + n_s) * (2 * HARMONICS + 1), where,
+                            "(fluid + structure DOFs) x (2H + 1)")
+    note = "CPU time of this process, this machine; paper: Matlab on 16 cores"
+    full = runs.get(("full", "none"))
+    v["t_full"] = (Value(full.cpu, where, note + "; solver: " + SOLVERS["full"]) if full else
+                   Value(None, where, "the full model is run only without --quick (the "
+                         "decomposed model equals it exactly)"))
+    red = runs[("decomposed", "none")] if ("decomposed", "none") in runs else runs[
+        ("reference", "none")]
+    how = (f"extrapolated from its first {direct['points']} points to the curve's "
+           f"{direct['total_points']}" if direct["extrapolated"] else "the whole curve")
+    v["t_decomposed"] = Value(direct["cpu_total"], where,
+                              f"{note}; fluid_solver=direct (one sparse LU per harmonic and "
+                              f"frequency, as the paper), {how}; our default reduced basis: "
+                              f"{red.cpu:.3g} s")
+    modal = runs[("modal", "none")]
+    v["t_modal"] = Value(modal.cpu, where, note + "; all fluid modes of the loaded class")
+    v["t_modal_analysis"] = Value(modal.setup, where, "dense eigenproblem of one symmetry "
+                                  "class (wall time)")
+    if full:
+        v["speedup_decomposed"] = Value(direct["cpu_total"] / full.cpu, where,
+                                        "direct condensation over our full model, which "
+                                        "eliminates the pressures per harmonic and class "
+                                        "instead of solving all 49 k unknowns at once")
+        v["speedup_modal"] = Value(modal.cpu / full.cpu, where, "modal over our full model")
+    ref_all = "full" if "all" in cfg["full"] else "decomposed"
+    fig4 = [k for k in FIG4 if k in errors["all"]]
+    v["fig4_max_error"] = Value(
+        max(_worst(errors["all"][k][1]) for k in fig4), where_all + f"; reference {ref_all}",
+        "only the paper's diagonal modal damping (Eq. 23) approximates; decomposed and "
+        "all-modes modal are exact reformulations")
+    exact = [k for k in ("decomposed", "modal") if k in errors["none"]]
+    v["fig4_error_no_radiation"] = Value(
+        max(_worst(errors["none"][k][1]) for k in exact), where,
+        "round-off and the continuation's tolerance: the condensation is exact")
+    parts = []
+    for sc in ("no", "yes"):
+        e = [f"{r['error_F_peak']:+.3g}" for r in rows5 if r["static_correction"] == sc]
+        parts.append(f"{'with' if sc == 'yes' else 'without'} the static correction "
+                     f"{' / '.join(e)} %")
+    mono = all(_monotone(rows5, sc, k) for sc in ("no", "yes")
+               for k in ("F_linear", "F_peak"))
+    v["fig5_all_modes"] = Value(
+        None, where, "errors of the peak frequency of each model's own curve AB for "
+        f"{' / '.join(str(m) for m in cfg['modes'])} modes; "
+        + ("monotone in the number of modes" if mono else "NOT monotone in the number of "
+           "modes (see the section)") + "; the paper's statement holds for the plain modal "
+        "sum, the static correction removes the need for all modes",
+        text="; ".join(parts))
 
 
-def _fig3(ctx: Context, refs) -> str:
+
+def _tables(cfg, runs, errors, direct, rows5, all_modes, ref_lin) -> list[str]:
+    out = []
+    rows = []
+    for (label, rad), r in runs.items():
+        if label == "reference":
+            continue
+        err = ("reference" if r is runs[("reference", rad)]
+               else f"{_worst(errors[rad][label][1]):.2e}")
+        rows.append([label, rad, len(r.branch), f"{r.cpu:.3g}", f"{r.wall:.3g}", err])
+    out.append("Curve AB per model (CPU and wall seconds of this process; differences at the "
+               "located crossings of common amplitude levels):\n\n" + markdown_table(
+                   ["model", "radiation", "points", "CPU [s]", "wall [s]",
+                    "max abs dF/F vs reference [%]"], rows))
+    full = runs.get(("full", "none"))
+    red = runs.get(("decomposed", "none")) or runs[("reference", "none")]
+    modal = runs[("modal", "none")]
+    d = direct
+    same = d.get("reduced_same_points")
+    drow = (f"{d['cpu_total']:.3g} (measured {d['run'].cpu:.3g} s on the first "
+            f"{d['points']} points, {d['run'].per_point:.3g} s per point; the reduced basis "
+            f"{same.cpu:.3g} s on the same points)" if d["extrapolated"]
+            else f"{d['cpu_total']:.3g}")
+    rows = [["full coupled", SOLVERS["full"], 86873,
+             f"{full.cpu:.3g}" if full else "not run (--quick)", len(full.branch) if full else "-"],
+            ["decomposed", SOLVERS["decomposed, direct"], 862, drow,
+             d["total_points"] if d["extrapolated"] else d["points"]],
+            ["decomposed", SOLVERS["decomposed"], "-", f"{red.cpu:.3g}", len(red.branch)],
+            ["decomposed and mode superposed: periodic solution", SOLVERS["modal"], 84,
+             f"{modal.cpu:.3g}", len(modal.branch)],
+            ["decomposed and mode superposed: modal analysis", "dense eigenproblem of the "
+             "loaded symmetry class", 294, f"{modal.setup:.3g}", "-"]]
+    how = ("extrapolated per point from the first points" if d["extrapolated"]
+           else "the whole curve")
+    out.append("Table 1 (curve AB without radiation; CPU seconds of this process, this "
+               f"machine; the direct condensation: {how}):\n\n" + markdown_table(
+                   ["model", "solver", "[KL09] cpu [s]", "ours, CPU [s]", "points"], rows))
+    rows = []
+    for r in rows5:
+        fold = (f"{r['F_fold_upper']:.4f}", f"{r['error_F_fold_upper']:+.3g}") if r["folds"] \
+            else (f"no fold (peak A/L = {r['A_peak']:.4f})", "–")
+        rows.append([r["modes"], r["static_correction"], f"{r['F_linear']:.4f}",
+                     f"{r['error_F_linear']:+.3g}", f"{r['F_peak']:.4f}",
+                     f"{r['error_F_peak']:+.3g}", *fold, len(r["run"].branch)])
+    ref = features(runs[("reference", "none")].branch)
+    rows.append(["all (of the loaded class)", "-", f"{all_modes['F_linear']:.4f}",
+                 f"{100 * (all_modes['F_linear'] / ref_lin - 1):+.1e}",
+                 f"{all_modes['F_peak']:.4f}",
+                 f"{100 * (all_modes['F_peak'] / ref['F_peak'] - 1):+.1e}",
+                 f"{all_modes['F_fold_upper']:.4f}",
+                 f"{100 * (all_modes['F_fold_upper'] / ref['F_fold_upper'] - 1):+.1e}", "-"])
+    out.append(
+        f"Fig. 5 by like quantities (rigid walls; each truncated model's curve AB traced over "
+        f"{F_RANGE[0]}…{F_RANGE[1]} times its own linear F over the reference's {ref_lin:.4f}; "
+        f"reference peak F = {ref['F_peak']:.4f}, upper fold F = {ref['F_fold_upper']:.4f}; "
+        "errors in %):\n\n" + markdown_table(
+            ["fluid modes", "static correction", "linear F", "error", "peak F", "error",
+             "upper fold F", "error", "points"], rows))
+    out.append(_damping_table(cfg, runs))
+    return out
+
+
+def _damping_table(cfg, runs) -> str:
+    """'Boundary damping increases the frequencies': the reference with and without it."""
+    rows = []
+    a, b = features(runs[("reference", "none")].branch), features(runs[("reference", "all")].branch)
+    lin = radiation_linear(cfg["level"])
+    for key, name in (("F_peak", "peak F"), ("A_peak", "peak A/L"),
+                      ("F_fold_upper", "upper fold F"), ("F_fold_lower", "lower fold F")):
+        rows.append([name, f"{a[key]:.5f}", f"{b[key]:.5f}",
+                     f"{100 * (b[key] / a[key] - 1):+.3f} %"])
+    rows.append(["linear F (coupled mode, undamped band)", f"{lin['none']:.5f}",
+                 f"{lin['all']:.5f}", f"{100 * (lin['all'] / lin['none'] - 1):+.2e} %"])
+    ref = "full" if cfg["full"] else "decomposed"
+    return (f"'The boundary damping increases the frequencies' ([KL09] §4.2), on the {ref} "
+            "model (curve AB; radiation on all six outer faces against rigid walls):\n\n"
+            + markdown_table(["quantity", "rigid walls", "radiation", "change"], rows))
+
+
+def _text(cfg, runs, levels, direct, rows5, system) -> list[str]:
+    level = cfg["level"]
+    n_class = band_module._modes(system._key, 0)[0].size
+    ref = "full" if cfg["full"] else "decomposed"
+    full = runs.get(("full", "none"))
+    d = direct
+    out = [
+        f"Curve AB: band in air, V = {VELOCITY}, H = {HARMONICS}, force {FORCE} N at mid-span, "
+        f"mass-proportional damping {DAMPING} N s/m² (the paper gives neither), F = "
+        f"{F_RANGE[0]} ... {F_RANGE[1]}, fluid_mesh=paper level {level} ({system.n_fluid} "
+        f"fluid DOFs); reference: the {ref} model. The all-modes modal model uses the "
+        f"{n_class} fluid modes of the symmetry class the band loads; a truncated set is the "
+        "lowest modes of the whole fluid (the paper's count).",
+        _radiation_text(ref, runs, levels, cfg),
+        "**Table 1.** " + (
+            f"Our full model takes {full.cpu:.3g} s, the direct condensation (the paper's "
+            f"decomposed procedure) {d['cpu_total']:.3g} s"
+            + (" (extrapolated per point)" if d["extrapolated"] else "")
+            + f", the modal model {runs[('modal', 'none')].cpu:.3g} s and the reduced basis "
+            f"{(runs.get(('decomposed', 'none')) or runs[('reference', 'none')]).cpu:.3g} s. "
+            "The paper's ordering decomposed ≫ modal (862 against 84 s) is the direct "
+            "condensation's against the modal model's; our full model is cheaper than the "
+            "direct condensation because it eliminates the pressures per harmonic and "
+            "symmetry class inside one Newton step instead of factorizing the 49 k coupled "
+            "unknowns, so the paper's 'one hundredth' is not reproduced by it."
+            if full else "The full model runs without --quick only."),
+    ]
+    mono = {sc: all(_monotone(rows5, sc, k) for k in ("F_linear", "F_peak"))
+            for sc in ("no", "yes")}
+    out.append(
+        "**Fig. 5.** Without the static correction a truncated set misses the quasi-static "
+        "added mass of the omitted modes and resonates far above the reference: linear F "
+        + ", ".join(f"{r['error_F_linear']:+.0f} %" for r in rows5
+                    if r["static_correction"] == "no")
+        + f" for {', '.join(str(m) for m in cfg['modes'])} modes, "
+        + ("falling monotonically with the number of modes" if mono["no"] else
+           "not monotone in the number of modes")
+        + "; the peak and fold frequencies of each model's own curve AB follow. With the "
+        "static correction the errors are "
+        + ", ".join(f"{r['error_F_peak']:+.1e}" for r in rows5 if r["static_correction"] == "yes")
+        + " % on the peak" + ("" if mono["yes"] else " (not monotone: near round-off, the "
+                              "remaining error is the dynamic part of the omitted modes)")
+        + ". So the paper's 'accuracy demands all the fluid eigenmodes' holds for the plain "
+        "modal sum; the residual flexibility makes 10 modes enough.")
+    return out
+
+
+def radiation_linear(level: int) -> dict[str, float]:
+    """Undamped-band linear F at V = 0.5 with rigid walls and with radiation on all faces."""
+    return {rad: linear_frequency(BandInAir(velocity=VELOCITY, mesh_level=level,
+                                            fluid_mesh="paper", radiation=rad))[0]
+            for rad in ("none", "all")}
+
+
+def parts_of(branch) -> tuple[float, float]:
+    """Arclengths of a curve AB's peak and of its lower fold (the end of the overhang)."""
+    f = features(branch)
+    s_peak = next(p.s for p in branch.points if p.data["F"] == f["F_peak"])
+    lp = [p.s for _, p in branch.special("LP")]
+    return float(s_peak), float(max(lp)) if lp else float(s_peak)
+
+
+def radiation_at_equal_amplitude(none, rad, levels) -> dict[str, np.ndarray]:
+    """% change of F by the radiation at equal amplitude, before the peak and after the fold.
+
+    The rising part of curve AB (before the peak) and the falling part after the lower
+    fold; the overhang between them is left out (there the two curves' crossings of a
+    level do not pair up: the damped peak is lower).
+    """
+    r, o = crossings(none, levels), crossings(rad, levels)
+    s_peak, s_fold = parts_of(none)
+    out = {"rising": [], "falling": []}
+    for k, (_, f, sk) in r.items():
+        if k in o:
+            part = "rising" if sk < s_peak else "falling" if sk > s_fold else None
+            if part:
+                out[part].append(100.0 * (o[k][1] / f - 1.0))
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def _radiation_text(ref: str, runs: dict, levels, cfg: dict) -> str:
+    lin = radiation_linear(cfg["level"])
+    a, b = (features(runs[("reference", r)].branch) for r in ("none", "all"))
+    d = radiation_at_equal_amplitude(runs[("reference", "none")].branch,
+                                     runs[("reference", "all")].branch, levels)
+    dl = 100 * (lin["all"] / lin["none"] - 1)
+    rng = {k: (f"{v.min():+.2g} … {v.max():+.2g} %" if v.size else "no common crossing")
+           for k, v in d.items()}
+    up = all((v > 0).all() for v in d.values())
+    return (
+        f"**Radiation damping.** [KL09]: 'the boundary damping increases the frequencies' "
+        f"(its Fig. 4: the full model with against without it, at equal amplitude). On the "
+        f"{ref} model the radiation condition on all faces raises the linear frequency by "
+        f"{dl:+.2g} % (the coupled mode, {lin['none']:.5f} → {lin['all']:.5f}); at equal "
+        f"amplitude it changes F by {rng['rising']} on the rising part of curve AB and by "
+        f"{rng['falling']} after the lower fold; the peak moves from F = {a['F_peak']:.4f}, "
+        f"A/L = {a['A_peak']:.4f} to {b['F_peak']:.4f}, {b['A_peak']:.4f}: the damping "
+        "lowers the resonance and with it, on a hardening curve, the peak frequency. "
+        + ("So the statement holds for the linear frequency and at equal amplitude; the "
+           "lower peak frequency of Fig. 3 is the lower peak."
+           if up and dl > 0 else "So the statement holds "
+           + ("for the linear frequency, not everywhere at equal amplitude." if dl > 0
+              else "neither for the linear frequency nor at equal amplitude.")))
+
+
+# -- figures --------------------------------------------------------------------------------
+def _fig3(ctx: Context, runs) -> str:
     from contband.plotting import new_axes, plot_branch
 
     ax = new_axes()
-    for rad, br in refs.items():
-        plot_branch(br, ax=ax, label=f"radiation {rad}")
+    for rad, style in (("none", "-"), ("all", "--")):
+        br = runs[("reference", rad)].branch
+        plot_branch(br, ax=ax, ls=style, color="k" if rad == "none" else "tab:blue",
+                    label="rigid walls" if rad == "none" else "radiation on all faces")
     ax.legend(fontsize=8)
-    ax.set_title(f"curve AB, V = {VELOCITY}, H = {HARMONICS} (Fig. 3)")
+    ax.set_title(f"Fig. 3: curve AB, forced response at V = {VELOCITY} (H = {HARMONICS})")
     return ctx.figure(ax, "fig3.png")
 
 
-def _fig_errors(ctx: Context, errors, rad: str, labels, name: str) -> str:
+def _fig4(ctx: Context, errors, cfg) -> str:
     from contband.plotting import new_axes
 
-    ax = new_axes()
-    for k in labels:
-        a, e = errors[rad][k]
-        ok = np.isfinite(e)
-        ax.plot(a[ok], np.abs(e[ok]) + 1e-16, "o-", ms=3, label=k)
+    ax = new_axes(figsize=(7, 4.8))
+    colours = {"decomposed": "tab:blue", "modal": "tab:green",
+               "modal, diagonal damping": "tab:red", "reference, radiation": "k"}
+    ref = "full" if cfg["full"] else "decomposed"
+    names = {"reference, radiation": f"{ref} with radiation against {ref} with rigid walls"}
+    for rad, style in (("none", "-"), ("all", "--")):
+        for k, (a, e) in errors[rad].items():
+            ok = np.isfinite(e)
+            ax.plot(a[ok], np.maximum(np.abs(e[ok]), 1e-14), style, marker="o", ms=3,
+                    color=colours[k],
+                    label=names.get(k, f"{k}, {'rigid walls' if rad == 'none' else 'radiation'}"))
     ax.set_yscale("log")
-    ax.set_xlabel("A/L")
-    ax.set_ylabel("|F - F_ref| / F_ref [%]")
+    ax.set_xlabel("A/L (the reference's crossings, in arclength order)")
+    ax.set_ylabel("|F - F_ref| / F_ref (%)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
-    ax.set_title(f"{name.removesuffix('.png').capitalize()}: radiation {rad}")
-    return ctx.figure(ax, name)
+    ax.set_title(f"Fig. 4: frequency difference from the {ref} model along curve AB "
+                 "(solid: rigid walls, dashed: radiation)", fontsize=9)
+    return ctx.figure(ax, "fig4.png")
+
+
+def _fig5(ctx: Context, rows5, all_modes, ref_lin, runs) -> str:
+    from contband.plotting import new_axes, plot_branch
+
+    axs = new_axes(figsize=(13, 4.8), ncols=2)
+    ax = axs[0]
+    marks = {"F_linear": ("o", "linear F"), "F_peak": ("s", "peak F of curve AB"),
+             "F_fold_upper": ("^", "upper fold F of curve AB")}
+    for sc, style in (("no", "-"), ("yes", "--")):
+        rs = [r for r in rows5 if r["static_correction"] == sc]
+        for key, (m, name) in marks.items():
+            ax.loglog([r["modes"] for r in rs], [max(abs(r["error_" + key]), 1e-14) for r in rs],
+                      style, marker=m, color="k" if sc == "no" else "tab:blue", mfc="none",
+                      label=f"{name}, {'without' if sc == 'no' else 'with'} static correction")
+    ax.set_xlabel("fluid modes (lowest of the whole fluid)")
+    ax.set_ylabel("|error| against the reference (%)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title("Fig. 5: error of a truncated mode set, by like quantities", fontsize=9)
+    ax = axs[1]
+    cmap = __import__("matplotlib").colormaps["viridis"]
+    counts = sorted({r["modes"] for r in rows5})
+    for r in rows5:
+        c = cmap(counts.index(r["modes"]) / max(1, len(counts) - 1))
+        plot_branch(r["run"].branch, ax=ax, color=c,
+                    ls="-" if r["static_correction"] == "no" else "--",
+                    label=f"{r['modes']} modes, "
+                          f"{'without' if r['static_correction'] == 'no' else 'with'} correction")
+    plot_branch(runs[("reference", "none")].branch, ax=ax, color="r", lw=2, alpha=0.5,
+                label="reference (all modes)")
+    ax.set_xscale("log")
+    ax.legend(fontsize=6, ncol=2)
+    ax.set_title("Each model's own curve AB (rigid walls): it resonates where its fluid "
+                 "puts it", fontsize=9)
+    return ctx.figure(axs, "fig5.png")

@@ -44,8 +44,9 @@ QUOTES: tuple[Quote, ...] = (
     Quote("pramila_ratio", "§1", "critical speeds and natural frequencies measured in air, "
           "as a fraction of in-vacuum predictions (Pramila's experiments)", None, "-",
           "15-30 %"),
-    Quote("fig2_F0_air", "Fig. 2 / §4.3", "fundamental F in air at V = 0 (about one fifth "
-          "of the vacuum value 1)", 0.2, "-", "linear, V = 0"),
+    Quote("fig2_F0_air", "Fig. 2 / §4.3", "fundamental F in air at V = 0, 'about one fifth' "
+          "of the vacuum value 1 (its value is the Fig. 7 limit, 0.221)", 0.221, "-",
+          "linear, V = 0"),
     Quote("n_fluid", "§4.2", "fluid degrees of freedom", 2860, "DOFs", "Table 1 model"),
     Quote("n_structure", "§4.2", "structure degrees of freedom", 22, "DOFs", "12 elements"),
     Quote("n_unknowns", "§4.2", "unknowns of the fully coupled HB problem", 48994, "-",
@@ -70,7 +71,8 @@ QUOTES: tuple[Quote, ...] = (
     Quote("harmonics_range", "§4.3", "number of harmonics chosen by eps2 = 0.1", None, "-",
           "between 4 and 32"),
     Quote("fig6_air_over_vacuum", "Fig. 6 / §4.3", "air reduces the subcritical frequencies "
-          "to about", 0.2, "-", "'about one fifth', V < 1"),
+          "to about (the ratio air / vacuum; 0.221 at V = 0)", 0.221, "-",
+          "'about one fifth', V < 1"),
     Quote("F_air_V103_A0", "§4.3", "linear-limit frequency in air", 0.17, "-",
           "A/L = 0, V = 1.03"),
     Quote("F_vac_V105_A0", "§4.3", "linear-limit frequency in vacuum", 0.1, "-",

@@ -39,12 +39,22 @@ def _cell(text: str) -> str:
 
 
 def quote_table(sections: Sequence[Section], missing: dict[str, str]) -> str:
-    """The table of quoted numbers; ``missing[key]`` says why a value is absent."""
+    """The table of quoted numbers; ``missing[key]`` says why a value is absent.
+
+    Where the ``loading`` section ran, a column gives each air number at the
+    paper-calibrated air loading (its values ``calibrated:<key>``) beside ours, which
+    stays at the physical air density.
+    """
     values: dict[str, Value] = {}
     for sec in sections:
         values.update(sec.values)
-    lines = ["| where | quantity | [KL09] | contband | difference | computed with | "
-             "explanation |", "|---|---|---|---|---|---|---|"]
+    cal = {k.split(":", 1)[1]: v for k, v in values.items() if k.startswith("calibrated:")}
+    rho = values.get("loading_density")
+    head = ["where", "quantity", "[KL09]", "contband", "difference"]
+    if cal:
+        head.append(f"at the paper-calibrated loading ({rho.shown() if rho else '?'})")
+    head += ["computed with", "explanation"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for q in QUOTES:
         ours = values.get(q.key)
         paper = "-" if q.value is None else f"{q.value:g}"
@@ -52,9 +62,13 @@ def quote_table(sections: Sequence[Section], missing: dict[str, str]) -> str:
             paper += f" {q.unit}"
         if q.conditions:
             paper += f" ({q.conditions})"
+        extra = []
+        if cal:
+            c = cal.get(q.key)
+            extra = [f"{c.shown()} ({difference(q.value, c, q.unit)})" if c else "-"]
         if ours is None:
             why = missing.get(q.key, "not computed in this run")
-            row = [q.where, q.quantity, paper, "not computed", "-", "-", why]
+            row = [q.where, q.quantity, paper, "not computed", "-", *extra, "-", why]
         else:
             shown = ours.shown()
             if ours.value is not None and q.unit not in ("-", "", "%", "ratio"):
@@ -62,7 +76,7 @@ def quote_table(sections: Sequence[Section], missing: dict[str, str]) -> str:
             elif q.unit == "%" and ours.value is not None:
                 shown += " %"
             row = [q.where, q.quantity, paper, shown, difference(q.value, ours, q.unit),
-                   ours.settings, ours.note]
+                   *extra, ours.settings, ours.note]
         lines.append("| " + " | ".join(_cell(c) for c in row) + " |")
     return "\n".join(lines)
 
@@ -73,7 +87,8 @@ def section_text(sec: Section) -> str:
     for para in sec.text:
         out += [para, ""]
     quoted = {q.key for q in QUOTES}
-    extra = [(k, v) for k, v in sec.values.items() if k not in quoted]
+    extra = [(k, v) for k, v in sec.values.items()
+             if k not in quoted and not k.startswith("calibrated:")]
     if extra:
         out += ["| value | contband | computed with | note |", "|---|---|---|---|"]
         out += ["| " + " | ".join(_cell(c) for c in (k, v.shown(), v.settings, v.note)) + " |"
@@ -108,6 +123,9 @@ def render(sections: Sequence[Section], *, header: dict[str, str],
         lines += [f"- `{name}`: {why}" for name, why in failures.items()]
         lines.append("")
         missing = {q.key: "its section did not finish" for q in QUOTES}
+    summary = [sec.data["summary"] for sec in sections if "summary" in sec.data]
+    if summary:  # the report's central question, answered above the evidence
+        lines += ["## The air loading", "", *summary, ""]
     lines += ["## Every number the paper quotes", "",
               "Differences are ours minus the paper's, relative to the paper's value. "
               "*computed with* gives the resolution of our value: string elements, fluid "

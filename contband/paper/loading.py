@@ -1,0 +1,616 @@
+r"""The air loading: whether one loading of the band reproduces every air number of [KL09].
+
+[KL09] quotes three numbers of the band in air that fix the strength of the air loading:
+the linear frequency at V = 0 (its Fig. 7 limit F = 0.221, which it also calls "about one
+fifth" of the vacuum value), the linear frequency F = 0.17 at V = 1.03 and F = 0.127 at
+V = 1.4, A/L = 0.01. With air of 1.2 kg/m³ around the band ours are 0.279, 0.11 and 0.175:
+all three differ, in the direction of a *weaker* air loading than the paper's. The paper
+gives neither its air data nor its domain (its refs. [11, 12]), so the question is whether
+one loading parameter moves all three onto the paper's values at once.
+
+The loading parameter is the air density :math:`\rho_f` (the incompressible added mass
+:math:`\rho_fS^TH^+S` is proportional to it: it stands for every uniform scaling of the
+added-to-band mass ratio, e.g. a lighter band), with the wall distance ``z_extent`` above
+and below the band as the geometric alternative (confinement raises the added mass, more
+for long waves than for short ones). For each quote this module finds the loading that
+reproduces it (Brent's method), with the interval that the quote's rounding allows, on
+several string meshes (Richardson extrapolation in the string elements with the observed
+order) and fluid levels; the V = 1.4 value is the rotating-wave free vibration (the HB
+first family, H-converged: :mod:`~contband.paper.supercritical`), checked by HB at
+H = 4 and 8 at the calibrated loading; the compressibility is checked with the coupled
+mode. The verdict compares the loadings the three quotes demand.
+
+:func:`run` is the section ``loading`` of ``contband reproduce``; :func:`compute` does the
+work for a plan (used by ``studies/air_loading``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import brentq
+
+from contband._core.errors import ContbandError
+from contband.paper._common import f0_of_added_mass
+from contband.paper.results import Section, Value, markdown_table
+from contband.systems.fluid.band import BandInAir
+from contband.systems.string.vacuum import VacuumString
+
+
+@dataclass(frozen=True)
+class Target:
+    """A quoted air number: its key, the paper's value and the half unit of its last digit."""
+
+    key: str
+    paper: float
+    half: float
+    what: str
+    quotes: tuple[str, ...]
+
+
+#: The paper's air numbers that fix the loading (``quotes``: the report's quote keys).
+TARGETS = (
+    Target("F0", 0.221, 0.0005, "linear F at V = 0 (the Fig. 7 limit; 'about one fifth')",
+           ("fig7_limit_F", "fig2_F0_air", "fig6_air_over_vacuum")),
+    Target("F103", 0.17, 0.005, "linear F at V = 1.03", ("F_air_V103_A0",)),
+    Target("F14", 0.127, 0.0005, "F at V = 1.4, A/L = 0.01 (rotating wave)",
+           ("F_air_V14_A001",)),
+)
+TARGET = {t.key: t for t in TARGETS}
+#: The physical air density (20 °C, 1 atm) and the densities scanned for a bracket.
+RHO_AIR = 1.2
+SCAN = (1.2, 1.6, 2.0, 2.4, 2.8, 3.4, 4.0, 0.9)
+#: Relative tolerance of the loading roots (the quotes' rounding allows 0.4 % ... 3 %).
+RTOL = 1e-5
+
+
+@dataclass(frozen=True)
+class Mesh:
+    """A resolution of the band in air: string elements, fluid mesh family and level."""
+
+    n_elements: int = 12
+    level: int = 1
+    layout: str = "graded"
+
+    def band(self, **domain) -> BandInAir:
+        """The model (rigid walls; a half model where it is the same mesh: graded)."""
+        half = "yes" if self.layout == "graded" and self.level >= 1 else "no"
+        return BandInAir(n_elements=self.n_elements, mesh_level=self.level,
+                         fluid_mesh=self.layout, half_model=half, **domain)
+
+    @property
+    def text(self) -> str:
+        """``"12 el., graded L1"``."""
+        return f"{self.n_elements} el., {self.layout} L{self.level}"
+
+
+class Loaded:
+    """The three air numbers of one mesh (and domain) as functions of the air density.
+
+    The incompressible added mass is computed once and scaled by :math:`\rho_f`; the air
+    is quasi-static here (F < 0.3 is below 6 Hz, the acoustic wavelength is 60 m), which
+    :func:`compressibility` checks. Values are cached; NaN where the mode does not exist
+    (above V = 1 a coarse string loses it to FE flutter).
+    """
+
+    def __init__(self, mesh: Mesh, **domain):
+        self.mesh, self.domain = mesh, dict(domain)
+        self.band = mesh.band(air_density=1.0, **domain)
+        self.unit = self.band.static_added_mass()  # rho = 1
+        self.cache: dict[tuple[str, float], float] = {}
+        self.evaluations = 0
+
+    def value(self, key: str, rho: float) -> float:
+        """F of quote ``key`` at density ``rho`` (NaN if that mode does not exist)."""
+        ck = (key, round(float(rho), 12))
+        if ck not in self.cache:
+            self.evaluations += 1
+            self.cache[ck] = self._value(key, float(rho))
+        return self.cache[ck]
+
+    def _value(self, key: str, rho: float) -> float:
+        from contband.analyses.supercritical import rotating_wave
+        from contband.systems.linear import string_mode
+
+        s, ma = self.band.string, rho * self.unit
+        try:
+            if key == "F0":
+                return f0_of_added_mass(ma[np.ix_(s.w_dofs, s.w_dofs)], s)
+            if key == "F103":
+                om, _ = string_mode(s.with_params(velocity=1.03), 1, added_mass=ma)
+                return float(om / s.omega_l0)
+            band = self.band.with_params(air_density=rho, velocity=1.4)
+            return float(rotating_wave(band, 0.01)["F"])
+        except ContbandError:
+            return math.nan
+
+
+@dataclass
+class Root:
+    """The loading that reproduces one quote on one mesh."""
+
+    value: float  # the loading (kg/m³ or m)
+    low: float  # the interval the quote's rounding allows
+    high: float
+    slope: float  # dF/d(loading) there
+
+    @property
+    def text(self) -> str:
+        """``"1.957 (1.952 ... 1.962)"``."""
+        return f"{self.value:.4g} ({self.low:.4g} … {self.high:.4g})"
+
+
+def solve(f, target: Target, scan, rtol: float = RTOL) -> Root | None:
+    """The root of ``f(x) = target.paper`` (Brent), bracketed from the ``scan`` values.
+
+    ``scan`` is visited in order until ``f - paper`` changes sign between two finite
+    values adjacent in x; ``None`` when it never does. The interval is
+    ``paper -+ half`` mapped through the local slope (a finite difference).
+    """
+    pts: list[tuple[float, float]] = []
+    for x in scan:
+        fx = f(x)
+        if not math.isfinite(fx):
+            continue
+        pts.append((x, fx - target.paper))
+        pts.sort()
+        for (x0, g0), (x1, g1) in zip(pts, pts[1:]):
+            if g0 == 0.0:
+                return _root(f, x0, target, rtol)
+            if g0 * g1 < 0:
+                x = brentq(lambda y: f(y) - target.paper, x0, x1, rtol=rtol, xtol=1e-12)
+                return _root(f, x, target, rtol)
+    return None
+
+
+def _root(f, x: float, target: Target, rtol: float) -> Root:
+    dx = 2e-3 * x
+    slope = (f(x + dx) - f(x - dx)) / (2 * dx)
+    a, b = x - target.half / slope, x + target.half / slope
+    return Root(x, min(a, b), max(a, b), slope)
+
+
+def loadings(loaded: Loaded) -> dict[str, Root | None]:
+    """Per quote: the air density that reproduces it on this mesh."""
+    return {t.key: solve(lambda r, k=t.key: loaded.value(k, r), t, SCAN) for t in TARGETS}
+
+
+def richardson(n_elements, values) -> tuple[float, float] | None:
+    """``(limit, observed order)`` from the last three string meshes (h halves); or None.
+
+    ``None`` when the differences do not shrink monotonically (no asymptotic range).
+    """
+    if len(values) < 3 or not all(v is not None and math.isfinite(v) for v in values[-3:]):
+        return None
+    from contband.paper.convergence import extrapolate
+
+    f1, f2, f3 = values[-3:]
+    if (f1 - f2) * (f2 - f3) <= 0 or abs(f2 - f3) >= abs(f1 - f2):
+        return None
+    h = [1.0 / n for n in n_elements[-3:]]
+    return extrapolate(h, [f1, f2, f3])
+
+
+def minimax(roots: dict[str, Root]) -> tuple[float, float]:
+    """``(loading, residual)``: the single loading with the smallest largest relative miss.
+
+    Each quote's relative miss is linearised about its own root,
+    :math:`|s_q(x - x_q)|/F_q`; the largest of them is smallest where two lines cross
+    (or at a root): that crossing is found on the candidates.
+    """
+    lines = [(abs(r.slope) / TARGET[k].paper, r.value) for k, r in roots.items()]
+    cand = [x for _, x in lines]
+    for i, (a1, x1) in enumerate(lines):
+        for a2, x2 in lines[i + 1:]:
+            cand.append((a1 * x1 + a2 * x2) / (a1 + a2))
+    worst = [max(a * abs(x - xq) for a, xq in lines) for x in cand]
+    i = int(np.argmin(worst))
+    return float(cand[i]), float(worst[i])
+
+
+# -- the plan and the computation ----------------------------------------------------------
+@dataclass(frozen=True)
+class Plan:
+    """What the loading study computes at one resolution.
+
+    Attributes
+    ----------
+    string_meshes
+        String-element sequence on the graded fluid level 1 (Richardson in the elements).
+    fluid_meshes
+        Other fluid meshes at 12 elements: the fluid-level check and the paper's layout.
+    walls
+        Wall distances scanned for the geometric alternative (``z_extent``, m).
+    wall_meshes
+        String elements of the wall study.
+    hb_harmonics
+        H of the HB check of the V = 1.4 value at the calibrated loading.
+    margin
+        Also the box size on every side as a geometric alternative.
+    """
+
+    string_meshes: tuple[int, ...] = (12, 24, 48)
+    fluid_meshes: tuple[Mesh, ...] = (Mesh(12, 2), Mesh(12, 1, "paper"))
+    walls: tuple[float, ...] = (1.0, 0.5, 0.3, 0.2, 0.15, 0.1)
+    wall_meshes: tuple[int, ...] = (12, 24)
+    hb_harmonics: tuple[int, ...] = (4, 8, 12)
+    margin: bool = False
+
+
+PLANS = {
+    "quick": Plan(string_meshes=(12, 24), fluid_meshes=(Mesh(12, 1, "paper"),),
+                  walls=(1.0, 0.3, 0.15, 0.1), wall_meshes=(12,), hb_harmonics=()),
+    "default": Plan(),
+    "full": Plan(string_meshes=(12, 24, 48, 96),
+                 fluid_meshes=(Mesh(12, 2), Mesh(12, 3), Mesh(24, 2), Mesh(12, 1, "paper"),
+                               Mesh(12, 2, "paper")),
+                 wall_meshes=(12, 24, 48), hb_harmonics=(4, 8, 12, 16), margin=True),
+}
+
+
+@dataclass
+class Study:
+    """Everything :func:`compute` finds; the tables and values are made from it."""
+
+    plan: Plan
+    meshes: dict[str, Loaded] = field(default_factory=dict)
+    roots: dict[str, dict[str, Root | None]] = field(default_factory=dict)
+    calibrated: float = math.nan  # the density reproducing F0 = 0.221, converged
+    extrapolated: dict = field(default_factory=dict)
+    walls: dict = field(default_factory=dict)
+    hb: list = field(default_factory=list)
+    compressible: dict = field(default_factory=dict)
+    f0_vacuum: float = math.nan
+    seconds: float = 0.0
+
+
+def compute(plan: Plan, log=lambda line: None) -> Study:
+    """The whole loading study of a plan."""
+    t0 = time.perf_counter()
+    st = Study(plan)
+    st.f0_vacuum = f0_of_added_mass(0.0, VacuumString())
+    meshes = [Mesh(n) for n in plan.string_meshes] + list(plan.fluid_meshes)
+    for m in meshes:
+        log(f"loading: densities reproducing each quote on {m.text}")
+        st.meshes[m.text] = lo = Loaded(m)
+        st.roots[m.text] = loadings(lo)
+    ns = list(plan.string_meshes)
+    for t in TARGETS:
+        seq = [_val(st.roots[Mesh(n).text][t.key]) for n in ns]
+        st.extrapolated[t.key] = richardson(ns, seq)
+    f0 = st.extrapolated["F0"]
+    st.calibrated = f0[0] if f0 else _val(st.roots[Mesh(ns[-1]).text]["F0"])
+    # every quote at the calibrated density on every mesh, and its string limit
+    for t in TARGETS:
+        seq = [st.meshes[Mesh(n).text].value(t.key, st.calibrated) for n in ns]
+        st.extrapolated["at:" + t.key] = richardson(ns, seq)
+        seq = [st.meshes[Mesh(n).text].value(t.key, RHO_AIR) for n in ns]
+        st.extrapolated["air:" + t.key] = richardson(ns, seq)
+    log("loading: the wall distance as the loading (graded L1, 12 el.)")
+    st.walls = walls(plan, log)
+    st.hb = hb_check(st.calibrated, plan.hb_harmonics, log)
+    log("loading: compressibility at the calibrated density (coupled mode)")
+    st.compressible = compressibility(st.calibrated)
+    st.seconds = time.perf_counter() - t0
+    return st
+
+
+def _val(root: Root | None) -> float:
+    return math.nan if root is None else root.value
+
+
+def walls(plan: Plan, log) -> dict:
+    """The wall distance (and the box margin) that reproduces each quote, per string mesh.
+
+    Every distance is a new fluid mesh (graded L1, the same element counts), at 1.2 kg/m³;
+    ``out[name][n_elements] = {"roots", "at_F0", "meshes"}``. The scan of a finer string
+    starts at the coarser one's roots.
+    """
+    out: dict = {}
+    kinds = [("z_extent", plan.walls)]
+    if plan.margin:
+        kinds.append(("margin", plan.walls))
+    for name, scan in kinds:
+        out[name] = {}
+        prev: dict[str, Root | None] = {}
+        for n in plan.wall_meshes:
+            made: dict[float, Loaded] = {}
+
+            def at(d, key, name=name, made=made, n=n):
+                if d not in made:
+                    dom = ({"x_margin": d, "y_margin": d, "z_extent": d} if name == "margin"
+                           else {name: d})
+                    made[d] = Loaded(Mesh(n), **dom)
+                return made[d].value(key, RHO_AIR)
+
+            roots = {}
+            for t in TARGETS:
+                p = prev.get(t.key)
+                seeded = ((p.value * 0.97, p.value * 1.03) if p else ()) + tuple(scan)
+                roots[t.key] = solve(lambda d, k=t.key: at(d, k), t, seeded, rtol=1e-3)
+            d0 = roots["F0"].value if roots["F0"] else math.nan
+            out[name][n] = {"roots": roots, "meshes": len(made),
+                            "at_F0": {t.key: at(d0, t.key) if math.isfinite(d0) else math.nan
+                                      for t in TARGETS}}
+            prev = roots
+            log(f"loading: {name} on {n} string elements: {len(made)} fluid meshes")
+    return out
+
+
+def hb_check(rho: float, harmonics, log) -> list[dict]:
+    """The V = 1.4, A/L = 0.01 value by HB (rotating-wave start) at density ``rho``.
+
+    12 elements, graded L1, fixed H; the first (rotating-wave) family's point at 0.01.
+    """
+    from contband.analyses.supercritical import rotating_wave, supercritical_backbone
+
+    rows = []
+    band = BandInAir(velocity=1.4, air_density=rho)
+    est = rotating_wave(band, 0.01)["F"]
+    for h in harmonics:
+        log(f"loading: HB at V = 1.4, A/L = 0.01, rho = {rho:.4g}, H = {h}")
+        t0 = time.perf_counter()
+        try:
+            br, _ = supercritical_backbone(band, (0.0099, 0.0101), start_amplitude=0.01,
+                                           harmonics=h, report_at=(0.01,), max_points=30)
+            f = [p.data["F"] for p in br.points if p.label == "UZ"]
+            f = f[0] if f else min(br.points, key=lambda p: abs(p.data["amplitude"] - 0.01)
+                                   ).data["F"]
+            e2 = max(p.data["epsilon2"] for p in br.points)
+        except ContbandError as exc:
+            f, e2 = math.nan, math.nan
+            log(f"loading: HB H = {h} failed: {exc}")
+        rows.append({"H": h, "F": float(f), "rotating_wave": est, "epsilon2": float(e2),
+                     "seconds": time.perf_counter() - t0})
+    return rows
+
+
+def compressibility(rho: float) -> dict:
+    """Coupled (compressible) against incompressible F at V = 0 and 1.03, 12 el. graded L1."""
+    from contband.analyses.linear_air import linear_frequency
+
+    band = BandInAir(air_density=rho)
+    lo = Loaded(Mesh())
+    out = {}
+    for key, v in (("F0", 0.0), ("F103", 1.03)):
+        try:
+            f = linear_frequency(band.with_params(velocity=v))[0]
+        except ContbandError:
+            f = math.nan
+        out[key] = (f, lo.value(key, rho))
+    return out
+
+
+# -- the section ----------------------------------------------------------------------------
+def _f(x, digits: int = 4) -> str:
+    return "–" if x is None or not math.isfinite(x) else f"{x:.{digits}f}"
+
+
+def verdict(roots: dict[str, Root | None]) -> dict:
+    """Whether the loadings the quotes demand agree within their rounding intervals.
+
+    ``{"agree": bool, "spread": max/min - 1 of the roots, "apart": the pair furthest
+    apart in units of their combined intervals, "minimax": (loading, residual)}``.
+    """
+    ok = {k: r for k, r in roots.items() if r is not None}
+    if len(ok) < 2:
+        return {"agree": False, "spread": math.nan, "apart": None, "minimax": None,
+                "missing": [k for k, r in roots.items() if r is None]}
+    lo, hi = max(r.low for r in ok.values()), min(r.high for r in ok.values())
+    vals = [r.value for r in ok.values()]
+    worst, pair = 0.0, None
+    keys = list(ok)
+    for i, a in enumerate(keys):
+        for b in keys[i + 1:]:
+            ra, rb = ok[a], ok[b]
+            sep = abs(ra.value - rb.value) / ((ra.high - ra.low + rb.high - rb.low) / 2)
+            if sep > worst:
+                worst, pair = sep, (a, b)
+    return {"agree": lo <= hi, "spread": max(vals) / min(vals) - 1, "apart": (pair, worst),
+            "minimax": minimax(ok), "missing": [k for k, r in roots.items() if r is None]}
+
+
+def _figure(ctx, st: Study) -> str:
+    from contband.plotting import new_axes
+
+    axs = new_axes(figsize=(14, 4.4), ncols=3)
+    ns = st.plan.string_meshes
+    cmap = __import__("matplotlib").colormaps["viridis"]
+    for ax, t in zip(axs, TARGETS):
+        for i, n in enumerate(ns):
+            lo = st.meshes[Mesh(n).text]
+            pts = sorted((r, f) for (k, r), f in lo.cache.items() if k == t.key
+                         and math.isfinite(f) and 0.8 <= r <= 3.5)
+            if pts:
+                ax.plot(*zip(*pts), "-", marker=".", ms=3, color=cmap(i / max(1, len(ns) - 1)),
+                        label=f"{n} string elements (graded L1)")
+        ax.axhspan(t.paper - t.half, t.paper + t.half, color="r", alpha=0.25, lw=0)
+        ax.axhline(t.paper, color="r", lw=1, label=f"[KL09] {t.paper:g} (± its rounding)")
+        ax.axvline(RHO_AIR, color="0.4", ls=":", lw=1, label="air, 1.2 kg/m³")
+        ax.axvline(st.calibrated, color="k", ls="--", lw=1,
+                   label=f"calibrated to F(0) = 0.221: {st.calibrated:.3f} kg/m³")
+        ax.set_xlabel("air density ρ_f (kg/m³)")
+        ax.set_ylabel("F = ω/ω_l0")
+        ax.set_title(t.what, fontsize=9)
+        ax.grid(True, alpha=0.3)
+    axs[0].legend(fontsize=7)
+    axs[0].figure.suptitle("The paper's air numbers against the air loading (incompressible "
+                           "added mass; V = 1.4: the rotating-wave free vibration)", fontsize=10)
+    return ctx.figure(axs, "loading.png")
+
+
+def tables(st: Study) -> list[str]:
+    """The section's tables: quotes against the loading, roots per mesh, walls, checks."""
+    ns = st.plan.string_meshes
+    base = Mesh(12).text
+    rows = []
+    for t in TARGETS:
+        b, e = st.meshes[base], st.extrapolated
+        air, at = e.get("air:" + t.key), e.get("at:" + t.key)
+        conv = e.get(t.key)
+        root = st.roots[base][t.key]
+        at_conv = at[0] if at else math.nan
+        rows.append([
+            t.what, f"{t.paper:g} ± {t.half:g}", _f(b.value(t.key, RHO_AIR)),
+            _f(air[0]) if air else "–", _f(b.value(t.key, st.calibrated)), _f(at_conv),
+            f"{100 * (at_conv / t.paper - 1):+.1f} % ({(at_conv - t.paper) / t.half:+.1f} "
+            "roundings)" if math.isfinite(at_conv) else "–",
+            root.text if root else "none in the scan",
+            (f"{conv[0]:.4g} (order {conv[1]:.2f})" if conv else "–")])
+    out = [
+        f"Each quote against the loading (string limit: Richardson on {', '.join(map(str, ns))}"
+        f" elements, graded fluid level 1, with the observed order; calibrated density "
+        f"ρ* = {st.calibrated:.4g} kg/m³ reproduces F(V = 0) = 0.221 in that limit):\n\n"
+        + markdown_table(["quote", "[KL09]", "ρ = 1.2, 12 el.", "ρ = 1.2, converged",
+                          "ρ*, 12 el.", "ρ*, converged", "residual at ρ*, converged",
+                          "ρ reproducing it, 12 el. (rounding interval)",
+                          "ρ reproducing it, converged"], rows)]
+    rows = []
+    for name, roots in st.roots.items():
+        v = verdict(roots)
+        rows.append([name, st.meshes[name].band.n_fluid,
+                     *[roots[t.key].text if roots[t.key] else "none" for t in TARGETS],
+                     f"{100 * v['spread']:.1f} %" if math.isfinite(v["spread"]) else "–",
+                     "yes" if v["agree"] else "no"])
+    out.append(
+        "The air density each quote demands, per mesh (kg/m³; in brackets the interval its "
+        "rounding allows; fluid DOFs of the half model where graded):\n\n" + markdown_table(
+            ["mesh", "fluid DOFs", *[f"ρ for {t.key} = {t.paper:g}" for t in TARGETS],
+             "spread", "one ρ within all intervals"], rows))
+    for name, per in st.walls.items():
+        what = "wall distance above and below the band" if name == "z_extent" else (
+            "margin of the box on every side")
+        ns_w = list(per)
+        rows = [[t.what, f"{t.paper:g}"]
+                + [per[n]["roots"][t.key].text if per[n]["roots"][t.key] else "none in the scan"
+                   for n in ns_w] + [_f(per[ns_w[-1]]["at_F0"][t.key])] for t in TARGETS]
+        out.append(
+            f"The geometric alternative: the {what} ({name}, m; graded L1, ρ = 1.2; "
+            f"{sum(w['meshes'] for w in per.values())} fluid meshes):\n\n" + markdown_table(
+                ["quote", "[KL09]"] + [f"{name} reproducing it, {n} el." for n in ns_w]
+                + [f"F at the {name} reproducing F0, {ns_w[-1]} el."], rows))
+    if st.hb:
+        out.append(
+            f"The V = 1.4, A/L = 0.01 value at ρ* = {st.calibrated:.4g} by harmonic balance "
+            "(12 el., graded L1, rotating-wave start, first family) against the rotating "
+            "wave:\n\n" + markdown_table(
+                ["H", "F (HB)", "rotating wave", "HB / RW - 1", "max ε2", "s"],
+                [[r["H"], _f(r["F"], 5), _f(r["rotating_wave"], 5),
+                  f"{r['F'] / r['rotating_wave'] - 1:+.1e}", f"{r['epsilon2']:.1e}",
+                  f"{r['seconds']:.1f}"] for r in st.hb]))
+    rows = [[k, _f(c, 5), _f(i, 5), f"{c / i - 1:+.1e}" if math.isfinite(c) else "–"]
+            for k, (c, i) in st.compressible.items()]
+    out.append("Compressibility at ρ* (12 el., graded L1, rigid walls):\n\n"
+               + markdown_table(["quote", "coupled mode (compressible)", "incompressible",
+                                 "difference"], rows))
+    return out
+
+
+def run(ctx) -> Section:
+    """The section ``loading``: the paper's air numbers against one loading parameter."""
+    plan = PLANS[ctx.mode]
+    sec = Section("loading", "The air loading: one loading for every air number of [KL09]?")
+    st = compute(plan, ctx.log)
+    ns = plan.string_meshes
+    base, fine = Mesh(12).text, Mesh(ns[-1]).text
+    conv = {t.key: st.roots[fine][t.key] for t in TARGETS}
+    ext = {t.key: st.extrapolated.get(t.key) for t in TARGETS}
+    limit = {k: (Root(e[0], e[0] - (conv[k].value - conv[k].low),
+                      e[0] + (conv[k].high - conv[k].value), conv[k].slope)
+                 if e and conv[k] else conv[k]) for k, e in ext.items()}
+    v12, vl = verdict(st.roots[base]), verdict(limit)
+    rho = st.calibrated
+    where = (f"12 string elements; graded level 1 ({st.meshes[base].band.n_fluid} DOFs, half "
+             "model), rigid walls, incompressible added mass; linear / rotating wave")
+    mu_ratio = rho / RHO_AIR
+    sec.values["loading_density"] = Value(
+        rho, where.replace("12 string", f"{ns[-1]} string") + "; Richardson in the elements",
+        f"the air density that reproduces the paper's F(V = 0) = 0.221: {mu_ratio:.2f} times "
+        "the density of air", text=f"{rho:.3f} kg/m³")
+    b = st.meshes[base]
+    f0v = st.f0_vacuum
+    for t in TARGETS:
+        val12 = b.value(t.key, rho)
+        at = st.extrapolated.get("at:" + t.key)
+        conv_t = f"; string limit {at[0]:.4f}" if at else ""
+        for q in t.quotes:
+            x = val12 / f0v if q == "fig6_air_over_vacuum" else val12
+            sec.values["calibrated:" + q] = Value(
+                x, where, f"at ρ* = {rho:.3f} kg/m³{conv_t}", text=f"{x:.4g}{conv_t}")
+    # -- the verdict ------------------------------------------------------------------------
+    text = [_verdict_text(st, v12, vl, limit, mu_ratio)]
+    sec.text += text
+    sec.data["summary"] = text[0]
+    sec.tables += tables(st)
+    sec.figures.append((_figure(ctx, st), "The paper's three air numbers against the air "
+                        "density on three string meshes; the red band is each quote with its "
+                        "rounding, the dashed line the density calibrated to F(0) = 0.221"))
+    sec.data.update(calibrated=rho, verdict_12=v12, verdict_limit=vl,
+                    roots={m: {k: (None if r is None else r.value) for k, r in rs.items()}
+                           for m, rs in st.roots.items()},
+                    extrapolated=st.extrapolated, walls=st.walls, hb=st.hb)
+    sec.seconds = st.seconds
+    ctx.log(f"loading: done in {sec.seconds:.1f} s")
+    return sec
+
+
+def _verdict_text(st: Study, v12: dict, vl: dict, limit: dict, mu_ratio: float) -> str:
+    """The section's conclusion, from the numbers (which quotes one loading reproduces)."""
+    rho = st.calibrated
+    f0 = limit["F0"]
+    fit, misses = [], []
+    for t in TARGETS[1:]:
+        r = limit[t.key]
+        at = st.extrapolated.get("at:" + t.key)
+        if r is None or at is None:
+            continue
+        res = (f"{t.key} = {at[0]:.4f} against {t.paper:g} ({100 * (at[0] / t.paper - 1):+.1f} "
+               f"%, {(at[0] - t.paper) / t.half:+.1f} times its rounding; it needs "
+               f"{r.value:.3g} kg/m³)")
+        (fit if r.low <= f0.high and f0.low <= r.high else misses).append((t.key, res))
+    ns = st.plan.string_meshes
+    base = Mesh(12).text
+    l2 = [m for m in st.roots if "L2" in m and m.startswith("12 el., graded")]
+    shift = ""
+    if l2:
+        d = [st.roots[l2[0]][t.key].value / st.roots[base][t.key].value - 1 for t in TARGETS
+             if st.roots[l2[0]][t.key] and st.roots[base][t.key]]
+        shift = (" The fluid mesh moves the three densities together (level 1 → 2: "
+                 + ", ".join(f"{100 * x:+.1f} %" for x in d) + "), so it does not change "
+                 "the verdict.")
+    per = st.walls.get("z_extent", {})
+    walls = ""
+    if per:
+        n = list(per)[-1]
+        rw = per[n]["roots"]
+        walls = (f" As walls (z_extent, {n} elements) the quotes demand "
+                 + ", ".join(f"{k} ±{r.value:.3f} m" for k, r in rw.items() if r)
+                 + ": a channel 20–26 cm high around the band, which no description of "
+                 "the paper's domain suggests.")
+    return (
+        f"**Verdict.** With air of 1.2 kg/m³ all three air numbers are those of a weaker "
+        f"loading than the paper's. One loading, ρ* = {rho:.3f} kg/m³ (the density that "
+        f"gives the paper's F(V = 0) = 0.221 in the string limit, Richardson on "
+        f"{', '.join(map(str, ns))} elements), reproduces F(0) = 0.221 and with it 'about "
+        "one fifth', the Fig. 7 limit and the Fig. 6 ratio"
+        + ("".join(f", and {res}" for _, res in fit) if fit else "")
+        + ". It does not reproduce "
+        + ("; ".join(res for _, res in misses) if misses else "nothing else")
+        + ". On the paper's 12-element string the densities the quotes demand are "
+        + ", ".join(f"{k} {r.value:.3g}" for k, r in st.roots[base].items() if r)
+        + " kg/m³ (spread " + f"{100 * v12['spread']:.0f} %): the 12-element F(1.03) is far "
+        "from converged (at ρ*: "
+        + f"{st.meshes[base].value('F103', rho):.3f}), so the paper's 0.17 fits a converged "
+        "string, not its own 12 elements." + shift
+        + f" Physically ρ* is {mu_ratio:.2f} times the density of air: no air in a machine "
+        "hall is that dense (it is air at about 1.6 bar, or −90 °C). The same loading comes "
+        f"from any uniform scaling of the added-to-band mass ratio μ (a band {mu_ratio:.2f} "
+        "times lighter per length, an effective slit about "
+        f"{100 * (math.sqrt(mu_ratio) - 1):.0f} % wider, strip theory μ ∝ b²) or from a fluid "
+        "mesh that overstates the added mass (the paper's one-element layout with wide side "
+        "margins does, through the widened effective slit: domain section)." + walls
+        + " Our physical default (1.2 kg/m³) stays the reported value; the paper-calibrated "
+        "values stand beside it in the quote table.")
