@@ -100,7 +100,7 @@ def smooth(xs: np.ndarray, ys: np.ndarray, n: int = SUBSAMPLES):
 
 
 def plot_branch(branch, x: str = "F", y: str = "amplitude", ax=None, label: str | None = None,
-                **kwargs):
+                annotate: bool = True, **kwargs):
     """Draw ``y`` against ``x`` for a :class:`Branch` or a loaded ``BranchTable``.
 
     Parameters
@@ -113,6 +113,9 @@ def plot_branch(branch, x: str = "F", y: str = "amplitude", ax=None, label: str 
         Matplotlib axes (default: a new figure).
     label
         Legend entry (default: the branch name).
+    annotate
+        Write the label of each special point beside its marker (off where several
+        curves share a panel: the markers are then explained by :func:`special_legend`).
     **kwargs
         Passed to the line (e.g. ``color``).
 
@@ -149,8 +152,9 @@ def plot_branch(branch, x: str = "F", y: str = "amplitude", ax=None, label: str 
         if lb in MARKERS and np.isfinite(xs[i]) and np.isfinite(ys[i]):
             m, c = MARKERS[lb]
             ax.plot(xs[i], ys[i], m, color=c, ms=7, mfc="none", mew=1.5)
-            ax.annotate(lb, (xs[i], ys[i]), textcoords="offset points", xytext=(5, 5),
-                        fontsize=8, color=c)
+            if annotate:
+                ax.annotate(lb, (xs[i], ys[i]), textcoords="offset points", xytext=(5, 5),
+                            fontsize=8, color=c)
     settings = getattr(branch, "settings", {}) or {}
     meta = settings.get("system", {})
     par = quantities.continued(settings)
@@ -160,6 +164,32 @@ def plot_branch(branch, x: str = "F", y: str = "amplitude", ax=None, label: str 
     return ax
 
 
+#: Legend text of the special-point markers.
+MARKER_NAMES = {"LP": "LP fold", "BP": "BP branch point", "CP": "CP cusp",
+                "PD": "PD period doubling", "NS": "NS Neimark-Sacker"}
+
+
+def special_handles(branches) -> tuple[list, list]:
+    """Legend handles and texts of the special-point markers that ``branches`` carry."""
+    shown = set()
+    for b in branches:
+        labels = b.labels if hasattr(b, "labels") else [p.label for p in b.points]
+        shown |= set(labels) & set(MARKERS)
+    handles, names = [], []
+    for lb in sorted(shown):
+        m, c = MARKERS[lb]
+        handles.append(Line2D([], [], marker=m, color=c, ls="", mfc="none", mew=1.5))
+        names.append(MARKER_NAMES[lb])
+    return handles, names
+
+
+def special_legend(ax, branches, fontsize: int = 8, **kwargs) -> None:
+    """The axes' legend plus one entry per special-point marker drawn (LP, BP, ...)."""
+    handles, names = ax.get_legend_handles_labels()
+    h, n = special_handles(branches)
+    ax.legend(handles + h, names + n, fontsize=fontsize, **kwargs)
+
+
 def _legend(ax, branches, stability: bool) -> None:
     handles, names = ax.get_legend_handles_labels()
     if len(branches) < 2:
@@ -167,12 +197,8 @@ def _legend(ax, branches, stability: bool) -> None:
     if stability:
         handles += [Line2D([], [], color="0.3"), Line2D([], [], color="0.3", ls="--")]
         names += ["stable", "unstable"]
-    shown = {lb for b in branches for lb in _col(b, "amplitude")[1]} & set(MARKERS)
-    for lb in sorted(shown):
-        m, c = MARKERS[lb]
-        handles.append(Line2D([], [], marker=m, color=c, ls="", mfc="none", mew=1.5))
-        names.append({"LP": "LP fold", "BP": "BP branch point", "CP": "CP cusp",
-                      "PD": "PD period doubling", "NS": "NS Neimark-Sacker"}[lb])
+    h, n = special_handles(branches)
+    handles, names = handles + h, names + n
     if handles:
         ax.legend(handles, names, fontsize=8)
 
@@ -229,63 +255,98 @@ def _branch_xy(branch, x, y):
     return branch.column(x), branch.column(y)
 
 
-def _broken(v, y, jump: float):
-    """``(v, y)`` with NaN inserted where ``|dy| > jump``: no line across separate curves."""
-    v, y = np.asarray(v, float), np.asarray(y, float)
-    if v.size < 2:
-        return v, y
-    cut = np.flatnonzero(np.abs(np.diff(y)) > jump) + 1
-    return np.insert(v, cut, np.nan), np.insert(y, cut, np.nan)
+def value_colors(values, cmap: str = "viridis"):
+    """``(colour of each value, ScalarMappable)``: one colour map over ``values``.
+
+    Where many curves share a panel their colour says their value; the mappable is for
+    :func:`colorbar`.
+    """
+    from matplotlib import colormaps
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+
+    v = np.asarray(list(values), dtype=float)
+    lo, hi = (float(v.min()), float(v.max())) if v.size else (0.0, 1.0)
+    norm = Normalize(lo, hi if hi > lo else lo + 1.0)
+    cm = colormaps[cmap]
+    # the top of viridis is a pale yellow, hard to see on white: stop at 90 %
+    colors = [cm(0.9 * norm(x)) for x in v]
+    from matplotlib.colors import ListedColormap
+
+    sm = ScalarMappable(norm=norm, cmap=ListedColormap(cm(np.linspace(0, 0.9, 256))))
+    return colors, sm
 
 
-def plot_backbones(surface, ax=None, marks=(), every: int = 1, **kwargs):
-    """Fig. 6: A/L against F for every velocity of a surface.
+def colorbar(ax, mappable, label: str):
+    """A colour bar beside ``ax`` for a :func:`value_colors` mappable."""
+    return ax.figure.colorbar(mappable, ax=ax, label=label)
 
-    ``marks`` are ``(V, point index)`` pairs drawn as circles (the points of Fig. 9);
-    ``every`` thins the legend (every n-th velocity labelled). Returns the axes.
+
+def style_handles(entries) -> tuple[list, list]:
+    """Legend proxies ``[(text, line options)]``: explain line styles, not single curves."""
+    return [Line2D([], [], **{"color": "0.3", **opts}) for _, opts in entries], \
+        [t for t, _ in entries]
+
+
+def _runs(v: np.ndarray, neighbours: np.ndarray) -> list[np.ndarray]:
+    """Index runs of consecutive points joined by ``neighbours[i]`` (point i to i + 1)."""
+    runs, cur = [], [0]
+    for i, ok in enumerate(neighbours):
+        if ok:
+            cur.append(i + 1)
+        else:
+            runs.append(np.array(cur))
+            cur = [i + 1]
+    runs.append(np.array(cur))
+    return runs if v.size else []
+
+
+def _meta(surface) -> dict:
+    """The model metadata of a surface (for axis labels): of its first branch."""
+    for b in surface.branches:
+        meta = (getattr(b, "settings", {}) or {}).get("system")
+        if meta:
+            return meta
+    return surface.settings.get("model") or {}
+
+
+def plot_backbones(surface, ax=None, marks=(), every: int = 1, colorbar_label: str = "V",
+                   **kwargs):
+    """Fig. 6: A/L against F for every velocity of a surface, coloured by V (colour bar).
+
+    ``marks`` are ``(V, point index)`` pairs drawn as circles (the points of Fig. 9).
+    ``every`` is kept for compatibility (the colour bar replaces a legend per speed).
+    Returns the axes.
     """
     fig, ax = _figure(ax)
-    for i, (v, br) in enumerate(zip(surface.velocities, surface.branches)):
-        if len(br) == 0:
-            continue
+    speeds = [(v, br) for v, br in zip(surface.velocities, surface.branches) if len(br)]
+    colors, sm = value_colors([v for v, _ in speeds])
+    for (_, br), c in zip(speeds, colors):
         f, a = _branch_xy(br, "F", "amplitude")
         n = surface.window_length(br)  # up to where it first leaves the amplitude window
-        ax.plot(f[:n], a[:n], label=f"V = {v:g}" if i % every == 0 else None, **kwargs)
+        ax.plot(f[:n], a[:n], color=c, **kwargs)
     for v, idx in marks:
         br = surface.branch(v)
         f, a = _branch_xy(br, "F", "amplitude")
         ax.plot(f[idx], a[idx], "o", mfc="none", color="k", ms=7)
-    ax.set_xlabel("F")
-    ax.set_ylabel("A/L")
+    if speeds:
+        colorbar(ax, sm, colorbar_label)
+    ax.set_xlabel(quantities.label("F", _meta(surface)))
+    ax.set_ylabel(quantities.label("amplitude", _meta(surface)))
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
     return ax
 
 
 def plot_frequency_levels(surface, frequencies, ax=None, direct=(), **kwargs):
     """Fig. 7: A/L against V at fixed F, the level sets of F on the surface.
 
-    The first crossing of each backbone (from the linear limit) is joined into a line,
-    broken where neighbouring speeds differ by more than half the amplitude window
-    (separate curves, e.g. on both sides of the critical speed); further crossings
-    (backbones that fold back in F) are dots. ``direct`` is a list of branches continued
-    in V at fixed frequency, drawn dashed on top.
+    As :func:`plot_level_sets` (``key="F"``); ``direct`` is a list of branches continued
+    in V at fixed frequency (drawn dashed, black).
     """
-    fig, ax = _figure(ax)
-    window = surface.settings.get("amplitude_range", [0.0, 0.01])[1]
-    for f in frequencies:
-        lev = surface.frequency_level(f)
-        v, a = _broken(*lev.primary(), 0.5 * window)
-        (line,) = ax.plot(v, a, "-", marker=".", label=f"F = {f:g}", **kwargs)
-        other = lev.order > 0
-        ax.plot(lev.velocity[other], lev.result[other], ".", color=line.get_color())
+    ax = plot_level_sets(surface, "F", frequencies, ax=ax, **kwargs)
     for br in direct:
         v, a = _branch_xy(br, "lam", "amplitude")
         ax.plot(v, a, "--", color="k", lw=0.8)
-    ax.set_xlabel("V")
-    ax.set_ylabel("A/L")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
     return ax
 
 
@@ -297,22 +358,13 @@ def plot_amplitude_levels(surfaces, amplitudes, ax=None, direct=()):
     continued in V at fixed amplitude, drawn dashed.
     """
     fig, ax = _figure(ax)
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for surf, style in surfaces:
         style = dict(style)
         name = style.pop("label", "")
-        for k, a in enumerate(amplitudes):
-            lev = surf.amplitude_level(a)
-            v, f = lev.primary()
-            ax.plot(v, f, color=colors[k % len(colors)],
-                    label=f"{name} A/L = {a:g}".strip(), **style)
+        plot_level_sets(surf, "amplitude", amplitudes, ax=ax, label=name, **style)
     for br in direct:
         v, f = _branch_xy(br, "lam", "F")
         ax.plot(v, f, "--", color="k", lw=0.8)
-    ax.set_xlabel("V")
-    ax.set_ylabel("F")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
     return ax
 
 
@@ -369,13 +421,30 @@ def plot_deflection(deflection, ax=None, n_snapshots: int = 8, style: str = "-",
     return ax
 
 
+def deflection_grid(deflection, nx: int = 241, nt: int = 181):
+    """``(x, t/T, w)`` of a deflection on a fine regular grid for an image.
+
+    Linear in x between the FE nodes (the string's shape functions) and periodic-linear
+    in t between the time samples; an image of it has no interpolation artefacts (the
+    Gouraud triangles of a coarse ``pcolormesh`` draw bands).
+    """
+    d = deflection
+    x = np.linspace(float(d.x[0]), float(d.x[-1]), nx)
+    t = np.linspace(0.0, 1.0, nt)
+    tau = np.append(d.tau, 2 * np.pi) / (2 * np.pi)
+    w = np.vstack([d.w, d.w[:1]])
+    wx = np.array([np.interp(x, d.x, row) for row in w])  # (n_tau + 1, nx)
+    wt = np.array([np.interp(t, tau, col) for col in wx.T]).T
+    return x, t, wt
+
+
 def plot_deflection_map(deflection, ax=None):
     """w(x, t)/L as an x-t map over one period: inclined stripes are travelling waves."""
     fig, ax = _figure(ax)
-    d = deflection
-    lim = float(np.max(np.abs(d.w))) or 1.0
-    im = ax.pcolormesh(d.x, d.tau / (2 * np.pi), d.w, cmap="RdBu_r", vmin=-lim, vmax=lim,
-                       shading="gouraud")
+    x, t, w = deflection_grid(deflection)
+    lim = float(np.max(np.abs(w))) or 1.0
+    im = ax.imshow(w, origin="lower", aspect="auto", extent=(x[0], x[-1], t[0], t[-1]),
+                   cmap="RdBu_r", vmin=-lim, vmax=lim, interpolation="bilinear")
     ax.figure.colorbar(im, ax=ax, label="w/L")
     ax.set_xlabel("x/L")
     ax.set_ylabel("t/T")
@@ -399,48 +468,152 @@ def new_axes(figsize=(6, 4.5), ncols: int = 1, nrows: int = 1):
     return fig.subplots(nrows, ncols)
 
 
+def save_surface_plot(surface, path, title: str = "", parameter: str = "V"):
+    """Draw a surface (backbones over a parameter) as a surface and write the figure.
+
+    Left: every backbone, A/L against F, coloured by its parameter value (colour bar);
+    right, with three or more backbones: contours of F over (parameter, A/L) on the
+    primary sheet. Returns the path.
+    """
+    path = check_plot_path(path)
+    many = sum(1 for b in surface.branches if len(b)) >= 3
+    fig = Figure(figsize=(12.5 if many else 6.5, 4.8))
+    axs = np.atleast_1d(fig.subplots(1, 2 if many else 1))
+    plot_backbones(surface, ax=axs[0], colorbar_label=parameter)
+    axs[0].set_title(f"{title}: backbones at fixed {parameter}".strip(": "), fontsize=9)
+    if many:
+        try:
+            plot_surface_contour(surface, ax=axs[1])
+            axs[1].set_xlabel(parameter)
+            axs[1].set_title("F over the parameter and the amplitude (primary sheet)",
+                             fontsize=9)
+        except (ValueError, KeyError, ParameterError):  # no common amplitude window
+            axs[1].set_axis_off()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    return path
+
+
 # -- level sets joined between neighbouring speeds only (used by contband.paper.surfaces) -----
-def plot_level_sets(surface, key: str, values, ax=None, direct=(), label: str = "", **line):
+def plot_level_sets(surface, key: str, values, ax=None, direct=(), label: str = "",
+                    colors=None, legend: bool = True, **line):
     """Level sets of a surface against V: Fig. 7 (``key="F"``) or Fig. 8 (``key="amplitude"``).
 
     Fig. 7 draws A/L against V at fixed F, Fig. 8 F against V at fixed A/L. The first
     crossing of each backbone (from the linear limit) is a point of the curve; two points
     are joined only when their speeds are neighbours among the surface's backbones (a
     backbone in between without a crossing leaves a gap) and lie on the same side of the
-    critical speed V = 1 (the sub- and supercritical curves are separate). Further
-    crossings (backbones that fold back) are dots. ``direct`` holds ``(level, branch)``
-    pairs, branches continued in V at that fixed level, drawn dashed in the level's
-    colour. ``label`` prefixes the legend entries (e.g. "air"); ``line`` styles the
-    level-set lines (e.g. ``lw``). Returns the axes.
+    critical speed V = 1 (the sub- and supercritical curves are separate). A point joined
+    to no neighbour is not drawn (its value is in the report's tables), nor are further
+    crossings of backbones that fold back. ``direct`` holds ``(level, branch)`` pairs,
+    branches continued in V at that fixed level, drawn dashed in the level's colour.
+    ``colors`` maps each value to a colour (default: a colour map over the values, with
+    a colour bar when there are more than four); ``label`` prefixes the legend entries
+    (e.g. "air"); ``line`` styles the level-set lines (e.g. ``lw``); ``legend`` adds a
+    legend of the line styles. Returns the axes.
     """
     fig, ax = _figure(ax)
     other = "amplitude" if key == "F" else "F"
+    name = "F" if key == "F" else "A/L"
     speeds = np.array([v for v, b in zip(surface.velocities, surface.branches) if len(b)],
                       float)
     values = list(values)
-    lw = float(line.get("lw", 1.5))
-    for k, value in enumerate(values):
-        color = f"C{k % 10}"
+    own = colors is None
+    if own:
+        cl, sm = value_colors(values)
+        colors = dict(zip(values, cl))
+    lw = float(line.pop("lw", 1.5))
+    many = own and len(values) > 4
+    for value in values:
+        color = colors[value]
         lev = surface.frequency_level(value) if key == "F" else surface.amplitude_level(value)
         v, y = lev.primary()
         if v.size:
             pos = np.searchsorted(speeds, v)
-            cut = np.flatnonzero((np.diff(pos) != 1)
-                                 | (np.sign(v[1:] - 1.0) != np.sign(v[:-1] - 1.0))) + 1
-            v, y = np.insert(v, cut, np.nan), np.insert(y, cut, np.nan)
-        name = "F" if key == "F" else "A/L"
-        ax.plot(v, y, "-", marker=".", color=color, label=f"{label} {name} = {value:g}".strip(),
-                **line)
-        more = lev.order > 0
-        ax.plot(lev.velocity[more], lev.result[more], ".", color=color)
+            joined = (np.diff(pos) == 1) & (np.sign(v[1:] - 1.0) == np.sign(v[:-1] - 1.0))
+            first = True
+            for run in _runs(v, joined):
+                if run.size < 2:
+                    continue  # an isolated crossing: no curve to draw
+                ax.plot(v[run], y[run], "-", marker=".", ms=4, color=color, lw=lw,
+                        label=(None if many or not first
+                               else f"{label} {name} = {value:g}".strip()), **line)
+                first = False
     for value, br in direct:
         if len(br) == 0:
             continue
-        k = values.index(value) if value in values else len(values)
         v, y = _branch_xy(br, "lam", other)
-        ax.plot(v, y, "--", color=f"C{k % 10}", lw=max(0.8, 0.6 * lw))
+        ax.plot(v, y, "--", color=colors.get(value, "k"), lw=max(0.8, 0.6 * lw))
+    if many:
+        colorbar(ax, sm, name)
     ax.set_xlabel("V")
-    ax.set_ylabel("A/L" if key == "F" else "F")
+    ax.set_ylabel(quantities.label(other, _meta(surface)))
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    if legend:
+        styles = [("level set of the surface (dots: its backbones)",
+                   {"ls": "-", "marker": ".", "lw": lw})]
+        if any(len(b) for _, b in direct):
+            styles.append(("direct continuation in V", {"ls": "--", "lw": max(0.8, 0.6 * lw)}))
+        h, n = style_handles(styles)
+        h0, n0 = ax.get_legend_handles_labels()
+        ax.legend(h0 + h, n0 + n, fontsize=7, ncol=2)
     return ax
+
+
+# -- checks of a drawn figure (the tests use them on every figure of the reproduction) ----------
+def _style(line) -> tuple:
+    ls = line.get_linestyle()
+    return ("None" if ls in ("None", "", " ", "none") else ls, str(line.get_marker()))
+
+
+def figure_problems(fig) -> list[str]:
+    """What a reader would stumble over in a drawn Figure, as lines of text (empty: none).
+
+    Per axes with curves: a title (in words: no ``snake_case`` keys), both axis labels;
+    every curve with finite points; no line with an isolated finite point between gaps
+    (a stray point); every line style drawn (line style and marker) explained by a legend
+    entry of the same style, unless the axes has a single style. Colour bars and images
+    are exempt.
+    """
+    import re
+
+    out = []
+    for k, ax in enumerate(fig.axes):
+        lines = [ln for ln in ax.get_lines() if len(np.atleast_1d(ln.get_xdata()))]
+        if not lines and not ax.images and not ax.collections:
+            continue
+        if ax.get_label() == "<colorbar>":
+            continue
+        where = f"axes {k} ({ax.get_title()[:40]!r})"
+        title = ax.get_title() or (fig._suptitle.get_text() if fig._suptitle else "")
+        if not title:
+            out.append(f"{where}: no title")
+        elif re.search(r"\b[a-z]+_[a-z_]+\b", title) or re.search(r"\bFig\d", title):
+            out.append(f"{where}: title reads like a key: {title!r}")
+        if not ax.get_xlabel() or not ax.get_ylabel():
+            out.append(f"{where}: an axis label is missing")
+        styles = set()
+        for ln in lines:
+            x = np.asarray(ln.get_xdata(), float)
+            y = np.asarray(ln.get_ydata(), float)
+            ok = np.isfinite(x) & np.isfinite(y)
+            if not ok.any():
+                out.append(f"{where}: a curve without finite points")
+                continue
+            st = _style(ln)
+            if st[0] != "None" and ok.size > 1:
+                pad = np.concatenate(([False], ok, [False]))
+                lonely = ok & ~pad[:-2] & ~pad[2:]
+                if lonely.any():
+                    out.append(f"{where}: a line has {int(lonely.sum())} isolated point(s)")
+            styles.add(st)
+        leg = ax.get_legend()
+        if len(styles) > 1:
+            if leg is None:
+                out.append(f"{where}: {len(styles)} line styles and no legend")
+                continue
+            shown = {_style(h) for h in leg.legend_handles if hasattr(h, "get_linestyle")}
+            missing = styles - shown
+            if missing:
+                out.append(f"{where}: line styles without a legend entry: {sorted(missing)}")
+    return out

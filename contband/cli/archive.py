@@ -3,7 +3,8 @@
 * ``info FILE`` -- what an archive holds: branches, points, status, special points,
   settings, surfaces and their tasks, and whether the run is complete, interrupted
   (``contband resume FILE`` continues it) or still being written;
-* ``plot FILE [--out PNG]`` -- redraw its branches (surfaces: one curve per task);
+* ``plot FILE [--branch NAME] [--out PNG]`` -- redraw its branches, or one surface as a
+  surface (its backbones coloured by the parameter, and contours of F over it);
 * ``resume FILE`` -- continue every interrupted branch and surface task;
 * ``batch MODEL --parameter P --values P0:P1 --count N`` -- one backbone (or response)
   per parameter value, computed in parallel (``--workers``, ``--executor dask``) and
@@ -44,6 +45,9 @@ def register(sub) -> None:
     p = sub.add_parser("plot", help="redraw the branches of an archive")
     p.add_argument("file", help="archive (.h5)")
     p.add_argument("--out", default=None, help="PNG to write (default: FILE with .png)")
+    p.add_argument("--branch", default=None, metavar="NAME[,NAME]",
+                   help="the branch(es) or the surface to draw (contband info FILE lists "
+                        "them; default: every branch with points)")
     p.add_argument("--x", default=None, help="column on the x axis (default by analysis)")
     p.add_argument("--y", default=None, help="column on the y axis (default by analysis)")
     p.set_defaults(run=run_plot, quiet=True)
@@ -154,6 +158,11 @@ def run_info(args) -> int:
     if a.modes is not None:
         n = len(next(iter(a.modes["columns"].values()), []))
         print(f"  linear modes of {a.modes['attrs'].get('model', '?')}: {n}")
+    names = plottable(a)
+    if names:
+        print(f"  plottable (contband plot {a.path} --branch NAME):")
+        for name, what in names:
+            print(f"    {name}: {what}")
     return 0
 
 
@@ -165,29 +174,97 @@ def _axes(t) -> tuple[str, str]:
     return "F", "amplitude"
 
 
+def plottable(a) -> list[tuple[str, str]]:
+    """``(name, what)`` of everything ``contband plot --branch NAME`` draws in archive ``a``.
+
+    Branches with points (their default axes), surface groups and the index branches of
+    surfaces (drawn as surfaces), and the members of surface groups (``group/task``).
+    """
+    out = []
+    for name, t in a.branches.items():
+        if "surface" in t.settings:
+            group = t.settings["surface"].get("group", "surface")
+            out.append((name, f"surface: {len(t.settings['surface'].get('branches', []))} "
+                              f"backbones in the group {group}"))
+        elif len(t):
+            x, y = _axes(t)
+            if x == "lam":
+                from contband import quantities
+
+                x = quantities.continued(t.settings) or "the parameter"
+            out.append((name, f"{len(t)} points, {y} against {x}"))
+    for name, s in a.surfaces.items():
+        done = sum(1 for b in s.branches.values() if len(b))
+        out.append((name, f"surface: {done} backbones over {s.parameter or '?'}"))
+        out += [(f"{name}/{k}", f"{len(b)} points, amplitude against F")
+                for k, b in s.branches.items() if len(b)]
+    return out
+
+
+def _surface_of(a, name: str):
+    """The :class:`~contband.analyses.surface.Surface` of a group or an index branch."""
+    from contband.analyses.surface import Surface
+
+    if name in a.surfaces:
+        s = a.surfaces[name]
+        tasks = [t for t in s.tasks if t["name"] in s.branches and len(s.branches[t["name"]])]
+        values = np.array([t["value"] for t in tasks], float)
+        branches = [s.branches[t["name"]] for t in tasks]
+        order = np.argsort(values)
+        amax = max(float(np.max(b.columns["amplitude"])) for b in branches) if branches else 1.0
+        settings = dict(s.attrs.get("settings", {}) or {})
+        settings.setdefault("amplitude_range", [0.0, amax])
+        return Surface(values[order], [branches[i] for i in order], settings), s.parameter
+    tables = dict(a.branches)
+    tables.update({f"{g}/{k}": b for g, s in a.surfaces.items() for k, b in s.branches.items()})
+    prefix = "" if name == "surface" else name.removesuffix(":surface")
+    return Surface.from_tables(tables, prefix), "V"
+
+
 def run_plot(args) -> int:
-    """Redraw an archive's branches into a PNG."""
+    """Redraw an archive's branches, or one of its surfaces, into a PNG."""
     from contband.io.archive import read
-    from contband.plotting import save_plot
+    from contband.plotting import save_plot, save_surface_plot
 
     a = read(args.file)
-    tables = list(a.branches.values())
-    for s in a.surfaces.values():
-        tables += list(s.branches.values())
-    if not tables:
-        raise ParameterError(f"{args.file} has no branches to plot")
-    x, y = _axes(tables[0])
-    x, y = args.x or x, args.y or y
-    for t in tables:
-        for k in (x, y):
-            if k not in t.columns:
-                raise ParameterError(f"branch '{t.name}' has no column {k!r}; columns: "
-                                     f"{', '.join(sorted(t.columns))}")
     out = args.out or str(Path(args.file).with_suffix(".png"))
     if not out.lower().endswith(".png"):
         raise ParameterError(f"--out must end in .png, got {out!r}")
-    save_plot(tables, out, x=x, y=y, title=Path(args.file).name)
-    print(f"wrote {out}")
+    names = dict(plottable(a))
+    if args.branch:
+        asked = [n.strip() for n in args.branch.split(",") if n.strip()]
+        bad = [n for n in asked if n not in names]
+        if bad:
+            raise ParameterError(f"--branch {', '.join(bad)}: not in {args.file}; "
+                                 f"`contband info {args.file}` lists the plottable names")
+    else:
+        asked = [n for n, what in names.items() if not what.startswith("surface")
+                 and "/" not in n] or [n for n, what in names.items()
+                                       if what.startswith("surface")][:1]
+        if not asked:
+            raise ParameterError(f"{args.file} has no branches to plot")
+    surfaces = [n for n in asked if names[n].startswith("surface")]
+    if surfaces:
+        if len(asked) > 1:
+            raise ParameterError("--branch: draw one surface at a time (or branches only)")
+        surf, par = _surface_of(a, surfaces[0])
+        save_surface_plot(surf, out, title=surfaces[0], parameter=par or "V")
+        print(f"wrote {out}")
+        return 0
+    members = {f"{g}/{k}": b for g, s in a.surfaces.items() for k, b in s.branches.items()}
+    tables = [a.branches[n] if n in a.branches else members[n] for n in asked]
+    x, y = _axes(tables[0])
+    x, y = args.x or x, args.y or y
+    keep = [t for t in tables if x in t.columns and y in t.columns]
+    for t in tables:
+        if t not in keep and args.branch:
+            raise ParameterError(f"branch '{t.name}' has no column "
+                                 f"{x if x not in t.columns else y!r}; columns: "
+                                 f"{', '.join(sorted(t.columns))}")
+    skipped = len(tables) - len(keep)
+    save_plot(keep, out, x=x, y=y, title=Path(args.file).name if len(keep) > 1 else keep[0].name)
+    print(f"wrote {out}" + (f" ({skipped} branch(es) without {x}/{y} left out)"
+                            if skipped else ""))
     return 0
 
 

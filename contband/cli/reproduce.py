@@ -40,6 +40,10 @@ def register(sub) -> None:
     p.add_argument("--force", action="store_true",
                    help="overwrite DIR/reproduce.h5 even if it is not a contband archive")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--keep-states", action="store_true",
+                   help="also archive the continuation states of the finished branches "
+                        "(default: only what a finished branch needs: results, labels, "
+                        "settings, Fourier coefficients)")
     add_execution_arguments(p)
     for action in p._actions:
         if action.dest == "workers":
@@ -59,7 +63,8 @@ def run(args) -> int:
     with executor_from_args(args) as execution:
         done = reproduce(
             args.mode, args.out, sections=sections, execution=execution, force=args.force,
-            log=(lambda line: None) if args.quiet else None, command=sys.argv)
+            log=(lambda line: None) if args.quiet else None, command=sys.argv,
+            keep_states=args.keep_states)
     for name, why in done.failures.items():
         print(f"contband: error: section {name} did not finish: {why}", file=sys.stderr)
     print(f"wrote {done.report}")

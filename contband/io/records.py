@@ -61,8 +61,9 @@ def point_record(p: Point) -> dict[str, Any]:
     rec: dict[str, Any] = {"lam": float(p.lam), "s": float(p.s), "ds": float(p.ds),
                            "iterations": int(p.iterations), "det_sign": int(p.det_sign),
                            "label": str(p.label or ""), "data": data}
-    rec["u"] = np.array(p.u, dtype=float)
-    rec["tangent"] = np.array(p.tangent, dtype=float)
+    # a finished branch may be archived without its continuation states (no resume)
+    rec["u"] = None if p.u is None else np.array(p.u, dtype=float)
+    rec["tangent"] = None if p.tangent is None else np.array(p.tangent, dtype=float)
     for key, src in ARRAYS.items():
         if src is not None:
             v = p.data.get(src)

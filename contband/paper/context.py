@@ -38,6 +38,9 @@ class Context:
         The run's :class:`~contband.io.archive.ArchiveWriter`, or ``None``.
     log
         Progress lines (``print`` to stderr by default; ``None`` is silent).
+    keep
+        A list to which :meth:`figure` appends ``(name, Figure)`` (the tests check the
+        drawn figures with :func:`contband.plotting.figure_problems`); ``None`` keeps none.
     """
 
     mode: str = "default"
@@ -46,6 +49,7 @@ class Context:
     writer: Any = None
     log_to: Callable[[str], None] | None = None
     started: float = field(default_factory=time.perf_counter)
+    keep: list | None = None
 
     def pick(self, quick, default, full):
         """The value for this run's mode."""
@@ -67,6 +71,8 @@ class Context:
         if not hasattr(fig, "savefig"):  # an array of axes
             fig = ax_or_fig.flat[0].figure
         save_figure(fig, self.out / name)
+        if self.keep is not None:
+            self.keep.append((name, fig))
         return name
 
     def runner(self, surface_name: str):

@@ -87,7 +87,7 @@ def _order(errors, elements):
     return out
 
 
-def _figure(ctx, elements, err_lin, err_bb, levels, h_rows):
+def _figure(ctx, elements, err_lin, err_bb, levels, h_rows, limit):
     from contband.plotting import new_axes
 
     axs = new_axes(figsize=(13, 4.2), ncols=3)
@@ -101,16 +101,28 @@ def _figure(ctx, elements, err_lin, err_bb, levels, h_rows):
     ax.minorticks_off()
     ax.set_xlabel("string elements")
     ax.set_ylabel("|F - F_exact| / F_exact")
+    ax.set_title("(a) error against the string elements", fontsize=9)
     ax.legend(fontsize=7)
     ax.grid(True, alpha=0.3)
     ax = axs[1]
-    for layout, style in (("graded", "bo-"), ("paper", "rs-")):
-        pts = [(lv, f) for (lay, lv), (f, _, _) in levels.items() if lay == layout]
-        ax.plot(*zip(*pts), style, label=f"{layout} layout")
-    ax.axhspan(F0_CONVERGED[0] - F0_CONVERGED[1], F0_CONVERGED[0] + F0_CONVERGED[1],
-               color="0.8", label="converged 0.279 ± 0.0005")
+    names = {("graded", "doubled"): ("bo-", "graded, doubled edges (default)"),
+             ("paper", "doubled"): ("rs-", "paper layout, doubled edges"),
+             ("graded", "single"): ("g^--", "graded, single edges (exact slit)")}
+    for (layout, edges), (style, name) in names.items():
+        pts = sorted((lv, f) for (lay, lv, ed), (f, _, _) in levels.items()
+                     if lay == layout and ed == edges)
+        if pts:
+            ax.plot(*zip(*pts), style, label=name)
+    if limit is not None:
+        ax.axhline(limit[0], color="k", lw=1, ls=":",
+                   label=f"Richardson limit of the exact slit, levels 1-3: {limit[0]:.4f} "
+                         f"(order {limit[1]:.2f})")
+    else:
+        ax.axhspan(F0_CONVERGED[0] - F0_CONVERGED[1], F0_CONVERGED[0] + F0_CONVERGED[1],
+                   color="0.8", label="converged 0.279 ± 0.0005 (the full run, docs/fluid.md)")
     ax.set_xlabel("fluid mesh level")
     ax.set_ylabel("F(V = 0) in air")
+    ax.set_title("(b) F(V = 0) in air against the fluid mesh", fontsize=9)
     ax.legend(fontsize=7)
     ax.grid(True, alpha=0.3)
     ax = axs[2]
@@ -121,6 +133,7 @@ def _figure(ctx, elements, err_lin, err_bb, levels, h_rows):
                     label=f"{label} (vs H = {rows[-1][0]})")
     ax.set_xlabel("harmonics H")
     ax.set_ylabel("relative change of F(A/L = 0.01)")
+    ax.set_title("(c) a backbone point against H (V = 0.5)", fontsize=9)
     ax.legend(fontsize=7)
     ax.grid(True, alpha=0.3)
     return ctx.figure(axs, "convergence.png")
@@ -134,6 +147,7 @@ def run(ctx: Context) -> Section:
     bb_elements = ctx.pick((12, 24), (12, 24, 48), (12, 24, 48, 96))
     air_elements = ctx.pick((12, 24), (12, 24, 48), (12, 24, 48, 96))
     graded_levels = ctx.pick((0, 1, 2), (0, 1, 2, 3), (0, 1, 2, 3))
+    single_levels = ctx.pick((1, 2), (1, 2, 3), (1, 2, 3))
     paper_levels = ctx.pick((0, 1), (0, 1, 2), (0, 1, 2, 3))
     h_vac = ctx.pick((1, 2, 4, 8), (1, 2, 3, 4, 6, 8, 12), (1, 2, 3, 4, 6, 8, 12, 16))
     h_air = ctx.pick((1, 2, 4), (1, 2, 4, 8), (1, 2, 4, 8, 12))
@@ -185,33 +199,44 @@ def run(ctx: Context) -> Section:
 
     # -- fluid levels -----------------------------------------------------------------------
     levels = {}
-    for layout, lvs in (("graded", graded_levels), ("paper", paper_levels)):
+    for layout, lvs, edges in (("graded", graded_levels, "doubled"),
+                               ("paper", paper_levels, "doubled"),
+                               ("graded", single_levels, "single")):
         for lv in lvs:
-            ctx.log(f"convergence: fluid {layout} level {lv}")
-            levels[layout, lv] = fluid_level(layout, lv)
+            ctx.log(f"convergence: fluid {layout} level {lv}, {edges} edges")
+            levels[layout, lv, edges] = fluid_level(layout, lv, edges)
     finest = max(graded_levels)
-    f_def, f_fin = levels["graded", 1][0], levels["graded", finest][0]
+    f_def, f_fin = levels["graded", 1, "doubled"][0], levels["graded", finest, "doubled"][0]
     within = abs(f_def / f_fin - 1)
     comp = linear_frequency(BandInAir())[0]
-    rows = [[lay, lv, n, f"{f:.5f}", f"{100 * (f / f_fin - 1):+.2f} %",
-             f"{100 * (f / F0_CONVERGED[0] - 1):+.2f} %", f"{s:.1f}"]
-            for (lay, lv), (f, n, s) in levels.items()]
+    single = [levels["graded", lv, "single"][0] for lv in single_levels]
+    limit = None
+    if len(single) >= 3:
+        try:
+            limit = extrapolate([1.0 / lv for lv in single_levels], single)
+        except ValueError:  # not in the asymptotic range
+            limit = None
+    conv = limit[0] if limit else F0_CONVERGED[0]
+    conv_text = (f"the Richardson limit {conv:.4f} of the exact-slit levels "
+                 f"{', '.join(map(str, single_levels))} (order {limit[1]:.2f})" if limit
+                 else f"the converged {F0_CONVERGED[0]} ± {F0_CONVERGED[1]} (full run)")
+    rows = [[lay, lv, ed, n, f"{f:.5f}", f"{100 * (f / f_fin - 1):+.2f} %",
+             f"{100 * (f / conv - 1):+.2f} %", f"{s_:.1f}"]
+            for (lay, lv, ed), (f, n, s_) in levels.items()]
     extra = []
-    if ctx.mode == "full":
-        ctx.log("convergence: graded single-edge levels 1-3 (exact slit, extrapolated)")
-        single = [fluid_level("graded", lv, "single")[0] for lv in (1, 2, 3)]
-        limit, rate = extrapolate([1, 1 / 2, 1 / 3], single)
-        extra = ["Graded single-edge (exact slit) levels 1-3: "
-                 + ", ".join(f"{f:.5f}" for f in single)
-                 + f", extrapolated {limit:.5f} (observed rate {rate:.2f})."]
-        sec.data["single_edge_extrapolated"] = (limit, rate)
+    if limit:
+        sec.data["single_edge_extrapolated"] = limit
+        d = levels["graded", finest, "doubled"][0]
+        extra = [f"The two graded families bracket the limit: the exact slit converges from "
+                 f"above ({single[-1]:.5f} at level {single_levels[-1]}), the doubled edges "
+                 f"from below at their finest level ({d:.5f}); Richardson on the exact slit "
+                 f"gives {limit[0]:.5f} with the observed order {limit[1]:.2f}."]
     sec.tables.append(
         "F(V = 0) in air against the fluid mesh (incompressible added mass, rigid walls, 12 "
-        "string elements, doubled slit edges; level 0 is the same coarse mesh for both "
-        f"layouts; vs the finest graded level {finest} and vs the converged "
-        f"{F0_CONVERGED[0]}):\n\n" + markdown_table(
-            ["layout", "level", "fluid DOFs", "F(V = 0)", f"vs graded L{finest}",
-             "vs 0.279", "s"], rows))
+        "string elements; level 0 is the same coarse mesh for both layouts; vs the finest "
+        f"graded level {finest} and vs {conv_text}):\n\n" + markdown_table(
+            ["layout", "level", "slit edges", "fluid DOFs", "F(V = 0)",
+             f"vs graded L{finest}", f"vs {conv:.4f}", "s"], rows))
     sec.values["F0_air_default_vs_finest"] = Value(
         f_def / f_fin - 1.0, settings(12, f"graded level 1 vs level {finest}, incompressible"),
         f"the default mesh is {'within' if within < 0.01 else 'NOT within'} 1 % of the finest "
@@ -251,10 +276,9 @@ def run(ctx: Context) -> Section:
         f"Fluid: the default graded level 1 gives F(V = 0) = {f_def:.5f}, "
         f"{100 * (f_def / f_fin - 1):+.2f} % from the finest graded level {finest} "
         f"({f_fin:.5f}): {'within' if within < 0.01 else 'NOT within'} the 1 % required, and "
-        f"{100 * (f_def / F0_CONVERGED[0] - 1):+.2f} % from the converged 0.279 ± 0.0005 "
-        "(single-edge extrapolations, docs/fluid.md). The paper layout does not converge "
-        "monotonically: its level 1 is "
-        f"{100 * (levels['paper', 1][0] / F0_CONVERGED[0] - 1):+.1f} % off, its other levels "
+        f"{100 * (f_def / conv - 1):+.2f} % from {conv_text}. The paper layout does not "
+        "converge monotonically: its level 1 is "
+        f"{100 * (levels['paper', 1, 'doubled'][0] / conv - 1):+.1f} % off, its other levels "
         "agree with each other through a cancellation of the slit-edge errors. The "
         f"compressible coupled mode on level 1 ({comp:.5f}) differs from the incompressible "
         f"value by {abs(comp / f_def - 1):.0e}.",
@@ -263,11 +287,12 @@ def run(ctx: Context) -> Section:
                     h_rows.items())
         + " between the two largest H.",
     ] + extra
-    sec.figures.append((_figure(ctx, elements, err, err_bb, levels, h_rows),
+    sec.figures.append((_figure(ctx, elements, err, err_bb, levels, h_rows, limit),
                         "Convergence: (a) relative error against the string elements, (b) "
                         "F(V = 0) in air against the fluid mesh level, (c) the change of a "
                         "backbone point with H"))
-    sec.data.update(levels={f"{k[0]}_L{k[1]}": v[0] for k, v in levels.items()},
+    sec.data.update(levels={f"{k[0]}_L{k[1]}" + ("_single" if k[2] == "single" else ""): v[0]
+                            for k, v in levels.items()},
                     elements=list(elements), F_linear=lin, backbone_V0=[f for f, _ in bb0])
     sec.seconds = time.perf_counter() - t0
     ctx.log(f"convergence: done in {sec.seconds:.1f} s")

@@ -88,7 +88,8 @@ def check_out(out) -> Path:
 def reproduce(mode: str = "default", out="reproduce", *, sections: Sequence[str] | None = None,
               execution: dict | None = None, force: bool = False,
               log: Callable[[str], None] | None = None,
-              command: Sequence[str] | None = None) -> Reproduction:
+              command: Sequence[str] | None = None,
+              keep_states: bool = False) -> Reproduction:
     """Reproduce [KL09] into the folder ``out``.
 
     Parameters
@@ -107,6 +108,13 @@ def reproduce(mode: str = "default", out="reproduce", *, sections: Sequence[str]
         Overwrite ``out/reproduce.h5`` even if it is not a contband archive.
     log
         Progress lines (default: stderr).
+    keep_states
+        Archive the continuation states (``u``, tangent) of the sections' finished
+        branches too. By default only what a finished branch needs is kept: its columns,
+        labels, settings and Fourier coefficients (the states of the fully coupled model
+        alone are about 0.4 MB per point). The backbones of the surfaces keep theirs
+        (small; :func:`contband.paper.surfaces.from_archive` rebuilds the section's
+        results from them).
 
     Returns
     -------
@@ -153,7 +161,8 @@ def reproduce(mode: str = "default", out="reproduce", *, sections: Sequence[str]
             else:
                 for br in sec.branches:
                     br.name = f"{sec.name}:{br.name}"
-                    writer.add_branch(br)
+                    writer.add_branch(br if keep_states or sec.name == "surfaces"
+                                      else without_states(br))
                 sec.warnings = grouped(messages)
                 done.append(sec)
                 said = (f"; {len(messages)} library warnings, listed in the report"
@@ -163,6 +172,21 @@ def reproduce(mode: str = "default", out="reproduce", *, sections: Sequence[str]
             _write(folder, done, header, failures, started)
         writer.close()
     return Reproduction(folder / REPORT, failures, done)
+
+
+def without_states(branch):
+    """A copy of a finished branch without continuation states (``u`` and tangent).
+
+    What a finished branch needs stays: the per-point results, labels, settings and the
+    Fourier coefficients. It cannot be resumed or rebuilt as a :class:`Branch` (nothing
+    is left to resume), which a finished branch does not need.
+    """
+    import dataclasses
+
+    from contband.continuation.branch import Branch
+
+    pts = [dataclasses.replace(p, u=None, tangent=None) for p in branch.points]
+    return Branch(pts, branch.status, branch.name, dict(branch.settings))
 
 
 @contextmanager

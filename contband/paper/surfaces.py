@@ -637,68 +637,98 @@ def draw(results: dict[str, ModelResult], save: Callable[[Any, str], str]) -> li
     """
     from contband.plotting import (
         new_axes,
-        plot_backbones,
-        plot_branch,
         plot_deflection,
         plot_deflection_map,
-        plot_level_sets,
         plot_surface_contour,
     )
 
     labels = [k for k in ("vacuum", "air") if k in results]
-    out = []
-    axes = np.atleast_1d(new_axes(figsize=(6 * len(labels), 4.8), ncols=len(labels)))
-    for ax, lab in zip(axes, labels):
-        r = results[lab]
-        marks = [(row["V"], row["index"]) for row in r.fig9 if row["source"] == "backbone"]
-        plot_backbones(r.good, ax=ax, marks=marks, every=max(1, len(r.good) // 8))
-        for br in r.kind("supercritical"):
-            if len(br):
-                v = br.settings["paper_window"][0]
-                plot_branch(br, "F", "amplitude", ax=ax, color="k", lw=1.2,
-                            label=f"V = {v:g} (rotating-wave start)")
-                for row in r.fig9:
-                    if row.get("branch") == br.name:
-                        ax.plot(row["F"], row["A"], "o", mfc="none", color="k", ms=7)
-                ax.legend(fontsize=7, ncol=2)
-        ax.set_title(f"Fig. 6, {lab}: A/L against F at fixed V (o: Fig. 9 points)", fontsize=9)
-    out.append((save(axes, "fig6_backbones.png"),
-                "Fig. 6: backbones A/L(F) at fixed V, vacuum and air; circles: the points of "
-                "Fig. 9; refused or suspect speeds are not drawn (see the table)."))
-    axes = np.atleast_1d(new_axes(figsize=(6 * len(labels), 4.8), ncols=len(labels)))
-    for ax, lab in zip(axes, labels):
-        r = results[lab]
-        freqs = sorted({f for f, _ in r.plan.fig7})
-        plot_level_sets(r.good, "F", freqs, ax=ax,
-                        direct=[(b.settings["paper_level"], _prefix(b)) for b in r.kind("fig7")])
-        ax.set_title(f"Fig. 7, {lab}: A/L against V at fixed F (dashed: direct)", fontsize=9)
-    out.append((save(axes, "fig7_fixed_frequency.png"),
-                "Fig. 7: A/L against V at fixed F; lines with dots: level sets of the surface "
-                "(joined between neighbouring speeds only), dashed: direct continuation in V at "
-                "fixed F."))
-    amps = sorted({a for lab in labels for a in results[lab].plan.fig8} | {AMPLITUDE_MAX})
-    ax = new_axes(figsize=(7.5, 5.2))
-    for lab, lw in (("air", 2.2), ("vacuum", 0.8)):
-        if lab in results:
-            plot_level_sets(results[lab].good, "amplitude", amps, ax=ax, label=lab, lw=lw,
-                            direct=[(b.settings["paper_level"], _prefix(b))
-                                    for b in results[lab].kind("fig8")])
-    ax.set_title("Fig. 8: F against V at fixed A/L (thick: air, thin: vacuum; dashed: direct, "
-                 "the same colour)", fontsize=9)
-    out.append((save(ax, "fig8_fixed_amplitude.png"),
-                "Fig. 8: F against V at fixed A/L, air thick and vacuum thin (level sets of "
-                "the surfaces), direct fixed-amplitude continuations dashed."))
+    out = [_fig6(results, labels, save), _fig7(results, labels, save),
+           _fig8(results, labels, save)]
     for lab in labels:
         out += _fig9_figures(results[lab], save, new_axes, plot_deflection, plot_deflection_map)
     axes = np.atleast_1d(new_axes(figsize=(6.5 * len(labels), 4.8), ncols=len(labels)))
     for ax, lab in zip(axes, labels):
         if len(results[lab].good) > 1:
             plot_surface_contour(results[lab].good, ax=ax)
-        ax.set_title(f"{lab}: F over (V, A/L), primary sheet", fontsize=9)
+        ax.set_title(f"The surface in {lab}: contours of F over speed and amplitude",
+                     fontsize=9)
     out.append((save(axes, "surface_contours.png"),
                 "The surface: contours of F over (V, A/L) on the primary sheet (each contour "
                 "is a Fig. 7 curve); speeds without a backbone are gaps."))
     return out
+
+
+def _fig6(results, labels, save):
+    from contband.plotting import new_axes, plot_backbones, plot_branch, style_handles
+
+    axes = np.atleast_1d(new_axes(figsize=(6.5 * len(labels), 4.8), ncols=len(labels)))
+    for ax, lab in zip(axes, labels):
+        r = results[lab]
+        marks = [(row["V"], row["index"]) for row in r.fig9 if row["source"] == "backbone"]
+        plot_backbones(r.good, ax=ax, marks=marks)
+        styles = [("backbone from the linear limit (colour: V)", {"ls": "-"}),
+                  ("a point of Fig. 9", {"ls": "", "marker": "o", "mfc": "none",
+                                          "color": "k"})]
+        for br in r.kind("supercritical"):
+            if len(br):
+                v = br.settings["paper_window"][0]
+                plot_branch(br, "F", "amplitude", ax=ax, color="k", lw=1.2, ls="-.",
+                            annotate=False)
+                styles.append((f"V = {v:g}: branch started from the rotating wave",
+                               {"ls": "-.", "color": "k"}))
+                for row in r.fig9:
+                    if row.get("branch") == br.name:
+                        ax.plot(row["F"], row["A"], "o", mfc="none", color="k", ms=7)
+        h, n = style_handles(styles)
+        ax.legend(h, n, fontsize=7, loc="lower right")
+        ax.set_title(f"Fig. 6, {lab}: amplitude against frequency at fixed speed", fontsize=9)
+    return (save(axes, "fig6_backbones.png"),
+            "Fig. 6: backbones A/L(F) at fixed V (colour bar), vacuum and air; circles: the "
+            "points of Fig. 9; refused or suspect speeds are not drawn (see the table).")
+
+
+def _fig7(results, labels, save):
+    from contband.plotting import new_axes, plot_level_sets
+
+    axes = np.atleast_1d(new_axes(figsize=(6.5 * len(labels), 4.8), ncols=len(labels)))
+    for ax, lab in zip(axes, labels):
+        r = results[lab]
+        freqs = sorted({f for f, _ in r.plan.fig7})
+        plot_level_sets(r.good, "F", freqs, ax=ax,
+                        direct=[(b.settings["paper_level"], _prefix(b)) for b in r.kind("fig7")])
+        ax.set_title(f"Fig. 7, {lab}: amplitude against speed at fixed frequency", fontsize=9)
+    return (save(axes, "fig7_fixed_frequency.png"),
+            "Fig. 7: A/L against V at fixed F; lines with dots: level sets of the surface "
+            "(joined between neighbouring speeds only), dashed: direct continuation in V at "
+            "fixed F, in the same colour.")
+
+
+def _fig8(results, labels, save):
+    from contband.plotting import colorbar, new_axes, plot_level_sets, style_handles, value_colors
+
+    amps = sorted({a for lab in labels for a in results[lab].plan.fig8} | {AMPLITUDE_MAX})
+    ax = new_axes(figsize=(8, 5.2))
+    cl, sm = value_colors(amps)
+    colors = dict(zip(amps, cl))
+    for lab, lw in (("air", 2.4), ("vacuum", 0.9)):
+        if lab in results:
+            plot_level_sets(results[lab].good, "amplitude", amps, ax=ax, label=lab, lw=lw,
+                            colors=colors, legend=False,
+                            direct=[(b.settings["paper_level"], _prefix(b))
+                                    for b in results[lab].kind("fig8")])
+    colorbar(ax, sm, "A/L")
+    h, n = style_handles([("air: level set of the surface", {"lw": 2.4, "marker": "."}),
+                          ("vacuum: level set of the surface", {"lw": 0.9, "marker": "."}),
+                          ("direct continuation in V at fixed A/L (it may fold back in V)",
+                           {"ls": "--", "lw": 1.2})])
+    ax.legend(h, n, fontsize=7)
+    ax.set_title("Fig. 8: frequency against speed at fixed amplitude, air (thick) and "
+                 "vacuum (thin)", fontsize=9)
+    return (save(ax, "fig8_fixed_amplitude.png"),
+            "Fig. 8: F against V at fixed A/L (colour bar), air thick and vacuum thin (level "
+            "sets of the surfaces), direct fixed-amplitude continuations dashed; a direct "
+            "branch that folds back in V draws a loop.")
 
 
 def _fig9_figures(r: ModelResult, save, new_axes, plot_deflection, plot_deflection_map):

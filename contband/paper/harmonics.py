@@ -1,0 +1,300 @@
+r"""[KL09]'s 4 to 32 harmonics: which reading of its ε2, on which branch, needs 32?
+
+[KL09] §4.3 raises the harmonic count while the error estimate :math:`\varepsilon_2` of
+Narayanan and Sekar ("the magnitude of higher harmonic coefficients beyond the harmonic
+number") exceeds 0.1, "which led to numbers of harmonics between 4 and 32". Ours stays at
+4-6 under the same threshold. The original definition is not available; the text leaves
+open the norm, which harmonics count and what they are relative to. This section takes
+the points where a harmonic count is most demanding (near the critical speed, above it on
+both families of the V = 1.4 branch in air, at the resonance of curve AB, at the 1:3
+internal resonance of a fine string) and re-solves each at H = 4 ... 32 (the tracer's
+sequence of raises, at the point's own parameter: the amplitude of a backbone, the
+frequency of a forced response). For every reading of :math:`\varepsilon_2` it reports the
+smallest H in that sequence with :math:`\varepsilon_2 \le 0.1`, beside the H the frequency
+needs to be within 1e-4 of its H = 32 value (our accuracy contract).
+
+Readings (``N_k``: the norm over the structural DOFs of harmonic k; from the H = 32
+solution, the truth for harmonics beyond H, except where noted):
+
+* ``ours``: contband's estimate, the harmonics beyond H predicted from the residual of the
+  H-solution through the linear dynamic stiffness, relative to the retained ones (L2);
+* ``true beyond``: the same ratio with the true harmonics :math:`H < k \le 2H`;
+* ``largest beyond``: the largest single harmonic beyond H relative to the fundamental;
+* ``last retained``: the last two retained harmonics of the H-solution relative to the
+  fundamental (a truncation indicator that needs no estimate);
+* ``beyond / higher``: everything beyond H relative to the retained *higher* harmonics
+  (without the fundamental): the most demanding ratio the words allow;
+* ``max norm``: ``true beyond`` with the largest entry over DOFs instead of the L2 norm;
+* ``mid-span w``, ``longitudinal u``: ``true beyond`` on one DOF group only.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from contband._core.errors import ContbandError
+from contband._core.linalg import Factorization
+from contband.paper.results import Section, Value, markdown_table
+
+#: The harmonic counts of the tracer's raises from 4 (H + max(2, H // 4)), capped at 32.
+SEQUENCE = (4, 6, 8, 10, 12, 15, 18, 22, 27, 32)
+EPS2 = 0.1
+#: The accuracy contract's tolerance on the frequency (against H = 32).
+TOL = 1e-4
+READINGS = ("ours", "true beyond", "largest beyond", "last retained", "beyond / higher",
+            "max norm", "mid-span w", "longitudinal u")
+
+
+@dataclass(frozen=True)
+class Case:
+    """A demanding point: a model, how it is reached, and what it stands for."""
+
+    label: str
+    why: str
+    kind: str  # "backbone", "bp" (first branch point of a backbone), "rw-first",
+    #            "rw-return" (the V = 1.4 rotating-wave-started branch), "peak" (curve AB)
+    model: str  # "vacuum" or "air"
+    velocity: float = 0.0
+    amplitude: float = 0.01
+    n_elements: int = 12
+    level: int = 1
+
+
+CASES = {
+    "quick": (Case("vacuum, V = 0", "reference: a standing wave", "backbone", "vacuum", 0.0,
+                   n_elements=6),
+              Case("vacuum, V = 0.99", "near the critical speed", "backbone", "vacuum", 0.99,
+                   n_elements=6),
+              Case("air, V = 0.99", "near the critical speed, in air", "backbone", "air",
+                   0.99, n_elements=6, level=0)),
+    "default": (
+        Case("vacuum, V = 0", "reference: a standing wave", "backbone", "vacuum", 0.0),
+        Case("vacuum, V = 0.99", "near the critical speed", "backbone", "vacuum", 0.99),
+        Case("air, V = 0.99", "near the critical speed, in air", "backbone", "air", 0.99),
+        Case("vacuum, V = 1.4", "supercritical (rotating wave)", "backbone", "vacuum", 1.4),
+        Case("air, V = 1.4, first family", "supercritical, in air", "rw-first", "air", 1.4),
+        Case("air, V = 1.4, return family", "supercritical, in air, after the fold: the "
+             "family nearest the paper's 0.127", "rw-return", "air", 1.4),
+        Case("curve AB peak", "forced resonance (paper layout L1, V = 0.5)", "peak", "air",
+             0.5),
+        Case("vacuum, V = 0.5, 48 el., first BP", "fine mesh at the 1:3 internal resonance",
+             "bp", "vacuum", 0.5, n_elements=48)),
+}
+CASES["full"] = CASES["default"] + (
+    Case("vacuum, V = 0.5, 96 el., first BP", "finer mesh at the 1:3 internal resonance",
+         "bp", "vacuum", 0.5, n_elements=96),
+    Case("air, V = 1.4, 24 el., first family", "supercritical, in air, finer string",
+         "rw-first", "air", 1.4, n_elements=24))
+
+
+def _system(case: Case):
+    from contband.systems.fluid.band import BandInAir
+    from contband.systems.string.vacuum import VacuumString
+
+    if case.kind == "peak":
+        from contband.paper.formulations import DAMPING, FORCE
+
+        return BandInAir(velocity=case.velocity, force=FORCE, damping=DAMPING,
+                         mesh_level=case.level, fluid_mesh="paper")
+    if case.model == "vacuum":
+        return VacuumString(velocity=case.velocity, n_elements=case.n_elements)
+    return BandInAir(velocity=case.velocity, n_elements=case.n_elements,
+                     mesh_level=case.level)
+
+
+def point_of(case: Case, h: int = 8):
+    """``(branch, point)``: the case's point, traced at fixed ``h`` harmonics."""
+    import contband as cb
+    from contband.analyses.supercritical import supercritical_backbone
+
+    system = _system(case)
+    a = case.amplitude
+    if case.kind == "peak":
+        from contband.paper.formulations import F_RANGE
+
+        w = system.omega_l0
+        br = cb.forced_response(system, (F_RANGE[0] * w, F_RANGE[1] * w), harmonics=h)
+        return br, max((p for _, p in br.special("AM")), key=lambda p: p.data["amplitude"])
+    if case.kind.startswith("rw"):
+        br, _ = supercritical_backbone(system, (0.0095, 0.0175), start_amplitude=a,
+                                       harmonics=h, report_at=(a,), max_points=150)
+        amp = [p.data["amplitude"] for p in br.points]
+        top = int(np.argmax(amp))
+        uz = [(i, p) for i, p in enumerate(br.points) if p.label == "UZ"]
+        pick = [p for i, p in uz if (i > top) == (case.kind == "rw-return")]
+        if not pick:
+            raise ContbandError(f"{case.label}: the branch does not pass A/L = {a:g} there")
+        return br, pick[0]
+    br = cb.backbone(system, (0.0, 1.01 * a), harmonics=h, report_at=(a,), max_points=150)
+    if case.kind == "bp":  # the last point before 0.97 of the first branch point's amplitude
+        bps = [p for _, p in br.special("BP")]
+        if not bps:
+            raise ContbandError(f"{case.label}: no branch point below A/L = {a:g}")
+        a_bp = bps[0].data["amplitude"]
+        return br, [p for p in br.points if p.data["amplitude"] <= 0.97 * a_bp][-1]
+    uz = [p for _, p in br.special("UZ")]
+    if not uz:
+        raise ContbandError(f"{case.label}: the backbone does not reach A/L = {a:g}")
+    return br, uz[0]
+
+
+def resolve(problem, u: np.ndarray, lam: float, h: int, max_iter: int = 25):
+    """The point at parameter ``lam`` with ``h`` harmonics: ``(problem_h, u_h)`` (Newton).
+
+    Starts from the zero-padded (or truncated) point; converged when the weighted step is
+    below 1e-11 relative to the point.
+    """
+    new = problem.resized(h)
+    z = problem.convert(u, new)
+    w = np.asarray(new.scale(z), dtype=float)[: z.size]  # the norm's weights
+    size = np.linalg.norm(z * w)
+    for _ in range(max_iter):
+        j, _ = new.jacobian(z, lam)
+        dz = Factorization(j).solve(-new.residual(z, lam))
+        z = z + dz
+        if np.linalg.norm(dz * w) <= 1e-11 * size:
+            return new, z
+    raise ContbandError(f"the point does not converge with H = {h}")
+
+
+def norms(X: np.ndarray, dofs) -> np.ndarray:
+    """``N_k`` (k = 0 ... H): the norm of harmonic k over ``dofs`` (a_k, b_k together)."""
+    X = np.asarray(X)[:, dofs]
+    h = (X.shape[0] - 1) // 2
+    out = np.empty(h + 1)
+    out[0] = np.linalg.norm(X[0])
+    out[1:] = np.hypot(np.linalg.norm(X[1::2], axis=1), np.linalg.norm(X[2::2], axis=1))
+    return out
+
+
+def readings(system, X_h: np.ndarray, X_ref: np.ndarray, h: int) -> dict[str, float]:
+    """Every reading but ``ours`` at count ``h`` (``X_ref``: the H = 32 solution)."""
+    struct = np.arange(system.n_dof)
+    n = norms(X_ref, struct)
+    nh = norms(X_h, struct)
+    beyond = n[h + 1: 2 * h + 1]
+    kept = n[1: h + 1]
+    out = {"true beyond": float(np.linalg.norm(beyond) / np.linalg.norm(kept)),
+           "largest beyond": float(n[h + 1:].max() / n[1]) if n.size > h + 1 else 0.0,
+           "last retained": float(np.hypot(nh[h - 1], nh[h]) / nh[1]),
+           "beyond / higher": float(np.linalg.norm(n[h + 1:]) / max(np.linalg.norm(n[2: h + 1]),
+                                                                    1e-300))}
+    xa = np.abs(np.asarray(X_ref))
+    out["max norm"] = float(xa[2 * h + 1: 4 * h + 1].max(initial=0.0) / xa[1: 2 * h + 1].max())
+    for name, dofs in (("mid-span w", [system.amplitude_dof()]),
+                       ("longitudinal u", getattr(system, "u_dofs", None))):
+        if dofs is None or not len(dofs):
+            out[name] = math.nan
+            continue
+        m = norms(X_ref, np.asarray(dofs))
+        out[name] = float(np.linalg.norm(m[h + 1: 2 * h + 1]) / np.linalg.norm(m[1: h + 1]))
+    return out
+
+
+def study(case: Case) -> dict:
+    """The case's point at every H of :data:`SEQUENCE`: its readings and its frequency.
+
+    An H at which the point does not converge (the family does not exist with so few
+    harmonics, e.g. the return family of V = 1.4 in air at H = 4) gets no readings; the
+    reference is the largest H that converges.
+    """
+    t0 = time.perf_counter()
+    br, pt = point_of(case)
+    holder = br.context["holder"]
+    prob = holder.get("by_size", {}).get(pt.u.size) or holder["problem"]
+    sols = {}
+    for h in SEQUENCE:
+        try:
+            new, z = resolve(prob, pt.u, pt.lam, h)
+        except ContbandError:
+            continue
+        x, omega, xi = new.state(z, pt.lam)
+        sols[h] = (new.hb_at(pt.lam), x, abs(omega), xi)
+    if not sols:
+        raise ContbandError(f"{case.label}: the point converges at no H")
+    h_ref = max(sols)
+    hb_r, x_r, w_r, _ = sols[h_ref]
+    X_r = hb_r.coefficients(x_r)
+    rows = {}
+    for h in SEQUENCE:
+        if h not in sols:
+            rows[h] = {"converged": False}
+            continue
+        hb, x, w, xi = sols[h]
+        r = readings(hb.system, hb.coefficients(x), X_r, h) if 2 * h <= h_ref else {}
+        r.update(converged=True, ours=hb.epsilon2(x, w, xi), F=w / hb.system.frequency_scale())
+        r["frequency error"] = abs(w / w_r - 1.0) if h < h_ref else math.nan
+        rows[h] = r
+    needed = {}
+    for name in (*READINGS, "frequency error"):
+        lim = TOL if name == "frequency error" else EPS2
+        ok = [h for h in SEQUENCE if h < h_ref and rows[h].get(name, math.nan) <= lim]
+        needed[name] = ok[0] if ok else None
+    return {"case": case, "rows": rows, "needed": needed, "h_ref": h_ref,
+            "F": w_r / hb_r.system.frequency_scale(), "amplitude": float(pt.data["amplitude"]),
+            "missing": [h for h in SEQUENCE if h not in sols],
+            "seconds": time.perf_counter() - t0}
+
+
+def run(ctx) -> Section:
+    """The section ``harmonics``: the readings of ε2 on the demanding points."""
+    sec = Section("harmonics", "Harmonics: which reading of ε2 needs [KL09]'s 32?")
+    t0 = time.perf_counter()
+    results, failed = [], {}
+    for case in CASES[ctx.mode]:
+        ctx.log(f"harmonics: {case.label} ({case.why}), H = {SEQUENCE[0]} ... {SEQUENCE[-1]}")
+        try:
+            results.append(study(case))
+        except ContbandError as exc:
+            failed[case.label] = str(exc).split(";")[0]
+    rows = []
+    for r in results:
+        c, nd = r["case"], r["needed"]
+        rows.append([c.label, c.why, f"{r['amplitude']:.4f}", f"{r['F']:.4f}",
+                     *[nd[k] if nd[k] is not None else "> 27" for k in READINGS],
+                     nd["frequency error"] if nd["frequency error"] is not None else "> 27"])
+    rows += [[label, "not reached: " + why] + [""] * (len(READINGS) + 3)
+             for label, why in failed.items()]
+    sec.tables.append(
+        f"The smallest H of the tracer's sequence {', '.join(map(str, SEQUENCE[:-1]))} at "
+        f"which each reading of ε2 is ≤ {EPS2:g}, and (last column) at which the frequency "
+        f"is within {TOL:g} of its H = {SEQUENCE[-1]} value; each point re-solved at every H "
+        "at its own amplitude (backbones) or frequency (curve AB):\n\n" + markdown_table(
+            ["point", "why", "A/L", "F", *READINGS, "frequency within 1e-4"], rows))
+    for r in results:
+        tab = [[h] + [f"{r['rows'][h].get(k, math.nan):.1e}" for k in (*READINGS,
+                                                                          "frequency error")]
+               for h in SEQUENCE[:-1]]
+        sec.tables.append(f"{r['case'].label} (A/L = {r['amplitude']:.4f}): every reading "
+                          "against H\n\n" + markdown_table(["H", *READINGS, "|F/F32 - 1|"],
+                                                           tab))
+    most = max((max((v for v in r["needed"].values() if v is not None), default=0), r)
+               for r in results) if results else None
+    top = [(k, r["case"].label, v) for r in results for k, v in r["needed"].items()
+           if v is None or v >= 27]
+    text = (f"Under ε2 ≤ {EPS2:g} no reading the paper's words allow needs more than "
+            f"{most[0]} harmonics on these points"
+            if most and not top else "Some readings need 27 or more harmonics: "
+            + "; ".join(f"{k} at {lab}" for k, lab, _ in top))
+    sec.text.append(
+        text + f". Our estimate ('ours') asks for {min(v for r in results for v in [r['needed']['ours']] if v) if results else '-'}"
+        "–" + f"{max((r['needed']['ours'] or 33) for r in results) if results else '-'} "
+        "harmonics; the accuracy contract on the frequency (last column) asks for more where "
+        "the harmonics matter. A count of 32 under ε2 = 0.1 therefore points to a rule of "
+        "raising H that overshoots (e.g. doubling it: 4, 8, 16, 32), or to points at an "
+        "internal resonance, where every reading is large because a higher harmonic is "
+        "resonant, not to the definition of ε2.")
+    sec.values["harmonics_needed"] = Value(
+        None, "12 string elements (48 at the branch point); vacuum and graded level 1 air; "
+        "H = 4 ... 32", "the largest H any reading of ε2 needs under 0.1 on the demanding "
+        "points (the table)", text=f"{most[0] if most else '-'}")
+    sec.data["results"] = [{"case": r["case"].label, "needed": r["needed"],
+                            "rows": r["rows"]} for r in results]
+    sec.data["failed"] = failed
+    sec.seconds = time.perf_counter() - t0
+    ctx.log(f"harmonics: done in {sec.seconds:.1f} s")
+    return sec
