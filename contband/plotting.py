@@ -572,8 +572,8 @@ def figure_problems(fig) -> list[str]:
     Per axes with curves: a title (in words: no ``snake_case`` keys), both axis labels;
     every curve with finite points; no line with an isolated finite point between gaps
     (a stray point); every line style drawn (line style and marker) explained by a legend
-    entry of the same style, unless the axes has a single style. Colour bars and images
-    are exempt.
+    entry of the same style (of the axes or of the figure), unless the axes has a single
+    style. Colour bars and images are exempt.
     """
     import re
 
@@ -607,12 +607,13 @@ def figure_problems(fig) -> list[str]:
                 if lonely.any():
                     out.append(f"{where}: a line has {int(lonely.sum())} isolated point(s)")
             styles.add(st)
-        leg = ax.get_legend()
+        legends = [lg for lg in [ax.get_legend(), *fig.legends] if lg is not None]
         if len(styles) > 1:
-            if leg is None:
+            if not legends:
                 out.append(f"{where}: {len(styles)} line styles and no legend")
                 continue
-            shown = {_style(h) for h in leg.legend_handles if hasattr(h, "get_linestyle")}
+            shown = {_style(h) for lg in legends for h in lg.legend_handles
+                     if hasattr(h, "get_linestyle")}
             missing = styles - shown
             if missing:
                 out.append(f"{where}: line styles without a legend entry: {sorted(missing)}")

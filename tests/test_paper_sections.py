@@ -13,20 +13,28 @@ import numpy as np
 import pytest
 from threadpoolctl import threadpool_limits
 
-from contband.paper import convergence, domain, linear, supercritical
+from contband.paper import convergence, domain, harmonics, linear, loading, supercritical
 from contband.paper.context import Context
+from contband.plotting import figure_problems
 
 
 def _run(module, tmp_path):
     lines: list[str] = []
+    drawn: list = []
     with threadpool_limits(1):
-        sec = module.run(Context(mode="quick", out=tmp_path, log_to=lines.append))
+        sec = module.run(Context(mode="quick", out=tmp_path, log_to=lines.append,
+                                 keep=drawn))
     assert lines and sec.seconds > 0 and sec.tables and sec.text
     for key, v in sec.values.items():
         assert "string elements" in v.settings and ";" in v.settings, key
         assert v.note and "\n" not in v.note, key
     for name, caption in sec.figures:
         assert caption and (tmp_path / name).stat().st_size > 10_000, name
+    # every figure a reader trusts at a glance: titles in words, labels, legends of every
+    # line style, no stray points (contband.plotting.figure_problems)
+    assert {n for n, _ in drawn} == {n for n, _ in sec.figures}
+    for name, fig in drawn:
+        assert figure_problems(fig) == [], name
     return sec
 
 
@@ -121,3 +129,44 @@ def test_domain_one_fifth(tmp_path):
     f12 = domain.f0_domain("air_density", 1.2, 1)
     rho = 1.2 * ((f_vac / 0.2) ** 2 - 1) / ((f_vac / f12) ** 2 - 1)
     assert roots["air_density"]["value"] == pytest.approx(rho, rel=1e-4)
+
+
+@pytest.mark.filterwarnings("ignore")
+def test_loading(tmp_path):
+    sec = _run(loading, tmp_path)
+    rho = sec.values["loading_density"].value
+    # the density that gives the paper's F(0) = 0.221: 1.6 times air (measured 1.958)
+    assert 1.85 < rho < 2.05
+    for q in ("fig7_limit_F", "fig2_F0_air", "F_air_V103_A0", "F_air_V14_A001"):
+        assert f"calibrated:{q}" in sec.values, q
+    base = loading.Loaded(loading.Mesh(12))
+    roots = sec.data["roots"][loading.Mesh(12).text]
+    # Brent's root reproduces the quote to its tolerance (rtol 1e-5 on rho: |dF| < 1e-5)
+    for t in loading.TARGETS:
+        assert abs(base.value(t.key, roots[t.key]) - t.paper) < 1e-5, t.key
+    # the added mass is linear in the density and mode 1 keeps its shape: the F0 root is
+    # 1.2 mu(0.221) / mu(1.2) (the stationary formula; measured to 3e-5)
+    f_vac = convergence.p1_string_frequency(12)
+    f12 = base.value("F0", 1.2)
+    mu = ((f_vac / 0.221) ** 2 - 1) / ((f_vac / f12) ** 2 - 1)
+    assert roots["F0"] == pytest.approx(1.2 * mu, rel=1e-3)
+    # the air is quasi-static: the compressible coupled mode agrees to 2e-4 (measured)
+    table = next(t for t in sec.tables if t.startswith("Compressibility"))
+    diffs = [float(ln.split("|")[-2]) for ln in table.splitlines()[4:]]
+    assert diffs and max(abs(d) for d in diffs) < 1e-3
+    assert "Verdict" in sec.data["summary"]
+
+
+@pytest.mark.filterwarnings("ignore")
+def test_harmonics_readings(tmp_path):
+    sec = _run(harmonics, tmp_path)
+    res = {r["case"]: r for r in sec.data["results"]}
+    r = res["vacuum, V = 0"]
+    rows = r["rows"]
+    # every reading is below 0.1 from H = 4 on this standing wave; our estimate of the
+    # harmonics beyond H is the true ratio (measured 6.9e-5 against 7.0e-5 at 12 el.)
+    assert all(v == 4 for k, v in r["needed"].items() if k != "frequency error")
+    assert rows[4]["ours"] == pytest.approx(rows[4]["true beyond"], rel=0.3)
+    # the frequency converges spectrally in H
+    err = [rows[h]["frequency error"] for h in (4, 6, 8)]
+    assert err[0] > 10 * err[1] > 100 * err[2]

@@ -123,17 +123,18 @@ def crossings(branch, levels) -> dict[tuple[int, int], tuple[float, float, float
     return out
 
 
-def frequency_error(ref, other, levels) -> tuple[np.ndarray, np.ndarray]:
-    """``(A/L, 100 (F - F_ref)/F_ref)`` at the reference's crossings, in its arclength order.
+def frequency_error(ref, other, levels) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(A/L, 100 (F - F_ref)/F_ref, s)`` at the reference's crossings, in arclength order.
 
-    NaN where ``other`` lacks that crossing.
+    ``s`` (increasing) is the reference's arclength there; NaN where ``other`` lacks that
+    crossing.
     """
     r, o = crossings(ref, levels), crossings(other, levels)
     keys = sorted(r, key=lambda k: r[k][2])
     amp = np.array([r[k][0] for k in keys])
     err = np.array([100.0 * (o[k][1] - r[k][1]) / r[k][1] if k in o else np.nan
                     for k in keys])
-    return amp, err
+    return amp, err, np.array([r[k][2] for k in keys])
 
 
 def features(branch) -> dict[str, float]:
@@ -552,7 +553,7 @@ def _fig4(ctx: Context, errors, cfg) -> str:
     ref = "full" if cfg["full"] else "decomposed"
     names = {"reference, radiation": f"{ref} with radiation against {ref} with rigid walls"}
     for rad, style in (("none", "-"), ("all", "--")):
-        for k, (a, e) in errors[rad].items():
+        for k, (a, e, _) in errors[rad].items():
             ok = np.isfinite(e)
             ax.plot(a[ok], np.maximum(np.abs(e[ok]), 1e-14), style, marker="o", ms=3,
                     color=colours[k],

@@ -436,7 +436,7 @@ def _figure(ctx, st: Study) -> str:
         ax.set_ylabel("F = ω/ω_l0")
         ax.set_title(t.what, fontsize=9)
         ax.grid(True, alpha=0.3)
-    axs[0].legend(fontsize=7)
+        ax.legend(fontsize=6)
     axs[0].figure.suptitle("The paper's air numbers against the air loading (incompressible "
                            "added mass; V = 1.4: the rotating-wave free vibration)", fontsize=10)
     return ctx.figure(axs, "loading.png")

@@ -35,8 +35,8 @@ from contband.paper.report import render
 from contband.paper.results import Section
 
 #: Sections in the order of the paper (module names of :mod:`contband.paper`).
-SECTIONS = ("linear", "formulations", "surfaces", "supercritical", "loading", "convergence",
-            "domain")
+SECTIONS = ("linear", "formulations", "surfaces", "supercritical", "loading", "harmonics",
+            "convergence", "domain")
 #: Wall time on 2 idle cores with 2 workers [s], measured (2026-12-15: quick 35 s, default
 #: 295 s at load 1); the CLI's help quotes them. Full was not timed to the end (> 1 hour).
 EXPECTED = {"quick": 40, "default": 300}

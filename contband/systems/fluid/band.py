@@ -83,7 +83,7 @@ FLUID_PARAMETERS = (
     Parameter("fluid_mesh", "graded",
               doc="mesh family for mesh_level >= 1: graded (8 elements across the band, "
                   "finest at its edges, margins graded 50:1; F(V = 0) within 1 % of the "
-                  "converged value at level 1, 4088 DOFs) or paper (one element across the "
+                  "converged value at level 1, 3856 DOFs) or paper (one element across the "
                   "band, margins 3:1, 2872 DOFs like [KL09]'s 2860; +4 % on F(V = 0))",
               kind="choice", choices=("graded", "paper")),
     Parameter("grading", 0.0, "-",

@@ -1,0 +1,89 @@
+"""The figure checker of the reproduction, and the drawing helpers it relies on.
+
+Every section test (``tests/test_paper_sections.py``, ``test_paper_surfaces.py``,
+``test_reproduce.py``) runs :func:`contband.plotting.figure_problems` on each figure it
+draws; here the checker itself is shown to catch what it is for (a raw key as a title, a
+line style without a legend entry, an isolated point, a curve of NaN), and the x-t map and
+level sets are checked against their data.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from contband import plotting
+from contband.plotting import figure_problems, new_axes
+
+
+def _ax(title="Backbones at fixed speed"):
+    ax = new_axes()
+    ax.set_title(title)
+    ax.set_xlabel("F")
+    ax.set_ylabel("A/L")
+    return ax
+
+
+def test_a_clean_figure_has_no_problems():
+    ax = _ax()
+    ax.plot([0, 1, 2], [0, 1, 4], "-", label="level set")
+    ax.plot([0, 1, 2], [1, 2, 3], "--", label="direct")
+    ax.legend()
+    assert figure_problems(ax.figure) == []
+
+
+@pytest.mark.parametrize("bad, expected", [
+    ("title", "reads like a key"),
+    ("legend", "line styles without a legend entry"),
+    ("no legend", "no legend"),
+    ("isolated", "isolated point"),
+    ("nan", "without finite points"),
+    ("labels", "axis label is missing"),
+])
+def test_the_checker_catches(bad, expected):
+    ax = _ax("Fig4: radiation_all" if bad == "title" else "Backbones at fixed speed")
+    if bad == "labels":
+        ax.set_ylabel("")
+    ax.plot([0, 1, 2], [0, 1, 4], "-", label="level set")
+    if bad in ("legend", "no legend"):
+        ax.plot([0, 1, 2], [1, 2, 3], "--")
+    if bad == "isolated":
+        ax.plot([0, 1, 2, 3, 4], [0, np.nan, 2, np.nan, 4], "-")
+    if bad == "nan":
+        ax.plot([np.nan, np.nan], [1, 2], "-")
+    if bad != "no legend":
+        ax.legend()
+    problems = figure_problems(ax.figure)
+    assert any(expected in p for p in problems), problems
+
+
+class _Deflection:
+    """A travelling wave sampled like contband.analyses.shapes.Deflection."""
+
+    def __init__(self, n_x=13, n_t=16):
+        self.x = np.linspace(0, 1, n_x)
+        self.tau = 2 * np.pi * np.arange(n_t) / n_t
+        self.w = np.sin(np.pi * self.x)[None, :] * np.cos(self.tau[:, None]
+                                                         - 2.0 * self.x[None, :])
+
+
+def test_deflection_grid_interpolates_the_samples():
+    d = _Deflection()
+    x, t, w = plotting.deflection_grid(d, nx=121, nt=161)
+    assert np.isfinite(w).all() and w.shape == (161, 121)
+    # at the nodes and sample times the image is the data (linear interpolation)
+    i = np.searchsorted(x, d.x[4])
+    j = np.searchsorted(t, d.tau[4] / (2 * np.pi))
+    assert x[i] == pytest.approx(d.x[4]) and t[j] == pytest.approx(d.tau[4] / (2 * np.pi))
+    assert w[j, i] == pytest.approx(d.w[4, 4], abs=1e-12)
+    # periodic: the last row (t = T) repeats the first (t = 0)
+    np.testing.assert_allclose(w[-1], w[0], atol=1e-15)
+    ax = _ax("x-t map")
+    plotting.plot_deflection_map(d, ax)
+    assert ax.images and not ax.collections  # an image, not Gouraud triangles (bands)
+
+
+def test_value_colors_span_the_values():
+    colors, sm = plotting.value_colors([0.0, 0.5, 1.4])
+    assert len({tuple(c) for c in colors}) == 3
+    assert sm.norm.vmin == 0.0 and sm.norm.vmax == 1.4
