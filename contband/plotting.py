@@ -613,7 +613,7 @@ def figure_problems(fig) -> list[str]:
                 out.append(f"{where}: {len(styles)} line styles and no legend")
                 continue
             shown = {_style(h) for lg in legends for h in lg.legend_handles
-                     if hasattr(h, "get_linestyle")}
+                     if hasattr(h, "get_marker")}
             missing = styles - shown
             if missing:
                 out.append(f"{where}: line styles without a legend entry: {sorted(missing)}")

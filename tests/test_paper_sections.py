@@ -112,22 +112,22 @@ def test_convergence(tmp_path):
 
 
 @pytest.mark.filterwarnings("ignore")
-def test_domain_one_fifth(tmp_path):
+def test_domain_paper_f0(tmp_path):
     sec = _run(domain, tmp_path)
     roots = sec.data["roots"]
     assert {"z_extent", "air_density"} <= set(roots)
     for name, r in roots.items():
         # Brent's xtol 1e-7 on the parameter; |dF/dx| < 1 per m (or per kg/m^3) there
         f = domain.f0_domain(name, r["value"], r["level"])
-        assert abs(f - 0.2) < 1e-6, name
-        assert sec.values[f"domain_{name}_fifth"].value == r["value"]
-    # walls at z = +-0.064 m (measured 0.06393 on level 1)
-    assert 0.05 < roots["z_extent"]["value"] < 0.08
+        assert abs(f - domain.TARGET) < 1e-6, name
+        assert sec.values[f"domain_{name}_paper"].value == r["value"]
+    # the paper's F(0) = 0.221: walls at z = +-0.088 m (measured 0.08823 on level 1)
+    assert 0.08 < roots["z_extent"]["value"] < 0.10
     # the added mass is linear in the density, and mode 1 hardly changes its shape: the
-    # density root is 1.2 mu(1/5)/mu(1.2) (the stationary formula; measured 1.1e-6)
+    # density root is 1.2 mu(0.221)/mu(1.2) (the stationary formula; measured 1.1e-6)
     f_vac = convergence.p1_string_frequency(12)
     f12 = domain.f0_domain("air_density", 1.2, 1)
-    rho = 1.2 * ((f_vac / 0.2) ** 2 - 1) / ((f_vac / f12) ** 2 - 1)
+    rho = 1.2 * ((f_vac / domain.TARGET) ** 2 - 1) / ((f_vac / f12) ** 2 - 1)
     assert roots["air_density"]["value"] == pytest.approx(rho, rel=1e-4)
 
 

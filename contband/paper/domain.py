@@ -1,7 +1,8 @@
-r"""What fluid domain gives the paper's "one fifth"? F(V = 0) in air against the domain.
+r"""What fluid domain gives the paper's F(V = 0) = 0.221 ("about one fifth"): F(0) against it.
 
-[KL09] gives F(V = 0) in air as "about one fifth" of the vacuum value, i.e. an added-mass
-ratio :math:`\mu = 1/F^2 - 1 \approx 24`; our converged air gives F = 0.279
+[KL09] gives F(V = 0) in air as "about one fifth" of the vacuum value, and its value as the
+limit of Fig. 7, F = 0.221, i.e. an added-mass ratio :math:`\mu = 1/F^2 - 1 \approx 19.5`;
+our converged air gives F = 0.279
 (:math:`\mu = 11.8`, strip theory 12.2). The paper takes its domain from refs. [11, 12],
 which are not available, and gives no air data. This section measures F(V = 0) with the
 **exact slit** (single edge nodes: the discrete pressure jump vanishes at the free edges,
@@ -13,7 +14,7 @@ above, docs/fluid.md) against
   for all three (a box ``d`` larger than the band on every side), and
 * the air density (the added mass is proportional to it: this is :math:`\mu`),
 
-and finds by Brent's method the value of each that gives F(V = 0) = 0.2. For contrast it
+and finds by Brent's method the value of each that gives F(V = 0) = 0.221. For contrast it
 also shows the default (doubled-edge) mesh, whose side-margin trend is a mesh artefact,
 and the paper's one-element layout with wide side margins, which reaches 0.23 with an
 ordinary domain. :func:`open_choices` is the compressible, coupled-mode version of the
@@ -34,10 +35,11 @@ from contband.paper.results import Section, Value, markdown_table
 from contband.systems.fluid.band import BandInAir
 from contband.systems.string.vacuum import VacuumString
 
-TARGET = 0.2
+#: The paper's linear F(V = 0) in air: its Fig. 7 limit, "about one fifth" of the vacuum 1.
+TARGET = 0.221
 #: Brent tolerance on the domain parameter (m, or kg/m^3 for the density).
 XTOL = 1e-7
-#: Searched intervals (F - 0.2 changes sign in each, measured).
+#: Searched intervals (F - 0.221 changes sign in each, measured).
 BRACKETS = {"z_extent": (0.02, 0.5), "y_margin": (2e-4, 0.1), "margin": (0.02, 0.5),
             "air_density": (1.2, 6.0)}
 SWEEPS = {"z_extent": (0.05, 0.1, 0.3, 0.5, 1.0, 2.0),
@@ -67,8 +69,8 @@ def f0_domain(name: str, value: float, level: int = 1, slit_edges: str = "single
     return f0_incompressible(band)
 
 
-def one_fifth(name: str, level: int = 1, bracket=None) -> tuple[float, float, int]:
-    """``(value, F there, evaluations)``: the ``name`` that gives F(V = 0) = 0.2 (Brent)."""
+def paper_root(name: str, level: int = 1, bracket=None) -> tuple[float, float, int]:
+    """``(value, F there, evaluations)``: the ``name`` that gives F(V = 0) = 0.221 (Brent)."""
     count = [0]
 
     def g(x):
@@ -129,11 +131,15 @@ def _figure(ctx, sweeps, roots, f_vac):
         x0 = [max(x, 1e-3) for x in xs]
         ax.semilogx(x0, fs, "o-" if edges == "single" else "x:",
                     label=f"{name} ({edges} edges)")
+    first = True
     for name, (x, _, _) in roots.items():
         if name != "air_density":
-            ax.semilogx([x], [TARGET], "k*", ms=9)
-    ax.axhline(TARGET, color="r", lw=0.8, label="[KL09] 1/5")
+            ax.semilogx([x], [TARGET], "k*", ms=9,
+                        label=f"F(0) = {TARGET:g} reached" if first else None)
+            first = False
+    ax.axhline(TARGET, color="r", lw=0.8, label=f"[KL09] F(0) = {TARGET:g}")
     ax.axhline(0.279, color="0.5", lw=0.8, ls="--", label="converged default domain")
+    ax.set_title("F(V = 0) against the size of the air domain", fontsize=9)
     ax.set_xlabel("domain size (m): wall distance, margin")
     ax.set_ylabel("F(V = 0) in air")
     ax.legend(fontsize=7)
@@ -147,8 +153,10 @@ def _figure(ctx, sweeps, roots, f_vac):
     ax.plot(rho, f_vac / np.sqrt(1 + mu12 * rho / 1.2), "k:", lw=1,
             label="F_vac / sqrt(1 + μ ρ/1.2)")
     if "air_density" in roots:
-        ax.plot([roots["air_density"][0]], [TARGET], "k*", ms=9)
-    ax.axhline(TARGET, color="r", lw=0.8)
+        ax.plot([roots["air_density"][0]], [TARGET], "k*", ms=9,
+                label=f"F(0) = {TARGET:g} reached")
+    ax.axhline(TARGET, color="r", lw=0.8, label=f"F(0) = {TARGET:g}")
+    ax.set_title("F(V = 0) against the air density", fontsize=9)
     ax.set_xlabel("air density ρ_f (kg/m³)")
     ax.set_ylabel("F(V = 0) in air")
     ax.legend(fontsize=7)
@@ -157,9 +165,9 @@ def _figure(ctx, sweeps, roots, f_vac):
 
 
 def run(ctx: Context) -> Section:
-    """The domain study: F(V = 0) against the domain and the density, and the 1/5 roots."""
+    """The domain study: F(V = 0) against the domain and the density, and the roots."""
     t0 = time.perf_counter()
-    sec = Section("domain", "The domain: what gives the paper's F(V = 0) = 1/5")
+    sec = Section("domain", "The domain: what gives the paper's F(V = 0) = 0.221")
     level = ctx.pick(1, 1, 2)
     check = ctx.pick(None, 2, 3)  # a finer level at the roots
     sweeps_def = ctx.pick(QUICK_SWEEPS, SWEEPS, SWEEPS)
@@ -180,8 +188,8 @@ def run(ctx: Context) -> Section:
             sweeps[name, e] = [(v, f0_domain(name, v, level, e)) for v in values]
     roots = {}
     for name in roots_wanted:
-        ctx.log(f"domain: F(V = 0) = 0.2 in {name} (Brent)")
-        roots[name] = one_fifth(name, level)
+        ctx.log(f"domain: F(V = 0) = {TARGET:g} in {name} (Brent)")
+        roots[name] = paper_root(name, level)
     finer, refined = {}, {}
     if check is not None:
         for name, (x, _, _) in roots.items():
@@ -205,9 +213,9 @@ def run(ctx: Context) -> Section:
     for name, (x, f, n) in roots.items():
         chk = (f"; on level {check} F = {finer[name]:.4f} there" if name in finer else "")
         if name in refined:
-            chk += (f", F = 0.2 at {refined[name][0]:.4g} {unit[name]} (F = "
+            chk += (f", F = {TARGET:g} at {refined[name][0]:.4g} {unit[name]} (F = "
                     f"{refined[name][1]:.5f})")
-        sec.values[f"domain_{name}_fifth"] = Value(
+        sec.values[f"domain_{name}_paper"] = Value(
             x, settings(12, fl + ", incompressible"),
             what[name].format(x=x) + f" gives F(V = 0) = {f:.6f} ({n} Brent evaluations"
             f"){chk}; not what any description of the paper's domain suggests",
@@ -230,12 +238,12 @@ def run(ctx: Context) -> Section:
              if name in refined else "–"]
             for name, (x, f, n) in roots.items()]
     sec.tables.append(
-        f"F(V = 0) = 0.2 (Brent, xtol {XTOL:g}; level {level}; then F there on a finer level, "
-        "and the root on it: Brent for the density, one Newton step for the wall "
+        f"F(V = 0) = {TARGET:g} (Brent, xtol {XTOL:g}; level {level}; then F there on a finer "
+        "level, and the root on it: Brent for the density, one Newton step for the wall "
         "distance):\n\n" + markdown_table(
-            ["parameter", "value for F = 0.2", "F there", "evaluations",
+            ["parameter", f"value for F = {TARGET:g}", "F there", "evaluations",
              f"F on level {check}" if check else "finer level",
-             f"F = 0.2 on level {check}" if check else "finer root"], rows))
+             f"F = {TARGET:g} on level {check}" if check else "finer root"], rows))
     if wide:
         sec.tables.append(
             "The paper's layout (one element across the band, doubled edges, level 1) with "
@@ -256,9 +264,10 @@ def run(ctx: Context) -> Section:
     parts = [f"{name} = {x:.4g} {unit[name]}" for name, (x, _, _) in roots.items()]
     sec.text += [
         f"With the exact slit on the default domain F(V = 0) = {f_default:.4f} "
-        f"(μ = (F_vac/F)² − 1 = {mu_ours:.1f}); the paper's 1/5 needs μ = {mu_fifth:.1f}. "
+        f"(μ = (F_vac/F)² − 1 = {mu_ours:.1f}); the paper's F(0) = 0.221 needs "
+        f"μ = {mu_fifth:.1f}. "
         "Every confinement raises the added mass monotonically (walls close to the band block "
-        "the flow around it), so each domain parameter alone has a value that gives 1/5: "
+        "the flow around it), so each domain parameter alone has a value that gives 0.221: "
         + "; ".join(parts) + ".",
         "None of these is an ordinary domain for a 0.47 m wide band in a machine hall (the "
         "paper does not describe its domain; its refs. [11, 12] are not available). The most "
@@ -279,7 +288,7 @@ def run(ctx: Context) -> Section:
             "converged value.")
     sec.figures.append((_figure(ctx, sweeps, roots, f_vac),
                         "F(V = 0) in air against the domain size (left) and the air density "
-                        "(right); stars: the values that give the paper's 1/5"))
+                        "(right); stars: the values that give the paper's 0.221"))
     sec.data["roots"] = {k: {"value": x, "F": f, "level": level} for k, (x, f, _) in
                          roots.items()}
     sec.data["refined"] = {k: {"value": x, "F": f, "level": check} for k, (x, f) in

@@ -276,9 +276,10 @@ def run(ctx: Context) -> Section:
                     reference_linear=ref_lin)
     sec.figures.append((_fig3(ctx, runs), "Fig. 3: curve AB, A/L against F, without and "
                                           "with radiation damping"))
-    sec.figures.append((_fig4(ctx, errors, cfg), "Fig. 4: frequency difference from the "
+    sec.figures.append((_fig4(ctx, errors, cfg, runs), "Fig. 4: frequency difference from the "
                         f"{'full' if cfg['full'] else 'decomposed'} model along curve AB, "
-                        "rigid walls and radiation on all faces"))
+                        "rigid walls and radiation on all faces; right: the change the "
+                        "radiation makes at equal amplitude"))
     sec.figures.append((_fig5(ctx, rows5, all_modes, ref_lin, runs), "Fig. 5: truncated "
                         "fluid mode sets compared by like quantities: the linear F and the "
                         "peak and upper fold of each model's own curve AB"))
@@ -532,44 +533,66 @@ def _radiation_text(ref: str, runs: dict, levels, cfg: dict) -> str:
 
 # -- figures --------------------------------------------------------------------------------
 def _fig3(ctx: Context, runs) -> str:
-    from contband.plotting import new_axes, plot_branch
+    from contband.plotting import new_axes, plot_branch, special_legend
 
     ax = new_axes()
     for rad, style in (("none", "-"), ("all", "--")):
         br = runs[("reference", rad)].branch
         plot_branch(br, ax=ax, ls=style, color="k" if rad == "none" else "tab:blue",
-                    label="rigid walls" if rad == "none" else "radiation on all faces")
-    ax.legend(fontsize=8)
+                    label="rigid walls" if rad == "none" else "radiation on all faces",
+                    annotate=False)
+    special_legend(ax, [runs[("reference", r)].branch for r in ("none", "all")])
     ax.set_title(f"Fig. 3: curve AB, forced response at V = {VELOCITY} (H = {HARMONICS})")
     return ctx.figure(ax, "fig3.png")
 
 
-def _fig4(ctx: Context, errors, cfg) -> str:
+def _fig4(ctx: Context, errors, cfg, runs) -> str:
+    """(a) |dF/F| of the reformulations, (b) the signed change by radiation, along curve AB."""
     from contband.plotting import new_axes
 
-    ax = new_axes(figsize=(7, 4.8))
+    axs = new_axes(figsize=(13, 4.8), ncols=2)
     colours = {"decomposed": "tab:blue", "modal": "tab:green",
-               "modal, diagonal damping": "tab:red", "reference, radiation": "k"}
+               "modal, diagonal damping": "tab:red"}
     ref = "full" if cfg["full"] else "decomposed"
-    names = {"reference, radiation": f"{ref} with radiation against {ref} with rigid walls"}
+    ax = axs[0]
     for rad, style in (("none", "-"), ("all", "--")):
-        for k, (a, e, _) in errors[rad].items():
+        s_end = runs[("reference", rad)].branch.points[-1].s
+        for k, (_, e, sk) in errors[rad].items():
+            if k not in colours:
+                continue
             ok = np.isfinite(e)
-            ax.plot(a[ok], np.maximum(np.abs(e[ok]), 1e-14), style, marker="o", ms=3,
-                    color=colours[k],
-                    label=names.get(k, f"{k}, {'rigid walls' if rad == 'none' else 'radiation'}"))
+            ax.plot(sk[ok] / s_end, np.maximum(np.abs(e[ok]), 1e-14), style, marker="o",
+                    ms=3, color=colours[k],
+                    label=f"{k}, {'rigid walls' if rad == 'none' else 'radiation'}")
     ax.set_yscale("log")
-    ax.set_xlabel("A/L (the reference's crossings, in arclength order)")
+    ax.set_xlabel("position along curve AB (arclength, A = 0, B = 1)")
     ax.set_ylabel("|F - F_ref| / F_ref (%)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
-    ax.set_title(f"Fig. 4: frequency difference from the {ref} model along curve AB "
+    ax.set_title(f"Fig. 4: difference from the {ref} model at equal amplitude "
                  "(solid: rigid walls, dashed: radiation)", fontsize=9)
-    return ctx.figure(ax, "fig4.png")
+    ax = axs[1]
+    none = runs[("reference", "none")].branch
+    s_end = none.points[-1].s
+    _, e, sk = errors["all"]["reference, radiation"]
+    ok = np.isfinite(e)
+    ax.plot(sk[ok] / s_end, e[ok], "k-", marker="o", ms=3,
+            label=f"{ref} with radiation against {ref} with rigid walls")
+    s_peak, s_fold = parts_of(none)
+    ax.axvspan(s_peak / s_end, s_fold / s_end, color="0.85",
+               label="overhang between peak and lower fold (crossings do not pair up)")
+    ax.axhline(0.0, color="0.5", lw=0.8)
+    ax.set_xlabel("position along curve AB (arclength, A = 0, B = 1)")
+    ax.set_ylabel("(F_radiation - F_rigid) / F_rigid (%)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title("'The boundary damping increases the frequencies': its change at equal "
+                 "amplitude", fontsize=9)
+    return ctx.figure(axs, "fig4.png")
 
 
 def _fig5(ctx: Context, rows5, all_modes, ref_lin, runs) -> str:
-    from contband.plotting import new_axes, plot_branch
+    from contband.plotting import new_axes, plot_branch, special_legend
 
     axs = new_axes(figsize=(13, 4.8), ncols=2)
     ax = axs[0]
@@ -591,14 +614,13 @@ def _fig5(ctx: Context, rows5, all_modes, ref_lin, runs) -> str:
     counts = sorted({r["modes"] for r in rows5})
     for r in rows5:
         c = cmap(counts.index(r["modes"]) / max(1, len(counts) - 1))
-        plot_branch(r["run"].branch, ax=ax, color=c,
+        plot_branch(r["run"].branch, ax=ax, color=c, annotate=False,
                     ls="-" if r["static_correction"] == "no" else "--",
                     label=f"{r['modes']} modes, "
                           f"{'without' if r['static_correction'] == 'no' else 'with'} correction")
     plot_branch(runs[("reference", "none")].branch, ax=ax, color="r", lw=2, alpha=0.5,
-                label="reference (all modes)")
-    ax.set_xscale("log")
-    ax.legend(fontsize=6, ncol=2)
+                label="reference (all modes)", annotate=False)
+    special_legend(ax, [r["run"].branch for r in rows5], fontsize=6, ncol=2)
     ax.set_title("Each model's own curve AB (rigid walls): it resonates where its fluid "
                  "puts it", fontsize=9)
     return ctx.figure(axs, "fig5.png")

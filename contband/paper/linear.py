@@ -8,7 +8,8 @@ a grid-scale FE mode is refused. Where no mode exists the tables say why in one 
 Curves: vacuum, exact :math:`|1 - V^2|` and FE (12 elements); in air (default graded
 fluid mesh) with rigid walls and with the radiation condition on all faces; the
 stationary-added-mass formula :math:`F = (1 - V^2)/\sqrt{1 + \mu(1 - V^2)}` with the FE
-:math:`\mu` and with the :math:`\mu \approx 24` that the paper's "one fifth" implies.
+:math:`\mu` and with the :math:`\mu \approx 19.5` that the paper's F(0) = 0.221 (its Fig. 7
+limit, "about one fifth") implies.
 Also the supercritical fundamental in air against the string elements (it is lost to FE
 flutter on coarse strings, docs/supercritical.md).
 
@@ -38,8 +39,10 @@ V_FIG2 = tuple(np.round(np.concatenate([np.linspace(0, 0.95, 20),
                                         [0.97, 0.99, 1.0, 1.01, 1.02, 1.03, 1.04],
                                         np.linspace(1.05, 1.5, 10)]), 4))
 V_QUICK = (0.0, 0.3, 0.5, 0.7, 0.9, 0.99, 1.0, 1.03, 1.05, 1.1, 1.4)
-#: The paper's implied added-mass ratio: F(V = 0) = 1/sqrt(1 + mu) = 1/5.
-MU_FIFTH = 24.0
+#: The paper's linear F(V = 0) in air (its Fig. 7 limit; "about one fifth" of the vacuum 1).
+F0_PAPER = 0.221
+#: The paper's implied added-mass ratio: F(V = 0) = 1/sqrt(1 + mu) = 0.221.
+MU_PAPER = 1.0 / F0_PAPER**2 - 1.0
 
 
 def frequency_curve(factory, velocities) -> tuple[np.ndarray, dict[float, str]]:
@@ -73,8 +76,8 @@ def fig2_curves(velocities, level: int = 1, fluid_mesh: str = "graded",
 
     Keys: ``V``, ``F_vacuum_exact``, ``F_vacuum_fe``, ``F_air``, ``F_air_radiation``
     (NaN if not ``radiation``), ``zeta_air_radiation`` (EPMC damping ratio),
-    ``F_stationary_fe`` and ``F_stationary_fifth`` (the stationary-added-mass formula with
-    the FE mu and with mu = 24), ``mu`` (:func:`mass_ratios`), ``reasons`` (per curve:
+    ``F_stationary_fe`` and ``F_stationary_paper`` (the stationary-added-mass formula with
+    the FE mu and with the paper's mu = 19.5), ``mu`` (:func:`mass_ratios`), ``reasons`` (per curve:
     speed -> one line), ``band`` (the rigid-wall model at V = 0).
     """
     v = np.asarray(velocities, dtype=float)
@@ -95,10 +98,10 @@ def fig2_curves(velocities, level: int = 1, fluid_mesh: str = "graded",
     mu = mass_ratios(band, f0_vac, f0, phi)
     with np.errstate(invalid="ignore"):
         stat = stationary_added_mass_frequency(1, v, mu["fe_F0"])
-        fifth = stationary_added_mass_frequency(1, v, MU_FIFTH)
+        paper = stationary_added_mass_frequency(1, v, MU_PAPER)
     return {"V": v, "F_vacuum_exact": moving_string_frequencies(1, v), "F_vacuum_fe": f_fe,
             "F_air": f_air, "F_air_radiation": f_rad, "zeta_air_radiation": z_rad,
-            "F_stationary_fe": stat, "F_stationary_fifth": fifth, "mu": mu,
+            "F_stationary_fe": stat, "F_stationary_paper": paper, "mu": mu,
             "reasons": {"vacuum FE": why_fe, "air": why_air, "air, radiation": why_rad},
             "band": band}
 
@@ -152,10 +155,10 @@ def _figure(ctx: Context, c: dict, level: int) -> str:
         with np.errstate(invalid="ignore"):
             ax.plot(vv, stationary_added_mass_frequency(1, vv, c["mu"]["fe_F0"]), "g:",
                     label=f"stationary added mass, μ = {c['mu']['fe_F0']:.1f}")
-            ax.plot(vv, stationary_added_mass_frequency(1, vv, MU_FIFTH), "m-.", lw=1,
-                    label="stationary added mass, μ = 24 (F(0) = 1/5)")
-        ax.plot([0.0, 1.03], [0.2, 0.17], "rs", mfc="none", ms=8,
-                label="[KL09] air: 1/5, 0.17")
+            ax.plot(vv, stationary_added_mass_frequency(1, vv, MU_PAPER), "m-.", lw=1,
+                    label=f"stationary added mass, μ = {MU_PAPER:.1f} (F(0) = 0.221)")
+        ax.plot([0.0, 1.03], [F0_PAPER, 0.17], "rs", mfc="none", ms=8,
+                label="[KL09] air: 0.221, 0.17")
         ax.plot([1.05], [0.1], "r^", mfc="none", ms=8, label="[KL09] vacuum: 0.1")
         ax.set_xlim(lo, hi)
         ax.set_ylim(0, top)
@@ -163,7 +166,9 @@ def _figure(ctx: Context, c: dict, level: int) -> str:
         ax.set_ylabel("F = ω/ω_l0")
         ax.grid(True, alpha=0.3)
     axs[0].legend(fontsize=7)
-    axs[1].set_title("near the critical speed (no mode at V = 1)", fontsize=9)
+    axs[1].legend(fontsize=6)
+    axs[0].set_title("Fig. 2: the linear fundamental against the speed", fontsize=9)
+    axs[1].set_title("Near the critical speed (no mode at V = 1)", fontsize=9)
     return ctx.figure(axs, "fig2_linear.png")
 
 
@@ -186,8 +191,8 @@ def run(ctx: Context) -> Section:
     sec.values["fig2_F0_air"] = Value(
         f0_air, settings(12, fl),
         f"mu = (F_vac/F_air)^2 - 1 = {mu['fe_F0']:.1f} (strip theory {mu['strip']:.1f}); "
-        f"the paper's 1/5 needs mu = 24: a domain/mesh/air-data difference, see the domain "
-        "section; converged fluid F = 0.279 (convergence section)")
+        f"the paper's 0.221 needs mu = {MU_PAPER:.1f}, a 1.6 times stronger air loading: "
+        "the loading section; converged fluid F = 0.279 (convergence section)")
     f103_12 = linear_frequency(band.with_params(velocity=1.03))[0]
     f_vac_exact = float(moving_string_frequencies(1, 1.05))
     f_vac_fe = linear_frequency(VacuumString(velocity=1.05))[0]
@@ -204,8 +209,9 @@ def run(ctx: Context) -> Section:
         f103_12, settings(12, fl),
         f"{finest} elements: {f103[finest]:.4f} (incompressible); the stationary added mass "
         f"gives {stat103:.3f} with our mu and no real F with the paper's mu = 24 (divergence "
-        f"above V = {np.sqrt(1 + 1 / MU_FIFTH):.4f}): the paper's 0.17 is not consistent with "
-        "its own 1/5 under that formula; vacuum |1 - V^2| = 0.0609")
+        f"above V = {np.sqrt(1 + 1 / MU_PAPER):.4f}); the loading that gives the paper's "
+        "F(0) = 0.221 gives 0.174 converged in the string (loading section); vacuum "
+        "|1 - V^2| = 0.0609")
     f05_air, f05_vac = _at(c, "F_air", 0.5), _at(c, "F_vacuum_fe", 0.5)
     sec.values["pramila_ratio"] = Value(
         f0_air / f0_vac, settings(12, fl),
@@ -224,10 +230,10 @@ def run(ctx: Context) -> Section:
         table.append([f"{v:g}", float(c["F_vacuum_exact"][i]), cell(c["F_vacuum_fe"][i]),
                       cell(c["F_air"][i]), cell(c["F_air_radiation"][i]),
                       cell(c["zeta_air_radiation"][i]), cell(c["F_stationary_fe"][i]),
-                      cell(c["F_stationary_fifth"][i])])
+                      cell(c["F_stationary_paper"][i])])
     sec.tables.append(markdown_table(
         ["V", "vacuum exact", "vacuum FE", "air, rigid", "air, radiation", "ζ (radiation)",
-         f"stationary μ = {mu['fe_F0']:.1f}", "stationary μ = 24"], table))
+         f"stationary μ = {mu['fe_F0']:.1f}", f"stationary μ = {MU_PAPER:.1f}"], table))
     why = []
     for curve, reasons in c["reasons"].items():
         why += [[curve, vs, r] for vs, r in group_reasons(reasons)]
@@ -236,8 +242,8 @@ def run(ctx: Context) -> Section:
     sec.tables.append(markdown_table(["curve", "no mode at V =", "why"], why))
     sec.tables.append(markdown_table(
         ["added mass", "strip ρπb²/4", "sine 2ρbL/π", "FE Rayleigh quotient",
-         "FE (F_vac/F_air)² - 1", "[KL09] 1/5"],
-        [["μ", mu["strip"], mu["sine"], mu["fe_static"], mu["fe_F0"], MU_FIFTH]]))
+         "FE (F_vac/F_air)² - 1", "[KL09] F(0) = 0.221"],
+        [["μ", mu["strip"], mu["sine"], mu["fe_static"], mu["fe_F0"], MU_PAPER]]))
     rows_t = []
     for r in rows:
         rows_t.append([r["n_elements"], r["n_fluid"]] + [

@@ -134,7 +134,7 @@ def _figure(ctx, vac_branch, air_branch, rw_curves):
     ax.plot(f[top:], amp[top:], "c.-", ms=3, label="air HB, return family (12 el.)")
     ax.plot([0.51], [0.01], "k^", ms=9, mfc="none", label="[KL09] vacuum 0.51")
     ax.plot([0.127], [0.01], "rs", ms=9, mfc="none", label="[KL09] air 0.127")
-    ax.axhline(0.01, color="0.6", lw=0.5)
+    ax.axhline(0.01, color="0.6", lw=0.5, label="A/L = 0.01 (the paper's amplitude)")
     ax.set_xlabel("F = ω/ω_l0")
     ax.set_ylabel("A/L (mid-span)")
     ax.set_xlim(0, 1.05)

@@ -28,7 +28,7 @@ import numpy as np
 
 from contband.paper._common import f0_incompressible, f0_of_added_mass
 from contband.paper.convergence import extrapolate
-from contband.paper.domain import one_fifth
+from contband.paper.domain import TARGET, paper_root
 from contband.systems.fluid.acoustic import assemble, static_added_mass
 from contband.systems.fluid.band import BandInAir
 from contband.systems.fluid.mesh import BoxMesh, graded_coordinates
@@ -122,12 +122,12 @@ def main(levels, family, domain_level, domain, find_fifth, out=OUT):
             res["domain"].append(row)
             print(f"{name:>8} {edges:>8}: " + ", ".join(f"{v}: {f:.4f}" for v, f in
                                                        zip(values, row["F0"])), flush=True)
-    if find_fifth:  # confinement that gives [KL09]'s F ~ 1/5 with the exact slit
-        z5 = one_fifth("z_extent", level=domain_level)[0]  # single edges, half model
-        res["z_extent_for_one_fifth"] = z5
+    if find_fifth:  # confinement that gives [KL09]'s F(0) = 0.221 with the exact slit
+        z5 = paper_root("z_extent", level=domain_level)[0]  # single edges, half model
+        res["z_extent_for_paper_F0"] = z5
         paper = [f0_band(mesh_level=1, fluid_mesh="paper", y_margin=y)[0] for y in (1, 2, 3)]
         res["paper_layout_y_margin_1_2_3"] = paper
-        print(f"exact slit: F = 0.2 needs walls at z = +-{z5:.3f} m; the paper layout "
+        print(f"exact slit: F = {TARGET:g} needs walls at z = +-{z5:.3f} m; the paper layout "
               f"(doubled edges, one element across) gives F = {paper[0]:.4f}, {paper[1]:.4f}, "
               f"{paper[2]:.4f} with y margins of 1, 2, 3 m (a wider effective slit)")
     (out / "mesh.json").write_text(json.dumps(res, indent=1, default=float))
