@@ -138,3 +138,69 @@ def test_formulations_quick(tmp_path):
     for name, _ in sec.figures:
         assert (tmp_path / name).stat().st_size > 5000
     assert np.isfinite(none["modal"][1]).all() and none["modal"][1].size >= 8
+
+
+def _archive_section(ctx: Context) -> Section:
+    """A section like the reproduction's: a surface streamed by ctx.runner, a backbone and
+    a parameter continuation, each a finished branch."""
+    surf = cb.surface(cb.VacuumString(n_elements=4), [0.0, 0.4, 0.8], (0.0, 0.004),
+                      name="vac", runner=ctx.runner("surface_vac"), harmonics=3)
+    surf.settings["group"] = "surface_vac"
+    bb = cb.backbone(cb.VacuumString(n_elements=4, velocity=0.3), (0.0, 0.004), harmonics=3)
+    sweep = cb.parameter_continuation(cb.VacuumString(n_elements=4), "velocity", (0.0, 0.5),
+                                      amplitude=0.003, harmonics=3)
+    return Section("arch", "An archive", branches=[surf.archive_branches()[0], bb, sweep])
+
+
+@pytest.mark.parametrize("keep", [False, True])
+def test_finished_branches_are_archived_without_states_unless_asked(tmp_path, monkeypatch,
+                                                                    keep):
+    _fake_sections(monkeypatch, arch=_archive_section)
+    rp.reproduce("quick", tmp_path, log=lambda line: None, keep_states=keep)
+    a = read(tmp_path / "reproduce.h5")
+    t = a.branches["arch:backbone"]
+    assert len(t) > 5 and t.coefficients is not None  # what a finished branch needs
+    assert np.isfinite(t.columns["F"]).all() and t.status == "REACHED_END"
+    assert (t.record.points[0]["u"] is not None) == keep
+    if not keep:
+        with pytest.raises(cb.ArchiveFormatError, match="no stored states"):
+            t.to_branch()
+    # the surface's backbones keep theirs: the surfaces section is rebuilt from them
+    assert all(b.record.points[0]["u"] is not None
+               for b in a.surfaces["surface_vac"].branches.values())
+
+
+def test_plot_draws_every_plottable_name_that_info_lists(tmp_path, monkeypatch, capsys):
+    _fake_sections(monkeypatch, arch=_archive_section)
+    rp.reproduce("quick", tmp_path, log=lambda line: None)
+    path = str(tmp_path / "reproduce.h5")
+    assert main(["info", path]) == 0
+    out = capsys.readouterr().out
+    listed = out.split("plottable (contband plot")[1].splitlines()[1:]
+    names = [ln.strip().split(": ", 1)[0] for ln in listed if ln.startswith("    ")]
+    # the surface (index branch and group), its backbones, the backbone, the sweep
+    assert {"arch:backbone", "arch:velocity_at_amplitude", "arch:vac:surface",
+            "surface_vac"} <= set(names)
+    assert sum(n.startswith("surface_vac/") for n in names) == 3
+    for k, name in enumerate(names):
+        png = tmp_path / f"p{k}.png"
+        assert main(["plot", path, "--branch", name, "--out", str(png)]) == 0, name
+        assert png.stat().st_size > 10_000, name
+    capsys.readouterr()
+    assert main(["plot", path, "--branch", "nope", "--out", str(tmp_path / "x.png")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("contband: error: --branch nope") and len(err.splitlines()) == 1
+    # without --branch: every branch with points (the surface's index branch has none)
+    assert main(["plot", path, "--out", str(tmp_path / "all.png")]) == 0
+
+
+def test_params_and_the_model_agree_on_the_fluid_mesh_sizes(capsys):
+    """``contband params band`` quotes the level-1 sizes of both mesh families."""
+    import re
+
+    assert main(["params", "band"]) == 0
+    text = capsys.readouterr().out
+    line = next(ln for ln in text.splitlines() if ln.startswith("fluid_mesh"))
+    graded, paper = (int(n) for n in re.findall(r"(\d+) DOFs", line)[:2])
+    assert graded == cb.BandInAir().n_fluid == 3856
+    assert paper == cb.BandInAir(fluid_mesh="paper").n_fluid == 2872
