@@ -170,3 +170,26 @@ def test_harmonics_readings(tmp_path):
     # the frequency converges spectrally in H
     err = [rows[h]["frequency error"] for h in (4, 6, 8)]
     assert err[0] > 10 * err[1] > 100 * err[2]
+
+
+@pytest.mark.filterwarnings("ignore")
+def test_air_loading_study_writes_and_plots(tmp_path, monkeypatch):
+    import importlib.util
+    import json
+    import pathlib
+
+    monkeypatch.setitem(loading.PLANS, "quick", loading.Plan(
+        string_meshes=(12,), fluid_meshes=(), walls=(1.0, 0.1), wall_meshes=(12,),
+        hb_harmonics=()))
+    here = pathlib.Path(__file__).resolve().parents[1] / "studies" / "air_loading"
+    mods = []
+    for name in ("run", "plot"):
+        spec = importlib.util.spec_from_file_location(f"air_loading_{name}", here / f"{name}.py")
+        mods.append(importlib.util.module_from_spec(spec))
+        spec.loader.exec_module(mods[-1])
+    res = mods[0].main("quick", tmp_path)
+    saved = json.loads((tmp_path / "loading_quick.json").read_text())
+    assert saved["calibrated"] == pytest.approx(res["calibrated"])
+    assert "Verdict" in (tmp_path / "loading_quick.md").read_text()
+    png = mods[1].main("quick", tmp_path)
+    assert png.stat().st_size > 10_000

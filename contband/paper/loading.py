@@ -413,25 +413,34 @@ def verdict(roots: dict[str, Root | None]) -> dict:
             "minimax": minimax(ok), "missing": [k for k, r in roots.items() if r is None]}
 
 
-def _figure(ctx, st: Study) -> str:
-    from contband.plotting import new_axes
+def curves(st: Study) -> dict[str, dict[str, list[tuple[float, float]]]]:
+    """``{mesh: {quote: [(rho, F), ...]}}``: every evaluated point of the string meshes."""
+    out = {}
+    for n in st.plan.string_meshes:
+        lo = st.meshes[Mesh(n).text]
+        out[Mesh(n).text] = {t.key: sorted((r, f) for (k, r), f in lo.cache.items()
+                                           if k == t.key and math.isfinite(f)
+                                           and 0.8 <= r <= 3.5) for t in TARGETS}
+    return out
+
+
+def draw(data: dict, calibrated: float, save, name: str = "loading.png") -> str:
+    """The three quotes against the density per string mesh (``data``: :func:`curves`)."""
+    from contband.plotting import new_axes, value_colors
 
     axs = new_axes(figsize=(14, 4.4), ncols=3)
-    ns = st.plan.string_meshes
-    cmap = __import__("matplotlib").colormaps["viridis"]
+    meshes = list(data)
+    colors, _ = value_colors(range(len(meshes)))
     for ax, t in zip(axs, TARGETS):
-        for i, n in enumerate(ns):
-            lo = st.meshes[Mesh(n).text]
-            pts = sorted((r, f) for (k, r), f in lo.cache.items() if k == t.key
-                         and math.isfinite(f) and 0.8 <= r <= 3.5)
-            if pts:
-                ax.plot(*zip(*pts), "-", marker=".", ms=3, color=cmap(i / max(1, len(ns) - 1)),
-                        label=f"{n} string elements (graded L1)")
+        for mesh, c in zip(meshes, colors):
+            pts = data[mesh][t.key]
+            if len(pts) > 1:
+                ax.plot(*zip(*pts), "-", marker=".", ms=3, color=c, label=mesh)
         ax.axhspan(t.paper - t.half, t.paper + t.half, color="r", alpha=0.25, lw=0)
         ax.axhline(t.paper, color="r", lw=1, label=f"[KL09] {t.paper:g} (± its rounding)")
         ax.axvline(RHO_AIR, color="0.4", ls=":", lw=1, label="air, 1.2 kg/m³")
-        ax.axvline(st.calibrated, color="k", ls="--", lw=1,
-                   label=f"calibrated to F(0) = 0.221: {st.calibrated:.3f} kg/m³")
+        ax.axvline(calibrated, color="k", ls="--", lw=1,
+                   label=f"calibrated to F(0) = 0.221: {calibrated:.3f} kg/m³")
         ax.set_xlabel("air density ρ_f (kg/m³)")
         ax.set_ylabel("F = ω/ω_l0")
         ax.set_title(t.what, fontsize=9)
@@ -439,7 +448,7 @@ def _figure(ctx, st: Study) -> str:
         ax.legend(fontsize=6)
     axs[0].figure.suptitle("The paper's air numbers against the air loading (incompressible "
                            "added mass; V = 1.4: the rotating-wave free vibration)", fontsize=10)
-    return ctx.figure(axs, "loading.png")
+    return save(axs, name)
 
 
 def tables(st: Study) -> list[str]:
@@ -545,13 +554,15 @@ def run(ctx) -> Section:
     sec.text += text
     sec.data["summary"] = text[0]
     sec.tables += tables(st)
-    sec.figures.append((_figure(ctx, st), "The paper's three air numbers against the air "
+    sec.figures.append((draw(curves(st), rho, ctx.figure), "The paper's three air numbers "
+                        "against the air "
                         "density on three string meshes; the red band is each quote with its "
                         "rounding, the dashed line the density calibrated to F(0) = 0.221"))
     sec.data.update(calibrated=rho, verdict_12=v12, verdict_limit=vl,
                     roots={m: {k: (None if r is None else r.value) for k, r in rs.items()}
                            for m, rs in st.roots.items()},
-                    extrapolated=st.extrapolated, walls=st.walls, hb=st.hb)
+                    extrapolated=st.extrapolated, walls=st.walls, hb=st.hb,
+                    curves=curves(st))
     sec.seconds = st.seconds
     ctx.log(f"loading: done in {sec.seconds:.1f} s")
     return sec
