@@ -11,6 +11,7 @@ from threadpoolctl import threadpool_limits
 import contband as cb
 from contband.paper import surfaces
 from contband.paper.context import Context
+from contband.plotting import figure_problems
 
 KEYS = ("fig6_air_over_vacuum", "fig7_limit_F", "harmonics_range", "fig8_critical_speed",
         "fig9_phase")
@@ -20,8 +21,11 @@ KEYS = ("fig6_air_over_vacuum", "fig7_limit_F", "harmonics_range", "fig8_critica
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("surfaces")
     lines: list[str] = []
+    drawn: list = []
     with threadpool_limits(1):
-        sec = surfaces.run(Context(mode="quick", out=out, writer=None, log_to=lines.append))
+        sec = surfaces.run(Context(mode="quick", out=out, writer=None, log_to=lines.append,
+                                   keep=drawn))
+    sec.data["drawn"] = drawn
     return sec, out, lines
 
 
@@ -104,3 +108,23 @@ def test_fig9_phase_and_amplitudes(quick):
     # V = 1.4 in air: from the rotating-wave-started backbone, at both amplitudes
     for a in (0.0078, 0.01):
         assert _row(sec, "air", 1.4, a)["source"] == "rotating-wave backbone"
+
+
+def test_figures_a_reader_trusts(quick):
+    """Titles in words, labels, a legend for every line style, no stray points; Fig. 6
+    colours its backbones by V with a colour bar; Fig. 9 maps are images."""
+    sec, _, _ = quick
+    drawn = dict(sec.data["drawn"])
+    assert set(drawn) == {n for n, _ in sec.figures}
+    for name, fig in drawn.items():
+        assert figure_problems(fig) == [], name
+    fig6 = drawn["fig6_backbones.png"]
+    panels = [a for a in fig6.axes if a.get_label() != "<colorbar>"]
+    # quick: five speeds in vacuum, four backbones in air (V = 1.4 has none there)
+    for ax, n in zip(panels, (5, 4)):
+        colours = {tuple(np.atleast_1d(ln.get_color())) for ln in ax.get_lines()
+                   if ln.get_linestyle() == "-" and len(ln.get_xdata()) > 1}
+        assert len(colours) == n  # one colour per speed, none repeated
+    assert sum(a.get_label() == "<colorbar>" for a in fig6.axes) == 2
+    maps = drawn["fig9map_air.png"]
+    assert all(not ax.collections for ax in maps.axes if ax.images)

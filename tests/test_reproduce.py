@@ -121,23 +121,34 @@ def test_formulations_quick(tmp_path):
     """[KL09] Figs. 4-5 at fluid level 0: the exact reformulations agree to round-off, the
     paper's diagonal modal damping differs by about 1 %, the static correction wins."""
     from contband.paper import formulations
+    from contband.plotting import figure_problems
 
-    sec = formulations.run(Context(mode="quick", out=tmp_path, log_to=lambda line: None))
+    drawn: list = []
+    sec = formulations.run(Context(mode="quick", out=tmp_path, log_to=lambda line: None,
+                                   keep=drawn))
     v = sec.values
     # measured 8.5e-13 % (modal vs decomposed, no radiation) and 3.6e-11 % (radiation)
     assert v["fig4_error_no_radiation"].value < 1e-10
     none, rad = sec.data["errors"]["none"], sec.data["errors"]["all"]
     assert np.nanmax(np.abs(rad["modal"][1])) < 1e-8
     assert 0.3 < v["fig4_max_error"].value < 3.0  # measured 1.07 %: an approximation
-    for m in formulations.SETTINGS["quick"]["modes"]:
-        with_sc = np.nanmax(np.abs(none[f"modal, {m} modes, static correction yes"][1]))
-        without = np.nanmax(np.abs(none[f"modal, {m} modes, static correction no"][1]))
-        assert with_sc < 0.1 * without
     assert v["n_fluid"].value == 652 and v["n_structure"].value == 22
     assert v["t_full"].value is None and "--quick" in v["t_full"].note
     for name, _ in sec.figures:
         assert (tmp_path / name).stat().st_size > 5000
+    for name, fig in drawn:
+        assert figure_problems(fig) == [], name
     assert np.isfinite(none["modal"][1]).all() and none["modal"][1].size >= 8
+    # Fig. 4 is drawn in the reference's arclength order (no zigzag between crossings)
+    for rad in ("none", "all"):
+        for _, (_, _, s) in sec.data["errors"][rad].items():
+            assert np.all(np.diff(s) > 0)
+    # Fig. 5 compares like quantities: each truncated model's own linear F, peak and fold;
+    # without the static correction the error falls with the number of modes (quick:
+    # 10 and 50 modes at level 0, measured +105 % and +40 % on the linear F)
+    rows = {(r["modes"], r["static_correction"]): r for r in sec.data["truncated"]}
+    assert rows[10, "no"]["error_F_linear"] > rows[50, "no"]["error_F_linear"] > 10
+    assert abs(rows[10, "yes"]["error_F_peak"]) < 0.05  # with it: 8.6e-3 % (measured)
 
 
 def _archive_section(ctx: Context) -> Section:

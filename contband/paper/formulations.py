@@ -581,7 +581,7 @@ def _fig4(ctx: Context, errors, cfg, runs) -> str:
     s_peak, s_fold = parts_of(none)
     ax.axvspan(s_peak / s_end, s_fold / s_end, color="0.85",
                label="overhang between peak and lower fold (crossings do not pair up)")
-    ax.axhline(0.0, color="0.5", lw=0.8)
+    ax.axhline(0.0, color="0.5", lw=0.8, label="no change")
     ax.set_xlabel("position along curve AB (arclength, A = 0, B = 1)")
     ax.set_ylabel("(F_radiation - F_rigid) / F_rigid (%)")
     ax.grid(True, alpha=0.3)

@@ -222,8 +222,9 @@ def run(ctx: Context) -> Section:
         f"first (rotating-wave) family, H-converged, ends at A/L = {arow['top']['amplitude']:.4f}"
         f" (F -> 0); string-converging rotating wave {rw_fine[0.01]:.4f} at "
         f"{rw_fine['n_elements']} el.; the return family gives {_fmt(f_return)} at H = 8, "
-        "near the paper's 0.127 but not H-converged, so the paper's value is probably a point "
-        "of it")
+        "near the paper's 0.127, but it is not H-converged (its F moves with H, the "
+        "section's table); the loading section shows what air loading the paper's 0.127 "
+        "needs on the first family")
     sec.branches.append(main_air)
     for br, _ in air.values():
         if br is not main_air:

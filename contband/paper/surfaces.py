@@ -70,6 +70,11 @@ GRID_FULL = tuple(float(v) for v in np.round(np.r_[np.arange(0.0, 0.951, 0.05), 
 GRID_DEFAULT = (0.0, 0.2, 0.4, 0.6, 0.8, 0.9, 0.95, 0.99, 1.01, 1.03, 1.05, 1.1, 1.2, 1.3,
                 1.4, 1.5)
 GRID_QUICK = (0.0, 0.6, 0.65, 0.99, 1.4)
+#: The subcritical frequency levels of Fig. 7 (default and full): the family from low
+#: amplitude at high speed up to the linear F(V = 0) (vacuum 1.003, air 0.279) and above
+#: it, where a curve starts at V = 0 at finite amplitude; air: the paper's limit 0.221.
+FIG7_VACUUM = (0.2, 0.4, 0.6, 0.8, 0.95, 1.05, 1.1)
+FIG7_AIR = (0.1, 0.15, 0.2, 0.221, 0.25, 0.27, 0.29, 0.31)
 
 
 # -- what is computed -----------------------------------------------------------------------
@@ -190,22 +195,23 @@ def _plans(mode: str) -> dict[str, Plan]:
     if mode == "default":
         common = dict(velocities=GRID_DEFAULT, n_elements=12, mesh_level=1, control=eps2,
                       check=tol, max_points=150, fig8_range=(0.0, 1.5))
-        return {"vacuum": Plan("vacuum", fig7=((0.5, (0.0, 0.99)), (1.05, (0.0, 0.99)),
-                                               (0.5, (1.01, 1.5))),
+        sub, sup = (0.0, 0.99), (1.01, 1.5)
+        return {"vacuum": Plan("vacuum", fig7=tuple((f, sub) for f in FIG7_VACUUM)
+                               + ((0.2, sup), (0.5, sup)),
                                fig8=(0.005, 0.01), check_velocities=(0.0, 0.6, 0.99, 1.4),
                                **common),
-                "air": Plan("air", fig7=((0.2, (0.0, 0.99)), (0.25, (0.0, 0.99)),
-                                         (0.3, (0.0, 0.99)), (0.15, (1.01, 1.5))),
+                "air": Plan("air", fig7=tuple((f, sub) for f in FIG7_AIR)
+                            + ((0.15, sup), (0.3, sup)),
                             fig8=(0.005, 0.0078, 0.01), check_velocities=(0.0, 0.6),
                             **common)}
     common = dict(velocities=GRID_FULL, n_elements=12, mesh_level=1, control=tol, check=eps2,
                   fig8=(0.0025, 0.005, 0.0078, 0.01), fig8_range=(0.0, 1.5))
-    return {"vacuum": Plan("vacuum", fig7=((0.2, (0.0, 0.99)), (0.5, (0.0, 0.99)),
-                                           (0.8, (0.0, 0.99)), (1.05, (0.0, 0.99)),
-                                           (0.2, (1.01, 1.5)), (0.5, (1.01, 1.5))),
+    sub, sup = (0.0, 0.99), (1.01, 1.5)
+    return {"vacuum": Plan("vacuum", fig7=tuple((f, sub) for f in FIG7_VACUUM)
+                           + ((0.2, sup), (0.5, sup), (0.8, sup)),
                            check_velocities=(0.0, 0.6, 0.99, 1.4), **common),
-            "air": Plan("air", fig7=((0.1, (0.0, 0.99)), (0.2, (0.0, 0.99)), (0.25, (0.0, 0.99)),
-                                     (0.3, (0.0, 0.99)), (0.15, (1.01, 1.5))),
+            "air": Plan("air", fig7=tuple((f, sub) for f in FIG7_AIR + (0.12, 0.18))
+                        + ((0.15, sup), (0.3, sup), (0.45, sup)),
                         check_velocities=(0.0, 0.6, 0.99), **common)}
 
 
