@@ -980,11 +980,38 @@ def values(results: dict[str, ModelResult]) -> tuple[dict[str, Value], list[str]
             s = " → ".join(f"{row['span']:.2f}" if "span" in row else "none" for row in rr)
             bits.append(f"V = {v:g}: {s}")
         spans.append(f"{r.plan.label}: " + ", ".join(bits))
+    flag = _air_phase_flag(vac, air)
     out["fig9_phase"] = Value(
         None, both, "phase span of the first harmonic over the interior nodes, small → large "
         "amplitude (V = 1.4: 0.0078 → 0.01); the linear travelling wave gives "
-        "pi V (1 - 2/n_e) in vacuum", text="; ".join(spans) + " rad")
+        "pi V (1 - 2/n_e) in vacuum" + (f"; {flag}" if flag else ""),
+        text="; ".join(spans) + " rad")
+    if flag:
+        text.append(f"**Fig. 9 in air.** [KL09]: 'The modes do not change so much on account "
+                    f"of the surrounding air at subcritical velocities'. Not so here: {flag}.")
     return out, text
+
+
+def _air_phase_flag(vac: ModelResult, air: ModelResult, v: float = 0.6) -> str:
+    r"""The air's effect on the travelling phase at ``v``, against first principles.
+
+    Removing the first derivative of :math:`m(1+\mu)w_{tt} + 2mvw_{xt} - T(1-V^2)w_{xx}`
+    by :math:`w = e^{i\beta x}\psi` gives :math:`\beta L = \pi V F/(1 - V^2)`: the
+    phase span is proportional to F, so a stationary added mass divides it by
+    :math:`F_{vac}/F_{air}`.
+    """
+    rows = {}
+    for r in (vac, air):
+        row = next((x for x in r.fig9 if x["V"] == v and "span" in x), None)
+        if row is None:
+            return ""
+        rows[r.plan.label] = row
+    sv, sa = rows["vacuum"]["span"], rows["air"]["span"]
+    fv, fa = rows["vacuum"]["F"], rows["air"]["F"]
+    return (f"at V = {v:g}, A/L ≈ 0, the phase span is {sa:.2f} rad in air against {sv:.2f} "
+            f"in vacuum (a factor {sv / sa:.2f}): the stationary air slows the travelling "
+            f"phase by F_vac/F_air = {fv / fa:.2f} (βL = πV F/(1 - V²) for any stationary "
+            "added mass), so the air does change the subcritical mode shapes")
 
 
 def run(ctx) -> Section:
