@@ -105,6 +105,11 @@ def test_fig9_phase_and_amplitudes(quick):
     for model in ("vacuum", "air"):
         s = [_row(sec, model, v, 1e-4)["span"] for v in (0.0, 0.6, 0.99)]
         assert s[0] < s[1] < s[2]
+    # the stationary air slows the travelling phase by F_vac/F_air (beta L = pi V F/(1 - V^2)
+    # for any stationary added mass): the subcritical shapes do change in air
+    vac6, air6 = _row(sec, "vacuum", 0.6, 1e-4), _row(sec, "air", 0.6, 1e-4)
+    assert vac6["span"] / air6["span"] == pytest.approx(vac6["F"] / air6["F"], rel=0.1)
+    assert "F_vac/F_air" in sec.values["fig9_phase"].note
     # V = 1.4 in air: from the rotating-wave-started backbone, at both amplitudes
     for a in (0.0078, 0.01):
         assert _row(sec, "air", 1.4, a)["source"] == "rotating-wave backbone"
