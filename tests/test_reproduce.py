@@ -158,6 +158,7 @@ def _archive_section(ctx: Context) -> Section:
                       name="vac", runner=ctx.runner("surface_vac"), harmonics=3)
     surf.settings["group"] = "surface_vac"
     bb = cb.backbone(cb.VacuumString(n_elements=4, velocity=0.3), (0.0, 0.004), harmonics=3)
+    bb.settings["archived_dofs"] = 2  # as the fully coupled band: only the string's DOFs
     sweep = cb.parameter_continuation(cb.VacuumString(n_elements=4), "velocity", (0.0, 0.5),
                                       amplitude=0.003, harmonics=3)
     return Section("arch", "An archive", branches=[surf.archive_branches()[0], bb, sweep])
@@ -173,6 +174,7 @@ def test_finished_branches_are_archived_without_states_unless_asked(tmp_path, mo
     assert len(t) > 5 and t.coefficients is not None  # what a finished branch needs
     assert np.isfinite(t.columns["F"]).all() and t.status == "REACHED_END"
     assert (t.record.points[0]["u"] is not None) == keep
+    assert t.coefficients.shape[1:] == (7, 6 if keep else 2)  # 2H + 1 = 7 rows
     if not keep:
         with pytest.raises(cb.ArchiveFormatError, match="no stored states"):
             t.to_branch()

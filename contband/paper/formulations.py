@@ -108,6 +108,10 @@ def curve_ab(level: int, name: str, amplitudes=(), scale: float = 1.0,
                              report_amplitude=amplitudes, max_points=max_points)
     run = Run(branch, time.perf_counter() - t1, time.process_time() - c1, setup)
     branch.settings["seconds"] = run.wall
+    if system.p["formulation"] == "full":  # the archive keeps the string's coefficients
+        branch.settings["archived_dofs"] = system.string.n_dof
+        branch.settings["archived_dofs_note"] = ("coefficients of the string's DOFs only; "
+                                                 "the pressures are not archived")
     return run
 
 

@@ -263,9 +263,10 @@ def study(case: Case) -> dict:
         r["frequency error"] = abs(f / f_r - 1.0) if h < h_ref else math.nan
         rows[h] = r
     needed = {}
-    for name in (*READINGS, "frequency error"):
+    for name in (*READINGS, "frequency error"):  # from where on the reading stays below
         lim = TOL if name == "frequency error" else EPS2
-        ok = [h for h in SEQUENCE if h < h_ref and rows[h].get(name, math.nan) <= lim]
+        hs = [h for h in SEQUENCE if h < h_ref and math.isfinite(rows[h].get(name, math.nan))]
+        ok = [h for i, h in enumerate(hs) if all(rows[g][name] <= lim for g in hs[i:])]
         needed[name] = ok[0] if ok else None
     return {"case": case, "rows": rows, "needed": needed, "h_ref": h_ref, "F": f_r,
             "amplitude": float(pt.data["amplitude"]),
@@ -321,9 +322,10 @@ def run(ctx) -> Section:
     rows += [[label, "not reached: " + why] + [""] * (len(READINGS) + 3)
              for label, why in failed.items()]
     sec.tables.append(
-        f"The smallest H of the tracer's sequence {', '.join(map(str, SEQUENCE[:-1]))} at "
-        f"which each reading of ε2 is ≤ {EPS2:g}, and (last column) at which the frequency "
-        f"is within {TOL:g} of its H = {SEQUENCE[-1]} value; each point re-solved at every H "
+        f"The smallest H of the tracer's sequence {', '.join(map(str, SEQUENCE[:-1]))} from "
+        f"which on each reading of ε2 stays ≤ {EPS2:g}, and (last column) the frequency "
+        f"within {TOL:g} of its value at the largest count reached (H = {SEQUENCE[-1]} where "
+        "the family continues there); each point re-solved at every H "
         "at its own amplitude (backbones) or frequency (curve AB):\n\n" + markdown_table(
             ["point", "why", "A/L", "F", *READINGS, "frequency within 1e-4"], rows))
     for r in results:

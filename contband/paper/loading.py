@@ -527,6 +527,7 @@ def run(ctx) -> Section:
     base, fine = Mesh(12).text, Mesh(ns[-1]).text
     conv = {t.key: st.roots[fine][t.key] for t in TARGETS}
     ext = {t.key: st.extrapolated.get(t.key) for t in TARGETS}
+    # the string limit where Richardson applies, else the finest string mesh
     limit = {k: (Root(e[0], e[0] - (conv[k].value - conv[k].low),
                       e[0] + (conv[k].high - conv[k].value), conv[k].slope)
                  if e and conv[k] else conv[k]) for k, e in ext.items()}
@@ -536,7 +537,9 @@ def run(ctx) -> Section:
              "model), rigid walls, incompressible added mass; linear / rotating wave")
     mu_ratio = rho / RHO_AIR
     sec.values["loading_density"] = Value(
-        rho, where.replace("12 string", f"{ns[-1]} string") + "; Richardson in the elements",
+        rho, f"{', '.join(map(str, ns))} string elements ("
+        + ("Richardson limit" if st.extrapolated.get("F0") else f"the finest, {ns[-1]}")
+        + "); graded level 1, half model, rigid walls, incompressible added mass; linear",
         f"the air density that reproduces the paper's F(V = 0) = 0.221: {mu_ratio:.2f} times "
         "the density of air", text=f"{rho:.3f} kg/m³")
     b = st.meshes[base]
@@ -573,16 +576,17 @@ def _verdict_text(st: Study, v12: dict, vl: dict, limit: dict, mu_ratio: float) 
     rho = st.calibrated
     f0 = limit["F0"]
     fit, misses = [], []
+    ns = st.plan.string_meshes
+    finest = st.meshes[Mesh(ns[-1]).text]
     for t in TARGETS[1:]:
         r = limit[t.key]
-        at = st.extrapolated.get("at:" + t.key)
-        if r is None or at is None:
+        at = st.extrapolated.get("at:" + t.key) or (finest.value(t.key, rho), None)
+        if r is None or not math.isfinite(at[0]):
             continue
         res = (f"{t.key} = {at[0]:.4f} against {t.paper:g} ({100 * (at[0] / t.paper - 1):+.1f} "
                f"%, {(at[0] - t.paper) / t.half:+.1f} times its rounding; it needs "
                f"{r.value:.3g} kg/m³)")
         (fit if r.low <= f0.high and f0.low <= r.high else misses).append((t.key, res))
-    ns = st.plan.string_meshes
     base = Mesh(12).text
     l2 = [m for m in st.roots if "L2" in m and m.startswith("12 el., graded")]
     shift = ""
@@ -597,19 +601,23 @@ def _verdict_text(st: Study, v12: dict, vl: dict, limit: dict, mu_ratio: float) 
     if per:
         n = list(per)[-1]
         rw = per[n]["roots"]
+        zs = [r.value for r in rw.values() if r]
         walls = (f" As walls (z_extent, {n} elements) the quotes demand "
                  + ", ".join(f"{k} ±{r.value:.3f} m" for k, r in rw.items() if r)
-                 + ": a channel 20–26 cm high around the band, which no description of "
-                 "the paper's domain suggests.")
+                 + (f": a channel {200 * min(zs):.0f}–{200 * max(zs):.0f} cm high around the "
+                    "band, which no description of the paper's domain suggests." if zs
+                    else "."))
     return (
         f"**Verdict.** With air of 1.2 kg/m³ all three air numbers are those of a weaker "
         f"loading than the paper's. One loading, ρ* = {rho:.3f} kg/m³ (the density that "
-        f"gives the paper's F(V = 0) = 0.221 in the string limit, Richardson on "
-        f"{', '.join(map(str, ns))} elements), reproduces F(0) = 0.221 and with it 'about "
-        "one fifth', the Fig. 7 limit and the Fig. 6 ratio"
+        f"gives the paper's F(V = 0) = 0.221 "
+        + (f"in the string limit, Richardson on {', '.join(map(str, ns))} elements"
+           if st.extrapolated.get("F0") else f"on {ns[-1]} elements, the finest string here")
+        + "), reproduces F(0) = 0.221 and with it 'about one fifth', the Fig. 7 limit and the "
+        "Fig. 6 ratio"
         + ("".join(f", and {res}" for _, res in fit) if fit else "")
-        + ". It does not reproduce "
-        + ("; ".join(res for _, res in misses) if misses else "nothing else")
+        + (". It does not reproduce " + "; ".join(res for _, res in misses) if misses
+           else ": it reproduces all three")
         + ". On the paper's 12-element string the densities the quotes demand are "
         + ", ".join(f"{k} {r.value:.3g}" for k, r in st.roots[base].items() if r)
         + " kg/m³ (spread " + f"{100 * v12['spread']:.0f} %): the 12-element F(1.03) is far "

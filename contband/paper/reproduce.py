@@ -28,6 +28,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from contband._core.errors import ContbandError, ParameterError, PathError
 from contband.execution import cores
 from contband.paper.context import MODES, Context
@@ -178,14 +180,22 @@ def without_states(branch):
     """A copy of a finished branch without continuation states (``u`` and tangent).
 
     What a finished branch needs stays: the per-point results, labels, settings and the
-    Fourier coefficients. It cannot be resumed or rebuilt as a :class:`Branch` (nothing
-    is left to resume), which a finished branch does not need.
+    Fourier coefficients. A branch whose ``settings["archived_dofs"] = n`` keeps the
+    coefficients of its first ``n`` DOFs only (the fully coupled band: the string's, not
+    the 2872 pressures; 36 MB a branch otherwise). It cannot be resumed or rebuilt as a
+    :class:`Branch` (nothing is left to resume), which a finished branch does not need.
     """
     import dataclasses
 
     from contband.continuation.branch import Branch
 
-    pts = [dataclasses.replace(p, u=None, tangent=None) for p in branch.points]
+    n = branch.settings.get("archived_dofs")
+    pts = []
+    for p in branch.points:
+        data = p.data
+        if n is not None and "_x" in data:
+            data = dict(data, _x=np.asarray(data["_x"])[:, :n])
+        pts.append(dataclasses.replace(p, u=None, tangent=None, data=data))
     return Branch(pts, branch.status, branch.name, dict(branch.settings))
 
 
