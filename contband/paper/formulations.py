@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from contband._core.errors import ContbandError
 from contband.analyses.linear_air import linear_frequency
 from contband.analyses.response import forced_response
 from contband.paper._common import fluid_text, settings
@@ -164,27 +165,22 @@ def linear_f(level: int, **parameters) -> float:
                                       **parameters))[0]
 
 
-def truncated(ctx: Context, cfg: dict, ref, ref_lin: float) -> list[dict]:
+def truncated(trunc, ref: Run, ref_lin: float) -> list[dict]:
     """Fig. 5 rows: per mode count and static correction, the like quantities and errors.
 
-    Each truncated model's curve AB is traced over ``F_RANGE`` scaled by its own linear
-    frequency (it resonates where its fluid puts it).
+    ``trunc``: ``(modes, static correction, linear F, Run)``; each truncated model's curve
+    AB was traced over ``F_RANGE`` scaled by its own linear frequency (it resonates where
+    its fluid puts it).
     """
-    level, fr = cfg["level"], features(ref.branch)
+    fr = features(ref.branch)
     rows = []
-    for m in cfg["modes"]:
-        for sc in ("no", "yes"):
-            p = {"formulation": "modal", "n_modes": m, "static_correction": sc}
-            lin = linear_f(level, **p)
-            ctx.log(f"formulations: {m} modes, static correction {sc}: F_lin = {lin:.4f}")
-            run = curve_ab(level, f"AB_modal_{m}_modes_static_correction_{sc}_none",
-                           scale=lin / ref_lin, radiation="none", **p)
-            f = features(run.branch)
-            row = {"modes": m, "static_correction": sc, "F_linear": lin, **f, "run": run}
-            for k, fk in (("F_linear", ref_lin), ("F_peak", fr["F_peak"]),
-                          ("F_fold_upper", fr["F_fold_upper"])):
-                row["error_" + k] = 100.0 * (row[k] / fk - 1.0)
-            rows.append(row)
+    for m, sc, lin, run in trunc:
+        row = {"modes": m, "static_correction": sc, "F_linear": lin,
+               **features(run.branch), "run": run}
+        for k, fk in (("F_linear", ref_lin), ("F_peak", fr["F_peak"]),
+                      ("F_fold_upper", fr["F_fold_upper"])):
+            row["error_" + k] = 100.0 * (row[k] / fk - 1.0)
+        rows.append(row)
     return rows
 
 
@@ -193,61 +189,119 @@ def _monotone(rows, sc: str, key: str) -> bool:
     return all(a > b for a, b in zip(e, e[1:]))
 
 
-def _trace_all(ctx: Context, cfg: dict) -> tuple[dict, dict, np.ndarray]:
-    """Curve AB per formulation and radiation: ``(runs, errors, levels)``.
+def curve_task(level: int, name: str, amplitudes=(), scale: float = 1.0,
+               max_points: int | None = None, parameters: dict | None = None) -> Run:
+    """:func:`curve_ab` as a task of :func:`contband.execution.run_tasks` (a worker).
 
-    ``runs[(model, radiation)]``; ``errors[radiation][model] = (A/L, %)`` against the
-    reference of that radiation (``runs[("reference", radiation)]``, the full model where
-    it is run), and ``errors["all"]["reference, radiation"]``: the reference with
-    radiation against the one without, at the same amplitudes (the paper's "the boundary
-    damping increases the frequencies"). Every curve locates the same amplitude levels,
-    inside the range both references cover.
+    The branch's run-time context is dropped (it does not pickle and a finished curve does
+    not need it).
+    """
+    run = curve_ab(level, name, amplitudes, scale, max_points, **(parameters or {}))
+    run.branch.context = {}
+    return run
+
+
+def _run_all(ctx: Context, jobs: list[tuple[str, dict]]) -> dict[str, Run]:
+    """``{name: Run}`` of independent curve AB tasks, in parallel over the run's workers.
+
+    The longest (the full model) first, so that the workers finish together. A task that
+    failed stops the section with its reason.
+    """
+    from contband.execution import Task, run_tasks
+
+    tasks = [Task(curve_task, kw, name) for name, kw in jobs]
+    out = {}
+    for t, r in zip(tasks, run_tasks(tasks, **ctx.execution)):
+        if not isinstance(r, Run):
+            raise ContbandError(f"formulations: curve AB '{t.name}' failed: "
+                                f"{getattr(r, 'error', r)}")
+        out[t.name] = r
+    return out
+
+
+def _trace_all(ctx: Context, cfg: dict, ref_lin: float) -> tuple[dict, dict, np.ndarray, list]:
+    """Every curve AB of the section, the independent ones in parallel.
+
+    Returns ``(runs, errors, levels, truncated)``: ``runs[(model, radiation)]``;
+    ``errors[radiation][model] = (A/L, %, s)`` against the reference of that radiation
+    (``runs[("reference", radiation)]``, the full model where it is run), and
+    ``errors["all"]["reference, radiation"]``: the reference with radiation against the one
+    without, at the same amplitudes (the paper's "the boundary damping increases the
+    frequencies"). Every curve of Fig. 4 locates the same amplitude levels, inside the
+    range both references cover; ``truncated`` holds the Fig. 5 models
+    ``(modes, static correction, linear F, Run)``; ``runs["direct"]`` the direct solver.
     """
     level = cfg["level"]
-    runs, errors = {}, {"none": {}, "all": {}}
-    amps = [curve_ab(level, "probe", radiation=rad).branch.column("amplitude")
-            for rad in ("none", "all")]
+    ctx.log(f"formulations: amplitude range of curve AB (fluid level {level})")
+    probes = _run_all(ctx, [(f"probe_{rad}", dict(level=level, name="probe",
+                                                  parameters={"radiation": rad}))
+                            for rad in ("none", "all")])
+    amps = [p.branch.column("amplitude") for p in probes.values()]
     lo, hi = max(a.min() for a in amps), min(a.max() for a in amps)
     levels = np.geomspace(1.05 * lo, 0.98 * hi, cfg["n_levels"])
+    jobs, keys = [], {}
     for rad in ("none", "all"):
         ref_form = "full" if rad in cfg["full"] else "decomposed"
-        ctx.log(f"formulations: curve AB, {ref_form} (reference), radiation {rad}, fluid "
-                f"level {level}")
-        ref = curve_ab(level, f"AB_{ref_form}_{rad}", levels, radiation=rad,
-                       formulation=ref_form)
-        runs[(ref_form, rad)] = runs[("reference", rad)] = ref
-        for label, p in FIG4.items():
+        keys[(ref_form, rad)] = f"AB_{ref_form}_{rad}"
+        for label in FIG4:
             if label == ref_form or (rad == "none" and "diagonal" in label):
                 continue  # no damping matrix to approximate without radiation
-            ctx.log(f"formulations: {label}, radiation {rad}")
-            name = f"AB_{label}_{rad}".replace(", ", "_").replace(" ", "_")
-            runs[(label, rad)] = r = curve_ab(level, name, levels, radiation=rad, **p)
-            errors[rad][label] = frequency_error(ref.branch, r.branch, levels)
+            keys[(label, rad)] = f"AB_{label}_{rad}".replace(", ", "_").replace(" ", "_")
+    for (label, rad), name in keys.items():
+        p = dict(FIG4.get(label, {"formulation": label}), radiation=rad)
+        jobs.append((name, dict(level=level, name=name, amplitudes=levels, parameters=p)))
+    trunc = []
+    for m in cfg["modes"]:
+        for sc in ("no", "yes"):
+            p = {"formulation": "modal", "n_modes": m, "static_correction": sc}
+            lin = linear_f(level, **p)
+            name = f"AB_modal_{m}_modes_static_correction_{sc}_none"
+            trunc.append((m, sc, lin, name))
+            jobs.append((name, dict(level=level, name=name, scale=lin / ref_lin,
+                                    parameters={**p, "radiation": "none"})))
+    n = cfg["direct_points"]
+    direct = dict(formulation="decomposed", fluid_solver="direct", radiation="none")
+    jobs.append(("direct", dict(level=level, name="AB_decomposed_direct_none", max_points=n,
+                                amplitudes=levels if n is None else (), parameters=direct)))
+    if n is not None:
+        jobs.append(("reduced_same_points", dict(level=level, name="timing", max_points=n,
+                                                 parameters={"formulation": "decomposed",
+                                                             "radiation": "none"})))
+    jobs.sort(key=lambda j: j[1].get("parameters", {}).get("formulation") != "full")
+    ctx.log(f"formulations: {len(jobs)} curves AB ({', '.join(cfg['full']) or 'no'} full "
+            f"model), {ctx.execution.get('workers', 1) or 1} worker(s)")
+    done = _run_all(ctx, jobs)
+    runs = {k: done[name] for k, name in keys.items()}
+    for rad in ("none", "all"):
+        runs[("reference", rad)] = runs[("full" if rad in cfg["full"] else "decomposed", rad)]
+    runs["direct"] = done["direct"]
+    if "reduced_same_points" in done:
+        runs["reduced_same_points"] = done["reduced_same_points"]
+    errors: dict = {"none": {}, "all": {}}
+    for (label, rad), r in ((k, v) for k, v in runs.items() if isinstance(k, tuple)):
+        if label != "reference" and r is not runs[("reference", rad)]:
+            errors[rad][label] = frequency_error(runs[("reference", rad)].branch, r.branch,
+                                                 levels)
     errors["all"]["reference, radiation"] = frequency_error(
         runs[("reference", "none")].branch, runs[("reference", "all")].branch, levels)
-    return runs, errors, levels
+    return runs, errors, levels, [(m, sc, lin, done[name]) for m, sc, lin, name in trunc]
 
 
-def _direct(ctx: Context, cfg: dict, runs: dict, levels: dict) -> dict:
+def _direct(cfg: dict, runs: dict) -> dict:
     """The decomposed model with one sparse LU per harmonic and frequency (the paper's way).
 
-    On the first ``direct_points`` points (the reduced basis on the same points beside it)
-    and extrapolated per point to the whole curve; ``--full`` (None) traces it all.
+    Timed on the first ``direct_points`` points (the reduced basis on the same points beside
+    it) and extrapolated per point to the whole curve; ``--full`` (None) traces it all.
     """
-    level, n = cfg["level"], cfg["direct_points"]
-    ctx.log("formulations: decomposed with fluid_solver=direct "
-            + (f"(first {n} points)" if n else "(whole curve)"))
-    lv = levels if n is None else ()
-    d = curve_ab(level, "AB_decomposed_direct_none", lv, max_points=n, radiation="none",
-                 formulation="decomposed", fluid_solver="direct")
+    n = cfg["direct_points"]
+    d = runs["direct"]
     total = len(runs[("decomposed", "none")].branch) if ("decomposed", "none") in runs \
         else len(runs[("reference", "none")].branch)
     out = {"run": d, "points": len(d.branch), "total_points": total,
            "cpu_total": d.cpu if n is None else d.per_point * total,
            "extrapolated": n is not None}
     if n is not None:
-        r = curve_ab(level, "timing", max_points=n, radiation="none", formulation="decomposed")
-        out["reduced_same_points"] = r
+        out["reduced_same_points"] = runs["reduced_same_points"]
     return out
 
 
@@ -258,14 +312,14 @@ def run(ctx: Context) -> Section:
     sec = Section("formulations", "Curve AB, Table 1 and Figs. 3-5: the three fluid "
                                   "formulations (§4.2)")
     t_start = time.perf_counter()
-    runs, errors, levels = _trace_all(ctx, cfg)
-    direct = _direct(ctx, cfg, runs, levels)
     ref_lin = linear_f(level, formulation="decomposed")
-    rows5 = truncated(ctx, cfg, runs[("reference", "none")], ref_lin)
+    runs, errors, levels, trunc = _trace_all(ctx, cfg, ref_lin)
+    direct = _direct(cfg, runs)
+    rows5 = truncated(trunc, runs[("reference", "none")], ref_lin)
     all_modes = {"F_linear": linear_f(level, formulation="modal"),
                  **features(runs[("modal", "none")].branch)}
-    for br in {id(r.branch): r.branch for k, r in runs.items() if k[0] != "reference"
-               }.values():
+    for br in {id(r.branch): r.branch for k, r in runs.items()
+               if isinstance(k, tuple) and k[0] != "reference"}.values():
         sec.branches.append(br)
     sec.branches += [r["run"].branch for r in rows5]
     if not direct["extrapolated"]:
@@ -302,7 +356,7 @@ def _values(sec, cfg, runs, errors, direct, rows5, system, where) -> None:
     v["n_structure"] = Value(n_s, where, "w and u at 11 interior nodes")
     v["n_unknowns"] = Value((n_fluid + n_s) * (2 * HARMONICS + 1), where,
                             "(fluid + structure DOFs) x (2H + 1)")
-    note = "CPU time of this process, this machine; paper: Matlab on 16 cores"
+    note = "CPU time of the worker that traced it, this machine; paper: Matlab on 16 cores"
     full = runs.get(("full", "none"))
     v["t_full"] = (Value(full.cpu, where, note + "; solver: " + SOLVERS["full"]) if full else
                    Value(None, where, "the full model is run only without --quick (the "
@@ -355,13 +409,14 @@ def _values(sec, cfg, runs, errors, direct, rows5, system, where) -> None:
 def _tables(cfg, runs, errors, direct, rows5, all_modes, ref_lin) -> list[str]:
     out = []
     rows = []
-    for (label, rad), r in runs.items():
+    for (label, rad), r in ((k, v) for k, v in runs.items() if isinstance(k, tuple)):
         if label == "reference":
             continue
         err = ("reference" if r is runs[("reference", rad)]
                else f"{_worst(errors[rad][label][1]):.2e}")
         rows.append([label, rad, len(r.branch), f"{r.cpu:.3g}", f"{r.wall:.3g}", err])
-    out.append("Curve AB per model (CPU and wall seconds of this process; differences at the "
+    out.append("Curve AB per model (CPU and wall seconds of the process that traced it; "
+               "differences at the "
                "located crossings of common amplitude levels):\n\n" + markdown_table(
                    ["model", "radiation", "points", "CPU [s]", "wall [s]",
                     "max abs dF/F vs reference [%]"], rows))
@@ -385,7 +440,7 @@ def _tables(cfg, runs, errors, direct, rows5, all_modes, ref_lin) -> list[str]:
              "loaded symmetry class", 294, f"{modal.setup:.3g}", "-"]]
     how = ("extrapolated per point from the first points" if d["extrapolated"]
            else "the whole curve")
-    out.append("Table 1 (curve AB without radiation; CPU seconds of this process, this "
+    out.append("Table 1 (curve AB without radiation; CPU seconds of the worker process, this "
                f"machine; the direct condensation: {how}):\n\n" + markdown_table(
                    ["model", "solver", "[KL09] cpu [s]", "ours, CPU [s]", "points"], rows))
     rows = []
@@ -605,7 +660,11 @@ def _fig5(ctx: Context, rows5, all_modes, ref_lin, runs) -> str:
     for sc, style in (("no", "-"), ("yes", "--")):
         rs = [r for r in rows5 if r["static_correction"] == sc]
         for key, (m, name) in marks.items():
-            ax.loglog([r["modes"] for r in rs], [max(abs(r["error_" + key]), 1e-14) for r in rs],
+            pts = [(r["modes"], max(abs(r["error_" + key]), 1e-14)) for r in rs
+                   if np.isfinite(r["error_" + key])]  # a model without a fold has none
+            if not pts:
+                continue
+            ax.loglog(*zip(*pts),
                       style, marker=m, color="k" if sc == "no" else "tab:blue", mfc="none",
                       label=f"{name}, {'without' if sc == 'no' else 'with'} static correction")
     ax.set_xlabel("fluid modes (lowest of the whole fluid)")
