@@ -261,6 +261,10 @@ def run_plot(args) -> int:
             raise ParameterError(f"branch '{t.name}' has no column "
                                  f"{x if x not in t.columns else y!r}; columns: "
                                  f"{', '.join(sorted(t.columns))}")
+    if not keep:
+        bad = x if x not in tables[0].columns else y
+        raise ParameterError(f"no branch of {args.file} has the column {bad!r}; columns of "
+                             f"'{tables[0].name}': {', '.join(sorted(tables[0].columns))}")
     skipped = len(tables) - len(keep)
     save_plot(keep, out, x=x, y=y, title=Path(args.file).name if len(keep) > 1 else keep[0].name)
     print(f"wrote {out}" + (f" ({skipped} branch(es) without {x}/{y} left out)"
