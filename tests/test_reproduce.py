@@ -70,7 +70,8 @@ def test_report_lists_every_quote_and_keeps_going_after_a_failure(tmp_path, monk
             or ln.startswith("| Table")]
     assert len(rows) == len(QUOTES)  # every quote has its row, computed or not
     row = next(ln for ln in rows if "one fifth" in ln)
-    assert "| 0.25 |" in row and "+25 %" in row and "12 elements, fluid level 1" in row
+    # the paper's "about one fifth" is its own F(0) = 0.221 (the Fig. 7 limit)
+    assert "| 0.25 |" in row and "+13.1 %" in row and "12 elements, fluid level 1" in row
     assert "`bad`: NoSolutionError" in text and "![a line](good.png)" in text
     assert (tmp_path / "out" / "good.png").stat().st_size > 1000
     tables = cb.load(tmp_path / "out" / "reproduce.h5")

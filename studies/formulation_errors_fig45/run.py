@@ -53,7 +53,7 @@ def error(ref, other, amps):
     """Percent frequency difference at the reference's crossings (NaN where missing)."""
     r, o = crossings(ref, amps), crossings(other, amps)
     return [100.0 * (o[key][1] - f) / f if key in o else float("nan")
-            for key, (_, f) in r.items()]
+            for key, (_, f, _) in r.items()]
 
 
 def levels(level, f_range, rad):
@@ -79,7 +79,7 @@ def run(level=1, f_range=F_RANGE, modes=MODES, fig4=FIG4, radiations=("none", "a
         brs = [curve(level, f_range, f"{n}_{rad}", amps, radiation=rad, **p)
                for n, p in models]
         branches += brs
-        errors[rad] = {"amplitude": [a for a, _ in crossings(ref, amps).values()]}
+        errors[rad] = {"amplitude": [a for a, _, _ in crossings(ref, amps).values()]}
         for (n, _), b in zip(models, brs):
             errors[rad][n] = error(ref, b, amps)
     if out is not None:
