@@ -208,7 +208,8 @@ def run(ctx: Context) -> Section:
     sec.values["F_air_V103_A0"] = Value(
         f103_12, settings(12, fl),
         f"{finest} elements: {f103[finest]:.4f} (incompressible); the stationary added mass "
-        f"gives {stat103:.3f} with our mu and no real F with the paper's mu = 24 (divergence "
+        f"gives {stat103:.3f} with our mu and no real F with the paper's mu = {MU_PAPER:.1f} "
+        f"(divergence "
         f"above V = {np.sqrt(1 + 1 / MU_PAPER):.4f}); the loading that gives the paper's "
         "F(0) = 0.221 gives 0.174 converged in the string (loading section); vacuum "
         "|1 - V^2| = 0.0609")

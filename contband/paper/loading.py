@@ -544,14 +544,16 @@ def run(ctx) -> Section:
         "the density of air", text=f"{rho:.3f} kg/m³")
     b = st.meshes[base]
     f0v = st.f0_vacuum
-    for t in TARGETS:
+    for t in TARGETS:  # the string limit where Richardson applies, the 12-element value too
         val12 = b.value(t.key, rho)
         at = st.extrapolated.get("at:" + t.key)
-        conv_t = f"; string limit {at[0]:.4f}" if at else ""
         for q in t.quotes:
-            x = val12 / f0v if q == "fig6_air_over_vacuum" else val12
-            sec.values["calibrated:" + q] = Value(
-                x, where, f"at ρ* = {rho:.3f} kg/m³{conv_t}", text=f"{x:.4g}{conv_t}")
+            scale = 1.0 / f0v if q == "fig6_air_over_vacuum" else 1.0
+            x = (at[0] if at else val12) * scale
+            text = (f"{x:.4g} (string limit; {val12 * scale:.4g} on 12 el.)" if at
+                    else f"{x:.4g} (12 el.)")
+            sec.values["calibrated:" + q] = Value(x, where, f"at ρ* = {rho:.3f} kg/m³",
+                                                  text=text)
     # -- the verdict ------------------------------------------------------------------------
     text = [_verdict_text(st, v12, vl, limit, mu_ratio)]
     sec.text += text
