@@ -548,9 +548,10 @@ def run(ctx) -> Section:
         val12 = b.value(t.key, rho)
         at = st.extrapolated.get("at:" + t.key)
         for q in t.quotes:
-            scale = 1.0 / f0v if q == "fig6_air_over_vacuum" else 1.0
-            x = (at[0] if at else val12) * scale
-            text = (f"{x:.4g} (string limit; {val12 * scale:.4g} on 12 el.)" if at
+            # the ratio air / vacuum: over the 12-element vacuum F(0), or its limit 1
+            s12 = 1.0 / f0v if q == "fig6_air_over_vacuum" else 1.0
+            x = at[0] if at else val12 * s12
+            text = (f"{x:.4g} (string limit; {val12 * s12:.4g} on 12 el.)" if at
                     else f"{x:.4g} (12 el.)")
             sec.values["calibrated:" + q] = Value(x, where, f"at ρ* = {rho:.3f} kg/m³",
                                                   text=text)
