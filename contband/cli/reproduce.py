@@ -20,14 +20,15 @@ def register(sub) -> None:
     p = sub.add_parser(
         "reproduce", help="reproduce [KL09]: report.md with every quoted number beside "
                           "ours, the figures (Figs. 2-9, Table 1) and an archive",
-        description=f"Reproduce Koivurova & Laukkanen (2009). Default: about "
-                    f"{EXPECTED['default'] // 60} min on 2 idle cores (2 workers); --quick "
-                    f"about {EXPECTED['quick']} s (coarse: a first look); --full: the "
-                    f"paper's 34 speeds under the accuracy contract and the finest meshes "
-                    f"of the convergence studies (more than an hour).")
+        description=f"Reproduce Koivurova & Laukkanen (2009). Default: measured "
+                    f"{EXPECTED['default'] // 60} min on 2 cores shared with other jobs "
+                    f"(load {EXPECTED['load']}, 2 workers; several times faster idle); "
+                    f"--quick {EXPECTED['quick'] // 60} min there (coarse: a first look); "
+                    f"--full: the paper's 34 speeds under the accuracy contract and the "
+                    f"finest meshes of the convergence studies (hours).")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--quick", action="store_const", dest="mode", const="quick",
-                   help="coarse meshes and few speeds (about a minute) instead of the default "
+                   help="coarse meshes and few speeds (a first look) instead of the default "
                         "resolution")
     g.add_argument("--full", action="store_const", dest="mode", const="full",
                    help="the finest resolution (more than an hour) instead of the default "

@@ -39,9 +39,11 @@ from contband.paper.results import Section
 #: Sections in the order of the paper (module names of :mod:`contband.paper`).
 SECTIONS = ("linear", "formulations", "surfaces", "supercritical", "loading", "harmonics",
             "convergence", "domain")
-#: Wall time on 2 idle cores with 2 workers [s], measured (2026-12-15: quick 35 s, default
-#: 295 s at load 1); the CLI's help quotes them. Full was not timed to the end (> 1 hour).
-EXPECTED = {"quick": 40, "default": 300}
+#: Wall time [s] with 2 workers on 2 cores shared with five other jobs (load average 10-13),
+#: measured 2026-12-23: quick 479 s, default 3016 s; an idle machine is several times faster
+#: (the longest worker of the default run, the formulations section's two fully coupled
+#: curves AB, needs 101 s and 110 s of CPU). The CLI's help quotes them.
+EXPECTED = {"quick": 480, "default": 3000, "load": "10-13"}
 ARCHIVE, REPORT, VALUES = "reproduce.h5", "report.md", "values.json"
 
 
