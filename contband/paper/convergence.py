@@ -123,7 +123,7 @@ def _figure(ctx, elements, err_lin, err_bb, levels, h_rows, limit):
     ax.set_xlabel("fluid mesh level")
     ax.set_ylabel("F(V = 0) in air")
     ax.set_title("(b) F(V = 0) in air against the fluid mesh", fontsize=9)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.16))
     ax.grid(True, alpha=0.3)
     ax = axs[2]
     for label, rows in h_rows.items():
