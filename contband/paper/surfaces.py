@@ -687,7 +687,7 @@ def _fig6(results, labels, save):
                     if row.get("branch") == br.name:
                         ax.plot(row["F"], row["A"], "o", mfc="none", color="k", ms=7)
         h, n = style_handles(styles)
-        ax.legend(h, n, fontsize=7, loc="lower right")
+        ax.legend(h, n, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
         ax.set_title(f"Fig. 6, {lab}: amplitude against frequency at fixed speed", fontsize=9)
     return (save(axes, "fig6_backbones.png"),
             "Fig. 6: backbones A/L(F) at fixed V (colour bar), vacuum and air; circles: the "
