@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 from threadpoolctl import threadpool_limits
 
-from contband.paper import convergence, domain, linear, supercritical
+from contband.paper import convergence, domain, harmonics, linear, loading, supercritical
 from contband.paper.context import Context
+from contband.plotting import figure_problems
 
 
 @pytest.fixture(scope="module")
@@ -33,14 +34,21 @@ def sections(tmp_path_factory):
 
 def _run(module, tmp_path):
     lines: list[str] = []
+    drawn: list = []
     with threadpool_limits(1):
-        sec = module.run(Context(mode="quick", out=tmp_path, log_to=lines.append))
+        sec = module.run(Context(mode="quick", out=tmp_path, log_to=lines.append,
+                                 keep=drawn))
     assert lines and sec.seconds > 0 and sec.tables and sec.text
     for key, v in sec.values.items():
         assert "string elements" in v.settings and ";" in v.settings, key
         assert v.note and "\n" not in v.note, key
     for name, caption in sec.figures:
         assert caption and (tmp_path / name).stat().st_size > 10_000, name
+    # every figure a reader trusts at a glance: titles in words, labels, legends of every
+    # line style, no stray points (contband.plotting.figure_problems)
+    assert {n for n, _ in drawn} == {n for n, _ in sec.figures}
+    for name, fig in drawn:
+        assert figure_problems(fig) == [], name
     return sec
 
 
@@ -111,22 +119,22 @@ def test_convergence(sections):
     assert sec.values["F0_air_default_vs_finest"].text.endswith("%")
 
 
-def test_domain_one_fifth(sections):
+def test_domain_paper_f0(sections):
     sec = sections(domain)
     roots = sec.data["roots"]
     assert {"z_extent", "air_density"} <= set(roots)
     for name, r in roots.items():
         # Brent's xtol 1e-7 on the parameter; |dF/dx| < 1 per m (or per kg/m^3) there
         f = domain.f0_domain(name, r["value"], r["level"])
-        assert abs(f - 0.2) < 1e-6, name
-        assert sec.values[f"domain_{name}_fifth"].value == r["value"]
-    # walls at z = +-0.064 m (measured 0.06393 on level 1)
-    assert 0.05 < roots["z_extent"]["value"] < 0.08
+        assert abs(f - domain.TARGET) < 1e-6, name
+        assert sec.values[f"domain_{name}_paper"].value == r["value"]
+    # the paper's F(0) = 0.221: walls at z = +-0.088 m (measured 0.08823 on level 1)
+    assert 0.08 < roots["z_extent"]["value"] < 0.10
     # the added mass is linear in the density, and mode 1 hardly changes its shape: the
-    # density root is 1.2 mu(1/5)/mu(1.2) (the stationary formula; measured 1.1e-6)
+    # density root is 1.2 mu(0.221)/mu(1.2) (the stationary formula; measured 1.1e-6)
     f_vac = convergence.p1_string_frequency(12)
     f12 = domain.f0_domain("air_density", 1.2, 1)
-    rho = 1.2 * ((f_vac / 0.2) ** 2 - 1) / ((f_vac / f12) ** 2 - 1)
+    rho = 1.2 * ((f_vac / domain.TARGET) ** 2 - 1) / ((f_vac / f12) ** 2 - 1)
     assert roots["air_density"]["value"] == pytest.approx(rho, rel=1e-4)
 
 
@@ -156,3 +164,64 @@ def test_regression_pin_quoted_supercritical_and_convergence_values(sections):
     assert row["return"]["0.0100"]["F"] == pytest.approx(0.1263, rel=1e-2)
     # the paper layout's level 1 is 3.8 % above the converged 0.279 (measured)
     assert sections(convergence).data["levels"]["paper_L1"] / 0.279 - 1 > 0.03
+
+
+def test_loading(sections):
+    sec = sections(loading)
+    rho = sec.values["loading_density"].value
+    # the density that gives the paper's F(0) = 0.221: 1.6 times air (measured 1.958)
+    assert 1.85 < rho < 2.05
+    for q in ("fig7_limit_F", "fig2_F0_air", "F_air_V103_A0", "F_air_V14_A001"):
+        assert f"calibrated:{q}" in sec.values, q
+    base = loading.Loaded(loading.Mesh(12))
+    roots = sec.data["roots"][loading.Mesh(12).text]
+    # Brent's root reproduces the quote to its tolerance (rtol 1e-5 on rho: |dF| < 1e-5)
+    for t in loading.TARGETS:
+        assert abs(base.value(t.key, roots[t.key]) - t.paper) < 1e-5, t.key
+    # the added mass is linear in the density and mode 1 keeps its shape: the F0 root is
+    # 1.2 mu(0.221) / mu(1.2) (the stationary formula; measured to 3e-5)
+    f_vac = convergence.p1_string_frequency(12)
+    f12 = base.value("F0", 1.2)
+    mu = ((f_vac / 0.221) ** 2 - 1) / ((f_vac / f12) ** 2 - 1)
+    assert roots["F0"] == pytest.approx(1.2 * mu, rel=1e-3)
+    # the air is quasi-static: the compressible coupled mode agrees to 2e-4 (measured)
+    table = next(t for t in sec.tables if t.startswith("Compressibility"))
+    diffs = [float(ln.split("|")[-2]) for ln in table.splitlines()[4:]]
+    assert diffs and max(abs(d) for d in diffs) < 1e-3
+    assert "Verdict" in sec.data["summary"]
+
+
+def test_harmonics_readings(sections):
+    sec = sections(harmonics)
+    res = {r["case"]: r for r in sec.data["results"]}
+    r = res["vacuum, V = 0"]
+    rows = r["rows"]
+    # every reading is below 0.1 from H = 4 on this standing wave; our estimate of the
+    # harmonics beyond H is the true ratio (measured 6.9e-5 against 7.0e-5 at 12 el.)
+    assert all(v == 4 for k, v in r["needed"].items() if k != "frequency error")
+    assert rows[4]["ours"] == pytest.approx(rows[4]["true beyond"], rel=0.3)
+    # the frequency converges spectrally in H
+    err = [rows[h]["frequency error"] for h in (4, 6, 8)]
+    assert err[0] > 10 * err[1] > 100 * err[2]
+
+
+def test_air_loading_study_writes_and_plots(tmp_path, monkeypatch):
+    import importlib.util
+    import json
+    import pathlib
+
+    monkeypatch.setitem(loading.PLANS, "quick", loading.Plan(
+        string_meshes=(12,), fluid_meshes=(), walls=(1.0, 0.1), wall_meshes=(12,),
+        hb_harmonics=()))
+    here = pathlib.Path(__file__).resolve().parents[1] / "studies" / "air_loading"
+    mods = []
+    for name in ("run", "plot"):
+        spec = importlib.util.spec_from_file_location(f"air_loading_{name}", here / f"{name}.py")
+        mods.append(importlib.util.module_from_spec(spec))
+        spec.loader.exec_module(mods[-1])
+    res = mods[0].main("quick", tmp_path)
+    saved = json.loads((tmp_path / "loading_quick.json").read_text())
+    assert saved["calibrated"] == pytest.approx(res["calibrated"])
+    assert "Verdict" in (tmp_path / "loading_quick.md").read_text()
+    png = mods[1].main("quick", tmp_path)
+    assert png.stat().st_size > 10_000

@@ -70,7 +70,8 @@ def test_report_lists_every_quote_and_keeps_going_after_a_failure(tmp_path, monk
             or ln.startswith("| Table")]
     assert len(rows) == len(QUOTES)  # every quote has its row, computed or not
     row = next(ln for ln in rows if "one fifth" in ln)
-    assert "| 0.25 |" in row and "+25 %" in row and "12 elements, fluid level 1" in row
+    # the paper's "about one fifth" is its own F(0) = 0.221 (the Fig. 7 limit)
+    assert "| 0.25 |" in row and "+13.1 %" in row and "12 elements, fluid level 1" in row
     assert "`bad`: NoSolutionError" in text and "![a line](good.png)" in text
     assert (tmp_path / "out" / "good.png").stat().st_size > 1000
     tables = cb.load(tmp_path / "out" / "reproduce.h5")
@@ -122,20 +123,99 @@ def test_formulations_quick(tmp_path):
     """[KL09] Figs. 4-5 at fluid level 0: the exact reformulations agree to round-off, the
     paper's diagonal modal damping differs by about 1 %, the static correction wins."""
     from contband.paper import formulations
+    from contband.plotting import figure_problems
 
-    sec = formulations.run(Context(mode="quick", out=tmp_path, log_to=lambda line: None))
+    drawn: list = []
+    sec = formulations.run(Context(mode="quick", out=tmp_path, log_to=lambda line: None,
+                                   keep=drawn))
     v = sec.values
     # measured 8.5e-13 % (modal vs decomposed, no radiation) and 3.6e-11 % (radiation)
     assert v["fig4_error_no_radiation"].value < 1e-10
     none, rad = sec.data["errors"]["none"], sec.data["errors"]["all"]
     assert np.nanmax(np.abs(rad["modal"][1])) < 1e-8
     assert 0.3 < v["fig4_max_error"].value < 3.0  # measured 1.07 %: an approximation
-    for m in formulations.SETTINGS["quick"]["modes"]:
-        with_sc = np.nanmax(np.abs(none[f"modal, {m} modes, static correction yes"][1]))
-        without = np.nanmax(np.abs(none[f"modal, {m} modes, static correction no"][1]))
-        assert with_sc < 0.1 * without
     assert v["n_fluid"].value == 652 and v["n_structure"].value == 22
     assert v["t_full"].value is None and "--quick" in v["t_full"].note
     for name, _ in sec.figures:
         assert (tmp_path / name).stat().st_size > 5000
+    for name, fig in drawn:
+        assert figure_problems(fig) == [], name
     assert np.isfinite(none["modal"][1]).all() and none["modal"][1].size >= 8
+    # Fig. 4 is drawn in the reference's arclength order (no zigzag between crossings)
+    for rad in ("none", "all"):
+        for _, (_, _, s) in sec.data["errors"][rad].items():
+            assert np.all(np.diff(s) > 0)
+    # Fig. 5 compares like quantities: each truncated model's own linear F, peak and fold;
+    # without the static correction the error falls with the number of modes (quick:
+    # 10 and 50 modes at level 0, measured +105 % and +40 % on the linear F)
+    rows = {(r["modes"], r["static_correction"]): r for r in sec.data["truncated"]}
+    assert rows[10, "no"]["error_F_linear"] > rows[50, "no"]["error_F_linear"] > 10
+    assert abs(rows[10, "yes"]["error_F_peak"]) < 0.05  # with it: 8.6e-3 % (measured)
+
+
+def _archive_section(ctx: Context) -> Section:
+    """A section like the reproduction's: a surface streamed by ctx.runner, a backbone and
+    a parameter continuation, each a finished branch."""
+    surf = cb.surface(cb.VacuumString(n_elements=4), [0.0, 0.4, 0.8], (0.0, 0.004),
+                      name="vac", runner=ctx.runner("surface_vac"), harmonics=3)
+    surf.settings["group"] = "surface_vac"
+    bb = cb.backbone(cb.VacuumString(n_elements=4, velocity=0.3), (0.0, 0.004), harmonics=3)
+    bb.settings["archived_dofs"] = 2  # as the fully coupled band: only the string's DOFs
+    sweep = cb.parameter_continuation(cb.VacuumString(n_elements=4), "velocity", (0.0, 0.5),
+                                      amplitude=0.003, harmonics=3)
+    return Section("arch", "An archive", branches=[surf.archive_branches()[0], bb, sweep])
+
+
+@pytest.mark.parametrize("keep", [False, True])
+def test_finished_branches_are_archived_without_states_unless_asked(tmp_path, monkeypatch,
+                                                                    keep):
+    _fake_sections(monkeypatch, arch=_archive_section)
+    rp.reproduce("quick", tmp_path, log=lambda line: None, keep_states=keep)
+    a = read(tmp_path / "reproduce.h5")
+    t = a.branches["arch:backbone"]
+    assert len(t) > 5 and t.coefficients is not None  # what a finished branch needs
+    assert np.isfinite(t.columns["F"]).all() and t.status == "REACHED_END"
+    assert (t.record.points[0]["u"] is not None) == keep
+    assert t.coefficients.shape[1:] == (7, 6 if keep else 2)  # 2H + 1 = 7 rows
+    if not keep:
+        with pytest.raises(cb.ArchiveFormatError, match="no stored states"):
+            t.to_branch()
+    # the surface's backbones keep theirs: the surfaces section is rebuilt from them
+    assert all(b.record.points[0]["u"] is not None
+               for b in a.surfaces["surface_vac"].branches.values())
+
+
+def test_plot_draws_every_plottable_name_that_info_lists(tmp_path, monkeypatch, capsys):
+    _fake_sections(monkeypatch, arch=_archive_section)
+    rp.reproduce("quick", tmp_path, log=lambda line: None)
+    path = str(tmp_path / "reproduce.h5")
+    assert main(["info", path]) == 0
+    out = capsys.readouterr().out
+    listed = out.split("plottable (contband plot")[1].splitlines()[1:]
+    names = [ln.strip().split(": ", 1)[0] for ln in listed if ln.startswith("    ")]
+    # the surface (index branch and group), its backbones, the backbone, the sweep
+    assert {"arch:backbone", "arch:velocity_at_amplitude", "arch:vac:surface",
+            "surface_vac"} <= set(names)
+    assert sum(n.startswith("surface_vac/") for n in names) == 3
+    for k, name in enumerate(names):
+        png = tmp_path / f"p{k}.png"
+        assert main(["plot", path, "--branch", name, "--out", str(png)]) == 0, name
+        assert png.stat().st_size > 10_000, name
+    capsys.readouterr()
+    assert main(["plot", path, "--branch", "nope", "--out", str(tmp_path / "x.png")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("contband: error: --branch nope") and len(err.splitlines()) == 1
+    # without --branch: every branch with points (the surface's index branch has none)
+    assert main(["plot", path, "--out", str(tmp_path / "all.png")]) == 0
+
+
+def test_params_and_the_model_agree_on_the_fluid_mesh_sizes(capsys):
+    """``contband params band`` quotes the level-1 sizes of both mesh families."""
+    import re
+
+    assert main(["params", "band"]) == 0
+    text = capsys.readouterr().out
+    line = next(ln for ln in text.splitlines() if ln.startswith("fluid_mesh"))
+    graded, paper = (int(n) for n in re.findall(r"(\d+) DOFs", line)[:2])
+    assert graded == cb.BandInAir().n_fluid == 3856
+    assert paper == cb.BandInAir(fluid_mesh="paper").n_fluid == 2872

@@ -20,14 +20,15 @@ def register(sub) -> None:
     p = sub.add_parser(
         "reproduce", help="reproduce [KL09]: report.md with every quoted number beside "
                           "ours, the figures (Figs. 2-9, Table 1) and an archive",
-        description=f"Reproduce Koivurova & Laukkanen (2009). Default: about "
-                    f"{EXPECTED['default'] // 60} min on 2 idle cores (2 workers); --quick "
-                    f"about {EXPECTED['quick']} s (coarse: a first look); --full: the "
-                    f"paper's 34 speeds under the accuracy contract and the finest meshes "
-                    f"of the convergence studies (more than an hour).")
+        description=f"Reproduce Koivurova & Laukkanen (2009). Default: measured "
+                    f"{EXPECTED['default'] // 60} min on 2 cores shared with other jobs "
+                    f"(load {EXPECTED['load']}, 2 workers; several times faster idle); "
+                    f"--quick {EXPECTED['quick'] // 60} min there (coarse: a first look); "
+                    f"--full: the paper's 34 speeds under the accuracy contract and the "
+                    f"finest meshes of the convergence studies (hours).")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--quick", action="store_const", dest="mode", const="quick",
-                   help="coarse meshes and few speeds (about a minute) instead of the default "
+                   help="coarse meshes and few speeds (a first look) instead of the default "
                         "resolution")
     g.add_argument("--full", action="store_const", dest="mode", const="full",
                    help="the finest resolution (more than an hour) instead of the default "
@@ -40,6 +41,10 @@ def register(sub) -> None:
     p.add_argument("--force", action="store_true",
                    help="overwrite DIR/reproduce.h5 even if it is not a contband archive")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--keep-states", action="store_true",
+                   help="also archive the continuation states of the finished branches "
+                        "(default: only what a finished branch needs: results, labels, "
+                        "settings, Fourier coefficients)")
     add_execution_arguments(p)
     for action in p._actions:
         if action.dest == "workers":
@@ -59,7 +64,8 @@ def run(args) -> int:
     with executor_from_args(args) as execution:
         done = reproduce(
             args.mode, args.out, sections=sections, execution=execution, force=args.force,
-            log=(lambda line: None) if args.quiet else None, command=sys.argv)
+            log=(lambda line: None) if args.quiet else None, command=sys.argv,
+            keep_states=args.keep_states)
     for name, why in done.failures.items():
         print(f"contband: error: section {name} did not finish: {why}", file=sys.stderr)
     print(f"wrote {done.report}")

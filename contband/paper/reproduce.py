@@ -28,6 +28,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from contband._core import threads
 from contband._core.errors import ContbandError, ParameterError, PathError
 from contband.execution import cores
@@ -36,10 +38,13 @@ from contband.paper.report import render
 from contband.paper.results import Section
 
 #: Sections in the order of the paper (module names of :mod:`contband.paper`).
-SECTIONS = ("linear", "formulations", "surfaces", "supercritical", "convergence", "domain")
-#: Wall time on 2 idle cores with 2 workers [s], measured (2026-12-15: quick 35 s, default
-#: 295 s at load 1); the CLI's help quotes them. Full was not timed to the end (> 1 hour).
-EXPECTED = {"quick": 40, "default": 300}
+SECTIONS = ("linear", "formulations", "surfaces", "supercritical", "loading", "harmonics",
+            "convergence", "domain")
+#: Wall time [s] with 2 workers on 2 cores shared with five other jobs (load average 10-13),
+#: measured 2026-12-23: quick 479 s, default 3016 s; an idle machine is several times faster
+#: (the longest worker of the default run, the formulations section's two fully coupled
+#: curves AB, needs 101 s and 110 s of CPU). The CLI's help quotes them.
+EXPECTED = {"quick": 480, "default": 3000, "load": "10-13"}
 ARCHIVE, REPORT, VALUES = "reproduce.h5", "report.md", "values.json"
 
 
@@ -89,7 +94,8 @@ def check_out(out) -> Path:
 def reproduce(mode: str = "default", out="reproduce", *, sections: Sequence[str] | None = None,
               execution: dict | None = None, force: bool = False,
               log: Callable[[str], None] | None = None,
-              command: Sequence[str] | None = None) -> Reproduction:
+              command: Sequence[str] | None = None,
+              keep_states: bool = False) -> Reproduction:
     """Reproduce [KL09] into the folder ``out``.
 
     Parameters
@@ -108,6 +114,13 @@ def reproduce(mode: str = "default", out="reproduce", *, sections: Sequence[str]
         Overwrite ``out/reproduce.h5`` even if it is not a contband archive.
     log
         Progress lines (default: stderr).
+    keep_states
+        Archive the continuation states (``u``, tangent) of the sections' finished
+        branches too. By default only what a finished branch needs is kept: its columns,
+        labels, settings and Fourier coefficients (the states of the fully coupled model
+        alone are about 0.4 MB per point). The backbones of the surfaces keep theirs
+        (small; :func:`contband.paper.surfaces.from_archive` rebuilds the section's
+        results from them).
 
     Returns
     -------
@@ -154,7 +167,8 @@ def reproduce(mode: str = "default", out="reproduce", *, sections: Sequence[str]
             else:
                 for br in sec.branches:
                     br.name = f"{sec.name}:{br.name}"
-                    writer.add_branch(br)
+                    writer.add_branch(br if keep_states or sec.name == "surfaces"
+                                      else without_states(br))
                 sec.warnings = grouped(messages)
                 done.append(sec)
                 said = (f"; {len(messages)} library warnings, listed in the report"
@@ -164,6 +178,29 @@ def reproduce(mode: str = "default", out="reproduce", *, sections: Sequence[str]
             _write(folder, done, header, failures, started)
         writer.close()
     return Reproduction(folder / REPORT, failures, done)
+
+
+def without_states(branch):
+    """A copy of a finished branch without continuation states (``u`` and tangent).
+
+    What a finished branch needs stays: the per-point results, labels, settings and the
+    Fourier coefficients. A branch whose ``settings["archived_dofs"] = n`` keeps the
+    coefficients of its first ``n`` DOFs only (the fully coupled band: the string's, not
+    the 2872 pressures; 36 MB a branch otherwise). It cannot be resumed or rebuilt as a
+    :class:`Branch` (nothing is left to resume), which a finished branch does not need.
+    """
+    import dataclasses
+
+    from contband.continuation.branch import Branch
+
+    n = branch.settings.get("archived_dofs")
+    pts = []
+    for p in branch.points:
+        data = p.data
+        if n is not None and "_x" in data:
+            data = dict(data, _x=np.asarray(data["_x"])[:, :n])
+        pts.append(dataclasses.replace(p, u=None, tangent=None, data=data))
+    return Branch(pts, branch.status, branch.name, dict(branch.settings))
 
 
 @contextmanager

@@ -134,7 +134,7 @@ def _figure(ctx, vac_branch, air_branch, rw_curves):
     ax.plot(f[top:], amp[top:], "c.-", ms=3, label="air HB, return family (12 el.)")
     ax.plot([0.51], [0.01], "k^", ms=9, mfc="none", label="[KL09] vacuum 0.51")
     ax.plot([0.127], [0.01], "rs", ms=9, mfc="none", label="[KL09] air 0.127")
-    ax.axhline(0.01, color="0.6", lw=0.5)
+    ax.axhline(0.01, color="0.6", lw=0.5, label="A/L = 0.01 (the paper's amplitude)")
     ax.set_xlabel("F = ω/ω_l0")
     ax.set_ylabel("A/L (mid-span)")
     ax.set_xlim(0, 1.05)
@@ -222,8 +222,9 @@ def run(ctx: Context) -> Section:
         f"first (rotating-wave) family, H-converged, ends at A/L = {arow['top']['amplitude']:.4f}"
         f" (F -> 0); string-converging rotating wave {rw_fine[0.01]:.4f} at "
         f"{rw_fine['n_elements']} el.; the return family gives {_fmt(f_return)} at H = 8, "
-        "near the paper's 0.127 but not H-converged, so the paper's value is probably a point "
-        "of it")
+        "near the paper's 0.127, but it is not H-converged (its F moves with H, the "
+        "section's table); the loading section shows what air loading the paper's 0.127 "
+        "needs on the first family")
     sec.branches.append(main_air)
     for br, _ in air.values():
         if br is not main_air:

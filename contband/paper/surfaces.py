@@ -70,6 +70,11 @@ GRID_FULL = tuple(float(v) for v in np.round(np.r_[np.arange(0.0, 0.951, 0.05), 
 GRID_DEFAULT = (0.0, 0.2, 0.4, 0.6, 0.8, 0.9, 0.95, 0.99, 1.01, 1.03, 1.05, 1.1, 1.2, 1.3,
                 1.4, 1.5)
 GRID_QUICK = (0.0, 0.6, 0.65, 0.99, 1.4)
+#: The subcritical frequency levels of Fig. 7 (default and full): the family from low
+#: amplitude at high speed up to the linear F(V = 0) (vacuum 1.003, air 0.279) and above
+#: it, where a curve starts at V = 0 at finite amplitude; air: the paper's limit 0.221.
+FIG7_VACUUM = (0.2, 0.4, 0.6, 0.8, 0.95, 1.05, 1.1)
+FIG7_AIR = (0.1, 0.15, 0.2, 0.221, 0.25, 0.27, 0.29, 0.31)
 
 
 # -- what is computed -----------------------------------------------------------------------
@@ -190,22 +195,23 @@ def _plans(mode: str) -> dict[str, Plan]:
     if mode == "default":
         common = dict(velocities=GRID_DEFAULT, n_elements=12, mesh_level=1, control=eps2,
                       check=tol, max_points=150, fig8_range=(0.0, 1.5))
-        return {"vacuum": Plan("vacuum", fig7=((0.5, (0.0, 0.99)), (1.05, (0.0, 0.99)),
-                                               (0.5, (1.01, 1.5))),
+        sub, sup = (0.0, 0.99), (1.01, 1.5)
+        return {"vacuum": Plan("vacuum", fig7=tuple((f, sub) for f in FIG7_VACUUM)
+                               + ((0.2, sup), (0.5, sup)),
                                fig8=(0.005, 0.01), check_velocities=(0.0, 0.6, 0.99, 1.4),
                                **common),
-                "air": Plan("air", fig7=((0.2, (0.0, 0.99)), (0.25, (0.0, 0.99)),
-                                         (0.3, (0.0, 0.99)), (0.15, (1.01, 1.5))),
+                "air": Plan("air", fig7=tuple((f, sub) for f in FIG7_AIR)
+                            + ((0.15, sup), (0.3, sup)),
                             fig8=(0.005, 0.0078, 0.01), check_velocities=(0.0, 0.6),
                             **common)}
     common = dict(velocities=GRID_FULL, n_elements=12, mesh_level=1, control=tol, check=eps2,
                   fig8=(0.0025, 0.005, 0.0078, 0.01), fig8_range=(0.0, 1.5))
-    return {"vacuum": Plan("vacuum", fig7=((0.2, (0.0, 0.99)), (0.5, (0.0, 0.99)),
-                                           (0.8, (0.0, 0.99)), (1.05, (0.0, 0.99)),
-                                           (0.2, (1.01, 1.5)), (0.5, (1.01, 1.5))),
+    sub, sup = (0.0, 0.99), (1.01, 1.5)
+    return {"vacuum": Plan("vacuum", fig7=tuple((f, sub) for f in FIG7_VACUUM)
+                           + ((0.2, sup), (0.5, sup), (0.8, sup)),
                            check_velocities=(0.0, 0.6, 0.99, 1.4), **common),
-            "air": Plan("air", fig7=((0.1, (0.0, 0.99)), (0.2, (0.0, 0.99)), (0.25, (0.0, 0.99)),
-                                     (0.3, (0.0, 0.99)), (0.15, (1.01, 1.5))),
+            "air": Plan("air", fig7=tuple((f, sub) for f in FIG7_AIR + (0.12, 0.18))
+                        + ((0.15, sup), (0.3, sup), (0.45, sup)),
                         check_velocities=(0.0, 0.6, 0.99), **common)}
 
 
@@ -637,68 +643,98 @@ def draw(results: dict[str, ModelResult], save: Callable[[Any, str], str]) -> li
     """
     from contband.plotting import (
         new_axes,
-        plot_backbones,
-        plot_branch,
         plot_deflection,
         plot_deflection_map,
-        plot_level_sets,
         plot_surface_contour,
     )
 
     labels = [k for k in ("vacuum", "air") if k in results]
-    out = []
-    axes = np.atleast_1d(new_axes(figsize=(6 * len(labels), 4.8), ncols=len(labels)))
-    for ax, lab in zip(axes, labels):
-        r = results[lab]
-        marks = [(row["V"], row["index"]) for row in r.fig9 if row["source"] == "backbone"]
-        plot_backbones(r.good, ax=ax, marks=marks, every=max(1, len(r.good) // 8))
-        for br in r.kind("supercritical"):
-            if len(br):
-                v = br.settings["paper_window"][0]
-                plot_branch(br, "F", "amplitude", ax=ax, color="k", lw=1.2,
-                            label=f"V = {v:g} (rotating-wave start)")
-                for row in r.fig9:
-                    if row.get("branch") == br.name:
-                        ax.plot(row["F"], row["A"], "o", mfc="none", color="k", ms=7)
-                ax.legend(fontsize=7, ncol=2)
-        ax.set_title(f"Fig. 6, {lab}: A/L against F at fixed V (o: Fig. 9 points)", fontsize=9)
-    out.append((save(axes, "fig6_backbones.png"),
-                "Fig. 6: backbones A/L(F) at fixed V, vacuum and air; circles: the points of "
-                "Fig. 9; refused or suspect speeds are not drawn (see the table)."))
-    axes = np.atleast_1d(new_axes(figsize=(6 * len(labels), 4.8), ncols=len(labels)))
-    for ax, lab in zip(axes, labels):
-        r = results[lab]
-        freqs = sorted({f for f, _ in r.plan.fig7})
-        plot_level_sets(r.good, "F", freqs, ax=ax,
-                        direct=[(b.settings["paper_level"], _prefix(b)) for b in r.kind("fig7")])
-        ax.set_title(f"Fig. 7, {lab}: A/L against V at fixed F (dashed: direct)", fontsize=9)
-    out.append((save(axes, "fig7_fixed_frequency.png"),
-                "Fig. 7: A/L against V at fixed F; lines with dots: level sets of the surface "
-                "(joined between neighbouring speeds only), dashed: direct continuation in V at "
-                "fixed F."))
-    amps = sorted({a for lab in labels for a in results[lab].plan.fig8} | {AMPLITUDE_MAX})
-    ax = new_axes(figsize=(7.5, 5.2))
-    for lab, lw in (("air", 2.2), ("vacuum", 0.8)):
-        if lab in results:
-            plot_level_sets(results[lab].good, "amplitude", amps, ax=ax, label=lab, lw=lw,
-                            direct=[(b.settings["paper_level"], _prefix(b))
-                                    for b in results[lab].kind("fig8")])
-    ax.set_title("Fig. 8: F against V at fixed A/L (thick: air, thin: vacuum; dashed: direct, "
-                 "the same colour)", fontsize=9)
-    out.append((save(ax, "fig8_fixed_amplitude.png"),
-                "Fig. 8: F against V at fixed A/L, air thick and vacuum thin (level sets of "
-                "the surfaces), direct fixed-amplitude continuations dashed."))
+    out = [_fig6(results, labels, save), _fig7(results, labels, save),
+           _fig8(results, labels, save)]
     for lab in labels:
         out += _fig9_figures(results[lab], save, new_axes, plot_deflection, plot_deflection_map)
     axes = np.atleast_1d(new_axes(figsize=(6.5 * len(labels), 4.8), ncols=len(labels)))
     for ax, lab in zip(axes, labels):
         if len(results[lab].good) > 1:
             plot_surface_contour(results[lab].good, ax=ax)
-        ax.set_title(f"{lab}: F over (V, A/L), primary sheet", fontsize=9)
+        ax.set_title(f"The surface in {lab}: contours of F over speed and amplitude",
+                     fontsize=9)
     out.append((save(axes, "surface_contours.png"),
                 "The surface: contours of F over (V, A/L) on the primary sheet (each contour "
                 "is a Fig. 7 curve); speeds without a backbone are gaps."))
     return out
+
+
+def _fig6(results, labels, save):
+    from contband.plotting import new_axes, plot_backbones, plot_branch, style_handles
+
+    axes = np.atleast_1d(new_axes(figsize=(6.5 * len(labels), 4.8), ncols=len(labels)))
+    for ax, lab in zip(axes, labels):
+        r = results[lab]
+        marks = [(row["V"], row["index"]) for row in r.fig9 if row["source"] == "backbone"]
+        plot_backbones(r.good, ax=ax, marks=marks)
+        styles = [("backbone from the linear limit (colour: V)", {"ls": "-"}),
+                  ("a point of Fig. 9", {"ls": "", "marker": "o", "mfc": "none",
+                                          "color": "k"})]
+        for br in r.kind("supercritical"):
+            if len(br):
+                v = br.settings["paper_window"][0]
+                plot_branch(br, "F", "amplitude", ax=ax, color="k", lw=1.2, ls="-.",
+                            annotate=False)
+                styles.append((f"V = {v:g}: branch started from the rotating wave",
+                               {"ls": "-.", "color": "k"}))
+                for row in r.fig9:
+                    if row.get("branch") == br.name:
+                        ax.plot(row["F"], row["A"], "o", mfc="none", color="k", ms=7)
+        h, n = style_handles(styles)
+        ax.legend(h, n, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
+        ax.set_title(f"Fig. 6, {lab}: amplitude against frequency at fixed speed", fontsize=9)
+    return (save(axes, "fig6_backbones.png"),
+            "Fig. 6: backbones A/L(F) at fixed V (colour bar), vacuum and air; circles: the "
+            "points of Fig. 9; refused or suspect speeds are not drawn (see the table).")
+
+
+def _fig7(results, labels, save):
+    from contband.plotting import new_axes, plot_level_sets
+
+    axes = np.atleast_1d(new_axes(figsize=(6.5 * len(labels), 4.8), ncols=len(labels)))
+    for ax, lab in zip(axes, labels):
+        r = results[lab]
+        freqs = sorted({f for f, _ in r.plan.fig7})
+        plot_level_sets(r.good, "F", freqs, ax=ax,
+                        direct=[(b.settings["paper_level"], _prefix(b)) for b in r.kind("fig7")])
+        ax.set_title(f"Fig. 7, {lab}: amplitude against speed at fixed frequency", fontsize=9)
+    return (save(axes, "fig7_fixed_frequency.png"),
+            "Fig. 7: A/L against V at fixed F; lines with dots: level sets of the surface "
+            "(joined between neighbouring speeds only), dashed: direct continuation in V at "
+            "fixed F, in the same colour.")
+
+
+def _fig8(results, labels, save):
+    from contband.plotting import colorbar, new_axes, plot_level_sets, style_handles, value_colors
+
+    amps = sorted({a for lab in labels for a in results[lab].plan.fig8} | {AMPLITUDE_MAX})
+    ax = new_axes(figsize=(8, 5.2))
+    cl, sm = value_colors(amps)
+    colors = dict(zip(amps, cl))
+    for lab, lw in (("air", 2.4), ("vacuum", 0.9)):
+        if lab in results:
+            plot_level_sets(results[lab].good, "amplitude", amps, ax=ax, label=lab, lw=lw,
+                            colors=colors, legend=False,
+                            direct=[(b.settings["paper_level"], _prefix(b))
+                                    for b in results[lab].kind("fig8")])
+    colorbar(ax, sm, "A/L")
+    h, n = style_handles([("air: level set of the surface", {"lw": 2.4, "marker": "."}),
+                          ("vacuum: level set of the surface", {"lw": 0.9, "marker": "."}),
+                          ("direct continuation in V at fixed A/L (it may fold back in V)",
+                           {"ls": "--", "lw": 1.2})])
+    ax.legend(h, n, fontsize=7)
+    ax.set_title("Fig. 8: frequency against speed at fixed amplitude, air (thick) and "
+                 "vacuum (thin)", fontsize=9)
+    return (save(ax, "fig8_fixed_amplitude.png"),
+            "Fig. 8: F against V at fixed A/L (colour bar), air thick and vacuum thin (level "
+            "sets of the surfaces), direct fixed-amplitude continuations dashed; a direct "
+            "branch that folds back in V draws a loop.")
 
 
 def _fig9_figures(r: ModelResult, save, new_axes, plot_deflection, plot_deflection_map):
@@ -944,11 +980,38 @@ def values(results: dict[str, ModelResult]) -> tuple[dict[str, Value], list[str]
             s = " → ".join(f"{row['span']:.2f}" if "span" in row else "none" for row in rr)
             bits.append(f"V = {v:g}: {s}")
         spans.append(f"{r.plan.label}: " + ", ".join(bits))
+    flag = _air_phase_flag(vac, air)
     out["fig9_phase"] = Value(
         None, both, "phase span of the first harmonic over the interior nodes, small → large "
         "amplitude (V = 1.4: 0.0078 → 0.01); the linear travelling wave gives "
-        "pi V (1 - 2/n_e) in vacuum", text="; ".join(spans) + " rad")
+        "pi V (1 - 2/n_e) in vacuum" + (f"; {flag}" if flag else ""),
+        text="; ".join(spans) + " rad")
+    if flag:
+        text.append(f"**Fig. 9 in air.** [KL09]: 'The modes do not change so much on account "
+                    f"of the surrounding air at subcritical velocities'. Not so here: {flag}.")
     return out, text
+
+
+def _air_phase_flag(vac: ModelResult, air: ModelResult, v: float = 0.6) -> str:
+    r"""The air's effect on the travelling phase at ``v``, against first principles.
+
+    Removing the first derivative of :math:`m(1+\mu)w_{tt} + 2mvw_{xt} - T(1-V^2)w_{xx}`
+    by :math:`w = e^{i\beta x}\psi` gives :math:`\beta L = \pi V F/(1 - V^2)`: the
+    phase span is proportional to F, so a stationary added mass divides it by
+    :math:`F_{vac}/F_{air}`.
+    """
+    rows = {}
+    for r in (vac, air):
+        row = next((x for x in r.fig9 if x["V"] == v and "span" in x), None)
+        if row is None:
+            return ""
+        rows[r.plan.label] = row
+    sv, sa = rows["vacuum"]["span"], rows["air"]["span"]
+    fv, fa = rows["vacuum"]["F"], rows["air"]["F"]
+    return (f"at V = {v:g}, A/L ≈ 0, the phase span is {sa:.2f} rad in air against {sv:.2f} "
+            f"in vacuum (a factor {sv / sa:.2f}): the stationary air slows the travelling "
+            f"phase by F_vac/F_air = {fv / fa:.2f} (βL = πV F/(1 - V²) for any stationary "
+            "added mass), so the air does change the subcritical mode shapes")
 
 
 def run(ctx) -> Section:
