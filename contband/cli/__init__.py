@@ -33,8 +33,9 @@ import threading
 import time
 import warnings
 
+from contband._core import interrupts
 from contband._core.errors import ContbandError
-from contband.cli import archive, modes, params, reproduce, surface, trace
+from contband.cli import _common, archive, modes, params, reproduce, surface, trace
 
 #: Command modules, in the order of ``contband --help``.
 COMMANDS = (reproduce, trace, surface, archive, modes, params)
@@ -68,6 +69,7 @@ class Parser(argparse.ArgumentParser):
     def __init__(self, *args, **kwargs):
         kwargs.setdefault("formatter_class", HelpFormatter)
         super().__init__(*args, **kwargs)
+        _common.register_actions(self)
 
     def error(self, message: str):
         """Print ``contband: error: message (see 'contband COMMAND --help')``, exit with 2."""
@@ -128,15 +130,21 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
 
 
 class _Interrupts:
-    """Ctrl-C and SIGTERM: KeyboardInterrupt in the main thread, and a watcher.
+    """Ctrl-C, SIGTERM and SIGHUP: KeyboardInterrupt in the main thread, and a watcher.
 
-    Python runs signal handlers only between bytecodes of the main thread, so during a
-    long sparse factorization (SuperLU releases the GIL but does not return) nothing
-    would happen until it ends. The C-level handler writes the signal to a wakeup
-    pipe; a watcher thread reads it and, if the Python handler has not run within
-    :data:`GRACE` seconds, prints the one line and ends the process (exit code 130).
-    A second Ctrl-C ends it at once.
+    The signal is recorded (:mod:`contband._core.interrupts`) so that every layer knows
+    the whole run is to stop and the command ends with ``128 + signal`` (130, 143, 129).
+    Inside a section that must not be cut (the final write of an archive,
+    :func:`~contband._core.interrupts.deferred`) the interrupt is raised when the
+    section ends. Python runs signal handlers only between bytecodes of the main thread,
+    so during a long sparse factorization (SuperLU releases the GIL but does not return)
+    nothing would happen until it ends. The C-level handler writes the signal to a
+    wakeup pipe; a watcher thread reads it and, if the Python handler has not run within
+    :data:`GRACE` seconds, prints the one line and ends the process. A second signal
+    ends it at once.
     """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
     def __init__(self) -> None:
         self.raised_at: float | None = None
@@ -144,14 +152,18 @@ class _Interrupts:
         os.set_blocking(wfd, False)
         self._rfd = rfd
         signal.set_wakeup_fd(wfd, warn_on_full_buffer=False)
-        signal.signal(signal.SIGINT, self._handler)
-        signal.signal(signal.SIGTERM, self._handler)
+        for s in self.SIGNALS:
+            signal.signal(s, self._handler)
         threading.Thread(target=self._watch, name="contband-interrupts", daemon=True).start()
 
     def _handler(self, signum, frame):
+        interrupts.record(signum)
         if self.raised_at is not None:  # second interrupt: the user insists
             _exit_interrupted()
         self.raised_at = time.monotonic()
+        if interrupts.is_deferred():  # raised when the section (a final write) ends
+            interrupts.defer_pending()
+            return
         raise KeyboardInterrupt
 
     def _watch(self) -> None:
@@ -162,6 +174,8 @@ class _Interrupts:
                 return
             if not data:  # pragma: no cover
                 return
+            if data and interrupts.received() is None:
+                interrupts.record(data[0])
             deadline = time.monotonic() + GRACE
             while time.monotonic() < deadline:
                 if self.raised_at is not None:
@@ -173,25 +187,29 @@ class _Interrupts:
 
 def _exit_interrupted() -> None:
     try:
-        sys.stderr.write("contband: interrupted\n")
+        sys.stderr.write(f"contband: interrupted ({interrupts.name()})\n")
         sys.stderr.flush()
     finally:
-        os._exit(130)
+        os._exit(interrupts.exit_code())
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``contband`` command; returns the exit code."""
+    if argv is None and threading.current_thread() is threading.main_thread():
+        _Interrupts()  # a real command line, not a call from Python
+    interrupts.reset()
+    _common.clear_interrupt_note()
     parser = build_parser()
     raw = sys.argv[1:] if argv is None else list(argv)
     try:
         args = parser.parse_args(join_negative_values(raw, _value_options(parser)))
+        check_given_values(parser, args)
     except SystemExit as exc:  # --help, --version, or a one-line option error
         return int(exc.code or 0)
     quiet = getattr(args, "quiet", True)
-    logging.basicConfig(level=logging.WARNING if quiet else logging.INFO,
-                        format="%(message)s", stream=sys.stderr)
-    if argv is None and threading.current_thread() is threading.main_thread():
-        _Interrupts()  # a real command line, not a call from Python
+    # contband's progress lines at INFO; other libraries (Dask, matplotlib) warnings only
+    logging.basicConfig(level=logging.WARNING, format="%(message)s", stream=sys.stderr)
+    logging.getLogger("contband").setLevel(logging.WARNING if quiet else logging.INFO)
     with warnings.catch_warnings():
         warnings.showwarning = _one_line_warning
         try:
@@ -205,10 +223,33 @@ def main(argv: list[str] | None = None) -> int:
             print(f"contband: error: {' '.join(str(exc).split())}", file=sys.stderr)
             return 2
         except KeyboardInterrupt:
-            print("contband: interrupted", file=sys.stderr)
-            return 130
+            return _common.stopped()
         except BrokenPipeError:
             # the reader of stdout went away: end quietly (no traceback at exit either)
             devnull = os.open(os.devnull, os.O_WRONLY)
             os.dup2(devnull, sys.stdout.fileno())
             return 0
+
+
+def _subparser(parser: argparse.ArgumentParser, args) -> argparse.ArgumentParser:
+    for a in parser._actions:
+        if isinstance(a, argparse._SubParsersAction):
+            return a.choices[args.command]
+    return parser  # pragma: no cover
+
+
+def check_given_values(parser: Parser, args) -> None:
+    """Refuse an empty value (``--out ""``, ``--set ""``): it is never taken as "the default".
+
+    Every option of the chosen command whose value is text is checked, so that no
+    command falls back to a default (or to "no file") on an empty string.
+    """
+    sub = _subparser(parser, args)
+    for a in sub._actions:
+        if a.dest in ("help", "run", "command") or not hasattr(args, a.dest):
+            continue
+        value = getattr(args, a.dest)
+        for v in value if isinstance(value, list) else [value]:
+            if isinstance(v, str) and not v.strip():
+                what = a.option_strings[-1] if a.option_strings else a.dest
+                sub.error(f"{what} must not be empty (leave the option out for its default)")

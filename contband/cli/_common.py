@@ -5,10 +5,13 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import sys
+from collections.abc import Callable
 
 import numpy as np
 
 from contband import quantities
+from contband._core import interrupts
 from contband._core.errors import ParameterError
 from contband.systems._base import System
 from contband.systems.coupled_duffing import CoupledDuffing
@@ -27,6 +30,102 @@ MODELS: dict[str, tuple[type[System], dict[str, str]]] = {
 MAX_HARMONICS = 64
 
 log = logging.getLogger("contband")
+
+
+# -- parsing: options given once, and which were given ------------------------------------
+class _Given:
+    """Mixin of the store actions: record the option as given; refuse it given twice."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        given = namespace.__dict__.setdefault("_given", {})
+        if self.dest in given and given[self.dest] != values and not isinstance(
+                self, argparse._AppendAction):
+            shown = [" ".join(v) if isinstance(v, list) else str(v)
+                     for v in (given[self.dest], values)]
+            parser.error(f"{option_string or self.dest} is given twice ({shown[0]} and "
+                         f"{shown[1]}); give it once")
+        given[self.dest] = values
+        super().__call__(parser, namespace, values, option_string)
+
+
+class _Store(_Given, argparse._StoreAction):
+    pass
+
+
+class _StoreTrue(_Given, argparse._StoreTrueAction):
+    pass
+
+
+class _StoreConst(_Given, argparse._StoreConstAction):
+    pass
+
+
+class _Append(_Given, argparse._AppendAction):
+    pass
+
+
+def register_actions(parser: argparse.ArgumentParser) -> None:
+    """Use the recording actions in ``parser`` (see :func:`given`)."""
+    parser.register("action", None, _Store)
+    parser.register("action", "store", _Store)
+    parser.register("action", "store_true", _StoreTrue)
+    parser.register("action", "store_const", _StoreConst)
+    parser.register("action", "append", _Append)
+
+
+def given(args, dest: str) -> bool:
+    """True when the option ``dest`` was given on the command line (not its default)."""
+    return dest in getattr(args, "_given", {})
+
+
+def refuse_unused(args, reason: str, *dests: str) -> None:
+    """Refuse options the chosen analysis cannot use (naming them and why)."""
+    used = [d for d in dests if given(args, d)]
+    if used:
+        names = ", ".join("--" + d.replace("_", "-") for d in used)
+        raise ParameterError(f"{names} cannot be used {reason}")
+
+
+# -- interrupted runs: one line, what was kept, 128 + signal ----------------------------------
+_NOTE: list[Callable[[], str]] = []
+
+
+def on_interrupt(note: Callable[[], str]) -> None:
+    """What an interrupt of the running command keeps: ``note()`` is the line's tail."""
+    _NOTE[:] = [note]
+
+
+def clear_interrupt_note() -> None:
+    """Forget the note of an earlier command (commands run in one process in tests)."""
+    _NOTE.clear()
+
+
+def stopped(kept: str | None = None) -> int:
+    """Print ``contband: interrupted (SIGTERM); <what was kept>``; return 128 + signal."""
+    if kept is None and _NOTE:
+        try:
+            kept = _NOTE[0]()
+        except Exception:  # noqa: BLE001 - the note must never hide the interrupt
+            kept = None
+    tail = f"; {kept}" if kept else ""
+    print(f"contband: interrupted ({interrupts.name()}){tail}", file=sys.stderr)
+    return interrupts.exit_code()
+
+
+def bounded_int(lo: int, hi: int | Callable[[], int], what: str = ""):
+    """Argparse type: an integer in ``lo..hi`` (``hi`` may be computed when parsing)."""
+    def parse(text: str) -> int:
+        top = hi() if callable(hi) else hi
+        rule = f"must be an integer in {lo}..{top}{what}"
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{rule}, got {text!r}") from None
+        if not lo <= n <= top:
+            raise argparse.ArgumentTypeError(f"{rule}, got {text!r}")
+        return n
+    parse.__name__ = "integer"
+    return parse
 
 
 # -- option values -------------------------------------------------------------------------

@@ -32,6 +32,7 @@ from contband.cli._common import (
     parse_range,
     positive_int,
     progress_line,
+    register_actions,
     summary,
 )
 from contband.systems._base import System
@@ -40,6 +41,7 @@ from contband.systems._base import System
 def _common_options() -> argparse.ArgumentParser:
     """Options shared by ``backbone``, ``response`` and ``sweep``."""
     common = argparse.ArgumentParser(add_help=False)
+    register_actions(common)
     add_model_arguments(common)
     common.add_argument("--harmonics", default=None,
                         help="'auto' (adapted within --h-range to meet --tol) or a fixed "

@@ -51,13 +51,16 @@ import queue
 import traceback
 import warnings
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
+from contband._core import interrupts
 from contband._core.errors import ParameterError
+from contband._core.status import Status
+from contband.execution._workers import LocalPool, running
 
 log = logging.getLogger("contband")
 
@@ -194,7 +197,7 @@ def _deliver(task: Task, out: Any) -> Any:
 
 def _call(task: Task, threads: int | None) -> _Outcome:
     """Run ``task`` (module level: picklable to the workers); ``threads=None``: as set."""
-    with _captured() as messages:
+    with running(), _captured() as messages:
         if threads is None:
             result = task.function(**dict(task.kwargs))
         else:
@@ -254,6 +257,15 @@ def run_tasks(tasks: Sequence[Task], *, workers: int | None = None, executor=Non
     -------
     list
         ``results[i]`` belongs to ``tasks[i]``.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        Ctrl-C (or SIGTERM under the command line), or a task that returned an
+        interrupted result (``status`` ``STOPPED_BY_USER``): the whole run stops. The
+        running tasks are asked to stop (local workers get SIGINT and return what they
+        finished, within :data:`WIND_DOWN` seconds), ``on_result`` is called for every
+        task that returned, and no other task is started.
     """
     tasks = _check(tasks, workers, retries)
     threads = 1 if threads is None else int(threads)
@@ -265,7 +277,7 @@ def run_tasks(tasks: Sequence[Task], *, workers: int | None = None, executor=Non
         if workers > cores():
             log.warning("%d workers on %d cores: they will compete for the cores",
                         workers, cores())
-        pool = _LocalPool(min(int(workers), max(1, len(tasks))))
+        pool = LocalPool(min(int(workers), max(1, len(tasks))))
         try:
             out = _run_on(pool, tasks, retries, on_result, threads)
         except BaseException:  # Ctrl-C, or an error in on_result: stop the workers now
@@ -280,9 +292,20 @@ def run_tasks(tasks: Sequence[Task], *, workers: int | None = None, executor=Non
     return _run_on(executor, tasks, retries, on_result, threads)
 
 
+#: Seconds the running tasks of an interrupted run get to return what they finished.
+WIND_DOWN = 10.0
+
+
+def interrupted(result: Any) -> bool:
+    """True for a result that says it was interrupted (``Status.STOPPED_BY_USER``)."""
+    return getattr(result, "status", None) is Status.STOPPED_BY_USER
+
+
 def _run_here(tasks, retries, on_result, threads) -> list[Any]:
     results: list[Any] = []
     for i, task in enumerate(tasks):
+        if interrupts.received() is not None:  # stopped between two tasks
+            raise KeyboardInterrupt
         for attempt in range(1, retries + 2):
             try:
                 out = _deliver(task, _call(task, threads))
@@ -297,125 +320,154 @@ def _run_here(tasks, retries, on_result, threads) -> list[Any]:
         results.append(out)
         if on_result is not None:
             on_result(i, task, out)
+        if interrupted(out):  # the task kept what it finished; the run stops here
+            raise KeyboardInterrupt
     return results
 
 
-class _LocalPool:
-    """Local worker processes that can be restarted when one of them dies."""
-
-    def __init__(self, n: int) -> None:
-        self.n = n
-        self._pool = self._new()
-
-    def _new(self) -> ProcessPoolExecutor:
-        import multiprocessing as mp
-
-        # forkserver: workers fork from a clean server that imported contband once
-        # (fast start, and no fork of this process's BLAS or pyfftw threads)
-        ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(["contband"])
-        return ProcessPoolExecutor(max_workers=self.n, mp_context=ctx)
-
-    def submit(self, fn, *args):
-        """Submit ``fn(*args)``."""
-        return self._pool.submit(fn, *args)
-
-    def renew(self) -> None:
-        """Replace a broken pool by a new one."""
-        self._pool.shutdown(wait=False, cancel_futures=True)
-        self._pool = self._new()
-
-    def shutdown(self, kill: bool = False) -> None:
-        """Stop the workers (pending tasks are cancelled; ``kill``: running ones too)."""
-        if kill:
-            for proc in list(getattr(self._pool, "_processes", {}).values()):
-                proc.kill()
-        self._pool.shutdown(wait=True, cancel_futures=True)
-
-
 def _run_on(executor, tasks, retries, on_result, threads) -> list[Any]:
-    """Submit every task to ``executor``; collect results as they complete.
+    """Submit every task to ``executor``; collect results as they complete (:class:`_Batch`)."""
+    batch = _Batch(executor, tasks, retries, on_result, threads)
+    for i in range(len(tasks)):
+        batch.submit(i)
+    try:
+        batch.collect()
+    except KeyboardInterrupt:
+        batch.wind_down()
+        raise
+    return batch.results
+
+
+class _Batch:
+    """The tasks of one :func:`run_tasks` call on an executor, and their futures.
 
     A local worker that dies (killed, out of memory) breaks the whole pool and every task
     in it. The culprit is not known then, so those tasks are not charged an attempt: they
     become *suspects* and run again one at a time, alone in a fresh pool, after the
     others; a suspect that breaks the pool alone is the culprit and is charged.
     """
-    done: queue.Queue = queue.Queue()
-    results: list[Any] = [None] * len(tasks)
-    attempts = [0] * len(tasks)
-    current: dict[int, Any] = {}  # task index -> its live future
-    suspects: collections.deque[int] = collections.deque()
-    solo: list[int] = []  # the suspect running alone, if any
 
-    def submit(i: int) -> None:
-        attempts[i] += 1
+    def __init__(self, executor, tasks, retries, on_result, threads) -> None:
+        self.executor, self.tasks, self.retries = executor, tasks, retries
+        self.on_result, self.threads = on_result, threads
+        self.done: queue.Queue = queue.Queue()
+        self.results: list[Any] = [None] * len(tasks)
+        self.attempts = [0] * len(tasks)
+        self.current: dict[int, Any] = {}  # task index -> its live future
+        self.suspects: collections.deque[int] = collections.deque()
+        self.solo: list[int] = []  # the suspect running alone, if any
+
+    def submit(self, i: int) -> None:
+        """Submit task ``i`` (one more attempt)."""
+        self.attempts[i] += 1
         try:
-            fut = executor.submit(_call, tasks[i], threads)
+            fut = self.executor.submit(_call, self.tasks[i], self.threads)
         except BrokenProcessPool as exc:  # broke meanwhile: handled like a broken future
             fut = Future()
             fut.set_exception(exc)
-        current[i] = fut
-        fut.add_done_callback(lambda f, i=i: done.put((i, f)))
+        self.current[i] = fut
+        fut.add_done_callback(lambda f, i=i: self.done.put((i, f)))
 
-    def pump() -> None:
+    def _pump(self) -> None:
         """Run the next suspect alone once the pool is idle."""
-        if not solo and suspects and not current:
-            solo.append(suspects.popleft())
-            submit(solo[0])
+        if not self.solo and self.suspects and not self.current:
+            self.solo.append(self.suspects.popleft())
+            self.submit(self.solo[0])
 
-    def finish(i: int, out) -> None:
-        current.pop(i, None)
-        results[i] = out
-        if on_result is not None:
-            on_result(i, tasks[i], out)
+    def _finish(self, i: int, out) -> None:
+        self.current.pop(i, None)
+        self.results[i] = out
+        if self.on_result is not None:
+            self.on_result(i, self.tasks[i], out)
 
-    def broken(j: int) -> Failure:
-        return Failure(tasks[j].name, "BrokenProcessPool: a worker process died", attempts[j])
-
-    for i in range(len(tasks)):
-        submit(i)
-    while current or suspects:
-        pump()
-        i, fut = done.get()
-        if current.get(i) is not fut:
-            continue  # an attempt superseded by a resubmission
-        alone = solo == [i]
-        if alone:
-            solo.clear()
-        try:
-            finish(i, _deliver(tasks[i], fut.result()))
-            continue
-        except (KeyboardInterrupt, SystemExit):
-            raise
-        except BrokenProcessPool:
-            log.warning("a worker process died")
-            renew = getattr(executor, "renew", None)  # a user's pool stays broken
-            if renew is not None:
-                renew()
-            lost = sorted(current)
-            culprit = lost if len(lost) == 1 or alone else []
-            for j in lost:
-                current.pop(j)
-                if renew is None or (j in culprit and attempts[j] > retries):
-                    finish(j, broken(j))
-                    continue
-                if j not in culprit:
-                    attempts[j] -= 1  # died with others: not known to be its fault
-                suspects.append(j)
-            continue
-        except Exception as exc:  # noqa: BLE001 - a task's failure is a result
-            text = _failure_text(exc)
-        log.warning("task %s failed (attempt %d): %s", tasks[i].name, attempts[i], text)
-        if attempts[i] <= retries:
-            current.pop(i, None)
+    def collect(self) -> None:
+        """Handle each future as it completes, until every task has a result."""
+        while self.current or self.suspects:
+            self._pump()
+            i, fut = self.done.get()
+            if self.current.get(i) is not fut:
+                continue  # an attempt superseded by a resubmission
+            alone = self.solo == [i]
             if alone:
-                suspects.appendleft(i)
+                self.solo.clear()
+            try:
+                out = _deliver(self.tasks[i], fut.result())
+            except (KeyboardInterrupt, SystemExit):
+                raise
+            except BrokenProcessPool:
+                self._broken(alone)
+                continue
+            except Exception as exc:  # noqa: BLE001 - a task's failure is a result
+                self._failed(i, _failure_text(exc), alone)
+                continue
+            self._finish(i, out)
+            if interrupted(out):  # a task was stopped: so is the run
+                raise KeyboardInterrupt
+
+    def _broken(self, alone: bool) -> None:
+        log.warning("a worker process died")
+        renew = getattr(self.executor, "renew", None)  # a user's pool stays broken
+        if renew is not None:
+            renew()
+        lost = sorted(self.current)
+        culprit = lost if len(lost) == 1 or alone else []
+        for j in lost:
+            self.current.pop(j)
+            if renew is None or (j in culprit and self.attempts[j] > self.retries):
+                self._finish(j, Failure(self.tasks[j].name, "BrokenProcessPool: a worker "
+                                        "process died", self.attempts[j]))
+                continue
+            if j not in culprit:
+                self.attempts[j] -= 1  # died with others: not known to be its fault
+            self.suspects.append(j)
+
+    def _failed(self, i: int, text: str, alone: bool) -> None:
+        log.warning("task %s failed (attempt %d): %s", self.tasks[i].name, self.attempts[i],
+                    text)
+        if self.attempts[i] <= self.retries:
+            self.current.pop(i, None)
+            if alone:
+                self.suspects.appendleft(i)
             else:
-                submit(i)
+                self.submit(i)
         else:
-            finish(i, Failure(tasks[i].name, text, attempts[i]))
-    return results
+            self._finish(i, Failure(self.tasks[i].name, text, self.attempts[i]))
+
+    def wind_down(self) -> None:
+        """After an interrupt: cancel what has not started, collect what the running return.
+
+        Local workers get SIGINT (each running task returns its finished points, later
+        tasks refuse to start); a task that does not return within :data:`WIND_DOWN`
+        seconds is abandoned (it stays unfinished; a second Ctrl-C ends at once). A Dask
+        client's futures are cancelled; a user's executor is left to finish its own.
+        """
+        import time
+
+        for fut in list(self.current.values()):
+            fut.cancel()
+        if not hasattr(self.executor, "interrupt"):
+            cancel = getattr(self.executor, "cancel", None)  # a Dask client
+            if cancel is not None:
+                try:
+                    cancel([f for f in self.current.values() if not f.done()])
+                except Exception:  # noqa: BLE001 - the run stops anyway
+                    pass
+            return
+        self.executor.interrupt()
+        deadline = time.monotonic() + WIND_DOWN
+        while self.current and time.monotonic() < deadline:
+            try:
+                i, fut = self.done.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            if self.current.get(i) is not fut:
+                continue
+            self.current.pop(i, None)
+            try:
+                out = _deliver(self.tasks[i], fut.result())
+            except BaseException:  # noqa: BLE001 - cancelled, or stopped before a point
+                continue
+            self._finish(i, out)
 
 
 def dask_client(scheduler: str | None = None, workers: int | None = None):
