@@ -154,7 +154,6 @@ def surface(system: System, velocities, amplitude: tuple[float, float] = (0.0, 0
     """
     tasks = surface_tasks(system, velocities, amplitude, frequencies=frequencies,
                           amplitudes=amplitudes, name=name, **backbone_kwargs)
-    branches = (runner or run_tasks)(tasks, workers)
     vel = np.array([t[1]["velocity"] for t in tasks])
     settings = {"model": system.metadata(), "amplitude_range": [float(a) for a in amplitude],
                 "frequencies": sorted(float(f) for f in frequencies),
@@ -162,6 +161,11 @@ def surface(system: System, velocities, amplitude: tuple[float, float] = (0.0, 0
                 "name": name, "names": [t[2] for t in tasks],
                 "harmonics": str(backbone_kwargs.get("harmonics", "auto")),
                 "mode": int(backbone_kwargs.get("mode", 1))}
+    declare = getattr(runner, "declare", None)
+    if declare is not None:  # e.g. an archive that writes the index once all have ended
+        declare(Surface(vel, [Branch(name=t[2], status=Status.RUNNING) for t in tasks],
+                        settings))
+    branches = (runner or run_tasks)(tasks, workers)
     if len(branches) < len(tasks):  # interrupted: the rest is missing, say so
         for _fn, kw, n in tasks[len(branches):]:
             br = Branch(name=n, status=Status.STOPPED_BY_USER)
@@ -350,6 +354,10 @@ class Surface:
 
     def archive_branches(self) -> list[Branch]:
         """The index branch followed by every backbone, for ``contband.write``."""
+        return [self.index_branch()] + list(self.branches)
+
+    def index_branch(self) -> Branch:
+        """The index branch (no points): velocities, branch names, levels, refusals."""
         if not all(isinstance(b, Branch) for b in self.branches):
             raise ParameterError("a surface read from an archive is already archived")
         index = Branch(name=self.index_name, status=Status.REACHED_END)
@@ -359,7 +367,7 @@ class Surface:
             branches=[b.name for b in self.branches],
             status=[b.status.name for b in self.branches],
             refusals={f"{v:.12g}": r for v, r in self.refusals.items()})
-        return [index] + list(self.branches)
+        return index
 
     @classmethod
     def from_tables(cls, tables: dict, name: str = "") -> Surface:
@@ -372,6 +380,13 @@ class Surface:
         # the backbones are branches of their own or (contband surface --out) the
         # members of the archive's surface group: "surface/V=0.500"
         group = meta.get("group", "surface")
+        missing = [n for n in meta["branches"] if n not in tables
+                   and f"{group}/{n}" not in tables]
+        if missing:
+            raise ParameterError(f"the surface {key!r} lacks {len(missing)} of its "
+                                 f"{len(meta['branches'])} backbones ({', '.join(missing[:3])}"
+                                 f"{', ...' if len(missing) > 3 else ''}); if its run was "
+                                 "interrupted, 'contband resume' computes them")
         branches = [tables[n] if n in tables else tables[f"{group}/{n}"]
                     for n in meta["branches"]]
         settings = {k: v for k, v in meta.items() if k not in ("velocities", "branches")}

@@ -34,17 +34,13 @@ log = logging.getLogger("contband")
 
 # -- parsing: options given once, and which were given ------------------------------------
 class _Given:
-    """Mixin of the store actions: record the option as given; refuse it given twice."""
+    """Mixin of the store actions: record that the option was given (see :func:`given`).
+
+    An option given twice takes its last value, as in most command-line tools.
+    """
 
     def __call__(self, parser, namespace, values, option_string=None):
-        given = namespace.__dict__.setdefault("_given", {})
-        if self.dest in given and given[self.dest] != values and not isinstance(
-                self, argparse._AppendAction):
-            shown = [" ".join(v) if isinstance(v, list) else str(v)
-                     for v in (given[self.dest], values)]
-            parser.error(f"{option_string or self.dest} is given twice ({shown[0]} and "
-                         f"{shown[1]}); give it once")
-        given[self.dest] = values
+        namespace.__dict__.setdefault("_given", {})[self.dest] = values
         super().__call__(parser, namespace, values, option_string)
 
 

@@ -31,8 +31,6 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import enum
-import errno
-import fcntl
 import importlib
 import json
 import logging
@@ -53,14 +51,27 @@ import numpy as np
 from contband._core.errors import (
     ArchiveError,
     ArchiveFormatError,
-    ArchiveLockedError,
     ArchiveWriteError,
     ParameterError,
-    PathError,
 )
 from contband._core.status import Status
 from contband.continuation.branch import Branch, Point
 from contband.io import hdf5, journal
+from contband.io.files import EXTENSIONS as EXTENSIONS  # noqa: F401 - re-exported
+from contband.io.files import (
+    Lock,
+    check_archive,
+    check_space,
+    check_writable,
+    clean_temporaries,
+    drop_journal,
+    lock_holder,
+    write_error,
+)
+from contband.io.files import check_output as check_output
+from contband.io.files import journal_path as journal_path
+from contband.io.files import lock_path as lock_path  # noqa: F401 - re-exported
+from contband.io.files import replace_atomically as replace_atomically
 from contband.io.records import (
     ArchiveState,
     BranchRecord,
@@ -75,9 +86,6 @@ from contband.io.records import (
 )
 
 log = logging.getLogger("contband")
-
-EXTENSIONS = (".h5", ".hdf5")
-
 
 def _version() -> str:
     from contband import __version__
@@ -95,161 +103,6 @@ def provenance(command: Sequence[str] | None = None) -> dict[str, Any]:
         argv[0] = "contband"
     return {"contband_version": _version(), "created": _now(), "command": argv,
             "host": socket.gethostname(), "python": platform.python_version()}
-
-
-# -- paths, locks, atomic replacement ------------------------------------------------
-def journal_path(path) -> Path:
-    """The journal beside ``path`` (``run.h5`` -> ``run.h5.journal``)."""
-    return Path(os.fspath(path) + ".journal")
-
-
-def lock_path(path) -> Path:
-    """The lock file beside ``path``."""
-    return Path(os.fspath(path) + ".lock")
-
-
-def check_output(path, force: bool = False) -> Path:
-    """Check that ``path`` can receive an archive; raise one line if not.
-
-    Raises
-    ------
-    PathError
-        Wrong extension (``.h5``/``.hdf5``), a directory, a missing or unwritable
-        directory.
-    ArchiveError
-        An existing file that is not a contband archive (unless ``force``).
-    ArchiveLockedError
-        Another process is writing it.
-    """
-    p = Path(os.fspath(path))
-    if p.suffix.lower() not in EXTENSIONS:
-        raise PathError(f"--out {p}: the archive must end in .h5 or .hdf5")
-    if p.is_dir():
-        raise PathError(f"--out {p} is a directory; give a file name ending in .h5")
-    parent = p.parent if str(p.parent) else Path(".")
-    if not parent.is_dir():
-        raise PathError(f"--out {p}: the directory {parent} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise PathError(f"--out {p}: the directory {parent} is not writable")
-    if p.exists() and not force and not hdf5.is_archive(p):
-        raise ArchiveError(f"--out {p} exists and is not a contband archive; use --force to "
-                           f"overwrite it")
-    holder = _lock_holder(p)
-    if holder is not None:
-        raise ArchiveLockedError(f"{p} is being written by another process ({holder}); "
-                                 f"wait for it to finish or write another file")
-    return p
-
-
-def _lock_holder(path) -> str | None:
-    """Who holds the write lock of ``path`` (``'pid N'``), or None when nobody does."""
-    lp = lock_path(path)
-    try:
-        fd = os.open(lp, os.O_RDONLY)
-    except OSError:
-        return None
-    try:
-        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
-    except OSError:
-        try:
-            text = os.pread(fd, 64, 0).decode(errors="replace").strip()
-        except OSError:
-            text = ""
-        return f"pid {text}" if text else "another process"
-    finally:
-        os.close(fd)
-    return None
-
-
-class _Lock:
-    """Exclusive ``flock`` on ``path.lock`` (released by the OS if the process dies)."""
-
-    def __init__(self, path) -> None:
-        self.path = lock_path(path)
-        while True:
-            try:
-                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-            except OSError as exc:
-                raise PathError(f"cannot create the lock file {self.path}: "
-                                f"{exc.strerror}") from None
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                holder = os.pread(fd, 64, 0).decode(errors="replace").strip()
-                os.close(fd)
-                raise ArchiveLockedError(
-                    f"{os.fspath(path)} is being written by another process"
-                    f"{' (pid ' + holder + ')' if holder else ''}; wait for it to finish "
-                    f"or write another file") from None
-            # the file may have been unlinked by the previous holder meanwhile: retry
-            try:
-                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
-            except FileNotFoundError:
-                same = False
-            if same:
-                break
-            os.close(fd)
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, str(os.getpid()).encode(), 0)
-        self.fd = fd
-
-    def release(self) -> None:
-        """Remove the lock file and release the lock."""
-        if self.fd < 0:
-            return
-        try:
-            os.unlink(self.path)
-        except OSError:
-            pass
-        os.close(self.fd)
-        self.fd = -1
-
-
-def _write_error(path, exc: OSError) -> ArchiveWriteError:
-    why = exc.strerror or str(exc)
-    if exc.errno == errno.ENOSPC:
-        why = "no space left on the device"
-    return ArchiveWriteError(f"cannot write {os.fspath(path)}: {why}; the previous archive "
-                             f"is unchanged")
-
-
-def replace_atomically(path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file and ``os.replace``."""
-    p = Path(os.fspath(path))
-    tmp = p.parent / f".{p.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
-    try:
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-        try:
-            view = memoryview(data)
-            while view:
-                view = view[os.write(fd, view):]
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, p)
-    except OSError as exc:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise _write_error(p, exc) from None
-    try:  # make the rename durable too
-        dfd = os.open(p.parent, os.O_RDONLY)
-        try:
-            os.fsync(dfd)
-        finally:
-            os.close(dfd)
-    except OSError:
-        pass
-
-
-def _clean_temporaries(path) -> None:
-    p = Path(os.fspath(path))
-    for tmp in p.parent.glob(f".{p.name}.tmp-*"):
-        try:
-            tmp.unlink()
-        except OSError:
-            pass
 
 
 # -- calls: how a branch is computed again --------------------------------------------
@@ -399,6 +252,26 @@ def apply(state: ArchiveState, rec: dict[str, Any]) -> None:
         raise ArchiveFormatError(f"unknown journal record type {t!r}")
 
 
+def failed_branch(name: str, velocity, error: str) -> Branch:
+    """The empty branch that stands for a surface task that failed every attempt."""
+    br = Branch(name=name, status=Status.START_FAILED)
+    if velocity is not None:
+        br.settings["velocity"] = float(velocity)
+    br.settings["refusal"] = f"the task failed: {error}"
+    return br
+
+
+def _index_settings(index: Branch, group: str) -> dict[str, Any]:
+    settings = dict(index.settings)
+    settings["surface"] = dict(settings.get("surface", {}), group=group)
+    return settings
+
+
+def _count_points(state: ArchiveState) -> int:
+    n = sum(len(b.points) for b in state.branches.values())
+    return n + sum(len(b.points) for s in state.surfaces.values() for b in s.branches.values())
+
+
 def _state_of(path) -> tuple[ArchiveState, int]:
     """The archive's state with the journal's newer records; also their count."""
     state = hdf5.decode(path)
@@ -411,8 +284,19 @@ def _state_of(path) -> tuple[ArchiveState, int]:
         log.warning("%s does not belong to %s; ignored", jp, path)
         return state, 0
     n = 0
-    for _, rec in journal.records(jp, int(state.attrs.get("journal_offset", 0))):
-        apply(state, rec)
+    try:
+        start = int(state.attrs.get("journal_offset", 0))
+    except (TypeError, ValueError):
+        raise ArchiveFormatError(f"{path}: journal_offset "
+                                 f"{state.attrs.get('journal_offset')!r} is not an "
+                                 "integer") from None
+    for _, rec in journal.records(jp, start):
+        try:
+            apply(state, rec)
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+            log.warning("%s: record %d does not fit the archive (%s: %s); the %d "
+                        "records before it are kept", jp, n + 1, type(exc).__name__, exc, n)
+            break
         n += 1
     return state, n
 
@@ -532,13 +416,14 @@ def read(path) -> Archive:
         One line: missing file, a directory, not HDF5, truncated, unknown or malformed
         ``format_version``, missing datasets, invalid JSON settings.
     """
+    path = check_archive(path)
     state, n = _state_of(path)
     surfaces = {k: SurfaceTable(k, s.parameter, s.tasks,
                                 {b: table(r) for b, r in s.branches.items()}, s.attrs)
                 for k, s in state.surfaces.items()}
     return Archive(Path(os.fspath(path)), state.attrs,
                    {k: table(r) for k, r in state.branches.items()}, surfaces, state.modes,
-                   n, _lock_holder(path))
+                   n, lock_holder(path))
 
 
 def load(path) -> dict[str, BranchTable]:
@@ -614,15 +499,23 @@ class ArchiveWriter:
     def __init__(self, path, *, force: bool = False, command: Sequence[str] | None = None,
                  resume: bool = False, snapshot_interval: float = 2.0,
                  durable: bool = False) -> None:
-        self.path = Path(os.fspath(path))
-        if not resume:
-            check_output(self.path, force)
-        self._lock = _Lock(self.path)
+        from contband._core.checks import number
+
+        self.snapshot_interval = number("snapshot_interval", snapshot_interval,
+                                        nonnegative=True)
+        if resume:
+            self.path = check_archive(path)
+            check_writable(path)
+            check_space(path)
+        else:
+            self.path = check_output(path, force)
+        self._existed = self.path.exists()
+        self._lock = Lock(self.path)
         self._journal: journal.Journal | None = None
-        self._durable = durable
+        self._durable = bool(durable)
+        self._snap: tuple[str, int] | None = None  # time and points of the last snapshot
         try:
-            _clean_temporaries(self.path)
-            self.snapshot_interval = float(snapshot_interval)
+            clean_temporaries(self.path)
             self._calls: dict[str, tuple[dict | None, str]] = {}
             self._resume: dict[str, BranchRecord] = {}
             self._streamed: set[str] = set()
@@ -676,29 +569,56 @@ class ArchiveWriter:
                                             durable=self._durable)
             self._journal.append(header)
         except OSError as exc:
-            raise _write_error(journal_path(self.path), exc) from None
+            self._journal = None
+            raise write_error(journal_path(self.path), exc, self._on_disk()) from None
 
     def _record(self, rec: dict[str, Any]) -> None:
-        if self._journal is None:
-            self._begin()
-        try:
-            self.state.attrs["journal_offset"] = self._journal.append(rec)
-        except OSError as exc:
-            raise _write_error(journal_path(self.path), exc) from None
-        apply(self.state, rec)
-        now = time.perf_counter()
-        if now - self._last >= max(self.snapshot_interval, 10.0 * self._cost):
-            self._snapshot()
+        from contband._core import interrupts
+
+        with interrupts.deferred():  # a record is journalled and applied, or neither
+            if self._journal is None:
+                self._begin()
+            try:
+                offset = self._journal.append(rec)
+            except OSError as exc:
+                raise write_error(journal_path(self.path), exc, self._on_disk()) from None
+            self.state.attrs["journal_offset"] = offset
+            apply(self.state, rec)
+            now = time.perf_counter()
+            if now - self._last >= max(self.snapshot_interval, 10.0 * self._cost):
+                self._snapshot()
 
     def _snapshot(self, final: bool = False) -> None:
         t0 = time.perf_counter()
         self.state.attrs["updated"] = _now()
+        saved = self.state.attrs.get("journal_id"), self.state.attrs.get("journal_offset")
         if final:
             self.state.attrs["journal_id"] = ""
             self.state.attrs["journal_offset"] = 0
-        replace_atomically(self.path, hdf5.encode(self.state))
+        try:
+            replace_atomically(self.path, hdf5.encode(self.state), self._on_disk())
+        except ArchiveWriteError:
+            if final:  # the journal (still there) remains the newer part of the archive
+                self.state.attrs["journal_id"], self.state.attrs["journal_offset"] = saved
+            raise
         self._last = time.perf_counter()
         self._cost = self._last - t0
+        self._snap = (self.state.attrs["updated"], _count_points(self.state))
+
+    def _on_disk(self) -> str:
+        """What is on disk if the write in progress fails, and how to recover it."""
+        name, jname = self.path.name, journal_path(self.path).name
+        if self._snap is None:
+            kept = (f"{name} is unchanged (nothing of this run was written)" if self._existed
+                    else f"no {name} was written")
+            return kept if self._journal is None else kept + f"; {jname} is incomplete"
+        when, n = self._snap
+        text = f"{name} holds the snapshot of {when} ({n} points)"
+        if self._journal is None:
+            return text
+        n_all = _count_points(self.state)
+        return (f"{text} and {jname} every change before this one ({n_all} points in all); "
+                f"free some space, then 'contband resume {self.path}' continues from them")
 
     # -- declaring what will be computed ----------------------------------------------
     def expect(self, function, kwargs: dict[str, Any], name: str | None = None) -> None:
@@ -767,13 +687,21 @@ class ArchiveWriter:
 
     def surface(self, name: str, tasks: Sequence, *, parameter: str = "",
                 values: Sequence[float] | None = None,
-                settings: dict[str, Any] | None = None) -> Callable[[int, Any, Any], None]:
+                settings: dict[str, Any] | None = None,
+                index: Branch | None = None) -> Callable[[int, Any, Any], None]:
         """Declare a surface of ``tasks``; return the ``on_result`` for ``run_tasks``.
 
         Each task must return a :class:`Branch` (stored under the task's name in
         ``/surfaces/<name>/branches``) and its call is stored, so that ``contband
-        resume`` can compute the tasks that did not finish (or failed). ``values`` are
-        the tasks' values of ``parameter``; ``settings`` any JSON-able description.
+        resume`` can compute the tasks that did not finish (or failed, or were
+        interrupted: their finished points are kept meanwhile). ``values`` are the
+        tasks' values of ``parameter``; ``settings`` any JSON-able description.
+
+        ``index`` (:meth:`contband.analyses.surface.Surface.index_branch`) is the index
+        branch of a surface of backbones: it is written as ``/branches/<index name>``
+        once every task has ended, with each backbone's status, here and by a resume
+        alike (a failed task then gets an empty branch that says why), so that
+        ``Surface.from_tables(load(path))`` reads the surface.
         """
         check_name(name, "surface")
         values = list(values) if values is not None else [math.nan] * len(tasks)
@@ -788,26 +716,59 @@ class ArchiveWriter:
             entries.append({"name": check_name(t.name, "task"), "value": float(v),
                             "status": "pending", "message": why, "attempts": 0,
                             "call": call})
+        settings = dict(settings or {})
+        if index is not None:
+            settings["index"] = {"name": index.name, "settings": _index_settings(index, name)}
         self._record({"t": "surface", "s": name, "parameter": parameter,
-                      "attrs": {"settings": settings or {}}, "tasks": entries})
+                      "attrs": {"settings": settings}, "tasks": entries})
         return self._surface_callback(name)
 
     def _surface_callback(self, name: str):
         def on_result(index: int, task, result) -> None:
-            if isinstance(result, Branch):
+            sur = self.state.surfaces[name]
+            entry = sur.task(task.name)
+            indexed = "index" in sur.attrs.get("settings", {})
+            attempts = int(entry.get("attempts", 0))
+            if isinstance(result, Branch) and result.status is Status.STOPPED_BY_USER:
+                result.name = task.name  # interrupted: kept, computed again by a resume
+                self.add_branch(result, surface=name)
+                fields = {"status": "pending", "message": f"interrupted after "
+                          f"{len(result)} points; contband resume computes it"}
+            elif isinstance(result, Branch):
                 result.name = task.name
                 self.add_branch(result, surface=name)
-                fields = {"status": "done", "message": result.message}
-            elif hasattr(result, "error"):  # a Failure of run_tasks
-                fields = {"status": "failed", "message": result.error}
+                fields = {"status": "done", "message": result.message,
+                          "attempts": attempts + int(getattr(result, "attempts", 1))}
             else:
-                fields = {"status": "failed", "message": f"the task returned a "
-                          f"{type(result).__name__}, not a Branch"}
-            prev = self.state.surfaces[name].task(task.name).get("attempts", 0)
-            fields["attempts"] = prev + int(getattr(result, "attempts", 1))
+                error = getattr(result, "error", None) or (
+                    f"the task returned a {type(result).__name__}, not a Branch")
+                fields = {"status": "failed", "message": error,
+                          "attempts": attempts + int(getattr(result, "attempts", 1))}
+                if indexed:
+                    self.add_branch(failed_branch(task.name, entry.get("value"), error),
+                                    surface=name)
             self._record({"t": "task", "s": name, "name": task.name, "fields": fields})
+            if indexed and all(t["status"] in ("done", "failed") for t in sur.tasks):
+                self._write_index(name)
         return on_result
 
+    def _write_index(self, name: str) -> None:
+        """The index branch of surface ``name``: its template with every task's status."""
+        sur = self.state.surfaces[name]
+        spec = sur.attrs["settings"]["index"]
+        settings = json.loads(hdf5.dumps(spec["settings"]))  # as a resume reads it back
+        meta = settings["surface"]
+        names = meta["branches"]
+        recs = [sur.branches.get(n) for n in names]
+        meta["status"] = [r.status if r is not None else Status.RUNNING.name for r in recs]
+        meta["refusals"] = {
+            f"{v:.12g}": r.attrs.get("settings", {}).get("refusal", r.status)
+            for v, r in zip(meta["velocities"], recs) if r is not None and not r.points}
+        index = Branch(name=spec["name"], status=Status.REACHED_END)
+        index.settings.update(settings)
+        self.add_branch(index)
+
+    # -- ending -----------------------------------------------------------------------------
     # -- ending -----------------------------------------------------------------------------
     @property
     def written(self) -> bool:
@@ -821,16 +782,19 @@ class ArchiveWriter:
         through the sink get their final settings (the analysis adds some after the
         tracer returns); the others are stored whole.
         """
+        from contband._core import interrupts
+
         try:
-            for br in branches:
-                if br.name in self._streamed:  # points are in the journal already
-                    self._record({"t": "end", "b": br.name, "attrs": branch_attrs(br)})
-                else:
-                    self.add_branch(br)
-            if self._journal is None:
-                return  # nothing was computed: an existing file stays as it was
-            self._snapshot(final=True)
-            _drop_journal(self.path)
+            with interrupts.deferred():  # a signal now waits for the file to be complete
+                for br in branches:
+                    if br.name in self._streamed:  # points are in the journal already
+                        self._record({"t": "end", "b": br.name, "attrs": branch_attrs(br)})
+                    else:
+                        self.add_branch(br)
+                if self._journal is None:
+                    return  # nothing was computed: an existing file stays as it was
+                self._snapshot(final=True)
+                drop_journal(self.path)
         finally:
             self._release()
 
@@ -875,7 +839,7 @@ def write(path, branches: Branch | list[Branch], coefficients: list | None = Non
                 p["coefficients"] = None if c is None else np.asarray(c)
         records.append(rec)
     p = check_output(path, force)
-    lock = _Lock(p)
+    lock = Lock(p)
     try:
         if mode == "a" and p.exists():
             state, _ = _state_of(p)
@@ -885,16 +849,9 @@ def write(path, branches: Branch | list[Branch], coefficients: list | None = Non
             state.branches[rec.name] = rec
         state.attrs.update(updated=_now(), journal_id="", journal_offset=0)
         replace_atomically(p, hdf5.encode(state))
-        _drop_journal(p)  # of an earlier interrupted run: the file replaces it
+        drop_journal(p)  # of an earlier interrupted run: the file replaces it
     finally:
         lock.release()
-
-
-def _drop_journal(path) -> None:
-    try:
-        journal_path(path).unlink()
-    except OSError:
-        pass
 
 
 def write_modes(path, columns: dict[str, np.ndarray], *, model: str, frequency_scale: float,
@@ -906,39 +863,70 @@ def write_modes(path, columns: dict[str, np.ndarray], *, model: str, frequency_s
                    "attrs": {"model": model, "frequency_scale": float(frequency_scale),
                              "parameters": json.dumps(parameters, default=float,
                                                       sort_keys=True)}}
-    lock = _Lock(p)
+    lock = Lock(p)
     try:
         replace_atomically(p, hdf5.encode(state))
-        _drop_journal(p)
+        drop_journal(p)
     finally:
         lock.release()
 
 
-def surface_runner(writer: ArchiveWriter | None, name: str = "surface", **execution):
+def surface_runner(writer: ArchiveWriter | None, name: str = "surface", *,
+                   interrupted: str = "raise", **execution):
     """``runner(tasks, workers)`` for :func:`contband.analyses.surface.surface`.
 
     The backbones run through :func:`contband.execution.run_tasks` with ``execution``
     (``workers``, ``executor``, ``retries``); each finished one is stored in the surface
     group ``name`` of ``writer`` at once (a killed run keeps it, ``contband resume``
-    computes the rest). A task that failed every attempt is recorded as failed in the
-    archive and comes back as an empty branch that says why.
+    computes the rest), and the surface's index branch once all have ended
+    (``runner.declare``, called by ``surface``). A task that failed every attempt is
+    recorded as failed in the archive and comes back as an empty branch that says why.
+
+    An interrupt (Ctrl-C, SIGTERM) stops every backbone; with ``interrupted="raise"``
+    (default) the ``KeyboardInterrupt`` goes on, with ``"return"`` the runner returns
+    every backbone, the unfinished ones as ``STOPPED_BY_USER`` branches (the finished
+    points of an interrupted one are kept), for a caller that reports them.
     """
     from contband.execution import Task, run_tasks
+
+    if interrupted not in ("raise", "return"):
+        raise ParameterError(f"interrupted must be 'raise' or 'return', got {interrupted!r}")
+    declared: dict[str, Branch] = {}
+
+    def declare(surface) -> None:
+        declared["index"] = surface.index_branch()
 
     def runner(tasks, workers):
         jobs = [Task(fn, kwargs, job) for fn, kwargs, job in tasks]
         store = None
         if writer is not None:
             store = writer.surface(name, jobs, parameter="velocity",
-                                   values=[kw["velocity"] for _, kw, _ in tasks])
+                                   values=[kw["velocity"] for _, kw, _ in tasks],
+                                   index=declared.get("index"))
+        got: dict[int, Any] = {}
+
+        def on_result(i, task, result):
+            got[i] = result
+            if store is not None:
+                store(i, task, result)
+
+        try:
+            run_tasks(jobs, on_result=on_result, **execution)
+        except KeyboardInterrupt:
+            if interrupted == "raise":
+                raise
         out = []
-        for job, r in zip(jobs, run_tasks(jobs, on_result=store, **execution)):
-            if not isinstance(r, Branch):  # a Failure: recorded in the archive, kept here
-                error = getattr(r, "error", repr(r))
-                r = Branch(name=job.name, status=Status.START_FAILED)
+        for i, job in enumerate(jobs):
+            r = got.get(i)
+            if r is None:  # not computed: the run was interrupted
+                r = Branch(name=job.name, status=Status.STOPPED_BY_USER)
                 r.settings.update(velocity=job.kwargs["velocity"],
-                                  refusal=f"the task failed: {error}")
+                                  refusal="not computed (interrupted)")
+            elif not isinstance(r, Branch):  # a Failure: recorded in the archive
+                r = failed_branch(job.name, job.kwargs["velocity"],
+                                  getattr(r, "error", repr(r)))
             out.append(r)
         return out
 
+    runner.declare = declare
     return runner

@@ -167,15 +167,23 @@ def _open(path) -> h5py.File:
         raise ArchiveError(f"{p}: no such file")
     if os.path.isdir(p):
         raise ArchiveError(f"{p} is a directory, not an archive")
+    if not os.path.isfile(p):  # a FIFO or device: reading it could block for ever
+        raise ArchiveError(f"{p} is not a regular file (a FIFO, socket or device)")
     if os.path.getsize(p) == 0:
         raise ArchiveFormatError(f"{p} is empty, not a contband archive")
-    if not h5py.is_hdf5(p):
+    if not os.access(p, os.R_OK):
+        raise ArchiveError(f"{p} cannot be read (permission denied)")
+    try:
+        hdf = h5py.is_hdf5(p)
+    except Exception as exc:  # noqa: BLE001 - unreadable
+        raise ArchiveError(f"{p} cannot be read: {_first_line(exc)}") from None
+    if not hdf:
         raise ArchiveFormatError(f"{p} is not an HDF5 file (not a contband archive)")
     try:
         return h5py.File(p, "r")
-    except OSError as exc:
+    except Exception as exc:  # noqa: BLE001 - OSError, or RuntimeError of a damaged file
         raise ArchiveFormatError(f"{p} cannot be read as HDF5 (truncated or damaged): "
-                                 f"{str(exc).splitlines()[0]}") from None
+                                 f"{_first_line(exc)}") from None
 
 
 def version_of(f: h5py.File, path) -> int:
@@ -206,23 +214,40 @@ def version_of(f: h5py.File, path) -> int:
 def is_archive(path) -> bool:
     """True when ``path`` is an HDF5 file with a ``format_version`` attribute."""
     try:
-        if not h5py.is_hdf5(os.fspath(path)):
+        if not os.path.isfile(os.fspath(path)) or not h5py.is_hdf5(os.fspath(path)):
             return False
         with h5py.File(os.fspath(path), "r") as f:
             return "format_version" in f.attrs
-    except OSError:
+    except Exception:  # noqa: BLE001 - a damaged file is not an archive one can use
         return False
 
 
 def decode(path) -> ArchiveState:
     """Read a whole archive (any readable version) into an :class:`ArchiveState`."""
-    with _open(path) as f:
+    f = _open(path)
+    try:
         version = version_of(f, path)
         try:
             return _decode_v1(f, path) if version == 1 else _decode_v2(f, path)
         except (KeyError, ValueError, TypeError, IndexError) as exc:
             raise ArchiveFormatError(f"{path} is not a valid format_version {version} "
-                                     f"archive: {type(exc).__name__}: {exc}") from None
+                                     f"archive: {type(exc).__name__}: "
+                                     f"{_first_line(exc)}") from None
+    except ArchiveError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - HDF5 errors of a damaged file (RuntimeError)
+        raise ArchiveFormatError(f"{path} is damaged: HDF5 cannot read it "
+                                 f"({type(exc).__name__}: {_first_line(exc)})") from None
+    finally:
+        try:
+            f.close()
+        except Exception:  # noqa: BLE001 - closing a damaged file may fail as well
+            pass
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0][:200] if text else ""
 
 
 def _attr(g, key, path, default=None, parse=False):

@@ -24,7 +24,7 @@ import logging
 import math
 from typing import Any
 
-from contband._core.errors import ArchiveError
+from contband._core.errors import ArchiveError, ParameterError
 from contband._core.status import Status
 from contband.continuation.branch import Branch
 from contband.continuation.options import StepOptions
@@ -81,9 +81,15 @@ def resume(path, *, workers: int | None = None, executor=None, retries: int = 1,
     """Continue every unfinished branch and surface task of the archive ``path``.
 
     Branches whose status is ``RUNNING`` (killed) or ``STOPPED_BY_USER`` are continued
-    from their stored state; pending or failed surface tasks are computed (in parallel
-    with ``workers`` or ``executor``). Returns ``{"branches": [...], "tasks": n,
-    "failed": [...], "written": bool}`` (nothing to do: the file is left as it is).
+    from their stored state; pending, interrupted or failed surface tasks are computed
+    (in parallel with ``workers`` or ``executor``), and a surface's index branch is
+    written once all its tasks have ended, as in an uninterrupted run. Returns
+    ``{"branches": [...], "tasks": n, "failed": [...], "written": bool, "stopped":
+    bool}`` (nothing to do: the file is left as it is).
+
+    An interrupt (Ctrl-C) stops the whole resume: what finished is written (the
+    interrupted branch and tasks stay unfinished, for the next resume) and the result
+    has ``stopped=True``.
 
     Raises
     ------
@@ -91,53 +97,78 @@ def resume(path, *, workers: int | None = None, executor=None, retries: int = 1,
         When something unfinished cannot be resumed (no stored call, or its model
         class cannot be imported), before anything is computed.
     """
-    from contband.execution import Task, run_tasks
-    from contband.io.archive import ArchiveWriter, decode_call
+    from contband.io.archive import ArchiveWriter
 
+    if progress is not None and not callable(progress):
+        raise ParameterError(f"progress must be callable, got {type(progress).__name__}")
     writer = ArchiveWriter(path, resume=True)
     with writer:
-        st = writer.state
-        plan = []
-        for name, rec in st.branches.items():
-            if rec.status not in UNFINISHED:
-                continue
-            call = rec.attrs.get("call")
-            if not call:
-                raise ArchiveError(f"branch '{name}' of {path} cannot be resumed: "
-                                   f"{rec.attrs.get('resumable') or 'no stored call'}; "
-                                   f"run its command again")
-            fn, kwargs = decode_call(call, f"branch '{name}'")
-            if not _accepts(fn, "sink"):
-                raise ArchiveError(f"cannot resume branch '{name}': "
-                                   f"{call['function']} does not accept sink=")
-            plan.append((name, fn, kwargs))
-        jobs = []
-        for sname, sur in st.surfaces.items():
-            todo = [t for t in sur.tasks if t["status"] != "done"]
-            tasks = []
-            for t in todo:
-                if not t.get("call"):
-                    raise ArchiveError(f"task '{t['name']}' of surface '{sname}' cannot be "
-                                       f"resumed: {t.get('message') or 'no stored call'}")
-                fn, kwargs = decode_call(t["call"], f"task '{t['name']}'")
-                tasks.append(Task(fn, kwargs, t["name"]))
-            if tasks:
-                jobs.append((sname, tasks))
-        done = []
-        for name, fn, kwargs in plan:
-            writer.plan_resume(name)
-            extra = {"progress": progress} if progress and _accepts(fn, "progress") else {}
-            done.append(fn(**kwargs, sink=writer, **extra))
-        failed = []
-        n_tasks = 0
-        for sname, tasks in jobs:
-            callback = writer.surface(sname, tasks)
-            results = run_tasks(tasks, workers=workers, executor=executor, retries=retries,
-                                on_result=callback)
-            n_tasks += len(tasks)
-            failed += [r for r in results if not isinstance(r, Branch)]
+        plan, jobs = _plan(writer, path)
+        done, failed, n_tasks = [], [], 0
+        stopped = False
+        try:
+            for name, fn, kwargs in plan:
+                writer.plan_resume(name)
+                extra = {"progress": progress} if progress and _accepts(fn, "progress") else {}
+                done.append(fn(**kwargs, sink=writer, **extra))
+                if done[-1].status is Status.STOPPED_BY_USER:
+                    raise KeyboardInterrupt  # the whole resume stops with the branch
+            n_tasks, failed = _run_surfaces(writer, jobs, workers, executor, retries)
+        except KeyboardInterrupt:
+            stopped = True
         writer.close(done)
-    return {"branches": done, "tasks": n_tasks, "failed": failed, "written": writer.written}
+    return {"branches": done, "tasks": n_tasks, "failed": failed,
+            "written": writer.written, "stopped": stopped}
+
+
+def _plan(writer, path):
+    """What to compute again: ``[(branch name, fn, kwargs)]`` and ``[(surface, tasks)]``."""
+    from contband.execution import Task
+    from contband.io.archive import decode_call
+
+    st = writer.state
+    plan = []
+    for name, rec in st.branches.items():
+        if rec.status not in UNFINISHED:
+            continue
+        call = rec.attrs.get("call")
+        if not call:
+            raise ArchiveError(f"branch '{name}' of {path} cannot be resumed: "
+                               f"{rec.attrs.get('resumable') or 'no stored call'}; "
+                               f"run its command again")
+        fn, kwargs = decode_call(call, f"branch '{name}'")
+        if not _accepts(fn, "sink"):
+            raise ArchiveError(f"cannot resume branch '{name}': "
+                               f"{call['function']} does not accept sink=")
+        plan.append((name, fn, kwargs))
+    jobs = []
+    for sname, sur in st.surfaces.items():
+        tasks = []
+        for t in sur.tasks:
+            if t["status"] == "done":
+                continue
+            if not t.get("call"):
+                raise ArchiveError(f"task '{t['name']}' of surface '{sname}' cannot be "
+                                   f"resumed: {t.get('message') or 'no stored call'}")
+            fn, kwargs = decode_call(t["call"], f"task '{t['name']}'")
+            tasks.append(Task(fn, kwargs, t["name"]))
+        if tasks:
+            jobs.append((sname, tasks))
+    return plan, jobs
+
+
+def _run_surfaces(writer, jobs, workers, executor, retries) -> tuple[int, list]:
+    """Compute the unfinished tasks of every surface; stored as each one ends."""
+    from contband.execution import run_tasks
+
+    n_tasks, failed = 0, []
+    for sname, tasks in jobs:
+        callback = writer.surface(sname, tasks)
+        results = run_tasks(tasks, workers=workers, executor=executor, retries=retries,
+                            on_result=callback)
+        n_tasks += len(tasks)
+        failed += [r for r in results if not isinstance(r, Branch)]
+    return n_tasks, failed
 
 
 __all__ = ["UNFINISHED", "resume", "resume_state"]
