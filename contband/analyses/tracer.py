@@ -52,7 +52,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from contband._core import threads
+from contband._core import interrupts, threads
 from contband._core.errors import ContbandError, ParameterError
 from contband._core.linalg import Factorization, bordered
 from contband._core.status import Status
@@ -474,6 +474,8 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
     run = _Run(holder, cont, control, branch)
 
     def record(p: Point, prob) -> None:
+        if interrupts.received() is not None:  # the command line is stopping the whole run
+            raise KeyboardInterrupt
         p.data.update(point_data(prob, p))
         run.assess(p, prob, len(branch.points))
         if stability and np.isfinite(p.lam):
@@ -552,8 +554,8 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
                 if not restarted:
                     branch.status = cont.status
                     return run.finish()
-        except KeyboardInterrupt:
-            log.warning("interrupted: keeping the %d finished points", len(branch.points))
+        except KeyboardInterrupt:  # the command line says so in one line
+            log.info("interrupted: keeping the %d finished points", len(branch.points))
             branch.status = Status.STOPPED_BY_USER
             return run.finish()
 

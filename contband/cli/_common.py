@@ -28,6 +28,14 @@ MODELS: dict[str, tuple[type[System], dict[str, str]]] = {
 }
 #: Largest fixed or adaptive harmonic count the command line accepts.
 MAX_HARMONICS = 64
+#: Most points of one branch (``--max-points``); the memory they need is checked as well.
+MAX_POINTS = 1_000_000
+#: Most tasks of one run (``batch --count``, the velocities of ``surface``).
+MAX_TASKS = 10_000
+#: Most levels located on every backbone (``surface --frequencies``, ``--amplitudes``).
+MAX_LEVELS = 1000
+#: Most further attempts of a failed task (``--retries``).
+MAX_RETRIES = 100
 
 log = logging.getLogger("contband")
 
@@ -182,12 +190,42 @@ def positive_int(text: str) -> int:
     return n
 
 
+def max_points(text: str) -> int:
+    """Argparse type of ``--max-points``: an integer in 1..:data:`MAX_POINTS`."""
+    n = positive_int(text)
+    if n > MAX_POINTS:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, at most {MAX_POINTS}, "
+                                         f"got {text!r}")
+    return n
+
+
 def positive_float(text: str) -> float:
     """Argparse type: a finite number > 0."""
     v = finite_float(text)
     if not v > 0:
         raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}")
     return v
+
+
+#: The tolerances ``--tol`` and ``--eps2`` accept: relative errors above round-off, below 1.
+TOL_RANGE = (1e-13, 0.5)
+
+
+def tolerance(text: str) -> float:
+    """Argparse type: a relative tolerance in :data:`TOL_RANGE` (1e-13..0.5)."""
+    v = finite_float(text)
+    lo, hi = TOL_RANGE
+    if not lo <= v <= hi:
+        raise argparse.ArgumentTypeError(f"must be a relative tolerance in {lo:g}..{hi:g} "
+                                         f"(below round-off it cannot be met, 1 or more is no "
+                                         f"accuracy at all), got {text!r}")
+    return v
+
+
+def _cores() -> int:
+    from contband._core.threads import available_cores
+
+    return available_cores()
 
 
 def finite_float(text: str) -> float:
@@ -254,16 +292,71 @@ def add_output_arguments(p: argparse.ArgumentParser, what: str) -> None:
 
 def add_accuracy_arguments(p: argparse.ArgumentParser) -> None:
     """``--tol`` (the accuracy contract), ``--eps2`` ([KL09]'s criterion), ``--threads``."""
-    p.add_argument("--tol", type=positive_float, default=None, metavar="TOL",
+    p.add_argument("--tol", type=tolerance, default=None, metavar="TOL",
                    help="accuracy of --harmonics auto: relative error of frequency, amplitude "
                         "and Fourier coefficients (default: 1e-4); with a fixed count, check "
                         "and flag every point")
-    p.add_argument("--eps2", type=positive_float, default=None, metavar="TOL",
+    p.add_argument("--eps2", type=tolerance, default=None, metavar="TOL",
                    help="[KL09]'s criterion instead of --tol: keep the truncation estimate "
                         "eps2 below TOL (the paper uses 0.1)")
-    p.add_argument("--threads", type=positive_int, default=None, metavar="N",
-                   help="BLAS/OpenMP threads of the solves (default: 1, more for large "
-                        "problems, unless OMP/OPENBLAS/MKL_NUM_THREADS is set)")
+    p.add_argument("--threads", type=bounded_int(1, _cores, " (the cores this process may use)"),
+                   default=None, metavar="N",
+                   help="BLAS/OpenMP threads of the solves, at most the cores (default: 1, "
+                        "more for large problems, unless OMP/OPENBLAS/MKL_NUM_THREADS is set)")
+
+
+# -- limits: what a run will hold in memory and write to disk ---------------------------------
+def point_bytes(model: System, n_harmonics: int, stability: bool = False) -> float:
+    """Bytes a stored point of ``model`` takes at ``n_harmonics`` (memory or archive).
+
+    The unknowns ``u`` and the tangent (``(2H + 1) n + 2`` each), the coefficients
+    (``(2H + 1) n``), with ``stability`` the Floquet multipliers (``2 (2H + 1) n``
+    complex), plus about 2 KiB of scalars and bookkeeping.
+    """
+    r = (2 * int(n_harmonics) + 1) * int(model.n_dof)
+    return 8.0 * (3 * r + 4) + (32.0 * r if stability else 0.0) + 2048.0
+
+
+def check_run_size(model: System, h_start: int, h_max: int, max_points: int,
+                   branches: int = 1, *, out: str | None = None, stability: bool = False,
+                   what: str = "") -> None:
+    """Refuse a run whose branches cannot fit in memory; warn if its archive may not fit.
+
+    The memory needed is at least ``branches * max_points`` points at the first harmonic
+    count (every branch is kept until the end); the archive may grow to twice that at
+    ``h_max`` (snapshot and journal). Refused with both numbers before anything runs.
+    """
+    from contband._core.resources import format_bytes, require_memory
+
+    per = point_bytes(model, h_start, stability)
+    what = what or (f"{branches} branch(es)" if branches > 1 else "the branch")
+    require_memory(per * max_points * branches,
+                   f"{what} of up to {max_points} points ({format_bytes(per)} per point of "
+                   f"model '{model.name}' with {h_start} harmonics; lower --max-points"
+                   + (" or the number of tasks)" if branches > 1 else ")"))
+    if out:
+        from contband.io.files import check_space
+
+        worst = 2.0 * point_bytes(model, h_max, stability) * max_points * branches
+        check_space(out, worst, f"{what} of up to {max_points} points", option="--out")
+
+
+def harmonic_span(harmonics, h_range: tuple[int, int]) -> tuple[int, int]:
+    """``(first, largest)`` harmonic count of ``--harmonics`` with ``--h-range``."""
+    if harmonics == "auto":
+        return h_range
+    return int(harmonics), int(harmonics)
+
+
+def check_accuracy_options(args) -> None:
+    """``--tol`` and ``--eps2`` exclude each other; ``--h-range`` needs ``--harmonics auto``."""
+    if getattr(args, "tol", None) is not None and getattr(args, "eps2", None) is not None:
+        raise ParameterError("--tol (the accuracy contract) and --eps2 ([KL09]'s criterion) "
+                             "cannot be used together; give one")
+    h = getattr(args, "harmonics", None)
+    if h not in (None, "auto") and given(args, "h_range"):
+        raise ParameterError(f"--h-range applies to --harmonics auto only; with --harmonics "
+                             f"{h} the count is fixed")
 
 
 # -- checks before computing ---------------------------------------------------------------
@@ -277,6 +370,19 @@ def check_paths(args) -> None:
         from contband.plotting import check_plot_path
 
         check_plot_path(args.plot)
+
+
+def check_plot_prefix(prefix: str) -> None:
+    """``--plot PREFIX`` of a command writing several figures ``PREFIX_*.png``."""
+    from pathlib import Path
+
+    from contband.plotting import check_plot_path
+
+    p = Path(prefix)
+    if p.is_dir() or not p.name or p.name in (".", ".."):
+        raise ParameterError(f"--plot {prefix} is a directory; give a file name prefix "
+                             f"(PREFIX_fig6.png, ... are written)")
+    check_plot_path(str(p.with_name(p.name.removesuffix(".png") + "_fig6.png")))
 
 
 # -- tables ----------------------------------------------------------------------------------

@@ -21,16 +21,28 @@ import numpy as np
 
 from contband._core.errors import ParameterError
 from contband.cli._common import (
+    MAX_TASKS,
     MODELS,
     add_accuracy_arguments,
     add_model_arguments,
+    bounded_int,
     build_model,
+    check_accuracy_options,
+    max_points,
+    on_interrupt,
     parse_harmonics,
     parse_range,
     progress_line,
+    refuse_unused,
+    stopped,
     summary,
 )
-from contband.cli._execution import add_execution_arguments, executor_from_args
+from contband.cli._execution import (
+    add_execution_arguments,
+    check_execution,
+    check_tasks,
+    executor_from_args,
+)
 
 log = logging.getLogger("contband")
 
@@ -57,7 +69,9 @@ def register(sub) -> None:
     add_model_arguments(b)
     b.add_argument("--parameter", required=True, help="model parameter, e.g. velocity")
     b.add_argument("--values", required=True, metavar="P0:P1", help="parameter range")
-    b.add_argument("--count", type=int, default=16, help="number of values (default 16)")
+    b.add_argument("--count", type=bounded_int(2, MAX_TASKS), default=16,
+                   help=f"number of values, P0 and P1 included (default 16, at most "
+                        f"{MAX_TASKS})")
     b.add_argument("--analysis", choices=("backbone", "response"), default="backbone")
     b.add_argument("--amplitude", default=None, metavar="A0:A1",
                    help="amplitude range of the backbones")
@@ -66,11 +80,14 @@ def register(sub) -> None:
     b.add_argument("--harmonics", default=None,
                    help="'auto' or a fixed number (default: auto for backbones, 7)")
     add_accuracy_arguments(b)
-    b.add_argument("--max-points", type=int, default=None, help="maximum points per branch")
+    b.add_argument("--max-points", type=max_points, default=None,
+                   help="maximum points per branch")
     b.add_argument("--out", default=None, help="write the surface to this archive (.h5)")
     b.add_argument("--force", action="store_true",
                    help="overwrite an existing --out file that is not a contband archive")
-    b.add_argument("--plot", default=None, help="write a PNG plot of all branches")
+    b.add_argument("--plot", default=None, metavar="FILE.png",
+                   help="write a plot of all branches (.png, .pdf or .svg; checked before "
+                        "the run)")
     b.add_argument("--quiet", action="store_true", help="no line per finished task")
     add_execution_arguments(b)
     b.set_defaults(run=run_batch)
@@ -194,8 +211,12 @@ def run_plot(args) -> int:
 # -- resume -----------------------------------------------------------------------------
 def run_resume(args) -> int:
     """Continue an interrupted archive."""
+    from contband.io.files import check_archive
     from contband.io.resume import resume
 
+    check_archive(args.file)
+    check_execution(args)
+    on_interrupt(lambda: _unfinished(args.file))
     t0 = time.perf_counter()
     with executor_from_args(args) as ex:
         out = resume(args.file, progress=None if args.quiet else progress_line, **ex)
@@ -207,8 +228,22 @@ def run_resume(args) -> int:
         print(f"{args.file}: nothing to resume (complete)")
     if out["written"]:
         print(f"wrote {args.file}")
+    if out["stopped"]:
+        return stopped(_unfinished(args.file))
     ok = all(b.success for b in out["branches"]) and not out["failed"]
     return 0 if ok else 1
+
+
+def _unfinished(path) -> str:
+    """What a stopped resume left to do: ``N branch(es), M task(s) unfinished; ...``."""
+    from contband.io.archive import read
+    from contband.io.resume import UNFINISHED
+
+    a = read(path)
+    branches = sum(t.status in UNFINISHED for t in a.branches.values())
+    tasks = sum(t["status"] != "done" for s in a.surfaces.values() for t in s.tasks)
+    return (f"{path} keeps every finished point ({branches} branch(es), {tasks} task(s) "
+            f"unfinished); continue with: contband resume {path}")
 
 
 # -- batch ------------------------------------------------------------------------------
@@ -225,39 +260,78 @@ def batch_tasks(model, parameter: str, values, analysis: str, kwargs: dict):
         sysv = model.with_params(**{parameter: par.validate(float(v))})
         kw = dict(kwargs)
         if analysis == "response":
+            if not sysv.excitation():
+                raise ParameterError(f"--analysis response: model '{model.name}' has no "
+                                     f"excitation at {parameter} = {float(v):g}; set force "
+                                     f"!= 0 over the whole --values range")
             f0, f1 = kw.pop("frequency_nd")
             kw["frequency"] = (f0 * sysv.frequency_scale(), f1 * sysv.frequency_scale())
         tasks.append(Task(fn, {"system": sysv, **kw}, name=f"{parameter}={float(v):.6g}"))
     return tasks
 
 
-def run_batch(args) -> int:
-    """Backbones (or responses) over ``--count`` values of ``--parameter``."""
+def _batch_plan(args):
+    """Every option of ``batch`` checked: ``(model, values, kwargs, tasks)``."""
     model = build_model(args.model, args.set)
-    model.parameter(args.parameter)
+    par = model.parameter(args.parameter)
+    if par.kind == "choice":
+        raise ParameterError(f"--parameter {args.parameter} takes the values "
+                             f"{', '.join(par.choices)}, not a range; batch varies a number")
     p0, p1 = parse_range(args.values, "values")
-    if args.count < 1:
-        raise ParameterError(f"--count must be >= 1, got {args.count}")
-    values = np.linspace(p0, p1, args.count) if args.count > 1 else np.array([p0])
+    values = np.linspace(p0, p1, args.count)
+    if par.kind == "int":
+        if not np.all(values == np.round(values)):
+            raise ParameterError(f"--parameter {args.parameter} is an integer: --values "
+                                 f"{args.values} with --count {args.count} gives "
+                                 f"non-integer values (e.g. {values[1]:g})")
+        if len(set(values)) != len(values):  # pragma: no cover - linspace of distinct ends
+            raise ParameterError(f"--values {args.values} repeats integer values")
+    check_accuracy_options(args)
     defaults = MODELS[args.model][1]
     kw: dict = {}
     if args.analysis == "backbone":
+        refuse_unused(args, "with --analysis backbone (a backbone has no forcing "
+                      "frequency)", "frequency")
         kw["amplitude"] = parse_range(args.amplitude or defaults["amplitude"], "amplitude")
         kw["harmonics"] = parse_harmonics(args.harmonics or "auto")
     else:
-        kw["frequency_nd"] = parse_range(args.frequency or defaults["frequency"], "frequency")
+        refuse_unused(args, "with --analysis response (a response is continued in the "
+                      "frequency; its amplitude is a result)", "amplitude")
+        f0, f1 = parse_range(args.frequency or defaults["frequency"], "frequency")
+        if min(f0, f1) <= 0:
+            raise ParameterError(f"--frequency must be positive, got {f0:g}:{f1:g}")
+        kw["frequency_nd"] = (f0, f1)
         kw["harmonics"] = parse_harmonics(args.harmonics or "7")
     if args.max_points is not None:
-        if args.max_points < 1:
-            raise ParameterError(f"--max-points must be >= 1, got {args.max_points}")
         kw["max_points"] = args.max_points
     kw.update(tol=args.tol, eps2=args.eps2)
+    if args.out:
+        from contband.io.archive import check_output
+
+        check_output(args.out, force=args.force)
+    if args.plot:
+        from contband.plotting import check_plot_path
+
+        check_plot_path(args.plot)
     tasks = batch_tasks(model, args.parameter, values, args.analysis, kw)
+    check_tasks(args, model, kw, len(tasks), args.analysis)
+    return model, values, kw, tasks
+
+
+def run_batch(args) -> int:
+    """Backbones (or responses) over ``--count`` values of ``--parameter``."""
+    model, values, kw, tasks = _batch_plan(args)
     writer = None
     if args.out:
         from contband.io.archive import ArchiveWriter
         writer = ArchiveWriter(args.out, force=args.force)
+    from contband.cli.trace import kept_in
+
+    on_interrupt(lambda: kept_in(writer) if writer is not None
+                 else "nothing was kept (no --out)")
     t0 = time.perf_counter()
+    results: dict[int, object] = {}
+    cut = False
     try:
         with executor_from_args(args) as ex:
             from contband.execution import run_tasks
@@ -266,30 +340,54 @@ def run_batch(args) -> int:
             if writer is not None:
                 store = writer.surface(f"{args.analysis}_vs_{args.parameter}", tasks,
                                        parameter=args.parameter, values=values)
-            finished = []
 
             def on_result(i, task, result):
                 if store is not None:
                     store(i, task, result)
-                finished.append(i)
+                results[i] = result
                 what = (f"{len(result)} points, {result.message}" if hasattr(result, "points")
                         else f"failed: {result.error}")
-                log.info("%3d/%d %s: %s", len(finished), len(tasks), task.name, what)
+                log.info("%3d/%d %s: %s", len(results), len(tasks), task.name, what)
 
-            results = run_tasks(tasks, on_result=on_result, **ex)
+            try:
+                run_tasks(tasks, on_result=on_result, **ex)
+            except KeyboardInterrupt:
+                cut = True
         if writer is not None:
             writer.close()
     except BaseException:
         if writer is not None:
             writer.__exit__(*sys.exc_info())
         raise
-    elapsed = time.perf_counter() - t0
-    print(f"{len(tasks)} {args.analysis}s over {args.parameter} = {p0:g}..{p1:g} in "
+    ok = _batch_table(args, values, [results.get(i) for i in range(len(tasks))],
+                      time.perf_counter() - t0)
+    if writer is not None:
+        print(f"wrote {args.out}")
+    if args.plot and not cut:
+        from contband.plotting import save_plot
+        branches = [r for r in results.values() if hasattr(r, "points")]
+        save_plot(branches, args.plot, x="F", y="amplitude",
+                  title=f"{args.analysis} {args.model} over {args.parameter}")
+        print(f"wrote {args.plot}")
+    if cut:
+        return stopped(kept_in(writer) if writer is not None else
+                       f"{len(results)} of {len(tasks)} branches are in the table above "
+                       "(no --out)")
+    return 0 if ok else 1
+
+
+def _batch_table(args, values, results, elapsed: float) -> bool:
+    """Print one row per value; True when every branch succeeded."""
+    p0, p1 = values[0], values[-1]
+    print(f"{len(values)} {args.analysis}s over {args.parameter} = {p0:g}..{p1:g} in "
           f"{elapsed:.2f} s")
     print(f"{args.parameter:>12} {'points':>7} {'F(end)':>11} {'A(end)':>11}  status")
     ok = True
     for v, r in zip(values, results):
-        if hasattr(r, "points"):
+        if r is None:
+            print(f"{v:12.6g} {'-':>7} {'':11} {'':11}  not computed (interrupted)")
+            ok = False
+        elif hasattr(r, "points"):
             d = r.points[-1].data if r.points else {}
             print(f"{v:12.6g} {len(r):7d} {d.get('F', np.nan):11.6g} "
                   f"{d.get('amplitude', np.nan):11.6g}  {r.message}")
@@ -297,13 +395,4 @@ def run_batch(args) -> int:
         else:
             print(f"{v:12.6g} {'-':>7} {'':11} {'':11}  failed: {r.error}")
             ok = False
-    if writer is not None:
-        print(f"wrote {args.out}")
-    if args.plot:
-        from contband.plotting import save_plot
-        branches = [r for r in results if hasattr(r, "points")]
-        x = "F"
-        save_plot(branches, args.plot, x=x, y="amplitude",
-                  title=f"{args.analysis} {args.model} over {args.parameter}")
-        print(f"wrote {args.plot}")
-    return 0 if ok else 1
+    return ok

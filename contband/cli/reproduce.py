@@ -10,7 +10,12 @@ from __future__ import annotations
 
 import sys
 
-from contband.cli._execution import add_execution_arguments, executor_from_args
+from contband.cli._common import on_interrupt
+from contband.cli._execution import (
+    add_execution_arguments,
+    check_execution,
+    executor_from_args,
+)
 
 
 def register(sub) -> None:
@@ -56,6 +61,9 @@ def run(args) -> int:
         args.workers = cores()
     sections = check_sections(args.sections.split(",")) if args.sections else None
     check_out(args.out)
+    check_execution(args)
+    on_interrupt(lambda: f"{args.out}/report.md and {args.out}/reproduce.h5 keep the "
+                         f"sections that finished; run the command again for the others")
     with executor_from_args(args) as execution:
         done = reproduce(
             args.mode, args.out, sections=sections, execution=execution, force=args.force,

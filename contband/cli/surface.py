@@ -13,22 +13,35 @@ import time
 
 import numpy as np
 
+from contband._core import interrupts
 from contband._core.errors import ParameterError
+from contband._core.status import Status
 from contband.cli._common import (
+    MAX_LEVELS,
+    MAX_TASKS,
     add_accuracy_arguments,
     add_model_arguments,
     add_output_arguments,
     build_model,
+    check_accuracy_options,
+    check_paths,
+    check_plot_prefix,
+    max_points,
+    on_interrupt,
     parse_h_range,
     parse_harmonics,
     parse_range,
     positive_int,
     progress_line,
+    stopped,
 )
-from contband.cli._execution import add_execution_arguments, executor_from_args
+from contband.cli._execution import add_execution_arguments, check_tasks, executor_from_args
+from contband.cli.trace import kept_in
 
 #: Models with a transport velocity.
 SURFACE_MODELS = ("string", "band")
+#: The Fig. 8 levels located by default (those below the end of --amplitude).
+DEFAULT_AMPLITUDES = "0.0025,0.005,0.0078"
 
 
 def register(sub) -> None:
@@ -37,14 +50,16 @@ def register(sub) -> None:
                                        "velocity surface, Figs. 6-8)")
     add_model_arguments(p)
     p.add_argument("--velocities", required=True, metavar="V0:V1:N",
-                   help="N velocities from V0 to V1 (or a list V0,V1,...)")
+                   help=f"N velocities from V0 to V1 (or a list V0,V1,...; at most "
+                        f"{MAX_TASKS})")
     p.add_argument("--amplitude", default="0:0.01", metavar="A0:A1",
                    help="amplitude range A/L of every backbone (default 0:0.01)")
-    p.add_argument("--frequencies", default="", metavar="F1,F2,...",
+    p.add_argument("--frequencies", default=None, metavar="F1,F2,...",
                    help="frequencies F located exactly on every backbone (Fig. 7 levels)")
-    p.add_argument("--amplitudes", default="0.0025,0.005,0.0078", metavar="A1,A2,...",
-                   help="amplitudes A/L located exactly on every backbone (Fig. 8 levels; "
-                        "the end A1 always is; default 0.0025,0.005,0.0078)")
+    p.add_argument("--amplitudes", default=None, metavar="A1,A2,...",
+                   help="amplitudes A/L in (0, A1] located exactly on every backbone "
+                        "(Fig. 8 levels; the end A1 always is; default: those of "
+                        f"{DEFAULT_AMPLITUDES} below A1)")
     p.add_argument("--harmonics", default="auto",
                    help="'auto' (adapted within --h-range to meet --tol) or a fixed number")
     add_accuracy_arguments(p)
@@ -52,7 +67,7 @@ def register(sub) -> None:
                    help="range of the adaptive harmonic count")
     p.add_argument("--mode", type=positive_int, default=1,
                    help="linear mode number (1 = fundamental)")
-    p.add_argument("--max-points", type=positive_int, default=None,
+    p.add_argument("--max-points", type=max_points, default=None,
                    help="maximum points per backbone")
     add_output_arguments(p, "the surface: one group of backbones indexed by V, and its index")
     p.add_argument("--plot", default=None, metavar="PREFIX",
@@ -65,32 +80,83 @@ def register(sub) -> None:
 
 
 def parse_velocities(text: str) -> np.ndarray:
-    """``"V0:V1:N"`` (N equally spaced values) or ``"V0,V1,..."``."""
+    """``"V0:V1:N"`` (N equally spaced values) or ``"V0,V1,..."``: finite, increasing."""
+    rule = (f"--velocities must be V0:V1:N (V0 < V1, 2 <= N <= {MAX_TASKS}) or a list "
+            f"V0,V1,... of increasing numbers")
     try:
         if ":" in text:
             parts = text.split(":")
             if len(parts) != 3:
                 raise ValueError
             v0, v1, n = float(parts[0]), float(parts[1]), int(parts[2])
-            if n < 1 or (n > 1 and v1 <= v0):
-                raise ParameterError(f"--velocities V0:V1:N needs V0 < V1 and N >= 1, got "
-                                     f"{text!r}")
-            return np.linspace(v0, v1, n) if n > 1 else np.array([v0])
-        return np.array([float(v) for v in text.split(",")])
+            if n == 1:
+                raise ParameterError(f"--velocities V0:V1:1 would compute V0 only; give N >= "
+                                     f"2 or the list V0, got {text!r}")
+            if not (math.isfinite(v0) and math.isfinite(v1)) or n < 2 or v1 <= v0 \
+                    or n > MAX_TASKS:
+                raise ParameterError(f"{rule}, got {text!r}")
+            values = np.linspace(v0, v1, n)
+        else:
+            values = np.array([float(v) for v in text.split(",")])
     except ValueError:
-        raise ParameterError(f"--velocities must be V0:V1:N or V0,V1,..., got {text!r}") \
-            from None
+        raise ParameterError(f"{rule}, got {text!r}") from None
+    if not np.all(np.isfinite(values)) or values.size > MAX_TASKS or np.any(
+            np.diff(values) <= 0):
+        raise ParameterError(f"{rule}, got {text!r}")
+    return values
 
 
-def parse_list(text: str, name: str) -> list[float]:
-    """``"a,b,c"`` -> floats (empty string: no values)."""
-    if not text.strip():
+def parse_list(text: str | None, name: str, limit: int = MAX_LEVELS) -> list[float]:
+    """``"a,b,c"`` -> finite floats (None: no values)."""
+    if text is None:
         return []
     try:
-        return [float(v) for v in text.split(",")]
+        values = [float(v) for v in text.split(",")]
     except ValueError:
         raise ParameterError(f"--{name} must be numbers separated by commas, got {text!r}") \
             from None
+    if not all(math.isfinite(v) for v in values) or len(values) > limit:
+        raise ParameterError(f"--{name} must be at most {limit} finite numbers separated by "
+                             f"commas, got {text!r}")
+    if len(set(values)) != len(values):
+        raise ParameterError(f"--{name} lists a value twice: {text!r}")
+    return values
+
+
+def _plan(args):
+    """Every option checked before anything runs: ``(model, velocities, ranges, kwargs)``."""
+    from contband.analyses.surface import surface_tasks
+
+    if args.model not in SURFACE_MODELS:
+        raise ParameterError(f"surface needs a model with a transport velocity: "
+                             f"{', '.join(SURFACE_MODELS)}; got {args.model!r}")
+    model = build_model(args.model, args.set)
+    check_paths(args)
+    check_accuracy_options(args)
+    velocities = parse_velocities(args.velocities)
+    amplitude = parse_range(args.amplitude, "amplitude")
+    frequencies = parse_list(args.frequencies, "frequencies")
+    if args.amplitudes is None:
+        amplitudes = [a for a in parse_list(DEFAULT_AMPLITUDES, "amplitudes")
+                      if a < amplitude[1]]
+    else:
+        amplitudes = parse_list(args.amplitudes, "amplitudes")
+        if any(not 0 < a <= amplitude[1] for a in amplitudes):
+            raise ParameterError(f"--amplitudes must lie in (0, {amplitude[1]:g}] (the "
+                                 f"--amplitude range), got {args.amplitudes!r}")
+        amplitudes = [a for a in amplitudes if a < amplitude[1]]  # A1 is the end point
+    h_range = parse_h_range(args.h_range)
+    kw = dict(harmonics=parse_harmonics(args.harmonics), eps2=args.eps2, tol=args.tol,
+              h_range=h_range, mode=args.mode,
+              progress=None if args.quiet else progress_line)
+    if args.max_points is not None:
+        kw["max_points"] = args.max_points
+    if args.plot:
+        check_plot_prefix(args.plot)
+    surface_tasks(model, velocities, amplitude, frequencies=frequencies,
+                  amplitudes=amplitudes, **kw)  # the API's own checks, before any run
+    check_tasks(args, model, kw, len(velocities), "backbone")
+    return model, velocities, amplitude, frequencies, amplitudes, kw
 
 
 def run(args) -> int:
@@ -98,54 +164,45 @@ def run(args) -> int:
     from contband.analyses.surface import surface
     from contband.io.archive import surface_runner
 
-    if args.model not in SURFACE_MODELS:
-        raise ParameterError(f"surface needs a model with a transport velocity: "
-                             f"{', '.join(SURFACE_MODELS)}; got {args.model!r}")
-    model = build_model(args.model, args.set)
-    velocities = parse_velocities(args.velocities)
-    amplitude = parse_range(args.amplitude, "amplitude")
-    frequencies = parse_list(args.frequencies, "frequencies")
-    amplitudes = [a for a in parse_list(args.amplitudes, "amplitudes") if a < amplitude[1]]
-    h_range = parse_h_range(args.h_range)
-    kw = dict(harmonics=parse_harmonics(args.harmonics), eps2=args.eps2, tol=args.tol,
-              h_range=h_range,
-              mode=args.mode, progress=None if args.quiet else progress_line)
-    if args.max_points is not None:
-        kw["max_points"] = args.max_points
-    if args.plot:
-        from pathlib import Path
-
-        folder = Path(args.plot).parent
-        if not folder.is_dir():
-            raise ParameterError(f"--plot {args.plot}: the directory {folder} does not exist")
+    model, velocities, amplitude, frequencies, amplitudes, kw = _plan(args)
     writer = None
     if args.out:
         from contband.io.archive import ArchiveWriter
 
         writer = ArchiveWriter(args.out, force=args.force)  # checked and locked now
+        on_interrupt(lambda: kept_in(writer))
+    else:
+        on_interrupt(lambda: "nothing was kept (no --out)")
     t0 = time.perf_counter()
     try:
         with executor_from_args(args) as ex:
+            runner = surface_runner(writer, "surface", interrupted="return", **ex)
             surf = surface(model, velocities, amplitude, frequencies=frequencies,
-                           amplitudes=amplitudes, runner=surface_runner(writer, "surface", **ex),
-                           **kw)
+                           amplitudes=amplitudes, runner=runner, **kw)
         if writer is not None:
-            writer.close(surf.archive_branches()[:1])  # the index; the backbones are stored
+            writer.close()  # the backbones and the index are stored as they end
     except BaseException:
         if writer is not None:
             writer.__exit__(*sys.exc_info())
         raise
+    cut = interrupts.received() is not None or any(
+        b.status is Status.STOPPED_BY_USER for b in surf.branches)
     print(summary(surf, time.perf_counter() - t0))
-    for f in frequencies:
-        print(level_table(surf.frequency_level(f)))
-    for a in sorted(set(amplitudes) | {amplitude[1]}):
-        print(level_table(surf.amplitude_level(a)))
+    levels = sorted(set(amplitudes) | {amplitude[1]})
+    if not cut:
+        for f in frequencies:
+            print(level_table(surf.frequency_level(f)))
+        for a in levels:
+            print(level_table(surf.amplitude_level(a)))
     if writer is not None:
         print(f"wrote {args.out}")
-    if args.plot:
-        for path in plots(surf, args.plot, frequencies, sorted(set(amplitudes) | {amplitude[1]}),
-                          args.model):
+    if args.plot and not cut:
+        for path in plots(surf, args.plot, frequencies, levels, args.model):
             print(f"wrote {path}")
+    if cut:
+        done = sum(b.status is not Status.STOPPED_BY_USER for b in surf.branches)
+        return stopped(kept_in(writer) if writer is not None else
+                       f"{done} of {len(surf)} backbones are in the table above (no --out)")
     ok = all(b.success or b.status.name == "NO_SOLUTION" for b in surf.branches)
     return 0 if ok else 1
 
@@ -161,6 +218,11 @@ def summary(surf, elapsed: float) -> str:
             continue
         f = br.column("F")
         t = br.points[-1].data.get("elapsed", math.nan)
+        if br.status is Status.STOPPED_BY_USER:
+            lines.append(f"{v:7.4f} {len(br):6d} {f[0]:10.6f} {f[-1]:10.6f} "
+                         f"{int(np.max(br.column('harmonics'))):5d} {t:7.2f}  interrupted "
+                         "(contband resume computes it)")
+            continue
         lines.append(f"{v:7.4f} {len(br):6d} {f[0]:10.6f} {f[-1]:10.6f} "
                      f"{int(np.max(br.column('harmonics'))):5d} {t:7.2f}  {br.status.name}")
     return "\n".join(lines)

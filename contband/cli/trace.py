@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import re
-import sys
 import time
 from dataclasses import dataclass, field
 
@@ -25,14 +24,21 @@ from contband.cli._common import (
     add_model_arguments,
     add_output_arguments,
     build_model,
+    check_accuracy_options,
     check_paths,
+    check_run_size,
     finite_float,
+    harmonic_span,
+    max_points,
+    on_interrupt,
     parse_h_range,
     parse_harmonics,
     parse_range,
     positive_int,
     progress_line,
+    refuse_unused,
     register_actions,
+    stopped,
     summary,
 )
 from contband.systems._base import System
@@ -50,7 +56,7 @@ def _common_options() -> argparse.ArgumentParser:
     add_accuracy_arguments(common)
     common.add_argument("--h-range", default="4:32", metavar="HMIN:HMAX",
                         help="range of the adaptive harmonic count")
-    common.add_argument("--max-points", type=positive_int, default=None, metavar="N",
+    common.add_argument("--max-points", type=max_points, default=None, metavar="N",
                         help="points of the branch, the first and the located special points "
                              "included (default: 400 for backbone and sweep, 1000 for "
                              "response)")
@@ -97,8 +103,8 @@ def register(sub) -> None:
                         "(e.g. force); needs --fold-values")
     r.add_argument("--fold-values", default=None, metavar="P0:P1",
                    help="parameter range of the fold curve; must contain the model's value")
-    r.add_argument("--fold-at", default="LP1", metavar="LABEL",
-                   help="which fold to continue: LP1, LP2, ...")
+    r.add_argument("--fold-at", default=None, metavar="LABEL",
+                   help="which fold to continue: LP1, LP2, ... (default LP1)")
     s = sub.add_parser("sweep", parents=[common],
                        help="continuation in a parameter at fixed amplitude or frequency",
                        description="Continuation in a model parameter, at a fixed amplitude "
@@ -118,8 +124,8 @@ def register(sub) -> None:
     s.add_argument("--amplitude-max", type=finite_float, default=None, metavar="A",
                    help="with --free-frequency: top of the amplitude window (default: the "
                         "end of the model's default backbone range, 0.01 for string/band)")
-    s.add_argument("--mode", type=positive_int, default=1,
-                   help="linear mode number (with --amplitude)")
+    s.add_argument("--mode", type=positive_int, default=None,
+                   help="linear mode number (with --amplitude; default 1)")
     for p in (b, r, s):
         p.set_defaults(run=run)
 
@@ -140,6 +146,7 @@ def plan(args) -> Plan:
     model = build_model(args.model, args.set)
     defaults = MODELS[args.model][1]
     check_paths(args)
+    check_accuracy_options(args)
     kw = {"h_range": parse_h_range(args.h_range), "eps2": args.eps2, "tol": args.tol,
           "progress": None if args.quiet else progress_line, "stability": args.stability}
     if args.max_points is not None:
@@ -153,6 +160,9 @@ def plan(args) -> Plan:
         kw["mode"] = args.mode
         if start != "linear":
             kw["start"] = start
+            refuse_unused(args, f"with --start {args.start} (the supercritical start "
+                          "traces a fixed harmonic count without stability or events; "
+                          "docs/supercritical.md)", "tol", "h_range", "stability", "switch_at")
     elif args.command == "response":
         kw["harmonics"] = parse_harmonics(args.harmonics or "7")
         if not model.excitation():
@@ -194,20 +204,39 @@ def plan(args) -> Plan:
             raise ParameterError(f"--amplitude must be > 0, got {args.amplitude:g}")
         else:
             kw["amplitude"] = args.amplitude
-        kw["mode"] = args.mode
+        if args.amplitude is None:
+            refuse_unused(args, "with --frequency or --free-frequency (the linear mode "
+                          "only starts a sweep at a fixed --amplitude)", "mode")
+        kw["mode"] = args.mode or 1
     if args.switch_at:
         out.switch = _switch_label(args.switch_at)
         if out.switch[0] == "PD" and not args.stability:
             raise ParameterError(f"--switch-at {args.switch_at}: period doubling is detected "
                                  "only with --stability")
+    _check_size(args, model, kw, out)
     return out
+
+
+def _check_size(args, model: System, kw: dict, p: Plan) -> None:
+    """Memory of the branches (and room for the archive) before the run."""
+    from contband.analyses._common import defaults as analysis_defaults
+
+    name = "parameter" if args.command == "sweep" else args.command
+    points = kw.get("max_points") or analysis_defaults(name).step.max_points
+    h0, h1 = harmonic_span(kw["harmonics"], kw["h_range"])
+    n = 1 + (p.switch is not None) + (p.fold is not None)
+    check_run_size(model, h0, h1, points, n, out=args.out, stability=args.stability,
+                   what="the branch" if n == 1 else f"the {n} branches")
 
 
 def _fold_plan(args, model: System) -> dict | None:
     if args.fold_in is None:
         if args.fold_values is not None:
             raise ParameterError("--fold-values needs --fold-in PARAMETER")
+        if args.fold_at is not None:
+            raise ParameterError("--fold-at needs --fold-in PARAMETER (and --fold-values)")
         return None
+    args.fold_at = args.fold_at or "LP1"
     if args.fold_values is None:
         raise ParameterError("--fold-in needs --fold-values P0:P1")
     model.require_continuable(args.fold_in)
@@ -258,12 +287,32 @@ def run(args) -> int:
     """Trace the branch of ``args.command`` and write what was asked for."""
     p = plan(args)
     if not args.out:
+        on_interrupt(lambda: "nothing was kept (no --out)")
         return _run(args, p, None)
     from contband.io.archive import ArchiveWriter
 
     # checked and locked before computing; every point is streamed to it
     with ArchiveWriter(args.out, force=args.force) as writer:
+        on_interrupt(lambda: kept_in(writer))
         return _run(args, p, writer)
+
+
+def kept_in(writer) -> str:
+    """``run.h5 keeps N points ...; continue with: contband resume run.h5``."""
+    from contband.io.archive import journal_path
+
+    n = sum(len(b.points) for b in writer.state.branches.values())
+    n += sum(len(b.points) for s in writer.state.surfaces.values()
+             for b in s.branches.values())
+    tasks = [t for s in writer.state.surfaces.values() for t in s.tasks]
+    done = sum(t["status"] == "done" for t in tasks)
+    what = f"{n} finished point(s)" + (f", {done} of {len(tasks)} task(s) done" if tasks
+                                       else "")
+    if not writer.written:
+        return f"nothing was finished; {writer.path} is unchanged"
+    where = writer.path if not journal_path(writer.path).exists() else (
+        f"{writer.path} (with its journal)")
+    return f"{where} keeps {what}; continue with: contband resume {writer.path}"
 
 
 def _run(args, p: Plan, writer) -> int:
@@ -273,8 +322,8 @@ def _run(args, p: Plan, writer) -> int:
     print(summary(branch, time.perf_counter() - t0))
     branches, fold_curve = [branch], None
     late_error: ParameterError | None = None
-    stopped = branch.status is Status.STOPPED_BY_USER
-    if p.switch is not None and not stopped:
+    interrupted = branch.status is Status.STOPPED_BY_USER
+    if p.switch is not None and not interrupted:
         label, number = p.switch
         found = branch.special(label)
         if len(found) < number:
@@ -290,8 +339,8 @@ def _run(args, p: Plan, writer) -> int:
             other = follow(branch, index, max_points=args.max_points)
             print(summary(other, time.perf_counter() - t1))
             branches.append(other)
-            stopped = other.status is Status.STOPPED_BY_USER
-    if p.fold is not None and not stopped and late_error is None:
+            interrupted = other.status is Status.STOPPED_BY_USER
+    if p.fold is not None and not interrupted and late_error is None:
         number = int(p.fold["at"][2:])
         if len(branch.special("LP")) < number:
             late_error = ParameterError(
@@ -306,19 +355,20 @@ def _run(args, p: Plan, writer) -> int:
                                            progress=None if args.quiet else progress_line)
             print(summary(fold_curve, time.perf_counter() - t1))
             branches.append(fold_curve)
-            stopped = fold_curve.status is Status.STOPPED_BY_USER
+            interrupted = fold_curve.status is Status.STOPPED_BY_USER
     _write(args, branches, fold_curve, writer)
     if late_error is not None:
         raise late_error
-    if stopped:
-        print("contband: interrupted", file=sys.stderr)
-        return 130
+    if interrupted:
+        n = sum(len(b) for b in branches)
+        return stopped(kept_in(writer) if writer is not None else
+                       f"the {n} finished point(s) are in the table above (no --out)")
     return 0 if all(b.success for b in branches) else 1
 
 
 def _write(args, branches, fold_curve, writer) -> None:
     if writer is not None:
-        writer.close(branches)
+        writer.close(branches)  # a signal meanwhile waits for the file to be complete
         print(f"wrote {args.out}")
     if args.plot:
         from contband.plotting import save_plot

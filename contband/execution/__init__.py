@@ -470,11 +470,13 @@ class _Batch:
             self._finish(i, out)
 
 
-def dask_client(scheduler: str | None = None, workers: int | None = None):
+def dask_client(scheduler: str | None = None, workers: int | None = None, *,
+                dashboard: str | None = None):
     """A ``dask.distributed.Client``: to ``scheduler`` or to a loopback ``LocalCluster``.
 
-    See :func:`contband.execution.dask_backend.dask_client`.
+    See :func:`contband.execution.dask_backend.dask_client` (no dashboard unless
+    ``dashboard`` gives its address, Dask's logs at WARNING).
     """
     from contband.execution.dask_backend import dask_client as _client
 
-    return _client(scheduler, workers)
+    return _client(scheduler, workers, dashboard=dashboard)

@@ -77,7 +77,7 @@ def _accepts(fn, name: str) -> bool:
 
 
 def resume(path, *, workers: int | None = None, executor=None, retries: int = 1,
-           progress=None) -> dict[str, Any]:
+           progress=None, threads: int | None = None) -> dict[str, Any]:
     """Continue every unfinished branch and surface task of the archive ``path``.
 
     Branches whose status is ``RUNNING`` (killed) or ``STOPPED_BY_USER`` are continued
@@ -85,7 +85,8 @@ def resume(path, *, workers: int | None = None, executor=None, retries: int = 1,
     (in parallel with ``workers`` or ``executor``), and a surface's index branch is
     written once all its tasks have ended, as in an uninterrupted run. Returns
     ``{"branches": [...], "tasks": n, "failed": [...], "written": bool, "stopped":
-    bool}`` (nothing to do: the file is left as it is).
+    bool}`` (nothing to do: the file is left as it is). ``threads``: BLAS threads per
+    task, as in :func:`~contband.execution.run_tasks`.
 
     An interrupt (Ctrl-C) stops the whole resume: what finished is written (the
     interrupted branch and tasks stay unfinished, for the next resume) and the result
@@ -113,7 +114,8 @@ def resume(path, *, workers: int | None = None, executor=None, retries: int = 1,
                 done.append(fn(**kwargs, sink=writer, **extra))
                 if done[-1].status is Status.STOPPED_BY_USER:
                     raise KeyboardInterrupt  # the whole resume stops with the branch
-            n_tasks, failed = _run_surfaces(writer, jobs, workers, executor, retries)
+            n_tasks, failed = _run_surfaces(writer, jobs, workers, executor, retries,
+                                            threads)
         except KeyboardInterrupt:
             stopped = True
         writer.close(done)
@@ -157,7 +159,7 @@ def _plan(writer, path):
     return plan, jobs
 
 
-def _run_surfaces(writer, jobs, workers, executor, retries) -> tuple[int, list]:
+def _run_surfaces(writer, jobs, workers, executor, retries, threads) -> tuple[int, list]:
     """Compute the unfinished tasks of every surface; stored as each one ends."""
     from contband.execution import run_tasks
 
@@ -165,7 +167,7 @@ def _run_surfaces(writer, jobs, workers, executor, retries) -> tuple[int, list]:
     for sname, tasks in jobs:
         callback = writer.surface(sname, tasks)
         results = run_tasks(tasks, workers=workers, executor=executor, retries=retries,
-                            on_result=callback)
+                            on_result=callback, threads=threads)
         n_tasks += len(tasks)
         failed += [r for r in results if not isinstance(r, Branch)]
     return n_tasks, failed

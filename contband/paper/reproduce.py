@@ -28,6 +28,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
+from contband._core import interrupts
 from contband._core.errors import ContbandError, ParameterError, PathError
 from contband.execution import cores
 from contband.paper.context import MODES, Context
@@ -160,6 +161,8 @@ def reproduce(mode: str = "default", out="reproduce", *, sections: Sequence[str]
                 ctx.log(f"section {name} done in {sec.seconds:.1f} s (load {load0:.1f} -> "
                         f"{_load():.1f}){said}")
             _write(folder, done, header, failures, started)
+            if interrupts.received() is not None:  # Ctrl-C or SIGTERM: no further section
+                raise KeyboardInterrupt
         writer.close()
     return Reproduction(folder / REPORT, failures, done)
 
