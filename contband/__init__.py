@@ -12,6 +12,7 @@ from contband._core.errors import ArchiveLockedError as ArchiveLockedError
 from contband._core.errors import ArchiveWriteError as ArchiveWriteError
 from contband._core.errors import ContbandError as ContbandError
 from contband._core.errors import ContbandWarning as ContbandWarning
+from contband._core.errors import ModelError as ModelError
 from contband._core.errors import NoSolutionError as NoSolutionError
 from contband._core.errors import ParameterError as ParameterError
 from contband._core.errors import PathError as PathError

@@ -198,7 +198,7 @@ CLI_CASES = [
     (["reproduce", "--quick", "--full"], "not allowed with argument --quick"),
     (["reproduce", "--sections", "linear,nope"], "sections must be among linear"),
     (["reproduce", "--sections", ","], "sections must be among"),
-    (["reproduce", "--workers", "0"], "--workers must be >= 1"),
+    (["reproduce", "--workers", "0"], "--workers: must be an integer in 1.."),
     # the command itself
     ([], "the following arguments are required: COMMAND"),
     (["nosuchcommand"], "invalid choice: 'nosuchcommand'"),
@@ -531,7 +531,7 @@ def test_ctrl_c_inside_a_long_factorization_ends_promptly():
     out, err = proc.communicate(timeout=30)
     waited = time.perf_counter() - t0
     assert proc.returncode == 130
-    assert err.strip() == "contband: interrupted"
+    assert err.strip() == "contband: interrupted (SIGINT)"
     assert waited < 4.0  # GRACE = 2 s (measured: 2.1 s; was ~20 s before the watcher)
 
 
@@ -549,7 +549,9 @@ def test_ctrl_c_during_a_continuation_keeps_the_finished_points(tmp_path):
     proc.send_signal(signal.SIGINT)
     stdout, err = proc.communicate(timeout=60)
     assert proc.returncode == 130
-    assert "Traceback" not in err and err.strip().endswith("contband: interrupted")
+    last = err.strip().splitlines()[-1]
+    assert "Traceback" not in err and last.startswith("contband: interrupted (SIGINT); ")
+    assert f"{out} keeps" in last and f"contband resume {out}" in last
     assert "stopped by the user" in stdout and f"wrote {out}" in stdout
     assert len(cb.load(out)["backbone"]) >= 8
 

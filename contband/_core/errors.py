@@ -18,6 +18,8 @@ class                           raised when
 :class:`ArchiveFormatError`     a file is not a contband archive of a known version
 :class:`ArchiveLockedError`     another process is writing the same archive
 :class:`ArchiveWriteError`      an I/O error (disk full, ...) while writing
+:class:`ModelError`             a model's method returned NaN/inf from finite input, an
+                                array of the wrong shape, or raised
 ==============================  ======================================================
 """
 
@@ -71,3 +73,11 @@ class ArchiveWriteError(ArchiveError):
 
 class ContbandWarning(UserWarning):
     """Base class of contband's warnings (results that hold but deserve attention)."""
+
+
+class ModelError(ContbandError):
+    """A model returned something unusable or raised.
+
+    NaN or inf from finite input, an array of the wrong shape, or an exception of the
+    model's own; the message names the model's method and the quantity.
+    """

@@ -29,6 +29,10 @@ class Status(Enum):
         "no periodic solution of the requested kind exists here; the branch's "
         "settings['refusal'] says why"
     )
+    MODEL_ERROR = (
+        "the model returned NaN/inf or a wrong shape, or raised; the branch's "
+        "settings['model_error'] says where"
+    )
 
     @property
     def success(self) -> bool:

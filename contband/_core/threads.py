@@ -60,9 +60,13 @@ def get_threads() -> int | None:
 def _validate(n):
     if n is None:
         return None
-    if isinstance(n, bool) or int(n) != n or n < 1:
-        raise ParameterError(f"threads must be an integer >= 1 (or None: automatic), got {n!r}")
-    return int(n)
+    from contband._core.checks import integer, show
+
+    try:
+        return integer("threads", n, 1, 4096)
+    except ParameterError:
+        raise ParameterError(f"threads must be an integer in 1..4096 (or None: automatic), "
+                             f"got {show(n)}") from None
 
 
 def user_controls_threads() -> bool:

@@ -6,6 +6,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+from contband._core import checks
 from contband._core.checks import integer, number
 from contband._core.errors import ContbandWarning, ParameterError
 from contband._core.resources import available_memory, format_bytes, require_memory
@@ -62,8 +63,9 @@ DEFAULTS: dict[str, AnalysisDefaults] = {
 
 def defaults(analysis: str) -> AnalysisDefaults:
     """The documented defaults of ``analysis``: backbone, response, parameter or fold."""
-    if analysis not in DEFAULTS:
-        raise ParameterError(f"unknown analysis {analysis!r}; valid: {', '.join(DEFAULTS)}")
+    if not isinstance(analysis, str) or analysis not in DEFAULTS:
+        raise ParameterError(f"unknown analysis {checks.show(analysis)}; valid: "
+                             f"{', '.join(DEFAULTS)}")
     return DEFAULTS[analysis]
 
 
@@ -135,6 +137,87 @@ def check_harmonics(harmonics, eps2, h_range) -> None:
         raise ParameterError(f"h_range must satisfy 1 <= h_min <= h_max, got {lo}:{hi}")
 
 
+#: Largest harmonic count an analysis accepts (the memory estimate decides below it).
+MAX_HARMONICS = 512
+#: Most points of one branch an analysis accepts.
+MAX_POINTS = 10_000_000
+#: The methods of a ``sink`` (the archive writer's protocol).
+SINK_METHODS = ("on_start", "on_point", "on_end")
+
+
+def _system(name, value):
+    from contband.systems._base import System
+
+    return checks.instance(name, value, System, "a contband System (e.g. contband.Duffing())")
+
+
+def _continuer(name, value):
+    from contband.analyses.tracer import CONTINUERS
+    from contband.continuation._base import Continuer
+
+    if isinstance(value, Continuer):
+        return value
+    if not isinstance(value, str) or value not in CONTINUERS:
+        raise ParameterError(f"{name} must be one of {', '.join(map(repr, CONTINUERS))} or a "
+                             f"Continuer instance, got {checks.show(value)}")
+    return value
+
+
+def _harmonics(name, value):
+    if isinstance(value, HarmonicControl) or (isinstance(value, str) and value == "auto"):
+        return value
+    if isinstance(value, str):
+        raise ParameterError(f"{name} must be 'auto', an integer >= 1 or a HarmonicControl, "
+                             f"got {checks.show(value)}")
+    return integer(name, value, 1, MAX_HARMONICS)
+
+
+def _h_range(name, value):
+    lo, hi = checks.pair(name, value, lambda n, v: integer(n, v, 1, MAX_HARMONICS))
+    if lo > hi:
+        raise ParameterError(f"{name} must satisfy 1 <= h_min <= h_max, got {lo}:{hi}")
+    return lo, hi
+
+
+def _sink(name, value):
+    return checks.protocol(name, value, SINK_METHODS, "an archive writer (a sink)")
+
+
+#: How each common argument of the analyses is checked (:func:`check_arguments`).
+CHECKS = {
+    "system": _system,
+    "harmonics": _harmonics,
+    "tol": lambda n, v: checks.optional(checks.tolerance, n, v),
+    "eps2": lambda n, v: checks.optional(checks.tolerance, n, v),
+    "h_range": _h_range,
+    "mode": lambda n, v: integer(n, v, 1),
+    "ref_dof": lambda n, v: checks.optional(integer, n, v, 0),
+    "continuer": _continuer,
+    "step": lambda n, v: checks.optional(checks.instance, n, v, StepOptions),
+    "newton": lambda n, v: checks.optional(checks.instance, n, v, NewtonOptions),
+    "max_points": lambda n, v: checks.optional(integer, n, v, 1, MAX_POINTS),
+    "progress": checks.function,
+    "name": checks.text,
+    "stability": checks.flag,
+    "sink": _sink,
+    "report_at": checks.numbers_list,
+    "report_at_frequency": lambda n, v: checks.numbers_list(n, v, positive=True),
+    "report_amplitude": lambda n, v: checks.numbers_list(n, v, nonnegative=True),
+}
+
+
+def check_arguments(**arguments) -> dict:
+    """Check the common arguments of an analysis by name (:data:`CHECKS`); return them.
+
+    Called first thing by every analysis, so that a wrong type or value is refused at
+    once with the argument's name, before anything is built or computed.
+    """
+    out = {}
+    for name, value in arguments.items():
+        out[name] = CHECKS[name](name, value)
+    return out
+
+
 def check_memory(system, control: HarmonicControl) -> None:
     """Refuse an analysis that cannot fit in memory at its first harmonic count.
 
@@ -159,11 +242,12 @@ def check_memory(system, control: HarmonicControl) -> None:
 def check_range(name: str, rng, positive: bool = False) -> tuple[float, float]:
     """Validate a ``(start, end)`` pair of finite numbers (booleans are refused)."""
     try:
-        if isinstance(rng, (str, bytes)) or len(rng) != 2:
+        if isinstance(rng, (str, bytes, dict, set)) or len(rng) != 2:
             raise TypeError
         a, b = (number(name, v) for v in rng)
     except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a pair START:END of numbers, got {rng!r}") from None
+        raise ParameterError(f"{name} must be a pair START:END of numbers, got "
+                             f"{checks.show(rng)}") from None
     if not (math.isfinite(a) and math.isfinite(b)) or a == b:
         raise ParameterError(f"{name} must be two different finite numbers, got {a}:{b}")
     if positive and (a < 0 or b <= 0):

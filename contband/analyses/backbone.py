@@ -6,11 +6,12 @@ import math
 
 import numpy as np
 
-from contband._core import threads
+from contband._core import checks, threads
 from contband._core.checks import integer, numbers_list
 from contband._core.errors import NoSolutionError, ParameterError
 from contband._core.status import Status
 from contband.analyses._common import (
+    check_arguments,
     check_harmonics,
     check_memory,
     check_range,
@@ -144,6 +145,22 @@ def backbone(
         ``point.data``; folds (LP) and branch points (BP) are labelled;
         ``branch.settings["accuracy"]`` summarises the accuracy.
     """
+    check_arguments(system=system, harmonics=harmonics, tol=tol, eps2=eps2, h_range=h_range,
+                    mode=mode, ref_dof=ref_dof, continuer=continuer, step=step, newton=newton,
+                    max_points=max_points, progress=progress, name=name,
+                    report_at_frequency=report_at_frequency, stability=stability, sink=sink)
+    start = checks.text("start", start, choices=("linear", "rotating_wave", "air_density"))
+    if start != "linear":  # the supercritical start: a fixed count, no events, no sink
+        unused = [k for k, v, d in (("tol", tol, None), ("ref_dof", ref_dof, None),
+                                    ("step", step, None), ("newton", newton, None),
+                                    ("sink", sink, None), ("continuer", continuer, "palc"),
+                                    ("stability", stability, False),
+                                    ("report_at_frequency", list(report_at_frequency), []))
+                  if v != d]
+        if unused:
+            raise ParameterError(f"{', '.join(unused)} cannot be used with start={start!r} "
+                                 "(supercritical_backbone traces a fixed harmonic count "
+                                 "without them)")
     a0, a1 = check_range("amplitude", amplitude)
     if a1 <= a0:
         raise ParameterError(f"amplitude must increase: START < END, got {a0:g}:{a1:g}")

@@ -57,10 +57,11 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from contband._core import threads
+from contband._core.checks import flag, integer, numbers_list, show, text
 from contband._core.errors import ParameterError, SingularJacobianError
 from contband._core.linalg import bordered
 from contband._core.status import Status
-from contband.analyses._common import check_range, resolve_step
+from contband.analyses._common import check_arguments, check_range, resolve_step
 from contband.analyses.problems import (
     ForcedResponse,
     _augment,
@@ -250,6 +251,8 @@ def cusp_event(omega_weight: float, tol: float = 1e-4) -> Event:
 
 def _pick(branch: Branch, at) -> Point:
     """The point of ``branch`` given by a label such as ``"LP2"`` or by its index."""
+    if isinstance(at, (bool, np.bool_)):
+        raise ParameterError(f"at must be a label such as 'LP1' or an index, got {at!r}")
     if isinstance(at, (int, np.integer)):
         if not -len(branch) <= at < len(branch):
             raise ParameterError(f"index {at} is outside branch '{branch.name}' "
@@ -258,7 +261,7 @@ def _pick(branch: Branch, at) -> Point:
     m = re.fullmatch(r"([A-Za-z]+)(\d*)", str(at))
     if m is None or (m.group(2) and int(m.group(2)) < 1):
         raise ParameterError(f"at must be a label with a number >= 1 such as 'LP1', or an "
-                             f"index, got {at!r}")
+                             f"index, got {show(at)}")
     label, number = m.group(1).upper(), int(m.group(2) or 1)
     found = branch.special(label)
     if len(found) < number:
@@ -379,6 +382,16 @@ def fold_continuation(
         not on the branch, bounds that do not contain the start, or a start that is not
         a forced response.
     """
+    check_arguments(step=step, newton=newton, max_points=max_points, progress=progress)
+    if system is not None:
+        check_arguments(system=system)
+    if harmonics is not None:
+        integer("harmonics", harmonics, 1, 512)
+    if name is not None:
+        text("name", name)
+    bothside = flag("bothside", bothside)
+    report_at = numbers_list("report_at", report_at)
+    text("parameter", parameter)
     hb, point, x_ref, omega_ref = _start(start, at, system)
     sysm = hb.system
     sysm.require_continuable(parameter)
@@ -388,8 +401,9 @@ def fold_continuation(
     if not lo <= p0 <= hi:
         raise ParameterError(f"bounds of {parameter} must contain its value at the starting "
                              f"fold, {parameter} = {p0:g}; got {lo:g}:{hi:g}")
-    if direction not in (1, -1, 1.0, -1.0):
-        raise ParameterError(f"direction must be +1 or -1, got {direction!r}")
+    if isinstance(direction, (bool, np.bool_)) or not isinstance(
+            direction, (int, float, np.integer, np.floating)) or direction not in (1, -1):
+        raise ParameterError(f"direction must be +1 or -1, got {show(direction)}")
     x, omega = point.u, float(point.lam)
     tangent_x = point.tangent[:-1]
     if harmonics is not None and harmonics != hb.n_harmonics:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from contband._core import checks
 from contband._core.errors import ParameterError
 from contband.analyses.tracer import peak
 from contband.continuation.branch import Branch, Point
@@ -36,15 +37,19 @@ def _weights(output, n_dof: int) -> np.ndarray:
     """Weights ``(n_dof, m)`` of the outputs."""
     if output is None:
         return np.eye(n_dof)
-    if np.isscalar(output) and not isinstance(output, bool):
-        i = int(output)
-        if i != output or not -n_dof <= i < n_dof:
-            raise ParameterError(f"output DOF must be an integer in 0..{n_dof - 1}, got "
-                                 f"{output!r}")
+    if np.isscalar(output) or isinstance(output, (bool, np.bool_)):
+        i = checks.integer("output DOF", output, -n_dof, n_dof - 1)
         c = np.zeros((n_dof, 1))
         c[i, 0] = 1.0
         return c
-    c = np.asarray(output, dtype=float)
+    try:
+        c = np.asarray(output, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"output must be a DOF index, a weight vector of length {n_dof} "
+                             f"or a matrix of shape (m, {n_dof}), got "
+                             f"{checks.show(output)}") from None
+    if not np.all(np.isfinite(c)):
+        raise ParameterError("output weights must be finite numbers")
     if c.ndim == 1 and c.size == n_dof:
         return c[:, None]
     if c.ndim == 2 and c.shape[1] == n_dof:
@@ -66,6 +71,7 @@ def amplitude(branch: Branch, output=None) -> np.ndarray:
     else ``(n_points, m)`` (``output=None``: every DOF). Points without coefficients
     (none from the analyses) raise a :class:`~contband.ParameterError`.
     """
+    checks.instance("branch", branch, Branch, "a contband Branch")
     rows = []
     for p in branch.points:
         Y = output_coefficients(p, output)
@@ -81,13 +87,14 @@ def time_history(point: Point, output=None, n_samples: int = 256, periods: float
     ``y`` has shape ``(n_samples,)`` for a single output, else ``(n_samples, m)``;
     ``t = 0`` is the phase origin of the HB solution (:math:`\\tau = \\omega t`).
     """
-    if int(n_samples) != n_samples or n_samples < 2:
-        raise ParameterError(f"n_samples must be an integer >= 2, got {n_samples!r}")
+    checks.instance("point", point, Point, "a contband Point (e.g. branch.points[-1])")
+    n_samples = checks.integer("n_samples", n_samples, 2, 10_000_000)
+    periods = checks.number("periods", periods, positive=True, hi=1e6)
     omega = abs(float(point.data.get("omega", point.lam)))
     if not omega > 0:
         raise ParameterError("the point has no positive frequency")
     Y = output_coefficients(point, output)
-    tau = 2.0 * np.pi * float(periods) * np.arange(int(n_samples)) / int(n_samples)
+    tau = 2.0 * np.pi * periods * np.arange(n_samples) / n_samples
     y = synthesize(Y, tau)
     single = output is not None and (np.isscalar(output) or np.ndim(output) == 1)
     return tau / omega, (y[:, 0] if single else y)

@@ -7,11 +7,12 @@ import logging
 import numpy as np
 
 from contband._core import threads
-from contband._core.checks import numbers_list
+from contband._core.checks import flag, numbers_list
 from contband._core.errors import ParameterError, SingularJacobianError
 from contband._core.linalg import Factorization
 from contband._core.status import Status
 from contband.analyses._common import (
+    check_arguments,
     check_harmonics,
     check_memory,
     check_range,
@@ -137,6 +138,10 @@ def forced_response(
         Folds are labelled ``"LP"``, amplitude maxima ``"AM"``; per-point data as for
         :func:`backbone`.
     """
+    check_arguments(system=system, harmonics=harmonics, tol=tol, eps2=eps2, h_range=h_range,
+                    continuer=continuer, step=step, newton=newton, max_points=max_points,
+                    progress=progress, name=name, stability=stability, sink=sink)
+    amplitude_maximum = flag("amplitude_maximum", amplitude_maximum)
     w0, w1 = check_range("frequency", frequency, positive=True)
     if w0 <= 0:
         raise ParameterError(f"frequency must be > 0, got {w0}:{w1}")

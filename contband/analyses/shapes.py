@@ -19,8 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from contband._core import checks
 from contband._core.errors import ParameterError
 from contband.analyses.amplitude import peak_location
+from contband.continuation.branch import Branch
 from contband.discretizations.harmonic_balance import synthesize
 from contband.systems.string.vacuum import VacuumString
 
@@ -80,8 +82,7 @@ def deflection(system, coefficients: np.ndarray, *, n_t: int = 64, F: float = fl
     if X.ndim != 2 or X.shape[1] < string.n_dof or X.shape[0] % 2 != 1:
         raise ParameterError(f"coefficients must have shape (2H + 1, >= {string.n_dof}), "
                              f"got {X.shape}")
-    if int(n_t) != n_t or n_t < 2:
-        raise ParameterError(f"n_t must be an integer >= 2, got {n_t!r}")
+    n_t = checks.integer("n_t", n_t, 2, 100_000)
     X = X[:, : string.n_dof]
     length = float(string.p["length"])
     tau = 2.0 * np.pi * np.arange(int(n_t)) / int(n_t)
@@ -118,6 +119,8 @@ def deflection_at(branch, index: int, *, n_t: int = 64) -> Deflection:
     """
     if hasattr(branch, "columns"):
         return deflection_of_row(branch, index, n_t=n_t)
+    checks.instance("branch", branch, Branch, "a contband Branch or a loaded branch")
+    index = checks.integer("index", index)
     if not -len(branch) <= index < len(branch):
         raise ParameterError(f"index must be in 0..{len(branch) - 1}, got {index}")
     params = branch.settings.get("system", {}).get("parameters")
@@ -130,6 +133,7 @@ def deflection_of_row(table, index: int, *, n_t: int = 64) -> Deflection:
     """:func:`deflection` of row ``index`` of an archived branch (``contband.load``)."""
     if table.coefficients is None:
         raise ParameterError(f"branch {table.name!r} has no coefficients")
+    index = checks.integer("index", index)
     if not -len(table) <= index < len(table):
         raise ParameterError(f"index must be in 0..{len(table) - 1}, got {index}")
     params = table.parameters

@@ -33,9 +33,11 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
+from contband._core.checks import number, optional, show
 from contband._core.errors import NoSolutionError, ParameterError
 from contband._core.status import Status
 from contband.analyses._common import (
+    check_arguments,
     check_range,
     control_settings,
     harmonic_control,
@@ -145,6 +147,8 @@ def rotating_wave(system: System, amplitude: float, mode: int = 1) -> dict:
     NoSolutionError
         If the branch does not reach ``amplitude`` (with its range).
     """
+    check_arguments(system=system, mode=mode)
+    amplitude = number("amplitude", amplitude, positive=True)
     br = rotating_wave_branch(system, mode)
     a = br["amplitude"]
     a_max, a_min = float(a[0]), (float(a[-1]) if br["end"] else 0.0)
@@ -296,9 +300,13 @@ def supercritical_backbone(system: System, amplitude: tuple[float, float], *,
     from contband.analyses.tracer import HarmonicControl
     from contband.continuation.branch import Point
 
+    check_arguments(system=system, harmonics=harmonics, eps2=eps2, h_range=h_range, mode=mode,
+                    max_points=max_points, progress=progress, report_at=report_at)
+    start_amplitude = optional(number, "start_amplitude", start_amplitude, positive=True)
     a0, a1 = check_range("amplitude", amplitude, positive=True)
-    if start not in ("rotating_wave", "air_density"):
-        raise ParameterError(f"start must be 'rotating_wave' or 'air_density', got {start!r}")
+    if not isinstance(start, str) or start not in ("rotating_wave", "air_density"):
+        raise ParameterError(f"start must be 'rotating_wave' or 'air_density', got "
+                             f"{show(start)}")
     if int(harmonics) != harmonics or harmonics < 1:
         raise ParameterError(f"harmonics must be an integer >= 1, got {harmonics!r}")
     h = int(harmonics)

@@ -31,6 +31,7 @@ read ``Surface.from_tables(contband.load(path))``.
 
 from __future__ import annotations
 
+import inspect
 import logging
 import math
 from dataclasses import dataclass, field
@@ -39,8 +40,10 @@ from typing import Any
 import numpy as np
 from scipy.optimize import brentq
 
+from contband._core.checks import integer, number, numbers_list, pair, text
 from contband._core.errors import ContbandError, ParameterError
 from contband._core.status import Status
+from contband.analyses._common import CHECKS, check_arguments
 from contband.analyses.backbone import backbone
 from contband.continuation.branch import Branch
 from contband.systems._base import System
@@ -68,6 +71,11 @@ def run_tasks(tasks, workers: int = 1) -> list[Branch]:
         if br.status is Status.STOPPED_BY_USER:
             break
     return out
+
+
+#: Keyword arguments of :func:`surface` passed on to every backbone.
+_BACKBONE_ARGUMENTS = frozenset(inspect.signature(backbone).parameters) - {
+    "system", "amplitude", "name", "report_at", "report_at_frequency", "sink"}
 
 
 def backbone_task(system: System, velocity: float, amplitude, name: str, **kwargs) -> Branch:
@@ -101,20 +109,36 @@ def surface_tasks(system: System, velocities, amplitude: tuple[float, float], *,
                   frequencies=(), amplitudes=(), name: str = "", **backbone_kwargs):
     """The backbone tasks of a surface: ``[(backbone_task, kwargs, branch_name), ...]``.
 
-    Inputs are validated here, before anything is computed.
+    Inputs are validated here, before anything is computed: a wrong backbone argument
+    would otherwise fail in every task.
     """
-    vel = np.asarray([system.parameter("velocity").validate(v) for v in velocities], float)
+    check_arguments(system=system)
+    if "velocity" not in system.p:
+        raise ParameterError(f"a surface needs a model with a transport velocity "
+                             f"(VacuumString, BandInAir); model '{system.name}' has none")
+    unknown = sorted(set(backbone_kwargs) - _BACKBONE_ARGUMENTS)
+    if unknown:
+        raise ParameterError(f"unknown backbone argument(s) {', '.join(unknown)}; valid: "
+                             f"{', '.join(sorted(_BACKBONE_ARGUMENTS))}")
+    check_arguments(**{k: v for k, v in backbone_kwargs.items() if k in CHECKS})
+    if backbone_kwargs.get("start", "linear") != "linear":
+        raise ParameterError("a surface starts every backbone from its linear mode "
+                             "(start='linear')")
+    if not (isinstance(name, str) and name == ""):  # "" is no prefix
+        text("name", name)
+    vel = np.asarray([system.parameter("velocity").validate(v)
+                      for v in numbers_list("velocities", velocities)], float)
     if vel.size < 1:
         raise ParameterError("velocities must hold at least one value")
     if np.any(np.diff(vel) <= 0):
         raise ParameterError("velocities must increase strictly")
-    a0, a1 = (float(v) for v in amplitude)
+    a0, a1 = (number(f"amplitude[{i}]", v) for i, v in enumerate(pair("amplitude", amplitude)))
     if not (a0 >= 0 and a1 > a0):
         raise ParameterError(f"amplitude must satisfy 0 <= A0 < A1, got {a0}:{a1}")
-    amps = sorted(float(a) for a in amplitudes)
+    amps = sorted(numbers_list("amplitudes", amplitudes))
     if any(not 0 < a <= a1 for a in amps):
         raise ParameterError(f"amplitudes must lie in (0, {a1}], got {amps}")
-    freqs = sorted(float(f) for f in frequencies)
+    freqs = sorted(numbers_list("frequencies", frequencies))
     if any(not f > 0 for f in freqs):
         raise ParameterError(f"frequencies must be > 0, got {freqs}")
     names = _names(vel, name)
@@ -152,6 +176,10 @@ def surface(system: System, velocities, amplitude: tuple[float, float] = (0.0, 0
         Passed to :func:`~contband.analyses.backbone.backbone` (``harmonics``, ``eps2``,
         ``h_range``, ``mode``, ``max_points``, ``step``, ``newton``, ``progress``, ...).
     """
+    if runner is not None and not callable(runner):
+        raise ParameterError(f"runner must be a function runner(tasks, workers), got "
+                             f"{type(runner).__name__}")
+    integer("workers", workers, 1)
     tasks = surface_tasks(system, velocities, amplitude, frequencies=frequencies,
                           amplitudes=amplitudes, name=name, **backbone_kwargs)
     vel = np.array([t[1]["velocity"] for t in tasks])

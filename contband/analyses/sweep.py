@@ -21,10 +21,11 @@ import warnings
 import numpy as np
 
 from contband._core import threads
-from contband._core.checks import integer, number
+from contband._core.checks import flag, integer, number, numbers_list, text
 from contband._core.errors import ContbandError, NoSolutionError, ParameterError
 from contband._core.status import Status
 from contband.analyses._common import (
+    check_arguments,
     check_harmonics,
     check_memory,
     check_range,
@@ -106,8 +107,22 @@ def parameter_continuation(
     ``contband.defaults("parameter")``. ``sink`` observes the tracer (see
     :func:`~contband.analyses.tracer.trace`).
     """
+    check_arguments(system=system, harmonics=harmonics, tol=tol, eps2=eps2, h_range=h_range,
+                    mode=mode, continuer=continuer, step=step, newton=newton,
+                    max_points=max_points, progress=progress, stability=stability, sink=sink)
+    name = text("name", name)
+    free = flag("free", free)
+    if branch_name is not None:
+        text("branch_name", branch_name)
     if (frequency is None) == (amplitude is None):
         raise ParameterError("give exactly one of frequency= and amplitude=")
+    if amplitude_max is not None and not (free and frequency is not None):
+        raise ParameterError("amplitude_max applies to free=True with frequency= only")
+    if amplitude_max is not None:
+        amplitude_max = number("amplitude_max", amplitude_max, positive=True)
+    if free and frequency is None:
+        raise ParameterError("free=True needs frequency= (free vibration at a fixed "
+                             "frequency); at a fixed amplitude the vibration is free already")
     system.require_continuable(name)
     p0, p1 = check_range(name, values)
     par = system.parameter(name)
@@ -118,7 +133,7 @@ def parameter_continuation(
         amplitude = number("amplitude", amplitude, positive=True)
     mode = integer("mode", mode, 1)
     check_harmonics(harmonics, eps2, h_range)
-    report_at = [par.validate(v) for v in report_at]
+    report_at = [par.validate(v) for v in numbers_list("report_at", report_at)]
     control = harmonic_control(harmonics, eps2, h_range, tol)
     check_memory(system, control)
     sys0 = system.with_params(**{name: p0})

@@ -52,8 +52,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from contband._core import interrupts, threads
-from contband._core.errors import ContbandError, ParameterError
+from contband._core import checks, interrupts, threads
+from contband._core.errors import ContbandError, ModelError, ParameterError
 from contband._core.linalg import Factorization, bordered
 from contband._core.status import Status
 from contband.analyses.amplitude import peak, peak_location, span_peak
@@ -122,6 +122,17 @@ class HarmonicControl:
     report_every: int = 10
 
     def __post_init__(self) -> None:
+        for name in ("h_start", "h_min", "h_max"):
+            object.__setattr__(self, name, checks.integer(name, getattr(self, name), 1))
+        object.__setattr__(self, "criterion", checks.text(
+            "criterion", self.criterion, choices=("error", "eps2")))
+        if self.tol is not None:
+            object.__setattr__(self, "tol", checks.number(
+                "eps2" if self.criterion == "eps2" else "tol", self.tol, positive=True))
+        object.__setattr__(self, "low", checks.number("low", self.low, positive=True))
+        for name in ("patience", "verify_every", "report_every"):
+            object.__setattr__(self, name, checks.integer(
+                name, getattr(self, name), 1 if name == "report_every" else 0))
         if not 1 <= self.h_min <= self.h_start <= self.h_max:
             raise ParameterError(
                 f"harmonics must satisfy 1 <= h_min <= h_start <= h_max, got "
@@ -481,7 +492,8 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
         if stability and np.isfinite(p.lam):
             fl = point_floquet(prob, p)
             p.data.update(stable=float(fl.stable), n_unstable=fl.n_unstable,
-                          max_multiplier=float(np.max(np.abs(fl.multipliers))),
+                          max_multiplier=float(np.max(np.abs(fl.multipliers)))
+                          if fl.multipliers.size else math.nan,  # only trivial ones (1 DOF)
                           _multipliers=fl.multipliers)
             if fl.trivial.size:  # how far the removed "trivial" multipliers are from +1
                 p.data["trivial_deviation"] = float(np.abs(fl.trivial - 1.0).max())
@@ -554,6 +566,18 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
                 if not restarted:
                     branch.status = cont.status
                     return run.finish()
+        except ModelError as exc:  # the model's own failure: say where, keep the branch
+            if not branch.points:
+                raise  # nothing to keep: refused at once
+            last = branch.points[-1]
+            shown = ", ".join(f"{k} = {last.data[k]:.6g}" for k in ("F", "amplitude")
+                              if isinstance(last.data.get(k), float))
+            where = (f"computing point {len(branch.points)}, after point "
+                     f"{len(branch.points) - 1} ({shown or f'lam = {last.lam:.6g}'})")
+            branch.settings["model_error"] = f"{exc} ({where})"
+            log.warning("branch '%s': %s", branch.name, branch.settings["model_error"])
+            branch.status = Status.MODEL_ERROR
+            return run.finish()
         except KeyboardInterrupt:  # the command line says so in one line
             log.info("interrupted: keeping the %d finished points", len(branch.points))
             branch.status = Status.STOPPED_BY_USER

@@ -24,7 +24,6 @@ from contband.cli._common import (
     add_output_arguments,
     build_model,
     check_accuracy_options,
-    check_paths,
     check_plot_prefix,
     max_points,
     on_interrupt,
@@ -131,7 +130,10 @@ def _plan(args):
         raise ParameterError(f"surface needs a model with a transport velocity: "
                              f"{', '.join(SURFACE_MODELS)}; got {args.model!r}")
     model = build_model(args.model, args.set)
-    check_paths(args)
+    if args.out:
+        from contband.io.archive import check_output
+
+        check_output(args.out, force=args.force)
     check_accuracy_options(args)
     velocities = parse_velocities(args.velocities)
     amplitude = parse_range(args.amplitude, "amplitude")

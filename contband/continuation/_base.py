@@ -23,7 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from contband._core.errors import SingularJacobianError
+from contband._core.checks import instance, number, optional, show
+from contband._core.errors import ParameterError, SingularJacobianError
 from contband._core.linalg import Factorization, bordered
 from contband._core.protocols import ContinuationProblem
 from contband._core.status import Status
@@ -119,10 +120,16 @@ class Continuer(ABC):
         events: list[Event] | None = None,
         locate_tol: float = 1e-8,
     ) -> None:
+        step = optional(instance, "step", step, StepOptions)
+        newton = optional(instance, "newton", newton, NewtonOptions)
+        if events is not None:
+            if isinstance(events, (str, bytes, dict)) or not hasattr(events, "__iter__"):
+                raise ParameterError(f"events must be a list of Event, got {show(events)}")
+            events = [instance(f"events[{i}]", e, Event) for i, e in enumerate(events)]
         self.step = (step or StepOptions()).merged()
         self.newton = newton or NewtonOptions()
         self.events = [fold_event(), branch_point_event()] if events is None else list(events)
-        self.locate_tol = locate_tol
+        self.locate_tol = number("locate_tol", locate_tol, positive=True, hi=0.5)
         self.n_residual = self.n_jacobian = self.n_factorizations = 0
         self.status = Status.RUNNING
         self._last_lu: Factorization | None = None

@@ -76,7 +76,9 @@ class Branch:
 
     @property
     def message(self) -> str:
-        """Why the branch ended, in words."""
+        """Why the branch ended, in words (a model's failure: which method, where)."""
+        if self.status is Status.MODEL_ERROR and self.settings.get("model_error"):
+            return f"stopped: {self.settings['model_error']}"
         return self.status.value
 
     @property

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+from contband._core.checks import integer, number
 from contband._core.errors import ParameterError
 
 
@@ -32,8 +33,9 @@ class NewtonOptions:
     max_iter: int = 12
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "tol", number("newton tol", self.tol, positive=True))
+        object.__setattr__(self, "max_iter", integer("newton max_iter", self.max_iter, 1))
         _require(0 < self.tol < 1, f"newton tol must satisfy 0 < tol < 1, got {self.tol}")
-        _require(self.max_iter >= 1, f"newton max_iter must be >= 1, got {self.max_iter}")
 
 
 @dataclass(frozen=True)
@@ -74,6 +76,11 @@ class StepOptions:
     max_angle: float | None = None
 
     def __post_init__(self) -> None:
+        for k in _FIELDS:  # numbers (or None: the analysis' default), checked for type
+            x = getattr(self, k)
+            if x is not None:
+                object.__setattr__(self, k, integer(k, x, 1) if k in _INTEGER_FIELDS
+                                   else number(k, x))
         v = {k: getattr(self, k) for k in _FIELDS if getattr(self, k) is not None}
         for name in ("ds", "ds_min", "ds_max"):
             if name in v:
@@ -129,6 +136,7 @@ class StepOptions:
 
 
 _FIELDS = tuple(f.name for f in fields(StepOptions))
+_INTEGER_FIELDS = ("max_points", "target_iterations")
 
 
 def _show(x) -> str:

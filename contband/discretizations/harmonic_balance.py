@@ -35,8 +35,9 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.fft import next_fast_len
 
+from contband._core.checks import flag, instance, integer
 from contband._core.errors import ParameterError
-from contband.discretizations import _fft
+from contband.discretizations import _fft, _model
 from contband.discretizations._base import Discretization
 from contband.systems._base import System
 
@@ -82,6 +83,10 @@ def harmonic_operators(n_harmonics: int) -> tuple[np.ndarray, np.ndarray]:
     return d, d @ d
 
 
+#: Largest harmonic count of a discretization (the analyses' memory check decides below).
+MAX_HARMONICS = 512
+
+
 @final
 class HarmonicBalance(Discretization):
     """Harmonic balance with AFT evaluation of the nonlinear forces.
@@ -121,12 +126,14 @@ class HarmonicBalance(Discretization):
         nonlinearity_degree: int | None = None,
         sparse: bool | None = None,
     ) -> None:
+        instance("system", system, System, "a contband System")
         super().__init__(system)
-        if int(n_harmonics) != n_harmonics or n_harmonics < 1:
-            raise ParameterError(f"n_harmonics must be an integer >= 1, got {n_harmonics!r}")
-        self.n_harmonics = h = int(n_harmonics)
-        self.nonlinearity_degree = int(system.nonlinearity_degree if nonlinearity_degree is None
-                                       else nonlinearity_degree)
+        self.n_harmonics = h = integer("n_harmonics", n_harmonics, 1, MAX_HARMONICS)
+        self.nonlinearity_degree = integer(
+            "nonlinearity_degree", system.nonlinearity_degree if nonlinearity_degree is None
+            else nonlinearity_degree, 1, 64)
+        if sparse is not None:
+            sparse = flag("sparse", sparse)
         # harmonics H < k <= k_eps are used by epsilon2 (at least two of them, so that odd
         # nonlinearities are seen at H = 1); they and the retained ones must be unaliased
         self._n_eps = next_fast_len(max(self.nonlinearity_degree * h + _k_eps(h) + 1,
@@ -137,7 +144,8 @@ class HarmonicBalance(Discretization):
             n_time = self._n_eps
         else:
             n_min = self.minimum_n_time(system, h, self.nonlinearity_degree)
-            if int(n_time) != n_time or n_time < n_min:
+            n_time = integer("n_time", n_time, 1, 1 << 24)
+            if n_time < n_min:
                 why = (f"(p + 1) n_harmonics + 1 = {n_min} for a nonlinearity of degree "
                        f"p = {self.nonlinearity_degree}: fewer samples alias the retained "
                        "harmonics" if system.is_nonlinear
@@ -149,6 +157,8 @@ class HarmonicBalance(Discretization):
         self._c = system.damping()
         self._k = system.stiffness()
         self._me = system.epmc_matrix()
+        _model.matrices(system, mass=self._m, damping=self._c, stiffness=self._k,
+                        epmc_matrix=self._me)
         self._d, self._d2 = harmonic_operators(h)
         self._pr, self._pc = (np.asarray(a) for a in system.tangent_pattern)
         self._sparse_auto = sparse is None
@@ -530,7 +540,7 @@ class HarmonicBalance(Discretization):
             n = self.n_dof
             both = self._to_time(np.concatenate([X, Xd], axis=1))  # q and dq/dtau, one FFT
             q, qd = both[:, :n], omega * both[:, n:]
-            res += self._to_frequency(sysm.nonlinear_force(q, qd))
+            res += self._to_frequency(_model.force(sysm, q, qd))
         ops = self._harmonic_ops(omega) if sysm.has_harmonic_operator else None
         if ops is not None:
             res += self._apply_ops(X, [None if o is None else o[0] for o in ops])
@@ -545,7 +555,8 @@ class HarmonicBalance(Discretization):
         if xi != 0.0:
             drdw -= xi * xme
         out["dr_dxi"] = (-omega * xme).ravel()
-        dfdq, dfdqd = sysm.nonlinear_tangent(q, qd) if nonlinear else (None, None)
+        dfdq, dfdqd = (_model.tangent(sysm, q, qd, len(self._pr)) if nonlinear
+                       else (None, None))
         if nonlinear and dfdqd is None and not self.sparse:
             jac = self._dense_tangent_jacobian(dfdq, omega, xi)  # fast paths
         elif nonlinear and dfdqd is None and not self.system.has_harmonic_operator:
@@ -818,7 +829,7 @@ class HarmonicBalance(Discretization):
         n = self.n_dof
         both = self._to_time(np.concatenate([X, self._d @ X], axis=1), n_t)
         q, qd = both[:, :n], omega * both[:, n:]
-        c = _fft.rfft(self.system.nonlinear_force(q, qd))[h + 1: k_max + 1] / n_t
+        c = _fft.rfft(_model.force(self.system, q, qd))[h + 1: k_max + 1] / n_t
         M, C, K, Me = self._m, self._c, self._k, self._me
         if not (groups or self.system.has_harmonic_operator
                 or any(sp.issparse(a) for a in (M, C, K, Me))):

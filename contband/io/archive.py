@@ -60,6 +60,7 @@ from contband.io import hdf5, journal
 from contband.io.files import EXTENSIONS as EXTENSIONS  # noqa: F401 - re-exported
 from contband.io.files import (
     Lock,
+    as_path,
     check_archive,
     check_space,
     check_writable,
@@ -429,6 +430,9 @@ def read(path) -> Archive:
 def load(path) -> dict[str, BranchTable]:
     """Every branch of an archive, by name (surface branches as ``surface/task``).
 
+    Symbolic links are followed; a damaged file, a directory or anything else that is no
+    archive is refused with one line.
+
     Raises
     ------
     ArchiveFormatError
@@ -724,7 +728,13 @@ class ArchiveWriter:
         return self._surface_callback(name)
 
     def _surface_callback(self, name: str):
+        from contband._core import interrupts
+
         def on_result(index: int, task, result) -> None:
+            with interrupts.deferred():  # the branch and its task's status, or neither
+                _store(task, result)
+
+        def _store(task, result) -> None:
             sur = self.state.surfaces[name]
             entry = sur.task(task.name)
             indexed = "index" in sur.attrs.get("settings", {})
@@ -799,6 +809,31 @@ class ArchiveWriter:
             self._release()
 
 
+def _check_coefficients(coefficients, branches) -> None:
+    """One list of per-point arrays (or None) per branch, each of the branch's length."""
+    from contband._core import checks
+
+    if isinstance(coefficients, (str, bytes, dict, np.ndarray)) or not hasattr(
+            coefficients, "__len__") or len(coefficients) != len(branches):
+        raise ParameterError(f"coefficients must have one entry per branch "
+                             f"({len(branches)}), got {checks.show(coefficients)}")
+    for i, (c, br) in enumerate(zip(coefficients, branches)):
+        if isinstance(c, (str, bytes, dict)) or not hasattr(c, "__len__") or len(c) != len(br):
+            raise ParameterError(f"coefficients[{i}] must hold one array (or None) per point "
+                                 f"of branch '{br.name}' ({len(br)}), got {checks.show(c)}")
+        for j, a in enumerate(c):
+            if a is None:
+                continue
+            try:
+                arr = np.asarray(a, dtype=float)
+            except (TypeError, ValueError):
+                raise ParameterError(f"coefficients[{i}][{j}] must be an array of numbers, "
+                                     f"got {checks.show(a)}") from None
+            if arr.ndim != 2 or not np.all(np.isfinite(arr)):
+                raise ParameterError(f"coefficients[{i}][{j}] must be a finite (2H + 1, "
+                                     f"n_dof) array, got {checks.show(a)}")
+
+
 def write(path, branches: Branch | list[Branch], coefficients: list | None = None,
           mode: str = "w", *, force: bool = False,
           command: Sequence[str] | None = None) -> None:
@@ -816,20 +851,36 @@ def write(path, branches: Branch | list[Branch], coefficients: list | None = Non
     force
         Overwrite an existing file that is not a contband archive.
     """
+    from contband._core import checks
+
+    path = as_path(path, "path")
     if isinstance(branches, Branch):
         branches = [branches]
+    if isinstance(branches, (str, bytes, dict)) or not hasattr(branches, "__iter__"):
+        raise ParameterError(f"branches must be a Branch or a list of them, got "
+                             f"{type(branches).__name__} {checks.show(branches, 40)}")
     branches = list(branches)
-    if mode not in ("w", "a"):
-        raise ParameterError(f"mode must be 'w' or 'a', got {mode!r}")
+    for i, br in enumerate(branches):
+        if not isinstance(br, Branch):
+            what = (" (read from an archive: write the archive's file instead, or "
+                    "to_branch() it)" if isinstance(br, BranchTable) else "")
+            raise ParameterError(f"branches[{i}] must be a contband Branch, got "
+                                 f"{type(br).__name__} {checks.show(br, 40)}{what}")
+    if not isinstance(mode, str) or mode not in ("w", "a"):
+        raise ParameterError(f"mode must be 'w' or 'a', got {checks.show(mode)}")
+    force = checks.flag("force", force)
+    if command is not None and (isinstance(command, str) or not hasattr(
+            command, "__iter__") or not all(isinstance(c, str) for c in command)):
+        raise ParameterError(f"command must be a list of strings (the command line), got "
+                             f"{checks.show(command)}")
     if not branches:
         raise ParameterError("write() needs at least one branch")
     names = [check_name(b.name) for b in branches]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise ParameterError(f"branch names must differ; repeated: {', '.join(dup)}")
-    if coefficients is not None and len(coefficients) != len(branches):
-        raise ParameterError(f"coefficients must have one entry per branch "
-                             f"({len(branches)}), got {len(coefficients)}")
+    if coefficients is not None:
+        _check_coefficients(coefficients, branches)
     records = []
     for i, br in enumerate(branches):
         rec = branch_record(br)

@@ -54,8 +54,10 @@ def as_path(path, what: str = "path") -> Path:
     try:
         text = os.fspath(path)
     except TypeError:
+        from contband._core.checks import show
+
         raise PathError(f"{what} must be a file name (str or os.PathLike), got "
-                        f"{type(path).__name__} {path!r:.40}") from None
+                        f"{type(path).__name__} {show(path, 40)}") from None
     if not text.strip():
         raise PathError(f"{what} must not be empty")
     if "\0" in text:

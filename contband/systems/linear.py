@@ -8,6 +8,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.linalg as sla
 
+from contband._core import checks
 from contband._core.errors import ContbandWarning, NoSolutionError, ParameterError
 from contband.systems._base import System
 
@@ -112,6 +113,9 @@ def linear_modes(system: System, n_modes: int = 6, rtol: float = 1e-8) -> Linear
     LinearModes
         Frequencies (rad/s, ascending), complex shapes and eigenvalues.
     """
+    checks.instance("system", system, System, "a contband System")
+    n_modes = checks.integer("n_modes", n_modes, 1)
+    rtol = checks.number("rtol", rtol, positive=True, hi=0.1)
     m, c, k = system.mass(), system.damping(), system.stiffness()
     n = m.shape[0]
     eye, zero = np.eye(n), np.zeros((n, n))
