@@ -191,8 +191,9 @@ def run_plot(args) -> int:
     tables = list(a.branches.values())
     for s in a.surfaces.values():
         tables += list(s.branches.values())
+    tables = [t for t in tables if len(t)]  # a surface's index and refused tasks: no points
     if not tables:
-        raise ParameterError(f"{args.file} has no branches to plot")
+        raise ParameterError(f"{args.file} has no branches with points to plot")
     x, y = _axes(tables[0])
     x, y = args.x or x, args.y or y
     for t in tables:

@@ -79,7 +79,9 @@ def dumps(obj: Any) -> str:
 def encode(state: ArchiveState) -> bytes:
     """The whole archive as the bytes of an HDF5 file."""
     buf = io.BytesIO()
-    with h5py.File(buf, "w") as f:
+    # libver v110: object headers and the superblock carry checksums (a flipped byte in
+    # the file's structure is detected); every dataset has the Fletcher-32 filter
+    with h5py.File(buf, "w", libver=("v110", "latest")) as f:
         f.attrs["format_version"] = FORMAT_VERSION
         f.attrs["kind"] = KIND
         for k, v in state.attrs.items():
@@ -94,10 +96,29 @@ def encode(state: ArchiveState) -> bytes:
         if state.modes is not None:
             m = f.create_group("modes")
             for k, v in state.modes["columns"].items():
-                m[k] = np.asarray(v)
+                _dataset(m, k, data=np.asarray(v))
             for k, v in state.modes["attrs"].items():
                 m.attrs[k] = v if isinstance(v, (str, int, float)) else dumps(v)
     return buf.getvalue()
+
+
+def _dataset(g: h5py.Group, name: str, data, **kw) -> h5py.Dataset:
+    """A dataset with a Fletcher-32 checksum: reading damaged numbers fails, never lies."""
+    data = np.asarray(data) if not isinstance(data, np.ndarray) else data
+    if data.ndim and data.size and data.dtype != object:
+        kw.update(fletcher32=True, chunks=True)
+    ds = g.create_dataset(name, data=data, **kw)
+    if data.dtype == object:  # HDF5 filters no text: a CRC of its own, checked by _need
+        ds.attrs["crc32"] = _text_crc(data)
+    return ds
+
+
+def _text_crc(values) -> int:
+    import zlib
+
+    text = "\x1f".join(v.decode() if isinstance(v, bytes) else str(v)
+                        for v in np.asarray(values, dtype=object).ravel())
+    return zlib.crc32(text.encode())
 
 
 def _write_branch(g: h5py.Group, rec: BranchRecord) -> None:
@@ -111,7 +132,7 @@ def _write_branch(g: h5py.Group, rec: BranchRecord) -> None:
               "s": np.array([p["s"] for p in pts], dtype=float),
               "lam": np.array([p["lam"] for p in pts], dtype=float)}
     for k, v in scales.items():
-        g.create_dataset(k, data=v)
+        _dataset(g, k, data=v)
         g[k].make_scale(k)
 
     def attach(ds) -> None:
@@ -120,20 +141,20 @@ def _write_branch(g: h5py.Group, rec: BranchRecord) -> None:
 
     t = g.create_group("table")
     for k, arr in columns(pts).items():
-        attach(t.create_dataset(k, data=arr))
+        attach(_dataset(t, k, data=arr))
     labels = [p["label"] for p in pts]
-    attach(t.create_dataset("label", data=np.array(labels, dtype=object), dtype=_STR))
+    attach(_dataset(t, "label", data=np.array(labels, dtype=object), dtype=_STR))
     st = g.create_group("states")
     for key in ARRAYS:
         arr = stacked(pts, key)
         if arr is not None:
-            attach(st.create_dataset(key, data=arr))
+            attach(_dataset(st, key, data=arr))
     sizes = [0 if p["u"] is None else np.size(p["u"]) for p in pts]
-    st.create_dataset("size", data=np.array(sizes, dtype=np.int64))
+    _dataset(st, "size", data=np.array(sizes, dtype=np.int64))
     sp = g.create_group("special")
     idx = [i for i, lb in enumerate(labels) if lb]
-    sp.create_dataset("index", data=np.array(idx, dtype=np.int64))
-    sp.create_dataset("label", data=np.array([labels[i] for i in idx], dtype=object),
+    _dataset(sp, "index", data=np.array(idx, dtype=np.int64))
+    _dataset(sp, "label", data=np.array([labels[i] for i in idx], dtype=object),
                       dtype=_STR)
 
 
@@ -143,16 +164,16 @@ def _write_surface(g: h5py.Group, sur: SurfaceRecord) -> None:
         g.attrs[k] = v if isinstance(v, (str, int, float)) else dumps(v)
     t = g.create_group("tasks")
     tasks = sur.tasks
-    t.create_dataset("name", data=np.array([x["name"] for x in tasks], dtype=object),
+    _dataset(t, "name", data=np.array([x["name"] for x in tasks], dtype=object),
                      dtype=_STR)
-    t.create_dataset("value", data=np.array([x.get("value", math.nan) for x in tasks],
+    _dataset(t, "value", data=np.array([x.get("value", math.nan) for x in tasks],
                                             dtype=float))
     for k in ("status", "message"):
-        t.create_dataset(k, data=np.array([x.get(k, "") for x in tasks], dtype=object),
+        _dataset(t, k, data=np.array([x.get(k, "") for x in tasks], dtype=object),
                          dtype=_STR)
-    t.create_dataset("attempts", data=np.array([x.get("attempts", 0) for x in tasks],
+    _dataset(t, "attempts", data=np.array([x.get("attempts", 0) for x in tasks],
                                                dtype=np.int64))
-    t.create_dataset("call", data=np.array([dumps(x.get("call")) for x in tasks],
+    _dataset(t, "call", data=np.array([dumps(x.get("call")) for x in tasks],
                                            dtype=object), dtype=_STR)
     b = g.create_group("branches")
     for name, rec in sur.branches.items():
@@ -272,7 +293,12 @@ def _attr(g, key, path, default=None, parse=False):
 def _need(g, key, path):
     if key not in g:
         raise ArchiveFormatError(f"{path}: {g.name} lacks the dataset '{key}'")
-    return g[key][()]
+    ds = g[key]
+    value = ds[()]
+    if "crc32" in ds.attrs and int(ds.attrs["crc32"]) != _text_crc(value):
+        raise ArchiveFormatError(f"{path} is damaged: the text of {ds.name} fails its "
+                                 f"checksum")
+    return value
 
 
 def _strings(a) -> list[str]:
