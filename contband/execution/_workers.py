@@ -9,7 +9,9 @@ also hold open: when the client dies (SIGKILL, out of memory), nothing would end
   (``prctl(PR_SET_PDEATHSIG)``; the fork server itself ends when the client's end of
   its "alive" pipe closes), and
 * starts a watchdog thread that ends it within :data:`WATCH_INTERVAL` seconds once the
-  client process is gone or it has been re-parented (any platform);
+  client process is gone (dead, or a zombie not yet reaped) or the worker has been
+  re-parented (any platform); the fork server then ends as well (its "alive" pipe,
+  which every worker holds, closes with the last of them);
 
 and installs a handler of SIGINT, SIGTERM and SIGHUP that interrupts the running task
 (``KeyboardInterrupt``, which the tracer turns into a branch that keeps its finished
@@ -46,6 +48,19 @@ def _parent_death_signal() -> None:
 
 
 def _alive(pid: int) -> bool:
+    """True while ``pid`` runs; a zombie (killed, not yet reaped by its parent) is dead.
+
+    The zombie matters: every worker holds the fork server's "alive" pipe open (the
+    client hands it to each new process), so the server ends only after the workers, and
+    a client whose own parent has not reaped it yet must already count as gone.
+    """
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            return f.read().rsplit(b")", 1)[1].split()[0] not in (b"Z", b"X")
+    except FileNotFoundError:
+        return False
+    except (OSError, IndexError):  # no /proc: ask the kernel
+        pass
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
