@@ -33,7 +33,7 @@ from contband.cli import main
 
 
 def _snapshot(path):
-    return {(p.name, p.stat().st_size, p.stat().st_mtime_ns) for p in path.iterdir()}
+    return {(p.name, p.lstat().st_size, p.lstat().st_mtime_ns) for p in path.iterdir()}
 
 
 def _one_line_error(err: str) -> str:
@@ -574,3 +574,582 @@ def test_warnings_are_one_line():
     assert "Traceback" not in r.stderr
     for line in r.stderr.splitlines():
         assert line.startswith(("contband: warning:", "note:")), r.stderr
+
+
+# -- issue 18: surface, batch, resume, info, plot, --tol, --threads, execution ----------------
+SURF = ["surface", "string", "--velocities", "0.1:0.5:3"]
+BAT = ["batch", "duffing", "--parameter", "k3", "--values", "0.5:1"]
+NEW_CLI_CASES = [
+    # surface: models, velocities, levels, accuracy, execution, limits
+    (["surface", "duffing", "--velocities", "0.1:0.5:3"], "a transport velocity"),
+    (["surface", "string", "--velocities", ""], "--velocities must not be empty"),
+    (["surface", "string", "--velocities", " "], "--velocities must not be empty"),
+    (["surface", "string", "--velocities", "0.5:0.1:3"], "--velocities must be V0:V1:N"),
+    (["surface", "string", "--velocities", "0.1:0.5:1"], "would compute V0 only"),
+    (["surface", "string", "--velocities", "0.1:0.5:0"], "--velocities must be V0:V1:N"),
+    (["surface", "string", "--velocities", "0.1:0.5:-2"], "--velocities must be V0:V1:N"),
+    (["surface", "string", "--velocities", "0.1:0.5:2.5"], "--velocities must be V0:V1:N"),
+    (["surface", "string", "--velocities", "0.1:0.5:100000"], "2 <= N <= 10000"),
+    (["surface", "string", "--velocities", "0.1:nan:3"], "--velocities must be V0:V1:N"),
+    (["surface", "string", "--velocities", "0.1:inf:3"], "--velocities must be V0:V1:N"),
+    (["surface", "string", "--velocities", "0.1:0.5"], "--velocities must be V0:V1:N"),
+    (["surface", "string", "--velocities", "0.3,0.2"], "increasing numbers"),
+    (["surface", "string", "--velocities", "0.3,0.3"], "increasing numbers"),
+    (["surface", "string", "--velocities", "a,b"], "--velocities must be V0:V1:N"),
+    (["surface", "string", "--velocities", "0.1,"], "--velocities must be V0:V1:N"),
+    (["surface", "string", "--velocities", "0.1,7"], "0 <= velocity <= 5"),
+    (["surface", "string", "--velocities", "-0.5,0.1"], "0 <= velocity <= 5"),
+    (SURF + ["--set", "velocity=0.3"], "--set velocity cannot be used with surface"),
+    (SURF + ["--amplitude", "0.01:0"], "amplitude must satisfy 0 <= A0 < A1"),
+    (SURF + ["--amplitude", "-0.01:0.01"], "amplitude must satisfy 0 <= A0 < A1"),
+    (SURF + ["--amplitude", "0:nan"], "--amplitude must be two finite numbers"),
+    (SURF + ["--amplitude", ""], "--amplitude must not be empty"),
+    (SURF + ["--amplitudes", "0.02"], "--amplitudes must lie in (0, 0.01]"),
+    (SURF + ["--amplitudes", "0"], "--amplitudes must lie in (0, 0.01]"),
+    (SURF + ["--amplitudes", "-0.001"], "--amplitudes must lie in (0, 0.01]"),
+    (SURF + ["--amplitudes", "x"], "--amplitudes must be numbers separated by commas"),
+    (SURF + ["--amplitudes", "0.002,0.002"], "--amplitudes lists a value twice"),
+    (SURF + ["--amplitudes", "0.002,nan"], "--amplitudes must be at most 1000 finite"),
+    (SURF + ["--amplitudes", ""], "--amplitudes must not be empty"),
+    (SURF + ["--frequencies", "nan"], "--frequencies must be at most 1000 finite"),
+    (SURF + ["--frequencies", "inf"], "--frequencies must be at most 1000 finite"),
+    (SURF + ["--frequencies", "-1"], "frequencies must be > 0"),
+    (SURF + ["--frequencies", "0"], "frequencies must be > 0"),
+    (SURF + ["--frequencies", "0.5,,0.6"], "--frequencies must be numbers separated by"),
+    (SURF + ["--frequencies", ""], "--frequencies must not be empty"),
+    (SURF + ["--harmonics", "5", "--h-range", "4:8"], "--h-range applies to --harmonics auto"),
+    (SURF + ["--harmonics", "0"], "--harmonics must be 'auto' or an integer"),
+    (SURF + ["--harmonics", ""], "--harmonics must not be empty"),
+    (SURF + ["--h-range", "8:4"], "--h-range must be two integers"),
+    (SURF + ["--tol", "1e-5", "--eps2", "0.1"], "cannot be used together"),
+    (SURF + ["--mode", "0"], "--mode: must be an integer >= 1"),
+    (SURF + ["--mode", "-1"], "--mode: must be an integer >= 1"),
+    (SURF + ["--max-points", "0"], "--max-points: must be an integer >= 1"),
+    (SURF + ["--max-points", "10000000"], "at most 1000000"),
+    (["surface", "string", "--velocities", "0:1:10000", "--max-points", "1000000"],
+     "needs about"),
+    (SURF + ["--plot", "missing/p"], "does not exist"),
+    (SURF + ["--plot", "."], "is a directory"),
+    (SURF + ["--plot", ""], "--plot must not be empty"),
+    (SURF + ["--out", "s.txt"], "must end in .h5 or .hdf5"),
+    (SURF + ["--out", ""], "--out must not be empty"),
+    (SURF + ["--out", "missing/s.h5"], "does not exist"),
+    (SURF + ["--workers", "0"], "--workers: must be an integer in 1.."),
+    (SURF + ["--workers", "100000"], "--workers: must be an integer in 1.."),
+    (SURF + ["--workers", "x"], "--workers: must be an integer in 1.."),
+    (SURF + ["--retries", "-1"], "--retries: must be an integer in 0..100"),
+    (SURF + ["--retries", "1000"], "--retries: must be an integer in 0..100"),
+    (SURF + ["--executor", "threads"], "invalid choice: 'threads'"),
+    (SURF + ["--scheduler", "tcp://127.0.0.1:1"], "--scheduler needs --executor dask"),
+    (SURF + ["--scheduler", ""], "--scheduler must not be empty"),
+    (SURF + ["--dashboard", "127.0.0.1:8787"], "--dashboard applies to --executor dask"),
+    (SURF + ["--executor", "dask", "--scheduler", "tcp://127.0.0.1:1", "--workers", "2"],
+     "--workers cannot be used with --scheduler"),
+    (SURF + ["--executor", "dask", "--scheduler", "localhost:8786"],
+     "--scheduler must be an address like tcp://HOST:PORT"),
+    (SURF + ["--executor", "dask", "--scheduler", "tcp://127.0.0.1:99999"],
+     "port in 0..65535"),
+    (SURF + ["--threads", "2", "--workers", "8"], "threads on"),
+    (SURF + ["--set", "n_elements=1"], "2 <= n_elements <= 100000"),
+    # batch
+    (["batch", "duffing", "--parameter", "nosuch", "--values", "1:2"], "unknown parameter"),
+    (["batch", "duffing", "--parameter", "", "--values", "1:2"], "--parameter must not be"),
+    (["batch", "duffing", "--parameter", "k3", "--values", "1:1"], "START != END"),
+    (["batch", "duffing", "--parameter", "k3", "--values", ""], "--values must not be empty"),
+    (["batch", "duffing", "--parameter", "k3", "--values", "1:x"], "two numbers START:END"),
+    (["batch", "duffing", "--parameter", "k3", "--values", "1:inf"], "finite"),
+    (["batch", "duffing", "--parameter", "k3"], "the following arguments are required"),
+    (BAT + ["--count", "1"], "--count: must be an integer in 2..10000"),
+    (BAT + ["--count", "0"], "--count: must be an integer in 2..10000"),
+    (BAT + ["--count", "-3"], "--count: must be an integer in 2..10000"),
+    (BAT + ["--count", "2.5"], "--count: must be an integer in 2..10000"),
+    (BAT + ["--count", "100000"], "--count: must be an integer in 2..10000"),
+    (BAT + ["--count", "x"], "--count: must be an integer in 2..10000"),
+    (BAT + ["--analysis", "fold"], "invalid choice: 'fold'"),
+    (BAT + ["--frequency", "1:2"], "--frequency cannot be used with --analysis backbone"),
+    (BAT + ["--analysis", "response", "--amplitude", "0:1"],
+     "--amplitude cannot be used with --analysis response"),
+    (BAT + ["--analysis", "response"], "no excitation at k3 = 0.5"),
+    (["batch", "duffing", "--parameter", "force", "--values", "0:1", "--analysis",
+      "response"], "no excitation at force = 0"),
+    (BAT + ["--analysis", "response", "--set", "force=0.1", "--frequency", "0:1"],
+     "--frequency must be positive"),
+    (["batch", "string", "--parameter", "strain", "--values", "0:1"], "not a range"),
+    (["batch", "string", "--parameter", "n_elements", "--values", "10:20", "--count", "4"],
+     "non-integer values"),
+    (["batch", "string", "--parameter", "velocity", "--values", "0:7"],
+     "0 <= velocity <= 5"),
+    (BAT + ["--amplitude", "1:0"], "--amplitude must satisfy 0 <= A0 < A1"),
+    (BAT + ["--amplitude", "-1:1"], "--amplitude must satisfy 0 <= A0 < A1"),
+    (BAT + ["--amplitude", "0:nan"], "finite"),
+    (BAT + ["--harmonics", "0"], "--harmonics must be 'auto' or an integer"),
+    (BAT + ["--max-points", "0"], "--max-points: must be an integer >= 1"),
+    (BAT + ["--max-points", "x"], "--max-points: must be an integer >= 1"),
+    (BAT + ["--plot", "p.txt"], "extension must be one of .png"),
+    (BAT + ["--plot", "missing/p.png"], "does not exist"),
+    (BAT + ["--out", "missing/b.h5"], "does not exist"),
+    (BAT + ["--out", "b.txt"], "must end in .h5 or .hdf5"),
+    (BAT + ["--out", "."], "must end in .h5"),
+    (BAT + ["--out", "b.h5", "--force", "--count", "3", "--plot", "."], "is a directory"),
+    (BAT + ["--workers", "0"], "--workers: must be an integer in 1.."),
+    (BAT + ["--retries", "-2"], "--retries: must be an integer in 0..100"),
+    (BAT + ["--scheduler", "tcp://127.0.0.1:1"], "--scheduler needs --executor dask"),
+    (BAT + ["--set", "k3=nan"], "k3"),
+    (BAT + ["--tol", "1e-5", "--eps2", "0.1"], "cannot be used together"),
+    # --tol and --threads, on every computing command
+    (["backbone", "duffing", "--tol", "0"], "--tol: must be a relative tolerance"),
+    (["backbone", "duffing", "--tol", "1"], "--tol: must be a relative tolerance"),
+    (["backbone", "duffing", "--tol", "-1e-4"], "--tol: must be a relative tolerance"),
+    (["backbone", "duffing", "--tol", "1e-20"], "--tol: must be a relative tolerance"),
+    (["backbone", "duffing", "--tol", "nan"], "--tol: must be a finite number"),
+    (["backbone", "duffing", "--tol", "inf"], "--tol: must be a finite number"),
+    (["backbone", "duffing", "--tol", "x"], "--tol: must be a number"),
+    (["backbone", "duffing", "--tol", ""], "--tol: must be a number"),
+    (["backbone", "duffing", "--tol", "1e-5", "--eps2", "0.1"], "cannot be used together"),
+    (["backbone", "duffing", "--eps2", "2"], "--eps2: must be a relative tolerance"),
+    (["response", "duffing", "--set", "force=0.1", "--tol", "5"],
+     "--tol: must be a relative tolerance"),
+    (["sweep", "duffing", "--parameter", "k", "--values", "1:2", "--amplitude", "1",
+      "--tol", "0"], "--tol: must be a relative tolerance"),
+    (BAT + ["--tol", "0"], "--tol: must be a relative tolerance"),
+    (SURF + ["--tol", "1e300"], "--tol: must be a relative tolerance"),
+    (["backbone", "duffing", "--threads", "0"], "--threads: must be an integer in 1.."),
+    (["backbone", "duffing", "--threads", "-1"], "--threads: must be an integer in 1.."),
+    (["backbone", "duffing", "--threads", "1.5"], "--threads: must be an integer in 1.."),
+    (["backbone", "duffing", "--threads", "x"], "--threads: must be an integer in 1.."),
+    (["backbone", "duffing", "--threads", ""], "--threads: must be an integer in 1.."),
+    (["backbone", "duffing", "--threads", "100000"], "--threads: must be an integer in 1.."),
+    (["response", "duffing", "--set", "force=0.1", "--threads", "0"], "--threads"),
+    (["sweep", "duffing", "--parameter", "k", "--values", "1:2", "--amplitude", "1",
+      "--threads", "9999"], "--threads"),
+    (SURF + ["--threads", "0"], "--threads: must be an integer in 1.."),
+    (BAT + ["--threads", "0"], "--threads: must be an integer in 1.."),
+    # combinations the trace commands cannot use
+    (["backbone", "duffing", "--harmonics", "5", "--h-range", "4:8"],
+     "--h-range applies to --harmonics auto"),
+    (["backbone", "string", "--set", "velocity=1.5", "--start", "rotating-wave",
+      "--stability"], "--stability cannot be used with --start rotating-wave"),
+    (["backbone", "string", "--set", "velocity=1.5", "--start", "air-density", "--tol",
+      "1e-4"], "--tol cannot be used with --start air-density"),
+    (["backbone", "string", "--start", "sideways"], "invalid choice: 'sideways'"),
+    (["response", "duffing", "--set", "force=0.1", "--fold-at", "LP2"],
+     "--fold-at needs --fold-in"),
+    (["sweep", "duffing", "--set", "force=0.1", "--parameter", "k", "--values", "1:2",
+      "--frequency", "1", "--mode", "1"], "--mode cannot be used with --frequency"),
+    (["backbone", "duffing", "--max-points", "10000000"], "at most 1000000"),
+    (["backbone", "string", "--set", "n_elements=2000", "--max-points", "1000000"],
+     "needs about"),
+    (["backbone", "duffing", "--out", ""], "--out must not be empty"),
+    (["backbone", "duffing", "--plot", ""], "--plot must not be empty"),
+    (["backbone", "duffing", "--amplitude", ""], "--amplitude must not be empty"),
+    (["backbone", "duffing", "--harmonics", ""], "--harmonics must not be empty"),
+    (["backbone", "duffing", "--set", ""], "--set must not be empty"),
+    (["backbone", "duffing", "--switch-at", ""], "--switch-at must not be empty"),
+    (["backbone", ""], "model must not be empty"),
+    (["response", "duffing", "--set", "force=0.1", "--frequency", ""],
+     "--frequency must not be empty"),
+    (["response", "duffing", "--set", "force=0.1", "--fold-in", "", "--fold-values", "0:1"],
+     "--fold-in must not be empty"),
+    (["sweep", "duffing", "--parameter", "", "--values", "1:2", "--amplitude", "1"],
+     "--parameter must not be empty"),
+    (["modes", "duffing", "--out", ""], "--out must not be empty"),
+    (["params", ""], "model must not be empty"),
+    (["reproduce", "--out", ""], "--out must not be empty"),
+    (["reproduce", "--sections", ""], "--sections must not be empty"),
+    (["reproduce", "--retries", "-1"], "--retries: must be an integer in 0..100"),
+    (["reproduce", "--scheduler", "tcp://127.0.0.1:1"], "--scheduler needs --executor dask"),
+]
+
+
+@pytest.mark.parametrize("argv, needle", NEW_CLI_CASES,
+                         ids=[" ".join(a) or "(none)" for a, _ in NEW_CLI_CASES])
+def test_cli_bad_input_surface_batch_and_options(argv, needle, tmp_path, monkeypatch,
+                                                 capsys):
+    test_cli_bad_input(argv, needle, tmp_path, monkeypatch, capsys)
+
+
+@pytest.fixture(scope="module")
+def archive_files(tmp_path_factory):
+    """A folder with an archive and the files that are no archive, for info/plot/resume."""
+    d = tmp_path_factory.mktemp("files")
+    cb.write(d / "good.h5", cb.backbone(_duffing(), (0.01, 0.5), max_points=5))
+    data = (d / "good.h5").read_bytes()
+    (d / "trunc.h5").write_bytes(data[: len(data) // 2])
+    (d / "notes.txt").write_text("my notes\n")
+    (d / "notes.h5").write_text("my notes\n")
+    (d / "empty.h5").write_bytes(b"")
+    (d / "dir.h5").mkdir()
+    (d / "loop.h5").symlink_to("loop.h5")
+    (d / "dangling.h5").symlink_to("nowhere.h5")
+    return d
+
+
+FILE_CASES = [
+    (["info", "missing.h5"], "no such file"),
+    (["info", "dir.h5"], "is a directory"),
+    (["info", "."], "is a directory"),
+    (["info", ""], "file must not be empty"),
+    (["info", "notes.txt"], "not an HDF5 file"),
+    (["info", "notes.h5"], "not an HDF5 file"),
+    (["info", "empty.h5"], "is empty"),
+    (["info", "trunc.h5"], "truncated or damaged"),
+    (["info", "loop.h5"], "symbolic link that cannot be followed"),
+    (["info", "dangling.h5"], "the link points to"),
+    (["info"], "the following arguments are required: file"),
+    (["plot", "missing.h5"], "no such file"),
+    (["plot", "trunc.h5"], "truncated or damaged"),
+    (["plot", "empty.h5"], "is empty"),
+    (["plot", "good.h5", "--out", "p.pdf"], "--out must end in .png"),
+    (["plot", "good.h5", "--out", ""], "--out must not be empty"),
+    (["plot", "good.h5", "--out", "missing/p.png"], "does not exist"),
+    (["plot", "good.h5", "--out", "dir.h5"], "must end in .png"),
+    (["plot", "good.h5", "--x", "nosuch"], "has no column 'nosuch'"),
+    (["plot", "good.h5", "--y", ""], "--y must not be empty"),
+    (["resume", "missing.h5"], "no such file"),
+    (["resume", "dir.h5"], "is a directory"),
+    (["resume", ""], "file must not be empty"),
+    (["resume", "notes.h5"], "not an HDF5 file"),
+    (["resume", "trunc.h5"], "truncated or damaged"),
+    (["resume", "loop.h5"], "symbolic link that cannot be followed"),
+    (["resume", "good.h5", "--workers", "0"], "--workers: must be an integer in 1.."),
+    (["resume", "good.h5", "--retries", "-1"], "--retries: must be an integer in 0..100"),
+    (["resume", "good.h5", "--scheduler", "tcp://127.0.0.1:1"],
+     "--scheduler needs --executor dask"),
+    (["resume", "good.h5", "--executor", "dask", "--scheduler", "tcp://127.0.0.1:1",
+      "--workers", "2"], "--workers cannot be used with --scheduler"),
+    (["resume", "good.h5", "--threads", "0"], "unrecognized arguments: --threads"),
+    (["backbone", "duffing", "--out", "notes.h5"], "exists and is not a contband archive"),
+    (["backbone", "duffing", "--out", "loop.h5"], "symbolic link that cannot be followed"),
+    (["backbone", "duffing", "--out", "dir.h5"], "is a directory"),
+]
+
+
+@pytest.mark.parametrize("argv, needle", FILE_CASES, ids=[" ".join(a) for a, _ in FILE_CASES])
+def test_cli_bad_files(argv, needle, archive_files, monkeypatch, capsys):
+    monkeypatch.chdir(archive_files)
+    before = _snapshot(archive_files)
+    assert main(argv) == 2
+    err = _one_line_error(capsys.readouterr().err)
+    assert needle in err, err
+    assert _snapshot(archive_files) == before
+
+
+def test_resume_of_a_complete_archive_changes_nothing(archive_files, monkeypatch, capsys):
+    monkeypatch.chdir(archive_files)
+    before = _snapshot(archive_files)
+    assert main(["resume", "good.h5"]) == 0
+    assert "nothing to resume" in capsys.readouterr().out
+    assert _snapshot(archive_files) == before
+
+
+# -- the Python API: every public function checks its arguments ------------------------------
+def _br():
+    return cb.backbone(_duffing(), (0.01, 0.5), max_points=5)
+
+
+def _fr():
+    return cb.forced_response(_duffing(c=0.1, force=0.1), (0.5, 2.0), max_points=5)
+
+
+def _string():
+    return cb.VacuumString(n_elements=8)
+
+
+NEW_API_CASES = [
+    ("backbone system='x'", lambda: cb.backbone("x", (0, 1)), "system must be a contband"),
+    ("backbone system=None", lambda: cb.backbone(None, (0, 1)), "system must be a contband"),
+    ("backbone system=class", lambda: cb.backbone(cb.Duffing, (0, 1)), "system must be"),
+    ("backbone progress=1", lambda: cb.backbone(_duffing(), (0, 1), progress=1),
+     "progress must be a function"),
+    ("backbone stability='yes'", lambda: cb.backbone(_duffing(), (0, 1), stability="yes"),
+     "stability must be True or False"),
+    ("backbone stability=1", lambda: cb.backbone(_duffing(), (0, 1), stability=1),
+     "stability must be True or False"),
+    ("backbone sink=object()", lambda: cb.backbone(_duffing(), (0, 1), sink=object()),
+     "sink must be an archive writer"),
+    ("backbone tol=2", lambda: cb.backbone(_duffing(), (0, 1), tol=2), "tol must satisfy 0 <"),
+    ("backbone tol=0", lambda: cb.backbone(_duffing(), (0, 1), tol=0), "tol must be"),
+    ("backbone tol='x'", lambda: cb.backbone(_duffing(), (0, 1), tol="x"), "tol must be"),
+    ("backbone tol=nan", lambda: cb.backbone(_duffing(), (0, 1), tol=float("nan")), "tol"),
+    ("backbone tol and eps2", lambda: cb.backbone(_duffing(), (0, 1), tol=1e-4, eps2=0.1),
+     "not both"),
+    ("backbone eps2=1", lambda: cb.backbone(_duffing(), (0, 1), eps2=1), "eps2 must satisfy"),
+    ("backbone name=''", lambda: cb.backbone(_duffing(), (0, 1), name=""),
+     "name must be a non-empty string"),
+    ("backbone name=3", lambda: cb.backbone(_duffing(), (0, 1), name=3), "name must be"),
+    ("backbone newton='x'", lambda: cb.backbone(_duffing(), (0, 1), newton="x"),
+     "newton must be a NewtonOptions"),
+    ("backbone step=5", lambda: cb.backbone(_duffing(), (0, 1), step=5),
+     "step must be a StepOptions"),
+    ("backbone continuer=[]", lambda: cb.backbone(_duffing(), (0, 1), continuer=[]),
+     "continuer must be one of"),
+    ("backbone harmonics=10**6", lambda: cb.backbone(_duffing(), (0, 1), harmonics=10**6),
+     "harmonics must be an integer in 1..512"),
+    ("backbone harmonics=1e300", lambda: cb.backbone(_duffing(), (0, 1), harmonics=1e300),
+     "harmonics must be an integer"),
+    ("backbone h_range=(1, 1e9)", lambda: cb.backbone(_duffing(), (0, 1), h_range=(1, 10**9)),
+     "h_range[1] must be an integer in 1..512"),
+    ("backbone max_points=1e9", lambda: cb.backbone(_duffing(), (0, 1), max_points=10**9),
+     "max_points must be an integer in 1..10000000"),
+    ("backbone report_at_frequency=5", lambda: cb.backbone(_duffing(), (0, 1),
+                                                            report_at_frequency=5),
+     "report_at_frequency must be a sequence"),
+    ("backbone report_at_frequency=[nan]", lambda: cb.backbone(
+        _duffing(), (0, 1), report_at_frequency=[float("nan")]), "report_at_frequency[0]"),
+    ("backbone report_at=np.ones((2,2))", lambda: cb.backbone(
+        _duffing(), (0, 1), report_at=np.ones((2, 2))), "report_at must be a flat sequence"),
+    ("backbone amplitude=np.ones((2,2))", lambda: cb.backbone(_duffing(), np.ones((2, 2))),
+     "amplitude must be a pair"),
+    ("backbone start='sideways'", lambda: cb.backbone(_duffing(), (0, 1), start="sideways"),
+     "start must be one of"),
+    ("backbone start=rotating_wave stability", lambda: cb.backbone(
+        cb.VacuumString(velocity=1.5, n_elements=8), (0.002, 0.006), start="rotating_wave",
+        stability=True), "stability cannot be used with start='rotating_wave'"),
+    ("backbone start=air_density tol", lambda: cb.backbone(
+        cb.VacuumString(velocity=1.5, n_elements=8), (0.002, 0.006), start="air_density",
+        tol=1e-4), "tol cannot be used with start='air_density'"),
+    ("response system=None", lambda: cb.forced_response(None, (0.5, 2)), "system must be"),
+    ("response amplitude_maximum='no'", lambda: cb.forced_response(
+        _duffing(force=0.1), (0.5, 2), amplitude_maximum="no"),
+     "amplitude_maximum must be True or False"),
+    ("response report_amplitude=[-1]", lambda: cb.forced_response(
+        _duffing(force=0.1), (0.5, 2), report_amplitude=[-1]), "report_amplitude[0]"),
+    ("response frequency=np.ones((2,2))", lambda: cb.forced_response(
+        _duffing(force=0.1), np.ones((2, 2))), "frequency must be a pair"),
+    ("sweep name=5", lambda: cb.parameter_continuation(_duffing(), 5, (1, 2), amplitude=1),
+     "name must be a non-empty string"),
+    ("sweep free with amplitude", lambda: cb.parameter_continuation(
+        _duffing(), "k", (1, 2), amplitude=0.1, free=True), "free=True needs frequency="),
+    ("sweep free='yes'", lambda: cb.parameter_continuation(
+        _duffing(), "k", (1, 2), frequency=1.0, free="yes"), "free must be True or False"),
+    ("sweep amplitude_max with amplitude", lambda: cb.parameter_continuation(
+        _duffing(), "k", (1, 2), amplitude=0.1, amplitude_max=0.5),
+     "amplitude_max applies to free=True"),
+    ("sweep amplitude_max='x'", lambda: cb.parameter_continuation(
+        _duffing(), "k", (1, 2), frequency=1.0, free=True, amplitude_max="x"),
+     "amplitude_max must be a finite number"),
+    ("sweep report_at='x'", lambda: cb.parameter_continuation(
+        _duffing(), "k", (1, 2), amplitude=1, report_at="x"), "report_at must be a sequence"),
+    ("sweep stability=None", lambda: cb.parameter_continuation(
+        _duffing(), "k", (1, 2), amplitude=1, stability=None), "stability must be True"),
+    ("fold start='x'", lambda: cb.fold_continuation("x", "force", (0, 1)),
+     "start must be a Branch"),
+    ("fold at=True", lambda: cb.fold_continuation(_fr(), "force", (0, 1), at=True),
+     "at must be a label"),
+    ("fold direction=0", lambda: cb.fold_continuation(_fr(), "force", (0, 1), direction=0),
+     "no point LP1"),
+    ("fold bothside='x'", lambda: cb.fold_continuation(_fr(), "force", (0, 1), bothside="x"),
+     "bothside must be True or False"),
+    ("fold parameter=3", lambda: cb.fold_continuation(_fr(), 3, (0, 1)), "parameter must be"),
+    ("fold harmonics=0", lambda: cb.fold_continuation(_fr(), "force", (0, 1), harmonics=0),
+     "harmonics must be an integer"),
+    ("fold progress='x'", lambda: cb.fold_continuation(_fr(), "force", (0, 1), progress="x"),
+     "progress must be a function"),
+    ("surface of duffing", lambda: cb.surface(_duffing(), [0.1]), "a transport velocity"),
+    ("surface system='x'", lambda: cb.surface("x", [0.1]), "system must be a contband"),
+    ("surface velocities=[]", lambda: cb.surface(_string(), []), "at least one value"),
+    ("surface velocities=0.3", lambda: cb.surface(_string(), 0.3),
+     "velocities must be a sequence"),
+    ("surface velocities decreasing", lambda: cb.surface(_string(), [0.2, 0.1]),
+     "increase strictly"),
+    ("surface velocities=[nan]", lambda: cb.surface(_string(), [float("nan")]),
+     "velocities[0]"),
+    ("surface velocity=7", lambda: cb.surface(_string(), [7.0]), "0 <= velocity <= 5"),
+    ("surface unknown kwarg", lambda: cb.surface(_string(), [0.1], foo=1),
+     "unknown backbone argument(s) foo"),
+    ("surface tol='x'", lambda: cb.surface(_string(), [0.1], tol="x"), "tol must be"),
+    ("surface amplitude='0:1'", lambda: cb.surface(_string(), [0.1], amplitude="0:1"),
+     "amplitude must be a pair"),
+    ("surface amplitudes=[2]", lambda: cb.surface(_string(), [0.1], amplitudes=[2]),
+     "amplitudes must lie in"),
+    ("surface frequencies='x'", lambda: cb.surface(_string(), [0.1], frequencies="x"),
+     "frequencies must be a sequence"),
+    ("surface runner=5", lambda: cb.surface(_string(), [0.1], runner=5), "runner must be"),
+    ("surface workers=0", lambda: cb.surface(_string(), [0.1], workers=0), "workers must be"),
+    ("surface start=rotating_wave", lambda: cb.surface(_string(), [0.1],
+                                                        start="rotating_wave"),
+     "start='linear'"),
+    ("write ['not a branch']", lambda: cb.write("w.h5", ["not a branch"]),
+     "branches[0] must be a contband Branch"),
+    ("write 'x'", lambda: cb.write("w.h5", "x"), "branches must be a Branch"),
+    ("write path=123", lambda: cb.write(123, _br()), "path must be a file name"),
+    ("write path=''", lambda: cb.write("", _br()), "path must not be empty"),
+    ("write path=None", lambda: cb.write(None, _br()), "path must be a file name"),
+    ("write mode='x'", lambda: cb.write("w.h5", _br(), mode="x"), "mode must be 'w' or 'a'"),
+    ("write force='yes'", lambda: cb.write("w.h5", _br(), force="yes"),
+     "force must be True or False"),
+    ("write command='contband x'", lambda: cb.write("w.h5", _br(), command="contband x"),
+     "command must be a list of strings"),
+    ("write coefficients=[[nan]]", lambda: cb.write("w.h5", _br(), coefficients=[[None] * 4
+                                                                         + [[[np.nan]]]]),
+     "coefficients[0][4] must be a finite"),
+    ("write coefficients short", lambda: cb.write("w.h5", _br(), coefficients=[[None]]),
+     "coefficients[0] must hold one array"),
+    ("write loaded tables", lambda: cb.write("w2.h5", list(cb.load("w.h5").values())),
+     "read from an archive"),
+    ("load path=123", lambda: cb.load(123), "path must be a file name"),
+    ("load path=''", lambda: cb.load(""), "must not be empty"),
+    ("amplitude of 'x'", lambda: cb.amplitude("x"), "branch must be a contband Branch"),
+    ("amplitude output=99", lambda: cb.amplitude(_br(), output=99), "output DOF"),
+    ("amplitude output='x'", lambda: cb.amplitude(_br(), output="x"), "output"),
+    ("amplitude output=[nan]", lambda: cb.amplitude(_br(), output=[float("nan")]),
+     "output weights must be finite"),
+    ("time_history of a branch", lambda: cb.time_history(_br()),
+     "point must be a contband Point"),
+    ("time_history n_samples=1", lambda: cb.time_history(_br().points[-1], n_samples=1),
+     "n_samples must be an integer"),
+    ("time_history n_samples=1e12", lambda: cb.time_history(_br().points[-1],
+                                                            n_samples=10**12), "n_samples"),
+    ("time_history periods=0", lambda: cb.time_history(_br().points[-1], periods=0),
+     "periods must be a finite number > 0"),
+    ("time_history periods='x'", lambda: cb.time_history(_br().points[-1], periods="x"),
+     "periods"),
+    ("deflection_at index=2.5", lambda: cb.deflection_at(cb.backbone(
+        _string(), (0, 0.005), max_points=3), 2.5), "index must be an integer"),
+    ("deflection_at branch=5", lambda: cb.deflection_at(5, 0), "branch must be"),
+    ("deflection_at n_t=10**9", lambda: cb.deflection_at(cb.backbone(
+        _string(), (0, 0.005), max_points=3), 1, n_t=10**9), "n_t must be an integer"),
+    ("linear_modes system='x'", lambda: cb.linear_modes("x"), "system must be"),
+    ("linear_modes n_modes=0", lambda: cb.linear_modes(_duffing(), n_modes=0),
+     "n_modes must be an integer"),
+    ("linear_modes rtol=-1", lambda: cb.linear_modes(_duffing(), rtol=-1), "rtol"),
+    ("rotating_wave system=None", lambda: cb.rotating_wave(None, 0.005), "system must be"),
+    ("rotating_wave amplitude='x'", lambda: cb.rotating_wave(
+        cb.VacuumString(velocity=1.5, n_elements=8), "x"), "amplitude must be"),
+    ("HarmonicControl h_start='x'", lambda: cb.HarmonicControl(h_start="x"),
+     "h_start must be an integer"),
+    ("HarmonicControl tol='x'", lambda: cb.HarmonicControl(tol="x"), "tol must be"),
+    ("HarmonicControl criterion='abc'", lambda: cb.HarmonicControl(criterion="abc"),
+     "criterion must be one of"),
+    ("HarmonicControl patience=-1", lambda: cb.HarmonicControl(patience=-1), "patience"),
+    ("HarmonicControl low=[]", lambda: cb.HarmonicControl(low=[]), "low must be"),
+    ("NewtonOptions tol='x'", lambda: cb.NewtonOptions(tol="x"), "newton tol must be"),
+    ("NewtonOptions max_iter=0", lambda: cb.NewtonOptions(max_iter=0), "newton max_iter"),
+    ("NewtonOptions max_iter=2.5", lambda: cb.NewtonOptions(max_iter=2.5), "newton max_iter"),
+    ("StepOptions ds='x'", lambda: cb.StepOptions(ds="x"), "ds must be a finite number"),
+    ("StepOptions ds=-1", lambda: cb.StepOptions(ds=-1), "ds must be > 0"),
+    ("StepOptions ds=inf", lambda: cb.StepOptions(ds=float("inf")), "ds must be"),
+    ("StepOptions max_points=0", lambda: cb.StepOptions(max_points=0), "max_points"),
+    ("StepOptions ds_min > ds_max", lambda: cb.StepOptions(ds_min=1, ds_max=0.1),
+     "0 < ds_min <= ds <= ds_max"),
+    ("StepOptions growth=1+2j", lambda: cb.StepOptions(growth=1 + 2j), "growth must be"),
+    ("HarmonicBalance system='x'", lambda: cb.HarmonicBalance("x", 4), "system must be"),
+    ("HarmonicBalance n_harmonics=0", lambda: cb.HarmonicBalance(_duffing(), 0),
+     "n_harmonics must be an integer"),
+    ("HarmonicBalance n_harmonics=10**9", lambda: cb.HarmonicBalance(_duffing(), 10**9),
+     "n_harmonics must be an integer in 1..512"),
+    ("HarmonicBalance n_time='x'", lambda: cb.HarmonicBalance(_duffing(), 4, n_time="x"),
+     "n_time must be an integer"),
+    ("HarmonicBalance n_time=3", lambda: cb.HarmonicBalance(_duffing(), 4, n_time=3),
+     "n_time must be an integer >="),
+    ("HarmonicBalance sparse=np.ones(2)", lambda: cb.HarmonicBalance(
+        _duffing(), 4, sparse=np.ones(2)), "sparse must be True or False"),
+    ("PseudoArclength step=5", lambda: cb.PseudoArclength(step=5), "step must be a Step"),
+    ("PseudoArclength events=5", lambda: cb.PseudoArclength(events=5), "events must be"),
+    ("NaturalParameter events=['x']", lambda: cb.NaturalParameter(events=["x"]),
+     "events[0] must be a Event"),
+    ("PseudoArclength locate_tol=0", lambda: cb.PseudoArclength(locate_tol=0),
+     "locate_tol must be"),
+    ("set_threads(0)", lambda: cb.set_threads(0), "threads must be an integer in 1..4096"),
+    ("set_threads('x')", lambda: cb.set_threads("x"), "threads must be an integer"),
+    ("set_threads(nan)", lambda: cb.set_threads(float("nan")), "threads must be"),
+    ("limit_threads(-1)", lambda: cb.limit_threads(-1).__enter__(), "threads must be"),
+    ("defaults('nope')", lambda: cb.defaults("nope"), "unknown analysis 'nope'"),
+    ("defaults(5)", lambda: cb.defaults(5), "unknown analysis 5"),
+    ("Duffing mass=np.ones(2)", lambda: cb.Duffing(mass=np.ones(2)), "mass"),
+    ("CoupledDuffing k=None", lambda: cb.CoupledDuffing(k=None), "k must be a number"),
+    ("KirchhoffString velocity='fast'", lambda: cb.KirchhoffString(velocity="fast"),
+     "velocity"),
+    ("BandInAir mesh_level=-1", lambda: cb.BandInAir(mesh_level=-1), "mesh_level"),
+    ("run_tasks of numbers", lambda: __import__("contband.execution").execution.run_tasks(
+        [1, 2]), "run_tasks expects Task objects"),
+    ("run_tasks workers=0", lambda: __import__("contband.execution").execution.run_tasks(
+        [], workers=0), "workers must be an integer"),
+    ("Task of a string", lambda: __import__("contband.execution").execution.Task("x"),
+     "Task function must be callable"),
+]
+
+
+@pytest.mark.parametrize("call, needle", [c[1:] for c in NEW_API_CASES],
+                         ids=[c[0] for c in NEW_API_CASES])
+def test_api_bad_input_everywhere(call, needle, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    cb.write("w.h5", _br())
+    with pytest.raises(cb.ContbandError) as info:
+        call()
+    msg = str(info.value)
+    assert len(msg.splitlines()) == 1 and needle in msg, msg
+
+
+# -- a user's model: NaN/inf, wrong shapes and exceptions are named --------------------------
+class _UserModel(cb.System):
+    """A Duffing oscillator written by a user, with one of its methods made faulty."""
+
+    name = "user"
+    parameters = (cb.Parameter("fault", 0.0, doc="which fault", lower=0, upper=6),)
+
+    @property
+    def n_dof(self):
+        return 1
+
+    def mass(self):
+        return np.eye(2) if self.p["fault"] == 5 else np.eye(1)
+
+    def damping(self):
+        return np.zeros((1, 1))
+
+    def stiffness(self):
+        return np.array([[np.inf]]) if self.p["fault"] == 6 else np.eye(1)
+
+    def nonlinear_force(self, q, qd):
+        f, big = q**3, np.max(np.abs(q)) > 0.3
+        if self.p["fault"] == 1 and big:
+            return f * np.nan
+        if self.p["fault"] == 2 and big:
+            raise ZeroDivisionError("my model divided by zero")
+        if self.p["fault"] == 3:
+            return f[:, :0]
+        return f
+
+    def nonlinear_tangent(self, q, qd):
+        if self.p["fault"] == 4:
+            return np.zeros((q.shape[0], 3)), None
+        return 3 * q**2, None
+
+
+@pytest.mark.parametrize("fault, needle", [
+    (1, "_UserModel.nonlinear_force returned NaN at"),
+    (2, "_UserModel.nonlinear_force raised ZeroDivisionError: my model divided by zero"),
+])
+def test_a_models_nan_or_exception_keeps_the_branch_and_says_where(fault, needle):
+    br = cb.backbone(_UserModel(fault=fault), (0.01, 1.0))
+    assert br.status is cb.Status.MODEL_ERROR and len(br) > 3  # the points before it kept
+    assert needle in br.message and f"computing point {len(br)}" in br.message
+    assert "amplitude = " in br.message and "\n" not in br.message
+
+
+@pytest.mark.parametrize("fault, needle", [
+    (3, "_UserModel.nonlinear_force returned shape (21, 0); expected (21, 1)"),
+    (4, "_UserModel.nonlinear_tangent (dfdq) returned shape (21, 3); expected (21, 1)"),
+    (5, "_UserModel.mass returned shape (2, 2); expected (1, 1)"),
+    (6, "_UserModel.stiffness has NaN or inf entries"),
+])
+def test_a_models_wrong_shape_is_refused_at_once(fault, needle):
+    t0 = time.perf_counter()
+    with pytest.raises(cb.ModelError) as info:
+        cb.backbone(_UserModel(fault=fault), (0.01, 1.0))
+    assert needle in str(info.value) and time.perf_counter() - t0 < 2.0
+
+
+def test_a_models_failure_in_the_cli_is_one_line_and_kept(tmp_path, monkeypatch, capsys):
+    import contband.cli._common as common
+
+    monkeypatch.setitem(common.MODELS, "user", (_UserModel, {"amplitude": "0.01:1",
+                                                            "frequency": "0.5:2"}))
+    out = tmp_path / "u.h5"
+    assert main(["backbone", "user", "--set", "fault=1", "--quiet", "--out", str(out)]) == 1
+    captured = capsys.readouterr()
+    assert "returned NaN" in captured.out and "Traceback" not in captured.err
+    assert cb.load(out)["backbone"].status == "MODEL_ERROR"
+    assert main(["backbone", "user", "--set", "fault=4", "--quiet"]) == 2
+    assert "nonlinear_tangent (dfdq) returned shape" in _one_line_error(capsys.readouterr().err)

@@ -17,13 +17,17 @@ import numpy as np
 from contband._core.errors import ParameterError
 
 
+def _num(x) -> str:
+    return str(x) if isinstance(x, int) else f"{x:g}"
+
+
 def _range_text(lo, hi) -> str:
     if lo is not None and hi is not None:
-        return f"in {lo:g}..{hi:g}"
+        return f"in {_num(lo)}..{_num(hi)}"
     if lo is not None:
-        return f">= {lo:g}"
+        return f">= {_num(lo)}"
     if hi is not None:
-        return f"<= {hi:g}"
+        return f"<= {_num(hi)}"
     return ""
 
 

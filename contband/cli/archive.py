@@ -204,6 +204,12 @@ def run_plot(args) -> int:
     out = args.out or str(Path(args.file).with_suffix(".png"))
     if not out.lower().endswith(".png"):
         raise ParameterError(f"--out must end in .png, got {out!r}")
+    from contband.plotting import check_plot_path
+
+    try:
+        check_plot_path(out)
+    except ParameterError as exc:  # its messages say --plot
+        raise ParameterError(str(exc).replace("--plot", "--out", 1)) from None
     save_plot(tables, out, x=x, y=y, title=Path(args.file).name)
     print(f"wrote {out}")
     return 0
@@ -315,8 +321,36 @@ def _batch_plan(args):
 
         check_plot_path(args.plot)
     tasks = batch_tasks(model, args.parameter, values, args.analysis, kw)
+    for task in (tasks[0], tasks[-1]):  # what the analysis refuses would fail every task
+        _check_task(task)
     check_tasks(args, model, kw, len(tasks), args.analysis)
     return model, values, kw, tasks
+
+
+def _check_task(task) -> None:
+    """The argument checks the batch's analysis makes before computing, made now."""
+    from contband.analyses._common import (
+        check_arguments,
+        check_harmonics,
+        check_memory,
+        check_range,
+        harmonic_control,
+    )
+
+    kw = dict(task.kwargs)
+    system = kw["system"]
+    common = {k: kw[k] for k in ("harmonics", "tol", "eps2", "max_points") if k in kw}
+    check_arguments(system=system, **common)
+    h_range = kw.get("h_range", (4, 32))
+    check_harmonics(kw.get("harmonics", "auto"), kw.get("eps2"), h_range)
+    check_memory(system, harmonic_control(kw.get("harmonics", "auto"), kw.get("eps2"),
+                                          h_range, kw.get("tol")))
+    if "amplitude" in kw:
+        a0, a1 = check_range("amplitude", kw["amplitude"])
+        if not 0 <= a0 < a1:
+            raise ParameterError(f"--amplitude must satisfy 0 <= A0 < A1, got {a0:g}:{a1:g}")
+    if "frequency" in kw:
+        check_range("frequency", kw["frequency"], positive=True)
 
 
 def run_batch(args) -> int:

@@ -82,23 +82,25 @@ def parse_velocities(text: str) -> np.ndarray:
     """``"V0:V1:N"`` (N equally spaced values) or ``"V0,V1,..."``: finite, increasing."""
     rule = (f"--velocities must be V0:V1:N (V0 < V1, 2 <= N <= {MAX_TASKS}) or a list "
             f"V0,V1,... of increasing numbers")
+    grid = ":" in text
     try:
-        if ":" in text:
+        if grid:
             parts = text.split(":")
             if len(parts) != 3:
                 raise ValueError
             v0, v1, n = float(parts[0]), float(parts[1]), int(parts[2])
-            if n == 1:
-                raise ParameterError(f"--velocities V0:V1:1 would compute V0 only; give N >= "
-                                     f"2 or the list V0, got {text!r}")
-            if not (math.isfinite(v0) and math.isfinite(v1)) or n < 2 or v1 <= v0 \
-                    or n > MAX_TASKS:
-                raise ParameterError(f"{rule}, got {text!r}")
-            values = np.linspace(v0, v1, n)
         else:
             values = np.array([float(v) for v in text.split(",")])
     except ValueError:
         raise ParameterError(f"{rule}, got {text!r}") from None
+    if grid:
+        if n == 1:
+            raise ParameterError(f"--velocities V0:V1:1 would compute V0 only; give N >= 2 "
+                                 f"or the list V0, got {text!r}")
+        if not (math.isfinite(v0) and math.isfinite(v1)) or not 2 <= n <= MAX_TASKS \
+                or v1 <= v0:
+            raise ParameterError(f"{rule}, got {text!r}")
+        values = np.linspace(v0, v1, n)
     if not np.all(np.isfinite(values)) or values.size > MAX_TASKS or np.any(
             np.diff(values) <= 0):
         raise ParameterError(f"{rule}, got {text!r}")
@@ -130,6 +132,9 @@ def _plan(args):
         raise ParameterError(f"surface needs a model with a transport velocity: "
                              f"{', '.join(SURFACE_MODELS)}; got {args.model!r}")
     model = build_model(args.model, args.set)
+    if any(item.split("=", 1)[0].strip() == "velocity" for item in args.set):
+        raise ParameterError("--set velocity cannot be used with surface: --velocities sets "
+                             "the velocity of every backbone")
     if args.out:
         from contband.io.archive import check_output
 

@@ -417,7 +417,7 @@ def read(path) -> Archive:
         One line: missing file, a directory, not HDF5, truncated, unknown or malformed
         ``format_version``, missing datasets, invalid JSON settings.
     """
-    path = check_archive(path)
+    path = check_archive(path, "path")
     state, n = _state_of(path)
     surfaces = {k: SurfaceTable(k, s.parameter, s.tasks,
                                 {b: table(r) for b, r in s.branches.items()}, s.attrs)
