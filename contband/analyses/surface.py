@@ -459,6 +459,10 @@ def _interpolate(y, z, i, y0, span_y, span_z) -> float:
     a, b = t[i - lo], t[i - lo + 1]
     if b <= a:  # repeated point
         return float(z[i])
+    fa, fb = np.polyval(py, a) - y0, np.polyval(py, b) - y0
+    if not fa * fb < 0:  # the cubic misses the level in rounding: the chord meets it
+        w = (y0 - y[i]) / (y[i + 1] - y[i]) if y[i + 1] != y[i] else 0.5
+        return float(z[i] + min(max(w, 0.0), 1.0) * (z[i + 1] - z[i]))
     ts = brentq(lambda s: np.polyval(py, s) - y0, a, b, xtol=1e-15 * max(b, 1.0))
     return float(np.polyval(pz, ts))
 

@@ -575,7 +575,7 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
             where = (f"computing point {len(branch.points)}, after point "
                      f"{len(branch.points) - 1} ({shown or f'lam = {last.lam:.6g}'})")
             branch.settings["model_error"] = f"{exc} ({where})"
-            log.warning("branch '%s': %s", branch.name, branch.settings["model_error"])
+            log.info("branch %r: %s", branch.name, branch.settings["model_error"])
             branch.status = Status.MODEL_ERROR
             return run.finish()
         except KeyboardInterrupt:  # the command line says so in one line

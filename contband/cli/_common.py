@@ -341,6 +341,13 @@ def check_run_size(model: System, h_start: int, h_max: int, max_points: int,
         check_space(out, worst, f"{what} of up to {max_points} points", option="--out")
 
 
+def check_mode(mode: int | None, model: System) -> None:
+    """``--mode`` cannot exceed the model's DOFs (it has no more linear modes)."""
+    if mode is not None and mode > model.n_dof:
+        raise ParameterError(f"--mode must be between 1 and {model.n_dof} (model "
+                             f"'{model.name}' has {model.n_dof} DOFs), got {mode}")
+
+
 def harmonic_span(harmonics, h_range: tuple[int, int]) -> tuple[int, int]:
     """``(first, largest)`` harmonic count of ``--harmonics`` with ``--h-range``."""
     if harmonics == "auto":

@@ -24,6 +24,7 @@ from contband.cli._common import (
     add_output_arguments,
     build_model,
     check_accuracy_options,
+    check_mode,
     check_plot_prefix,
     max_points,
     on_interrupt,
@@ -153,6 +154,7 @@ def _plan(args):
                                  f"--amplitude range), got {args.amplitudes!r}")
         amplitudes = [a for a in amplitudes if a < amplitude[1]]  # A1 is the end point
     h_range = parse_h_range(args.h_range)
+    check_mode(args.mode, model)
     kw = dict(harmonics=parse_harmonics(args.harmonics), eps2=args.eps2, tol=args.tol,
               h_range=h_range, mode=args.mode,
               progress=None if args.quiet else progress_line)
@@ -211,7 +213,7 @@ def run(args) -> int:
         return stopped(kept_in(writer) if writer is not None else
                        f"{done} of {len(surf)} backbones are in the table above (no --out)")
     ok = all(b.success or b.status.name == "NO_SOLUTION" for b in surf.branches)
-    return 0 if ok else 1
+    return 0 if ok and any(len(b) for b in surf.branches) else 1
 
 
 def summary(surf, elapsed: float) -> str:

@@ -25,6 +25,7 @@ from contband.cli._common import (
     add_output_arguments,
     build_model,
     check_accuracy_options,
+    check_mode,
     check_paths,
     check_run_size,
     finite_float,
@@ -147,6 +148,7 @@ def plan(args) -> Plan:
     defaults = MODELS[args.model][1]
     check_paths(args)
     check_accuracy_options(args)
+    check_mode(getattr(args, "mode", None), model)
     kw = {"h_range": parse_h_range(args.h_range), "eps2": args.eps2, "tol": args.tol,
           "progress": None if args.quiet else progress_line, "stability": args.stability}
     if args.max_points is not None:

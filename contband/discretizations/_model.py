@@ -21,9 +21,14 @@ def _where(system, method: str) -> str:
 
 
 def call(system, method: str, *args):
-    """``getattr(system, method)(*args)``; its exceptions become :class:`ModelError`."""
+    """``getattr(system, method)(*args)``; its exceptions become :class:`ModelError`.
+
+    Floating-point warnings (overflow, invalid) are not printed: the result is checked
+    (:func:`checked`), and a NaN or inf it holds is reported as such.
+    """
     try:
-        return getattr(system, method)(*args)
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            return getattr(system, method)(*args)
     except ContbandError:
         raise
     except Exception as exc:  # noqa: BLE001 - the model's own failure, named as such

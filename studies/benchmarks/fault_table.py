@@ -1,0 +1,332 @@
+"""The fault table of issue 18: each signal / disk / permission / damage case x each command.
+
+    python studies/benchmarks/fault_table.py [--quick] [--only CASE,...] [--out table.md]
+
+Every command runs the real ``contband`` entry point (``python -m contband_cli``) on a tiny
+problem. For each case the table shows the exit code and what was kept: the points and
+tasks in the archive after the fault, and whether ``contband resume`` then ended
+identical to an uninterrupted run (``= ref``; times and work counters aside). The disk
+cases run on a small tmpfs (root only; skipped otherwise): "full at start" leaves less
+than the minimum free, "fills mid-run" fills the file system with a filler file once the
+run has stored some points, then frees it and resumes. The orphan count is the number of
+the parent's descendant processes still alive 5 s after a SIGKILL of a run with 2 workers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ENV = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+
+COMMANDS = {
+    "backbone": ["backbone", "string", "--set", "n_elements=12", "--amplitude", "0:0.1",
+                 "--h-range", "4:8"],
+    "response": ["response", "duffing", "--set", "c=0.05", "--set", "k3=1", "--set",
+                 "force=0.3", "--frequency", "0.5:3", "--harmonics", "auto", "--eps2",
+                 "0.001", "--stability"],
+    "sweep": ["sweep", "string", "--set", "n_elements=12", "--parameter", "velocity",
+              "--values", "0.1:0.9", "--amplitude", "0.006", "--h-range", "4:8"],
+    "batch": ["batch", "duffing", "--parameter", "k3", "--values", "0.5:2", "--count", "8",
+              "--amplitude", "0.01:1.5", "--workers", "2"],
+    "surface": ["surface", "string", "--set", "n_elements=8", "--velocities", "0.1:0.8:8",
+                "--harmonics", "4", "--amplitude", "0:0.006", "--workers", "2"],
+    "reproduce": ["reproduce", "--quick", "--sections", "surfaces"],
+}
+
+
+def cmd(*args):
+    return [sys.executable, "-m", "contband_cli", *args]
+
+
+def out_args(name, out: Path):
+    return ["--out", str(out.parent / "rep")] if name == "reproduce" else ["--out", str(out)]
+
+
+def archive_of(name, out: Path) -> Path:
+    return out.parent / "rep" / "reproduce.h5" if name == "reproduce" else out
+
+
+def points(path: Path) -> tuple[int, int, int]:
+    """(points, tasks done, tasks) in an archive, (-1, 0, 0) if it cannot be read."""
+    from contband.io.archive import read
+
+    try:
+        a = read(path)
+    except Exception:  # noqa: BLE001
+        return -1, 0, 0
+    n = sum(len(t) for t in a.branches.values())
+    n += sum(len(t) for s in a.surfaces.values() for t in s.branches.values())
+    tasks = [t for s in a.surfaces.values() for t in s.tasks]
+    return n, sum(t["status"] == "done" for t in tasks), len(tasks)
+
+
+def same(a: Path, b: Path) -> bool:
+    from contband.io.archive import read
+
+    try:
+        x, y = read(a), read(b)
+    except Exception:  # noqa: BLE001
+        return False
+
+    def tables(t, u):
+        if t.labels != u.labels or t.status != u.status or set(t.columns) != set(u.columns):
+            return False
+        return all(np.array_equal(t[k], u[k], equal_nan=True) for k in t.columns
+                   if k != "elapsed")
+
+    if set(x.branches) != set(y.branches) or set(x.surfaces) != set(y.surfaces):
+        return False
+    ok = all(tables(x.branches[n], y.branches[n]) for n in y.branches)
+    for n, s in y.surfaces.items():
+        t = x.surfaces[n]
+        ok &= [(q["name"], q["status"]) for q in t.tasks] == [(q["name"], q["status"])
+                                                              for q in s.tasks]
+        ok &= set(t.branches) == set(s.branches) and all(
+            tables(t.branches[k], s.branches[k]) for k in s.branches)
+    return bool(ok)
+
+
+def wait_for_points(proc, path: Path, k: int = 3, timeout: float = 300) -> bool:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout and proc.poll() is None:
+        if path.exists():
+            n, done, total = points(path)
+            if n >= k and (total == 0 or done < total):
+                return True
+        time.sleep(0.02)
+    return proc.poll() is None
+
+
+def one_line(err: str) -> str:
+    lines = [ln for ln in err.strip().splitlines() if ln.startswith("contband:")]
+    tb = "Traceback" in err
+    return ("TRACEBACK " if tb else "") + (lines[-1][:110] if lines else "(nothing)")
+
+
+def run_signal(name, sig, tmp: Path, refs: dict) -> str:
+    out = tmp / f"{name}-{sig}.h5"
+    arch = archive_of(name, out)
+    proc = subprocess.Popen(cmd(*COMMANDS[name], *out_args(name, out)), env=ENV,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    if not wait_for_points(proc, arch):
+        proc.kill()
+        proc.communicate()
+        return "ended before the signal"
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=600)
+    n, done, total = points(arch)
+    kept = f"{n} pts" + (f", {done}/{total} tasks" if total else "")
+    r = subprocess.run(cmd("resume", str(arch), "--quiet"), env=ENV, capture_output=True,
+                       text=True, timeout=900)
+    eq = same(arch, refs[name]) if name in refs else None
+    tail = "" if sig == signal.SIGKILL else f"; {one_line(err)[:60]}"
+    return (f"rc {proc.returncode}; kept {kept}; resume rc {r.returncode}"
+            f"{', = ref' if eq else ', differs' if eq is False else ''}{tail}")
+
+
+def run_startup(name, tmp: Path) -> str:
+    proc = subprocess.Popen(cmd(*COMMANDS[name], *out_args(name, tmp / f"{name}-su.h5")),
+                            env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    return f"rc {proc.returncode}; {one_line(err)}"
+
+
+def mount(path: Path, size: str) -> bool:
+    path.mkdir(parents=True, exist_ok=True)
+    return subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
+                          capture_output=True).returncode == 0
+
+
+def run_disk_start(name, tmp: Path) -> str:
+    mnt = tmp / f"full-{name}"
+    if os.geteuid() != 0 or not mount(mnt, "40k"):
+        return "skipped (needs root)"
+    try:
+        r = subprocess.run(cmd(*COMMANDS[name], *out_args(name, mnt / "x.h5")), env=ENV,
+                           capture_output=True, text=True, timeout=300)
+        left = sorted(p.name for p in mnt.rglob("*"))
+        return f"rc {r.returncode}; left {left or 'nothing'}; {one_line(r.stderr)[:70]}"
+    finally:
+        subprocess.run(["umount", str(mnt)])
+
+
+def run_disk_mid(name, tmp: Path, refs: dict) -> str:
+    mnt = tmp / f"fill-{name}"
+    if os.geteuid() != 0 or not mount(mnt, "8m"):
+        return "skipped (needs root)"
+    try:
+        out = mnt / "x.h5"
+        arch = archive_of(name, out)
+        proc = subprocess.Popen(cmd(*COMMANDS[name], *out_args(name, out)), env=ENV,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        if not wait_for_points(proc, arch):
+            proc.kill()
+            proc.communicate()
+            return "ended before the disk filled"
+        filler = mnt / "filler"
+        with open(filler, "wb") as f:  # fill the file system to the last block
+            try:
+                while True:
+                    f.write(b"\0" * 65536)
+            except OSError:
+                pass
+        _, err = proc.communicate(timeout=600)
+        n, done, total = points(arch)
+        filler.unlink()
+        r = subprocess.run(cmd("resume", str(arch), "--quiet"), env=ENV, capture_output=True,
+                           text=True, timeout=900)
+        eq = same(arch, refs[name]) if name in refs else None
+        return (f"rc {proc.returncode}; on disk {n} pts; resume rc {r.returncode}"
+                f"{', = ref' if eq else ''}; {one_line(err)[:70]}")
+    finally:
+        subprocess.run(["umount", str(mnt)])
+
+
+def run_read_only(name, tmp: Path, refs: dict) -> str:
+    if name == "reproduce":
+        return "n/a (writes a folder)"
+    out = tmp / f"ro-{name}.h5"
+    shutil.copy(refs[name], out)
+    os.chmod(out, 0o444)
+    before = out.read_bytes()
+    r = subprocess.run(cmd(*COMMANDS[name], "--out", str(out)), env=ENV, capture_output=True,
+                       text=True, timeout=300)
+    kept = out.read_bytes() == before and oct(out.stat().st_mode & 0o777) == "0o444"
+    return f"rc {r.returncode}; {'unchanged, 0444' if kept else 'CHANGED'}; " \
+           f"{one_line(r.stderr)[:60]}"
+
+
+def run_link(name, tmp: Path) -> str:
+    if name == "reproduce":
+        return "n/a (writes a folder)"
+    target, link = tmp / f"t-{name}.h5", tmp / f"l-{name}.h5"
+    link.symlink_to(target.name)
+    proc = subprocess.Popen(cmd(*COMMANDS[name], "--out", str(link)), env=ENV,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    wait_for_points(proc, target, k=1)
+    second = subprocess.run(cmd(*COMMANDS[name], "--out", str(link)), env=ENV,
+                            capture_output=True, text=True, timeout=300)
+    proc.communicate(timeout=600)
+    refused = second.returncode == 2 and "being written by another process" in second.stderr
+    return (f"2nd writer via link: {'refused (rc 2)' if refused else 'NOT refused'}; "
+            f"link kept: {link.is_symlink()}; target written: {target.is_file()}")
+
+
+def run_damage(tmp: Path, refs: dict) -> dict[str, str]:
+    src = refs["surface"]
+    data = bytearray(src.read_bytes())
+    rng = np.random.default_rng(3)
+    rows = {}
+    for what in ("info", "plot", "resume"):
+        counts = {"one line": 0, "content intact": 0, "other": 0}
+        for trial in range(20):
+            b = bytearray(data)
+            pos = int(rng.integers(len(b) - 8))
+            b[pos:pos + 8] = bytes(x ^ 0xFF for x in b[pos:pos + 8])
+            p = tmp / f"dmg-{what}-{trial}.h5"
+            p.write_bytes(bytes(b))
+            args = [what, str(p)] + (["--out", str(tmp / "d.png")] if what == "plot" else [])
+            r = subprocess.run(cmd(*args), env=ENV, capture_output=True, text=True, timeout=300)
+            lines = r.stderr.strip().splitlines()
+            if r.returncode == 2 and len(lines) == 1 and "Traceback" not in r.stderr:
+                counts["one line"] += 1
+            elif r.returncode == 0 and same(p, src) if what != "resume" else r.returncode == 0:
+                counts["content intact"] += 1
+            else:
+                counts["other"] += 1
+        rows[what] = ", ".join(f"{k} {v}" for k, v in counts.items())
+    return rows
+
+
+def orphans(tmp: Path) -> int:
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests"))
+    from test_faults import _alive, _descendants
+
+    proc = subprocess.Popen(cmd(*COMMANDS["batch"], "--count", "16", "--out",
+                                str(tmp / "orph.h5")), env=ENV, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    t0 = time.monotonic()
+    while len(_descendants(proc.pid)) < 4 and time.monotonic() - t0 < 120:
+        time.sleep(0.05)
+    time.sleep(1.0)
+    family = _descendants(proc.pid)
+    proc.kill()  # not reaped yet: the workers must not wait for that
+    time.sleep(5)
+    left = [p for p in family if _alive(p)]
+    proc.wait()
+    for p in left:
+        os.kill(p, signal.SIGKILL)
+    return len(left)
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("--only", default=None)
+    p.add_argument("--commands", default=",".join(COMMANDS))
+    p.add_argument("--out", default=None)
+    args = p.parse_args()
+    names = args.commands.split(",")
+    cases = ["SIGINT", "SIGTERM", "SIGKILL", "start-up Ctrl-C", "disk full at start",
+             "disk fills mid-run", "read-only archive", "link + 2nd writer"]
+    if args.only:
+        cases = [c for c in cases if c in args.only.split(",")]
+    tmp = Path(tempfile.mkdtemp(prefix="faults-"))
+    refs = {}
+    for n in names:
+        out = tmp / f"ref-{n}.h5"
+        subprocess.run(cmd(*COMMANDS[n], *out_args(n, out), "--quiet"), env=ENV,
+                       capture_output=True, timeout=1800)
+        refs[n] = archive_of(n, out)
+        if n == "reproduce":
+            (tmp / "rep").rename(tmp / "rep-ref")
+            refs[n] = tmp / "rep-ref" / "reproduce.h5"
+    rows = []
+    for case in cases:
+        for n in names:
+            t0 = time.monotonic()
+            if case in ("SIGINT", "SIGTERM", "SIGKILL"):
+                cell = run_signal(n, getattr(signal, case), tmp, refs)
+                if n == "reproduce" and (tmp / "rep").exists():
+                    shutil.rmtree(tmp / "rep")
+            elif case == "start-up Ctrl-C":
+                cell = run_startup(n, tmp)
+            elif case == "disk full at start":
+                cell = run_disk_start(n, tmp)
+            elif case == "disk fills mid-run":
+                cell = run_disk_mid(n, tmp, refs)
+            elif case == "read-only archive":
+                cell = run_read_only(n, tmp, refs)
+            else:
+                cell = run_link(n, tmp)
+            rows.append((case, n, cell))
+            print(f"| {case} | {n} | {cell} | ({time.monotonic() - t0:.0f} s)", flush=True)
+    if not args.only or "damage" in args.only:
+        for what, cell in run_damage(tmp, refs).items():
+            rows.append(("8-byte flips x20", what, cell))
+            print(f"| 8-byte flips x20 | {what} | {cell} |", flush=True)
+    if not args.only or "orphans" in args.only:
+        n = orphans(tmp)
+        rows.append(("SIGKILL, 2 workers", "batch", f"processes left after 5 s: {n}"))
+        print(f"| SIGKILL, 2 workers | batch | processes left after 5 s: {n} |", flush=True)
+    text = "| case | command | exit code, kept, resume |\n|---|---|---|\n" + "\n".join(
+        f"| {c} | {n} | {cell} |" for c, n, cell in rows)
+    if args.out:
+        Path(args.out).write_text(text + "\n")
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
