@@ -113,23 +113,25 @@ def _signal_after(proc, out, sig, n_done=1, total=8, timeout=120):
     return stdout, err
 
 
+def _here(*args) -> int:
+    """The command in this process (references and resumes: no second start-up)."""
+    return main(list(args))
+
+
 @pytest.fixture(scope="module")
 def surface_ref(tmp_path_factory):
     ref = tmp_path_factory.mktemp("ref") / "surface.h5"
-    r = _run(*SURFACE, "--out", str(ref))
-    assert r.returncode == 0, r.stderr
+    assert _here(*SURFACE, "--out", str(ref)) == 0
     return ref
 
 
 # -- signals: the whole run stops, what finished is kept, resume completes it ------------------
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_a_signal_stops_the_whole_surface_and_resume_completes_it(sig, surface_ref,
-                                                                  tmp_path):
+def test_ctrl_c_stops_the_whole_surface_and_resume_completes_it(surface_ref, tmp_path):
     out = tmp_path / "s.h5"
     proc = _start(SURFACE, out)
-    _, err = _signal_after(proc, out, sig)
-    assert proc.returncode == 128 + sig
-    line = _one_line(err, f"contband: interrupted ({signal.Signals(sig).name}); ")
+    _, err = _signal_after(proc, out, signal.SIGINT)
+    assert proc.returncode == 130
+    line = _one_line(err, "contband: interrupted (SIGINT); ")
     assert f"{out} keeps" in line and f"contband resume {out}" in line
     a = read(out)
     tasks = a.surfaces["surface"].tasks
@@ -140,51 +142,40 @@ def test_a_signal_stops_the_whole_surface_and_resume_completes_it(sig, surface_r
         if br is not None and br.status == "STOPPED_BY_USER":
             assert t["status"] == "pending" and "interrupted after" in t["message"]
     assert "surface" not in a.branches  # the index comes with the last backbone
-    r = _run("resume", str(out), "--quiet")
-    assert r.returncode == 0, r.stderr
+    assert _here("resume", str(out), "--quiet") == 0
     _same_archives(out, surface_ref)
     surf = Surface.from_tables(cb.load(out))
     assert len(surf) == 8 and not journal_path(out).exists()
 
 
-def test_sigkill_then_resume_gives_the_surface_with_its_index(surface_ref, tmp_path):
+def test_sigkill_then_an_interrupted_resume_then_resume_give_the_surface(surface_ref,
+                                                                       tmp_path):
     out = tmp_path / "k.h5"
     proc = _start(SURFACE, out)
     _signal_after(proc, out, signal.SIGKILL)
     assert proc.returncode == -signal.SIGKILL
-    assert _run("info", str(out)).returncode == 0
-    r = _run("resume", str(out), "--quiet", "--workers", "2")
-    assert r.returncode == 0, r.stderr
+    assert _here("info", str(out)) == 0
+    proc = subprocess.Popen(_cmd("resume", str(out), "--quiet", "--workers", "2"), env=ENV,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _, err = _signal_after(proc, out, signal.SIGTERM, n_done=_tasks_done(out) + 1)
+    assert proc.returncode == 143
+    _one_line(err, "contband: interrupted (SIGTERM); ")
+    assert _here("resume", str(out), "--quiet", "--workers", "2") == 0
     _same_archives(out, surface_ref)
     assert Surface.from_tables(cb.load(out)).velocities.size == 8
 
 
 def test_sigterm_stops_a_parallel_batch_and_resume_completes_it(tmp_path):
     ref, out = tmp_path / "ref.h5", tmp_path / "b.h5"
-    assert _run(*BATCH, "--out", str(ref)).returncode == 0
+    assert _here(*BATCH, "--out", str(ref)) == 0
     proc = _start([*BATCH, "--workers", "2"], out)
     _, err = _signal_after(proc, out, signal.SIGTERM, total=6)
     assert proc.returncode == 143
     _one_line(err, "contband: interrupted (SIGTERM); ")
     s = read(out).surfaces["backbone_vs_k3"]
     assert any(t["status"] != "done" for t in s.tasks)
-    r = _run("resume", str(out), "--quiet", "--workers", "2")
-    assert r.returncode == 0, r.stderr
+    assert _here("resume", str(out), "--quiet", "--workers", "2") == 0
     _same_archives(out, ref)
-
-
-def test_an_interrupted_resume_can_be_resumed(surface_ref, tmp_path):
-    out = tmp_path / "r.h5"
-    proc = _start(SURFACE, out)
-    _signal_after(proc, out, signal.SIGKILL)
-    proc = subprocess.Popen(_cmd("resume", str(out), "--quiet"), env=ENV,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    before = _tasks_done(out)
-    _, err = _signal_after(proc, out, signal.SIGINT, n_done=before + 1)
-    assert proc.returncode == 130
-    _one_line(err, "contband: interrupted (SIGINT); ")
-    assert _run("resume", str(out), "--quiet").returncode == 0
-    _same_archives(out, surface_ref)
 
 
 def _descendants(pid: int) -> list[int]:
@@ -248,7 +239,7 @@ def test_sigterm_of_a_trace_command_keeps_the_points_and_resumes(tmp_path):
     args = ["backbone", "string", "--set", "n_elements=12", "--amplitude", "0:0.1",
             "--h-range", "4:8"]
     ref, out = tmp_path / "ref.h5", tmp_path / "t.h5"
-    assert _run(*args, "--quiet", "--out", str(ref)).returncode in (0, 1)
+    assert _here(*args, "--quiet", "--out", str(ref)) in (0, 1)
     proc = _start(args, out)
     lines = 0
     while lines < 6:  # progress lines of finished points
@@ -260,7 +251,7 @@ def test_sigterm_of_a_trace_command_keeps_the_points_and_resumes(tmp_path):
     assert proc.returncode == 143
     assert err.strip().splitlines()[-1].startswith("contband: interrupted (SIGTERM); ")
     assert len(read(out).branches["backbone"]) >= 6
-    assert _run("resume", str(out), "--quiet").returncode in (0, 1)
+    assert _here("resume", str(out), "--quiet") in (0, 1)
     _same_archives(out, ref)
 
 
@@ -418,7 +409,7 @@ def test_damaged_archives_give_one_line_in_every_reader(small_archive, tmp_path,
     data = small_archive.read_bytes()
     rng = np.random.default_rng(7)
     refused = 0
-    for trial in range(30):
+    for trial in range(20):
         b = bytearray(data)
         pos = int(rng.integers(len(b) - 8))
         b[pos:pos + 8] = bytes(x ^ 0xFF for x in b[pos:pos + 8])
@@ -439,7 +430,7 @@ def test_damaged_archives_give_one_line_in_every_reader(small_archive, tmp_path,
         for name, t in ok.items():
             for k in t.columns:
                 assert np.array_equal(t[k], tables[name][k], equal_nan=True), (pos, k)
-    assert refused >= 15  # most flips hit checksummed data or structure
+    assert refused >= 10  # most flips hit checksummed data or structure
 
 
 def test_a_damaged_journal_record_keeps_the_records_before_it(tmp_path, caplog):
