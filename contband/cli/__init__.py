@@ -14,11 +14,14 @@ Each command lives in its own module of this package and registers its parser wi
 
 Every option is checked before any computation. Errors the library foresees
 (:class:`~contband._core.errors.ContbandError`) and bad options print one line
-``contband: error: ...`` and exit with code 2; warnings print one line
-``contband: warning: ...``. Ctrl-C (or SIGTERM) ends a run with one line and exit code
-130, after the command has kept what it finished; inside a long factorization that
-does not return to Python, the process ends within :data:`GRACE` seconds anyway. A
-closed standard output (``contband ... | head -1``) ends quietly.
+``contband: error: ...`` and exit with code 2; an empty value is refused, never taken as
+the default (:func:`check_given_values`); warnings print one line
+``contband: warning: ...``. Ctrl-C, SIGTERM or SIGHUP stop the whole run (every command
+alike: no further task starts, see :mod:`contband._core.interrupts`) and end it with one
+line and the exit code 128 + the signal, after the command has kept what it finished;
+inside a long factorization that does not return to Python, the process ends within
+:data:`GRACE` seconds anyway. A signal during start-up is handled by the entry point
+:mod:`contband_cli`. A closed standard output (``contband ... | head -1``) ends quietly.
 """
 
 from __future__ import annotations
