@@ -188,8 +188,10 @@ CLI_CASES = [
     (["sweep", "duffing", "--parameter", "k", "--values", "1:2", "--amplitude", "1",
       "--mode", "0"], "--mode: must be an integer >= 1"),
     # modes
-    (["modes", "string", "--n-modes", "0"], "--n-modes: must be an integer >= 1"),
-    (["modes", "string", "--n-modes", "-2"], "--n-modes: must be an integer >= 1"),
+    (["modes", "string", "--n-modes", "0"], "--n-modes: must be an integer in 1..1000"),
+    (["modes", "string", "--n-modes", "-2"], "--n-modes: must be an integer in 1..1000"),
+    (["modes", "string", "--n-modes", "1000000000"], "--n-modes: must be an integer in 1.."),
+    (["modes", "duffing", "--n-modes", "3"], "--n-modes must be at most 1"),
     (["modes", "nosuchmodel"], "valid models"),
     (["modes", "band", "--set", "mesh_lvl=0"], "unknown parameter(s) mesh_lvl"),
     (["modes", "band", "--set", "mesh_level=6"], "needs about"),

@@ -400,6 +400,9 @@ class Surface:
     @classmethod
     def from_tables(cls, tables: dict, name: str = "") -> Surface:
         """The surface ``name`` of an archive read with ``contband.load``."""
+        if not isinstance(tables, dict):
+            raise ParameterError(f"from_tables needs the dict of contband.load(path), got "
+                                 f"{type(tables).__name__}")
         key = f"{name}:surface" if name else "surface"
         if key not in tables:
             raise ParameterError(f"the archive holds no surface {key!r}; it has "

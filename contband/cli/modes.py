@@ -6,13 +6,15 @@ import sys
 
 import numpy as np
 
+from contband._core.errors import ParameterError
 from contband._core.resources import require_memory
 from contband.cli._common import (
     add_model_arguments,
     add_output_arguments,
+    bounded_int,
     build_model,
     check_paths,
-    positive_int,
+    given,
 )
 from contband.systems.fluid.band import BandInAir
 
@@ -23,14 +25,16 @@ def register(sub) -> None:
                        description="Linear natural frequencies and damping ratios of a model "
                                    "(for band: coupled with the air).")
     add_model_arguments(m)
-    m.add_argument("--n-modes", type=positive_int, default=4, metavar="N",
-                   help="number of modes")
+    m.add_argument("--n-modes", type=bounded_int(1, MAX_MODES), default=4, metavar="N",
+                   help=f"number of modes (at most {MAX_MODES}, and the model's DOFs)")
     m.add_argument("--no-complex", action="store_true",
                    help="band: skip the true complex eigenvalue of the damped coupled problem")
     add_output_arguments(m, "the table")
     m.set_defaults(run=run)
 
 
+#: Most modes ``--n-modes`` asks for (each is a solve of its own for the string models).
+MAX_MODES = 1000
 #: Damping ratios and decay rates below this are the eigensolvers' round-off (printed as 0).
 ROUND_OFF = 1e-10
 
@@ -45,6 +49,11 @@ def run(args) -> int:
 
     model = build_model(args.model, args.set)
     check_paths(args)
+    if args.n_modes > model.n_dof:
+        if given(args, "n_modes"):
+            raise ParameterError(f"--n-modes must be at most {model.n_dof} (model "
+                                 f"'{args.model}' has {model.n_dof} DOFs), got {args.n_modes}")
+        args.n_modes = model.n_dof  # the default 4 of a smaller model: all its modes
     need, detail = model.analysis_memory(1)
     require_memory(need, f"the linear modes of model '{args.model}' ({detail})")
     scale = model.frequency_scale()

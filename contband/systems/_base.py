@@ -61,6 +61,23 @@ class Parameter:
     kind: str = "float"
     choices: tuple[str, ...] = ()
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.isidentifier():
+            raise ParameterError(f"a Parameter name must be an identifier, got {self.name!r}")
+        if self.kind not in ("float", "int", "choice"):
+            raise ParameterError(f"Parameter {self.name}: kind must be 'float', 'int' or "
+                                 f"'choice', got {self.kind!r}")
+        if self.kind == "choice":
+            if not self.choices or not all(isinstance(c, str) for c in self.choices):
+                raise ParameterError(f"Parameter {self.name}: a choice needs choices, a "
+                                     f"tuple of strings, got {self.choices!r}")
+            return
+        bounds = (self.lower, self.upper)
+        if any(isinstance(b, bool) or not isinstance(b, (int, float)) or math.isnan(b)
+               for b in bounds) or self.lower > self.upper:
+            raise ParameterError(f"Parameter {self.name}: lower and upper must be numbers with "
+                                 f"lower <= upper, got {self.lower!r}, {self.upper!r}")
+
     def describe_range(self) -> str:
         """Human-readable allowed range, e.g. ``"0 <= velocity < inf"``."""
         if self.kind == "choice":
