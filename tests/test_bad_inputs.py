@@ -524,7 +524,8 @@ ENV = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
 @pytest.mark.slow
 def test_ctrl_c_inside_a_long_factorization_ends_promptly():
     """``modes band`` at mesh level 2 spends ~20 s in one SuperLU call."""
-    proc = subprocess.Popen(_cli("modes", "band", "--set", "mesh_level=2"), env=ENV,
+    proc = subprocess.Popen([sys.executable, "-m", "contband_cli", "modes", "band", "--set",
+                             "mesh_level=2"], env=ENV,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(4.0)  # imports, mesh (0.3 s), then the factorization
     assert proc.poll() is None
@@ -533,7 +534,8 @@ def test_ctrl_c_inside_a_long_factorization_ends_promptly():
     out, err = proc.communicate(timeout=30)
     waited = time.perf_counter() - t0
     assert proc.returncode == 130
-    assert err.strip() == "contband: interrupted (SIGINT)"
+    # (on a loaded machine the imports may still run: the entry point's quiet line)
+    assert err.strip() in ("contband: interrupted (SIGINT)", "contband: interrupted")
     assert waited < 4.0  # GRACE = 2 s (measured: 2.1 s; was ~20 s before the watcher)
 
 

@@ -202,6 +202,13 @@ def main(argv: list[str] | None = None) -> int:
         _Interrupts()  # a real command line, not a call from Python
     interrupts.reset()
     _common.clear_interrupt_note()
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:  # at any moment: while parsing, or while reporting an error
+        return _common.stopped()
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     raw = sys.argv[1:] if argv is None else list(argv)
     try:
