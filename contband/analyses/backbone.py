@@ -149,18 +149,9 @@ def backbone(
                     mode=mode, ref_dof=ref_dof, continuer=continuer, step=step, newton=newton,
                     max_points=max_points, progress=progress, name=name,
                     report_at_frequency=report_at_frequency, stability=stability, sink=sink)
-    start = checks.text("start", start, choices=("linear", "rotating_wave", "air_density"))
-    if start != "linear":  # the supercritical start: a fixed count, no events, no sink
-        unused = [k for k, v, d in (("tol", tol, None), ("ref_dof", ref_dof, None),
-                                    ("step", step, None), ("newton", newton, None),
-                                    ("sink", sink, None), ("continuer", continuer, "palc"),
-                                    ("stability", stability, False),
-                                    ("report_at_frequency", list(report_at_frequency), []))
-                  if v != d]
-        if unused:
-            raise ParameterError(f"{', '.join(unused)} cannot be used with start={start!r} "
-                                 "(supercritical_backbone traces a fixed harmonic count "
-                                 "without them)")
+    start = _check_start(start, tol=tol, ref_dof=ref_dof, step=step, newton=newton, sink=sink,
+                         continuer=continuer, stability=stability,
+                         report_at_frequency=list(report_at_frequency))
     a0, a1 = check_range("amplitude", amplitude)
     if a1 <= a0:
         raise ParameterError(f"amplitude must increase: START < END, got {a0:g}:{a1:g}")
@@ -213,6 +204,23 @@ def backbone(
     branch.settings.update(analysis="backbone", mode=mode, ref_dof=ref,
                            amplitude_range=(a0, a1), **control_settings(control))
     return branch
+
+
+#: What ``backbone(start=...)`` above the critical speed cannot use, with the "unused" value.
+_NOT_WITH_START = {"tol": None, "ref_dof": None, "step": None, "newton": None, "sink": None,
+                   "continuer": "palc", "stability": False, "report_at_frequency": []}
+
+
+def _check_start(start, **given) -> str:
+    """``start``, checked; refuse the arguments a supercritical start cannot use."""
+    start = checks.text("start", start, choices=("linear", "rotating_wave", "air_density"))
+    if start != "linear":  # a fixed harmonic count, no events, no sink
+        unused = [k for k, v in given.items() if v != _NOT_WITH_START[k]]
+        if unused:
+            raise ParameterError(f"{', '.join(unused)} cannot be used with start={start!r} "
+                                 "(supercritical_backbone traces a fixed harmonic count "
+                                 "without them)")
+    return start
 
 
 def _finite_amplitude_start(system, amplitude, start, harmonics, eps2, h_range, mode,
