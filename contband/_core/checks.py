@@ -23,7 +23,7 @@ def _num(x) -> str:
 
 def _range_text(lo, hi) -> str:
     if lo is not None and hi is not None:
-        return f"in {_num(lo)}..{_num(hi)}"
+        return f">= {_num(lo)} and <= {_num(hi)}"
     if lo is not None:
         return f">= {_num(lo)}"
     if hi is not None:

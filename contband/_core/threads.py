@@ -65,8 +65,8 @@ def _validate(n):
     try:
         return integer("threads", n, 1, 4096)
     except ParameterError:
-        raise ParameterError(f"threads must be an integer in 1..4096 (or None: automatic), "
-                             f"got {show(n)}") from None
+        raise ParameterError(f"threads must be an integer >= 1 and <= 4096 (or None: "
+                             f"automatic), got {show(n)}") from None
 
 
 def user_controls_threads() -> bool:

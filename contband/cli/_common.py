@@ -120,7 +120,7 @@ def bounded_int(lo: int, hi: int | Callable[[], int], what: str = ""):
     """Argparse type: an integer in ``lo..hi`` (``hi`` may be computed when parsing)."""
     def parse(text: str) -> int:
         top = hi() if callable(hi) else hi
-        rule = f"must be an integer in {lo}..{top}{what}"
+        rule = f"must be an integer >= {lo} and <= {top}{what}"
         try:
             n = int(text)
         except ValueError:

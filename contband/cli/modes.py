@@ -6,7 +6,6 @@ import sys
 
 import numpy as np
 
-from contband._core.errors import ParameterError
 from contband._core.resources import require_memory
 from contband.cli._common import (
     add_model_arguments,
@@ -14,7 +13,6 @@ from contband.cli._common import (
     bounded_int,
     build_model,
     check_paths,
-    given,
 )
 from contband.systems.fluid.band import BandInAir
 
@@ -49,11 +47,7 @@ def run(args) -> int:
 
     model = build_model(args.model, args.set)
     check_paths(args)
-    if args.n_modes > model.n_dof:
-        if given(args, "n_modes"):
-            raise ParameterError(f"--n-modes must be at most {model.n_dof} (model "
-                                 f"'{args.model}' has {model.n_dof} DOFs), got {args.n_modes}")
-        args.n_modes = model.n_dof  # the default 4 of a smaller model: all its modes
+    args.n_modes = min(args.n_modes, model.n_dof)  # it has no more (the table shows them)
     need, detail = model.analysis_memory(1)
     require_memory(need, f"the linear modes of model '{args.model}' ({detail})")
     scale = model.frequency_scale()
