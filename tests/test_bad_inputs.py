@@ -1073,13 +1073,21 @@ NEW_API_CASES = [
 ]
 
 
+@pytest.fixture(scope="module")
+def api_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("api")
+    cb.write(d / "w.h5", _br())
+    return d
+
+
 @pytest.mark.parametrize("call, needle", [c[1:] for c in NEW_API_CASES],
                          ids=[c[0] for c in NEW_API_CASES])
-def test_api_bad_input_everywhere(call, needle, tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    cb.write("w.h5", _br())
+def test_api_bad_input_everywhere(call, needle, api_dir, monkeypatch):
+    monkeypatch.chdir(api_dir)
+    before = _snapshot(api_dir)
     with pytest.raises(cb.ContbandError) as info:
         call()
+    assert _snapshot(api_dir) == before  # refused before anything was written
     msg = str(info.value)
     assert len(msg.splitlines()) == 1 and needle in msg, msg
 
