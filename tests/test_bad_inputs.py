@@ -740,7 +740,7 @@ NEW_CLI_CASES = [
     (["sweep", "duffing", "--set", "force=0.1", "--parameter", "k", "--values", "1:2",
       "--frequency", "1", "--mode", "1"], "--mode cannot be used with --frequency"),
     (["backbone", "duffing", "--max-points", "10000000"], "at most 1000000"),
-    (["backbone", "string", "--set", "n_elements=2000", "--max-points", "1000000"],
+    (["backbone", "string", "--set", "n_elements=400", "--max-points", "1000000"],
      "needs about"),
     (["backbone", "duffing", "--out", ""], "--out must not be empty"),
     (["backbone", "duffing", "--plot", ""], "--plot must not be empty"),
