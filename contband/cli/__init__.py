@@ -234,11 +234,20 @@ def _main(argv: list[str] | None) -> int:
             return 2
         except KeyboardInterrupt:
             return _common.stopped()
+        except MemoryError:  # an estimate that fell short: still one line
+            print("contband: error: out of memory (the estimate before the run fell short; "
+                  "lower the size of the request)", file=sys.stderr)
+            return 2
         except BrokenPipeError:
             # the reader of stdout went away: end quietly (no traceback at exit either)
             devnull = os.open(os.devnull, os.O_WRONLY)
             os.dup2(devnull, sys.stdout.fileno())
             return 0
+        except OSError as exc:  # e.g. a plot on a full disk: what, where, why
+            where = f" {exc.filename}" if exc.filename else ""
+            print(f"contband: error: cannot write{where}: {exc.strerror or exc}",
+                  file=sys.stderr)
+            return 2
 
 
 def _subparser(parser: argparse.ArgumentParser, args) -> argparse.ArgumentParser:
