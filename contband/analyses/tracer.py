@@ -128,8 +128,8 @@ class HarmonicControl:
             "criterion", self.criterion, choices=("error", "eps2")))
         if self.tol is not None:
             object.__setattr__(self, "tol", checks.number(
-                "eps2" if self.criterion == "eps2" else "tol", self.tol, positive=True))
-        object.__setattr__(self, "low", checks.number("low", self.low, positive=True))
+                "eps2" if self.criterion == "eps2" else "tol", self.tol))
+        object.__setattr__(self, "low", checks.number("low", self.low))
         for name in ("patience", "verify_every", "report_every"):
             object.__setattr__(self, name, checks.integer(
                 name, getattr(self, name), 1 if name == "report_every" else 0))

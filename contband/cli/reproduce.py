@@ -62,6 +62,11 @@ def run(args) -> int:
     sections = check_sections(args.sections.split(",")) if args.sections else None
     check_out(args.out)
     check_execution(args)
+    from pathlib import Path
+
+    from contband.io.files import check_space
+
+    check_space(Path(args.out) / "reproduce.h5", option="--out")  # before the folder exists
     on_interrupt(lambda: f"{args.out}/report.md and {args.out}/reproduce.h5 keep the "
                          f"sections that finished; run the command again for the others")
     with executor_from_args(args) as execution:

@@ -162,8 +162,14 @@ def check_writable(path, option: str = "") -> None:
 
 
 def free_bytes(path) -> float:
-    """Bytes an unprivileged process may still write in the directory of ``path``."""
+    """Bytes an unprivileged process may still write where ``path`` is (or will be) made.
+
+    The nearest existing directory counts (a folder still to be created lies on its
+    file system).
+    """
     parent = target(path).parent
+    while str(parent) not in ("", ".") and not parent.exists() and parent != parent.parent:
+        parent = parent.parent
     try:
         st = os.statvfs(parent if str(parent) else ".")
     except OSError:  # pragma: no cover - unknown: do not refuse

@@ -107,10 +107,17 @@ def wait_for_points(proc, path: Path, k: int = 3, timeout: float = 300) -> bool:
     return proc.poll() is None
 
 
+TMP: list[str] = []
+
+
 def one_line(err: str) -> str:
+    """How many ``contband:`` lines ``err`` has and the last one (temporary folder cut)."""
     lines = [ln for ln in err.strip().splitlines() if ln.startswith("contband:")]
     tb = "Traceback" in err
-    return ("TRACEBACK " if tb else "") + (lines[-1][:110] if lines else "(nothing)")
+    text = lines[-1] if lines else "(nothing)"
+    for t in TMP:
+        text = text.replace(t + "/", "")
+    return ("TRACEBACK " if tb else "") + f"{len(lines)} line(s): " + text
 
 
 def run_signal(name, sig, tmp: Path, refs: dict) -> str:
@@ -177,15 +184,16 @@ def run_disk_mid(name, tmp: Path, refs: dict) -> str:
             proc.communicate()
             return "ended before the disk filled"
         filler = mnt / "filler"
-        with open(filler, "wb") as f:  # fill the file system to the last block
-            try:
+        try:
+            with open(filler, "wb") as f:  # fill the file system to the last block
                 while True:
                     f.write(b"\0" * 65536)
-            except OSError:
-                pass
+        except OSError:  # full (perhaps already by the run itself)
+            pass
         _, err = proc.communicate(timeout=600)
         n, done, total = points(arch)
-        filler.unlink()
+        if filler.exists():
+            filler.unlink()
         r = subprocess.run(cmd("resume", str(arch), "--quiet"), env=ENV, capture_output=True,
                            text=True, timeout=900)
         eq = same(arch, refs[name]) if name in refs else None
@@ -284,6 +292,7 @@ def main():
     if args.only:
         cases = [c for c in cases if c in args.only.split(",")]
     tmp = Path(tempfile.mkdtemp(prefix="faults-"))
+    TMP.append(str(tmp))
     refs = {}
     for n in names:
         out = tmp / f"ref-{n}.h5"
