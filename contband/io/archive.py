@@ -247,8 +247,13 @@ def apply(state: ArchiveState, rec: dict[str, Any]) -> None:
     elif t == "surface":
         state.surfaces[rec["s"]] = SurfaceRecord(rec["s"], rec["parameter"], dict(rec["attrs"]),
                                                  [dict(x) for x in rec["tasks"]])
-    elif t == "task":
-        state.surfaces[rec["s"]].task(rec["name"]).update(rec["fields"])
+    elif t == "task":  # a task's status, with its branch in the same record (atomic)
+        sur = state.surfaces[rec["s"]]
+        sur.task(rec["name"]).update(rec["fields"])
+        if rec.get("branch") is not None:
+            br = rec["branch"]
+            sur.branches[rec["name"]] = BranchRecord(rec["name"], dict(br["attrs"]),
+                                                     list(br["points"]))
     elif t != "journal":
         raise ArchiveFormatError(f"unknown journal record type {t!r}")
 
@@ -681,13 +686,18 @@ class ArchiveWriter:
     # -- whole branches and surfaces ---------------------------------------------------
     def add_branch(self, branch: Branch, surface: str | None = None) -> None:
         """Store a whole computed branch (replacing one of the same name)."""
+        attrs, points = self._whole(branch)
+        self._record({"t": "branch", "b": branch.name, "s": surface, "attrs": attrs,
+                      "points": points})
+
+    def _whole(self, branch: Branch) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+        """The attributes and point records of a whole branch, as stored."""
         rec = branch_record(branch)
         attrs = dict(rec.attrs)
         call, why = self._calls.get(branch.name, (None, "not computed by a stored call"))
         attrs.update(call=call, resumable=why or "yes", first_index=0,
                      contband_version=_version())
-        self._record({"t": "branch", "b": rec.name, "s": surface, "attrs": attrs,
-                      "points": rec.points})
+        return attrs, rec.points
 
     def surface(self, name: str, tasks: Sequence, *, parameter: str = "",
                 values: Sequence[float] | None = None,
@@ -739,14 +749,15 @@ class ArchiveWriter:
             entry = sur.task(task.name)
             indexed = "index" in sur.attrs.get("settings", {})
             attempts = int(entry.get("attempts", 0))
+            stored = None  # the branch, in the task's record: both are written or neither
             if isinstance(result, Branch) and result.status is Status.STOPPED_BY_USER:
                 result.name = task.name  # interrupted: kept, computed again by a resume
-                self.add_branch(result, surface=name)
+                stored = result
                 fields = {"status": "pending", "message": f"interrupted after "
                           f"{len(result)} points; contband resume computes it"}
             elif isinstance(result, Branch):
                 result.name = task.name
-                self.add_branch(result, surface=name)
+                stored = result
                 fields = {"status": "done", "message": result.message,
                           "attempts": attempts + int(getattr(result, "attempts", 1))}
             else:
@@ -755,9 +766,12 @@ class ArchiveWriter:
                 fields = {"status": "failed", "message": error,
                           "attempts": attempts + int(getattr(result, "attempts", 1))}
                 if indexed:
-                    self.add_branch(failed_branch(task.name, entry.get("value"), error),
-                                    surface=name)
-            self._record({"t": "task", "s": name, "name": task.name, "fields": fields})
+                    stored = failed_branch(task.name, entry.get("value"), error)
+            rec = {"t": "task", "s": name, "name": task.name, "fields": fields}
+            if stored is not None:
+                attrs, points = self._whole(stored)
+                rec["branch"] = {"attrs": attrs, "points": points}
+            self._record(rec)
             if indexed and all(t["status"] in ("done", "failed") for t in sur.tasks):
                 self._write_index(name)
         return on_result
