@@ -218,19 +218,30 @@ def run_read_only(name, tmp: Path, refs: dict) -> str:
 
 
 def run_link(name, tmp: Path) -> str:
+    """A run writes through a link; a second writer tries every spelling meanwhile."""
     if name == "reproduce":
         return "n/a (writes a folder)"
+    from contband._core.errors import ArchiveLockedError
+    from contband.io.files import check_output
+
     target, link = tmp / f"t-{name}.h5", tmp / f"l-{name}.h5"
     link.symlink_to(target.name)
     proc = subprocess.Popen(cmd(*COMMANDS[name], "--out", str(link)), env=ENV,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     wait_for_points(proc, target, k=1)
-    second = subprocess.run(cmd(*COMMANDS[name], "--out", str(link)), env=ENV,
-                            capture_output=True, text=True, timeout=300)
+    refused = []
+    for spelling in (link, target, tmp / "." / link.name):
+        try:
+            check_output(spelling)
+            refused.append(False)
+        except ArchiveLockedError:
+            refused.append(True)
+    running = proc.poll() is None
     proc.communicate(timeout=600)
-    refused = second.returncode == 2 and "being written by another process" in second.stderr
-    return (f"2nd writer via link: {'refused (rc 2)' if refused else 'NOT refused'}; "
-            f"link kept: {link.is_symlink()}; target written: {target.is_file()}")
+    what = ("refused via link, target and ./ (while it ran)" if all(refused) and running
+            else f"refused {sum(refused)}/3 (first writer running: {running})")
+    return (f"2nd writer {what}; rc {proc.returncode}; link kept: {link.is_symlink()}; "
+            f"target written: {target.is_file()}")
 
 
 def run_damage(tmp: Path, refs: dict) -> dict[str, str]:
