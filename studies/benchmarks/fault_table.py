@@ -305,7 +305,12 @@ def main():
     tmp = Path(tempfile.mkdtemp(prefix="faults-"))
     TMP.append(str(tmp))
     refs = {}
-    for n in names:
+    need = {"SIGINT", "SIGTERM", "SIGKILL", "disk fills mid-run", "read-only archive"}
+    if not need & set(cases) and args.only and "damage" not in args.only:
+        names_ref = []
+    else:
+        names_ref = names if need & set(cases) else ["surface"]
+    for n in names_ref:
         out = tmp / f"ref-{n}.h5"
         subprocess.run(cmd(*COMMANDS[n], *out_args(n, out), "--quiet"), env=ENV,
                        capture_output=True, timeout=1800)
