@@ -44,10 +44,10 @@ def show(value, width: int = 60) -> str:
 
 
 def _real(value, what: str) -> float:
-    """``value`` (a real number or its text; not a bool) as a float, else ``what``'s error."""
+    """``value`` (a real number; not a bool, not text) as a float, else ``what``'s error."""
     if isinstance(value, np.ndarray) and value.ndim == 0:
         value = value.item()
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, str)):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise ParameterError(f"{what}, got {show(value)}")
     try:
         return float(value)

@@ -320,11 +320,12 @@ def point_bytes(model: System, n_harmonics: int, stability: bool = False) -> flo
 def check_run_size(model: System, h_start: int, h_max: int, max_points: int,
                    branches: int = 1, *, out: str | None = None, stability: bool = False,
                    what: str = "") -> None:
-    """Refuse a run whose branches cannot fit in memory; warn if its archive may not fit.
+    """Refuse a run whose branches cannot fit in memory, or whose archive cannot start.
 
     The memory needed is at least ``branches * max_points`` points at the first harmonic
-    count (every branch is kept until the end); the archive may grow to twice that at
-    ``h_max`` (snapshot and journal). Refused with both numbers before anything runs.
+    count (every branch is kept until the end). Refused with both numbers before anything
+    runs. (How far an archive will grow is not known before the run: a full disk later
+    stops the run with every point kept, :mod:`contband.io.files`.)
     """
     from contband._core.resources import format_bytes, require_memory
 
@@ -334,11 +335,10 @@ def check_run_size(model: System, h_start: int, h_max: int, max_points: int,
                    f"{what} of up to {max_points} points ({format_bytes(per)} per point of "
                    f"model '{model.name}' with {h_start} harmonics; lower --max-points"
                    + (" or the number of tasks)" if branches > 1 else ")"))
-    if out:
+    if out:  # room for the archive to start (the run stops, keeping it all, if it fills)
         from contband.io.files import check_space
 
-        worst = 2.0 * point_bytes(model, h_max, stability) * max_points * branches
-        check_space(out, worst, f"{what} of up to {max_points} points", option="--out")
+        check_space(out, option="--out")
 
 
 def check_mode(mode: int | None, model: System) -> None:

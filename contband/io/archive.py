@@ -832,9 +832,11 @@ def _check_coefficients(coefficients, branches) -> None:
         raise ParameterError(f"coefficients must have one entry per branch "
                              f"({len(branches)}), got {checks.show(coefficients)}")
     for i, (c, br) in enumerate(zip(coefficients, branches)):
-        if isinstance(c, (str, bytes, dict)) or not hasattr(c, "__len__") or len(c) != len(br):
+        if isinstance(c, (str, bytes, dict)) or not hasattr(c, "__len__") or len(c) not in (
+                0, len(br)):
             raise ParameterError(f"coefficients[{i}] must hold one array (or None) per point "
-                                 f"of branch '{br.name}' ({len(br)}), got {checks.show(c)}")
+                                 f"of branch '{br.name}' ({len(br)}), or nothing (the "
+                                 f"branch's own), got {checks.show(c)}")
         for j, a in enumerate(c):
             if a is None:
                 continue
@@ -858,8 +860,9 @@ def write(path, branches: Branch | list[Branch], coefficients: list | None = Non
     branches
         A :class:`Branch` or a non-empty list of them with distinct names.
     coefficients
-        Optional per-branch list of per-point coefficient arrays ``(2H + 1, n_dof)``;
-        by default ``point.data["_x"]`` (set by the analyses).
+        Optional per-branch list of per-point coefficient arrays ``(2H + 1, n_dof)``
+        (``None`` for a point without; an empty list for a branch: its own); by default
+        ``point.data["_x"]`` (set by the analyses).
     mode
         ``"w"`` (replace the file) or ``"a"`` (add or replace branches of an archive).
     force
