@@ -22,6 +22,7 @@ _PUBLIC = {
     "ArchiveWriteError": "contband._core.errors",
     "ContbandError": "contband._core.errors",
     "ContbandWarning": "contband._core.errors",
+    "ModelError": "contband._core.errors",
     "NoSolutionError": "contband._core.errors",
     "ParameterError": "contband._core.errors",
     "PathError": "contband._core.errors",

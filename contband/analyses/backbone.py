@@ -6,11 +6,12 @@ import math
 
 import numpy as np
 
-from contband._core import threads
+from contband._core import checks, threads
 from contband._core.checks import integer, numbers_list
 from contband._core.errors import NoSolutionError, ParameterError
 from contband._core.status import Status
 from contband.analyses._common import (
+    check_arguments,
     check_memory,
     check_range,
     control_settings,
@@ -160,6 +161,13 @@ def backbone(
         ``point.data``; folds (LP) and branch points (BP) are labelled;
         ``branch.settings["accuracy"]`` summarises the accuracy.
     """
+    check_arguments(system=system, harmonics=harmonics, tol=tol, eps2=eps2, h_range=h_range,
+                    mode=mode, ref_dof=ref_dof, continuer=continuer, step=step, newton=newton,
+                    max_points=max_points, progress=progress, name=name,
+                    report_at_frequency=report_at_frequency, stability=stability, sink=sink)
+    start = _check_start(start, tol=tol, ref_dof=ref_dof, step=step, newton=newton, sink=sink,
+                         continuer=continuer, stability=stability,
+                         report_at_frequency=list(report_at_frequency))
     a0, a1 = check_range("amplitude", amplitude)
     if a1 <= a0:
         raise ParameterError(f"amplitude must increase: START < END, got {a0:g}:{a1:g}")
@@ -213,6 +221,23 @@ def backbone(
     branch.settings.update(analysis="backbone", mode=mode, ref_dof=ref,
                            amplitude_range=(a0, a1), **control_settings(control))
     return branch
+
+
+#: What ``backbone(start=...)`` above the critical speed cannot use, with the "unused" value.
+_NOT_WITH_START = {"tol": None, "ref_dof": None, "step": None, "newton": None, "sink": None,
+                   "continuer": "palc", "stability": False, "report_at_frequency": []}
+
+
+def _check_start(start, **given) -> str:
+    """``start``, checked; refuse the arguments a supercritical start cannot use."""
+    start = checks.text("start", start, choices=("linear", "rotating_wave", "air_density"))
+    if start != "linear":  # a fixed harmonic count, no events, no sink
+        unused = [k for k, v in given.items() if v != _NOT_WITH_START[k]]
+        if unused:
+            raise ParameterError(f"{', '.join(unused)} cannot be used with start={start!r} "
+                                 "(supercritical_backbone traces a fixed harmonic count "
+                                 "without them)")
+    return start
 
 
 def _finite_amplitude_start(system, amplitude, start, harmonics, eps2, h_range, mode,

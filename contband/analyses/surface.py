@@ -31,6 +31,7 @@ read ``Surface.from_tables(contband.load(path))``.
 
 from __future__ import annotations
 
+import inspect
 import logging
 import math
 from dataclasses import dataclass, field
@@ -38,8 +39,10 @@ from typing import Any
 
 import numpy as np
 
+from contband._core.checks import integer, number, numbers_list, pair, text
 from contband._core.errors import ContbandError, ParameterError
 from contband._core.status import Status
+from contband.analyses._common import CHECKS, check_arguments
 from contband.analyses.backbone import backbone
 from contband.continuation.branch import Branch
 from contband.systems._base import System
@@ -67,6 +70,11 @@ def run_tasks(tasks, workers: int = 1) -> list[Branch]:
         if br.status is Status.STOPPED_BY_USER:
             break
     return out
+
+
+#: Keyword arguments of :func:`surface` passed on to every backbone.
+_BACKBONE_ARGUMENTS = frozenset(inspect.signature(backbone).parameters) - {
+    "system", "amplitude", "name", "report_at", "report_at_frequency", "sink"}
 
 
 def backbone_task(system: System, velocity: float, amplitude, name: str, **kwargs) -> Branch:
@@ -100,20 +108,36 @@ def surface_tasks(system: System, velocities, amplitude: tuple[float, float], *,
                   frequencies=(), amplitudes=(), name: str = "", **backbone_kwargs):
     """The backbone tasks of a surface: ``[(backbone_task, kwargs, branch_name), ...]``.
 
-    Inputs are validated here, before anything is computed.
+    Inputs are validated here, before anything is computed: a wrong backbone argument
+    would otherwise fail in every task.
     """
-    vel = np.asarray([system.parameter("velocity").validate(v) for v in velocities], float)
+    check_arguments(system=system)
+    if "velocity" not in system.p:
+        raise ParameterError(f"a surface needs a model with a transport velocity "
+                             f"(VacuumString, BandInAir); model '{system.name}' has none")
+    unknown = sorted(set(backbone_kwargs) - _BACKBONE_ARGUMENTS)
+    if unknown:
+        raise ParameterError(f"unknown backbone argument(s) {', '.join(unknown)}; valid: "
+                             f"{', '.join(sorted(_BACKBONE_ARGUMENTS))}")
+    check_arguments(**{k: v for k, v in backbone_kwargs.items() if k in CHECKS})
+    if backbone_kwargs.get("start", "linear") != "linear":
+        raise ParameterError("a surface starts every backbone from its linear mode "
+                             "(start='linear')")
+    if not (isinstance(name, str) and name == ""):  # "" is no prefix
+        text("name", name)
+    vel = np.asarray([system.parameter("velocity").validate(v)
+                      for v in numbers_list("velocities", velocities)], float)
     if vel.size < 1:
         raise ParameterError("velocities must hold at least one value")
     if np.any(np.diff(vel) <= 0):
         raise ParameterError("velocities must increase strictly")
-    a0, a1 = (float(v) for v in amplitude)
+    a0, a1 = (number(f"amplitude[{i}]", v) for i, v in enumerate(pair("amplitude", amplitude)))
     if not (a0 >= 0 and a1 > a0):
         raise ParameterError(f"amplitude must satisfy 0 <= A0 < A1, got {a0}:{a1}")
-    amps = sorted(float(a) for a in amplitudes)
+    amps = sorted(numbers_list("amplitudes", amplitudes))
     if any(not 0 < a <= a1 for a in amps):
         raise ParameterError(f"amplitudes must lie in (0, {a1}], got {amps}")
-    freqs = sorted(float(f) for f in frequencies)
+    freqs = sorted(numbers_list("frequencies", frequencies))
     if any(not f > 0 for f in freqs):
         raise ParameterError(f"frequencies must be > 0, got {freqs}")
     names = _names(vel, name)
@@ -151,9 +175,12 @@ def surface(system: System, velocities, amplitude: tuple[float, float] = (0.0, 0
         Passed to :func:`~contband.analyses.backbone.backbone` (``harmonics``, ``eps2``,
         ``h_range``, ``mode``, ``max_points``, ``step``, ``newton``, ``progress``, ...).
     """
+    if runner is not None and not callable(runner):
+        raise ParameterError(f"runner must be a function runner(tasks, workers), got "
+                             f"{type(runner).__name__}")
+    integer("workers", workers, 1)
     tasks = surface_tasks(system, velocities, amplitude, frequencies=frequencies,
                           amplitudes=amplitudes, name=name, **backbone_kwargs)
-    branches = (runner or run_tasks)(tasks, workers)
     vel = np.array([t[1]["velocity"] for t in tasks])
     settings = {"model": system.metadata(), "amplitude_range": [float(a) for a in amplitude],
                 "frequencies": sorted(float(f) for f in frequencies),
@@ -161,6 +188,11 @@ def surface(system: System, velocities, amplitude: tuple[float, float] = (0.0, 0
                 "name": name, "names": [t[2] for t in tasks],
                 "harmonics": str(backbone_kwargs.get("harmonics", "auto")),
                 "mode": int(backbone_kwargs.get("mode", 1))}
+    declare = getattr(runner, "declare", None)
+    if declare is not None:  # e.g. an archive that writes the index once all have ended
+        declare(Surface(vel, [Branch(name=t[2], status=Status.RUNNING) for t in tasks],
+                        settings))
+    branches = (runner or run_tasks)(tasks, workers)
     if len(branches) < len(tasks):  # interrupted: the rest is missing, say so
         for _fn, kw, n in tasks[len(branches):]:
             br = Branch(name=n, status=Status.STOPPED_BY_USER)
@@ -349,6 +381,10 @@ class Surface:
 
     def archive_branches(self) -> list[Branch]:
         """The index branch followed by every backbone, for ``contband.write``."""
+        return [self.index_branch()] + list(self.branches)
+
+    def index_branch(self) -> Branch:
+        """The index branch (no points): velocities, branch names, levels, refusals."""
         if not all(isinstance(b, Branch) for b in self.branches):
             raise ParameterError("a surface read from an archive is already archived")
         index = Branch(name=self.index_name, status=Status.REACHED_END)
@@ -358,11 +394,14 @@ class Surface:
             branches=[b.name for b in self.branches],
             status=[b.status.name for b in self.branches],
             refusals={f"{v:.12g}": r for v, r in self.refusals.items()})
-        return [index] + list(self.branches)
+        return index
 
     @classmethod
     def from_tables(cls, tables: dict, name: str = "") -> Surface:
         """The surface ``name`` of an archive read with ``contband.load``."""
+        if not isinstance(tables, dict):
+            raise ParameterError(f"from_tables needs the dict of contband.load(path), got "
+                                 f"{type(tables).__name__}")
         key = f"{name}:surface" if name else "surface"
         if key not in tables:
             raise ParameterError(f"the archive holds no surface {key!r}; it has "
@@ -371,6 +410,13 @@ class Surface:
         # the backbones are branches of their own or (contband surface --out) the
         # members of the archive's surface group: "surface/V=0.500"
         group = meta.get("group", "surface")
+        missing = [n for n in meta["branches"] if n not in tables
+                   and f"{group}/{n}" not in tables]
+        if missing:
+            raise ParameterError(f"the surface {key!r} lacks {len(missing)} of its "
+                                 f"{len(meta['branches'])} backbones ({', '.join(missing[:3])}"
+                                 f"{', ...' if len(missing) > 3 else ''}); if its run was "
+                                 "interrupted, 'contband resume' computes them")
         branches = [tables[n] if n in tables else tables[f"{group}/{n}"]
                     for n in meta["branches"]]
         settings = {k: v for k, v in meta.items() if k not in ("velocities", "branches")}
@@ -417,6 +463,10 @@ def _interpolate(y, z, i, y0, span_y, span_z) -> float:
     a, b = t[i - lo], t[i - lo + 1]
     if b <= a:  # repeated point
         return float(z[i])
+    fa, fb = np.polyval(py, a) - y0, np.polyval(py, b) - y0
+    if not fa * fb < 0:  # the cubic misses the level in rounding: the chord meets it
+        w = (y0 - y[i]) / (y[i + 1] - y[i]) if y[i + 1] != y[i] else 0.5
+        return float(z[i] + min(max(w, 0.0), 1.0) * (z[i + 1] - z[i]))
     ts = brentq(lambda s: np.polyval(py, s) - y0, a, b, xtol=1e-15 * max(b, 1.0))
     return float(np.polyval(pz, ts))
 

@@ -21,10 +21,11 @@ import warnings
 import numpy as np
 
 from contband._core import threads
-from contband._core.checks import integer, number
+from contband._core.checks import flag, integer, number, numbers_list, text
 from contband._core.errors import ContbandError, NoSolutionError, ParameterError
 from contband._core.status import Status
 from contband.analyses._common import (
+    check_arguments,
     check_memory,
     check_range,
     control_settings,
@@ -109,8 +110,22 @@ def parameter_continuation(
     :func:`~contband.analyses.tracer.trace`). ``h_max`` and ``max_seconds`` are the
     harmonic and time budgets (``Status.MAX_HARMONICS``, ``Status.MAX_SECONDS``).
     """
+    check_arguments(system=system, harmonics=harmonics, tol=tol, eps2=eps2, h_range=h_range,
+                    mode=mode, continuer=continuer, step=step, newton=newton,
+                    max_points=max_points, progress=progress, stability=stability, sink=sink)
+    name = text("name", name)
+    free = flag("free", free)
+    if branch_name is not None:
+        text("branch_name", branch_name)
     if (frequency is None) == (amplitude is None):
         raise ParameterError("give exactly one of frequency= and amplitude=")
+    if amplitude_max is not None and not (free and frequency is not None):
+        raise ParameterError("amplitude_max applies to free=True with frequency= only")
+    if amplitude_max is not None:
+        amplitude_max = number("amplitude_max", amplitude_max, positive=True)
+    if free and frequency is None:
+        raise ParameterError("free=True needs frequency= (free vibration at a fixed "
+                             "frequency); at a fixed amplitude the vibration is free already")
     system.require_continuable(name)
     p0, p1 = check_range(name, values)
     par = system.parameter(name)
@@ -122,7 +137,7 @@ def parameter_continuation(
     mode = integer("mode", mode, 1)
     control, max_seconds = controlled(harmonics, eps2, h_range, tol, h_max, max_seconds)
     h_range = (control.h_min, control.h_max)
-    report_at = [par.validate(v) for v in report_at]
+    report_at = [par.validate(v) for v in numbers_list("report_at", report_at)]
     check_memory(system, control)
     sys0 = system.with_params(**{name: p0})
     p_ref = abs(p1 - p0)

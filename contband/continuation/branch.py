@@ -78,7 +78,9 @@ class Branch:
 
     @property
     def message(self) -> str:
-        """Why the branch ended, in words (with ``settings["reason"]``, the details)."""
+        """Why the branch ended, in words (``settings["reason"]`` or a model's failure)."""
+        if self.status is Status.MODEL_ERROR and self.settings.get("model_error"):
+            return f"stopped: {self.settings['model_error']}"
         reason = self.settings.get("reason")
         return f"{self.status.value}: {reason}" if reason else self.status.value
 

@@ -90,7 +90,9 @@ def encode(state: ArchiveState) -> bytes:
     """The whole archive as the bytes of an HDF5 file."""
     _load()
     buf = io.BytesIO()
-    with h5py.File(buf, "w") as f:
+    # libver v110: object headers and the superblock carry checksums (a flipped byte in
+    # the file's structure is detected); every dataset has the Fletcher-32 filter
+    with h5py.File(buf, "w", libver=("v110", "latest")) as f:
         f.attrs["format_version"] = FORMAT_VERSION
         f.attrs["kind"] = KIND
         for k, v in state.attrs.items():
@@ -105,10 +107,29 @@ def encode(state: ArchiveState) -> bytes:
         if state.modes is not None:
             m = f.create_group("modes")
             for k, v in state.modes["columns"].items():
-                m[k] = np.asarray(v)
+                _dataset(m, k, data=np.asarray(v))
             for k, v in state.modes["attrs"].items():
                 m.attrs[k] = v if isinstance(v, (str, int, float)) else dumps(v)
     return buf.getvalue()
+
+
+def _dataset(g: h5py.Group, name: str, data, **kw) -> h5py.Dataset:
+    """A dataset with a Fletcher-32 checksum: reading damaged numbers fails, never lies."""
+    data = np.asarray(data) if not isinstance(data, np.ndarray) else data
+    if data.ndim and data.size and data.dtype != object:
+        kw.update(fletcher32=True, chunks=True)
+    ds = g.create_dataset(name, data=data, **kw)
+    if data.dtype == object:  # HDF5 filters no text: a CRC of its own, checked by _need
+        ds.attrs["crc32"] = _text_crc(data)
+    return ds
+
+
+def _text_crc(values) -> int:
+    import zlib
+
+    text = "\x1f".join(v.decode() if isinstance(v, bytes) else str(v)
+                        for v in np.asarray(values, dtype=object).ravel())
+    return zlib.crc32(text.encode())
 
 
 def _write_branch(g: h5py.Group, rec: BranchRecord) -> None:
@@ -122,7 +143,7 @@ def _write_branch(g: h5py.Group, rec: BranchRecord) -> None:
               "s": np.array([p["s"] for p in pts], dtype=float),
               "lam": np.array([p["lam"] for p in pts], dtype=float)}
     for k, v in scales.items():
-        g.create_dataset(k, data=v)
+        _dataset(g, k, data=v)
         g[k].make_scale(k)
 
     def attach(ds) -> None:
@@ -131,20 +152,20 @@ def _write_branch(g: h5py.Group, rec: BranchRecord) -> None:
 
     t = g.create_group("table")
     for k, arr in columns(pts).items():
-        attach(t.create_dataset(k, data=arr))
+        attach(_dataset(t, k, data=arr))
     labels = [p["label"] for p in pts]
-    attach(t.create_dataset("label", data=np.array(labels, dtype=object), dtype=_STR))
+    attach(_dataset(t, "label", data=np.array(labels, dtype=object), dtype=_STR))
     st = g.create_group("states")
     for key in ARRAYS:
         arr = stacked(pts, key)
         if arr is not None:
-            attach(st.create_dataset(key, data=arr))
+            attach(_dataset(st, key, data=arr))
     sizes = [0 if p["u"] is None else np.size(p["u"]) for p in pts]
-    st.create_dataset("size", data=np.array(sizes, dtype=np.int64))
+    _dataset(st, "size", data=np.array(sizes, dtype=np.int64))
     sp = g.create_group("special")
     idx = [i for i, lb in enumerate(labels) if lb]
-    sp.create_dataset("index", data=np.array(idx, dtype=np.int64))
-    sp.create_dataset("label", data=np.array([labels[i] for i in idx], dtype=object),
+    _dataset(sp, "index", data=np.array(idx, dtype=np.int64))
+    _dataset(sp, "label", data=np.array([labels[i] for i in idx], dtype=object),
                       dtype=_STR)
 
 
@@ -154,16 +175,16 @@ def _write_surface(g: h5py.Group, sur: SurfaceRecord) -> None:
         g.attrs[k] = v if isinstance(v, (str, int, float)) else dumps(v)
     t = g.create_group("tasks")
     tasks = sur.tasks
-    t.create_dataset("name", data=np.array([x["name"] for x in tasks], dtype=object),
+    _dataset(t, "name", data=np.array([x["name"] for x in tasks], dtype=object),
                      dtype=_STR)
-    t.create_dataset("value", data=np.array([x.get("value", math.nan) for x in tasks],
+    _dataset(t, "value", data=np.array([x.get("value", math.nan) for x in tasks],
                                             dtype=float))
     for k in ("status", "message"):
-        t.create_dataset(k, data=np.array([x.get(k, "") for x in tasks], dtype=object),
+        _dataset(t, k, data=np.array([x.get(k, "") for x in tasks], dtype=object),
                          dtype=_STR)
-    t.create_dataset("attempts", data=np.array([x.get("attempts", 0) for x in tasks],
+    _dataset(t, "attempts", data=np.array([x.get("attempts", 0) for x in tasks],
                                                dtype=np.int64))
-    t.create_dataset("call", data=np.array([dumps(x.get("call")) for x in tasks],
+    _dataset(t, "call", data=np.array([dumps(x.get("call")) for x in tasks],
                                            dtype=object), dtype=_STR)
     b = g.create_group("branches")
     for name, rec in sur.branches.items():
@@ -178,16 +199,24 @@ def _open(path) -> h5py.File:
         raise ArchiveError(f"{p}: no such file")
     if os.path.isdir(p):
         raise ArchiveError(f"{p} is a directory, not an archive")
+    if not os.path.isfile(p):  # a FIFO or device: reading it could block for ever
+        raise ArchiveError(f"{p} is not a regular file (a FIFO, socket or device)")
     if os.path.getsize(p) == 0:
         raise ArchiveFormatError(f"{p} is empty, not a contband archive")
     _load()
-    if not h5py.is_hdf5(p):
+    if not os.access(p, os.R_OK):
+        raise ArchiveError(f"{p} cannot be read (permission denied)")
+    try:
+        hdf = h5py.is_hdf5(p)
+    except Exception as exc:  # noqa: BLE001 - unreadable
+        raise ArchiveError(f"{p} cannot be read: {_first_line(exc)}") from None
+    if not hdf:
         raise ArchiveFormatError(f"{p} is not an HDF5 file (not a contband archive)")
     try:
         return h5py.File(p, "r")
-    except OSError as exc:
+    except Exception as exc:  # noqa: BLE001 - OSError, or RuntimeError of a damaged file
         raise ArchiveFormatError(f"{p} cannot be read as HDF5 (truncated or damaged): "
-                                 f"{str(exc).splitlines()[0]}") from None
+                                 f"{_first_line(exc)}") from None
 
 
 def version_of(f: h5py.File, path) -> int:
@@ -219,23 +248,40 @@ def is_archive(path) -> bool:
     """True when ``path`` is an HDF5 file with a ``format_version`` attribute."""
     _load()
     try:
-        if not h5py.is_hdf5(os.fspath(path)):
+        if not os.path.isfile(os.fspath(path)) or not h5py.is_hdf5(os.fspath(path)):
             return False
         with h5py.File(os.fspath(path), "r") as f:
             return "format_version" in f.attrs
-    except OSError:
+    except Exception:  # noqa: BLE001 - a damaged file is not an archive one can use
         return False
 
 
 def decode(path) -> ArchiveState:
     """Read a whole archive (any readable version) into an :class:`ArchiveState`."""
-    with _open(path) as f:
+    f = _open(path)
+    try:
         version = version_of(f, path)
         try:
             return _decode_v1(f, path) if version == 1 else _decode_v2(f, path)
         except (KeyError, ValueError, TypeError, IndexError) as exc:
             raise ArchiveFormatError(f"{path} is not a valid format_version {version} "
-                                     f"archive: {type(exc).__name__}: {exc}") from None
+                                     f"archive: {type(exc).__name__}: "
+                                     f"{_first_line(exc)}") from None
+    except ArchiveError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - HDF5 errors of a damaged file (RuntimeError)
+        raise ArchiveFormatError(f"{path} is damaged: HDF5 cannot read it "
+                                 f"({type(exc).__name__}: {_first_line(exc)})") from None
+    finally:
+        try:
+            f.close()
+        except Exception:  # noqa: BLE001 - closing a damaged file may fail as well
+            pass
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0][:200] if text else ""
 
 
 def _attr(g, key, path, default=None, parse=False):
@@ -260,7 +306,12 @@ def _attr(g, key, path, default=None, parse=False):
 def _need(g, key, path):
     if key not in g:
         raise ArchiveFormatError(f"{path}: {g.name} lacks the dataset '{key}'")
-    return g[key][()]
+    ds = g[key]
+    value = ds[()]
+    if "crc32" in ds.attrs and int(ds.attrs["crc32"]) != _text_crc(value):
+        raise ArchiveFormatError(f"{path} is damaged: the text of {ds.name} fails its "
+                                 f"checksum")
+    return value
 
 
 def _strings(a) -> list[str]:
