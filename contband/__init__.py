@@ -14,6 +14,8 @@ from __future__ import annotations
 import importlib
 import importlib.util
 
+from contband._version import __version__ as __version__
+
 #: Public name -> the module that defines it.
 _PUBLIC = {
     "ArchiveError": "contband._core.errors",
@@ -67,7 +69,6 @@ _PUBLIC = {
     "VacuumString": "contband.systems.string.vacuum",
 }
 
-__version__ = "0.1.0"
 __all__ = sorted(_PUBLIC)
 
 

@@ -85,7 +85,7 @@ def rotating_wave_branch(system: System, mode: int = 1, max_step: float = 0.01) 
     stops before :math:`T_0`, "" if it reaches it: then it ends in the linear mode at
     A = 0).
     """
-    from contband.systems.linear import follow_mode
+    from contband.systems.modal import follow_mode
 
     string, ma = _string_and_added_mass(system)
     t0, vel = float(string.p["tension"]), float(string.p["velocity"])
@@ -117,9 +117,9 @@ def rotating_wave_branch(system: System, mode: int = 1, max_step: float = 0.01) 
 
     def evaluate(tension, k):
         """(A/L, omega, shape) at ``tension``, the mode matched to branch point ``k``."""
-        from contband.systems.linear import _neutral_modes
+        from contband.systems.modal import neutral_modes
 
-        lam, vec, _ = _neutral_modes(m, g, (tension - mv2) * lap, 1e-8,
+        lam, vec, _ = neutral_modes(m, g, (tension - mv2) * lap, 1e-8,
                                      near=1j * om[k])
         j = int(np.argmax(np.abs(vec.conj().T @ shapes[k]) / np.linalg.norm(shapes[k])))
         record(tension, lam[j], vec[:, j])

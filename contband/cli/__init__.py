@@ -53,7 +53,7 @@ _NEGATIVE = re.compile(r"^-(\d|\.\d)")
 
 
 def _version() -> str:
-    from contband import __version__
+    from contband._version import __version__
     return __version__
 
 

@@ -26,6 +26,7 @@ import numpy as np
 from contband._core.checks import integer
 from contband._core.errors import ParameterError
 from contband._core.resources import require_memory
+from contband.systems.modal import ComplexFrequencyWarning, quadratic_modes
 
 
 @dataclass(frozen=True)
@@ -247,7 +248,7 @@ class System(ABC):
         The default counts the HB Jacobian and its LU factors (measured: about 150
         bytes per nonzero of the sparse Jacobian with SuperLU, five dense copies of a
         dense one) and the dense companion eigenproblem of the linear start
-        (:func:`~contband.systems.linear.linear_modes`, ``2 n`` square, complex).
+        (:func:`~contband.systems.modal.quadratic_modes`, ``2 n`` square, complex).
         Models with other costs (a condensed fluid) override it. The analyses call it
         before computing (:func:`contband.analyses._common.check_memory`).
         """
@@ -401,13 +402,12 @@ class System(ABC):
         """
         import warnings
 
-        from contband.systems.linear import ComplexFrequencyWarning, linear_modes
-
         mode = integer("mode", mode, 1)
         with warnings.catch_warnings():
             # the unstable eigenvalues are reported below if they leave too few modes
             warnings.simplefilter("ignore", ComplexFrequencyWarning)
-            modes = linear_modes(self, n_modes=mode)
+            modes = quadratic_modes(self.mass(), self.damping(), self.stiffness(), mode,
+                                    grid_scale=getattr(self, "grid_scale_fraction", None))
         n = len(modes.omega)
         if n < mode:
             why = (f"; {modes.unstable.size} eigenvalue(s) are real or growing (zero or "

@@ -1,9 +1,14 @@
-"""Linear analysis of the (gyroscopic) string models: natural frequencies and complex modes."""
+"""Linear analysis of a system: natural frequencies, complex modes, a moving string's modes.
+
+:func:`linear_modes` (any :class:`~contband.systems._base.System`: its ``M, C, K``),
+:func:`coupled_mode` (a system with a frequency-dependent harmonic operator: the EPMC
+form) and :func:`string_mode` (the physical mode of a moving string at any speed). The
+eigenproblems on plain matrices are in :mod:`contband.systems.modal`, below ``System``.
+"""
 
 from __future__ import annotations
 
 import warnings
-from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg as sla
@@ -11,58 +16,15 @@ import scipy.linalg as sla
 from contband._core import checks, threads
 from contband._core.errors import ContbandWarning, NoSolutionError, ParameterError
 from contband.systems._base import System
-
-
-class ComplexFrequencyWarning(RuntimeWarning):
-    """Some eigenvalues of the linear problem are not purely imaginary (growth or decay)."""
-
-
-class LinearModes(NamedTuple):
-    r"""Result of :func:`linear_modes`.
-
-    Attributes
-    ----------
-    omega : numpy.ndarray
-        Positive frequencies :math:`\omega_n = \operatorname{Im}\lambda_n > 0` (rad/s),
-        ascending, shape ``(n_modes,)``.
-    shapes : numpy.ndarray
-        Complex mode shapes :math:`\varphi_n` as columns, shape ``(n_dof, n_modes)``,
-        scaled so that the largest component has modulus 1 and is real positive.
-    eigenvalues : numpy.ndarray
-        The complex eigenvalues :math:`\lambda_n = -\sigma_n + i\omega_n` of the
-        selected modes, shape ``(n_modes,)``.
-    unstable : numpy.ndarray
-        Eigenvalues (with :math:`\operatorname{Im}\lambda \ge 0`) excluded from
-        ``omega`` because they are unstable or, for an undamped system, not purely
-        imaginary (flutter pairs :math:`\pm\sigma + i\omega` and divergence
-        :math:`\lambda` real), ascending in :math:`\operatorname{Im}\lambda`.
-    omega_undamped : numpy.ndarray
-        Undamped natural frequencies (rad/s), ascending, as many as ``omega``: the
-        eigenproblem with the dissipative (symmetric) part of :math:`C` removed and the
-        gyroscopic (skew) part kept; equal to ``omega`` for an undamped system. For light
-        damping entry ``n`` is the same mode as ``omega[n]`` (``omega`` is the damped
-        :math:`\omega_d = \omega_n\sqrt{1 - \zeta_n^2}` for viscous modal damping).
-    damping_ratio : numpy.ndarray
-        :math:`\zeta_n = -\operatorname{Re}\lambda_n/|\lambda_n|` of the selected modes.
-    grid_scale : numpy.ndarray or None
-        Per mode, the share of its transverse energy at grid-scale wavenumbers
-        (:meth:`VacuumString.grid_scale_fraction`); above :data:`GRID_SCALE_LIMIT` the
-        mode is a discretisation artefact, not a mode of the continuum. ``None`` for
-        systems without a spatial grid.
-    """
-
-    omega: np.ndarray
-    shapes: np.ndarray
-    eigenvalues: np.ndarray
-    unstable: np.ndarray
-    omega_undamped: np.ndarray = np.empty(0)
-    damping_ratio: np.ndarray = np.empty(0)
-    grid_scale: np.ndarray | None = None
-
-    @property
-    def growth_rate(self) -> np.ndarray:
-        r""":math:`\operatorname{Re}\lambda_n` (1/s); positive means an unstable mode."""
-        return self.eigenvalues.real
+from contband.systems.modal import (  # noqa: F401 - re-exported (their old home)
+    DENSE_LIMIT,
+    ComplexFrequencyWarning,
+    LinearModes,
+    ModeTrack,
+    follow_mode,
+    neutral_modes,
+    quadratic_modes,
+)
 
 
 @threads.managed
@@ -117,71 +79,9 @@ def linear_modes(system: System, n_modes: int = 6, rtol: float = 1e-8) -> Linear
     checks.instance("system", system, System, "a contband System")
     n_modes = checks.integer("n_modes", n_modes, 1)
     rtol = checks.number("rtol", rtol, positive=True, hi=0.1)
-    m, c, k = system.mass(), system.damping(), system.stiffness()
-    n = m.shape[0]
-    eye, zero = np.eye(n), np.zeros((n, n))
-    a = np.block([[zero, eye], [-k, -c]])
-    b = np.block([[eye, zero], [zero, m]])
-    lam, vec = sla.eig(a, b)
-    finite = np.isfinite(lam)
-    lam, vec = lam[finite], vec[:, finite]
-    scale = np.max(np.abs(lam)) if lam.size else 1.0
-    tol = rtol * scale
+    return quadratic_modes(system.mass(), system.damping(), system.stiffness(), n_modes,
+                           rtol, getattr(system, "grid_scale_fraction", None))
 
-    undamped = np.allclose(c, -c.T, atol=1e-14 * max(1.0, np.abs(c).max()))
-    if undamped:
-        bad = np.abs(lam.real) > tol
-    else:
-        bad = lam.real > tol
-    real = np.abs(lam.imag) <= tol
-    if np.any(bad):
-        warnings.warn(
-            f"{int(np.sum(bad & real))} real (divergence) and {int(np.sum(bad & ~real))} "
-            f"complex (flutter) {'non-imaginary' if undamped else 'growing'} eigenvalues; "
-            "they are returned in LinearModes.unstable",
-            ComplexFrequencyWarning,
-            stacklevel=2,
-        )
-    sel = bad & (lam.imag >= -tol)
-    unstable = lam[sel][np.argsort(lam[sel].imag)]
-
-    pos = (lam.imag > tol) & ~bad
-    lam, vec = lam[pos], vec[:n, pos]
-    order = np.argsort(lam.imag)[:n_modes]
-    lam, vec = lam[order], vec[:, order]
-    # Normalise: largest component real positive with modulus 1.
-    imax = np.argmax(np.abs(vec), axis=0)
-    piv = vec[imax, np.arange(vec.shape[1])]
-    vec = vec / piv
-    grid = getattr(system, "grid_scale_fraction", None)
-    frac = None if grid is None else np.array([grid(v) for v in vec.T])
-    return LinearModes(omega=lam.imag.copy(), shapes=vec, eigenvalues=lam, unstable=unstable,
-                       omega_undamped=_undamped(m, c, k, lam.size, rtol),
-                       damping_ratio=-lam.real / np.abs(lam), grid_scale=frac)
-
-
-def _undamped(m, c, k, n_modes: int, rtol: float) -> np.ndarray:
-    """Lowest ``n_modes`` frequencies without the dissipative part of ``c`` (ascending)."""
-    sym, skew = 0.5 * (c + c.T), 0.5 * (c - c.T)
-    scale = max(float(np.abs(c).max(initial=0.0)), 1e-300)
-    if np.abs(skew).max(initial=0.0) <= 1e-14 * scale:
-        try:
-            lam2 = sla.eigh(k, m, eigvals_only=True)
-        except (np.linalg.LinAlgError, ValueError):
-            lam2 = None
-        if lam2 is not None:
-            lam2 = lam2[lam2 > rtol * max(np.abs(lam2).max(initial=0.0), 1e-300)]
-            return np.sqrt(np.sort(lam2))[:n_modes]
-    elif np.abs(sym).max(initial=0.0) == 0.0:
-        pass  # purely gyroscopic: the modes above are already undamped
-    n = m.shape[0]
-    eye, zero = np.eye(n), np.zeros((n, n))
-    lam = sla.eig(np.block([[zero, eye], [-k, -skew]]), np.block([[eye, zero], [zero, m]]),
-                  right=False)
-    lam = lam[np.isfinite(lam)]
-    tol = rtol * (np.abs(lam).max(initial=0.0) or 1.0)
-    pos = lam[(lam.imag > tol) & (np.abs(lam.real) <= tol)]
-    return np.sort(pos.imag)[:n_modes]
 
 
 def frequency_ratios(system: System, n_modes: int = 6) -> np.ndarray:
@@ -240,10 +140,7 @@ def coupled_mode(system: System, mode: int = 1, ref_dof: int | None = None,
     """
     m, c, k = (np.asarray(a.toarray() if hasattr(a, "toarray") else a, dtype=float)
                for a in (system.mass(), system.damping(), system.stiffness()))
-    me = system.epmc_matrix()
-    me = np.asarray(me.toarray() if hasattr(me, "toarray") else me, dtype=float)
     n = m.shape[0]
-    r = system.amplitude_dof() if ref_dof is None else ref_dof
 
     def zop(w):
         op = system.harmonic_operator(1, w)
@@ -252,15 +149,38 @@ def coupled_mode(system: System, mode: int = 1, ref_dof: int | None = None,
         z, dz = op
         return np.asarray(z, dtype=complex), np.asarray(dz, dtype=complex)
 
-    # start: QEP with the added mass at the current frequency estimate
+    r = system.amplitude_dof() if ref_dof is None else ref_dof
+    omega, phi, r = _coupled_start((m, c, k), zop, mode, r, ref_dof is None, start)
+    me = system.epmc_matrix()
+    me = np.asarray(me.toarray() if hasattr(me, "toarray") else me, dtype=float)
+    omega, xi, phi = _epmc_newton((m, c, k, me), zop, omega, phi, r, mode, tol, max_iter)
+    if start is not None:
+        ref = np.asarray(start[1], dtype=complex)
+        mac = abs(np.vdot(ref, phi)) / (np.linalg.norm(ref) * np.linalg.norm(phi))
+        if not (omega > 0.0 and abs(omega - start[0]) <= 0.25 * start[0] and mac >= 0.9):
+            raise NoSolutionError(
+                f"the coupled linear mode {mode} left its start (omega {start[0]:.6g} -> "
+                f"{omega:.6g} rad/s, shape overlap {mac:.3f}): no real-frequency mode there")
+    return float(omega), float(xi), phi
+
+
+def _coupled_start(mck, zop, mode: int, r: int, free_ref: bool, start):
+    r"""Start ``(omega, phi, r)`` of :func:`coupled_mode`: ``start``, or added-mass passes.
+
+    Each pass solves the QEP with the added mass :math:`-\mathrm{Re}\,Z_1(\omega)/\omega^2`
+    at the current frequency estimate and takes its ``mode``-th frequency; ``r`` moves to
+    the largest component when the default reference DOF (``free_ref``) is near a node.
+    """
+    m, c, k = mck
+    n = m.shape[0]
     omega = None
     if start is not None:
         omega = float(start[0])
         phi0 = np.asarray(start[1], dtype=complex)
-        if ref_dof is None and abs(phi0[r]) < 0.1 * np.max(np.abs(phi0)):
+        if free_ref and abs(phi0[r]) < 0.1 * np.max(np.abs(phi0)):
             r = int(np.argmax(np.abs(phi0)))
-        phi = phi0 / phi0[r]
-    for _ in range(6 if start is None else 0):
+        return omega, phi0 / phi0[r], r
+    for _ in range(6):
         ma = np.zeros((n, n)) if omega is None else -np.real(zop(omega)[0]) / omega**2
         a = np.block([[np.zeros((n, n)), np.eye(n)], [-k, -c]])
         b = np.block([[np.eye(n), np.zeros((n, n))], [np.zeros((n, n)), m + ma]])
@@ -272,13 +192,24 @@ def coupled_mode(system: System, mode: int = 1, ref_dof: int | None = None,
             raise ParameterError(f"mode must be between 1 and {order.size}, got {mode}")
         j = order[mode - 1]
         omega_new = float(lam[j].imag)
-        if ref_dof is None and abs(vec[r, j]) < 0.1 * np.max(np.abs(vec[:, j])):
+        if free_ref and abs(vec[r, j]) < 0.1 * np.max(np.abs(vec[:, j])):
             r = int(np.argmax(np.abs(vec[:, j])))  # the default DOF is near a node
         phi = vec[:, j] / vec[r, j]
         if omega is not None and abs(omega_new - omega) < 1e-6 * omega_new:
             omega = omega_new
             break
         omega = omega_new
+    return omega, phi, r
+
+
+def _epmc_newton(mcke, zop, omega: float, phi, r: int, mode: int, tol: float,
+                 max_iter: int):
+    r"""Newton of :func:`coupled_mode` on :math:`(\varphi_{free}, \omega, \xi)`.
+
+    With the exact :math:`\partial Z_1/\partial\omega`; returns ``(omega, xi, phi)``.
+    """
+    m, c, k, me = mcke
+    n = m.shape[0]
     xi = 0.0
     free = np.flatnonzero(np.arange(n) != r)
     for _ in range(max_iter):
@@ -304,14 +235,7 @@ def coupled_mode(system: System, mode: int = 1, ref_dof: int | None = None,
     else:
         raise NoSolutionError(f"the coupled linear mode {mode} did not converge in {max_iter} "
                               "Newton steps")
-    if start is not None:
-        ref = np.asarray(start[1], dtype=complex)
-        mac = abs(np.vdot(ref, phi)) / (np.linalg.norm(ref) * np.linalg.norm(phi))
-        if not (omega > 0.0 and abs(omega - start[0]) <= 0.25 * start[0] and mac >= 0.9):
-            raise NoSolutionError(
-                f"the coupled linear mode {mode} left its start (omega {start[0]:.6g} -> "
-                f"{omega:.6g} rad/s, shape overlap {mac:.3f}): no real-frequency mode there")
-    return float(omega), float(xi), phi
+    return omega, xi, phi
 
 
 # -- identifying the physical mode of a moving string at any speed ----------------------------
@@ -332,158 +256,6 @@ class PoorlyResolvedModeWarning(ContbandWarning):
     """The FE frequency of a mode differs much from the continuum value: refine the mesh."""
 
 
-class ModeTrack(NamedTuple):
-    """Result of :func:`follow_mode`: one neutral mode followed in a parameter.
-
-    Attributes
-    ----------
-    values : numpy.ndarray
-        Accepted parameter values, from ``start`` towards ``target``.
-    eigenvalues : numpy.ndarray
-        The tracked eigenvalue :math:`\\lambda = i\\omega` at those values (rad/s).
-    shape : numpy.ndarray
-        Complex shape at the last accepted value (unit 2-norm).
-    reached : bool
-        True if the mode stayed neutral up to ``target``.
-    end : float
-        Last accepted value (``target`` if reached).
-    reason : str
-        Why the track stopped before ``target`` ("" if reached), with the evidence.
-    partner : numpy.ndarray or None
-        At a collision, the shape of the other mode (e.g. to tell a grid-scale FE mode).
-    """
-
-    values: np.ndarray
-    eigenvalues: np.ndarray
-    shape: np.ndarray
-    reached: bool
-    end: float
-    reason: str
-    partner: np.ndarray | None = None
-
-
-#: Largest transverse DOF count for which a tracking step uses the dense eigensolver.
-DENSE_LIMIT = 200
-
-
-def _neutral_modes(m, c, k, rtol: float, near: complex | None = None, count: int = 8):
-    """Eigenpairs with ``Im lambda >= 0`` of ``lambda^2 M + lambda C + K`` and a mask.
-
-    ``neutral``: ``Im lambda > 0`` and purely imaginary (undamped: a periodic mode) or
-    not growing (damped ``C``: a decaying mode, periodic under EPMC damping).
-    Shapes are the displacement parts, unit 2-norm. With ``near`` (and more than
-    :data:`DENSE_LIMIT` DOFs) only the ``count`` eigenvalues nearest to it are computed
-    (shift-invert Arnoldi on the companion pencil), which is what a tracking step needs;
-    below that the dense QZ is cheaper (measured, 47 DOFs: 7 ms against 0.34 s for the
-    Arnoldi iteration, which needs about 140 products per call here).
-    """
-    n = m.shape[0]
-    a = np.block([[np.zeros((n, n)), np.eye(n)], [-k, -c]])
-    b = np.block([[np.eye(n), np.zeros((n, n))], [np.zeros((n, n)), m]])
-    if near is None or n <= DENSE_LIMIT:
-        lam, vec = sla.eig(a, b)
-        ok = np.isfinite(lam)
-        lam, vec = lam[ok], vec[:n, ok]
-        tol = rtol * (np.max(np.abs(lam)) if lam.size else 1.0)
-    else:
-        import scipy.sparse.linalg as spla
-
-        lu = sla.lu_factor(a - near * b)
-        op = spla.LinearOperator((2 * n, 2 * n), dtype=complex,
-                                 matvec=lambda x: sla.lu_solve(lu, b @ x))
-        mu, vec = spla.eigs(op, k=min(count, 2 * n - 2), which="LM")
-        lam = near + 1.0 / mu
-        vec = vec[:n]
-        tol = 1e-7 * max(np.max(np.abs(lam)), abs(near))
-    keep = lam.imag >= -tol
-    lam, vec = lam[keep], vec[:, keep]
-    vec = vec / np.linalg.norm(vec, axis=0)
-    undamped = np.allclose(c, -c.T, atol=1e-14 * max(1.0, np.abs(c).max()))
-    decays = np.abs(lam.real) <= tol if undamped else lam.real <= tol
-    neutral = decays & (lam.imag > tol)
-    return lam, vec, neutral
-
-
-@threads.managed
-def follow_mode(matrices, start: float, target: float, mode: int, *, max_step: float = 0.02,
-                min_step: float = 1e-5, rtol: float = 1e-8, match: float = 0.98,
-                distinct: float = 0.9, scale: float = 1.0, record=None) -> ModeTrack:
-    r"""Follow a neutral mode of :math:`(\lambda^2M + \lambda C + K)\varphi = 0` in a parameter.
-
-    At ``start`` the mode is the ``mode``-th neutral eigenpair by ascending frequency.
-    Each step recomputes all eigenpairs and takes the one whose shape overlaps the previous
-    shape most, :math:`|\varphi_{new}^H\varphi_{old}| \ge` ``match`` with every other
-    overlap below ``distinct`` (otherwise the step is halved: near a collision two
-    shapes become parallel). The track stops where the followed eigenvalue leaves the
-    imaginary axis (flutter or divergence: no periodic free vibration of that mode) or two
-    modes collide, located to ``min_step``.
-
-    Parameters
-    ----------
-    matrices
-        ``value -> (M, C, K)``, dense arrays (e.g. the transverse block of a string at
-        transport speed ``value``).
-    start, target
-        Parameter interval.
-    mode
-        1-based index among the neutral modes at ``start``.
-    scale
-        Frequency unit of the messages (e.g. :math:`\omega_{l0}`, so that they quote F).
-    record
-        Optional ``record(value, lam, shape)``, called at every accepted value.
-
-    Returns
-    -------
-    ModeTrack
-    """
-    lam, vec, neu = _neutral_modes(*matrices(start), rtol)
-    cand = np.flatnonzero(neu)
-    cand = cand[np.argsort(lam[cand].imag)]
-    if cand.size < mode:
-        raise NoSolutionError(f"mode {mode} does not exist at {start:g}: only {cand.size} "
-                              "neutral (periodic) linear modes")
-    j = cand[mode - 1]
-    v, cur_lam, cur_vec = float(start), lam[j], vec[:, j]
-    values, eigs = [v], [cur_lam]
-    if record is not None:
-        record(v, cur_lam, cur_vec)
-    sign = 1.0 if target >= start else -1.0
-    step = min(max_step, abs(target - start))
-    reason, partner = "", None
-    while abs(target - v) > 0.0:
-        vn = target if abs(target - v) <= step else v + sign * step
-        guess = eigs[-1] if len(eigs) < 2 else eigs[-1] + (eigs[-1] - eigs[-2]) * (
-            (vn - v) / (values[-1] - values[-2]))
-        lam, vec, neu = _neutral_modes(*matrices(vn), rtol, near=guess)
-        mac = np.abs(vec.conj().T @ cur_vec)
-        order = np.argsort(mac)[::-1]
-        best = order[0]
-        second = mac[order[1]] if order.size > 1 else 0.0
-        if mac[best] >= match and second < distinct and neu[best]:
-            v, cur_lam, cur_vec = vn, lam[best], vec[:, best]
-            values.append(v)
-            eigs.append(cur_lam)
-            if record is not None:
-                record(v, cur_lam, cur_vec)
-            step = min(1.5 * step, max_step)
-            continue
-        if step > min_step:
-            step *= 0.5
-            continue
-        if mac[best] >= match and second < distinct:
-            z = lam[best] / scale
-            reason = (f"at {vn:.5g} its eigenvalue leaves the imaginary axis (lambda = "
-                      f"{z.real:.3g}{z.imag:+.3g}i in frequency units): "
-                      + ("divergence" if abs(z.imag) < abs(z.real) else "flutter"))
-        else:
-            other = lam[order[1]] / scale if order.size > 1 else np.nan
-            partner = vec[:, order[1]] if order.size > 1 else None
-            reason = (f"there it collides with another mode (frequencies "
-                      f"{cur_lam.imag / scale:.4g} and {other.imag:.4g}, shapes parallel to "
-                      f"{second:.3f}) and the pair becomes a flutter pair")
-        break
-    return ModeTrack(values=np.array(values), eigenvalues=np.array(eigs), shape=cur_vec,
-                     reached=not reason, end=v, reason=reason, partner=partner)
 
 
 def _resolution(string) -> str:
@@ -492,6 +264,52 @@ def _resolution(string) -> str:
         if name in string.p:
             return f"{name} = {string.p[name]}"
     return "its discretization"
+
+
+def _not_followed(string, mode: int, label: str, start: float, track,
+                  w) -> NoSolutionError:
+    """The error of :func:`string_mode` when ``track`` stopped before the string's speed."""
+    vel = float(string.p["velocity"])
+    om0 = track.eigenvalues[0].imag / string.omega_l0
+    om1 = track.eigenvalues[-1].imag / string.omega_l0
+    why = track.reason
+    if track.partner is not None:
+        full = np.zeros((string.n_dof, 2), dtype=complex)
+        full[w] = np.column_stack([track.shape, track.partner])
+        g_self, g_other = (string.grid_scale_fraction(f) for f in full.T)
+        if max(g_self, g_other) > GRID_SCALE_LIMIT:
+            why += (f"; the partner is a grid-scale FE mode ({100 * g_other:.0f} % of its "
+                    f"energy above half the mesh wavenumber; mode {mode}: "
+                    f"{100 * g_self:.0f} %), so this end is set by the mesh "
+                    f"({_resolution(string)}): refine it to follow the "
+                    "mode further")
+    return NoSolutionError(
+        f"no periodic free vibration of linear mode {mode} of {label} at velocity = "
+        f"{vel:g}: followed from V = {start:g} (F = {om0:.4g}), it stays neutral up to "
+        f"V = {track.end:.5g} (F = {om1:.4g}); {why}")
+
+
+def _check_resolved(string, mode: int, label: str, omega: float, phi, vacuum: bool) -> None:
+    """Refuse a grid-scale mode; warn when a vacuum mode is far off the continuum's.
+
+    The last checks of :func:`string_mode` on the mode it found.
+    """
+    vel = float(string.p["velocity"])
+    frac = string.grid_scale_fraction(phi)
+    if frac > GRID_SCALE_LIMIT:
+        raise NoSolutionError(
+            f"linear mode {mode} of {label} at velocity = {vel:g} (F = "
+            f"{omega / string.omega_l0:.4g}) is a grid-scale FE mode ({100 * frac:.0f} % of "
+            f"its energy above half the mesh wavenumber), not a mode of the continuum; "
+            f"refine the discretization (now {_resolution(string)})")
+    if vacuum:
+        exact = mode * abs(1.0 - vel * vel)
+        err = omega / string.omega_l0 / exact - 1.0
+        if abs(err) > FE_ERROR_WARN:
+            warnings.warn(
+                f"FE frequency of mode {mode} at V = {vel:g} is {100 * err:+.0f} % off the "
+                f"continuum n|1 - V^2| = {exact:.4g} ({_resolution(string)}): "
+                "refine the mesh", PoorlyResolvedModeWarning, stacklevel=3)
 
 
 @threads.managed
@@ -553,27 +371,11 @@ def string_mode(string, mode: int = 1, added_mass: np.ndarray | None = None,
     start = vel if vel < 1.0 or vel <= 1.0 + SUPERCRITICAL_START else 1.0 + SUPERCRITICAL_START
     track = follow_mode(matrices, start, vel, mode, scale=string.omega_l0)
     if not track.reached:
-        om0 = track.eigenvalues[0].imag / string.omega_l0
-        om1 = track.eigenvalues[-1].imag / string.omega_l0
-        why = track.reason
-        if track.partner is not None:
-            full = np.zeros((string.n_dof, 2), dtype=complex)
-            full[w] = np.column_stack([track.shape, track.partner])
-            g_self, g_other = (string.grid_scale_fraction(f) for f in full.T)
-            if max(g_self, g_other) > GRID_SCALE_LIMIT:
-                why += (f"; the partner is a grid-scale FE mode ({100 * g_other:.0f} % of its "
-                        f"energy above half the mesh wavenumber; mode {mode}: "
-                        f"{100 * g_self:.0f} %), so this end is set by the mesh "
-                        f"({_resolution(string)}): refine it to follow the "
-                        "mode further")
-        raise NoSolutionError(
-            f"no periodic free vibration of linear mode {mode} of {label} at velocity = "
-            f"{vel:g}: followed from V = {start:g} (F = {om0:.4g}), it stays neutral up to "
-            f"V = {track.end:.5g} (F = {om1:.4g}); {why}")
+        raise _not_followed(string, mode, label, start, track, w)
     lam, shape = track.eigenvalues[-1], track.shape
     m, c, k = matrices(vel, conservative=False)
     if not np.allclose(c, -c.T, atol=1e-14 * max(1.0, np.abs(c).max())):
-        dl, dv, _ = _neutral_modes(m, c, k, 1e-8, near=lam)
+        dl, dv, _ = neutral_modes(m, c, k, 1e-8, near=lam)
         j = int(np.argmax(np.abs(dv.conj().T @ shape)))
         if dl[j].imag <= 1e-8 * abs(dl[j]):
             raise NoSolutionError(
@@ -585,19 +387,5 @@ def string_mode(string, mode: int = 1, added_mass: np.ndarray | None = None,
     phi = np.zeros(string.n_dof, dtype=complex)
     phi[w] = shape
     phi /= phi[np.argmax(np.abs(phi))]
-    frac = string.grid_scale_fraction(phi)
-    if frac > GRID_SCALE_LIMIT:
-        raise NoSolutionError(
-            f"linear mode {mode} of {label} at velocity = {vel:g} (F = "
-            f"{omega / string.omega_l0:.4g}) is a grid-scale FE mode ({100 * frac:.0f} % of "
-            f"its energy above half the mesh wavenumber), not a mode of the continuum; "
-            f"refine the discretization (now {_resolution(string)})")
-    if added_mass is None:
-        exact = mode * abs(1.0 - vel * vel)
-        err = omega / string.omega_l0 / exact - 1.0
-        if abs(err) > FE_ERROR_WARN:
-            warnings.warn(
-                f"FE frequency of mode {mode} at V = {vel:g} is {100 * err:+.0f} % off the "
-                f"continuum n|1 - V^2| = {exact:.4g} ({_resolution(string)}): "
-                "refine the mesh", PoorlyResolvedModeWarning, stacklevel=2)
+    _check_resolved(string, mode, label, omega, phi, added_mass is None)
     return (omega, phi, complex(lam)) if return_eigenvalue else (omega, phi)
