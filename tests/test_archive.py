@@ -126,7 +126,7 @@ def test_failed_write_leaves_the_previous_archive(tmp_path, branches, monkeypatc
     def full(fd, data):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(arc.os, "write", full)
+    monkeypatch.setattr(os, "write", full)
     with pytest.raises(cb.ArchiveWriteError) as e:
         write(path, branches[1])
     monkeypatch.undo()

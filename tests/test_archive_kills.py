@@ -17,6 +17,7 @@ import pytest
 import contband as cb
 from contband.io import archive as arc
 from contband.io import journal as jr
+from contband.io import writer as wr
 from contband.io.archive import ArchiveWriter, read
 from contband.io.resume import resume
 
@@ -59,8 +60,8 @@ class _Recorder:
         self.records = []  # journal records appended so far, in order
         self.states = []  # (copy of the archive, number of records journaled then)
         self.snapshots = 0  # replacements of the HDF5 file
-        real_append, real_replace = jr.Journal.append, arc.replace_atomically
-        real_drop = arc._drop_journal
+        real_append, real_replace = jr.Journal.append, wr.replace_atomically
+        real_drop = wr.drop_journal
 
         def append(journal, rec):
             out = real_append(journal, rec)
@@ -68,8 +69,8 @@ class _Recorder:
             self._copy()
             return out
 
-        def replace(path, data):
-            real_replace(path, data)
+        def replace(path, data, *on_disk):
+            real_replace(path, data, *on_disk)
             self.snapshots += 1
             self._copy()
 
@@ -78,8 +79,8 @@ class _Recorder:
             self._copy()
 
         monkeypatch.setattr(jr.Journal, "append", append)
-        monkeypatch.setattr(arc, "replace_atomically", replace)
-        monkeypatch.setattr(arc, "_drop_journal", drop)
+        monkeypatch.setattr(wr, "replace_atomically", replace)  # the writer's snapshots
+        monkeypatch.setattr(wr, "drop_journal", drop)
 
     def _copy(self):
         where = self.folder / f"kill{len(self.states):03d}.h5"

@@ -178,7 +178,7 @@ def _plan(args):
 def run(args) -> int:
     """Compute the surface, print its tables, write the archive and plots."""
     from contband.analyses.surface import surface
-    from contband.io.archive import surface_runner
+    from contband.io.tasks import surface_runner
 
     model, velocities, amplitude, frequencies, amplitudes, kw = _plan(args)
     writer = None

@@ -22,13 +22,16 @@ from __future__ import annotations
 import inspect
 import logging
 import math
+from dataclasses import dataclass
 from typing import Any
 
 from contband._core.errors import ArchiveError, ParameterError
 from contband._core.status import Status
-from contband.continuation.branch import Branch
+from contband.continuation.branch import Branch, Point
 from contband.continuation.options import StepOptions
+from contband.io.calls import decode_call
 from contband.io.records import BranchRecord, record_point
+from contband.io.writer import ArchiveWriter
 
 log = logging.getLogger("contband")
 
@@ -36,15 +39,38 @@ log = logging.getLogger("contband")
 UNFINISHED = (Status.RUNNING.name, Status.STOPPED_BY_USER.name)
 
 
+@dataclass
+class ResumeState:
+    """Where :func:`~contband.analyses.tracer.trace` continues a stored branch.
+
+    Attributes
+    ----------
+    points
+        The stored points up to and including the restart point (the branch's first
+        points; the last one is where the continuer goes on from).
+    n_harmonics
+        Harmonic count at the restart point.
+    ds
+        The step the continuer takes next from the restart point.
+    new_segment
+        The restart point is where the tracer (re)started the continuer: its first point
+        or one where the harmonic count changed.
+    """
+
+    points: list[Point]
+    n_harmonics: int
+    ds: float
+    new_segment: bool
+
+
 def resume_state(rec: BranchRecord, branch: Branch):
-    """The :class:`~contband.io.archive.ResumeState` of stored branch ``rec``, or None.
+    """The :class:`ResumeState` of stored branch ``rec``, or None.
 
     ``branch`` is the new run's branch at the tracer's start (its ``settings`` have the
     step options and the continuer). None means: nothing usable is stored; compute the
     branch again from its start.
     """
     from contband.analyses.tracer import CONTINUERS
-    from contband.io.archive import ResumeState
 
     pts = rec.points
     n0 = int(rec.attrs.get("first_index", 0))
@@ -98,8 +124,6 @@ def resume(path, *, workers: int | None = None, executor=None, retries: int = 1,
         When something unfinished cannot be resumed (no stored call, or its model
         class cannot be imported), before anything is computed.
     """
-    from contband.io.archive import ArchiveWriter
-
     if progress is not None and not callable(progress):
         raise ParameterError(f"progress must be callable, got {type(progress).__name__}")
     writer = ArchiveWriter(path, resume=True)
@@ -109,7 +133,7 @@ def resume(path, *, workers: int | None = None, executor=None, retries: int = 1,
         stopped = False
         try:
             for name, fn, kwargs in plan:
-                writer.plan_resume(name)
+                writer.plan_resume(name, resume_state)
                 extra = {"progress": progress} if progress and _accepts(fn, "progress") else {}
                 done.append(fn(**kwargs, sink=writer, **extra))
                 if done[-1].status is Status.STOPPED_BY_USER:
@@ -126,7 +150,6 @@ def resume(path, *, workers: int | None = None, executor=None, retries: int = 1,
 def _plan(writer, path):
     """What to compute again: ``[(branch name, fn, kwargs)]`` and ``[(surface, tasks)]``."""
     from contband.execution import Task
-    from contband.io.archive import decode_call
 
     st = writer.state
     plan = []
@@ -173,4 +196,4 @@ def _run_surfaces(writer, jobs, workers, executor, retries, threads) -> tuple[in
     return n_tasks, failed
 
 
-__all__ = ["UNFINISHED", "resume", "resume_state"]
+__all__ = ["UNFINISHED", "ResumeState", "resume", "resume_state"]

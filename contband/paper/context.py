@@ -83,6 +83,6 @@ class Context:
         ``surface_name`` at once (a killed run keeps it). A task that failed every
         attempt becomes an empty branch that says why.
         """
-        from contband.io.archive import surface_runner
+        from contband.io.tasks import surface_runner
 
         return surface_runner(self.writer, surface_name, **self.execution)

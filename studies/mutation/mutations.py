@@ -32,7 +32,8 @@ PALC = "contband/continuation/pseudo_arclength.py"
 NATURAL = "contband/continuation/natural.py"
 STAB = "contband/analyses/stability.py"
 BAND = "contband/systems/fluid/band.py"
-ARCHIVE = "contband/io/archive.py"
+WRITER = "contband/io/writer.py"  # the archive writer (io/archive.py until issue 20)
+REPLAY = "contband/io/replay.py"  # snapshot + journal
 RESUME = "contband/io/resume.py"
 
 T_EPS = "tests/test_epsilon2_definition.py"
@@ -65,15 +66,15 @@ MUTATIONS = [
              "-self._sym * S.T", "-S.T",
              "the full formulation drops the half model's symmetry factor 2 on the coupling",
              (T_HALF, T_BAND, T_FLUID)),
-    Mutation("archive-apply-after-snapshot", ARCHIVE,
-             """        apply(self.state, rec)
-        now = time.perf_counter()
-        if now - self._last >= max(self.snapshot_interval, 10.0 * self._cost):
-            self._snapshot()""",
-             """        now = time.perf_counter()
-        if now - self._last >= max(self.snapshot_interval, 10.0 * self._cost):
-            self._snapshot()
-        apply(self.state, rec)""",
+    Mutation("archive-apply-after-snapshot", WRITER,
+             """            apply(self.state, rec)
+            now = time.perf_counter()
+            if now - self._last >= max(self.snapshot_interval, 10.0 * self._cost):
+                self._snapshot()""",
+             """            now = time.perf_counter()
+            if now - self._last >= max(self.snapshot_interval, 10.0 * self._cost):
+                self._snapshot()
+            apply(self.state, rec)""",
              "a record is applied after the snapshot that claims to contain it",
              (T_KILL, T_ARCH)),
     Mutation("resume-one-point-early", RESUME,
@@ -322,26 +323,25 @@ MUTATIONS = [
              "return -s * s * self._condensed(s)[0]", "return -s * self._condensed(s)[0]",
              "dZ_k/drho drops a factor s", (T_JAC, T_BAND)),
     # -- archive ---------------------------------------------------------------------------------
-    Mutation("archive-drop-journal-first", ARCHIVE,
-             "            self._snapshot(final=True)\n            _drop_journal(self.path)",
-             "            _drop_journal(self.path)\n            self._snapshot(final=True)",
+    Mutation("archive-drop-journal-first", WRITER,
+             "                self._snapshot(final=True)\n                drop_journal(self.path)",
+             "                drop_journal(self.path)\n                self._snapshot(final=True)",
              "the journal is deleted before the final snapshot holds its records",
              (T_KILL, T_ARCH)),
-    Mutation("archive-rewind-count", ARCHIVE,
+    Mutation("archive-rewind-count", WRITER,
              'self._record({"t": "rewind", "b": name, "n": len(state.points)})',
              'self._record({"t": "rewind", "b": name, "n": len(state.points) - 1})',
              "a resume drops the restart point from the archive", (T_KILL, T_ARCH)),
-    Mutation("archive-replay-from-start", ARCHIVE,
-             'journal.records(jp, int(state.attrs.get("journal_offset", 0)))',
-             "journal.records(jp, 0)",
+    Mutation("archive-replay-from-start", REPLAY,
+             "for _, rec in journal.records(jp, start):",
+             "for _, rec in journal.records(jp, 0):",
              "a reader replays the whole journal over the snapshot", (T_KILL, T_ARCH)),
-    Mutation("archive-rewind-apply", ARCHIVE,
+    Mutation("archive-rewind-apply", REPLAY,
              'del br.points[rec["n"]:]', 'del br.points[rec["n"] + 1:]',
              "a rewind keeps one point too many", (T_KILL, T_ARCH)),
-    Mutation("archive-offset-before-append", ARCHIVE,
-             'self.state.attrs["journal_offset"] = self._journal.append(rec)',
-             'self.state.attrs["journal_offset"] = self._journal.length\n'
-             '            self._journal.append(rec)',
+    Mutation("archive-offset-before-append", WRITER,
+             'self.state.attrs["journal_offset"] = offset',
+             'self.state.attrs["journal_offset"] = offset - len(journal.pack(rec))',
              "the snapshot's journal offset stops before the record it holds",
              (T_KILL, T_ARCH)),
     # -- resume ----------------------------------------------------------------------------------

@@ -1,0 +1,165 @@
+"""Reading archives: branches as tables of columns, surfaces, the whole file."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from contband._core.errors import ArchiveFormatError
+from contband._core.status import Status
+from contband.continuation.branch import Branch
+from contband.io import hdf5
+from contband.io.files import check_archive, lock_holder
+from contband.io.records import BranchRecord, columns, record_branch, stacked
+from contband.io.replay import state_of
+
+
+@dataclass
+class BranchTable:
+    """A branch read back from an archive: columns, labels and settings.
+
+    ``columns`` has one array per scalar result (``F``, ``amplitude``, ``harmonics``,
+    ``epsilon2``, ...) and the state (``lam``, ``s``, ``ds``, ``iterations``,
+    ``det_sign``); ``coefficients`` is ``(n, 2 H_max + 1, n_dof)``, zero-padded.
+    """
+
+    name: str
+    columns: dict[str, np.ndarray]
+    labels: list[str]
+    attrs: dict[str, Any] = field(default_factory=dict)
+    coefficients: np.ndarray | None = None
+    multipliers: np.ndarray | None = None
+    record: BranchRecord | None = field(default=None, repr=False)
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.columns[key]
+
+    def __len__(self) -> int:
+        return len(self.labels)
+
+    @property
+    def settings(self) -> dict[str, Any]:
+        """Solver, system and analysis settings stored with the branch."""
+        return dict(self.attrs.get("settings", {}))
+
+    @property
+    def parameters(self) -> dict[str, Any]:
+        """Model parameters stored with the branch."""
+        return dict(self.attrs.get("parameters", {}))
+
+    @property
+    def status(self) -> str:
+        """Status name: ``REACHED_END``, ..., ``RUNNING`` (interrupted or still running)."""
+        return str(self.attrs.get("status", "RUNNING"))
+
+    @property
+    def success(self) -> bool:
+        """True when the requested range was covered."""
+        return self.status == Status.REACHED_END.name
+
+    def special(self, label: str | None = None) -> list[tuple[int, str]]:
+        """Indices and labels of labelled points."""
+        return [(i, lb) for i, lb in enumerate(self.labels)
+                if lb and (label is None or lb == label)]
+
+    def to_branch(self) -> Branch:
+        """The stored points as a :class:`Branch` (no run-time context)."""
+        if self.record is None or any(p["u"] is None for p in self.record.points):
+            raise ArchiveFormatError(f"branch '{self.name}' has no stored states")
+        return record_branch(self.record)
+
+
+def table(rec: BranchRecord) -> BranchTable:
+    """A :class:`BranchTable` of a record."""
+    cols = columns(rec.points)
+    cols["lam"] = np.array([p["lam"] for p in rec.points], dtype=float)
+    cols["s"] = np.array([p["s"] for p in rec.points], dtype=float)
+    return BranchTable(rec.name, cols, [p["label"] for p in rec.points], dict(rec.attrs),
+                       stacked(rec.points, "coefficients"), stacked(rec.points, "multipliers"),
+                       rec)
+
+
+@dataclass
+class SurfaceTable:
+    """A surface read back: its tasks (in order) and the branches computed so far."""
+
+    name: str
+    parameter: str
+    tasks: list[dict[str, Any]]
+    branches: dict[str, BranchTable]
+    attrs: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def values(self) -> np.ndarray:
+        """Parameter value of every task."""
+        return np.array([t["value"] for t in self.tasks], dtype=float)
+
+    def failed(self) -> list[dict[str, Any]]:
+        """Tasks that failed."""
+        return [t for t in self.tasks if t["status"] == "failed"]
+
+
+@dataclass
+class Archive:
+    """Everything in an archive file (with its journal's newer records)."""
+
+    path: Path
+    attrs: dict[str, Any]
+    branches: dict[str, BranchTable]
+    surfaces: dict[str, SurfaceTable]
+    modes: dict[str, Any] | None
+    #: Journal records newer than the HDF5 snapshot that were added (0 after a clean run).
+    recovered: int = 0
+    #: Who is writing the file now (``'pid N'``), or None.
+    writer: str | None = None
+
+    @property
+    def format_version(self) -> int:
+        """The file's format version."""
+        return int(self.attrs.get("format_version", hdf5.FORMAT_VERSION))
+
+
+def read(path) -> Archive:
+    """Read an archive, adding the journal's newer records (after a crash: every point).
+
+    Raises
+    ------
+    ArchiveError, ArchiveFormatError
+        One line: missing file, a directory, not HDF5, truncated, unknown or malformed
+        ``format_version``, missing datasets, invalid JSON settings.
+    """
+    path = check_archive(path, "path")
+    state, n = state_of(path)
+    surfaces = {k: SurfaceTable(k, s.parameter, s.tasks,
+                                {b: table(r) for b, r in s.branches.items()}, s.attrs)
+                for k, s in state.surfaces.items()}
+    return Archive(Path(os.fspath(path)), state.attrs,
+                   {k: table(r) for k, r in state.branches.items()}, surfaces, state.modes,
+                   n, lock_holder(path))
+
+
+def load(path) -> dict[str, BranchTable]:
+    """Every branch of an archive, by name (surface branches as ``surface/task``).
+
+    Symbolic links are followed; a damaged file, a directory or anything else that is no
+    archive is refused with one line.
+
+    Raises
+    ------
+    ArchiveFormatError
+        If the file is not a contband archive of a known format version.
+    """
+    a = read(path)
+    if not a.branches and not a.surfaces and a.modes is not None:
+        raise ArchiveFormatError(f"{path} holds linear modes (contband modes --out), not "
+                                 f"branches; read it with h5py (/modes)")
+    out = dict(a.branches)
+    for s in a.surfaces.values():
+        for k, b in s.branches.items():
+            out[f"{s.name}/{k}"] = b
+    return out
+
