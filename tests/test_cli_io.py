@@ -64,7 +64,7 @@ def test_backbone_cli_writes_documented_hdf5(string_backbone_cli):
     assert table["amplitude"][-1] == pytest.approx(0.01, rel=1e-13)  # measured 0
     assert table.parameters["velocity"] == 0.5
     assert table.settings["analysis"] == "backbone"
-    assert table.special("EP") == [(n - 1, "EP")]
+    assert [(i, p.label) for i, p in table.special("EP")] == [(n - 1, "EP")]
 
 
 @pytest.mark.regression

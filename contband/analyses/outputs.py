@@ -1,6 +1,6 @@
 """Amplitudes and time histories of any DOF or linear output of a computed branch.
 
-Every analysis stores, per point, the Fourier coefficients ``point.data["_x"]`` (rows
+Every analysis stores, per point, the Fourier coefficients ``point.coefficients`` (rows
 :math:`a_0, a_1, b_1, \\ldots`, one column per DOF) and the frequency ``omega``. An
 *output* is a linear combination :math:`y = c^T q` of the DOFs: a DOF index, a weight
 vector ``c`` of length ``n_dof`` (e.g. the elongation :math:`q_2 - q_1` of a spring is
@@ -26,9 +26,9 @@ from contband.discretizations.harmonic_balance import synthesize
 
 
 def _coefficients(point: Point) -> np.ndarray:
-    X = point.data.get("_x")
+    X = point.coefficients
     if X is None:
-        raise ParameterError("the point has no Fourier coefficients (data['_x']); it must "
+        raise ParameterError("the point has no Fourier coefficients; it must "
                              "come from a contband analysis of this session or an archive")
     return np.asarray(X, dtype=float)
 
@@ -67,11 +67,14 @@ def output_coefficients(point: Point, output=None) -> np.ndarray:
 def amplitude(branch: Branch, output=None) -> np.ndarray:
     """:math:`\\max_t |y(t)|` of the output(s) at every point of ``branch``.
 
+    ``branch`` is a :class:`Branch` or a table read from an archive (:func:`contband.load`).
+
     Returns shape ``(n_points,)`` for a single output (a DOF index or a weight vector),
     else ``(n_points, m)`` (``output=None``: every DOF). Points without coefficients
     (none from the analyses) raise a :class:`~contband.ParameterError`.
     """
-    checks.instance("branch", branch, Branch, "a contband Branch")
+    if not isinstance(getattr(branch, "points", None), list):  # a Branch or a BranchTable
+        checks.instance("branch", branch, Branch, "a contband Branch or a loaded table")
     rows = []
     for p in branch.points:
         Y = output_coefficients(p, output)

@@ -121,10 +121,10 @@ def _branch_lines(name: str, t, indent: str = "") -> list[str]:
     sp = t.special()
     if sp:
         parts = []
-        for i, lb in sp:
+        for i, pt in sp:
             f = t.columns.get("F", np.full(len(t), np.nan))[i]
             a = t.columns.get("amplitude", np.full(len(t), np.nan))[i]
-            parts.append(f"{lb}@{i} (F={f:.6g}, A={a:.6g})")
+            parts.append(f"{pt.label}@{i} (F={f:.6g}, A={a:.6g})")
         lines.append(f"{indent}  special points: " + ", ".join(parts))
     return lines
 

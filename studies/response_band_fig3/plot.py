@@ -19,9 +19,8 @@ def main(path=HERE / "output" / "fig3.h5", png=HERE / "output" / "fig3.png") -> 
     tab = contband.load(path)["AB"]
     fig, ax = plt.subplots(figsize=(5, 4))
     ax.plot(tab["F"], tab["amplitude"], "-", lw=1.2)
-    for i, label in tab.special():
-        if label == "LP":
-            ax.plot(tab["F"][i], tab["amplitude"][i], "ko", ms=3)
+    for _, p in tab.special("LP"):
+        ax.plot(p.data["F"], p.data["amplitude"], "ko", ms=3)
     ax.set_xlabel("F")
     ax.set_ylabel("A/L")
     ax.set_title("Band in air, V = 0.5 (cf. [KL09] Fig. 3)")
