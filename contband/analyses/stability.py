@@ -100,12 +100,12 @@ def hill_matrices(hb: HarmonicBalance, x: np.ndarray, omega: float, xi: float = 
             "Floquet exponent; floquet() and band_floquet() switch to the modal state model")
     ev = hb.evaluate(x, omega, xi, jacobian=True)
     r = 2 * hb.n_harmonics + 1
-    M, C, Me = hb._m, hb._c, hb._me
-    D = hb._d
+    M, C, _, Me = hb.matrices
+    D = hb.derivative_operator
     if sysm.is_nonlinear:
         X = hb.coefficients(x)
-        q = hb._to_time(X)
-        qd = omega * hb._to_time(D @ X)
+        q = hb.to_time(X)
+        qd = omega * hb.to_time(D @ X)
         _, dfdqd = sysm.nonlinear_tangent(q, qd)
     else:
         dfdqd = None
@@ -117,13 +117,12 @@ def hill_matrices(hb: HarmonicBalance, x: np.ndarray, omega: float, xi: float = 
         d1 = 2.0 * omega * np.kron(D, M) + np.kron(np.eye(r), C - xi * Me)
         d2 = np.kron(np.eye(r), M)
     if dfdqd is not None:
-        blocks = hb._harmonic_jacobian(dfdqd)
         extra = np.zeros((r * hb.n_dof, r * hb.n_dof)) if not sp.issparse(d1) else None
         if extra is not None:
-            hb._add_pattern_blocks(extra, blocks)
+            hb.add_tangent_blocks(extra, dfdqd)
             d1 = d1 + extra
         else:
-            d1 = hb._add_pattern_blocks(d1.tocoo(), blocks).tocsr()
+            d1 = hb.add_tangent_blocks(d1.tocoo(), dfdqd).tocsr()
     return ev.jac_x, d1, d2
 
 
@@ -198,7 +197,8 @@ def floquet(hb: HarmonicBalance, x: np.ndarray, omega: float, xi: float = 0.0, *
     rows = (np.arange(2 * hb.n_harmonics + 1)[:, None] * n + keep[None, :]).ravel()
     jac, d1, d2 = (_dense(a, rows) for a in (jac, d1, d2))
     nk = keep.size
-    m = hb._m.toarray() if sp.issparse(hb._m) else np.asarray(hb._m, dtype=float)
+    m = hb.matrices[0]
+    m = m.toarray() if sp.issparse(m) else np.asarray(m, dtype=float)
     lam, vec = _companion_eig(jac, d1, d2, m[np.ix_(keep, keep)])
     ok = np.isfinite(lam)
     lam, vec = lam[ok], vec[:jac.shape[0], ok]
@@ -209,7 +209,7 @@ def floquet(hb: HarmonicBalance, x: np.ndarray, omega: float, xi: float = 0.0, *
         # the linear DOFs follows theirs, and the choice must not depend on the
         # coordinates of the linear part (full, modal and state models of the band
         # differ only there)
-        tangent = np.isin(keep, np.concatenate([hb._pr, hb._pc]))
+        tangent = np.isin(keep, np.concatenate(hb.tangent_pattern))
         dofs = np.flatnonzero(tangent) if tangent.any() else None
         key = np.abs(_centroids(vec, hb.n_harmonics, nk, dofs))
     lam, n_repeated = _distinct_classes(lam[np.argsort(key, kind="stable")], abs(omega),
@@ -260,19 +260,19 @@ def _uncoupled_groups(hb: HarmonicBalance) -> list[np.ndarray]:
     fixes the static solution and is not part of the dynamics). Its equation
     :math:`M_g\ddot p + C_g\dot p + K_gp = 0` does not depend on the orbit.
     """
-    groups = hb._linear_groups()
+    groups = hb.linear_groups()
     if not groups:
         return []
     n = hb.n_dof
-    mats = [sp.csr_matrix(a) for a in (hb._m, hb._c, hb._k, hb._me)]
-    ops = hb._harmonic_ops(1.0) if hb.system.has_harmonic_operator else [None]
+    mats = [sp.csr_matrix(a) for a in hb.matrices]
+    ops = hb.harmonic_operators_at(1.0) if hb.system.has_harmonic_operator else [None]
     if any(o is not None for o in ops[1:]):
         return []
     out = []
     for g in groups:
         inside = np.zeros(n, dtype=bool)
         inside[g] = True
-        if np.isin(hb._pr, g).any() or np.isin(hb._pc, g).any():
+        if any(np.isin(a, g).any() for a in hb.tangent_pattern):
             continue
         if np.any(hb.external_force()[:, g]):
             continue
@@ -300,7 +300,7 @@ def _lti_exponents(hb: HarmonicBalance, g: np.ndarray) -> np.ndarray:
     """
     ix = np.ix_(g, g)
     m, c, k = (sp.csr_matrix(a)[g][:, g].toarray() if sp.issparse(a)
-               else np.asarray(a, dtype=float)[ix] for a in (hb._m, hb._c, hb._k))
+               else np.asarray(a, dtype=float)[ix] for a in hb.matrices[:3])
     symmetric = (np.abs(m - m.T).max() <= 1e-14 * np.abs(m).max()
                  and np.abs(k - k.T).max() <= 1e-14 * max(np.abs(k).max(), 1e-300))
     if not np.any(c) and symmetric:
@@ -360,7 +360,7 @@ def needs_state_model(hb: HarmonicBalance, omega: float) -> bool:
     """
     sysm = hb.system
     return sysm.has_harmonic_operator and any(
-        op is not None for op in hb._harmonic_ops(omega)[1:])
+        op is not None for op in hb.harmonic_operators_at(omega)[1:])
 
 
 #: State models already built, per system object and mode count (systems are immutable).

@@ -895,6 +895,43 @@ class HarmonicBalance(Discretization):
             return [groups]
         return [np.asarray(g) for g in groups]
 
+    # -- public views for the analyses (Hill's method, the tangent's blocks) ----------------
+    @property
+    def matrices(self) -> tuple:
+        """``(M, C, K, M_xi)``: the system's mass, damping, stiffness and EPMC matrices."""
+        return self._m, self._c, self._k, self._me
+
+    @property
+    def derivative_operator(self) -> np.ndarray:
+        r""":math:`D`, ``(2H + 1, 2H + 1)``: the coefficients of :math:`dq/d\tau` are ``D @ X``."""
+        return self._d
+
+    @property
+    def tangent_pattern(self) -> tuple[np.ndarray, np.ndarray]:
+        """Rows and columns of the entries of the nonlinear tangent (the system's pattern)."""
+        return self._pr, self._pc
+
+    def to_time(self, X: np.ndarray) -> np.ndarray:
+        r"""Samples :math:`q(\tau_j)` of coefficients ``X`` at the AFT's ``n_time`` phases."""
+        return self._to_time(X)
+
+    def add_tangent_blocks(self, jac, samples: np.ndarray):
+        r"""Add the Galerkin blocks of a time-varying tangent to the matrix ``jac``.
+
+        ``samples`` ``(n_time, nnz)`` are the tangent's entries on :attr:`tangent_pattern`
+        at the AFT's phases (e.g. :math:`\partial f_{nl}/\partial\dot q`). A dense
+        ``jac`` is changed in place; returns the result (a new COO matrix for a sparse one).
+        """
+        return self._add_pattern_blocks(jac, self._harmonic_jacobian(samples))
+
+    def harmonic_operators_at(self, omega: float) -> list:
+        """``[(Z_k, dZ_k/domega) or None for k = 0..H]``: the system's harmonic operators."""
+        return self._harmonic_ops(omega)
+
+    def linear_groups(self) -> list[np.ndarray]:
+        """The system's linear DOF groups (:meth:`System.linear_dofs`; empty when none)."""
+        return self._linear_groups()
+
     # -- reconstruction ------------------------------------------------------------------
     def time_history(self, x: np.ndarray, omega: float, n_samples: int = 256):
         """One period of :math:`q(t)`: times ``t`` and ``q`` of shape ``(n_samples, n_dof)``."""
