@@ -366,7 +366,9 @@ def test_the_architecture_map_names_every_module_and_only_existing_ones():
     """docs/architecture.md: every module of the package is on the map, and every module it
     names exists; its floors are the ones this test enforces."""
     text = (DOCS / "architecture.md").read_text()
-    named = set(re.findall(r"`((?:[\w.]+/)*[\w]+\.py)`", text))
+    named = {n.removeprefix("contband/")
+             for n in re.findall(r"`((?:[\w.]+/)*[\w]+\.py)`", text)
+             if not n.startswith("tests/")}
     files = {f.relative_to(ROOT).as_posix() for f in ROOT.rglob("*.py")}
     missing = sorted(f for f in files if f not in named and not f.endswith("__init__.py")
                      and not f.endswith("__main__.py"))
