@@ -136,7 +136,7 @@ def features(branch) -> list[tuple[str, float, float, np.ndarray]]:
     """(label, frequency, amplitude, coefficients) of every located feature, in path order."""
     scale = 1.0 / np.asarray(branch.context["holder"]["problem"].hb.system.dof_scale(), float)
     return [(p.label, float(p.data["frequency"]), float(p.data["amplitude"]),
-             p.data["_x"] * scale) for p in branch.points if p.label in FEATURES]
+             p.coefficients * scale) for p in branch.points if p.label in FEATURES]
 
 
 def deviation(branch, ref, coefficients: bool = True) -> float:

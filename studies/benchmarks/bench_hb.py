@@ -77,7 +77,7 @@ def realistic_state(n_elements: int, velocity: float = 0.5):
         s = contband.VacuumString(velocity=velocity, n_elements=n_elements)
         br = contband.backbone(s, (0.0, 0.01), harmonics=4)
         p = br.points[-1]
-        _STATE_CACHE[n_elements] = (np.asarray(p.data["_x"]), float(p.data["omega"]))
+        _STATE_CACHE[n_elements] = (np.asarray(p.coefficients), float(p.data["omega"]))
     return _STATE_CACHE[n_elements]
 
 

@@ -72,10 +72,10 @@ def ratios(out):
     row = cb.verify(br, points="AM").rows[0]
     p = br.points[row.index]
     hb = cb.HarmonicBalance(cb.Duffing(**B1), 15)
-    X = hb.coefficients(_newton(hb, cb.HarmonicBalance.pad(p.data["_x"].ravel(), 1, 15),
+    X = hb.coefficients(_newton(hb, cb.HarmonicBalance.pad(p.coefficients.ravel(), 1, 15),
                                 p.data["omega"]))
     tau = np.linspace(0, 2 * np.pi, 20001)
-    orb = Orbit(p.data["_x"], p.data["omega"])
+    orb = Orbit(p.coefficients, p.data["omega"])
     err = np.abs(orb.at_phase(tau)[0] - Orbit(X, p.data["omega"]).at_phase(tau)[0]).max()
     err /= orb.oscillation([0])
     out["h1_am"] = {"error": row.error, "against_h15": err, "relative": row.error / err - 1}
