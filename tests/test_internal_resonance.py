@@ -158,6 +158,38 @@ def test_a_crawl_ends_as_a_stall():
     assert mon.check(point(0.3), Problem(), branch) is None  # a normal step resets it
 
 
+def test_a_step_cut_by_a_failing_corrector_ends_as_a_stall():
+    """A small step after 8 rejected steps over the last 10 points ends the branch at once.
+
+    (The string at V = 0.8 followed beyond its fold: 11 failures over 10 points and the
+    step down to 0.5 % of the largest, point 85, where it used to crawl to ds_min.)
+    """
+    mon = Monitor(Limits(), HarmonicControl.fixed(3), 0.1, {})
+    branch = Branch()
+
+    def point(ds, rejected):
+        p = Point(np.zeros(3), 0.0, np.zeros(4), ds=ds)
+        p.data.update(amplitude=1.0, F=1.0, _rejected=rejected)
+        return p
+
+    class Problem:
+        hb = cb.HarmonicBalance(cb.Duffing(), 1)
+
+        def state(self, u, lam):
+            return np.array([0.0, 1.0, 0.0]), 1.0, 0.0
+
+        def hb_at(self, lam):
+            return self.hb
+
+    # a regular branch: rejections with steps that recover, and small steps without them
+    steps = [(0.3, 0)] + [(0.05, 2)] * 3 + [(1e-3, 0)] * 5 + [(0.05, 3)]
+    assert all(mon.check(point(*s), Problem(), branch) is None for s in steps)
+    status, reason = mon.check(point(1e-3, 1), Problem(), branch)  # 10 in the last 10
+    assert status is cb.Status.STALLED and "failed 10 times over the last 10 points" in reason
+    with pytest.raises(cb.ParameterError, match="stall_failures"):
+        Limits(stall_failures=0)
+
+
 def test_every_analysis_defaults_to_the_contract():
     duff = cb.Duffing(c=0.1, k3=1.0, force=0.1)
     resp = cb.forced_response(duff, (0.5, 2.5))

@@ -12,10 +12,10 @@ end there, and with which :class:`~contband._core.status.Status` and one-line re
   (:func:`~contband.analyses.resonance.diagnose` names harmonic and mode). On a backbone
   (parameter :math:`\\ln a`) such a fold turns the branch back in amplitude onto the
   other mode; the range cannot be covered along it;
-* ``STALLED``: the steps have stayed far below the initial one for many points (the
-  Jacobian is nearly singular along the branch, e.g. where a resonant harmonic is no
-  longer phase locked): instead of crawling to ``ds_min``, the branch ends with what
-  drives it.
+* ``STALLED``: the steps have stayed far below the initial one for many points, or
+  have been cut that far by a corrector failing at nearly every step (the Jacobian is
+  nearly singular along the branch, e.g. where a resonant harmonic is no longer phase
+  locked): instead of crawling to ``ds_min``, the branch ends with what drives it.
 
 Each reason says how to go on (raise the budget, follow the resonance, switch at a
 branch point).
@@ -36,6 +36,9 @@ from contband.analyses.resonance import Resonance, diagnose
 
 log = logging.getLogger("contband")
 
+#: Points over which the corrector's failures are counted (:attr:`Limits.stall_failures`).
+FAILURE_WINDOW = 10
+
 
 @dataclass(frozen=True)
 class Limits:
@@ -54,6 +57,12 @@ class Limits:
         End when ``stall_points`` consecutive regular points were reached with steps
         below ``stall_step`` times the largest step of the branch so far (at least the
         initial step).
+    stall_failures
+        Also end at a regular point with a step below ``stall_step`` times the largest
+        when the corrector failed (a rejected step) at least ``stall_failures`` times over
+        the last :data:`FAILURE_WINDOW` points: the step is small because Newton fails,
+        not because the branch needs it (a regular branch recovers its step after a few
+        rejections).
     """
 
     max_seconds: float | None = None
@@ -61,6 +70,7 @@ class Limits:
     mode: int | None = None
     stall_points: int = 15
     stall_step: float = 1e-2
+    stall_failures: int = 8
 
     def __post_init__(self) -> None:
         if self.max_seconds is not None:
@@ -68,6 +78,7 @@ class Limits:
         if self.resonance not in ("end", "follow"):
             raise ParameterError(f"resonance must be 'end' or 'follow', got {self.resonance!r}")
         integer("stall_points", self.stall_points, 1)
+        integer("stall_failures", self.stall_failures, 1)
         if not 0 < self.stall_step < 1:
             raise ParameterError(f"stall_step must satisfy 0 < stall_step < 1, got "
                                  f"{self.stall_step}")
@@ -96,6 +107,7 @@ class Monitor:
         self.limits, self.control, self.holder = limits, control, holder
         self.small_steps = 0
         self.largest = step_ds  # the largest step so far (the initial one at first)
+        self.failures: list[int] = []  # rejected steps before each of the last points
 
     def diagnose(self, problem, point) -> Resonance | None:
         """The resonance diagnosis at ``point`` (cached in ``point.data``)."""
@@ -130,17 +142,29 @@ class Monitor:
             if res is not None and res.internal:
                 return Status.INTERNAL_RESONANCE, _resonance_reason(point, problem, res,
                                                                     branch)
+        self.failures = (self.failures + [int(d.get("_rejected", 0))])[-FAILURE_WINDOW:]
         if not point.label and point.ds > 0.0:
             threshold = lim.stall_step * self.largest
             self.largest = max(self.largest, point.ds)
             self.small_steps = self.small_steps + 1 if point.ds < threshold else 0
+            failed = sum(self.failures)
             if self.small_steps >= lim.stall_points:
-                res = self.diagnose(problem, point)
-                why = (f"; {res.describe(_symbol(problem))}" if res is not None
-                       and res.internal else "")
-                return Status.STALLED, (
-                    f"{self.small_steps} steps in a row below {threshold:.2g} ({lim.stall_step:g}"
-                    f" of the largest step) at {_where(point)}{why}{_switch_hint(branch)}")
+                what = (f"{self.small_steps} steps in a row below {threshold:.2g} "
+                        f"({lim.stall_step:g} of the largest step)")
+            elif self.small_steps and failed >= lim.stall_failures:
+                what = (f"the corrector failed {failed} times over the last "
+                        f"{len(self.failures)} points and the step is down to "
+                        f"{point.ds:.2g} (below {lim.stall_step:g} of the largest step)")
+            else:
+                return None
+            res = self.diagnose(problem, point)
+            why = ""
+            if res is not None and res.internal:
+                why = f"; {res.describe(_symbol(problem))}"
+                if lim.resonance == "follow":
+                    why += ("; resonance='end' (CLI --resonance end) ends the branch at the "
+                            "fold of the resonance instead")
+            return Status.STALLED, f"{what} at {_where(point)}{why}{_switch_hint(branch)}"
         return None
 
 

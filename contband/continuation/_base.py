@@ -393,6 +393,7 @@ class Continuer(ABC):
         point = first
         values = {id(e): self._event_value(e, point) for e in self.events}
         count = 0
+        rejected = 0  # failed tries since the last accepted point
         while True:
             self._crossed = None
             self._step_iterations = None
@@ -423,7 +424,10 @@ class Continuer(ABC):
                 log.info("step rejected: %s at ds=%.3g; retrying with ds=%.3g",
                          why, ds, ds * opts.shrink)
                 ds *= opts.shrink
+                rejected += 1
                 continue
+            new.data["_rejected"] = rejected  # how hard the step was (stall monitors)
+            rejected = 0
             if not boundary:
                 new.s = point.s + ds
                 new.ds = ds

@@ -6,7 +6,8 @@ of the accuracy contract -- are compared with a converged reference (a fixed H w
 above what auto uses). The *smallest sufficient* fixed H (column ``H``) is the smallest
 count whose features all agree with the reference within the tolerance (``TOL = 1e-4``,
 relative); auto (defaults, no harmonic argument) and that H are then timed in one run,
-interleaved, one BLAS thread, medians of the repeats, and the ratio printed. Target:
+interleaved, one BLAS thread, medians of the repeats (CPU time of the process), and the
+ratio printed. Target:
 auto / smallest sufficient H <= 1.5 on every case. Column ``H FA`` is the smallest count
 that meets the tolerance in frequency and amplitude only (the coefficients can need more
 harmonics, e.g. the string near its 1:3 resonance), ``vs FA`` the ratio against it.
@@ -162,9 +163,11 @@ def deviation(branch, ref, coefficients: bool = True) -> float:
 
 
 def timed(fn):
-    t0 = time.perf_counter()
+    # CPU time of this process (one BLAS thread): on the shared machine the wall time also
+    # counts the other sessions' share of the cores, the CPU time much less
+    t0 = time.process_time()
     out = fn()
-    return out, time.perf_counter() - t0
+    return out, time.process_time() - t0
 
 
 def smallest_sufficient(run, ref, h_ref: int, coefficients: bool):

@@ -109,12 +109,13 @@ if sys.argv[1] == "newton":
     kw["newton"] = cb.NewtonOptions(chord=False)
 with threadpool_limits(1):
     s = bt.make_system("full", "none", 1)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     br = cb.forced_response(s, bt.frequency_range(s, (0.22, float(sys.argv[3]))), harmonics=8,
                             **kw)
-    dt = time.perf_counter() - t0
+    dt, cpu = time.perf_counter() - t0, time.process_time() - c0
 c = br.settings.get("counters", {})
-print(json.dumps({"time": dt, "points": len(br), "factorizations": c.get("n_factorizations"),
+print(json.dumps({"time": dt, "cpu": cpu, "points": len(br),
+                  "factorizations": c.get("n_factorizations"),
                   "special": [[p.label, p.lam, p.data["amplitude"]] for _, p in br.special()]}))
 """
 
@@ -144,12 +145,15 @@ def curve(against: pathlib.Path | None, rounds: int) -> dict:
         for name, tree, variant in runs:
             res[name].append(_curve_run(tree, variant))
             r = res[name][-1]
-            print(f"  {name:7s} {r['time']:7.1f} s  {r['points']} points  "
+            print(f"  {name:7s} {r['time']:7.1f} s (CPU {r['cpu']:.1f} s)  {r['points']} points  "
                   f"{r['factorizations']} factorizations  load {r['load']:.1f}", flush=True)
     med = {k: statistics.median(r["time"] for r in v) for k, v in res.items()}
-    print(f"\nfull formulation, curve AB, level 1, H = 8 (median of {rounds}):")
+    cpu = {k: statistics.median(r["cpu"] for r in v) for k, v in res.items()}
+    print(f"\nfull formulation, curve AB, level 1, H = 8 (median of {rounds}; wall and "
+          "CPU time of the process):")
     for k, v in med.items():
-        print(f"  {k:7s} {v:7.1f} s  ({v / med['chord']:.2f} x chord)")
+        print(f"  {k:7s} {v:7.1f} s  ({v / med['chord']:.2f} x chord)   CPU {cpu[k]:7.1f} s  "
+              f"({cpu[k] / cpu['chord']:.2f} x chord)")
     ref = res["newton"][0]["special"]
     for k, v in res.items():
         sp = v[0]["special"]
@@ -157,7 +161,7 @@ def curve(against: pathlib.Path | None, rounds: int) -> dict:
         da = max(abs(a[2] / b[2] - 1) for a, b in zip(sp, ref))
         print(f"  {k:7s} special points {[s[0] for s in sp]}: frequency to {dl:.1e}, "
               f"amplitude to {da:.1e} of full Newton's")
-    return dict(median=med, runs=dict(res))
+    return dict(median=med, cpu=cpu, runs=dict(res))
 
 
 def model() -> dict:
