@@ -33,6 +33,7 @@ import pathlib
 import statistics
 import subprocess
 import sys
+import time
 import timeit
 
 import numpy as np
@@ -43,11 +44,14 @@ sys.path.insert(0, str(ROOT / "studies/benchmarks"))
 
 
 def median_time(fn, repeats: int = 7, min_time: float = 0.05) -> float:
+    """Median CPU time of ``fn`` (the process's: the other sessions' load counts less)."""
     fn()
     number = 1
-    while timeit.timeit(fn, number=number) < min_time and number < 1 << 14:
+    clock = time.process_time
+    while timeit.timeit(fn, number=number, timer=clock) < min_time and number < 1 << 14:
         number *= 2
-    return statistics.median(timeit.repeat(fn, number=number, repeat=repeats)) / number
+    return statistics.median(timeit.repeat(fn, number=number, repeat=repeats,
+                                           timer=clock)) / number
 
 
 def _state(hb, amplitude: float, seed: int = 0) -> np.ndarray:
@@ -84,7 +88,7 @@ def step(repeats: int) -> list[dict]:
             err = max(np.abs(v() - ref).max() / np.abs(ref).max() for v in variants.values())
             t = {k: median_time(v, repeats) for k, v in variants.items()}
             rows.append(dict(n_el=n_el, H=h, size=sparse.size, err=err, **t))
-    print(f"Newton step (factorize + solve), ms, 1 BLAS thread, median of {repeats}; "
+    print(f"Newton step (factorize + solve), ms CPU, 1 BLAS thread, median of {repeats}; "
           f"load {os.getloadavg()[0]:.2f}")
     head = (f"{'elements':>8}{'H':>4}{'size':>7}{'dense':>9}{'levels':>9}{'banded':>9}"
             f"{'dense/levels':>14}{'banded/levels':>15}{'agree':>9}")

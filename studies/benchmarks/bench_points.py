@@ -4,7 +4,7 @@ B1: forced Duffing oscillator c = 0.1, k3 = 1, force = 0.1, Omega 0.5 -> 2.5, H 
 (45 points with two folds). Each variant runs in its own Python process (``PYTHONPATH``
 set to the tree), one BLAS thread, alternating between the trees so that both see the
 same machine load; the per-point cost is the median time over the repeats divided by the
-number of points. Run from the repository root::
+number of points (CPU time of the process). Run from the repository root::
 
     python studies/benchmarks/bench_points.py --against /tmp/base   # e.g. git archive e2962bb
     python studies/benchmarks/bench_points.py --profile             # where this tree spends it
@@ -33,9 +33,9 @@ times = []
 with threadpool_limits(1):
     cb.forced_response(s, (0.5, 2.5), harmonics=7)  # warm-up
     for _ in range(int(sys.argv[1])):
-        t0 = time.perf_counter()
+        t0 = time.process_time()  # CPU time: less sensitive to the other sessions
         b = cb.forced_response(s, (0.5, 2.5), harmonics=7)
-        times.append(time.perf_counter() - t0)
+        times.append(time.process_time() - t0)
 print(json.dumps({"times": times, "points": len(b),
                   "labels": [p.label for p in b.points if p.label],
                   "folds": [p.lam for p in b.points if p.label == "LP"]}))
