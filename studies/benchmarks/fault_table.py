@@ -3,9 +3,10 @@
     python studies/benchmarks/fault_table.py [--quick] [--only CASE,...] [--out table.md]
 
 Every command runs the real ``contband`` entry point (``python -m contband_cli``) on a tiny
-problem. For each case the table shows the exit code and what was kept: the points and
-tasks in the archive after the fault, and whether ``contband resume`` then ended
-identical to an uninterrupted run (``= ref``; times and work counters aside). The disk
+problem; ``resume`` is the resume of a surface killed (SIGKILL) after two of its 8 tasks,
+and the fault hits the resume. For each case the table shows the exit code and what was
+kept: the points and tasks in the archive after the fault, and whether ``contband resume``
+then ended identical to an uninterrupted run (``= ref``; times and work counters aside). The disk
 cases run on a small tmpfs (root only; skipped otherwise): "full at start" leaves less
 than the minimum free, "fills mid-run" fills the file system with a filler file once the
 run has stored some points, then frees it and resumes. The orphan count is the number of
@@ -41,6 +42,8 @@ COMMANDS = {
     "surface": ["surface", "string", "--set", "n_elements=8", "--velocities", "0.1:0.8:8",
                 "--harmonics", "4", "--amplitude", "0:0.006", "--workers", "2"],
     "reproduce": ["reproduce", "--quick", "--sections", "surfaces"],
+    # ``contband resume`` of a surface that was killed (SIGKILL) after two of its 8 tasks
+    "resume": ["resume", "--workers", "2"],
 }
 
 
@@ -50,6 +53,42 @@ def cmd(*args):
 
 def out_args(name, out: Path):
     return ["--out", str(out.parent / "rep")] if name == "reproduce" else ["--out", str(out)]
+
+
+def argv(name, out: Path) -> list[str]:
+    """The command line of ``name`` writing ``out`` (``resume``: ``out`` is resumed)."""
+    if name == "resume":
+        return cmd(*COMMANDS[name][:1], str(out), *COMMANDS[name][1:])
+    return cmd(*COMMANDS[name], *out_args(name, out))
+
+
+CUT: list[Path] = []
+
+
+def cut_surface(tmp: Path) -> Path:
+    """A surface archive (and its journal) killed with SIGKILL after 2 of its 8 tasks."""
+    if not CUT:
+        out = tmp / "cut" / "s.h5"
+        out.parent.mkdir()
+        proc = subprocess.Popen(argv("surface", out), env=ENV, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL)
+        t0 = time.monotonic()
+        while points(out)[1] < 2 and time.monotonic() - t0 < 600 and proc.poll() is None:
+            time.sleep(0.02)
+        proc.kill()
+        proc.wait()
+        CUT.append(out)
+    return CUT[0]
+
+
+def place(name, out: Path, tmp: Path) -> None:
+    """For ``resume``: put a copy of the cut surface (archive and journal) at ``out``."""
+    if name == "resume":
+        src = cut_surface(tmp)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        for f in src.parent.glob(src.name + "*"):
+            if not f.name.endswith(".lock"):
+                shutil.copy(f, out.parent / f.name.replace(src.name, out.name))
 
 
 def archive_of(name, out: Path) -> Path:
@@ -97,6 +136,8 @@ def same(a: Path, b: Path) -> bool:
 
 
 def wait_for_points(proc, path: Path, k: int = 3, timeout: float = 300) -> bool:
+    """Wait for ``k`` points more than ``path`` had at the start, tasks still to do."""
+    k += max(points(path)[0], 0) if path.exists() else 0
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout and proc.poll() is None:
         if path.exists():
@@ -123,7 +164,8 @@ def one_line(err: str) -> str:
 def run_signal(name, sig, tmp: Path, refs: dict) -> str:
     out = tmp / f"{name}-{sig}.h5"
     arch = archive_of(name, out)
-    proc = subprocess.Popen(cmd(*COMMANDS[name], *out_args(name, out)), env=ENV,
+    place(name, out, tmp)
+    proc = subprocess.Popen(argv(name, out), env=ENV,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     if not wait_for_points(proc, arch):
         proc.kill()
@@ -142,9 +184,9 @@ def run_signal(name, sig, tmp: Path, refs: dict) -> str:
 
 
 def run_startup(name, tmp: Path) -> str:
-    proc = subprocess.Popen(cmd(*COMMANDS[name], *out_args(name, tmp / f"{name}-su.h5")),
-                            env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            text=True)
+    place(name, tmp / f"{name}-su.h5", tmp)
+    proc = subprocess.Popen(argv(name, tmp / f"{name}-su.h5"), env=ENV,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     time.sleep(0.3)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
@@ -159,13 +201,22 @@ def mount(path: Path, size: str) -> bool:
 
 def run_disk_start(name, tmp: Path) -> str:
     mnt = tmp / f"full-{name}"
-    if os.geteuid() != 0 or not mount(mnt, "40k"):
+    size = 40 * 1024
+    if name == "resume":  # room for the cut archive, less than the start needs
+        src = cut_surface(tmp)
+        size += sum(f.stat().st_size for f in src.parent.glob(src.name + "*"))
+    if os.geteuid() != 0 or not mount(mnt, f"{size // 4096 * 4}k"):
         return "skipped (needs root)"
     try:
-        r = subprocess.run(cmd(*COMMANDS[name], *out_args(name, mnt / "x.h5")), env=ENV,
+        place(name, mnt / "x.h5", tmp)
+        before = {f.name: f.read_bytes() for f in mnt.iterdir()}
+        r = subprocess.run(argv(name, mnt / "x.h5"), env=ENV,
                            capture_output=True, text=True, timeout=300)
-        left = sorted(p.name for p in mnt.rglob("*"))
-        return f"rc {r.returncode}; left {left or 'nothing'}; {one_line(r.stderr)[:70]}"
+        left = sorted(p.name for p in mnt.rglob("*") if p.name not in before)
+        same_files = all((mnt / k).read_bytes() == v for k, v in before.items())
+        kept = f"{len(before)} files unchanged, " if before and same_files else ""
+        return (f"rc {r.returncode}; {kept}new {left or 'nothing'}; "
+                f"{one_line(r.stderr)[:70]}")
     finally:
         subprocess.run(["umount", str(mnt)])
 
@@ -177,7 +228,8 @@ def run_disk_mid(name, tmp: Path, refs: dict) -> str:
     try:
         out = mnt / "x.h5"
         arch = archive_of(name, out)
-        proc = subprocess.Popen(cmd(*COMMANDS[name], *out_args(name, out)), env=ENV,
+        place(name, out, tmp)
+        proc = subprocess.Popen(argv(name, out), env=ENV,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         if not wait_for_points(proc, arch):
             proc.kill()
@@ -207,11 +259,14 @@ def run_read_only(name, tmp: Path, refs: dict) -> str:
     if name == "reproduce":
         return "n/a (writes a folder)"
     out = tmp / f"ro-{name}.h5"
-    shutil.copy(refs[name], out)
+    if name == "resume":
+        place(name, out, tmp)
+    else:
+        shutil.copy(refs[name], out)
     os.chmod(out, 0o444)
     before = out.read_bytes()
-    r = subprocess.run(cmd(*COMMANDS[name], "--out", str(out)), env=ENV, capture_output=True,
-                       text=True, timeout=300)
+    r = subprocess.run(argv(name, out), env=ENV, capture_output=True, text=True,
+                       timeout=300)
     kept = out.read_bytes() == before and oct(out.stat().st_mode & 0o777) == "0o444"
     return f"rc {r.returncode}; {'unchanged, 0444' if kept else 'CHANGED'}; " \
            f"{one_line(r.stderr)[:60]}"
@@ -225,8 +280,9 @@ def run_link(name, tmp: Path) -> str:
     from contband.io.files import check_output
 
     target, link = tmp / f"t-{name}.h5", tmp / f"l-{name}.h5"
+    place(name, target, tmp)
     link.symlink_to(target.name)
-    proc = subprocess.Popen(cmd(*COMMANDS[name], "--out", str(link)), env=ENV,
+    proc = subprocess.Popen(argv(name, link), env=ENV,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     wait_for_points(proc, target, k=1)
     refused = []
@@ -309,8 +365,12 @@ def main():
     if not need & set(cases) and args.only and "damage" not in args.only:
         names_ref = []
     else:
-        names_ref = names if need & set(cases) else ["surface"]
+        names_ref = list(names) if need & set(cases) else ["surface"]
+    if "resume" in names_ref and "surface" not in names_ref:
+        names_ref.append("surface")
     for n in names_ref:
+        if n == "resume":
+            continue
         out = tmp / f"ref-{n}.h5"
         subprocess.run(cmd(*COMMANDS[n], *out_args(n, out), "--quiet"), env=ENV,
                        capture_output=True, timeout=1800)
@@ -318,6 +378,8 @@ def main():
         if n == "reproduce":
             (tmp / "rep").rename(tmp / "rep-ref")
             refs[n] = tmp / "rep-ref" / "reproduce.h5"
+    if "surface" in refs:
+        refs["resume"] = refs["surface"]
     rows = []
     for case in cases:
         for n in names:
