@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from contband._core.errors import ContbandError, ModelError
+from contband.discretizations import model_checks
 
 
 def _where(system, method: str) -> str:
@@ -47,7 +48,7 @@ def checked(system, method: str, value, shape: tuple[int, ...], q: np.ndarray,
         raise ModelError(f"{name} returned {type(value).__name__}, not an array of shape "
                          f"{shape}") from None
     if arr.shape != tuple(shape):
-        cols = "DOFs" if what == "" else "nonzeros of tangent_pattern"
+        cols = "nonzeros of tangent_pattern" if what in ("dfdq", "dfdqd") else "DOFs"
         raise ModelError(f"{name} returned shape {arr.shape}; expected {tuple(shape)} "
                          f"(time samples x {cols})")
     bad = ~np.isfinite(arr)
@@ -78,6 +79,7 @@ def tangent(system, q: np.ndarray, qd: np.ndarray, nnz: int):
     dfdq = checked(system, "nonlinear_tangent", out[0], shape, q, qd, "dfdq")
     dfdqd = None if out[1] is None else checked(system, "nonlinear_tangent", out[1], shape,
                                                 q, qd, "dfdqd")
+    model_checks.check_tangent(system, q, qd, dfdq, dfdqd)  # once per model: exact?
     return dfdq, dfdqd
 
 
@@ -100,3 +102,19 @@ def matrices(system, **arrays) -> None:
             rows.min() < 0 or cols.min() < 0 or rows.max() >= n or cols.max() >= n)):
         raise ModelError(f"{_where(system, 'tangent_pattern')} must be two equal-length "
                          f"index arrays in 0..{n - 1}")
+    model_checks.excitations(system, call(system, "excitation"))
+
+
+def parameter_derivatives(system, name: str, q, qd):
+    """The checked ``linear_derivative(name)`` and ``nonlinear_force_derivative``.
+
+    ``q``, ``qd``: the time samples (None for a linear model: no force derivative).
+    """
+    der = call(system, "linear_derivative", name)
+    model_checks.linear_derivative(system, name, der)
+    if q is None:
+        return der, None
+    dfn = call(system, "nonlinear_force_derivative", name, q, qd)
+    if dfn is not None:
+        dfn = checked(system, "nonlinear_force_derivative", dfn, q.shape, q, qd, repr(name))
+    return der, dfn

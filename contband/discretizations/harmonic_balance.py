@@ -786,7 +786,7 @@ class HarmonicBalance(Discretization):
     def _parameter_derivative(self, name, X, Xd, Xdd, omega, xi, q, qd) -> np.ndarray:
         sysm = self.system
         sysm.require_continuable(name)
-        der = sysm.linear_derivative(name)
+        der, dfn = _model.parameter_derivatives(sysm, name, q, qd)
         out = np.zeros_like(X)
         if der.dM is not None:
             out += omega**2 * _rmul(Xdd, der.dM)
@@ -801,10 +801,8 @@ class HarmonicBalance(Discretization):
             out += _rmul(X, der.dK)
         if der.dexcitation:
             out -= self._excitation_coefficients(der.dexcitation)
-        if q is not None:
-            dfn = sysm.nonlinear_force_derivative(name, q, qd)
-            if dfn is not None:
-                out += self._to_frequency(dfn)
+        if dfn is not None:
+            out += self._to_frequency(dfn)
         if sysm.has_harmonic_operator:
             dz = [sysm.harmonic_operator_derivative(name, k, omega)
                   for k in range(self.n_harmonics + 1)]
