@@ -1164,3 +1164,208 @@ def test_a_models_failure_in_the_cli_is_one_line_and_kept(tmp_path, monkeypatch,
     assert cb.load(out)["backbone"].status == "MODEL_ERROR"
     assert main(["backbone", "user", "--set", "fault=4", "--quiet"]) == 2
     assert "nonlinear_tangent (dfdq) returned shape" in _one_line_error(capsys.readouterr().err)
+
+
+# -- a third corpus (issue 18, item 6): general malformed values on every command -------------
+#: Malformed numbers (unicode minus, hex, underscores, overflow to inf, separators of another
+#: syntax), counts in float syntax, option values of the wrong arity, paths that are
+#: neither file nor directory, and options a command does not have.
+S6 = ["surface", "string", "--set", "n_elements=6", "--velocities", "0.1:0.5:3",
+      "--harmonics", "4"]
+B6 = ["batch", "duffing", "--parameter", "k3", "--values", "0.5:1", "--count", "3"]
+LONG = "x" * 300 + ".h5"  # beyond the 255 bytes of a file name
+CORPUS_CLI = [
+    (["surface", "string", "--velocities", "0.1:0.5:3:4"], "--velocities must be V0:V1:N"),
+    (["surface", "string", "--velocities", "1e400:2:3"], "--velocities must be V0:V1:N"),
+    (["surface", "string", "--velocities", "\u22120.1:0.5:3"], "--velocities must be V0:V1:N"),
+    (["surface", "string", "--velocities", "0.1;0.5;3"], "--velocities must be V0:V1:N"),
+    (S6 + ["--amplitude", "0:0.01:3"], "--amplitude must be START:END"),
+    (S6 + ["--amplitude", "0:1e400"], "--amplitude must be two finite numbers"),
+    (S6 + ["--amplitude", "0.005"], "--amplitude must be START:END"),
+    (S6 + ["--frequencies", "0.5,0.5"], "--frequencies lists a value twice"),
+    (S6[:-2] + ["--h-range", "4:600"], "1 <= HMIN <= HMAX <= 64"),
+    (S6[:-2] + ["--h-range", "0:8"], "1 <= HMIN <= HMAX <= 64"),
+    (S6[:-2] + ["--h-range", "4.5:8"], "--h-range must be two integers"),
+    (S6[:-2] + ["--h-range", "4"], "--h-range must be two integers"),
+    (S6[:-2] + ["--harmonics", "65"], "an integer in 1..64, got 65"),
+    (S6[:-2] + ["--harmonics", "AUTO"], "--harmonics must be 'auto'"),
+    (S6[:-2] + ["--harmonics", "1e3"], "--harmonics must be 'auto'"),
+    (S6 + ["--mode", "1000"], "--mode must be between 1 and 10"),
+    (S6 + ["--mode", "1.5"], "--mode: must be an integer >= 1, got '1.5'"),
+    (S6 + ["--max-points", "1e3"], "--max-points: must be an integer >= 1, got '1e3'"),
+    (S6 + ["--workers", "2.0"], "--workers: must be an integer >= 1 and <="),
+    (S6 + ["--workers", ""], "--workers: must be an integer >= 1 and <="),
+    (S6 + ["--retries", ""], "--retries: must be an integer >= 0 and <= 100"),
+    (S6 + ["--retries", "1.5"], "--retries: must be an integer >= 0 and <= 100"),
+    (S6 + ["--out", "good.h5/x.h5"], "Not a directory"),
+    (S6 + ["--out", LONG], "File name too long"),
+    (S6 + ["--out", "fifo.h5"], "is not a regular file (a FIFO, socket or device)"),
+    (S6 + ["--set", "velocity=0.5=3"], "velocity must be a number"),
+    (S6 + ["--executor", "dask", "--scheduler", "tcp://127.0.0.1:"], "a port in 0..65535"),
+    (S6 + ["--executor", "dask", "--dashboard", "abc"], "--dashboard must end in :PORT"),
+    (S6 + ["--executor", "dask", "--dashboard", "127.0.0.1:99999"], "a port in 0..65535"),
+    (S6 + ["--stability"], "unrecognized arguments: --stability"),
+    (B6[:4] + ["--values", "1:2:3"], "--values must be START:END"),
+    (B6[:4] + ["--values", "1e400:2"], "--values must be two finite numbers"),
+    (B6[:4] + ["--values", "nan:1"], "--values must be two finite numbers"),
+    (B6[:4] + ["--values", "1,2"], "--values must be START:END"),
+    (B6[:2] + ["--parameter", "velocity", "--values", "0:1"], "unknown parameter 'velocity'"),
+    (B6 + ["--analysis", "sweep"], "invalid choice: 'sweep'"),
+    (B6 + ["--analysis", "response", "--set", "force=0.1", "--frequency", "1:1"],
+     "--frequency must have START != END"),
+    (B6 + ["--mode", "5"], "unrecognized arguments: --mode 5"),
+    (B6 + ["--harmonics", "600"], "an integer in 1..64, got 600"),
+    (B6 + ["--out", "foreign.h5"], "exists and is not a contband archive"),
+    (B6[:2] + ["--parameter", "mass", "--values", "-1:1"], "0 < mass <= inf"),
+    (B6[:2] + ["--parameter", "mass", "--values", "0:1"], "0 < mass <= inf"),
+    (B6 + ["--set", "k3"], "--set expects NAME=VALUE"),
+    (["resume", "good.h5", "--workers", "1e2"], "--workers: must be an integer >= 1"),
+    (["resume", "good.h5", "--retries", "x"], "--retries: must be an integer >= 0"),
+    (["resume", "foreign.h5"], "is not a contband archive (no format_version)"),
+    (["resume", "fifo.h5"], "is not a regular file (a FIFO, socket or device)"),
+    (["resume", "good.h5", "--executor", "dask", "--dashboard", "x"], "--dashboard must end"),
+    (["resume", "good.h5", "other.h5"], "unrecognized arguments: other.h5"),
+    (["resume", "good.h5", "--out", "x.h5"], "unrecognized arguments: --out x.h5"),
+    (["resume", "good.h5/x"], "Not a directory"),
+    (["resume", LONG], "File name too long"),
+    (["info", "foreign.h5"], "is not a contband archive (no format_version)"),
+    (["info", "fifo.h5"], "is not a regular file (a FIFO, socket or device)"),
+    (["info", "good.h5", "other.h5"], "unrecognized arguments: other.h5"),
+    (["info", "good.h5/x"], "Not a directory"),
+    (["info", LONG], "File name too long"),
+    (["info", "/dev/zero"], "is not a regular file (a FIFO, socket or device)"),
+    (["plot", "good.h5", "--branch", "nosuch"], "--branch nosuch: not in good.h5"),
+    (["plot", "good.h5", "--branch", ","], "--branch must name a branch or surface"),
+    (["plot", "good.h5", "--branch", " , "], "--branch must name a branch or surface"),
+    (["plot", "foreign.h5"], "is not a contband archive (no format_version)"),
+    (["plot", "fifo.h5"], "is not a regular file (a FIFO, socket or device)"),
+    (["plot", "good.h5", "--x", "u"], "has the column 'u'"),
+    (["plot", "good.h5", "--y", "coefficients"], "has the column 'coefficients'"),
+    (["plot", "good.h5", "--out", "good.h5"], "--out must end in .png"),
+    (["plot", "good.h5", "--out", "x" * 300 + ".png"], "File name too long"),
+    (["backbone", "duffing", "--tol", "1e-4.5"], "--tol: must be a number"),
+    (["backbone", "duffing", "--tol", "1e-3,1e-4"], "--tol: must be a number"),
+    (["backbone", "duffing", "--tol", "1_0"], "--tol: must be a relative tolerance"),
+    (["backbone", "duffing", "--tol", "-0"], "--tol: must be a relative tolerance"),
+    (["backbone", "duffing", "--tol", "1e-16"], "--tol: must be a relative tolerance"),
+    (["backbone", "duffing", "--tol", "0x10"], "--tol: must be a number"),
+    (["backbone", "duffing", "--threads", "1e1"], "--threads: must be an integer >= 1"),
+    (["backbone", "duffing", "--threads", "0x2"], "--threads: must be an integer >= 1"),
+    (["backbone", "duffing", "--threads", "4097"], "--threads: must be an integer >= 1"),
+    (["sweep", "duffing", "--parameter", "k3", "--values", "0:1", "--threads", "-0"],
+     "--threads: must be an integer >= 1"),
+    (["reproduce", "--threads", "0"], "unrecognized arguments: --threads 0"),
+    (["reproduce", "--tol", "0"], "unrecognized arguments: --tol 0"),
+    (["verify", "good.h5", "--points", "x"], "points must be 'auto', 'all', 'special'"),
+    (["modes", "duffing", "--count", "0"], "unrecognized arguments: --count 0"),
+    (["backbone", "string", "--mode", "100000"], "--mode must be between 1 and 22"),
+    (["response", "duffing", "--set", "force=0.1", "--frequency", "2"],
+     "--frequency must be START:END"),
+    (["sweep", "duffing", "--parameter", "k3", "--values", "0:1"],
+     "one of the arguments --amplitude --frequency --free-frequency is required"),
+]
+
+
+@pytest.fixture(scope="module")
+def corpus_dir(tmp_path_factory):
+    """An archive, a foreign HDF5 file and a FIFO, for the corpus."""
+    import h5py
+
+    d = tmp_path_factory.mktemp("corpus")
+    cb.write(d / "good.h5", cb.backbone(_duffing(), (0.01, 0.5), max_points=5))
+    with h5py.File(d / "foreign.h5", "w") as f:
+        f["x"] = np.arange(3)
+    os.mkfifo(d / "fifo.h5")
+    return d
+
+
+@pytest.mark.parametrize("argv, needle", CORPUS_CLI,
+                         ids=[" ".join(a)[:80] for a, _ in CORPUS_CLI])
+def test_cli_corpus_of_malformed_values(argv, needle, corpus_dir, monkeypatch, capsys):
+    monkeypatch.chdir(corpus_dir)
+    before = _snapshot(corpus_dir)
+    assert main(argv) == 2
+    err = _one_line_error(capsys.readouterr().err)
+    assert needle in err, err
+    assert _snapshot(corpus_dir) == before
+
+
+CORPUS_API = [
+    ("backbone amplitude=(0, inf)", lambda: cb.backbone(_duffing(), (0, np.inf)),
+     "amplitude must be a pair"),
+    ("backbone amplitude=('0', '1')", lambda: cb.backbone(_duffing(), ("0", "1")),
+     "amplitude must be a pair"),
+    ("backbone amplitude=None", lambda: cb.backbone(_duffing(), None),
+     "amplitude must be a pair"),
+    ("backbone harmonics='5'", lambda: cb.backbone(_duffing(), (0, 1), harmonics="5"),
+     "harmonics must be 'auto', an integer >= 1 or a HarmonicControl"),
+    ("backbone max_points=True", lambda: cb.backbone(_duffing(), (0, 1), max_points=True),
+     "max_points must be an integer"),
+    ("backbone h_range=(4,)", lambda: cb.backbone(_duffing(), (0, 1), h_range=(4,)),
+     "h_range must be a pair"),
+    ("backbone h_range='4:8'", lambda: cb.backbone(_duffing(), (0, 1), h_range="4:8"),
+     "h_range must be a pair"),
+    ("backbone h_max=10**6", lambda: cb.backbone(_duffing(), (0, 1), h_max=10**6),
+     "h_max must be an integer >= 1 and <= 512"),
+    ("backbone mode=True", lambda: cb.backbone(_duffing(), (0, 1), mode=True),
+     "mode must be an integer >= 1"),
+    ("backbone ref_dof=0.5", lambda: cb.backbone(_duffing(), (0, 1), ref_dof=0.5),
+     "ref_dof must be an integer"),
+    ("backbone max_seconds=nan", lambda: cb.backbone(_duffing(), (0, 1),
+                                                     max_seconds=float("nan")),
+     "max_seconds must be a finite number > 0"),
+    ("backbone resonance='x'", lambda: cb.backbone(_duffing(), (0, 1), resonance="x"),
+     "resonance must be 'end' or 'follow'"),
+    ("backbone foo=1", lambda: cb.backbone(_duffing(), (0, 1), foo=1),
+     "backbone() got an unexpected keyword argument 'foo'; valid arguments: system"),
+    ("backbone no amplitude", lambda: cb.backbone(_duffing()),
+     "backbone() missing a required argument: 'amplitude'"),
+    ("forced_response frequency=(nan, 1)", lambda: cb.forced_response(
+        _duffing(force=0.1), (np.nan, 1)), "frequency must be a pair"),
+    ("forced_response bar=2", lambda: cb.forced_response(_duffing(force=0.1), (0.5, 1),
+                                                         bar=2),
+     "forced_response() got an unexpected keyword argument 'bar'"),
+    ("parameter_continuation values=(1, 2, 3)", lambda: cb.parameter_continuation(
+        _duffing(), "k3", (1, 2, 3), amplitude=1), "k3 must be a pair"),
+    ("parameter_continuation c=(-1, 2)", lambda: cb.parameter_continuation(
+        _duffing(), "c", (-1, 2), amplitude=1), "outside the allowed range 0 <= c"),
+    ("surface velocities=['0.1']", lambda: cb.surface(_string(), ["0.1", "0.2"]),
+     "velocities[0] must be a finite number"),
+    ("surface velocities 2-D", lambda: cb.surface(_string(), np.ones((2, 2))),
+     "velocities must be a flat sequence"),
+    ("surface 10**5 velocities", lambda: cb.surface(_string(), np.linspace(0, 0.9, 10**5)),
+     "velocities must have at most 10000 entries"),
+    ("resume workers=0", lambda: __import__("contband.io.resume").io.resume.resume(
+        "w.h5", workers=0), "workers must be an integer >= 1 and <="),
+    ("resume workers='x'", lambda: __import__("contband.io.resume").io.resume.resume(
+        "w.h5", workers="x"), "workers must be an integer >= 1 and <="),
+    ("resume retries=-1", lambda: __import__("contband.io.resume").io.resume.resume(
+        "w.h5", retries=-1), "retries must be an integer >= 0 and <= 100"),
+    ("resume threads=0", lambda: __import__("contband.io.resume").io.resume.resume(
+        "w.h5", threads=0), "threads must be an integer >= 1 and <= 4096"),
+    ("resume path=None", lambda: __import__("contband.io.resume").io.resume.resume(None),
+     "archive must be a file name"),
+    ("run_tasks retries=1.5", lambda: __import__("contband.execution").execution.run_tasks(
+        [], retries=1.5), "retries must be an integer >= 0 and <= 100"),
+    ("run_tasks workers=True", lambda: __import__("contband.execution").execution.run_tasks(
+        [], workers=True), "workers must be an integer >= 1"),
+    ("write None", lambda: cb.write("e.h5", None), "branches must be a Branch"),
+    ("write {'a': br}", lambda: cb.write("e.h5", {"a": _br()}), "branches must be a Branch"),
+    ("load None", lambda: cb.load(None), "path must be a file name"),
+    ("time_history n_samples=True", lambda: cb.time_history(_br().points[-1],
+                                                            n_samples=True),
+     "n_samples must be an integer"),
+    ("Duffing k3=1j", lambda: cb.Duffing(k3=1j), "k3 must be a number"),
+    ("Duffing k3=[1]", lambda: cb.Duffing(k3=[1]), "k3 must be a number"),
+    ("HarmonicBalance n_harmonics=True", lambda: cb.HarmonicBalance(_duffing(), True),
+     "n_harmonics must be an integer"),
+    ("HarmonicControl tol=2", lambda: cb.HarmonicControl(tol=2), "tol must satisfy 0 < tol"),
+    ("Surface.from_tables of a backbone", lambda: cb.Surface.from_tables(cb.load("w.h5")),
+     "the archive holds no surface 'surface'"),
+]
+
+
+@pytest.mark.parametrize("call, needle", [c[1:] for c in CORPUS_API],
+                         ids=[c[0] for c in CORPUS_API])
+def test_api_corpus_of_malformed_values(call, needle, api_dir, monkeypatch):
+    test_api_bad_input_everywhere(call, needle, api_dir, monkeypatch)

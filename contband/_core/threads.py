@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import inspect
 import os
 import threading
 
@@ -212,9 +213,18 @@ def managed(fn):
     It runs with the policy for a small problem (one thread by default); the
     :func:`solving` of a continuation inside then follows the size of its problem.
     """
+    signature = inspect.signature(fn)
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
+        try:  # an unknown or missing argument: one line with the valid names
+            signature.bind(*args, **kwargs)
+        except TypeError as exc:
+            from contband._core.errors import ParameterError
+
+            valid = ", ".join(n for n, p in signature.parameters.items()
+                              if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD))
+            raise ParameterError(f"{fn.__name__}() {exc}; valid arguments: {valid}") from None
         with solving(0, False):
             return fn(*args, **kwargs)
     return wrapper

@@ -78,7 +78,9 @@ def check_budgets(max_seconds, h_max, h_range) -> tuple[float | None, tuple[int,
     if max_seconds is not None:
         max_seconds = number("max_seconds", max_seconds, positive=True)
     if h_max is not None:
-        h_max = integer("h_max", h_max, 1)
+        from contband.analyses._common import MAX_HARMONICS
+
+        h_max = integer("h_max", h_max, 1, MAX_HARMONICS)
         try:
             lo = int(h_range[0])
         except (TypeError, ValueError, IndexError):

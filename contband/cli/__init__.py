@@ -245,10 +245,9 @@ def _main(argv: list[str] | None) -> int:
             devnull = os.open(os.devnull, os.O_WRONLY)
             os.dup2(devnull, sys.stdout.fileno())
             return 0
-        except OSError as exc:  # e.g. a plot on a full disk: what, where, why
-            where = f" {exc.filename}" if exc.filename else ""
-            print(f"contband: error: cannot write{where}: {exc.strerror or exc}",
-                  file=sys.stderr)
+        except OSError as exc:  # e.g. a plot on a full disk, a name too long: where, why
+            where = f"{exc.filename}: " if exc.filename else "input/output error: "
+            print(f"contband: error: {where}{exc.strerror or exc}", file=sys.stderr)
             return 2
 
 

@@ -257,6 +257,9 @@ def run_plot(args) -> int:
     names = dict(plottable(a))
     if args.branch:
         asked = [n.strip() for n in args.branch.split(",") if n.strip()]
+        if not asked:
+            raise ParameterError(f"--branch must name a branch or surface, got "
+                                 f"{args.branch!r}; `contband info {args.file}` lists them")
         bad = [n for n in asked if n not in names]
         if bad:
             raise ParameterError(f"--branch {', '.join(bad)}: not in {args.file}; "

@@ -223,11 +223,30 @@ def _check(tasks: Sequence[Task], workers, retries) -> list[Task]:
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise ParameterError(f"task names must be unique; repeated: {', '.join(dup)}")
-    if workers is not None and (int(workers) != workers or workers < 1):
-        raise ParameterError(f"workers must be an integer >= 1, got {workers!r}")
-    if int(retries) != retries or retries < 0:
-        raise ParameterError(f"retries must be an integer >= 0, got {retries!r}")
+    check_execution(workers, retries)
     return tasks
+
+
+def max_workers() -> int:
+    """The most local worker processes of one run: 4 per core (as ``--workers``)."""
+    return 4 * cores()
+
+
+#: Most further attempts of a failed task.
+MAX_RETRIES = 100
+
+
+def check_execution(workers=None, retries=1, threads=None) -> None:
+    """Refuse ``workers``, ``retries`` or ``threads`` that are not counts in range.
+
+    One line naming the argument (``workers must be an integer >= 1 and <= 8, got 0``),
+    before anything starts: :func:`run_tasks` and :func:`~contband.io.resume.resume`.
+    """
+    from contband._core import checks
+
+    checks.optional(checks.integer, "workers", workers, 1, max_workers())
+    checks.integer("retries", retries, 0, MAX_RETRIES)
+    checks.optional(checks.integer, "threads", threads, 1, 4096)
 
 
 def run_tasks(tasks: Sequence[Task], *, workers: int | None = None, executor=None,

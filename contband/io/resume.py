@@ -98,10 +98,12 @@ def resume(path, *, workers: int | None = None, executor=None, retries: int = 1,
         When something unfinished cannot be resumed (no stored call, or its model
         class cannot be imported), before anything is computed.
     """
+    from contband.execution import check_execution
     from contband.io.archive import ArchiveWriter
 
     if progress is not None and not callable(progress):
         raise ParameterError(f"progress must be callable, got {type(progress).__name__}")
+    check_execution(workers, retries, threads)  # before the archive is opened
     writer = ArchiveWriter(path, resume=True)
     with writer:
         plan, jobs = _plan(writer, path)
