@@ -204,6 +204,37 @@ def _alive(pid: int) -> bool:
         return False
 
 
+def _fork_server_hook(_=0):
+    """In a worker: is the fork server's quiet hook there, and what does it silence?"""
+    from contband.execution import _server
+
+    code = compile("def _main():\n    raise FileNotFoundError(2, 'No such file')\n",
+                   "/usr/lib/python3/multiprocessing/spawn.py", "exec")
+    space: dict = {}
+    exec(code, space)
+    try:
+        space["_main"]()
+    except FileNotFoundError as exc:
+        late = _server._started_late(type(exc), exc.__traceback__)
+    try:
+        raise FileNotFoundError(2, "elsewhere")
+    except FileNotFoundError as exc:
+        other = _server._started_late(type(exc), exc.__traceback__)
+    return sys.excepthook is _server.quiet_hook, late, other
+
+
+def test_a_worker_started_during_shutdown_prints_no_traceback():
+    # A Ctrl-C just as the workers start: a worker forked after the pool has gone fails
+    # to unpickle its semaphores (FileNotFoundError in multiprocessing.spawn._main) and
+    # the fork server printed that traceback under the one "interrupted" line (1 of 8
+    # runs of the fault table). The fork server's hook is silent for exactly that.
+    from contband.execution import Task, run_tasks
+
+    [(hooked, late, other)] = run_tasks([Task(_fork_server_hook, {})], workers=2)
+    assert hooked and late and not other
+    assert "contband.execution._server" not in sys.modules  # only in the fork server
+
+
 @pytest.mark.skipif(not os.path.isdir("/proc"), reason="counts processes in /proc")
 def test_no_process_outlives_a_killed_parent_with_two_workers(tmp_path):
     proc = _start([*BATCH, "--count", "12", "--workers", "2"], tmp_path / "o.h5")

@@ -120,7 +120,8 @@ class LocalPool:
         # forkserver: workers fork from a clean server that imported contband once
         # (fast start, and no fork of this process's BLAS or pyfftw threads)
         ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(["contband", "contband.execution._workers"])
+        ctx.set_forkserver_preload(["contband", "contband.execution._workers",
+                                    "contband.execution._server"])
         return ProcessPoolExecutor(max_workers=self.n, mp_context=ctx, initializer=init,
                                    initargs=(os.getpid(),))
 
