@@ -494,3 +494,19 @@ def test_dask_local_cluster_serves_no_dashboard_and_stays_quiet(capfd):
             urllib.request.urlopen(f"http://127.0.0.1:{port}/status", timeout=10)
         assert client.submit(abs, -3).result() == 3
     assert "INFO" not in capfd.readouterr().err
+
+
+def test_a_full_disk_outside_the_archive_says_what_is_kept(monkeypatch, capsys):
+    # e.g. a figure or report of reproduce on a disk that filled: an OSError without a
+    # file name still ends in one line, with what the command keeps on disk
+    from contband.cli import _common
+    from contband.cli import reproduce as reproduce_cli
+
+    def full(args):
+        _common.on_interrupt(lambda: "rep/reproduce.h5 keeps the sections that finished")
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(reproduce_cli, "run", full)
+    assert main(["reproduce", "--quick", "--sections", "linear"]) == 2
+    line = _one_line(capsys.readouterr().err, "contband: error: No space left on device; ")
+    assert line.endswith("rep/reproduce.h5 keeps the sections that finished")

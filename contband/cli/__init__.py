@@ -28,6 +28,7 @@ inside a long factorization that does not return to Python, the process ends wit
 from __future__ import annotations
 
 import argparse
+import errno
 import logging
 import os
 import re
@@ -246,8 +247,10 @@ def _main(argv: list[str] | None) -> int:
             os.dup2(devnull, sys.stdout.fileno())
             return 0
         except OSError as exc:  # e.g. a plot on a full disk, a name too long: where, why
-            where = f"{exc.filename}: " if exc.filename else "input/output error: "
-            print(f"contband: error: {where}{exc.strerror or exc}", file=sys.stderr)
+            where = f"{exc.filename}: " if exc.filename else ""
+            kept = _common.kept_note() if exc.errno in (errno.ENOSPC, errno.EDQUOT) else None
+            print(f"contband: error: {where}{exc.strerror or exc}"
+                  f"{f'; {kept}' if kept else ''}", file=sys.stderr)
             return 2
 
 

@@ -104,13 +104,18 @@ def clear_interrupt_note() -> None:
     _NOTE.clear()
 
 
+def kept_note() -> str | None:
+    """What the running command keeps on disk (its :func:`on_interrupt` note), or None."""
+    try:
+        return _NOTE[0]() if _NOTE else None
+    except Exception:  # noqa: BLE001 - the note must never hide the error it comes with
+        return None
+
+
 def stopped(kept: str | None = None) -> int:
     """Print ``contband: interrupted (SIGTERM); <what was kept>``; return 128 + signal."""
-    if kept is None and _NOTE:
-        try:
-            kept = _NOTE[0]()
-        except Exception:  # noqa: BLE001 - the note must never hide the interrupt
-            kept = None
+    if kept is None:
+        kept = kept_note()
     tail = f"; {kept}" if kept else ""
     print(f"contband: interrupted ({interrupts.name()}){tail}", file=sys.stderr)
     return interrupts.exit_code()
