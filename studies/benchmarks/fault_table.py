@@ -1,12 +1,13 @@
 """The fault table of issue 18: each signal / disk / permission / damage case x each command.
 
-    python studies/benchmarks/fault_table.py [--quick] [--only CASE,...] [--out table.md]
+    python studies/benchmarks/fault_table.py [--commands C,...] [--only CASE,...] [--out F]
 
 Every command runs the real ``contband`` entry point (``python -m contband_cli``) on a tiny
 problem; ``resume`` is the resume of a surface killed (SIGKILL) after two of its 8 tasks,
 and the fault hits the resume. For each case the table shows the exit code and what was
 kept: the points and tasks in the archive after the fault, and whether ``contband resume``
-then ended identical to an uninterrupted run (``= ref``; times and work counters aside). The disk
+then ended identical to an uninterrupted run (``= ref``; times and work counters aside);
+for ``reproduce``, whose interrupt line says to run it again, the command run again. The disk
 cases run on a small tmpfs (root only; skipped otherwise): "full at start" leaves less
 than the minimum free, "fills mid-run" fills the file system with a filler file once the
 run has stored some points, then frees it and resumes. The orphan count is the number of
@@ -135,6 +136,17 @@ def same(a: Path, b: Path) -> bool:
     return bool(ok)
 
 
+def recover(name, arch: Path, out: Path) -> subprocess.CompletedProcess:
+    """What the interrupt line says to do: ``contband resume``; for reproduce, run it again.
+
+    ``reproduce`` keeps the sections that finished (its archive) and is run again for
+    the others (the sections not yet started have no stored call that resume could run).
+    """
+    args = argv(name, out) if name == "reproduce" else cmd("resume", str(arch))
+    return subprocess.run([*args, "--quiet"], env=ENV, capture_output=True, text=True,
+                          timeout=1800)
+
+
 def wait_for_points(proc, path: Path, k: int = 3, timeout: float = 300) -> bool:
     """Wait for ``k`` points more than ``path`` had at the start, tasks still to do."""
     k += max(points(path)[0], 0) if path.exists() else 0
@@ -175,11 +187,11 @@ def run_signal(name, sig, tmp: Path, refs: dict) -> str:
     _, err = proc.communicate(timeout=600)
     n, done, total = points(arch)
     kept = f"{n} pts" + (f", {done}/{total} tasks" if total else "")
-    r = subprocess.run(cmd("resume", str(arch), "--quiet"), env=ENV, capture_output=True,
-                       text=True, timeout=900)
+    r = recover(name, arch, out)
     eq = same(arch, refs[name]) if name in refs else None
     tail = "" if sig == signal.SIGKILL else f"; {one_line(err)[:60]}"
-    return (f"rc {proc.returncode}; kept {kept}; resume rc {r.returncode}"
+    again = "again" if name == "reproduce" else "resume"
+    return (f"rc {proc.returncode}; kept {kept}; {again} rc {r.returncode}"
             f"{', = ref' if eq else ', differs' if eq is False else ''}{tail}")
 
 
@@ -246,11 +258,11 @@ def run_disk_mid(name, tmp: Path, refs: dict) -> str:
         n, done, total = points(arch)
         if filler.exists():
             filler.unlink()
-        r = subprocess.run(cmd("resume", str(arch), "--quiet"), env=ENV, capture_output=True,
-                           text=True, timeout=900)
+        r = recover(name, arch, out)
         eq = same(arch, refs[name]) if name in refs else None
         return (f"rc {proc.returncode}; on disk {n} pts; resume rc {r.returncode}"
-                f"{', = ref' if eq else ''}; {one_line(err)[:70]}")
+                f"{', = ref' if eq else ', differs' if eq is False else ''}; "
+                f"{one_line(err)[:70]}")
     finally:
         subprocess.run(["umount", str(mnt)])
 
