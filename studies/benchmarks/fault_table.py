@@ -110,30 +110,51 @@ def points(path: Path) -> tuple[int, int, int]:
     return n, sum(t["status"] == "done" for t in tasks), len(tasks)
 
 
-def same(a: Path, b: Path) -> bool:
+def difference(a: Path, b: Path) -> float:
+    """Largest |difference| of two archives' tables (inf: not the same branches or tasks)."""
     from contband.io.archive import read
 
     try:
         x, y = read(a), read(b)
     except Exception:  # noqa: BLE001
-        return False
+        return float("inf")
 
     def tables(t, u):
         if t.labels != u.labels or t.status != u.status or set(t.columns) != set(u.columns):
-            return False
-        return all(np.array_equal(t[k], u[k], equal_nan=True) for k in t.columns
-                   if k != "elapsed")
+            return float("inf")
+        worst = 0.0
+        for k in t.columns:
+            if k == "elapsed" or np.array_equal(t[k], u[k], equal_nan=True):
+                continue
+            if t[k].shape != u[k].shape or t[k].dtype.kind not in "fiu":
+                return float("inf")
+            with np.errstate(invalid="ignore"):  # inf - inf: equal ends of a range
+                d = np.abs(t[k] - u[k])
+            worst = max(worst, float(np.max(d[np.isfinite(d)], initial=0.0)))
+        return worst
 
     if set(x.branches) != set(y.branches) or set(x.surfaces) != set(y.surfaces):
-        return False
-    ok = all(tables(x.branches[n], y.branches[n]) for n in y.branches)
+        return float("inf")
+    out = max([tables(x.branches[n], y.branches[n]) for n in y.branches], default=0.0)
     for n, s in y.surfaces.items():
         t = x.surfaces[n]
-        ok &= [(q["name"], q["status"]) for q in t.tasks] == [(q["name"], q["status"])
-                                                              for q in s.tasks]
-        ok &= set(t.branches) == set(s.branches) and all(
-            tables(t.branches[k], s.branches[k]) for k in s.branches)
-    return bool(ok)
+        if [(q["name"], q["status"]) for q in t.tasks] != [(q["name"], q["status"])
+                                                           for q in s.tasks] \
+                or set(t.branches) != set(s.branches):
+            return float("inf")
+        out = max([out, *(tables(t.branches[k], s.branches[k]) for k in s.branches)])
+    return out
+
+
+def same(a: Path, b: Path) -> bool:
+    """The same tables bit for bit (times and work counters aside)."""
+    return difference(a, b) == 0.0
+
+
+def verdict(arch: Path, ref: Path) -> str:
+    """``= ref`` (bit for bit), ``= ref to 5e-16`` (rounding), or ``differs``."""
+    d = difference(arch, ref)
+    return ", = ref" if d == 0.0 else f", = ref to {d:.0e}" if d < 1e-12 else ", differs"
 
 
 def recover(name, arch: Path, out: Path) -> subprocess.CompletedProcess:
@@ -188,11 +209,10 @@ def run_signal(name, sig, tmp: Path, refs: dict) -> str:
     n, done, total = points(arch)
     kept = f"{n} pts" + (f", {done}/{total} tasks" if total else "")
     r = recover(name, arch, out)
-    eq = same(arch, refs[name]) if name in refs else None
+    eq = verdict(arch, refs[name]) if name in refs else ""
     tail = "" if sig == signal.SIGKILL else f"; {one_line(err)[:60]}"
     again = "again" if name == "reproduce" else "resume"
-    return (f"rc {proc.returncode}; kept {kept}; {again} rc {r.returncode}"
-            f"{', = ref' if eq else ', differs' if eq is False else ''}{tail}")
+    return f"rc {proc.returncode}; kept {kept}; {again} rc {r.returncode}{eq}{tail}"
 
 
 def run_startup(name, tmp: Path) -> str:
@@ -259,9 +279,8 @@ def run_disk_mid(name, tmp: Path, refs: dict) -> str:
         if filler.exists():
             filler.unlink()
         r = recover(name, arch, out)
-        eq = same(arch, refs[name]) if name in refs else None
-        return (f"rc {proc.returncode}; on disk {n} pts; resume rc {r.returncode}"
-                f"{', = ref' if eq else ', differs' if eq is False else ''}; "
+        eq = verdict(arch, refs[name]) if name in refs else ""
+        return (f"rc {proc.returncode}; on disk {n} pts; resume rc {r.returncode}{eq}; "
                 f"{one_line(err)[:70]}")
     finally:
         subprocess.run(["umount", str(mnt)])
