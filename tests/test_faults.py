@@ -510,3 +510,45 @@ def test_a_full_disk_outside_the_archive_says_what_is_kept(monkeypatch, capsys):
     assert main(["reproduce", "--quick", "--sections", "linear"]) == 2
     line = _one_line(capsys.readouterr().err, "contband: error: No space left on device; ")
     assert line.endswith("rep/reproduce.h5 keeps the sections that finished")
+
+
+# -- every command, through the fault study (slow: a reference run of each) -----------------
+def _study():
+    sys.path.insert(0, str(os.path.join(os.path.dirname(__file__), "..", "studies",
+                                        "benchmarks")))
+    import fault_table
+
+    return fault_table
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command", ["backbone", "response", "sweep", "batch", "surface",
+                                     "resume", "reproduce"])
+def test_every_command_stops_on_sigterm_keeps_its_points_and_recovers(command, tmp_path):
+    ft = _study()
+    ft.TMP.append(str(tmp_path))
+    base = "surface" if command == "resume" else command
+    ref = tmp_path / f"ref-{base}.h5"
+    subprocess.run(ft.argv(base, ref) + ["--quiet"], env=ENV, capture_output=True,
+                   timeout=1800, cwd=tmp_path)
+    if base == "reproduce":
+        (tmp_path / "rep").rename(tmp_path / "rep-ref")
+        ref = tmp_path / "rep-ref" / "reproduce.h5"
+    cell = ft.run_signal(command, signal.SIGTERM, tmp_path, {command: ref})
+    assert cell.startswith("rc 143; kept "), cell
+    assert " rc 0, = ref" in cell or " rc 1, = ref" in cell, cell  # to rounding at most
+    assert "1 line(s): contband: interrupted (SIGTERM)" in cell and "TRACEBACK" not in cell
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(os.geteuid() != 0, reason="mounts a tmpfs")
+@pytest.mark.parametrize("command", ["backbone", "response", "sweep", "batch", "surface",
+                                     "resume", "reproduce"])
+def test_every_command_refuses_a_full_disk_before_it_starts(command, tmp_path):
+    ft = _study()
+    ft.TMP.append(str(tmp_path))
+    cell = ft.run_disk_start(command, tmp_path)
+    if cell.startswith("skipped"):
+        pytest.skip(cell)
+    assert cell.startswith("rc 2; ") and "new nothing" in cell, cell
+    assert "1 line(s): contband: error: " in cell and "KiB free" in cell, cell
