@@ -551,4 +551,4 @@ def test_every_command_refuses_a_full_disk_before_it_starts(command, tmp_path):
     if cell.startswith("skipped"):
         pytest.skip(cell)
     assert cell.startswith("rc 2; ") and "new nothing" in cell, cell
-    assert "1 line(s): contband: error: " in cell and "KiB free" in cell, cell
+    assert "1 line(s): contband: error: " in cell and ": onl" in cell, cell  # only N free
