@@ -378,6 +378,44 @@ def orphans(tmp: Path) -> int:
     return len(left)
 
 
+def condensed(cell: str) -> str:
+    """A short cell for the grid: ``130; 64 pts, 2/8 tasks; = ref`` (one line printed).
+
+    The exit code, what the file kept, whether the recovery (resume, or reproduce run
+    again) ended as the uninterrupted run; ``(2 lines)`` or ``TRACEBACK`` where the
+    command printed more than its one line.
+    """
+    import re
+
+    lines = re.search(r"(TRACEBACK )?(\d+) line\(s\)", cell)
+    note = ""
+    if lines and (lines.group(1) or lines.group(2) != "1"):
+        note = f" ({'TRACEBACK, ' if lines.group(1) else ''}{lines.group(2)} lines)"
+    out = re.sub(r"^rc (-?\d+); ", r"\1; ", cell)
+    out = re.sub(r"; (\d )?line\(s\).*$|; TRACEBACK.*$", "", out)
+    out = re.sub(r"(kept|on disk) ", "", out)
+    out = re.sub(r"; (resume|again) rc \d+(, )?", "; ", out)
+    out = re.sub(r"^2nd writer refused via link, target and \./ \(while it ran\); rc (\d+); "
+                 r"link kept: True; target written: True$",
+                 r"2nd writer refused; \1; link kept", out)
+    out = out.replace("unchanged, 0444", "unchanged, 0444 kept")
+    out = out.replace("new nothing", "nothing created").replace("; ; ", "; ")
+    return out.rstrip("; ") + note
+
+
+def grid(rows, names) -> str:
+    """The table as cases x commands (the damage and orphan rows below it)."""
+    cases = list(dict.fromkeys(c for c, n, _ in rows if n in names))
+    cell = {(c, n): v for c, n, v in rows}
+    head = "| case | " + " | ".join(names) + " |\n|---|" + "---|" * len(names) + "\n"
+    body = "".join("| " + c + " | " + " | ".join(condensed(cell.get((c, n), "")).replace(
+        "|", "/") for n in names) + " |\n" for c in cases if not c.startswith(("8-byte",
+                                                                             "SIGKILL, 2")))
+    rest = "".join(f"| {c} | {n}: {v} |\n" for c, n, v in rows
+                   if c.startswith(("8-byte", "SIGKILL, 2")))
+    return head + body + ("\n| case | result |\n|---|---|\n" + rest if rest else "")
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--only", default=None)
@@ -442,8 +480,9 @@ def main():
     text = "| case | command | exit code, kept, resume |\n|---|---|---|\n" + "\n".join(
         f"| {c} | {n} | {cell} |" for c, n, cell in rows)
     if args.out:
-        Path(args.out).write_text(text + "\n")
+        Path(args.out).write_text(text + "\n\n" + grid(rows, names))
     print(text)
+    print(grid(rows, names))
 
 
 if __name__ == "__main__":
