@@ -123,8 +123,10 @@ class Faulty(System):
 def _fresh_checks():
     """Every test sees the tangent check again (it runs once per model per process)."""
     model_checks._checked.clear()
+    model_checks._attempts.clear()
     yield
     model_checks._checked.clear()
+    model_checks._attempts.clear()
 
 
 def _response(fault, **kw):
@@ -261,3 +263,13 @@ def test_the_command_line_gives_one_line_for_a_wrong_model(capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(
         "contband: error: Wrong.nonlinear_tangent (dfdq) does not match"), err
+
+
+def test_a_check_that_says_nothing_gives_up_after_a_few_tries(monkeypatch):
+    # k3 = 0 all along: every comparison is inconclusive; the force is not evaluated
+    # four more times per Jacobian for the whole run
+    calls = []
+    monkeypatch.setattr(model_checks, "_differences", lambda *a: calls.append(1) or (
+        np.zeros_like(a[1]), 0.0))
+    br = cb.backbone(Faulty(k3=0.0), (0.0, 1.0), max_points=60)
+    assert len(br) > 20 and len(calls) == 2 * model_checks.MAX_ATTEMPTS

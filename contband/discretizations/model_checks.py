@@ -30,7 +30,12 @@ RTOL = 1e-3
 #: The difference step, relative to the size of the state (the directions' scale).
 STEP = 1e-6
 
+#: Inconclusive comparisons (a force that vanishes where it is taken) before the check
+#: gives up for that model: it must not double the cost of a run where it says nothing.
+MAX_ATTEMPTS = 20
+
 _checked: set = set()  # (class, options) whose tangent agreed with the differences
+_attempts: dict = {}  # (class, options) -> inconclusive comparisons so far
 
 
 def _key(system):
@@ -121,6 +126,8 @@ def check_tangent(system, q: np.ndarray, qd: np.ndarray, dfdq: np.ndarray,
         return
     if not np.any(q):  # the linear start (q = 0): a tangent of zero size says nothing
         return
+    if _attempts.get(key, 0) >= MAX_ATTEMPTS:
+        return
     rows, cols = (np.asarray(v) for v in system.tangent_pattern)
     rng = np.random.default_rng(12345)
     # directions of the size of each DOF's motion (the whole state's where it is at rest)
@@ -157,6 +164,8 @@ def check_tangent(system, q: np.ndarray, qd: np.ndarray, dfdq: np.ndarray,
     # every model without velocity dependence: it agrees or says nothing)
     if verdicts[0] == AGREES:
         _checked.add(key)
+    else:
+        _attempts[key] = _attempts.get(key, 0) + 1
 
 
 def excitations(system, loads, what: str = "excitation()") -> None:
