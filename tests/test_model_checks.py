@@ -22,7 +22,7 @@ from contband.discretizations import model_checks
 
 FAULTS = ("none", "nan_mid", "inf_mid", "raise_mid", "tnan_mid", "nan_start", "tshape",
           "tscale", "tmiss_qd", "pattern", "transposed", "fshape", "exc_shape", "exc_type",
-          "deriv_nan", "deriv_shape", "dk_shape", "tuple_len")
+          "deriv_nan", "deriv_shape", "dk_shape", "tuple_len", "velocity_ok")
 
 
 class Faulty(System):
@@ -65,7 +65,7 @@ class Faulty(System):
             raise ValueError("amplitude beyond my table")
         if b == "nan_start":
             f[:, 0] += np.nan
-        if b == "tmiss_qd":  # a velocity term the tangent forgets
+        if b in ("tmiss_qd", "velocity_ok"):  # a velocity term (tmiss_qd: no dfdqd)
             f[:, 1] += 0.3 * qd[:, 1] ** 3
         return f[:, :1] if b == "fshape" else f
 
@@ -76,6 +76,8 @@ class Faulty(System):
             return np.array([0]), np.array([1])
         if b == "transposed":  # df1/dq0 = 0.2 q1^2 put at (0, 1)
             return np.array([0, 0, 1]), np.array([0, 1, 1])
+        if b == "velocity_ok":  # the velocity term's df1/dqd1 at (1, 1)
+            return np.array([0, 1]), np.array([0, 1])
         return np.array([0]), np.array([0])
 
     def nonlinear_tangent(self, q, qd):
@@ -91,6 +93,9 @@ class Faulty(System):
             return np.hstack([d, 0.2 * q[:, 1:] ** 2, 0.4 * q[:, :1] * q[:, 1:]]), None
         if b == "tuple_len":
             return (d,)
+        if b == "velocity_ok":
+            z = np.zeros_like(d)
+            return np.hstack([d, z]), np.hstack([z, 0.9 * qd[:, 1:] ** 2])
         return d, None
 
     def excitation(self):
@@ -135,6 +140,7 @@ def _response(fault, **kw):
 
 def test_a_correct_model_runs_to_the_end():
     assert _response("none", stability=True).status is Status.REACHED_END
+    assert _response("velocity_ok", stability=True).status is Status.REACHED_END
     assert cb.backbone(Faulty(), (0.0, 1.5), max_points=150).status is Status.REACHED_END
 
 
@@ -228,6 +234,7 @@ def _builtin_models():
     yield VacuumString(n_elements=8, strain="moderate"), 0.01
     yield KirchhoffString(), 0.01
     yield BandInAir(mesh_level=0), 0.01
+    yield Faulty(fault="velocity_ok"), 1.0  # a velocity-dependent force, exact dfdqd
     yield ModalStateBand(mesh_level=0, formulation="modal", n_modes=6), 0.01
 
 

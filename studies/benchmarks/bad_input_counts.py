@@ -52,7 +52,8 @@ def main() -> None:
         print(f"| {k} | " + " | ".join(map(str, row)) + f" | {sum(row)} |")
     tot = [sum(v for k, v in counts[r].items() if not k.startswith("  ")) for r in ROUNDS]
     print("| all | " + " | ".join(map(str, tot)) + f" | {sum(tot)} |")
-    print(f"\nuser-model faults (tests/test_model_checks.py): {len(m.FAULTS) - 1} planted "
+    planted = [f for f in m.FAULTS if f not in ("none", "velocity_ok")]  # those 2 are right
+    print(f"\nuser-model faults (tests/test_model_checks.py): {len(planted)} planted "
           "faults, each a ModelError naming the method or a branch kept with MODEL_ERROR")
 
 
