@@ -231,6 +231,12 @@ def mount(path: Path, size: str) -> bool:
                           capture_output=True).returncode == 0
 
 
+def unmount(path: Path) -> None:
+    """Unmount the study's tmpfs; lazily if a process still holds a file there."""
+    if subprocess.run(["umount", str(path)], capture_output=True).returncode:
+        subprocess.run(["umount", "-l", str(path)], capture_output=True)
+
+
 def run_disk_start(name, tmp: Path) -> str:
     mnt = tmp / f"full-{name}"
     size = 40 * 1024
@@ -250,7 +256,7 @@ def run_disk_start(name, tmp: Path) -> str:
         return (f"rc {r.returncode}; {kept}new {left or 'nothing'}; "
                 f"{one_line(r.stderr)[:70]}")
     finally:
-        subprocess.run(["umount", str(mnt)])
+        unmount(mnt)
 
 
 def run_disk_mid(name, tmp: Path, refs: dict) -> str:
@@ -283,7 +289,7 @@ def run_disk_mid(name, tmp: Path, refs: dict) -> str:
         return (f"rc {proc.returncode}; on disk {n} pts; resume rc {r.returncode}{eq}; "
                 f"{one_line(err)[:70]}")
     finally:
-        subprocess.run(["umount", str(mnt)])
+        unmount(mnt)
 
 
 def run_read_only(name, tmp: Path, refs: dict) -> str:
