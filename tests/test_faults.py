@@ -204,6 +204,37 @@ def _alive(pid: int) -> bool:
         return False
 
 
+def _fork_server_hook(_=0):
+    """In a worker: is the fork server's quiet hook there, and what does it silence?"""
+    from contband.execution import _server
+
+    code = compile("def _main():\n    raise FileNotFoundError(2, 'No such file')\n",
+                   "/usr/lib/python3/multiprocessing/spawn.py", "exec")
+    space: dict = {}
+    exec(code, space)
+    try:
+        space["_main"]()
+    except FileNotFoundError as exc:
+        late = _server._started_late(type(exc), exc.__traceback__)
+    try:
+        raise FileNotFoundError(2, "elsewhere")
+    except FileNotFoundError as exc:
+        other = _server._started_late(type(exc), exc.__traceback__)
+    return sys.excepthook is _server.quiet_hook, late, other
+
+
+def test_a_worker_started_during_shutdown_prints_no_traceback():
+    # A Ctrl-C just as the workers start: a worker forked after the pool has gone fails
+    # to unpickle its semaphores (FileNotFoundError in multiprocessing.spawn._main) and
+    # the fork server printed that traceback under the one "interrupted" line (1 of 8
+    # runs of the fault table). The fork server's hook is silent for exactly that.
+    from contband.execution import Task, run_tasks
+
+    [(hooked, late, other)] = run_tasks([Task(_fork_server_hook, {})], workers=2)
+    assert hooked and late and not other
+    assert "contband.execution._server" not in sys.modules  # only in the fork server
+
+
 @pytest.mark.skipif(not os.path.isdir("/proc"), reason="counts processes in /proc")
 def test_no_process_outlives_a_killed_parent_with_two_workers(tmp_path):
     proc = _start([*BATCH, "--count", "12", "--workers", "2"], tmp_path / "o.h5")
@@ -463,3 +494,61 @@ def test_dask_local_cluster_serves_no_dashboard_and_stays_quiet(capfd):
             urllib.request.urlopen(f"http://127.0.0.1:{port}/status", timeout=10)
         assert client.submit(abs, -3).result() == 3
     assert "INFO" not in capfd.readouterr().err
+
+
+def test_a_full_disk_outside_the_archive_says_what_is_kept(monkeypatch, capsys):
+    # e.g. a figure or report of reproduce on a disk that filled: an OSError without a
+    # file name still ends in one line, with what the command keeps on disk
+    from contband.cli import _common
+    from contband.cli import reproduce as reproduce_cli
+
+    def full(args):
+        _common.on_interrupt(lambda: "rep/reproduce.h5 keeps the sections that finished")
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(reproduce_cli, "run", full)
+    assert main(["reproduce", "--quick", "--sections", "linear"]) == 2
+    line = _one_line(capsys.readouterr().err, "contband: error: No space left on device; ")
+    assert line.endswith("rep/reproduce.h5 keeps the sections that finished")
+
+
+# -- every command, through the fault study (slow: a reference run of each) -----------------
+def _study():
+    sys.path.insert(0, str(os.path.join(os.path.dirname(__file__), "..", "studies",
+                                        "benchmarks")))
+    import fault_table
+
+    return fault_table
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command", ["backbone", "response", "sweep", "batch", "surface",
+                                     "resume", "reproduce"])
+def test_every_command_stops_on_sigterm_keeps_its_points_and_recovers(command, tmp_path):
+    ft = _study()
+    ft.TMP.append(str(tmp_path))
+    base = "surface" if command == "resume" else command
+    ref = tmp_path / f"ref-{base}.h5"
+    subprocess.run(ft.argv(base, ref) + ["--quiet"], env=ENV, capture_output=True,
+                   timeout=1800, cwd=tmp_path)
+    if base == "reproduce":
+        (tmp_path / "rep").rename(tmp_path / "rep-ref")
+        ref = tmp_path / "rep-ref" / "reproduce.h5"
+    cell = ft.run_signal(command, signal.SIGTERM, tmp_path, {command: ref})
+    assert cell.startswith("rc 143; kept "), cell
+    assert " rc 0, = ref" in cell or " rc 1, = ref" in cell, cell  # to rounding at most
+    assert "1 line(s): contband: interrupted (SIGTERM)" in cell and "TRACEBACK" not in cell
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(os.geteuid() != 0, reason="mounts a tmpfs")
+@pytest.mark.parametrize("command", ["backbone", "response", "sweep", "batch", "surface",
+                                     "resume", "reproduce"])
+def test_every_command_refuses_a_full_disk_before_it_starts(command, tmp_path):
+    ft = _study()
+    ft.TMP.append(str(tmp_path))
+    cell = ft.run_disk_start(command, tmp_path)
+    if cell.startswith("skipped"):
+        pytest.skip(cell)
+    assert cell.startswith("rc 2; ") and "new nothing" in cell, cell
+    assert "1 line(s): contband: error: " in cell and ": onl" in cell, cell  # only N free

@@ -10,6 +10,7 @@ from contband._core import checks
 from contband._core.checks import integer, number
 from contband._core.errors import ContbandWarning, ParameterError
 from contband._core.resources import available_memory, format_bytes, require_memory
+from contband.analyses.limits import MAX_HARMONICS
 from contband.analyses.tracer import DEFAULT_TOL, HarmonicControl
 from contband.continuation.options import NewtonOptions, StepOptions
 
@@ -158,8 +159,6 @@ def controlled(harmonics, eps2, h_range, tol, h_max=None,
         elif control.h_max > h_max:
             raise ParameterError(f"harmonics = {control.h_max} exceeds h_max = {h_max}")
     return control, max_seconds
-#: Largest harmonic count an analysis accepts (the memory estimate decides below it).
-MAX_HARMONICS = 512
 #: Most points of one branch an analysis accepts.
 MAX_POINTS = 10_000_000
 #: The methods of a ``sink`` (the archive writer's protocol).

@@ -34,6 +34,9 @@ from contband._core.errors import ParameterError
 from contband._core.status import Status
 from contband.analyses.resonance import Resonance, diagnose
 
+#: Largest harmonic count an analysis accepts (the memory estimate decides below it).
+MAX_HARMONICS = 512
+
 log = logging.getLogger("contband")
 
 #: Points over which the corrector's failures are counted (:attr:`Limits.stall_failures`).
@@ -89,7 +92,7 @@ def check_budgets(max_seconds, h_max, h_range) -> tuple[float | None, tuple[int,
     if max_seconds is not None:
         max_seconds = number("max_seconds", max_seconds, positive=True)
     if h_max is not None:
-        h_max = integer("h_max", h_max, 1)
+        h_max = integer("h_max", h_max, 1, MAX_HARMONICS)
         try:
             lo = int(h_range[0])
         except (TypeError, ValueError, IndexError):

@@ -1,11 +1,13 @@
 """The fault table of issue 18: each signal / disk / permission / damage case x each command.
 
-    python studies/benchmarks/fault_table.py [--quick] [--only CASE,...] [--out table.md]
+    python studies/benchmarks/fault_table.py [--commands C,...] [--only CASE,...] [--out F]
 
 Every command runs the real ``contband`` entry point (``python -m contband_cli``) on a tiny
-problem. For each case the table shows the exit code and what was kept: the points and
-tasks in the archive after the fault, and whether ``contband resume`` then ended
-identical to an uninterrupted run (``= ref``; times and work counters aside). The disk
+problem; ``resume`` is the resume of a surface killed (SIGKILL) after two of its 8 tasks,
+and the fault hits the resume. For each case the table shows the exit code and what was
+kept: the points and tasks in the archive after the fault, and whether ``contband resume``
+then ended identical to an uninterrupted run (``= ref``; times and work counters aside);
+for ``reproduce``, whose interrupt line says to run it again, the command run again. The disk
 cases run on a small tmpfs (root only; skipped otherwise): "full at start" leaves less
 than the minimum free, "fills mid-run" fills the file system with a filler file once the
 run has stored some points, then frees it and resumes. The orphan count is the number of
@@ -41,6 +43,8 @@ COMMANDS = {
     "surface": ["surface", "string", "--set", "n_elements=8", "--velocities", "0.1:0.8:8",
                 "--harmonics", "4", "--amplitude", "0:0.006", "--workers", "2"],
     "reproduce": ["reproduce", "--quick", "--sections", "surfaces"],
+    # ``contband resume`` of a surface that was killed (SIGKILL) after two of its 8 tasks
+    "resume": ["resume", "--workers", "2"],
 }
 
 
@@ -50,6 +54,42 @@ def cmd(*args):
 
 def out_args(name, out: Path):
     return ["--out", str(out.parent / "rep")] if name == "reproduce" else ["--out", str(out)]
+
+
+def argv(name, out: Path) -> list[str]:
+    """The command line of ``name`` writing ``out`` (``resume``: ``out`` is resumed)."""
+    if name == "resume":
+        return cmd(*COMMANDS[name][:1], str(out), *COMMANDS[name][1:])
+    return cmd(*COMMANDS[name], *out_args(name, out))
+
+
+CUT: list[Path] = []
+
+
+def cut_surface(tmp: Path) -> Path:
+    """A surface archive (and its journal) killed with SIGKILL after 2 of its 8 tasks."""
+    if not CUT:
+        out = tmp / "cut" / "s.h5"
+        out.parent.mkdir()
+        proc = subprocess.Popen(argv("surface", out), env=ENV, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL)
+        t0 = time.monotonic()
+        while points(out)[1] < 2 and time.monotonic() - t0 < 600 and proc.poll() is None:
+            time.sleep(0.02)
+        proc.kill()
+        proc.wait()
+        CUT.append(out)
+    return CUT[0]
+
+
+def place(name, out: Path, tmp: Path) -> None:
+    """For ``resume``: put a copy of the cut surface (archive and journal) at ``out``."""
+    if name == "resume":
+        src = cut_surface(tmp)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        for f in src.parent.glob(src.name + "*"):
+            if not f.name.endswith(".lock"):
+                shutil.copy(f, out.parent / f.name.replace(src.name, out.name))
 
 
 def archive_of(name, out: Path) -> Path:
@@ -70,33 +110,67 @@ def points(path: Path) -> tuple[int, int, int]:
     return n, sum(t["status"] == "done" for t in tasks), len(tasks)
 
 
-def same(a: Path, b: Path) -> bool:
+def difference(a: Path, b: Path) -> float:
+    """Largest |difference| of two archives' tables (inf: not the same branches or tasks)."""
     from contband.io.archive import read
 
     try:
         x, y = read(a), read(b)
     except Exception:  # noqa: BLE001
-        return False
+        return float("inf")
 
     def tables(t, u):
         if t.labels != u.labels or t.status != u.status or set(t.columns) != set(u.columns):
-            return False
-        return all(np.array_equal(t[k], u[k], equal_nan=True) for k in t.columns
-                   if k != "elapsed")
+            return float("inf")
+        worst = 0.0
+        for k in t.columns:
+            if k == "elapsed" or np.array_equal(t[k], u[k], equal_nan=True):
+                continue
+            if t[k].shape != u[k].shape or t[k].dtype.kind not in "fiu":
+                return float("inf")
+            with np.errstate(invalid="ignore"):  # inf - inf: equal ends of a range
+                d = np.abs(t[k] - u[k])
+            worst = max(worst, float(np.max(d[np.isfinite(d)], initial=0.0)))
+        return worst
 
     if set(x.branches) != set(y.branches) or set(x.surfaces) != set(y.surfaces):
-        return False
-    ok = all(tables(x.branches[n], y.branches[n]) for n in y.branches)
+        return float("inf")
+    out = max([tables(x.branches[n], y.branches[n]) for n in y.branches], default=0.0)
     for n, s in y.surfaces.items():
         t = x.surfaces[n]
-        ok &= [(q["name"], q["status"]) for q in t.tasks] == [(q["name"], q["status"])
-                                                              for q in s.tasks]
-        ok &= set(t.branches) == set(s.branches) and all(
-            tables(t.branches[k], s.branches[k]) for k in s.branches)
-    return bool(ok)
+        if [(q["name"], q["status"]) for q in t.tasks] != [(q["name"], q["status"])
+                                                           for q in s.tasks] \
+                or set(t.branches) != set(s.branches):
+            return float("inf")
+        out = max([out, *(tables(t.branches[k], s.branches[k]) for k in s.branches)])
+    return out
+
+
+def same(a: Path, b: Path) -> bool:
+    """The same tables bit for bit (times and work counters aside)."""
+    return difference(a, b) == 0.0
+
+
+def verdict(arch: Path, ref: Path) -> str:
+    """``= ref`` (bit for bit), ``= ref to 5e-16`` (rounding), or ``differs``."""
+    d = difference(arch, ref)
+    return ", = ref" if d == 0.0 else f", = ref to {d:.0e}" if d < 1e-12 else ", differs"
+
+
+def recover(name, arch: Path, out: Path) -> subprocess.CompletedProcess:
+    """What the interrupt line says to do: ``contband resume``; for reproduce, run it again.
+
+    ``reproduce`` keeps the sections that finished (its archive) and is run again for
+    the others (the sections not yet started have no stored call that resume could run).
+    """
+    args = argv(name, out) if name == "reproduce" else cmd("resume", str(arch))
+    return subprocess.run([*args, "--quiet"], env=ENV, capture_output=True, text=True,
+                          timeout=1800)
 
 
 def wait_for_points(proc, path: Path, k: int = 3, timeout: float = 300) -> bool:
+    """Wait for ``k`` points more than ``path`` had at the start, tasks still to do."""
+    k += max(points(path)[0], 0) if path.exists() else 0
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout and proc.poll() is None:
         if path.exists():
@@ -123,7 +197,8 @@ def one_line(err: str) -> str:
 def run_signal(name, sig, tmp: Path, refs: dict) -> str:
     out = tmp / f"{name}-{sig}.h5"
     arch = archive_of(name, out)
-    proc = subprocess.Popen(cmd(*COMMANDS[name], *out_args(name, out)), env=ENV,
+    place(name, out, tmp)
+    proc = subprocess.Popen(argv(name, out), env=ENV,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     if not wait_for_points(proc, arch):
         proc.kill()
@@ -133,18 +208,17 @@ def run_signal(name, sig, tmp: Path, refs: dict) -> str:
     _, err = proc.communicate(timeout=600)
     n, done, total = points(arch)
     kept = f"{n} pts" + (f", {done}/{total} tasks" if total else "")
-    r = subprocess.run(cmd("resume", str(arch), "--quiet"), env=ENV, capture_output=True,
-                       text=True, timeout=900)
-    eq = same(arch, refs[name]) if name in refs else None
+    r = recover(name, arch, out)
+    eq = verdict(arch, refs[name]) if name in refs else ""
     tail = "" if sig == signal.SIGKILL else f"; {one_line(err)[:60]}"
-    return (f"rc {proc.returncode}; kept {kept}; resume rc {r.returncode}"
-            f"{', = ref' if eq else ', differs' if eq is False else ''}{tail}")
+    again = "again" if name == "reproduce" else "resume"
+    return f"rc {proc.returncode}; kept {kept}; {again} rc {r.returncode}{eq}{tail}"
 
 
 def run_startup(name, tmp: Path) -> str:
-    proc = subprocess.Popen(cmd(*COMMANDS[name], *out_args(name, tmp / f"{name}-su.h5")),
-                            env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            text=True)
+    place(name, tmp / f"{name}-su.h5", tmp)
+    proc = subprocess.Popen(argv(name, tmp / f"{name}-su.h5"), env=ENV,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     time.sleep(0.3)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
@@ -157,17 +231,32 @@ def mount(path: Path, size: str) -> bool:
                           capture_output=True).returncode == 0
 
 
+def unmount(path: Path) -> None:
+    """Unmount the study's tmpfs; lazily if a process still holds a file there."""
+    if subprocess.run(["umount", str(path)], capture_output=True).returncode:
+        subprocess.run(["umount", "-l", str(path)], capture_output=True)
+
+
 def run_disk_start(name, tmp: Path) -> str:
     mnt = tmp / f"full-{name}"
-    if os.geteuid() != 0 or not mount(mnt, "40k"):
+    size = 40 * 1024
+    if name == "resume":  # room for the cut archive, less than the start needs
+        src = cut_surface(tmp)
+        size += sum(f.stat().st_size for f in src.parent.glob(src.name + "*"))
+    if os.geteuid() != 0 or not mount(mnt, f"{size // 4096 * 4}k"):
         return "skipped (needs root)"
     try:
-        r = subprocess.run(cmd(*COMMANDS[name], *out_args(name, mnt / "x.h5")), env=ENV,
+        place(name, mnt / "x.h5", tmp)
+        before = {f.name: f.read_bytes() for f in mnt.iterdir()}
+        r = subprocess.run(argv(name, mnt / "x.h5"), env=ENV,
                            capture_output=True, text=True, timeout=300)
-        left = sorted(p.name for p in mnt.rglob("*"))
-        return f"rc {r.returncode}; left {left or 'nothing'}; {one_line(r.stderr)[:70]}"
+        left = sorted(p.name for p in mnt.rglob("*") if p.name not in before)
+        same_files = all((mnt / k).read_bytes() == v for k, v in before.items())
+        kept = f"{len(before)} files unchanged, " if before and same_files else ""
+        return (f"rc {r.returncode}; {kept}new {left or 'nothing'}; "
+                f"{one_line(r.stderr)[:70]}")
     finally:
-        subprocess.run(["umount", str(mnt)])
+        unmount(mnt)
 
 
 def run_disk_mid(name, tmp: Path, refs: dict) -> str:
@@ -177,7 +266,8 @@ def run_disk_mid(name, tmp: Path, refs: dict) -> str:
     try:
         out = mnt / "x.h5"
         arch = archive_of(name, out)
-        proc = subprocess.Popen(cmd(*COMMANDS[name], *out_args(name, out)), env=ENV,
+        place(name, out, tmp)
+        proc = subprocess.Popen(argv(name, out), env=ENV,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         if not wait_for_points(proc, arch):
             proc.kill()
@@ -194,24 +284,26 @@ def run_disk_mid(name, tmp: Path, refs: dict) -> str:
         n, done, total = points(arch)
         if filler.exists():
             filler.unlink()
-        r = subprocess.run(cmd("resume", str(arch), "--quiet"), env=ENV, capture_output=True,
-                           text=True, timeout=900)
-        eq = same(arch, refs[name]) if name in refs else None
-        return (f"rc {proc.returncode}; on disk {n} pts; resume rc {r.returncode}"
-                f"{', = ref' if eq else ''}; {one_line(err)[:70]}")
+        r = recover(name, arch, out)
+        eq = verdict(arch, refs[name]) if name in refs else ""
+        return (f"rc {proc.returncode}; on disk {n} pts; resume rc {r.returncode}{eq}; "
+                f"{one_line(err)[:70]}")
     finally:
-        subprocess.run(["umount", str(mnt)])
+        unmount(mnt)
 
 
 def run_read_only(name, tmp: Path, refs: dict) -> str:
     if name == "reproduce":
         return "n/a (writes a folder)"
     out = tmp / f"ro-{name}.h5"
-    shutil.copy(refs[name], out)
+    if name == "resume":
+        place(name, out, tmp)
+    else:
+        shutil.copy(refs[name], out)
     os.chmod(out, 0o444)
     before = out.read_bytes()
-    r = subprocess.run(cmd(*COMMANDS[name], "--out", str(out)), env=ENV, capture_output=True,
-                       text=True, timeout=300)
+    r = subprocess.run(argv(name, out), env=ENV, capture_output=True, text=True,
+                       timeout=300)
     kept = out.read_bytes() == before and oct(out.stat().st_mode & 0o777) == "0o444"
     return f"rc {r.returncode}; {'unchanged, 0444' if kept else 'CHANGED'}; " \
            f"{one_line(r.stderr)[:60]}"
@@ -225,8 +317,9 @@ def run_link(name, tmp: Path) -> str:
     from contband.io.files import check_output
 
     target, link = tmp / f"t-{name}.h5", tmp / f"l-{name}.h5"
+    place(name, target, tmp)
     link.symlink_to(target.name)
-    proc = subprocess.Popen(cmd(*COMMANDS[name], "--out", str(link)), env=ENV,
+    proc = subprocess.Popen(argv(name, link), env=ENV,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     wait_for_points(proc, target, k=1)
     refused = []
@@ -291,6 +384,44 @@ def orphans(tmp: Path) -> int:
     return len(left)
 
 
+def condensed(cell: str) -> str:
+    """A short cell for the grid: ``130; 64 pts, 2/8 tasks; = ref`` (one line printed).
+
+    The exit code, what the file kept, whether the recovery (resume, or reproduce run
+    again) ended as the uninterrupted run; ``(2 lines)`` or ``TRACEBACK`` where the
+    command printed more than its one line.
+    """
+    import re
+
+    lines = re.search(r"(TRACEBACK )?(\d+) line\(s\)", cell)
+    note = ""
+    if lines and (lines.group(1) or lines.group(2) != "1"):
+        note = f" ({'TRACEBACK, ' if lines.group(1) else ''}{lines.group(2)} lines)"
+    out = re.sub(r"^rc (-?\d+); ", r"\1; ", cell)
+    out = re.sub(r"; (\d )?line\(s\).*$|; TRACEBACK.*$", "", out)
+    out = re.sub(r"(kept|on disk) ", "", out)
+    out = re.sub(r"; (resume|again) rc \d+(, )?", "; ", out)
+    out = re.sub(r"^2nd writer refused via link, target and \./ \(while it ran\); rc (\d+); "
+                 r"link kept: True; target written: True$",
+                 r"2nd writer refused; \1; link kept", out)
+    out = out.replace("unchanged, 0444", "unchanged, 0444 kept")
+    out = out.replace("new nothing", "nothing created").replace("; ; ", "; ")
+    return out.rstrip("; ") + note
+
+
+def grid(rows, names) -> str:
+    """The table as cases x commands (the damage and orphan rows below it)."""
+    cases = list(dict.fromkeys(c for c, n, _ in rows if n in names))
+    cell = {(c, n): v for c, n, v in rows}
+    head = "| case | " + " | ".join(names) + " |\n|---|" + "---|" * len(names) + "\n"
+    body = "".join("| " + c + " | " + " | ".join(condensed(cell.get((c, n), "")).replace(
+        "|", "/") for n in names) + " |\n" for c in cases if not c.startswith(("8-byte",
+                                                                             "SIGKILL, 2")))
+    rest = "".join(f"| {c} | {n}: {v} |\n" for c, n, v in rows
+                   if c.startswith(("8-byte", "SIGKILL, 2")))
+    return head + body + ("\n| case | result |\n|---|---|\n" + rest if rest else "")
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--only", default=None)
@@ -309,8 +440,12 @@ def main():
     if not need & set(cases) and args.only and "damage" not in args.only:
         names_ref = []
     else:
-        names_ref = names if need & set(cases) else ["surface"]
+        names_ref = list(names) if need & set(cases) else ["surface"]
+    if "resume" in names_ref and "surface" not in names_ref:
+        names_ref.append("surface")
     for n in names_ref:
+        if n == "resume":
+            continue
         out = tmp / f"ref-{n}.h5"
         subprocess.run(cmd(*COMMANDS[n], *out_args(n, out), "--quiet"), env=ENV,
                        capture_output=True, timeout=1800)
@@ -318,6 +453,8 @@ def main():
         if n == "reproduce":
             (tmp / "rep").rename(tmp / "rep-ref")
             refs[n] = tmp / "rep-ref" / "reproduce.h5"
+    if "surface" in refs:
+        refs["resume"] = refs["surface"]
     rows = []
     for case in cases:
         for n in names:
@@ -349,8 +486,9 @@ def main():
     text = "| case | command | exit code, kept, resume |\n|---|---|---|\n" + "\n".join(
         f"| {c} | {n} | {cell} |" for c, n, cell in rows)
     if args.out:
-        Path(args.out).write_text(text + "\n")
+        Path(args.out).write_text(text + "\n\n" + grid(rows, names))
     print(text)
+    print(grid(rows, names))
 
 
 if __name__ == "__main__":
