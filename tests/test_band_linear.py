@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from contband.analyses.linear_air import (
+from contband.references import moving_string_frequencies, stationary_added_mass_frequency
+from contband.systems.fluid.band import BandInAir
+from contband.systems.fluid.linear_air import (
     linear_frequency,
     modal_mass_ratio,
 )
-from contband.references import moving_string_frequencies, stationary_added_mass_frequency
-from contband.systems.fluid.band import BandInAir
 from contband.systems.linear import coupled_mode
 from contband.systems.string.vacuum import VacuumString
 

@@ -4,8 +4,8 @@ The import graph is read from the source: every ``import`` and ``from ... import
 anywhere in a module (lazy ones inside functions included) and every string that names a
 package module (``importlib`` tables such as ``contband._PUBLIC``). An *upward arrow*
 is an import of a module on the same or a higher floor than the importer (floors of the
-top-level parts, and inner floors of ``io/`` and ``systems/``) or of a package's own
-``__init__`` from inside that package; a *circle* is a set of modules that import each
+top-level parts, and inner floors of ``analyses/``, ``io/`` and ``systems/``) or of a
+package's own ``__init__`` from inside that package; a *circle* is a set of modules that import each
 other (a strongly connected component).
 """
 
@@ -46,11 +46,27 @@ INNER_FLOORS = {
         ["archive"],                                    # write() and the public names
         ["__init__"],
     ],
+    "analyses": [
+        ["amplitude", "resonance", "stability", "integration", "verification"],  # numerics
+        ["problems", "limits", "shooting", "shapes"],   # what is solved; budgets, stalls
+        ["tracer"],                                     # how it is traced
+        ["_common", "outputs", "switching"],            # defaults and checks; reading
+        ["events", "starts"],                           # what is watched; how it starts
+        ["branches"],                                   # backbones other analyses start from
+        ["parameter"],                                  # a branch traced in a parameter
+        ["homotopy"],                                   # starts reached by a homotopy
+        ["finite_amplitude"],                           # a backbone from a finite amplitude
+        ["backbone", "response", "sweep", "supercritical", "fold", "verify",
+         "linear_air"],                                 # the public analyses
+        ["surface"],                                    # a family of backbones over V
+        ["__init__"],
+    ],
     "systems": [
         ["modal", "fluid.mesh", "fluid.reduced"],       # matrices, no model
         ["_base", "fluid.acoustic"],                    # the System protocol; the air's FE
-        ["duffing", "coupled_duffing", "subharmonic", "linear", "fluid.__init__"],
-        ["string.vacuum"],
+        ["duffing", "coupled_duffing", "subharmonic", "linear", "fluid.__init__",
+         "string.rotating_wave"],
+        ["string.vacuum", "fluid.linear_air"],
         ["string.kirchhoff", "string.__init__", "fluid.band"],
         ["fluid.modal_state"],
         ["__init__"],
@@ -59,10 +75,6 @@ INNER_FLOORS = {
 #: Circles that remain, each named with the step that removes it. Nothing else may
 #: appear; when one is gone the test asks for its entry to be deleted.
 ALLOWED_CIRCLES = {
-    # issue 20 item 1 (analyses that compose): a start, an event and a public analysis
-    # side by side in each of these files
-    "analyses composition": {"analyses.backbone", "analyses.response",
-                             "analyses.supercritical", "analyses.sweep"},
     # run_tasks' package imports its Dask backend, which imports cores() from the package
     "execution backend": {"execution.__init__", "execution.dask_backend"},
 }
@@ -307,8 +319,7 @@ LARGE_MODULES = {"analyses/tracer.py", "discretizations/harmonic_balance.py",
                  "paper/surfaces.py", "systems/fluid/band.py", "continuation/_base.py",
                  "_core/linalg.py", "paper/formulations.py", "paper/loading.py",
                  "plotting.py"}
-LONG_FUNCTIONS = {"analyses/tracer.py:trace", "analyses/sweep.py:parameter_continuation",
-                  "analyses/backbone.py:backbone", "analyses/fold.py:fold_continuation",
+LONG_FUNCTIONS = {"analyses/tracer.py:trace", "analyses/fold.py:fold_continuation",
                   "paper/supercritical.py:run", "paper/convergence.py:run",
                   "paper/surfaces.py:values", "paper/domain.py:run", "paper/linear.py:run",
                   "continuation/_base.py:iterate"}

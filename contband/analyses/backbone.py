@@ -2,63 +2,21 @@
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
-
 from contband._core import checks, threads
 from contband._core.checks import integer, numbers_list
-from contband._core.errors import NoSolutionError, ParameterError
-from contband._core.status import Status
-from contband.analyses._common import (
-    check_arguments,
-    check_memory,
-    check_range,
-    control_settings,
-    controlled,
-    resolve_step,
-)
-from contband.analyses.amplitude import peak_location
+from contband._core.errors import ParameterError
+from contband.analyses._common import check_arguments, check_range, controlled
+from contband.analyses.branches import linear_backbone
+from contband.analyses.events import amplitude_event, frequency_event
+from contband.analyses.finite_amplitude import finite_amplitude_backbone
 from contband.analyses.limits import Limits
-from contband.analyses.problems import Backbone
-from contband.analyses.tracer import point_data, trace
-from contband.continuation._base import Event
-from contband.continuation.branch import Branch, Point
+from contband.analyses.starts import linear_start
+from contband.continuation.branch import Branch
 from contband.continuation.options import NewtonOptions, StepOptions
-from contband.discretizations.harmonic_balance import HarmonicBalance
 from contband.systems._base import System
 
-
-def linear_start(system: System, mode: int, n_harmonics: int, ref: int,
-                 ref_given: bool = False):
-    """Unknowns ``[psi, omega, xi]`` of the linear mode ``mode`` (1-based), with psi_ref = 1."""
-    omega, phi = system.linear_mode(mode)
-    if abs(phi[ref]) < 1e-8 * np.max(np.abs(phi)):
-        if ref_given:
-            raise ParameterError(f"mode {mode} has a node at ref_dof = {ref}; choose another "
-                                 "mode or ref_dof")
-        raise ParameterError(
-            f"mode {mode} of model '{system.name}' has a node where the amplitude is "
-            "measured (the mid-span deflection for the string models); choose another mode")
-    phi = phi / phi[ref]
-    psi = np.zeros((2 * n_harmonics + 1, system.n_dof))
-    psi[1], psi[2] = phi.real, -phi.imag  # q = Re(phi e^{i tau}) = Re phi cos - Im phi sin
-    psi[2, ref] = 0.0
-    return np.concatenate([psi.ravel(), [omega, 0.0]]), omega
-
-
-def _amplitude_event(n_dof: int, ref: int, scale: float, target: float, label: str,
-                     terminal: bool = True, end_status: Status = Status.REACHED_END) -> Event:
-    def f(p: Point) -> float:
-        if "_peak" not in p.data:  # shared by the events and the record of the point
-            p.data["_peak"] = peak_location(np.exp(p.lam) * p.u[:-2].reshape(-1, n_dof)[:, ref])
-        return p.data["_peak"][0] / scale - target
-    return Event(label, f, terminal=terminal, end_status=end_status)
-
-
-def _frequency_event(scale: float, target: float, label: str = "UZ") -> Event:
-    """Non-terminal event :math:`|\\omega|/\\omega_{scale} - F` on ``[psi, omega, xi]`` unknowns."""
-    return Event(label, lambda p: abs(float(p.u[-2])) / scale - target)
+#: Old names, kept for code that imported them from here.
+__all__ = ["amplitude_event", "backbone", "frequency_event", "linear_start"]
 
 
 @threads.managed
@@ -181,46 +139,12 @@ def backbone(
         return _finite_amplitude_start(system, (a0, a1), start, harmonics, eps2, h_range,
                                        mode, max_points, progress, name, report_at, tol,
                                        limits, control)
-    ref = system.amplitude_dof() if ref_dof is None else integer("ref_dof", ref_dof, 0,
-                                                                 system.n_dof - 1)
-    check_memory(system, control)
-    free = system.with_params(force=0.0) if "force" in system.p else system
-    scale = free.amplitude_scale()
-    hb = HarmonicBalance(free, control.h_start)
-    try:
-        u0, omega0 = linear_start(free, mode, control.h_start, ref, ref_dof is not None)
-    except NoSolutionError as exc:
-        if "velocity" in system.p and system.p["velocity"] > 1.0 and hasattr(
-                system, "static_added_mass"):
-            raise NoSolutionError(
-                f"{exc}; a finite-amplitude branch may exist: start it with "
-                "start='rotating_wave' (CLI: --start rotating-wave)") from None
-        raise
-    problem = Backbone(hb, ref, omega0)
-    a_start = (a0 if a0 > 0 else 1e-3 * a1) * scale
-    first_points = []
-    if a0 == 0:
-        lin = Point(u0.copy(), -math.inf, np.zeros(u0.size + 1), label="")
-        lin.data.update(point_data(problem, Point(u0, 0.0, lin.tangent)))
-        lin.data.update(amplitude=0.0, epsilon2=0.0, error_estimate=0.0, linear_limit=True,
-                        _x=np.zeros_like(lin.data["_x"]))
-        if "amplitude_span" in lin.data:
-            lin.data["amplitude_span"] = 0.0
-        first_points.append(lin)
-    step = resolve_step(step, max_points, "backbone")
-    events = [_amplitude_event(free.n_dof, ref, scale, a1, "EP"),
-              _amplitude_event(free.n_dof, ref, scale, 0.1 * a_start / scale, "EP",
-                               end_status=Status.LEFT_DOMAIN)]
-    events += [_amplitude_event(free.n_dof, ref, scale, float(a), "UZ", terminal=False)
-               for a in report_at]
-    events += [_frequency_event(free.frequency_scale(), float(f)) for f in report_at_frequency]
-    branch = trace(problem, u0, math.log(a_start), control=control, continuer=continuer,
-                   step=step, newton=newton, events=events, direction=1.0,
-                   progress=progress, name=name, first_points=first_points,
-                   stability=stability, sink=sink, limits=limits)
-    branch.settings.update(analysis="backbone", mode=mode, ref_dof=ref,
-                           amplitude_range=(a0, a1), **control_settings(control))
-    return branch
+    ref = None if ref_dof is None else integer("ref_dof", ref_dof, 0, system.n_dof - 1)
+    return linear_backbone(system, a0, a1, control=control, limits=limits, mode=mode,
+                           ref_dof=ref, continuer=continuer, step=step, max_points=max_points,
+                           newton=newton, progress=progress, name=name, report_at=report_at,
+                           report_at_frequency=report_at_frequency, stability=stability,
+                           sink=sink)
 
 
 #: What ``backbone(start=...)`` above the critical speed cannot use, with the "unused" value.
@@ -244,18 +168,19 @@ def _finite_amplitude_start(system, amplitude, start, harmonics, eps2, h_range, 
                             max_points, progress, name, report_at, tol, limits,
                             control) -> Branch:
     """``backbone(start="rotating_wave" | "air_density")``: see ``supercritical_backbone``."""
-    from contband.analyses.supercritical import supercritical_backbone
-
     if start not in ("rotating_wave", "air_density"):
         raise ParameterError(
             f"start must be 'linear', 'rotating_wave' or 'air_density', got {start!r}")
     if "velocity" not in system.p or system.p["velocity"] <= 1.0:
         raise ParameterError(f"start={start!r} is for speeds above the critical one (V > 1)")
+    amplitude = check_range("amplitude", amplitude, positive=True)
     h = "auto" if control.adaptive else control.h_start
-    branch, info = supercritical_backbone(system, amplitude, start=start, harmonics=h,
-                                          eps2=eps2, h_range=(control.h_min, control.h_max),
-                                          mode=mode, max_points=max_points, progress=progress,
-                                          report_at=report_at, tol=tol, limits=limits)
+    branch, info = finite_amplitude_backbone(system, amplitude, start=start,
+                                             start_amplitude=None, harmonics=h,
+                                             eps2=eps2, h_range=(control.h_min, control.h_max),
+                                             mode=mode, max_points=max_points,
+                                             progress=progress, report_at=report_at, tol=tol,
+                                             limits=limits)
     branch.name = name
     branch.settings["start_info"] = {k: v for k, v in info.get("rotating_wave", {}).items()}
     return branch

@@ -68,6 +68,7 @@ from contband.analyses._common import (
     controlled,
     resolve_step,
 )
+from contband.analyses.branches import join
 from contband.analyses.limits import Limits
 from contband.analyses.problems import (
     ForcedResponse,
@@ -485,31 +486,10 @@ def fold_continuation(
         parts.append(trace(prob, u0, p0, control=control, continuer=cont, events=events,
                            direction=d, progress=_Recorder(parameter, progress), name=label,
                            limits=Limits(max_seconds=max_seconds)))
-    branch = parts[0] if len(parts) == 1 else _join(parts[0], parts[1])
+    branch = parts[0] if len(parts) == 1 else join(parts[0], parts[1])
     branch.settings.update(
         analysis="fold", parameter=parameter, bounds=(lo, hi),
         started_from=getattr(start, "name", "point"), start=dict(omega=omega, value=p0),
         fd_relative_step=FD_RELATIVE_STEP, **control_settings(control),
         harmonics="auto" if control.adaptive else control.h_start)
     return branch
-
-
-def _join(back: Branch, fwd: Branch) -> Branch:
-    """One branch from two traced from the same start in opposite directions.
-
-    The backward part is reversed (arclength negated, tangents flipped) and the
-    duplicate start point dropped; the branch succeeds when both parts did.
-    """
-    points = []
-    for p in reversed(back.points[1:]):
-        p.s, p.tangent = -p.s, -p.tangent
-        points.append(p)
-    out = Branch(points=points + fwd.points, name=fwd.name, settings=dict(fwd.settings),
-                 context=fwd.context)
-    out.status = back.status if fwd.success else fwd.status
-    counters = [b.settings.get("counters", {}) for b in (back, fwd)]
-    out.settings["counters"] = {k: sum(c.get(k, 0) for c in counters) for k in counters[1]}
-    issues = back.issues + fwd.issues  # what the events could not do, both parts
-    if issues:
-        out.settings["issues"] = issues
-    return out

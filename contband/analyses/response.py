@@ -4,12 +4,9 @@ from __future__ import annotations
 
 import logging
 
-import numpy as np
-
 from contband._core import threads
 from contband._core.checks import flag, numbers_list
-from contband._core.errors import ParameterError, SingularJacobianError
-from contband._core.linalg import Factorization
+from contband._core.errors import ParameterError
 from contband._core.status import Status
 from contband.analyses._common import (
     check_arguments,
@@ -19,51 +16,21 @@ from contband.analyses._common import (
     controlled,
     resolve_step,
 )
+from contband.analyses.events import frequency_range_events, response_amplitude_events
+from contband.analyses.homotopy import force_homotopy
 from contband.analyses.limits import Limits
 from contband.analyses.problems import ForcedResponse
-from contband.analyses.tracer import peak, trace
-from contband.continuation._base import Event, parameter_bound_event
+from contband.analyses.starts import linear_guess, response_scale
+from contband.analyses.tracer import trace
 from contband.continuation.branch import Branch
 from contband.continuation.options import NewtonOptions, StepOptions
 from contband.discretizations.harmonic_balance import HarmonicBalance
 from contband.systems._base import System
 
+#: Old names, kept for code that imported them from here.
+__all__ = ["forced_response", "linear_guess", "response_scale"]
+
 log = logging.getLogger("contband")
-
-
-def linear_guess(hb: HarmonicBalance, omega: float) -> np.ndarray:
-    """Solution of the linearised HB equations at ``omega`` (start guess)."""
-    ev = hb.evaluate(np.zeros(hb.size), omega, jacobian=True)
-    try:
-        return Factorization(ev.jac_x, hb.factor_blocks()).solve(-ev.residual)
-    except SingularJacobianError:  # e.g. no static stiffness: least-squares guess
-        jac = ev.jac_x.toarray() if hasattr(ev.jac_x, "toarray") else ev.jac_x
-        return np.linalg.lstsq(jac, -ev.residual, rcond=None)[0]
-
-
-def response_scale(hb: HarmonicBalance, w0: float, w1: float, n: int = 17) -> float:
-    """Typical size of the response over the range (weights of the arclength norm).
-
-    The linearised first-harmonic response (harmonic operators included) is sampled
-    over the range; the largest amplitude, capped at 100 times the median, is returned.
-    """
-    sizes = []
-    hb1 = hb if hb.n_harmonics == 1 else hb.resize(1)
-    x = np.zeros(hb1.size)
-    # in the units of the arclength weights: DOFs of other kinds (pressures) divided by
-    # their scale, so that they do not set the size of the displacements
-    scale = np.tile(np.asarray(hb.system.dof_scale(), dtype=float), 3)
-    for w in np.linspace(w0, w1, n):
-        try:
-            ev = hb1.evaluate(x, w, jacobian=True)
-            lu = Factorization(ev.jac_x, hb1.factor_blocks())
-            sizes.append(np.max(np.abs(lu.solve(-ev.residual)) / scale))
-        except SingularJacobianError:
-            continue
-    sizes = np.array([s for s in sizes if np.isfinite(s)])
-    if sizes.size == 0 or sizes.max() == 0:
-        return 1.0
-    return float(min(sizes.max(), 100.0 * np.median(sizes)))
 
 
 @threads.managed
@@ -165,17 +132,9 @@ def forced_response(
     x0 = linear_guess(hb, w0)
     sign = 1.0 if w1 > w0 else -1.0
     step = resolve_step(step, max_points, "response")
-    events = [parameter_bound_event(w1),
-              parameter_bound_event(w0 - sign * 0.5 * abs(w1 - w0),
-                                    end_status=Status.LEFT_DOMAIN)]
-    events += [Event("UZ", lambda p, w=float(w): float(p.lam - w)) for w in report_at]
-    ref, a_scale = system.amplitude_dof(), system.amplitude_scale()
-
-    def amplitude(p, a):
-        # the tracer's amplitude record; u holds the coefficients (2H + 1, n_dof) at any H
-        return peak(p.u.reshape(-1, system.n_dof)[:, ref]) / a_scale - a
-
-    events += [Event("UA", lambda p, a=float(a): amplitude(p, a)) for a in report_amplitude]
+    events = frequency_range_events(w0, w1, report_at)
+    events += response_amplitude_events(system.n_dof, system.amplitude_dof(),
+                                        system.amplitude_scale(), report_amplitude)
     branch = trace(problem, x0, w0, control=control, continuer=continuer, step=step,
                    newton=newton, events=events, direction=sign, progress=progress, name=name,
                    stability=stability, amplitude_maximum=amplitude_maximum, sink=sink,
@@ -184,13 +143,7 @@ def forced_response(
     if branch.status is Status.START_FAILED and force and "force" in system.continuable:
         # strongly nonlinear start: reach it by continuation in the force amplitude from
         # a nearly linear response at the same frequency (homotopy)
-        from contband.analyses.sweep import parameter_continuation
-
-        log.info("start did not converge at omega = %.6g; continuing the force from %.3g",
-                 w0, 1e-3 * force)
-        ramp = parameter_continuation(system.with_params(force=1e-3 * force), "force",
-                                      (1e-3 * force, force), frequency=w0,
-                                      harmonics=control.h_start)
+        ramp = force_homotopy(system, w0, control.h_start)
         if ramp.success:
             x0 = HarmonicBalance.pad(ramp.points[-1].u, hb.n_dof, control.h_start)
             branch = trace(problem, x0, w0, control=control, continuer=continuer,

@@ -43,7 +43,7 @@ def _clean(value: float) -> float:
 
 def run(args) -> int:
     """Linear frequencies, vacuum (QEP) or coupled with the air."""
-    from contband.analyses.linear_air import complex_eigenvalue, linear_frequency
+    from contband.systems.fluid.linear_air import complex_eigenvalue, linear_frequency
 
     model = build_model(args.model, args.set)
     check_paths(args)

@@ -21,12 +21,12 @@ import numpy as np
 from scipy.optimize import brentq
 
 import contband as cb
-from contband.analyses.linear_air import linear_frequency
 from contband.paper._common import f0_incompressible, fluid_text, settings
 from contband.paper.context import Context
 from contband.paper.results import Section, Value, markdown_table
 from contband.references import kirchhoff_carrier_frequency
 from contband.systems.fluid.band import BandInAir
+from contband.systems.fluid.linear_air import linear_frequency
 
 #: F(V = 0) of the converged fluid: two single-edge (exact slit) families extrapolated to
 #: the same limit (docs/fluid.md; re-measured by the full mode from the graded levels).

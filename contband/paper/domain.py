@@ -28,11 +28,11 @@ import time
 import numpy as np
 from scipy.optimize import brentq
 
-from contband.analyses.linear_air import linear_frequency
 from contband.paper._common import f0_incompressible, fluid_text, settings
 from contband.paper.context import Context
 from contband.paper.results import Section, Value, markdown_table
 from contband.systems.fluid.band import BandInAir
+from contband.systems.fluid.linear_air import linear_frequency
 from contband.systems.string.vacuum import VacuumString
 
 #: The paper's linear F(V = 0) in air: its Fig. 7 limit, "about one fifth" of the vacuum 1.

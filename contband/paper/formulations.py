@@ -32,13 +32,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from contband._core.errors import ContbandError
-from contband.analyses.linear_air import linear_frequency
 from contband.analyses.response import forced_response
 from contband.paper._common import fluid_text, settings
 from contband.paper.context import Context
 from contband.paper.results import Section, Value, markdown_table
 from contband.systems.fluid import band as band_module
 from contband.systems.fluid.band import BandInAir
+from contband.systems.fluid.linear_air import linear_frequency
 
 VELOCITY, FORCE, DAMPING, HARMONICS = 0.5, 0.5, 0.5, 8
 F_RANGE = (0.22, 0.31)

@@ -1,7 +1,7 @@
 r"""[KL09] Fig. 2: the linear fundamental :math:`F = \omega/\omega_{l0}` against V.
 
 Every frequency is that of the physically identified mode 1
-(:func:`~contband.analyses.linear_air.linear_frequency`): V = 1 is refused (every
+(:func:`~contband.systems.fluid.linear_air.linear_frequency`): V = 1 is refused (every
 :math:`F_n = n|1 - V^2|` vanishes), supercritical modes are followed in V from V = 1+,
 a grid-scale FE mode is refused. Where no mode exists the tables say why in one line.
 
@@ -24,13 +24,13 @@ import time
 import numpy as np
 
 from contband._core.errors import ContbandError
-from contband.analyses.linear_air import linear_frequency, modal_mass_ratio
 from contband.paper._common import fluid_text, group_reasons, settings, why_not
 from contband.paper.context import Context
 from contband.paper.quotes import quote
 from contband.paper.results import Section, Value, markdown_table
 from contband.references import moving_string_frequencies, stationary_added_mass_frequency
 from contband.systems.fluid.band import BandInAir
+from contband.systems.fluid.linear_air import linear_frequency, modal_mass_ratio
 from contband.systems.linear import string_mode
 from contband.systems.string.vacuum import VacuumString
 

@@ -370,7 +370,7 @@ def hb_check(rho: float, harmonics, log) -> list[dict]:
 
 def compressibility(rho: float) -> dict:
     """Coupled (compressible) against incompressible F at V = 0 and 1.03, 12 el. graded L1."""
-    from contband.analyses.linear_air import linear_frequency
+    from contband.systems.fluid.linear_air import linear_frequency
 
     band = BandInAir(air_density=rho)
     lo = Loaded(Mesh())
