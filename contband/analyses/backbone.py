@@ -7,16 +7,12 @@ from contband._core.checks import integer, numbers_list
 from contband._core.errors import ParameterError
 from contband.analyses._common import check_arguments, check_range, controlled
 from contband.analyses.branches import linear_backbone
-from contband.analyses.events import amplitude_event, frequency_event
 from contband.analyses.finite_amplitude import finite_amplitude_backbone
 from contband.analyses.limits import Limits
-from contband.analyses.starts import linear_start
+from contband.analyses.starts import linear_start as linear_start  # the old path
 from contband.continuation.branch import Branch
 from contband.continuation.options import NewtonOptions, StepOptions
 from contband.systems._base import System
-
-#: Old names, kept for code that imported them from here.
-__all__ = ["amplitude_event", "backbone", "frequency_event", "linear_start"]
 
 
 @threads.managed

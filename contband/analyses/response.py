@@ -27,9 +27,6 @@ from contband.continuation.options import NewtonOptions, StepOptions
 from contband.discretizations.harmonic_balance import HarmonicBalance
 from contband.systems._base import System
 
-#: Old names, kept for code that imported them from here.
-__all__ = ["forced_response", "linear_guess", "response_scale"]
-
 log = logging.getLogger("contband")
 
 

@@ -18,13 +18,10 @@ from contband._core.checks import flag, integer, number, numbers_list, text
 from contband._core.errors import ParameterError
 from contband.analyses._common import check_arguments, check_memory, check_range, controlled
 from contband.analyses.parameter import trace_in_parameter
-from contband.analyses.starts import LINEAR_SCAN
+from contband.analyses.starts import LINEAR_SCAN as LINEAR_SCAN  # the old path
 from contband.continuation.branch import Branch
 from contband.continuation.options import NewtonOptions, StepOptions
 from contband.systems._base import System
-
-#: Old names, kept for code that imported them from here.
-__all__ = ["LINEAR_SCAN", "parameter_continuation"]
 
 
 @threads.managed
