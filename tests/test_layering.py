@@ -319,7 +319,7 @@ LARGE_MODULES = {"analyses/tracer.py", "discretizations/harmonic_balance.py",
                  "paper/surfaces.py", "systems/fluid/band.py", "continuation/_base.py",
                  "_core/linalg.py", "paper/formulations.py", "paper/loading.py",
                  "plotting.py"}
-LONG_FUNCTIONS = {"analyses/tracer.py:trace", "analyses/fold.py:fold_continuation",
+LONG_FUNCTIONS = {"analyses/tracer.py:trace",
                   "paper/supercritical.py:run", "paper/convergence.py:run",
                   "paper/surfaces.py:values", "paper/domain.py:run", "paper/linear.py:run",
                   "continuation/_base.py:iterate"}

@@ -104,3 +104,39 @@ def amplitude_window_events(n_dof: int, ref: int, scale: float,
 
     return [Event("EP", lambda p: reported(p) - amplitude_max, terminal=True),
             Event("EP", lambda p: float(p.u[-2]), terminal=True)]
+
+
+def cusp_event(omega_weight: float, tol: float = 1e-4) -> Event:
+    """Turning point of the fold curve in the parameter: cusp (CP) or limit point (LP).
+
+    The parameter component :math:`\\dot p` of the tangent changes sign. On the fold
+    curve :math:`w^T R_\\omega \\dot\\omega + w^T R_p \\dot p = 0`, so where
+    :math:`w^T R_\\omega \\ne 0` the frequency component vanishes too, the tangent is the
+    null vector :math:`(v, 0, 0)` and the quadratic fold coefficient :math:`g_x v` is
+    zero: a cusp, labelled ``"CP"``. Where instead :math:`\\dot\\omega \\ne 0`
+    (weighted component ``omega_weight * |t_omega| >= tol`` of the unit tangent), it is
+    :math:`w^T R_\\omega = 0`: the fold is a singular point (branch point or isola
+    centre) of the frequency response at that parameter value; it is labelled ``"LP"``,
+    a limit point of the fold curve.
+    """
+
+    def classify(p: Point) -> str:
+        return "CP" if omega_weight * abs(p.tangent[-2]) < tol else "LP"
+
+    return Event("CP", lambda p: float(p.tangent[-1]), classify=classify)
+
+
+def fold_curve_events(lo: float, hi: float, frequency, report_at=()) -> list[Event]:
+    """The ends of a fold curve in a parameter, and its points at ``report_at`` (``"UZ"``).
+
+    It ends where the parameter leaves ``[lo, hi]``, where the fold frequency leaves
+    ``frequency`` (a checked ``(omega_min, omega_max)``) or, without it, where it reaches 0.
+    """
+    events = [parameter_bound_event(lo), parameter_bound_event(hi)]
+    if frequency is None:
+        events.append(Event("EP", lambda p: float(p.u[-1]), terminal=True,
+                            end_status=Status.LEFT_DOMAIN))
+    else:
+        for w in frequency:
+            events.append(Event("EP", lambda p, w=w: float(p.u[-1] - w), terminal=True))
+    return events + [Event("UZ", lambda p, v=float(v): float(p.lam - v)) for v in report_at]

@@ -48,7 +48,6 @@ any event and passed by pseudo-arclength continuation.
 from __future__ import annotations
 
 import dataclasses
-import re
 import warnings
 
 import numpy as np
@@ -60,7 +59,6 @@ from contband._core import threads
 from contband._core.checks import flag, numbers_list, show, text
 from contband._core.errors import ParameterError, SingularJacobianError
 from contband._core.linalg import bordered
-from contband._core.status import Status
 from contband.analyses._common import (
     check_arguments,
     check_range,
@@ -69,16 +67,17 @@ from contband.analyses._common import (
     resolve_step,
 )
 from contband.analyses.branches import join
+from contband.analyses.events import cusp_event, fold_curve_events
 from contband.analyses.limits import Limits
 from contband.analyses.problems import (
-    ForcedResponse,
     _augment,
     _coefficient_weights,
     _HBProblem,
     _ParameterMixin,
 )
+from contband.analyses.starts import fold_start
 from contband.analyses.tracer import trace
-from contband.continuation._base import Event, branch_point_event, parameter_bound_event
+from contband.continuation._base import branch_point_event
 from contband.continuation.branch import Branch, Point
 from contband.continuation.options import NewtonOptions, StepOptions
 from contband.continuation.pseudo_arclength import PseudoArclength
@@ -253,76 +252,6 @@ class FoldProblem(_ParameterMixin, _HBProblem):
         return np.append(HarmonicBalance.pad(u[:-1], self.hb.n_dof, other.n_harmonics), u[-1])
 
 
-def cusp_event(omega_weight: float, tol: float = 1e-4) -> Event:
-    """Turning point of the fold curve in the parameter: cusp (CP) or limit point (LP).
-
-    The parameter component :math:`\\dot p` of the tangent changes sign. On the fold
-    curve :math:`w^T R_\\omega \\dot\\omega + w^T R_p \\dot p = 0`, so where
-    :math:`w^T R_\\omega \\ne 0` the frequency component vanishes too, the tangent is the
-    null vector :math:`(v, 0, 0)` and the quadratic fold coefficient :math:`g_x v` is
-    zero: a cusp, labelled ``"CP"``. Where instead :math:`\\dot\\omega \\ne 0`
-    (weighted component ``omega_weight * |t_omega| >= tol`` of the unit tangent), it is
-    :math:`w^T R_\\omega = 0`: the fold is a singular point (branch point or isola
-    centre) of the frequency response at that parameter value; it is labelled ``"LP"``,
-    a limit point of the fold curve.
-    """
-
-    def classify(p: Point) -> str:
-        return "CP" if omega_weight * abs(p.tangent[-2]) < tol else "LP"
-
-    return Event("CP", lambda p: float(p.tangent[-1]), classify=classify)
-
-
-def _pick(branch: Branch, at) -> Point:
-    """The point of ``branch`` given by a label such as ``"LP2"`` or by its index."""
-    if isinstance(at, (bool, np.bool_)):
-        raise ParameterError(f"at must be a label such as 'LP1' or an index, got {at!r}")
-    if isinstance(at, (int, np.integer)):
-        if not -len(branch) <= at < len(branch):
-            raise ParameterError(f"index {at} is outside branch '{branch.name}' "
-                                 f"(0 <= index < {len(branch)})")
-        return branch.points[int(at)]
-    m = re.fullmatch(r"([A-Za-z]+)(\d*)", str(at))
-    if m is None or (m.group(2) and int(m.group(2)) < 1):
-        raise ParameterError(f"at must be a label with a number >= 1 such as 'LP1', or an "
-                             f"index, got {show(at)}")
-    label, number = m.group(1).upper(), int(m.group(2) or 1)
-    found = branch.special(label)
-    if len(found) < number:
-        have = sorted({p.label for _, p in branch.special()})
-        raise ParameterError(
-            f"branch '{branch.name}' has no point {label}{number}: it has {len(found)} point(s) "
-            f"labelled {label!r}; labels on the branch: {', '.join(have) or '(none)'}")
-    return found[number - 1][1]
-
-
-def _start(start, at, system: System | None):
-    """``(hb, point, x_ref, omega_ref)`` of the starting fold."""
-    if isinstance(start, Point):
-        if system is None:
-            raise ParameterError("system= is needed to start a fold continuation from a Point")
-        n_rows = start.u.size // system.n_dof
-        hb = HarmonicBalance(system, (n_rows - 1) // 2)
-        if hb.size != start.u.size:
-            raise ParameterError(f"the point has {start.u.size} unknowns, which is no harmonic "
-                                 f"count for model '{system.name}' ({system.n_dof} DOFs)")
-        return hb, start, float(np.max(np.abs(start.u))) or 1.0, abs(start.lam)
-    if not isinstance(start, Branch):
-        raise ParameterError(f"start must be a Branch of forced_response or a Point, got "
-                             f"{type(start).__name__}")
-    point = _pick(start, at)
-    holder = start.context.get("holder")
-    if holder is None:
-        raise ParameterError(f"branch '{start.name}' has no run-time context (was it loaded "
-                             "from a file?); pass its fold Point and system= instead")
-    problem = holder["by_size"].get(point.u.size)
-    if not isinstance(problem, ForcedResponse):
-        raise ParameterError(
-            f"fold continuation starts from a forced response (contband.forced_response); "
-            f"branch '{start.name}' is a {type(problem).__name__} branch")
-    return problem.hb, point, problem.x_ref, problem.omega_ref
-
-
 class _Recorder:
     """Per accepted point: store the parameter value, report progress.
 
@@ -336,6 +265,38 @@ class _Recorder:
         point.data[self.name] = float(point.lam)
         if self.progress is not None:
             self.progress(i, point)
+
+
+def _checked_bounds(sysm: System, parameter: str, bounds, direction):
+    """``(lo, hi, p0)``: the parameter's range, which contains its value at the fold."""
+    sysm.require_continuable(parameter)
+    par = sysm.parameter(parameter)
+    lo, hi = sorted(par.validate(v) for v in check_range(parameter, bounds))
+    p0 = float(sysm.p[parameter])
+    if not lo <= p0 <= hi:
+        raise ParameterError(f"bounds of {parameter} must contain its value at the starting "
+                             f"fold, {parameter} = {p0:g}; got {lo:g}:{hi:g}")
+    if isinstance(direction, (bool, np.bool_)) or not isinstance(
+            direction, (int, float, np.integer, np.floating)) or direction not in (1, -1):
+        raise ParameterError(f"direction must be +1 or -1, got {show(direction)}")
+    return lo, hi, p0
+
+
+def _at_count(hb: HarmonicBalance, point: Point, control):
+    """``(hb, x, tangent_x, control)`` of the starting fold at the control's first count.
+
+    An adaptive count starts from the fold's own; the fold and its tangent are padded or
+    truncated to it.
+    """
+    x, tangent_x = point.u, point.tangent[:-1]
+    if control.adaptive:  # from the starting fold's own count on
+        control = dataclasses.replace(control, h_start=min(max(hb.n_harmonics, control.h_min),
+                                                           control.h_max))
+    if control.h_start != hb.n_harmonics:
+        x = HarmonicBalance.pad(x, hb.n_dof, control.h_start)
+        tangent_x = HarmonicBalance.pad(tangent_x, hb.n_dof, control.h_start)
+        hb = hb.resize(control.h_start)
+    return hb, x, tangent_x, control
 
 
 @threads.managed
@@ -427,29 +388,12 @@ def fold_continuation(
     bothside = flag("bothside", bothside)
     report_at = numbers_list("report_at", report_at)
     text("parameter", parameter)
-    hb, point, x_ref, omega_ref = _start(start, at, system)
-    sysm = hb.system
-    sysm.require_continuable(parameter)
-    par = sysm.parameter(parameter)
-    lo, hi = sorted(par.validate(v) for v in check_range(parameter, bounds))
-    p0 = float(sysm.p[parameter])
-    if not lo <= p0 <= hi:
-        raise ParameterError(f"bounds of {parameter} must contain its value at the starting "
-                             f"fold, {parameter} = {p0:g}; got {lo:g}:{hi:g}")
-    if isinstance(direction, (bool, np.bool_)) or not isinstance(
-            direction, (int, float, np.integer, np.floating)) or direction not in (1, -1):
-        raise ParameterError(f"direction must be +1 or -1, got {show(direction)}")
-    x, omega = point.u, float(point.lam)
-    tangent_x = point.tangent[:-1]
+    hb, point, x_ref, omega_ref = fold_start(start, at, system)
+    lo, hi, p0 = _checked_bounds(hb.system, parameter, bounds, direction)
+    omega = float(point.lam)
     control, max_seconds = controlled(hb.n_harmonics if harmonics is None else harmonics,
                                       eps2, h_range, tol, h_max, max_seconds)
-    if control.adaptive:  # from the starting fold's own count on
-        control = dataclasses.replace(control, h_start=min(max(hb.n_harmonics, control.h_min),
-                                                           control.h_max))
-    if control.h_start != hb.n_harmonics:
-        x = HarmonicBalance.pad(x, hb.n_dof, control.h_start)
-        tangent_x = HarmonicBalance.pad(tangent_x, hb.n_dof, control.h_start)
-        hb = hb.resize(control.h_start)
+    hb, x, tangent_x, control = _at_count(hb, point, control)
     u0 = np.append(x, omega)
 
     # initial borders: at a fold the tangent of the response is the right null vector,
@@ -463,14 +407,9 @@ def fold_continuation(
         prob.refresh(u0, p0)  # one refinement: borders from the null vectors
         return prob
 
-    events = [parameter_bound_event(lo), parameter_bound_event(hi)]
-    if frequency is None:
-        events.append(Event("EP", lambda p: float(p.u[-1]), terminal=True,
-                            end_status=Status.LEFT_DOMAIN))
-    else:
-        for w in check_range("frequency", frequency, positive=True):
-            events.append(Event("EP", lambda p, w=w: float(p.u[-1] - w), terminal=True))
-    events += [Event("UZ", lambda p, v=float(v): float(p.lam - v)) for v in report_at]
+    if frequency is not None:
+        frequency = check_range("frequency", frequency, positive=True)
+    events = fold_curve_events(lo, hi, frequency, report_at)
     step = resolve_step(step, max_points, "fold")
     label = name or f"fold_{parameter}"
     sides = [d for d in ((-direction, direction) if bothside else (direction,))

@@ -5,6 +5,7 @@
   the linearised forced response, the start of a frequency sweep;
 * :func:`linear_crossing` and :func:`linear_limit`: the linear limit of a free vibration
   at a fixed frequency, where the linear frequency passes it as a parameter varies;
+* :func:`fold_start`: a fold of a forced response, the start of a fold curve;
 * :func:`rotating_wave_seed`: an HB solution at finite amplitude from the rotating-wave
   estimate of a string above the critical speed
   (:mod:`contband.systems.string.rotating_wave`).
@@ -18,10 +19,12 @@ from __future__ import annotations
 
 import logging
 import math
+import re
 import warnings
 
 import numpy as np
 
+from contband._core.checks import show
 from contband._core.errors import (
     ContbandError,
     NoSolutionError,
@@ -29,7 +32,7 @@ from contband._core.errors import (
     SingularJacobianError,
 )
 from contband._core.linalg import Factorization
-from contband.analyses.problems import Backbone
+from contband.analyses.problems import Backbone, ForcedResponse
 from contband.analyses.tracer import HarmonicControl, make_continuer, trace
 from contband.continuation.branch import Branch, Point
 from contband.continuation.options import StepOptions
@@ -176,3 +179,57 @@ def rotating_wave_seed(system: System, amplitude: float, est: dict, h: int) -> B
     pt = seed.points[0]
     seed.points = [Point(pt.u, pt.lam, pt.tangent, label="", data=pt.data)]
     return seed
+
+
+def _pick(branch: Branch, at) -> Point:
+    """The point of ``branch`` given by a label such as ``"LP2"`` or by its index."""
+    if isinstance(at, (bool, np.bool_)):
+        raise ParameterError(f"at must be a label such as 'LP1' or an index, got {at!r}")
+    if isinstance(at, (int, np.integer)):
+        if not -len(branch) <= at < len(branch):
+            raise ParameterError(f"index {at} is outside branch '{branch.name}' "
+                                 f"(0 <= index < {len(branch)})")
+        return branch.points[int(at)]
+    m = re.fullmatch(r"([A-Za-z]+)(\d*)", str(at))
+    if m is None or (m.group(2) and int(m.group(2)) < 1):
+        raise ParameterError(f"at must be a label with a number >= 1 such as 'LP1', or an "
+                             f"index, got {show(at)}")
+    label, number = m.group(1).upper(), int(m.group(2) or 1)
+    found = branch.special(label)
+    if len(found) < number:
+        have = sorted({p.label for _, p in branch.special()})
+        raise ParameterError(
+            f"branch '{branch.name}' has no point {label}{number}: it has {len(found)} point(s) "
+            f"labelled {label!r}; labels on the branch: {', '.join(have) or '(none)'}")
+    return found[number - 1][1]
+
+
+def fold_start(start, at, system: System | None):
+    """``(hb, point, x_ref, omega_ref)`` of the starting fold of a fold continuation.
+
+    ``start`` is a branch of a forced response traced in this session (``at``: a label
+    such as ``"LP2"`` or an index) or a fold :class:`Point` of one with its ``system``.
+    """
+    if isinstance(start, Point):
+        if system is None:
+            raise ParameterError("system= is needed to start a fold continuation from a Point")
+        n_rows = start.u.size // system.n_dof
+        hb = HarmonicBalance(system, (n_rows - 1) // 2)
+        if hb.size != start.u.size:
+            raise ParameterError(f"the point has {start.u.size} unknowns, which is no harmonic "
+                                 f"count for model '{system.name}' ({system.n_dof} DOFs)")
+        return hb, start, float(np.max(np.abs(start.u))) or 1.0, abs(start.lam)
+    if not isinstance(start, Branch):
+        raise ParameterError(f"start must be a Branch of forced_response or a Point, got "
+                             f"{type(start).__name__}")
+    point = _pick(start, at)
+    holder = start.context.get("holder")
+    if holder is None:
+        raise ParameterError(f"branch '{start.name}' has no run-time context (was it loaded "
+                             "from a file?); pass its fold Point and system= instead")
+    problem = holder["by_size"].get(point.u.size)
+    if not isinstance(problem, ForcedResponse):
+        raise ParameterError(
+            f"fold continuation starts from a forced response (contband.forced_response); "
+            f"branch '{start.name}' is a {type(problem).__name__} branch")
+    return problem.hb, point, problem.x_ref, problem.omega_ref
