@@ -391,3 +391,85 @@ def test_the_architecture_map_names_every_module_and_only_existing_ones():
     listed = [sorted(p.strip().strip("`").rstrip("/") for p in parts.split(","))
               for _, parts in rows]
     assert listed == [sorted(f) for f in FLOORS]
+
+
+# -- the call trace of a public analysis ----------------------------------------------------
+#: A module of analyses/ called again while it is on the stack below another module, with
+#: the reason (nothing else may appear). HarmonicControl lives in tracer.py and
+#: Limits.check reads its properties (a later split of tracer.py moves it out).
+ALLOWED_REENTRIES = {
+    ("analyses.tracer", "analyses.limits"): "HarmonicControl in tracer.py",
+    ("analyses._common", "_core.checks"): "check_arguments hands its validators to checks",
+}
+#: Modules whose objects are handed down and called from below (a call up by design).
+PASSED_DOWN = {"analyses.problems": "the problem (residual, Jacobian) goes to the continuers "
+                                    "and diagnostics"}
+
+
+def _call_trace(fn):
+    """``(entries, reentries)`` of the package's modules while ``fn()`` runs.
+
+    ``entries[(callee, caller)]`` counts calls into a module from another module of the
+    package; ``reentries`` the calls into a module already on the stack below the caller.
+    """
+    import collections
+
+    root = str(ROOT) + "/"
+    entries, reentries, stack = collections.Counter(), collections.Counter(), []
+
+    def module(frame):
+        f = frame.f_code.co_filename
+        return f[len(root):-3].replace("/", ".") if f.startswith(root) else None
+
+    def profile(frame, event, arg):
+        if event not in ("call", "return"):
+            return
+        m = module(frame)
+        if m is None:
+            return
+        if event == "return":
+            stack.pop()
+            return
+        caller = stack[-1] if stack else None
+        if caller is not None and m != caller:
+            entries[(m, caller)] += 1
+            if m in stack:
+                reentries[(m, caller)] += 1
+        stack.append(m)
+
+    sys.setprofile(profile)
+    try:
+        fn()
+    finally:
+        sys.setprofile(None)
+    return entries, reentries
+
+
+def test_backbone_passes_each_analysis_module_once_going_down():
+    """``backbone(system, ...)``: the public analysis is entered once, composes a linear
+    backbone (branches) which takes its start (starts) and events (events) once each and
+    runs the tracer; no module of analyses/ is re-entered from below (before issue 20 the
+    events defined in backbone.py were called back into it 63 times per string backbone)."""
+    import contband as cb
+    from contband.analyses.backbone import backbone
+
+    entries, reentries = _call_trace(lambda: backbone(cb.Duffing(k3=1.0), (0.0, 1.0)))
+    into = {}
+    for (callee, caller), n in entries.items():
+        if callee.startswith("analyses.") and caller.startswith("analyses."):
+            into.setdefault(callee, {})[caller] = n
+    assert sum(n for (m, _), n in entries.items() if m == "analyses.backbone") == 1
+    assert into["analyses.branches"] == {"analyses.backbone": 1}
+    assert into["analyses.starts"] == {"analyses.branches": 1}
+    assert into["analyses.events"] == {"analyses.branches": 1}
+    analyses_floor = {m: i for i, f in enumerate(INNER_FLOORS["analyses"]) for m in f}
+    for callee, callers in into.items():  # every call between analyses modules goes down
+        for caller in callers:
+            c, m = caller.partition(".")[2], callee.partition(".")[2]
+            assert analyses_floor[m] < analyses_floor[c] or callee in PASSED_DOWN or (
+                callee, caller) in ALLOWED_REENTRIES, f"{caller} calls up into {callee}"
+    extra = {k: n for k, n in reentries.items()
+             if k[0].startswith("analyses.") and k not in ALLOWED_REENTRIES}
+    assert not extra, f"analyses modules re-entered from below: {extra}"
+    stale = [k for k in ALLOWED_REENTRIES if k not in reentries]
+    assert not stale, f"gone, delete from ALLOWED_REENTRIES: {stale}"
