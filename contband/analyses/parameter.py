@@ -1,16 +1,11 @@
 """A periodic solution traced in a system parameter: the three problems and their starts.
 
-==========================  ====================================  ==========================
-keywords                    motion, start                          [KL09]
-==========================  ====================================  ==========================
-``frequency=``              forced response at a fixed drive;      (amplitude against V)
-                            the linearised response
-``amplitude=``              free vibration at a fixed amplitude;   Fig. 8 (F against V)
-                            the backbone's point there
-``frequency=, free=True``   free vibration at a fixed frequency;   Fig. 7 (A/L against V)
-                            the backbone's point at that frequency
-                            or the linear limit
-==========================  ====================================  ==========================
+* ``frequency=``: forced response at a fixed drive (amplitude against V), started from
+  the linearised response;
+* ``amplitude=``: free vibration at a fixed amplitude ([KL09] Fig. 8, F against V),
+  started from the backbone's point there;
+* ``frequency=, free=True``: free vibration at a fixed frequency ([KL09] Fig. 7, A/L
+  against V), started from the backbone's point at that frequency or the linear limit.
 
 :func:`trace_in_parameter` composes a start, a problem, the events and the tracer, with
 checked arguments: it is the body of

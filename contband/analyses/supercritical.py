@@ -52,7 +52,7 @@ def rotating_wave(system: System, amplitude: float, mode: int = 1) -> dict:
     bracket's, matched by its shape).
 
     Returns ``tension``, ``velocity_T``, ``F``, ``omega``, ``phi`` (string shape with
-    :math:`arphi(L/2) = A`), ``amplitude``, and the branch's range ``amplitude_max``
+    :math:`\varphi(L/2) = A`), ``amplitude``, and the branch's range ``amplitude_max``
     (T -> mv^2, F -> 0) and ``amplitude_min`` (where the linear mode at :math:`V_T` is lost
     on this mesh; 0 if the branch reaches the linear limit).
 

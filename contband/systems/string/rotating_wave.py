@@ -42,12 +42,12 @@ def rotating_wave_branch(system: System, mode: int = 1, max_step: float = 0.01) 
     each T the mode (with the model's incompressible added mass) is scaled to the amplitude
     that produces T,
 
-    .. math:: T - T_0 = rac{EA}{4L}A^2\int_0^L|\hatarphi_x|^2dx,
-              \qquad \hatarphi = arphi/arphi(L/2),
+    .. math:: T - T_0 = \frac{EA}{4L}A^2\int_0^L|\hat\varphi_x|^2dx,
+              \qquad \hat\varphi = \varphi/\varphi(L/2),
 
     the time average of the Kirchhoff tension, which is constant in time for a travelling
     wave. Returns ``tension``, ``velocity_T``, ``amplitude`` (A/L), ``F`` (model units),
-    ``shapes`` (rows, :math:`\hatarphi` on the string DOFs) and ``end`` (why the branch
+    ``shapes`` (rows, :math:`\hat\varphi` on the string DOFs) and ``end`` (why the branch
     stops before :math:`T_0`, "" if it reaches it: then it ends in the linear mode at
     A = 0).
     """
@@ -109,7 +109,7 @@ def rotating_wave_estimate(system: System, amplitude: float, mode: int = 1) -> d
     bracket's, matched by its shape).
 
     Returns ``tension``, ``velocity_T``, ``F``, ``omega``, ``phi`` (string shape with
-    :math:`arphi(L/2) = A`), ``amplitude``, and the branch's range ``amplitude_max``
+    :math:`\varphi(L/2) = A`), ``amplitude``, and the branch's range ``amplitude_max``
     (T -> mv^2, F -> 0) and ``amplitude_min`` (where the linear mode at :math:`V_T` is lost
     on this mesh; 0 if the branch reaches the linear limit).
 
