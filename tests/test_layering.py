@@ -4,8 +4,8 @@ The import graph is read from the source: every ``import`` and ``from ... import
 anywhere in a module (lazy ones inside functions included) and every string that names a
 package module (``importlib`` tables such as ``contband._PUBLIC``). An *upward arrow*
 is an import of a module on the same or a higher floor than the importer (floors of the
-top-level parts, and inner floors of ``io/`` and ``systems/``) or of a package's own
-``__init__`` from inside that package; a *circle* is a set of modules that import each
+top-level parts, and inner floors of ``analyses/``, ``io/`` and ``systems/``) or of a
+package's own ``__init__`` from inside that package; a *circle* is a set of modules that import each
 other (a strongly connected component).
 """
 
@@ -46,11 +46,27 @@ INNER_FLOORS = {
         ["archive"],                                    # write() and the public names
         ["__init__"],
     ],
+    "analyses": [
+        ["amplitude", "resonance", "stability", "integration", "verification"],  # numerics
+        ["problems", "limits", "shooting", "shapes"],   # what is solved; budgets, stalls
+        ["tracer"],                                     # how it is traced
+        ["_common", "outputs", "switching"],            # defaults and checks; reading
+        ["events", "starts"],                           # what is watched; how it starts
+        ["branches"],                                   # backbones other analyses start from
+        ["parameter"],                                  # a branch traced in a parameter
+        ["homotopy"],                                   # starts reached by a homotopy
+        ["finite_amplitude"],                           # a backbone from a finite amplitude
+        ["backbone", "response", "sweep", "supercritical", "fold", "verify",
+         "linear_air"],                                 # the public analyses
+        ["surface"],                                    # a family of backbones over V
+        ["__init__"],
+    ],
     "systems": [
         ["modal", "fluid.mesh", "fluid.reduced"],       # matrices, no model
         ["_base", "fluid.acoustic"],                    # the System protocol; the air's FE
-        ["duffing", "coupled_duffing", "subharmonic", "linear", "fluid.__init__"],
-        ["string.vacuum"],
+        ["duffing", "coupled_duffing", "subharmonic", "linear", "fluid.__init__",
+         "string.rotating_wave"],
+        ["string.vacuum", "fluid.linear_air"],
         ["string.kirchhoff", "string.__init__", "fluid.band"],
         ["fluid.modal_state"],
         ["__init__"],
@@ -59,10 +75,6 @@ INNER_FLOORS = {
 #: Circles that remain, each named with the step that removes it. Nothing else may
 #: appear; when one is gone the test asks for its entry to be deleted.
 ALLOWED_CIRCLES = {
-    # issue 20 item 1 (analyses that compose): a start, an event and a public analysis
-    # side by side in each of these files
-    "analyses composition": {"analyses.backbone", "analyses.response",
-                             "analyses.supercritical", "analyses.sweep"},
     # run_tasks' package imports its Dask backend, which imports cores() from the package
     "execution backend": {"execution.__init__", "execution.dask_backend"},
 }
@@ -307,8 +319,7 @@ LARGE_MODULES = {"analyses/tracer.py", "discretizations/harmonic_balance.py",
                  "paper/surfaces.py", "systems/fluid/band.py", "continuation/_base.py",
                  "_core/linalg.py", "paper/formulations.py", "paper/loading.py",
                  "plotting.py"}
-LONG_FUNCTIONS = {"analyses/tracer.py:trace", "analyses/sweep.py:parameter_continuation",
-                  "analyses/backbone.py:backbone", "analyses/fold.py:fold_continuation",
+LONG_FUNCTIONS = {"analyses/tracer.py:trace",
                   "paper/supercritical.py:run", "paper/convergence.py:run",
                   "paper/surfaces.py:values", "paper/domain.py:run", "paper/linear.py:run",
                   "continuation/_base.py:iterate"}
@@ -380,3 +391,85 @@ def test_the_architecture_map_names_every_module_and_only_existing_ones():
     listed = [sorted(p.strip().strip("`").rstrip("/") for p in parts.split(","))
               for _, parts in rows]
     assert listed == [sorted(f) for f in FLOORS]
+
+
+# -- the call trace of a public analysis ----------------------------------------------------
+#: A module of analyses/ called again while it is on the stack below another module, with
+#: the reason (nothing else may appear). HarmonicControl lives in tracer.py and
+#: Limits.check reads its properties (a later split of tracer.py moves it out).
+ALLOWED_REENTRIES = {
+    ("analyses.tracer", "analyses.limits"): "HarmonicControl in tracer.py",
+    ("analyses._common", "_core.checks"): "check_arguments hands its validators to checks",
+}
+#: Modules whose objects are handed down and called from below (a call up by design).
+PASSED_DOWN = {"analyses.problems": "the problem (residual, Jacobian) goes to the continuers "
+                                    "and diagnostics"}
+
+
+def _call_trace(fn):
+    """``(entries, reentries)`` of the package's modules while ``fn()`` runs.
+
+    ``entries[(callee, caller)]`` counts calls into a module from another module of the
+    package; ``reentries`` the calls into a module already on the stack below the caller.
+    """
+    import collections
+
+    root = str(ROOT) + "/"
+    entries, reentries, stack = collections.Counter(), collections.Counter(), []
+
+    def module(frame):
+        f = frame.f_code.co_filename
+        return f[len(root):-3].replace("/", ".") if f.startswith(root) else None
+
+    def profile(frame, event, arg):
+        if event not in ("call", "return"):
+            return
+        m = module(frame)
+        if m is None:
+            return
+        if event == "return":
+            stack.pop()
+            return
+        caller = stack[-1] if stack else None
+        if caller is not None and m != caller:
+            entries[(m, caller)] += 1
+            if m in stack:
+                reentries[(m, caller)] += 1
+        stack.append(m)
+
+    sys.setprofile(profile)
+    try:
+        fn()
+    finally:
+        sys.setprofile(None)
+    return entries, reentries
+
+
+def test_backbone_passes_each_analysis_module_once_going_down():
+    """``backbone(system, ...)``: the public analysis is entered once, composes a linear
+    backbone (branches) which takes its start (starts) and events (events) once each and
+    runs the tracer; no module of analyses/ is re-entered from below (before issue 20 the
+    events defined in backbone.py were called back into it 63 times per string backbone)."""
+    import contband as cb
+    from contband.analyses.backbone import backbone
+
+    entries, reentries = _call_trace(lambda: backbone(cb.Duffing(k3=1.0), (0.0, 1.0)))
+    into = {}
+    for (callee, caller), n in entries.items():
+        if callee.startswith("analyses.") and caller.startswith("analyses."):
+            into.setdefault(callee, {})[caller] = n
+    assert sum(n for (m, _), n in entries.items() if m == "analyses.backbone") == 1
+    assert into["analyses.branches"] == {"analyses.backbone": 1}
+    assert into["analyses.starts"] == {"analyses.branches": 1}
+    assert into["analyses.events"] == {"analyses.branches": 1}
+    analyses_floor = {m: i for i, f in enumerate(INNER_FLOORS["analyses"]) for m in f}
+    for callee, callers in into.items():  # every call between analyses modules goes down
+        for caller in callers:
+            c, m = caller.partition(".")[2], callee.partition(".")[2]
+            assert analyses_floor[m] < analyses_floor[c] or callee in PASSED_DOWN or (
+                callee, caller) in ALLOWED_REENTRIES, f"{caller} calls up into {callee}"
+    extra = {k: n for k, n in reentries.items()
+             if k[0].startswith("analyses.") and k not in ALLOWED_REENTRIES}
+    assert not extra, f"analyses modules re-entered from below: {extra}"
+    stale = [k for k in ALLOWED_REENTRIES if k not in reentries]
+    assert not stale, f"gone, delete from ALLOWED_REENTRIES: {stale}"
