@@ -11,6 +11,8 @@ input (the corrector diverged) is passed on: that is the continuation's business
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from contband._core.errors import ContbandError, ModelError
@@ -41,6 +43,11 @@ def call(system, method: str, *args):
 def checked(system, method: str, value, shape: tuple[int, ...], q: np.ndarray,
             qd: np.ndarray, what: str = "") -> np.ndarray:
     """``value`` as an array of ``shape``, finite wherever ``q`` and ``qd`` are finite."""
+    # the usual case in one cheap pass (a float array of the right shape whose sum is
+    # finite has no NaN or inf); the error text is only built for a failure
+    if (type(value) is np.ndarray and value.dtype == np.float64 and value.shape == shape
+            and math.isfinite(value.sum())):
+        return value
     name = _where(system, method) + (f" ({what})" if what else "")
     try:
         arr = np.asarray(value, dtype=float)
