@@ -87,3 +87,27 @@ def test_value_colors_span_the_values():
     colors, sm = plotting.value_colors([0.0, 0.5, 1.4])
     assert len({tuple(c) for c in colors}) == 3
     assert sm.norm.vmin == 0.0 and sm.norm.vmax == 1.4
+
+
+def test_fig4_pairs_crossings_on_the_same_part_of_the_curve():
+    """Fig. 4 compares two curves AB at equal amplitude: a level that the more damped curve
+    crosses on its rising part and the other does not (it starts above it) pairs only the
+    two falling crossings (pairing the k-th crossings compared F = 0.50 with 1.33)."""
+    import contband as cb
+    from contband.paper import formulations as fm
+
+    def curve(c, levels=()):
+        return cb.forced_response(cb.Duffing(c=c, k3=1.0, force=0.1), (0.5, 2.5),
+                                  harmonics=5, report_amplitude=levels)
+
+    a0, b0 = (curve(c).points[0].data["amplitude"] for c in (0.1, 0.2))
+    assert b0 < a0  # measured 0.13042 < 0.13125
+    levels = np.array([0.5 * (a0 + b0), 0.2, 0.3])
+    a, b = curve(0.1, levels), curve(0.2, levels)
+    ca, cb_ = fm.crossings(a, levels), fm.crossings(b, levels)
+    assert (0, 0, 0) in cb_ and (0, 0, 0) not in ca and (0, 2, 0) in ca
+    for key in set(ca) & set(cb_):  # the same level on the same part: F within 3 %
+        assert abs(cb_[key][1] / ca[key][1] - 1) < 0.03, key  # measured <= 2.6 %
+    d = fm.radiation_at_equal_amplitude(a, b, levels)
+    assert d["rising"].size == 2 and d["falling"].size == 3
+    assert np.abs(np.concatenate(list(d.values()))).max() < 3.0

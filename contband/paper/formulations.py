@@ -116,15 +116,24 @@ def curve_ab(level: int, name: str, amplitudes=(), scale: float = 1.0,
     return run
 
 
-def crossings(branch, levels) -> dict[tuple[int, int], tuple[float, float, float]]:
-    """``{(level index, k): (A/L, F, s)}`` of the k-th crossing of each amplitude level."""
+def crossings(branch, levels) -> dict[tuple[int, int, int], tuple[float, float, float]]:
+    """``{(level index, part, k): (A/L, F, s)}`` of the crossings of the amplitude levels.
+
+    ``part`` is where on the curve the crossing lies: 0 before its peak (rising), 1 on
+    the overhang between the peak and the lower fold, 2 after the lower fold (falling);
+    ``k`` counts the crossings of a level within that part. Two curves' crossings pair up
+    by this key, so a level that one curve crosses on its rising part and the other does
+    not (it starts above it) is not compared with the other's falling part.
+    """
+    s_peak, s_fold = parts_of(branch)
     out, seen = {}, {}
     for _, p in branch.special("UA"):
         a = float(p.data["amplitude"])
         i = int(np.argmin(np.abs(np.asarray(levels) - a)))
-        k = seen.get(i, 0)
-        seen[i] = k + 1
-        out[(i, k)] = (a, float(p.data["F"]), float(p.s))
+        part = 0 if p.s <= s_peak else 1 if p.s <= s_fold else 2
+        k = seen.get((i, part), 0)
+        seen[(i, part)] = k + 1
+        out[(i, part, k)] = (a, float(p.data["F"]), float(p.s))
     return out
 
 
@@ -551,17 +560,15 @@ def radiation_at_equal_amplitude(none, rad, levels) -> dict[str, np.ndarray]:
     """% change of F by the radiation at equal amplitude, before the peak and after the fold.
 
     The rising part of curve AB (before the peak) and the falling part after the lower
-    fold; the overhang between them is left out (there the two curves' crossings of a
-    level do not pair up: the damped peak is lower).
+    fold, each crossing paired with the other curve's crossing of the same level on the
+    same part (:func:`crossings`); the overhang between them is left out (the damped
+    peak is lower: its overhang is shorter).
     """
     r, o = crossings(none, levels), crossings(rad, levels)
-    s_peak, s_fold = parts_of(none)
     out = {"rising": [], "falling": []}
-    for k, (_, f, sk) in r.items():
-        if k in o:
-            part = "rising" if sk < s_peak else "falling" if sk > s_fold else None
-            if part:
-                out[part].append(100.0 * (o[k][1] / f - 1.0))
+    for k, (_, f, _) in sorted(r.items(), key=lambda kv: kv[1][2]):
+        if k in o and k[1] != 1:
+            out["rising" if k[1] == 0 else "falling"].append(100.0 * (o[k][1] / f - 1.0))
     return {k: np.array(v) for k, v in out.items()}
 
 
@@ -639,7 +646,7 @@ def _fig4(ctx: Context, errors, cfg, runs) -> str:
             label=f"{ref} with radiation against {ref} with rigid walls")
     s_peak, s_fold = parts_of(none)
     ax.axvspan(s_peak / s_end, s_fold / s_end, color="0.85",
-               label="overhang between peak and lower fold (crossings do not pair up)")
+               label="overhang between peak and lower fold (rigid walls)")
     ax.axhline(0.0, color="0.5", lw=0.8, label="no change")
     ax.set_xlabel("position along curve AB (arclength, A = 0, B = 1)")
     ax.set_ylabel("(F_radiation - F_rigid) / F_rigid (%)")
