@@ -207,6 +207,20 @@ def test_plot_draws_every_plottable_name_that_info_lists(tmp_path, monkeypatch, 
     assert err.startswith("contband: error: --branch nope") and len(err.splitlines()) == 1
     # without --branch: every branch with points (the surface's index branch has none)
     assert main(["plot", path, "--out", str(tmp_path / "all.png")]) == 0
+    # the script that does the same for a real archive (studies/reproduce_archive)
+    import importlib.util
+    import pathlib
+
+    here = pathlib.Path(__file__).resolve().parents[1] / "studies" / "reproduce_archive"
+    spec = importlib.util.spec_from_file_location("plot_every_branch",
+                                                  here / "plot_every_branch.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    assert script.listed(tmp_path / "reproduce.h5") == names
+    capsys.readouterr()
+    assert script.main([path, "--out", str(tmp_path / "plots")]) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == (f"{len(names)} plottable names, "
+                                                        f"{len(names)} drawn")
 
 
 def test_params_and_the_model_agree_on_the_fluid_mesh_sizes(capsys):
