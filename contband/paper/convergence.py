@@ -119,7 +119,9 @@ def _figure(ctx, elements, err_lin, err_bb, levels, h_rows, limit):
                          f"(order {limit[1]:.2f})")
     else:
         ax.axhspan(F0_CONVERGED[0] - F0_CONVERGED[1], F0_CONVERGED[0] + F0_CONVERGED[1],
-                   color="0.8", label="converged 0.279 ± 0.0005 (the full run, docs/fluid.md)")
+                   color="0.8", label="converged 0.279 ± 0.0005: the exact slit's limit from "
+                                      "above (levels 1-3 and a 79 k DOF family, docs/fluid.md)")
+    ax.set_xticks(sorted({lv for _, lv, _ in levels}))
     ax.set_xlabel("fluid mesh level")
     ax.set_ylabel("F(V = 0) in air")
     ax.set_title("(b) F(V = 0) in air against the fluid mesh", fontsize=9)
@@ -131,6 +133,7 @@ def _figure(ctx, elements, err_lin, err_bb, levels, h_rows, limit):
         ref = rows[-1][1]
         ax.semilogy(hs, [max(abs(f / ref - 1), 1e-16) for _, f in rows[:-1]], "o-",
                     label=f"{label} (vs H = {rows[-1][0]})")
+    ax.set_xticks(sorted({h for rows in h_rows.values() for h, _ in rows[:-1]}))
     ax.set_xlabel("harmonics H")
     ax.set_ylabel("relative change of F(A/L = 0.01)")
     ax.set_title("(c) a backbone point against H (V = 0.5)", fontsize=9)

@@ -674,6 +674,9 @@ def _fig5(ctx: Context, rows5, all_modes, ref_lin, runs) -> str:
             ax.loglog(*zip(*pts),
                       style, marker=m, color="k" if sc == "no" else "tab:blue", mfc="none",
                       label=f"{name}, {'without' if sc == 'no' else 'with'} static correction")
+    counts = sorted({r["modes"] for r in rows5})
+    ax.set_xticks(counts, [str(n) for n in counts])  # the mode counts, not 2 x 10^1
+    ax.minorticks_off()
     ax.set_xlabel("fluid modes (lowest of the whole fluid)")
     ax.set_ylabel("|error| against the reference (%)")
     ax.grid(True, which="both", alpha=0.3)
@@ -681,7 +684,6 @@ def _fig5(ctx: Context, rows5, all_modes, ref_lin, runs) -> str:
     ax.set_title("Fig. 5: error of a truncated mode set, by like quantities", fontsize=9)
     ax = axs[1]
     cmap = __import__("matplotlib").colormaps["viridis"]
-    counts = sorted({r["modes"] for r in rows5})
     for r in rows5:
         c = cmap(counts.index(r["modes"]) / max(1, len(counts) - 1))
         plot_branch(r["run"].branch, ax=ax, color=c, annotate=False,

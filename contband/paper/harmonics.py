@@ -302,6 +302,10 @@ def _text(results: list[dict], failed: dict) -> str:
             "definition of ε2.")
 
 
+def _e(x: float) -> str:
+    return f"{x:.1e}" if math.isfinite(x) else "–"
+
+
 def run(ctx) -> Section:
     """The section ``harmonics``: the readings of ε2 on the demanding points."""
     sec = Section("harmonics", "Harmonics: which reading of ε2 needs [KL09]'s 32?")
@@ -329,12 +333,13 @@ def run(ctx) -> Section:
         "at its own amplitude (backbones) or frequency (curve AB):\n\n" + markdown_table(
             ["point", "why", "A/L", "F", *READINGS, "frequency within 1e-4"], rows))
     for r in results:
-        tab = [[h] + [f"{r['rows'][h].get(k, math.nan):.1e}" for k in (*READINGS,
-                                                                          "frequency error")]
+        tab = [[h] + [_e(r["rows"][h].get(k, math.nan)) for k in (*READINGS,
+                                                                    "frequency error")]
                for h in SEQUENCE[:-1]]
         sec.tables.append(f"{r['case'].label} (A/L = {r['amplitude']:.4f}): every reading "
-                          "against H\n\n" + markdown_table(["H", *READINGS, "|F/F32 - 1|"],
-                                                           tab))
+                          "against H ('–': a reading that needs the harmonics up to 2H, "
+                          "beyond those of the largest-H solution, the reference)\n\n"
+                          + markdown_table(["H", *READINGS, "|F/F_ref - 1|"], tab))
     sec.text.append(_text(results, failed))
     eps_max = max((v for r in results for k, v in r["needed"].items()
                    if k != "frequency error" and v is not None), default=None)
