@@ -385,16 +385,32 @@ def plot_surface_3d(surface, fig=None):
 
 
 def plot_surface_contour(surface, ax=None, n_amplitudes: int = 60, levels=12):
-    """Contours of F over (V, A/L) on the primary sheet (each contour is a Fig. 7 curve)."""
+    """Contours of F over (V, A/L) on the primary sheet (each contour is a Fig. 7 curve).
+
+    The sub- and supercritical speeds are contoured apart (no contour is interpolated
+    across the critical speed V = 1, where every F vanishes), with the same levels.
+    """
     fig, ax = _figure(ax)
     a1 = surface.settings.get("amplitude_range", [0.0, 0.01])[1]
     amps = np.linspace(0.0, a1, n_amplitudes)
-    f = surface.sheet(amps)
-    cs = ax.contourf(surface.velocities, amps, f.T, levels=levels, cmap="viridis")
-    lines = ax.contour(surface.velocities, amps, f.T, levels=cs.levels, colors="k",
-                       linewidths=0.5)
-    ax.clabel(lines, fontsize=6, fmt="%.2g")
-    ax.figure.colorbar(cs, ax=ax, label="F")
+    f = np.asarray(surface.sheet(amps), float)
+    v = np.asarray(surface.velocities, float)
+    if np.isscalar(levels) or isinstance(levels, int):
+        from matplotlib.ticker import MaxNLocator
+
+        finite = f[np.isfinite(f)]
+        levels = MaxNLocator(int(levels) + 1).tick_values(finite.min(), finite.max())
+    cs = None
+    for side in (v < 1.0, v > 1.0):
+        if side.sum() < 2:
+            continue  # one speed on this side: nothing to contour between
+        cs = ax.contourf(v[side], amps, f[side].T, levels=levels, cmap="viridis")
+        lines = ax.contour(v[side], amps, f[side].T, levels=levels, colors="k",
+                           linewidths=0.5)
+        ax.clabel(lines, fontsize=6, fmt="%.2g")
+    if cs is not None:
+        ax.figure.colorbar(cs, ax=ax, label="F")
+    ax.set_xlim(v.min(), v.max())
     ax.set_xlabel("V")
     ax.set_ylabel("A/L")
     return ax
@@ -508,7 +524,8 @@ def plot_level_sets(surface, key: str, values, ax=None, direct=(), label: str = 
     crossings of backbones that fold back. ``direct`` holds ``(level, branch)`` pairs,
     branches continued in V at that fixed level, drawn dashed in the level's colour.
     ``colors`` maps each value to a colour (default: a colour map over the values, with
-    a colour bar when there are more than four); ``label`` prefixes the legend entries
+    a colour bar when there are more than four, else a legend entry per value drawn, as
+    a level set or only directly); ``label`` prefixes the legend entries
     (e.g. "air"); ``line`` styles the level-set lines (e.g. ``lw``); ``legend`` adds a
     legend of the line styles. Returns the axes.
     """
@@ -524,6 +541,7 @@ def plot_level_sets(surface, key: str, values, ax=None, direct=(), label: str = 
         colors = dict(zip(values, cl))
     lw = float(line.pop("lw", 1.5))
     many = own and len(values) > 4
+    named = set()  # the values with a legend entry
     for value in values:
         color = colors[value]
         lev = surface.frequency_level(value) if key == "F" else surface.amplitude_level(value)
@@ -539,11 +557,19 @@ def plot_level_sets(surface, key: str, values, ax=None, direct=(), label: str = 
                         label=(None if many or not first
                                else f"{label} {name} = {value:g}".strip()), **line)
                 first = False
+                named.add(value)
+    swatches = []  # a value drawn only directly: its colour in the legend (a patch, no style)
     for value, br in direct:
         if len(br) == 0:
             continue
         v, y = _branch_xy(br, "lam", other)
         ax.plot(v, y, "--", color=colors.get(value, "k"), lw=max(0.8, 0.6 * lw))
+        if not many and value in colors and value not in named:
+            from matplotlib.patches import Patch
+
+            named.add(value)
+            swatches.append(Patch(color=colors[value],
+                                  label=f"{label} {name} = {value:g} (direct only)".strip()))
     if many:
         colorbar(ax, sm, name)
     ax.set_xlabel("V")
@@ -556,7 +582,8 @@ def plot_level_sets(surface, key: str, values, ax=None, direct=(), label: str = 
             styles.append(("direct continuation in V", {"ls": "--", "lw": max(0.8, 0.6 * lw)}))
         h, n = style_handles(styles)
         h0, n0 = ax.get_legend_handles_labels()
-        ax.legend(h0 + h, n0 + n, fontsize=7, ncol=2)
+        ax.legend(h0 + swatches + h, n0 + [p.get_label() for p in swatches] + n, fontsize=7,
+                  ncol=2)
     return ax
 
 
@@ -573,9 +600,13 @@ def figure_problems(fig) -> list[str]:
     every curve with finite points; no line with an isolated finite point between gaps
     (a stray point); every line style drawn (line style and marker) explained by a legend
     entry of the same style (of the axes or of the figure), unless the axes has a single
-    style. Colour bars and images are exempt.
+    style; every colour of a curve named by a legend entry of that colour, unless the
+    axes has a single colour or the figure a colour bar (the colours then say a value).
+    Colour bars and images are exempt.
     """
     import re
+
+    from matplotlib.colors import to_hex
 
     out = []
     for k, ax in enumerate(fig.axes):
@@ -608,6 +639,17 @@ def figure_problems(fig) -> list[str]:
                     out.append(f"{where}: a line has {int(lonely.sum())} isolated point(s)")
             styles.add(st)
         legends = [lg for lg in [ax.get_legend(), *fig.legends] if lg is not None]
+        colours = {to_hex(ln.get_color()) for ln in lines
+                   if np.isfinite(np.asarray(ln.get_ydata(), float)).any()}
+        bars = any(a.get_label() == "<colorbar>" for a in fig.axes)
+        if len(colours) > 1 and not bars:
+            named = {to_hex(c) for lg in legends for h in lg.legend_handles
+                     for c in ([h.get_color()] if hasattr(h, "get_marker")
+                               else [h.get_facecolor()] if hasattr(h, "get_facecolor")
+                               else [])}
+            if colours - named:
+                out.append(f"{where}: colours without a legend entry or colour bar: "
+                           f"{sorted(colours - named)}")
         if len(styles) > 1:
             if not legends:
                 out.append(f"{where}: {len(styles)} line styles and no legend")

@@ -111,3 +111,42 @@ def test_fig4_pairs_crossings_on_the_same_part_of_the_curve():
     d = fm.radiation_at_equal_amplitude(a, b, levels)
     assert d["rising"].size == 2 and d["falling"].size == 3
     assert np.abs(np.concatenate(list(d.values()))).max() < 3.0
+
+
+def test_the_checker_catches_a_colour_nothing_names():
+    ax = _ax()
+    ax.plot([0, 1, 2], [0, 1, 4], "-", color="C0", label="F = 0.23")
+    ax.plot([0, 1, 2], [1, 2, 3], "-", color="C1")  # same style, another colour, no name
+    ax.legend()
+    assert any("colours without a legend entry" in p for p in figure_problems(ax.figure))
+    from matplotlib.patches import Patch
+
+    ax.legend(handles=[*ax.get_legend_handles_labels()[0], Patch(color="C1", label="F = 0.3")])
+    assert figure_problems(ax.figure) == []
+    ax2 = _ax()
+    _, sm = plotting.value_colors([0.0, 1.0])
+    ax2.plot([0, 1], [0, 1], color="C0")
+    ax2.plot([0, 1], [1, 2], color="C1")
+    plotting.colorbar(ax2, sm, "V")  # a colour bar names the colours
+    assert figure_problems(ax2.figure) == []
+
+
+class _Surface:
+    """A surface like contband.analyses.surface.Surface: F = |1 - V^2| (1 + 30 A/L)."""
+
+    settings = {"amplitude_range": [0.0, 0.01]}
+    velocities = [0.0, 0.5, 0.9, 1.2, 1.4]
+
+    def sheet(self, amps):
+        v = np.asarray(self.velocities)[:, None]
+        return np.abs(1 - v**2) * (1 + 30 * np.asarray(amps)[None, :])
+
+
+def test_surface_contours_are_not_interpolated_across_the_critical_speed():
+    ax = _ax("The surface: contours of F")
+    plotting.plot_surface_contour(_Surface(), ax=ax)
+    xs = np.concatenate([p.vertices[:, 0] for c in ax.collections for p in c.get_paths()
+                         if len(p.vertices)])
+    assert xs.min() == 0.0 and xs.max() == 1.4
+    assert not np.any((xs > 0.9 + 1e-12) & (xs < 1.2 - 1e-12))  # a gap over V = 1
+    assert sum(a.get_label() == "<colorbar>" for a in ax.figure.axes) == 1
