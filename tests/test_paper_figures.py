@@ -27,6 +27,8 @@ def _ax(title="Backbones at fixed speed"):
 def test_a_clean_figure_has_no_problems():
     ax = _ax()
     ax.plot([0, 1, 2], [0, 1, 4], "-", label="level set")
+    t = np.linspace(0, 1, 200)  # a fold over many short steps is no zigzag
+    ax.plot(1 + t * (1 - t), t, "-", label="a backbone with a fold")
     ax.plot([0, 1, 2], [1, 2, 3], "--", label="direct")
     ax.legend()
     assert figure_problems(ax.figure) == []
@@ -39,6 +41,7 @@ def test_a_clean_figure_has_no_problems():
     ("isolated", "isolated point"),
     ("nan", "without finite points"),
     ("labels", "axis label is missing"),
+    ("zigzag", "turns back on itself"),
 ])
 def test_the_checker_catches(bad, expected):
     ax = _ax("Fig4: radiation_all" if bad == "title" else "Backbones at fixed speed")
@@ -51,6 +54,8 @@ def test_the_checker_catches(bad, expected):
         ax.plot([0, 1, 2, 3, 4], [0, np.nan, 2, np.nan, 4], "-")
     if bad == "nan":
         ax.plot([np.nan, np.nan], [1, 2], "-")
+    if bad == "zigzag":  # crossings joined in the wrong order: out to F = 0.22 and back
+        ax.plot([0.0, 0.6, 0.75, 0.82, 0.87, 1.0], [0.4, 1.3, -0.3, -14.5, -0.1, 0.1], "-")
     if bad != "no legend":
         ax.legend()
     problems = figure_problems(ax.figure)

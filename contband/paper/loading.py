@@ -454,29 +454,38 @@ def draw(data: dict, calibrated: float, save, name: str = "loading.png") -> str:
 def tables(st: Study) -> list[str]:
     """The section's tables: quotes against the loading, roots per mesh, walls, checks."""
     ns = st.plan.string_meshes
-    base = Mesh(12).text
+    base, finest = Mesh(12).text, Mesh(ns[-1]).text
+    # the string limit where Richardson applies (three meshes or more), else the finest
+    limit = bool(st.extrapolated.get("F0"))
+    fin = "converged" if limit else f"{ns[-1]} el."
     rows = []
     for t in TARGETS:
-        b, e = st.meshes[base], st.extrapolated
+        b, e, f = st.meshes[base], st.extrapolated, st.meshes[finest]
         air, at = e.get("air:" + t.key), e.get("at:" + t.key)
         conv = e.get(t.key)
         root = st.roots[base][t.key]
-        at_conv = at[0] if at else math.nan
+        air_conv = air[0] if air else math.nan if limit else f.value(t.key, RHO_AIR)
+        at_conv = at[0] if at else math.nan if limit else f.value(t.key, st.calibrated)
+        root_fin = st.roots[finest][t.key]
         rows.append([
             t.what, f"{t.paper:g} ± {t.half:g}", _f(b.value(t.key, RHO_AIR)),
-            _f(air[0]) if air else "–", _f(b.value(t.key, st.calibrated)), _f(at_conv),
+            _f(air_conv), _f(b.value(t.key, st.calibrated)), _f(at_conv),
             f"{100 * (at_conv / t.paper - 1):+.1f} % ({(at_conv - t.paper) / t.half:+.1f} "
             "roundings)" if math.isfinite(at_conv) else "–",
             root.text if root else "none in the scan",
-            (f"{conv[0]:.4g} (order {conv[1]:.2f})" if conv else "–")])
+            (f"{conv[0]:.4g} (order {conv[1]:.2f})" if conv
+             else root_fin.text if root_fin and not limit else "–")])
     out = [
-        f"Each quote against the loading (string limit: Richardson on {', '.join(map(str, ns))}"
-        f" elements, graded fluid level 1, with the observed order; calibrated density "
-        f"ρ* = {st.calibrated:.4g} kg/m³ reproduces F(V = 0) = 0.221 in that limit):\n\n"
-        + markdown_table(["quote", "[KL09]", "ρ = 1.2, 12 el.", "ρ = 1.2, converged",
-                          "ρ*, 12 el.", "ρ*, converged", "residual at ρ*, converged",
+        (f"Each quote against the loading (string limit: Richardson on {', '.join(map(str, ns))}"
+         " elements, graded fluid level 1, with the observed order" if limit else
+         f"Each quote against the loading (12 and {ns[-1]} string elements, the finest here: "
+         "a string limit needs three meshes; graded fluid level 1")
+        + f"; calibrated density ρ* = {st.calibrated:.4g} kg/m³ reproduces F(V = 0) = 0.221 "
+        + ("in that limit" if limit else f"on {ns[-1]} elements") + "):\n\n"
+        + markdown_table(["quote", "[KL09]", "ρ = 1.2, 12 el.", f"ρ = 1.2, {fin}",
+                          "ρ*, 12 el.", f"ρ*, {fin}", f"residual at ρ*, {fin}",
                           "ρ reproducing it, 12 el. (rounding interval)",
-                          "ρ reproducing it, converged"], rows)]
+                          f"ρ reproducing it, {fin}"], rows)]
     rows = []
     for name, roots in st.roots.items():
         v = verdict(roots)
