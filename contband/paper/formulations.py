@@ -634,7 +634,7 @@ def _fig4(ctx: Context, errors, cfg, runs) -> str:
     ax.set_xlabel("position along curve AB (arclength, A = 0, B = 1)")
     ax.set_ylabel("|F - F_ref| / F_ref (%)")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, handlelength=4)  # long enough to show the dashes
     ax.set_title(f"Fig. 4: difference from the {ref} model at equal amplitude "
                  "(solid: rigid walls, dashed: radiation)", fontsize=9)
     ax = axs[1]
