@@ -685,7 +685,7 @@ def _fig5(ctx: Context, rows5, all_modes, ref_lin, runs) -> str:
     ax = axs[1]
     cmap = __import__("matplotlib").colormaps["viridis"]
     for r in rows5:
-        c = cmap(counts.index(r["modes"]) / max(1, len(counts) - 1))
+        c = cmap(0.9 * counts.index(r["modes"]) / max(1, len(counts) - 1))  # no pale top
         plot_branch(r["run"].branch, ax=ax, color=c, annotate=False,
                     ls="-" if r["static_correction"] == "no" else "--",
                     label=f"{r['modes']} modes, "
