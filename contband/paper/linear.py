@@ -142,7 +142,7 @@ def _at(curves: dict, key: str, v: float) -> float:
 def _figure(ctx: Context, c: dict, level: int) -> str:
     from contband.plotting import new_axes
 
-    axs = new_axes(figsize=(12, 4.8), ncols=2)
+    axs = new_axes(figsize=(12, 5.6), ncols=2)
     v = c["V"]
     for ax, (lo, hi), top in zip(axs, ((0.0, float(v.max())), (0.9, 1.1)), (1.1, 0.5)):
         vv = np.linspace(lo, hi, 401)
@@ -165,7 +165,8 @@ def _figure(ctx: Context, c: dict, level: int) -> str:
         ax.set_xlabel("V = v/c")
         ax.set_ylabel("F = ω/ω_l0")
         ax.grid(True, alpha=0.3)
-    axs[0].legend(fontsize=7)
+    # below the panel: inside, the legend hides the supercritical vacuum points
+    axs[0].legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
     axs[1].legend(fontsize=6)
     axs[0].set_title("Fig. 2: the linear fundamental against the speed", fontsize=9)
     axs[1].set_title("Near the critical speed (no mode at V = 1)", fontsize=9)
