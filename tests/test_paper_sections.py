@@ -225,3 +225,28 @@ def test_air_loading_study_writes_and_plots(tmp_path, monkeypatch):
     assert "Verdict" in (tmp_path / "loading_quick.md").read_text()
     png = mods[1].main("quick", tmp_path)
     assert png.stat().st_size > 10_000
+
+
+def test_surfaces_name_the_backbones_that_missed_their_tolerance():
+    """The default run's surfaces (tol-checked) name each backbone with a flagged point by
+    its speed: the surface's backbones carry no window of their own (this was a KeyError
+    'paper_window' that failed the whole section)."""
+    from types import SimpleNamespace as NS
+
+    from contband.paper import surfaces
+
+    class _Branch(list):  # len() and .points, .settings as a Branch
+        def __init__(self, pts, settings):
+            super().__init__(pts)
+            self.points, self.settings = pts, settings
+
+    def branch(flags, **settings):  # None: a point without the flag (H fixed)
+        return _Branch([NS(data={} if f is None else {"tolerance_met": f}) for f in flags],
+                       settings)
+
+    good = NS(velocities=np.array([0.0, 0.6, 0.99]),
+              branches=[branch([True, True]), branch([True, False, True]), branch([None])])
+    checks = [branch([True, False], paper_window=[0.99, 0.99]), branch([True],
+                                                                       paper_window=[0.0, 0.0])]
+    r = NS(good=good, plan=NS(label="air"), kind=lambda k: checks if k == "check" else [])
+    assert surfaces.tolerance_missed({"air": r}) == ["air V = 0.6", "air V = 0.99"]

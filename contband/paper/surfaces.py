@@ -854,6 +854,21 @@ def _settings(r: ModelResult) -> str:
     return f"{r.plan.label}: {model_text(r.system)}; {control_text(r.plan.control)}"
 
 
+def tolerance_missed(results: dict) -> list[str]:
+    """Where a backbone missed its accuracy contract: ``"<model> V = <speed>"``.
+
+    Every backbone with a point flagged ``tolerance_met`` False: the surface's own
+    backbones (at the surface's speeds) and the checks (at their window's speed).
+    """
+    out = []
+    for r in results.values():
+        pairs = [*zip(r.good.velocities, r.good.branches),
+                 *((b.settings["paper_window"][0], b) for b in r.kind("check"))]
+        out += [f"{r.plan.label} V = {float(v):g}" for v, b in pairs
+                if len(b) and not all(p.data.get("tolerance_met", True) for p in b.points)]
+    return out
+
+
 def values(results: dict[str, ModelResult]) -> tuple[dict[str, Value], list[str]]:
     """The section's values (keys of :mod:`contband.paper.quotes`) and explanatory text."""
     vac, air = results["vacuum"], results["air"]
@@ -916,10 +931,7 @@ def values(results: dict[str, ModelResult]) -> tuple[dict[str, Value], list[str]
                     for b in r.kind("check")})
     by_eps2 = main_rng if ctl.get("eps2") is not None else (
         chk_rng if chk.get("eps2") is not None else None)
-    missed = [f"{r.plan.label} V = {b.settings['paper_window'][0]:g}" for r in results.values()
-              for b in [*r.good.branches, *r.kind("check")]
-              if len(b) and "tolerance_met" in b.points[-1].data
-              and not all(p.data.get("tolerance_met", True) for p in b.points)]
+    missed = tolerance_missed(results)
     parts = [f"{control_text(ctl)}: H {main_rng[0]}–{main_rng[1]} on the surfaces' backbones"
              if main_rng else ""]
     if chk_rng:
