@@ -250,3 +250,16 @@ def test_surfaces_name_the_backbones_that_missed_their_tolerance():
                                                                        paper_window=[0.0, 0.0])]
     r = NS(good=good, plan=NS(label="air"), kind=lambda k: checks if k == "check" else [])
     assert surfaces.tolerance_missed({"air": r}) == ["air V = 0.6", "air V = 0.99"]
+
+
+@pytest.mark.slow
+def test_harmonics_case_at_the_internal_resonance_of_a_fine_string():
+    """48 elements, V = 0.5, H = 8: the backbone ends at the 1:3 internal resonance's fold
+    (A/L = 0.00778, docs/stability.md) with no branch point before it; the case's point is
+    the last one below 0.97 of the fold's amplitude (it was 'not reached' with BPs only)."""
+    case = harmonics.Case("t", "fine mesh at the 1:3 internal resonance", "bp", "vacuum", 0.5,
+                          n_elements=48)
+    br, p = harmonics.point_of(case)
+    lp = [q.data["amplitude"] for _, q in br.special("LP")]
+    assert lp and lp[0] == pytest.approx(0.007779, rel=1e-3)  # docs/stability.md
+    assert 0.9 * lp[0] < p.data["amplitude"] <= 0.97 * lp[0]  # measured 0.0072686

@@ -77,14 +77,16 @@ CASES = {
         Case("air, V = 1.4, first family", "supercritical, in air", "rw-first", "air", 1.4),
         Case("curve AB peak", "forced resonance (paper layout L1, V = 0.5)", "peak", "air",
              0.5),
-        Case("vacuum, V = 0.5, 48 el., first BP", "fine mesh at the 1:3 internal resonance",
+        Case("vacuum, V = 0.5, 48 el., first BP or fold", "fine mesh at the 1:3 internal "
+             "resonance",
              "bp", "vacuum", 0.5, n_elements=48)),
 }
 CASES["full"] = CASES["default"] + (
     Case("air, V = 0.99", "near the critical speed, in air", "backbone", "air", 0.99),
     Case("air, V = 1.4, return family", "supercritical, in air, after the fold: the "
          "family nearest the paper's 0.127", "rw-return", "air", 1.4),
-    Case("vacuum, V = 0.5, 96 el., first BP", "finer mesh at the 1:3 internal resonance",
+    Case("vacuum, V = 0.5, 96 el., first BP or fold", "finer mesh at the 1:3 internal "
+         "resonance",
          "bp", "vacuum", 0.5, n_elements=96),
     Case("air, V = 1.4, 24 el., first family", "supercritical, in air, finer string",
          "rw-first", "air", 1.4, n_elements=24))
@@ -130,12 +132,15 @@ def point_of(case: Case, h: int = 8):
             raise ContbandError(f"{case.label}: the branch does not pass A/L = {a:g} there")
         return br, pick[0]
     br = cb.backbone(system, (0.0, 1.01 * a), harmonics=h, report_at=(a,), max_points=150)
-    if case.kind == "bp":  # the last point before 0.97 of the first branch point's amplitude
-        bps = [p for _, p in br.special("BP")]
-        if not bps:
-            raise ContbandError(f"{case.label}: no branch point below A/L = {a:g}")
-        a_bp = bps[0].data["amplitude"]
-        return br, [p for p in br.points if p.data["amplitude"] <= 0.97 * a_bp][-1]
+    if case.kind == "bp":
+        # the internal resonance: the first branch point or fold (the tracer may end the
+        # backbone at the fold, before the branch point just behind it); the case's point
+        # is the last one below 0.97 of its amplitude
+        sps = sorted(i for lab in ("BP", "LP") for i, _ in br.special(lab))
+        if not sps:
+            raise ContbandError(f"{case.label}: no branch point or fold below A/L = {a:g}")
+        a_bp = br.points[sps[0]].data["amplitude"]
+        return br, [p for p in br.points[:sps[0]] if p.data["amplitude"] <= 0.97 * a_bp][-1]
     uz = [p for _, p in br.special("UZ")]
     if not uz:
         raise ContbandError(f"{case.label}: the backbone does not reach A/L = {a:g}")
