@@ -263,3 +263,36 @@ def test_harmonics_case_at_the_internal_resonance_of_a_fine_string():
     lp = [q.data["amplitude"] for _, q in br.special("LP")]
     assert lp and lp[0] == pytest.approx(0.007779, rel=1e-3)  # docs/stability.md
     assert 0.9 * lp[0] < p.data["amplitude"] <= 0.97 * lp[0]  # measured 0.0072686
+
+
+def test_surfaces_leave_out_a_backbone_that_wanders_or_misses_its_tolerance():
+    """The default run's air backbone at V = 1.05 used its 150 points through branch points
+    (F from 0.435 down to 0.02 and back, 75 points above ε2 = 0.1 at 32 harmonics): not the
+    fundamental's backbone, so not drawn; a clean one and a slightly flagged one stay."""
+    from types import SimpleNamespace as NS
+
+    from contband._core.status import Status
+    from contband.paper import surfaces
+
+    class _Branch(list):
+        def __init__(self, f, flags, status=Status.REACHED_END):
+            a = np.linspace(0.0, 0.01, len(f))
+            super().__init__(NS(label="", data={"tolerance_met": ok, "F": x, "amplitude": y})
+                             for ok, x, y in zip(flags, f, a))
+            self.points, self.status = list(self), status
+            self.cols = {"F": np.asarray(f, float), "amplitude": a}
+
+        def column(self, key):
+            return self.cols[key]
+
+    n = 40
+    clean = _Branch(np.linspace(0.28, 0.31, n), [True] * n)
+    slightly = _Branch(np.linspace(0.2, 0.25, n), [True] * 35 + [False] * 5)
+    wanders = _Branch(np.r_[np.linspace(0.435, 0.02, n // 2), np.linspace(0.02, 0.1, n // 2)],
+                      [True] * n, Status.MAX_POINTS)
+    unresolved = _Branch(np.linspace(0.1, 0.12, n), [True] * 20 + [False] * 20)
+    surf = NS(velocities=np.array([0.0, 0.6, 1.05, 1.03]),
+              branches=[clean, slightly, wanders, unresolved], window_length=len)
+    out = surfaces.suspects(surf)
+    assert set(out) == {1.05, 1.03}
+    assert "without ending" in out[1.05] and "not converged in H" in out[1.03]

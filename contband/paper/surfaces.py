@@ -290,10 +290,15 @@ def tasks(plan: Plan, system) -> list:
         out.append(dict(kind="fig7", level=f, window=(v0, v1),
                         name=f"{lab}:fig7:{k}:F={f:g}", report_at=at))
     if lab == "air":
+        # one rotating-wave start per Fig. 9 amplitude, each the HB solution there: the
+        # branch from the lower one folds before it reaches the upper (at A/L 0.0087 on
+        # 12 elements); where the rotating wave does not exist at an amplitude (a coarse
+        # mesh), the branch starts inside its range and is followed to the amplitude
         v, amps = FIG9[-1]
-        out.append(dict(kind="supercritical", level=min(amps), window=(v, 1.01 * max(amps)),
-                        name=f"{lab}:supercritical:V={v:.3f}", report_at=list(amps),
-                        control=dict(harmonics=plan.supercritical_harmonics)))
+        for a in sorted(amps):
+            out.append(dict(kind="supercritical", level=a, window=(v, 1.01 * max(amps)),
+                            name=f"{lab}:supercritical:V={v:.3f}:A={a:g}", report_at=list(amps),
+                            control=dict(harmonics=plan.supercritical_harmonics)))
     for v in plan.check_velocities:
         out.append(dict(kind="check", level=0.0, window=(v, v), name=f"{lab}:check:V={v:.3f}",
                         control=dict(plan.check)))
@@ -370,7 +375,13 @@ class ModelResult:
 
 
 def suspects(surf: Surface) -> dict[float, str]:
-    """``{V: why}`` of the backbones whose F leaves ``(0, F_SUSPECT]`` in the amplitude window."""
+    """``{V: why}`` of the backbones that are not the fundamental's, or not resolved.
+
+    Left out of figures and level sets: a backbone whose F leaves ``(0, F_SUSPECT]`` in
+    the amplitude window; one that used up its points without ending (``MAX_POINTS``: it
+    wanders through branch points); one with a quarter or more of its points above the
+    harmonic tolerance even at the largest count (not converged in H).
+    """
     out = {}
     for v, br in zip(surf.velocities, surf.branches):
         n = surf.window_length(br)
@@ -378,11 +389,20 @@ def suspects(surf: Surface) -> dict[float, str]:
             continue
         f, a = br.column("F")[:n], br.column("amplitude")[:n]
         bad = np.flatnonzero(~(f <= F_SUSPECT))
+        n_bp = sum(1 for p in br.points[:n] if p.label == "BP")
+        missed = sum(1 for p in br.points[:n] if p.data.get("tolerance_met", True) is False)
         if bad.size:
             i = int(bad[0])
             n_bp = sum(1 for p in br.points[:i] if p.label == "BP")
             out[float(v)] = (f"F = {f[i]:.4g} > {F_SUSPECT:g} at A/L = {a[i]:.2g} (point {i} "
                              f"of {len(br)}, after {n_bp} branch points; F(A=0) = {f[0]:.4g})")
+        elif br.status == Status.MAX_POINTS:
+            out[float(v)] = (f"it used its {len(br)} points without ending (through {n_bp} "
+                             f"branch points; F from {f[0]:.4g} to {f.min():.4g} … "
+                             f"{f.max():.4g}): it wanders, not the fundamental's backbone")
+        elif missed >= 0.25 * n:
+            out[float(v)] = (f"{missed} of its {n} points miss the harmonic tolerance even "
+                             "at the largest count: not converged in H")
     return out
 
 
@@ -450,7 +470,8 @@ def fig9_points(res_surface: Surface, directs: list) -> list[tuple]:
                 out.append((v, a, "backbone", res_surface.branch(v), i))
                 continue
             hit = None
-            for br in directs:
+            # the rotating-wave branch started at this amplitude first
+            for br in sorted(directs, key=lambda b: b.settings.get("paper_level") != a):
                 kind = br.settings.get("paper_kind")
                 if kind == "supercritical" and len(br) and abs(br.settings["paper_window"][0]
                                                                 - v) <= 1e-12:
@@ -666,7 +687,13 @@ def draw(results: dict[str, ModelResult], save: Callable[[Any, str], str]) -> li
 
 
 def _fig6(results, labels, save):
-    from contband.plotting import new_axes, plot_backbones, plot_branch, style_handles
+    from contband.plotting import (
+        new_axes,
+        plot_backbones,
+        plot_branch,
+        special_handles,
+        style_handles,
+    )
 
     axes = np.atleast_1d(new_axes(figsize=(6.5 * len(labels), 4.8), ncols=len(labels)))
     for ax, lab in zip(axes, labels):
@@ -681,13 +708,17 @@ def _fig6(results, labels, save):
                 v = br.settings["paper_window"][0]
                 plot_branch(br, "F", "amplitude", ax=ax, color="k", lw=1.2, ls="-.",
                             annotate=False)
-                styles.append((f"V = {v:g}: branch started from the rotating wave",
-                               {"ls": "-.", "color": "k"}))
+                entry = (f"V = {v:g}: branch started from the rotating wave",
+                         {"ls": "-.", "color": "k"})
+                if entry[0] not in [t for t, _ in styles]:
+                    styles.append(entry)
                 for row in r.fig9:
                     if row.get("branch") == br.name:
                         ax.plot(row["F"], row["A"], "o", mfc="none", color="k", ms=7)
         h, n = style_handles(styles)
-        ax.legend(h, n, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
+        hs, ns = special_handles([b for b in r.kind("supercritical") if len(b)])  # LP, BP
+        ax.legend(h + hs, n + ns, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13),
+                  ncol=2)
         ax.set_title(f"Fig. 6, {lab}: amplitude against frequency at fixed speed", fontsize=9)
     return (save(axes, "fig6_backbones.png"),
             "Fig. 6: backbones A/L(F) at fixed V (colour bar), vacuum and air; circles: the "
@@ -1107,7 +1138,9 @@ def _text(results: dict[str, ModelResult]) -> list[str]:
     out.append(
         f"**Guard.** A backbone whose F leaves (0, {F_SUSPECT:g}] inside the amplitude window "
         "is not the fundamental's (this caught the spurious supercritical starts before the "
-        "physical mode was followed above V = 1). "
+        "physical mode was followed above V = 1); nor is one that uses up its points without "
+        "ending (it wanders through branch points), and one with a quarter of its points "
+        "above the harmonic tolerance at the largest count is not converged in H. "
         + (f"It triggered at {', '.join(sus)}: left out of the figures and level sets, see "
            "the first table." if sus else "It did not trigger."))
     out.append(
