@@ -40,11 +40,12 @@ from contband.paper.results import Section
 #: Sections in the order of the paper (module names of :mod:`contband.paper`).
 SECTIONS = ("linear", "formulations", "surfaces", "supercritical", "loading", "harmonics",
             "convergence", "domain")
-#: Wall time [s] with 2 workers on 2 cores shared with five other jobs (load average 10-13),
-#: measured 2026-12-23: quick 479 s, default 3016 s; an idle machine is several times faster
+#: Wall time [s] with 2 workers on 2 cores shared with five other jobs, measured 2026-12-24:
+#: quick 389 s (load average 9), default 1245 s (load average 5-10, 2438 s at 12); an idle
+#: machine is several times faster
 #: (the longest worker of the default run, the formulations section's two fully coupled
 #: curves AB, needs 101 s and 110 s of CPU). The CLI's help quotes them.
-EXPECTED = {"quick": 480, "default": 3000, "load": "10-13"}
+EXPECTED = {"quick": 390, "default": 1245, "load": "5-10"}
 ARCHIVE, REPORT, VALUES = "reproduce.h5", "report.md", "values.json"
 
 
