@@ -140,6 +140,11 @@ def test_formulations_quick(tmp_path):
         assert (tmp_path / name).stat().st_size > 5000
     for name, fig in drawn:
         assert figure_problems(fig) == [], name
+    # the exact reformulations' round-off is drawn as points: joined by lines, the noise
+    # read as a zigzag (the default run's 1e-14 ... 1e-11 near B)
+    left = dict(drawn)["fig4.png"].axes[0]
+    off = [ln for ln in left.get_lines() if "round-off" in ln.get_label()]
+    assert len(off) >= 2 and all(ln.get_linestyle() == "None" for ln in off)  # quick: modal
     assert np.isfinite(none["modal"][1]).all() and none["modal"][1].size >= 8
     # Fig. 4 is drawn in the reference's arclength order (no zigzag between crossings)
     for rad in ("none", "all"):

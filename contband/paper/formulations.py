@@ -631,17 +631,16 @@ def _fig4(ctx: Context, errors, cfg, runs) -> str:
             # reads as a zigzag); the diagonal damping's approximation error is a curve
             exact = k != "modal, diagonal damping"
             ax.plot(sk[ok] / s_end, np.maximum(np.abs(e[ok]), 1e-14),
-                    "none" if exact else style, marker=("o" if rad == "none" else "s")
+                    ls="none" if exact else style, marker=("o" if rad == "none" else "s")
                     if exact else ".", ms=4, mfc="none" if exact else None, color=colours[k],
-                    label=f"{k}, {'rigid walls' if rad == 'none' else 'radiation'}")
+                    label=f"{k}, {'rigid walls' if rad == 'none' else 'radiation'}"
+                          + (" (round-off)" if exact else ""))
     ax.set_yscale("log")
     ax.set_xlabel("position along curve AB (arclength, A = 0, B = 1)")
     ax.set_ylabel("|F - F_ref| / F_ref (%)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, handlelength=4)  # long enough to show the dashes
-    ax.set_title(f"Fig. 4: difference from the {ref} model at equal amplitude (exact "
-                 "reformulations: round-off; circles rigid walls, squares radiation)",
-                 fontsize=9)
+    ax.set_title(f"Fig. 4: difference from the {ref} model at equal amplitude", fontsize=9)
     ax = axs[1]
     none = runs[("reference", "none")].branch
     s_end = none.points[-1].s
