@@ -225,3 +225,74 @@ def test_air_loading_study_writes_and_plots(tmp_path, monkeypatch):
     assert "Verdict" in (tmp_path / "loading_quick.md").read_text()
     png = mods[1].main("quick", tmp_path)
     assert png.stat().st_size > 10_000
+
+
+def test_surfaces_name_the_backbones_that_missed_their_tolerance():
+    """The default run's surfaces (tol-checked) name each backbone with a flagged point by
+    its speed: the surface's backbones carry no window of their own (this was a KeyError
+    'paper_window' that failed the whole section)."""
+    from types import SimpleNamespace as NS
+
+    from contband.paper import surfaces
+
+    class _Branch(list):  # len() and .points, .settings as a Branch
+        def __init__(self, pts, settings):
+            super().__init__(pts)
+            self.points, self.settings = pts, settings
+
+    def branch(flags, **settings):  # None: a point without the flag (H fixed)
+        return _Branch([NS(data={} if f is None else {"tolerance_met": f}) for f in flags],
+                       settings)
+
+    good = NS(velocities=np.array([0.0, 0.6, 0.99]),
+              branches=[branch([True, True]), branch([True, False, True]), branch([None])])
+    checks = [branch([True, False], paper_window=[0.99, 0.99]), branch([True],
+                                                                       paper_window=[0.0, 0.0])]
+    r = NS(good=good, plan=NS(label="air"), kind=lambda k: checks if k == "check" else [])
+    assert surfaces.tolerance_missed({"air": r}) == ["air V = 0.6", "air V = 0.99"]
+
+
+@pytest.mark.slow
+def test_harmonics_case_at_the_internal_resonance_of_a_fine_string():
+    """48 elements, V = 0.5, H = 8: the backbone ends at the 1:3 internal resonance's fold
+    (A/L = 0.00778, docs/stability.md) with no branch point before it; the case's point is
+    the last one below 0.97 of the fold's amplitude (it was 'not reached' with BPs only)."""
+    case = harmonics.Case("t", "fine mesh at the 1:3 internal resonance", "bp", "vacuum", 0.5,
+                          n_elements=48)
+    br, p = harmonics.point_of(case)
+    lp = [q.data["amplitude"] for _, q in br.special("LP")]
+    assert lp and lp[0] == pytest.approx(0.007779, rel=1e-3)  # docs/stability.md
+    assert 0.9 * lp[0] < p.data["amplitude"] <= 0.97 * lp[0]  # measured 0.0072686
+
+
+def test_surfaces_leave_out_a_backbone_that_wanders_or_misses_its_tolerance():
+    """The default run's air backbone at V = 1.05 used its 150 points through branch points
+    (F from 0.435 down to 0.02 and back, 75 points above ε2 = 0.1 at 32 harmonics): not the
+    fundamental's backbone, so not drawn; a clean one and a slightly flagged one stay."""
+    from types import SimpleNamespace as NS
+
+    from contband._core.status import Status
+    from contband.paper import surfaces
+
+    class _Branch(list):
+        def __init__(self, f, flags, status=Status.REACHED_END):
+            a = np.linspace(0.0, 0.01, len(f))
+            super().__init__(NS(label="", data={"tolerance_met": ok, "F": x, "amplitude": y})
+                             for ok, x, y in zip(flags, f, a))
+            self.points, self.status = list(self), status
+            self.cols = {"F": np.asarray(f, float), "amplitude": a}
+
+        def column(self, key):
+            return self.cols[key]
+
+    n = 40
+    clean = _Branch(np.linspace(0.28, 0.31, n), [True] * n)
+    slightly = _Branch(np.linspace(0.2, 0.25, n), [True] * 35 + [False] * 5)
+    wanders = _Branch(np.r_[np.linspace(0.435, 0.02, n // 2), np.linspace(0.02, 0.1, n // 2)],
+                      [True] * n, Status.MAX_POINTS)
+    unresolved = _Branch(np.linspace(0.1, 0.12, n), [True] * 20 + [False] * 20)
+    surf = NS(velocities=np.array([0.0, 0.6, 1.05, 1.03]),
+              branches=[clean, slightly, wanders, unresolved], window_length=len)
+    out = surfaces.suspects(surf)
+    assert set(out) == {1.05, 1.03}
+    assert "without ending" in out[1.05] and "not converged in H" in out[1.03]

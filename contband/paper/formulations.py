@@ -116,15 +116,24 @@ def curve_ab(level: int, name: str, amplitudes=(), scale: float = 1.0,
     return run
 
 
-def crossings(branch, levels) -> dict[tuple[int, int], tuple[float, float, float]]:
-    """``{(level index, k): (A/L, F, s)}`` of the k-th crossing of each amplitude level."""
+def crossings(branch, levels) -> dict[tuple[int, int, int], tuple[float, float, float]]:
+    """``{(level index, part, k): (A/L, F, s)}`` of the crossings of the amplitude levels.
+
+    ``part`` is where on the curve the crossing lies: 0 before its peak (rising), 1 on
+    the overhang between the peak and the lower fold, 2 after the lower fold (falling);
+    ``k`` counts the crossings of a level within that part. Two curves' crossings pair up
+    by this key, so a level that one curve crosses on its rising part and the other does
+    not (it starts above it) is not compared with the other's falling part.
+    """
+    s_peak, s_fold = parts_of(branch)
     out, seen = {}, {}
     for _, p in branch.special("UA"):
         a = float(p.data["amplitude"])
         i = int(np.argmin(np.abs(np.asarray(levels) - a)))
-        k = seen.get(i, 0)
-        seen[i] = k + 1
-        out[(i, k)] = (a, float(p.data["F"]), float(p.s))
+        part = 0 if p.s <= s_peak else 1 if p.s <= s_fold else 2
+        k = seen.get((i, part), 0)
+        seen[(i, part)] = k + 1
+        out[(i, part, k)] = (a, float(p.data["F"]), float(p.s))
     return out
 
 
@@ -551,17 +560,15 @@ def radiation_at_equal_amplitude(none, rad, levels) -> dict[str, np.ndarray]:
     """% change of F by the radiation at equal amplitude, before the peak and after the fold.
 
     The rising part of curve AB (before the peak) and the falling part after the lower
-    fold; the overhang between them is left out (there the two curves' crossings of a
-    level do not pair up: the damped peak is lower).
+    fold, each crossing paired with the other curve's crossing of the same level on the
+    same part (:func:`crossings`); the overhang between them is left out (the damped
+    peak is lower: its overhang is shorter).
     """
     r, o = crossings(none, levels), crossings(rad, levels)
-    s_peak, s_fold = parts_of(none)
     out = {"rising": [], "falling": []}
-    for k, (_, f, sk) in r.items():
-        if k in o:
-            part = "rising" if sk < s_peak else "falling" if sk > s_fold else None
-            if part:
-                out[part].append(100.0 * (o[k][1] / f - 1.0))
+    for k, (_, f, _) in sorted(r.items(), key=lambda kv: kv[1][2]):
+        if k in o and k[1] != 1:
+            out["rising" if k[1] == 0 else "falling"].append(100.0 * (o[k][1] / f - 1.0))
     return {k: np.array(v) for k, v in out.items()}
 
 
@@ -620,16 +627,20 @@ def _fig4(ctx: Context, errors, cfg, runs) -> str:
             if k not in colours:
                 continue
             ok = np.isfinite(e)
-            ax.plot(sk[ok] / s_end, np.maximum(np.abs(e[ok]), 1e-14), style, marker="o",
-                    ms=3, color=colours[k],
-                    label=f"{k}, {'rigid walls' if rad == 'none' else 'radiation'}")
+            # the exact reformulations differ by round-off: points (noise joined by lines
+            # reads as a zigzag); the diagonal damping's approximation error is a curve
+            exact = k != "modal, diagonal damping"
+            ax.plot(sk[ok] / s_end, np.maximum(np.abs(e[ok]), 1e-14),
+                    ls="none" if exact else style, marker=("o" if rad == "none" else "s")
+                    if exact else ".", ms=4, mfc="none" if exact else None, color=colours[k],
+                    label=f"{k}, {'rigid walls' if rad == 'none' else 'radiation'}"
+                          + (" (round-off)" if exact else ""))
     ax.set_yscale("log")
     ax.set_xlabel("position along curve AB (arclength, A = 0, B = 1)")
     ax.set_ylabel("|F - F_ref| / F_ref (%)")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
-    ax.set_title(f"Fig. 4: difference from the {ref} model at equal amplitude "
-                 "(solid: rigid walls, dashed: radiation)", fontsize=9)
+    ax.legend(fontsize=7, handlelength=4)  # long enough to show the dashes
+    ax.set_title(f"Fig. 4: difference from the {ref} model at equal amplitude", fontsize=9)
     ax = axs[1]
     none = runs[("reference", "none")].branch
     s_end = none.points[-1].s
@@ -639,7 +650,7 @@ def _fig4(ctx: Context, errors, cfg, runs) -> str:
             label=f"{ref} with radiation against {ref} with rigid walls")
     s_peak, s_fold = parts_of(none)
     ax.axvspan(s_peak / s_end, s_fold / s_end, color="0.85",
-               label="overhang between peak and lower fold (crossings do not pair up)")
+               label="overhang between peak and lower fold (rigid walls)")
     ax.axhline(0.0, color="0.5", lw=0.8, label="no change")
     ax.set_xlabel("position along curve AB (arclength, A = 0, B = 1)")
     ax.set_ylabel("(F_radiation - F_rigid) / F_rigid (%)")
@@ -667,6 +678,9 @@ def _fig5(ctx: Context, rows5, all_modes, ref_lin, runs) -> str:
             ax.loglog(*zip(*pts),
                       style, marker=m, color="k" if sc == "no" else "tab:blue", mfc="none",
                       label=f"{name}, {'without' if sc == 'no' else 'with'} static correction")
+    counts = sorted({r["modes"] for r in rows5})
+    ax.set_xticks(counts, [str(n) for n in counts])  # the mode counts, not 2 x 10^1
+    ax.minorticks_off()
     ax.set_xlabel("fluid modes (lowest of the whole fluid)")
     ax.set_ylabel("|error| against the reference (%)")
     ax.grid(True, which="both", alpha=0.3)
@@ -674,9 +688,8 @@ def _fig5(ctx: Context, rows5, all_modes, ref_lin, runs) -> str:
     ax.set_title("Fig. 5: error of a truncated mode set, by like quantities", fontsize=9)
     ax = axs[1]
     cmap = __import__("matplotlib").colormaps["viridis"]
-    counts = sorted({r["modes"] for r in rows5})
     for r in rows5:
-        c = cmap(counts.index(r["modes"]) / max(1, len(counts) - 1))
+        c = cmap(0.9 * counts.index(r["modes"]) / max(1, len(counts) - 1))  # no pale top
         plot_branch(r["run"].branch, ax=ax, color=c, annotate=False,
                     ls="-" if r["static_correction"] == "no" else "--",
                     label=f"{r['modes']} modes, "
