@@ -213,7 +213,8 @@ def test_version_1_files_are_still_read(tmp_path):
         g.attrs["status"], g.attrs["settings"] = "REACHED_END", '{"analysis": "backbone"}'
         g.attrs["parameters"] = '{"velocity": 0.5}'
     t = cb.load(p)["bb"]
-    assert np.array_equal(t["F"], [1.0, 1.1]) and t.special() == [(1, "EP")]
+    assert np.array_equal(t["F"], [1.0, 1.1])
+    assert [(i, p.label) for i, p in t.special()] == [(1, "EP")]
     assert t.settings["analysis"] == "backbone" and t.parameters == {"velocity": 0.5}
 
 

@@ -1,10 +1,13 @@
 """Kirchhoff--Carrier sine-Galerkin string: an independent discretization of the moving string."""
 
+import contextlib
+
 import numpy as np
 import pytest
 
 import contband as cb
 from contband.references import kirchhoff_carrier_frequency, moving_string_frequencies
+from contband.systems.modal import ComplexFrequencyWarning
 from contband.systems.string.kirchhoff import KirchhoffString
 
 
@@ -36,7 +39,10 @@ def test_linear_frequencies_converge_fast(velocity):
     """Low modes -> n|1 - V^2|; measured errors at V = 1.4, N = 31: mode 1 3.4e-5, mode 3 9.7e-4."""
     errs = []
     for n in (15, 31):
-        f = cb.linear_modes(KirchhoffString(n_modes=n, velocity=velocity), 3).omega
+        # above the critical speed the string diverges: its real eigenvalues are reported
+        with (pytest.warns(ComplexFrequencyWarning, match="divergence") if velocity > 1
+              else contextlib.nullcontext()):
+            f = cb.linear_modes(KirchhoffString(n_modes=n, velocity=velocity), 3).omega
         f = f / KirchhoffString(n_modes=n).omega_l0
         errs.append(np.abs(f / moving_string_frequencies(np.arange(1, 4), velocity) - 1))
     if velocity == 0.0:  # sines are exact modes of the string at rest

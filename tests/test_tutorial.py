@@ -98,7 +98,7 @@ def test_archive_round_trip(tutorial):
     assert set(tables) == {"backbone", "response", "force_sweep"}
     for name, b in br.items():
         np.testing.assert_allclose(tables[name]["amplitude"], b.column("amplitude"))
-        assert [lb for _, lb in tables[name].special()] == [p.label for _, p in b.special()]
+        assert [p.label for _, p in tables[name].special()] == [p.label for _, p in b.special()]
 
 
 def _jacobian_errors(hb, x, omega):
