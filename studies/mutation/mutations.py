@@ -66,14 +66,14 @@ MUTATIONS = [
              "the full formulation drops the half model's symmetry factor 2 on the coupling",
              (T_HALF, T_BAND, T_FLUID)),
     Mutation("archive-apply-after-snapshot", ARCHIVE,
-             """        apply(self.state, rec)
-        now = time.perf_counter()
-        if now - self._last >= max(self.snapshot_interval, 10.0 * self._cost):
-            self._snapshot()""",
-             """        now = time.perf_counter()
-        if now - self._last >= max(self.snapshot_interval, 10.0 * self._cost):
-            self._snapshot()
-        apply(self.state, rec)""",
+             """            apply(self.state, rec)
+            now = time.perf_counter()
+            if now - self._last >= max(self.snapshot_interval, 10.0 * self._cost):
+                self._snapshot()""",
+             """            now = time.perf_counter()
+            if now - self._last >= max(self.snapshot_interval, 10.0 * self._cost):
+                self._snapshot()
+            apply(self.state, rec)""",
              "a record is applied after the snapshot that claims to contain it",
              (T_KILL, T_ARCH)),
     Mutation("resume-one-point-early", RESUME,
@@ -323,8 +323,8 @@ MUTATIONS = [
              "dZ_k/drho drops a factor s", (T_JAC, T_BAND)),
     # -- archive ---------------------------------------------------------------------------------
     Mutation("archive-drop-journal-first", ARCHIVE,
-             "            self._snapshot(final=True)\n            _drop_journal(self.path)",
-             "            _drop_journal(self.path)\n            self._snapshot(final=True)",
+             "                self._snapshot(final=True)\n                drop_journal(self.path)",
+             "                drop_journal(self.path)\n                self._snapshot(final=True)",
              "the journal is deleted before the final snapshot holds its records",
              (T_KILL, T_ARCH)),
     Mutation("archive-rewind-count", ARCHIVE,
@@ -332,16 +332,15 @@ MUTATIONS = [
              'self._record({"t": "rewind", "b": name, "n": len(state.points) - 1})',
              "a resume drops the restart point from the archive", (T_KILL, T_ARCH)),
     Mutation("archive-replay-from-start", ARCHIVE,
-             'journal.records(jp, int(state.attrs.get("journal_offset", 0)))',
-             "journal.records(jp, 0)",
+             'start = int(state.attrs.get("journal_offset", 0))',
+             "start = 0",
              "a reader replays the whole journal over the snapshot", (T_KILL, T_ARCH)),
     Mutation("archive-rewind-apply", ARCHIVE,
              'del br.points[rec["n"]:]', 'del br.points[rec["n"] + 1:]',
              "a rewind keeps one point too many", (T_KILL, T_ARCH)),
     Mutation("archive-offset-before-append", ARCHIVE,
-             'self.state.attrs["journal_offset"] = self._journal.append(rec)',
-             'self.state.attrs["journal_offset"] = self._journal.length\n'
-             '            self._journal.append(rec)',
+             "offset = self._journal.append(rec)",
+             "offset = self._journal.length\n                self._journal.append(rec)",
              "the snapshot's journal offset stops before the record it holds",
              (T_KILL, T_ARCH)),
     # -- resume ----------------------------------------------------------------------------------
