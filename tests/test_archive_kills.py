@@ -60,7 +60,7 @@ class _Recorder:
         self.states = []  # (copy of the archive, number of records journaled then)
         self.snapshots = 0  # replacements of the HDF5 file
         real_append, real_replace = jr.Journal.append, arc.replace_atomically
-        real_drop = arc._drop_journal
+        real_drop = arc.drop_journal
 
         def append(journal, rec):
             out = real_append(journal, rec)
@@ -68,8 +68,8 @@ class _Recorder:
             self._copy()
             return out
 
-        def replace(path, data):
-            real_replace(path, data)
+        def replace(path, data, *args, **kwargs):
+            real_replace(path, data, *args, **kwargs)
             self.snapshots += 1
             self._copy()
 
@@ -79,7 +79,7 @@ class _Recorder:
 
         monkeypatch.setattr(jr.Journal, "append", append)
         monkeypatch.setattr(arc, "replace_atomically", replace)
-        monkeypatch.setattr(arc, "_drop_journal", drop)
+        monkeypatch.setattr(arc, "drop_journal", drop)
 
     def _copy(self):
         where = self.folder / f"kill{len(self.states):03d}.h5"

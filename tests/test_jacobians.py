@@ -50,6 +50,10 @@ MODELS = {
     "duffing": (cb.Duffing(c=0.3, k3=2.0, force=0.5), 0.5, "k3", 1.3),
     "string": (cb.VacuumString(velocity=0.6, n_elements=6, damping=0.01, force=1.0),
                0.02, "velocity", 90.0),
+    # a diagonal tangent under a coupled stiffness: the sparse pattern is not the nonlinear
+    # one (H = 1: mostly linear entries; H = 4, 32: mostly nonlinear), the two other
+    # branches of the sparse fast path
+    "coupled": (cb.CoupledDuffing(c=0.2, k3=1.5, kc=0.3, force=0.4), 0.5, "kc", 1.2),
 }
 
 
@@ -60,12 +64,16 @@ def test_hb_jacobians(model, h, sparse):
     sysm, size, pname, omega = MODELS[model]
     rng = np.random.default_rng(h)
     hb = cb.HarmonicBalance(sysm, h, sparse=sparse)
+    if sparse and model == "coupled":  # the branch this model is here for
+        plan = hb._sparse_plan()
+        assert not plan["nl_covers"]
+        assert (2 * plan["lin"].size > plan["pattern"].size) == (h == 1)
     x = _state(hb, rng, size)
     xi = 0.07
     ev = hb.evaluate(x, omega, xi, jacobian=True, parameter=pname)
     jac = _dense(ev.jac_x)
     jfd = _fd(lambda v: hb.evaluate(v, omega, xi).residual, x, 1e-2 * size)
-    # measured <= 3.9e-14 (string), 9.1e-15 (Duffing)
+    # measured <= 3.9e-14 (string), 9.1e-15 (Duffing), 9.5e-15 (coupled)
     assert np.abs(jac - jfd).max() <= 4e-12 * np.abs(jac).max()
     # R is quadratic in omega and linear in xi and in k3 / quadratic in the velocity:
     # large steps are exact and keep the rounding small (measured <= 4.9e-11, 3.2e-10 and
