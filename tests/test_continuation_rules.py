@@ -89,3 +89,34 @@ def test_newton_converges_in_the_weighted_norm_at_tiny_amplitudes():
         if p.u.size == hb.size:
             r = hb.evaluate(p.u, p.lam).residual
             assert np.linalg.norm(r) <= 5e-18  # measured 3.7e-20 (force 1e-5)
+
+
+class _Rescaled(cb.Duffing):
+    """The Duffing oscillator in other units: ``y = S x``, declared through ``dof_scale``."""
+
+    unit = 1.0
+
+    def dof_scale(self):
+        return np.full(self.n_dof, self.unit)
+
+
+@pytest.mark.parametrize("unit", [2.0**20, 2.0**-20])
+def test_the_continuation_is_invariant_under_a_change_of_units(unit):
+    # m y'' + c y' + k y + (k3 / S^2) y^3 = S F cos(omega t) is the same oscillator for
+    # y = S x. With the unit declared (dof_scale = S) the weights are 1/S of the original
+    # ones, so every weighted quantity (steps, stopping test, step control) is the same:
+    # the same points, and Newton takes the same iterations at each. S is a power of two
+    # (exact scaling); an unweighted stopping test takes more (S = 2^20) or fewer iterations
+    base = cb.Duffing(c=0.1, k3=1.0, force=0.1)
+    model = type("Rescaled", (_Rescaled,), {"unit": unit})(c=0.1, k3=1.0 / unit**2,
+                                                             force=0.1 * unit)
+    a = cb.forced_response(base, (0.5, 2.5), harmonics=5)
+    b = cb.forced_response(model, (0.5, 2.5), harmonics=5)
+    assert a.success and len(a.special("LP")) == 2
+    assert [p.iterations for p in b.points] == [p.iterations for p in a.points]
+    assert [p.label for p in b.points] == [p.label for p in a.points]
+    for p, q in zip(a.points, b.points):
+        # measured <= 5.1e-15 (u) and 3.4e-16 (omega, ds) relative
+        assert np.abs(q.u / unit - p.u).max() <= 5e-13 * np.abs(p.u).max()
+        assert q.lam == pytest.approx(p.lam, rel=1e-13)
+        assert q.ds == pytest.approx(p.ds, rel=1e-13)
