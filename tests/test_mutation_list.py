@@ -23,7 +23,8 @@ def test_every_planted_bug_still_finds_its_original_text():
     assert len(run.MUTATIONS) >= 30
     files = {m.file for m in run.MUTATIONS}
     for core in ("harmonic_balance.py", "tracer.py", "_base.py", "stability.py", "band.py",
-                 "archive.py", "resume.py"):
+                 "archive.py", "resume.py", "linalg.py", "banded.py", "schur.py", "verify.py",
+                 "resonance.py"):
         assert any(f.endswith(core) for f in files), core
     for m in run.MUTATIONS:
         for t in m.tests:

@@ -34,6 +34,11 @@ STAB = "contband/analyses/stability.py"
 BAND = "contband/systems/fluid/band.py"
 ARCHIVE = "contband/io/archive.py"
 RESUME = "contband/io/resume.py"
+LINALG = "contband/_core/linalg.py"
+LEVELS = "contband/_core/banded.py"
+SCHUR = "contband/_core/schur.py"
+VERIFY = "contband/analyses/verify.py"
+RESON = "contband/analyses/resonance.py"
 
 T_EPS = "tests/test_epsilon2_definition.py"
 T_JAC = "tests/test_jacobians.py"
@@ -55,6 +60,10 @@ T_HBDEF = "tests/test_hb_definitions.py"
 T_HCTRL = "tests/test_tracer_rules.py"
 T_CRULE = "tests/test_continuation_rules.py"
 T_HILL = "tests/test_hill_rules.py"
+T_SN = "tests/test_structured_newton.py"
+T_VER = "tests/test_verify.py"
+T_IRES = "tests/test_internal_resonance.py"
+T_SBIF = "tests/test_string_bifurcations.py"
 
 MUTATIONS = [
     # -- the four the review found uncaught ------------------------------------------------
@@ -351,4 +360,111 @@ MUTATIONS = [
     Mutation("resume-from-label", RESUME,
              'if p["label"] or p.get("control") is None', 'if p.get("control") is None',
              "a located special point is used as the restart point", (T_KILL, T_ARCH)),
+    # -- the chord (Shamanskii) corrector ---------------------------------------------------
+    Mutation("chord-closing-step", BASE,
+             "                if not fresh:\n                    closing, lu = True, None",
+             "                if fresh:\n                    closing, lu = True, None",
+             "a chord corrector ends without its closing Newton step (tangent and determinant "
+             "sign from the reused factors)", (T_SN, T_STAB, T_CONT)),
+    Mutation("chord-polish", BASE,
+             "if _converged(fresh, sizes, uses, tol, POLISH * tol):",
+             "if _converged(fresh, sizes, uses, tol, tol):",
+             "a chord corrector stops at the Newton tolerance, not below it", (T_SN, T_STAB)),
+    Mutation("chord-newton-count", BASE,
+             "d, kappa, k = sizes[0], sizes[1] / sizes[0] ** 2, 1",
+             "d, kappa, k = sizes[0], sizes[1] / sizes[0], 1",
+             "the step control's model of Newton's corrections takes the ratio for the "
+             "quadratic constant", (T_SN, T_CONT)),
+    Mutation("chord-reject", BASE,
+             "if theta > REJECT or border:", "if theta > REJECT and border:",
+             "a chord correction that contracts too slowly is applied", (T_SN, T_STAB, T_CONT)),
+    Mutation("chord-refresh", BASE,
+             "return it + needed > opts.max_iter", "return it + needed < opts.max_iter",
+             "the factorization is renewed when the chord rate would reach the tolerance",
+             (T_SN, T_CONT)),
+    Mutation("chord-contracted", BASE,
+             "sizes[-1] * rate / (1.0 - rate) <= tol", "sizes[-1] * rate <= tol",
+             "the error left after a linearly converging corrector without the geometric "
+             "sum", (T_SN, T_STAB, T_CONT)),
+    # -- structured linear algebra -------------------------------------------------------------
+    Mutation("rowupdate-rhs", LINALG,
+             "c = (self.row @ y - b[-1]) / self.denominator",
+             "c = (self.row @ y + b[-1]) / self.denominator",
+             "Sherman-Morrison with the new row's right-hand side of the wrong sign", (T_SN,)),
+    Mutation("rowupdate-det-sign", LINALG,
+             "return self.lu.det_sign * (1 if self.denominator > 0 else -1)",
+             "return self.lu.det_sign",
+             "the determinant sign of a replaced row ignores r'^T t", (T_SN, T_CONT)),
+    Mutation("levels-sign-pivots", LEVELS,
+             "return -s if np.count_nonzero(piv != np.arange(piv.size)) % 2 else s",
+             "return s",
+             "the level LU's determinant sign ignores the row swaps", (T_SN,)),
+    Mutation("levels-schur-update", LEVELS,
+             "d = nxt[:, bk:bk + b1] - upd[:b1, :b1]", "d = nxt[:, bk:bk + b1] + upd[:b1, :b1]",
+             "the block LU's Schur update of the next level with the wrong sign", (T_SN,)),
+    Mutation("levels-border-update", LEVELS,
+             "c[:, big:] -= upd[b1:, b1:]", "c[:, big:] += upd[b1:, b1:]",
+             "the block LU's update of the border corner with the wrong sign", (T_SN,)),
+    Mutation("levels-pivoted-solve", LEVELS,
+             "seg[bk:] -= lu[bk:] @ seg[:bk]", "seg[bk:] += lu[bk:] @ seg[:bk]",
+             "the pivoted elimination's forward solve with the wrong sign", (T_SN,)),
+    Mutation("levels-neighbours", LEVELS,
+             "np.any((lr < nl) & (lc < nl) & (np.abs(lr - lc) > 1))",
+             "np.any((lr < nl) & (lc < nl) & (np.abs(lr - lc) > 2))",
+             "a matrix coupling levels two apart is taken as block tridiagonal", (T_SN,)),
+    Mutation("levels-growth-switch", LEVELS,
+             'if method == "auto" and not self.growth <= BLOCK_GROWTH:',
+             'if method == "auto" and not self.growth <= PIVOTED_GROWTH:',
+             "the block LU is kept although its Schur complements grew (no pivoted fallback)",
+             (T_SN, T_CONT)),
+    Mutation("schur-complex-sign", SCHUR,
+             "data[self.ab[0]] + 1j * data[self.ab[1]]", "data[self.ab[0]] - 1j * data[self.ab[1]]",
+             "a harmonic pair is factorized as A - iB instead of A + iB", (T_FLUID, T_SN)),
+    Mutation("schur-harmonic-form", SCHUR,
+             "np.abs(c + b).max(initial=0.0) <= 1e-13 * scale",
+             "np.abs(c - b).max(initial=0.0) <= 1e-13 * scale",
+             "the harmonic form of a pair is checked as C = B instead of C = -B",
+             (T_FLUID, T_SN)),
+    Mutation("schur-cross-first-block", SCHUR,
+             "(br >= 0) & (bc >= 0) & (br != bc)", "(br > 0) & (bc > 0) & (br != bc)",
+             "the coupling check between blocks skips the first block", (T_FLUID, T_SN)),
+    Mutation("schur-rr-transposed", SCHUR,
+             "rpos[rows[rr]] * r.size + rpos[cols[rr]]",
+             "rpos[cols[rr]] * r.size + rpos[rows[rr]]",
+             "A_RR gathered transposed", (T_FLUID, T_SN)),
+    # -- verification by time integration ----------------------------------------------------
+    Mutation("verify-frequency", VERIFY,
+             "row.ok = bool(row.error <= tol and freq_ok)", "row.ok = bool(row.error <= tol)",
+             "a free-vibration point passes whatever its frequency error", (T_VER,)),
+    Mutation("verify-trivial-multipliers", VERIFY,
+             "k = 1 if epmc else 2", "k = 1",
+             "one trivial multiplier dropped from a conservative free orbit", (T_VER,)),
+    Mutation("verify-velocity-defect", VERIFY,
+             '"defect": float(np.max(np.abs(dz[:nd]))),',
+             '"defect": float(np.max(np.abs(dz[nd:]))),',
+             "the periodicity defect measured on the velocities", (T_VER,)),
+    Mutation("verify-bound", VERIFY,
+             "row.ok = bool(row.defect <= tol * g and row.distance <= row.limit and freq_ok)",
+             "row.ok = bool(row.defect <= tol * g or row.distance <= row.limit and freq_ok)",
+             "without shooting, a point passes on the defect or the distance alone", (T_VER,)),
+    Mutation("verify-unstable-periods", VERIFY,
+             "row.periods = 1 if unstable else periods", "row.periods = periods",
+             "an unstable orbit is integrated over every period", (T_VER,)),
+    # -- the step check against jumps over a resonance tongue --------------------------------
+    Mutation("tracer-no-step-check", TRACER,
+             "cont.step_check = resonance_jump", "cont.step_check = None",
+             "the step check against jumps over a resonance tongue is not installed",
+             (T_IRES, T_SBIF)),
+    Mutation("resonance-jump-growing", RESON,
+             "hit = big & ((np.conj(z0) * dz).real > 0.0) & ((np.conj(z0) * z1).real < 0.0)",
+             "hit = big & ((np.conj(z0) * z1).real < 0.0)",
+             "a harmonic passing through zero (not growing) is taken for a jump", (T_IRES,
+                                                                                    T_SBIF)),
+    Mutation("resonance-jump-first", RESON,
+             "big[0] = False", "big[1] = False",
+             "the first harmonic (the branch's own) counted, the second left out",
+             (T_IRES, T_SBIF)),
+    Mutation("resonance-jump-tangent", RESON,
+             "point.lam + eps * point.tangent[-1]", "point.lam",
+             "the growth along the tangent without its parameter component", (T_IRES, T_SBIF)),
 ]

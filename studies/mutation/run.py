@@ -21,13 +21,17 @@ Usage (from the repository root; run it under ``nice`` on a shared machine)::
     nice -n 10 python studies/mutation/run.py -k archive     # mutations whose id matches
     nice -n 10 python studies/mutation/run.py --suite        # survivors: the whole default suite
 
-It prints a table (mutation, caught by which test or SURVIVED) and writes it to
-``studies/mutation/output/results.md``. The exit status is 1 if a mutation survived.
+It prints a table (mutation, caught by which test or SURVIVED) and keeps the table of
+every mutation in ``studies/mutation/output/results.md``: a run with ``-k`` replaces the
+rows of the mutations it ran (``results.json`` holds the rows; a mutation not run yet
+shows as such). The exit status is 1 if a mutation survived.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import os
 import re
 import shutil
@@ -129,13 +133,28 @@ def apply(copy: Path, m: Mutation) -> str:
 def table(rows) -> str:
     lines = ["| # | mutation | file | caught by | s |", "|---|---|---|---|---|"]
     for i, (m, caught, dt, note) in enumerate(rows, 1):
-        where = f"`{caught}`" if caught else (f"survives, harmless: {m.harmless}"
-                                               if m.harmless else "**SURVIVED**")
+        if caught == NOT_RUN:
+            where, dt = "not run yet", math.nan
+        else:
+            where = f"`{caught}`" if caught else (f"survives, harmless: {m.harmless}"
+                                                   if m.harmless else "**SURVIVED**")
         if note:
             where += f" ({note})"
         lines.append(f"| {i} | `{m.id}`: {m.why} | {m.file.removeprefix('contband/')} | "
                      f"{where} | {dt:.0f} |")
     return "\n".join(lines)
+
+
+NOT_RUN = "\0not run"
+
+
+def merged(rows) -> list:
+    """Every mutation's row: those of this run, the others from the kept results."""
+    path = OUT / "results.json"
+    kept = json.loads(path.read_text()) if path.exists() else {}
+    kept.update({m.id: [caught, dt, note] for m, caught, dt, note in rows})
+    path.write_text(json.dumps(kept, indent=1) + "\n")
+    return [(m, *kept.get(m.id, [NOT_RUN, math.nan, ""])) for m in MUTATIONS]
 
 
 def main(argv=None) -> int:
@@ -184,14 +203,22 @@ def main(argv=None) -> int:
                 unmutated[caught] = run_tests(copy, env, [caught], args.timeout)[0]
             if unmutated[caught] is not None:
                 rows[i] = (m, None, dt, f"INVALID: {caught} fails without the mutation")
-    text = table(rows)
     survivors = [m for m, c, _, _ in rows if c is None and not m.harmless]
-    summary = (f"\n{len(rows) - len(survivors)} of {len(rows)} mutations caught"
-               + (f"; survived: {', '.join(m.id for m in survivors)}" if survivors else ""))
-    print("\n" + text + summary)
-    if not args.k:
-        (OUT / "results.md").write_text(text + "\n" + summary + "\n")
+    print("\n" + table(rows) + summary(rows))
+    every = merged(rows)
+    (OUT / "results.md").write_text(table(every) + "\n" + summary(every) + "\n")
     return 1 if survivors else 0
+
+
+def summary(rows) -> str:
+    ran = [r for r in rows if r[1] != NOT_RUN]
+    survivors = [m.id for m, c, _, _ in ran if c is None and not m.harmless]
+    harmless = [m.id for m, c, _, _ in ran if c is None and m.harmless]
+    out = f"\n{len(ran) - len(survivors) - len(harmless)} of {len(ran)} mutations caught"
+    out += f"; harmless: {', '.join(harmless)}" if harmless else ""
+    out += f"; survived: {', '.join(survivors)}" if survivors else ""
+    missing = len(rows) - len(ran)
+    return out + (f"; {missing} not run yet" if missing else "")
 
 
 if __name__ == "__main__":
