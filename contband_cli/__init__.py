@@ -31,9 +31,16 @@ def main() -> int:
         signal.signal(s, _quit)
     from contband.cli import main as run
 
-    rc = run()
-    for s in STOP_SIGNALS:  # interpreter shutdown: nothing left to keep
-        signal.signal(s, _quit)
+    try:
+        rc = run()
+    except KeyboardInterrupt:  # a signal between the command's end and the handlers below
+        from contband._core import interrupts
+
+        os.write(2, f"contband: interrupted ({interrupts.name()})\n".encode())
+        rc = interrupts.exit_code()
+    finally:
+        for s in STOP_SIGNALS:  # interpreter shutdown: nothing left to keep
+            signal.signal(s, _quit)
     return rc
 
 

@@ -199,11 +199,15 @@ def _exit_interrupted() -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``contband`` command; returns the exit code."""
-    if argv is None and threading.current_thread() is threading.main_thread():
-        _Interrupts()  # a real command line, not a call from Python
     interrupts.reset()
     _common.clear_interrupt_note()
     try:
+        if argv is None and threading.current_thread() is threading.main_thread():
+            # a real command line, not a call from Python. Inside the try: a signal right
+            # after the handlers are installed (the watcher's start can take a while on a
+            # loaded machine) is an interrupt like any other, not an uncaught one (which
+            # Python turns into death by SIGINT, exit -2)
+            _Interrupts()
         return _main(argv)
     except KeyboardInterrupt:  # at any moment: while parsing, or while reporting an error
         return _common.stopped()
