@@ -369,7 +369,13 @@ MUTATIONS = [
     Mutation("chord-polish", BASE,
              "if _converged(fresh, sizes, uses, tol, POLISH * tol):",
              "if _converged(fresh, sizes, uses, tol, tol):",
-             "a chord corrector stops at the Newton tolerance, not below it", (T_SN, T_STAB)),
+             "a chord corrector stops at the Newton tolerance, not below it", (T_SN, T_STAB),
+             harmless="the closing Newton step makes the points those of full Newton either "
+                      "way; POLISH only moves the iterate whose factors give the tangent and "
+                      "the determinant sign closer to the point: the folds' critical "
+                      "multiplier sits at 1 to 4.2e-11 (3.5e-13 with it), as full Newton's "
+                      "(8.3e-11 on the string's second fold of test_chord_branch_equals_the_"
+                      "newton_branch), far inside the stability test's tolerance"),
     Mutation("chord-newton-count", BASE,
              "d, kappa, k = sizes[0], sizes[1] / sizes[0] ** 2, 1",
              "d, kappa, k = sizes[0], sizes[1] / sizes[0], 1",
