@@ -140,6 +140,42 @@ def test_levels_are_block_tridiagonal_for_other_couplings():
         LevelPattern(a.tocsr(), np.arange(hb.size + 1), hb.factor_levels())
 
 
+def _levels_matrix(n_levels, b, m, seed=0):
+    """A random block-tridiagonal matrix on levels of ``b`` unknowns with a border of ``m``."""
+    rng = np.random.default_rng(seed)
+    n = n_levels * b + m
+    a = np.zeros((n, n))
+    for k in range(n_levels):
+        s, t = slice(k * b, (k + 1) * b), slice((k + 1) * b, (k + 2) * b)
+        a[s, s] = rng.standard_normal((b, b)) + 4.0 * np.eye(b)
+        if k + 1 < n_levels:
+            a[s, t], a[t, s] = rng.standard_normal((2, b, b))
+    a[:, n - m:] = rng.standard_normal((n, m))
+    a[n - m:, :] = rng.standard_normal((m, n))
+    return a
+
+
+def test_levels_two_apart_are_refused_and_factorized_otherwise():
+    a = _levels_matrix(8, 6, 2)
+    a[3, 2 * 6 + 1] = 0.7  # level 0 coupled to level 2
+    csr = sp.csr_matrix(a)
+    with pytest.raises(ValueError, match="not neighbours"):
+        LevelPattern(csr, np.arange(a.shape[0]), [6] * 8)
+    f = Factorization(csr, order=np.arange(a.shape[0]), levels=[6] * 8)
+    assert f.method != "levels"
+    _agrees(f, csr, np.random.default_rng(1).standard_normal(a.shape[0]))
+
+
+def test_a_growing_block_lu_gives_way_to_the_pivoted_elimination():
+    # a nearly singular first pivot: the block LU's Schur complements grow by 1.5e5, its
+    # backward error is 2.6e-12; partial pivoting over two levels keeps it at 7.7e-17
+    a = _levels_matrix(8, 6, 2)
+    a[0, :6] *= 1e-6
+    csr = sp.csr_matrix(a)
+    f = BlockTridiagonalLU(csr, np.arange(a.shape[0]), [6] * 8)
+    _agrees(f, csr, np.random.default_rng(2).standard_normal(a.shape[0]))
+
+
 @pytest.mark.parametrize("formulation", ["full", "decomposed", "modal"])
 def test_band_formulations_factorize_like_dense_lu(formulation):
     band = BandInAir(formulation=formulation, force=0.02, damping=0.002, **COARSE)

@@ -391,7 +391,11 @@ MUTATIONS = [
     Mutation("chord-contracted", BASE,
              "sizes[-1] * rate / (1.0 - rate) <= tol", "sizes[-1] * rate <= tol",
              "the error left after a linearly converging corrector without the geometric "
-             "sum", (T_SN, T_STAB, T_CONT)),
+             "sum", (T_SN, T_STAB, T_CONT),
+             harmless="at a rate <= 0.25 the geometric sum is at most 4/3 of the last "
+                      "correction, so the chord stops at <= 1.33 POLISH tol instead of POLISH "
+                      "tol, then takes the closing Newton step, which makes the point full "
+                      "Newton's either way (a smaller change than chord-polish's factor 100)"),
     # -- structured linear algebra -------------------------------------------------------------
     Mutation("rowupdate-rhs", LINALG,
              "c = (self.row @ y - b[-1]) / self.denominator",
