@@ -175,6 +175,21 @@ def test_free_orbit_frequency_error_is_the_exact_one():
     assert auto.ok and auto.rows[0].frequency_error < 1e-4  # measured 1.2e-5
 
 
+def test_a_free_orbit_of_the_right_shape_at_the_wrong_frequency_fails():
+    # the same HB orbit with its frequency 1e-3 off: shooting finds the same true orbit
+    # (the error, the shape re-timed to the true period, stays 3.6e-5 < tol), the period is
+    # 1e-3 off the true one (plus the point's own 1.2e-5): the point fails on that alone
+    br = cb.backbone(cb.Duffing(), (0.5, 1.5), max_points=8)
+    before = verify(br, points="-1", periods=1).rows[0]
+    br.points[-1].data["omega"] *= 1.001
+    v = verify(br, points="-1", periods=1)
+    row = v.rows[0]
+    assert before.ok and row.kind == "free"
+    assert row.error == pytest.approx(before.error, rel=1e-3) and row.error < v.tol
+    assert row.frequency_error == pytest.approx(1e-3, abs=3e-5)  # measured 1.012e-3
+    assert not row.ok and not v.ok
+
+
 def test_damped_backbone_is_verified_with_its_epmc_term():
     br = cb.backbone(cb.Duffing(c=0.05), (0.01, 1.0), max_points=10)
     v = verify(br, points="-1", periods=1)
