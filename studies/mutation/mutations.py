@@ -448,7 +448,13 @@ MUTATIONS = [
              "a free-vibration point passes whatever its frequency error", (T_VER,)),
     Mutation("verify-trivial-multipliers", VERIFY,
              "k = 1 if epmc else 2", "k = 1",
-             "one trivial multiplier dropped from a conservative free orbit", (T_VER,)),
+             "one trivial multiplier dropped from a conservative free orbit", (T_VER,),
+             harmless="shooting solves for the period and the EPMC xi, so the trivial "
+                      "multipliers of a conservative orbit sit at 1 to 3e-8 (measured on the "
+                      "Duffing and coupled-Duffing backbones: the largest |mu| 1.0 -> "
+                      "0.99999997 and 1 + 1.9e-8 unchanged); the one left in moves |mu| by "
+                      "< 1e-7, far inside UNSTABLE = 1e-3, so no decision of the check "
+                      "(periods, growth bound, skipping) changes"),
     Mutation("verify-velocity-defect", VERIFY,
              '"defect": float(np.max(np.abs(dz[:nd]))),',
              '"defect": float(np.max(np.abs(dz[nd:]))),',
