@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 import contband as cb
 from contband.analyses.integration import FirstOrder, Orbit
@@ -188,6 +189,31 @@ def test_a_free_orbit_of_the_right_shape_at_the_wrong_frequency_fails():
     assert row.error == pytest.approx(before.error, rel=1e-3) and row.error < v.tol
     assert row.frequency_error == pytest.approx(1e-3, abs=3e-5)  # measured 1.012e-3
     assert not row.ok and not v.ok
+
+
+def test_defects_of_a_perturbed_linear_orbit_are_those_of_its_transition_matrix():
+    # the exact (H = 1) forced orbit of a linear oscillator with its cosine coefficient
+    # raised by delta: the HB state is delta off the orbit in position only, so after one
+    # period it is (Phi(T) - I)(delta, 0) off, Phi = expm(A T); the true orbit is the
+    # unperturbed one, delta cos(omega t) away from the HB orbit (the error)
+    m, c, k = 1.0, 0.1, 1.0
+    br = cb.forced_response(cb.Duffing(c=c, k3=0.0, force=0.5), (0.5, 2.0), harmonics=1,
+                            max_points=6)
+    p = br.points[-1]
+    w = p.data["omega"]
+    X = np.array(p.data["_x"], dtype=float)
+    delta = 1e-3 * Orbit(X, w).oscillation(np.arange(1))
+    X[1, 0] += delta
+    p.data["_x"] = X
+    amp = Orbit(X, w).oscillation(np.arange(1))
+    row = verify(br, points="-1", periods=1).rows[0]
+    phi = scipy.linalg.expm(np.array([[0.0, 1.0], [-k / m, -c / m]]) * 2 * np.pi / w)
+    dz = (phi - np.eye(2)) @ np.array([delta, 0.0])
+    # measured 1.0e-6, 3.5e-6 and 2e-7 relative (the integration's rtol)
+    assert row.defect == pytest.approx(abs(dz[0]) / amp, rel=1e-4)
+    assert row.defect_velocity == pytest.approx(abs(dz[1]) / (w * amp), rel=2e-4)
+    assert row.error == pytest.approx(delta / amp, rel=1e-4)
+    assert not row.ok  # 1e-3 > tol
 
 
 def test_damped_backbone_is_verified_with_its_epmc_term():
