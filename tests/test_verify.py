@@ -216,6 +216,41 @@ def test_defects_of_a_perturbed_linear_orbit_are_those_of_its_transition_matrix(
     assert not row.ok  # 1e-3 > tol
 
 
+def test_without_shooting_a_point_must_pass_on_defect_and_distance(monkeypatch):
+    # a large model's check (no shooting, forced here on the linear oscillator): the HB
+    # state moved off the orbit along the direction (Phi(T) - I) maps to zero position, so
+    # the position defect vanishes while the trajectory strays 1e-3 from the HB orbit
+    # between the ends: the distance alone fails the point
+    import contband.analyses.verify as verify_module
+
+    monkeypatch.setattr(verify_module, "SHOOT_MAX", 0)
+    m, c, k = 1.0, 0.1, 1.0
+    br = cb.forced_response(cb.Duffing(c=c, k3=0.0, force=0.5), (0.5, 2.0), harmonics=1,
+                            max_points=6)
+    p = br.points[-1]
+    w = p.data["omega"]
+    X = np.array(p.data["_x"], dtype=float)
+    a = np.array([[0.0, 1.0], [-k / m, -c / m]])
+    phi = scipy.linalg.expm(a * 2 * np.pi / w) - np.eye(2)
+    dz = np.array([-phi[0, 1], phi[0, 0]])
+    dz *= 1e-3 * Orbit(X, w).oscillation(np.arange(1)) / np.abs(dz).max()
+    X[1, 0] += dz[0]  # q(0) = a_1
+    X[2, 0] += dz[1] / w  # q'(0) = omega b_1
+    p.data["_x"] = X
+    amp = Orbit(X, w).oscillation(np.arange(1))
+    row = verify(br, points="-1", periods=1).rows[0]
+    assert "judged on defect and distance" in row.note
+    # q(t) - q_HB(t) = [Phi(t) dz]_q - (da_1 cos wt + db_1 sin wt), its largest value
+    t, step = np.linspace(0.0, 2 * np.pi / w, 4001, retstep=True)
+    e, z = scipy.linalg.expm(a * step), [dz]
+    for _ in t[1:]:
+        z.append(e @ z[-1])  # Phi(t_i) dz
+    dev = np.array(z)[:, 0] - dz[0] * np.cos(w * t) - dz[1] / w * np.sin(w * t)
+    assert row.distance == pytest.approx(np.abs(dev).max() / amp, rel=1e-4)
+    assert row.defect <= 1e-7 < row.limit < row.distance  # measured 1.4e-9, 1.7e-3
+    assert not row.ok
+
+
 def test_damped_backbone_is_verified_with_its_epmc_term():
     br = cb.backbone(cb.Duffing(c=0.05), (0.01, 1.0), max_points=10)
     v = verify(br, points="-1", periods=1)
