@@ -218,3 +218,50 @@ def test_surface_of_the_default_grid_exits_0(capsys):
     times = np.array([float(r[5]) for r in rows])
     assert times.max() <= 5 * np.median(times)
     assert "to go on: contband backbone string --set=velocity=0.8" in out
+
+
+
+def _jump(psi_rows, tangent, flip):
+    """``resonance_jump`` on a backbone step.
+
+    ``psi_rows``: ``{row: value}`` of the start's psi (x = e^lam psi); ``tangent``:
+    ``{row or "lam": value}``; ``flip``: ``{row: value}`` of the new point's psi.
+    """
+    from contband.analyses.problems import Backbone
+    from contband.analyses.resonance import resonance_jump
+    from contband.discretizations.harmonic_balance import HarmonicBalance
+
+    hb = HarmonicBalance(cb.Duffing(), 3)  # rows: a_0, a_1, b_1, a_2, b_2, a_3, b_3
+    prob = Backbone(hb, 0, 1.0)
+    u = np.zeros(hb.size + 2)
+    u[hb.size] = 1.1  # omega
+    for r, v in psi_rows.items():
+        u[r] = v
+    t = np.zeros(u.size + 1)
+    for r, v in tangent.items():
+        t[-1 if r == "lam" else r] = v
+    new = u.copy()
+    for r, v in flip.items():
+        new[r] = v
+    return resonance_jump(prob, Point(u=u, lam=np.log(0.3), tangent=t / np.linalg.norm(t)),
+                          Point(u=new, lam=np.log(0.31), tangent=t))
+
+
+@pytest.mark.parametrize("psi, tangent, flip, harmonic", [
+    # a harmonic that grows along the tangent, then points the other way: a jump
+    ({1: 1.0, 5: 0.1}, {5: 1.0}, {5: -0.1}, 3),
+    ({1: 1.0, 5: 0.1}, {"lam": 1.0}, {5: -0.1}, 3),  # grows with the amplitude e^lam
+    ({1: 1.0, 3: 0.1}, {3: 1.0}, {3: -0.1}, 2),
+    # one that shrinks first passes through zero smoothly
+    ({1: 1.0, 5: 0.1}, {5: -1.0}, {5: -0.1}, None),
+    # the first harmonic carries the branch (its sign is the branch's phase)
+    ({1: 1.0}, {1: 1.0}, {1: -1.0}, None),
+], ids=["grows", "grows-with-the-amplitude", "second-harmonic", "shrinks-through-zero",
+        "first-harmonic"])
+def test_the_step_check_flags_a_growing_harmonic_that_changed_sign(psi, tangent, flip,
+                                                                   harmonic):
+    why = _jump(psi, tangent, flip)
+    if harmonic is None:
+        assert why is None
+    else:
+        assert why is not None and why.startswith(f"harmonic {harmonic} changed sign"), why
