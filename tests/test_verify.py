@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 import contband as cb
 from contband.analyses.integration import FirstOrder, Orbit
@@ -173,6 +174,81 @@ def test_free_orbit_frequency_error_is_the_exact_one():
     auto = verify(cb.backbone(cb.Duffing(), (0.5, 1.5), max_points=8), points="-1",
                   periods=1)
     assert auto.ok and auto.rows[0].frequency_error < 1e-4  # measured 1.2e-5
+
+
+def test_a_free_orbit_of_the_right_shape_at_the_wrong_frequency_fails():
+    # the same HB orbit with its frequency 1e-3 off: shooting finds the same true orbit
+    # (the error, the shape re-timed to the true period, stays 3.6e-5 < tol), the period is
+    # 1e-3 off the true one (plus the point's own 1.2e-5): the point fails on that alone
+    br = cb.backbone(cb.Duffing(), (0.5, 1.5), max_points=8)
+    before = verify(br, points="-1", periods=1).rows[0]
+    br.points[-1].data["omega"] *= 1.001
+    v = verify(br, points="-1", periods=1)
+    row = v.rows[0]
+    assert before.ok and row.kind == "free"
+    assert row.error == pytest.approx(before.error, rel=1e-3) and row.error < v.tol
+    assert row.frequency_error == pytest.approx(1e-3, abs=3e-5)  # measured 1.012e-3
+    assert not row.ok and not v.ok
+
+
+def test_defects_of_a_perturbed_linear_orbit_are_those_of_its_transition_matrix():
+    # the exact (H = 1) forced orbit of a linear oscillator with its cosine coefficient
+    # raised by delta: the HB state is delta off the orbit in position only, so after one
+    # period it is (Phi(T) - I)(delta, 0) off, Phi = expm(A T); the true orbit is the
+    # unperturbed one, delta cos(omega t) away from the HB orbit (the error)
+    m, c, k = 1.0, 0.1, 1.0
+    br = cb.forced_response(cb.Duffing(c=c, k3=0.0, force=0.5), (0.5, 2.0), harmonics=1,
+                            max_points=6)
+    p = br.points[-1]
+    w = p.data["omega"]
+    X = np.array(p.data["_x"], dtype=float)
+    delta = 1e-3 * Orbit(X, w).oscillation(np.arange(1))
+    X[1, 0] += delta
+    p.data["_x"] = X
+    amp = Orbit(X, w).oscillation(np.arange(1))
+    row = verify(br, points="-1", periods=1).rows[0]
+    phi = scipy.linalg.expm(np.array([[0.0, 1.0], [-k / m, -c / m]]) * 2 * np.pi / w)
+    dz = (phi - np.eye(2)) @ np.array([delta, 0.0])
+    # measured 1.0e-6, 3.5e-6 and 2e-7 relative (the integration's rtol)
+    assert row.defect == pytest.approx(abs(dz[0]) / amp, rel=1e-4)
+    assert row.defect_velocity == pytest.approx(abs(dz[1]) / (w * amp), rel=2e-4)
+    assert row.error == pytest.approx(delta / amp, rel=1e-4)
+    assert not row.ok  # 1e-3 > tol
+
+
+def test_without_shooting_a_point_must_pass_on_defect_and_distance(monkeypatch):
+    # a large model's check (no shooting, forced here on the linear oscillator): the HB
+    # state moved off the orbit along the direction (Phi(T) - I) maps to zero position, so
+    # the position defect vanishes while the trajectory strays 1e-3 from the HB orbit
+    # between the ends: the distance alone fails the point
+    import contband.analyses.verify as verify_module
+
+    monkeypatch.setattr(verify_module, "SHOOT_MAX", 0)
+    m, c, k = 1.0, 0.1, 1.0
+    br = cb.forced_response(cb.Duffing(c=c, k3=0.0, force=0.5), (0.5, 2.0), harmonics=1,
+                            max_points=6)
+    p = br.points[-1]
+    w = p.data["omega"]
+    X = np.array(p.data["_x"], dtype=float)
+    a = np.array([[0.0, 1.0], [-k / m, -c / m]])
+    phi = scipy.linalg.expm(a * 2 * np.pi / w) - np.eye(2)
+    dz = np.array([-phi[0, 1], phi[0, 0]])
+    dz *= 1e-3 * Orbit(X, w).oscillation(np.arange(1)) / np.abs(dz).max()
+    X[1, 0] += dz[0]  # q(0) = a_1
+    X[2, 0] += dz[1] / w  # q'(0) = omega b_1
+    p.data["_x"] = X
+    amp = Orbit(X, w).oscillation(np.arange(1))
+    row = verify(br, points="-1", periods=1).rows[0]
+    assert "judged on defect and distance" in row.note
+    # q(t) - q_HB(t) = [Phi(t) dz]_q - (da_1 cos wt + db_1 sin wt), its largest value
+    t, step = np.linspace(0.0, 2 * np.pi / w, 4001, retstep=True)
+    e, z = scipy.linalg.expm(a * step), [dz]
+    for _ in t[1:]:
+        z.append(e @ z[-1])  # Phi(t_i) dz
+    dev = np.array(z)[:, 0] - dz[0] * np.cos(w * t) - dz[1] / w * np.sin(w * t)
+    assert row.distance == pytest.approx(np.abs(dev).max() / amp, rel=1e-4)
+    assert row.defect <= 1e-7 < row.limit < row.distance  # measured 1.4e-9, 1.7e-3
+    assert not row.ok
 
 
 def test_damped_backbone_is_verified_with_its_epmc_term():
