@@ -74,14 +74,9 @@ INNER_FLOORS = {
 }
 #: Circles that remain, each named with the step that removes it. Nothing else may
 #: appear; when one is gone the test asks for its entry to be deleted.
-ALLOWED_CIRCLES = {
-    # run_tasks' package imports its Dask backend, which imports cores() from the package
-    "execution backend": {"execution.__init__", "execution.dask_backend"},
-}
+ALLOWED_CIRCLES: dict[str, set[str]] = {}
 #: Upward arrows that remain (importer, imported), each with its reason.
-ALLOWED_UPWARD = {
-    ("execution.dask_backend", "execution.__init__"): "execution backend (circle above)",
-}
+ALLOWED_UPWARD: dict[tuple[str, str], str] = {}
 
 # package -> packages it must not import (the brief's one-way rule, kept as it was stated)
 FORBIDDEN = {

@@ -87,11 +87,11 @@ def user_controls_threads() -> bool:
 
 
 def available_cores() -> int:
-    """Cores this process may run on (its CPU affinity)."""
+    """Cores this process may run on (its CPU affinity, else the CPU count; at least 1)."""
     try:
-        return len(os.sched_getaffinity(0))
+        return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
+        return max(1, os.cpu_count() or 1)
 
 
 def idle_cores() -> int:

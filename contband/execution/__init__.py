@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import collections
 import logging
-import os
 import queue
 import traceback
 import warnings
@@ -60,6 +59,7 @@ from typing import Any
 from contband._core import interrupts
 from contband._core.errors import ParameterError
 from contband._core.status import Status
+from contband._core.threads import available_cores
 from contband.execution._workers import LocalPool, running
 
 log = logging.getLogger("contband")
@@ -117,11 +117,11 @@ class Failure:
 
 
 def cores() -> int:
-    """Cores this process may use (its CPU affinity, else the CPU count)."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
+    """Cores this process may use (its CPU affinity, else the CPU count).
+
+    :func:`contband._core.threads.available_cores`, the leaf the Dask backend reads too.
+    """
+    return available_cores()
 
 
 def limit_threads(n: int | None):

@@ -13,6 +13,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 from contband._core.errors import ParameterError
+from contband._core.threads import available_cores
 
 
 def available() -> bool:
@@ -97,9 +98,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, *,
             finally:
                 client.close()
         return
-    from contband.execution import cores
-
-    n = workers or cores()
+    n = workers or available_cores()
     show = dashboard is not None
     if show:
         _check_address(dashboard, "--dashboard", ("",))
