@@ -310,7 +310,7 @@ def test_import_loads_no_heavy_dependency():
 MAX_MODULE_LINES = 600
 MAX_FUNCTION_LINES = 80  # code lines, the docstring not counted
 #: Over the limits until the later steps of issue 20 split them (nothing new may appear).
-LARGE_MODULES = {"analyses/tracer.py", "discretizations/harmonic_balance.py",
+LARGE_MODULES = {"analyses/tracer.py",
                  "paper/surfaces.py", "systems/fluid/band.py", "continuation/_base.py",
                  "_core/linalg.py", "paper/formulations.py", "paper/loading.py",
                  "plotting.py"}

@@ -23,6 +23,11 @@ tangent :math:`\\partial f_{nl}/\\partial q(\\tau)` ([KL09] Eqs. 12--13).
 
 Coefficient layout: a state ``x`` is the row-major flattening of an array of shape
 ``(2H + 1, n_dof)`` whose rows are :math:`a_0, a_1, b_1, a_2, b_2, \\ldots`.
+
+This module holds the layout, the AFT and the residual; the Jacobian's assembly is in
+:mod:`~contband.discretizations.jacobian_assembly`, the orderings of the sparse
+factorization in :mod:`~contband.discretizations.dof_ordering` and the truncation
+estimate :meth:`~HarmonicBalance.epsilon2` in :mod:`~contband.discretizations.truncation`.
 """
 
 from __future__ import annotations
@@ -32,12 +37,14 @@ from typing import Any, final
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from contband._core.checks import flag, instance, integer
 from contband._core.errors import ParameterError
 from contband.discretizations import _fft, _model
 from contband.discretizations._base import Discretization
+from contband.discretizations.dof_ordering import FactorOrdering, _dof_band_order, _dof_bandwidth
+from contband.discretizations.jacobian_assembly import JacobianAssembly
+from contband.discretizations.truncation import TruncationEstimate, _k_eps
 from contband.systems._base import System
 
 
@@ -85,7 +92,7 @@ MAX_HARMONICS = 512
 
 
 @final
-class HarmonicBalance(Discretization):
+class HarmonicBalance(JacobianAssembly, TruncationEstimate, FactorOrdering, Discretization):
     """Harmonic balance with AFT evaluation of the nonlinear forces.
 
     Parameters
@@ -191,27 +198,6 @@ class HarmonicBalance(Discretization):
         """View ``x`` as the coefficient array of shape ``(2H + 1, n_dof)``."""
         return np.asarray(x).reshape(2 * self.n_harmonics + 1, self.n_dof)
 
-    def factor_blocks(self):
-        """Index blocks of the system's linear DOFs per harmonic, for block elimination.
-
-        For every group ``P`` of :meth:`System.linear_dofs`: ``P_0`` and the pairs
-        ``(P_c1, P_s1), ..., (P_cH, P_sH)`` in the coefficient layout. None when the
-        Jacobian is dense or the system has no linear DOFs. The nonlinear tangent must
-        not touch them (checked).
-        """
-        if "_blocks" not in self.__dict__:
-            groups = self._linear_groups()
-            self._blocks = None
-            if self.sparse and groups:
-                every = np.concatenate(groups)
-                if np.isin(self._pr, every).any() or np.isin(self._pc, every).any():
-                    raise ParameterError("linear_dofs must not carry nonlinear forces")
-                n = self.n_dof
-                self._blocks = list(groups) + [
-                    ((2 * k - 1) * n + g, 2 * k * n + g)
-                    for k in range(1, self.n_harmonics + 1) for g in groups]
-        return self._blocks
-
     @staticmethod
     def minimum_n_time(system: System, n_harmonics: int, degree: int | None = None) -> int:
         """Fewest AFT samples that keep ``n_harmonics`` alias-free: ``(p + 1) H + 1``.
@@ -221,54 +207,6 @@ class HarmonicBalance(Discretization):
         """
         p = int(system.nonlinearity_degree if degree is None else degree)
         return (p + 1) * n_harmonics + 1 if system.is_nonlinear else 2 * n_harmonics + 1
-
-    def factor_order(self) -> np.ndarray | None:
-        """DOF-major ordering of the coefficients for a sparse LU, or None.
-
-        The harmonics of each DOF are kept together and the DOFs follow the breadth-first
-        levels of their coupling (:meth:`factor_levels`): the Jacobian is then block
-        tridiagonal on the levels and banded with bandwidth about ``(b + 1)(2H + 1)`` for a
-        DOF bandwidth ``b`` (SuperLU keeps that band: 2-7 times faster than its COLAMD
-        ordering on FE strings, studies/benchmarks/bench_solver.py). None for a dense
-        Jacobian or when linear DOFs are eliminated block by block (:meth:`factor_blocks`).
-        """
-        if not self.sparse or self.factor_blocks() is not None:
-            return None
-        if "_factor_order" not in self.__dict__:
-            dofs, per_level = _dof_levels(self.coupling())
-            r = 2 * self.n_harmonics + 1
-            self._factor_order = (np.arange(r)[None, :] * self.n_dof + dofs[:, None]).ravel()
-            self._factor_levels = per_level * r
-        return self._factor_order
-
-    def factor_levels(self) -> np.ndarray | None:
-        """Unknowns per level of :meth:`factor_order`, or None (with it).
-
-        Level ``k`` holds all harmonics of the DOFs at coupling distance ``k`` from a
-        pseudo-peripheral DOF (George and Liu), so the Jacobian couples each level only to
-        the levels next to it: block tridiagonal, factorized level by level
-        (:class:`~contband._core.banded.BlockTridiagonalLU`).
-        """
-        return None if self.factor_order() is None else self._factor_levels
-
-    def coupling(self) -> sp.csr_matrix:
-        """Boolean DOF coupling of the Jacobian.
-
-        Nonzeros of M, C, K, the EPMC matrix and the nonlinear tangent pattern (and of
-        the first harmonic operator, if any).
-        """
-        if "_coupling" not in self.__dict__:
-            n = self.n_dof
-            pat = sp.csr_matrix((np.ones(len(self._pr)), (self._pr, self._pc)), shape=(n, n))
-            for a in (self._m, self._c, self._k, self._me):
-                pat = pat + abs(sp.csr_matrix(a))
-            if self.system.has_harmonic_operator:
-                op = self.system.harmonic_operator(1, 1.0)
-                if op is not None:
-                    pat = pat + abs(sp.csr_matrix(op[0]))
-            pat.data[:] = 1.0
-            self._coupling = pat
-        return self._coupling
 
     def resize(self, n_harmonics: int) -> HarmonicBalance:
         """A discretization of the same system with ``n_harmonics`` harmonics.
@@ -385,120 +323,6 @@ class HarmonicBalance(Discretization):
         out[2::2] = -2.0 * c[1:].imag
         return out
 
-    def _build_jacobian_tables(self) -> None:
-        """Index and weight tables mapping tangent Fourier coefficients to Jacobian blocks.
-
-        With :math:`\\hat c_m` the complex coefficients of a tangent :math:`T(\\tau)`,
-        the Galerkin projection of :math:`T(\\tau)\\,\\delta q(\\tau)` couples harmonic rows
-        ``r`` and columns ``s`` through :math:`\\hat c_{|k-l|}` and :math:`\\hat c_{k+l}`
-        (product-to-sum formulas). Each entry is
-        ``a1 Re c[m1] + b1 Im c[m1] + a2 Re c[m2] + b2 Im c[m2]``.
-        """
-        h = self.n_harmonics
-        r = 2 * h + 1
-        kind = np.zeros(r, dtype=int)  # 0: a0, 1: cos, 2: sin
-        kind[1::2], kind[2::2] = 1, 2
-        kk = np.concatenate([[0], np.repeat(np.arange(1, h + 1), 2)])
-        K, L = np.meshgrid(kk, kk, indexing="ij")
-        RK, SK = np.meshgrid(kind, kind, indexing="ij")
-        sgn = np.sign(K - L)
-        m1, m2 = np.abs(K - L), K + L
-        a1, b1, a2, b2 = (np.zeros((r, r)) for _ in range(4))
-        # row a0
-        a1[(RK == 0) & (SK == 0)] = 1.0
-        a1[(RK == 0) & (SK == 1)] = 1.0
-        b1[(RK == 0) & (SK == 2)] = -1.0
-        # column a0
-        a1[(RK == 1) & (SK == 0)] = 2.0
-        b1[(RK == 2) & (SK == 0)] = -2.0
-        # cos/sin rows and columns
-        cc, cs = (RK == 1) & (SK == 1), (RK == 1) & (SK == 2)
-        sc, ss = (RK == 2) & (SK == 1), (RK == 2) & (SK == 2)
-        a1[cc], a2[cc] = 1.0, 1.0
-        b1[cs], b2[cs] = sgn[cs], -1.0
-        b1[sc], b2[sc] = -sgn[sc], -1.0
-        a1[ss], a2[ss] = 1.0, -1.0
-        m1[RK == 0] = L[RK == 0]
-        m1[SK == 0] = K[SK == 0]
-        m2[(RK == 0) | (SK == 0)] = 0
-        # every entry uses either Re or Im of each of c[m1], c[m2]: two gathers from the
-        # stacked array [Re c; Im c] (rows 0..2H real parts, 2H+1..4H+1 imaginary parts)
-        off = r
-        use_im1, use_im2 = b1 != 0, b2 != 0
-        self._idx1 = np.where(use_im1, m1 + off, m1)
-        self._idx2 = np.where(use_im2, m2 + off, m2)
-        self._w1 = np.where(use_im1, b1, a1)[..., None]
-        self._w2 = np.where(use_im2, b2, a2)[..., None]
-        # flat positions of the pattern blocks (r, s, p) in the dense Jacobian, and the
-        # same gathers per Jacobian entry sorted by position: the dense Jacobian is then
-        # written in memory order from a cache-resident coefficient array
-        n, nnz = self.n_dof, len(self._pr)
-        rows = np.arange(r)[:, None, None] * n + self._pr[None, None, :]
-        cols = np.arange(r)[None, :, None] * n + self._pc[None, None, :]
-        flat = (rows * (r * n) + cols).ravel()
-        order = np.argsort(flat, kind="stable")
-        self._flat, self._order = flat[order], order
-        # the weights are 0, +-1 or +-2: fold them into the gather as rows of the stacked
-        # [c, -c, 2c, -2c, 0] (no weight arrays, no multiplications; int32 indices)
-        slot = {1.0: 0, -1.0: 1, 2.0: 2, -2.0: 3, 0.0: 4}
-        rows2 = 2 * r  # rows of [Re c; Im c]
-        for name, idx, w in (("_gc1", self._idx1, self._w1[..., 0]),
-                             ("_gc2", self._idx2, self._w2[..., 0])):
-            code = np.vectorize(slot.__getitem__, otypes=[np.int64])(w)
-            g = ((code * rows2 + idx)[..., None] * nnz + np.arange(nnz)).ravel()[order]
-            setattr(self, name, g.astype(np.int32 if g.max(initial=0) < 2**31 else np.int64))
-        self._flat = self._flat.astype(np.int32 if (r * n) ** 2 < 2**31 else np.int64)
-        # harmonic blocks of the linear part: (row, col, kind) with kind 0: K - (k w)^2 M,
-        # 1: +k w (C - xi M), 2: -k w (C - xi M)
-        k = np.arange(1, h + 1)
-        self._lin_rows = np.concatenate([[0], 2 * k - 1, 2 * k, 2 * k - 1, 2 * k])
-        self._lin_cols = np.concatenate([[0], 2 * k - 1, 2 * k, 2 * k, 2 * k - 1])
-
-    def _tangent_coefficients(self, samples: np.ndarray) -> np.ndarray:
-        """Stacked ``[Re c; Im c]`` of the tangent's Fourier coefficients 0..2H."""
-        dft = self._dft()
-        if dft is not None:
-            return dft[2] @ samples
-        c = _fft.rfft(samples)[: 2 * self.n_harmonics + 1] / self.n_time
-        return np.concatenate([c.real, c.imag])
-
-    def _harmonic_jacobian(self, samples: np.ndarray) -> np.ndarray:
-        """Galerkin blocks of a time-varying tangent, shape ``(2H + 1, 2H + 1, nnz)``."""
-        c2 = self._tangent_coefficients(samples)
-        return self._w1 * c2[self._idx1] + self._w2 * c2[self._idx2]
-
-    @staticmethod
-    def _coded_values(c2: np.ndarray) -> np.ndarray:
-        """``[c2, -c2, 2 c2, -2 c2, 0]`` flattened: what the weight-coded gathers index."""
-        ext = np.empty((5,) + c2.shape)
-        ext[0] = c2
-        np.negative(c2, out=ext[1])
-        np.multiply(c2, 2.0, out=ext[2])
-        np.multiply(c2, -2.0, out=ext[3])
-        ext[4] = 0.0
-        return ext.reshape(-1)
-
-    def _tangent_values(self, samples: np.ndarray) -> np.ndarray:
-        """Values of the Galerkin blocks of ``samples`` at the dense positions ``_flat``."""
-        flat = self._coded_values(self._tangent_coefficients(samples))
-        vals = np.take(flat, self._gc1)
-        vals += np.take(flat, self._gc2)
-        return vals
-
-    def _dense_tangent_jacobian(self, samples: np.ndarray, omega: float, xi: float):
-        """Dense Jacobian: the nonlinear blocks written once, then the linear blocks added.
-
-        Writing the values into a zero matrix (no read of the positions) and adding the
-        :math:`1 + 4H` linear blocks afterwards halves the memory traffic of the dense
-        path (studies/benchmarks/README.md, "Residual and Jacobian at H = 32").
-        """
-        r, n = 2 * self.n_harmonics + 1, self.n_dof
-        jac = np.zeros((r * n) ** 2)
-        jac[self._flat] = self._tangent_values(samples)
-        j4 = jac.reshape(r, n, r, n)
-        j4[self._lin_rows, :, self._lin_cols, :] += self._linear_blocks(omega, xi)
-        return jac.reshape(r * n, r * n)
-
     # -- residual and Jacobian ---------------------------------------------------------
     def external_force(self) -> np.ndarray:
         """Coefficients of :math:`f_{ext}`, shape ``(2H + 1, n_dof)``."""
@@ -588,151 +412,6 @@ class HarmonicBalance(Discretization):
         self._last = (np.array(x, dtype=float), omega, xi, out["residual"].copy())
         return Evaluation(**out)
 
-    def _add_velocity_tangent(self, jac, dfdq, dfdqd, Xd, omega, drdw):
-        """Nonlinear Jacobian blocks in general form (velocity dependence, sparse output)."""
-        blocks = self._harmonic_jacobian(dfdq)
-        if dfdqd is not None:
-            bv = self._harmonic_jacobian(dfdqd)
-            # chain rule through qd = omega * D x: columns a_l <- -l b_l, b_l <- l a_l
-            bvd = np.zeros_like(bv)
-            ll = np.arange(1, self.n_harmonics + 1)[None, :, None]
-            bvd[:, 1::2] = -ll * bv[:, 2::2]
-            bvd[:, 2::2] = ll * bv[:, 1::2]
-            blocks = blocks + omega * bvd
-            prod = dfdqd * self._to_time(Xd)[:, self._pc]
-            drdw += self._to_frequency(self._scatter_rows(prod))
-        return self._add_pattern_blocks(jac, blocks)
-
-    def _scatter_rows(self, prod: np.ndarray) -> np.ndarray:
-        """Sum pattern contributions ``prod`` (n_time, nnz) into their rows (n_time, n_dof)."""
-        out = np.zeros((prod.shape[0], self.n_dof))
-        np.add.at(out.T, self._pr, prod.T)
-        return out
-
-    def _sparse_plan(self):
-        r"""Fixed sparsity of the sparse Jacobian and every term's data on it (built once).
-
-        The union pattern of :math:`D^2\otimes M`, :math:`D\otimes C`, :math:`D\otimes M_e`,
-        :math:`I\otimes K`, the nonlinear tangent blocks and the static diagonal. Each
-        Jacobian is then one vector combination of the terms' data plus a ``bincount``
-        of the nonlinear blocks, with no sparse additions or format conversions.
-        """
-        if "_plan" in self.__dict__:
-            return self._plan
-        n, r = self.n_dof, 2 * self.n_harmonics + 1
-        size = n * r
-        terms = [sp.kron(sp.csr_matrix(self._d2), sp.csr_matrix(self._m)).tocoo(),
-                 sp.kron(sp.csr_matrix(self._d), sp.csr_matrix(self._c)).tocoo(),
-                 sp.kron(sp.csr_matrix(self._d), sp.csr_matrix(self._me)).tocoo(),
-                 sp.kron(sp.identity(r), sp.csr_matrix(self._k)).tocoo()]
-        rr = np.arange(r)[:, None, None] * n + self._pr[None, None, :]
-        cc = np.arange(r)[None, :, None] * n + self._pc[None, None, :]
-        rr, cc = (a.ravel() for a in np.broadcast_arrays(rr, cc))
-        diag = np.arange(size)
-        keys = [t.row.astype(np.int64) * size + t.col for t in terms]
-        keys += [rr.astype(np.int64) * size + cc, diag * size + diag]
-        pattern, inverse = np.unique(np.concatenate(keys), return_inverse=True)
-        edges = np.cumsum([0] + [k.size for k in keys])
-        inv = [inverse[a:b] for a, b in zip(edges[:-1], edges[1:])]
-        nnz = pattern.size
-        data = [np.bincount(i, t.data, nnz) for i, t in zip(inv[:4], terms)]
-        rows = pattern // size
-        indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=size))])
-        indptr, indices = indptr.astype(np.int32), (pattern % size).astype(np.int32)
-        for a in (indptr, indices):
-            a.flags.writeable = False  # shared by the matrices built on it
-        # the fast path: the nonlinear values in pattern order by weight-coded gathers (as
-        # the dense _gc1/_gc2, here unsorted: the (r, s, p) order of the blocks), and the
-        # linear terms only where they are nonzero
-        nl = inv[4]
-        by_pos = np.argsort(nl, kind="stable")
-        unsorted = np.argsort(self._order, kind="stable")  # back to the (r, s, p) order
-        codes = [g[unsorted][by_pos] for g in (self._gc1, self._gc2)]
-        lin = np.flatnonzero(np.any([d != 0 for d in data], axis=0))
-        self._plan = dict(pattern=pattern, indices=indices, indptr=indptr, data=data,
-                          nl=nl, size=size, nl_pos=nl[by_pos], nl_codes=codes,
-                          nl_covers=bool(nl.size == nnz), lin=lin,
-                          lin_data=[d[lin] for d in data])
-        return self._plan
-
-    def _sparse_tangent_jacobian(self, samples: np.ndarray, omega: float, xi: float):
-        """Sparse Jacobian on the plan, without full-length combinations or a bincount.
-
-        The nonlinear values by two gathers, then the linear terms at their own (few)
-        positions.
-        """
-        plan = self._sparse_plan()
-        flat = self._coded_values(self._tangent_coefficients(samples))
-        g1, g2 = plan["nl_codes"]
-        vals = np.take(flat, g1)
-        vals += np.take(flat, g2)
-        if plan["nl_covers"]:
-            data = vals
-            a2, a1, a1x, a0 = plan["lin_data"]
-            data[plan["lin"]] += omega**2 * a2 + omega * (a1 - xi * a1x) + a0
-        elif 2 * plan["lin"].size > plan["pattern"].size:
-            # mostly linear entries (a linear fluid): the full-length combination, then
-            # the nonlinear values where they are
-            a2, a1, a1x, a0 = plan["data"]
-            data = omega**2 * a2
-            data += a0
-            data += omega * a1
-            if xi != 0.0:
-                data -= (omega * xi) * a1x
-            data[plan["nl_pos"]] += vals
-        else:
-            data = np.zeros(plan["pattern"].size)
-            data[plan["nl_pos"]] = vals
-            a2, a1, a1x, a0 = plan["lin_data"]
-            data[plan["lin"]] += omega**2 * a2 + omega * (a1 - xi * a1x) + a0
-        return self._on_pattern(data)
-
-    def _on_plan(self, jac) -> bool:
-        """Whether ``jac`` is a matrix on the fixed pattern (entries can be added in place)."""
-        plan = self.__dict__.get("_plan")
-        return (plan is not None and isinstance(jac, sp.csr_matrix)
-                and jac.indptr is plan["indptr"])
-
-    def _on_pattern(self, data: np.ndarray) -> sp.csr_matrix:
-        plan = self._plan
-        return sp.csr_matrix((data, plan["indices"], plan["indptr"]),
-                             shape=(plan["size"], plan["size"]))
-
-    def _linear_jacobian(self, omega: float, xi: float):
-        r = 2 * self.n_harmonics + 1
-        if self.sparse:
-            plan = self._sparse_plan()
-            a2, a1, a1x, a0 = plan["data"]
-            return self._on_pattern(omega**2 * a2 + omega * (a1 - xi * a1x) + a0)
-        n = self.n_dof
-        jac = np.zeros((r, n, r, n))
-        jac[self._lin_rows, :, self._lin_cols, :] = self._linear_blocks(omega, xi)
-        return jac.reshape(r * n, r * n)
-
-    def _linear_blocks(self, omega: float, xi: float) -> np.ndarray:
-        """The dense blocks of the linear part at ``(_lin_rows, _lin_cols)``."""
-        M, C, K, Me = self._m, self._c, self._k, self._me
-        k = np.arange(1, self.n_harmonics + 1)[:, None, None]
-        dyn = K[None] - (k * omega) ** 2 * M[None]
-        gyr = k * omega * (C - xi * Me)[None]
-        return np.concatenate([K[None], dyn, dyn, gyr, -gyr])
-
-    def _add_pattern_blocks(self, jac, blocks: np.ndarray):
-        """Add nonlinear blocks ``(r, s, nnz)`` on the tangent pattern to the Jacobian."""
-        n, r = self.n_dof, 2 * self.n_harmonics + 1
-        if self._on_plan(jac):
-            jac.data += np.bincount(self._plan["nl"], blocks.ravel(), jac.data.size)
-            return jac
-        if sp.issparse(jac):
-            rr = (np.arange(r)[:, None, None] * n + self._pr[None, None, :])
-            cc = (np.arange(r)[None, :, None] * n + self._pc[None, None, :])
-            rr, cc = np.broadcast_arrays(rr, cc)
-            nl = sp.coo_matrix((blocks.ravel(), (rr.ravel(), cc.ravel())),
-                               shape=(n * r, n * r))
-            return (jac + nl).tocoo()
-        jac.reshape(-1)[self._flat] += blocks.ravel()[self._order]
-        return jac
-
     def _harmonic_ops(self, omega: float):
         """``[(Z_k, dZ_k/domega) or None for k = 0..H]`` from the system's hook."""
         return [self.system.harmonic_operator(k, omega) for k in range(self.n_harmonics + 1)]
@@ -748,40 +427,6 @@ class HarmonicBalance(Discretization):
             y = zs[k] @ (X[2 * k - 1] - 1j * X[2 * k])
             out[2 * k - 1], out[2 * k] = y.real, -y.imag
         return out
-
-    def _add_ops_jacobian(self, jac, zs):
-        """Real blocks ``[[Re Z, Im Z], [-Im Z, Re Z]]`` of every harmonic operator."""
-        n, r = self.n_dof, 2 * self.n_harmonics + 1
-        blocks = []
-        if zs[0] is not None:
-            blocks.append((0, 0, _real(zs[0])))
-        for k in range(1, self.n_harmonics + 1):
-            if zs[k] is None:
-                continue
-            a, b = _real(zs[k]), _imag(zs[k])
-            blocks += [(2 * k - 1, 2 * k - 1, a), (2 * k - 1, 2 * k, b),
-                       (2 * k, 2 * k - 1, -b), (2 * k, 2 * k, a)]
-        if sp.issparse(jac):
-            parts = []
-            for i, j, blk in blocks:
-                c = sp.coo_matrix(blk)
-                parts.append((c.data, c.row + i * n, c.col + j * n))
-            if not parts:
-                return jac
-            data, rows, cols = (np.concatenate(v) for v in zip(*parts))
-            if self._on_plan(jac):
-                plan = self._plan
-                # entries inside the fixed pattern are added in place
-                keys = rows.astype(np.int64) * plan["size"] + cols
-                pos = np.minimum(np.searchsorted(plan["pattern"], keys), plan["pattern"].size - 1)
-                if np.all(plan["pattern"][pos] == keys):
-                    jac.data += np.bincount(pos, data, jac.data.size)
-                    return jac
-            return (jac + sp.coo_matrix((data, (rows, cols)), shape=(r * n, r * n))).tocoo()
-        j4 = jac.reshape(r, n, r, n)
-        for i, j, blk in blocks:
-            j4[i, :, j, :] += blk.toarray() if sp.issparse(blk) else blk
-        return jac
 
     def _parameter_derivative(self, name, X, Xd, Xdd, omega, xi, q, qd) -> np.ndarray:
         sysm = self.system
@@ -809,81 +454,7 @@ class HarmonicBalance(Discretization):
             out += self._apply_ops(X, dz)
         return out.ravel()
 
-    # -- error estimate ------------------------------------------------------------------
-    def epsilon2(self, x: np.ndarray, omega: float, xi: float = 0.0) -> float:
-        """Truncation estimate :math:`\\varepsilon_2`: relative size of the harmonics beyond H.
-
-        The residual of the converged state has Fourier components at
-        :math:`H < k \\le 2H` that the ansatz cannot balance. The harmonics that would
-        balance them are estimated with the linear dynamic stiffness of harmonic ``k``,
-
-        .. math::
-
-            \\hat Q_k \\approx -\\left(K - k^2\\omega^2 M + ik\\omega(C - \\xi M)
-            + Z_k(\\omega)\\right)^{-1} \\hat R_k, \\qquad
-            \\varepsilon_2 = \\frac{\\left(\\sum_{H<k\\le 2H} |\\hat Q_k|^2\\right)^{1/2}}
-                                 {\\left(\\sum_{1\\le k\\le H} |\\hat Q_k|^2\\right)^{1/2}},
-
-        with :math:`|\\cdot|` the Euclidean norm over the DOFs and
-        :math:`\\hat Q_k = a_k - ib_k`. This follows [KL09] §4.3 ("the magnitude of higher
-        harmonic coefficients beyond the harmonic number"); the original definition of
-        Narayanan and Sekar was not available (physics notes §2). The sum stops where the
-        AFT is still unaliased for the system's polynomial degree. It becomes large near
-        internal resonances, where those harmonics really matter.
-        """
-        X = self.coefficients(x)
-        h = self.n_harmonics
-        groups = self._linear_groups()
-        # linear DOFs (e.g. pressures in Pa) are eliminated, not counted: the estimate is
-        # that of the structure, the same as for a condensed formulation of the model
-        struct = np.arange(self.n_dof)
-        if groups:
-            struct = np.setdiff1d(struct, np.concatenate(groups))
-        denom = np.linalg.norm(X[1:, struct])
-        if denom == 0.0 or not self.system.is_nonlinear:
-            return 0.0
-        # sampled finely enough that harmonics H < k <= k_max are unaliased, whatever
-        # n_time the residual uses
-        k_max = _k_eps(h)
-        n_t = max(self.n_time, self._n_eps)
-        n = self.n_dof
-        both = self._to_time(np.concatenate([X, self._d @ X], axis=1), n_t)
-        q, qd = both[:, :n], omega * both[:, n:]
-        c = _fft.rfft(_model.force(self.system, q, qd))[h + 1: k_max + 1] / n_t
-        M, C, K, Me = self._m, self._c, self._k, self._me
-        if not (groups or self.system.has_harmonic_operator
-                or any(sp.issparse(a) for a in (M, C, K, Me))):
-            # dense and time-invariant: all harmonics in one batched solve
-            k = np.arange(h + 1, k_max + 1, dtype=float)[:, None, None]
-            z = K[None] - (k * omega) ** 2 * M[None] + 1j * k * omega * (C - xi * Me)[None]
-            try:
-                qk = np.linalg.solve(z, (2.0 * c)[..., None])
-            except np.linalg.LinAlgError:
-                return float("inf")
-            total = float(np.vdot(qk, qk).real)
-            return float(np.sqrt(total) / denom) if np.isfinite(total) else float("inf")
-        total = 0.0
-        for j, k in enumerate(range(h + 1, k_max + 1)):
-            z = K - (k * omega) ** 2 * M + 1j * k * omega * (C - xi * Me)
-            if self.system.has_harmonic_operator:
-                op = self.system.harmonic_operator(k, omega)
-                if op is not None:
-                    z = z + op[0]
-            rk = 2.0 * c[j]  # complex amplitude a_k - i b_k of the residual
-            try:
-                if groups:
-                    qk = -_eliminated_solve(sp.csr_matrix(z), rk, struct, groups)
-                elif sp.issparse(z):
-                    qk = -spla.spsolve(sp.csc_matrix(z), rk.astype(complex))
-                else:
-                    qk = -np.linalg.solve(z, rk)
-            except (np.linalg.LinAlgError, RuntimeError):
-                return float("inf")
-            if not np.all(np.isfinite(qk)):
-                return float("inf")
-            total += float(np.vdot(qk, qk).real)
-        return float(np.sqrt(total) / denom)
-
+    # -- linear DOF groups -------------------------------------------------------------
     def _linear_groups(self) -> list[np.ndarray]:
         """The system's linear DOF groups (empty when it has none)."""
         groups = self.system.linear_dofs()
@@ -942,107 +513,6 @@ class HarmonicBalance(Discretization):
         return {"discretization": "HarmonicBalance", "n_harmonics": self.n_harmonics,
                 "n_time": self.n_time, "nonlinearity_degree": self.nonlinearity_degree,
                 "fft": "pyfftw" if _fft.HAS_PYFFTW else "numpy", "sparse": self.sparse}
-
-
-def _k_eps(h: int) -> int:
-    """Highest harmonic of the :meth:`HarmonicBalance.epsilon2` estimate (at least H + 2)."""
-    return max(2 * h, h + 2)
-def _dof_band_order(coupling: sp.csr_matrix) -> np.ndarray:
-    """Reverse Cuthill-McKee ordering of the DOFs (bandwidth-reducing)."""
-    from scipy.sparse.csgraph import reverse_cuthill_mckee
-
-    return np.asarray(reverse_cuthill_mckee(sp.csr_matrix(coupling), symmetric_mode=False))
-
-
-def _dof_levels(coupling: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
-    """DOFs sorted by breadth-first level of their (symmetrized) coupling, and DOFs per level.
-
-    Each connected component from a pseudo-peripheral DOF (George and Liu: restart from a
-    least-connected DOF of the last level while the depth grows), so the levels are many
-    and narrow; components follow one another (they are not coupled at all).
-    """
-    from scipy.sparse.csgraph import connected_components, shortest_path
-
-    g = sp.csr_matrix(coupling, dtype=float)
-    g = (g + g.T).tocsr()
-    g.data[:] = 1.0
-    degree = np.diff(g.indptr)
-    _, labels = connected_components(g, directed=False)
-    order, sizes = [], []
-    for comp in np.unique(labels):
-        nodes = np.flatnonzero(labels == comp)
-        start = nodes[np.argmin(degree[nodes])]
-        depth = shortest_path(g, unweighted=True, indices=start)[nodes]
-        for _ in range(8):
-            far = nodes[depth == depth.max()]
-            cand = far[np.argmin(degree[far])]
-            d2 = shortest_path(g, unweighted=True, indices=cand)[nodes]
-            if d2.max() <= depth.max():
-                break
-            depth = d2
-        level = _balanced(g, nodes, depth.astype(np.int64))
-        order.append(nodes[np.argsort(level, kind="stable")])
-        sizes.append(np.bincount(level))
-    return np.concatenate(order), np.concatenate(sizes)
-
-
-def _balanced(g: sp.csr_matrix, nodes: np.ndarray, level: np.ndarray) -> np.ndarray:
-    """Breadth-first levels evened out (they stay block tridiagonal).
-
-    A DOF of level k + 1 without a neighbour in level k + 2 moves to level k while level
-    k is the smaller. From a single peripheral DOF the first level is that DOF and the
-    second its node's other DOFs with the next node's (the string: 1 and 3 DOFs, then 2
-    per node): evened out, every level is a node.
-    """
-    lev = np.full(g.shape[0], -1, dtype=np.int64)
-    lev[nodes] = level
-    counts = np.bincount(level)
-    for k in range(counts.size - 1):
-        if counts[k] >= counts[k + 1]:
-            continue
-        for d in nodes[level == k + 1]:
-            nb = g.indices[g.indptr[d]:g.indptr[d + 1]]
-            if counts[k] < counts[k + 1] - 1 and not np.any(lev[nb] == k + 2):
-                lev[d] = k
-                counts[k] += 1
-                counts[k + 1] -= 1
-        level = lev[nodes]
-    return lev[nodes]
-
-
-def _dof_bandwidth(coupling: sp.csr_matrix, order: np.ndarray) -> int:
-    """Bandwidth of the DOF coupling in ``order``."""
-    inv = np.empty_like(order)
-    inv[order] = np.arange(order.size)
-    c = sp.coo_matrix(coupling)
-    return int(np.max(np.abs(inv[c.row] - inv[c.col]), initial=0))
-
-
-def _eliminated_solve(z, rk: np.ndarray, struct: np.ndarray, groups) -> np.ndarray:
-    """Structural part of :math:`z^{-1}r` for a load ``r`` on the structural DOFs only.
-
-    The linear groups are eliminated one by one (a group that does not couple to the
-    structure stays unloaded and is skipped): the Schur complement on ``struct``.
-    """
-    zr = z[struct]
-    schur = zr[:, struct].toarray().astype(complex)
-    for g in groups:
-        z_gs = z[g][:, struct].tocsc()
-        cols = np.flatnonzero(np.diff(z_gs.indptr))
-        if not cols.size:
-            continue
-        x = spla.splu(z[g][:, g].tocsc().astype(complex)).solve(
-            z_gs[:, cols].toarray().astype(complex))
-        schur[:, cols] -= zr[:, g] @ x
-    return np.linalg.solve(schur, rk[struct])
-
-
-def _real(a):
-    return a.real if sp.issparse(a) else np.real(a)
-
-
-def _imag(a):
-    return a.imag if sp.issparse(a) else np.imag(a)
 
 
 def _rmul(X: np.ndarray, A) -> np.ndarray:

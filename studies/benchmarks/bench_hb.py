@@ -238,7 +238,7 @@ def backbone_fractions(velocity: float = 0.5) -> tuple[float, dict[str, tuple[fl
     st = pstats.Stats(prof).stats
     want = {
         "HarmonicBalance.evaluate": ("harmonic_balance.py", "evaluate"),
-        "HarmonicBalance.epsilon2": ("harmonic_balance.py", "epsilon2"),
+        "HarmonicBalance.epsilon2": ("truncation.py", "epsilon2"),
         "tracer.point_data": ("tracer.py", "point_data"),
         "tracer.peak": ("tracer.py", "peak"),
         "Factorization.__init__ (LU)": ("linalg.py", "__init__"),

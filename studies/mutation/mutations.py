@@ -26,6 +26,8 @@ class Mutation(NamedTuple):
 
 
 HB = "contband/discretizations/harmonic_balance.py"
+HB_JAC = "contband/discretizations/jacobian_assembly.py"
+HB_EPS = "contband/discretizations/truncation.py"
 TRACER = "contband/analyses/tracer.py"
 BASE = "contband/continuation/_base.py"
 PALC = "contband/continuation/pseudo_arclength.py"
@@ -59,7 +61,7 @@ T_HILL = "tests/test_hill_rules.py"
 
 MUTATIONS = [
     # -- the four the review found uncaught ------------------------------------------------
-    Mutation("eps2-upper-harmonic", HB,
+    Mutation("eps2-upper-harmonic", HB_EPS,
              "return max(2 * h, h + 2)", "return max(2 * h + 1, h + 2)",
              "ε2 sums the harmonics up to 2H + 1 instead of 2H", (T_EPS, T_DUFF, T_JAC)),
     Mutation("half-model-factor", BAND,
@@ -113,13 +115,13 @@ MUTATIONS = [
              "anal[1:] = (2.0 / n_t) * synth[:, 1:].T", "anal[1:] = (1.0 / n_t) * synth[:, 1:].T",
              "the DFT-matrix analysis drops the factor 2 of the cos/sin coefficients",
              (T_JAC, T_DUFF)),
-    Mutation("hb-jacobian-table-sign", HB,
+    Mutation("hb-jacobian-table-sign", HB_JAC,
              "b1[sc], b2[sc] = -sgn[sc], -1.0", "b1[sc], b2[sc] = sgn[sc], -1.0",
              "a sign of the product-to-sum table of the sine-cosine blocks", (T_JAC, T_DUFF)),
-    Mutation("hb-jacobian-table-ss", HB,
+    Mutation("hb-jacobian-table-ss", HB_JAC,
              "a1[ss], a2[ss] = 1.0, -1.0", "a1[ss], a2[ss] = 1.0, 1.0",
              "sin k sin l = (cos(k-l) - cos(k+l))/2 taken with +", (T_JAC, T_DUFF)),
-    Mutation("hb-gyroscopic-epmc-sign", HB,
+    Mutation("hb-gyroscopic-epmc-sign", HB_JAC,
              "gyr = k * omega * (C - xi * Me)[None]", "gyr = k * omega * (C + xi * Me)[None]",
              "the dense Jacobian's EPMC term with the wrong sign", (T_JAC, T_DUFF)),
     Mutation("hb-domega-factor", HB,
@@ -131,7 +133,7 @@ MUTATIONS = [
     Mutation("hb-epmc-residual-sign", HB,
              "res -= (omega * xi) * xme", "res += (omega * xi) * xme",
              "the EPMC damping -xi M q' added with the wrong sign", (T_JAC, T_DUFF, T_CHAIN)),
-    Mutation("hb-sparse-epmc-sign", HB,
+    Mutation("hb-sparse-epmc-sign", HB_JAC,
              """            data = vals
             a2, a1, a1x, a0 = plan["lin_data"]
             data[plan["lin"]] += omega**2 * a2 + omega * (a1 - xi * a1x) + a0""",
@@ -139,7 +141,7 @@ MUTATIONS = [
             a2, a1, a1x, a0 = plan["lin_data"]
             data[plan["lin"]] += omega**2 * a2 + omega * (a1 + xi * a1x) + a0""",
              "the sparse fast path's EPMC term with the wrong sign", (T_JAC, T_DUFF)),
-    Mutation("hb-sparse-epmc-sign-mostly-nonlinear", HB,
+    Mutation("hb-sparse-epmc-sign-mostly-nonlinear", HB_JAC,
              """            data[plan["nl_pos"]] = vals
             a2, a1, a1x, a0 = plan["lin_data"]
             data[plan["lin"]] += omega**2 * a2 + omega * (a1 - xi * a1x) + a0""",
@@ -148,29 +150,29 @@ MUTATIONS = [
             data[plan["lin"]] += omega**2 * a2 + omega * (a1 + xi * a1x) + a0""",
              "the EPMC term with the wrong sign where the pattern is mostly nonlinear",
              (T_JAC, T_DUFF)),
-    Mutation("hb-velocity-tangent-sign", HB,
+    Mutation("hb-velocity-tangent-sign", HB_JAC,
              "bvd[:, 1::2] = -ll * bv[:, 2::2]", "bvd[:, 1::2] = ll * bv[:, 2::2]",
              "the chain rule through qd = omega D x with the wrong sign", (T_JAC, T_FOLD)),
     Mutation("hb-operator-sine", HB,
              "out[2 * k - 1], out[2 * k] = y.real, -y.imag",
              "out[2 * k - 1], out[2 * k] = y.real, y.imag",
              "a harmonic operator (condensed fluid) returns -b_k", (T_HALF, T_BAND, T_JAC)),
-    Mutation("hb-operator-jacobian", HB,
+    Mutation("hb-operator-jacobian", HB_JAC,
              "(2 * k, 2 * k - 1, -b)", "(2 * k, 2 * k - 1, b)",
              "the Jacobian block -Im Z of a harmonic operator with the wrong sign",
              (T_HALF, T_BAND, T_JAC)),
     Mutation("hb-min-samples", HB,
              "return (p + 1) * n_harmonics + 1 if", "return p * n_harmonics + 1 if",
              "the alias-free sample count off by H", (T_JAC, T_EPS)),
-    Mutation("hb-eps2-factor", HB,
+    Mutation("hb-eps2-factor", HB_EPS,
              "rk = 2.0 * c[j]", "rk = c[j]",
              "ε2 (per-harmonic path) drops the factor 2 of the complex amplitude", (T_EPS,
                                                                                    T_FLUID)),
-    Mutation("hb-eps2-damping-sign", HB,
+    Mutation("hb-eps2-damping-sign", HB_EPS,
              "z = K[None] - (k * omega) ** 2 * M[None] + 1j * k * omega * (C - xi * Me)[None]",
              "z = K[None] - (k * omega) ** 2 * M[None] + 1j * k * omega * (C + xi * Me)[None]",
              "ε2 (batched path) with the EPMC damping's sign flipped", (T_EPS, T_DUFF)),
-    Mutation("hb-eps2-first-harmonic", HB,
+    Mutation("hb-eps2-first-harmonic", HB_EPS,
              "[h + 1: k_max + 1] / n_t", "[h + 2: k_max + 1] / n_t",
              "ε2 skips harmonic H + 1 (off by one)", (T_EPS, T_DUFF)),
     Mutation("hb-pad-rows", HB,
