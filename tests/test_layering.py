@@ -47,8 +47,11 @@ INNER_FLOORS = {
         ["__init__"],
     ],
     "analyses": [
-        ["amplitude", "resonance", "stability", "integration", "verification"],  # numerics
-        ["problems", "limits", "shooting", "shapes"],   # what is solved; budgets, stalls
+        ["amplitude", "resonance", "stability", "integration", "verification",
+         "harmonic_control"],                           # numerics; the control's settings
+        ["problems", "limits", "shooting", "shapes",    # what is solved; budgets, stalls;
+         "error_estimate"],                             # the accuracy contract's estimate
+        ["control_run"],                                # the harmonic control along a run
         ["tracer"],                                     # how it is traced
         ["_common", "outputs", "switching"],            # defaults and checks; reading
         ["events", "starts"],                           # what is watched; how it starts
@@ -310,8 +313,7 @@ def test_import_loads_no_heavy_dependency():
 MAX_MODULE_LINES = 600
 MAX_FUNCTION_LINES = 80  # code lines, the docstring not counted
 #: Over the limits until the later steps of issue 20 split them (nothing new may appear).
-LARGE_MODULES = {"analyses/tracer.py",
-                 "paper/surfaces.py", "systems/fluid/band.py", "continuation/_base.py",
+LARGE_MODULES = {"paper/surfaces.py", "systems/fluid/band.py", "continuation/_base.py",
                  "_core/linalg.py", "paper/formulations.py", "paper/loading.py",
                  "plotting.py"}
 LONG_FUNCTIONS = {"analyses/tracer.py:trace",
@@ -390,10 +392,9 @@ def test_the_architecture_map_names_every_module_and_only_existing_ones():
 
 # -- the call trace of a public analysis ----------------------------------------------------
 #: A module of analyses/ called again while it is on the stack below another module, with
-#: the reason (nothing else may appear). HarmonicControl lives in tracer.py and
-#: Limits.check reads its properties (a later split of tracer.py moves it out).
+#: the reason (nothing else may appear). (Limits.check reads the properties of
+#: HarmonicControl, in harmonic_control.py below it since issue 20 split tracer.py.)
 ALLOWED_REENTRIES = {
-    ("analyses.tracer", "analyses.limits"): "HarmonicControl in tracer.py",
     ("analyses._common", "_core.checks"): "check_arguments hands its validators to checks",
 }
 #: Modules whose objects are handed down and called from below (a call up by design).

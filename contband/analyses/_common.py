@@ -74,12 +74,13 @@ def harmonic_control(harmonics, eps2: float | None, h_range: tuple[int, int],
     """The harmonic control of an analysis.
 
     ``harmonics`` is ``"auto"`` (adaptive in ``h_range``), an integer count, or a
-    :class:`~contband.analyses.tracer.HarmonicControl` with every setting.
+    :class:`~contband.analyses.harmonic_control.HarmonicControl` with every setting.
 
-    ``tol`` is the accuracy contract (default :data:`~contband.analyses.tracer.DEFAULT_TOL`
-    for ``"auto"``); ``eps2`` selects [KL09]'s criterion instead. With a fixed count, a
-    given ``tol`` (or ``eps2``) checks and flags every point; without, the error estimate
-    is only reported at some points.
+    ``tol`` is the accuracy contract (default
+    :data:`~contband.analyses.harmonic_control.DEFAULT_TOL` for ``"auto"``); ``eps2``
+    selects [KL09]'s criterion instead. With a fixed count, a given ``tol`` (or ``eps2``)
+    checks and flags every point; without, the error estimate is only reported at some
+    points.
     """
     if isinstance(harmonics, HarmonicControl):  # every setting given explicitly
         if tol is not None or eps2 is not None:
@@ -117,7 +118,7 @@ def check_harmonics(harmonics, eps2, h_range) -> None:
 
     Called by the entry points before :func:`harmonic_control`, so that ``4.5`` or
     ``True`` are refused instead of being taken as ``4`` or ``1``. A
-    :class:`~contband.analyses.tracer.HarmonicControl` carries its own validated settings.
+    :class:`~contband.analyses.harmonic_control.HarmonicControl` carries its own validated settings.
     """
     if isinstance(harmonics, HarmonicControl):
         return
@@ -142,7 +143,7 @@ def controlled(harmonics, eps2, h_range, tol, h_max=None,
     """The checked harmonic control and time budget of an analysis.
 
     ``h_max`` (the harmonic budget) replaces the upper end of ``h_range`` (and the
-    ``h_max`` of a :class:`~contband.analyses.tracer.HarmonicControl`); a fixed count
+    ``h_max`` of a :class:`~contband.analyses.harmonic_control.HarmonicControl`); a fixed count
     above it is refused. ``max_seconds`` is checked (> 0) and returned.
     """
     from contband.analyses.limits import check_budgets

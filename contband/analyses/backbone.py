@@ -55,7 +55,7 @@ def backbone(
     harmonics
         ``"auto"`` (adaptive within ``h_range``, keeping the estimated relative error of
         frequency, amplitude and Fourier coefficients below ``tol``), a fixed integer, or
-        a :class:`~contband.analyses.tracer.HarmonicControl` with every setting.
+        a :class:`~contband.analyses.harmonic_control.HarmonicControl` with every setting.
     tol
         Accuracy tolerance (default 1e-4; docs/theory.md §5). With a fixed count, a given
         ``tol`` checks and flags every point (``tolerance_met``, ``accuracy_flag``).

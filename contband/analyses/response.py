@@ -66,7 +66,7 @@ def forced_response(
     harmonics
         ``"auto"`` (default): the count adapted within ``h_range`` to keep the estimated
         relative error of frequency, amplitude and Fourier coefficients below ``tol``; a
-        fixed integer; or a :class:`~contband.analyses.tracer.HarmonicControl` with every
+        fixed integer; or a :class:`~contband.analyses.harmonic_control.HarmonicControl` with every
         setting.
     tol
         Accuracy tolerance (default 1e-4 with ``"auto"``; docs/theory.md §5). With a fixed

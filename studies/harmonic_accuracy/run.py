@@ -4,12 +4,12 @@ For branches traced with a fixed harmonic count H, every few points are compared
 branch converged in H (the same point re-solved with ``H_ref`` harmonics on the hyperplane
 normal to the branch, i.e. its nearest point on the converged branch). The *true error*
 of a point is the largest of the relative changes of frequency, of the reported amplitude
-and of the Fourier coefficients (:func:`contband.analyses.tracer.relative_changes`).
+and of the Fourier coefficients (:func:`contband.analyses.error_estimate.relative_changes`).
 It is compared with
 
 * ``epsilon2`` ([KL09]'s criterion, :meth:`HarmonicBalance.epsilon2`): the out-of-band
   residual mapped through the linear dynamic stiffness, relative to the retained harmonics;
-* the error estimate of ``auto`` (:func:`contband.analyses.tracer.estimate_error`): one
+* the error estimate of ``auto`` (:func:`contband.analyses.error_estimate.estimate_error`): one
   Newton step with :math:`H' = H + \\max(2, \\lfloor H/2\\rfloor)` harmonics normal to
   the branch.
 

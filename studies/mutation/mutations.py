@@ -29,6 +29,9 @@ HB = "contband/discretizations/harmonic_balance.py"
 HB_JAC = "contband/discretizations/jacobian_assembly.py"
 HB_EPS = "contband/discretizations/truncation.py"
 TRACER = "contband/analyses/tracer.py"
+HCTRL = "contband/analyses/harmonic_control.py"
+HRUN = "contband/analyses/control_run.py"
+HEST = "contband/analyses/error_estimate.py"
 BASE = "contband/continuation/_base.py"
 PALC = "contband/continuation/pseudo_arclength.py"
 NATURAL = "contband/continuation/natural.py"
@@ -180,31 +183,31 @@ MUTATIONS = [
              "        rows = 2 * n_harmonics\n        out = np.zeros((rows + 1, n_dof))",
              "truncation drops the sine of the last kept harmonic", (T_HBDEF, T_ACC, T_DUFF)),
     # -- the tracer and its harmonic control -------------------------------------------------
-    Mutation("tracer-beyond", TRACER,
+    Mutation("tracer-beyond", HCTRL,
              "b = h + max(2, h // 4)", "b = h + max(1, h // 4)",
              "the error is measured with one harmonic more instead of two", (T_ACC, T_DUFF)),
-    Mutation("tracer-raise-condition", TRACER,
+    Mutation("tracer-raise-condition", HRUN,
              "if h < c.h_max and (value > c.tol or ahead):",
              "if h < c.h_max and (value > c.tol and ahead):",
              "H is raised only when the estimate both exceeds tol and grows", (T_ACC, T_DUFF)),
-    Mutation("tracer-tolerance-met", TRACER,
+    Mutation("tracer-tolerance-met", HRUN,
              'ok = bool(value <= c.tol) and not (p.data.get("verified_error", 0.0) > c.tol)',
              'ok = bool(value <= c.tol) or not (p.data.get("verified_error", 0.0) > c.tol)',
              "a point counts as within the tolerance when only one check passes",
              (T_HCTRL, T_ACC, T_DUFF)),
-    Mutation("tracer-amplitude-change", TRACER,
+    Mutation("tracer-amplitude-change", HEST,
              "amp = abs(da) / a0 if a0 > 0 else 0.0", "amp = abs(da) if a0 > 0 else 0.0",
              "the amplitude error is absolute, not relative", (T_ACC, T_DUFF, T_CHAIN)),
-    Mutation("tracer-low-threshold", TRACER,
+    Mutation("tracer-low-threshold", HRUN,
              "self.below = self.below + 1 if value < c.low * c.tol else 0",
              "self.below = self.below + 1 if value < c.tol else 0",
              "H is lowered as soon as the estimate is below tol (not low * tol)",
              (T_HCTRL, T_ACC, T_DUFF, T_KILL)),
-    Mutation("tracer-extrapolation-power", TRACER,
+    Mutation("tracer-extrapolation-power", HRUN,
              "guess = e2 * max(1.0, e2 / e1) ** (self.skipped + 1)",
              "guess = e2 * max(1.0, e2 / e1) ** self.skipped",
              "the extrapolated estimate lags one point", (T_ACC, T_KILL, T_DUFF)),
-    Mutation("tracer-restore-pairs", TRACER,
+    Mutation("tracer-restore-pairs", HRUN,
              "self.computed = pairs[2 - int(s[5]):]", "self.computed = pairs[int(s[5]):]",
              "a resume restores the wrong estimates of the control", (T_KILL, T_ARCH)),
     Mutation("tracer-snapshot-before-count", TRACER,
@@ -213,7 +216,7 @@ MUTATIONS = [
              """        p.data["_control"] = run.snapshot()
         run.count(p, prob)""",
              "the control state is stored before the point is counted", (T_KILL, T_ARCH)),
-    Mutation("tracer-hyperplane-weights", TRACER,
+    Mutation("tracer-hyperplane-weights", HEST,
              "    row = t * w * w\n    if cont is not None:",
              "    row = t * w\n    if cont is not None:",
              "the error estimate's hyperplane with the weights once instead of squared",
