@@ -68,7 +68,7 @@ INNER_FLOORS = {
         ["modal", "fluid.mesh", "fluid.reduced"],       # matrices, no model
         ["_base", "fluid.acoustic"],                    # the System protocol; the air's FE
         ["duffing", "coupled_duffing", "subharmonic", "linear", "fluid.__init__",
-         "string.rotating_wave"],
+         "string.rotating_wave", "fluid.domain"],
         ["string.vacuum", "fluid.linear_air"],
         ["string.kirchhoff", "string.__init__", "fluid.band"],
         ["fluid.modal_state"],
@@ -313,15 +313,17 @@ def test_import_loads_no_heavy_dependency():
 MAX_MODULE_LINES = 600
 MAX_FUNCTION_LINES = 80  # code lines, the docstring not counted
 #: Over the limits until the later steps of issue 20 split them (nothing new may appear).
-LARGE_MODULES = {"paper/surfaces.py", "systems/fluid/band.py", "continuation/_base.py",
+LARGE_MODULES = {"paper/surfaces.py", "continuation/_base.py",
                  "_core/linalg.py", "paper/formulations.py", "paper/loading.py",
                  "plotting.py"}
-LONG_FUNCTIONS = {"analyses/tracer.py:trace",
-                  "paper/supercritical.py:run", "paper/convergence.py:run",
+LONG_FUNCTIONS = {"paper/supercritical.py:run", "paper/convergence.py:run",
                   "paper/surfaces.py:values", "paper/domain.py:run", "paper/linear.py:run",
                   "continuation/_base.py:iterate"}
 #: A longer function says why in its docstring, in these words.
 REASON = re.compile(r"over 80 lines", re.IGNORECASE)
+#: Allowances not checked for staleness: paper/ is being shortened on another branch
+#: (issue 20, helper paper2), whose merge deletes its own entries.
+STALE_EXEMPT = ("paper/",)
 
 
 def sizes(root: pathlib.Path = ROOT):
@@ -344,8 +346,33 @@ def sizes(root: pathlib.Path = ROOT):
     return modules, functions
 
 
+def stale_size_allowances(modules: dict, functions: dict) -> list[str]:
+    """Entries of LARGE_MODULES / LONG_FUNCTIONS no longer over the limits (or gone)."""
+    stale = [m for m in sorted(LARGE_MODULES) if modules.get(m, 0) <= MAX_MODULE_LINES]
+    stale += [f for f in sorted(LONG_FUNCTIONS) if functions.get(f, 0) <= MAX_FUNCTION_LINES]
+    return [s for s in stale if not s.startswith(STALE_EXEMPT)]
+
+
+def test_a_size_allowance_no_longer_needed_is_reported():
+    """The staleness check on made-up sizes: a module split below 600 lines and a function
+    shortened (or given its reason) are reported; paper/ is exempt."""
+    modules = {m: MAX_MODULE_LINES + 1 for m in LARGE_MODULES}
+    functions = {f: MAX_FUNCTION_LINES + 1 for f in LONG_FUNCTIONS}
+    assert stale_size_allowances(modules, functions) == []
+    module = sorted(m for m in LARGE_MODULES if not m.startswith(STALE_EXEMPT))[0]
+    function = sorted(f for f in LONG_FUNCTIONS if not f.startswith(STALE_EXEMPT))[0]
+    modules[module] = MAX_MODULE_LINES
+    del functions[function]  # shortened below the limit, or its docstring says why
+    assert stale_size_allowances(modules, functions) == sorted([module, function])
+    paper = {m: 10 for m in LARGE_MODULES if m.startswith("paper/")}
+    assert paper and stale_size_allowances({**modules, **paper}, functions) == sorted(
+        [module, function])
+
+
 def test_no_module_over_600_lines_and_no_function_over_80():
     modules, functions = sizes()
+    stale = stale_size_allowances(modules, functions)
+    assert not stale, f"no longer over the limits, delete from the allowances: {stale}"
     big = {m for m, n in modules.items() if n > MAX_MODULE_LINES}
     assert big <= LARGE_MODULES, f"modules over {MAX_MODULE_LINES} lines: " + ", ".join(
         f"{m} ({modules[m]})" for m in sorted(big - LARGE_MODULES))

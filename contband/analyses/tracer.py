@@ -172,6 +172,12 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
           amplitude_maximum: bool = False, sink=None, limits: Limits | None = None) -> Branch:
     """Continue ``problem`` from ``(u0, lam0)`` with harmonic control; return the branch.
 
+    Over 80 lines, as one loop on purpose: the start (or the resumed state), the segments
+    between changes of :math:`H` and every way a run ends (budget, end rule, model error,
+    interrupt) share the branch, the continuer, the control and the sink; the decisions
+    are in :class:`~contband.analyses.control_run.ControlRun`, and what is recorded per
+    point in the nested ``record``.
+
     Parameters
     ----------
     problem
