@@ -172,11 +172,10 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
           amplitude_maximum: bool = False, sink=None, limits: Limits | None = None) -> Branch:
     """Continue ``problem`` from ``(u0, lam0)`` with harmonic control; return the branch.
 
-    Over 80 lines, as one loop on purpose: the start (or the resumed state), the segments
-    between changes of :math:`H` and every way a run ends (budget, end rule, model error,
-    interrupt) share the branch, the continuer, the control and the sink; the decisions
-    are in :class:`~contband.analyses.control_run.ControlRun`, and what is recorded per
-    point in the nested ``record``.
+    The start (or the resumed state) is here; the record of each point, the segments
+    between changes of :math:`H` and the ends of the run are methods of the run's shared
+    state (``_Tracing``), the decisions of
+    :class:`~contband.analyses.control_run.ControlRun`.
 
     Parameters
     ----------
@@ -248,10 +247,53 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
     # -- end of sink hook ---------------------------------------------------------------
     monitor = Monitor(limits or Limits(), control, cont.step.ds, holder)
     run = ControlRun(holder, cont, control, branch, monitor)
+    tr = _Tracing(holder, cont, branch, run, monitor, sink, progress, stability, started)
+    with threads.solving(problem.size, problem.hb.sparse) as plan:
+        tr.plan = plan
+        try:
+            new_segment = True
+            if resumed is None:
+                first = cont.start(problem, u0, lam0, direction) if start is None else start
+                if first is None:
+                    branch.status = Status.START_FAILED
+                    return run.finish()
+                first, problem, _ = run.adapt(problem, first, raised_only=True)
+                tr.switch(problem)
+                tr.record(first, problem)
+                if tr.ended(first, problem):
+                    return run.finish()
+            else:  # the stored restart point: the control's state and the next step
+                stored = branch.points[-1]
+                tr.switch(problem)
+                run.restore(stored.data["_control"], stored, problem)
+                holder["last"] = stored
+                first = dataclasses.replace(stored, ds=resumed.ds)
+                new_segment = resumed.new_segment
+            return tr.segments(problem, first, new_segment)
+        except ModelError as exc:  # the model's own failure: say where, keep the branch
+            if not branch.points:
+                raise  # nothing to keep: refused at once
+            return tr.model_error(exc)
+        except KeyboardInterrupt:  # the command line says so in one line
+            log.info("interrupted: keeping the %d finished points", len(branch.points))
+            branch.status = Status.STOPPED_BY_USER
+            return run.finish()
 
-    def ended(p: Point, prob) -> bool:
+
+class _Tracing:
+    """The state one :func:`trace` run shares: record a point, end the branch, restart."""
+
+    def __init__(self, holder, cont, branch, run, monitor, sink, progress, stability,
+                 started) -> None:
+        self.holder, self.cont, self.branch, self.run = holder, cont, branch, run
+        self.monitor, self.sink, self.progress = monitor, sink, progress
+        self.stability, self.started = stability, started
+        self.plan = None  # the thread plan of the run (threads.solving)
+
+    def ended(self, p: Point, prob) -> bool:
         """Whether the branch ends early at the recorded ``p`` (sets status and reason)."""
-        verdict = monitor.check(p, prob, branch)
+        branch = self.branch
+        verdict = self.monitor.check(p, prob, branch)
         if verdict is None:
             return False
         branch.status, branch.settings["reason"] = verdict
@@ -261,12 +303,14 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
         log.info("branch '%s' ends: %s", branch.name, branch.message)
         return True
 
-    def record(p: Point, prob) -> None:
+    def record(self, p: Point, prob) -> None:
+        """Complete the data of the accepted ``p`` and append it to the branch."""
+        branch, run, sink = self.branch, self.run, self.sink
         if interrupts.received() is not None:  # the command line is stopping the whole run
             raise KeyboardInterrupt
         p.data.update(point_data(prob, p))
         run.assess(p, prob, len(branch.points))
-        if stability and np.isfinite(p.lam):
+        if self.stability and np.isfinite(p.lam):
             fl = point_floquet(prob, p)
             p.data.update(stable=float(fl.stable), n_unstable=fl.n_unstable,
                           max_multiplier=float(np.max(np.abs(fl.multipliers)))
@@ -276,98 +320,79 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
                 p.data["trivial_deviation"] = float(np.abs(fl.trivial - 1.0).max())
             if fl.model:  # e.g. the modal state model of a condensed fluid
                 branch.settings["stability_model"] = fl.model
-        p.data["elapsed"] = time.perf_counter() - started
+        p.data["elapsed"] = time.perf_counter() - self.started
         hook = getattr(prob, "accepted", None)  # optional: e.g. refresh a fold's borders
         if hook is not None and np.isfinite(p.lam):
             hook(p.u, p.lam)
         branch.points.append(p)
-        holder["last"] = p
+        self.holder["last"] = p
         run.count(p, prob)
         p.data["_control"] = run.snapshot()  # archived: an exact resume continues from it
         if sink is not None:
             sink.on_point(branch, p)
-        if progress is not None:
-            progress(len(branch.points) - 1, p)
+        if self.progress is not None:
+            self.progress(len(branch.points) - 1, p)
 
-    def switch(new_problem) -> None:
-        holder["problem"] = new_problem
-        holder["by_size"][new_problem.size] = new_problem
-        plan.update(new_problem.size, new_problem.hb.sparse)
+    def switch(self, new_problem) -> None:
+        """Continue with ``new_problem`` (a new harmonic count): caches and thread plan."""
+        self.holder["problem"] = new_problem
+        self.holder["by_size"][new_problem.size] = new_problem
+        self.plan.update(new_problem.size, new_problem.hb.sparse)
 
-    with threads.solving(problem.size, problem.hb.sparse) as plan:
-        try:
+    def segments(self, problem, first: Point, new_segment: bool) -> Branch:
+        """Continue from ``first`` until the branch ends, restarting at each change of H."""
+        cont, branch, run, sink = self.cont, self.branch, self.run, self.sink
+        # max_points counts every point of the branch (the first, a linear-limit point
+        # and located special points included), over all restarts (changes of H)
+        budget = cont.step.max_points
+        while True:
+            restarted = False
+            remaining = budget - len(branch.points)
+            if remaining < 1:
+                branch.status = Status.MAX_POINTS
+                return run.finish()
+            cont.step = dataclasses.replace(cont.step, max_points=remaining)
+            if new_segment:
+                run.new_segment()
             new_segment = True
-            if resumed is None:
-                first = cont.start(problem, u0, lam0, direction) if start is None else start
-                if first is None:
-                    branch.status = Status.START_FAILED
-                    return run.finish()
-                first, problem, _ = run.adapt(problem, first, raised_only=True)
-                switch(problem)
-                record(first, problem)
-                if ended(first, problem):
-                    return run.finish()
-            else:  # the stored restart point: the control's state and the next step
-                stored = branch.points[-1]
-                switch(problem)
-                run.restore(stored.data["_control"], stored, problem)
-                holder["last"] = stored
-                first = dataclasses.replace(stored, ds=resumed.ds)
-                new_segment = resumed.new_segment
-            # max_points counts every point of the branch (the first, a linear-limit point
-            # and located special points included), over all restarts (changes of H)
-            budget = cont.step.max_points
-            while True:
-                restarted = False
-                remaining = budget - len(branch.points)
-                if remaining < 1:
-                    branch.status = Status.MAX_POINTS
-                    return run.finish()
-                cont.step = dataclasses.replace(cont.step, max_points=remaining)
-                if new_segment:
-                    run.new_segment()
-                new_segment = True
-                for p in cont.iterate(problem, first):
-                    p2, problem2, replace_last = run.adapt(problem, p, raised_only=False)
-                    if problem2 is not problem:
-                        if replace_last:  # a special point is located again from here
-                            branch.points.pop()
-                            if sink is not None:
-                                sink.on_rewind(branch)
-                        record(p2, problem2)
-                        if "_end_status" in p2.data:  # a terminal event point was resized
-                            branch.status = p2.data["_end_status"]
-                            return run.finish()
-                        if ended(p2, problem2):
-                            return run.finish()
-                        problem, first, restarted = problem2, p2, True
-                        switch(problem)
-                        break
-                    record(p, problem)
-                    if "_end_status" not in p.data and ended(p, problem):
+            for p in cont.iterate(problem, first):
+                p2, problem2, replace_last = run.adapt(problem, p, raised_only=False)
+                if problem2 is not problem:
+                    if replace_last:  # a special point is located again from here
+                        branch.points.pop()
+                        if sink is not None:
+                            sink.on_rewind(branch)
+                    self.record(p2, problem2)
+                    if "_end_status" in p2.data:  # a terminal event point was resized
+                        branch.status = p2.data["_end_status"]
                         return run.finish()
-                    if len(branch.points) >= budget:
-                        branch.status = p.data.get("_end_status", Status.MAX_POINTS)
+                    if self.ended(p2, problem2):
                         return run.finish()
-                if not restarted:
-                    branch.status = cont.status
+                    problem, first, restarted = problem2, p2, True
+                    self.switch(problem)
+                    break
+                self.record(p, problem)
+                if "_end_status" not in p.data and self.ended(p, problem):
                     return run.finish()
-        except ModelError as exc:  # the model's own failure: say where, keep the branch
-            if not branch.points:
-                raise  # nothing to keep: refused at once
-            last = branch.points[-1]
-            shown = ", ".join(f"{k} = {last.data[k]:.6g}" for k in ("F", "amplitude")
-                              if isinstance(last.data.get(k), float))
-            where = (f"computing point {len(branch.points)}, after point "
-                     f"{len(branch.points) - 1} ({shown or f'lam = {last.lam:.6g}'})")
-            branch.settings["model_error"] = f"{exc} ({where})"
-            log.info("branch %r: %s", branch.name, branch.settings["model_error"])
-            branch.status = Status.MODEL_ERROR
-            return run.finish()
-        except KeyboardInterrupt:  # the command line says so in one line
-            log.info("interrupted: keeping the %d finished points", len(branch.points))
-            branch.status = Status.STOPPED_BY_USER
-            return run.finish()
+                if len(branch.points) >= budget:
+                    branch.status = p.data.get("_end_status", Status.MAX_POINTS)
+                    return run.finish()
+            if not restarted:
+                branch.status = cont.status
+                return run.finish()
+
+    def model_error(self, exc: ModelError) -> Branch:
+        """End the branch at a failure of the model, saying where (the points are kept)."""
+        branch = self.branch
+        last = branch.points[-1]
+        shown = ", ".join(f"{k} = {last.data[k]:.6g}" for k in ("F", "amplitude")
+                          if isinstance(last.data.get(k), float))
+        where = (f"computing point {len(branch.points)}, after point "
+                 f"{len(branch.points) - 1} ({shown or f'lam = {last.lam:.6g}'})")
+        branch.settings["model_error"] = f"{exc} ({where})"
+        log.info("branch %r: %s", branch.name, branch.settings["model_error"])
+        branch.status = Status.MODEL_ERROR
+        return self.run.finish()
 
 
 #: A backbone point counts as conservative when :math:`|\\xi| \\le` this times :math:`|\\omega|`.
