@@ -26,7 +26,12 @@ class Mutation(NamedTuple):
 
 
 HB = "contband/discretizations/harmonic_balance.py"
+HB_JAC = "contband/discretizations/jacobian_assembly.py"
+HB_EPS = "contband/discretizations/truncation.py"
 TRACER = "contband/analyses/tracer.py"
+HCTRL = "contband/analyses/harmonic_control.py"
+HRUN = "contband/analyses/control_run.py"
+HEST = "contband/analyses/error_estimate.py"
 BASE = "contband/continuation/_base.py"
 PALC = "contband/continuation/pseudo_arclength.py"
 NATURAL = "contband/continuation/natural.py"
@@ -68,7 +73,7 @@ T_SBIF = "tests/test_string_bifurcations.py"
 
 MUTATIONS = [
     # -- the four the review found uncaught ------------------------------------------------
-    Mutation("eps2-upper-harmonic", HB,
+    Mutation("eps2-upper-harmonic", HB_EPS,
              "return max(2 * h, h + 2)", "return max(2 * h + 1, h + 2)",
              "ε2 sums the harmonics up to 2H + 1 instead of 2H", (T_EPS, T_DUFF, T_JAC)),
     Mutation("half-model-factor", BAND,
@@ -122,13 +127,13 @@ MUTATIONS = [
              "anal[1:] = (2.0 / n_t) * synth[:, 1:].T", "anal[1:] = (1.0 / n_t) * synth[:, 1:].T",
              "the DFT-matrix analysis drops the factor 2 of the cos/sin coefficients",
              (T_JAC, T_DUFF)),
-    Mutation("hb-jacobian-table-sign", HB,
+    Mutation("hb-jacobian-table-sign", HB_JAC,
              "b1[sc], b2[sc] = -sgn[sc], -1.0", "b1[sc], b2[sc] = sgn[sc], -1.0",
              "a sign of the product-to-sum table of the sine-cosine blocks", (T_JAC, T_DUFF)),
-    Mutation("hb-jacobian-table-ss", HB,
+    Mutation("hb-jacobian-table-ss", HB_JAC,
              "a1[ss], a2[ss] = 1.0, -1.0", "a1[ss], a2[ss] = 1.0, 1.0",
              "sin k sin l = (cos(k-l) - cos(k+l))/2 taken with +", (T_JAC, T_DUFF)),
-    Mutation("hb-gyroscopic-epmc-sign", HB,
+    Mutation("hb-gyroscopic-epmc-sign", HB_JAC,
              "gyr = k * omega * (C - xi * Me)[None]", "gyr = k * omega * (C + xi * Me)[None]",
              "the dense Jacobian's EPMC term with the wrong sign", (T_JAC, T_DUFF)),
     Mutation("hb-domega-factor", HB,
@@ -140,7 +145,7 @@ MUTATIONS = [
     Mutation("hb-epmc-residual-sign", HB,
              "res -= (omega * xi) * xme", "res += (omega * xi) * xme",
              "the EPMC damping -xi M q' added with the wrong sign", (T_JAC, T_DUFF, T_CHAIN)),
-    Mutation("hb-sparse-epmc-sign", HB,
+    Mutation("hb-sparse-epmc-sign", HB_JAC,
              """            data = vals
             a2, a1, a1x, a0 = plan["lin_data"]
             data[plan["lin"]] += omega**2 * a2 + omega * (a1 - xi * a1x) + a0""",
@@ -148,7 +153,7 @@ MUTATIONS = [
             a2, a1, a1x, a0 = plan["lin_data"]
             data[plan["lin"]] += omega**2 * a2 + omega * (a1 + xi * a1x) + a0""",
              "the sparse fast path's EPMC term with the wrong sign", (T_JAC, T_DUFF)),
-    Mutation("hb-sparse-epmc-sign-mostly-nonlinear", HB,
+    Mutation("hb-sparse-epmc-sign-mostly-nonlinear", HB_JAC,
              """            data[plan["nl_pos"]] = vals
             a2, a1, a1x, a0 = plan["lin_data"]
             data[plan["lin"]] += omega**2 * a2 + omega * (a1 - xi * a1x) + a0""",
@@ -157,29 +162,29 @@ MUTATIONS = [
             data[plan["lin"]] += omega**2 * a2 + omega * (a1 + xi * a1x) + a0""",
              "the EPMC term with the wrong sign where the pattern is mostly nonlinear",
              (T_JAC, T_DUFF)),
-    Mutation("hb-velocity-tangent-sign", HB,
+    Mutation("hb-velocity-tangent-sign", HB_JAC,
              "bvd[:, 1::2] = -ll * bv[:, 2::2]", "bvd[:, 1::2] = ll * bv[:, 2::2]",
              "the chain rule through qd = omega D x with the wrong sign", (T_JAC, T_FOLD)),
     Mutation("hb-operator-sine", HB,
              "out[2 * k - 1], out[2 * k] = y.real, -y.imag",
              "out[2 * k - 1], out[2 * k] = y.real, y.imag",
              "a harmonic operator (condensed fluid) returns -b_k", (T_HALF, T_BAND, T_JAC)),
-    Mutation("hb-operator-jacobian", HB,
+    Mutation("hb-operator-jacobian", HB_JAC,
              "(2 * k, 2 * k - 1, -b)", "(2 * k, 2 * k - 1, b)",
              "the Jacobian block -Im Z of a harmonic operator with the wrong sign",
              (T_HALF, T_BAND, T_JAC)),
     Mutation("hb-min-samples", HB,
              "return (p + 1) * n_harmonics + 1 if", "return p * n_harmonics + 1 if",
              "the alias-free sample count off by H", (T_JAC, T_EPS)),
-    Mutation("hb-eps2-factor", HB,
+    Mutation("hb-eps2-factor", HB_EPS,
              "rk = 2.0 * c[j]", "rk = c[j]",
              "ε2 (per-harmonic path) drops the factor 2 of the complex amplitude", (T_EPS,
                                                                                    T_FLUID)),
-    Mutation("hb-eps2-damping-sign", HB,
+    Mutation("hb-eps2-damping-sign", HB_EPS,
              "z = K[None] - (k * omega) ** 2 * M[None] + 1j * k * omega * (C - xi * Me)[None]",
              "z = K[None] - (k * omega) ** 2 * M[None] + 1j * k * omega * (C + xi * Me)[None]",
              "ε2 (batched path) with the EPMC damping's sign flipped", (T_EPS, T_DUFF)),
-    Mutation("hb-eps2-first-harmonic", HB,
+    Mutation("hb-eps2-first-harmonic", HB_EPS,
              "[h + 1: k_max + 1] / n_t", "[h + 2: k_max + 1] / n_t",
              "ε2 skips harmonic H + 1 (off by one)", (T_EPS, T_DUFF)),
     Mutation("hb-pad-rows", HB,
@@ -187,31 +192,31 @@ MUTATIONS = [
              "        rows = 2 * n_harmonics\n        out = np.zeros((rows + 1, n_dof))",
              "truncation drops the sine of the last kept harmonic", (T_HBDEF, T_ACC, T_DUFF)),
     # -- the tracer and its harmonic control -------------------------------------------------
-    Mutation("tracer-beyond", TRACER,
+    Mutation("tracer-beyond", HCTRL,
              "b = h + max(2, h // 4)", "b = h + max(1, h // 4)",
              "the error is measured with one harmonic more instead of two", (T_ACC, T_DUFF)),
-    Mutation("tracer-raise-condition", TRACER,
+    Mutation("tracer-raise-condition", HRUN,
              "if h < c.h_max and (value > c.tol or ahead):",
              "if h < c.h_max and (value > c.tol and ahead):",
              "H is raised only when the estimate both exceeds tol and grows", (T_ACC, T_DUFF)),
-    Mutation("tracer-tolerance-met", TRACER,
+    Mutation("tracer-tolerance-met", HRUN,
              'ok = bool(value <= c.tol) and not (p.data.get("verified_error", 0.0) > c.tol)',
              'ok = bool(value <= c.tol) or not (p.data.get("verified_error", 0.0) > c.tol)',
              "a point counts as within the tolerance when only one check passes",
              (T_HCTRL, T_ACC, T_DUFF)),
-    Mutation("tracer-amplitude-change", TRACER,
+    Mutation("tracer-amplitude-change", HEST,
              "amp = abs(da) / a0 if a0 > 0 else 0.0", "amp = abs(da) if a0 > 0 else 0.0",
              "the amplitude error is absolute, not relative", (T_ACC, T_DUFF, T_CHAIN)),
-    Mutation("tracer-low-threshold", TRACER,
+    Mutation("tracer-low-threshold", HRUN,
              "self.below = self.below + 1 if value < c.low * c.tol else 0",
              "self.below = self.below + 1 if value < c.tol else 0",
              "H is lowered as soon as the estimate is below tol (not low * tol)",
              (T_HCTRL, T_ACC, T_DUFF, T_KILL)),
-    Mutation("tracer-extrapolation-power", TRACER,
+    Mutation("tracer-extrapolation-power", HRUN,
              "guess = e2 * max(1.0, e2 / e1) ** (self.skipped + 1)",
              "guess = e2 * max(1.0, e2 / e1) ** self.skipped",
              "the extrapolated estimate lags one point", (T_ACC, T_KILL, T_DUFF)),
-    Mutation("tracer-restore-pairs", TRACER,
+    Mutation("tracer-restore-pairs", HRUN,
              "self.computed = pairs[2 - int(s[5]):]", "self.computed = pairs[int(s[5]):]",
              "a resume restores the wrong estimates of the control", (T_KILL, T_ARCH)),
     Mutation("tracer-snapshot-before-count", TRACER,
@@ -220,7 +225,7 @@ MUTATIONS = [
              """        p.data["_control"] = run.snapshot()
         run.count(p, prob)""",
              "the control state is stored before the point is counted", (T_KILL, T_ARCH)),
-    Mutation("tracer-hyperplane-weights", TRACER,
+    Mutation("tracer-hyperplane-weights", HEST,
              "    row = t * w * w\n    if cont is not None:",
              "    row = t * w\n    if cont is not None:",
              "the error estimate's hyperplane with the weights once instead of squared",
