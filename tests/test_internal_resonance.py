@@ -159,7 +159,7 @@ def test_a_crawl_ends_as_a_stall():
 
 
 def test_a_step_cut_by_a_failing_corrector_ends_as_a_stall():
-    """A small step after 8 rejected steps over the last 10 points ends the branch at once.
+    """Three small steps in a row with 8 rejected steps over the last 10 points end it.
 
     (The string at V = 0.8 followed beyond its fold: 11 failures over 10 points and the
     step down to 0.5 % of the largest, point 85, where it used to crawl to ds_min.)
@@ -184,8 +184,12 @@ def test_a_step_cut_by_a_failing_corrector_ends_as_a_stall():
     # a regular branch: rejections with steps that recover, and small steps without them
     steps = [(0.3, 0)] + [(0.05, 2)] * 3 + [(1e-3, 0)] * 5 + [(0.05, 3)]
     assert all(mon.check(point(*s), Problem(), branch) is None for s in steps)
-    status, reason = mon.check(point(1e-3, 1), Problem(), branch)  # 10 in the last 10
-    assert status is cb.Status.STALLED and "failed 10 times over the last 10 points" in reason
+    # a sharp fold: one or two small steps with rejections, then the step recovers
+    assert mon.check(point(1e-3, 1), Problem(), branch) is None
+    assert mon.check(point(1e-3, 1), Problem(), branch) is None
+    # the third small step in a row with 8 failures over the last 10 points ends it
+    status, reason = mon.check(point(1e-3, 1), Problem(), branch)
+    assert status is cb.Status.STALLED and "failed 8 times over the last 10 points" in reason
     with pytest.raises(cb.ParameterError, match="stall_failures"):
         Limits(stall_failures=0)
 

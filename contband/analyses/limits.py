@@ -41,6 +41,10 @@ log = logging.getLogger("contband")
 
 #: Points over which the corrector's failures are counted (:attr:`Limits.stall_failures`).
 FAILURE_WINDOW = 10
+#: Small steps in a row before the failure rule ends a branch: a sharp fold is passed
+#: with a few rejected, small steps (the supercritical band in air at V = 1.4 turns back
+#: at A/L = 0.0167 so) and recovers; a stalled corrector keeps its steps small.
+STALL_CONFIRM = 3
 
 
 @dataclass(frozen=True)
@@ -63,7 +67,8 @@ class Limits:
     stall_failures
         Also end at a regular point with a step below ``stall_step`` times the largest
         when the corrector failed (a rejected step) at least ``stall_failures`` times over
-        the last :data:`FAILURE_WINDOW` points: the step is small because Newton fails,
+        the last :data:`FAILURE_WINDOW` points and :data:`STALL_CONFIRM` steps in a row were
+        small: the step is small because Newton fails,
         not because the branch needs it (a regular branch recovers its step after a few
         rejections).
     """
@@ -154,7 +159,7 @@ class Monitor:
             if self.small_steps >= lim.stall_points:
                 what = (f"{self.small_steps} steps in a row below {threshold:.2g} "
                         f"({lim.stall_step:g} of the largest step)")
-            elif self.small_steps and failed >= lim.stall_failures:
+            elif self.small_steps >= STALL_CONFIRM and failed >= lim.stall_failures:
                 what = (f"the corrector failed {failed} times over the last "
                         f"{len(self.failures)} points and the step is down to "
                         f"{point.ds:.2g} (below {lim.stall_step:g} of the largest step)")
