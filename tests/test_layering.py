@@ -313,11 +313,11 @@ def test_import_loads_no_heavy_dependency():
 MAX_MODULE_LINES = 600
 MAX_FUNCTION_LINES = 80  # code lines, the docstring not counted
 #: Over the limits until the later steps of issue 20 split them (nothing new may appear).
-LARGE_MODULES = {"paper/surfaces.py", "continuation/_base.py",
+LARGE_MODULES = {"continuation/_base.py",
                  "_core/linalg.py", "paper/formulations.py", "paper/loading.py",
                  "plotting.py"}
 LONG_FUNCTIONS = {"paper/supercritical.py:run", "paper/convergence.py:run",
-                  "paper/surfaces.py:values", "paper/domain.py:run", "paper/linear.py:run",
+                  "paper/domain.py:run", "paper/linear.py:run",
                   "continuation/_base.py:iterate"}
 #: A longer function says why in its docstring, in these words.
 REASON = re.compile(r"over 80 lines", re.IGNORECASE)
