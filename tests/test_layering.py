@@ -93,7 +93,7 @@ FORBIDDEN = {
 }
 ONLY_HERE = {"h5py": "io/hdf5.py", "pyfftw": "discretizations/_fft.py",
              "dask": "execution/dask_backend.py", "distributed": "execution/dask_backend.py",
-             "matplotlib": "plotting.py"}
+             "matplotlib": "plotting/"}
 
 
 def _imports(path):
@@ -287,7 +287,7 @@ def test_heavy_dependencies_live_in_one_module():
         rel = f.relative_to(ROOT).as_posix()
         for mod in _imports(f):
             for dep, home in ONLY_HERE.items():
-                if mod.split(".")[0] == dep and rel != home:
+                if mod.split(".")[0] == dep and not rel.startswith(home):
                     pytest.fail(f"{rel} imports {dep}; only {home} may")
 
 
@@ -314,8 +314,7 @@ MAX_MODULE_LINES = 600
 MAX_FUNCTION_LINES = 80  # code lines, the docstring not counted
 #: Over the limits until the later steps of issue 20 split them (nothing new may appear).
 LARGE_MODULES = {"paper/surfaces.py", "continuation/_base.py",
-                 "_core/linalg.py", "paper/formulations.py", "paper/loading.py",
-                 "plotting.py"}
+                 "_core/linalg.py", "paper/formulations.py", "paper/loading.py"}
 LONG_FUNCTIONS = {"paper/supercritical.py:run", "paper/convergence.py:run",
                   "paper/surfaces.py:values", "paper/domain.py:run", "paper/linear.py:run",
                   "continuation/_base.py:iterate"}
