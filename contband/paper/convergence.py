@@ -142,27 +142,30 @@ def _figure(ctx, elements, err_lin, err_bb, levels, h_rows, limit):
     return ctx.figure(axs, "convergence.png")
 
 
-def run(ctx: Context) -> Section:
-    """Tables and a figure of the convergence in string elements, fluid level and H."""
-    t0 = time.perf_counter()
-    sec = Section("convergence", "Convergence: string elements, fluid mesh, harmonics")
-    elements = ctx.pick((12, 24, 48), (12, 24, 48, 96), (12, 24, 48, 96, 192))
-    bb_elements = ctx.pick((12, 24), (12, 24, 48), (12, 24, 48, 96))
-    air_elements = ctx.pick((12, 24), (12, 24, 48), (12, 24, 48, 96))
-    graded_levels = ctx.pick((0, 1, 2), (0, 1, 2, 3), (0, 1, 2, 3))
-    single_levels = ctx.pick((1, 2), (1, 2, 3), (1, 2, 3))
-    paper_levels = ctx.pick((0, 1), (0, 1, 2), (0, 1, 2, 3))
-    h_vac = ctx.pick((1, 2, 4, 8), (1, 2, 3, 4, 6, 8, 12), (1, 2, 3, 4, 6, 8, 12, 16))
-    h_air = ctx.pick((1, 2, 4), (1, 2, 4, 8), (1, 2, 4, 8, 12))
+def _plan(ctx: Context) -> dict:
+    """The string elements, fluid levels and harmonic counts of this mode."""
+    return {
+        "elements": ctx.pick((12, 24, 48), (12, 24, 48, 96), (12, 24, 48, 96, 192)),
+        "bb_elements": ctx.pick((12, 24), (12, 24, 48), (12, 24, 48, 96)),
+        "air_elements": ctx.pick((12, 24), (12, 24, 48), (12, 24, 48, 96)),
+        "graded_levels": ctx.pick((0, 1, 2), (0, 1, 2, 3), (0, 1, 2, 3)),
+        "single_levels": ctx.pick((1, 2), (1, 2, 3), (1, 2, 3)),
+        "paper_levels": ctx.pick((0, 1), (0, 1, 2), (0, 1, 2, 3)),
+        "h_vac": ctx.pick((1, 2, 4, 8), (1, 2, 3, 4, 6, 8, 12), (1, 2, 3, 4, 6, 8, 12, 16)),
+        "h_air": ctx.pick((1, 2, 4), (1, 2, 4, 8), (1, 2, 4, 8, 12)),
+    }
 
-    # -- string elements --------------------------------------------------------------------
+
+def _strings(ctx: Context, plan: dict) -> dict:
+    """Linear frequencies, the P1 closed form, air F(0) and backbones against the elements."""
+    elements, bb_elements = plan["elements"], plan["bb_elements"]
     ctx.log(f"convergence: string elements {elements}")
     lin = {0.0: [], 0.5: []}
     for ne in elements:
         for v in lin:
             lin[v].append(linear_frequency(cb.VacuumString(velocity=v, n_elements=ne))[0])
     p1 = [p1_string_frequency(ne) for ne in elements]
-    air0 = [f0_incompressible(BandInAir(n_elements=ne)) for ne in air_elements]
+    air0 = [f0_incompressible(BandInAir(n_elements=ne)) for ne in plan["air_elements"]]
     ea_t0 = cb.VacuumString().axial_stiffness / cb.VacuumString().p["tension"]
     kc = float(kirchhoff_carrier_frequency(0.01, ea_t0))
     bb0, bb5 = [], []
@@ -173,6 +176,14 @@ def run(ctx: Context) -> Section:
     err = {"vacuum V = 0": np.array(lin[0.0]) - 1.0,
            "vacuum V = 0.5": np.array(lin[0.5]) / 0.75 - 1.0}
     err_bb = [f / kc - 1.0 for f, _ in bb0]
+    return {"lin": lin, "p1": p1, "air0": air0, "kc": kc, "bb0": bb0, "bb5": bb5,
+            "err": err, "err_bb": err_bb}
+
+
+def _string_tables(plan: dict, s: dict) -> list[str]:
+    """The string-elements table and its observed orders."""
+    elements, bb_elements = plan["elements"], plan["bb_elements"]
+    lin, p1, air0, bb0, bb5 = s["lin"], s["p1"], s["air0"], s["bb0"], s["bb5"]
     rows = []
     for i, ne in enumerate(elements):
         r = [ne, f"{lin[0.0][i]:.6f}", f"{abs(lin[0.0][i] - p1[i]):.1e}", f"{lin[0.5][i]:.6f}"]
@@ -187,30 +198,34 @@ def run(ctx: Context) -> Section:
         else:
             r += ["–", "–"]
         rows.append(r)
-    sec.tables.append(
+    err = s["err"]
+    return [
         "String elements (vacuum linear: exact 1 and 0.75; 'P1 gap': |FE - closed-form P1 "
         "dispersion| at V = 0; air: graded fluid L1, incompressible; backbones H = 8, "
-        f"Kirchhoff-Carrier exact at V = 0: {kc:.5f}):\n\n" + markdown_table(
+        f"Kirchhoff-Carrier exact at V = 0: {s['kc']:.5f}):\n\n" + markdown_table(
             ["string elements", "F(V = 0)", "P1 gap", "F(V = 0.5)", "air F(V = 0)",
-             "F(V = 0, A/L = 0.01)", "F(V = 0.5, A/L = 0.01)"], rows))
-    sec.tables.append("Observed orders (errors against the exact values):\n\n" + markdown_table(
-        ["string elements", "V = 0", "V = 0.5", "V = 0, A/L = 0.01 vs KC"],
-        [list(r) for r in zip(elements, _order(err["vacuum V = 0"], elements),
-                              _order(err["vacuum V = 0.5"], elements),
-                              _order(err_bb, bb_elements) + ["–"] * (len(elements)
-                                                                    - len(bb_elements)))]))
+             "F(V = 0, A/L = 0.01)", "F(V = 0.5, A/L = 0.01)"], rows),
+        "Observed orders (errors against the exact values):\n\n" + markdown_table(
+            ["string elements", "V = 0", "V = 0.5", "V = 0, A/L = 0.01 vs KC"],
+            [list(r) for r in zip(elements, _order(err["vacuum V = 0"], elements),
+                                  _order(err["vacuum V = 0.5"], elements),
+                                  _order(s["err_bb"], bb_elements)
+                                  + ["–"] * (len(elements) - len(bb_elements)))]),
+    ]
 
-    # -- fluid levels -----------------------------------------------------------------------
+
+def _fluid(ctx: Context, plan: dict) -> dict:
+    """F(V = 0) in air on every fluid mesh, the default against the finest, the limit."""
+    graded_levels, single_levels = plan["graded_levels"], plan["single_levels"]
     levels = {}
     for layout, lvs, edges in (("graded", graded_levels, "doubled"),
-                               ("paper", paper_levels, "doubled"),
+                               ("paper", plan["paper_levels"], "doubled"),
                                ("graded", single_levels, "single")):
         for lv in lvs:
             ctx.log(f"convergence: fluid {layout} level {lv}, {edges} edges")
             levels[layout, lv, edges] = fluid_level(layout, lv, edges)
     finest = max(graded_levels)
     f_def, f_fin = levels["graded", 1, "doubled"][0], levels["graded", finest, "doubled"][0]
-    within = abs(f_def / f_fin - 1)
     comp = linear_frequency(BandInAir())[0]
     single = [levels["graded", lv, "single"][0] for lv in single_levels]
     limit = None
@@ -223,6 +238,15 @@ def run(ctx: Context) -> Section:
     conv_text = (f"the Richardson limit {conv:.4f} of the exact-slit levels "
                  f"{', '.join(map(str, single_levels))} (order {limit[1]:.2f})" if limit
                  else f"the converged {F0_CONVERGED[0]} ± {F0_CONVERGED[1]} (full run)")
+    return {"levels": levels, "finest": finest, "f_def": f_def, "f_fin": f_fin,
+            "within": abs(f_def / f_fin - 1), "comp": comp, "single": single,
+            "limit": limit, "conv": conv, "conv_text": conv_text}
+
+
+def _fluid_table(sec: Section, plan: dict, fl: dict) -> list[str]:
+    """The fluid-mesh table, its value ``F0_air_default_vs_finest`` and the bracket text."""
+    levels, finest, conv, limit = fl["levels"], fl["finest"], fl["conv"], fl["limit"]
+    f_def, f_fin, single = fl["f_def"], fl["f_fin"], fl["single"]
     rows = [[lay, lv, ed, n, f"{f:.5f}", f"{100 * (f / f_fin - 1):+.2f} %",
              f"{100 * (f / conv - 1):+.2f} %", f"{s_:.1f}"]
             for (lay, lv, ed), (f, n, s_) in levels.items()]
@@ -231,22 +255,26 @@ def run(ctx: Context) -> Section:
         sec.data["single_edge_extrapolated"] = limit
         d = levels["graded", finest, "doubled"][0]
         extra = [f"The two graded families bracket the limit: the exact slit converges from "
-                 f"above ({single[-1]:.5f} at level {single_levels[-1]}), the doubled edges "
-                 f"from below at their finest level ({d:.5f}); Richardson on the exact slit "
-                 f"gives {limit[0]:.5f} with the observed order {limit[1]:.2f}."]
+                 f"above ({single[-1]:.5f} at level {plan['single_levels'][-1]}), the doubled "
+                 f"edges from below at their finest level ({d:.5f}); Richardson on the exact "
+                 f"slit gives {limit[0]:.5f} with the observed order {limit[1]:.2f}."]
     sec.tables.append(
         "F(V = 0) in air against the fluid mesh (incompressible added mass, rigid walls, 12 "
         "string elements; level 0 is the same coarse mesh for both layouts; vs the finest "
-        f"graded level {finest} and vs {conv_text}):\n\n" + markdown_table(
+        f"graded level {finest} and vs {fl['conv_text']}):\n\n" + markdown_table(
             ["layout", "level", "slit edges", "fluid DOFs", "F(V = 0)",
              f"vs graded L{finest}", f"vs {conv:.4f}", "s"], rows))
     sec.values["F0_air_default_vs_finest"] = Value(
         f_def / f_fin - 1.0, settings(12, f"graded level 1 vs level {finest}, incompressible"),
-        f"the default mesh is {'within' if within < 0.01 else 'NOT within'} 1 % of the finest "
-        f"level ({f_def:.5f} vs {f_fin:.5f}); the compressible coupled mode on level 1 is "
-        f"{comp:.5f}", text=f"{100 * (f_def / f_fin - 1):+.2f} %")
+        f"the default mesh is {'within' if fl['within'] < 0.01 else 'NOT within'} 1 % of the "
+        f"finest level ({f_def:.5f} vs {f_fin:.5f}); the compressible coupled mode on level 1 "
+        f"is {fl['comp']:.5f}", text=f"{100 * (f_def / f_fin - 1):+.2f} %")
+    return extra
 
-    # -- harmonics --------------------------------------------------------------------------
+
+def _harmonics(ctx: Context, plan: dict) -> tuple[dict, BandInAir]:
+    """``({"vacuum" | "air": [(H, F)]}, the band in air)`` at V = 0.5, A/L = 0.01."""
+    h_vac, h_air = plan["h_vac"], plan["h_air"]
     h_rows = {"vacuum": [], "air": []}
     ctx.log(f"convergence: harmonics {h_vac} (vacuum), {h_air} (air) at V = 0.5, A/L = 0.01")
     for h in h_vac:
@@ -254,23 +282,32 @@ def run(ctx: Context) -> Section:
     air_band = BandInAir(velocity=0.5)
     for h in h_air:
         h_rows["air"].append((h, _backbone_at(air_band, h)[0]))
+    return h_rows, air_band
+
+
+def _harmonics_table(h_rows: dict, air_band) -> str:
+    """F against H, each against the largest H."""
     rows = []
     for label, rs in h_rows.items():
         ref = rs[-1][1]
         rows += [[label, h, f"{f:.7f}", f"{f / ref - 1:+.1e}" if h != rs[-1][0] else "ref"]
                  for h, f in rs]
-    sec.tables.append(
-        "Harmonics: F at A/L = 0.01, V = 0.5, 12 string elements (air: "
-        f"{fluid_text(air_band)}), against the largest H:\n\n"
-        + markdown_table(["model", "H", "F", "vs largest H"], rows))
+    return ("Harmonics: F at A/L = 0.01, V = 0.5, 12 string elements (air: "
+            f"{fluid_text(air_band)}), against the largest H:\n\n"
+            + markdown_table(["model", "H", "F", "vs largest H"], rows))
 
-    # -- text and figure --------------------------------------------------------------------
-    orders = _order(err["vacuum V = 0"], elements)
-    sec.text += [
+
+def _text(plan: dict, s: dict, fl: dict, h_rows: dict) -> list[str]:
+    """The section's paragraphs: string, fluid, harmonics."""
+    elements, bb_elements = plan["elements"], plan["bb_elements"]
+    lin, bb0, kc = s["lin"], s["bb0"], s["kc"]
+    f_def, f_fin, finest, conv = fl["f_def"], fl["f_fin"], fl["finest"], fl["conv"]
+    orders = _order(s["err"]["vacuum V = 0"], elements)
+    return [
         "String: the linear fundamental converges at O(h²) (observed orders "
         f"{', '.join(orders[1:])} at V = 0), and at V = 0 the FE value is the closed-form P1 "
         "dispersion relation to "
-        f"{max(abs(a - b) for a, b in zip(lin[0.0], p1)):.0e}. The V = 0 backbone at "
+        f"{max(abs(a - b) for a, b in zip(lin[0.0], s['p1'])):.0e}. The V = 0 backbone at "
         f"A/L = 0.01 converges to the Kirchhoff-Carrier value {kc:.5f} (12 el.: "
         f"{bb0[0][0]:.5f}, {bb_elements[-1]} el.: {bb0[-1][0]:.5f}; the FE model keeps the "
         "longitudinal inertia that Kirchhoff-Carrier averages out). At V = 0.5 the backbone "
@@ -278,25 +315,41 @@ def run(ctx: Context) -> Section:
         "resonance below it (its amplitude falls like h, docs/stability.md).",
         f"Fluid: the default graded level 1 gives F(V = 0) = {f_def:.5f}, "
         f"{100 * (f_def / f_fin - 1):+.2f} % from the finest graded level {finest} "
-        f"({f_fin:.5f}): {'within' if within < 0.01 else 'NOT within'} the 1 % required, and "
-        f"{100 * (f_def / conv - 1):+.2f} % from {conv_text}. The paper layout does not "
-        "converge monotonically: its level 1 is "
-        f"{100 * (levels['paper', 1, 'doubled'][0] / conv - 1):+.1f} % off, its other levels "
-        "agree with each other through a cancellation of the slit-edge errors. The "
-        f"compressible coupled mode on level 1 ({comp:.5f}) differs from the incompressible "
-        f"value by {abs(comp / f_def - 1):.0e}.",
+        f"({f_fin:.5f}): {'within' if fl['within'] < 0.01 else 'NOT within'} the 1 % required, "
+        f"and {100 * (f_def / conv - 1):+.2f} % from {fl['conv_text']}. The paper layout does "
+        "not converge monotonically: its level 1 is "
+        f"{100 * (fl['levels']['paper', 1, 'doubled'][0] / conv - 1):+.1f} % off, its other "
+        "levels agree with each other through a cancellation of the slit-edge errors. The "
+        f"compressible coupled mode on level 1 ({fl['comp']:.5f}) differs from the "
+        f"incompressible value by {abs(fl['comp'] / f_def - 1):.0e}.",
         "Harmonics: at V = 0.5, A/L = 0.01 the backbone point changes by "
         + ", ".join(f"{label} {abs(rs[-2][1] / rs[-1][1] - 1):.0e}" for label, rs in
                     h_rows.items())
         + " between the two largest H.",
-    ] + extra
-    sec.figures.append((_figure(ctx, elements, err, err_bb, levels, h_rows, limit),
+    ]
+
+
+def run(ctx: Context) -> Section:
+    """Tables and a figure of the convergence in string elements, fluid level and H."""
+    t0 = time.perf_counter()
+    sec = Section("convergence", "Convergence: string elements, fluid mesh, harmonics")
+    plan = _plan(ctx)
+    s = _strings(ctx, plan)
+    sec.tables += _string_tables(plan, s)
+    fl = _fluid(ctx, plan)
+    extra = _fluid_table(sec, plan, fl)
+    h_rows, air_band = _harmonics(ctx, plan)
+    sec.tables.append(_harmonics_table(h_rows, air_band))
+    sec.text += _text(plan, s, fl, h_rows) + extra
+    sec.figures.append((_figure(ctx, plan["elements"], s["err"], s["err_bb"], fl["levels"],
+                                h_rows, fl["limit"]),
                         "Convergence: (a) relative error against the string elements, (b) "
                         "F(V = 0) in air against the fluid mesh level, (c) the change of a "
                         "backbone point with H"))
     sec.data.update(levels={f"{k[0]}_L{k[1]}" + ("_single" if k[2] == "single" else ""): v[0]
-                            for k, v in levels.items()},
-                    elements=list(elements), F_linear=lin, backbone_V0=[f for f, _ in bb0])
+                            for k, v in fl["levels"].items()},
+                    elements=list(plan["elements"]), F_linear=s["lin"],
+                    backbone_V0=[f for f, _ in s["bb0"]])
     sec.seconds = time.perf_counter() - t0
     ctx.log(f"convergence: done in {sec.seconds:.1f} s")
     return sec

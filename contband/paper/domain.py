@@ -164,30 +164,43 @@ def _figure(ctx, sweeps, roots, f_vac):
     return ctx.figure(axs, "domain.png")
 
 
-def run(ctx: Context) -> Section:
-    """The domain study: F(V = 0) against the domain and the density, and the roots."""
-    t0 = time.perf_counter()
-    sec = Section("domain", "The domain: what gives the paper's F(V = 0) = 0.221")
-    level = ctx.pick(1, 1, 2)
-    check = ctx.pick(None, 2, 3)  # a finer level at the roots
-    sweeps_def = ctx.pick(QUICK_SWEEPS, SWEEPS, SWEEPS)
-    roots_wanted = ctx.pick(("z_extent", "air_density"),
-                            ("z_extent", "y_margin", "margin", "air_density"),
-                            ("z_extent", "y_margin", "margin", "air_density"))
-    edges = ctx.pick(("single",), ("single", "doubled"), ("single", "doubled"))
+#: Units and descriptions of the domain parameters swept and solved for.
+UNIT = {"z_extent": "m", "y_margin": "m", "margin": "m", "air_density": "kg/m^3"}
+WHAT = {"z_extent": "rigid walls at z = ±{x:.4f} m above and below the band (default 1 m)",
+        "y_margin": "side walls {x:.4f} m beyond the band edges (default 0.5 m)",
+        "margin": "a box {x:.4f} m larger than the band on every side (default 0.5/0.5/1 m)",
+        "air_density": "air density {x:.3f} kg/m³ (assumed 1.2)"}
+
+
+def _plan(ctx: Context) -> dict:
+    """The mesh levels, sweeps, roots, slit edges and wide margins of this mode."""
+    return {
+        "level": ctx.pick(1, 1, 2),
+        "check": ctx.pick(None, 2, 3),  # a finer level at the roots
+        "sweeps": ctx.pick(QUICK_SWEEPS, SWEEPS, SWEEPS),
+        "roots": ctx.pick(("z_extent", "air_density"),
+                          ("z_extent", "y_margin", "margin", "air_density"),
+                          ("z_extent", "y_margin", "margin", "air_density")),
+        "edges": ctx.pick(("single",), ("single", "doubled"), ("single", "doubled")),
+        "paper_wide": ctx.pick((), (1.0, 2.0, 3.0), (1.0, 2.0, 3.0, 5.0)),
+    }
+
+
+def _compute(ctx: Context, plan: dict) -> dict:
+    """The sweeps, the roots (and on a finer level), the wide paper layouts, open choices."""
+    level, check = plan["level"], plan["check"]
     base = BandInAir(mesh_level=level, half_model="yes", slit_edges="single")
     fl = fluid_text(base)
     f_vac = linear_frequency(VacuumString())[0]
-
-    ctx.log(f"domain: sweeps on graded level {level} ({', '.join(sweeps_def)})")
+    ctx.log(f"domain: sweeps on graded level {level} ({', '.join(plan['sweeps'])})")
     sweeps = {}
-    for name, values in sweeps_def.items():
-        for e in edges:
+    for name, values in plan["sweeps"].items():
+        for e in plan["edges"]:
             if e == "doubled" and name == "air_density":
                 continue
             sweeps[name, e] = [(v, f0_domain(name, v, level, e)) for v in values]
     roots = {}
-    for name in roots_wanted:
+    for name in plan["roots"]:
         ctx.log(f"domain: F(V = 0) = {TARGET:g} in {name} (Brent)")
         roots[name] = paper_root(name, level)
     finer, refined = {}, {}
@@ -197,72 +210,78 @@ def run(ctx: Context) -> Section:
             finer[name] = f0_domain(name, x, check)
             if name in ("z_extent", "air_density"):
                 refined[name] = refine(name, x, check, level)
-    paper_wide = ctx.pick((), (1.0, 2.0, 3.0), (1.0, 2.0, 3.0, 5.0))
     wide = [(y, f0_incompressible(BandInAir(fluid_mesh="paper", y_margin=y)))
-            for y in paper_wide]
+            for y in plan["paper_wide"]]
     rows_open = open_choices(1) if ctx.mode != "quick" else []
+    return {"fl": fl, "f_vac": f_vac, "sweeps": sweeps, "roots": roots, "finer": finer,
+            "refined": refined, "wide": wide, "rows_open": rows_open}
 
-    # -- values -----------------------------------------------------------------------------
-    f_default = dict(sweeps["z_extent", "single"]).get(1.0)
-    mu_fifth = (f_vac / TARGET) ** 2 - 1
-    unit = {"z_extent": "m", "y_margin": "m", "margin": "m", "air_density": "kg/m^3"}
-    what = {"z_extent": "rigid walls at z = ±{x:.4f} m above and below the band (default 1 m)",
-            "y_margin": "side walls {x:.4f} m beyond the band edges (default 0.5 m)",
-            "margin": "a box {x:.4f} m larger than the band on every side (default 0.5/0.5/1 m)",
-            "air_density": "air density {x:.3f} kg/m³ (assumed 1.2)"}
-    for name, (x, f, n) in roots.items():
+
+def _values(sec: Section, plan: dict, r: dict) -> None:
+    """``domain_<parameter>_paper``: the value of each parameter that gives 0.221."""
+    check, finer, refined = plan["check"], r["finer"], r["refined"]
+    for name, (x, f, n) in r["roots"].items():
         chk = (f"; on level {check} F = {finer[name]:.4f} there" if name in finer else "")
         if name in refined:
-            chk += (f", F = {TARGET:g} at {refined[name][0]:.4g} {unit[name]} (F = "
+            chk += (f", F = {TARGET:g} at {refined[name][0]:.4g} {UNIT[name]} (F = "
                     f"{refined[name][1]:.5f})")
         sec.values[f"domain_{name}_paper"] = Value(
-            x, settings(12, fl + ", incompressible"),
-            what[name].format(x=x) + f" gives F(V = 0) = {f:.6f} ({n} Brent evaluations"
+            x, settings(12, r["fl"] + ", incompressible"),
+            WHAT[name].format(x=x) + f" gives F(V = 0) = {f:.6f} ({n} Brent evaluations"
             f"){chk}; not what any description of the paper's domain suggests",
-            text=f"{x:.4g} {unit[name]}")
+            text=f"{x:.4g} {UNIT[name]}")
 
-    # -- tables -----------------------------------------------------------------------------
-    header = ["parameter", "edges"] + [""] * max(len(v) for v in sweeps_def.values())
+
+def _tables(plan: dict, r: dict) -> list[str]:
+    """The sweeps, the roots, the wide paper layouts and the open choices."""
+    level, check, finer, refined = plan["level"], plan["check"], r["finer"], r["refined"]
+    header = ["parameter", "edges"] + [""] * max(len(v) for v in plan["sweeps"].values())
     rows = []
-    for (name, e), pts in sweeps.items():
+    for (name, e), pts in r["sweeps"].items():
         cells = [f"{v:g}: {f:.4f}" for v, f in pts]
         rows.append([name, e] + cells + [""] * (len(header) - 2 - len(cells)))
-    sec.tables.append(
+    tables = [
         f"F(V = 0) against the domain (graded level {level}, half model, rigid walls, "
         "incompressible; 'value: F'; single edges = exact slit, doubled = the default "
         "mesh; default domain: x and y margins 0.5 m, z extent 1 m):\n\n"
-        + markdown_table(header, rows))
-    rows = [[name, f"{x:.6g} {unit[name]}", f"{f:.7f}", n,
+        + markdown_table(header, rows)]
+    rows = [[name, f"{x:.6g} {UNIT[name]}", f"{f:.7f}", n,
              f"{finer[name]:.4f}" if name in finer else "–",
-             f"{refined[name][0]:.5g} {unit[name]} (F = {refined[name][1]:.5f})"
+             f"{refined[name][0]:.5g} {UNIT[name]} (F = {refined[name][1]:.5f})"
              if name in refined else "–"]
-            for name, (x, f, n) in roots.items()]
-    sec.tables.append(
+            for name, (x, f, n) in r["roots"].items()]
+    tables.append(
         f"F(V = 0) = {TARGET:g} (Brent, xtol {XTOL:g}; level {level}; then F there on a finer "
         "level, and the root on it: Brent for the density, one Newton step for the wall "
         "distance):\n\n" + markdown_table(
             ["parameter", f"value for F = {TARGET:g}", "F there", "evaluations",
              f"F on level {check}" if check else "finer level",
              f"F = {TARGET:g} on level {check}" if check else "finer root"], rows))
-    if wide:
-        sec.tables.append(
+    if r["wide"]:
+        tables.append(
             "The paper's layout (one element across the band, doubled edges, level 1) with "
             "wide side margins: the first margin element grows with the margin and widens the "
             "effective slit (a mesh artefact):\n\n" + markdown_table(
-                ["y margin (m)"] + [f"{y:g}" for y, _ in wide],
-                [["F(V = 0)"] + [f"{f:.4f}" for _, f in wide]]))
-    if rows_open:
-        sec.tables.append(
+                ["y margin (m)"] + [f"{y:g}" for y, _ in r["wide"]],
+                [["F(V = 0)"] + [f"{f:.4f}" for _, f in r["wide"]]]))
+    if r["rows_open"]:
+        tables.append(
             "The coupled, compressible mode on the default mesh (graded L1, doubled edges) "
             "against the open choices (EPMC damping ratio with radiation):\n\n"
             + markdown_table(["parameter", "value", "F(V = 0)", "ζ EPMC"],
-                             [[r["parameter"], r["value"], f"{r['F0']:.5f}",
-                               f"{r['zeta_epmc']:.2e}"] for r in rows_open]))
+                             [[o["parameter"], o["value"], f"{o['F0']:.5f}",
+                               f"{o['zeta_epmc']:.2e}"] for o in r["rows_open"]]))
+    return tables
 
-    # -- text and figure --------------------------------------------------------------------
+
+def _text(plan: dict, r: dict) -> list[str]:
+    """The section's paragraphs: the roots, what they mean, their mesh dependence."""
+    f_vac, wide, finer = r["f_vac"], r["wide"], r["finer"]
+    f_default = dict(r["sweeps"]["z_extent", "single"]).get(1.0)
+    mu_fifth = (f_vac / TARGET) ** 2 - 1
     mu_ours = (f_vac / f_default) ** 2 - 1 if f_default else float("nan")
-    parts = [f"{name} = {x:.4g} {unit[name]}" for name, (x, _, _) in roots.items()]
-    sec.text += [
+    parts = [f"{name} = {x:.4g} {UNIT[name]}" for name, (x, _, _) in r["roots"].items()]
+    text = [
         f"With the exact slit on the default domain F(V = 0) = {f_default:.4f} "
         f"(μ = (F_vac/F)² − 1 = {mu_ours:.1f}); the paper's F(0) = 0.221 needs "
         f"μ = {mu_fifth:.1f}. "
@@ -278,21 +297,33 @@ def run(ctx: Context) -> Section:
         + ") or different air data.",
     ]
     if finer:
-        sec.text.append(
-            f"Mesh dependence: on level {check} the level-{level} roots give F = "
-            + ", ".join(f"{f:.4f} ({name})" for name, f in finer.items())
+        text.append(
+            f"Mesh dependence: on level {plan['check']} the level-{plan['level']} roots give "
+            "F = " + ", ".join(f"{f:.4f} ({name})" for name, f in finer.items())
             + "; re-found there: " + ", ".join(
-                f"{name} = {x:.4g} {unit[name]}" for name, (x, _) in refined.items())
+                f"{name} = {x:.4g} {UNIT[name]}" for name, (x, _) in r["refined"].items())
             + ". A side-margin root of a few millimetres sits in the edge singularity of the "
             "pressure jump and moves most with the mesh; it is an order of magnitude, not a "
             "converged value.")
-    sec.figures.append((_figure(ctx, sweeps, roots, f_vac),
+    return text
+
+
+def run(ctx: Context) -> Section:
+    """The domain study: F(V = 0) against the domain and the density, and the roots."""
+    t0 = time.perf_counter()
+    sec = Section("domain", "The domain: what gives the paper's F(V = 0) = 0.221")
+    plan = _plan(ctx)
+    r = _compute(ctx, plan)
+    _values(sec, plan, r)
+    sec.tables += _tables(plan, r)
+    sec.text += _text(plan, r)
+    sec.figures.append((_figure(ctx, r["sweeps"], r["roots"], r["f_vac"]),
                         "F(V = 0) in air against the domain size (left) and the air density "
                         "(right); stars: the values that give the paper's 0.221"))
-    sec.data["roots"] = {k: {"value": x, "F": f, "level": level} for k, (x, f, _) in
-                         roots.items()}
-    sec.data["refined"] = {k: {"value": x, "F": f, "level": check} for k, (x, f) in
-                           refined.items()}
+    sec.data["roots"] = {k: {"value": x, "F": f, "level": plan["level"]}
+                         for k, (x, f, _) in r["roots"].items()}
+    sec.data["refined"] = {k: {"value": x, "F": f, "level": plan["check"]}
+                           for k, (x, f) in r["refined"].items()}
     sec.seconds = time.perf_counter() - t0
     ctx.log(f"domain: done in {sec.seconds:.1f} s")
     return sec

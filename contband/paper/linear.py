@@ -173,41 +173,49 @@ def _figure(ctx: Context, c: dict, level: int) -> str:
     return ctx.figure(axs, "fig2_linear.png")
 
 
-def run(ctx: Context) -> Section:
-    """Fig. 2 and the linear quotes of §1, §4.3 (``fig2_F0_air``, ``F_air_V103_A0``, ...)."""
-    t0 = time.perf_counter()
-    level = 1
-    velocities = ctx.pick(V_QUICK, V_FIG2, V_FIG2)
-    elements = ctx.pick((12, 24), (12, 24, 48, 96), (12, 24, 48, 96, 192))
+def _plan(ctx: Context) -> dict:
+    """The fluid level, Fig. 2's speeds and the string elements of this mode."""
+    return {"level": 1, "velocities": ctx.pick(V_QUICK, V_FIG2, V_FIG2),
+            "elements": ctx.pick((12, 24), (12, 24, 48, 96), (12, 24, 48, 96, 192))}
+
+
+def _compute(ctx: Context, plan: dict) -> dict:
+    """Fig. 2's curves, the quoted frequencies and the supercritical fundamental in air."""
+    level, velocities, elements = plan["level"], plan["velocities"], plan["elements"]
     ctx.log(f"linear: Fig. 2 at {len(velocities)} speeds (graded fluid level {level})")
     c = fig2_curves(velocities, level=level)
     band = c["band"]
-    fl = fluid_text(band)
-    fl_rad = fluid_text(band.with_params(radiation="all"))
-    sec = Section("linear", "Fig. 2: the linear fundamental against V, vacuum and air")
+    r = {"c": c, "fl": fluid_text(band),
+         "fl_rad": fluid_text(band.with_params(radiation="all")),
+         "f103_12": linear_frequency(band.with_params(velocity=1.03))[0],
+         "f_vac_exact": float(moving_string_frequencies(1, 1.05)),
+         "f_vac_fe": linear_frequency(VacuumString(velocity=1.05))[0]}
+    ctx.log(f"linear: supercritical fundamental in air on {elements} string elements")
+    rows = supercritical_vs_elements(elements, (1.03, 1.05, 1.1), level=level)
+    r["rows"] = rows
+    r["f103"] = {row["n_elements"]: row["F"][1.03] for row in rows}
+    return r
 
-    # -- the values -------------------------------------------------------------------------
+
+def _values(sec: Section, r: dict) -> None:
+    """``fig2_F0_air``, ``F_vac_V105_A0``, ``F_air_V103_A0`` and ``pramila_ratio``."""
+    c, fl, mu = r["c"], r["fl"], r["c"]["mu"]
     f0_air, f0_vac = _at(c, "F_air", 0.0), _at(c, "F_vacuum_fe", 0.0)
-    mu = c["mu"]
     sec.values["fig2_F0_air"] = Value(
         f0_air, settings(12, fl),
         f"mu = (F_vac/F_air)^2 - 1 = {mu['fe_F0']:.1f} (strip theory {mu['strip']:.1f}); "
         f"the paper's 0.221 needs mu = {MU_PAPER:.1f}, a 1.6 times stronger air loading: "
         "the loading section; converged fluid F = 0.279 (convergence section)")
-    f103_12 = linear_frequency(band.with_params(velocity=1.03))[0]
-    f_vac_exact = float(moving_string_frequencies(1, 1.05))
-    f_vac_fe = linear_frequency(VacuumString(velocity=1.05))[0]
+    f_vac_exact, f_vac_fe = r["f_vac_exact"], r["f_vac_fe"]
     sec.values["F_vac_V105_A0"] = Value(
         f_vac_fe, settings(12),
         f"exact |1 - V^2| = {f_vac_exact:.4f}; the paper's 0.1 is that to one digit; 12 "
         f"elements are {100 * (f_vac_fe / f_vac_exact - 1):+.1f} % off (O(h^2))")
-    ctx.log(f"linear: supercritical fundamental in air on {elements} string elements")
-    rows = supercritical_vs_elements(elements, (1.03, 1.05, 1.1), level=level)
-    f103 = {r["n_elements"]: r["F"][1.03] for r in rows}
+    f103 = r["f103"]
     finest = max(f103)
     stat103 = float(stationary_added_mass_frequency(1, 1.03, mu["fe_F0"]))
     sec.values["F_air_V103_A0"] = Value(
-        f103_12, settings(12, fl),
+        r["f103_12"], settings(12, fl),
         f"{finest} elements: {f103[finest]:.4f} (incompressible); the stationary added mass "
         f"gives {stat103:.3f} with our mu and no real F with the paper's mu = {MU_PAPER:.1f} "
         f"(divergence "
@@ -223,47 +231,58 @@ def run(ctx: Context) -> Section:
         "this model",
         text=f"{100 * f0_air / f0_vac:.1f} % (V = 0)")
 
-    # -- the tables -------------------------------------------------------------------------
-    def cell(x):
-        return "–" if not np.isfinite(x) else float(x)
 
+def _cell(x):
+    return "–" if not np.isfinite(x) else float(x)
+
+
+def _tables(r: dict) -> list[str]:
+    """Fig. 2's curves, why a mode is missing, the added masses, the supercritical F."""
+    c, mu = r["c"], r["c"]["mu"]
     table = []
     for i, v in enumerate(c["V"]):
-        table.append([f"{v:g}", float(c["F_vacuum_exact"][i]), cell(c["F_vacuum_fe"][i]),
-                      cell(c["F_air"][i]), cell(c["F_air_radiation"][i]),
-                      cell(c["zeta_air_radiation"][i]), cell(c["F_stationary_fe"][i]),
-                      cell(c["F_stationary_paper"][i])])
-    sec.tables.append(markdown_table(
+        table.append([f"{v:g}", float(c["F_vacuum_exact"][i]), _cell(c["F_vacuum_fe"][i]),
+                      _cell(c["F_air"][i]), _cell(c["F_air_radiation"][i]),
+                      _cell(c["zeta_air_radiation"][i]), _cell(c["F_stationary_fe"][i]),
+                      _cell(c["F_stationary_paper"][i])])
+    tables = [markdown_table(
         ["V", "vacuum exact", "vacuum FE", "air, rigid", "air, radiation", "ζ (radiation)",
-         f"stationary μ = {mu['fe_F0']:.1f}", f"stationary μ = {MU_PAPER:.1f}"], table))
+         f"stationary μ = {mu['fe_F0']:.1f}", f"stationary μ = {MU_PAPER:.1f}"], table)]
     why = []
     for curve, reasons in c["reasons"].items():
-        why += [[curve, vs, r] for vs, r in group_reasons(reasons)]
+        why += [[curve, vs, reason] for vs, reason in group_reasons(reasons)]
     why.append(["stationary formulas", "V > sqrt(1 + 1/μ)",
                 "1 + μ(1 - V²) < 0: a stationary added mass diverges (no real F)"])
-    sec.tables.append(markdown_table(["curve", "no mode at V =", "why"], why))
-    sec.tables.append(markdown_table(
+    tables.append(markdown_table(["curve", "no mode at V =", "why"], why))
+    tables.append(markdown_table(
         ["added mass", "strip ρπb²/4", "sine 2ρbL/π", "FE Rayleigh quotient",
          "FE (F_vac/F_air)² - 1", "[KL09] F(0) = 0.221"],
         [["μ", mu["strip"], mu["sine"], mu["fe_static"], mu["fe_F0"], MU_PAPER]]))
     rows_t = []
-    for r in rows:
-        rows_t.append([r["n_elements"], r["n_fluid"]] + [
-            (f"{r['F'][v]:.4f}" if r["F"][v] is not None else "lost: " + r["reason"][v])
+    for row in r["rows"]:
+        rows_t.append([row["n_elements"], row["n_fluid"]] + [
+            (f"{row['F'][v]:.4f}" if row["F"][v] is not None else "lost: " + row["reason"][v])
             for v in (1.03, 1.05, 1.1)])
-    sec.tables.append(markdown_table(
+    tables.append(markdown_table(
         ["string elements", "fluid DOFs (graded L1)", "F(1.03)", "F(1.05)", "F(1.1)"], rows_t))
+    return tables
 
-    # -- text and figure --------------------------------------------------------------------
+
+def _text(r: dict) -> list[str]:
+    """The section's paragraphs: subcritical air, supercritical air, Pramila."""
+    c, fl = r["c"], r["fl"]
+    f0_air, f0_vac = _at(c, "F_air", 0.0), _at(c, "F_vacuum_fe", 0.0)
+    f103 = r["f103"]
+    finest = max(f103)
     q = quote("F_air_V103_A0")
-    sec.text += [
-        f"Air ({fl}; radiation curve: {fl_rad}) lowers the subcritical fundamental to "
+    return [
+        f"Air ({fl}; radiation curve: {r['fl_rad']}) lowers the subcritical fundamental to "
         f"F(0) = {f0_air:.4f}, {100 * f0_air / f0_vac:.1f} % of the vacuum value, against the "
         "paper's 'about one fifth'. The stationary-added-mass formula with the FE μ follows "
         "the FE curve below V = 1 (the air is quasi-static, the radiation condition changes F "
         f"by {abs(_at(c, 'F_air_radiation', 0.0) / f0_air - 1):.1e} at V = 0 when it is on).",
         "Above V = 1 the air raises F over the vacuum |1 - V²|, as the paper says, but less: "
-        f"F(1.03) = {f103_12:.4f} on 12 elements and {f103[finest]:.4f} on {finest} "
+        f"F(1.03) = {r['f103_12']:.4f} on 12 elements and {f103[finest]:.4f} on {finest} "
         f"(paper {q.value}). On coarse strings the mode is lost to flutter with a grid-scale FE "
         "mode shortly above V = 1.05; the point of loss moves out with refinement "
         "(last table). A stationary added mass has no real frequency above V = sqrt(1 + 1/μ); "
@@ -274,7 +293,19 @@ def run(ctx: Context) -> Section:
         "inside his 15-30 %; the critical speed, which he also found reduced, stays at V = 1 "
         "here (no mode at V = 1 in air either).",
     ]
-    sec.figures.append((_figure(ctx, c, level),
+
+
+def run(ctx: Context) -> Section:
+    """Fig. 2 and the linear quotes of §1, §4.3 (``fig2_F0_air``, ``F_air_V103_A0``, ...)."""
+    t0 = time.perf_counter()
+    plan = _plan(ctx)
+    r = _compute(ctx, plan)
+    sec = Section("linear", "Fig. 2: the linear fundamental against V, vacuum and air")
+    _values(sec, r)
+    sec.tables += _tables(r)
+    sec.text += _text(r)
+    c = r["c"]
+    sec.figures.append((_figure(ctx, c, plan["level"]),
                         "Fig. 2: F against V in vacuum (exact, FE 12 el.) and in air (rigid "
                         "walls, radiation on all faces), with the stationary-added-mass "
                         "formula and the paper's quoted points"))

@@ -145,52 +145,51 @@ def _figure(ctx, vac_branch, air_branch, rw_curves):
     return ctx.figure(ax, "supercritical_V14.png")
 
 
-def run(ctx: Context) -> Section:
-    """§4.3 at V = 1.4: ``F_vac_V14_A001`` and ``F_air_V14_A001`` with their convergence."""
-    t0 = time.perf_counter()
-    sec = Section("supercritical", "§4.3: free vibration at V = 1.4, A/L = 0.01")
-    vac_cases = ctx.pick([(12, 8), (12, 4)], [(12, 4), (12, 8), (12, 12), (24, 8), (48, 8)],
-                         [(12, 4), (12, 8), (12, 12), (24, 8), (24, 12), (48, 8), (48, 12),
-                          (96, 8)])
-    rw_vac = ctx.pick((12, 24), (12, 24, 48, 96), (12, 24, 48, 96, 192))
-    rw_air = ctx.pick([(12, "graded")], [(12, "graded"), (24, "graded"), (48, "graded"),
-                                         (12, "paper")],
-                      [(n, lay) for lay in ("graded", "paper") for n in (12, 24, 48, 96)])
+def _plan(ctx: Context) -> dict:
+    """The cases of this mode: vacuum HB (elements, H), rotating waves, air HB."""
     near = (0.0095, 0.0175)  # the rotating-wave family at 0.01, its top and the return
-    air_cases = ctx.pick(
-        [(12, 8, 1, "graded", near)],
-        [(12, 8, 1, "graded", (0.007, 0.03)), (12, 4, 1, "graded", near),
-         (12, 12, 1, "graded", near), (12, 8, 1, "paper", near)],
-        [(12, 8, 1, "graded", (0.007, 0.03)), (12, 4, 1, "graded", near),
-         (12, 12, 1, "graded", near), (12, 16, 1, "graded", near),
-         (12, 8, 1, "paper", (0.007, 0.03)), (12, 8, 2, "graded", (0.007, 0.03)),
-         (24, 8, 1, "graded", near), (24, 12, 1, "graded", near)])
+    return {
+        "vac": ctx.pick([(12, 8), (12, 4)], [(12, 4), (12, 8), (12, 12), (24, 8), (48, 8)],
+                        [(12, 4), (12, 8), (12, 12), (24, 8), (24, 12), (48, 8), (48, 12),
+                         (96, 8)]),
+        "rw_vac": ctx.pick((12, 24), (12, 24, 48, 96), (12, 24, 48, 96, 192)),
+        "rw_air": ctx.pick([(12, "graded")], [(12, "graded"), (24, "graded"), (48, "graded"),
+                                              (12, "paper")],
+                           [(n, lay) for lay in ("graded", "paper") for n in (12, 24, 48, 96)]),
+        "air": ctx.pick(
+            [(12, 8, 1, "graded", near)],
+            [(12, 8, 1, "graded", (0.007, 0.03)), (12, 4, 1, "graded", near),
+             (12, 12, 1, "graded", near), (12, 8, 1, "paper", near)],
+            [(12, 8, 1, "graded", (0.007, 0.03)), (12, 4, 1, "graded", near),
+             (12, 12, 1, "graded", near), (12, 16, 1, "graded", near),
+             (12, 8, 1, "paper", (0.007, 0.03)), (12, 8, 2, "graded", (0.007, 0.03)),
+             (24, 8, 1, "graded", near), (24, 12, 1, "graded", near)]),
+    }
 
-    # -- vacuum -----------------------------------------------------------------------------
-    ctx.log(f"supercritical: vacuum HB backbones {vac_cases}")
+
+def _vacuum(ctx: Context, plan: dict) -> tuple[dict, dict]:
+    """``(HB backbones {(elements, H): (branch, row)}, rotating waves {elements: {A: F}})``."""
+    ctx.log(f"supercritical: vacuum HB backbones {plan['vac']}")
     vac = {}
-    for ne, h in vac_cases:
+    for ne, h in plan["vac"]:
         br, row = vacuum_backbone(ne, h)
         vac[ne, h] = (br, row)
     rw_rows = {}
-    for ne in rw_vac:
+    for ne in plan["rw_vac"]:
         s = cb.VacuumString(velocity=VELOCITY, n_elements=ne)
         rw_rows[ne] = {a: rotating_wave(s, a)["F"] for a in REPORT}
-    main_vac, vrow = vac[12, 8]
-    f_vac = vrow["F"].get("0.0100")
-    fine = max(rw_vac)
-    sec.values["F_vac_V14_A001"] = Value(
-        f_vac, settings(12, "vacuum", 8),
-        f"the rotating-wave family (12 el.: {rw_rows[12][0.01]:.4f}), which converges to "
-        f"{rw_rows[fine][0.01]:.4f} at {fine} elements; the paper's 0.51 is its 12-element "
-        f"value ({100 * (f_vac / 0.51 - 1):+.1f} %); finer FE backbones meet internal-resonance "
-        "branch points before A/L = 0.01")
-    sec.branches.append(main_vac)
+    return vac, rw_rows
 
-    # -- air --------------------------------------------------------------------------------
-    ctx.log(f"supercritical: air rotating waves {rw_air}")
+
+def _air(ctx: Context, plan: dict) -> tuple[list, dict, object]:
+    """The air cases: rotating waves, HB backbones and (full mode) the homotopy.
+
+    Returns ``(rotating-wave rows, {(el., H, level, layout): (branch, row)}, the
+    air-density homotopy branch or None)``.
+    """
+    ctx.log(f"supercritical: air rotating waves {plan['rw_air']}")
     rw_air_rows = []
-    for ne, layout in rw_air:
+    for ne, layout in plan["rw_air"]:
         band = BandInAir(velocity=VELOCITY, n_elements=ne, fluid_mesh=layout)
         r = {"n_elements": ne, "fluid_mesh": layout, "n_fluid": band.n_fluid}
         for a in REPORT:
@@ -202,27 +201,46 @@ def run(ctx: Context) -> Section:
                 r[a] = None
         rw_air_rows.append(r)
     air = {}
-    for ne, h, lv, lay, rng in air_cases:
+    for ne, h, lv, lay, rng in plan["air"]:
         ctx.log(f"supercritical: air HB {ne} el., H = {h}, {lay} L{lv}, A/L {rng}")
         air[ne, h, lv, lay] = air_backbone(ne, h, lv, lay, rng)
-    homotopy = None
+    hom = None
     if ctx.mode == "full":
         ctx.log("supercritical: air-density homotopy from the vacuum (paper layout L1, H = 8)")
         band = BandInAir(velocity=VELOCITY, fluid_mesh="paper")
         hom = air_density_homotopy(band, 0.01, harmonics=8, max_points=400)
-        homotopy = hom.points[-1].data["F"]
         hom.name = "air_density_homotopy_V1.4_12el_H8_paper_L1"
+    return rw_air_rows, air, hom
+
+
+def _rw_fine(rw_air_rows) -> dict:
+    """The rotating wave in air on the finest string of the graded fluid mesh."""
+    return max((r for r in rw_air_rows if r["fluid_mesh"] == "graded"),
+               key=lambda r: r["n_elements"])
+
+
+def _values(sec: Section, vac, rw_rows, air, rw_air_rows, hom) -> None:
+    """``F_vac_V14_A001``, ``F_air_V14_A001`` and the branches, into ``sec``."""
+    main_vac, vrow = vac[12, 8]
+    f_vac = vrow["F"].get("0.0100")
+    fine = max(rw_rows)
+    sec.values["F_vac_V14_A001"] = Value(
+        f_vac, settings(12, "vacuum", 8),
+        f"the rotating-wave family (12 el.: {rw_rows[12][0.01]:.4f}), which converges to "
+        f"{rw_rows[fine][0.01]:.4f} at {fine} elements; the paper's 0.51 is its 12-element "
+        f"value ({100 * (f_vac / 0.51 - 1):+.1f} %); finer FE backbones meet internal-resonance "
+        "branch points before A/L = 0.01")
+    sec.branches.append(main_vac)
+    if hom is not None:
         sec.branches.append(hom)
     main_air, arow = air[12, 8, 1, "graded"]
-    f_first, f_return = _f(arow, "first"), _f(arow, "return")
-    rw_fine = max((r for r in rw_air_rows if r["fluid_mesh"] == "graded"),
-                  key=lambda r: r["n_elements"])
+    rw_fine = _rw_fine(rw_air_rows)
     sec.values["F_air_V14_A001"] = Value(
-        f_first, settings(12, arow["fluid"], 8),
+        _f(arow, "first"), settings(12, arow["fluid"], 8),
         f"first (rotating-wave) family, H-converged, ends at A/L = {arow['top']['amplitude']:.4f}"
         f" (F -> 0); string-converging rotating wave {rw_fine[0.01]:.4f} at "
-        f"{rw_fine['n_elements']} el.; the return family gives {_fmt(f_return)} at H = 8, "
-        "near the paper's 0.127, but it is not H-converged (its F moves with H, the "
+        f"{rw_fine['n_elements']} el.; the return family gives {_fmt(_f(arow, 'return'))} at "
+        "H = 8, near the paper's 0.127, but it is not H-converged (its F moves with H, the "
         "section's table); the loading section shows what air loading the paper's 0.127 "
         "needs on the first family")
     sec.branches.append(main_air)
@@ -230,17 +248,19 @@ def run(ctx: Context) -> Section:
         if br is not main_air:
             sec.branches.append(br)
 
-    # -- tables -----------------------------------------------------------------------------
+
+def _tables(vac, rw_rows, air, rw_air_rows, hom) -> list[str]:
+    """The vacuum and air tables: HB backbones and rotating waves."""
     rows = []
     for (ne, h), (_, r) in vac.items():
         sing = r["first_singular"]
         rows.append([ne, h, r["F0"], _fmt(r["F"].get("0.0078")), _fmt(r["F"].get("0.0100")),
                      "none" if sing is None else f"{sing[0]} at A/L = {sing[1]:.4f} "
                                                  f"(F = {sing[2]:.3f})"])
-    sec.tables.append("Vacuum, HB backbones from the linear limit (exact F(0) = 0.96):\n\n"
-                      + markdown_table(["string elements", "H", "F(A = 0)", "F(0.0078)",
-                                        "F(0.01)", "first BP/LP"], rows))
-    sec.tables.append("Vacuum, rotating-wave family (no continuation):\n\n" + markdown_table(
+    tables = ["Vacuum, HB backbones from the linear limit (exact F(0) = 0.96):\n\n"
+              + markdown_table(["string elements", "H", "F(A = 0)", "F(0.0078)",
+                                "F(0.01)", "first BP/LP"], rows)]
+    tables.append("Vacuum, rotating-wave family (no continuation):\n\n" + markdown_table(
         ["string elements", "F(0.0078)", "F(0.01)"],
         [[ne, r[0.0078], r[0.01]] for ne, r in rw_rows.items()]))
     rows = []
@@ -249,16 +269,17 @@ def run(ctx: Context) -> Section:
                      _fmt(_f(r, "first")), f"{r['top']['amplitude']:.4f} / "
                      f"{r['top']['F']:.4f}", _fmt(_f(r, "return")),
                      _fmt(_f(r, "return", "0.0078")), f"{r['seconds']:.1f}"])
-    if homotopy is not None:
-        rows.append([12, 8, "paper L1", "–", f"{homotopy:.4f} (air-density homotopy)", "–",
+    if hom is not None:
+        rows.append([12, 8, "paper L1", "–",
+                     f"{hom.points[-1].data['F']:.4f} (air-density homotopy)", "–",
                      "–", "–", "–"])
-    sec.tables.append(
+    tables.append(
         "Air, HB backbones started from the rotating wave at A/L = 0.01 (first family up to "
         "the largest amplitude, return family after it; '–': not on the traced range):\n\n"
         + markdown_table(["string elements", "H", "fluid mesh", "first F(0.0078)",
                           "first F(0.01)", "top A/L / F", "return F(0.01)",
                           "return F(0.0078)", "s"], rows))
-    sec.tables.append(
+    tables.append(
         "Air, rotating-wave family (linear air mode at the raised tension; 'range': the A/L "
         "over which it exists on that mesh):\n\n" + markdown_table(
             ["string elements", "fluid mesh (L1)", "fluid DOFs", "F(0.0078)", "F(0.01)",
@@ -266,20 +287,27 @@ def run(ctx: Context) -> Section:
             [[r["n_elements"], r["fluid_mesh"], r["n_fluid"], _fmt(r[0.0078]), _fmt(r[0.01]),
               "–" if "range" not in r else f"{r['range'][0]:.4f} … {r['range'][1]:.4f}"]
              for r in rw_air_rows]))
+    return tables
 
-    # -- text and figure --------------------------------------------------------------------
+
+def _text(vac, rw_rows, air, rw_air_rows) -> list[str]:
+    """The section's paragraph on vacuum and air."""
+    f_vac = vac[12, 8][1]["F"].get("0.0100")
+    fine = max(rw_rows)
+    arow = air[12, 8, 1, "graded"][1]
+    rw_fine = _rw_fine(rw_air_rows)
     h_first = {h: _f(r, "first") for (ne, h, lv, lay), (_, r) in air.items()
                if ne == 12 and lv == 1 and lay == "graded"}
     h_ret = {h: _f(r, "return") for (ne, h, lv, lay), (_, r) in air.items()
              if ne == 12 and lv == 1 and lay == "graded"}
-    sec.text += [
+    return [
         f"Vacuum: the 12-element HB backbone gives F(0.01) = {_fmt(f_vac)} (H = 8) against the "
         f"paper's 0.51, and it is the rotating-wave family ({rw_rows[12][0.01]:.4f}). That family "
         f"converges in the string elements to {rw_rows[fine][0.01]:.4f} ({fine} el.); the FE "
         "backbone from the linear limit follows it on coarse strings but meets branch points "
         "(internal resonances of the commensurate spectrum n|1 - V²|) at smaller amplitudes "
         "as the string is refined.",
-        f"Air: F(0.01) = {_fmt(f_first)} on the first family (12 el., H = 8, "
+        f"Air: F(0.01) = {_fmt(_f(arow, 'first'))} on the first family (12 el., H = 8, "
         f"{arow['fluid']})"
         + (("; for H = " + ", ".join(f"{h}: {_fmt(v)}" for h, v in sorted(h_first.items()))
             + " it does not move (H-converged)") if len(h_first) > 1 else "")
@@ -293,19 +321,38 @@ def run(ctx: Context) -> Section:
         "air-density homotopy (full mode; docs/supercritical.md) reach, and it "
         f"string-converges ({rw_fine[0.01]:.4f} at {rw_fine['n_elements']} elements).",
     ]
+
+
+def _rw_curves(rw_air_rows, fine: int) -> dict:
+    """The rotating-wave curves of the figure: ``{(label, style): (F, A/L)}``."""
     rw_curves = {}
     s12 = cb.VacuumString(velocity=VELOCITY)
     b = rotating_wave_branch(s12)
     rw_curves["vacuum rotating wave, 12 el.", "k:"] = (b["F"], b["amplitude"])
     b = rotating_wave_branch(BandInAir(velocity=VELOCITY))
     rw_curves["air rotating wave, 12 el.", "b:"] = (b["F"], b["amplitude"])
+    rw_fine = _rw_fine(rw_air_rows)
     if rw_fine["n_elements"] > 12:
         n = rw_fine["n_elements"]
         b = rotating_wave_branch(BandInAir(velocity=VELOCITY, n_elements=n))
         rw_curves[f"air rotating wave, {n} el.", "g--"] = (b["F"], b["amplitude"])
         b = rotating_wave_branch(cb.VacuumString(velocity=VELOCITY, n_elements=fine))
         rw_curves[f"vacuum rotating wave, {fine} el.", "k--"] = (b["F"], b["amplitude"])
-    sec.figures.append((_figure(ctx, main_vac, main_air, rw_curves),
+    return rw_curves
+
+
+def run(ctx: Context) -> Section:
+    """§4.3 at V = 1.4: ``F_vac_V14_A001`` and ``F_air_V14_A001`` with their convergence."""
+    t0 = time.perf_counter()
+    sec = Section("supercritical", "§4.3: free vibration at V = 1.4, A/L = 0.01")
+    plan = _plan(ctx)
+    vac, rw_rows = _vacuum(ctx, plan)
+    rw_air_rows, air, hom = _air(ctx, plan)
+    _values(sec, vac, rw_rows, air, rw_air_rows, hom)
+    sec.tables += _tables(vac, rw_rows, air, rw_air_rows, hom)
+    sec.text += _text(vac, rw_rows, air, rw_air_rows)
+    rw_curves = _rw_curves(rw_air_rows, max(rw_rows))
+    sec.figures.append((_figure(ctx, vac[12, 8][0], air[12, 8, 1, "graded"][0], rw_curves),
                         "V = 1.4: A/L against F, vacuum and air (12 elements, H = 8, graded "
                         "fluid level 1), rotating-wave curves and the paper's two points"))
     sec.data["air_rows"] = [r for _, r in air.values()]
