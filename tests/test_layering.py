@@ -315,9 +315,7 @@ MAX_FUNCTION_LINES = 80  # code lines, the docstring not counted
 #: Over the limits until the later steps of issue 20 split them (nothing new may appear).
 LARGE_MODULES = {"paper/surfaces.py", "continuation/_base.py",
                  "_core/linalg.py", "paper/formulations.py", "paper/loading.py"}
-LONG_FUNCTIONS = {"paper/supercritical.py:run", "paper/convergence.py:run",
-                  "paper/surfaces.py:values", "paper/domain.py:run", "paper/linear.py:run",
-                  "continuation/_base.py:iterate"}
+LONG_FUNCTIONS = {"paper/surfaces.py:values", "continuation/_base.py:iterate"}
 #: A longer function says why in its docstring, in these words.
 REASON = re.compile(r"over 80 lines", re.IGNORECASE)
 #: Allowances not checked for staleness: paper/ is being shortened on another branch
