@@ -314,7 +314,7 @@ MAX_MODULE_LINES = 600
 MAX_FUNCTION_LINES = 80  # code lines, the docstring not counted
 #: Over the limits until the later steps of issue 20 split them (nothing new may appear).
 LARGE_MODULES = {"paper/surfaces.py", "continuation/_base.py",
-                 "_core/linalg.py", "paper/formulations.py"}
+                 "_core/linalg.py"}
 LONG_FUNCTIONS = {"paper/surfaces.py:values", "continuation/_base.py:iterate"}
 #: A longer function says why in its docstring, in these words.
 REASON = re.compile(r"over 80 lines", re.IGNORECASE)
