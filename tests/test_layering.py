@@ -93,7 +93,7 @@ FORBIDDEN = {
 }
 ONLY_HERE = {"h5py": "io/hdf5.py", "pyfftw": "discretizations/_fft.py",
              "dask": "execution/dask_backend.py", "distributed": "execution/dask_backend.py",
-             "matplotlib": "plotting.py"}
+             "matplotlib": "plotting/"}
 
 
 def _imports(path):
@@ -287,7 +287,7 @@ def test_heavy_dependencies_live_in_one_module():
         rel = f.relative_to(ROOT).as_posix()
         for mod in _imports(f):
             for dep, home in ONLY_HERE.items():
-                if mod.split(".")[0] == dep and rel != home:
+                if mod.split(".")[0] == dep and not rel.startswith(home):
                     pytest.fail(f"{rel} imports {dep}; only {home} may")
 
 
@@ -313,17 +313,10 @@ def test_import_loads_no_heavy_dependency():
 MAX_MODULE_LINES = 600
 MAX_FUNCTION_LINES = 80  # code lines, the docstring not counted
 #: Over the limits until the later steps of issue 20 split them (nothing new may appear).
-LARGE_MODULES = {"continuation/_base.py",
-                 "_core/linalg.py", "paper/formulations.py", "paper/loading.py",
-                 "plotting.py"}
-LONG_FUNCTIONS = {"paper/supercritical.py:run", "paper/convergence.py:run",
-                  "paper/domain.py:run", "paper/linear.py:run",
-                  "continuation/_base.py:iterate"}
+LARGE_MODULES = {"continuation/_base.py", "_core/linalg.py"}
+LONG_FUNCTIONS = {"continuation/_base.py:iterate"}
 #: A longer function says why in its docstring, in these words.
 REASON = re.compile(r"over 80 lines", re.IGNORECASE)
-#: Allowances not checked for staleness: paper/ is being shortened on another branch
-#: (issue 20, helper paper2), whose merge deletes its own entries.
-STALE_EXEMPT = ("paper/",)
 
 
 def sizes(root: pathlib.Path = ROOT):
@@ -346,27 +339,25 @@ def sizes(root: pathlib.Path = ROOT):
     return modules, functions
 
 
-def stale_size_allowances(modules: dict, functions: dict) -> list[str]:
+def stale_size_allowances(modules: dict, functions: dict, large=None, long=None) -> list[str]:
     """Entries of LARGE_MODULES / LONG_FUNCTIONS no longer over the limits (or gone)."""
-    stale = [m for m in sorted(LARGE_MODULES) if modules.get(m, 0) <= MAX_MODULE_LINES]
-    stale += [f for f in sorted(LONG_FUNCTIONS) if functions.get(f, 0) <= MAX_FUNCTION_LINES]
-    return [s for s in stale if not s.startswith(STALE_EXEMPT)]
+    large = LARGE_MODULES if large is None else large
+    long = LONG_FUNCTIONS if long is None else long
+    stale = [m for m in sorted(large) if modules.get(m, 0) <= MAX_MODULE_LINES]
+    stale += [f for f in sorted(long) if functions.get(f, 0) <= MAX_FUNCTION_LINES]
+    return stale
 
 
 def test_a_size_allowance_no_longer_needed_is_reported():
-    """The staleness check on made-up sizes: a module split below 600 lines and a function
-    shortened (or given its reason) are reported; paper/ is exempt."""
-    modules = {m: MAX_MODULE_LINES + 1 for m in LARGE_MODULES}
-    functions = {f: MAX_FUNCTION_LINES + 1 for f in LONG_FUNCTIONS}
-    assert stale_size_allowances(modules, functions) == []
-    module = sorted(m for m in LARGE_MODULES if not m.startswith(STALE_EXEMPT))[0]
-    function = sorted(f for f in LONG_FUNCTIONS if not f.startswith(STALE_EXEMPT))[0]
-    modules[module] = MAX_MODULE_LINES
-    del functions[function]  # shortened below the limit, or its docstring says why
-    assert stale_size_allowances(modules, functions) == sorted([module, function])
-    paper = {m: 10 for m in LARGE_MODULES if m.startswith("paper/")}
-    assert paper and stale_size_allowances({**modules, **paper}, functions) == sorted(
-        [module, function])
+    """The staleness check on made-up allowances and sizes: a module split below 600 lines
+    and a function shortened (or given its reason) are reported."""
+    large, long = {"a.py", "b.py"}, {"a.py:f", "b.py:g"}
+    modules = {m: MAX_MODULE_LINES + 1 for m in large}
+    functions = {f: MAX_FUNCTION_LINES + 1 for f in long}
+    assert stale_size_allowances(modules, functions, large, long) == []
+    modules["b.py"] = MAX_MODULE_LINES
+    del functions["a.py:f"]  # shortened below the limit, or its docstring says why
+    assert stale_size_allowances(modules, functions, large, long) == ["b.py", "a.py:f"]
 
 
 def test_no_module_over_600_lines_and_no_function_over_80():
