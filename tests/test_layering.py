@@ -428,7 +428,10 @@ def _call_trace(fn):
     """
     import collections
 
-    root = str(ROOT) + "/"
+    import contband
+
+    # the package that runs (an installed copy in a clean clone's venv, not the tree)
+    root = str(pathlib.Path(contband.__file__).parent) + "/"
     entries, reentries, stack = collections.Counter(), collections.Counter(), []
 
     def module(frame):
