@@ -1,4 +1,9 @@
-"""Linear solves shared by the correctors: dense or sparse LU with the sign of the determinant."""
+"""Linear solves shared by the correctors: dense or sparse LU with the sign of the determinant.
+
+The factorizations (plain, by levels, by block elimination, with a replaced last row);
+the bordered matrices they solve are built in :mod:`contband._core.bordered`, the checked
+symmetric solves are in :mod:`contband._core.symmetric`.
+"""
 
 from __future__ import annotations
 
@@ -10,8 +15,12 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from contband._core.banded import BlockTridiagonalLU, block_cost, merge_levels
+
+# the bordered matrices and the checked symmetric solves were defined here: their old path
+from contband._core.bordered import _BorderedPattern, append_borders, bordered  # noqa: F401
 from contband._core.errors import SingularJacobianError
 from contband._core.schur import SchurPattern
+from contband._core.symmetric import BACKWARD_TOL, backward_error, solve_symmetric  # noqa: F401
 
 log = logging.getLogger("contband")
 
@@ -282,70 +291,6 @@ def _sparse_lu(a, symmetric: bool, natural: bool = False):
         raise SingularJacobianError(str(exc)) from None
 
 
-#: Largest accepted normwise backward error of :func:`solve_symmetric` (measured: at most
-#: 1.6e-13 for the symmetric factorization of the paper's closed-box fluid, 3e-16 pivoted).
-BACKWARD_TOL = 1e-10
-
-
-def backward_error(a, x: np.ndarray, b: np.ndarray) -> float:
-    r"""Normwise backward error of ``x`` for :math:`Ax = b`, worst column (Rigal and Gaches).
-
-    :math:`\eta = \max_j \|Ax_j - b_j\|_\infty / (\|A\|_\infty\|x_j\|_\infty +
-    \|b_j\|_\infty)`: the smallest relative perturbation of ``A`` and ``b`` that ``x``
-    solves exactly.
-    """
-    r = a @ x - b
-    norm_a = float(abs(a).sum(axis=1).max()) if sp.issparse(a) else float(
-        np.abs(a).sum(axis=1).max())
-    r, x, b = (np.asarray(v).reshape(v.shape[0], -1) for v in (r, x, b))
-    den = norm_a * np.abs(x).max(axis=0) + np.abs(b).max(axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        eta = np.abs(r).max(axis=0) / den
-    eta = np.where(den > 0, eta, 0.0)
-    return float(eta.max()) if np.all(np.isfinite(eta)) else float("inf")
-
-
-def solve_symmetric(a, b: np.ndarray, what: str = "the matrix",
-                    tol: float = BACKWARD_TOL) -> np.ndarray:
-    """Solve :math:`Ax = b` for a sparse (complex) symmetric, possibly indefinite ``a``, checked.
-
-    A symmetric ordering with diagonal pivots keeps the factorization fast and the
-    symmetry, but without pivoting an indefinite matrix (the fluid above its first
-    acoustic mode) can lose accuracy. So the normwise backward error is checked: above
-    ``tol`` one step of iterative refinement is tried, then a partially pivoted LU;
-    if that fails too, :class:`SingularJacobianError` names ``what``.
-    """
-    a = a.tocsc()
-    if np.iscomplexobj(b) or np.iscomplexobj(a.data):  # a real LU cannot take a complex b
-        a, b = a.astype(complex), np.asarray(b, dtype=complex)
-    else:
-        b = np.asarray(b, dtype=float)
-    x = None
-    try:
-        lu = spla.splu(a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                       options={"SymmetricMode": True})
-        x = lu.solve(b)
-        eta = backward_error(a, x, b)
-        if eta > tol:  # one step of iterative refinement with the same factors
-            x = x + lu.solve(b - a @ x)
-            eta = backward_error(a, x, b)
-    except RuntimeError:  # exactly singular pivot
-        eta = float("inf")
-    if eta <= tol:
-        return x
-    log.info("symmetric LU of %s: backward error %.1e; partial pivoting", what, eta)
-    try:
-        x = spla.splu(a).solve(b)
-    except RuntimeError as exc:
-        raise SingularJacobianError(f"{what} is singular ({exc})") from None
-    eta = backward_error(a, x, b)
-    if eta > tol:
-        raise SingularJacobianError(
-            f"{what} is numerically singular: backward error {eta:.1e} of the pivoted LU "
-            f"exceeds {tol:g}")
-    return x
-
-
 class BlockSchur:
     r"""Block elimination for a sparse matrix with a block-diagonal part.
 
@@ -543,76 +488,6 @@ class BlockSchur:
         for blk, y in zip(self._blocks, ys):
             x[blk["idx"]] = y if blk["x"] is None else y - blk["x"] @ xr[blk["nz"]]
         return x[:, 0] if vec else x
-
-
-def bordered(j_u, j_lam: np.ndarray, row: np.ndarray):
-    """The augmented matrix :math:`[[J_u, J_\\lambda], [c^T]]` (dense, or CSR like ``j_u``)."""
-    if sp.issparse(j_u):
-        return append_borders(j_u, np.asarray(j_lam, dtype=float)[:, None],
-                              np.asarray(row, dtype=float)[None, :])
-    n = j_u.shape[0]
-    a = np.empty((n + 1, n + 1))
-    a[:n, :n] = j_u
-    a[:n, n] = j_lam
-    a[n] = row
-    return a
-
-
-def append_borders(j, cols: np.ndarray, rows: np.ndarray) -> sp.csr_matrix:
-    """CSR of ``[[J, cols], [rows]]``: sparse ``J`` (n x n), dense ``cols``, ``rows``.
-
-    ``cols`` is n x m and ``rows`` m x (n + m). Built in one vectorised pass
-    (``scipy.sparse.bmat`` costs several times more on HB Jacobians); the positions are
-    computed once per pattern of ``J`` (:class:`_BorderedPattern`).
-    """
-    j = j if isinstance(j, sp.csr_matrix) else sp.csr_matrix(j)
-    p = _BorderedPattern.of(j, cols.shape[1])
-    data = np.empty(p.size)
-    data[p.pos] = j.data
-    data[p.ends] = cols
-    data[p.tail:] = rows.ravel()
-    return sp.csr_matrix((data, p.indices, p.indptr), shape=p.shape)
-
-
-class _BorderedPattern:
-    """Where ``J``'s entries and the borders go in ``[[J, cols], [rows]]`` (per pattern)."""
-
-    _cache: dict = {}
-
-    def __init__(self, j: sp.csr_matrix, m: int) -> None:
-        n = j.shape[0]
-        counts = np.diff(j.indptr)
-        indptr = np.empty(n + m + 1, dtype=np.int64)
-        indptr[0] = 0
-        np.cumsum(counts + m, out=indptr[1:n + 1])
-        indptr[n + 1:] = indptr[n] + (n + m) * np.arange(1, m + 1)
-        self.size = size = int(indptr[-1])
-        indices = np.empty(size, dtype=np.int32)
-        shift = np.repeat(np.arange(n, dtype=np.int64) * m, counts)  # earlier rows' new ones
-        self.pos = np.arange(j.nnz) + shift
-        indices[self.pos] = j.indices
-        self.ends = indptr[1:n + 1, None] - m + np.arange(m)[None, :]  # each row's m new
-        indices[self.ends] = n + np.arange(m)[None, :]
-        self.tail = int(indptr[n])
-        indices[self.tail:] = np.tile(np.arange(n + m, dtype=np.int32), m)
-        if indptr[-1] <= np.iinfo(np.int32).max:
-            indptr = indptr.astype(np.int32)
-        self.indices, self.indptr = indices, indptr
-        for a in (indices, indptr):
-            a.flags.writeable = False  # shared by the matrices built on it
-        self.shape = (n + m, n + m)
-        self.key = (j.indptr.copy(), j.indices.copy())
-
-    @classmethod
-    def of(cls, j: sp.csr_matrix, m: int) -> _BorderedPattern:
-        k = (j.shape[0], j.nnz, m)
-        hit = cls._cache.get(k)
-        if hit is None or not (np.array_equal(hit.key[0], j.indptr)
-                               and np.array_equal(hit.key[1], j.indices)):
-            if len(cls._cache) > 16:
-                cls._cache.clear()
-            hit = cls._cache[k] = cls(j, m)
-        return hit
 
 
 class _OrderedPattern:

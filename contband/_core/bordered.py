@@ -1,0 +1,80 @@
+"""Bordered matrices: a Jacobian with columns and rows appended.
+
+E.g. the augmented Jacobian :math:`[J_u\\ J_\\lambda;\\ c^T]` of a corrector; dense, or CSR
+like the Jacobian, built in one vectorised pass per pattern.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+
+def bordered(j_u, j_lam: np.ndarray, row: np.ndarray):
+    """The augmented matrix :math:`[[J_u, J_\\lambda], [c^T]]` (dense, or CSR like ``j_u``)."""
+    if sp.issparse(j_u):
+        return append_borders(j_u, np.asarray(j_lam, dtype=float)[:, None],
+                              np.asarray(row, dtype=float)[None, :])
+    n = j_u.shape[0]
+    a = np.empty((n + 1, n + 1))
+    a[:n, :n] = j_u
+    a[:n, n] = j_lam
+    a[n] = row
+    return a
+
+
+def append_borders(j, cols: np.ndarray, rows: np.ndarray) -> sp.csr_matrix:
+    """CSR of ``[[J, cols], [rows]]``: sparse ``J`` (n x n), dense ``cols``, ``rows``.
+
+    ``cols`` is n x m and ``rows`` m x (n + m). Built in one vectorised pass
+    (``scipy.sparse.bmat`` costs several times more on HB Jacobians); the positions are
+    computed once per pattern of ``J`` (:class:`_BorderedPattern`).
+    """
+    j = j if isinstance(j, sp.csr_matrix) else sp.csr_matrix(j)
+    p = _BorderedPattern.of(j, cols.shape[1])
+    data = np.empty(p.size)
+    data[p.pos] = j.data
+    data[p.ends] = cols
+    data[p.tail:] = rows.ravel()
+    return sp.csr_matrix((data, p.indices, p.indptr), shape=p.shape)
+
+
+class _BorderedPattern:
+    """Where ``J``'s entries and the borders go in ``[[J, cols], [rows]]`` (per pattern)."""
+
+    _cache: dict = {}
+
+    def __init__(self, j: sp.csr_matrix, m: int) -> None:
+        n = j.shape[0]
+        counts = np.diff(j.indptr)
+        indptr = np.empty(n + m + 1, dtype=np.int64)
+        indptr[0] = 0
+        np.cumsum(counts + m, out=indptr[1:n + 1])
+        indptr[n + 1:] = indptr[n] + (n + m) * np.arange(1, m + 1)
+        self.size = size = int(indptr[-1])
+        indices = np.empty(size, dtype=np.int32)
+        shift = np.repeat(np.arange(n, dtype=np.int64) * m, counts)  # earlier rows' new ones
+        self.pos = np.arange(j.nnz) + shift
+        indices[self.pos] = j.indices
+        self.ends = indptr[1:n + 1, None] - m + np.arange(m)[None, :]  # each row's m new
+        indices[self.ends] = n + np.arange(m)[None, :]
+        self.tail = int(indptr[n])
+        indices[self.tail:] = np.tile(np.arange(n + m, dtype=np.int32), m)
+        if indptr[-1] <= np.iinfo(np.int32).max:
+            indptr = indptr.astype(np.int32)
+        self.indices, self.indptr = indices, indptr
+        for a in (indices, indptr):
+            a.flags.writeable = False  # shared by the matrices built on it
+        self.shape = (n + m, n + m)
+        self.key = (j.indptr.copy(), j.indices.copy())
+
+    @classmethod
+    def of(cls, j: sp.csr_matrix, m: int) -> _BorderedPattern:
+        k = (j.shape[0], j.nnz, m)
+        hit = cls._cache.get(k)
+        if hit is None or not (np.array_equal(hit.key[0], j.indptr)
+                               and np.array_equal(hit.key[1], j.indices)):
+            if len(cls._cache) > 16:
+                cls._cache.clear()
+            hit = cls._cache[k] = cls(j, m)
+        return hit
