@@ -36,6 +36,19 @@ FLOORS = [
 #: Inner floors (module names relative to the package, lowest first): every module of the
 #: package is on exactly one, and imports only modules of the package on lower floors.
 INNER_FLOORS = {
+    "_core": [
+        ["__init__", "errors", "status", "protocols", "interrupts", "schur",
+         "bordered"],                                   # leaves; bordered matrices
+        ["checks", "resources", "banded", "symmetric"],  # checks, memory; level LU;
+                                                        # checked symmetric solves
+        ["threads", "linalg"],                          # BLAS threads; the factorizations
+    ],
+    "continuation": [
+        ["__init__", "options", "branch", "chord"],     # settings; points; chord rules
+        ["events", "corrector"],                        # what is watched; the corrector
+        ["_base"],                                      # the Continuer's stepping loop
+        ["pseudo_arclength", "natural"],                # the continuers
+    ],
     "io": [
         ["records", "journal", "calls", "provenance"],  # the model, frames, calls, who wrote
         ["hdf5"],                                       # the layout and its format versions
@@ -313,12 +326,10 @@ def test_import_loads_no_heavy_dependency():
 MAX_MODULE_LINES = 600
 MAX_FUNCTION_LINES = 80  # code lines, the docstring not counted
 #: Over the limits until the later steps of issue 20 split them (nothing new may appear).
-LARGE_MODULES = {"paper/surfaces.py", "continuation/_base.py",
-                 "_core/linalg.py", "paper/formulations.py", "paper/loading.py",
+LARGE_MODULES = {"paper/surfaces.py", "paper/formulations.py", "paper/loading.py",
                  "plotting.py"}
 LONG_FUNCTIONS = {"paper/supercritical.py:run", "paper/convergence.py:run",
-                  "paper/surfaces.py:values", "paper/domain.py:run", "paper/linear.py:run",
-                  "continuation/_base.py:iterate"}
+                  "paper/surfaces.py:values", "paper/domain.py:run", "paper/linear.py:run"}
 #: A longer function says why in its docstring, in these words.
 REASON = re.compile(r"over 80 lines", re.IGNORECASE)
 #: Allowances not checked for staleness: paper/ is being shortened on another branch
@@ -353,9 +364,14 @@ def stale_size_allowances(modules: dict, functions: dict) -> list[str]:
     return [s for s in stale if not s.startswith(STALE_EXEMPT)]
 
 
-def test_a_size_allowance_no_longer_needed_is_reported():
+def test_a_size_allowance_no_longer_needed_is_reported(monkeypatch):
     """The staleness check on made-up sizes: a module split below 600 lines and a function
     shortened (or given its reason) are reported; paper/ is exempt."""
+    # made-up allowances besides the real ones (which may hold paper/ entries only)
+    monkeypatch.setattr(sys.modules[__name__], "LARGE_MODULES",
+                        LARGE_MODULES | {"made/up.py", "paper/made_up.py"})
+    monkeypatch.setattr(sys.modules[__name__], "LONG_FUNCTIONS",
+                        LONG_FUNCTIONS | {"made/up.py:run", "paper/made_up.py:run"})
     modules = {m: MAX_MODULE_LINES + 1 for m in LARGE_MODULES}
     functions = {f: MAX_FUNCTION_LINES + 1 for f in LONG_FUNCTIONS}
     assert stale_size_allowances(modules, functions) == []

@@ -1,6 +1,6 @@
 """What is watched along a branch: amplitude, frequency and parameter-bound events.
 
-Each function returns :class:`~contband.continuation._base.Event` objects on the unknowns
+Each function returns :class:`~contband.continuation.events.Event` objects on the unknowns
 of one problem of :mod:`contband.analyses.problems`; the public analyses choose theirs
 and hand them to :func:`~contband.analyses.tracer.trace`. Terminal events end a branch
 (``"EP"``, with the status given), the others label a point located exactly (``"UZ"`` at a

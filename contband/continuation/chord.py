@@ -113,7 +113,7 @@ def _refresh(theta: float, fresh: bool, size: float, tol: float, opts, it: int) 
     After a Newton step that contracted by more than ``max_contraction`` (full Newton goes
     on), or a chord step at a rate that would not reach the tolerance within the iterations
     left (a chord correction that contracts too slowly is not even applied, see
-    :meth:`Continuer._newton`).
+    :meth:`~contband.continuation.corrector.Corrector._newton`).
     """
     if theta > opts.max_contraction or (theta >= 1.0 and not fresh):
         return True

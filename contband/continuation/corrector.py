@@ -85,7 +85,8 @@ class Corrector:
         parameter, ``e_{n+1}``) without a new LU (:class:`~contband._core.linalg.RowUpdate`).
         Only for the trial steps of an event location: a step of the branch factorizes at
         its predictor, so that its first two corrections are Newton's and the step control
-        sees the iterations full Newton would take (:func:`_newton_count`).
+        sees the iterations full Newton would take
+        (:func:`~contband.continuation.chord._newton_count`).
         """
         if not (self._locating and self.newton.chord_for(problem.size)):
             return None

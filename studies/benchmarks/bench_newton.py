@@ -12,7 +12,7 @@
     e.g. ``git archive 5fb1ee8``), each in its own process, alternating.
 ``model``
     How often the step control's model of the Newton iteration count
-    (``continuation._base._newton_count``) gives the count full Newton takes, over the
+    (``continuation.chord._newton_count``) gives the count full Newton takes, over the
     steps of four branches (Duffing, the string backbone, two coupled Duffing oscillators,
     the condensed band).
 

@@ -1,7 +1,7 @@
 """Dense or sparse: the cost of one Newton iteration, and where ``HarmonicBalance`` switches.
 
 One Newton iteration = evaluate the residual and the Jacobian, border it
-(:func:`~contband._core.linalg.bordered`), factorize (:class:`Factorization`) and solve.
+(:func:`~contband._core.bordered.bordered`), factorize (:class:`Factorization`) and solve.
 Three variants per model and harmonic count, one BLAS thread, medians of repeats:
 
 * dense: LAPACK ``getrf`` of the dense bordered Jacobian;

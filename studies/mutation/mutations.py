@@ -32,7 +32,10 @@ TRACER = "contband/analyses/tracer.py"
 HCTRL = "contband/analyses/harmonic_control.py"
 HRUN = "contband/analyses/control_run.py"
 HEST = "contband/analyses/error_estimate.py"
-BASE = "contband/continuation/_base.py"
+BASE = "contband/continuation/_base.py"  # the stepping loop
+CORRECTOR = "contband/continuation/corrector.py"
+CHORD = "contband/continuation/chord.py"  # the chord rules
+EVENTS = "contband/continuation/events.py"  # events and their location
 PALC = "contband/continuation/pseudo_arclength.py"
 NATURAL = "contband/continuation/natural.py"
 STAB = "contband/analyses/stability.py"
@@ -242,21 +245,21 @@ MUTATIONS = [
              "first = dataclasses.replace(stored, ds=resumed.ds)", "first = stored",
              "the resumed continuer starts with the stored point's step", (T_KILL, T_ARCH)),
     # -- continuation ----------------------------------------------------------------------
-    Mutation("cont-fold-event", BASE,
+    Mutation("cont-fold-event", EVENTS,
              'return Event("LP", lambda p: float(p.tangent[-1]))',
              'return Event("LP", lambda p: float(p.tangent[0]))',
              "the fold test function reads the first component of the tangent",
              (T_CRULE, T_CONT, T_DUFF)),
-    Mutation("cont-tangent-orientation", BASE,
+    Mutation("cont-tangent-orientation", CORRECTOR,
              "        if np.dot(t * w, ref * w) < 0:\n            t = -t\n        return t, lu.det"
              "_sign",
              "        if np.dot(t * w, ref * w) > 0:\n            t = -t\n        return t, lu.det"
              "_sign",
              "the tangent is oriented against the reference", (T_CRULE, T_CONT, T_DUFF)),
-    Mutation("cont-newton-unweighted", BASE,
+    Mutation("cont-newton-unweighted", CORRECTOR,
              "size = float(np.linalg.norm(dz * w))", "size = float(np.linalg.norm(dz))",
              "Newton's convergence test on the unweighted step", (T_CRULE, T_CONT, T_DUFF, T_BAND)),
-    Mutation("cont-constraint-sign", BASE,
+    Mutation("cont-constraint-sign", CORRECTOR,
              "g = 0.0 if fixed else float(row @ (z - z0))",
              "g = 0.0 if fixed else float(row @ (z0 - z))",
              "the arclength constraint's residual with the wrong sign", (T_CRULE, T_CONT),
@@ -266,7 +269,7 @@ MUTATIONS = [
              "elif iterations > opts.target_iterations + 2:\n            ds *= opts.shrink",
              "elif iterations > opts.target_iterations + 2:\n            ds *= opts.growth",
              "the step grows after a hard corrector", (T_CRULE, T_CONT, T_DUFF, T_ACC)),
-    Mutation("cont-illinois-branch", BASE,
+    Mutation("cont-illinois-branch", EVENTS,
              "            if np.sign(f) == np.sign(f_lo):\n                lo, f_lo = s, f",
              "            if np.sign(f) != np.sign(f_lo):\n                lo, f_lo = s, f",
              "the location keeps the wrong half of the bracket", (T_CRULE, T_CONT, T_DUFF)),
@@ -367,12 +370,12 @@ MUTATIONS = [
              'if p["label"] or p.get("control") is None', 'if p.get("control") is None',
              "a located special point is used as the restart point", (T_KILL, T_ARCH)),
     # -- the chord (Shamanskii) corrector ---------------------------------------------------
-    Mutation("chord-closing-step", BASE,
+    Mutation("chord-closing-step", CORRECTOR,
              "                if not fresh:\n                    closing, lu = True, None",
              "                if fresh:\n                    closing, lu = True, None",
              "a chord corrector ends without its closing Newton step (tangent and determinant "
              "sign from the reused factors)", (T_SN, T_STAB, T_CONT)),
-    Mutation("chord-polish", BASE,
+    Mutation("chord-polish", CORRECTOR,
              "if _converged(fresh, sizes, uses, tol, POLISH * tol):",
              "if _converged(fresh, sizes, uses, tol, tol):",
              "a chord corrector stops at the Newton tolerance, not below it", (T_SN, T_STAB),
@@ -382,19 +385,19 @@ MUTATIONS = [
                       "multiplier sits at 1 to 4.2e-11 (3.5e-13 with it), as full Newton's "
                       "(8.3e-11 on the string's second fold of test_chord_branch_equals_the_"
                       "newton_branch), far inside the stability test's tolerance"),
-    Mutation("chord-newton-count", BASE,
+    Mutation("chord-newton-count", CHORD,
              "d, kappa, k = sizes[0], sizes[1] / sizes[0] ** 2, 1",
              "d, kappa, k = sizes[0], sizes[1] / sizes[0], 1",
              "the step control's model of Newton's corrections takes the ratio for the "
              "quadratic constant", (T_SN, T_CONT)),
-    Mutation("chord-reject", BASE,
+    Mutation("chord-reject", CORRECTOR,
              "if theta > REJECT or border:", "if theta > REJECT and border:",
              "a chord correction that contracts too slowly is applied", (T_SN, T_STAB, T_CONT)),
-    Mutation("chord-refresh", BASE,
+    Mutation("chord-refresh", CHORD,
              "return it + needed > opts.max_iter", "return it + needed < opts.max_iter",
              "the factorization is renewed when the chord rate would reach the tolerance",
              (T_SN, T_CONT)),
-    Mutation("chord-contracted", BASE,
+    Mutation("chord-contracted", CHORD,
              "sizes[-1] * rate / (1.0 - rate) <= tol", "sizes[-1] * rate <= tol",
              "the error left after a linearly converging corrector without the geometric "
              "sum", (T_SN, T_STAB, T_CONT),
