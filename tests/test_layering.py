@@ -36,6 +36,19 @@ FLOORS = [
 #: Inner floors (module names relative to the package, lowest first): every module of the
 #: package is on exactly one, and imports only modules of the package on lower floors.
 INNER_FLOORS = {
+    "_core": [
+        ["__init__", "errors", "status", "protocols", "interrupts", "schur",
+         "bordered"],                                   # leaves; bordered matrices
+        ["checks", "resources", "banded", "symmetric"],  # checks, memory; level LU;
+                                                        # checked symmetric solves
+        ["threads", "linalg"],                          # BLAS threads; the factorizations
+    ],
+    "continuation": [
+        ["__init__", "options", "branch", "chord"],     # settings; points; chord rules
+        ["events", "corrector"],                        # what is watched; the corrector
+        ["_base"],                                      # the Continuer's stepping loop
+        ["pseudo_arclength", "natural"],                # the continuers
+    ],
     "io": [
         ["records", "journal", "calls", "provenance"],  # the model, frames, calls, who wrote
         ["hdf5"],                                       # the layout and its format versions
@@ -313,8 +326,8 @@ def test_import_loads_no_heavy_dependency():
 MAX_MODULE_LINES = 600
 MAX_FUNCTION_LINES = 80  # code lines, the docstring not counted
 #: Over the limits until the later steps of issue 20 split them (nothing new may appear).
-LARGE_MODULES = {"continuation/_base.py", "_core/linalg.py"}
-LONG_FUNCTIONS = {"continuation/_base.py:iterate"}
+LARGE_MODULES: set[str] = set()
+LONG_FUNCTIONS: set[str] = set()
 #: A longer function says why in its docstring, in these words.
 REASON = re.compile(r"over 80 lines", re.IGNORECASE)
 
