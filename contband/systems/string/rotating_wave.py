@@ -102,21 +102,9 @@ def rotating_wave_branch(system: System, mode: int = 1, max_step: float = 0.01) 
 
 @threads.managed
 def rotating_wave_estimate(system: System, amplitude: float, mode: int = 1) -> dict:
-    r"""Rotating-wave estimate at mid-span ``amplitude`` (A/L).
+    """The estimate of :func:`contband.rotating_wave`, without its argument checks.
 
-    One point of :func:`rotating_wave_branch`: the bracketing step of the branch is
-    refined by Brent's method in T (each evaluation takes the eigenpair nearest to the
-    bracket's, matched by its shape).
-
-    Returns ``tension``, ``velocity_T``, ``F``, ``omega``, ``phi`` (string shape with
-    :math:`\varphi(L/2) = A`), ``amplitude``, and the branch's range ``amplitude_max``
-    (T -> mv^2, F -> 0) and ``amplitude_min`` (where the linear mode at :math:`V_T` is lost
-    on this mesh; 0 if the branch reaches the linear limit).
-
-    Raises
-    ------
-    NoSolutionError
-        If the branch does not reach ``amplitude`` (with its range).
+    Its returns and errors are documented there.
     """
     br = rotating_wave_branch(system, mode)
     a = br["amplitude"]
