@@ -194,15 +194,27 @@ def one_line(err: str) -> str:
     return ("TRACEBACK " if tb else "") + f"{len(lines)} line(s): " + text
 
 
-def run_signal(name, sig, tmp: Path, refs: dict) -> str:
-    out = tmp / f"{name}-{sig}.h5"
-    arch = archive_of(name, out)
+def start_until_points(name, out: Path, arch: Path, tmp: Path):
+    """Start command ``name`` writing ``out`` and wait until ``arch`` has new points.
+
+    Returns the running process, or None (the process killed and reaped) if it ended
+    first.
+    """
     place(name, out, tmp)
     proc = subprocess.Popen(argv(name, out), env=ENV,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    if not wait_for_points(proc, arch):
-        proc.kill()
-        proc.communicate()
+    if wait_for_points(proc, arch):
+        return proc
+    proc.kill()
+    proc.communicate()
+    return None
+
+
+def run_signal(name, sig, tmp: Path, refs: dict) -> str:
+    out = tmp / f"{name}-{sig}.h5"
+    arch = archive_of(name, out)
+    proc = start_until_points(name, out, arch, tmp)
+    if proc is None:
         return "ended before the signal"
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=600)
@@ -266,12 +278,8 @@ def run_disk_mid(name, tmp: Path, refs: dict) -> str:
     try:
         out = mnt / "x.h5"
         arch = archive_of(name, out)
-        place(name, out, tmp)
-        proc = subprocess.Popen(argv(name, out), env=ENV,
-                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-        if not wait_for_points(proc, arch):
-            proc.kill()
-            proc.communicate()
+        proc = start_until_points(name, out, arch, tmp)
+        if proc is None:
             return "ended before the disk filled"
         filler = mnt / "filler"
         try:
