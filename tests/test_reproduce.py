@@ -156,6 +156,15 @@ def test_formulations_quick(tmp_path):
     rows = {(r["modes"], r["static_correction"]): r for r in sec.data["truncated"]}
     assert rows[10, "no"]["error_F_linear"] > rows[50, "no"]["error_F_linear"] > 10
     assert abs(rows[10, "yes"]["error_F_peak"]) < 0.05  # with it: 8.6e-3 % (measured)
+    # Table 1's direct condensation is timed on its first points and extrapolated per
+    # residual evaluation (its cost: sparse LUs per new frequency): the premise is that it
+    # takes the reduced basis's steps, evaluation for evaluation (the --full run: 177 = 177
+    # on 30 points; 1446 against 1458 on the whole curve, with the amplitude crossings)
+    d = sec.data["direct"]
+    assert d["evaluations"] == sec.data["reduced_same_evaluations"] > d["points"]
+    assert d["total_evaluations"] > d["evaluations"]
+    assert d["cpu_total"] == pytest.approx(sec.data["direct_cpu"] / d["evaluations"]
+                                           * d["total_evaluations"], rel=1e-12)
 
 
 def _archive_section(ctx: Context) -> Section:

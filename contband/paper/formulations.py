@@ -19,8 +19,9 @@ unbounded), which puts the peak near A/L = 0.01 as in the paper's Fig. 3.
 * **Table 1**: each formulation with the solver that does its linear solves; the
   decomposed model both with the certified reduced basis (our default) and with one
   sparse LU per harmonic and frequency (``fluid_solver="direct"``, the paper's procedure),
-  timed on the first points of the curve and extrapolated per point (``--full``: the
-  whole curve); wall and CPU times of this process.
+  timed on the first points of the curve and extrapolated per residual evaluation (one
+  set of sparse LUs per new frequency) to the whole curve's count; wall and CPU times of
+  this process.
 """
 
 from __future__ import annotations
@@ -87,7 +88,12 @@ def run(ctx: Context) -> Section:
     sec.text += _text(cfg, runs, levels, direct, rows5, system)
     sec.data.update(errors=errors, truncated=[{k: v for k, v in r.items() if k != "run"}
                                               for r in rows5], all_modes=all_modes,
-                    reference_linear=ref_lin)
+                    reference_linear=ref_lin,
+                    direct={k: direct[k] for k in ("points", "total_points", "evaluations",
+                                                   "total_evaluations", "cpu_total")},
+                    direct_cpu=direct["run"].cpu,
+                    reduced_same_evaluations=(direct["reduced_same_points"].branch.settings[
+                        "counters"]["n_residual"] if direct["extrapolated"] else None))
     sec.figures.append((_fig3(ctx, runs), "Fig. 3: curve AB, A/L against F, without and "
                                           "with radiation damping"))
     sec.figures.append((_fig4(ctx, errors, cfg, runs), "Fig. 4: frequency difference from the "
@@ -119,8 +125,9 @@ def _values(sec, cfg, runs, errors, direct, rows5, system, where) -> None:
                          "decomposed model equals it exactly)"))
     red = runs[("decomposed", "none")] if ("decomposed", "none") in runs else runs[
         ("reference", "none")]
-    how = (f"extrapolated from its first {direct['points']} points to the curve's "
-           f"{direct['total_points']}" if direct["extrapolated"] else "the whole curve")
+    how = (f"measured on its first {direct['points']} points ({direct['evaluations']} "
+           f"residual evaluations) and extrapolated to the curve's "
+           f"{direct['total_evaluations']}" if direct["extrapolated"] else "the whole curve")
     v["t_decomposed"] = Value(direct["cpu_total"], where,
                               f"{note}; fluid_solver=direct (one sparse LU per harmonic and "
                               f"frequency, as the paper), {how}; our default reduced basis: "
@@ -182,8 +189,9 @@ def _tables(cfg, runs, errors, direct, rows5, all_modes, ref_lin) -> list[str]:
     d = direct
     same = d.get("reduced_same_points")
     drow = (f"{d['cpu_total']:.3g} (measured {d['run'].cpu:.3g} s on the first "
-            f"{d['points']} points, {d['run'].per_point:.3g} s per point; the reduced basis "
-            f"{same.cpu:.3g} s on the same points)" if d["extrapolated"]
+            f"{d['points']} points, {d['run'].cpu / max(1, d['evaluations']):.3g} s per "
+            f"residual evaluation, times the curve's {d['total_evaluations']}; the reduced "
+            f"basis {same.cpu:.3g} s on the same points)" if d["extrapolated"]
             else f"{d['cpu_total']:.3g}")
     rows = [["full coupled", SOLVERS["full"], 86873,
              f"{full.cpu:.3g}" if full else "not run (--quick)", len(full.branch) if full else "-"],
@@ -194,7 +202,7 @@ def _tables(cfg, runs, errors, direct, rows5, all_modes, ref_lin) -> list[str]:
              f"{modal.cpu:.3g}", len(modal.branch)],
             ["decomposed and mode superposed: modal analysis", "dense eigenproblem of the "
              "loaded symmetry class", 294, f"{modal.setup:.3g}", "-"]]
-    how = ("extrapolated per point from the first points" if d["extrapolated"]
+    how = ("extrapolated per residual evaluation from the first points" if d["extrapolated"]
            else "the whole curve")
     out.append("Table 1 (curve AB without radiation; CPU seconds of the worker process, this "
                f"machine; the direct condensation: {how}):\n\n" + markdown_table(

@@ -46,8 +46,11 @@ SETTINGS = {
     "quick": dict(level=0, full=(), modes=(10, 50), n_levels=8, direct_points=4),
     "default": dict(level=1, full=("none", "all"), modes=(10, 50, 200, 600), n_levels=16,
                     direct_points=6),
+    # --full times the direct condensation on 30 points, not the whole curve: traced all
+    # the way (107 points) it took 841 s CPU of a 30-minute run, and 30 points extrapolated
+    # per residual evaluation predict it to 2.5 % (820 s; per point: 358 s)
     "full": dict(level=1, full=("none", "all"), modes=(10, 50, 200, 600), n_levels=24,
-                 direct_points=None),
+                 direct_points=30),
 }
 
 
@@ -282,14 +285,21 @@ def _direct(cfg: dict, runs: dict) -> dict:
     """The decomposed model with one sparse LU per harmonic and frequency (the paper's way).
 
     Timed on the first ``direct_points`` points (the reduced basis on the same points beside
-    it) and extrapolated per point to the whole curve; ``--full`` (None) traces it all.
+    it) and extrapolated to the whole curve (``None``: traced all the way) by residual
+    evaluations, not by points: its cost is one set of sparse LUs per new frequency, that is
+    per residual evaluation, and the whole curve with the reduced basis takes the same
+    corrector steps (the two solvers agree to 1e-11 %), so the reduced basis's count of
+    residual evaluations is the direct solver's. Per point would miss that the folds take
+    several times the evaluations of the first points.
     """
     n = cfg["direct_points"]
     d = runs["direct"]
-    total = len(runs[("decomposed", "none")].branch) if ("decomposed", "none") in runs \
-        else len(runs[("reference", "none")].branch)
-    out = {"run": d, "points": len(d.branch), "total_points": total,
-           "cpu_total": d.cpu if n is None else d.per_point * total,
+    whole = (runs.get(("decomposed", "none")) or runs[("reference", "none")]).branch
+    evaluations = whole.settings["counters"]["n_residual"]
+    sample = d.branch.settings["counters"]["n_residual"]
+    out = {"run": d, "points": len(d.branch), "total_points": len(whole),
+           "evaluations": sample, "total_evaluations": evaluations,
+           "cpu_total": d.cpu if n is None else d.cpu / max(1, sample) * evaluations,
            "extrapolated": n is not None}
     if n is not None:
         out["reduced_same_points"] = runs["reduced_same_points"]
