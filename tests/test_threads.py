@@ -82,12 +82,14 @@ def test_variables_set_after_import_leave_the_policy_on(no_env, monkeypatch):
     assert out.stdout.strip() == "True"
 
 
-def test_large_problems_may_use_the_idle_cores(no_env):
-    assert threads.automatic_threads(threads.PARALLEL_MIN_DENSE - 1, False) == 1
-    assert threads.automatic_threads(threads.PARALLEL_MIN_SPARSE - 1, True) == 1
-    n = threads.automatic_threads(threads.PARALLEL_MIN_DENSE, False)
-    assert 1 <= n <= threads.available_cores()
-    assert 1 <= threads.idle_cores() <= threads.available_cores()
+def test_the_automatic_count_is_one_thread_at_every_size_whatever_the_load(no_env):
+    # the bits of OpenBLAS's LUs and products depend on the thread count: a count read
+    # from the load made the results depend on it
+    for size in (10, 2000, 10**6):
+        for sparse in (False, True):
+            assert threads.automatic_threads(size, sparse) == 1
+            assert threads.planned_threads(size, sparse) == 1
+    assert 1 <= threads.available_cores()
 
 
 def test_nested_analyses_follow_the_inner_size(no_env):

@@ -15,10 +15,16 @@ the default thread count than with one thread on a two-core machine with one cor
    local cluster sets all three to 1 in the client process for its workers (the policy
    then left every later analysis at the default thread count: a test of the
    formulations section took 486 s of CPU after the Dask tests instead of 30 s);
-3. otherwise automatic: one thread, unless the problem is large enough for a
-   multithreaded factorization to pay off (:data:`PARALLEL_MIN_DENSE` unknowns dense,
-   :data:`PARALLEL_MIN_SPARSE` sparse, measured in ``bench_threads.py``); then as many
-   threads as there are idle cores when the analysis starts (at least one).
+3. otherwise automatic: one thread, at every size. It used to be as many threads as
+   there were idle cores when a large analysis (2000 dense unknowns) started, which made
+   the results depend on the load: OpenBLAS's products and LUs round differently with
+   another thread count (a 2500² LU, a matrix product, a dense solve, the norm of 2e5
+   entries: none kept its bits between 1 and 2 threads), enough to change a step
+   decision. One thread is also what every task of
+   :func:`contband.execution.run_tasks` uses, so an analysis computes the same bits
+   alone, in a batch, in a worker and under any load; on a loaded machine it is also the
+   faster choice (a 2500² LU took 1.49 times as long with 2 threads at load 4, a 3100²
+   one 1.19 times). More threads are the user's choice (1. or 2.).
 
 The limits apply while an analysis runs (:func:`solving`), and while any other entry point
 that runs dense linear algebra of its own runs (:func:`managed`: linear modes, Floquet
@@ -38,16 +44,13 @@ import inspect
 import os
 import threading
 
+from contband._core import scope
 from contband._core.errors import ParameterError
 
 #: Environment variables that, when set, leave the thread pools to the user.
 ENV_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 #: Their values when contband was imported (the user's; see the module docstring).
 USER_ENVIRONMENT = {v: os.environ.get(v) for v in ENV_VARIABLES}
-#: Smallest dense system (unknowns) whose LU is faster with more threads (bench_threads.py).
-PARALLEL_MIN_DENSE = 2000
-#: Smallest sparse system (unknowns) whose SuperLU factorization gains from BLAS threads.
-PARALLEL_MIN_SPARSE = 200_000
 
 _state = threading.local()  # the plan of the running analysis (per thread)
 _setting: int | None = None
@@ -94,28 +97,12 @@ def available_cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def idle_cores() -> int:
-    """Cores not busy with other runnable tasks right now (at least 1).
-
-    Read from the instantaneous count of runnable tasks in ``/proc/loadavg`` (this
-    process is one of them); elsewhere the one-minute load average.
-    """
-    cores = available_cores()
-    try:
-        with open("/proc/loadavg") as fh:
-            running = int(fh.read().split()[3].split("/")[0]) - 1  # without ourselves
-    except (OSError, ValueError, IndexError):
-        try:
-            running = int(os.getloadavg()[0])
-        except OSError:  # pragma: no cover
-            running = 0
-    return max(1, min(cores, cores - running))
-
-
 def automatic_threads(size: int, sparse: bool) -> int:
-    """Threads the automatic policy gives a problem of ``size`` unknowns."""
-    large = size >= (PARALLEL_MIN_SPARSE if sparse else PARALLEL_MIN_DENSE)
-    return idle_cores() if large else 1
+    """Threads the automatic policy gives a problem of ``size`` unknowns: one (see above).
+
+    Never a count read from the load: the bits of the result depend on it.
+    """
+    return 1
 
 
 def planned_threads(size: int, sparse: bool) -> int | None:
@@ -225,7 +212,7 @@ def managed(fn):
             valid = ", ".join(n for n, p in signature.parameters.items()
                               if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD))
             raise ParameterError(f"{fn.__name__}() {exc}; valid arguments: {valid}") from None
-        with solving(0, False):
+        with scope.run(), solving(0, False):  # the run's own caches (contband._core.scope)
             return fn(*args, **kwargs)
     return wrapper
 

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from contband._core import interrupts, threads
+from contband._core import interrupts, scope, threads
 from contband._core.errors import ModelError, ParameterError
 from contband._core.status import Status
 from contband.analyses.amplitude import peak, peak_location, span_peak
@@ -248,7 +248,7 @@ def trace(problem, u0: np.ndarray, lam0: float, *, control: HarmonicControl,
     monitor = Monitor(limits or Limits(), control, cont.step.ds, holder)
     run = ControlRun(holder, cont, control, branch, monitor)
     tr = _Tracing(holder, cont, branch, run, monitor, sink, progress, stability, started)
-    with threads.solving(problem.size, problem.hb.sparse) as plan:
+    with scope.run(), threads.solving(problem.size, problem.hb.sparse) as plan:
         tr.plan = plan
         try:
             new_segment = True

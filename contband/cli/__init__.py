@@ -230,9 +230,10 @@ def _main(argv: list[str] | None) -> int:
     with warnings.catch_warnings():
         warnings.showwarning = _one_line_warning
         try:
-            from contband._core import threads
+            from contband._core import scope, threads
 
-            with threads.limit(getattr(args, "threads", None)), threads.solving(0, False):
+            with (threads.limit(getattr(args, "threads", None)), threads.solving(0, False),
+                  scope.run()):
                 rc = args.run(args)
             sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
             return rc

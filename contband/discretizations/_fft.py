@@ -57,15 +57,38 @@ def _plans(n_time: int, m: int):
     return _thread_plans(n_time, m, threading.get_ident())
 
 
+#: FFTW's planner rigour. ``FFTW_ESTIMATE`` picks the algorithm by rules, the same in
+#: every run; ``FFTW_MEASURE``/``PATIENT`` time candidates and may pick another one in
+#: the next run (other rounding: results not reproducible bit for bit). The cost of
+#: estimating is measured in ``studies/benchmarks/bench_fft_planning.py``.
+PLANNER_EFFORT = "FFTW_ESTIMATE"
+_planning = threading.Lock()
+
+
 @lru_cache(maxsize=256)
 def _thread_plans(n_time: int, m: int, thread: int):
+    """The plans, made without the process's wisdom.
+
+    FFTW reuses any wisdom of the process for a size, even in an estimated plan: after
+    the user's (or another library's) ``FFTW_MEASURE`` plan of the same shape, an
+    estimated plan took the measured algorithm and its rounding (measured: 128 x 50
+    transforms differed by 9e-15). So the wisdom is set aside while contband plans and
+    put back afterwards, unchanged.
+    """
     pyfftw = _pyfftw()
-    a = pyfftw.empty_aligned((n_time, m), dtype="float64")
-    fwd = pyfftw.builders.rfft(a, axis=0, threads=1, planner_effort="FFTW_ESTIMATE",
-                               avoid_copy=False)
-    c = pyfftw.empty_aligned((n_time // 2 + 1, m), dtype="complex128")
-    inv = pyfftw.builders.irfft(c, n=n_time, axis=0, threads=1,
-                                planner_effort="FFTW_ESTIMATE", avoid_copy=False)
+    with _planning:
+        saved = pyfftw.export_wisdom()
+        pyfftw.forget_wisdom()
+        try:
+            a = pyfftw.empty_aligned((n_time, m), dtype="float64")
+            fwd = pyfftw.builders.rfft(a, axis=0, threads=1, planner_effort=PLANNER_EFFORT,
+                                       avoid_copy=False)
+            c = pyfftw.empty_aligned((n_time // 2 + 1, m), dtype="complex128")
+            inv = pyfftw.builders.irfft(c, n=n_time, axis=0, threads=1,
+                                        planner_effort=PLANNER_EFFORT, avoid_copy=False)
+        finally:
+            pyfftw.forget_wisdom()
+            pyfftw.import_wisdom(saved)
     return fwd, inv
 
 

@@ -56,7 +56,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
-from contband._core import interrupts
+from contband._core import interrupts, scope
 from contband._core.errors import ParameterError
 from contband._core.status import Status
 from contband._core.threads import available_cores
@@ -197,7 +197,9 @@ def _deliver(task: Task, out: Any) -> Any:
 
 def _call(task: Task, threads: int | None) -> _Outcome:
     """Run ``task`` (module level: picklable to the workers); ``threads=None``: as set."""
-    with running(), _captured() as messages:
+    # a fresh run (contband._core.scope): a task's bits do not depend on what ran before
+    # it in the same process, so not on the worker, the executor or the worker count
+    with scope.run(fresh=True), running(), _captured() as messages:
         if threads is None:
             result = task.function(**dict(task.kwargs))
         else:

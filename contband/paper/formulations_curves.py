@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from contband._core import scope
 from contband._core.errors import ContbandError
 from contband.analyses.response import forced_response
 from contband.paper.context import Context
@@ -75,11 +76,16 @@ def curve_ab(level: int, name: str, amplitudes=(), scale: float = 1.0,
              max_points: int | None = None, **parameters) -> Run:
     """Trace curve AB over ``F_RANGE`` times ``scale``.
 
-    The fluid caches are cleared first, so that the time includes building the reduced
-    bases (decomposed) or the modal analysis (modal, timed apart as in Table 1).
+    The fluid modes are cleared first and the curve runs in a run of its own
+    (:mod:`contband._core.scope`), so that the time includes building the reduced bases
+    (decomposed) or the modal analysis (modal, timed apart as in Table 1).
     """
-    for cached in (band_module._modes, band_module._basis, band_module._modal_basis):
-        cached.cache_clear()
+    band_module._modes.cache_clear()
+    with scope.run(fresh=True):
+        return _curve_ab(level, name, amplitudes, scale, max_points, **parameters)
+
+
+def _curve_ab(level, name, amplitudes, scale, max_points, **parameters) -> Run:
     t0 = time.perf_counter()
     system = _system(level, **parameters)
     if parameters.get("formulation") == "modal":

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from contband._core import interrupts, threads
+from contband._core import interrupts, scope, threads
 from contband._core.errors import ContbandError, ParameterError, PathError
 from contband.execution import cores
 from contband.paper.context import MODES, Context
@@ -155,7 +155,9 @@ def reproduce(mode: str = "default", out="reproduce", *, sections: Sequence[str]
             ctx.log(f"section {name} ({mode})")
             load0 = _load()
             try:
-                with _collected() as messages:
+                # a fresh run (contband._core.scope): a section computes the same bits
+                # whether or not the sections before it ran in this process
+                with _collected() as messages, scope.run(fresh=True):
                     sec = module.run(ctx)
             except ContbandError as exc:
                 failures[name] = f"{type(exc).__name__}: {exc}"

@@ -19,6 +19,7 @@ import scipy.linalg as sla
 
 from contband._core import threads
 from contband._core.errors import NoSolutionError
+from contband._core.linalg import start_vector
 
 
 class ComplexFrequencyWarning(RuntimeWarning):
@@ -208,7 +209,9 @@ def neutral_modes(m, c, k, rtol: float, near: complex | None = None, count: int 
         lu = sla.lu_factor(a - near * b)
         op = spla.LinearOperator((2 * n, 2 * n), dtype=complex,
                                  matvec=lambda x: sla.lu_solve(lu, b @ x))
-        mu, vec = spla.eigs(op, k=min(count, 2 * n - 2), which="LM")
+        # a fixed start vector: ARPACK's default is random (a process-wide generator)
+        mu, vec = spla.eigs(op, k=min(count, 2 * n - 2), which="LM",
+                            v0=start_vector(2 * n).astype(complex))
         lam = near + 1.0 / mu
         vec = vec[:n]
         tol = 1e-7 * max(np.max(np.abs(lam)), abs(near))

@@ -36,6 +36,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 import contband
+from contband._core import scope
 from contband._core.linalg import Factorization, bordered
 from contband.analyses.response import linear_guess
 from contband.discretizations.harmonic_balance import HarmonicBalance
@@ -102,8 +103,8 @@ def run_curve(formulation: str, radiation: str, level: int, f_range=F_RANGE,
               report_at=(), **extra):
     """One traced curve AB. Returns (branch, modal_time, solve_time, counter)."""
     band_module._modes.cache_clear()  # the modal analysis is part of what we time
-    band_module._basis.cache_clear()  # and so is building the reduced fluid bases
-    band_module._modal_basis.cache_clear()
+    # and so is building the reduced fluid bases: the caller runs each curve in a fresh
+    # run (contband._core.scope), whose bases are built from nothing
     t0 = time.perf_counter()
     system = make_system(formulation, radiation, level, **extra)
     t1 = time.perf_counter()
@@ -215,15 +216,16 @@ def scaling(levels, repeats: int, radiation: str, max_curve_level: dict) -> list
                 continue
             extra = {"n_modes": 200} if form == "modal_200" else {}
             try:
-                br, tm, ts, _ = run_curve("modal" if form == "modal_200" else form, radiation,
-                                          level, **extra)
+                with scope.run(fresh=True):  # the curve's own reduced bases, read after it
+                    br, tm, ts, _ = run_curve("modal" if form == "modal_200" else form,
+                                              radiation, level, **extra)
+                    system = make_system("decomposed", radiation, level)
+                    basis = band_module._basis(system._key)
             except MemoryError:
                 print(f"  {form} level {level}: out of memory", flush=True)
                 continue
-            system = make_system("decomposed", radiation, level)
             lus = size = ""
-            if form == "decomposed":  # the run's basis (cached per fluid geometry)
-                basis = band_module._basis(system._key)
+            if form == "decomposed":  # the run's basis (per fluid geometry and run)
                 lus, size = basis.n_factorizations, basis.size
             rows.append(dict(kind="curve", formulation=form, level=level,
                              n_fluid=system.n_fluid, modal=tm, solve=ts, points=len(br),

@@ -51,7 +51,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from contband._core import threads
+from contband._core import scope, threads
 from contband._core.errors import ParameterError
 from contband._core.linalg import solve_symmetric
 from contband.systems._base import Excitation, LinearDerivative, System
@@ -110,7 +110,10 @@ class BandInAir(System):
         self._S = self.fluid.coupling(s.w_dofs[cols], s.n_dof)  # (n_fluid, n_s)
         self._wcols = s.w_dofs[cols]
         self._S_w = self.fluid.S.toarray().astype(complex)  # (n_fluid, n_w), dense RHS
-        self._cache: OrderedDict = OrderedDict()
+        # what the condensed operator depends on besides s (its cache, per run: scope)
+        self._cache_key = ("condensed", self._key, s.n_dof, tuple(self._wcols.tolist()),
+                           p["formulation"], p["fluid_solver"], p["n_modes"],
+                           p["modal_damping"], p["static_correction"])
         self._n_s = s.n_dof
         self._rho = float(p["air_density"])
         self._form = p["formulation"]
@@ -342,14 +345,18 @@ class BandInAir(System):
         ix = np.ix_(self._wcols, self._wcols)
         self._sigma_w = np.ascontiguousarray(self._sigma[:, self._wcols])
         self._static_w = None if self._static is None else self._static[ix]
-        if not self._delta_diagonal:
-            self._modal_basis = modal_basis(self._key, n_modes)
 
     def _condensed(self, s: float) -> tuple[np.ndarray, np.ndarray]:
-        """:math:`G(s) = S^T\\hat Z(s)^{-1}S` and :math:`dG/ds` (cached per ``s``)."""
-        if s in self._cache:
-            self._cache.move_to_end(s)
-            return self._cache[s]
+        """:math:`G(s) = S^T\\hat Z(s)^{-1}S` and :math:`dG/ds` (cached per ``s``).
+
+        The cache and the reduced bases behind it are shared by the systems on the same
+        fluid within one run (:mod:`contband._core.scope`), so the value at ``s`` does
+        not depend on what ran before in the process.
+        """
+        cache = scope.cached(self._cache_key, OrderedDict)
+        if s in cache:
+            cache.move_to_end(s)
+            return cache[s]
         # only the transverse DOFs couple to the air: work on their columns
         if self._form == "modal" and self._delta_diagonal:
             # diagonal modal damping (or none): divisions only, [KL09] Eq. 24
@@ -361,7 +368,7 @@ class BandInAir(System):
         elif self._form == "modal":
             # full projected damping: a dense modal system per s, solved through a
             # certified reduced basis like the decomposed fluid
-            gw, dgw = self._modal_basis.condensed(s)
+            gw, dgw = modal_basis(self._key, int(self.p["n_modes"])).condensed(s)
         else:
             if self.p["fluid_solver"] == "reduced":
                 gw, dgw = condensation_basis(self._key).condensed(s)
@@ -382,9 +389,9 @@ class BandInAir(System):
         ix = np.ix_(self._wcols, self._wcols)
         g[ix], dg[ix] = gw, dgw
         g, dg = self._sym * np.asarray(g), self._sym * np.asarray(dg)
-        self._cache[s] = (g, dg)
-        if len(self._cache) > 64:
-            self._cache.popitem(last=False)
+        cache[s] = (g, dg)
+        if len(cache) > 64:
+            cache.popitem(last=False)
         return g, dg
 
     def harmonic_operator(self, k: int, omega: float):

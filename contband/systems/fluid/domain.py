@@ -5,8 +5,9 @@ one set of acoustic matrices (:mod:`contband.systems.fluid.acoustic`), cached an
 by every :class:`~contband.systems.fluid.band.BandInAir` on it (parameter sweeps reuse
 them), and so are what is computed from them once: the symmetry classes of the pressure
 field (the band loads only the class odd in :math:`z` and even in :math:`y`), the fluid
-modes :math:`H\phi = \theta L\phi`, the reduced bases of the condensation and the
-incompressible added mass. Also the sizes of a geometry counted without building it (for
+modes :math:`H\phi = \theta L\phi` and the incompressible added mass. The reduced bases
+of the condensation, which grow as they are used, are shared within one run only
+(:mod:`contband._core.scope`). Also the sizes of a geometry counted without building it (for
 the memory estimates).
 """
 
@@ -19,7 +20,8 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from contband._core import threads
+from contband._core import scope, threads
+from contband._core.linalg import start_vector
 from contband.systems._base import Parameter
 from contband.systems.fluid.acoustic import assemble, static_added_mass
 from contband.systems.fluid.mesh import BoxMesh
@@ -234,24 +236,32 @@ def fluid_modes(key, n_modes: int):
     else:
         # shift-invert about a small negative shift (H is singular)
         shift = -1e-3 * abs(fl.H.diagonal().mean() / fl.L.diagonal().mean())
+        # a fixed start vector: ARPACK's default is random, drawn from a generator that
+        # lives in the process, so the modes (and their signs) changed from call to call
         theta, phi = spla.eigsh(fl.H.tocsc(), k=n_modes + 1, M=fl.L.tocsc(), sigma=shift,
-                                which="LM")
+                                which="LM", v0=start_vector(n))
         order = np.argsort(theta)
         theta, phi = theta[order], phi[:, order]
     # drop the constant-pressure mode (theta = 0); it does not couple: S^T 1 = 0
     return theta[1:], phi[:, 1:]
 
 
-@lru_cache(maxsize=8)
-@threads.managed
 def condensation_basis(key) -> CondensationBasis:
-    r"""The reduced basis of one fluid geometry, shared by all systems on it (it only grows).
+    r"""The reduced basis of one fluid geometry, shared by the systems on it within a run.
 
-    It works on the loaded symmetry class (:func:`coupling_class_basis`, a quarter of the
-    fluid), which is exact: :math:`S^T\hat Z^{-1}S = S_c^T\hat Z_c^{-1}S_c` with
-    :math:`S_c = T^TS`, :math:`\hat Z_c = T^T\hat ZT`, since :math:`S` lies in that class and
-    :math:`\hat Z` keeps it.
+    It grows with the frequencies asked for, and what it returns depends on its content
+    at the level of rounding, so it lives for one run (:mod:`contband._core.scope`: one
+    analysis or task), not for the process: a branch's bits do not depend on what ran
+    before it. It works on the loaded symmetry class (:func:`coupling_class_basis`, a
+    quarter of the fluid), which is exact: :math:`S^T\hat Z^{-1}S = S_c^T\hat Z_c^{-1}S_c`
+    with :math:`S_c = T^TS`, :math:`\hat Z_c = T^T\hat ZT`, since :math:`S` lies in that
+    class and :math:`\hat Z` keeps it.
     """
+    return scope.cached(("condensation_basis", key), lambda: _condensation_basis(key))
+
+
+@threads.managed
+def _condensation_basis(key) -> CondensationBasis:
     mesh, fl = fluid_domain(*key)
     t = coupling_class_basis(mesh, fl)
     if t is None:
@@ -261,10 +271,16 @@ def condensation_basis(key) -> CondensationBasis:
                              np.asarray(tt @ fl.S.toarray()))
 
 
-@lru_cache(maxsize=8)
-@threads.managed
 def modal_basis(key, n_modes: int) -> CondensationBasis:
-    """Reduced basis of the modal system :math:`\\Theta - s^2I + is\\Delta` (full damping)."""
+    r"""Reduced basis of the modal system :math:`\Theta - s^2I + is\Delta` (full damping).
+
+    Per run, like :func:`condensation_basis`.
+    """
+    return scope.cached(("modal_basis", key, n_modes), lambda: _modal_basis(key, n_modes))
+
+
+@threads.managed
+def _modal_basis(key, n_modes: int) -> CondensationBasis:
     mesh, fl = fluid_domain(*key)
     theta, phi = fluid_modes(key, n_modes)
     band_w = np.asarray(phi.T @ fl.S)  # Sigma on the transverse DOFs
