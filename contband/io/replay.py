@@ -7,6 +7,8 @@
 from __future__ import annotations
 
 import logging
+import os
+import time
 from typing import Any
 
 from contband._core.errors import ArchiveFormatError
@@ -59,31 +61,83 @@ def count_points(state: ArchiveState) -> int:
     return n + sum(len(b.points) for s in state.surfaces.values() for b in s.branches.values())
 
 
+#: Reads of the snapshot and its journal before a journal that does not belong to the
+#: snapshot is ignored. A writer that starts a journal (a run's first change, a resume
+#: folding the old journal in) replaces the snapshot, then truncates the journal and
+#: writes the new id: a reader in between sees a snapshot and a journal of two
+#: generations, and reads both again.
+READ_ATTEMPTS = 6
+
+
+def _pause(attempt: int) -> None:
+    """Wait before read ``attempt + 2`` (the writer finishes its swap; 0.01 s doubling)."""
+    time.sleep(0.01 * 2 ** attempt)
+
+
 def state_of(path) -> tuple[ArchiveState, int]:
-    """The archive's state with the journal's newer records; also their count."""
-    state = hdf5.decode(path)
+    """The archive's state with the journal's newer records; also their count.
+
+    Consistent while a writer works on the file: a snapshot and a journal caught in the
+    middle of a swap (ids that do not match, or a journal swapped or deleted while it was
+    read) are read again, up to :data:`READ_ATTEMPTS` times; only a journal that still
+    does not match then is ignored, with a warning.
+    """
     jp = journal_path(path)
-    jid = state.attrs.get("journal_id", "")
-    if not jid or not jp.exists():
-        return state, 0
+    for attempt in range(READ_ATTEMPTS):
+        if attempt:
+            _pause(attempt - 1)
+        read = _read(path, jp)
+        if read is not None:
+            state, n, misfit = read
+            if misfit:
+                log.warning(misfit)
+            return state, n
+    log.warning("%s does not belong to %s; ignored", jp, path)
+    return hdf5.decode(path), 0
+
+
+def _identity(path):
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return st.st_ino, st.st_size, st.st_mtime_ns
+
+
+def _journal_id(jp) -> str | None:
+    """The id in the journal's header record (None: no journal, or no header)."""
     first = next(journal.records(jp), None)
-    if first is None or first[1].get("t") != "journal" or first[1].get("id") != jid:
-        log.warning("%s does not belong to %s; ignored", jp, path)
-        return state, 0
-    n = 0
+    if first is None or first[1].get("t") != "journal":
+        return None
+    return first[1].get("id")
+
+
+def _read(path, jp):
+    """``(state, records applied, warning or "")``, or None when caught in a swap."""
+    before = _identity(path)
+    state = hdf5.decode(path)
+    jid = state.attrs.get("journal_id", "")
+    if not jid:
+        return state, 0, ""
+    if not jp.exists():  # copied alone, or the final snapshot came meanwhile
+        return (state, 0, "") if _identity(path) == before else None
+    if _journal_id(jp) != jid:  # another generation's, or truncated and not begun yet
+        return None
     try:
         start = int(state.attrs.get("journal_offset", 0))
     except (TypeError, ValueError):
         raise ArchiveFormatError(f"{path}: journal_offset "
                                  f"{state.attrs.get('journal_offset')!r} is not an "
                                  "integer") from None
+    n, misfit = 0, ""
     for _, rec in journal.records(jp, start):
         try:
             apply(state, rec)
         except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
-            log.warning("%s: record %d does not fit the archive (%s: %s); the %d "
-                        "records before it are kept", jp, n + 1, type(exc).__name__, exc, n)
+            misfit = (f"{jp}: record {n + 1} does not fit the archive "
+                      f"({type(exc).__name__}: {exc}); the {n} records before it are kept")
             break
         n += 1
-    return state, n
-
+    if _journal_id(jp) != jid:  # truncated for a new journal while it was read
+        return None
+    return state, n, misfit
