@@ -537,23 +537,9 @@ def test_every_command_stops_on_sigterm_keeps_its_points_and_recovers(command, t
     cell = ft.run_signal(command, signal.SIGTERM, tmp_path, {command: ref})
     assert cell.startswith("rc 143; kept "), cell
     assert "1 line(s): contband: interrupted (SIGTERM)" in cell and "TRACEBACK" not in cell
-    if base != "reproduce":
-        assert " rc 0, = ref" in cell or " rc 1, = ref" in cell, cell  # to rounding at most
-        return
-    # reproduce is recovered by running it again, which recomputes the unfinished sections:
-    # it is not bit-reproducible run to run (a level set of Fig. 7 took 19 points in one
-    # run and 18 in another after differences of 1e-16), so the rerun must end and hold
-    # every branch and task of the reference, with the same statuses
-    from contband.io.archive import read
-
-    assert " again rc 0" in cell, cell
-    got, want = read(tmp_path / "rep" / "reproduce.h5"), read(ref)
-    assert set(got.branches) == set(want.branches)
-    assert {n: t.status for n, t in got.branches.items()} == {
-        n: t.status for n, t in want.branches.items()}
-    for n, s in want.surfaces.items():
-        assert [(q["name"], q["status"]) for q in got.surfaces[n].tasks] == [
-            (q["name"], q["status"]) for q in s.tasks]
+    # bit for bit, reproduce too: run again, it recomputes the unfinished sections and
+    # tasks, and a branch's bits do not depend on what ran before it in the process
+    assert " rc 0, = ref" in cell or " rc 1, = ref" in cell, cell
 
 
 @pytest.mark.slow
