@@ -38,7 +38,7 @@ FLOORS = [
 INNER_FLOORS = {
     "_core": [
         ["__init__", "errors", "status", "protocols", "interrupts", "schur",
-         "bordered"],                                   # leaves; bordered matrices
+         "bordered", "scope"],                          # leaves; bordered matrices; runs
         ["checks", "resources", "banded", "symmetric"],  # checks, memory; level LU;
                                                         # checked symmetric solves
         ["threads", "linalg"],                          # BLAS threads; the factorizations
