@@ -37,6 +37,9 @@ API (stable; :mod:`contband.analyses` surfaces and ``contband batch`` build on i
   whose step sizes then differ; bench_parallel.py) while tasks are otherwise
   deterministic, the results are the same bit for bit whatever the executor and the
   worker count (tested) as long as ``threads`` is the same.
+* Every task starts a fresh run (:mod:`contband._core.scope`): what grows as it is used
+  (the fluid's reduced bases) is the task's own, so its bits do not depend on the tasks
+  its worker ran before (tests/test_reproducible.py).
 
 :func:`dask_client` lives in :mod:`contband.execution.dask_backend`, the only module
 that imports Dask (``pip install "contband[dask]"``).
