@@ -98,6 +98,7 @@ def test_fft_plans_ignore_the_wisdom_of_the_process():
     pytest.importorskip("pyfftw")
     import pyfftw.builders
 
+    from contband._core import scope
     from contband.discretizations import _fft
 
     x = np.random.default_rng(0).standard_normal((128, 50))
@@ -109,5 +110,7 @@ def test_fft_plans_ignore_the_wisdom_of_the_process():
                          planner_effort="FFTW_PATIENT", avoid_copy=False)
     wisdom = [set(w.splitlines()) for w in pyfftw.export_wisdom()]
     _fft._thread_plans.cache_clear()
-    assert np.array_equal(_fft.rfft(x), before)
+    with scope.run(fresh=True):  # the next analysis (the wisdom is looked at once per run)
+        assert np.array_equal(_fft.rfft(x), before)
     assert [set(w.splitlines()) for w in pyfftw.export_wisdom()] == wisdom  # left as it was
+    pyfftw.forget_wisdom()

@@ -14,6 +14,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from contband._core import scope
+
 #: Whether pyfftw is installed (it is imported at the first transform, see :func:`_pyfftw`).
 HAS_PYFFTW = importlib.util.find_spec("pyfftw") is not None
 if not HAS_PYFFTW:  # pragma: no cover - exercised only without pyfftw
@@ -67,18 +69,21 @@ _planning = threading.Lock()
 
 @lru_cache(maxsize=256)
 def _thread_plans(n_time: int, m: int, thread: int):
-    """The plans, made without the process's wisdom.
+    """The plans, made without any wisdom of the process.
 
-    FFTW reuses any wisdom of the process for a size, even in an estimated plan: after
-    the user's (or another library's) ``FFTW_MEASURE`` plan of the same shape, an
-    estimated plan took the measured algorithm and its rounding (measured: 128 x 50
-    transforms differed by 9e-15). So the wisdom is set aside while contband plans and
-    put back afterwards, unchanged.
+    FFTW reuses the process's wisdom for a size even in an estimated plan: after the
+    user's (or another library's) ``FFTW_MEASURE`` or ``PATIENT`` plan of the same shape,
+    an estimated plan took the timed algorithm and its rounding (measured: 128 x 50
+    transforms differed by 9e-15). Estimated plans add no wisdom, so there is none unless
+    someone else planned or imported it; then it is set aside while contband plans and
+    put back unchanged. Whether there is any is read once per run
+    (:mod:`contband._core.scope`): reading FFTW's wisdom costs 10-20 ms, planning 0.2 ms.
     """
     pyfftw = _pyfftw()
     with _planning:
-        saved = pyfftw.export_wisdom()
-        pyfftw.forget_wisdom()
+        saved = scope.cached("fftw wisdom", _foreign_wisdom)
+        if saved is not None:
+            pyfftw.forget_wisdom()
         try:
             a = pyfftw.empty_aligned((n_time, m), dtype="float64")
             fwd = pyfftw.builders.rfft(a, axis=0, threads=1, planner_effort=PLANNER_EFFORT,
@@ -87,9 +92,16 @@ def _thread_plans(n_time: int, m: int, thread: int):
             inv = pyfftw.builders.irfft(c, n=n_time, axis=0, threads=1,
                                         planner_effort=PLANNER_EFFORT, avoid_copy=False)
         finally:
-            pyfftw.forget_wisdom()
-            pyfftw.import_wisdom(saved)
+            if saved is not None:
+                pyfftw.forget_wisdom()
+                pyfftw.import_wisdom(saved)
     return fwd, inv
+
+
+def _foreign_wisdom():
+    """The process's FFTW wisdom if it has any entry (someone planned by timing), else None."""
+    wisdom = _pyfftw().export_wisdom()
+    return wisdom if any(w.count(b"(") > 1 for w in wisdom) else None
 
 
 def rfft(x: np.ndarray) -> np.ndarray:
