@@ -37,6 +37,9 @@ API (stable; :mod:`contband.analyses` surfaces and ``contband batch`` build on i
   whose step sizes then differ; bench_parallel.py) while tasks are otherwise
   deterministic, the results are the same bit for bit whatever the executor and the
   worker count (tested) as long as ``threads`` is the same.
+* Every task starts a fresh run (:mod:`contband._core.scope`): what grows as it is used
+  (the fluid's reduced bases) is the task's own, so its bits do not depend on the tasks
+  its worker ran before (tests/test_reproducible.py).
 
 :func:`dask_client` lives in :mod:`contband.execution.dask_backend`, the only module
 that imports Dask (``pip install "contband[dask]"``).
@@ -56,7 +59,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
-from contband._core import interrupts
+from contband._core import interrupts, scope
 from contband._core.errors import ParameterError
 from contband._core.status import Status
 from contband._core.threads import available_cores
@@ -197,7 +200,9 @@ def _deliver(task: Task, out: Any) -> Any:
 
 def _call(task: Task, threads: int | None) -> _Outcome:
     """Run ``task`` (module level: picklable to the workers); ``threads=None``: as set."""
-    with running(), _captured() as messages:
+    # a fresh run (contband._core.scope): a task's bits do not depend on what ran before
+    # it in the same process, so not on the worker, the executor or the worker count
+    with scope.run(fresh=True), running(), _captured() as messages:
         if threads is None:
             result = task.function(**dict(task.kwargs))
         else:
