@@ -1369,3 +1369,133 @@ CORPUS_API = [
                          ids=[c[0] for c in CORPUS_API])
 def test_api_corpus_of_malformed_values(call, needle, api_dir, monkeypatch):
     test_api_bad_input_everywhere(call, needle, api_dir, monkeypatch)
+
+
+# -- issue 16's edges: types, bounds, caps and options without effect ------------------------
+def _subharmonic(*args):
+    from contband.systems.subharmonic import Subharmonic
+
+    return Subharmonic(*args)
+
+
+def _systems():
+    """Every built-in model class with one float parameter (and one integer where it has)."""
+    from contband.systems.fluid.modal_state import ModalStateBand
+
+    return [(cb.Duffing, "k3", None), (cb.CoupledDuffing, "k", None),
+            (cb.VacuumString, "velocity", "n_elements"),
+            (cb.KirchhoffString, "velocity", "n_modes"),
+            (cb.BandInAir, "velocity", "mesh_level"),
+            (ModalStateBand, "air_density", "n_modes")]
+
+
+#: Not a number where a model's number is meant (the CLI's --set converts text, the API not).
+_NOT_NUMBERS = [("'1'", "1"), ("True", True), ("np.True_", np.True_), ("1j", 1j),
+                ("[0.5]", [0.5]), ("np.array([0.5])", np.array([0.5])), ("None", None),
+                ("nan", float("nan")), ("inf", float("inf")), ("b'1'", b"1")]
+EDGE_API = [
+    (f"{cls.__name__} {par}={label}", (lambda c=cls, p=par, v=value: c(**{p: v})),
+     f"{par} must be a")
+    for cls, par, _ in _systems() for label, value in _NOT_NUMBERS
+] + [
+    (f"{cls.__name__} {par}={label}", (lambda c=cls, p=par, v=value: c(**{p: v})),
+     f"{par} must be an integer")
+    for cls, _, par in _systems() if par for label, value in
+    [("'4'", "4"), ("4.5", 4.5), ("True", True), ("4+0j", 4 + 0j), ("[4]", [4])]
+] + [
+    ("VacuumString strain=b'moderate'", lambda: cb.VacuumString(strain=b"moderate"),
+     "strain in {green_lagrange, moderate}"),
+    ("with_params k3='2'", lambda: _duffing().with_params(k3="2"), "k3 must be a number"),
+    ("Subharmonic ratio=True", lambda: _subharmonic(_duffing(), True),
+     "ratio must be an integer >= 1 and <= 64"),
+    ("Subharmonic ratio=10**6", lambda: _subharmonic(_duffing(), 10**6),
+     "ratio must be an integer >= 1 and <= 64"),
+    ("Subharmonic of a string name", lambda: _subharmonic("duffing"),
+     "system must be a contband System"),
+    ("parameter_continuation values=('1', '2')", lambda: cb.parameter_continuation(
+        _duffing(), "k3", ("1", "2"), amplitude=1), "k3"),
+    # counts and sizes without an upper bound (item 3)
+    ("NewtonOptions max_iter=10**9", lambda: cb.NewtonOptions(max_iter=10**9),
+     "newton max_iter must be an integer >= 1 and <= 1000"),
+    ("NewtonOptions tol='1e-8'", lambda: cb.NewtonOptions(tol="1e-8"), "newton tol"),
+    ("StepOptions max_points=10**9", lambda: cb.StepOptions(max_points=10**9),
+     "max_points must be an integer >= 1 and <= 10000000"),
+    ("StepOptions target_iterations=10**6", lambda: cb.StepOptions(target_iterations=10**6),
+     "target_iterations must be an integer >= 1 and <= 1000"),
+    ("StepOptions ds='0.1'", lambda: cb.StepOptions(ds="0.1"), "ds must be a finite number"),
+    ("HarmonicControl h_max=10**4", lambda: cb.HarmonicControl(h_max=10**4),
+     "h_max must be an integer >= 1 and <= 512"),
+    ("HarmonicControl patience=10**9", lambda: cb.HarmonicControl(patience=10**9),
+     "patience must be an integer >= 0 and <= 10000000"),
+    ("HarmonicControl report_every=10**9", lambda: cb.HarmonicControl(report_every=10**9),
+     "report_every must be an integer >= 1 and <= 10000000"),
+    ("HarmonicControl.fixed('7')", lambda: cb.HarmonicControl.fixed("7"),
+     "harmonics must be an integer >= 1 and <= 512"),
+    ("Limits stall_failures=11", lambda: cb.analyses.limits.Limits(stall_failures=11),
+     "stall_failures must be an integer >= 1 and <= 10"),
+    ("Limits stall_points=10**9", lambda: cb.analyses.limits.Limits(stall_points=10**9),
+     "stall_points must be an integer >= 1 and <= 10000000"),
+    ("Limits stall_step='x'", lambda: cb.analyses.limits.Limits(stall_step="x"),
+     "stall_step must be a finite number"),
+    ("backbone max_seconds=1e30", lambda: cb.backbone(_duffing(), (0, 1), max_seconds=1e30),
+     "max_seconds must be a finite number > 0 and <= 1e+07"),
+    ("backbone max_points=10**9", lambda: cb.backbone(_duffing(), (0, 1), max_points=10**9),
+     "max_points must be an integer >= 1 and <= 10000000"),
+    ("surface workers=10**6", lambda: cb.surface(_string(), [0.1], workers=10**6),
+     "workers must be an integer >= 1 and <="),
+    # caps said, not applied without a word (item 4)
+    ("linear_modes n_modes=10**6", lambda: cb.linear_modes(_string(), n_modes=10**6),
+     "n_modes must be an integer >= 1 and <= 14 (model 'string' has 14 DOFs)"),
+    ("linear_modes n_modes=2 of duffing", lambda: cb.linear_modes(_duffing(), n_modes=2),
+     "n_modes must be an integer >= 1 and <= 1"),
+    ("frequency_ratios n_modes=100", lambda: cb.systems.linear.frequency_ratios(
+        _string(), 100), "n_modes must be an integer >= 1 and <= 14"),
+    ("BandInAir modal n_modes beyond the mesh", lambda: cb.BandInAir(
+        mesh_level=0, formulation="modal", n_modes=5000),
+     "n_modes must be 0 (all) or an integer >= 1 and <= 651"),
+    # options without effect (item 1)
+    ("surface workers=2 without a runner", lambda: cb.surface(_string(), [0.1], workers=2),
+     "workers = 2 needs a parallel runner"),
+]
+
+EDGE_CLI = [
+    (["modes", "string", "--n-modes", "100"],
+     "--n-modes must be an integer >= 1 and <= 22 (model 'string' has 22 DOFs)"),
+    (["modes", "duffing", "--n-modes", "2"], "--n-modes must be an integer >= 1 and <= 1"),
+    (["backbone", "duffing", "--max-seconds", "1e30"],
+     "--max-seconds: must be a number > 0 and <= 1e+07"),
+    (["backbone", "duffing", "--set", "k3=0x10"], "k3 must be a number"),
+    (["backbone", "string", "--set", "n_elements=1e400"], "n_elements must be an integer"),
+]
+
+
+@pytest.mark.parametrize("call, needle", [c[1:] for c in EDGE_API],
+                         ids=[c[0] for c in EDGE_API])
+def test_api_edges(call, needle, api_dir, monkeypatch):
+    test_api_bad_input_everywhere(call, needle, api_dir, monkeypatch)
+
+
+@pytest.mark.parametrize("argv, needle", EDGE_CLI, ids=[" ".join(a)[:80] for a, _ in EDGE_CLI])
+def test_cli_edges(argv, needle, corpus_dir, monkeypatch, capsys):
+    test_cli_corpus_of_malformed_values(argv, needle, corpus_dir, monkeypatch, capsys)
+
+
+def test_no_false_refusals_at_the_edges(capsys):
+    """What the edges must still accept: numpy scalars, 0-d arrays, ints, text on the CLI."""
+    assert cb.Duffing(k3=np.float32(0.5), k=np.array(2.0), mass=1).p["k"] == 2.0
+    assert cb.VacuumString(n_elements=np.int64(6), velocity=1).p["n_elements"] == 6
+    assert cb.VacuumString(n_elements=6.0).p["n_elements"] == 6
+    assert cb.VacuumString(strain="moderate").p["strain"] == "moderate"
+    assert cb.NewtonOptions(max_iter=1000).max_iter == 1000
+    assert cb.StepOptions(max_points=10_000_000).max_points == 10_000_000
+    assert cb.HarmonicControl(h_start=512, h_min=512, h_max=512, tol=None).h_max == 512
+    assert cb.analyses.limits.Limits(stall_failures=10, max_seconds=1e7).stall_failures == 10
+    assert len(cb.linear_modes(_duffing()).omega) == 1  # the default: the model's one mode
+    assert len(cb.linear_modes(_string(), 14).omega) <= 14
+    p = cb.Duffing.parameters[0]
+    assert cb.Duffing().parameter("k3").parse("1e-1") == 0.1 and p.parse(" 2 ") == 2.0
+    assert cb.VacuumString.parameter("n_elements").parse("8") == 8
+    assert main(["params", "duffing"]) == 0
+    assert main(["backbone", "duffing", "--set", "k3=0.5", "--amplitude", "0.1:0.2",
+                 "--max-points", "3", "--quiet"]) == 1  # MAX_POINTS: ran, not refused
+    capsys.readouterr()

@@ -28,9 +28,11 @@ def test_modes_string_matches_exact_frequencies(capsys, tmp_path):
 
 
 def test_modes_duffing_single_mode(capsys):
-    assert main(["modes", "duffing", "--n-modes", "3"]) == 0
+    assert main(["modes", "duffing"]) == 0  # the default 4 modes: the model's only one
     rows = _rows(capsys.readouterr().out)
     assert len(rows) == 1 and float(rows[0][2]) == pytest.approx(1.0)
+    assert main(["modes", "duffing", "--n-modes", "3"]) == 2  # more than it has: refused
+    assert "--n-modes must be an integer >= 1 and <= 1" in capsys.readouterr().err
 
 
 def test_modes_band_coupled_and_complex(capsys, tmp_path):

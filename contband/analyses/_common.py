@@ -12,7 +12,7 @@ from contband._core.errors import ContbandWarning, ParameterError
 from contband._core.resources import available_memory, format_bytes, require_memory
 from contband.analyses.limits import MAX_HARMONICS
 from contband.analyses.tracer import DEFAULT_TOL, HarmonicControl
-from contband.continuation.options import NewtonOptions, StepOptions
+from contband.continuation.options import MAX_POINTS, NewtonOptions, StepOptions
 
 
 @dataclass(frozen=True)
@@ -160,8 +160,6 @@ def controlled(harmonics, eps2, h_range, tol, h_max=None,
         elif control.h_max > h_max:
             raise ParameterError(f"harmonics = {control.h_max} exceeds h_max = {h_max}")
     return control, max_seconds
-#: Most points of one branch an analysis accepts.
-MAX_POINTS = 10_000_000
 #: The methods of a ``sink`` (the archive writer's protocol).
 SINK_METHODS = ("on_start", "on_point", "on_end")
 
@@ -282,7 +280,8 @@ def resolve_step(step: StepOptions | None, max_points, analysis: str) -> StepOpt
         raise ParameterError(f"step must be a StepOptions, got {type(step).__name__}")
     step = (step or StepOptions()).merged(DEFAULTS[analysis].step)
     if max_points is not None:
-        step = dataclasses.replace(step, max_points=integer("max_points", max_points, 1))
+        step = dataclasses.replace(step, max_points=integer("max_points", max_points, 1,
+                                                                MAX_POINTS))
     return step
 
 

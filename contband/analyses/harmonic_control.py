@@ -40,6 +40,10 @@ import numpy as np
 from contband._core import checks
 from contband._core.errors import ParameterError
 from contband.continuation.branch import Point
+from contband.continuation.options import MAX_POINTS
+
+#: Largest harmonic count an analysis accepts (the memory estimate decides below it).
+MAX_HARMONICS = 512
 
 #: Default tolerance of the accuracy contract: relative error of frequency, amplitude and
 #: Fourier coefficients.
@@ -64,6 +68,8 @@ class HarmonicControl:
         Harmonics at the first point.
     h_min, h_max
         Range of the adaptive count ([KL09]: 4 to 32). ``h_min == h_max`` fixes it.
+        Every count is an integer from 1 to
+        :data:`MAX_HARMONICS` (512).
     tol
         Tolerance of the accuracy contract (``criterion="error"``: the relative error of
         frequency, amplitude and Fourier coefficients, see the module docstring) or of
@@ -81,6 +87,9 @@ class HarmonicControl:
     report_every
         Without a tolerance, estimate the error at every this many points (and at the
         labelled, first and last points); NaN elsewhere, which saves its cost.
+
+    ``patience`` and ``verify_every`` are integers from 0, ``report_every`` from 1, all at
+    most :data:`~contband.continuation.options.MAX_POINTS` (the points of a branch).
     """
 
     h_start: int = 4
@@ -95,7 +104,8 @@ class HarmonicControl:
 
     def __post_init__(self) -> None:
         for name in ("h_start", "h_min", "h_max"):
-            object.__setattr__(self, name, checks.integer(name, getattr(self, name), 1))
+            object.__setattr__(self, name, checks.integer(name, getattr(self, name), 1,
+                                                          MAX_HARMONICS))
         object.__setattr__(self, "criterion", checks.text(
             "criterion", self.criterion, choices=("error", "eps2")))
         if self.tol is not None:
@@ -104,7 +114,7 @@ class HarmonicControl:
         object.__setattr__(self, "low", checks.number("low", self.low))
         for name in ("patience", "verify_every", "report_every"):
             object.__setattr__(self, name, checks.integer(
-                name, getattr(self, name), 1 if name == "report_every" else 0))
+                name, getattr(self, name), 1 if name == "report_every" else 0, MAX_POINTS))
         if not 1 <= self.h_min <= self.h_start <= self.h_max:
             raise ParameterError(
                 f"harmonics must satisfy 1 <= h_min <= h_start <= h_max, got "
@@ -128,9 +138,7 @@ class HarmonicControl:
     def fixed(cls, n_harmonics: int, tol: float | None = None,
               criterion: str = "error") -> HarmonicControl:
         """A fixed harmonic count; with ``tol`` every point is checked (and flagged)."""
-        if isinstance(n_harmonics, bool) or int(n_harmonics) != n_harmonics or n_harmonics < 1:
-            raise ParameterError(f"harmonics must be an integer >= 1, got {n_harmonics!r}")
-        n = int(n_harmonics)
+        n = checks.integer("harmonics", n_harmonics, 1, MAX_HARMONICS)
         return cls(h_start=n, h_min=n, h_max=n, tol=tol, criterion=criterion)
 
     @classmethod

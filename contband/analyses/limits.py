@@ -32,10 +32,12 @@ import numpy as np
 from contband._core.checks import integer, number
 from contband._core.errors import ParameterError
 from contband._core.status import Status
+from contband.analyses.harmonic_control import MAX_HARMONICS as MAX_HARMONICS  # its old home
 from contband.analyses.resonance import Resonance, diagnose
+from contband.continuation.options import MAX_POINTS
 
-#: Largest harmonic count an analysis accepts (the memory estimate decides below it).
-MAX_HARMONICS = 512
+#: Largest time budget ``max_seconds`` (about 116 days; a run is meant to end earlier).
+MAX_SECONDS = 1e7
 
 log = logging.getLogger("contband")
 
@@ -54,7 +56,7 @@ class Limits:
     Attributes
     ----------
     max_seconds
-        Time budget of the branch (None: none).
+        Time budget of the branch (None: none), > 0 and at most :data:`MAX_SECONDS`.
     resonance
         ``"end"``: end at a fold of the parameter caused by an internal resonance;
         ``"follow"``: follow the branch through it with the harmonics it needs.
@@ -63,14 +65,16 @@ class Limits:
     stall_points, stall_step
         End when ``stall_points`` consecutive regular points were reached with steps
         below ``stall_step`` times the largest step of the branch so far (at least the
-        initial step).
+        initial step). ``stall_points`` is an integer from 1 to
+        :data:`~contband.continuation.options.MAX_POINTS`, ``stall_step`` in (0, 1).
     stall_failures
         Also end at a regular point with a step below ``stall_step`` times the largest
         when the corrector failed (a rejected step) at least ``stall_failures`` times over
         the last :data:`FAILURE_WINDOW` points and :data:`STALL_CONFIRM` steps in a row were
         small: the step is small because Newton fails,
         not because the branch needs it (a regular branch recovers its step after a few
-        rejections).
+        rejections). An integer from 1 to :data:`FAILURE_WINDOW` (more could never be
+        counted).
     """
 
     max_seconds: float | None = None
@@ -82,12 +86,12 @@ class Limits:
 
     def __post_init__(self) -> None:
         if self.max_seconds is not None:
-            number("max_seconds", self.max_seconds, positive=True)
+            number("max_seconds", self.max_seconds, positive=True, hi=MAX_SECONDS)
         if self.resonance not in ("end", "follow"):
             raise ParameterError(f"resonance must be 'end' or 'follow', got {self.resonance!r}")
-        integer("stall_points", self.stall_points, 1)
-        integer("stall_failures", self.stall_failures, 1)
-        if not 0 < self.stall_step < 1:
+        integer("stall_points", self.stall_points, 1, MAX_POINTS)
+        integer("stall_failures", self.stall_failures, 1, FAILURE_WINDOW)
+        if not 0 < number("stall_step", self.stall_step) < 1:
             raise ParameterError(f"stall_step must satisfy 0 < stall_step < 1, got "
                                  f"{self.stall_step}")
 
@@ -95,7 +99,7 @@ class Limits:
 def check_budgets(max_seconds, h_max, h_range) -> tuple[float | None, tuple[int, int]]:
     """Validate ``max_seconds`` and ``h_max``; ``h_range`` with ``h_max`` as its upper end."""
     if max_seconds is not None:
-        max_seconds = number("max_seconds", max_seconds, positive=True)
+        max_seconds = number("max_seconds", max_seconds, positive=True, hi=MAX_SECONDS)
     if h_max is not None:
         h_max = integer("h_max", h_max, 1, MAX_HARMONICS)
         try:

@@ -42,6 +42,7 @@ import numpy as np
 from contband._core.checks import integer, number, numbers_list, pair, text
 from contband._core.errors import ContbandError, ParameterError
 from contband._core.status import Status
+from contband._core.threads import available_cores
 from contband.analyses._common import CHECKS, check_arguments
 from contband.analyses.backbone import backbone
 from contband.continuation.branch import Branch
@@ -170,7 +171,11 @@ def surface(system: System, velocities, amplitude: tuple[float, float] = (0.0, 0
     name
         Prefix of the branch names (several surfaces in one archive).
     workers, runner
-        ``runner(tasks, workers)`` executes the tasks (default :func:`run_tasks`, sequential).
+        ``runner(tasks, workers)`` executes the tasks (default :func:`run_tasks`, one
+        after the other); ``workers`` (from 1 to 4 per core, as
+        :func:`~contband.execution.max_workers`) is passed to a ``runner`` you give
+        (e.g. :func:`contband.io.tasks.surface_runner`), and refused above 1 without one
+        (it would have no effect).
     **backbone_kwargs
         Passed to :func:`~contband.analyses.backbone.backbone` (``harmonics``, ``eps2``,
         ``h_range``, ``mode``, ``max_points``, ``step``, ``newton``, ``progress``, ...).
@@ -178,7 +183,11 @@ def surface(system: System, velocities, amplitude: tuple[float, float] = (0.0, 0
     if runner is not None and not callable(runner):
         raise ParameterError(f"runner must be a function runner(tasks, workers), got "
                              f"{type(runner).__name__}")
-    integer("workers", workers, 1)
+    workers = integer("workers", workers, 1, 4 * available_cores())
+    if runner is None and workers > 1:
+        raise ParameterError(f"workers = {workers} needs a parallel runner (the default runs "
+                             "the backbones one after the other): pass runner=, e.g. "
+                             "contband.io.tasks.surface_runner(None), or leave workers at 1")
     tasks = surface_tasks(system, velocities, amplitude, frequencies=frequencies,
                           amplitudes=amplitudes, name=name, **backbone_kwargs)
     vel = np.array([t[1]["velocity"] for t in tasks])

@@ -212,6 +212,17 @@ def positive_float(text: str) -> float:
     return v
 
 
+def seconds(text: str) -> float:
+    """Argparse type of ``--max-seconds``: a number > 0, at most ``MAX_SECONDS``."""
+    from contband.analyses.limits import MAX_SECONDS
+
+    v = finite_float(text)
+    if not 0 < v <= MAX_SECONDS:
+        raise argparse.ArgumentTypeError(f"must be a number > 0 and <= {MAX_SECONDS:g} "
+                                         f"(seconds), got {text!r}")
+    return v
+
+
 #: The tolerances ``--tol`` and ``--eps2`` accept: relative errors above round-off, below 1.
 TOL_RANGE = (1e-13, 0.5)
 
@@ -275,7 +286,7 @@ def build_model(name: str, pairs: list[str]) -> System:
     if unknown:
         raise ParameterError(f"unknown parameter(s) {', '.join(unknown)} for model '{name}'; "
                              f"valid: {', '.join(known)} (see 'contband params {name}')")
-    return cls(**values)
+    return cls(**{k: known[k].parse(v) for k, v in values.items()})
 
 
 def add_model_arguments(p: argparse.ArgumentParser) -> None:
@@ -312,7 +323,7 @@ def add_accuracy_arguments(p: argparse.ArgumentParser) -> None:
                    help="harmonic budget: a branch whose error estimate exceeds --tol with N "
                         "harmonics ends there (status MAX_HARMONICS; default: the end of "
                         "--h-range, 32)")
-    p.add_argument("--max-seconds", type=positive_float, default=None, metavar="S",
+    p.add_argument("--max-seconds", type=seconds, default=None, metavar="S",
                    help="time budget of each branch: it ends after S seconds (status "
                         "MAX_SECONDS), keeping its points")
 

@@ -15,6 +15,7 @@ from contband.cli._common import (
     check_paths,
 )
 from contband.systems.fluid.band import BandInAir
+from contband.systems.linear import check_n_modes
 
 
 def register(sub) -> None:
@@ -23,8 +24,9 @@ def register(sub) -> None:
                        description="Linear natural frequencies and damping ratios of a model "
                                    "(for band: coupled with the air).")
     add_model_arguments(m)
-    m.add_argument("--n-modes", type=bounded_int(1, MAX_MODES), default=4, metavar="N",
-                   help=f"number of modes (at most {MAX_MODES}, and the model's DOFs)")
+    m.add_argument("--n-modes", type=bounded_int(1, MAX_MODES), default=None, metavar="N",
+                   help=f"number of modes, at most the model's DOFs and {MAX_MODES} "
+                        f"(default: {DEFAULT_TABLE_MODES}, or the DOFs if fewer)")
     m.add_argument("--no-complex", action="store_true",
                    help="band: skip the true complex eigenvalue of the damped coupled problem")
     add_output_arguments(m, "the table")
@@ -33,6 +35,8 @@ def register(sub) -> None:
 
 #: Most modes ``--n-modes`` asks for (each is a solve of its own for the string models).
 MAX_MODES = 1000
+#: Modes of the table without ``--n-modes`` (fewer for a model with fewer DOFs).
+DEFAULT_TABLE_MODES = 4
 #: Damping ratios and decay rates below this are the eigensolvers' round-off (printed as 0).
 ROUND_OFF = 1e-10
 
@@ -47,7 +51,7 @@ def run(args) -> int:
 
     model = build_model(args.model, args.set)
     check_paths(args)
-    args.n_modes = min(args.n_modes, model.n_dof)  # it has no more (the table shows them)
+    args.n_modes = check_n_modes(args.n_modes, model, DEFAULT_TABLE_MODES, "--n-modes")
     need, detail = model.analysis_memory(1)
     require_memory(need, f"the linear modes of model '{args.model}' ({detail})")
     scale = model.frequency_scale()

@@ -19,6 +19,10 @@ def _require(ok: bool, message: str) -> None:
 #: 60-110 unknowns, 13 % more for Duffing's 15; 1.3-1.4 times less from 220 on,
 #: studies/benchmarks/bench_newton.py).
 CHORD_MIN_SIZE = 100
+#: Most Newton iterations of one corrector (``NewtonOptions.max_iter``).
+MAX_ITER = 1000
+#: Most points of one branch (``StepOptions.max_points``, the analyses' ``max_points``).
+MAX_POINTS = 10_000_000
 
 
 @dataclass(frozen=True)
@@ -31,7 +35,8 @@ class NewtonOptions:
         Converged when the weighted step norm is below ``tol`` (relative to the
         weighted norm of the state, plus one).
     max_iter
-        Iterations before the corrector gives up (then the step is halved).
+        Iterations before the corrector gives up (then the step is halved); an integer
+        from 1 to :data:`MAX_ITER` (1000).
     chord
         Reuse factorizations (chord/Shamanskii steps): a step keeps the factorization of
         its predictor while the corrections contract by ``max_contraction`` per iteration
@@ -58,7 +63,8 @@ class NewtonOptions:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "tol", number("newton tol", self.tol, positive=True))
-        object.__setattr__(self, "max_iter", integer("newton max_iter", self.max_iter, 1))
+        object.__setattr__(self, "max_iter", integer("newton max_iter", self.max_iter, 1,
+                                                             MAX_ITER))
         _require(0 < self.tol < 1, f"newton tol must satisfy 0 < tol < 1, got {self.tol}")
         _require(self.chord is None or isinstance(self.chord, bool),
                  f"newton chord must be None, True or False, got {self.chord!r}")
@@ -85,9 +91,10 @@ class StepOptions:
     ds_min, ds_max
         Bounds of the step. Below ``ds_min`` the branch ends.
     max_points
-        Maximum number of accepted points.
+        Maximum number of accepted points, from 1 to :data:`MAX_POINTS` (10 000 000).
     target_iterations
-        Newton iterations per step aimed at: fewer grow the step, more shrink it.
+        Newton iterations per step aimed at: fewer grow the step, more shrink it; from 1
+        to :data:`MAX_ITER` (1000).
     growth, shrink
         Factors for growing (when converged in fewer iterations than the target)
         and shrinking (after a failure) the step.
@@ -109,8 +116,8 @@ class StepOptions:
         for k in _FIELDS:  # numbers (or None: the analysis' default), checked for type
             x = getattr(self, k)
             if x is not None:
-                object.__setattr__(self, k, integer(k, x, 1) if k in _INTEGER_FIELDS
-                                   else number(k, x))
+                object.__setattr__(self, k, integer(k, x, 1, _INTEGER_FIELDS[k])
+                                   if k in _INTEGER_FIELDS else number(k, x))
         v = {k: getattr(self, k) for k in _FIELDS if getattr(self, k) is not None}
         for name in ("ds", "ds_min", "ds_max"):
             if name in v:
@@ -166,7 +173,8 @@ class StepOptions:
 
 
 _FIELDS = tuple(f.name for f in fields(StepOptions))
-_INTEGER_FIELDS = ("max_points", "target_iterations")
+#: The integer fields and their largest values.
+_INTEGER_FIELDS = {"max_points": MAX_POINTS, "target_iterations": MAX_ITER}
 
 
 def _show(x) -> str:

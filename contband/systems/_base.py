@@ -15,6 +15,8 @@ discretization (:mod:`contband.discretizations`) turns it into a residual.
 from __future__ import annotations
 
 import math
+import numbers
+import re
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -23,7 +25,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from contband._core.checks import integer
+from contband._core.checks import integer, show
 from contband._core.errors import ParameterError
 from contband._core.resources import require_memory
 from contband.systems.modal import ComplexFrequencyWarning, quadratic_modes
@@ -88,34 +90,57 @@ class Parameter:
         return f"{_fmt(self.lower)} {lo} {self.name} {hi} {_fmt(self.upper)}"
 
     def validate(self, value: Any) -> Any:
-        """Convert ``value`` (number or string) and check it against the range."""
+        """``value`` checked against the kind and range (a number, or a choice's string).
+
+        Only a real number is a number here (a bool, a string, a complex number, an array
+        of more than one entry, NaN or inf are refused): ``Duffing(k3="1")`` is an error
+        in the API. Text is converted by :meth:`parse` (``--set NAME=VALUE``).
+        """
         if self.kind == "choice":
-            v = str(value)
-            if v not in self.choices:
+            if not isinstance(value, str) or value not in self.choices:
                 raise ParameterError(f"invalid {self.describe_range()}, got {value!r}")
-            return v
-        if isinstance(value, (bool, np.bool_)):
-            # float(True) == 1.0 would silently accept a flag where a number is meant
-            raise ParameterError(
-                f"{self.name} must be a number ({self.describe_range()}), got {value!r}")
-        try:
-            v = float(value)
-        except (TypeError, ValueError):
-            raise ParameterError(
-                f"{self.name} must be a number ({self.describe_range()}), got {value!r}"
-            ) from None
-        if self.kind == "int":
-            if not (math.isfinite(v) and float(v).is_integer()):
-                raise ParameterError(
-                    f"{self.name} must be an integer ({self.describe_range()}), got {value!r}")
-            v = int(v)
+            return str(value)
+        kind = "an integer" if self.kind == "int" else "a number"
+        what = f"{self.name} must be {kind} ({self.describe_range()}), got {show(value)}"
+        if isinstance(value, np.ndarray) and value.ndim == 0:
+            value = value.item()
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+            # float(True) == 1.0 and float("1") == 1.0 would accept a flag or text
+            raise ParameterError(what)
+        if self.kind == "int" and isinstance(value, (int, np.integer)):
+            v: float | int = int(value)  # exact, also beyond the range of a float
+        else:
+            try:
+                v = float(value)
+            except (ValueError, OverflowError):
+                raise ParameterError(what) from None
+            if self.kind == "int":
+                if not (math.isfinite(v) and v.is_integer()):
+                    raise ParameterError(what)
+                v = int(v)
+        if not math.isfinite(v):
+            raise ParameterError(what.replace(" a number", " a finite number"))
         ok_lo = v > self.lower if self.open_lower else v >= self.lower
         ok_hi = v < self.upper if self.open_upper else v <= self.upper
-        if not (math.isfinite(v) and ok_lo and ok_hi):
+        if not (ok_lo and ok_hi):
             raise ParameterError(
-                f"{self.name} = {value} is outside the allowed range {self.describe_range()}"
-            )
+                f"{self.name} = {show(value)} is outside the allowed range "
+                f"{self.describe_range()}")
         return v
+
+    def parse(self, text: str) -> Any:
+        """``text`` (``--set NAME=VALUE``) converted to the parameter's kind, then validated."""
+        if self.kind == "choice" or not isinstance(text, str):
+            return self.validate(text)
+        try:
+            value: Any = float(text)
+        except ValueError:
+            kind = "an integer" if self.kind == "int" else "a number"
+            raise ParameterError(f"{self.name} must be {kind} ({self.describe_range()}), "
+                                 f"got {text!r}") from None
+        if self.kind == "int" and re.fullmatch(r"\s*[+-]?\d+\s*", text):
+            value = int(text)  # exact
+        return self.validate(value)
 
 
 def _rebuild(cls, parameters: dict[str, Any]):

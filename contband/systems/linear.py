@@ -26,9 +26,30 @@ from contband.systems.modal import (  # noqa: F401 - re-exported (their old home
     quadratic_modes,
 )
 
+#: Modes :func:`linear_modes` returns without ``n_modes`` (fewer for a smaller model).
+DEFAULT_MODES = 6
+
+
+def check_n_modes(n_modes, system: System, default: int = DEFAULT_MODES,
+                  name: str = "n_modes") -> int:
+    """``n_modes`` checked against the model's DOFs (it has no more modes); ``None``: the default.
+
+    The default is ``default`` or the model's DOFs if fewer; a count above the DOFs is
+    refused with the range, never capped without a word.
+    """
+    n_dof = int(system.n_dof)
+    if n_modes is None:
+        return min(default, n_dof)
+    if isinstance(n_modes, (int, np.integer)) and not isinstance(n_modes, bool) \
+            and n_modes > n_dof >= 1:
+        raise ParameterError(f"{name} must be an integer >= 1 and <= {n_dof} (model "
+                             f"'{system.name}' has {n_dof} DOFs), got {n_modes}")
+    return checks.integer(name, n_modes, 1, n_dof)
+
 
 @threads.managed
-def linear_modes(system: System, n_modes: int = 6, rtol: float = 1e-8) -> LinearModes:
+def linear_modes(system: System, n_modes: int | None = None,
+                 rtol: float = 1e-8) -> LinearModes:
     r"""Natural frequencies and complex modes of :math:`M\ddot q + C\dot q + Kq = 0`.
 
     With :math:`q = \varphi e^{\lambda t}`, :math:`\lambda = i\omega`, the quadratic
@@ -66,7 +87,9 @@ def linear_modes(system: System, n_modes: int = 6, rtol: float = 1e-8) -> Linear
     system
         Any :class:`~contband.systems._base.System` (only ``M, C, K`` are used).
     n_modes
-        Number of lowest positive frequencies to return (fewer if fewer exist).
+        Number of lowest positive frequencies to return, from 1 to the model's DOFs
+        (default :data:`DEFAULT_MODES`, or the DOFs if fewer); fewer are returned only
+        where fewer oscillate (overdamped or unstable eigenvalues).
     rtol
         Relative tolerance (w.r.t. :math:`\max|\lambda|`) below which a real or
         imaginary part is considered zero.
@@ -77,14 +100,14 @@ def linear_modes(system: System, n_modes: int = 6, rtol: float = 1e-8) -> Linear
         Frequencies (rad/s, ascending), complex shapes and eigenvalues.
     """
     checks.instance("system", system, System, "a contband System")
-    n_modes = checks.integer("n_modes", n_modes, 1)
+    n_modes = check_n_modes(n_modes, system)
     rtol = checks.number("rtol", rtol, positive=True, hi=0.1)
     return quadratic_modes(system.mass(), system.damping(), system.stiffness(), n_modes,
                            rtol, getattr(system, "grid_scale_fraction", None))
 
 
 
-def frequency_ratios(system: System, n_modes: int = 6) -> np.ndarray:
+def frequency_ratios(system: System, n_modes: int | None = None) -> np.ndarray:
     r"""Non-dimensional frequencies :math:`F_n = \omega_n/\omega_{l0}` of a string model.
 
     Parameters
@@ -93,7 +116,7 @@ def frequency_ratios(system: System, n_modes: int = 6) -> np.ndarray:
         A system with an ``omega_l0`` attribute (e.g.
         :class:`~contband.systems.string.vacuum.VacuumString`).
     n_modes
-        Number of modes.
+        Number of modes (as :func:`linear_modes`).
 
     Returns
     -------

@@ -13,19 +13,25 @@ from __future__ import annotations
 
 from typing import Any, final
 
-from contband._core.errors import ParameterError
+from contband._core import checks
 from contband.systems._base import Excitation, LinearDerivative, System
+
+#: Largest period ratio ``m`` (the force then sits at harmonic ``m``, which the harmonic
+#: count must reach: 64 is the command line's largest count).
+MAX_RATIO = 64
 
 
 @final
 class Subharmonic(System):
-    """``system`` with its excitation at ``ratio`` times the harmonic index."""
+    """``system`` with its excitation at ``ratio`` times the harmonic index.
+
+    ``ratio`` (the period ratio :math:`m`) is an integer from 1 to :data:`MAX_RATIO`.
+    """
 
     def __init__(self, system: System, ratio: int = 2) -> None:
-        if int(ratio) != ratio or ratio < 1:
-            raise ParameterError(f"ratio must be an integer >= 1, got {ratio!r}")
+        checks.instance("system", system, System, "a contband System")
         self.inner = system
-        self.ratio = int(ratio)
+        self.ratio = checks.integer("ratio", ratio, 1, MAX_RATIO)
         self.name = f"{system.name}/{self.ratio}"
         self.parameters = system.parameters
         self.continuable = system.continuable

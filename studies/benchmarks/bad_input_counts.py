@@ -8,7 +8,9 @@ naming the argument (the API); the test asserts it. The lists by when they came:
 ``CLI_CASES``, ``ARCHIVE_CLI_CASES``, ``API_CASES`` (issue 10); ``NEW_CLI_CASES``,
 ``FILE_CASES``, ``NEW_API_CASES`` (issue 18, first round); ``CORPUS_CLI``, ``CORPUS_API``
 (issue 18, second round: malformed numbers, counts in float syntax, arities, FIFOs,
-foreign HDF5 files, names too long, unknown keyword arguments). The user-model faults
+foreign HDF5 files, names too long, unknown keyword arguments); ``EDGE_CLI``, ``EDGE_API``
+(issue 16's edges: non-numbers for every model's parameters, counts without an upper
+bound, caps said instead of applied, options that would have no effect). The user-model faults
 are in ``tests/test_model_checks.py`` and counted on their own line.
 """
 
@@ -23,6 +25,7 @@ ROUNDS = {
     "issue 10": ("CLI_CASES", "ARCHIVE_CLI_CASES", "API_CASES"),
     "issue 18 (1)": ("NEW_CLI_CASES", "FILE_CASES", "NEW_API_CASES"),
     "issue 18 (2)": ("CORPUS_CLI", "CORPUS_API"),
+    "issue 16 (edges)": ("EDGE_CLI", "EDGE_API"),
 }
 
 
@@ -35,7 +38,7 @@ def main() -> None:
     for rnd, lists in ROUNDS.items():
         for name in lists:
             for case in getattr(t, name):
-                if name.endswith("API_CASES") or name == "CORPUS_API":
+                if name.endswith("API_CASES") or name.endswith("_API"):
                     counts[rnd]["API"] += 1
                     continue
                 argv = case[0]

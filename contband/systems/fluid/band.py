@@ -102,6 +102,11 @@ class BandInAir(System):
                      p["z_extent"], p["mesh_level"], p["grading"], p["half_model"] == "yes",
                      p["sound_speed"], p["radiation"], p["slit_edges"], p["fluid_mesh"])
         self.mesh, self.fluid = fluid_domain(*self._key)
+        if p["formulation"] == "modal" and p["n_modes"] > self.n_fluid - 1:
+            # the mesh has no more modes (n_fluid - 1 and more mean all of them)
+            raise ParameterError(f"n_modes must be 0 (all) or an integer >= 1 and <= "
+                                 f"{self.n_fluid - 1} (the fluid DOFs of mesh_level = "
+                                 f"{p['mesh_level']} minus one), got {p['n_modes']}")
         s = self.string
         # fluid nodes of the string's interior transverse DOFs; a half model carries half
         # of the band: loads and added masses double (symmetry factor)
