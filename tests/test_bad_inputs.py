@@ -1456,6 +1456,49 @@ EDGE_API = [
     # options without effect (item 1)
     ("surface workers=2 without a runner", lambda: cb.surface(_string(), [0.1], workers=2),
      "workers = 2 needs a parallel runner"),
+    ("backbone harmonics=7 h_range=(4, 8)", lambda: cb.backbone(
+        _duffing(), (0, 1), harmonics=7, h_range=(4, 8)),
+     "h_range applies to harmonics='auto' only; with harmonics=7 the count is fixed"),
+    ("backbone harmonics=7 h_range=(4, 32)", lambda: cb.backbone(
+        _duffing(), (0, 1), harmonics=7, h_range=(4, 32)), "h_range applies to"),
+    ("backbone HarmonicControl h_range", lambda: cb.backbone(
+        _duffing(), (0, 1), harmonics=cb.HarmonicControl(), h_range=(4, 8)),
+     "h_range cannot be used with a HarmonicControl"),
+    ("backbone harmonics=7 h_max=10", lambda: cb.backbone(
+        _duffing(), (0, 1), harmonics=7, h_max=10),
+     "h_max (the harmonic budget) applies to an adaptive count only"),
+    ("backbone fixed HarmonicControl h_max", lambda: cb.backbone(
+        _duffing(), (0, 1), harmonics=cb.HarmonicControl.fixed(7), h_max=10),
+     "h_max (the harmonic budget) applies to an adaptive count only"),
+    ("forced_response harmonics=5 h_range", lambda: cb.forced_response(
+        _duffing(force=0.1), (0.5, 2), harmonics=5, h_range=(4, 32)), "h_range applies to"),
+    ("forced_response harmonics=5 h_max=8", lambda: cb.forced_response(
+        _duffing(force=0.1), (0.5, 2), harmonics=5, h_max=8), "h_max (the harmonic budget)"),
+    ("parameter_continuation harmonics=5 h_range", lambda: cb.parameter_continuation(
+        _duffing(), "k3", (1, 2), amplitude=1, harmonics=5, h_range=(4, 8)),
+     "h_range applies to"),
+    ("parameter_continuation forced mode=1", lambda: cb.parameter_continuation(
+        _duffing(force=0.1), "k3", (1, 2), frequency=1.0, mode=1),
+     "mode applies to a free vibration"),
+    ("fold_continuation harmonics=5 h_range", lambda: cb.fold_continuation(
+        _fr(), "force", (0, 1), harmonics=5, h_range=(4, 8)), "h_range applies to"),
+    ("fold_continuation harmonics=None h_max", lambda: cb.fold_continuation(
+        _fr(), "force", (0, 1), harmonics=None, h_max=8), "h_max (the harmonic budget)"),
+    ("fold_continuation Point start at='LP2'", lambda: cb.fold_continuation(
+        _fr().points[1], "force", (0, 1), at="LP2", system=_duffing(c=0.1, force=0.1)),
+     "at selects a point of a branch start"),
+    ("fold_continuation Branch start system=", lambda: cb.fold_continuation(
+        _fr(), "force", (0, 1), system=_duffing(c=0.1, force=0.1)),
+     "system applies to a Point start only"),
+    ("supercritical_backbone harmonics=8 h_range", lambda: cb.supercritical_backbone(
+        _string(), (0.001, 0.01), harmonics=8, h_range=(4, 8)), "h_range applies to"),
+    ("supercritical_backbone HarmonicControl", lambda: cb.supercritical_backbone(
+        _string(), (0.001, 0.01), harmonics=cb.HarmonicControl()),
+     "harmonics must be 'auto' or an integer >= 1"),
+    ("surface harmonics=5 h_range", lambda: cb.surface(
+        _string(), [0.1], harmonics=5, h_range=(4, 8)), "h_range applies to"),
+    ("surface harmonics=5 h_max=8", lambda: cb.surface(_string(), [0.1], harmonics=5, h_max=8),
+     "h_max (the harmonic budget)"),
 ]
 
 EDGE_CLI = [
@@ -1466,6 +1509,14 @@ EDGE_CLI = [
      "--max-seconds: must be a number > 0 and <= 1e+07"),
     (["backbone", "duffing", "--set", "k3=0x10"], "k3 must be a number"),
     (["backbone", "string", "--set", "n_elements=1e400"], "n_elements must be an integer"),
+    (["backbone", "duffing", "--harmonics", "7", "--h-max", "10"],
+     "--h-max (the harmonic budget) applies to --harmonics auto only"),
+    (["response", "duffing", "--set", "force=0.1", "--harmonics", "5", "--h-max", "8"],
+     "--h-max (the harmonic budget) applies to --harmonics auto only"),
+    (SURF + ["--harmonics", "5", "--h-max", "8"], "--h-max (the harmonic budget) applies"),
+    (BAT + ["--harmonics", "5", "--h-max", "8"], "--h-max (the harmonic budget) applies"),
+    (["sweep", "duffing", "--set", "force=0.1", "--parameter", "k", "--values", "1:2",
+      "--frequency", "1", "--mode", "1"], "--mode cannot be used with --frequency"),
 ]
 
 
@@ -1496,6 +1547,15 @@ def test_no_false_refusals_at_the_edges(capsys):
     assert cb.Duffing().parameter("k3").parse("1e-1") == 0.1 and p.parse(" 2 ") == 2.0
     assert cb.VacuumString.parameter("n_elements").parse("8") == 8
     assert main(["params", "duffing"]) == 0
+    # the free-frequency sweep starts from the backbone of --mode: accepted (was refused)
+    assert main(["sweep", "duffing", "--parameter", "k3", "--values", "1:1.2",
+                 "--free-frequency", "1.05", "--mode", "1", "--max-points", "3",
+                 "--quiet"]) != 2
+    ctl = cb.HarmonicControl(h_start=4, h_min=4, h_max=12)
+    b = cb.backbone(_duffing(), (0.01, 0.5), harmonics=ctl, h_max=8, max_points=3)
+    assert b.settings["h_max"] == 8  # the budget of an adaptive control: used
+    b = cb.backbone(_duffing(), (0.01, 0.5), h_range=(4, 8), max_points=3)
+    assert b.settings["h_max"] == 8
     assert main(["backbone", "duffing", "--set", "k3=0.5", "--amplitude", "0.1:0.2",
                  "--max-points", "3", "--quiet"]) == 1  # MAX_POINTS: ran, not refused
     capsys.readouterr()

@@ -125,7 +125,7 @@ def test_budgets_end_a_branch_cleanly():
     for kw, msg in [(dict(h_max=0), "h_max must be an integer >= 1"),
                     (dict(h_max=3), "h_max must be >= h_min = 4"),
                     (dict(max_seconds=-1), "max_seconds must be a finite number > 0"),
-                    (dict(harmonics=9, h_max=6), "exceeds h_max")]:
+                    (dict(harmonics=9, h_max=6), "applies to an adaptive count only")]:
         with pytest.raises(cb.ParameterError, match=msg):
             cb.backbone(s, (0.01, 1.0), **kw)
 

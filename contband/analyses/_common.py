@@ -69,7 +69,37 @@ def defaults(analysis: str) -> AnalysisDefaults:
     return DEFAULTS[analysis]
 
 
-def harmonic_control(harmonics, eps2: float | None, h_range: tuple[int, int],
+#: The adaptive count's range when ``h_range`` is not given ([KL09]: 4 to 32).
+DEFAULT_H_RANGE = (4, 32)
+
+
+def refuse_unused_harmonic_options(harmonics, h_range=None, h_max=None) -> None:
+    """Refuse ``h_range`` and ``h_max`` where ``harmonics`` leaves them without effect.
+
+    ``h_range`` is the range of ``harmonics="auto"``: a fixed count has none, and a
+    :class:`~contband.analyses.harmonic_control.HarmonicControl` holds its own.
+    ``h_max`` (the harmonic budget) ends an adaptive branch: a fixed count never reaches
+    it. Called by the public analyses (as the command line refuses ``--h-range`` and
+    ``--h-max`` with a fixed ``--harmonics``), not by the internal starts that pass the
+    checked range on.
+    """
+    auto = isinstance(harmonics, str) and harmonics == "auto"
+    control = harmonics if isinstance(harmonics, HarmonicControl) else None
+    if h_range is not None and not auto:
+        if control is not None:
+            raise ParameterError("h_range cannot be used with a HarmonicControl as harmonics "
+                                 "(it would have no effect): give h_min and h_max there")
+        raise ParameterError(f"h_range applies to harmonics='auto' only; with harmonics="
+                             f"{checks.show(harmonics)} the count is fixed (it would have "
+                             "no effect)")
+    if h_max is not None and not auto and (control is None or not control.adaptive):
+        raise ParameterError(f"h_max (the harmonic budget) applies to an adaptive count "
+                             f"only (harmonics='auto'); with harmonics="
+                             f"{checks.show(harmonics, 40)} the count is fixed (it would "
+                             "have no effect)")
+
+
+def harmonic_control(harmonics, eps2: float | None, h_range: tuple[int, int] | None,
                      tol: float | None = None) -> HarmonicControl:
     """The harmonic control of an analysis.
 
@@ -89,6 +119,8 @@ def harmonic_control(harmonics, eps2: float | None, h_range: tuple[int, int],
     if tol is not None and eps2 is not None:
         raise ParameterError("give tol (the accuracy contract) or eps2 ([KL09]'s criterion), "
                              "not both")
+    if h_range is None:
+        h_range = DEFAULT_H_RANGE
     try:
         h_min, h_max = (int(v) for v in h_range)
     except (TypeError, ValueError):
@@ -122,6 +154,8 @@ def check_harmonics(harmonics, eps2, h_range) -> None:
     """
     if isinstance(harmonics, HarmonicControl):
         return
+    if h_range is None:
+        h_range = DEFAULT_H_RANGE
     if not (isinstance(harmonics, str) and harmonics == "auto"):
         if isinstance(harmonics, str):
             raise ParameterError(f"harmonics must be 'auto' or an integer >= 1, got "
@@ -148,6 +182,8 @@ def controlled(harmonics, eps2, h_range, tol, h_max=None,
     """
     from contband.analyses.limits import check_budgets
 
+    if h_range is None:
+        h_range = DEFAULT_H_RANGE
     max_seconds, h_range = check_budgets(max_seconds, h_max, h_range)
     check_harmonics(harmonics, eps2, h_range)
     control = harmonic_control(harmonics, eps2, h_range, tol)
@@ -192,6 +228,8 @@ def _harmonics(name, value):
 
 
 def _h_range(name, value):
+    if value is None:  # the default range, DEFAULT_H_RANGE
+        return None
     lo, hi = checks.pair(name, value, lambda n, v: integer(n, v, 1, MAX_HARMONICS))
     if lo > hi:
         raise ParameterError(f"{name} must satisfy 1 <= h_min <= h_max, got {lo}:{hi}")
@@ -209,7 +247,7 @@ CHECKS = {
     "tol": lambda n, v: checks.optional(checks.tolerance, n, v),
     "eps2": lambda n, v: checks.optional(checks.tolerance, n, v),
     "h_range": _h_range,
-    "mode": lambda n, v: integer(n, v, 1),
+    "mode": lambda n, v: checks.optional(integer, n, v, 1),
     "ref_dof": lambda n, v: checks.optional(integer, n, v, 0),
     "continuer": _continuer,
     "step": lambda n, v: checks.optional(checks.instance, n, v, StepOptions),

@@ -5,7 +5,12 @@ from __future__ import annotations
 from contband._core import checks, threads
 from contband._core.checks import integer, numbers_list
 from contband._core.errors import ParameterError
-from contband.analyses._common import check_arguments, check_range, controlled
+from contband.analyses._common import (
+    check_arguments,
+    check_range,
+    controlled,
+    refuse_unused_harmonic_options,
+)
 from contband.analyses.branches import linear_backbone
 from contband.analyses.finite_amplitude import finite_amplitude_backbone
 from contband.analyses.limits import Limits
@@ -23,7 +28,7 @@ def backbone(
     harmonics="auto",
     tol: float | None = None,
     eps2: float | None = None,
-    h_range: tuple[int, int] = (4, 32),
+    h_range: tuple[int, int] | None = None,
     mode: int = 1,
     ref_dof: int | None = None,
     continuer="palc",
@@ -119,6 +124,7 @@ def backbone(
                     mode=mode, ref_dof=ref_dof, continuer=continuer, step=step, newton=newton,
                     max_points=max_points, progress=progress, name=name,
                     report_at_frequency=report_at_frequency, stability=stability, sink=sink)
+    refuse_unused_harmonic_options(harmonics, h_range, h_max)
     start = _check_start(start, tol=tol, ref_dof=ref_dof, step=step, newton=newton, sink=sink,
                          continuer=continuer, stability=stability,
                          report_at_frequency=list(report_at_frequency))

@@ -64,6 +64,7 @@ from contband.analyses._common import (
     check_range,
     control_settings,
     controlled,
+    refuse_unused_harmonic_options,
     resolve_step,
 )
 from contband.analyses.branches import join
@@ -305,12 +306,12 @@ def fold_continuation(
     parameter: str,
     bounds: tuple[float, float],
     *,
-    at: str | int = "LP1",
+    at: str | int | None = None,
     system: System | None = None,
     harmonics="auto",
     tol: float | None = None,
     eps2: float | None = None,
-    h_range: tuple[int, int] = (4, 32),
+    h_range: tuple[int, int] | None = None,
     h_max: int | None = None,
     max_seconds: float | None = None,
     frequency: tuple[float, float] | None = None,
@@ -336,10 +337,12 @@ def fold_continuation(
         ``(p_min, p_max)``; must contain the parameter's value at the start. The curve
         ends where it leaves this range (``"EP"``).
     at
-        Which point of ``start`` to begin with: ``"LP1"``, ``"LP2"``, ... (the n-th
-        fold, default the first) or an index into ``start.points``.
+        Which point of a branch ``start`` to begin with: ``"LP1"``, ``"LP2"``, ... (the
+        n-th fold, default the first) or an index into ``start.points``; refused with a
+        :class:`Point` start (it is the point).
     system
-        The forced system, only when ``start`` is a :class:`Point`.
+        The forced system, only when ``start`` is a :class:`Point` (a branch carries
+        its own: refused with one).
     harmonics
         ``"auto"`` (default): the count starts at that of the starting point and is
         adapted within ``h_range`` to keep the error estimate below ``tol`` (the accuracy
@@ -383,12 +386,20 @@ def fold_continuation(
         check_arguments(system=system)
     if harmonics is not None:
         check_arguments(harmonics=harmonics)
+    check_arguments(h_range=h_range)
+    refuse_unused_harmonic_options(harmonics, h_range, h_max)  # None: the start's count
     if name is not None:
         text("name", name)
     bothside = flag("bothside", bothside)
     report_at = numbers_list("report_at", report_at)
     text("parameter", parameter)
-    hb, point, x_ref, omega_ref = fold_start(start, at, system)
+    if isinstance(start, Point) and at is not None:
+        raise ParameterError("at selects a point of a branch start; with a Point start it "
+                             "would have no effect")
+    if isinstance(start, Branch) and system is not None:
+        raise ParameterError("system applies to a Point start only; a branch start carries "
+                             "its model (it would have no effect)")
+    hb, point, x_ref, omega_ref = fold_start(start, "LP1" if at is None else at, system)
     lo, hi, p0 = _checked_bounds(hb.system, parameter, bounds, direction)
     omega = float(point.lam)
     control, max_seconds = controlled(hb.n_harmonics if harmonics is None else harmonics,

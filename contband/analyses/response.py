@@ -14,6 +14,7 @@ from contband.analyses._common import (
     check_range,
     control_settings,
     controlled,
+    refuse_unused_harmonic_options,
     resolve_step,
 )
 from contband.analyses.events import frequency_range_events, response_amplitude_events
@@ -38,7 +39,7 @@ def forced_response(
     harmonics="auto",
     tol: float | None = None,
     eps2: float | None = None,
-    h_range: tuple[int, int] = (4, 32),
+    h_range: tuple[int, int] | None = None,
     continuer="palc",
     step: StepOptions | None = None,
     newton: NewtonOptions | None = None,
@@ -112,6 +113,7 @@ def forced_response(
     check_arguments(system=system, harmonics=harmonics, tol=tol, eps2=eps2, h_range=h_range,
                     continuer=continuer, step=step, newton=newton, max_points=max_points,
                     progress=progress, name=name, stability=stability, sink=sink)
+    refuse_unused_harmonic_options(harmonics, h_range, h_max)
     amplitude_maximum = flag("amplitude_maximum", amplitude_maximum)
     w0, w1 = check_range("frequency", frequency, positive=True)
     if w0 <= 0:

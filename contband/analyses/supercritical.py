@@ -31,7 +31,12 @@ from __future__ import annotations
 from contband._core import threads
 from contband._core.checks import number, optional, show
 from contband._core.errors import ParameterError
-from contband.analyses._common import check_arguments, check_range
+from contband.analyses._common import (
+    DEFAULT_H_RANGE,
+    check_arguments,
+    check_range,
+    refuse_unused_harmonic_options,
+)
 from contband.analyses.branches import backbone_from_point as backbone_from_point
 from contband.analyses.finite_amplitude import finite_amplitude_backbone
 from contband.analyses.homotopy import air_density_homotopy as air_density_homotopy
@@ -69,7 +74,7 @@ def rotating_wave(system: System, amplitude: float, mode: int = 1) -> dict:
 def supercritical_backbone(system: System, amplitude: tuple[float, float], *,
                            start: str = "rotating_wave", start_amplitude: float | None = None,
                            harmonics="auto", eps2: float | None = None,
-                           h_range: tuple[int, int] = (4, 32), mode: int = 1,
+                           h_range: tuple[int, int] | None = None, mode: int = 1,
                            max_points: int | None = None, progress=None,
                            report_at=(), tol: float | None = None,
                            limits: Limits | None = None) -> tuple[Branch, dict]:
@@ -87,19 +92,21 @@ def supercritical_backbone(system: System, amplitude: tuple[float, float], *,
     the count to ``tol`` along the branch; an integer fixes it. Returns ``(backbone,
     info)``, ``info`` with the start (rotating-wave estimate or homotopy branch).
     """
-    check_arguments(system=system, harmonics=harmonics, eps2=eps2, h_range=h_range, mode=mode,
-                    max_points=max_points, progress=progress, report_at=report_at)
+    harmonics = check_arguments(system=system, harmonics=harmonics, eps2=eps2,
+                                h_range=h_range, mode=mode, max_points=max_points,
+                                progress=progress, report_at=report_at)["harmonics"]
+    refuse_unused_harmonic_options(harmonics, h_range)
     start_amplitude = optional(number, "start_amplitude", start_amplitude, positive=True)
     a0, a1 = check_range("amplitude", amplitude, positive=True)
     if not isinstance(start, str) or start not in ("rotating_wave", "air_density"):
         raise ParameterError(f"start must be 'rotating_wave' or 'air_density', got "
                              f"{show(start)}")
-    auto = isinstance(harmonics, str) and harmonics == "auto"
-    if not auto and (isinstance(harmonics, (str, bool)) or int(harmonics) != harmonics
-                     or harmonics < 1):
-        raise ParameterError(f"harmonics must be 'auto' or an integer >= 1, got {harmonics!r}")
+    if not isinstance(harmonics, (str, int)):  # a HarmonicControl: the start sets the count
+        raise ParameterError(f"harmonics must be 'auto' or an integer >= 1, got "
+                             f"{show(harmonics, 40)}")
     return finite_amplitude_backbone(system, (a0, a1), start=start,
                                      start_amplitude=start_amplitude, harmonics=harmonics,
-                                     eps2=eps2, h_range=h_range, mode=mode,
+                                     eps2=eps2, h_range=h_range or DEFAULT_H_RANGE,
+                                     mode=mode,
                                      max_points=max_points, progress=progress,
                                      report_at=report_at, tol=tol, limits=limits)

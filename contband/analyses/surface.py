@@ -43,7 +43,7 @@ from contband._core.checks import integer, number, numbers_list, pair, text
 from contband._core.errors import ContbandError, ParameterError
 from contband._core.status import Status
 from contband._core.threads import available_cores
-from contband.analyses._common import CHECKS, check_arguments
+from contband.analyses._common import CHECKS, check_arguments, refuse_unused_harmonic_options
 from contband.analyses.backbone import backbone
 from contband.continuation.branch import Branch
 from contband.systems._base import System
@@ -121,6 +121,8 @@ def surface_tasks(system: System, velocities, amplitude: tuple[float, float], *,
         raise ParameterError(f"unknown backbone argument(s) {', '.join(unknown)}; valid: "
                              f"{', '.join(sorted(_BACKBONE_ARGUMENTS))}")
     check_arguments(**{k: v for k, v in backbone_kwargs.items() if k in CHECKS})
+    refuse_unused_harmonic_options(backbone_kwargs.get("harmonics", "auto"),
+                                   backbone_kwargs.get("h_range"), backbone_kwargs.get("h_max"))
     if backbone_kwargs.get("start", "linear") != "linear":
         raise ParameterError("a surface starts every backbone from its linear mode "
                              "(start='linear')")

@@ -16,7 +16,13 @@ from __future__ import annotations
 from contband._core import threads
 from contband._core.checks import flag, integer, number, numbers_list, text
 from contband._core.errors import ParameterError
-from contband.analyses._common import check_arguments, check_memory, check_range, controlled
+from contband.analyses._common import (
+    check_arguments,
+    check_memory,
+    check_range,
+    controlled,
+    refuse_unused_harmonic_options,
+)
 from contband.analyses.parameter import trace_in_parameter
 from contband.analyses.starts import LINEAR_SCAN as LINEAR_SCAN  # the old path
 from contband.continuation.branch import Branch
@@ -38,8 +44,8 @@ def parameter_continuation(
     harmonics="auto",
     tol: float | None = None,
     eps2: float | None = None,
-    h_range: tuple[int, int] = (4, 32),
-    mode: int = 1,
+    h_range: tuple[int, int] | None = None,
+    mode: int | None = None,
     continuer="palc",
     step: StepOptions | None = None,
     newton: NewtonOptions | None = None,
@@ -83,10 +89,16 @@ def parameter_continuation(
     ``contband.defaults("parameter")``. ``sink`` observes the tracer (see
     :func:`~contband.analyses.tracer.trace`). ``h_max`` and ``max_seconds`` are the
     harmonic and time budgets (``Status.MAX_HARMONICS``, ``Status.MAX_SECONDS``).
+    ``mode`` (default 1) is the linear mode whose backbone starts a free vibration
+    (``amplitude=``, or ``frequency=`` with ``free=True``); a forced continuation
+    (``frequency=`` alone) starts from the forced solution and refuses it. Options that
+    would have no effect are refused: ``amplitude_max`` without ``free``, ``h_range``
+    and ``h_max`` with a fixed count.
     """
     check_arguments(system=system, harmonics=harmonics, tol=tol, eps2=eps2, h_range=h_range,
                     mode=mode, continuer=continuer, step=step, newton=newton,
                     max_points=max_points, progress=progress, stability=stability, sink=sink)
+    refuse_unused_harmonic_options(harmonics, h_range, h_max)
     name = text("name", name)
     free = flag("free", free)
     if branch_name is not None:
@@ -108,7 +120,11 @@ def parameter_continuation(
         frequency = number("frequency", frequency, positive=True)
     else:
         amplitude = number("amplitude", amplitude, positive=True)
-    mode = integer("mode", mode, 1)
+    if mode is not None and frequency is not None and not free:
+        raise ParameterError("mode applies to a free vibration (amplitude=, or frequency= "
+                             "with free=True); a forced continuation at frequency= starts "
+                             "from the forced solution (it would have no effect)")
+    mode = 1 if mode is None else integer("mode", mode, 1)
     control, max_seconds = controlled(harmonics, eps2, h_range, tol, h_max, max_seconds)
     h_range = (control.h_min, control.h_max)
     report_at = [par.validate(v) for v in numbers_list("report_at", report_at)]

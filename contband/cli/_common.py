@@ -385,7 +385,7 @@ def harmonic_span(harmonics, h_range: tuple[int, int]) -> tuple[int, int]:
 
 
 def check_accuracy_options(args) -> None:
-    """``--tol`` and ``--eps2`` exclude each other; ``--h-range`` needs ``--harmonics auto``."""
+    """``--tol`` and ``--eps2`` exclude each other; ``--h-range``, ``--h-max`` need auto."""
     if getattr(args, "tol", None) is not None and getattr(args, "eps2", None) is not None:
         raise ParameterError("--tol (the accuracy contract) and --eps2 ([KL09]'s criterion) "
                              "cannot be used together; give one")
@@ -393,6 +393,9 @@ def check_accuracy_options(args) -> None:
     if h not in (None, "auto") and given(args, "h_range"):
         raise ParameterError(f"--h-range applies to --harmonics auto only; with --harmonics "
                              f"{h} the count is fixed")
+    if h not in (None, "auto") and getattr(args, "h_max", None) is not None:
+        raise ParameterError(f"--h-max (the harmonic budget) applies to --harmonics auto "
+                             f"only; with --harmonics {h} the count is fixed")
 
 
 # -- checks before computing ---------------------------------------------------------------

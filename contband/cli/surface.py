@@ -159,8 +159,10 @@ def _plan(args):
         amplitudes = [a for a in amplitudes if a < amplitude[1]]  # A1 is the end point
     h_range = parse_h_range(args.h_range)
     check_mode(args.mode, model)
-    kw = dict(harmonics=parse_harmonics(args.harmonics), eps2=args.eps2, tol=args.tol,
-              h_range=h_range, resonance=args.resonance, **budget_kwargs(args),
+    harmonics = parse_harmonics(args.harmonics)
+    kw = dict(harmonics=harmonics, eps2=args.eps2, tol=args.tol,
+              h_range=h_range if harmonics == "auto" else None, resonance=args.resonance,
+              **budget_kwargs(args),
               mode=args.mode, progress=None if args.quiet else progress_line)
     if args.h_max is not None and args.h_max < h_range[0]:
         raise ParameterError(f"--h-max must be >= HMIN = {h_range[0]} of --h-range, "

@@ -216,15 +216,19 @@ def plan(args) -> Plan:
             raise ParameterError(f"--amplitude must be > 0, got {args.amplitude:g}")
         else:
             kw["amplitude"] = args.amplitude
-        if args.amplitude is None:
-            refuse_unused(args, "with --frequency or --free-frequency (the linear mode "
-                          "only starts a sweep at a fixed --amplitude)", "mode")
-        kw["mode"] = args.mode or 1
+        if args.frequency is not None:
+            refuse_unused(args, "with --frequency (a forced sweep starts from the forced "
+                          "solution; the linear mode starts one at a fixed --amplitude or "
+                          "--free-frequency)", "mode")
+        else:
+            kw["mode"] = args.mode or 1
     if args.switch_at:
         out.switch = _switch_label(args.switch_at)
         if out.switch[0] == "PD" and not args.stability:
             raise ParameterError(f"--switch-at {args.switch_at}: period doubling is detected "
                                  "only with --stability")
+    if kw["harmonics"] != "auto":  # a fixed count has no range (--h-range is refused)
+        kw["h_range"] = None
     _check_size(args, model, kw, out)
     return out
 
