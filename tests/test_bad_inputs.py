@@ -631,7 +631,7 @@ NEW_CLI_CASES = [
     (SURF + ["--max-points", "10000000"], "at most 1000000"),
     (["surface", "string", "--velocities", "0:1:10000", "--max-points", "1000000"],
      "needs about"),
-    (SURF + ["--plot", "missing/p"], "does not exist"),
+    (SURF + ["--plot", "missing/p.png"], "does not exist"),
     (SURF + ["--plot", "."], "is a directory"),
     (SURF + ["--plot", ""], "--plot must not be empty"),
     (SURF + ["--out", "s.txt"], "must end in .h5 or .hdf5"),
@@ -1517,6 +1517,13 @@ EDGE_CLI = [
     (BAT + ["--harmonics", "5", "--h-max", "8"], "--h-max (the harmonic budget) applies"),
     (["sweep", "duffing", "--set", "force=0.1", "--parameter", "k", "--values", "1:2",
       "--frequency", "1", "--mode", "1"], "--mode cannot be used with --frequency"),
+    # --plot names a file with a figure extension in every command (item 5)
+    (SURF + ["--plot", "p"], "--plot p: the extension must be one of .png, .pdf, .svg"),
+    (SURF + ["--plot", "p.txt"], "--plot p.txt: the extension must be one of"),
+    (BAT + ["--plot", "p"], "--plot p: the extension must be one of .png, .pdf, .svg"),
+    (["backbone", "duffing", "--plot", "p"], "--plot p: the extension must be one of"),
+    (["response", "duffing", "--set", "force=0.1", "--plot", "p"],
+     "--plot p: the extension must be one of"),
 ]
 
 

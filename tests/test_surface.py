@@ -169,14 +169,15 @@ def test_linear_phase_span_converges_to_the_travelling_wave():
 
 
 def test_cli_surface_and_free_frequency_sweep(tmp_path, capsys):
-    out, png = tmp_path / "s.h5", tmp_path / "p"
+    out, png = tmp_path / "s.h5", tmp_path / "p.png"
     code = main(["surface", "string", "--set", "n_elements=6", "--velocities", "0.6:0.7:2",
                  "--harmonics", "4", "--frequencies", "0.7", "--quiet", "--out", str(out),
                  "--plot", str(png)])
     text = capsys.readouterr().out
     assert code == 0 and "level F = 0.7" in text and "V =  0.6000  A/L = 0.0047767" in text
     assert Surface.from_tables(cb.load(out)).velocities.tolist() == [0.6, 0.7]
-    for suffix in ("fig6", "fig7", "fig8", "surface", "surface3d"):
+    assert png.exists()  # Fig. 6, the file --plot names; the others beside it
+    for suffix in ("fig7", "fig8", "surface", "surface3d"):
         assert (tmp_path / f"p_{suffix}.png").exists()
     code = main(["sweep", "string", "--set", "n_elements=6", "--parameter", "velocity",
                  "--values", "0.5:0.8", "--free-frequency", "0.7", "--harmonics", "4",

@@ -68,7 +68,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from contband._core import threads
-from contband._core.checks import integer, number
+from contband._core.checks import integer, number, tolerance
 from contband._core.errors import ContbandError, ParameterError
 from contband.analyses.integration import FirstOrder, Orbit
 from contband.analyses.shooting import SHOOT_MAX, shoot
@@ -487,8 +487,7 @@ def _options(settings: dict, tol, periods, rtol, method) -> tuple[float, int, fl
     """Checked ``tol``, ``periods`` and ``rtol`` (defaults filled in) and ``method``."""
     from contband.analyses.integration import METHODS
 
-    tol = number("tol", settings.get("tol") or DEFAULT_TOL if tol is None else tol,
-                 positive=True)
+    tol = tolerance("tol", settings.get("tol") or DEFAULT_TOL if tol is None else tol)
     periods = DEFAULT_PERIODS if periods is None else integer("periods", periods, 1, 1000)
     if rtol is None:  # BDF's error grows over a period ~100 times more (measured)
         rtol = min(RTOL_MAX, RTOL_FACTOR * tol) * (1e-2 if method == "BDF" else 1.0)
@@ -520,10 +519,10 @@ def verify(branch, system: System | None = None, *, points=None, periods: int | 
         Which points (:func:`select_points`): default the labelled ones and about
         :data:`DEFAULT_SPREAD` spread along the branch; ``"all"``; indices, ranges, labels.
     periods
-        Periods integrated from the HB state (default :data:`DEFAULT_PERIODS`); one for a
-        point known to be unstable.
+        Periods integrated from the HB state (default :data:`DEFAULT_PERIODS`, at most
+        1000); one for a point known to be unstable.
     tol
-        The contract checked (default: the branch's ``tol``, else 1e-4).
+        The contract checked, 0 < tol < 1 (default: the branch's ``tol``, else 1e-4).
     method
         ``"Radau"`` (default) or ``"BDF"`` (:func:`scipy.integrate.solve_ivp`).
     rtol

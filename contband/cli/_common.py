@@ -411,19 +411,6 @@ def check_paths(args) -> None:
         check_plot_path(args.plot)
 
 
-def check_plot_prefix(prefix: str) -> None:
-    """``--plot PREFIX`` of a command writing several figures ``PREFIX_*.png``."""
-    from pathlib import Path
-
-    from contband.plotting import check_plot_path
-
-    p = Path(prefix)
-    if p.is_dir() or not p.name or p.name in (".", ".."):
-        raise ParameterError(f"--plot {prefix} is a directory; give a file name prefix "
-                             f"(PREFIX_fig6.png, ... are written)")
-    check_plot_path(str(p.with_name(p.name.removesuffix(".png") + "_fig6.png")))
-
-
 # -- tables ----------------------------------------------------------------------------------
 def _fmt(v: float, width: int) -> str:
     if v is None or not np.isfinite(v):

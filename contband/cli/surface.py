@@ -26,7 +26,6 @@ from contband.cli._common import (
     build_model,
     check_accuracy_options,
     check_mode,
-    check_plot_prefix,
     max_points,
     on_interrupt,
     parse_h_range,
@@ -74,10 +73,10 @@ def register(sub) -> None:
     p.add_argument("--max-points", type=max_points, default=None,
                    help="maximum points per backbone")
     add_output_arguments(p, "the surface: one group of backbones indexed by V, and its index")
-    p.add_argument("--plot", default=None, metavar="PREFIX",
-                   help="write PREFIX_fig6.png, PREFIX_fig7.png (with --frequencies), "
-                        "PREFIX_fig8.png, PREFIX_surface.png (contours of F over V, A/L) "
-                        "and PREFIX_surface3d.png")
+    p.add_argument("--plot", default=None, metavar="FILE.png",
+                   help="write the backbones (Fig. 6) to FILE.png (.png, .pdf or .svg) and "
+                        "beside it FILE_fig7.png (with --frequencies), FILE_fig8.png, "
+                        "FILE_surface.png (contours of F over V, A/L), FILE_surface3d.png")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     add_execution_arguments(p)
     p.set_defaults(run=run)
@@ -169,8 +168,10 @@ def _plan(args):
                              f"got {args.h_max}")
     if args.max_points is not None:
         kw["max_points"] = args.max_points
-    if args.plot:
-        check_plot_prefix(args.plot)
+    if args.plot:  # FILE.EXT as for every command; the other figures beside it
+        from contband.plotting import check_plot_path
+
+        check_plot_path(args.plot)
     surface_tasks(model, velocities, amplitude, frequencies=frequencies,
                   amplitudes=amplitudes, **kw)  # the API's own checks, before any run
     check_tasks(args, model, kw, len(velocities), "backbone")
@@ -294,8 +295,9 @@ def level_table(level) -> str:
     return "\n".join(lines)
 
 
-def plots(surf, prefix: str, frequencies, amplitudes, model: str) -> list[str]:
-    """Figs. 6-8 and the 3-D view; returns the written paths."""
+def plots(surf, path: str, frequencies, amplitudes, model: str) -> list[str]:
+    """Fig. 6 to ``path``, Figs. 7-8 and the views beside it; returns the written paths."""
+    from contband.plotting import figure_beside as beside
     from contband.plotting import (
         plot_amplitude_levels,
         plot_backbones,
@@ -306,21 +308,20 @@ def plots(surf, prefix: str, frequencies, amplitudes, model: str) -> list[str]:
     )
 
     out = []
-    prefix = str(prefix).removesuffix(".png")
     ax = plot_backbones(surf, every=max(1, len(surf) // 12))
     ax.set_title(f"backbones of '{model}' (Fig. 6)")
-    out.append(save_figure(ax.figure, f"{prefix}_fig6.png"))
+    out.append(save_figure(ax.figure, str(path)))
     if frequencies:
         ax = plot_frequency_levels(surf, frequencies)
         ax.set_title(f"A/L against V at fixed F, '{model}' (Fig. 7)")
-        out.append(save_figure(ax.figure, f"{prefix}_fig7.png"))
+        out.append(save_figure(ax.figure, str(beside(path, "fig7"))))
     ax = plot_amplitude_levels([(surf, {"label": model})], amplitudes)
     ax.set_title(f"F against V at fixed A/L, '{model}' (Fig. 8)")
-    out.append(save_figure(ax.figure, f"{prefix}_fig8.png"))
+    out.append(save_figure(ax.figure, str(beside(path, "fig8"))))
     if len(surf) > 1:
         ax = plot_surface_contour(surf)
         ax.set_title(f"F over (V, A/L), '{model}'")
-        out.append(save_figure(ax.figure, f"{prefix}_surface.png"))
+        out.append(save_figure(ax.figure, str(beside(path, "surface"))))
     ax = plot_surface_3d(surf)
-    out.append(save_figure(ax.figure, f"{prefix}_surface3d.png"))
+    out.append(save_figure(ax.figure, str(beside(path, "surface3d"))))
     return out

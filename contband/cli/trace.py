@@ -444,10 +444,9 @@ def _write(args, branches, fold_curve, writer) -> None:
                   title=quantities.title(args.command, meta, par, fixed))
         print(f"wrote {args.plot}")
         if fold_curve is not None:  # where the response jumps: (parameter, F)
-            from pathlib import Path
+            from contband.plotting import figure_beside
 
-            path = Path(args.plot)
-            fold_path = path.with_name(f"{path.stem}_fold{path.suffix}")
+            fold_path = figure_beside(args.plot, "fold")
             save_plot([fold_curve], fold_path, x="lam", y="F",
                       title=quantities.title(f"fold curve in {args.fold_in}",
                                              settings.get("system"), args.fold_in))

@@ -13,9 +13,11 @@ from __future__ import annotations
 import logging
 
 from contband._core.errors import ContbandError, ParameterError
-from contband.cli._common import positive_float, positive_int
+from contband.cli._common import _cores, bounded_int, positive_float, tolerance
 
 log = logging.getLogger("contband")
+#: Most periods integrated from a point (as :func:`contband.verify`'s ``periods``).
+MAX_PERIODS = 1000
 
 
 def register(sub) -> None:
@@ -33,17 +35,18 @@ def register(sub) -> None:
                    help="'auto' (labelled points and about 8 spread along the branch), "
                         "'all', 'special', or a comma-separated list of indices (negative "
                         "from the end), ranges I:J and labels (LP, LP2, ...)")
-    v.add_argument("--periods", type=positive_int, default=None, metavar="N",
+    v.add_argument("--periods", type=bounded_int(1, MAX_PERIODS), default=None, metavar="N",
                    help="periods integrated from the HB state (default: 3; 1 for a point "
                         "known to be unstable)")
-    v.add_argument("--tol", type=positive_float, default=None, metavar="TOL",
+    v.add_argument("--tol", type=tolerance, default=None, metavar="TOL",
                    help="tolerance checked (default: the branch's, else 1e-4)")
     v.add_argument("--rtol", type=positive_float, default=None, metavar="R",
                    help="integrator tolerance (default: min(1e-7, 1e-3 TOL); 100 times "
                         "smaller for BDF)")
     v.add_argument("--method", choices=("Radau", "BDF"), default="Radau",
                    help="implicit integrator of scipy's solve_ivp")
-    v.add_argument("--threads", type=positive_int, default=None, metavar="N",
+    v.add_argument("--threads", type=bounded_int(1, _cores, " (the cores this process may "
+                                                "use)"), default=None, metavar="N",
                    help="BLAS/OpenMP threads (default: 1, more for large models)")
     v.add_argument("--quiet", action="store_true", help="no progress lines")
     v.set_defaults(run=run_verify)

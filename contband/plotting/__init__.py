@@ -13,6 +13,7 @@ from contband.plotting.branches import (  # noqa: F401
     MARKERS,
     SUBSAMPLES,
     check_plot_path,
+    figure_beside,
     new_axes,
     plot_branch,
     save_figure,

@@ -59,6 +59,18 @@ def check_plot_path(path) -> Path:
     return p
 
 
+def figure_beside(path, what: str) -> Path:
+    """The path of a further figure ``what`` beside ``--plot FILE.EXT``: ``FILE_what.EXT``.
+
+    Every command's ``--plot`` names a file with a figure extension: its first figure
+    is that file, and a command that draws more writes them beside it (``fold.png`` and
+    ``fold_fold.png`` for a response with its fold curve; ``s.png``, ``s_fig7.png``, ...
+    for a surface), in the same format.
+    """
+    p = Path(path)
+    return p.with_name(f"{p.stem}_{what}{p.suffix}")
+
+
 def _col(branch, key):
     if hasattr(branch, "columns"):
         if key not in branch.columns:
