@@ -425,9 +425,7 @@ def test_the_architecture_map_names_every_module_and_only_existing_ones():
 #: A module of analyses/ called again while it is on the stack below another module, with
 #: the reason (nothing else may appear). (Limits.check reads the properties of
 #: HarmonicControl, in harmonic_control.py below it since issue 20 split tracer.py.)
-ALLOWED_REENTRIES = {
-    ("analyses._common", "_core.checks"): "check_arguments hands its validators to checks",
-}
+ALLOWED_REENTRIES: dict[tuple[str, str], str] = {}
 #: Modules whose objects are handed down and called from below (a call up by design).
 PASSED_DOWN = {"analyses.problems": "the problem (residual, Jacobian) goes to the continuers "
                                     "and diagnostics"}
@@ -503,3 +501,22 @@ def test_backbone_passes_each_analysis_module_once_going_down():
     assert not extra, f"analyses modules re-entered from below: {extra}"
     stale = [k for k in ALLOWED_REENTRIES if k not in reentries]
     assert not stale, f"gone, delete from ALLOWED_REENTRIES: {stale}"
+
+
+def test_the_continuers_private_corrector_is_used_inside_continuation_only():
+    """Analyses use the public ``start``/``correct``/``tangent``/``advance`` of a continuer.
+
+    The private ``_newton``, ``_tangent`` and ``_step_impl`` are the continuers' own
+    (their counters, chord rules and failure handling may change with them); outside
+    ``continuation/`` they are called on ``self`` only (a subclass's own).
+    """
+    private = {"_newton", "_tangent", "_step_impl"}
+    found = []
+    for path in sorted(ROOT.rglob("*.py")):
+        if path.relative_to(ROOT).parts[0] == "continuation":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if (isinstance(node, ast.Attribute) and node.attr in private
+                    and not (isinstance(node.value, ast.Name) and node.value.id == "self")):
+                found.append(f"{path.relative_to(ROOT)}:{node.lineno} .{node.attr}")
+    assert not found, "private continuer methods called from outside:\n  " + "\n  ".join(found)

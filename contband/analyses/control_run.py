@@ -312,7 +312,7 @@ class ControlRun:
         n = new.size
         w = np.asarray(new.scale(z[:n]), dtype=float)
         t_old = np.append(problem.convert(point.tangent[:-1], new), point.tangent[-1])
-        t, det = self.cont._tangent(new, z[:n], z[-1], t_old, w)
+        t, det = self.cont.tangent(new, z[:n], z[-1], t_old, w)
         p = Point(z[:n], float(z[-1]), t, point.s, point.iterations, point.ds, det, point.label)
         if "_end_status" in point.data:
             p.data["_end_status"] = point.data["_end_status"]

@@ -91,11 +91,11 @@ def more_harmonics(holder: dict, problem, point: Point, h_new: int, cont: Contin
         step = point.data.get("_step")
         start = step[1] if step is not None and step[0] == h_new else z0
         try:
-            z, _ = cont._newton(new, start, row, w)
+            z, _ = cont.correct(new, start, row, w)
         except ParameterError:
             # the normal hyperplane left the parameter's range (a point on its bound, e.g.
             # velocity 0): converge at the point's parameter instead
-            z, _ = cont._newton(new, z0, None, w)
+            z, _ = cont.correct(new, z0, None, w)
         return new, z0, z
     j_u, j_lam = new.jacobian(u0, point.lam)
     r = new.residual(u0, point.lam)

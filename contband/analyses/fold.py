@@ -301,6 +301,23 @@ def _at_count(hb: HarmonicBalance, point: Point, control):
 
 
 @threads.managed
+def _check_options(start, at, system, harmonics, h_range, h_max, **common) -> None:
+    """The arguments of :func:`fold_continuation` checked alone, and their combinations."""
+    check_arguments(**common)
+    if system is not None:
+        check_arguments(system=system)
+    if harmonics is not None:
+        check_arguments(harmonics=harmonics)
+    check_arguments(h_range=h_range)
+    refuse_unused_harmonic_options(harmonics, h_range, h_max)  # None: the start's count
+    if isinstance(start, Point) and at is not None:
+        raise ParameterError("at selects a point of a branch start; with a Point start it "
+                             "would have no effect")
+    if isinstance(start, Branch) and system is not None:
+        raise ParameterError("system applies to a Point start only; a branch start carries "
+                             "its model (it would have no effect)")
+
+
 def fold_continuation(
     start: Branch | Point,
     parameter: str,
@@ -381,24 +398,13 @@ def fold_continuation(
         not on the branch, bounds that do not contain the start, or a start that is not
         a forced response.
     """
-    check_arguments(step=step, newton=newton, max_points=max_points, progress=progress)
-    if system is not None:
-        check_arguments(system=system)
-    if harmonics is not None:
-        check_arguments(harmonics=harmonics)
-    check_arguments(h_range=h_range)
-    refuse_unused_harmonic_options(harmonics, h_range, h_max)  # None: the start's count
+    _check_options(start, at, system, harmonics, h_range, h_max, step=step, newton=newton,
+                   max_points=max_points, progress=progress)
     if name is not None:
         text("name", name)
     bothside = flag("bothside", bothside)
     report_at = numbers_list("report_at", report_at)
     text("parameter", parameter)
-    if isinstance(start, Point) and at is not None:
-        raise ParameterError("at selects a point of a branch start; with a Point start it "
-                             "would have no effect")
-    if isinstance(start, Branch) and system is not None:
-        raise ParameterError("system applies to a Point start only; a branch start carries "
-                             "its model (it would have no effect)")
     hb, point, x_ref, omega_ref = fold_start(start, "LP1" if at is None else at, system)
     lo, hi, p0 = _checked_bounds(hb.system, parameter, bounds, direction)
     omega = float(point.lam)

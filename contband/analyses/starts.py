@@ -133,17 +133,12 @@ def linear_limit(problem, u0: np.ndarray, name: str, p_guess: float, target: flo
     free), and the tangent there.
     """
     cont = make_continuer(continuer, step, newton, [])
-    n = problem.size
-    w = np.asarray(problem.scale(u0), dtype=float)
-    e_a = np.zeros(n + 1)
-    e_a[problem.hb.size] = 1.0
-    z, it = cont._newton(problem, np.append(u0, p_guess), e_a, w)
-    if z is None:
+    # a = u[hb.size] held at 0, the parameter solved for; oriented towards growing a
+    start = cont.start(problem, u0, p_guess, direction=1.0, fix=problem.hb.size)
+    if start is None:
         raise NoSolutionError(
             f"the linear limit at F = {target:.6g} near {name} = {p_guess:.6g} did not converge")
-    tangent, det = cont._tangent(problem, z[:n], z[-1], e_a / (w * w), w)
-    start = Point(z[:n], float(z[-1]), tangent, 0.0, it, 0.0, det)
-    log.info("linear limit of F = %.6g at %s = %.8g", target, name, z[-1])
+    log.info("linear limit of F = %.6g at %s = %.8g", target, name, start.lam)
     return start
 
 

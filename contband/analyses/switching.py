@@ -42,7 +42,7 @@ def second_tangent(problem, point: Point, iterations: int = 4) -> np.ndarray:
 def _first_step(cont, problem, start: Point, ds: float, w: np.ndarray, what: str) -> Point:
     """One pseudo-arclength step from ``start`` along its tangent, halving ``ds`` on failure."""
     for _ in range(8):
-        new, _ = cont._step_impl(problem, start, ds, w)
+        new, _ = cont.advance(problem, start, ds, w)
         if new is not None:
             new.ds, new.label = ds, ""
             return new

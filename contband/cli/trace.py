@@ -163,10 +163,12 @@ def plan(args) -> Plan:
                              f"got {args.h_max}")
     if args.max_points is not None:
         kw["max_points"] = args.max_points
+    kw["harmonics"] = parse_harmonics(args.harmonics)
+    if kw["harmonics"] != "auto":  # a fixed count has no range (--h-range is refused)
+        kw["h_range"] = None
     out = Plan(model, kw)
     if args.command == "backbone":
         start = args.start.replace("-", "_")
-        kw["harmonics"] = parse_harmonics(args.harmonics)
         kw["amplitude"] = parse_range(args.amplitude or defaults["amplitude"], "amplitude")
         kw["mode"] = args.mode
         kw["resonance"] = args.resonance
@@ -176,7 +178,6 @@ def plan(args) -> Plan:
                           "traces a fixed harmonic count without stability or events; "
                           "docs/supercritical.md)", "tol", "h_range", "stability", "switch_at")
     elif args.command == "response":
-        kw["harmonics"] = parse_harmonics(args.harmonics)
         if not model.excitation():
             raise ParameterError(f"model '{args.model}' has no excitation; set force != 0 "
                                  "(--set force=...)")
@@ -187,7 +188,6 @@ def plan(args) -> Plan:
         kw["frequency"] = (f0 * scale, f1 * scale)
         out.fold = _fold_plan(args, model)
     else:
-        kw["harmonics"] = parse_harmonics(args.harmonics)
         model.require_continuable(args.parameter)
         par = model.parameter(args.parameter)
         values = parse_range(args.values, "values")
@@ -227,8 +227,6 @@ def plan(args) -> Plan:
         if out.switch[0] == "PD" and not args.stability:
             raise ParameterError(f"--switch-at {args.switch_at}: period doubling is detected "
                                  "only with --stability")
-    if kw["harmonics"] != "auto":  # a fixed count has no range (--h-range is refused)
-        kw["h_range"] = None
     _check_size(args, model, kw, out)
     return out
 

@@ -22,7 +22,7 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 
-from contband._core.checks import instance, number, optional, show
+from contband._core.checks import instance, integer, number, optional, show
 from contband._core.errors import ParameterError, SingularJacobianError
 from contband._core.linalg import Factorization
 from contband._core.status import Status
@@ -123,20 +123,30 @@ class Continuer(Corrector, EventLocation, ABC):
         Returns ``(new_point, iterations)``; ``new_point`` is ``None`` on failure.
         """
 
-    def start(self, problem, u0: np.ndarray, lam0: float, direction=1.0) -> Point | None:
+    def start(self, problem, u0: np.ndarray, lam0: float, direction=1.0,
+              fix: int | None = None) -> Point | None:
         """Correct ``(u0, lam0)`` at fixed parameter and build the first point.
 
         ``direction`` is ``+1``/``-1`` (increasing/decreasing parameter) or a full
-        vector of size ``n + 1`` giving the initial orientation.
+        vector of size ``n + 1`` giving the initial orientation. ``fix`` holds the
+        unknown ``u0[fix]`` at its value instead of the parameter (which is then solved
+        for, e.g. where a free vibration of given frequency starts at zero amplitude); a
+        scalar ``direction`` then orients the tangent along that unknown. Returns None
+        when the corrector fails or the tangent's system is singular.
         """
         w = np.asarray(problem.scale(u0), dtype=float)
-        z, it = self._newton(problem, np.append(u0, lam0), None, w)
+        n = problem.size
+        k = n if fix is None else integer("fix", fix, 0, n - 1)
+        row = None
+        if fix is not None:
+            row = np.zeros(n + 1)
+            row[k] = 1.0
+        z, it = self._newton(problem, np.append(u0, lam0), row, w)
         if z is None:
             return None
-        n = problem.size
         if np.ndim(direction) == 0:
             ref = np.zeros(n + 1)
-            ref[-1] = float(direction)
+            ref[k] = float(direction)
         else:
             ref = np.asarray(direction, dtype=float)
         try:
@@ -145,6 +155,40 @@ class Continuer(Corrector, EventLocation, ABC):
         except SingularJacobianError:
             return None
         return Point(z[:n], float(z[-1]), t, 0.0, it, 0.0, det)
+
+    def correct(self, problem, z0: np.ndarray, row: np.ndarray | None = None,
+                w: np.ndarray | None = None) -> tuple[np.ndarray | None, int]:
+        """Newton on :math:`R(z) = 0` plus ``row @ (z - z0) = 0`` from ``z0 = [u, lam]``.
+
+        The public corrector for callers outside a continuation (a start, a re-solve with
+        another discretization): ``row = None`` holds the parameter fixed; ``w`` are the
+        weights of the unknowns (default ``problem.scale(u)``). Returns ``(z, iterations)``,
+        ``z`` None when Newton fails; the counters and the chord rules are the
+        continuation's own.
+        """
+        z0 = np.asarray(z0, dtype=float)
+        w = np.asarray(problem.scale(z0[:-1]) if w is None else w, dtype=float)
+        return self._newton(problem, z0, row, w)
+
+    def tangent(self, problem, u: np.ndarray, lam: float, ref: np.ndarray,
+                w: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+        """Unit tangent at ``(u, lam)`` (weighted norm ``w``) oriented along ``ref``.
+
+        Returns ``(tangent, sign of the determinant)``; raises
+        :class:`~contband._core.errors.SingularJacobianError` at a singular point.
+        """
+        w = np.asarray(problem.scale(u) if w is None else w, dtype=float)
+        return self._tangent(problem, u, lam, np.asarray(ref, dtype=float), w)
+
+    def advance(self, problem, point: Point, ds: float,
+                w: np.ndarray | None = None) -> tuple[Point | None, int]:
+        """One predictor-corrector step of size ``ds`` from ``point``, ``(new or None, its)``.
+
+        No events and no step control: e.g. the first step onto the branch found by a
+        branch switch.
+        """
+        w = np.asarray(problem.scale(point.u) if w is None else w, dtype=float)
+        return self._step_impl(problem, point, ds, w)
 
     def iterate(self, problem, first: Point) -> Iterator[Point]:
         """Yield points after ``first`` (which is not yielded) until the branch ends.
