@@ -398,3 +398,19 @@ def test_info_and_plot_cli(tmp_path, branches, capsys):
     assert main(["plot", str(path), "--out", str(tmp_path / "p.png")]) == 0
     assert (tmp_path / "p.png").stat().st_size > 5000
     assert main(["plot", str(path), "--y", "nosuch"]) == 2
+
+
+def test_a_read_branch_has_the_status_of_the_written_one(tmp_path, capsys):
+    """``table.status`` is the ``Status`` written (and equals, and prints as, its name)."""
+    br = cb.backbone(cb.Duffing(), (0.01, 0.5), max_points=3)
+    assert br.status is cb.Status.MAX_POINTS
+    write(tmp_path / "s.h5", br)
+    t = cb.load(tmp_path / "s.h5")["backbone"]
+    assert t.status is cb.Status.MAX_POINTS and t.status is br.status
+    assert t.status == "MAX_POINTS" and str(t.status) == "MAX_POINTS"
+    assert f"{t.status}" == "MAX_POINTS" and t.status != "REACHED_END"
+    assert t.message == br.message and not t.success
+    assert {cb.Status.MAX_POINTS: 1}["MAX_POINTS"] == 1  # names and statuses hash alike
+    assert cb.Status.named("NO_SUCH_STATUS") == "NO_SUCH_STATUS"  # a newer archive's
+    assert main(["info", str(tmp_path / "s.h5")]) == 0
+    assert "MAX_POINTS" in capsys.readouterr().out

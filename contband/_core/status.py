@@ -1,5 +1,7 @@
 """Why a branch ended: an enum whose values are the messages users read."""
 
+from __future__ import annotations
+
 from enum import Enum
 
 
@@ -7,7 +9,12 @@ class Status(Enum):
     """Final state of a continuation run.
 
     The value is the user-facing message; ``Status.X.success`` says whether the
-    requested range was covered.
+    requested range was covered. The *name* (``"REACHED_END"``, ``"MAX_POINTS"``, ...)
+    is what archives store, tables print and ``contband info`` shows, so a status equals
+    its name and prints as it: ``Status.MAX_POINTS == "MAX_POINTS"``,
+    ``str(Status.MAX_POINTS) == "MAX_POINTS"``. A branch read back
+    (:attr:`contband.io.tables.BranchTable.status`) has the same ``Status`` as the
+    branch that was written (``table.status is Status.MAX_POINTS``).
     """
 
     RUNNING = "still running"
@@ -40,6 +47,24 @@ class Status(Enum):
         "the model returned NaN/inf or a wrong shape, or raised; the branch's "
         "settings['model_error'] says where"
     )
+
+    def __eq__(self, other) -> bool:
+        if isinstance(other, str):  # the name, as archives and tables hold it
+            return other == self.name
+        return self is other
+
+    __hash__ = Enum.__hash__  # the name's hash: consistent with == on names
+
+    def __str__(self) -> str:
+        return self.name
+
+    @classmethod
+    def named(cls, name: str) -> Status | str:
+        """The status called ``name``; an unknown name (a newer archive) as it is."""
+        try:
+            return cls[str(name)]
+        except KeyError:
+            return str(name)
 
     @property
     def success(self) -> bool:

@@ -98,19 +98,25 @@ class BranchTable:
         return dict(self.attrs.get("parameters", {}))
 
     @property
-    def status(self) -> str:
-        """Status name: ``REACHED_END``, ..., ``RUNNING`` (interrupted or still running)."""
-        return str(self.attrs.get("status", "RUNNING"))
+    def status(self) -> Status:
+        """The :class:`~contband._core.status.Status` the branch was written with.
+
+        ``RUNNING`` when it was interrupted or is still running. As the archive stores its
+        name, it also equals that string (``table.status == "MAX_POINTS"``) and prints as
+        it; ``table.status is Status.MAX_POINTS`` as for the :class:`Branch`.
+        """
+        return Status.named(self.attrs.get("status", "RUNNING"))
 
     @property
     def message(self) -> str:
         """Why the branch ended, in words (as :attr:`Branch.message` said when stored)."""
-        return str(self.attrs.get("message", self.status))
+        return str(self.attrs.get("message", self.status.value
+                                  if isinstance(self.status, Status) else self.status))
 
     @property
     def success(self) -> bool:
         """True when the requested range was covered."""
-        return self.status == Status.REACHED_END.name
+        return self.status is Status.REACHED_END
 
     def special(self, label: str | None = None) -> list[tuple[int, Point]]:
         """Indices and points carrying a label (all labels, or just ``label``).
