@@ -1372,6 +1372,12 @@ def test_api_corpus_of_malformed_values(call, needle, api_dir, monkeypatch):
 
 
 # -- issue 16's edges: types, bounds, caps and options without effect ------------------------
+def _linear(name):
+    from contband.systems import linear
+
+    return getattr(linear, name)
+
+
 def _subharmonic(*args):
     from contband.systems.subharmonic import Subharmonic
 
@@ -1453,6 +1459,17 @@ EDGE_API = [
     ("BandInAir modal n_modes beyond the mesh", lambda: cb.BandInAir(
         mesh_level=0, formulation="modal", n_modes=5000),
      "n_modes must be 0 (all) or an integer >= 1 and <= 651"),
+    ("coupled_mode max_iter=10**9", lambda: _linear("coupled_mode")(
+        cb.BandInAir(mesh_level=0), max_iter=10**9),
+     "max_iter must be an integer >= 1 and <= 1000"),
+    ("coupled_mode mode='1'", lambda: _linear("coupled_mode")(cb.BandInAir(mesh_level=0),
+                                                              mode="1"),
+     "mode must be an integer >= 1 and <= 22"),
+    ("coupled_mode tol=2", lambda: _linear("coupled_mode")(cb.BandInAir(mesh_level=0), tol=2),
+     "tol must satisfy 0 < tol < 1"),
+    ("ModalStateBand.from_band n_modes=4.5", lambda: __import__(
+        "contband.systems.fluid.modal_state").systems.fluid.modal_state.ModalStateBand
+     .from_band(cb.BandInAir(mesh_level=0), 4.5), "n_modes must be an integer"),
     # options without effect (item 1)
     ("surface workers=2 without a runner", lambda: cb.surface(_string(), [0.1], workers=2),
      "workers = 2 needs a parallel runner"),

@@ -26,6 +26,8 @@ from contband.systems.modal import (  # noqa: F401 - re-exported (their old home
     quadratic_modes,
 )
 
+#: Most Newton iterations of the nonlinear linear-mode solves (``max_iter``).
+MAX_ITER = 1000
 #: Modes :func:`linear_modes` returns without ``n_modes`` (fewer for a smaller model).
 DEFAULT_MODES = 6
 
@@ -152,7 +154,8 @@ def coupled_mode(system: System, mode: int = 1, ref_dof: int | None = None,
     identified mode, :func:`string_mode`), then Newton with the exact
     :math:`\partial Z_1/\partial\omega`. From a given start, the result must stay
     that mode (positive frequency within 25 %, shape overlap >= 0.9), else
-    :class:`NoSolutionError`.
+    :class:`NoSolutionError`. ``mode`` is 1 to the DOFs, ``ref_dof`` 0 to the DOFs - 1,
+    ``tol`` in (0, 1) and ``max_iter`` 1 to :data:`MAX_ITER`.
 
     Returns
     -------
@@ -161,6 +164,11 @@ def coupled_mode(system: System, mode: int = 1, ref_dof: int | None = None,
         Complex shape with :math:`\varphi_r = 1` (``r``: ``ref_dof``, else the system's
         amplitude DOF, or the largest component if that DOF is near a node of the mode).
     """
+    checks.instance("system", system, System, "a contband System")
+    mode = checks.integer("mode", mode, 1, system.n_dof)
+    ref_dof = checks.optional(checks.integer, "ref_dof", ref_dof, 0, system.n_dof - 1)
+    tol = checks.tolerance("tol", tol)
+    max_iter = checks.integer("max_iter", max_iter, 1, MAX_ITER)
     m, c, k = (np.asarray(a.toarray() if hasattr(a, "toarray") else a, dtype=float)
                for a in (system.mass(), system.damping(), system.stiffness()))
     n = m.shape[0]

@@ -60,8 +60,8 @@ FLUID_PARAMETERS = (
               doc="band edge nodes: doubled (carry the pressure jump, [KL09] Fig. 1) or "
                   "single (exact slit geometry, the jump vanishes at the edges)",
               kind="choice", choices=("doubled", "single")),
-    Parameter("n_modes", 0, "-", "fluid modes of the modal formulation (0 = all)",
-              lower=0, kind="int"),
+    Parameter("n_modes", 0, "-", "fluid modes of the modal formulation (0 = all; at most "
+              "the mesh's fluid DOFs - 1)", lower=0, upper=10_000_000, kind="int"),
     Parameter("modal_damping", "full", doc="projected radiation damping", kind="choice",
               choices=("full", "diagonal")),
     Parameter("static_correction", "yes", doc="residual flexibility of truncated modes",

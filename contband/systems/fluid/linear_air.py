@@ -26,10 +26,11 @@ import warnings
 
 import numpy as np
 
-from contband._core import threads
+from contband._core import checks, threads
 from contband._core.errors import ParameterError
 from contband.systems._base import System
 from contband.systems.linear import (
+    MAX_ITER,
     ComplexFrequencyWarning,
     linear_modes,
     string_mode,
@@ -110,6 +111,10 @@ def complex_eigenvalue(band, mode: int = 1, tol: float = 1e-11, max_iter: int = 
     phi : numpy.ndarray
         Complex string shape with :math:`\\varphi_r = 1`.
     """
+    checks.instance("band", band, System, "a BandInAir")
+    mode = checks.integer("mode", mode, 1, band.n_dof)
+    tol = checks.tolerance("tol", tol)
+    max_iter = checks.integer("max_iter", max_iter, 1, MAX_ITER)
     if band.formulation == "full":
         band = band.with_params(formulation="decomposed")
     m, c, k = (_dense(a).astype(float) for a in (band.mass(), band.damping(), band.stiffness()))

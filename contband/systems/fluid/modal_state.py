@@ -121,9 +121,9 @@ class ModalStateBand(System):
         params = dict(band.p)
         if band.formulation != "modal":
             params.update(modal_damping="full", static_correction="yes",
-                          n_modes=DEFAULT_STATE_MODES if n_modes is None else int(n_modes))
+                          n_modes=DEFAULT_STATE_MODES if n_modes is None else n_modes)
         elif n_modes is not None:
-            params["n_modes"] = int(n_modes)
+            params["n_modes"] = n_modes  # checked with the parameters
         params["formulation"] = "modal"
         known = {p.name for p in cls.parameters}
         return cls(**{k: v for k, v in params.items() if k in known})
