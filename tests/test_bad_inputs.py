@@ -1471,6 +1471,19 @@ EDGE_API = [
         "contband.systems.fluid.modal_state").systems.fluid.modal_state.ModalStateBand
      .from_band(cb.BandInAir(mesh_level=0), 4.5), "n_modes must be an integer"),
     # options without effect (item 1)
+    ("backbone Continuer instance with max_points", lambda: cb.backbone(
+        _duffing(), (0.01, 1), continuer=cb.PseudoArclength(), max_points=5),
+     "max_points cannot be used with a Continuer instance as continuer"),
+    ("forced_response Continuer instance with step, newton", lambda: cb.forced_response(
+        _duffing(force=0.1), (0.5, 2), continuer=cb.NaturalParameter(),
+        step=cb.StepOptions(ds=0.01), newton=cb.NewtonOptions()),
+     "step, newton cannot be used with a Continuer instance"),
+    ("parameter_continuation Continuer instance with step", lambda: cb.parameter_continuation(
+        _duffing(), "k3", (1, 2), amplitude=1, continuer=cb.PseudoArclength(),
+        step=cb.StepOptions(ds=0.01)), "step cannot be used with a Continuer instance"),
+    ("surface Continuer instance with newton", lambda: cb.surface(
+        _string(), [0.1], continuer=cb.PseudoArclength(), newton=cb.NewtonOptions()),
+     "newton cannot be used with a Continuer instance"),
     ("surface workers=2 without a runner", lambda: cb.surface(_string(), [0.1], workers=2),
      "workers = 2 needs a parallel runner"),
     ("backbone harmonics=7 h_range=(4, 8)", lambda: cb.backbone(
@@ -1580,6 +1593,8 @@ def test_no_false_refusals_at_the_edges(capsys):
     assert b.settings["h_max"] == 8  # the budget of an adaptive control: used
     b = cb.backbone(_duffing(), (0.01, 0.5), h_range=(4, 8), max_points=3)
     assert b.settings["h_max"] == 8
+    cont = cb.PseudoArclength(step=cb.StepOptions(max_points=5))
+    assert len(cb.backbone(_duffing(), (0.01, 1), continuer=cont)) == 5  # its own options
     assert main(["backbone", "duffing", "--set", "k3=0.5", "--amplitude", "0.1:0.2",
                  "--max-points", "3", "--quiet"]) == 1  # MAX_POINTS: ran, not refused
     capsys.readouterr()

@@ -99,6 +99,26 @@ def refuse_unused_harmonic_options(harmonics, h_range=None, h_max=None) -> None:
                              "have no effect)")
 
 
+def refuse_unused_continuer_options(continuer, step=None, newton=None,
+                                    max_points=None) -> None:
+    """Refuse ``step``, ``newton`` and ``max_points`` beside a Continuer instance.
+
+    An instance keeps its own step control and corrector settings
+    (:func:`~contband.analyses.tracer.make_continuer`): the analysis' would have no
+    effect, so they are set on the instance instead.
+    """
+    from contband.continuation._base import Continuer
+
+    if isinstance(continuer, Continuer):
+        given = [k for k, v in (("step", step), ("newton", newton),
+                                ("max_points", max_points)) if v is not None]
+        if given:
+            raise ParameterError(f"{', '.join(given)} cannot be used with a Continuer "
+                                 f"instance as continuer (it keeps its own step and newton "
+                                 f"options: set them there, e.g. "
+                                 f"{type(continuer).__name__}(step=StepOptions(max_points=N)))")
+
+
 def harmonic_control(harmonics, eps2: float | None, h_range: tuple[int, int] | None,
                      tol: float | None = None) -> HarmonicControl:
     """The harmonic control of an analysis.

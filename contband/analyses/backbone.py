@@ -9,6 +9,7 @@ from contband.analyses._common import (
     check_arguments,
     check_range,
     controlled,
+    refuse_unused_continuer_options,
     refuse_unused_harmonic_options,
 )
 from contband.analyses.branches import linear_backbone
@@ -72,7 +73,10 @@ def backbone(
         Linear mode (1-based, ascending frequency) the backbone emanates from.
     continuer, step, newton, max_points
         Continuation settings; ``ds`` is in units of :math:`\\ln a`; ``max_points``, when
-        given, overrides ``step.max_points``.
+        given, overrides ``step.max_points``. A :class:`~contband.continuation._base.Continuer`
+        instance keeps its own step and corrector settings: ``step``, ``newton`` and
+        ``max_points`` beside it are refused (they would have no effect); so are ``h_range``
+        and ``h_max`` with a fixed ``harmonics``.
     report_at
         Amplitudes (same units as ``amplitude``) at which points are located exactly and
         labelled ``"UZ"`` (e.g. to compare formulations or read off values).
@@ -125,6 +129,7 @@ def backbone(
                     max_points=max_points, progress=progress, name=name,
                     report_at_frequency=report_at_frequency, stability=stability, sink=sink)
     refuse_unused_harmonic_options(harmonics, h_range, h_max)
+    refuse_unused_continuer_options(continuer, step, newton, max_points)
     start = _check_start(start, tol=tol, ref_dof=ref_dof, step=step, newton=newton, sink=sink,
                          continuer=continuer, stability=stability,
                          report_at_frequency=list(report_at_frequency))

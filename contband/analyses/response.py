@@ -14,6 +14,7 @@ from contband.analyses._common import (
     check_range,
     control_settings,
     controlled,
+    refuse_unused_continuer_options,
     refuse_unused_harmonic_options,
     resolve_step,
 )
@@ -114,6 +115,7 @@ def forced_response(
                     continuer=continuer, step=step, newton=newton, max_points=max_points,
                     progress=progress, name=name, stability=stability, sink=sink)
     refuse_unused_harmonic_options(harmonics, h_range, h_max)
+    refuse_unused_continuer_options(continuer, step, newton, max_points)
     amplitude_maximum = flag("amplitude_maximum", amplitude_maximum)
     w0, w1 = check_range("frequency", frequency, positive=True)
     if w0 <= 0:

@@ -43,7 +43,12 @@ from contband._core.checks import integer, number, numbers_list, pair, text
 from contband._core.errors import ContbandError, ParameterError
 from contband._core.status import Status
 from contband._core.threads import available_cores
-from contband.analyses._common import CHECKS, check_arguments, refuse_unused_harmonic_options
+from contband.analyses._common import (
+    CHECKS,
+    check_arguments,
+    refuse_unused_continuer_options,
+    refuse_unused_harmonic_options,
+)
 from contband.analyses.backbone import backbone
 from contband.continuation.branch import Branch
 from contband.systems._base import System
@@ -123,6 +128,8 @@ def surface_tasks(system: System, velocities, amplitude: tuple[float, float], *,
     check_arguments(**{k: v for k, v in backbone_kwargs.items() if k in CHECKS})
     refuse_unused_harmonic_options(backbone_kwargs.get("harmonics", "auto"),
                                    backbone_kwargs.get("h_range"), backbone_kwargs.get("h_max"))
+    refuse_unused_continuer_options(*(backbone_kwargs.get(k) for k in (
+        "continuer", "step", "newton", "max_points")))
     if backbone_kwargs.get("start", "linear") != "linear":
         raise ParameterError("a surface starts every backbone from its linear mode "
                              "(start='linear')")

@@ -21,6 +21,7 @@ from contband.analyses._common import (
     check_memory,
     check_range,
     controlled,
+    refuse_unused_continuer_options,
     refuse_unused_harmonic_options,
 )
 from contband.analyses.parameter import trace_in_parameter
@@ -99,6 +100,7 @@ def parameter_continuation(
                     mode=mode, continuer=continuer, step=step, newton=newton,
                     max_points=max_points, progress=progress, stability=stability, sink=sink)
     refuse_unused_harmonic_options(harmonics, h_range, h_max)
+    refuse_unused_continuer_options(continuer, step, newton, max_points)
     name = text("name", name)
     free = flag("free", free)
     if branch_name is not None:
