@@ -1547,6 +1547,9 @@ EDGE_CLI = [
     (BAT + ["--harmonics", "5", "--h-max", "8"], "--h-max (the harmonic budget) applies"),
     (["sweep", "duffing", "--set", "force=0.1", "--parameter", "k", "--values", "1:2",
       "--frequency", "1", "--mode", "1"], "--mode cannot be used with --frequency"),
+    (["verify", "good.h5", "--tol", "2"], "--tol"),
+    (["verify", "good.h5", "--periods", "5000"], "--periods: must be an integer >= 1 and <= 1000"),
+    (["verify", "good.h5", "--threads", "100000"], "--threads: must be an integer >= 1 and <="),
     # --plot names a file with a figure extension in every command (item 5)
     (SURF + ["--plot", "p"], "--plot p: the extension must be one of .png, .pdf, .svg"),
     (SURF + ["--plot", "p.txt"], "--plot p.txt: the extension must be one of"),
