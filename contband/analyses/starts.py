@@ -137,7 +137,8 @@ def linear_limit(problem, u0: np.ndarray, name: str, p_guess: float, target: flo
     start = cont.start(problem, u0, p_guess, direction=1.0, fix=problem.hb.size)
     if start is None:
         raise NoSolutionError(
-            f"the linear limit at F = {target:.6g} near {name} = {p_guess:.6g} did not converge")
+            f"the linear limit at F = {target:.6g} near {name} = {p_guess:.6g} did not converge "
+            "(or is singular there)")
     log.info("linear limit of F = %.6g at %s = %.8g", target, name, start.lam)
     return start
 
