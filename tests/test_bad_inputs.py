@@ -631,7 +631,7 @@ NEW_CLI_CASES = [
     (SURF + ["--max-points", "10000000"], "at most 1000000"),
     (["surface", "string", "--velocities", "0:1:10000", "--max-points", "1000000"],
      "needs about"),
-    (SURF + ["--plot", "missing/p"], "does not exist"),
+    (SURF + ["--plot", "missing/p.png"], "does not exist"),
     (SURF + ["--plot", "."], "is a directory"),
     (SURF + ["--plot", ""], "--plot must not be empty"),
     (SURF + ["--out", "s.txt"], "must end in .h5 or .hdf5"),
@@ -1369,3 +1369,235 @@ CORPUS_API = [
                          ids=[c[0] for c in CORPUS_API])
 def test_api_corpus_of_malformed_values(call, needle, api_dir, monkeypatch):
     test_api_bad_input_everywhere(call, needle, api_dir, monkeypatch)
+
+
+# -- issue 16's edges: types, bounds, caps and options without effect ------------------------
+def _linear(name):
+    from contband.systems import linear
+
+    return getattr(linear, name)
+
+
+def _subharmonic(*args):
+    from contband.systems.subharmonic import Subharmonic
+
+    return Subharmonic(*args)
+
+
+def _systems():
+    """Every built-in model class with one float parameter (and one integer where it has)."""
+    from contband.systems.fluid.modal_state import ModalStateBand
+
+    return [(cb.Duffing, "k3", None), (cb.CoupledDuffing, "k", None),
+            (cb.VacuumString, "velocity", "n_elements"),
+            (cb.KirchhoffString, "velocity", "n_modes"),
+            (cb.BandInAir, "velocity", "mesh_level"),
+            (ModalStateBand, "air_density", "n_modes")]
+
+
+#: Not a number where a model's number is meant (the CLI's --set converts text, the API not).
+_NOT_NUMBERS = [("'1'", "1"), ("True", True), ("np.True_", np.True_), ("1j", 1j),
+                ("[0.5]", [0.5]), ("np.array([0.5])", np.array([0.5])), ("None", None),
+                ("nan", float("nan")), ("inf", float("inf")), ("b'1'", b"1")]
+EDGE_API = [
+    (f"{cls.__name__} {par}={label}", (lambda c=cls, p=par, v=value: c(**{p: v})),
+     f"{par} must be a")
+    for cls, par, _ in _systems() for label, value in _NOT_NUMBERS
+] + [
+    (f"{cls.__name__} {par}={label}", (lambda c=cls, p=par, v=value: c(**{p: v})),
+     f"{par} must be an integer")
+    for cls, _, par in _systems() if par for label, value in
+    [("'4'", "4"), ("4.5", 4.5), ("True", True), ("4+0j", 4 + 0j), ("[4]", [4])]
+] + [
+    ("VacuumString strain=b'moderate'", lambda: cb.VacuumString(strain=b"moderate"),
+     "strain in {green_lagrange, moderate}"),
+    ("with_params k3='2'", lambda: _duffing().with_params(k3="2"), "k3 must be a number"),
+    ("Subharmonic ratio=True", lambda: _subharmonic(_duffing(), True),
+     "ratio must be an integer >= 1 and <= 64"),
+    ("Subharmonic ratio=10**6", lambda: _subharmonic(_duffing(), 10**6),
+     "ratio must be an integer >= 1 and <= 64"),
+    ("Subharmonic of a string name", lambda: _subharmonic("duffing"),
+     "system must be a contband System"),
+    ("parameter_continuation values=('1', '2')", lambda: cb.parameter_continuation(
+        _duffing(), "k3", ("1", "2"), amplitude=1), "k3"),
+    # counts and sizes without an upper bound (item 3)
+    ("NewtonOptions max_iter=10**9", lambda: cb.NewtonOptions(max_iter=10**9),
+     "newton max_iter must be an integer >= 1 and <= 1000"),
+    ("NewtonOptions tol='1e-8'", lambda: cb.NewtonOptions(tol="1e-8"), "newton tol"),
+    ("StepOptions max_points=10**9", lambda: cb.StepOptions(max_points=10**9),
+     "max_points must be an integer >= 1 and <= 10000000"),
+    ("StepOptions target_iterations=10**6", lambda: cb.StepOptions(target_iterations=10**6),
+     "target_iterations must be an integer >= 1 and <= 1000"),
+    ("StepOptions ds='0.1'", lambda: cb.StepOptions(ds="0.1"), "ds must be a finite number"),
+    ("HarmonicControl h_max=10**4", lambda: cb.HarmonicControl(h_max=10**4),
+     "h_max must be an integer >= 1 and <= 512"),
+    ("HarmonicControl patience=10**9", lambda: cb.HarmonicControl(patience=10**9),
+     "patience must be an integer >= 0 and <= 10000000"),
+    ("HarmonicControl report_every=10**9", lambda: cb.HarmonicControl(report_every=10**9),
+     "report_every must be an integer >= 1 and <= 10000000"),
+    ("HarmonicControl.fixed('7')", lambda: cb.HarmonicControl.fixed("7"),
+     "harmonics must be an integer >= 1 and <= 512"),
+    ("Limits stall_failures=11", lambda: cb.analyses.limits.Limits(stall_failures=11),
+     "stall_failures must be an integer >= 1 and <= 10"),
+    ("Limits stall_points=10**9", lambda: cb.analyses.limits.Limits(stall_points=10**9),
+     "stall_points must be an integer >= 1 and <= 10000000"),
+    ("Limits stall_step='x'", lambda: cb.analyses.limits.Limits(stall_step="x"),
+     "stall_step must be a finite number"),
+    ("backbone max_seconds=1e30", lambda: cb.backbone(_duffing(), (0, 1), max_seconds=1e30),
+     "max_seconds must be a finite number > 0 and <= 1e+07"),
+    ("backbone max_points=10**9", lambda: cb.backbone(_duffing(), (0, 1), max_points=10**9),
+     "max_points must be an integer >= 1 and <= 10000000"),
+    ("surface workers=10**6", lambda: cb.surface(_string(), [0.1], workers=10**6),
+     "workers must be an integer >= 1 and <="),
+    # caps said, not applied without a word (item 4)
+    ("linear_modes n_modes=10**6", lambda: cb.linear_modes(_string(), n_modes=10**6),
+     "n_modes must be an integer >= 1 and <= 14 (model 'string' has 14 DOFs)"),
+    ("linear_modes n_modes=2 of duffing", lambda: cb.linear_modes(_duffing(), n_modes=2),
+     "n_modes must be an integer >= 1 and <= 1"),
+    ("frequency_ratios n_modes=100", lambda: cb.systems.linear.frequency_ratios(
+        _string(), 100), "n_modes must be an integer >= 1 and <= 14"),
+    ("BandInAir modal n_modes beyond the mesh", lambda: cb.BandInAir(
+        mesh_level=0, formulation="modal", n_modes=5000),
+     "n_modes must be 0 (all) or an integer >= 1 and <= 651"),
+    ("coupled_mode max_iter=10**9", lambda: _linear("coupled_mode")(
+        cb.BandInAir(mesh_level=0), max_iter=10**9),
+     "max_iter must be an integer >= 1 and <= 1000"),
+    ("coupled_mode mode='1'", lambda: _linear("coupled_mode")(cb.BandInAir(mesh_level=0),
+                                                              mode="1"),
+     "mode must be an integer >= 1 and <= 22"),
+    ("coupled_mode tol=2", lambda: _linear("coupled_mode")(cb.BandInAir(mesh_level=0), tol=2),
+     "tol must satisfy 0 < tol < 1"),
+    ("ModalStateBand.from_band n_modes=4.5", lambda: __import__(
+        "contband.systems.fluid.modal_state").systems.fluid.modal_state.ModalStateBand
+     .from_band(cb.BandInAir(mesh_level=0), 4.5), "n_modes must be an integer"),
+    # options without effect (item 1)
+    ("backbone Continuer instance with max_points", lambda: cb.backbone(
+        _duffing(), (0.01, 1), continuer=cb.PseudoArclength(), max_points=5),
+     "max_points cannot be used with a Continuer instance as continuer"),
+    ("forced_response Continuer instance with step, newton", lambda: cb.forced_response(
+        _duffing(force=0.1), (0.5, 2), continuer=cb.NaturalParameter(),
+        step=cb.StepOptions(ds=0.01), newton=cb.NewtonOptions()),
+     "step, newton cannot be used with a Continuer instance"),
+    ("parameter_continuation Continuer instance with step", lambda: cb.parameter_continuation(
+        _duffing(), "k3", (1, 2), amplitude=1, continuer=cb.PseudoArclength(),
+        step=cb.StepOptions(ds=0.01)), "step cannot be used with a Continuer instance"),
+    ("surface Continuer instance with newton", lambda: cb.surface(
+        _string(), [0.1], continuer=cb.PseudoArclength(), newton=cb.NewtonOptions()),
+     "newton cannot be used with a Continuer instance"),
+    ("surface workers=2 without a runner", lambda: cb.surface(_string(), [0.1], workers=2),
+     "workers = 2 needs a parallel runner"),
+    ("backbone harmonics=7 h_range=(4, 8)", lambda: cb.backbone(
+        _duffing(), (0, 1), harmonics=7, h_range=(4, 8)),
+     "h_range applies to harmonics='auto' only; with harmonics=7 the count is fixed"),
+    ("backbone harmonics=7 h_range=(4, 32)", lambda: cb.backbone(
+        _duffing(), (0, 1), harmonics=7, h_range=(4, 32)), "h_range applies to"),
+    ("backbone HarmonicControl h_range", lambda: cb.backbone(
+        _duffing(), (0, 1), harmonics=cb.HarmonicControl(), h_range=(4, 8)),
+     "h_range cannot be used with a HarmonicControl"),
+    ("backbone harmonics=7 h_max=10", lambda: cb.backbone(
+        _duffing(), (0, 1), harmonics=7, h_max=10),
+     "h_max (the harmonic budget) applies to an adaptive count only"),
+    ("backbone fixed HarmonicControl h_max", lambda: cb.backbone(
+        _duffing(), (0, 1), harmonics=cb.HarmonicControl.fixed(7), h_max=10),
+     "h_max (the harmonic budget) applies to an adaptive count only"),
+    ("forced_response harmonics=5 h_range", lambda: cb.forced_response(
+        _duffing(force=0.1), (0.5, 2), harmonics=5, h_range=(4, 32)), "h_range applies to"),
+    ("forced_response harmonics=5 h_max=8", lambda: cb.forced_response(
+        _duffing(force=0.1), (0.5, 2), harmonics=5, h_max=8), "h_max (the harmonic budget)"),
+    ("parameter_continuation harmonics=5 h_range", lambda: cb.parameter_continuation(
+        _duffing(), "k3", (1, 2), amplitude=1, harmonics=5, h_range=(4, 8)),
+     "h_range applies to"),
+    ("parameter_continuation forced mode=1", lambda: cb.parameter_continuation(
+        _duffing(force=0.1), "k3", (1, 2), frequency=1.0, mode=1),
+     "mode applies to a free vibration"),
+    ("fold_continuation harmonics=5 h_range", lambda: cb.fold_continuation(
+        _fr(), "force", (0, 1), harmonics=5, h_range=(4, 8)), "h_range applies to"),
+    ("fold_continuation harmonics=None h_max", lambda: cb.fold_continuation(
+        _fr(), "force", (0, 1), harmonics=None, h_max=8), "h_max (the harmonic budget)"),
+    ("fold_continuation Point start at='LP2'", lambda: cb.fold_continuation(
+        _fr().points[1], "force", (0, 1), at="LP2", system=_duffing(c=0.1, force=0.1)),
+     "at selects a point of a branch start"),
+    ("fold_continuation Branch start system=", lambda: cb.fold_continuation(
+        _fr(), "force", (0, 1), system=_duffing(c=0.1, force=0.1)),
+     "system applies to a Point start only"),
+    ("supercritical_backbone harmonics=8 h_range", lambda: cb.supercritical_backbone(
+        _string(), (0.001, 0.01), harmonics=8, h_range=(4, 8)), "h_range applies to"),
+    ("supercritical_backbone HarmonicControl", lambda: cb.supercritical_backbone(
+        _string(), (0.001, 0.01), harmonics=cb.HarmonicControl()),
+     "harmonics must be 'auto' or an integer >= 1"),
+    ("surface harmonics=5 h_range", lambda: cb.surface(
+        _string(), [0.1], harmonics=5, h_range=(4, 8)), "h_range applies to"),
+    ("surface harmonics=5 h_max=8", lambda: cb.surface(_string(), [0.1], harmonics=5, h_max=8),
+     "h_max (the harmonic budget)"),
+]
+
+EDGE_CLI = [
+    (["modes", "string", "--n-modes", "100"],
+     "--n-modes must be an integer >= 1 and <= 22 (model 'string' has 22 DOFs)"),
+    (["modes", "duffing", "--n-modes", "2"], "--n-modes must be an integer >= 1 and <= 1"),
+    (["backbone", "duffing", "--max-seconds", "1e30"],
+     "--max-seconds: must be a number > 0 and <= 1e+07"),
+    (["backbone", "duffing", "--set", "k3=0x10"], "k3 must be a number"),
+    (["backbone", "string", "--set", "n_elements=1e400"], "n_elements must be an integer"),
+    (["backbone", "duffing", "--harmonics", "7", "--h-max", "10"],
+     "--h-max (the harmonic budget) applies to --harmonics auto only"),
+    (["response", "duffing", "--set", "force=0.1", "--harmonics", "5", "--h-max", "8"],
+     "--h-max (the harmonic budget) applies to --harmonics auto only"),
+    (SURF + ["--harmonics", "5", "--h-max", "8"], "--h-max (the harmonic budget) applies"),
+    (BAT + ["--harmonics", "5", "--h-max", "8"], "--h-max (the harmonic budget) applies"),
+    (["sweep", "duffing", "--set", "force=0.1", "--parameter", "k", "--values", "1:2",
+      "--frequency", "1", "--mode", "1"], "--mode cannot be used with --frequency"),
+    (["verify", "good.h5", "--tol", "2"], "--tol"),
+    (["verify", "good.h5", "--periods", "5000"], "--periods: must be an integer >= 1 and <= 1000"),
+    (["verify", "good.h5", "--threads", "100000"], "--threads: must be an integer >= 1 and <="),
+    # --plot names a file with a figure extension in every command (item 5)
+    (SURF + ["--plot", "p"], "--plot p: the extension must be one of .png, .pdf, .svg"),
+    (SURF + ["--plot", "p.txt"], "--plot p.txt: the extension must be one of"),
+    (BAT + ["--plot", "p"], "--plot p: the extension must be one of .png, .pdf, .svg"),
+    (["backbone", "duffing", "--plot", "p"], "--plot p: the extension must be one of"),
+    (["response", "duffing", "--set", "force=0.1", "--plot", "p"],
+     "--plot p: the extension must be one of"),
+]
+
+
+@pytest.mark.parametrize("call, needle", [c[1:] for c in EDGE_API],
+                         ids=[c[0] for c in EDGE_API])
+def test_api_edges(call, needle, api_dir, monkeypatch):
+    test_api_bad_input_everywhere(call, needle, api_dir, monkeypatch)
+
+
+@pytest.mark.parametrize("argv, needle", EDGE_CLI, ids=[" ".join(a)[:80] for a, _ in EDGE_CLI])
+def test_cli_edges(argv, needle, corpus_dir, monkeypatch, capsys):
+    test_cli_corpus_of_malformed_values(argv, needle, corpus_dir, monkeypatch, capsys)
+
+
+def test_no_false_refusals_at_the_edges(capsys):
+    """What the edges must still accept: numpy scalars, 0-d arrays, ints, text on the CLI."""
+    assert cb.Duffing(k3=np.float32(0.5), k=np.array(2.0), mass=1).p["k"] == 2.0
+    assert cb.VacuumString(n_elements=np.int64(6), velocity=1).p["n_elements"] == 6
+    assert cb.VacuumString(n_elements=6.0).p["n_elements"] == 6
+    assert cb.VacuumString(strain="moderate").p["strain"] == "moderate"
+    assert cb.NewtonOptions(max_iter=1000).max_iter == 1000
+    assert cb.StepOptions(max_points=10_000_000).max_points == 10_000_000
+    assert cb.HarmonicControl(h_start=512, h_min=512, h_max=512, tol=None).h_max == 512
+    assert cb.analyses.limits.Limits(stall_failures=10, max_seconds=1e7).stall_failures == 10
+    assert len(cb.linear_modes(_duffing()).omega) == 1  # the default: the model's one mode
+    assert len(cb.linear_modes(_string(), 14).omega) <= 14
+    p = cb.Duffing.parameters[0]
+    assert cb.Duffing().parameter("k3").parse("1e-1") == 0.1 and p.parse(" 2 ") == 2.0
+    assert cb.VacuumString.parameter("n_elements").parse("8") == 8
+    assert main(["params", "duffing"]) == 0
+    # the free-frequency sweep starts from the backbone of --mode: accepted (was refused)
+    assert main(["sweep", "duffing", "--parameter", "k3", "--values", "1:1.2",
+                 "--free-frequency", "1.05", "--mode", "1", "--max-points", "3",
+                 "--quiet"]) != 2
+    ctl = cb.HarmonicControl(h_start=4, h_min=4, h_max=12)
+    b = cb.backbone(_duffing(), (0.01, 0.5), harmonics=ctl, h_max=8, max_points=3)
+    assert b.settings["h_max"] == 8  # the budget of an adaptive control: used
+    b = cb.backbone(_duffing(), (0.01, 0.5), h_range=(4, 8), max_points=3)
+    assert b.settings["h_max"] == 8
+    cont = cb.PseudoArclength(step=cb.StepOptions(max_points=5))
+    assert len(cb.backbone(_duffing(), (0.01, 1), continuer=cont)) == 5  # its own options
+    assert main(["backbone", "duffing", "--set", "k3=0.5", "--amplitude", "0.1:0.2",
+                 "--max-points", "3", "--quiet"]) == 1  # MAX_POINTS: ran, not refused
+    capsys.readouterr()

@@ -12,7 +12,7 @@ from contband._core.errors import ContbandWarning, ParameterError
 from contband._core.resources import available_memory, format_bytes, require_memory
 from contband.analyses.limits import MAX_HARMONICS
 from contband.analyses.tracer import DEFAULT_TOL, HarmonicControl
-from contband.continuation.options import NewtonOptions, StepOptions
+from contband.continuation.options import MAX_POINTS, NewtonOptions, StepOptions
 
 
 @dataclass(frozen=True)
@@ -69,7 +69,57 @@ def defaults(analysis: str) -> AnalysisDefaults:
     return DEFAULTS[analysis]
 
 
-def harmonic_control(harmonics, eps2: float | None, h_range: tuple[int, int],
+#: The adaptive count's range when ``h_range`` is not given ([KL09]: 4 to 32).
+DEFAULT_H_RANGE = (4, 32)
+
+
+def refuse_unused_harmonic_options(harmonics, h_range=None, h_max=None) -> None:
+    """Refuse ``h_range`` and ``h_max`` where ``harmonics`` leaves them without effect.
+
+    ``h_range`` is the range of ``harmonics="auto"``: a fixed count has none, and a
+    :class:`~contband.analyses.harmonic_control.HarmonicControl` holds its own.
+    ``h_max`` (the harmonic budget) ends an adaptive branch: a fixed count never reaches
+    it. Called by the public analyses (as the command line refuses ``--h-range`` and
+    ``--h-max`` with a fixed ``--harmonics``), not by the internal starts that pass the
+    checked range on.
+    """
+    auto = isinstance(harmonics, str) and harmonics == "auto"
+    control = harmonics if isinstance(harmonics, HarmonicControl) else None
+    if h_range is not None and not auto:
+        if control is not None:
+            raise ParameterError("h_range cannot be used with a HarmonicControl as harmonics "
+                                 "(it would have no effect): give h_min and h_max there")
+        raise ParameterError(f"h_range applies to harmonics='auto' only; with harmonics="
+                             f"{checks.show(harmonics)} the count is fixed (it would have "
+                             "no effect)")
+    if h_max is not None and not auto and (control is None or not control.adaptive):
+        raise ParameterError(f"h_max (the harmonic budget) applies to an adaptive count "
+                             f"only (harmonics='auto'); with harmonics="
+                             f"{checks.show(harmonics, 40)} the count is fixed (it would "
+                             "have no effect)")
+
+
+def refuse_unused_continuer_options(continuer, step=None, newton=None,
+                                    max_points=None) -> None:
+    """Refuse ``step``, ``newton`` and ``max_points`` beside a Continuer instance.
+
+    An instance keeps its own step control and corrector settings
+    (:func:`~contband.analyses.tracer.make_continuer`): the analysis' would have no
+    effect, so they are set on the instance instead.
+    """
+    from contband.continuation._base import Continuer
+
+    if isinstance(continuer, Continuer):
+        given = [k for k, v in (("step", step), ("newton", newton),
+                                ("max_points", max_points)) if v is not None]
+        if given:
+            raise ParameterError(f"{', '.join(given)} cannot be used with a Continuer "
+                                 f"instance as continuer (it keeps its own step and newton "
+                                 f"options: set them there, e.g. "
+                                 f"{type(continuer).__name__}(step=StepOptions(max_points=N)))")
+
+
+def harmonic_control(harmonics, eps2: float | None, h_range: tuple[int, int] | None,
                      tol: float | None = None) -> HarmonicControl:
     """The harmonic control of an analysis.
 
@@ -89,6 +139,8 @@ def harmonic_control(harmonics, eps2: float | None, h_range: tuple[int, int],
     if tol is not None and eps2 is not None:
         raise ParameterError("give tol (the accuracy contract) or eps2 ([KL09]'s criterion), "
                              "not both")
+    if h_range is None:
+        h_range = DEFAULT_H_RANGE
     try:
         h_min, h_max = (int(v) for v in h_range)
     except (TypeError, ValueError):
@@ -122,6 +174,8 @@ def check_harmonics(harmonics, eps2, h_range) -> None:
     """
     if isinstance(harmonics, HarmonicControl):
         return
+    if h_range is None:
+        h_range = DEFAULT_H_RANGE
     if not (isinstance(harmonics, str) and harmonics == "auto"):
         if isinstance(harmonics, str):
             raise ParameterError(f"harmonics must be 'auto' or an integer >= 1, got "
@@ -148,6 +202,8 @@ def controlled(harmonics, eps2, h_range, tol, h_max=None,
     """
     from contband.analyses.limits import check_budgets
 
+    if h_range is None:
+        h_range = DEFAULT_H_RANGE
     max_seconds, h_range = check_budgets(max_seconds, h_max, h_range)
     check_harmonics(harmonics, eps2, h_range)
     control = harmonic_control(harmonics, eps2, h_range, tol)
@@ -160,8 +216,6 @@ def controlled(harmonics, eps2, h_range, tol, h_max=None,
         elif control.h_max > h_max:
             raise ParameterError(f"harmonics = {control.h_max} exceeds h_max = {h_max}")
     return control, max_seconds
-#: Most points of one branch an analysis accepts.
-MAX_POINTS = 10_000_000
 #: The methods of a ``sink`` (the archive writer's protocol).
 SINK_METHODS = ("on_start", "on_point", "on_end")
 
@@ -194,6 +248,8 @@ def _harmonics(name, value):
 
 
 def _h_range(name, value):
+    if value is None:  # the default range, DEFAULT_H_RANGE
+        return None
     lo, hi = checks.pair(name, value, lambda n, v: integer(n, v, 1, MAX_HARMONICS))
     if lo > hi:
         raise ParameterError(f"{name} must satisfy 1 <= h_min <= h_max, got {lo}:{hi}")
@@ -211,7 +267,7 @@ CHECKS = {
     "tol": lambda n, v: checks.optional(checks.tolerance, n, v),
     "eps2": lambda n, v: checks.optional(checks.tolerance, n, v),
     "h_range": _h_range,
-    "mode": lambda n, v: integer(n, v, 1),
+    "mode": lambda n, v: checks.optional(integer, n, v, 1),
     "ref_dof": lambda n, v: checks.optional(integer, n, v, 0),
     "continuer": _continuer,
     "step": lambda n, v: checks.optional(checks.instance, n, v, StepOptions),
@@ -282,7 +338,8 @@ def resolve_step(step: StepOptions | None, max_points, analysis: str) -> StepOpt
         raise ParameterError(f"step must be a StepOptions, got {type(step).__name__}")
     step = (step or StepOptions()).merged(DEFAULTS[analysis].step)
     if max_points is not None:
-        step = dataclasses.replace(step, max_points=integer("max_points", max_points, 1))
+        step = dataclasses.replace(step, max_points=integer("max_points", max_points, 1,
+                                                                MAX_POINTS))
     return step
 
 

@@ -5,7 +5,13 @@ from __future__ import annotations
 from contband._core import checks, threads
 from contband._core.checks import integer, numbers_list
 from contband._core.errors import ParameterError
-from contband.analyses._common import check_arguments, check_range, controlled
+from contband.analyses._common import (
+    check_arguments,
+    check_range,
+    controlled,
+    refuse_unused_continuer_options,
+    refuse_unused_harmonic_options,
+)
 from contband.analyses.branches import linear_backbone
 from contband.analyses.finite_amplitude import finite_amplitude_backbone
 from contband.analyses.limits import Limits
@@ -23,7 +29,7 @@ def backbone(
     harmonics="auto",
     tol: float | None = None,
     eps2: float | None = None,
-    h_range: tuple[int, int] = (4, 32),
+    h_range: tuple[int, int] | None = None,
     mode: int = 1,
     ref_dof: int | None = None,
     continuer="palc",
@@ -67,7 +73,10 @@ def backbone(
         Linear mode (1-based, ascending frequency) the backbone emanates from.
     continuer, step, newton, max_points
         Continuation settings; ``ds`` is in units of :math:`\\ln a`; ``max_points``, when
-        given, overrides ``step.max_points``.
+        given, overrides ``step.max_points``. A :class:`~contband.continuation._base.Continuer`
+        instance keeps its own step and corrector settings: ``step``, ``newton`` and
+        ``max_points`` beside it are refused (they would have no effect); so are ``h_range``
+        and ``h_max`` with a fixed ``harmonics``.
     report_at
         Amplitudes (same units as ``amplitude``) at which points are located exactly and
         labelled ``"UZ"`` (e.g. to compare formulations or read off values).
@@ -119,6 +128,8 @@ def backbone(
                     mode=mode, ref_dof=ref_dof, continuer=continuer, step=step, newton=newton,
                     max_points=max_points, progress=progress, name=name,
                     report_at_frequency=report_at_frequency, stability=stability, sink=sink)
+    refuse_unused_harmonic_options(harmonics, h_range, h_max)
+    refuse_unused_continuer_options(continuer, step, newton, max_points)
     start = _check_start(start, tol=tol, ref_dof=ref_dof, step=step, newton=newton, sink=sink,
                          continuer=continuer, stability=stability,
                          report_at_frequency=list(report_at_frequency))

@@ -42,7 +42,13 @@ import numpy as np
 from contband._core.checks import integer, number, numbers_list, pair, text
 from contband._core.errors import ContbandError, ParameterError
 from contband._core.status import Status
-from contband.analyses._common import CHECKS, check_arguments
+from contband._core.threads import available_cores
+from contband.analyses._common import (
+    CHECKS,
+    check_arguments,
+    refuse_unused_continuer_options,
+    refuse_unused_harmonic_options,
+)
 from contband.analyses.backbone import backbone
 from contband.continuation.branch import Branch
 from contband.systems._base import System
@@ -120,6 +126,10 @@ def surface_tasks(system: System, velocities, amplitude: tuple[float, float], *,
         raise ParameterError(f"unknown backbone argument(s) {', '.join(unknown)}; valid: "
                              f"{', '.join(sorted(_BACKBONE_ARGUMENTS))}")
     check_arguments(**{k: v for k, v in backbone_kwargs.items() if k in CHECKS})
+    refuse_unused_harmonic_options(backbone_kwargs.get("harmonics", "auto"),
+                                   backbone_kwargs.get("h_range"), backbone_kwargs.get("h_max"))
+    refuse_unused_continuer_options(*(backbone_kwargs.get(k) for k in (
+        "continuer", "step", "newton", "max_points")))
     if backbone_kwargs.get("start", "linear") != "linear":
         raise ParameterError("a surface starts every backbone from its linear mode "
                              "(start='linear')")
@@ -170,7 +180,11 @@ def surface(system: System, velocities, amplitude: tuple[float, float] = (0.0, 0
     name
         Prefix of the branch names (several surfaces in one archive).
     workers, runner
-        ``runner(tasks, workers)`` executes the tasks (default :func:`run_tasks`, sequential).
+        ``runner(tasks, workers)`` executes the tasks (default :func:`run_tasks`, one
+        after the other); ``workers`` (from 1 to 4 per core, as
+        :func:`~contband.execution.max_workers`) is passed to a ``runner`` you give
+        (e.g. :func:`contband.io.tasks.surface_runner`), and refused above 1 without one
+        (it would have no effect).
     **backbone_kwargs
         Passed to :func:`~contband.analyses.backbone.backbone` (``harmonics``, ``eps2``,
         ``h_range``, ``mode``, ``max_points``, ``step``, ``newton``, ``progress``, ...).
@@ -178,7 +192,11 @@ def surface(system: System, velocities, amplitude: tuple[float, float] = (0.0, 0
     if runner is not None and not callable(runner):
         raise ParameterError(f"runner must be a function runner(tasks, workers), got "
                              f"{type(runner).__name__}")
-    integer("workers", workers, 1)
+    workers = integer("workers", workers, 1, 4 * available_cores())
+    if runner is None and workers > 1:
+        raise ParameterError(f"workers = {workers} needs a parallel runner (the default runs "
+                             "the backbones one after the other): pass runner=, e.g. "
+                             "contband.io.tasks.surface_runner(None), or leave workers at 1")
     tasks = surface_tasks(system, velocities, amplitude, frequencies=frequencies,
                           amplitudes=amplitudes, name=name, **backbone_kwargs)
     vel = np.array([t[1]["velocity"] for t in tasks])

@@ -212,6 +212,17 @@ def positive_float(text: str) -> float:
     return v
 
 
+def seconds(text: str) -> float:
+    """Argparse type of ``--max-seconds``: a number > 0, at most ``MAX_SECONDS``."""
+    from contband.analyses.limits import MAX_SECONDS
+
+    v = finite_float(text)
+    if not 0 < v <= MAX_SECONDS:
+        raise argparse.ArgumentTypeError(f"must be a number > 0 and <= {MAX_SECONDS:g} "
+                                         f"(seconds), got {text!r}")
+    return v
+
+
 #: The tolerances ``--tol`` and ``--eps2`` accept: relative errors above round-off, below 1.
 TOL_RANGE = (1e-13, 0.5)
 
@@ -275,7 +286,7 @@ def build_model(name: str, pairs: list[str]) -> System:
     if unknown:
         raise ParameterError(f"unknown parameter(s) {', '.join(unknown)} for model '{name}'; "
                              f"valid: {', '.join(known)} (see 'contband params {name}')")
-    return cls(**values)
+    return cls(**{k: known[k].parse(v) for k, v in values.items()})
 
 
 def add_model_arguments(p: argparse.ArgumentParser) -> None:
@@ -312,7 +323,7 @@ def add_accuracy_arguments(p: argparse.ArgumentParser) -> None:
                    help="harmonic budget: a branch whose error estimate exceeds --tol with N "
                         "harmonics ends there (status MAX_HARMONICS; default: the end of "
                         "--h-range, 32)")
-    p.add_argument("--max-seconds", type=positive_float, default=None, metavar="S",
+    p.add_argument("--max-seconds", type=seconds, default=None, metavar="S",
                    help="time budget of each branch: it ends after S seconds (status "
                         "MAX_SECONDS), keeping its points")
 
@@ -374,7 +385,7 @@ def harmonic_span(harmonics, h_range: tuple[int, int]) -> tuple[int, int]:
 
 
 def check_accuracy_options(args) -> None:
-    """``--tol`` and ``--eps2`` exclude each other; ``--h-range`` needs ``--harmonics auto``."""
+    """``--tol`` and ``--eps2`` exclude each other; ``--h-range``, ``--h-max`` need auto."""
     if getattr(args, "tol", None) is not None and getattr(args, "eps2", None) is not None:
         raise ParameterError("--tol (the accuracy contract) and --eps2 ([KL09]'s criterion) "
                              "cannot be used together; give one")
@@ -382,6 +393,9 @@ def check_accuracy_options(args) -> None:
     if h not in (None, "auto") and given(args, "h_range"):
         raise ParameterError(f"--h-range applies to --harmonics auto only; with --harmonics "
                              f"{h} the count is fixed")
+    if h not in (None, "auto") and getattr(args, "h_max", None) is not None:
+        raise ParameterError(f"--h-max (the harmonic budget) applies to --harmonics auto "
+                             f"only; with --harmonics {h} the count is fixed")
 
 
 # -- checks before computing ---------------------------------------------------------------
@@ -395,19 +409,6 @@ def check_paths(args) -> None:
         from contband.plotting import check_plot_path
 
         check_plot_path(args.plot)
-
-
-def check_plot_prefix(prefix: str) -> None:
-    """``--plot PREFIX`` of a command writing several figures ``PREFIX_*.png``."""
-    from pathlib import Path
-
-    from contband.plotting import check_plot_path
-
-    p = Path(prefix)
-    if p.is_dir() or not p.name or p.name in (".", ".."):
-        raise ParameterError(f"--plot {prefix} is a directory; give a file name prefix "
-                             f"(PREFIX_fig6.png, ... are written)")
-    check_plot_path(str(p.with_name(p.name.removesuffix(".png") + "_fig6.png")))
 
 
 # -- tables ----------------------------------------------------------------------------------

@@ -163,10 +163,12 @@ def plan(args) -> Plan:
                              f"got {args.h_max}")
     if args.max_points is not None:
         kw["max_points"] = args.max_points
+    kw["harmonics"] = parse_harmonics(args.harmonics)
+    if kw["harmonics"] != "auto":  # a fixed count has no range (--h-range is refused)
+        kw["h_range"] = None
     out = Plan(model, kw)
     if args.command == "backbone":
         start = args.start.replace("-", "_")
-        kw["harmonics"] = parse_harmonics(args.harmonics)
         kw["amplitude"] = parse_range(args.amplitude or defaults["amplitude"], "amplitude")
         kw["mode"] = args.mode
         kw["resonance"] = args.resonance
@@ -176,7 +178,6 @@ def plan(args) -> Plan:
                           "traces a fixed harmonic count without stability or events; "
                           "docs/supercritical.md)", "tol", "h_range", "stability", "switch_at")
     elif args.command == "response":
-        kw["harmonics"] = parse_harmonics(args.harmonics)
         if not model.excitation():
             raise ParameterError(f"model '{args.model}' has no excitation; set force != 0 "
                                  "(--set force=...)")
@@ -187,7 +188,6 @@ def plan(args) -> Plan:
         kw["frequency"] = (f0 * scale, f1 * scale)
         out.fold = _fold_plan(args, model)
     else:
-        kw["harmonics"] = parse_harmonics(args.harmonics)
         model.require_continuable(args.parameter)
         par = model.parameter(args.parameter)
         values = parse_range(args.values, "values")
@@ -216,10 +216,12 @@ def plan(args) -> Plan:
             raise ParameterError(f"--amplitude must be > 0, got {args.amplitude:g}")
         else:
             kw["amplitude"] = args.amplitude
-        if args.amplitude is None:
-            refuse_unused(args, "with --frequency or --free-frequency (the linear mode "
-                          "only starts a sweep at a fixed --amplitude)", "mode")
-        kw["mode"] = args.mode or 1
+        if args.frequency is not None:
+            refuse_unused(args, "with --frequency (a forced sweep starts from the forced "
+                          "solution; the linear mode starts one at a fixed --amplitude or "
+                          "--free-frequency)", "mode")
+        else:
+            kw["mode"] = args.mode or 1
     if args.switch_at:
         out.switch = _switch_label(args.switch_at)
         if out.switch[0] == "PD" and not args.stability:
@@ -440,10 +442,9 @@ def _write(args, branches, fold_curve, writer) -> None:
                   title=quantities.title(args.command, meta, par, fixed))
         print(f"wrote {args.plot}")
         if fold_curve is not None:  # where the response jumps: (parameter, F)
-            from pathlib import Path
+            from contband.plotting import figure_beside
 
-            path = Path(args.plot)
-            fold_path = path.with_name(f"{path.stem}_fold{path.suffix}")
+            fold_path = figure_beside(args.plot, "fold")
             save_plot([fold_curve], fold_path, x="lam", y="F",
                       title=quantities.title(f"fold curve in {args.fold_in}",
                                              settings.get("system"), args.fold_in))

@@ -26,9 +26,32 @@ from contband.systems.modal import (  # noqa: F401 - re-exported (their old home
     quadratic_modes,
 )
 
+#: Most Newton iterations of the nonlinear linear-mode solves (``max_iter``).
+MAX_ITER = 1000
+#: Modes :func:`linear_modes` returns without ``n_modes`` (fewer for a smaller model).
+DEFAULT_MODES = 6
+
+
+def check_n_modes(n_modes, system: System, default: int = DEFAULT_MODES,
+                  name: str = "n_modes") -> int:
+    """``n_modes`` checked against the model's DOFs (it has no more modes); ``None``: the default.
+
+    The default is ``default`` or the model's DOFs if fewer; a count above the DOFs is
+    refused with the range, never capped without a word.
+    """
+    n_dof = int(system.n_dof)
+    if n_modes is None:
+        return min(default, n_dof)
+    if isinstance(n_modes, (int, np.integer)) and not isinstance(n_modes, bool) \
+            and n_modes > n_dof >= 1:
+        raise ParameterError(f"{name} must be an integer >= 1 and <= {n_dof} (model "
+                             f"'{system.name}' has {n_dof} DOFs), got {n_modes}")
+    return checks.integer(name, n_modes, 1, n_dof)
+
 
 @threads.managed
-def linear_modes(system: System, n_modes: int = 6, rtol: float = 1e-8) -> LinearModes:
+def linear_modes(system: System, n_modes: int | None = None,
+                 rtol: float = 1e-8) -> LinearModes:
     r"""Natural frequencies and complex modes of :math:`M\ddot q + C\dot q + Kq = 0`.
 
     With :math:`q = \varphi e^{\lambda t}`, :math:`\lambda = i\omega`, the quadratic
@@ -66,7 +89,9 @@ def linear_modes(system: System, n_modes: int = 6, rtol: float = 1e-8) -> Linear
     system
         Any :class:`~contband.systems._base.System` (only ``M, C, K`` are used).
     n_modes
-        Number of lowest positive frequencies to return (fewer if fewer exist).
+        Number of lowest positive frequencies to return, from 1 to the model's DOFs
+        (default :data:`DEFAULT_MODES`, or the DOFs if fewer); fewer are returned only
+        where fewer oscillate (overdamped or unstable eigenvalues).
     rtol
         Relative tolerance (w.r.t. :math:`\max|\lambda|`) below which a real or
         imaginary part is considered zero.
@@ -77,14 +102,14 @@ def linear_modes(system: System, n_modes: int = 6, rtol: float = 1e-8) -> Linear
         Frequencies (rad/s, ascending), complex shapes and eigenvalues.
     """
     checks.instance("system", system, System, "a contband System")
-    n_modes = checks.integer("n_modes", n_modes, 1)
+    n_modes = check_n_modes(n_modes, system)
     rtol = checks.number("rtol", rtol, positive=True, hi=0.1)
     return quadratic_modes(system.mass(), system.damping(), system.stiffness(), n_modes,
                            rtol, getattr(system, "grid_scale_fraction", None))
 
 
 
-def frequency_ratios(system: System, n_modes: int = 6) -> np.ndarray:
+def frequency_ratios(system: System, n_modes: int | None = None) -> np.ndarray:
     r"""Non-dimensional frequencies :math:`F_n = \omega_n/\omega_{l0}` of a string model.
 
     Parameters
@@ -93,7 +118,7 @@ def frequency_ratios(system: System, n_modes: int = 6) -> np.ndarray:
         A system with an ``omega_l0`` attribute (e.g.
         :class:`~contband.systems.string.vacuum.VacuumString`).
     n_modes
-        Number of modes.
+        Number of modes (as :func:`linear_modes`).
 
     Returns
     -------
@@ -129,7 +154,8 @@ def coupled_mode(system: System, mode: int = 1, ref_dof: int | None = None,
     identified mode, :func:`string_mode`), then Newton with the exact
     :math:`\partial Z_1/\partial\omega`. From a given start, the result must stay
     that mode (positive frequency within 25 %, shape overlap >= 0.9), else
-    :class:`NoSolutionError`.
+    :class:`NoSolutionError`. ``mode`` is 1 to the DOFs, ``ref_dof`` 0 to the DOFs - 1,
+    ``tol`` in (0, 1) and ``max_iter`` 1 to :data:`MAX_ITER`.
 
     Returns
     -------
@@ -138,6 +164,11 @@ def coupled_mode(system: System, mode: int = 1, ref_dof: int | None = None,
         Complex shape with :math:`\varphi_r = 1` (``r``: ``ref_dof``, else the system's
         amplitude DOF, or the largest component if that DOF is near a node of the mode).
     """
+    checks.instance("system", system, System, "a contband System")
+    mode = checks.integer("mode", mode, 1, system.n_dof)
+    ref_dof = checks.optional(checks.integer, "ref_dof", ref_dof, 0, system.n_dof - 1)
+    tol = checks.tolerance("tol", tol)
+    max_iter = checks.integer("max_iter", max_iter, 1, MAX_ITER)
     m, c, k = (np.asarray(a.toarray() if hasattr(a, "toarray") else a, dtype=float)
                for a in (system.mass(), system.damping(), system.stiffness()))
     n = m.shape[0]
