@@ -23,7 +23,8 @@ class Status(Enum):
     )
     MAX_SECONDS = "stopped at the time budget max_seconds; raise it to go on"
     INTERNAL_RESONANCE = (
-        "ended at the fold of an internal resonance: the branch turns back onto another mode"
+        "ended at an internal resonance: its fold turns the branch back onto another mode, "
+        "or the resonant mode is one of the mesh"
     )
     STALLED = (
         "the branch stopped making progress: the steps shrank far below the initial one "
@@ -50,8 +51,9 @@ class Status(Enum):
     def conclusive(self) -> bool:
         """True when the branch ended where the model ends it, with the reason.
 
-        The requested end, a refusal (no periodic solution of that kind), or the fold of
-        an internal resonance: the result is complete for what was asked, even where it
-        does not cover the range. Budgets, failures and interruptions are not.
+        The requested end, a refusal (no periodic solution of that kind), or an internal
+        resonance (its fold, or a resonance with a grid-scale mode of the mesh): the
+        result is complete for what was asked, even where it does not cover the range.
+        Budgets, failures and interruptions are not.
         """
         return self in (Status.REACHED_END, Status.NO_SOLUTION, Status.INTERNAL_RESONANCE)

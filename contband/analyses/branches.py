@@ -172,6 +172,16 @@ def join(back: Branch, fwd: Branch) -> Branch:
     out = Branch(points=points + fwd.points, name=fwd.name, settings=dict(fwd.settings),
                  context=fwd.context)
     out.status = back.status if fwd.success else fwd.status
+    if not back.success and back.settings.get("reason"):  # the other leg's end, said too
+        own = out.settings.get("reason")
+        if fwd.success:
+            out.settings["reason"] = back.settings["reason"]
+        else:
+            out.settings["reason"] = (f"{own or fwd.status.value}; the other way from the "
+                                      f"start: {back.status.name}, {back.settings['reason']}")
+        for key in ("go_on", "resonance"):
+            if key in back.settings and (fwd.success or key not in out.settings):
+                out.settings[key] = back.settings[key]
     counters = [b.settings.get("counters", {}) for b in (back, fwd)]
     out.settings["counters"] = {k: sum(c.get(k, 0) for c in counters) for k in counters[1]}
     issues = back.issues + fwd.issues  # what the events could not do, both parts

@@ -12,6 +12,21 @@ end there, and with which :class:`~contband._core.status.Status` and one-line re
   (:func:`~contband.analyses.resonance.diagnose` names harmonic and mode). On a backbone
   (parameter :math:`\\ln a`) such a fold turns the branch back in amplitude onto the
   other mode; the range cannot be covered along it;
+* ``INTERNAL_RESONANCE`` also where the mesh cannot represent the resonance (the mode, or
+  the harmonic's shape, is at the grid scale: ``Resonance.unresolved``), whatever
+  ``resonance`` says -- following it follows an artefact of the mesh:
+
+  - *takeover*: the harmonic that drives the unresolved mode carries more of the motion
+    than the first (:data:`TAKEOVER_SHARE`): the branch has become a vibration of a mode
+    of the mesh (the string at V = 0.8 on 12 elements followed beyond its fold; on 24
+    and 48 elements the backbone has no fold there);
+  - *cluster*: with the harmonic budget ``h_max`` used up, branch points every few
+    steps (:data:`CLUSTER_BPS` within :data:`CLUSTER_WINDOW` points) while the diagnosis
+    names the same unresolved resonance (the band in air at V = 1.4 below the rotating
+    wave's amplitude on 12 elements);
+
+  the reason names the finer mesh to try (``n_elements=24``, CLI ``--set
+  n_elements=24``) and the branch points passed;
 * ``STALLED``: the steps have stayed far below the initial one for many points, or
   have been cut that far by a corrector failing at nearly every step (the Jacobian is
   nearly singular along the branch, e.g. where a resonant harmonic is no longer phase
@@ -32,7 +47,7 @@ import numpy as np
 from contband._core.checks import integer, number
 from contband._core.errors import ParameterError
 from contband._core.status import Status
-from contband.analyses.resonance import Resonance, diagnose
+from contband.analyses.resonance import Resonance, diagnose, harmonic_shares
 
 #: Largest harmonic count an analysis accepts (the memory estimate decides below it).
 MAX_HARMONICS = 512
@@ -41,6 +56,13 @@ log = logging.getLogger("contband")
 
 #: Points over which the corrector's failures are counted (:attr:`Limits.stall_failures`).
 FAILURE_WINDOW = 10
+#: A harmonic driving an unresolved mode with more than this share of the first
+#: harmonic (DOF-scaled norms) has taken the branch over from the branch's own mode.
+TAKEOVER_SHARE = 1.0
+#: Points over which branch points are counted at ``h_max`` (the cluster rule) ...
+CLUSTER_WINDOW = 20
+#: ... and the branch points among them that make a cluster of resonances.
+CLUSTER_BPS = 3
 #: Small steps in a row before the failure rule ends a branch: a sharp fold is passed
 #: with a few rejected, small steps (the supercritical band in air at V = 1.4 turns back
 #: at A/L = 0.0167 so) and recovers; a stalled corrector keeps its steps small.
@@ -116,6 +138,9 @@ class Monitor:
         self.small_steps = 0
         self.largest = step_ds  # the largest step so far (the initial one at first)
         self.failures: list[int] = []  # rejected steps before each of the last points
+        # (branch point?, diagnosis) of the last points recorded with h_max harmonics
+        self.at_budget: list[tuple[bool, Resonance | None]] = []
+        self.go_on: list[str] = []  # CLI options that go on past the end (set with it)
 
     def diagnose(self, problem, point) -> Resonance | None:
         """The resonance diagnosis at ``point`` (cached in ``point.data``)."""
@@ -148,8 +173,12 @@ class Monitor:
         if lim.resonance == "end" and point.label == "LP":
             res = self.diagnose(problem, point)
             if res is not None and res.internal:
+                self._refine(res)
                 return Status.INTERNAL_RESONANCE, _resonance_reason(point, problem, res,
                                                                     branch)
+        unresolved = self._unresolved(point, problem, branch)
+        if unresolved is not None:
+            return unresolved
         self.failures = (self.failures + [int(d.get("_rejected", 0))])[-FAILURE_WINDOW:]
         if not point.label and point.ds > 0.0:
             threshold = lim.stall_step * self.largest
@@ -169,11 +198,75 @@ class Monitor:
             why = ""
             if res is not None and res.internal:
                 why = f"; {res.describe(_symbol(problem))}"
-                if lim.resonance == "follow":
+                self._refine(res)
+                if lim.resonance == "follow" and not res.unresolved:
                     why += ("; resonance='end' (CLI --resonance end) ends the branch at the "
                             "fold of the resonance instead")
             return Status.STALLED, f"{what} at {_where(point)}{why}{_switch_hint(branch)}"
         return None
+
+
+    def _refine(self, res: Resonance) -> None:
+        """Go on with the finer mesh where ``res`` is a resonance of the mesh."""
+        if res.unresolved and res.refine:
+            self.go_on = ["--set", res.refine]
+
+    def _unresolved(self, point, problem, branch) -> tuple[Status, str] | None:
+        """The takeover and cluster rules (module docstring), or None."""
+        c, d = self.control, point.data
+        if not np.isfinite(point.lam):
+            return None
+        h = int(d.get("harmonics", 0))
+        if c.adaptive and c.raised(h, d.get("_odd", False)) <= h:
+            res = self.diagnose(problem, point)
+            self.at_budget = (self.at_budget + [(point.label == "BP", res)])[-CLUSTER_WINDOW:]
+        else:
+            self.at_budget = []
+        if point.label:
+            return None
+        if len(self.at_budget) == CLUSTER_WINDOW:
+            bps = [r for bp, r in self.at_budget if bp]
+            res = self.at_budget[-1][1]
+            if (len(bps) >= CLUSTER_BPS and res is not None and res.internal
+                    and res.unresolved and all(_same(r, res) for r in bps)):
+                what = (f"{len(bps)} branch points in the last {CLUSTER_WINDOW} points with "
+                        f"h_max = {c.h_max} harmonics, all at harmonic {res.harmonic} "
+                        f"driving mode {res.mode}: a cluster of resonances with modes of the "
+                        "mesh, no converged branch on it")
+                self._refine(res)
+                return Status.INTERNAL_RESONANCE, _mesh_reason(what, point, problem, res,
+                                                               branch)
+        shares = harmonic_shares_at(problem, point)
+        if shares is None or not np.nanmax(shares[2:], initial=0.0) > TAKEOVER_SHARE:
+            return None
+        res = self.diagnose(problem, point)
+        if res is None or not (res.internal and res.unresolved
+                               and res.share > TAKEOVER_SHARE):
+            return None
+        what = (f"harmonic {res.harmonic} carries {res.share:.3g} times the first harmonic: "
+                f"mode {res.mode} of the mesh has taken the branch over from mode "
+                f"{res.own_mode}")
+        self._refine(res)
+        return Status.INTERNAL_RESONANCE, _mesh_reason(what, point, problem, res, branch)
+
+
+def harmonic_shares_at(problem, point):
+    """:func:`~contband.analyses.resonance.harmonic_shares` at ``point`` (None: 1 harmonic)."""
+    x = problem.state(point.u, point.lam)[0]
+    hb = problem.hb_at(point.lam)
+    shares = harmonic_shares(hb.coefficients(x), hb.system.dof_scale())
+    return shares if shares.size >= 3 else None
+
+
+def _same(a: Resonance | None, b: Resonance) -> bool:
+    return a is not None and (a.harmonic, a.mode) == (b.harmonic, b.mode)
+
+
+def _mesh_reason(what: str, point, problem, res: Resonance, branch) -> str:
+    """The one-line reason of an end at an unresolved resonance."""
+    log.info("unresolved internal resonance at %s: %s", _where(point),
+             res.describe(_symbol(problem)))
+    return f"{what} at {_where(point)}; {res.describe(_symbol(problem))}{_switch_hint(branch)}"
 
 
 def _more(h: int) -> int:
@@ -201,6 +294,8 @@ def _resonance_reason(point, problem, res: Resonance, branch) -> str:
     """The one-line reason of an ``INTERNAL_RESONANCE`` end."""
     log.info("fold of an internal resonance at %s: %s", _where(point),
              res.describe(_symbol(problem)))
-    return (f"fold LP at {_where(point)}, {res.describe(_symbol(problem))}; to follow the "
-            f"branch beyond the fold: resonance='follow' (CLI --resonance follow)"
+    follow = ("resonance='follow' (CLI --resonance follow) follows the branch beyond the "
+              "fold on this mesh" if res.unresolved else "to follow the branch beyond the "
+              "fold: resonance='follow' (CLI --resonance follow)")
+    return (f"fold LP at {_where(point)}, {res.describe(_symbol(problem))}; {follow}"
             f"{_switch_hint(branch)}")

@@ -14,6 +14,14 @@ expanded in the linear mode shapes of :math:`M, C, K`). Projecting onto shapes r
 than matching frequencies keeps the answer right where the amplitude has detuned the
 frequencies (the band at V = 0.8: :math:`5\\omega` is 23 % above the linear
 :math:`\\omega_4` at the fold, stiffened by the mean tension).
+
+A resonance is *unresolved* when the mesh cannot represent it: the mode is a grid-scale
+FE mode (more than a quarter of its transverse energy in the upper half of the mesh's
+sine spectrum, :data:`~contband.systems.linear.GRID_SCALE_LIMIT`), or the harmonic's own
+shape is (the amplitude can raise the tension so far that the linear modes at the
+pretension no longer say where the harmonic's wavelength lies: the band in air at
+V = 1.4). Such a resonance is a property of the mesh, and :func:`refinement` names the
+finer mesh to try.
 """
 
 from __future__ import annotations
@@ -60,6 +68,11 @@ class Resonance:
         Linear :math:`\\omega_m` divided by the frequency scale (NaN when unknown).
     grid_scale
         The mode is a grid-scale FE mode, not a mode of the continuum.
+    grid_share
+        Share of the harmonic's own transverse energy at grid-scale wavenumbers (NaN for
+        models without a mesh).
+    refine
+        The finer mesh to try, ``"name=value"`` (:func:`refinement`), or ``""``.
     """
 
     harmonic: int
@@ -69,6 +82,15 @@ class Resonance:
     frequency: float
     mode_frequency: float
     grid_scale: bool = False
+    grid_share: float = math.nan
+    refine: str = ""
+
+    @property
+    def unresolved(self) -> bool:
+        """True when the mode or the harmonic's shape is at the grid scale of the mesh."""
+        from contband.systems.linear import GRID_SCALE_LIMIT
+
+        return self.grid_scale or bool(self.grid_share > GRID_SCALE_LIMIT)
 
     @property
     def internal(self) -> bool:
@@ -87,15 +109,26 @@ class Resonance:
         text = (f"harmonic {k} drives mode {m} ({k}{symbol} = {self.frequency:.4g}, linear "
                 f"{symbol}_{m} = {self.mode_frequency:.4g}; harmonic {k} is "
                 f"{100 * self.share:.3g} % of the first)")
-        if self.grid_scale:
-            text += f"; mode {m} is a grid-scale mode of the mesh: refine it"
+        if self.unresolved:
+            what = (f"mode {m} is a grid-scale mode of the mesh" if self.grid_scale else
+                    f"harmonic {k} is at the grid scale of the mesh "
+                    f"({100 * self.grid_share:.0f} % of its energy above half the mesh "
+                    "wavenumber)")
+            text += f"; {what}: {self.advice()}"
         return text
+
+    def advice(self) -> str:
+        """How to resolve the resonance: the finer mesh, as option and CLI option."""
+        if not self.refine:
+            return "refine it"
+        return f"refine it ({self.refine}, CLI --set {self.refine})"
 
     def record(self) -> dict:
         """The diagnosis as plain values (branch settings, archives)."""
         return {"harmonic": self.harmonic, "mode": self.mode, "own_mode": self.own_mode,
                 "share": self.share, "frequency": self.frequency,
-                "mode_frequency": self.mode_frequency, "grid_scale": self.grid_scale}
+                "mode_frequency": self.mode_frequency, "grid_scale": self.grid_scale,
+                "grid_share": self.grid_share, "refine": self.refine}
 
 
 def harmonic_shares(X: np.ndarray, dof_scale) -> np.ndarray:
@@ -138,6 +171,38 @@ def modal_basis(system, cache: dict | None = None):
     return out
 
 
+def refinement(system) -> str:
+    """``"name=value"``: the model's mesh parameter doubled, or ``""`` (no mesh).
+
+    A grid-scale mode of a mesh of N elements sits at half its relative wavenumber on 2N
+    and is resolved there or moves far above the harmonic that drove it (the string at
+    V = 0.8: the 1:5 resonance of the 12-element mesh with its grid-scale mode 4 is gone
+    on 24 elements). Sine Galerkin models keep an odd count (mid-span is a DOF).
+    """
+    p = getattr(system, "p", {})
+    for name in ("n_elements", "n_modes"):
+        n = p.get(name)
+        if isinstance(n, (int, np.integer)) and not isinstance(n, bool):
+            return f"{name}={2 * int(n) + (name == 'n_modes' and int(n) % 2)}"
+    return ""
+
+
+def grid_share(system, z: np.ndarray) -> float:
+    """Share of the transverse energy of the (complex) DOF shape ``z`` at grid scale.
+
+    The model's ``grid_scale_fraction`` (strings), or its string's on the string DOFs (a
+    band in air); NaN for models without a mesh.
+    """
+    own = getattr(system, "grid_scale_fraction", None)
+    if own is not None:
+        return float(own(z))
+    string = getattr(system, "string", None)
+    fraction = getattr(string, "grid_scale_fraction", None)
+    if fraction is None:
+        return math.nan
+    return float(fraction(np.asarray(z)[:string.n_dof]))
+
+
 def _dominant_mode(shapes: np.ndarray, z: np.ndarray) -> int:
     """Index of the mode with the largest coefficient of ``z`` in the (complex) shapes."""
     c = np.linalg.lstsq(shapes, z, rcond=None)[0]
@@ -159,14 +224,15 @@ def diagnose(system, X: np.ndarray, omega: float, own_mode: int | None = None,
     scale = system.frequency_scale()
     basis = modal_basis(system, cache)
     freq = k * abs(float(omega)) / scale
-    if basis is None:
-        return Resonance(k, 0, own_mode or 0, float(shares[k]), freq, math.nan)
-    w, shapes, grid = basis
     z = lambda j: X[2 * j - 1] - 1j * X[2 * j]  # noqa: E731 - complex harmonic j
+    mesh = dict(grid_share=grid_share(system, z(k)), refine=refinement(system))
+    if basis is None:
+        return Resonance(k, 0, own_mode or 0, float(shares[k]), freq, math.nan, **mesh)
+    w, shapes, grid = basis
     m = _dominant_mode(shapes, z(k))
     own = own_mode if own_mode is not None else _dominant_mode(shapes, z(1)) + 1
     return Resonance(k, m + 1, int(own), float(shares[k]), freq, float(w[m] / scale),
-                     bool(grid[m]))
+                     bool(grid[m]), **mesh)
 
 
 def _complex_harmonics(X: np.ndarray) -> np.ndarray:

@@ -297,6 +297,8 @@ class _Tracing:
         if verdict is None:
             return False
         branch.status, branch.settings["reason"] = verdict
+        if self.monitor.go_on:  # e.g. a finer mesh, where the mesh ended the branch
+            branch.settings["go_on"] = list(self.monitor.go_on)
         res = p.data.get("_resonance")
         if res is not None and res.internal:
             branch.settings["resonance"] = res.record()

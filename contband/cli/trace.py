@@ -395,10 +395,19 @@ def continue_hint(branch, argv) -> str:
     add = {Status.INTERNAL_RESONANCE: ["--resonance", "follow"],
            Status.MAX_HARMONICS: ["--h-max", str(_more(branch.settings.get("h_max", 32)))],
            Status.MAX_SECONDS: ["--max-seconds", "<more>"]}.get(branch.status)
+    if branch.status is Status.INTERNAL_RESONANCE and branch.settings.get("go_on"):
+        add = list(branch.settings["go_on"])  # e.g. a finer mesh: ["--set", "n_elements=24"]
     if add is None or not argv:
         return ""
     args = list(argv)
-    if add[0] in args:  # replace the option's value
+    if add[0] == "--set":  # replace the parameter's value, keep the other --set
+        name = add[1].split("=", 1)[0] + "="
+        for i in range(len(args) - 1, -1, -1):
+            if args[i].startswith(f"--set={name}"):
+                del args[i]
+            elif args[i] == "--set" and i + 1 < len(args) and args[i + 1].startswith(name):
+                del args[i:i + 2]
+    elif add[0] in args:  # replace the option's value
         i = args.index(add[0])
         del args[i:i + 2]
     return "to go on: contband " + " ".join(_quote(a) for a in args + add)

@@ -8,11 +8,14 @@ no corrector can follow it (the stall monitor ends it, ``contband.analyses.limit
 
 Run from the repository root (about 10 s of CPU, plus 20 s for the singular values)::
 
-    python studies/benchmarks/bench_follow.py
+    python studies/benchmarks/bench_follow.py [--elements N] [--max-seconds S] [--no-svd]
+
+``--elements`` refines the string (is the singular point a property of the mesh?).
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import time
 
@@ -26,16 +29,24 @@ from contband.analyses.resonance import harmonic_shares
 
 
 def main() -> None:
-    s = cb.VacuumString(velocity=0.8)
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--elements", type=int, default=12)
+    ap.add_argument("--max-seconds", type=float, default=None)
+    ap.add_argument("--no-svd", action="store_true")
+    args = ap.parse_args()
+    s = cb.VacuumString(velocity=0.8, n_elements=args.elements)
     s = s.with_params(force=0.0) if "force" in s.p else s  # what backbone() continues
     with threadpool_limits(1):
         c0 = time.process_time()
-        br = cb.backbone(s, (0.0, 0.01), resonance="follow")
+        br = cb.backbone(s, (0.0, 0.01), resonance="follow", max_seconds=args.max_seconds)
         cpu = time.process_time() - c0
-    print(f"V = 0.8, resonance='follow': {len(br)} points, {cpu:.1f} s CPU, load "
-          f"{os.getloadavg()[0]:.1f}; status {br.status.name}")
+    print(f"V = 0.8, {args.elements} elements, resonance='follow': {len(br)} points, "
+          f"{cpu:.1f} s CPU, load {os.getloadavg()[0]:.1f}; status {br.status.name}")
     print(f"reason: {br.settings.get('reason')}")
     print(f"special points: {[(p.label, round(p.data['amplitude'], 7)) for _, p in br.special()]}")
+    print(f"resonances: {br.settings.get('resonances')}")
+    if args.no_svd:
+        return
     print(f"{'point':>5} {'A/L':>10} {'F':>9} {'H':>3} {'X5/X1':>6} {'sigma_min/max':>14} "
           f"{'(next)':>9}")
     n = len(br)
