@@ -228,8 +228,157 @@ def test_cli_backbone_at_an_internal_resonance_exits_0_with_the_command_to_go_on
     out = capsys.readouterr().out
     assert rc == 0, out
     assert "harmonic 5 drives mode 4" in out and "grid-scale" in out
-    assert "to go on: contband backbone string --set velocity=0.8 --quiet --resonance follow" \
-        in out
+    # mode 4 is a mode of the 12-element mesh: the way on is the finer mesh (on which the
+    # backbone has no fold, below), following the fold is the other option
+    assert "refine it (n_elements=24, CLI --set n_elements=24)" in out
+    assert "--resonance follow" in out
+    assert "to go on: contband backbone string --set velocity=0.8 --quiet --set " \
+        "n_elements=24" in out
+
+
+def test_a_grid_scale_mode_taking_the_branch_over_ends_it_and_a_finer_mesh_passes():
+    """The string at V = 0.8 followed beyond its fold (issue 16, item 3).
+
+    On 12 elements the 5th harmonic drives mode 4, a grid-scale mode of the mesh; followed
+    beyond the fold, the harmonic grows until it carries more of the motion than the
+    first (it then converged onto a singular point, where the branch used to end STALLED
+    after 88 points, 10.4 s CPU). Now it ends where the mode of the mesh takes the branch
+    over: 58 points, 5.1 s. On 24 elements the backbone has no fold: it reaches A/L = 0.01
+    in 27 points (measured; 48 elements likewise).
+    """
+    followed = cb.backbone(cb.VacuumString(velocity=0.8), (0.0, 0.01), resonance="follow")
+    assert followed.status is cb.Status.INTERNAL_RESONANCE
+    res = followed.settings["resonance"]
+    assert (res["harmonic"], res["mode"], res["grid_scale"]) == (5, 4, True)
+    assert res["share"] > 1.0 and followed.special("LP") and len(followed.special("BP")) == 2
+    assert "mode 4 of the mesh has taken the branch over" in followed.message
+    assert followed.settings["go_on"] == ["--set", "n_elements=24"]
+    assert len(followed) < 70  # measured 58 (the stall came at 88)
+    finer = cb.backbone(cb.VacuumString(velocity=0.8, n_elements=24), (0.0, 0.01))
+    assert finer.status is cb.Status.REACHED_END
+    assert not finer.special("LP") and not finer.special("BP")
+
+
+class _Fake:
+    """What the monitor's rules need of a problem (a solution with one harmonic)."""
+
+    hb = cb.HarmonicBalance(cb.Duffing(), 1)
+
+    def state(self, u, lam):
+        return np.array([0.0, 1.0, 0.0]), 1.0, 0.0
+
+    def hb_at(self, lam):
+        return self.hb
+
+
+def _diagnosed(label, harmonic=3, grid_share=0.8, share=0.2, grid_scale=False):
+    """A recorded point whose diagnosis is given (cached where the monitor keeps it)."""
+    from contband.analyses.resonance import Resonance
+
+    p = Point(np.zeros(3), 0.0, np.zeros(4), ds=0.1, label=label)
+    p.data.update(amplitude=1.0, F=1.0, harmonics=32, _resonance=Resonance(
+        harmonic, 2, 1, share, 1.8, 2.5, grid_scale, grid_share, "n_elements=24"))
+    return p
+
+
+@pytest.mark.parametrize("change, ends", [
+    ({}, True),
+    ({"grid_share": 0.1}, False),  # a resolved harmonic: branch points of the model
+    ({"grid_share": 0.1, "grid_scale": True}, True),  # the mode is one of the mesh
+    ({"share": 1e-3}, False),  # a grid-scale harmonic too weak to matter
+    ({"harmonic": 5}, False),  # the branch points name another harmonic
+])
+def test_a_cluster_of_branch_points_at_an_unresolved_harmonic_ends_the_branch(change, ends):
+    """3 branch points within 20 points, each at the same unresolved harmonic, end it.
+
+    (The band in air at V = 1.4 on 12 elements below the rotating wave's amplitude.)
+    """
+    from contband.analyses.limits import CLUSTER_BPS, CLUSTER_WINDOW
+
+    mon = Monitor(Limits(), HarmonicControl(), 0.1, {})
+    branch = Branch()
+    bp_at = {3, 9}
+    for i in range(CLUSTER_WINDOW - 1):
+        p = _diagnosed("BP", **change) if i in bp_at else _diagnosed("")
+        assert mon.check(p, _Fake(), branch) is None
+        branch.points.append(p)
+    assert len(bp_at) == CLUSTER_BPS - 1
+    last_bp = _diagnosed("BP")  # the third: the rule looks at regular points only
+    assert mon.check(last_bp, _Fake(), branch) is None
+    branch.points.append(last_bp)
+    verdict = mon.check(_diagnosed(""), _Fake(), branch)
+    if not ends:
+        assert verdict is None
+        return
+    status, reason = verdict
+    assert status is cb.Status.INTERNAL_RESONANCE
+    assert reason.startswith("3 branch points in the last 20 points, each with harmonic 3 "
+                             "unresolved")
+    assert "refine it (n_elements=24, CLI --set n_elements=24)" in reason
+    assert "CLI --switch-at BP1" in reason and mon.go_on == ["--set", "n_elements=24"]
+    # a fixed harmonic count promises no convergence: the same points are traced on
+    fixed = Monitor(Limits(), HarmonicControl.fixed(32, tol=1e-4), 0.1, {})
+    assert all(fixed.check(p, _Fake(), branch) is None for p in branch.points)
+
+
+def test_two_branch_points_or_a_window_passed_end_nothing():
+    """Branch points further apart than the window, or only two in it, are the model's."""
+    mon = Monitor(Limits(), HarmonicControl(), 0.1, {})
+    branch = Branch()
+    for i in range(60):  # a branch point every 10 points: never 3 in a window of 20
+        assert mon.check(_diagnosed("BP" if i % 10 == 0 else ""), _Fake(), branch) is None
+
+
+def test_the_mesh_to_refine_and_the_grid_scale_share():
+    from contband.analyses.resonance import grid_share, refinement
+
+    s = cb.VacuumString(n_elements=12)
+    assert refinement(s) == "n_elements=24"
+    assert refinement(cb.KirchhoffString(n_modes=15)) == "n_modes=31"  # odd: mid-span DOF
+    assert refinement(cb.Duffing()) == "" and np.isnan(grid_share(cb.Duffing(), np.ones(1)))
+    x = np.linspace(0, 1, 13)[1:-1]
+    z = np.zeros(s.n_dof, complex)
+    z[s.w_dofs] = np.sin(np.pi * x)  # mode 1's shape: no grid-scale energy
+    assert grid_share(s, z) < 1e-12
+    z[s.w_dofs] = np.sin(11 * np.pi * x)  # the shortest wave of the mesh
+    assert grid_share(s, z) == pytest.approx(1.0)
+
+    class Band:  # a model that holds its string (a band in air): the string's DOFs first
+        string = s
+
+    assert grid_share(Band(), np.append(z, np.zeros(5))) == pytest.approx(1.0)
+
+
+def test_the_command_to_go_on_replaces_a_parameter_it_sets():
+    from contband.cli.trace import continue_hint
+
+    b = Branch()
+    b.status = cb.Status.INTERNAL_RESONANCE
+    b.settings["go_on"] = ["--set", "n_elements=24"]
+    argv = ["backbone", "string", "--set=velocity=0.8", "--set", "n_elements=12", "--quiet"]
+    assert continue_hint(b, argv) == ("to go on: contband backbone string --set=velocity=0.8 "
+                                      "--quiet --set n_elements=24")
+    del b.settings["go_on"]
+    assert continue_hint(b, argv).endswith("--quiet --resonance follow")
+
+
+def test_a_joined_branch_says_how_both_legs_ended():
+    from contband.analyses.branches import join
+
+    def leg(status, reason=None):
+        b = Branch(points=[Point(np.zeros(1), 0.0, np.ones(2))])
+        b.status = status
+        if reason:
+            b.settings["reason"] = reason
+        return b
+
+    both = join(leg(cb.Status.INTERNAL_RESONANCE, "cluster"), leg(cb.Status.MAX_HARMONICS,
+                                                                   "budget"))
+    assert both.status is cb.Status.MAX_HARMONICS
+    assert both.settings["reason"] == ("budget; the other way from the start: "
+                                       "INTERNAL_RESONANCE, cluster")
+    one = join(leg(cb.Status.INTERNAL_RESONANCE, "cluster"), leg(cb.Status.REACHED_END))
+    assert one.status is cb.Status.INTERNAL_RESONANCE and one.settings["reason"] == "cluster"
 
 
 @pytest.mark.slow

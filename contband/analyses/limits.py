@@ -14,16 +14,21 @@ end there, and with which :class:`~contband._core.status.Status` and one-line re
   other mode; the range cannot be covered along it;
 * ``INTERNAL_RESONANCE`` also where the mesh cannot represent the resonance (the mode, or
   the harmonic's shape, is at the grid scale: ``Resonance.unresolved``), whatever
-  ``resonance`` says -- following it follows an artefact of the mesh:
+  ``resonance`` says, under the accuracy contract (an adaptive harmonic count: no count
+  of harmonics converges a branch the mesh does not resolve; a fixed count is traced as
+  asked, e.g. [KL09]'s H = 8 families of the band at V = 1.4, which pass such branch
+  points):
 
   - *takeover*: the harmonic that drives the unresolved mode carries more of the motion
     than the first (:data:`TAKEOVER_SHARE`): the branch has become a vibration of a mode
     of the mesh (the string at V = 0.8 on 12 elements followed beyond its fold; on 24
     and 48 elements the backbone has no fold there);
-  - *cluster*: with the harmonic budget ``h_max`` used up, branch points every few
-    steps (:data:`CLUSTER_BPS` within :data:`CLUSTER_WINDOW` points) while the diagnosis
-    names the same unresolved resonance (the band in air at V = 1.4 below the rotating
-    wave's amplitude on 12 elements);
+  - *cluster*: branch points every few steps (:data:`CLUSTER_BPS` within
+    :data:`CLUSTER_WINDOW` points) with the same unresolved harmonic, at least
+    :data:`CLUSTER_SHARE` of the first, at each of them and at the point (the band in
+    air at V = 1.4 below the rotating wave's amplitude on 12 elements, where the 3rd
+    harmonic's shape is at the grid scale and the branch meets a branch point every
+    few steps: more harmonics cannot resolve a mesh);
 
   the reason names the finer mesh to try (``n_elements=24``, CLI ``--set
   n_elements=24``) and the branch points passed;
@@ -59,10 +64,12 @@ FAILURE_WINDOW = 10
 #: A harmonic driving an unresolved mode with more than this share of the first
 #: harmonic (DOF-scaled norms) has taken the branch over from the branch's own mode.
 TAKEOVER_SHARE = 1.0
-#: Points over which branch points are counted at ``h_max`` (the cluster rule) ...
+#: Points over which branch points are counted (the cluster rule) ...
 CLUSTER_WINDOW = 20
-#: ... and the branch points among them that make a cluster of resonances.
+#: ... the branch points among them that make a cluster of resonances ...
 CLUSTER_BPS = 3
+#: ... where the unresolved harmonic has at least this share of the first.
+CLUSTER_SHARE = 1e-2
 #: Small steps in a row before the failure rule ends a branch: a sharp fold is passed
 #: with a few rejected, small steps (the supercritical band in air at V = 1.4 turns back
 #: at A/L = 0.0167 so) and recovers; a stalled corrector keeps its steps small.
@@ -138,8 +145,8 @@ class Monitor:
         self.small_steps = 0
         self.largest = step_ds  # the largest step so far (the initial one at first)
         self.failures: list[int] = []  # rejected steps before each of the last points
-        # (branch point?, diagnosis) of the last points recorded with h_max harmonics
-        self.at_budget: list[tuple[bool, Resonance | None]] = []
+        # the last points: (point, problem) of a branch point, None for another point
+        self.window: list = []
         self.go_on: list[str] = []  # CLI options that go on past the end (set with it)
 
     def diagnose(self, problem, point) -> Resonance | None:
@@ -212,27 +219,22 @@ class Monitor:
             self.go_on = ["--set", res.refine]
 
     def _unresolved(self, point, problem, branch) -> tuple[Status, str] | None:
-        """The takeover and cluster rules (module docstring), or None."""
-        c, d = self.control, point.data
-        if not np.isfinite(point.lam):
-            return None
-        h = int(d.get("harmonics", 0))
-        if c.adaptive and c.raised(h, d.get("_odd", False)) <= h:
-            res = self.diagnose(problem, point)
-            self.at_budget = (self.at_budget + [(point.label == "BP", res)])[-CLUSTER_WINDOW:]
-        else:
-            self.at_budget = []
+        """The cluster and takeover rules (module docstring), or None."""
+        if not (self.control.adaptive and self.control.checked and np.isfinite(point.lam)):
+            return None  # a fixed harmonic count promises no convergence: traced as asked
+        self.window = (self.window + [(point, problem) if point.label == "BP" else None]
+                       )[-CLUSTER_WINDOW:]
         if point.label:
             return None
-        if len(self.at_budget) == CLUSTER_WINDOW:
-            bps = [r for bp, r in self.at_budget if bp]
-            res = self.at_budget[-1][1]
-            if (len(bps) >= CLUSTER_BPS and res is not None and res.internal
-                    and res.unresolved and all(_same(r, res) for r in bps)):
-                what = (f"{len(bps)} branch points in the last {CLUSTER_WINDOW} points with "
-                        f"h_max = {c.h_max} harmonics, all at harmonic {res.harmonic} "
-                        f"driving mode {res.mode}: a cluster of resonances with modes of the "
-                        "mesh, no converged branch on it")
+        bps = [w for w in self.window if w is not None]
+        if len(bps) >= CLUSTER_BPS:
+            res = self.diagnose(problem, point)
+            if _in_cluster(res, res) and all(_in_cluster(self.diagnose(q, p), res)
+                                             for p, q in bps):
+                what = (f"{len(bps)} branch points in the last {len(self.window)} points, "
+                        f"each with harmonic {res.harmonic} unresolved (here "
+                        f"{100 * res.share:.3g} % of the first): a cluster of resonances "
+                        "with modes of the mesh, no converged branch on it")
                 self._refine(res)
                 return Status.INTERNAL_RESONANCE, _mesh_reason(what, point, problem, res,
                                                                branch)
@@ -258,15 +260,19 @@ def harmonic_shares_at(problem, point):
     return shares if shares.size >= 3 else None
 
 
-def _same(a: Resonance | None, b: Resonance) -> bool:
-    return a is not None and (a.harmonic, a.mode) == (b.harmonic, b.mode)
+def _in_cluster(res: Resonance | None, like: Resonance | None) -> bool:
+    """An unresolved harmonic of at least :data:`CLUSTER_SHARE`, the same as ``like``'s."""
+    return (res is not None and like is not None and res.harmonic == like.harmonic
+            and res.unresolved and res.share >= CLUSTER_SHARE)
 
 
 def _mesh_reason(what: str, point, problem, res: Resonance, branch) -> str:
     """The one-line reason of an end at an unresolved resonance."""
-    log.info("unresolved internal resonance at %s: %s", _where(point),
-             res.describe(_symbol(problem)))
-    return f"{what} at {_where(point)}; {res.describe(_symbol(problem))}{_switch_hint(branch)}"
+    sym = _symbol(problem)
+    log.info("unresolved internal resonance at %s: %s", _where(point), res.describe(sym))
+    drive = f"; {res.describe(sym, mesh=False)}" if res.internal else ""
+    return (f"{what} at {_where(point)}{drive}; {res.mesh_text()}: {res.advice()}"
+            f"{_switch_hint(branch)}")
 
 
 def _more(h: int) -> int:

@@ -100,22 +100,30 @@ class Resonance:
         return (self.mode != self.own_mode and self.mode > 0 and self.share >= SHARE_MIN
                 and bool(near))
 
-    def describe(self, symbol: str = "F") -> str:
-        """One line: ``harmonic 5 drives mode 4 (5F = 2.303, linear F_4 = 1.871; ...)``."""
+    def describe(self, symbol: str = "F", mesh: bool = True) -> str:
+        """One line: ``harmonic 5 drives mode 4 (5F = 2.303, linear F_4 = 1.871; ...)``.
+
+        With ``mesh``, an unresolved resonance says so and names the finer mesh.
+        """
         k, m = self.harmonic, self.mode
         if m <= 0:
-            return (f"harmonic {k} grows ({100 * self.share:.3g} % of the first; "
+            text = (f"harmonic {k} grows ({100 * self.share:.3g} % of the first; "
                     f"{k}{symbol} = {self.frequency:.4g})")
-        text = (f"harmonic {k} drives mode {m} ({k}{symbol} = {self.frequency:.4g}, linear "
-                f"{symbol}_{m} = {self.mode_frequency:.4g}; harmonic {k} is "
-                f"{100 * self.share:.3g} % of the first)")
-        if self.unresolved:
-            what = (f"mode {m} is a grid-scale mode of the mesh" if self.grid_scale else
-                    f"harmonic {k} is at the grid scale of the mesh "
-                    f"({100 * self.grid_share:.0f} % of its energy above half the mesh "
-                    "wavenumber)")
-            text += f"; {what}: {self.advice()}"
+        else:
+            text = (f"harmonic {k} drives mode {m} ({k}{symbol} = {self.frequency:.4g}, "
+                    f"linear {symbol}_{m} = {self.mode_frequency:.4g}; harmonic {k} is "
+                    f"{100 * self.share:.3g} % of the first)")
+        if mesh and self.unresolved:
+            text += f"; {self.mesh_text()}: {self.advice()}"
         return text
+
+    def mesh_text(self) -> str:
+        """Why the resonance is unresolved: ``mode 4 is a grid-scale mode of the mesh``."""
+        if self.grid_scale:
+            return f"mode {self.mode} is a grid-scale mode of the mesh"
+        return (f"harmonic {self.harmonic} is at the grid scale of the mesh "
+                f"({100 * self.grid_share:.0f} % of its energy above half the mesh "
+                "wavenumber)")
 
     def advice(self) -> str:
         """How to resolve the resonance: the finer mesh, as option and CLI option."""

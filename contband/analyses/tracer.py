@@ -300,7 +300,7 @@ class _Tracing:
         if self.monitor.go_on:  # e.g. a finer mesh, where the mesh ended the branch
             branch.settings["go_on"] = list(self.monitor.go_on)
         res = p.data.get("_resonance")
-        if res is not None and res.internal:
+        if res is not None and (res.internal or res.unresolved):
             branch.settings["resonance"] = res.record()
         log.info("branch '%s' ends: %s", branch.name, branch.message)
         return True
