@@ -329,6 +329,54 @@ def test_two_branch_points_or_a_window_passed_end_nothing():
         assert mon.check(_diagnosed("BP" if i % 10 == 0 else ""), _Fake(), branch) is None
 
 
+@pytest.mark.parametrize("grid_scale, share, control, ends", [
+    (True, 1.2, HarmonicControl(), True),
+    (False, 1.2, HarmonicControl(), False),  # a mode of the model: a tongue, followed
+    (True, 0.8, HarmonicControl(), False),  # the branch's own mode still carries it
+    (True, 1.2, HarmonicControl.fixed(3, tol=1e-4), False),  # no contract: traced as asked
+])
+def test_a_mode_of_the_mesh_taking_the_branch_over(grid_scale, share, control, ends):
+    """The takeover rule on a solution whose 3rd harmonic is ``share`` times the first."""
+    from contband.analyses.resonance import Resonance
+
+    class Problem(_Fake):
+        hb = cb.HarmonicBalance(cb.Duffing(), 3)
+
+        def state(self, u, lam):
+            x = np.zeros(7)
+            x[1], x[5] = 1.0, share
+            return x, 1.0, 0.0
+
+    p = Point(np.zeros(3), 0.0, np.zeros(4), ds=0.1)
+    p.data.update(amplitude=1.0, F=1.0, harmonics=3, _resonance=Resonance(
+        3, 4, 1, share, 2.1, 1.9, grid_scale, 0.1, "n_elements=24"))
+    verdict = Monitor(Limits(resonance="follow"), control, 0.1, {}).check(p, Problem(),
+                                                                          Branch())
+    assert (verdict is not None) == ends
+    if ends:
+        assert verdict[0] is cb.Status.INTERNAL_RESONANCE
+        assert "mode 4 of the mesh has taken the branch over from mode 1" in verdict[1]
+
+
+@pytest.mark.slow
+def test_the_supercritical_band_ends_at_its_clusters_of_mesh_resonances():
+    """``contband backbone band --set velocity=1.4 --start rotating-wave`` (issue 16).
+
+    12 elements, harmonics="auto": before, 236 points, 161 s CPU, both legs MAX_HARMONICS
+    after wandering through 17 and 4 branch points with up to 32 harmonics; now both legs
+    end at their first cluster (measured 62 points, 18.7 s CPU: A/L = 0.00457, harmonic 3,
+    and 0.00899, harmonic 5).
+    """
+    b = cb.backbone(cb.BandInAir(velocity=1.4), (0.0, 0.01), start="rotating_wave")
+    assert b.settings["ends"] == ["INTERNAL_RESONANCE", "INTERNAL_RESONANCE"]
+    assert b.status is cb.Status.INTERNAL_RESONANCE and b.status.conclusive
+    assert len(b) < 120 and len(b.special("BP")) >= 6
+    assert b.message.count("a cluster of resonances with modes of the mesh") == 2
+    assert b.settings["go_on"] == ["--set", "n_elements=24"]
+    a = b.column("amplitude")
+    assert 0.004 < a.min() < 0.0056 and a.max() < 0.01  # the first family on this mesh
+
+
 def test_the_mesh_to_refine_and_the_grid_scale_share():
     from contband.analyses.resonance import grid_share, refinement
 
