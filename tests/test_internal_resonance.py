@@ -130,6 +130,20 @@ def test_budgets_end_a_branch_cleanly():
             cb.backbone(s, (0.01, 1.0), **kw)
 
 
+def test_the_harmonic_budget_names_what_needed_the_harmonics():
+    """At ``MAX_HARMONICS`` with no resonance at the point, the last one H was raised for."""
+    mon = Monitor(Limits(), HarmonicControl(h_max=8), 0.1, {})
+    branch = Branch()
+    branch.settings["resonances"] = [{"harmonic": 7, "mode": 2, "index": 12}]
+    p = Point(np.zeros(3), 0.0, np.zeros(4), ds=0.1)
+    p.data.update(amplitude=1.0, F=1.0, harmonics=8, accuracy_flag=1, error_estimate=2e-4,
+                  _resonance=None)
+    status, reason = mon.check(p, _Fake(), branch)
+    assert status is cb.Status.MAX_HARMONICS
+    assert "with h_max = 8 harmonics" in reason
+    assert "H was last raised for harmonic 7 driving mode 2 (point 12)" in reason
+
+
 def test_a_crawl_ends_as_a_stall():
     """15 regular points with steps below 1 % of the largest step end the branch."""
     control = HarmonicControl.fixed(3)

@@ -170,8 +170,7 @@ class Monitor:
                 and c.raised(h, d.get("_odd", False)) <= h):  # no count left below h_max
             value = d.get("error_estimate" if c.criterion == "error" else "epsilon2", math.nan)
             res = self.diagnose(problem, point)
-            why = f"; {res.describe(_symbol(problem))}" if res is not None and res.internal \
-                else ""
+            why = _budget_why(res, branch, _symbol(problem))
             return Status.MAX_HARMONICS, (
                 f"{'error estimate' if c.criterion == 'error' else 'eps2'} {value:.2e} > "
                 f"{c.tol:g} with h_max = {c.h_max} harmonics at {_where(point)}{why}; raise "
@@ -269,10 +268,26 @@ def _in_cluster(res: Resonance | None, like: Resonance | None) -> bool:
 def _mesh_reason(what: str, point, problem, res: Resonance, branch) -> str:
     """The one-line reason of an end at an unresolved resonance."""
     sym = _symbol(problem)
-    log.info("unresolved internal resonance at %s: %s", _where(point), res.describe(sym))
+    log.info("unresolved resonance at %s: %s", _where(point), res.describe(sym))
     drive = f"; {res.describe(sym, mesh=False)}" if res.internal else ""
     return (f"{what} at {_where(point)}{drive}; {res.mesh_text()}: {res.advice()}"
             f"{_switch_hint(branch)}")
+
+
+def _budget_why(res: Resonance | None, branch, symbol: str) -> str:
+    """What needs the harmonics at a ``MAX_HARMONICS`` end.
+
+    The point's resonance, else the last one named when H was raised
+    (``settings["resonances"]``), or ``""``.
+    """
+    if res is not None and (res.internal or res.unresolved):
+        return f"; {res.describe(symbol)}"
+    seen = branch.settings.get("resonances") if branch is not None else None
+    if not seen:
+        return ""
+    r = seen[-1]
+    return (f"; H was last raised for harmonic {r['harmonic']} driving mode {r['mode']} "
+            f"(point {r['index']})")
 
 
 def _more(h: int) -> int:
