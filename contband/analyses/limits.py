@@ -202,7 +202,7 @@ class Monitor:
                 return None
             res = self.diagnose(problem, point)
             why = ""
-            if res is not None and res.internal:
+            if res is not None and (res.internal or res.unresolved):
                 why = f"; {res.describe(_symbol(problem))}"
                 self._refine(res)
                 if lim.resonance == "follow" and not res.unresolved:
@@ -210,7 +210,6 @@ class Monitor:
                             "fold of the resonance instead")
             return Status.STALLED, f"{what} at {_where(point)}{why}{_switch_hint(branch)}"
         return None
-
 
     def _refine(self, res: Resonance) -> None:
         """Go on with the finer mesh where ``res`` is a resonance of the mesh."""
