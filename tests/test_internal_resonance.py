@@ -404,6 +404,10 @@ def test_the_mesh_to_refine_and_the_grid_scale_share():
     assert grid_share(s, z) < 1e-12
     z[s.w_dofs] = np.sin(11 * np.pi * x)  # the shortest wave of the mesh
     assert grid_share(s, z) == pytest.approx(1.0)
+    u = z.copy()
+    u[s.w_dofs[0] - 1::2] = 10.0  # mostly longitudinal: the transverse noise weighs 1 %
+    assert grid_share(s, u) == pytest.approx(np.sum(np.sin(11 * np.pi * x) ** 2) / (
+        np.sum(np.sin(11 * np.pi * x) ** 2) + 100 * x.size))
 
     class Band:  # a model that holds its string (a band in air): the string's DOFs first
         string = s

@@ -196,19 +196,25 @@ def refinement(system) -> str:
 
 
 def grid_share(system, z: np.ndarray) -> float:
-    """Share of the transverse energy of the (complex) DOF shape ``z`` at grid scale.
+    """Share of the (complex) DOF shape ``z`` that is transverse motion at grid scale.
 
     The model's ``grid_scale_fraction`` (strings), or its string's on the string DOFs (a
-    band in air); NaN for models without a mesh.
+    band in air), of the transverse energy, times the transverse part of the shape in the
+    DOF-scaled norm (a harmonic that is mostly longitudinal motion, e.g. the 2nd of a
+    string, is not called grid-scale for a few nodes of transverse noise); NaN for models
+    without a mesh.
     """
-    own = getattr(system, "grid_scale_fraction", None)
-    if own is not None:
-        return float(own(z))
-    string = getattr(system, "string", None)
+    string = system if hasattr(system, "grid_scale_fraction") else getattr(system, "string",
+                                                                           None)
     fraction = getattr(string, "grid_scale_fraction", None)
     if fraction is None:
         return math.nan
-    return float(fraction(np.asarray(z)[:string.n_dof]))
+    zs = np.asarray(z)[:string.n_dof]
+    scaled = np.abs(zs / np.asarray(string.dof_scale(), dtype=float)) ** 2
+    total = float(scaled.sum())
+    if total == 0.0:
+        return 0.0
+    return float(fraction(zs)) * float(scaled[string.w_dofs].sum()) / total
 
 
 def _dominant_mode(shapes: np.ndarray, z: np.ndarray) -> int:
