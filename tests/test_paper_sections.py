@@ -291,8 +291,14 @@ def test_surfaces_leave_out_a_backbone_that_wanders_or_misses_its_tolerance():
     wanders = _Branch(np.r_[np.linspace(0.435, 0.02, n // 2), np.linspace(0.02, 0.1, n // 2)],
                       [True] * n, Status.MAX_POINTS)
     unresolved = _Branch(np.linspace(0.1, 0.12, n), [True] * 20 + [False] * 20)
-    surf = NS(velocities=np.array([0.0, 0.6, 1.05, 1.03]),
-              branches=[clean, slightly, wanders, unresolved], window_length=len)
+    # what the same backbone at V = 1.05 in air does now: it ends in a cluster of
+    # resonances with modes of the mesh (96 points, 21 of them above the tolerance)
+    cluster = _Branch(np.r_[np.linspace(0.435, 0.02, n // 2), np.linspace(0.02, 0.1, n // 2)],
+                      [True] * 31 + [False] * 9, Status.INTERNAL_RESONANCE)
+    cluster.settings = {"end_rule": "cluster"}
+    surf = NS(velocities=np.array([0.0, 0.6, 1.05, 1.03, 1.06]),
+              branches=[clean, slightly, wanders, unresolved, cluster], window_length=len)
     out = surfaces.suspects(surf)
-    assert set(out) == {1.05, 1.03}
+    assert set(out) == {1.05, 1.03, 1.06}
     assert "without ending" in out[1.05] and "not converged in H" in out[1.03]
+    assert "a cluster of branch points of resonances with modes of the mesh" in out[1.06]

@@ -179,7 +179,7 @@ def join(back: Branch, fwd: Branch) -> Branch:
         else:
             out.settings["reason"] = (f"{own or fwd.status.value}; the other way from the "
                                       f"start: {back.status.name}, {back.settings['reason']}")
-        for key in ("go_on", "resonance"):
+        for key in ("go_on", "resonance", "end_rule"):
             if key in back.settings and (fwd.success or key not in out.settings):
                 out.settings[key] = back.settings[key]
     counters = [b.settings.get("counters", {}) for b in (back, fwd)]

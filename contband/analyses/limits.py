@@ -148,6 +148,7 @@ class Monitor:
         # the last points: (point, problem) of a branch point, None for another point
         self.window: list = []
         self.go_on: list[str] = []  # CLI options that go on past the end (set with it)
+        self.rule = ""  # which rule of the mesh ended the branch: "cluster" or "takeover"
 
     def diagnose(self, problem, point) -> Resonance | None:
         """The resonance diagnosis at ``point`` (cached in ``point.data``)."""
@@ -234,6 +235,7 @@ class Monitor:
                         f"{100 * res.share:.3g} % of the first): a cluster of resonances "
                         "with modes of the mesh, no converged branch on it")
                 self._refine(res)
+                self.rule = "cluster"
                 return Status.INTERNAL_RESONANCE, _mesh_reason(what, point, problem, res,
                                                                branch)
         shares = harmonic_shares_at(problem, point)
@@ -247,6 +249,7 @@ class Monitor:
                 f"mode {res.mode} of the mesh has taken the branch over from mode "
                 f"{res.own_mode}")
         self._refine(res)
+        self.rule = "takeover"
         return Status.INTERNAL_RESONANCE, _mesh_reason(what, point, problem, res, branch)
 
 

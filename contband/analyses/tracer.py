@@ -299,6 +299,8 @@ class _Tracing:
         branch.status, branch.settings["reason"] = verdict
         if self.monitor.go_on:  # e.g. a finer mesh, where the mesh ended the branch
             branch.settings["go_on"] = list(self.monitor.go_on)
+        if self.monitor.rule:  # a resonance of the mesh: "cluster" or "takeover"
+            branch.settings["end_rule"] = self.monitor.rule
         res = p.data.get("_resonance")
         if res is not None and (res.internal or res.unresolved):
             branch.settings["resonance"] = res.record()

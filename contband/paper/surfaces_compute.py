@@ -201,8 +201,10 @@ def suspects(surf: Surface) -> dict[float, str]:
 
     Left out of figures and level sets: a backbone whose F leaves ``(0, F_SUSPECT]`` in
     the amplitude window; one that used up its points without ending (``MAX_POINTS``: it
-    wanders through branch points); one with a quarter or more of its points above the
-    harmonic tolerance even at the largest count (not converged in H).
+    wanders through branch points) or that ended in a cluster of branch points of
+    resonances with modes of the mesh (``settings["end_rule"] == "cluster"``); one with a
+    quarter or more of its points above the harmonic tolerance even at the largest count
+    (not converged in H).
     """
     out = {}
     for v, br in zip(surf.velocities, surf.branches):
@@ -222,6 +224,11 @@ def suspects(surf: Surface) -> dict[float, str]:
             out[float(v)] = (f"it used its {len(br)} points without ending (through {n_bp} "
                              f"branch points; F from {f[0]:.4g} to {f.min():.4g} … "
                              f"{f.max():.4g}): it wanders, not the fundamental's backbone")
+        elif getattr(br, "settings", {}).get("end_rule") == "cluster":
+            out[float(v)] = (f"it ended in a cluster of branch points of resonances with "
+                             f"modes of the mesh (after {n_bp} branch points; F from "
+                             f"{f[0]:.4g} to {f.min():.4g} … {f.max():.4g}): it wanders, not "
+                             "the fundamental's backbone")
         elif missed >= 0.25 * n:
             out[float(v)] = (f"{missed} of its {n} points miss the harmonic tolerance even "
                              "at the largest count: not converged in H")

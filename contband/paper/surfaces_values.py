@@ -352,7 +352,8 @@ def section_text(results: dict[str, ModelResult]) -> list[str]:
         f"**Guard.** A backbone whose F leaves (0, {F_SUSPECT:g}] inside the amplitude window "
         "is not the fundamental's (this caught the spurious supercritical starts before the "
         "physical mode was followed above V = 1); nor is one that uses up its points without "
-        "ending (it wanders through branch points), and one with a quarter of its points "
+        "ending or ends in a cluster of branch points of resonances with modes of the mesh "
+        "(it wanders through branch points), and one with a quarter of its points "
         "above the harmonic tolerance at the largest count is not converged in H. "
         + (f"It triggered at {', '.join(sus)}: left out of the figures and level sets, see "
            "the first table." if sus else "It did not trigger."))
