@@ -267,8 +267,10 @@ def test_harmonics_case_at_the_internal_resonance_of_a_fine_string():
 
 def test_surfaces_leave_out_a_backbone_that_wanders_or_misses_its_tolerance():
     """The default run's air backbone at V = 1.05 used its 150 points through branch points
-    (F from 0.435 down to 0.02 and back, 75 points above ε2 = 0.1 at 32 harmonics): not the
-    fundamental's backbone, so not drawn; a clean one and a slightly flagged one stay."""
+    (F from 0.435 down to 0.02 and back, 75 points above ε2 = 0.1 at 32 harmonics); now it
+    ends after 96 points in a cluster of resonances with modes of the mesh: not the
+    fundamental's backbone either way, so not drawn; a clean one and a slightly flagged one
+    stay."""
     from types import SimpleNamespace as NS
 
     from contband._core.status import Status
