@@ -69,8 +69,8 @@ class Resonance:
     grid_scale
         The mode is a grid-scale FE mode, not a mode of the continuum.
     grid_share
-        Share of the harmonic's own transverse energy at grid-scale wavenumbers (NaN for
-        models without a mesh).
+        Share of the harmonic's own motion that is transverse at grid-scale wavenumbers
+        (:func:`grid_share`; NaN for models without a mesh).
     refine
         The finer mesh to try, ``"name=value"`` (:func:`refinement`), or ``""``.
     """
