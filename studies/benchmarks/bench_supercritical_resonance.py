@@ -47,7 +47,8 @@ def main() -> None:
             continue
         end = pts[0] if name == "down" else pts[-1]
         n_bp = sum(p.label == "BP" for p in pts)
-        print(f"  {name:>4}: {len(pts)} points, {n_bp} BP, wall {end.data.get('elapsed', 0):.1f} s, "
+        wall = end.data.get("elapsed", 0.0)
+        print(f"  {name:>4}: {len(pts)} points, {n_bp} BP, wall {wall:.1f} s, "
               f"end A/L = {end.data['amplitude']:.5f}, F = {end.data['F']:.4f}, "
               f"H = {int(end.data['harmonics'])}")
     print(f"reason: {br.settings.get('reason')}")
