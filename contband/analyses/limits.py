@@ -12,6 +12,26 @@ end there, and with which :class:`~contband._core.status.Status` and one-line re
   (:func:`~contband.analyses.resonance.diagnose` names harmonic and mode). On a backbone
   (parameter :math:`\\ln a`) such a fold turns the branch back in amplitude onto the
   other mode; the range cannot be covered along it;
+* ``INTERNAL_RESONANCE`` also where the mesh cannot represent the resonance (the mode, or
+  the harmonic's shape, is at the grid scale: ``Resonance.unresolved``), whatever
+  ``resonance`` says, under the accuracy contract (an adaptive harmonic count: no count
+  of harmonics converges a branch the mesh does not resolve; a fixed count is traced as
+  asked, e.g. [KL09]'s H = 8 families of the band at V = 1.4, which pass such branch
+  points):
+
+  - *takeover*: the harmonic that drives the unresolved mode carries more of the motion
+    than the first (:data:`TAKEOVER_SHARE`): the branch has become a vibration of a mode
+    of the mesh (the string at V = 0.8 on 12 elements followed beyond its fold; on 24
+    and 48 elements the backbone has no fold there);
+  - *cluster*: branch points every few steps (:data:`CLUSTER_BPS` within
+    :data:`CLUSTER_WINDOW` points) with the same unresolved harmonic, at least
+    :data:`CLUSTER_SHARE` of the first, at each of them and at the point (the band in
+    air at V = 1.4 below the rotating wave's amplitude on 12 elements, where the 3rd
+    harmonic's shape is at the grid scale and the branch meets a branch point every
+    few steps: more harmonics cannot resolve a mesh);
+
+  the reason names the finer mesh to try (``n_elements=24``, CLI ``--set
+  n_elements=24``) and the branch points passed;
 * ``STALLED``: the steps have stayed far below the initial one for many points, or
   have been cut that far by a corrector failing at nearly every step (the Jacobian is
   nearly singular along the branch, e.g. where a resonant harmonic is no longer phase
@@ -33,7 +53,7 @@ from contband._core.checks import integer, number
 from contband._core.errors import ParameterError
 from contband._core.status import Status
 from contband.analyses.harmonic_control import MAX_HARMONICS as MAX_HARMONICS  # its old home
-from contband.analyses.resonance import Resonance, diagnose
+from contband.analyses.resonance import Resonance, diagnose, harmonic_shares
 from contband.continuation.options import MAX_POINTS
 
 #: Largest time budget ``max_seconds`` (about 116 days; a run is meant to end earlier).
@@ -43,6 +63,15 @@ log = logging.getLogger("contband")
 
 #: Points over which the corrector's failures are counted (:attr:`Limits.stall_failures`).
 FAILURE_WINDOW = 10
+#: A harmonic driving an unresolved mode with more than this share of the first
+#: harmonic (DOF-scaled norms) has taken the branch over from the branch's own mode.
+TAKEOVER_SHARE = 1.0
+#: Points over which branch points are counted (the cluster rule) ...
+CLUSTER_WINDOW = 20
+#: ... the branch points among them that make a cluster of resonances ...
+CLUSTER_BPS = 3
+#: ... where the unresolved harmonic has at least this share of the first.
+CLUSTER_SHARE = 1e-2
 #: Small steps in a row before the failure rule ends a branch: a sharp fold is passed
 #: with a few rejected, small steps (the supercritical band in air at V = 1.4 turns back
 #: at A/L = 0.0167 so) and recovers; a stalled corrector keeps its steps small.
@@ -120,6 +149,10 @@ class Monitor:
         self.small_steps = 0
         self.largest = step_ds  # the largest step so far (the initial one at first)
         self.failures: list[int] = []  # rejected steps before each of the last points
+        # the last points: (point, problem) of a branch point, None for another point
+        self.window: list = []
+        self.go_on: list[str] = []  # CLI options that go on past the end (set with it)
+        self.rule = ""  # which rule of the mesh ended the branch: "cluster" or "takeover"
 
     def diagnose(self, problem, point) -> Resonance | None:
         """The resonance diagnosis at ``point`` (cached in ``point.data``)."""
@@ -142,8 +175,7 @@ class Monitor:
                 and c.raised(h, d.get("_odd", False)) <= h):  # no count left below h_max
             value = d.get("error_estimate" if c.criterion == "error" else "epsilon2", math.nan)
             res = self.diagnose(problem, point)
-            why = f"; {res.describe(_symbol(problem))}" if res is not None and res.internal \
-                else ""
+            why = _budget_why(res, branch, _symbol(problem))
             return Status.MAX_HARMONICS, (
                 f"{'error estimate' if c.criterion == 'error' else 'eps2'} {value:.2e} > "
                 f"{c.tol:g} with h_max = {c.h_max} harmonics at {_where(point)}{why}; raise "
@@ -152,8 +184,12 @@ class Monitor:
         if lim.resonance == "end" and point.label == "LP":
             res = self.diagnose(problem, point)
             if res is not None and res.internal:
+                self._refine(res)
                 return Status.INTERNAL_RESONANCE, _resonance_reason(point, problem, res,
                                                                     branch)
+        unresolved = self._unresolved(point, problem, branch)
+        if unresolved is not None:
+            return unresolved
         self.failures = (self.failures + [int(d.get("_rejected", 0))])[-FAILURE_WINDOW:]
         if not point.label and point.ds > 0.0:
             threshold = lim.stall_step * self.largest
@@ -171,13 +207,93 @@ class Monitor:
                 return None
             res = self.diagnose(problem, point)
             why = ""
-            if res is not None and res.internal:
+            if res is not None and (res.internal or res.unresolved):
                 why = f"; {res.describe(_symbol(problem))}"
-                if lim.resonance == "follow":
+                self._refine(res)
+                if lim.resonance == "follow" and not res.unresolved:
                     why += ("; resonance='end' (CLI --resonance end) ends the branch at the "
                             "fold of the resonance instead")
             return Status.STALLED, f"{what} at {_where(point)}{why}{_switch_hint(branch)}"
         return None
+
+    def _refine(self, res: Resonance) -> None:
+        """Go on with the finer mesh where ``res`` is a resonance of the mesh."""
+        if res.unresolved and res.refine:
+            self.go_on = ["--set", res.refine]
+
+    def _unresolved(self, point, problem, branch) -> tuple[Status, str] | None:
+        """The cluster and takeover rules (module docstring), or None."""
+        if not (self.control.adaptive and self.control.checked and np.isfinite(point.lam)):
+            return None  # a fixed harmonic count promises no convergence: traced as asked
+        self.window = (self.window + [(point, problem) if point.label == "BP" else None]
+                       )[-CLUSTER_WINDOW:]
+        if point.label:
+            return None
+        bps = [w for w in self.window if w is not None]
+        if len(bps) >= CLUSTER_BPS:
+            res = self.diagnose(problem, point)
+            if _in_cluster(res, res) and all(_in_cluster(self.diagnose(q, p), res)
+                                             for p, q in bps):
+                what = (f"{len(bps)} branch points in the last {len(self.window)} points, "
+                        f"each with harmonic {res.harmonic} unresolved (here "
+                        f"{100 * res.share:.3g} % of the first): a cluster of resonances "
+                        "with modes of the mesh, no converged branch on it")
+                self._refine(res)
+                self.rule = "cluster"
+                return Status.INTERNAL_RESONANCE, _mesh_reason(what, point, problem, res,
+                                                               branch)
+        shares = harmonic_shares_at(problem, point)
+        if shares is None or not np.nanmax(shares[2:], initial=0.0) > TAKEOVER_SHARE:
+            return None
+        res = self.diagnose(problem, point)
+        if res is None or not (res.internal and res.unresolved
+                               and res.share > TAKEOVER_SHARE):
+            return None
+        what = (f"harmonic {res.harmonic} carries {res.share:.3g} times the first harmonic: "
+                f"mode {res.mode} of the mesh has taken the branch over from mode "
+                f"{res.own_mode}")
+        self._refine(res)
+        self.rule = "takeover"
+        return Status.INTERNAL_RESONANCE, _mesh_reason(what, point, problem, res, branch)
+
+
+def harmonic_shares_at(problem, point):
+    """:func:`~contband.analyses.resonance.harmonic_shares` at ``point`` (None: 1 harmonic)."""
+    x = problem.state(point.u, point.lam)[0]
+    hb = problem.hb_at(point.lam)
+    shares = harmonic_shares(hb.coefficients(x), hb.system.dof_scale())
+    return shares if shares.size >= 3 else None
+
+
+def _in_cluster(res: Resonance | None, like: Resonance | None) -> bool:
+    """An unresolved harmonic of at least :data:`CLUSTER_SHARE`, the same as ``like``'s."""
+    return (res is not None and like is not None and res.harmonic == like.harmonic
+            and res.unresolved and res.share >= CLUSTER_SHARE)
+
+
+def _mesh_reason(what: str, point, problem, res: Resonance, branch) -> str:
+    """The one-line reason of an end at an unresolved resonance."""
+    sym = _symbol(problem)
+    log.info("unresolved resonance at %s: %s", _where(point), res.describe(sym))
+    drive = f"; {res.describe(sym, mesh=False)}" if res.internal else ""
+    return (f"{what} at {_where(point)}{drive}; {res.mesh_text()}: {res.advice()}"
+            f"{_switch_hint(branch)}")
+
+
+def _budget_why(res: Resonance | None, branch, symbol: str) -> str:
+    """What needs the harmonics at a ``MAX_HARMONICS`` end.
+
+    The point's resonance, else the last one named when H was raised
+    (``settings["resonances"]``), or ``""``.
+    """
+    if res is not None and (res.internal or res.unresolved):
+        return f"; {res.describe(symbol)}"
+    seen = branch.settings.get("resonances") if branch is not None else None
+    if not seen:
+        return ""
+    r = seen[-1]
+    return (f"; H was last raised for harmonic {r['harmonic']} driving mode {r['mode']} "
+            f"(point {r['index']})")
 
 
 def _more(h: int) -> int:
@@ -205,6 +321,8 @@ def _resonance_reason(point, problem, res: Resonance, branch) -> str:
     """The one-line reason of an ``INTERNAL_RESONANCE`` end."""
     log.info("fold of an internal resonance at %s: %s", _where(point),
              res.describe(_symbol(problem)))
-    return (f"fold LP at {_where(point)}, {res.describe(_symbol(problem))}; to follow the "
-            f"branch beyond the fold: resonance='follow' (CLI --resonance follow)"
+    follow = ("resonance='follow' (CLI --resonance follow) follows the branch beyond the "
+              "fold on this mesh" if res.unresolved else "to follow the branch beyond the "
+              "fold: resonance='follow' (CLI --resonance follow)")
+    return (f"fold LP at {_where(point)}, {res.describe(_symbol(problem))}; {follow}"
             f"{_switch_hint(branch)}")

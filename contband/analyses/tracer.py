@@ -297,8 +297,12 @@ class _Tracing:
         if verdict is None:
             return False
         branch.status, branch.settings["reason"] = verdict
+        if self.monitor.go_on:  # e.g. a finer mesh, where the mesh ended the branch
+            branch.settings["go_on"] = list(self.monitor.go_on)
+        if self.monitor.rule:  # a resonance of the mesh: "cluster" or "takeover"
+            branch.settings["end_rule"] = self.monitor.rule
         res = p.data.get("_resonance")
-        if res is not None and res.internal:
+        if res is not None and (res.internal or res.unresolved):
             branch.settings["resonance"] = res.record()
         log.info("branch '%s' ends: %s", branch.name, branch.message)
         return True
