@@ -19,6 +19,7 @@ from contband._core.banded import BlockTridiagonalLU, block_cost, merge_levels
 # the bordered matrices and the checked symmetric solves were defined here: their old path
 from contband._core.bordered import _BorderedPattern, append_borders, bordered  # noqa: F401
 from contband._core.errors import SingularJacobianError
+from contband._core.pencil import ModalBlocks, PencilSolver
 from contband._core.schur import SchurPattern
 from contband._core.symmetric import BACKWARD_TOL, backward_error, solve_symmetric  # noqa: F401
 
@@ -66,6 +67,9 @@ class Factorization:
         level are a dense border. When the levels save enough work (:func:`choose_levels`)
         the matrix is factorized level by level (:class:`BlockTridiagonalLU`, exact, with
         a growth check), else by SuperLU in ``order``.
+    pencils
+        Sparse only, with ``blocks``: one :class:`~contband._core.pencil.SymmetricPencil`
+        or None per block (the linear DOFs' :math:`K - sM`), see :class:`BlockSchur`.
 
     Raises
     ------
@@ -74,13 +78,13 @@ class Factorization:
     """
 
     def __init__(self, a, blocks=None, overwrite: bool = False, order=None,
-                 levels=None) -> None:
+                 levels=None, pencils=None) -> None:
         self.sparse = sp.issparse(a)
         self._schur = None
         self._order = None
         self._levels = None
         if self.sparse and blocks:
-            schur = BlockSchur(a, blocks)
+            schur = BlockSchur(a, blocks, pencils)
             if schur.reliable:
                 self._schur = schur
                 return
@@ -208,6 +212,7 @@ def factorize(a, problem=None, overwrite: bool = False) -> Factorization:
     ``factor_levels`` of ``problem`` (see :mod:`contband._core.protocols`).
     """
     return Factorization(a, getattr(problem, "factor_blocks", None), overwrite=overwrite,
+                         pencils=getattr(problem, "factor_pencils", None),
                          order=getattr(problem, "factor_order", None),
                          levels=getattr(problem, "factor_levels", None))
 
@@ -318,12 +323,21 @@ class BlockSchur:
         cosine/sine pair), disjoint; ``a`` must have no entries between different blocks.
         A pair is checked for the harmonic form when it is factorized; one that is never
         factorized counts as positive in the determinant sign.
+    pencils
+        Optional, one per block: a :class:`~contband._core.pencil.SymmetricPencil`
+        :math:`(K, M)` in the block's local order (of the cosine half for a pair) or None.
+        A real block, or a pair of the form :math:`[[A, 0], [0, A]]`, whose values are
+        :math:`K - sM` for some shift ``s`` is then solved through the pencil's
+        eigenvectors instead of a sparse LU (exact to rounding like the LU; the
+        block-residual check and the refinement of :meth:`solve` apply alike).
     """
 
-    def __init__(self, a, blocks) -> None:
+    def __init__(self, a, blocks, pencils=None) -> None:
         a = a if isinstance(a, sp.csr_matrix) else sp.csr_matrix(a)
         if not np.all(np.isfinite(a.data)):
             raise SingularJacobianError("the Jacobian contains NaN or inf")
+        if pencils is not None and len(pencils) != len(blocks):
+            raise ValueError("one pencil (or None) per factor block")
         self._a = a
         self._plain = None  # whole-matrix LU, the fallback (built on demand)
         self._amax = float(np.abs(a.data).max(initial=0.0))
@@ -336,16 +350,26 @@ class BlockSchur:
         self._data = data = np.append(a.data, 0.0)
         schur = pattern.rr_matrix(data)
         self._blocks = []
+        modal: dict = {}  # blocks solved through one pencil's eigenvectors, by pencil
         worst = 0.0
-        for part in pattern.parts:
+        for i, part in enumerate(pattern.parts):
+            pencil = None if pencils is None else pencils[i]
             # a block without a nonzero coupling to R is left alone (classified and
             # factorized only on demand)
             if not part.coupled(data):
-                self._blocks.append(dict(kind=None, part=part, idx=part.idx, x=None, lu=None))
+                self._blocks.append(dict(kind=None, part=part, idx=part.idx, x=None, lu=None,
+                                         pencil=pencil))
                 continue
             b = part.classify(data)
-            b["part"] = part
+            b["part"], b["pencil"] = part, pencil
             b["nz"], rhs, b["a_rb"] = part.couplings(data)
+            solver = self._pencil_solver(b)
+            if solver is not None:
+                if id(solver.phi) not in modal:
+                    modal[id(solver.phi)] = ModalBlocks(solver.phi)
+                b["sign"] = solver.det_sign
+                modal[id(solver.phi)].add(b, solver.d, rhs, b["a_rb"], b["nz"])
+                continue
             try:
                 b["x"] = self._block_solve(b, rhs)
             except SingularJacobianError:  # the block alone is singular: whole-matrix LU
@@ -354,6 +378,11 @@ class BlockSchur:
             worst = max(worst, self._residual(b, rhs, b["x"]))
             schur[:, b["nz"]] -= b["a_rb"] @ b["x"]
             self._blocks.append(b)
+        self._modal = list(modal.values())
+        if np.isfinite(worst):
+            for g in self._modal:
+                g.eliminate(schur)
+                worst = max(worst, g.residual())
         #: relative residual of the block solves; above 1e-8 the elimination is unreliable
         self.block_residual = worst
         self.reliable = bool(np.isfinite(worst) and worst <= 1e-8)
@@ -391,6 +420,10 @@ class BlockSchur:
                     np.array_equal(kept[1], b["mat"].data):
                 b["lu"], b["sign"] = kept[2], kept[3]
                 return b["lu"]
+            b["lu"] = lu = self._pencil_solver(b)
+            if lu is not None:
+                b["sign"] = lu.det_sign
+                return lu
             b["lu"] = lu = _sparse_lu(b["mat"], b["sym"])
             if real:
                 diag = lu.U.diagonal()
@@ -403,6 +436,24 @@ class BlockSchur:
                 BlockSchur._kept[id(b["part"])] = (b["part"], b["mat"].data.copy(), lu,
                                                    b["sign"])
         return b["lu"]
+
+    @staticmethod
+    def _pencil_solver(b: dict):
+        """The block's solver through its pencil's eigenvectors, or None.
+
+        When the problem declared a pencil :math:`K - sM` for the block, the pencil is
+        small enough and definite, and the block's values are the pencil's at some shift
+        (:mod:`contband._core.pencil`); a complex pair (damped) is left to the LU.
+        """
+        pencil = b.get("pencil")
+        if pencil is None or b["kind"] not in ("real", "pair-real"):
+            return None
+        eig = pencil.eig()
+        if eig is None:
+            return None
+        part = b["part"]
+        s = pencil.shift(b["mat"], part.real if b["kind"] == "pair-real" else part.whole)
+        return None if s is None else PencilSolver(eig[0], eig[1], s)
 
     def _block_solve(self, b: dict, rhs: np.ndarray) -> np.ndarray:
         lu = self._lu(b)
@@ -429,6 +480,9 @@ class BlockSchur:
 
     def _det_sign(self) -> int:
         sign = self._schur.det_sign
+        for g in self._modal:  # pairs of the form [[A, 0], [0, A]] have det(A)^2 > 0
+            for e in g.entries:
+                sign *= e["blk"]["sign"] if e["blk"]["kind"] == "real" else 1
         for b in self._blocks:
             # pairs have det = |det(A + iB)|^2 or det(A)^2 > 0 (an uncoupled pair is taken
             # to have the harmonic form it is declared to have; it is checked if factorized)
@@ -473,6 +527,7 @@ class BlockSchur:
         b2 = b[:, None] if vec else b
         x = np.empty_like(b2)
         rhs = b2[self._r].copy()
+        modal = [g.forward(b2, rhs) for g in self._modal]
         ys = []
         for blk in self._blocks:
             part = b2[blk["idx"]]
@@ -485,6 +540,8 @@ class BlockSchur:
             ys.append(y)
         xr = self._schur.solve(rhs)
         x[self._r] = xr
+        for g, y in zip(self._modal, modal):
+            g.back(y, xr, x)
         for blk, y in zip(self._blocks, ys):
             x[blk["idx"]] = y if blk["x"] is None else y - blk["x"] @ xr[blk["nz"]]
         return x[:, 0] if vec else x

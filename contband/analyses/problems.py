@@ -91,6 +91,11 @@ class _HBProblem:
         return self.hb.factor_blocks()
 
     @property
+    def factor_pencils(self):
+        """The blocks' pencils :math:`K - sM` (:meth:`HarmonicBalance.factor_pencils`)."""
+        return self.hb.factor_pencils()
+
+    @property
     def factor_order(self):
         """Banded ordering of the unknowns for a sparse LU, or None.
 

@@ -12,6 +12,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from contband._core.errors import ParameterError
+from contband._core.pencil import SymmetricPencil
 
 
 class FactorOrdering:
@@ -41,6 +42,24 @@ class FactorOrdering:
                     ((2 * k - 1) * n + g, 2 * k * n + g)
                     for k in range(1, self.n_harmonics + 1) for g in groups]
         return self._blocks
+
+    def factor_pencils(self):
+        r"""The pencil :math:`K_{PP} - sM_{PP}` of each block of :meth:`factor_blocks`, or None.
+
+        A linear group ``P`` without damping has the block :math:`K_{PP} - (k\omega)^2M_{PP}`
+        at every harmonic ``k`` (both halves of a pair): one pencil per group, solved
+        through its eigenvectors at any shift (:mod:`contband._core.pencil`; a block whose
+        values are not the pencil's, e.g. with a harmonic operator, keeps its LU).
+        """
+        if "_pencils" not in self.__dict__:
+            blocks = self.factor_blocks()
+            self._pencils = None
+            if blocks is not None:
+                groups = self._linear_groups()
+                m, k = sp.csr_matrix(self._m), sp.csr_matrix(self._k)
+                per = [SymmetricPencil(k[g][:, g], m[g][:, g]) for g in groups]
+                self._pencils = per * (self.n_harmonics + 1)
+        return self._pencils
 
     def factor_order(self) -> np.ndarray | None:
         """DOF-major ordering of the coefficients for a sparse LU, or None.

@@ -1,0 +1,299 @@
+r"""Blocks :math:`K - sM` of a symmetric definite pencil, solved through its eigenvectors.
+
+The pressures of a linear fluid give, in every harmonic :math:`k` of a harmonic-balance
+Jacobian, the block :math:`H - (k\omega)^2 L`: the same two matrices at a different shift
+at every harmonic and every frequency. With :math:`K\Phi = M\Phi\Lambda`,
+:math:`\Phi^TM\Phi = I` (one dense generalized eigendecomposition, for a block of at most
+:data:`PENCIL_MAX` unknowns),
+
+.. math:: (K - sM)^{-1} = \Phi\,(\Lambda - sI)^{-1}\Phi^T,\qquad
+          \operatorname{sign}\det(K - sM) = \prod_i \operatorname{sign}(\lambda_i - s),
+
+so a block costs two products with :math:`\Phi` instead of a sparse LU, at any shift.
+:class:`~contband._core.linalg.BlockSchur` uses it for a block whose values are those of
+the pencil (checked to rounding, :meth:`SymmetricPencil.shift`) and checks its solves'
+residuals as it checks an LU's.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+from collections import OrderedDict
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+from contband._core.errors import SingularJacobianError
+
+log = logging.getLogger("contband")
+
+#: Largest block solved through the eigenvectors: the dense eigendecomposition costs about
+#: 40 sparse LUs of a 3-D acoustic block at 676 unknowns (0.15 s) and grows as n^3.
+PENCIL_MAX = 2000
+#: A block is the pencil at shift ``s`` when ``|A - (K - sM)| <= PENCIL_MATCH max|A|``.
+PENCIL_MATCH = 1e-13
+
+
+class SymmetricPencil:
+    r"""The pencil :math:`K - sM`, :math:`K` symmetric, :math:`M` symmetric positive definite.
+
+    Parameters
+    ----------
+    k, m
+        Square sparse (or dense) matrices of one size, in the block's local order.
+    """
+
+    #: eigendecompositions by content (pencils rebuilt for another harmonic count reuse them)
+    _eig: OrderedDict = OrderedDict()
+
+    def __init__(self, k, m) -> None:
+        self.k = sp.csr_matrix(k)
+        self.m = sp.csr_matrix(m)
+        if self.k.shape != self.m.shape or self.k.shape[0] != self.k.shape[1]:
+            raise ValueError("a pencil needs two square matrices of one size")
+        self.size = self.k.shape[0]
+        self._on = {}  # the pencil's values on a block's pattern, by pattern
+
+    def _key(self) -> str:
+        h = hashlib.sha1()
+        for a in (self.k, self.m):
+            a.sort_indices()
+            for v in (a.data, a.indices, a.indptr):
+                h.update(np.ascontiguousarray(v).tobytes())
+        return h.hexdigest()
+
+    def eig(self):
+        """``(lam, phi)`` of :math:`K\\Phi = M\\Phi\\Lambda`, :math:`\\Phi^TM\\Phi = I`; None.
+
+        None when the block is larger than :data:`PENCIL_MAX`, :math:`K` or :math:`M` is
+        not symmetric or :math:`M` not positive definite (the block is then factorized by
+        a sparse LU).
+        """
+        if "_lam_phi" in self.__dict__:
+            return self._lam_phi
+        key = self._key()
+        hit = SymmetricPencil._eig.get(key)
+        if hit is None:
+            hit = None, None
+            if self.size <= PENCIL_MAX and _symmetric(self.k) and _symmetric(self.m):
+                try:
+                    lam, phi = sla.eigh(self.k.toarray(), self.m.toarray(),
+                                        check_finite=False)
+                    hit = lam, np.ascontiguousarray(phi)
+                except (np.linalg.LinAlgError, ValueError) as exc:
+                    log.debug("pencil not definite (%s): sparse LUs", exc)
+            SymmetricPencil._eig[key] = hit
+            while len(SymmetricPencil._eig) > 8:
+                SymmetricPencil._eig.popitem(last=False)
+        self._lam_phi = None if hit[0] is None else hit
+        return self._lam_phi
+
+    def shift(self, mat: sp.csc_matrix, pattern_key) -> float | None:
+        """The shift ``s`` with ``mat`` = :math:`K - sM` to rounding, else None.
+
+        ``pattern_key`` identifies ``mat``'s pattern (the pencil's values on it are
+        gathered once per pattern).
+        """
+        on = self._on.get(id(pattern_key))
+        if on is None or on[0] is not pattern_key:
+            on = (pattern_key, *self._values_on(mat))
+            self._on[id(pattern_key)] = on
+        _, kv, mv = on
+        if kv is None:
+            return None
+        a = mat.data
+        mm = float(mv @ mv)
+        if mm == 0.0:
+            return None
+        s = -float((a - kv) @ mv) / mm
+        scale = np.abs(a).max(initial=0.0)
+        if np.abs(a - kv + s * mv).max(initial=0.0) > PENCIL_MATCH * scale:
+            return None
+        return s
+
+    def _values_on(self, mat: sp.csc_matrix):
+        """K's and M's values at ``mat``'s entries (None if they have entries outside)."""
+        coo = mat.tocoo()
+        kv = np.asarray(self.k[coo.row, coo.col]).ravel()
+        mv = np.asarray(self.m[coo.row, coo.col]).ravel()
+        if mat.shape != self.k.shape or \
+                not np.isclose(np.abs(kv).sum(), abs(self.k).sum(), rtol=1e-14, atol=0) or \
+                not np.isclose(np.abs(mv).sum(), abs(self.m).sum(), rtol=1e-14, atol=0):
+            return None, None
+        return kv, mv
+
+
+def _symmetric(a: sp.csr_matrix) -> bool:
+    """``|a - a^T| <= PENCIL_MATCH max|a|`` (eigh reads one triangle only)."""
+    d = abs(a - a.T)
+    return not d.nnz or d.max() <= PENCIL_MATCH * abs(a).max()
+
+
+class PencilSolver:
+    r""":math:`(K - sM)^{-1}` at one shift, with a sparse LU's ``solve`` (and ``shape``).
+
+    Right-hand sides are real or complex, one column or several; rows that are zero in
+    every column (the couplings of a fluid reach a few pressures only) are skipped.
+    """
+
+    def __init__(self, lam: np.ndarray, phi: np.ndarray, s: float) -> None:
+        self.phi = phi
+        self.d = lam - s
+        self.shape = phi.shape
+        if np.any(self.d == 0.0):
+            raise SingularJacobianError("the Jacobian is exactly singular")
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """:math:`x = \\Phi(\\Lambda - s)^{-1}\\Phi^Tb`."""
+        b = np.asarray(b)
+        b2 = b[:, None] if b.ndim == 1 else b
+        rows = np.flatnonzero(np.any(b2 != 0, axis=1))
+        if rows.size < 0.5 * b2.shape[0]:
+            y = self.phi[rows].T @ b2[rows]
+        else:
+            y = self.phi.T @ b2
+        x = self.phi @ (y / self.d[:, None])
+        return x[:, 0] if b.ndim == 1 else x
+
+    @property
+    def det_sign(self) -> int:
+        """Sign of :math:`\\det(K - sM)` (:math:`\\det M > 0`)."""
+        return -1 if np.count_nonzero(self.d < 0) % 2 else 1
+
+
+class ModalBlocks:
+    r"""The blocks of one block elimination that share a pencil, in its modal coordinates.
+
+    A block's unknowns (both halves of a pair alike) are :math:`p = \Phi\eta`; in
+    :math:`\eta` the block is the diagonal :math:`\Lambda - sI`, its coupling to the rest
+    ``R`` is :math:`\Phi^TA_{PR}` (the couplings reach a few rows: cheap) and
+    :math:`A_{RP}\Phi` (a few rows of ``R``). :math:`A_{PP}^{-1}A_{PR}` is kept as
+    :math:`\eta` coefficients ``z``, never expanded; the expansions :math:`\Phi\eta` of a
+    solve are one product with :math:`\Phi` for all the blocks together.
+    """
+
+    def __init__(self, phi: np.ndarray) -> None:
+        self.phi = phi  # C order: scipy's sparse products with it copy an F-order array
+        self.entries: list[dict] = []
+
+    def _project(self, b: np.ndarray) -> np.ndarray:
+        """:math:`\\Phi^Tb` for columns ``b``, on the nonzero rows of the sparse columns.
+
+        A coupling column reaches the few pressures at the interface (the frequency's
+        column reaches all): the two kinds are multiplied apart.
+        """
+        nonzero = b != 0
+        counts = np.count_nonzero(nonzero, axis=0)
+        full = counts > 0.5 * b.shape[0]
+        out = np.zeros((self.phi.shape[1], b.shape[1]))
+        if full.any():
+            out[:, full] = self.phi.T @ b[:, full]
+        few = np.flatnonzero(~full & (counts > 0))
+        if few.size:
+            rows = np.flatnonzero(np.any(nonzero[:, few], axis=1))
+            out[:, few] = self.phi[rows].T @ b[np.ix_(rows, few)]
+        return out
+
+    def add(self, blk: dict, d: np.ndarray, rhs: np.ndarray, a_rb: sp.csr_matrix,
+            nz: np.ndarray) -> None:
+        """A block to eliminate: its matrix, shifted eigenvalues ``d`` and couplings."""
+        nc = self.phi.shape[0]
+        halves = rhs.shape[0] // nc
+        # A_RP on the rows of R it reaches: sparse rows (the structure, a few pressures)
+        # and full rows (the bordering row), multiplied by Phi apart in eliminate()
+        coo = a_rb.tocoo()
+        full = np.flatnonzero(np.bincount(coo.row, minlength=a_rb.shape[0]) > 0.5 * nc)
+        on_full = np.isin(coo.row, full)
+        dense = np.zeros((halves, full.size, nc))
+        dense[coo.col[on_full] // nc, np.searchsorted(full, coo.row[on_full]),
+              coo.col[on_full] % nc] = coo.data[on_full]
+        row, col, val = coo.row[~on_full], coo.col[~on_full], coo.data[~on_full]
+        rr, rinv = np.unique(row, return_inverse=True)
+        uc, cinv = np.unique(col % nc, return_inverse=True)
+        small = np.zeros((halves, rr.size, uc.size))
+        np.add.at(small, (col // nc, rinv, cinv), val)
+        self.entries.append(dict(blk=blk, d=d, rr=np.concatenate([rr, full]), nz=nz,
+                                 aq=small @ self.phi[uc], dense=dense, rhs=rhs,
+                                 halves=halves))
+
+    def eliminate(self, schur: np.ndarray) -> None:
+        """:math:`\\Sigma` ``-=`` :math:`A_{RP}A_{PP}^{-1}A_{PR}` of every block, in place."""
+        nc = self.phi.shape[0]
+        if not self.entries:
+            return
+        cols = [e["rhs"][h * nc:(h + 1) * nc] for e in self.entries for h in range(e["halves"])]
+        z = self._project(np.concatenate(cols, axis=1))
+        rows = np.concatenate([e.pop("dense").reshape(-1, nc) for e in self.entries])
+        rows_phi = rows @ self.phi
+        at = at_rows = 0
+        for e in self.entries:
+            k, h = e["rhs"].shape[1], e["halves"]
+            e["z"] = z[:, at:at + h * k].reshape(nc, h, k).transpose(1, 0, 2) \
+                / e["d"][None, :, None]
+            at += h * k
+            nd = (e["rr"].size - e["aq"].shape[1]) * h
+            e["aq"] = np.concatenate([e["aq"], rows_phi[at_rows:at_rows + nd].reshape(
+                h, -1, nc)], axis=1)
+            at_rows += nd
+            schur[np.ix_(e["rr"], e["nz"])] -= np.matmul(e["aq"], e["z"]).sum(axis=0)
+
+    def residual(self) -> float:
+        """Largest relative residual of the blocks' solves :math:`A_{PP}X = A_{PR}`.
+
+        Measured on one fixed pseudo-random combination of each block's columns (an
+        estimate of the largest column's: the products stay one per block).
+        """
+        if not self.entries:
+            return 0.0
+        nc = self.phi.shape[0]
+        rng = np.random.default_rng(0)
+        ws = [rng.standard_normal(e["z"].shape[2]) for e in self.entries]
+        eta = np.concatenate([e["z"][h] @ w for e, w in zip(self.entries, ws)
+                              for h in range(e["halves"])], axis=0).reshape(-1, nc).T
+        x = self.phi @ eta
+        worst, col = 0.0, 0
+        for e, w in zip(self.entries, ws):
+            mat, bw = e["blk"]["mat"], e.pop("rhs") @ w
+            for h in range(e["halves"]):
+                r = mat @ x[:, col] - bw[h * nc:(h + 1) * nc]
+                col += 1
+                scale = np.abs(bw).max(initial=0.0)
+                if scale:
+                    worst = max(worst, float(np.abs(r).max(initial=0.0) / scale))
+        return worst
+
+    def forward(self, b2: np.ndarray, rhs_r: np.ndarray) -> list[np.ndarray]:
+        """The blocks' :math:`\\eta` of :math:`A_{PP}^{-1}b_P`; ``rhs_r -= A_{RP}y`` in place."""
+        nc = self.phi.shape[0]
+        k = b2.shape[1]
+        parts = [b2[e["blk"]["idx"]] for e in self.entries]
+        stacked = np.concatenate([p.reshape(e["halves"], nc, k).transpose(1, 0, 2)
+                                  .reshape(nc, -1) for p, e in zip(parts, self.entries)],
+                                 axis=1)
+        eta = self._project(stacked)
+        ys, col = [], 0
+        for e in self.entries:
+            w = e["halves"] * k
+            y = eta[:, col:col + w].reshape(nc, e["halves"], k).transpose(1, 0, 2)
+            y = y / e["d"][None, :, None]
+            col += w
+            rhs_r[e["rr"]] -= np.matmul(e["aq"], y).sum(axis=0)
+            ys.append(y)
+        return ys
+
+    def back(self, ys: list[np.ndarray], xr: np.ndarray, x: np.ndarray) -> None:
+        """``x[P] =`` :math:`\\Phi(\\eta_y - z\\,x_R)` for every block, in place."""
+        nc = self.phi.shape[0]
+        k = xr.shape[1]
+        etas = [y - e["z"] @ xr[e["nz"]] for y, e in zip(ys, self.entries)]
+        stacked = np.concatenate([eta.transpose(1, 0, 2).reshape(nc, -1) for eta in etas],
+                                 axis=1)
+        full = self.phi @ stacked
+        col = 0
+        for e in self.entries:
+            w = e["halves"] * k
+            x[e["blk"]["idx"]] = full[:, col:col + w].reshape(nc, e["halves"], k) \
+                .transpose(1, 0, 2).reshape(-1, k)
+            col += w
