@@ -334,13 +334,13 @@ class BlockSchur:
 
     def __init__(self, a, blocks, pencils=None) -> None:
         a = a if isinstance(a, sp.csr_matrix) else sp.csr_matrix(a)
-        if not np.all(np.isfinite(a.data)):
+        self._amax = float(np.abs(a.data).max(initial=0.0))  # NaN or inf if any entry is
+        if not np.isfinite(self._amax):
             raise SingularJacobianError("the Jacobian contains NaN or inf")
         if pencils is not None and len(pencils) != len(blocks):
             raise ValueError("one pencil (or None) per factor block")
         self._a = a
         self._plain = None  # whole-matrix LU, the fallback (built on demand)
-        self._amax = float(np.abs(a.data).max(initial=0.0))
         pattern = SchurPattern.of(a, blocks)
         if pattern.cross.size and np.any(a.data[pattern.cross]):
             raise ValueError("factor blocks are coupled to each other: the matrix is not "
@@ -368,7 +368,7 @@ class BlockSchur:
                 if id(solver.phi) not in modal:
                     modal[id(solver.phi)] = ModalBlocks(solver.phi)
                 b["sign"] = solver.det_sign
-                modal[id(solver.phi)].add(b, solver.d, rhs, b["a_rb"], b["nz"])
+                modal[id(solver.phi)].add(b, solver.d, rhs, data, b["nz"])
                 continue
             try:
                 b["x"] = self._block_solve(b, rhs)
@@ -424,7 +424,8 @@ class BlockSchur:
             if lu is not None:
                 b["sign"] = lu.det_sign
                 return lu
-            b["lu"] = lu = _sparse_lu(b["mat"], b["sym"])
+            sym = b["sym_of"].symmetric(b["mat"].data)
+            b["lu"] = lu = _sparse_lu(b["mat"], sym)
             if real:
                 diag = lu.U.diagonal()
                 if np.any(diag == 0.0):

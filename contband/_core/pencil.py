@@ -196,27 +196,47 @@ class ModalBlocks:
             out[:, few] = self.phi[rows].T @ b[np.ix_(rows, few)]
         return out
 
-    def add(self, blk: dict, d: np.ndarray, rhs: np.ndarray, a_rb: sp.csr_matrix,
+    #: where each block's coupling :math:`A_{RP}` sits, by pattern part (:meth:`_rp_maps`)
+    _maps: dict = {}
+
+    @classmethod
+    def _rp_maps(cls, part, nc: int):
+        """Index maps of a part's :math:`A_{RP}` (computed once per pattern part).
+
+        Its rows of ``R`` split into sparse ones (the structure: a few pressures) and full
+        ones (the bordering row), which are multiplied by :math:`\\Phi` apart.
+        """
+        hit = cls._maps.get(id(part))
+        if hit is not None and hit[0] is part:
+            return hit[1]
+        row = np.repeat(np.arange(part.rb_indptr.size - 1), np.diff(part.rb_indptr))
+        col = part.rb_indices.astype(np.int64)
+        full = np.flatnonzero(np.bincount(row, minlength=part.rb_indptr.size - 1) > 0.5 * nc)
+        on = np.isin(row, full)
+        rr, rinv = np.unique(row[~on], return_inverse=True)
+        uc, cinv = np.unique(col[~on] % nc, return_inverse=True)
+        maps = dict(rr=np.concatenate([rr, full]), uc=uc, n_full=full.size,
+                    sparse=((col[~on] // nc, rinv, cinv), part.rp_sorted[~on]),
+                    full=((col[on] // nc, np.searchsorted(full, row[on]), col[on] % nc),
+                          part.rp_sorted[on]))
+        if len(cls._maps) > 256:
+            cls._maps.clear()
+        cls._maps[id(part)] = (part, maps)
+        return maps
+
+    def add(self, blk: dict, d: np.ndarray, rhs: np.ndarray, data: np.ndarray,
             nz: np.ndarray) -> None:
-        """A block to eliminate: its matrix, shifted eigenvalues ``d`` and couplings."""
+        """A block to eliminate: shifted eigenvalues ``d``, :math:`A_{PR}` ``rhs`` (columns
+        ``nz`` of ``R``) and the matrix values ``data`` its :math:`A_{RP}` is gathered from."""
         nc = self.phi.shape[0]
         halves = rhs.shape[0] // nc
-        # A_RP on the rows of R it reaches: sparse rows (the structure, a few pressures)
-        # and full rows (the bordering row), multiplied by Phi apart in eliminate()
-        coo = a_rb.tocoo()
-        full = np.flatnonzero(np.bincount(coo.row, minlength=a_rb.shape[0]) > 0.5 * nc)
-        on_full = np.isin(coo.row, full)
-        dense = np.zeros((halves, full.size, nc))
-        dense[coo.col[on_full] // nc, np.searchsorted(full, coo.row[on_full]),
-              coo.col[on_full] % nc] = coo.data[on_full]
-        row, col, val = coo.row[~on_full], coo.col[~on_full], coo.data[~on_full]
-        rr, rinv = np.unique(row, return_inverse=True)
-        uc, cinv = np.unique(col % nc, return_inverse=True)
-        small = np.zeros((halves, rr.size, uc.size))
-        np.add.at(small, (col // nc, rinv, cinv), val)
-        self.entries.append(dict(blk=blk, d=d, rr=np.concatenate([rr, full]), nz=nz,
-                                 aq=small @ self.phi[uc], dense=dense, rhs=rhs,
-                                 halves=halves))
+        m = self._rp_maps(blk["part"], nc)
+        small = np.zeros((halves, m["rr"].size - m["n_full"], m["uc"].size))
+        small[m["sparse"][0]] = data[m["sparse"][1]]
+        dense = np.zeros((halves, m["n_full"], nc))
+        dense[m["full"][0]] = data[m["full"][1]]
+        self.entries.append(dict(blk=blk, d=d, rr=m["rr"], nz=nz, aq=small @ self.phi[m["uc"]],
+                                 dense=dense, rhs=rhs, halves=halves))
 
     def eliminate(self, schur: np.ndarray) -> None:
         """:math:`\\Sigma` ``-=`` :math:`A_{RP}A_{PP}^{-1}A_{PR}` of every block, in place."""

@@ -122,7 +122,9 @@ class BlockPart:
     def classify(self, data: np.ndarray) -> dict:
         """The block for the elimination: kind ``real``, ``pair`` or ``pair-real``.
 
-        ``data`` has a zero appended (the zero slot of the gathers).
+        ``data`` has a zero appended (the zero slot of the gathers). ``sym_of`` is the
+        sub-matrix map whose :meth:`_Matrix.symmetric` tells whether ``mat`` is symmetric
+        (asked only when the block is factorized by an LU).
         """
         self._build()
         if self.pair:
@@ -134,13 +136,13 @@ class BlockPart:
                 if not np.any(b):
                     vals = self.real.values(a)
                     return dict(kind="pair-real", idx=self.idx, nc=self.nc, lu=None,
-                                mat=self.real.matrix(vals), sym=self.real.symmetric(vals))
+                                mat=self.real.matrix(vals), sym_of=self.real)
                 vals = self.complex.values(data[self.ab[0]] + 1j * data[self.ab[1]])
                 return dict(kind="pair", idx=self.idx, nc=self.nc, lu=None,
-                            mat=self.complex.matrix(vals), sym=self.complex.symmetric(vals))
+                            mat=self.complex.matrix(vals), sym_of=self.complex)
         vals = self.whole.values(data)
         return dict(kind="real", idx=self.idx, lu=None, mat=self.whole.matrix(vals),
-                    sym=self.whole.symmetric(vals))
+                    sym_of=self.whole)
 
     def couplings(self, data: np.ndarray):
         """``(nz, rhs, a_rb)``: R columns with nonzero coupling, ``A_PR[:, nz]``, ``A_RP``."""
