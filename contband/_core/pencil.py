@@ -226,8 +226,11 @@ class ModalBlocks:
 
     def add(self, blk: dict, d: np.ndarray, rhs: np.ndarray, data: np.ndarray,
             nz: np.ndarray) -> None:
-        """A block to eliminate: shifted eigenvalues ``d``, :math:`A_{PR}` ``rhs`` (columns
-        ``nz`` of ``R``) and the matrix values ``data`` its :math:`A_{RP}` is gathered from."""
+        """A block to eliminate.
+
+        Its shifted eigenvalues ``d``, :math:`A_{PR}` ``rhs`` (columns ``nz`` of ``R``) and
+        the matrix values ``data`` its :math:`A_{RP}` is gathered from.
+        """
         nc = self.phi.shape[0]
         halves = rhs.shape[0] // nc
         m = self._rp_maps(blk["part"], nc)

@@ -51,15 +51,16 @@ class FactorOrdering:
         through its eigenvectors at any shift (:mod:`contband._core.pencil`; a block whose
         values are not the pencil's, e.g. with a harmonic operator, keeps its LU).
         """
-        if "_pencils" not in self.__dict__:
-            blocks = self.factor_blocks()
-            self._pencils = None
-            if blocks is not None:
-                groups = self._linear_groups()
-                m, k = sp.csr_matrix(self._m), sp.csr_matrix(self._k)
-                per = [SymmetricPencil(k[g][:, g], m[g][:, g]) for g in groups]
-                self._pencils = per * (self.n_harmonics + 1)
-        return self._pencils
+        blocks = self.factor_blocks()
+        return None if blocks is None else self.group_pencils() * (self.n_harmonics + 1)
+
+    def group_pencils(self) -> list:
+        """:math:`(K_{PP}, M_{PP})` of each linear DOF group ``P`` (a ``SymmetricPencil``)."""
+        if "_group_pencils" not in self.__dict__:
+            m, k = sp.csr_matrix(self._m), sp.csr_matrix(self._k)
+            self._group_pencils = [SymmetricPencil(k[g][:, g], m[g][:, g])
+                                   for g in self._linear_groups()]
+        return self._group_pencils
 
     def factor_order(self) -> np.ndarray | None:
         """DOF-major ordering of the coefficients for a sparse LU, or None.

@@ -10,6 +10,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from contband._core.pencil import PENCIL_MATCH, PencilSolver
 from contband.discretizations import _fft, _model
 
 
@@ -81,7 +82,8 @@ class TruncationEstimate:
             rk = 2.0 * c[j]  # complex amplitude a_k - i b_k of the residual
             try:
                 if groups:
-                    qk = -_eliminated_solve(sp.csr_matrix(z), rk, struct, groups)
+                    qk = -_eliminated_solve(sp.csr_matrix(z), rk, struct, groups,
+                                            self.group_pencils(), (k * omega) ** 2)
                 elif sp.issparse(z):
                     qk = -spla.spsolve(sp.csc_matrix(z), rk.astype(complex))
                 else:
@@ -99,20 +101,39 @@ def _k_eps(h: int) -> int:
     return max(2 * h, h + 2)
 
 
-def _eliminated_solve(z, rk: np.ndarray, struct: np.ndarray, groups) -> np.ndarray:
+def _eliminated_solve(z, rk: np.ndarray, struct: np.ndarray, groups, pencils=(),
+                      shift: float = 0.0) -> np.ndarray:
     """Structural part of :math:`z^{-1}r` for a load ``r`` on the structural DOFs only.
 
     The linear groups are eliminated one by one (a group that does not couple to the
-    structure stays unloaded and is skipped): the Schur complement on ``struct``.
+    structure stays unloaded and is skipped): the Schur complement on ``struct``. A group
+    whose block is its pencil's :math:`K - sM` at ``shift`` (undamped, no harmonic
+    operator on it; checked to rounding) is solved through the pencil's eigenvectors
+    (:mod:`contband._core.pencil`), else by a sparse LU.
     """
     zr = z[struct]
     schur = zr[:, struct].toarray().astype(complex)
-    for g in groups:
+    for i, g in enumerate(groups):
         z_gs = z[g][:, struct].tocsc()
         cols = np.flatnonzero(np.diff(z_gs.indptr))
         if not cols.size:
             continue
-        x = spla.splu(z[g][:, g].tocsc().astype(complex)).solve(
-            z_gs[:, cols].toarray().astype(complex))
+        rhs = z_gs[:, cols].toarray().astype(complex)
+        zgg = z[g][:, g]
+        solver = _pencil_solver(pencils[i] if i < len(pencils) else None, zgg, shift)
+        x = (solver.solve(rhs) if solver is not None else
+             spla.splu(zgg.tocsc().astype(complex)).solve(rhs))
         schur[:, cols] -= zr[:, g] @ x
     return np.linalg.solve(schur, rk[struct])
+
+
+def _pencil_solver(pencil, zgg, shift: float):
+    """A :class:`~contband._core.pencil.PencilSolver` of ``zgg`` if it is ``K - shift M``."""
+    if pencil is None or pencil.eig() is None or np.any(zgg.data.imag):
+        return None
+    diff = zgg.real - (pencil.k - shift * pencil.m)
+    scale = abs(zgg).max()
+    if diff.nnz and abs(diff).max() > PENCIL_MATCH * scale:
+        return None
+    lam, phi = pencil.eig()
+    return PencilSolver(lam, phi, shift)
