@@ -71,13 +71,15 @@ class SymmetricPencil:
         not symmetric or :math:`M` not positive definite (the block is then factorized by
         a sparse LU).
         """
+        if self.size > PENCIL_MAX:
+            return None
         if "_lam_phi" in self.__dict__:
             return self._lam_phi
         key = self._key()
         hit = SymmetricPencil._eig.get(key)
         if hit is None:
             hit = None, None
-            if self.size <= PENCIL_MAX and _symmetric(self.k) and _symmetric(self.m):
+            if _symmetric(self.k) and _symmetric(self.m):
                 try:
                     lam, phi = sla.eigh(self.k.toarray(), self.m.toarray(),
                                         check_finite=False)
