@@ -362,14 +362,14 @@ class BlockSchur:
                 continue
             b = part.classify(data)
             b["part"], b["pencil"] = part, pencil
-            b["nz"], rhs, b["a_rb"] = part.couplings(data)
             solver = self._pencil_solver(b)
             if solver is not None:
                 if id(solver.phi) not in modal:
                     modal[id(solver.phi)] = ModalBlocks(solver.phi)
                 b["sign"] = solver.det_sign
-                modal[id(solver.phi)].add(b, solver.d, rhs, data, b["nz"])
+                modal[id(solver.phi)].add(b, solver.d, data)
                 continue
+            b["nz"], rhs, b["a_rb"] = part.couplings(data)
             try:
                 b["x"] = self._block_solve(b, rhs)
             except SingularJacobianError:  # the block alone is singular: whole-matrix LU

@@ -181,36 +181,30 @@ class ModalBlocks:
         self.entries: list[dict] = []
 
     def _project(self, b: np.ndarray) -> np.ndarray:
-        """:math:`\\Phi^Tb` for columns ``b``, on the nonzero rows of the sparse columns.
+        """:math:`\\Phi^Tb` for columns ``b`` (the zero rows skipped)."""
+        rows = np.flatnonzero(np.any(b != 0, axis=1))
+        if rows.size == 0:
+            return np.zeros((self.phi.shape[1], b.shape[1]))
+        if rows.size < 0.5 * b.shape[0]:
+            return self.phi[rows].T @ b[rows]
+        return self.phi.T @ b
 
-        A coupling column reaches the few pressures at the interface (the frequency's
-        column reaches all): the two kinds are multiplied apart.
-        """
-        nonzero = b != 0
-        counts = np.count_nonzero(nonzero, axis=0)
-        full = counts > 0.5 * b.shape[0]
-        out = np.zeros((self.phi.shape[1], b.shape[1]))
-        if full.any():
-            out[:, full] = self.phi.T @ b[:, full]
-        few = np.flatnonzero(~full & (counts > 0))
-        if few.size:
-            rows = np.flatnonzero(np.any(nonzero[:, few], axis=1))
-            out[:, few] = self.phi[rows].T @ b[np.ix_(rows, few)]
-        return out
-
-    #: where each block's coupling :math:`A_{RP}` sits, by pattern part (:meth:`_rp_maps`)
+    #: where each block's couplings sit, by pattern part (:meth:`_maps_of`)
     _maps: dict = {}
 
     @classmethod
-    def _rp_maps(cls, part, nc: int):
-        """Index maps of a part's :math:`A_{RP}` (computed once per pattern part).
+    def _maps_of(cls, part, nc: int):
+        """Index maps of a part's couplings (computed once per pattern part).
 
-        Its rows of ``R`` split into sparse ones (the structure: a few pressures) and full
-        ones (the bordering row), which are multiplied by :math:`\\Phi` apart.
+        :math:`A_{RP}`'s rows of ``R`` split into sparse ones (the structure reaches a few
+        pressures) and full ones (the bordering row); :math:`A_{PR}`'s columns likewise
+        (the frequency's column is full). The two kinds are multiplied by :math:`\\Phi`
+        apart: the sparse ones on the few rows of :math:`\\Phi` they reach.
         """
         hit = cls._maps.get(id(part))
         if hit is not None and hit[0] is part:
             return hit[1]
+        # A_RP: CSR rows of R, local columns
         row = np.repeat(np.arange(part.rb_indptr.size - 1), np.diff(part.rb_indptr))
         col = part.rb_indices.astype(np.int64)
         full = np.flatnonzero(np.bincount(row, minlength=part.rb_indptr.size - 1) > 0.5 * nc)
@@ -221,47 +215,67 @@ class ModalBlocks:
                     sparse=((col[~on] // nc, rinv, cinv), part.rp_sorted[~on]),
                     full=((col[on] // nc, np.searchsorted(full, row[on]), col[on] % nc),
                           part.rp_sorted[on]))
+        # A_PR: local rows, columns of R (part.cols)
+        lr = part.pr_pos // max(part.cols.size, 1)
+        pc = part.pr_col
+        fc = np.flatnonzero(np.bincount(pc, minlength=part.cols.size) > 0.5 * nc)
+        on = np.isin(pc, fc)
+        sc, sinv = np.unique(pc[~on], return_inverse=True)
+        pr_rows, prinv = np.unique(lr[~on] % nc, return_inverse=True)
+        maps.update(nz=part.cols[np.concatenate([sc, fc])], pr_rows=pr_rows,
+                    n_sc=sc.size, n_fc=fc.size,
+                    pr_sparse=((lr[~on] // nc, prinv, sinv), part.pr[~on]),
+                    pr_full=((lr[on] // nc, lr[on] % nc, np.searchsorted(fc, pc[on])),
+                             part.pr[on]))
         if len(cls._maps) > 256:
             cls._maps.clear()
         cls._maps[id(part)] = (part, maps)
         return maps
 
-    def add(self, blk: dict, d: np.ndarray, rhs: np.ndarray, data: np.ndarray,
-            nz: np.ndarray) -> None:
-        """A block to eliminate.
+    def add(self, blk: dict, d: np.ndarray, data: np.ndarray) -> np.ndarray:
+        """A block to eliminate: its shifted eigenvalues ``d`` and the matrix values.
 
-        Its shifted eigenvalues ``d``, :math:`A_{PR}` ``rhs`` (columns ``nz`` of ``R``) and
-        the matrix values ``data`` its :math:`A_{RP}` is gathered from.
+        Returns the columns of ``R`` its coupling :math:`A_{PR}` reaches.
         """
         nc = self.phi.shape[0]
-        halves = rhs.shape[0] // nc
-        m = self._rp_maps(blk["part"], nc)
+        halves = 2 if blk["kind"] == "pair-real" else 1
+        m = self._maps_of(blk["part"], nc)
         small = np.zeros((halves, m["rr"].size - m["n_full"], m["uc"].size))
         small[m["sparse"][0]] = data[m["sparse"][1]]
         dense = np.zeros((halves, m["n_full"], nc))
         dense[m["full"][0]] = data[m["full"][1]]
-        self.entries.append(dict(blk=blk, d=d, rr=m["rr"], nz=nz, aq=small @ self.phi[m["uc"]],
-                                 dense=dense, rhs=rhs, halves=halves))
+        pr_small = np.zeros((halves, m["pr_rows"].size, m["n_sc"]))
+        pr_small[m["pr_sparse"][0]] = data[m["pr_sparse"][1]]
+        pr_full = np.zeros((halves, nc, m["n_fc"]))
+        pr_full[m["pr_full"][0]] = data[m["pr_full"][1]]
+        self.entries.append(dict(blk=blk, d=d, rr=m["rr"], nz=m["nz"], halves=halves,
+                                 aq=small @ self.phi[m["uc"]], dense=dense,
+                                 pr_rows=m["pr_rows"], pr_small=pr_small, pr_full=pr_full))
+        return m["nz"]
 
     def eliminate(self, schur: np.ndarray) -> None:
         """:math:`\\Sigma` ``-=`` :math:`A_{RP}A_{PP}^{-1}A_{PR}` of every block, in place."""
         nc = self.phi.shape[0]
         if not self.entries:
             return
-        cols = [e["rhs"][h * nc:(h + 1) * nc] for e in self.entries for h in range(e["halves"])]
-        z = self._project(np.concatenate(cols, axis=1))
-        rows = np.concatenate([e.pop("dense").reshape(-1, nc) for e in self.entries])
-        rows_phi = rows @ self.phi
-        at = at_rows = 0
+        # the full rows and columns of all the blocks: one product with Phi each
+        rows_phi = np.concatenate([e["dense"].reshape(-1, nc) for e in self.entries]) \
+            @ self.phi
+        cols_phi = self.phi.T @ np.concatenate(
+            [e["pr_full"][h] for e in self.entries for h in range(e["halves"])], axis=1)
+        at_rows = at_cols = 0
         for e in self.entries:
-            k, h = e["rhs"].shape[1], e["halves"]
-            e["z"] = z[:, at:at + h * k].reshape(nc, h, k).transpose(1, 0, 2) \
-                / e["d"][None, :, None]
-            at += h * k
-            nd = (e["rr"].size - e["aq"].shape[1]) * h
+            h, nf = e["halves"], e["pr_full"].shape[2]
+            sub = self.phi[e["pr_rows"]].T
+            z = np.concatenate([sub @ e["pr_small"], cols_phi[:, at_cols:at_cols + h * nf]
+                                .reshape(nc, h, nf).transpose(1, 0, 2)], axis=2)
+            e["z"] = z / e["d"][None, :, None]
+            at_cols += h * nf
+            nd = e["dense"].shape[1] * h
             e["aq"] = np.concatenate([e["aq"], rows_phi[at_rows:at_rows + nd].reshape(
                 h, -1, nc)], axis=1)
             at_rows += nd
+            del e["dense"]
             schur[np.ix_(e["rr"], e["nz"])] -= np.matmul(e["aq"], e["z"]).sum(axis=0)
 
     def residual(self) -> float:
@@ -280,11 +294,13 @@ class ModalBlocks:
         x = self.phi @ eta
         worst, col = 0.0, 0
         for e, w in zip(self.entries, ws):
-            mat, bw = e["blk"]["mat"], e.pop("rhs") @ w
+            mat, ns = e["blk"]["mat"], e["pr_small"].shape[2]
+            bw = e.pop("pr_full") @ w[ns:]  # (halves, nc)
+            bw[:, e["pr_rows"]] += e.pop("pr_small") @ w[:ns]
+            scale = np.abs(bw).max(initial=0.0)
             for h in range(e["halves"]):
-                r = mat @ x[:, col] - bw[h * nc:(h + 1) * nc]
+                r = mat @ x[:, col] - bw[h]
                 col += 1
-                scale = np.abs(bw).max(initial=0.0)
                 if scale:
                     worst = max(worst, float(np.abs(r).max(initial=0.0) / scale))
         return worst
