@@ -11,8 +11,12 @@ at every harmonic and every frequency. With :math:`K\Phi = M\Phi\Lambda`,
 
 so a block costs two products with :math:`\Phi` instead of a sparse LU, at any shift.
 :class:`~contband._core.linalg.BlockSchur` uses it for a block whose values are those of
-the pencil (checked to rounding, :meth:`SymmetricPencil.shift`) and checks its solves'
-residuals as it checks an LU's.
+the pencil (checked to rounding, :meth:`SymmetricPencil.shift`). The solves in modal
+coordinates are backward stable at every shift when the eigendecomposition is (its
+eigenpairs' backward errors and :math:`\Phi^TM\Phi - I` are checked once, at rounding
+level); every solve of the whole matrix is still checked and refined against it
+(:meth:`~contband._core.linalg.BlockSchur.solve`), and falls back to a plain LU, as with
+the LUs of the blocks, next to an acoustic resonance where the elimination loses accuracy.
 """
 
 from __future__ import annotations
@@ -34,6 +38,9 @@ log = logging.getLogger("contband")
 PENCIL_MAX = 2000
 #: A block is the pencil at shift ``s`` when ``|A - (K - sM)| <= PENCIL_MATCH max|A|``.
 PENCIL_MATCH = 1e-13
+#: The eigendecomposition is used when its backward error (:meth:`SymmetricPencil.eig`)
+#: is at most this (measured 1.8e-15 .. 4.0e-15 on the band's pressures, mesh levels 0 and 1).
+PENCIL_BACKWARD = 1e-12
 
 
 class SymmetricPencil:
@@ -68,8 +75,9 @@ class SymmetricPencil:
         """``(lam, phi)`` of :math:`K\\Phi = M\\Phi\\Lambda`, :math:`\\Phi^TM\\Phi = I`; None.
 
         None when the block is larger than :data:`PENCIL_MAX`, :math:`K` or :math:`M` is
-        not symmetric or :math:`M` not positive definite (the block is then factorized by
-        a sparse LU).
+        not symmetric, :math:`M` not positive definite or the eigendecomposition's backward
+        error (:attr:`backward`) above :data:`PENCIL_BACKWARD` (the block is then
+        factorized by a sparse LU).
         """
         if self.size > PENCIL_MAX:
             return None
@@ -78,19 +86,42 @@ class SymmetricPencil:
         key = self._key()
         hit = SymmetricPencil._eig.get(key)
         if hit is None:
-            hit = None, None
+            hit = None, None, np.inf
             if _symmetric(self.k) and _symmetric(self.m):
                 try:
                     lam, phi = sla.eigh(self.k.toarray(), self.m.toarray(),
                                         check_finite=False)
-                    hit = lam, np.ascontiguousarray(phi)
+                    phi = np.ascontiguousarray(phi)
+                    err = self._backward_error(lam, phi)
+                    hit = (lam, phi, err) if err <= PENCIL_BACKWARD else (None, None, err)
+                    if err > PENCIL_BACKWARD:
+                        log.debug("pencil eigendecomposition inaccurate (%.1e): sparse LUs",
+                                  err)
                 except (np.linalg.LinAlgError, ValueError) as exc:
                     log.debug("pencil not definite (%s): sparse LUs", exc)
             SymmetricPencil._eig[key] = hit
             while len(SymmetricPencil._eig) > 8:
                 SymmetricPencil._eig.popitem(last=False)
-        self._lam_phi = None if hit[0] is None else hit
+        #: the backward error of the eigendecomposition (inf if there is none)
+        self.backward = hit[2]
+        self._lam_phi = None if hit[0] is None else hit[:2]
         return self._lam_phi
+
+    def _backward_error(self, lam: np.ndarray, phi: np.ndarray) -> float:
+        """The eigendecomposition's error: eigenpair backward errors, M-orthonormality.
+
+        :math:`\\max_j \\|K\\phi_j - \\lambda_jM\\phi_j\\| / ((\\|K\\| + |\\lambda_j|\\|M\\|)
+        \\|\\phi_j\\|)` and :math:`\\max|\\Phi^TM\\Phi - I|`: when both are at rounding
+        level the solves in modal coordinates are backward stable at every shift.
+        """
+        mphi = np.asarray(self.m @ phi)
+        res = np.asarray(self.k @ phi) - mphi * lam[None, :]
+        nk, nm = (float(sla.norm(a.toarray(), 1)) for a in (self.k, self.m))
+        pair = np.linalg.norm(res, axis=0) / ((nk + np.abs(lam) * nm)
+                                              * np.linalg.norm(phi, axis=0))
+        gram = phi.T @ mphi
+        gram[np.diag_indices_from(gram)] -= 1.0
+        return max(float(pair.max(initial=0.0)), float(np.abs(gram).max()))
 
     def shift(self, mat: sp.csc_matrix, pattern_key) -> float | None:
         """The shift ``s`` with ``mat`` = :math:`K - sM` to rounding, else None.
@@ -191,6 +222,8 @@ class ModalBlocks:
 
     #: where each block's couplings sit, by pattern part (:meth:`_maps_of`)
     _maps: dict = {}
+    #: the last full rows of A_RP and their product with Phi
+    _rows: dict = {}
 
     @classmethod
     def _maps_of(cls, part, nc: int):
@@ -258,9 +291,16 @@ class ModalBlocks:
         nc = self.phi.shape[0]
         if not self.entries:
             return
-        # the full rows and columns of all the blocks: one product with Phi each
-        rows_phi = np.concatenate([e["dense"].reshape(-1, nc) for e in self.entries]) \
-            @ self.phi
+        # the full rows and columns of all the blocks: one product with Phi each; the rows
+        # (the bordering row: the tangent) are the same for all factorizations of a step
+        rows = np.concatenate([e["dense"].reshape(-1, nc) for e in self.entries])
+        kept = ModalBlocks._rows.get(id(self.phi))
+        if kept is not None and kept[0] is self.phi and np.array_equal(kept[1], rows):
+            rows_phi = kept[2]
+        else:
+            rows_phi = rows @ self.phi
+            ModalBlocks._rows.clear()
+            ModalBlocks._rows[id(self.phi)] = (self.phi, rows, rows_phi)
         cols_phi = self.phi.T @ np.concatenate(
             [e["pr_full"][h] for e in self.entries for h in range(e["halves"])], axis=1)
         at_rows = at_cols = 0
@@ -277,33 +317,6 @@ class ModalBlocks:
             at_rows += nd
             del e["dense"]
             schur[np.ix_(e["rr"], e["nz"])] -= np.matmul(e["aq"], e["z"]).sum(axis=0)
-
-    def residual(self) -> float:
-        """Largest relative residual of the blocks' solves :math:`A_{PP}X = A_{PR}`.
-
-        Measured on one fixed pseudo-random combination of each block's columns (an
-        estimate of the largest column's: the products stay one per block).
-        """
-        if not self.entries:
-            return 0.0
-        nc = self.phi.shape[0]
-        rng = np.random.default_rng(0)
-        ws = [rng.standard_normal(e["z"].shape[2]) for e in self.entries]
-        eta = np.concatenate([e["z"][h] @ w for e, w in zip(self.entries, ws)
-                              for h in range(e["halves"])], axis=0).reshape(-1, nc).T
-        x = self.phi @ eta
-        worst, col = 0.0, 0
-        for e, w in zip(self.entries, ws):
-            mat, ns = e["blk"]["mat"], e["pr_small"].shape[2]
-            bw = e.pop("pr_full") @ w[ns:]  # (halves, nc)
-            bw[:, e["pr_rows"]] += e.pop("pr_small") @ w[:ns]
-            scale = np.abs(bw).max(initial=0.0)
-            for h in range(e["halves"]):
-                r = mat @ x[:, col] - bw[h]
-                col += 1
-                if scale:
-                    worst = max(worst, float(np.abs(r).max(initial=0.0) / scale))
-        return worst
 
     def forward(self, b2: np.ndarray, rhs_r: np.ndarray) -> list[np.ndarray]:
         """The blocks' :math:`\\eta` of :math:`A_{PP}^{-1}b_P`; ``rhs_r -= A_{RP}y`` in place."""
