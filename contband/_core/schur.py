@@ -38,6 +38,15 @@ def _aligned(keys_a, ents_a, keys_b, ents_b, zero: int):
     return union, ga, gb
 
 
+def _address(x: np.ndarray) -> tuple:
+    return x.__array_interface__["data"][0], x.size, x.dtype.str
+
+
+def _shared(a) -> bool:
+    """Whether the CSR index arrays of ``a`` are read-only (shared by a pattern's matrices)."""
+    return not (a.indptr.flags.writeable or a.indices.flags.writeable)
+
+
 class _Matrix:
     """A sparse sub-matrix: CSC structure and the gather of its values (``-1``: zero)."""
 
@@ -204,6 +213,9 @@ class SchurPattern:
                 spec, idx, e_in, loc[rows[e_in]], loc[cols[e_in]], e_pr, loc[rows[e_pr]],
                 rpos[cols[e_pr]], e_rp, rpos[rows[e_rp]], loc[cols[e_rp]], r.size, zero))
         self.key = (a.indptr.copy(), a.indices.copy())
+        # read-only index arrays (those of a bordered pattern, shared by its matrices,
+        # held here): the same memory again is the same pattern, without comparing it
+        self.shared = (a.indptr, a.indices) if _shared(a) else None
         self.blocks = blocks  # held: its id keys the cache
 
     @classmethod
@@ -211,6 +223,10 @@ class SchurPattern:
         """The (cached) pattern of ``a`` with ``blocks``."""
         k = (a.shape[0], a.nnz, id(blocks))
         hit = cls._cache.get(k)
+        if hit is not None and hit.blocks is blocks and hit.shared is not None and \
+                _shared(a) and all(_address(x) == _address(y)
+                                   for x, y in zip(hit.shared, (a.indptr, a.indices))):
+            return hit
         if hit is None or hit.blocks is not blocks or not (np.array_equal(hit.key[0], a.indptr)
                                and np.array_equal(hit.key[1], a.indices)):
             if len(cls._cache) > 8:
