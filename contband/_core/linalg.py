@@ -422,7 +422,9 @@ class BlockSchur:
                     np.array_equal(kept[1], b["mat"].data):
                 b["lu"], b["sign"] = kept[2], kept[3]
                 return b["lu"]
-            b["lu"] = lu = self._pencil_solver(b)
+            # a block factorized on demand (for a solve or the determinant sign) through
+            # its pencil only if that is at hand: an LU costs less than the eigenvectors
+            b["lu"] = lu = self._pencil_solver(b, compute=False)
             if lu is not None:
                 b["sign"] = lu.det_sign
                 return lu
@@ -441,7 +443,7 @@ class BlockSchur:
         return b["lu"]
 
     @staticmethod
-    def _pencil_solver(b: dict):
+    def _pencil_solver(b: dict, compute: bool = True):
         """The block's solver through its pencil's eigenvectors, or None.
 
         When the problem declared a pencil :math:`K - sM` for the block, the pencil is
@@ -451,7 +453,7 @@ class BlockSchur:
         pencil = b.get("pencil")
         if pencil is None or b["kind"] not in ("real", "pair-real"):
             return None
-        eig = pencil.eig()
+        eig = pencil.eig(compute)
         if eig is None:
             return None
         part = b["part"]

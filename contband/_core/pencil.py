@@ -71,13 +71,13 @@ class SymmetricPencil:
                 h.update(np.ascontiguousarray(v).tobytes())
         return h.hexdigest()
 
-    def eig(self):
+    def eig(self, compute: bool = True):
         """``(lam, phi)`` of :math:`K\\Phi = M\\Phi\\Lambda`, :math:`\\Phi^TM\\Phi = I`; None.
 
         None when the block is larger than :data:`PENCIL_MAX`, :math:`K` or :math:`M` is
         not symmetric, :math:`M` not positive definite or the eigendecomposition's backward
         error (:attr:`backward`) above :data:`PENCIL_BACKWARD` (the block is then
-        factorized by a sparse LU).
+        factorized by a sparse LU). With ``compute=False`` only one computed before.
         """
         if self.size > PENCIL_MAX:
             return None
@@ -85,6 +85,8 @@ class SymmetricPencil:
             return self._lam_phi
         key = self._key()
         hit = SymmetricPencil._eig.get(key)
+        if hit is None and not compute:
+            return None
         if hit is None:
             hit = None, None, np.inf
             if _symmetric(self.k) and _symmetric(self.m):
