@@ -52,11 +52,12 @@ def _check(f, a, rhs, ref=None):
     d = a.toarray()
     x = f.solve(rhs)
     x0 = np.linalg.solve(d, rhs) if ref is None else ref.solve(rhs)
-    # backward error of a plain LU's size (measured 1e-18 .. 4e-17) and the same solution
+    # backward error of a plain LU's size (measured 2e-22 in this scaling) and the same
+    # solution as a dense LU (measured 9e-13, the LU path alike: the matrix's conditioning)
     eta = np.abs(d @ x - rhs).max() / (np.abs(d).sum(axis=1).max() * np.abs(x).max()
                                        + np.abs(rhs).max())
     assert eta <= 1e-15
-    assert np.abs(x - x0).max() <= 1e-11 * np.abs(x0).max()  # measured 4e-14
+    assert np.abs(x - x0).max() <= 1e-10 * np.abs(x0).max()
     assert f.det_sign == int(np.sign(np.linalg.slogdet(d)[0]))
 
 
@@ -131,7 +132,7 @@ def test_epsilon2_through_the_pencil_equals_the_lu(monkeypatch):
     monkeypatch.setattr(type(hb), "group_pencils", lambda self: [])
     e_lu = hb.epsilon2(x, w)
     assert e_pencil > 1e-6
-    assert e_pencil == pytest.approx(e_lu, rel=1e-10)  # measured 2e-15
+    assert e_pencil == pytest.approx(e_lu, rel=1e-12)  # measured 2.6e-15
 
 
 def test_the_full_formulation_branch_is_the_lu_branch(monkeypatch):

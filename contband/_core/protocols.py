@@ -30,6 +30,9 @@ class ContinuationProblem(Protocol):
     Optional: ``factor_blocks`` -- index blocks of unknowns on which ``dR/du`` is block
     diagonal, passed to :class:`~contband._core.linalg.Factorization` (exact block
     elimination, e.g. of a linear fluid per harmonic); absent or None for a plain LU.
+    ``factor_pencils`` -- with ``factor_blocks``: per block a
+    :class:`~contband._core.pencil.SymmetricPencil` :math:`(K, M)` or None; a block whose
+    values are :math:`K - sM` is then solved through the pencil's eigenvectors.
     ``lam_bounds`` -- ``(lo, hi)``, the closed interval of ``lam`` where the problem can be
     evaluated; continuers stay inside and end a branch on its bound (``LEFT_DOMAIN``).
     ``factor_order`` -- an ordering of the unknowns in which a sparse ``dR/du`` is banded

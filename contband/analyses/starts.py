@@ -69,7 +69,8 @@ def linear_guess(hb: HarmonicBalance, omega: float) -> np.ndarray:
     """Solution of the linearised HB equations at ``omega`` (start guess)."""
     ev = hb.evaluate(np.zeros(hb.size), omega, jacobian=True)
     try:
-        return Factorization(ev.jac_x, hb.factor_blocks()).solve(-ev.residual)
+        lu = Factorization(ev.jac_x, hb.factor_blocks(), pencils=hb.factor_pencils())
+        return lu.solve(-ev.residual)
     except SingularJacobianError:  # e.g. no static stiffness: least-squares guess
         jac = ev.jac_x.toarray() if hasattr(ev.jac_x, "toarray") else ev.jac_x
         return np.linalg.lstsq(jac, -ev.residual, rcond=None)[0]
@@ -90,7 +91,7 @@ def response_scale(hb: HarmonicBalance, w0: float, w1: float, n: int = 17) -> fl
     for w in np.linspace(w0, w1, n):
         try:
             ev = hb1.evaluate(x, w, jacobian=True)
-            lu = Factorization(ev.jac_x, hb1.factor_blocks())
+            lu = Factorization(ev.jac_x, hb1.factor_blocks(), pencils=hb1.factor_pencils())
             sizes.append(np.max(np.abs(lu.solve(-ev.residual)) / scale))
         except SingularJacobianError:
             continue

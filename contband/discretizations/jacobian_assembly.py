@@ -201,7 +201,10 @@ class JacobianAssembly:
         unsorted = np.argsort(self._order, kind="stable")  # back to the (r, s, p) order
         codes = [g[unsorted][by_pos] for g in (self._gc1, self._gc2)]
         lin = np.flatnonzero(np.any([d != 0 for d in data], axis=0))
+        # the damping terms' nonzeros (a linear fluid without radiation has none)
+        damp = [np.flatnonzero(d) for d in data[1:3]]
         self._plan = dict(pattern=pattern, indices=indices, indptr=indptr, data=data,
+                          damp=[(i, d[i]) for i, d in zip(damp, data[1:3])],
                           nl=nl, size=size, nl_pos=nl[by_pos], nl_codes=codes,
                           nl_covers=bool(nl.size == nnz), lin=lin,
                           lin_data=[d[lin] for d in data])
@@ -225,12 +228,13 @@ class JacobianAssembly:
         elif 2 * plan["lin"].size > plan["pattern"].size:
             # mostly linear entries (a linear fluid): the full-length combination, then
             # the nonlinear values where they are
-            a2, a1, a1x, a0 = plan["data"]
+            a2, _, _, a0 = plan["data"]
             data = omega**2 * a2
             data += a0
-            data += omega * a1
+            (i1, v1), (i1x, v1x) = plan["damp"]  # the damping where it is nonzero
+            data[i1] += omega * v1
             if xi != 0.0:
-                data -= (omega * xi) * a1x
+                data[i1x] -= (omega * xi) * v1x
             data[plan["nl_pos"]] += vals
         else:
             data = np.zeros(plan["pattern"].size)
