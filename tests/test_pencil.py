@@ -148,8 +148,9 @@ def test_the_full_formulation_branch_is_the_lu_branch(monkeypatch):
     monkeypatch.setattr(pencil_module.ModalBlocks, "eliminate", spy)
     modal = cb.forced_response(band, w, harmonics=4)
     n_fact = modal.settings["counters"]["n_factorizations"]
-    # the modal path at every factorization of the branch (and of its error estimates)
-    assert len(used) >= n_fact and min(used) >= 4
+    # the modal path at every factorization of the branch (the pair blocks of the loaded
+    # class, H = 4; the start's linear solves at H = 1 have two blocks)
+    assert sum(u >= 4 for u in used) >= n_fact
     monkeypatch.setattr(HarmonicBalance, "factor_pencils", lambda self: None)
     monkeypatch.setattr(HarmonicBalance, "group_pencils", lambda self: [])
     lu = cb.forced_response(band, w, harmonics=4)

@@ -20,7 +20,7 @@ from contband._core.banded import BlockTridiagonalLU, block_cost, merge_levels
 from contband._core.bordered import _BorderedPattern, append_borders, bordered  # noqa: F401
 from contband._core.errors import SingularJacobianError
 from contband._core.pencil import ModalBlocks, PencilSolver
-from contband._core.schur import SchurPattern
+from contband._core.schur import SchurPattern, block_matrix
 from contband._core.symmetric import BACKWARD_TOL, backward_error, solve_symmetric  # noqa: F401
 
 log = logging.getLogger("contband")
@@ -399,11 +399,12 @@ class BlockSchur:
         nc = b.get("nc")
         if b["kind"] == "pair":
             z = x[:nc] - 1j * x[nc:]
-            r = b["mat"] @ z - (rhs[:nc] - 1j * rhs[nc:])
+            r = block_matrix(b) @ z - (rhs[:nc] - 1j * rhs[nc:])
         elif b["kind"] == "pair-real":
-            r = np.concatenate([b["mat"] @ x[:nc] - rhs[:nc], b["mat"] @ x[nc:] - rhs[nc:]])
+            m = block_matrix(b)
+            r = np.concatenate([m @ x[:nc] - rhs[:nc], m @ x[nc:] - rhs[nc:]])
         else:
-            r = b["mat"] @ x - rhs
+            r = block_matrix(b) @ x - rhs
         scale = np.abs(rhs).max(initial=0.0)
         return float(np.abs(r).max(initial=0.0) / scale) if scale else 0.0
 
@@ -419,7 +420,7 @@ class BlockSchur:
             real = b["kind"] == "real"
             kept = BlockSchur._kept.get(id(b["part"])) if real else None
             if kept is not None and kept[0] is b["part"] and \
-                    np.array_equal(kept[1], b["mat"].data):
+                    np.array_equal(kept[1], b["vals"]):
                 b["lu"], b["sign"] = kept[2], kept[3]
                 return b["lu"]
             # a block factorized on demand (for a solve or the determinant sign) through
@@ -428,8 +429,8 @@ class BlockSchur:
             if lu is not None:
                 b["sign"] = lu.det_sign
                 return lu
-            sym = b["sym_of"].symmetric(b["mat"].data)
-            b["lu"] = lu = _sparse_lu(b["mat"], sym)
+            sym = b["sym_of"].symmetric(b["vals"])
+            b["lu"] = lu = _sparse_lu(block_matrix(b), sym)
             if real:
                 diag = lu.U.diagonal()
                 if np.any(diag == 0.0):
@@ -438,7 +439,7 @@ class BlockSchur:
                     * _permutation_parity(lu.perm_c)
                 if len(BlockSchur._kept) > 64:
                     BlockSchur._kept.clear()
-                BlockSchur._kept[id(b["part"])] = (b["part"], b["mat"].data.copy(), lu,
+                BlockSchur._kept[id(b["part"])] = (b["part"], b["vals"].copy(), lu,
                                                    b["sign"])
         return b["lu"]
 
@@ -456,8 +457,7 @@ class BlockSchur:
         eig = pencil.eig(compute)
         if eig is None:
             return None
-        part = b["part"]
-        s = pencil.shift(b["mat"], part.real if b["kind"] == "pair-real" else part.whole)
+        s = pencil.shift(b["vals"], b["sym_of"])
         return None if s is None else PencilSolver(eig[0], eig[1], s)
 
     def _block_solve(self, b: dict, rhs: np.ndarray) -> np.ndarray:

@@ -125,36 +125,38 @@ class SymmetricPencil:
         gram[np.diag_indices_from(gram)] -= 1.0
         return max(float(pair.max(initial=0.0)), float(np.abs(gram).max()))
 
-    def shift(self, mat: sp.csc_matrix, pattern_key) -> float | None:
-        """The shift ``s`` with ``mat`` = :math:`K - sM` to rounding, else None.
+    def shift(self, vals: np.ndarray, pattern) -> float | None:
+        """The shift ``s`` with the block = :math:`K - sM` to rounding, else None.
 
-        ``pattern_key`` identifies ``mat``'s pattern (the pencil's values on it are
-        gathered once per pattern).
+        ``vals`` are the block's values on ``pattern`` (a sub-matrix map with CSC
+        ``indices``, ``indptr`` and ``shape``, fixed per pattern part: the pencil's values
+        on it are gathered once).
         """
-        on = self._on.get(id(pattern_key))
-        if on is None or on[0] is not pattern_key:
-            on = (pattern_key, *self._values_on(mat))
-            self._on[id(pattern_key)] = on
+        on = self._on.get(id(pattern))
+        if on is None or on[0] is not pattern:
+            on = (pattern, *self._values_on(pattern))
+            self._on[id(pattern)] = on
         _, kv, mv = on
         if kv is None:
             return None
-        a = mat.data
         mm = float(mv @ mv)
         if mm == 0.0:
             return None
-        s = -float((a - kv) @ mv) / mm
-        scale = np.abs(a).max(initial=0.0)
-        if np.abs(a - kv + s * mv).max(initial=0.0) > PENCIL_MATCH * scale:
+        s = -float((vals - kv) @ mv) / mm
+        scale = np.abs(vals).max(initial=0.0)
+        if np.abs(vals - kv + s * mv).max(initial=0.0) > PENCIL_MATCH * scale:
             return None
         return s
 
-    def _values_on(self, mat: sp.csc_matrix):
-        """K's and M's values at ``mat``'s entries (None if they have entries outside)."""
-        coo = mat.tocoo()
-        kv = np.asarray(self.k[coo.row, coo.col]).ravel()
-        mv = np.asarray(self.m[coo.row, coo.col]).ravel()
-        if mat.shape != self.k.shape or \
-                not np.isclose(np.abs(kv).sum(), abs(self.k).sum(), rtol=1e-14, atol=0) or \
+    def _values_on(self, pattern):
+        """K's and M's values at the pattern's entries (None if they have entries outside)."""
+        if tuple(pattern.shape) != self.k.shape:
+            return None, None
+        row = np.asarray(pattern.indices)
+        col = np.repeat(np.arange(pattern.shape[1]), np.diff(pattern.indptr))
+        kv = np.asarray(self.k[row, col]).ravel()
+        mv = np.asarray(self.m[row, col]).ravel()
+        if not np.isclose(np.abs(kv).sum(), abs(self.k).sum(), rtol=1e-14, atol=0) or \
                 not np.isclose(np.abs(mv).sum(), abs(self.m).sum(), rtol=1e-14, atol=0):
             return None, None
         return kv, mv

@@ -131,9 +131,10 @@ class BlockPart:
     def classify(self, data: np.ndarray) -> dict:
         """The block for the elimination: kind ``real``, ``pair`` or ``pair-real``.
 
-        ``data`` has a zero appended (the zero slot of the gathers). ``sym_of`` is the
-        sub-matrix map whose :meth:`_Matrix.symmetric` tells whether ``mat`` is symmetric
-        (asked only when the block is factorized by an LU).
+        ``data`` has a zero appended (the zero slot of the gathers). ``vals`` are the
+        block's values on the sub-matrix map ``sym_of`` (:meth:`_Matrix.matrix` builds the
+        matrix, :meth:`_Matrix.symmetric` tells whether it is symmetric; both are asked
+        only when needed, :func:`block_matrix`).
         """
         self._build()
         if self.pair:
@@ -145,13 +146,12 @@ class BlockPart:
                 if not np.any(b):
                     vals = self.real.values(a)
                     return dict(kind="pair-real", idx=self.idx, nc=self.nc, lu=None,
-                                mat=self.real.matrix(vals), sym_of=self.real)
+                                vals=vals, sym_of=self.real)
                 vals = self.complex.values(data[self.ab[0]] + 1j * data[self.ab[1]])
                 return dict(kind="pair", idx=self.idx, nc=self.nc, lu=None,
-                            mat=self.complex.matrix(vals), sym_of=self.complex)
+                            vals=vals, sym_of=self.complex)
         vals = self.whole.values(data)
-        return dict(kind="real", idx=self.idx, lu=None, mat=self.whole.matrix(vals),
-                    sym_of=self.whole)
+        return dict(kind="real", idx=self.idx, lu=None, vals=vals, sym_of=self.whole)
 
     def couplings(self, data: np.ndarray):
         """``(nz, rhs, a_rb)``: R columns with nonzero coupling, ``A_PR[:, nz]``, ``A_RP``."""
@@ -240,3 +240,10 @@ class SchurPattern:
         out = np.zeros(m * m)
         out[self.rr_flat] = data[self.rr]
         return out.reshape(m, m)
+
+
+def block_matrix(b: dict) -> sp.csc_matrix:
+    """The sparse matrix of a classified block (built once, when first needed)."""
+    if "mat" not in b:
+        b["mat"] = b["sym_of"].matrix(b["vals"])
+    return b["mat"]

@@ -315,7 +315,10 @@ class JacobianAssembly:
                 keys = rows.astype(np.int64) * plan["size"] + cols
                 pos = np.minimum(np.searchsorted(plan["pattern"], keys), plan["pattern"].size - 1)
                 if np.all(plan["pattern"][pos] == keys):
-                    jac.data += np.bincount(pos, data, jac.data.size)
+                    if 16 * data.size < jac.data.size:  # a few entries (a pressure gauge)
+                        np.add.at(jac.data, pos, data)
+                    else:
+                        jac.data += np.bincount(pos, data, jac.data.size)
                     return jac
             return (jac + sp.coo_matrix((data, (rows, cols)), shape=(r * n, r * n))).tocoo()
         j4 = jac.reshape(r, n, r, n)

@@ -9,7 +9,9 @@
     The full band formulation on curve AB ([KL09] Fig. 3, ``bench_table1.py``'s model at
     mesh level 1, 8 harmonics): this tree with chord steps (the default), this tree with
     full Newton (``NewtonOptions(chord=False)``) and another source tree (``--against``,
-    e.g. ``git archive 5fb1ee8``), each in its own process, alternating.
+    e.g. ``git archive 6326777``, main before the structured Newton step of issue 16), each
+    in its own process, alternating. The pressure blocks are solved through their pencil's
+    eigenvectors (``_core/pencil.py``); CURVE_DOC
 ``model``
     How often the step control's model of the Newton iteration count
     (``continuation.chord._newton_count``) gives the count full Newton takes, over the
