@@ -109,6 +109,11 @@ def test_a_pencil_needs_symmetric_definite_matrices():
     assert SymmetricPencil(sp.identity(2), -sp.identity(2)).eig() is None  # M not definite
     lam, phi = SymmetricPencil(k + k.T, 2.0 * sp.identity(2)).eig()
     assert np.allclose(phi.T @ (2.0 * phi), np.eye(2), atol=1e-14)
+    # the band's pressure classes: backward errors of rounding size (measured 1.6e-15 ..
+    # 2.2e-15 here; 1.8e-15 .. 4.0e-15 in the paper layout at mesh levels 0 and 1)
+    hb = HarmonicBalance(BandInAir(formulation="full", **COARSE), 1)
+    for p in hb.group_pencils():
+        assert p.eig() is not None and p.backward <= 1e-13
 
 
 def test_epsilon2_through_the_pencil_equals_the_lu(monkeypatch):

@@ -11,7 +11,9 @@
     full Newton (``NewtonOptions(chord=False)``) and another source tree (``--against``,
     e.g. ``git archive 6326777``, main before the structured Newton step of issue 16), each
     in its own process, alternating. The pressure blocks are solved through their pencil's
-    eigenvectors (``_core/pencil.py``); CURVE_DOC
+    eigenvectors (``_core/pencil.py``). Measured 2026-12-24, 3 rounds, load 2.0-2.3:
+    chord 14.7 s CPU (216 factorizations), full Newton 14.3 s (280), 6326777 43.3 s (280),
+    base / chord 2.94 (rounds 2.81-3.12); special points to 7e-13 of full Newton's.
 ``model``
     How often the step control's model of the Newton iteration count
     (``continuation.chord._newton_count``) gives the count full Newton takes, over the
