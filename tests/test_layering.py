@@ -39,8 +39,9 @@ INNER_FLOORS = {
     "_core": [
         ["__init__", "errors", "status", "protocols", "interrupts", "schur",
          "bordered"],                                   # leaves; bordered matrices
-        ["checks", "resources", "banded", "symmetric"],  # checks, memory; level LU;
-                                                        # checked symmetric solves
+        ["checks", "resources", "banded", "symmetric",  # checks, memory; level LU;
+         "pencil"],                                     # checked symmetric solves;
+                                                        # blocks of a pencil K - sM
         ["threads", "linalg"],                          # BLAS threads; the factorizations
     ],
     "continuation": [
