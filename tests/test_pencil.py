@@ -141,8 +141,9 @@ def test_epsilon2_through_the_pencil_equals_the_lu(monkeypatch):
 
 
 def test_the_full_formulation_branch_is_the_lu_branch(monkeypatch):
-    band = BandInAir(formulation="full", **COARSE)
-    w = (0.24 * band.omega_l0, 0.3 * band.omega_l0)
+    # bench_table1's force and damping: the curve bends over (a peak and two folds)
+    band = BandInAir(formulation="full", **dict(COARSE, force=0.5, damping=0.5))
+    w = (0.22 * band.omega_l0, 0.31 * band.omega_l0)
     used = []
     orig = pencil_module.ModalBlocks.eliminate
 
@@ -161,10 +162,11 @@ def test_the_full_formulation_branch_is_the_lu_branch(monkeypatch):
     lu = cb.forced_response(band, w, harmonics=4)
     assert len(lu) == len(modal)
     sa, sb = modal.special(), lu.special()
-    assert [p.label for _, p in sa] == [p.label for _, p in sb]
+    assert [p.label for _, p in sa] == [p.label for _, p in sb] == ["AM", "LP", "LP", "EP"]
+    # measured: frequencies to 7e-16, amplitudes to 4e-15, every point's frequency to 5e-15
     for (_, a), (_, b) in zip(sa, sb):
-        assert a.lam == pytest.approx(b.lam, rel=1e-10)
-        assert a.data["amplitude"] == pytest.approx(b.data["amplitude"], rel=1e-8)
+        assert a.lam == pytest.approx(b.lam, rel=1e-12)
+        assert a.data["amplitude"] == pytest.approx(b.data["amplitude"], rel=1e-11)
     ua = np.array([p.lam for p in modal.points])
     ub = np.array([p.lam for p in lu.points])
-    assert np.abs(ua - ub).max() <= 1e-10 * np.abs(ub).max()
+    assert np.abs(ua - ub).max() <= 1e-12 * np.abs(ub).max()
