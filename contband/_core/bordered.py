@@ -28,15 +28,41 @@ def append_borders(j, cols: np.ndarray, rows: np.ndarray) -> sp.csr_matrix:
 
     ``cols`` is n x m and ``rows`` m x (n + m). Built in one vectorised pass
     (``scipy.sparse.bmat`` costs several times more on HB Jacobians); the positions are
-    computed once per pattern of ``J`` (:class:`_BorderedPattern`).
+    computed once per pattern of ``J`` (:class:`_BorderedPattern`). The values are the
+    first ``nnz`` of a buffer with a zero after them (:func:`zero_slot`).
     """
     j = j if isinstance(j, sp.csr_matrix) else sp.csr_matrix(j)
     p = _BorderedPattern.of(j, cols.shape[1])
-    data = np.empty(p.size)
-    data[p.pos] = j.data
+    buf = np.empty(p.size + 1)
+    buf[-1] = 0.0
+    data = buf[:p.size]
+    data[p.mask] = j.data  # a boolean mask: about twice as fast as the positions
     data[p.ends] = cols
     data[p.tail:] = rows.ravel()
-    return sp.csr_matrix((data, p.indices, p.indptr), shape=p.shape)
+    return sp.csr_matrix((data, p.indices, p.indptr), shape=p.shape, copy=False)
+
+
+def zero_slot(a: sp.csr_matrix) -> np.ndarray | None:
+    """``a.data`` with a zero appended, without a copy where ``a`` was built with one.
+
+    The matrices of :func:`append_borders` hold their values as the prefix of a buffer
+    whose last entry is zero; None for any other matrix.
+    """
+    base = a.data.base
+    if (isinstance(base, np.ndarray) and base.ndim == 1 and base.dtype == a.data.dtype
+            and base.size == a.data.size + 1 and a.data.flags.c_contiguous
+            and _address(base)[0] == _address(a.data)[0] and base[-1] == 0.0):
+        return base
+    return None
+
+
+def _address(x: np.ndarray) -> tuple:
+    return x.__array_interface__["data"][0], x.size
+
+
+def _shared(j) -> bool:
+    """Whether the CSR index arrays of ``j`` are read-only (shared by a pattern's matrices)."""
+    return not (j.indptr.flags.writeable or j.indices.flags.writeable)
 
 
 class _BorderedPattern:
@@ -54,8 +80,10 @@ class _BorderedPattern:
         self.size = size = int(indptr[-1])
         indices = np.empty(size, dtype=np.int32)
         shift = np.repeat(np.arange(n, dtype=np.int64) * m, counts)  # earlier rows' new ones
-        self.pos = np.arange(j.nnz) + shift
-        indices[self.pos] = j.indices
+        pos = np.arange(j.nnz) + shift
+        indices[pos] = j.indices
+        self.mask = np.zeros(size, dtype=bool)
+        self.mask[pos] = True  # J's entries, in order
         self.ends = indptr[1:n + 1, None] - m + np.arange(m)[None, :]  # each row's m new
         indices[self.ends] = n + np.arange(m)[None, :]
         self.tail = int(indptr[n])
@@ -67,11 +95,18 @@ class _BorderedPattern:
             a.flags.writeable = False  # shared by the matrices built on it
         self.shape = (n + m, n + m)
         self.key = (j.indptr.copy(), j.indices.copy())
+        # read-only index arrays (a Jacobian's fixed pattern, held here): the same memory
+        # again is the same pattern, without comparing it
+        self.shared = (j.indptr, j.indices) if _shared(j) else None
 
     @classmethod
     def of(cls, j: sp.csr_matrix, m: int) -> _BorderedPattern:
         k = (j.shape[0], j.nnz, m)
         hit = cls._cache.get(k)
+        if hit is not None and hit.shared is not None and _shared(j) and all(
+                _address(x) == _address(y) and x.dtype == y.dtype
+                for x, y in zip(hit.shared, (j.indptr, j.indices))):
+            return hit
         if hit is None or not (np.array_equal(hit.key[0], j.indptr)
                                and np.array_equal(hit.key[1], j.indices)):
             if len(cls._cache) > 16:

@@ -17,7 +17,12 @@ import scipy.sparse.linalg as spla
 from contband._core.banded import BlockTridiagonalLU, block_cost, merge_levels
 
 # the bordered matrices and the checked symmetric solves were defined here: their old path
-from contband._core.bordered import _BorderedPattern, append_borders, bordered  # noqa: F401
+from contband._core.bordered import (  # noqa: F401
+    _BorderedPattern,
+    append_borders,
+    bordered,
+    zero_slot,
+)
 from contband._core.errors import SingularJacobianError
 from contband._core.pencil import ModalBlocks, PencilSolver
 from contband._core.schur import SchurPattern, block_matrix
@@ -334,7 +339,8 @@ class BlockSchur:
 
     def __init__(self, a, blocks, pencils=None) -> None:
         a = a if isinstance(a, sp.csr_matrix) else sp.csr_matrix(a)
-        self._amax = float(np.abs(a.data).max(initial=0.0))  # NaN or inf if any entry is
+        # max|a| (NaN or inf if any entry is), without a temporary of |a|
+        self._amax = float(np.maximum(a.data.max(initial=0.0), -a.data.min(initial=0.0)))
         if not np.isfinite(self._amax):
             raise SingularJacobianError("the Jacobian contains NaN or inf")
         if pencils is not None and len(pencils) != len(blocks):
@@ -347,7 +353,8 @@ class BlockSchur:
                              "block diagonal on them (check System.linear_dofs)")
         self._r = pattern.r
         # the values with a zero slot at the end (the pattern's gathers of absent entries)
-        self._data = data = np.append(a.data, 0.0)
+        data = zero_slot(a)  # a bordered matrix has the slot already
+        self._data = data = np.append(a.data, 0.0) if data is None else data
         schur = pattern.rr_matrix(data)
         self._blocks = []
         modal: dict = {}  # blocks solved through one pencil's eigenvectors, by pencil
