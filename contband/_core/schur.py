@@ -38,6 +38,15 @@ def _aligned(keys_a, ents_a, keys_b, ents_b, zero: int):
     return union, ga, gb
 
 
+def _address(x: np.ndarray) -> tuple:
+    return x.__array_interface__["data"][0], x.size, x.dtype.str
+
+
+def _shared(a) -> bool:
+    """Whether the CSR index arrays of ``a`` are read-only (shared by a pattern's matrices)."""
+    return not (a.indptr.flags.writeable or a.indices.flags.writeable)
+
+
 class _Matrix:
     """A sparse sub-matrix: CSC structure and the gather of its values (``-1``: zero)."""
 
@@ -122,7 +131,10 @@ class BlockPart:
     def classify(self, data: np.ndarray) -> dict:
         """The block for the elimination: kind ``real``, ``pair`` or ``pair-real``.
 
-        ``data`` has a zero appended (the zero slot of the gathers).
+        ``data`` has a zero appended (the zero slot of the gathers). ``vals`` are the
+        block's values on the sub-matrix map ``sym_of`` (:meth:`_Matrix.matrix` builds the
+        matrix, :meth:`_Matrix.symmetric` tells whether it is symmetric; both are asked
+        only when needed, :func:`block_matrix`).
         """
         self._build()
         if self.pair:
@@ -134,13 +146,12 @@ class BlockPart:
                 if not np.any(b):
                     vals = self.real.values(a)
                     return dict(kind="pair-real", idx=self.idx, nc=self.nc, lu=None,
-                                mat=self.real.matrix(vals), sym=self.real.symmetric(vals))
+                                vals=vals, sym_of=self.real)
                 vals = self.complex.values(data[self.ab[0]] + 1j * data[self.ab[1]])
                 return dict(kind="pair", idx=self.idx, nc=self.nc, lu=None,
-                            mat=self.complex.matrix(vals), sym=self.complex.symmetric(vals))
+                            vals=vals, sym_of=self.complex)
         vals = self.whole.values(data)
-        return dict(kind="real", idx=self.idx, lu=None, mat=self.whole.matrix(vals),
-                    sym=self.whole.symmetric(vals))
+        return dict(kind="real", idx=self.idx, lu=None, vals=vals, sym_of=self.whole)
 
     def couplings(self, data: np.ndarray):
         """``(nz, rhs, a_rb)``: R columns with nonzero coupling, ``A_PR[:, nz]``, ``A_RP``."""
@@ -202,6 +213,9 @@ class SchurPattern:
                 spec, idx, e_in, loc[rows[e_in]], loc[cols[e_in]], e_pr, loc[rows[e_pr]],
                 rpos[cols[e_pr]], e_rp, rpos[rows[e_rp]], loc[cols[e_rp]], r.size, zero))
         self.key = (a.indptr.copy(), a.indices.copy())
+        # read-only index arrays (those of a bordered pattern, shared by its matrices,
+        # held here): the same memory again is the same pattern, without comparing it
+        self.shared = (a.indptr, a.indices) if _shared(a) else None
         self.blocks = blocks  # held: its id keys the cache
 
     @classmethod
@@ -209,6 +223,10 @@ class SchurPattern:
         """The (cached) pattern of ``a`` with ``blocks``."""
         k = (a.shape[0], a.nnz, id(blocks))
         hit = cls._cache.get(k)
+        if hit is not None and hit.blocks is blocks and hit.shared is not None and \
+                _shared(a) and all(_address(x) == _address(y)
+                                   for x, y in zip(hit.shared, (a.indptr, a.indices))):
+            return hit
         if hit is None or hit.blocks is not blocks or not (np.array_equal(hit.key[0], a.indptr)
                                and np.array_equal(hit.key[1], a.indices)):
             if len(cls._cache) > 8:
@@ -222,3 +240,10 @@ class SchurPattern:
         out = np.zeros(m * m)
         out[self.rr_flat] = data[self.rr]
         return out.reshape(m, m)
+
+
+def block_matrix(b: dict) -> sp.csc_matrix:
+    """The sparse matrix of a classified block (built once, when first needed)."""
+    if "mat" not in b:
+        b["mat"] = b["sym_of"].matrix(b["vals"])
+    return b["mat"]
