@@ -33,17 +33,6 @@ log = logging.getLogger("contband")
 _GETRF, _GETRS = sla.get_lapack_funcs(("getrf", "getrs"), dtype=np.float64)
 
 
-def start_vector(n: int) -> np.ndarray:
-    """A fixed generic start vector of ``n`` entries for ARPACK (``eigsh``/``eigs``' ``v0``).
-
-    ARPACK's default start vector is random, from a generator that lives in the process:
-    two calls on the same matrix return eigenvectors that differ by rounding (and sign),
-    depending on how many ARPACK calls came before. Normal entries from a seeded
-    generator are as generic (no symmetry class is missed) and the same in every call.
-    """
-    return np.random.default_rng(20090101).standard_normal(int(n))
-
-
 def _permutation_parity(perm: np.ndarray) -> int:
     """+1 for an even permutation, -1 for an odd one (cycle count)."""
     perm = np.asarray(perm)

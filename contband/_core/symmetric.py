@@ -1,4 +1,4 @@
-"""Checked solves with sparse (complex) symmetric matrices, and the normwise backward error."""
+"""Checked symmetric solves, the normwise backward error, and ARPACK's start vector."""
 
 from __future__ import annotations
 
@@ -75,3 +75,14 @@ def solve_symmetric(a, b: np.ndarray, what: str = "the matrix",
             f"{what} is numerically singular: backward error {eta:.1e} of the pivoted LU "
             f"exceeds {tol:g}")
     return x
+
+
+def start_vector(n: int) -> np.ndarray:
+    """A fixed generic start vector of ``n`` entries for ARPACK (``eigsh``/``eigs``' ``v0``).
+
+    ARPACK's default start vector is random, from a generator that lives in the process:
+    two calls on the same matrix return eigenvectors that differ by rounding (and sign),
+    depending on how many ARPACK calls came before. Normal entries from a seeded
+    generator are as generic (no symmetry class is missed) and the same in every call.
+    """
+    return np.random.default_rng(20090101).standard_normal(int(n))

@@ -19,7 +19,7 @@ import scipy.linalg as sla
 
 from contband._core import threads
 from contband._core.errors import NoSolutionError
-from contband._core.linalg import start_vector
+from contband._core.symmetric import start_vector
 
 
 class ComplexFrequencyWarning(RuntimeWarning):

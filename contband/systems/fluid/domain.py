@@ -21,7 +21,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from contband._core import scope, threads
-from contband._core.linalg import start_vector
+from contband._core.symmetric import start_vector
 from contband.systems._base import Parameter
 from contband.systems.fluid.acoustic import assemble, static_added_mass
 from contband.systems.fluid.mesh import BoxMesh
