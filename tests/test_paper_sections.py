@@ -16,6 +16,7 @@ from threadpoolctl import threadpool_limits
 from contband.paper import convergence, domain, harmonics, linear, loading, supercritical
 from contband.paper.context import Context
 from contband.plotting import figure_problems
+from contband.systems.linear import PoorlyResolvedModeWarning
 
 
 @pytest.fixture(scope="module")
@@ -192,7 +193,10 @@ def test_loading(sections):
 
 
 def test_harmonics_readings(sections):
-    sec = sections(harmonics)
+    # the quick case near V = 1 on 6 elements is poorly resolved, and says so (the report
+    # lists it among the library warnings)
+    with pytest.warns(PoorlyResolvedModeWarning, match=r"V = 0\.99 .*n_elements = 6"):
+        sec = sections(harmonics)
     res = {r["case"]: r for r in sec.data["results"]}
     r = res["vacuum, V = 0"]
     rows = r["rows"]
