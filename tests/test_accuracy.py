@@ -206,3 +206,15 @@ def test_default_auto_finds_the_internal_resonance_of_the_string():
     assert bps[0][1].data["amplitude"] == pytest.approx(0.013471, rel=1e-4)
     kl = cb.backbone(s, (0.0, 0.016), eps2=0.1, max_points=34)
     assert not kl.special("LP") and not kl.special("BP") and kl.column("harmonics").max() == 4
+
+
+def test_a_supercritical_start_takes_the_tolerance_too():
+    """``backbone(start="rotating_wave", tol=...)`` tightens the contract as below V = 1
+    (it used to be refused, while supercritical_backbone took it)."""
+    s = cb.VacuumString(velocity=1.5, n_elements=8)
+    loose = cb.backbone(s, (0.002, 0.006), start="rotating_wave")
+    tight = cb.backbone(s, (0.002, 0.006), start="rotating_wave", tol=1e-7)
+    assert tight.settings["accuracy"]["tol"] == 1e-7 and tight.settings["accuracy"]["met"]
+    # measured 7.5e-9 with H up to 10, against 4.1e-7 with H up to 8 at the default 1e-4
+    assert tight.column("error_estimate").max() <= 1e-7
+    assert tight.column("harmonics").max() > loose.column("harmonics").max()

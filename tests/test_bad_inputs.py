@@ -732,8 +732,8 @@ NEW_CLI_CASES = [
      "--h-range applies to --harmonics auto"),
     (["backbone", "string", "--set", "velocity=1.5", "--start", "rotating-wave",
       "--stability"], "--stability cannot be used with --start rotating-wave"),
-    (["backbone", "string", "--set", "velocity=1.5", "--start", "air-density", "--tol",
-      "1e-4"], "--tol cannot be used with --start air-density"),
+    (["backbone", "string", "--set", "velocity=1.5", "--start", "air-density",
+      "--switch-at", "BP1"], "--switch-at cannot be used with --start air-density"),
     (["backbone", "string", "--start", "sideways"], "invalid choice: 'sideways'"),
     (["response", "duffing", "--set", "force=0.1", "--fold-at", "LP2"],
      "--fold-at needs --fold-in"),
@@ -908,9 +908,9 @@ NEW_API_CASES = [
     ("backbone start=rotating_wave stability", lambda: cb.backbone(
         cb.VacuumString(velocity=1.5, n_elements=8), (0.002, 0.006), start="rotating_wave",
         stability=True), "stability cannot be used with start='rotating_wave'"),
-    ("backbone start=air_density tol", lambda: cb.backbone(
+    ("backbone start=air_density ref_dof", lambda: cb.backbone(
         cb.VacuumString(velocity=1.5, n_elements=8), (0.002, 0.006), start="air_density",
-        tol=1e-4), "tol cannot be used with start='air_density'"),
+        ref_dof=3), "ref_dof cannot be used with start='air_density'"),
     ("response system=None", lambda: cb.forced_response(None, (0.5, 2)), "system must be"),
     ("response amplitude_maximum='no'", lambda: cb.forced_response(
         _duffing(force=0.1), (0.5, 2), amplitude_maximum="no"),

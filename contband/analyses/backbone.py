@@ -130,7 +130,7 @@ def backbone(
                     report_at_frequency=report_at_frequency, stability=stability, sink=sink)
     refuse_unused_harmonic_options(harmonics, h_range, h_max)
     refuse_unused_continuer_options(continuer, step, newton, max_points)
-    start = _check_start(start, tol=tol, ref_dof=ref_dof, step=step, newton=newton, sink=sink,
+    start = _check_start(start, ref_dof=ref_dof, step=step, newton=newton, sink=sink,
                          continuer=continuer, stability=stability,
                          report_at_frequency=list(report_at_frequency))
     a0, a1 = check_range("amplitude", amplitude)
@@ -155,19 +155,19 @@ def backbone(
 
 
 #: What ``backbone(start=...)`` above the critical speed cannot use, with the "unused" value.
-_NOT_WITH_START = {"tol": None, "ref_dof": None, "step": None, "newton": None, "sink": None,
+_NOT_WITH_START = {"ref_dof": None, "step": None, "newton": None, "sink": None,
                    "continuer": "palc", "stability": False, "report_at_frequency": []}
 
 
 def _check_start(start, **given) -> str:
     """``start``, checked; refuse the arguments a supercritical start cannot use."""
     start = checks.text("start", start, choices=("linear", "rotating_wave", "air_density"))
-    if start != "linear":  # a fixed harmonic count, no events, no sink
+    if start != "linear":  # no events, no sink, its own continuer
         unused = [k for k, v in given.items() if v != _NOT_WITH_START[k]]
         if unused:
             raise ParameterError(f"{', '.join(unused)} cannot be used with start={start!r} "
-                                 "(supercritical_backbone traces a fixed harmonic count "
-                                 "without them)")
+                                 "(supercritical_backbone traces its branch without "
+                                 "them; the harmonics and tol apply as below V = 1)")
     return start
 
 

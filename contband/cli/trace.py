@@ -175,8 +175,8 @@ def plan(args) -> Plan:
         if start != "linear":
             kw["start"] = start
             refuse_unused(args, f"with --start {args.start} (the supercritical start "
-                          "traces a fixed harmonic count without stability or events; "
-                          "docs/supercritical.md)", "tol", "h_range", "stability", "switch_at")
+                          "traces its branch without stability or events; "
+                          "docs/supercritical.md)", "stability", "switch_at")
     elif args.command == "response":
         if not model.excitation():
             raise ParameterError(f"model '{args.model}' has no excitation; set force != 0 "
