@@ -405,9 +405,9 @@ class HarmonicBalance(JacobianAssembly, TruncationEstimate, FactorOrdering, Disc
             drdw += self._apply_ops(X, [None if o is None else o[1] for o in ops])
             jac = self._add_ops_jacobian(jac, [None if o is None else o[0] for o in ops])
         out["dr_domega"] = drdw.ravel()
-        if self._on_plan(jac):  # hand out a matrix that shares nothing with the plan
-            jac = sp.csr_matrix((jac.data, jac.indices.copy(), jac.indptr.copy()),
-                                shape=jac.shape)
+        # a matrix on the plan shares only its read-only index arrays (its values are its
+        # own): the bordered matrices and block eliminations built on it recognise the
+        # pattern by their address instead of comparing 1e6 indices per Jacobian
         out["jac_x"] = jac.tocsr() if sp.issparse(jac) else jac
         self._last = (np.array(x, dtype=float), omega, xi, out["residual"].copy())
         return Evaluation(**out)
