@@ -393,13 +393,22 @@ class BandInAir(System):
             if k != 0:
                 return None
             # fix the free mean pressure of the static harmonic (exact, S^T 1 = 0): at the
-            # first coordinate of the class of even fields, which the constant belongs to
+            # first coordinate of the class of even fields, which the constant belongs to.
+            # Built once per fluid matrix (every residual asks for it), read-only
+            hit = self.__dict__.get("_gauge")
+            if hit is not None and hit[0] is self.fluid.H and hit[1] == self.n_dof:
+                return hit[2]
             _, sizes = self._pressure_coordinates()
             i = self._n_s + (sizes[0] + sizes[1] if len(sizes) == 4 else
                              sizes[0] if len(sizes) == 2 else 0)
             scale = float(abs(self.fluid.H.diagonal()).mean())
             z = sp.csr_matrix(([scale], ([i], [i])), shape=(self.n_dof, self.n_dof))
-            return z, sp.csr_matrix((self.n_dof, self.n_dof))
+            dz = sp.csr_matrix((self.n_dof, self.n_dof))
+            for a in (z, dz):
+                for v in (a.data, a.indices, a.indptr):
+                    v.flags.writeable = False
+            self._gauge = (self.fluid.H, self.n_dof, (z, dz))
+            return z, dz
         if k == 0 or self._rho == 0.0:
             return None
         s = k * omega
