@@ -359,11 +359,12 @@ class BlockSchur:
         self._blocks = []
         modal: dict = {}  # blocks solved through one pencil's eigenvectors, by pencil
         worst = 0.0
+        coupled = pattern.coupled(data)
         for i, part in enumerate(pattern.parts):
             pencil = None if pencils is None else pencils[i]
             # a block without a nonzero coupling to R is left alone (classified and
             # factorized only on demand)
-            if not part.coupled(data):
+            if not coupled[i]:
                 self._blocks.append(dict(kind=None, part=part, idx=part.idx, x=None, lu=None,
                                          pencil=pencil))
                 continue

@@ -124,10 +124,6 @@ class BlockPart:
                                (nc, nc))
         self.real = _Matrix(union_ad // nc, union_ad % nc, np.arange(union_ad.size), (nc, nc))
 
-    def coupled(self, data: np.ndarray) -> bool:
-        """Whether a nonzero value couples the block to ``R`` (else it can wait)."""
-        return bool(np.any(data[self.pr]) or np.any(data[self.rp]))
-
     def classify(self, data: np.ndarray) -> dict:
         """The block for the elimination: kind ``real``, ``pair`` or ``pair-real``.
 
@@ -212,6 +208,10 @@ class SchurPattern:
             self.parts.append(BlockPart(
                 spec, idx, e_in, loc[rows[e_in]], loc[cols[e_in]], e_pr, loc[rows[e_pr]],
                 rpos[cols[e_pr]], e_rp, rpos[rows[e_rp]], loc[cols[e_rp]], r.size, zero))
+        # the couplings of all the blocks to R in one gather (:meth:`coupled`)
+        links = [np.concatenate([p.pr, p.rp]) for p in self.parts]
+        self._links = np.concatenate(links).astype(np.int64) if links else np.zeros(0, int)
+        self._link_owner = np.repeat(np.arange(len(links)), [x.size for x in links])
         self.key = (a.indptr.copy(), a.indices.copy())
         # read-only index arrays (those of a bordered pattern, shared by its matrices,
         # held here): the same memory again is the same pattern, without comparing it
@@ -233,6 +233,11 @@ class SchurPattern:
                 cls._cache.clear()
             hit = cls._cache[k] = cls(a, blocks)
         return hit
+
+    def coupled(self, data: np.ndarray) -> np.ndarray:
+        """Per block, whether a nonzero value couples it to ``R`` (else it can wait)."""
+        hit = self._link_owner[data[self._links] != 0]
+        return np.bincount(hit, minlength=len(self.parts)) > 0
 
     def rr_matrix(self, data: np.ndarray) -> np.ndarray:
         """Dense :math:`A_{RR}`."""
