@@ -387,6 +387,9 @@ class BlockSchur:
             schur[:, b["nz"]] -= b["a_rb"] @ b["x"]
             self._blocks.append(b)
         self._modal = list(modal.values())
+        # the unknowns of the uncoupled blocks (zero wherever their load is: one test for all)
+        idle = [b["idx"] for b in self._blocks if b["x"] is None]
+        self._idle = np.concatenate(idle) if idle else np.zeros(0, dtype=np.int64)
         if np.isfinite(worst):
             for g in self._modal:
                 g.eliminate(schur)
@@ -538,14 +541,18 @@ class BlockSchur:
     def _solve(self, b: np.ndarray) -> np.ndarray:
         vec = b.ndim == 1
         b2 = b[:, None] if vec else b
-        x = np.empty_like(b2)
+        x = np.zeros_like(b2)  # the uncoupled blocks without load stay zero
         rhs = b2[self._r].copy()
         modal = [g.forward(b2, rhs) for g in self._modal]
+        idle = not np.any(b2[self._idle])  # no uncoupled block has a load
         ys = []
         for blk in self._blocks:
+            if blk["x"] is None and idle:
+                ys.append(None)
+                continue
             part = b2[blk["idx"]]
             if blk["x"] is None and not np.any(part):
-                y = np.zeros_like(part)  # an uncoupled block without load stays zero
+                y = None
             else:
                 y = self._block_solve(blk, part)
             if blk["x"] is not None:
@@ -556,7 +563,8 @@ class BlockSchur:
         for g, y in zip(self._modal, modal):
             g.back(y, xr, x)
         for blk, y in zip(self._blocks, ys):
-            x[blk["idx"]] = y if blk["x"] is None else y - blk["x"] @ xr[blk["nz"]]
+            if y is not None:
+                x[blk["idx"]] = y if blk["x"] is None else y - blk["x"] @ xr[blk["nz"]]
         return x[:, 0] if vec else x
 
 
