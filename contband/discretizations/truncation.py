@@ -73,27 +73,70 @@ class TruncationEstimate:
             total = float(np.vdot(qk, qk).real)
             return float(np.sqrt(total) / denom) if np.isfinite(total) else float("inf")
         total = 0.0
+        # with linear groups: the sub-matrices of K, M and C - xi Me sliced once for all
+        # the harmonics (slicing commutes with the combination, entry by entry)
+        parts = _Parts((K, M, C - xi * Me), struct, groups) if groups else None
         for j, k in enumerate(range(h + 1, k_max + 1)):
-            z = K - (k * omega) ** 2 * M + 1j * k * omega * (C - xi * Me)
-            if self.system.has_harmonic_operator:
-                op = self.system.harmonic_operator(k, omega)
-                if op is not None:
-                    z = z + op[0]
+            op = (self.system.harmonic_operator(k, omega)
+                  if self.system.has_harmonic_operator else None)
             rk = 2.0 * c[j]  # complex amplitude a_k - i b_k of the residual
             try:
                 if groups:
-                    qk = -_eliminated_solve(sp.csr_matrix(z), rk, struct, groups,
-                                            self.group_pencils(), (k * omega) ** 2)
-                elif sp.issparse(z):
+                    z = parts.at((k * omega) ** 2, 1j * k * omega,
+                                 None if op is None else op[0])
+                    qk = -_eliminated_solve(z, rk, struct, groups, self.group_pencils(),
+                                            (k * omega) ** 2)
+                    total += _finite_square(qk)
+                    continue
+                z = K - (k * omega) ** 2 * M + 1j * k * omega * (C - xi * Me)
+                if op is not None:
+                    z = z + op[0]
+                if sp.issparse(z):
                     qk = -spla.spsolve(sp.csc_matrix(z), rk.astype(complex))
                 else:
                     qk = -np.linalg.solve(z, rk)
             except (np.linalg.LinAlgError, RuntimeError):
                 return float("inf")
-            if not np.all(np.isfinite(qk)):
-                return float("inf")
-            total += float(np.vdot(qk, qk).real)
+            total += _finite_square(qk)
         return float(np.sqrt(total) / denom)
+
+
+def _finite_square(qk: np.ndarray) -> float:
+    """:math:`|q_k|^2`, inf if ``qk`` is not finite."""
+    if not np.all(np.isfinite(qk)):
+        return float("inf")
+    return float(np.vdot(qk, qk).real)
+
+
+class _Parts:
+    """The sub-matrices on ``struct`` and the linear groups of :math:`K - sM + i\nu C'`.
+
+    ``mats = (K, M, C')`` are sliced once; :meth:`at` combines the slices as
+    :func:`_eliminated_solve` would slice the combined matrix (the same entries, the same
+    arithmetic, an exact zero dropped alike).
+    """
+
+    def __init__(self, mats, struct: np.ndarray, groups) -> None:
+        self.struct, self.groups = struct, groups
+        self.slices = [self.slice(a) for a in mats]
+
+    def slice(self, a) -> dict:
+        a = sp.csr_matrix(a)
+        ar = a[self.struct]
+        return {("r", "r"): ar[:, self.struct],
+                **{(i, "r"): a[g][:, self.struct] for i, g in enumerate(self.groups)},
+                **{(i, i): a[g][:, g] for i, g in enumerate(self.groups)},
+                **{("r", i): ar[:, g] for i, g in enumerate(self.groups)}}
+
+    def at(self, s: float, nu: complex, op=None) -> dict:
+        """The sub-matrices of :math:`K - sM + \nu C'` (``+ op``)."""
+        k, m, c = self.slices
+        o = None if op is None else self.slice(op)
+        out = {}
+        for key in k:
+            z = k[key] - s * m[key] + nu * c[key]
+            out[key] = z if o is None else z + o[key]
+        return out
 
 
 def _k_eps(h: int) -> int:
@@ -105,25 +148,27 @@ def _eliminated_solve(z, rk: np.ndarray, struct: np.ndarray, groups, pencils=(),
                       shift: float = 0.0) -> np.ndarray:
     """Structural part of :math:`z^{-1}r` for a load ``r`` on the structural DOFs only.
 
+    ``z`` is a sparse matrix or its sub-matrices (:meth:`_Parts.at`).
     The linear groups are eliminated one by one (a group that does not couple to the
     structure stays unloaded and is skipped): the Schur complement on ``struct``. A group
     whose block is its pencil's :math:`K - sM` at ``shift`` (undamped, no harmonic
     operator on it; checked to rounding) is solved through the pencil's eigenvectors
     (:mod:`contband._core.pencil`), else by a sparse LU.
     """
-    zr = z[struct]
-    schur = zr[:, struct].toarray().astype(complex)
-    for i, g in enumerate(groups):
-        z_gs = z[g][:, struct].tocsc()
+    if not isinstance(z, dict):  # the sub-matrices as _Parts.at gives them
+        z = _Parts((), struct, groups).slice(z)
+    schur = z["r", "r"].toarray().astype(complex)
+    for i in range(len(groups)):
+        z_gs = z[i, "r"].tocsc()
         cols = np.flatnonzero(np.diff(z_gs.indptr))
         if not cols.size:
             continue
         rhs = z_gs[:, cols].toarray().astype(complex)
-        zgg = z[g][:, g]
+        zgg = z[i, i]
         solver = _pencil_solver(pencils[i] if i < len(pencils) else None, zgg, shift)
         x = (solver.solve(rhs) if solver is not None else
              spla.splu(zgg.tocsc().astype(complex)).solve(rhs))
-        schur[:, cols] -= zr[:, g] @ x
+        schur[:, cols] -= z["r", i] @ x
     return np.linalg.solve(schur, rk[struct])
 
 
