@@ -186,6 +186,13 @@ class PencilSolver:
         """:math:`x = \\Phi(\\Lambda - s)^{-1}\\Phi^Tb`."""
         b = np.asarray(b)
         b2 = b[:, None] if b.ndim == 1 else b
+        if np.iscomplexobj(b2):
+            # the real and imaginary parts as real columns: real products with Phi (a
+            # complex product would copy Phi into a complex array first)
+            k = b2.shape[1]
+            x = self.solve(np.concatenate([b2.real, b2.imag], axis=1))
+            x = x[:, :k] + 1j * x[:, k:]
+            return x[:, 0] if b.ndim == 1 else x
         rows = np.flatnonzero(np.any(b2 != 0, axis=1))
         if rows.size < 0.5 * b2.shape[0]:
             y = self.phi[rows].T @ b2[rows]
