@@ -11,9 +11,10 @@
     full Newton (``NewtonOptions(chord=False)``) and another source tree (``--against``,
     e.g. ``git archive 6326777``, main before the structured Newton step of issue 16), each
     in its own process, alternating. The pressure blocks are solved through their pencil's
-    eigenvectors (``_core/pencil.py``). Measured 2026-12-24, 3 rounds, load 2.0-2.3:
-    chord 14.7 s CPU (216 factorizations), full Newton 14.3 s (280), 6326777 43.3 s (280),
-    base / chord 2.94 (rounds 2.81-3.12); special points to 7e-13 of full Newton's.
+    eigenvectors (``_core/pencil.py``). Measured 2026-12-24 (a08cf18), 3 rounds, load
+    1.4-2.0: chord 11.9 s CPU (216 factorizations), full Newton 10.4 s (280), 6326777
+    46.9 s (280), base / chord 3.94 (rounds 3.42-4.18; at b4f56eb, load 3.1: 11.4 s against
+    40.7 s, 3.58, rounds 3.45-4.11); special points to 7e-13 of full Newton's.
 ``model``
     How often the step control's model of the Newton iteration count
     (``continuation.chord._newton_count``) gives the count full Newton takes, over the
