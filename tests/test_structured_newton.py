@@ -299,3 +299,47 @@ def test_a_discrete_event_changing_twice_in_one_step_is_located_twice(second, ex
     assert located[0] == pytest.approx(0.5, abs=1e-8)
     if len(located) > 1:
         assert located[1] == pytest.approx(second, abs=1e-8)
+
+
+def test_plan_union_equals_numpy_unique():
+    """The sparse plan's pattern and positions (jacobian_assembly._union) are np.unique's."""
+    from contband.discretizations.jacobian_assembly import _union
+
+    rng = np.random.default_rng(3)
+    for trial in range(30):
+        parts = []
+        for _ in range(6):
+            k = rng.integers(0, 10**6, int(rng.integers(0, 400))).astype(np.int64)
+            parts.append(np.sort(k) if trial % 2 else k)  # sorted and unsorted parts
+        parts.append(parts[0][::-1].copy())  # duplicates across parts
+        pattern, inv = _union(parts)
+        ref, ref_inv = np.unique(np.concatenate(parts), return_inverse=True)
+        np.testing.assert_array_equal(pattern, ref)
+        edges = np.cumsum([0] + [p.size for p in parts])
+        for a, b, i in zip(edges[:-1], edges[1:], inv):
+            np.testing.assert_array_equal(i, ref_inv[a:b])
+
+
+def test_bordered_zero_slot_and_shared_pattern():
+    """A bordered matrix equals bmat's, holds a zero after its values, and its pattern is
+    recognised by address when the Jacobian's index arrays are read-only."""
+    from contband._core.bordered import _BorderedPattern, zero_slot
+
+    rng = np.random.default_rng(4)
+    j = sp.random(40, 40, density=0.2, random_state=5, format="csr") + sp.eye(40)
+    j = sp.csr_matrix(j)
+    for a in (j.indices, j.indptr):
+        a.flags.writeable = False
+    col, row = rng.standard_normal(40), rng.standard_normal(41)
+    a = bordered(j, col, row)
+    ref = sp.bmat([[j, col[:, None]], [row[None, :40], row[None, 40:]]]).toarray()
+    np.testing.assert_array_equal(a.toarray(), ref)
+    slot = zero_slot(a)
+    assert slot is not None and slot[-1] == 0.0 and np.shares_memory(slot, a.data)
+    np.testing.assert_array_equal(slot[:-1], a.data)
+    assert zero_slot(sp.csr_matrix(ref)) is None  # a matrix built otherwise has none
+    # the same read-only arrays again: the cached pattern, without a comparison
+    j2 = sp.csr_matrix((2.0 * j.data, j.indices, j.indptr), shape=j.shape)
+    assert _BorderedPattern.of(j2, 1) is _BorderedPattern.of(j, 1)
+    np.testing.assert_array_equal(bordered(j2, col, row).toarray()[:40, :40],
+                                  2.0 * j.toarray())
