@@ -38,10 +38,11 @@ FLOORS = [
 INNER_FLOORS = {
     "_core": [
         ["__init__", "errors", "status", "protocols", "interrupts", "schur",
-         "bordered", "scope"],                          # leaves; bordered matrices; runs
+         "scope"],                                      # leaves; runs
         ["checks", "resources", "banded", "symmetric",  # checks, memory; level LU;
-         "pencil"],                                     # checked symmetric solves;
-                                                        # blocks of a pencil K - sM
+         "pencil", "bordered"],                         # checked symmetric solves;
+                                                        # blocks of a pencil K - sM;
+                                                        # bordered matrices, a row replaced
         ["threads", "linalg"],                          # BLAS threads; the factorizations
     ],
     "continuation": [

@@ -1,4 +1,4 @@
-"""Bordered matrices: a Jacobian with columns and rows appended.
+"""Bordered matrices: a Jacobian with columns and rows appended, and its last row replaced.
 
 E.g. the augmented Jacobian :math:`[J_u\\ J_\\lambda;\\ c^T]` of a corrector; dense, or CSR
 like the Jacobian, built in one vectorised pass per pattern.
@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+
+from contband._core.errors import SingularJacobianError
 
 
 def bordered(j_u, j_lam: np.ndarray, row: np.ndarray):
@@ -113,3 +115,41 @@ class _BorderedPattern:
                 cls._cache.clear()
             hit = cls._cache[k] = cls(j, m)
         return hit
+
+
+class RowUpdate:
+    r"""A factorization of :math:`A` used for :math:`A'`, :math:`A` with its last row replaced.
+
+    :math:`A' = A + e_n(r' - r)^T` (Sherman--Morrison): with :math:`t = A^{-1}e_n`,
+
+    .. math:: A'^{-1}b = y - t\,\frac{r'^Ty - b_n}{r'^Tt},\quad y = A^{-1}b,\qquad
+              \det A' = \det A\; r'^Tt.
+
+    For a bordered Jacobian :math:`[J;\ r^T]` with :math:`t` the (unnormalised) tangent it
+    changes the bordering row (e.g. to the new tangent) without a new factorization.
+
+    Raises
+    ------
+    SingularJacobianError
+        If :math:`|r'^Tt|` is below :math:`10^{-10}\|r'\|\|t\|` (nearly singular
+        :math:`A'`).
+    """
+
+    def __init__(self, lu, t: np.ndarray, row: np.ndarray) -> None:
+        self.lu, self.t, self.row = lu, np.asarray(t, dtype=float), np.asarray(row, float)
+        self.denominator = float(self.row @ self.t)
+        scale = float(np.linalg.norm(self.row) * np.linalg.norm(self.t))
+        if not abs(self.denominator) > 1e-10 * scale:
+            raise SingularJacobianError("the bordering row is (nearly) parallel to J's rows")
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """Solve :math:`A'x = b`."""
+        b = np.asarray(b, dtype=float)
+        y = self.lu.solve(b)
+        c = (self.row @ y - b[-1]) / self.denominator
+        return y - np.multiply.outer(self.t, c)
+
+    @property
+    def det_sign(self) -> int:
+        """Sign of :math:`\\det A'`."""
+        return self.lu.det_sign * (1 if self.denominator > 0 else -1)

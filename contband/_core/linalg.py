@@ -18,6 +18,7 @@ from contband._core.banded import BlockTridiagonalLU, block_cost, merge_levels
 
 # the bordered matrices and the checked symmetric solves were defined here: their old path
 from contband._core.bordered import (  # noqa: F401
+    RowUpdate,
     _BorderedPattern,
     append_borders,
     bordered,
@@ -220,44 +221,6 @@ def factorize(a, problem=None, overwrite: bool = False) -> Factorization:
                          pencils=getattr(problem, "factor_pencils", None),
                          order=getattr(problem, "factor_order", None),
                          levels=getattr(problem, "factor_levels", None))
-
-
-class RowUpdate:
-    r"""A factorization of :math:`A` used for :math:`A'`, :math:`A` with its last row replaced.
-
-    :math:`A' = A + e_n(r' - r)^T` (Sherman--Morrison): with :math:`t = A^{-1}e_n`,
-
-    .. math:: A'^{-1}b = y - t\,\frac{r'^Ty - b_n}{r'^Tt},\quad y = A^{-1}b,\qquad
-              \det A' = \det A\; r'^Tt.
-
-    For a bordered Jacobian :math:`[J;\ r^T]` with :math:`t` the (unnormalised) tangent it
-    changes the bordering row (e.g. to the new tangent) without a new factorization.
-
-    Raises
-    ------
-    SingularJacobianError
-        If :math:`|r'^Tt|` is below :math:`10^{-10}\|r'\|\|t\|` (nearly singular
-        :math:`A'`).
-    """
-
-    def __init__(self, lu, t: np.ndarray, row: np.ndarray) -> None:
-        self.lu, self.t, self.row = lu, np.asarray(t, dtype=float), np.asarray(row, float)
-        self.denominator = float(self.row @ self.t)
-        scale = float(np.linalg.norm(self.row) * np.linalg.norm(self.t))
-        if not abs(self.denominator) > 1e-10 * scale:
-            raise SingularJacobianError("the bordering row is (nearly) parallel to J's rows")
-
-    def solve(self, b: np.ndarray) -> np.ndarray:
-        """Solve :math:`A'x = b`."""
-        b = np.asarray(b, dtype=float)
-        y = self.lu.solve(b)
-        c = (self.row @ y - b[-1]) / self.denominator
-        return y - np.multiply.outer(self.t, c)
-
-    @property
-    def det_sign(self) -> int:
-        """Sign of :math:`\\det A'`."""
-        return self.lu.det_sign * (1 if self.denominator > 0 else -1)
 
 
 def _solve_columns(lu, rhs: np.ndarray) -> np.ndarray:

@@ -82,7 +82,7 @@ class Corrector:
         """``(factorization of [J(point); row], point)`` from a kept one, or None.
 
         The kept factorization's bordering row is replaced by ``row`` (``None``: the fixed
-        parameter, ``e_{n+1}``) without a new LU (:class:`~contband._core.linalg.RowUpdate`).
+        parameter, ``e_{n+1}``) without a new LU (:class:`~contband._core.bordered.RowUpdate`).
         Only for the trial steps of an event location: a step of the branch factorizes at
         its predictor, so that its first two corrections are Newton's and the step control
         sees the iterations full Newton would take

@@ -62,6 +62,7 @@ from contband.systems.fluid.domain import (
     fluid_domain,
     fluid_modes,
     modal_basis,
+    static_flexibility,
     unit_added_mass,
 )
 from contband.systems.fluid.domain import GRADED as GRADED  # the old path
@@ -336,17 +337,9 @@ class BandInAir(System):
         self._static = None
         truncated = 0 < n_modes < self.n_fluid - 1
         if truncated and self.p["static_correction"] == "yes":
-            # residual flexibility S^T (H^+ - Phi Theta^-1 Phi^T) S; H^+ by grounding one
-            # node (exact: S^T 1 = 0)
-            h = self.fluid.H.tolil()
-            h[0, :] = 0.0
-            h[:, 0] = 0.0
-            h[0, 0] = 1.0
-            rhs = S.toarray()
-            rhs[0] = 0.0
-            full = np.asarray(S.T @ spla.splu(h.tocsc()).solve(rhs))
+            # residual flexibility S^T (H^+ - Phi Theta^-1 Phi^T) S
             kept = self._sigma.T @ (self._sigma / theta[:, None])
-            self._static = full - kept
+            self._static = static_flexibility(self.fluid.H, S) - kept
         ix = np.ix_(self._wcols, self._wcols)
         self._sigma_w = np.ascontiguousarray(self._sigma[:, self._wcols])
         self._static_w = None if self._static is None else self._static[ix]
