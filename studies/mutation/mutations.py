@@ -44,6 +44,7 @@ WRITER = "contband/io/writer.py"  # the archive writer (io/archive.py until issu
 REPLAY = "contband/io/replay.py"  # snapshot + journal
 RESUME = "contband/io/resume.py"
 LINALG = "contband/_core/linalg.py"
+BORDERED = "contband/_core/bordered.py"  # RowUpdate (in linalg.py until 2026-12-24)
 LEVELS = "contband/_core/banded.py"
 SCHUR = "contband/_core/schur.py"
 VERIFY = "contband/analyses/verify.py"
@@ -406,11 +407,16 @@ MUTATIONS = [
                       "tol, then takes the closing Newton step, which makes the point full "
                       "Newton's either way (a smaller change than chord-polish's factor 100)"),
     # -- structured linear algebra -------------------------------------------------------------
-    Mutation("rowupdate-rhs", LINALG,
+    Mutation("lu-permutation-parity", LINALG,
+             "return 1 if (perm.size - cycles) % 2 == 0 else -1",
+             "return 1",
+             "the determinant sign of a sparse LU ignores the row and column permutations",
+             (T_SN,)),
+    Mutation("rowupdate-rhs", BORDERED,
              "c = (self.row @ y - b[-1]) / self.denominator",
              "c = (self.row @ y + b[-1]) / self.denominator",
              "Sherman-Morrison with the new row's right-hand side of the wrong sign", (T_SN,)),
-    Mutation("rowupdate-det-sign", LINALG,
+    Mutation("rowupdate-det-sign", BORDERED,
              "return self.lu.det_sign * (1 if self.denominator > 0 else -1)",
              "return self.lu.det_sign",
              "the determinant sign of a replaced row ignores r'^T t", (T_SN, T_CONT)),
