@@ -32,8 +32,9 @@ FIG4 = {"decomposed": {"formulation": "decomposed"},
 #: What does the linear solves of each timed model (Table 1).
 SOLVERS = {
     "full": "pressures are HB unknowns (Eq. 10); each Newton step eliminates them by a "
-            "block Schur complement per harmonic and symmetry class (sparse LU of the "
-            "loaded quarter of the fluid)",
+            "block Schur complement per harmonic and symmetry class (the pressure blocks "
+            "H - (k omega)^2 L through one eigendecomposition per class of the loaded "
+            "quarter of the fluid)",
     "decomposed, direct": "per-harmonic condensation (Eqs. 14-22), one sparse LU of the "
                           "fluid per harmonic and frequency: the paper's procedure",
     "decomposed": "per-harmonic condensation through a certified reduced basis (residual "
