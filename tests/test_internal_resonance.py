@@ -155,21 +155,12 @@ def test_a_crawl_ends_as_a_stall():
         p.data.update(amplitude=1.0, F=1.0)
         return p
 
-    class Problem:  # what the diagnosis needs
-        hb = cb.HarmonicBalance(cb.Duffing(), 1)
-
-        def state(self, u, lam):
-            return np.array([0.0, 1.0, 0.0]), 1.0, 0.0
-
-        def hb_at(self, lam):
-            return self.hb
-
-    verdicts = [mon.check(point(ds), Problem(), branch)
+    verdicts = [mon.check(point(ds), _Fake(), branch)
                 for ds in [0.3] + [1e-3] * 14]
     assert all(v is None for v in verdicts)
-    status, reason = mon.check(point(1e-3), Problem(), branch)
+    status, reason = mon.check(point(1e-3), _Fake(), branch)
     assert status is cb.Status.STALLED and "15 steps in a row below 0.003" in reason
-    assert mon.check(point(0.3), Problem(), branch) is None  # a normal step resets it
+    assert mon.check(point(0.3), _Fake(), branch) is None  # a normal step resets it
 
 
 def test_a_step_cut_by_a_failing_corrector_ends_as_a_stall():
@@ -186,23 +177,14 @@ def test_a_step_cut_by_a_failing_corrector_ends_as_a_stall():
         p.data.update(amplitude=1.0, F=1.0, _rejected=rejected)
         return p
 
-    class Problem:
-        hb = cb.HarmonicBalance(cb.Duffing(), 1)
-
-        def state(self, u, lam):
-            return np.array([0.0, 1.0, 0.0]), 1.0, 0.0
-
-        def hb_at(self, lam):
-            return self.hb
-
     # a regular branch: rejections with steps that recover, and small steps without them
     steps = [(0.3, 0)] + [(0.05, 2)] * 3 + [(1e-3, 0)] * 5 + [(0.05, 3)]
-    assert all(mon.check(point(*s), Problem(), branch) is None for s in steps)
+    assert all(mon.check(point(*s), _Fake(), branch) is None for s in steps)
     # a sharp fold: one or two small steps with rejections, then the step recovers
-    assert mon.check(point(1e-3, 1), Problem(), branch) is None
-    assert mon.check(point(1e-3, 1), Problem(), branch) is None
+    assert mon.check(point(1e-3, 1), _Fake(), branch) is None
+    assert mon.check(point(1e-3, 1), _Fake(), branch) is None
     # the third small step in a row with 8 failures over the last 10 points ends it
-    status, reason = mon.check(point(1e-3, 1), Problem(), branch)
+    status, reason = mon.check(point(1e-3, 1), _Fake(), branch)
     assert status is cb.Status.STALLED and "failed 8 times over the last 10 points" in reason
     with pytest.raises(cb.ParameterError, match="stall_failures"):
         Limits(stall_failures=0)

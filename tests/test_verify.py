@@ -191,23 +191,30 @@ def test_a_free_orbit_of_the_right_shape_at_the_wrong_frequency_fails():
     assert not row.ok and not v.ok
 
 
+def _linear_orbit():
+    """The exact (H = 1) forced orbit of the linear oscillator m = k = 1, c = 0.1: the
+    branch, its last point, omega, a copy of the point's coefficients, and the state
+    matrix A of z' = Az."""
+    m, c, k = 1.0, 0.1, 1.0
+    br = cb.forced_response(cb.Duffing(c=c, k3=0.0, force=0.5), (0.5, 2.0), harmonics=1,
+                            max_points=6)
+    p = br.points[-1]
+    return (br, p, p.data["omega"], np.array(p.data["_x"], dtype=float),
+            np.array([[0.0, 1.0], [-k / m, -c / m]]))
+
+
 def test_defects_of_a_perturbed_linear_orbit_are_those_of_its_transition_matrix():
     # the exact (H = 1) forced orbit of a linear oscillator with its cosine coefficient
     # raised by delta: the HB state is delta off the orbit in position only, so after one
     # period it is (Phi(T) - I)(delta, 0) off, Phi = expm(A T); the true orbit is the
     # unperturbed one, delta cos(omega t) away from the HB orbit (the error)
-    m, c, k = 1.0, 0.1, 1.0
-    br = cb.forced_response(cb.Duffing(c=c, k3=0.0, force=0.5), (0.5, 2.0), harmonics=1,
-                            max_points=6)
-    p = br.points[-1]
-    w = p.data["omega"]
-    X = np.array(p.data["_x"], dtype=float)
+    br, p, w, X, a = _linear_orbit()
     delta = 1e-3 * Orbit(X, w).oscillation(np.arange(1))
     X[1, 0] += delta
     p.data["_x"] = X
     amp = Orbit(X, w).oscillation(np.arange(1))
     row = verify(br, points="-1", periods=1).rows[0]
-    phi = scipy.linalg.expm(np.array([[0.0, 1.0], [-k / m, -c / m]]) * 2 * np.pi / w)
+    phi = scipy.linalg.expm(a * 2 * np.pi / w)
     dz = (phi - np.eye(2)) @ np.array([delta, 0.0])
     # measured 1.0e-6, 3.5e-6 and 2e-7 relative (the integration's rtol)
     assert row.defect == pytest.approx(abs(dz[0]) / amp, rel=1e-4)
@@ -224,13 +231,7 @@ def test_without_shooting_a_point_must_pass_on_defect_and_distance(monkeypatch):
     import contband.analyses.verify as verify_module
 
     monkeypatch.setattr(verify_module, "SHOOT_MAX", 0)
-    m, c, k = 1.0, 0.1, 1.0
-    br = cb.forced_response(cb.Duffing(c=c, k3=0.0, force=0.5), (0.5, 2.0), harmonics=1,
-                            max_points=6)
-    p = br.points[-1]
-    w = p.data["omega"]
-    X = np.array(p.data["_x"], dtype=float)
-    a = np.array([[0.0, 1.0], [-k / m, -c / m]])
+    br, p, w, X, a = _linear_orbit()
     phi = scipy.linalg.expm(a * 2 * np.pi / w) - np.eye(2)
     dz = np.array([-phi[0, 1], phi[0, 0]])
     dz *= 1e-3 * Orbit(X, w).oscillation(np.arange(1)) / np.abs(dz).max()
