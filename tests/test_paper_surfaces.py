@@ -12,6 +12,10 @@ import contband as cb
 from contband.paper import surfaces
 from contband.paper.context import Context
 from contband.plotting import figure_problems
+from contband.systems.linear import PoorlyResolvedModeWarning
+
+#: what the quick 6-element strings near and above V = 1 say
+POOR = r"at V = (0\.99|1\.4) is .* off the continuum .*\(n_elements = 6\): refine the mesh"
 
 #: the surfaces section is a long run: `pytest -m slow` (and CI) runs it
 pytestmark = pytest.mark.slow
@@ -25,7 +29,8 @@ def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("surfaces")
     lines: list[str] = []
     drawn: list = []
-    with threadpool_limits(1):
+    # the quick 6-element strings near and above V = 1 are poorly resolved, and say so
+    with threadpool_limits(1), pytest.warns(PoorlyResolvedModeWarning, match=POOR):
         sec = surfaces.run(Context(mode="quick", out=out, writer=None, log_to=lines.append,
                                    keep=drawn))
     sec.data["drawn"] = drawn

@@ -9,6 +9,11 @@ import numpy as np
 import pytest
 from threadpoolctl import threadpool_limits
 
+from contband.systems.linear import PoorlyResolvedModeWarning
+
+#: the quick 6-element strings near and above V = 1 are poorly resolved, and say so
+POOR = r"at V = (0\.99|1\.4) is .* off the continuum .*\(n_elements = 6\): refine the mesh"
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 #: study smoke runs are long checks: `pytest -m slow` (and CI) runs them
 pytestmark = pytest.mark.slow
@@ -58,7 +63,7 @@ def test_fold_curve_duffing_smoke(tmp_path):
 def test_surface_vacuum_study_smoke(tmp_path):
     run = _load("studies/surface_string_vacuum/run.py")
     plot = _load("studies/surface_string_vacuum/plot.py")
-    with threadpool_limits(1):
+    with threadpool_limits(1), pytest.warns(PoorlyResolvedModeWarning, match=POOR):
         res = run.main(**run.QUICK, out=tmp_path, verbose=False)
     assert not res["refusals"] and not res["notes"]
     # Figs. 7 and 8: direct continuation = level set (same discretization): measured 2e-12
@@ -73,7 +78,7 @@ def test_surface_vacuum_study_smoke(tmp_path):
 
 def test_surface_air_study_smoke(tmp_path):
     run = _load("studies/surface_band_air/run.py")
-    with threadpool_limits(1):
+    with threadpool_limits(1), pytest.warns(PoorlyResolvedModeWarning, match=POOR):
         res = run.main(**run.QUICK, out=tmp_path, verbose=False)
     rows = np.concatenate([res["fig7"], res["fig8"]])
     assert len(rows) >= 4 and np.abs(rows[:, 4] / rows[:, 2]).max() <= 1e-10  # measured 2e-14
