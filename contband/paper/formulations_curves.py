@@ -65,11 +65,6 @@ class Run:
     cpu: float
     setup: float = 0.0  # the fluid modal analysis (modal), timed apart
 
-    @property
-    def per_point(self) -> float:
-        """CPU seconds per continuation point."""
-        return self.cpu / max(1, len(self.branch))
-
 
 def _system(level: int, **parameters) -> BandInAir:
     return BandInAir(velocity=VELOCITY, force=FORCE, damping=DAMPING, mesh_level=level,
