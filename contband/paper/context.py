@@ -4,14 +4,15 @@ A section is a module of :mod:`contband.paper` with ``run(ctx: Context) -> Secti
 It reads its resolution from ``ctx.mode`` ("quick", "default" or "full"), writes its
 PNG figures through :meth:`Context.figure`, runs independent backbones through
 :meth:`Context.runner` (local worker processes or Dask, streamed into the archive as
-they finish) and says what it is doing through :meth:`Context.log`.
+they finish) and its other independent cases through :meth:`Context.map`, and says what
+it is doing through :meth:`Context.log`.
 """
 
 from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -86,3 +87,40 @@ class Context:
         from contband.io.tasks import surface_runner
 
         return surface_runner(self.writer, surface_name, **self.execution)
+
+    def map(self, what: str, cases: Sequence[tuple[str, Callable[..., Any], dict]]
+            ) -> dict[str, Any]:
+        """``{name: function(**kwargs)}`` of independent ``cases``, over the run's workers.
+
+        ``cases``: ``(name, function, kwargs)``; ``function`` is module level (it is
+        pickled to the workers) and its result picklable. Each case runs in a fresh run
+        scope (:func:`contband.execution.run_tasks`), so its bits do not depend on the
+        worker count or the order; give the longest first, so that the workers finish
+        together. A line is logged as each case
+        ends; a case that failed stops the section with its reason (a
+        :class:`~contband._core.errors.ContbandError` naming ``what`` and the case).
+        """
+        from contband._core.errors import ContbandError
+        from contband.execution import Failure, Task, run_tasks
+
+        tasks = [Task(function, kwargs, name) for name, function, kwargs in cases]
+        if not tasks:
+            return {}
+        workers = min(int(self.execution.get("workers") or 1), len(tasks))
+        self.log(f"{what}: {len(tasks)} cases, {workers} worker(s)"
+                 if self.execution.get("executor") is None else
+                 f"{what}: {len(tasks)} cases on the executor")
+        done = [0]
+        t0 = time.perf_counter()
+
+        def finished(_i, task, result):
+            done[0] += 1
+            how = "failed" if isinstance(result, Failure) else "done"
+            self.log(f"{what}: {task.name} {how} ({done[0]}/{len(tasks)}, "
+                     f"{time.perf_counter() - t0:.1f} s)")
+
+        results = run_tasks(tasks, on_result=finished, **self.execution)
+        for task, result in zip(tasks, results):
+            if isinstance(result, Failure):
+                raise ContbandError(f"{what}: {task.name} failed: {result.error}")
+        return {t.name: r for t, r in zip(tasks, results)}

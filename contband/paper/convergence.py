@@ -156,23 +156,55 @@ def _plan(ctx: Context) -> dict:
     }
 
 
-def _strings(ctx: Context, plan: dict) -> dict:
+def backbone_case(n_elements: int, velocity: float, harmonics: int, air: bool = False):
+    """:func:`_backbone_at` of the vacuum string or (``air``) the band in air (a task)."""
+    system = (BandInAir(velocity=velocity, n_elements=n_elements) if air
+              else cb.VacuumString(velocity=velocity, n_elements=n_elements))
+    return _backbone_at(system, harmonics)
+
+
+def air_f0_case(n_elements: int) -> float:
+    """The incompressible F(V = 0) of the band in air (default fluid mesh)."""
+    return f0_incompressible(BandInAir(n_elements=n_elements))
+
+
+def _cases(plan: dict) -> list[tuple[str, object, dict]]:
+    """Every costly case of the section, independent, the finest fluid meshes first."""
+    fluid = [(f"fluid {lay} level {lv}, {ed} edges", fluid_level,
+              dict(layout=lay, level=lv, slit_edges=ed)) for lay, lv, ed in _levels(plan)]
+    fluid.sort(key=lambda c: -(c[2]["level"] + (0.5 if c[2]["layout"] == "paper" else 0)))
+    strings = [(f"backbone {ne} el. V = {v}", backbone_case,
+                dict(n_elements=ne, velocity=v, harmonics=8))
+               for ne in sorted(plan["bb_elements"], reverse=True) for v in (0.0, 0.5)]
+    strings += [(f"air F(0) {ne} el.", air_f0_case, dict(n_elements=ne))
+                for ne in plan["air_elements"]]
+    harm = ([(f"vacuum H = {h}", backbone_case, dict(n_elements=12, velocity=0.5, harmonics=h))
+             for h in plan["h_vac"]]
+            + [(f"air H = {h}", backbone_case, dict(n_elements=12, velocity=0.5, harmonics=h,
+                                                    air=True)) for h in plan["h_air"]])
+    return fluid + strings + harm
+
+
+def _levels(plan: dict) -> list[tuple[str, int, str]]:
+    """The fluid meshes: ``(layout, level, slit edges)``."""
+    return ([("graded", lv, "doubled") for lv in plan["graded_levels"]]
+            + [("paper", lv, "doubled") for lv in plan["paper_levels"]]
+            + [("graded", lv, "single") for lv in plan["single_levels"]])
+
+
+def _strings(plan: dict, done: dict) -> dict:
     """Linear frequencies, the P1 closed form, air F(0) and backbones against the elements."""
     elements, bb_elements = plan["elements"], plan["bb_elements"]
-    ctx.log(f"convergence: string elements {elements}")
     lin = {0.0: [], 0.5: []}
     for ne in elements:
         for v in lin:
             lin[v].append(linear_frequency(cb.VacuumString(velocity=v, n_elements=ne))[0])
     p1 = [p1_string_frequency(ne) for ne in elements]
-    air0 = [f0_incompressible(BandInAir(n_elements=ne)) for ne in plan["air_elements"]]
+    air0 = [done[f"air F(0) {ne} el."] for ne in plan["air_elements"]]
     ea_t0 = cb.VacuumString().axial_stiffness / cb.VacuumString().p["tension"]
     kc = float(kirchhoff_carrier_frequency(0.01, ea_t0))
-    bb0, bb5 = [], []
-    for ne in bb_elements:
-        ctx.log(f"convergence: backbones at A/L = 0.01, {ne} elements, H = 8")
-        bb0.append(_backbone_at(cb.VacuumString(velocity=0.0, n_elements=ne), 8))
-        bb5.append(_backbone_at(cb.VacuumString(velocity=0.5, n_elements=ne), 8))
+    bb0 = [done[f"backbone {ne} el. V = 0.0"] for ne in bb_elements]
+    bb5 = [done[f"backbone {ne} el. V = 0.5"] for ne in bb_elements]
     err = {"vacuum V = 0": np.array(lin[0.0]) - 1.0,
            "vacuum V = 0.5": np.array(lin[0.5]) / 0.75 - 1.0}
     err_bb = [f / kc - 1.0 for f, _ in bb0]
@@ -214,16 +246,11 @@ def _string_tables(plan: dict, s: dict) -> list[str]:
     ]
 
 
-def _fluid(ctx: Context, plan: dict) -> dict:
+def _fluid(plan: dict, done: dict) -> dict:
     """F(V = 0) in air on every fluid mesh, the default against the finest, the limit."""
     graded_levels, single_levels = plan["graded_levels"], plan["single_levels"]
-    levels = {}
-    for layout, lvs, edges in (("graded", graded_levels, "doubled"),
-                               ("paper", plan["paper_levels"], "doubled"),
-                               ("graded", single_levels, "single")):
-        for lv in lvs:
-            ctx.log(f"convergence: fluid {layout} level {lv}, {edges} edges")
-            levels[layout, lv, edges] = fluid_level(layout, lv, edges)
+    levels = {(lay, lv, ed): done[f"fluid {lay} level {lv}, {ed} edges"]
+              for lay, lv, ed in _levels(plan)}
     finest = max(graded_levels)
     f_def, f_fin = levels["graded", 1, "doubled"][0], levels["graded", finest, "doubled"][0]
     comp = linear_frequency(BandInAir())[0]
@@ -272,17 +299,11 @@ def _fluid_table(sec: Section, plan: dict, fl: dict) -> list[str]:
     return extra
 
 
-def _harmonics(ctx: Context, plan: dict) -> tuple[dict, BandInAir]:
-    """``({"vacuum" | "air": [(H, F)]}, the band in air)`` at V = 0.5, A/L = 0.01."""
-    h_vac, h_air = plan["h_vac"], plan["h_air"]
-    h_rows = {"vacuum": [], "air": []}
-    ctx.log(f"convergence: harmonics {h_vac} (vacuum), {h_air} (air) at V = 0.5, A/L = 0.01")
-    for h in h_vac:
-        h_rows["vacuum"].append((h, _backbone_at(cb.VacuumString(velocity=0.5), h)[0]))
-    air_band = BandInAir(velocity=0.5)
-    for h in h_air:
-        h_rows["air"].append((h, _backbone_at(air_band, h)[0]))
-    return h_rows, air_band
+def _harmonics(plan: dict, done: dict) -> tuple[dict, BandInAir]:
+    """F at A/L = 0.01, V = 0.5 (12 el.) against H: ``{"vacuum": [(H, F)], "air": [...]}``."""
+    h_rows = {"vacuum": [(h, done[f"vacuum H = {h}"][0]) for h in plan["h_vac"]],
+              "air": [(h, done[f"air H = {h}"][0]) for h in plan["h_air"]]}
+    return h_rows, BandInAir(velocity=0.5)
 
 
 def _harmonics_table(h_rows: dict, air_band) -> str:
@@ -334,11 +355,15 @@ def run(ctx: Context) -> Section:
     t0 = time.perf_counter()
     sec = Section("convergence", "Convergence: string elements, fluid mesh, harmonics")
     plan = _plan(ctx)
-    s = _strings(ctx, plan)
+    ctx.log(f"convergence: string elements {plan['elements']} (backbones at A/L = 0.01, H = 8"
+            f": {plan['bb_elements']}); fluid meshes; harmonics {plan['h_vac']} (vacuum), "
+            f"{plan['h_air']} (air) at V = 0.5, A/L = 0.01")
+    done = ctx.map("convergence", _cases(plan))
+    s = _strings(plan, done)
     sec.tables += _string_tables(plan, s)
-    fl = _fluid(ctx, plan)
+    fl = _fluid(plan, done)
     extra = _fluid_table(sec, plan, fl)
-    h_rows, air_band = _harmonics(ctx, plan)
+    h_rows, air_band = _harmonics(plan, done)
     sec.tables.append(_harmonics_table(h_rows, air_band))
     sec.text += _text(plan, s, fl, h_rows) + extra
     sec.figures.append((_figure(ctx, plan["elements"], s["err"], s["err_bb"], fl["levels"],

@@ -100,19 +100,22 @@ def refine(name: str, x: float, level: int, coarse: int) -> tuple[float, float]:
     return float(x), f0_domain(name, x, level)
 
 
+#: The open choices of :func:`open_choices`: ``(parameter, value)``.
+OPEN = ([("air_density", x) for x in (1.0, 1.2, 1.4)]
+        + [("z_extent", x) for x in (0.5, 1.0, 2.0)]
+        + [("y_margin", x) for x in (0.25, 0.5, 1.0)]
+        + [("radiation", x) for x in ("none", "z", "all")])
+
+
 def open_choices(level: int = 1, cases=None) -> list[dict]:
     """F(V = 0) of the coupled (compressible) mode against what [KL09] leaves open.
 
     On the default doubled-edge mesh at ``level``: air density, z extent, y margin,
-    radiation faces. Rows: ``parameter``, ``value``, ``F0``, ``zeta_epmc`` (the EPMC
-    damping ratio).
+    radiation faces (``cases``, default :data:`OPEN`). Rows: ``parameter``, ``value``,
+    ``F0``, ``zeta_epmc`` (the EPMC damping ratio).
     """
-    cases = cases or ([("air_density", x) for x in (1.0, 1.2, 1.4)]
-                      + [("z_extent", x) for x in (0.5, 1.0, 2.0)]
-                      + [("y_margin", x) for x in (0.25, 0.5, 1.0)]
-                      + [("radiation", x) for x in ("none", "z", "all")])
     rows = []
-    for name, x in cases:
+    for name, x in cases or OPEN:
         f, z, _ = linear_frequency(BandInAir(mesh_level=level, **{name: x}))
         rows.append({"parameter": name, "value": x, "F0": f, "zeta_epmc": z})
     return rows
@@ -186,33 +189,58 @@ def _plan(ctx: Context) -> dict:
     }
 
 
+def check_case(name: str, x: float, level: int, coarse: int) -> tuple[float, tuple | None]:
+    """``(F at the root x on the finer level, the root refined there or None)``."""
+    finer = f0_domain(name, x, level)
+    refined = refine(name, x, level, coarse) if name in ("z_extent", "air_density") else None
+    return finer, refined
+
+
+def wide_case(y_margin: float) -> float:
+    """F(V = 0) of the paper's layout (level 1) with side margins ``y_margin``."""
+    return f0_incompressible(BandInAir(fluid_mesh="paper", y_margin=y_margin))
+
+
 def _compute(ctx: Context, plan: dict) -> dict:
-    """The sweeps, the roots (and on a finer level), the wide paper layouts, open choices."""
+    """The sweeps, the roots (and on a finer level), the wide paper layouts, open choices.
+
+    Every evaluation and root search is an independent case (:meth:`Context.map`); the
+    finer level's checks start from the roots.
+    """
     level, check = plan["level"], plan["check"]
     base = BandInAir(mesh_level=level, half_model="yes", slit_edges="single")
     fl = fluid_text(base)
     f_vac = linear_frequency(VacuumString())[0]
-    ctx.log(f"domain: sweeps on graded level {level} ({', '.join(plan['sweeps'])})")
-    sweeps = {}
-    for name, values in plan["sweeps"].items():
-        for e in plan["edges"]:
-            if e == "doubled" and name == "air_density":
-                continue
-            sweeps[name, e] = [(v, f0_domain(name, v, level, e)) for v in values]
-    roots = {}
-    for name in plan["roots"]:
-        ctx.log(f"domain: F(V = 0) = {TARGET:g} in {name} (Brent)")
-        roots[name] = paper_root(name, level)
+    ctx.log(f"domain: sweeps on graded level {level} ({', '.join(plan['sweeps'])}), "
+            f"F(V = 0) = {TARGET:g} in {', '.join(plan['roots'])} (Brent)")
+    sweep = [(name, e, v) for name, values in plan["sweeps"].items() for e in plan["edges"]
+             if not (e == "doubled" and name == "air_density") for v in values]
+    opened = [] if ctx.mode == "quick" else OPEN
+    cases = ([(f"root {name}", paper_root, dict(name=name, level=level))
+              for name in plan["roots"]]
+             + [(f"{name} = {v:g} ({e} edges)", f0_domain,
+                 dict(name=name, value=v, level=level, slit_edges=e)) for name, e, v in sweep]
+             + [(f"paper layout, y_margin = {y:g}", wide_case, dict(y_margin=y))
+                for y in plan["paper_wide"]]
+             + [(f"coupled mode, {n} = {x}", open_choices, dict(level=1, cases=[(n, x)]))
+                for n, x in opened])
+    done = ctx.map("domain", cases)
+    sweeps: dict = {}
+    for name, e, v in sweep:
+        sweeps.setdefault((name, e), []).append((v, done[f"{name} = {v:g} ({e} edges)"]))
+    roots = {name: done[f"root {name}"] for name in plan["roots"]}
     finer, refined = {}, {}
     if check is not None:
+        ctx.log(f"domain: the roots on level {check}")
+        checked = ctx.map("domain", [(f"check {name} = {x:.5g} on level {check}", check_case,
+                                      dict(name=name, x=x, level=check, coarse=level))
+                                     for name, (x, _, _) in roots.items()])
         for name, (x, _, _) in roots.items():
-            ctx.log(f"domain: check {name} = {x:.5g} on level {check}")
-            finer[name] = f0_domain(name, x, check)
-            if name in ("z_extent", "air_density"):
-                refined[name] = refine(name, x, check, level)
-    wide = [(y, f0_incompressible(BandInAir(fluid_mesh="paper", y_margin=y)))
-            for y in plan["paper_wide"]]
-    rows_open = open_choices(1) if ctx.mode != "quick" else []
+            finer[name], ref = checked[f"check {name} = {x:.5g} on level {check}"]
+            if ref is not None:
+                refined[name] = ref
+    wide = [(y, done[f"paper layout, y_margin = {y:g}"]) for y in plan["paper_wide"]]
+    rows_open = [done[f"coupled mode, {n} = {x}"][0] for n, x in opened]
     return {"fl": fl, "f_vac": f_vac, "sweeps": sweeps, "roots": roots, "finer": finer,
             "refined": refined, "wide": wide, "rows_open": rows_open}
 

@@ -44,12 +44,12 @@ from contband.paper.loading_study import (  # noqa: F401 (the public names of th
     Target,
     compressibility,
     compute,
-    hb_check,
+    hb_case,
     loadings,
     minimax,
     richardson,
     solve,
-    walls,
+    wall_kind,
 )
 from contband.paper.results import Section, Value, markdown_table
 
@@ -201,7 +201,7 @@ def run(ctx) -> Section:
     """The section ``loading``: the paper's air numbers against one loading parameter."""
     plan = PLANS[ctx.mode]
     sec = Section("loading", "The air loading: one loading for every air number of [KL09]?")
-    st = compute(plan, ctx.log)
+    st = compute(plan, ctx.log, ctx.map)
     ns = plan.string_meshes
     base, fine = Mesh(12).text, Mesh(ns[-1]).text
     conv = {t.key: st.roots[fine][t.key] for t in TARGETS}

@@ -80,9 +80,16 @@ class Loaded:
     def __init__(self, mesh: Mesh, **domain):
         self.mesh, self.domain = mesh, dict(domain)
         self.band = mesh.band(air_density=1.0, **domain)
-        self.unit = self.band.static_added_mass()  # rho = 1
+        self._unit = None
         self.cache: dict[tuple[str, float], float] = {}
         self.evaluations = 0
+
+    @property
+    def unit(self) -> np.ndarray:
+        """The incompressible added mass at :math:`\rho_f = 1` (on first use)."""
+        if self._unit is None:
+            self._unit = self.band.static_added_mass()
+        return self._unit
 
     def value(self, key: str, rho: float) -> float:
         """F of quote ``key`` at density ``rho`` (NaN if that mode does not exist)."""
@@ -248,105 +255,161 @@ class Study:
     seconds: float = 0.0
 
 
-def compute(plan: Plan, log=lambda line: None) -> Study:
-    """The whole loading study of a plan."""
+def serial(what: str, cases) -> dict:
+    """``{name: function(**kwargs)}`` of ``(name, function, kwargs)`` cases, in turn."""
+    return {name: f(**kw) for name, f, kw in cases}
+
+
+def root_case(mesh: Mesh, key: str) -> tuple[Root | None, dict]:
+    """The density reproducing quote ``key`` on ``mesh``, and every value evaluated."""
+    lo = Loaded(mesh)
+    return solve(lambda r: lo.value(key, r), TARGET[key], SCAN), lo.cache
+
+
+def values_case(mesh: Mesh, rho: float) -> dict:
+    """The three quotes at density ``rho`` on ``mesh`` (a :attr:`Loaded.cache`)."""
+    lo = Loaded(mesh)
+    for t in TARGETS:
+        lo.value(t.key, rho)
+    return lo.cache
+
+
+def compute(plan: Plan, log=lambda line: None, run=serial) -> Study:
+    """The whole loading study of a plan.
+
+    ``run(what, cases)`` computes independent ``(name, function, kwargs)`` cases
+    (:func:`serial`, or :meth:`contband.paper.context.Context.map` over workers): first
+    the densities of every quote on every mesh and the walls, then everything at the
+    calibrated density.
+    """
     t0 = time.perf_counter()
     st = Study(plan)
     st.f0_vacuum = f0_of_added_mass(0.0, VacuumString())
     meshes = [Mesh(n) for n in plan.string_meshes] + list(plan.fluid_meshes)
+    log("loading: densities reproducing each quote on "
+        + "; ".join(m.text for m in meshes) + ", and the wall distance as the loading")
+    # the finest strings and levels first: they take longest
+    first = sorted(([(f"{m.text}: {t.key}", root_case, dict(mesh=m, key=t.key))
+                     for m in meshes for t in TARGETS]
+                    + [(f"{name} walls", wall_kind, dict(name=name, scan=plan.walls,
+                                                          wall_meshes=plan.wall_meshes))
+                       for name in _wall_kinds(plan)]),
+                   key=lambda c: -_cost(c))
+    done = run("loading", first)
     for m in meshes:
-        log(f"loading: densities reproducing each quote on {m.text}")
         st.meshes[m.text] = lo = Loaded(m)
-        st.roots[m.text] = loadings(lo)
+        st.roots[m.text] = {}
+        for t in TARGETS:
+            st.roots[m.text][t.key], cache = done[f"{m.text}: {t.key}"]
+            lo.cache.update(cache)
+    st.walls = {name: done[f"{name} walls"] for name in _wall_kinds(plan)}
     ns = list(plan.string_meshes)
     for t in TARGETS:
         seq = [_val(st.roots[Mesh(n).text][t.key]) for n in ns]
         st.extrapolated[t.key] = richardson(ns, seq)
     f0 = st.extrapolated["F0"]
     st.calibrated = f0[0] if f0 else _val(st.roots[Mesh(ns[-1]).text]["F0"])
+    log(f"loading: every quote at the calibrated density {st.calibrated:.4g} on "
+        f"{', '.join(map(str, ns))} el., HB at V = 1.4 (H = "
+        f"{', '.join(map(str, plan.hb_harmonics)) or 'none'}), compressibility")
+    second = ([(f"{n} el. at rho*", values_case, dict(mesh=Mesh(n), rho=st.calibrated))
+               for n in sorted(ns, reverse=True)]
+              + [(f"HB H = {h}", hb_case, dict(rho=st.calibrated, harmonics=h))
+                 for h in sorted(plan.hb_harmonics, reverse=True)]
+              + [("compressibility", compressibility, dict(rho=st.calibrated))])
+    done = run("loading", second)
+    for n in ns:
+        st.meshes[Mesh(n).text].cache.update(done[f"{n} el. at rho*"])
     # every quote at the calibrated density on every mesh, and its string limit
     for t in TARGETS:
         seq = [st.meshes[Mesh(n).text].value(t.key, st.calibrated) for n in ns]
         st.extrapolated["at:" + t.key] = richardson(ns, seq)
         seq = [st.meshes[Mesh(n).text].value(t.key, RHO_AIR) for n in ns]
         st.extrapolated["air:" + t.key] = richardson(ns, seq)
-    log("loading: the wall distance as the loading (graded L1, 12 el.)")
-    st.walls = walls(plan, log)
-    st.hb = hb_check(st.calibrated, plan.hb_harmonics, log)
-    log("loading: compressibility at the calibrated density (coupled mode)")
-    st.compressible = compressibility(st.calibrated)
+    st.hb = [done[f"HB H = {h}"] for h in plan.hb_harmonics]
+    for r in st.hb:
+        if "failed" in r:
+            log(f"loading: HB H = {r['H']} failed: {r['failed']}")
+    st.compressible = done["compressibility"]
     st.seconds = time.perf_counter() - t0
     return st
+
+
+def _cost(case) -> float:
+    """A case's relative cost: the rotating wave (F14) grows with the string, a level."""
+    name, _, kw = case
+    if "mesh" not in kw:  # the walls: one fluid mesh per distance tried
+        return 40.0 * len(kw["wall_meshes"])
+    m = kw["mesh"]
+    per = {"F14": 1.0, "F103": 0.1, "F0": 0.05}[kw["key"]]
+    return per * m.n_elements ** 2 / 50 + 3.0 ** m.level
 
 
 def _val(root: Root | None) -> float:
     return math.nan if root is None else root.value
 
 
-def walls(plan: Plan, log) -> dict:
-    """The wall distance (and the box margin) that reproduces each quote, per string mesh.
+def _wall_kinds(plan: Plan) -> tuple[str, ...]:
+    return ("z_extent", "margin") if plan.margin else ("z_extent",)
+
+
+def wall_kind(name: str, scan, wall_meshes) -> dict:
+    """The ``name`` (``z_extent`` or ``margin``) reproducing each quote, per string mesh.
 
     Every distance is a new fluid mesh (graded L1, the same element counts), at 1.2 kg/m³;
-    ``out[name][n_elements] = {"roots", "at_F0", "meshes"}``. The scan of a finer string
-    starts at the coarser one's roots.
+    ``out[n_elements] = {"roots", "at_F0", "meshes"}``. The scan of a finer string starts
+    at the coarser one's roots.
     """
     out: dict = {}
-    kinds = [("z_extent", plan.walls)]
-    if plan.margin:
-        kinds.append(("margin", plan.walls))
-    for name, scan in kinds:
-        out[name] = {}
-        prev: dict[str, Root | None] = {}
-        for n in plan.wall_meshes:
-            made: dict[float, Loaded] = {}
+    prev: dict[str, Root | None] = {}
+    for n in wall_meshes:
+        made: dict[float, Loaded] = {}
 
-            def at(d, key, name=name, made=made, n=n):
-                if d not in made:
-                    dom = ({"x_margin": d, "y_margin": d, "z_extent": d} if name == "margin"
-                           else {name: d})
-                    made[d] = Loaded(Mesh(n), **dom)
-                return made[d].value(key, RHO_AIR)
+        def at(d, key, made=made, n=n):
+            if d not in made:
+                dom = ({"x_margin": d, "y_margin": d, "z_extent": d} if name == "margin"
+                       else {name: d})
+                made[d] = Loaded(Mesh(n), **dom)
+            return made[d].value(key, RHO_AIR)
 
-            roots = {}
-            for t in TARGETS:
-                p = prev.get(t.key)
-                seeded = ((p.value * 0.97, p.value * 1.03) if p else ()) + tuple(scan)
-                roots[t.key] = solve(lambda d, k=t.key: at(d, k), t, seeded, rtol=1e-3)
-            d0 = roots["F0"].value if roots["F0"] else math.nan
-            out[name][n] = {"roots": roots, "meshes": len(made),
-                            "at_F0": {t.key: at(d0, t.key) if math.isfinite(d0) else math.nan
-                                      for t in TARGETS}}
-            prev = roots
-            log(f"loading: {name} on {n} string elements: {len(made)} fluid meshes")
+        roots = {}
+        for t in TARGETS:
+            p = prev.get(t.key)
+            seeded = ((p.value * 0.97, p.value * 1.03) if p else ()) + tuple(scan)
+            roots[t.key] = solve(lambda d, k=t.key: at(d, k), t, seeded, rtol=1e-3)
+        d0 = roots["F0"].value if roots["F0"] else math.nan
+        out[n] = {"roots": roots, "meshes": len(made),
+                  "at_F0": {t.key: at(d0, t.key) if math.isfinite(d0) else math.nan
+                            for t in TARGETS}}
+        prev = roots
     return out
 
 
-def hb_check(rho: float, harmonics, log) -> list[dict]:
+def hb_case(rho: float, harmonics: int) -> dict:
     """The V = 1.4, A/L = 0.01 value by HB (rotating-wave start) at density ``rho``.
 
     12 elements, graded L1, fixed H; the first (rotating-wave) family's point at 0.01.
+    ``failed``: why, where the backbone could not be traced (F and ε2 NaN).
     """
     from contband.analyses.supercritical import rotating_wave, supercritical_backbone
 
-    rows = []
     band = BandInAir(velocity=1.4, air_density=rho)
     est = rotating_wave(band, 0.01)["F"]
-    for h in harmonics:
-        log(f"loading: HB at V = 1.4, A/L = 0.01, rho = {rho:.4g}, H = {h}")
-        t0 = time.perf_counter()
-        try:
-            br, _ = supercritical_backbone(band, (0.0099, 0.0101), start_amplitude=0.01,
-                                           harmonics=h, report_at=(0.01,), max_points=30)
-            f = [p.data["F"] for p in br.points if p.label == "UZ"]
-            f = f[0] if f else min(br.points, key=lambda p: abs(p.data["amplitude"] - 0.01)
-                                   ).data["F"]
-            e2 = max(p.data["epsilon2"] for p in br.points)
-        except ContbandError as exc:
-            f, e2 = math.nan, math.nan
-            log(f"loading: HB H = {h} failed: {exc}")
-        rows.append({"H": h, "F": float(f), "rotating_wave": est, "epsilon2": float(e2),
-                     "seconds": time.perf_counter() - t0})
-    return rows
+    t0 = time.perf_counter()
+    row = {"H": harmonics}
+    try:
+        br, _ = supercritical_backbone(band, (0.0099, 0.0101), start_amplitude=0.01,
+                                       harmonics=harmonics, report_at=(0.01,), max_points=30)
+        f = [p.data["F"] for p in br.points if p.label == "UZ"]
+        f = f[0] if f else min(br.points, key=lambda p: abs(p.data["amplitude"] - 0.01)
+                               ).data["F"]
+        e2 = max(p.data["epsilon2"] for p in br.points)
+    except ContbandError as exc:
+        f, e2 = math.nan, math.nan
+        row["failed"] = str(exc)
+    row.update(F=float(f), rotating_wave=est, epsilon2=float(e2),
+               seconds=time.perf_counter() - t0)
+    return row
 
 
 def compressibility(rho: float) -> dict:

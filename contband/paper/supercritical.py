@@ -167,50 +167,117 @@ def _plan(ctx: Context) -> dict:
     }
 
 
-def _vacuum(ctx: Context, plan: dict) -> tuple[dict, dict]:
-    """``(HB backbones {(elements, H): (branch, row)}, rotating waves {elements: {A: F}})``."""
-    ctx.log(f"supercritical: vacuum HB backbones {plan['vac']}")
-    vac = {}
-    for ne, h in plan["vac"]:
-        br, row = vacuum_backbone(ne, h)
-        vac[ne, h] = (br, row)
-    rw_rows = {}
-    for ne in plan["rw_vac"]:
-        s = cb.VacuumString(velocity=VELOCITY, n_elements=ne)
-        rw_rows[ne] = {a: rotating_wave(s, a)["F"] for a in REPORT}
-    return vac, rw_rows
+def vacuum_case(n_elements: int, harmonics: int):
+    """:func:`vacuum_backbone` as a task (its branch without run-time context)."""
+    br, row = vacuum_backbone(n_elements, harmonics)
+    br.context = {}
+    return br, row
 
 
-def _air(ctx: Context, plan: dict) -> tuple[list, dict, object]:
-    """The air cases: rotating waves, HB backbones and (full mode) the homotopy.
+def rotating_wave_case(n_elements: int, layout: str | None) -> dict:
+    """F of the rotating wave at the :data:`REPORT` amplitudes (``layout`` None: vacuum).
 
-    Returns ``(rotating-wave rows, {(el., H, level, layout): (branch, row)}, the
-    air-density homotopy branch or None)``.
+    In air also ``n_fluid`` and ``range`` (the A/L over which the family exists); None
+    where it does not reach an amplitude.
     """
-    ctx.log(f"supercritical: air rotating waves {plan['rw_air']}")
-    rw_air_rows = []
-    for ne, layout in plan["rw_air"]:
-        band = BandInAir(velocity=VELOCITY, n_elements=ne, fluid_mesh=layout)
-        r = {"n_elements": ne, "fluid_mesh": layout, "n_fluid": band.n_fluid}
-        for a in REPORT:
-            try:
-                est = rotating_wave(band, a)
-                r[a] = est["F"]
-                r["range"] = (est["amplitude_min"], est["amplitude_max"])
-            except ContbandError:
-                r[a] = None
-        rw_air_rows.append(r)
-    air = {}
-    for ne, h, lv, lay, rng in plan["air"]:
-        ctx.log(f"supercritical: air HB {ne} el., H = {h}, {lay} L{lv}, A/L {rng}")
-        air[ne, h, lv, lay] = air_backbone(ne, h, lv, lay, rng)
-    hom = None
+    if layout is None:
+        s = cb.VacuumString(velocity=VELOCITY, n_elements=n_elements)
+        return {a: rotating_wave(s, a)["F"] for a in REPORT}
+    band = BandInAir(velocity=VELOCITY, n_elements=n_elements, fluid_mesh=layout)
+    r = {"n_elements": n_elements, "fluid_mesh": layout, "n_fluid": band.n_fluid}
+    for a in REPORT:
+        try:
+            est = rotating_wave(band, a)
+            r[a] = est["F"]
+            r["range"] = (est["amplitude_min"], est["amplitude_max"])
+        except ContbandError:
+            r[a] = None
+    return r
+
+
+def air_case(n_elements: int, harmonics: int, level: int, layout: str, amplitude):
+    """:func:`air_backbone` as a task (its branch without run-time context)."""
+    br, row = air_backbone(n_elements, harmonics, level, layout, amplitude)
+    br.context = {}
+    return br, row
+
+
+def homotopy_case():
+    """The air-density homotopy from the vacuum (paper layout L1, H = 8) at A/L = 0.01."""
+    band = BandInAir(velocity=VELOCITY, fluid_mesh="paper")
+    hom = air_density_homotopy(band, 0.01, harmonics=8, max_points=400)
+    hom.name = "air_density_homotopy_V1.4_12el_H8_paper_L1"
+    hom.context = {}
+    return hom
+
+
+def rotating_wave_curve(n_elements: int, air: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``(F, A/L)`` of the whole rotating-wave family (the figure's curves)."""
+    system = (BandInAir(velocity=VELOCITY, n_elements=n_elements) if air
+              else cb.VacuumString(velocity=VELOCITY, n_elements=n_elements))
+    b = rotating_wave_branch(system)
+    return b["F"], b["amplitude"]
+
+
+def _cases(ctx: Context, plan: dict) -> list[tuple[str, object, dict, float]]:
+    """Every case of the section: ``(name, function, kwargs, cost)``, all independent.
+
+    ``cost`` orders them longest first (relative, from the full run's log: an HB backbone
+    grows with the elements and H, a level-2 fluid mesh about three times).
+    """
+    cases = [(f"vacuum HB {ne} el. H = {h}", vacuum_case,
+              dict(n_elements=ne, harmonics=h), ne * h ** 1.5 / 20)
+             for ne, h in plan["vac"]]
+    cases += [(f"vacuum rotating wave {ne} el.", rotating_wave_case,
+               dict(n_elements=ne, layout=None), ne / 20) for ne in plan["rw_vac"]]
+    cases += [(f"air rotating wave {ne} el. {lay}", rotating_wave_case,
+               dict(n_elements=ne, layout=lay), ne / 4) for ne, lay in plan["rw_air"]]
+    cases += [(f"air HB {ne} el. H = {h} {lay} L{lv} A/L {rng}", air_case,
+               dict(n_elements=ne, harmonics=h, level=lv, layout=lay, amplitude=rng),
+               ne * h ** 1.5 / 30 * (3.0 if lv > 1 else 1.0))
+              for ne, h, lv, lay, rng in plan["air"]]
     if ctx.mode == "full":
-        ctx.log("supercritical: air-density homotopy from the vacuum (paper layout L1, H = 8)")
-        band = BandInAir(velocity=VELOCITY, fluid_mesh="paper")
-        hom = air_density_homotopy(band, 0.01, harmonics=8, max_points=400)
-        hom.name = "air_density_homotopy_V1.4_12el_H8_paper_L1"
-    return rw_air_rows, air, hom
+        cases.append(("air-density homotopy (paper L1, H = 8)", homotopy_case, {}, 100.0))
+    for ne, air in _curves(plan):
+        cases.append((f"{'air' if air else 'vacuum'} rotating-wave curve {ne} el.",
+                      rotating_wave_curve, dict(n_elements=ne, air=air), ne / 8))
+    return sorted(cases, key=lambda c: -c[3])
+
+
+def _curves(plan: dict) -> list[tuple[int, bool]]:
+    """The figure's rotating-wave curves: 12 elements, and the finest strings computed."""
+    out = [(12, False), (12, True)]
+    fine_air = max(ne for ne, lay in plan["rw_air"] if lay == "graded")
+    if fine_air > 12:
+        out += [(fine_air, True), (max(plan["rw_vac"]), False)]
+    return out
+
+
+def _compute(ctx: Context, plan: dict) -> dict:
+    """Every case of the plan over the run's workers, regrouped as the tables use them."""
+    cases = _cases(ctx, plan)
+    ctx.log(f"supercritical: vacuum HB {plan['vac']}, air rotating waves {plan['rw_air']}, "
+            f"air HB {[c[:4] for c in plan['air']]}"
+            + (", the air-density homotopy" if ctx.mode == "full" else ""))
+    done = ctx.map("supercritical", [c[:3] for c in cases])
+    by = {(c[1], tuple(c[2].values())): done[c[0]] for c in cases}
+    return {
+        "vac": {(ne, h): by[vacuum_case, (ne, h)] for ne, h in plan["vac"]},
+        "rw_rows": {ne: by[rotating_wave_case, (ne, None)] for ne in plan["rw_vac"]},
+        "rw_air_rows": [by[rotating_wave_case, (ne, lay)] for ne, lay in plan["rw_air"]],
+        "air": {(ne, h, lv, lay): by[air_case, (ne, h, lv, lay, rng)]
+                for ne, h, lv, lay, rng in plan["air"]},
+        "hom": by.get((homotopy_case, ())),
+        "rw_curves": {_curve_key(ne, air): by[rotating_wave_curve, (ne, air)]
+                      for ne, air in _curves(plan)},
+    }
+
+
+def _curve_key(ne: int, air: bool) -> tuple[str, str]:
+    """The figure's label and line style of a rotating-wave curve."""
+    fine = ne > 12
+    style = ("g--" if fine else "b:") if air else ("k--" if fine else "k:")
+    return f"{'air' if air else 'vacuum'} rotating wave, {ne} el.", style
 
 
 def _rw_fine(rw_air_rows) -> dict:
@@ -323,36 +390,19 @@ def _text(vac, rw_rows, air, rw_air_rows) -> list[str]:
     ]
 
 
-def _rw_curves(rw_air_rows, fine: int) -> dict:
-    """The rotating-wave curves of the figure: ``{(label, style): (F, A/L)}``."""
-    rw_curves = {}
-    s12 = cb.VacuumString(velocity=VELOCITY)
-    b = rotating_wave_branch(s12)
-    rw_curves["vacuum rotating wave, 12 el.", "k:"] = (b["F"], b["amplitude"])
-    b = rotating_wave_branch(BandInAir(velocity=VELOCITY))
-    rw_curves["air rotating wave, 12 el.", "b:"] = (b["F"], b["amplitude"])
-    rw_fine = _rw_fine(rw_air_rows)
-    if rw_fine["n_elements"] > 12:
-        n = rw_fine["n_elements"]
-        b = rotating_wave_branch(BandInAir(velocity=VELOCITY, n_elements=n))
-        rw_curves[f"air rotating wave, {n} el.", "g--"] = (b["F"], b["amplitude"])
-        b = rotating_wave_branch(cb.VacuumString(velocity=VELOCITY, n_elements=fine))
-        rw_curves[f"vacuum rotating wave, {fine} el.", "k--"] = (b["F"], b["amplitude"])
-    return rw_curves
-
-
 def run(ctx: Context) -> Section:
     """§4.3 at V = 1.4: ``F_vac_V14_A001`` and ``F_air_V14_A001`` with their convergence."""
     t0 = time.perf_counter()
     sec = Section("supercritical", "§4.3: free vibration at V = 1.4, A/L = 0.01")
     plan = _plan(ctx)
-    vac, rw_rows = _vacuum(ctx, plan)
-    rw_air_rows, air, hom = _air(ctx, plan)
+    r = _compute(ctx, plan)
+    vac, rw_rows, air, rw_air_rows, hom = (r[k] for k in ("vac", "rw_rows", "air",
+                                                            "rw_air_rows", "hom"))
     _values(sec, vac, rw_rows, air, rw_air_rows, hom)
     sec.tables += _tables(vac, rw_rows, air, rw_air_rows, hom)
     sec.text += _text(vac, rw_rows, air, rw_air_rows)
-    rw_curves = _rw_curves(rw_air_rows, max(rw_rows))
-    sec.figures.append((_figure(ctx, vac[12, 8][0], air[12, 8, 1, "graded"][0], rw_curves),
+    sec.figures.append((_figure(ctx, vac[12, 8][0], air[12, 8, 1, "graded"][0],
+                                r["rw_curves"]),
                         "V = 1.4: A/L against F, vacuum and air (12 elements, H = 8, graded "
                         "fluid level 1), rotating-wave curves and the paper's two points"))
     sec.data["air_rows"] = [r for _, r in air.values()]
