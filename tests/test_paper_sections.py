@@ -74,6 +74,20 @@ def test_linear_fig2(sections):
     assert np.nanmax(f_air) < 0.5  # never a spurious root
 
 
+def test_a_section_computes_the_same_bits_on_two_workers(sections, tmp_path):
+    """Each case of a section runs in a fresh run scope (Context.map): two worker
+    processes give the values and tables of one, bit for bit."""
+    one = sections(linear)
+    with threadpool_limits(1):
+        two = linear.run(Context(mode="quick", out=tmp_path, log_to=lambda line: None,
+                                 execution={"workers": 2}))
+    assert {k: v.value for k, v in two.values.items()} == {
+        k: v.value for k, v in one.values.items()}
+    assert two.tables == one.tables and two.data["fig2"].keys() == one.data["fig2"].keys()
+    for key, curve in one.data["fig2"].items():
+        np.testing.assert_array_equal(two.data["fig2"][key], curve)
+
+
 @pytest.mark.slow
 def test_supercritical_V14(sections):
     sec = sections(supercritical)

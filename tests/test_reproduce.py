@@ -247,3 +247,26 @@ def test_params_and_the_model_agree_on_the_fluid_mesh_sizes(capsys):
     graded, paper = (int(n) for n in re.findall(r"(\d+) DOFs", line)[:2])
     assert graded == cb.BandInAir().n_fluid == 3856
     assert paper == cb.BandInAir(fluid_mesh="paper").n_fluid == 2872
+
+
+def test_context_map_runs_independent_cases_by_name_and_stops_on_a_failure(tmp_path):
+    """Context.map: results by case name, a line per finished case, the same results on 2
+    workers, and a failed case stops the section naming it."""
+    from contband._core.errors import ContbandError
+    from contband.paper.convergence import p1_string_frequency
+
+    cases = [(f"{n} el.", p1_string_frequency, {"n_elements": n}) for n in (48, 12, 24)]
+    for workers in (1, 2):
+        lines: list[str] = []
+        ctx = Context(mode="quick", out=tmp_path, log_to=lines.append,
+                      execution={"workers": workers})
+        done = ctx.map("study", cases)
+        assert done == {name: p1_string_frequency(**kw) for name, _, kw in cases}
+        assert f"study: 3 cases, {workers} worker(s)" in lines[0]
+        assert sum(" done (" in ln for ln in lines) == 3 and "(3/3, " in lines[-1]
+    ctx = Context(mode="quick", out=tmp_path, log_to=lambda line: None,
+                  execution={"retries": 0})
+    with pytest.raises(ContbandError, match=r"study: 0 el\. failed: ZeroDivisionError"):
+        ctx.map("study", [("12 el.", p1_string_frequency, {"n_elements": 12}),
+                          ("0 el.", p1_string_frequency, {"n_elements": 0})])
+    assert ctx.map("study", []) == {}

@@ -279,6 +279,14 @@ def study(case: Case) -> dict:
             "seconds": time.perf_counter() - t0}
 
 
+def study_case(case: Case) -> dict | str:
+    """:func:`study`, or why it could not be done (one line), as a task of the section."""
+    try:
+        return study(case)
+    except ContbandError as exc:
+        return str(exc).split(";")[0]
+
+
 def _text(results: list[dict], failed: dict) -> str:
     """The section's conclusion, from the table."""
     eps = [v for r in results for k, v in r["needed"].items()
@@ -315,13 +323,12 @@ def run(ctx) -> Section:
     """The section ``harmonics``: the readings of ε2 on the demanding points."""
     sec = Section("harmonics", "Harmonics: which reading of ε2 needs [KL09]'s 32?")
     t0 = time.perf_counter()
-    results, failed = [], {}
-    for case in CASES[ctx.mode]:
-        ctx.log(f"harmonics: {case.label} ({case.why}), H = {SEQUENCE[0]} ... {SEQUENCE[-1]}")
-        try:
-            results.append(study(case))
-        except ContbandError as exc:
-            failed[case.label] = str(exc).split(";")[0]
+    cases = CASES[ctx.mode]
+    ctx.log(f"harmonics: {'; '.join(c.label for c in cases)}, H = {SEQUENCE[0]} ... "
+            f"{SEQUENCE[-1]}")
+    done = ctx.map("harmonics", [(c.label, study_case, dict(case=c)) for c in cases])
+    results = [done[c.label] for c in cases if not isinstance(done[c.label], str)]
+    failed = {c.label: done[c.label] for c in cases if isinstance(done[c.label], str)}
     rows = []
     for r in results:
         c, nd = r["case"], r["needed"]

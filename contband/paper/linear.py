@@ -114,22 +114,25 @@ def supercritical_vs_elements(elements, velocities, level: int = 1,
     here); each row has ``n_elements``, ``fluid_mesh``, ``n_fluid``, ``F`` (speed -> F or
     None) and ``reason`` (speed -> one line).
     """
-    rows = []
-    for layout in layouts:
-        for ne in elements:
-            band = BandInAir(mesh_level=level, n_elements=ne, fluid_mesh=layout)
-            ma = band.static_added_mass()
-            row = {"n_elements": ne, "fluid_mesh": layout, "n_fluid": band.n_fluid, "F": {},
-                   "reason": {}}
-            for v in velocities:
-                try:
-                    om, _ = string_mode(band.string.with_params(velocity=v), 1, added_mass=ma)
-                    row["F"][v] = om / band.omega_l0
-                except ContbandError as exc:
-                    row["F"][v] = None
-                    row["reason"][v] = why_not(exc, v)
-            rows.append(row)
-    return rows
+    return [supercritical_row(ne, velocities, level, layout)
+            for layout in layouts for ne in elements]
+
+
+def supercritical_row(n_elements: int, velocities, level: int = 1,
+                      layout: str = "graded") -> dict:
+    """One row of :func:`supercritical_vs_elements` (a task of the section)."""
+    band = BandInAir(mesh_level=level, n_elements=n_elements, fluid_mesh=layout)
+    ma = band.static_added_mass()
+    row = {"n_elements": n_elements, "fluid_mesh": layout, "n_fluid": band.n_fluid, "F": {},
+           "reason": {}}
+    for v in velocities:
+        try:
+            om, _ = string_mode(band.string.with_params(velocity=v), 1, added_mass=ma)
+            row["F"][v] = om / band.omega_l0
+        except ContbandError as exc:
+            row["F"][v] = None
+            row["reason"][v] = why_not(exc, v)
+    return row
 
 
 def _at(curves: dict, key: str, v: float) -> float:
@@ -182,17 +185,21 @@ def _plan(ctx: Context) -> dict:
 def _compute(ctx: Context, plan: dict) -> dict:
     """Fig. 2's curves, the quoted frequencies and the supercritical fundamental in air."""
     level, velocities, elements = plan["level"], plan["velocities"], plan["elements"]
-    ctx.log(f"linear: Fig. 2 at {len(velocities)} speeds (graded fluid level {level})")
-    c = fig2_curves(velocities, level=level)
+    ctx.log(f"linear: Fig. 2 at {len(velocities)} speeds (graded fluid level {level}), the "
+            f"supercritical fundamental in air on {elements} string elements")
+    speeds = (1.03, 1.05, 1.1)
+    done = ctx.map("linear", [(f"{ne} el.", supercritical_row,
+                               dict(n_elements=ne, velocities=speeds, level=level))
+                              for ne in sorted(elements, reverse=True)]
+                   + [("Fig. 2", fig2_curves, dict(velocities=velocities, level=level))])
+    c = done["Fig. 2"]
     band = c["band"]
     r = {"c": c, "fl": fluid_text(band),
          "fl_rad": fluid_text(band.with_params(radiation="all")),
          "f103_12": linear_frequency(band.with_params(velocity=1.03))[0],
          "f_vac_exact": float(moving_string_frequencies(1, 1.05)),
          "f_vac_fe": linear_frequency(VacuumString(velocity=1.05))[0]}
-    ctx.log(f"linear: supercritical fundamental in air on {elements} string elements")
-    rows = supercritical_vs_elements(elements, (1.03, 1.05, 1.1), level=level)
-    r["rows"] = rows
+    r["rows"] = rows = [done[f"{ne} el."] for ne in elements]
     r["f103"] = {row["n_elements"]: row["F"][1.03] for row in rows}
     return r
 
