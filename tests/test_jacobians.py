@@ -200,3 +200,23 @@ def test_resize_keeps_a_given_sample_count_per_harmonic():
     assert hb.n_time_given and hb.resize(8).n_time == 80 and hb.resize(2).n_time == 20
     assert hb.resize(8).resize(4).n_time == 40
     assert cb.HarmonicBalance(s, 4, n_time=17).resize(1).n_time == 5  # at least 4H + 1
+
+
+def test_discretizations_of_one_layout_share_the_jacobian_tables_and_give_the_same_bits():
+    """A parameter continuation builds one discretization per parameter value: the
+    product-to-sum tables (H, DOFs and tangent pattern only) are built once per run and
+    shared read-only; the Jacobian is bit for bit that of tables built afresh."""
+    from contband._core import scope
+
+    s = cb.VacuumString(velocity=0.5, n_elements=6)
+    x = _state(cb.HarmonicBalance(s, 5), np.random.default_rng(3), 0.01)
+    with scope.run(fresh=True):
+        a = cb.HarmonicBalance(s, 5)
+        b = a.with_system(s.with_params(velocity=0.6))
+        assert b._gc1 is a._gc1 and b._flat is a._flat and not a._gc1.flags.writeable
+        assert cb.HarmonicBalance(s, 6)._gc1.shape != a._gc1.shape  # keyed by H
+        jac = _dense(b.evaluate(x, 1.3, jacobian=True).jac_x)
+    with scope.run(fresh=True):
+        fresh = cb.HarmonicBalance(s.with_params(velocity=0.6), 5)
+        assert fresh._gc1 is not a._gc1
+        np.testing.assert_array_equal(_dense(fresh.evaluate(x, 1.3, jacobian=True).jac_x), jac)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from contband._core import scope
 from contband.discretizations import _fft
 
 
@@ -27,73 +28,15 @@ class JacobianAssembly:
     """
 
     def _build_jacobian_tables(self) -> None:
-        """Index and weight tables mapping tangent Fourier coefficients to Jacobian blocks.
+        """The product-to-sum tables of :func:`jacobian_tables` for this H, DOFs and pattern.
 
-        With :math:`\\hat c_m` the complex coefficients of a tangent :math:`T(\\tau)`,
-        the Galerkin projection of :math:`T(\\tau)\\,\\delta q(\\tau)` couples harmonic rows
-        ``r`` and columns ``s`` through :math:`\\hat c_{|k-l|}` and :math:`\\hat c_{k+l}`
-        (product-to-sum formulas). Each entry is
-        ``a1 Re c[m1] + b1 Im c[m1] + a2 Re c[m2] + b2 Im c[m2]``.
+        They depend on nothing else, so a run builds them once for every discretization
+        of the same layout (a parameter continuation makes one per parameter value).
         """
-        h = self.n_harmonics
-        r = 2 * h + 1
-        kind = np.zeros(r, dtype=int)  # 0: a0, 1: cos, 2: sin
-        kind[1::2], kind[2::2] = 1, 2
-        kk = np.concatenate([[0], np.repeat(np.arange(1, h + 1), 2)])
-        K, L = np.meshgrid(kk, kk, indexing="ij")
-        RK, SK = np.meshgrid(kind, kind, indexing="ij")
-        sgn = np.sign(K - L)
-        m1, m2 = np.abs(K - L), K + L
-        a1, b1, a2, b2 = (np.zeros((r, r)) for _ in range(4))
-        # row a0
-        a1[(RK == 0) & (SK == 0)] = 1.0
-        a1[(RK == 0) & (SK == 1)] = 1.0
-        b1[(RK == 0) & (SK == 2)] = -1.0
-        # column a0
-        a1[(RK == 1) & (SK == 0)] = 2.0
-        b1[(RK == 2) & (SK == 0)] = -2.0
-        # cos/sin rows and columns
-        cc, cs = (RK == 1) & (SK == 1), (RK == 1) & (SK == 2)
-        sc, ss = (RK == 2) & (SK == 1), (RK == 2) & (SK == 2)
-        a1[cc], a2[cc] = 1.0, 1.0
-        b1[cs], b2[cs] = sgn[cs], -1.0
-        b1[sc], b2[sc] = -sgn[sc], -1.0
-        a1[ss], a2[ss] = 1.0, -1.0
-        m1[RK == 0] = L[RK == 0]
-        m1[SK == 0] = K[SK == 0]
-        m2[(RK == 0) | (SK == 0)] = 0
-        # every entry uses either Re or Im of each of c[m1], c[m2]: two gathers from the
-        # stacked array [Re c; Im c] (rows 0..2H real parts, 2H+1..4H+1 imaginary parts)
-        off = r
-        use_im1, use_im2 = b1 != 0, b2 != 0
-        self._idx1 = np.where(use_im1, m1 + off, m1)
-        self._idx2 = np.where(use_im2, m2 + off, m2)
-        self._w1 = np.where(use_im1, b1, a1)[..., None]
-        self._w2 = np.where(use_im2, b2, a2)[..., None]
-        # flat positions of the pattern blocks (r, s, p) in the dense Jacobian, and the
-        # same gathers per Jacobian entry sorted by position: the dense Jacobian is then
-        # written in memory order from a cache-resident coefficient array
-        n, nnz = self.n_dof, len(self._pr)
-        rows = np.arange(r)[:, None, None] * n + self._pr[None, None, :]
-        cols = np.arange(r)[None, :, None] * n + self._pc[None, None, :]
-        flat = (rows * (r * n) + cols).ravel()
-        order = np.argsort(flat, kind="stable")
-        self._flat, self._order = flat[order], order
-        # the weights are 0, +-1 or +-2: fold them into the gather as rows of the stacked
-        # [c, -c, 2c, -2c, 0] (no weight arrays, no multiplications; int32 indices)
-        slot = {1.0: 0, -1.0: 1, 2.0: 2, -2.0: 3, 0.0: 4}
-        rows2 = 2 * r  # rows of [Re c; Im c]
-        for name, idx, w in (("_gc1", self._idx1, self._w1[..., 0]),
-                             ("_gc2", self._idx2, self._w2[..., 0])):
-            code = np.vectorize(slot.__getitem__, otypes=[np.int64])(w)
-            g = ((code * rows2 + idx)[..., None] * nnz + np.arange(nnz)).ravel()[order]
-            setattr(self, name, g.astype(np.int32 if g.max(initial=0) < 2**31 else np.int64))
-        self._flat = self._flat.astype(np.int32 if (r * n) ** 2 < 2**31 else np.int64)
-        # harmonic blocks of the linear part: (row, col, kind) with kind 0: K - (k w)^2 M,
-        # 1: +k w (C - xi M), 2: -k w (C - xi M)
-        k = np.arange(1, h + 1)
-        self._lin_rows = np.concatenate([[0], 2 * k - 1, 2 * k, 2 * k - 1, 2 * k])
-        self._lin_cols = np.concatenate([[0], 2 * k - 1, 2 * k, 2 * k, 2 * k - 1])
+        h, n, pr, pc = self.n_harmonics, self.n_dof, self._pr, self._pc
+        key = ("jacobian tables", h, n, pr.dtype.str, pr.tobytes(), pc.dtype.str,
+               pc.tobytes())
+        self.__dict__.update(scope.cached(key, lambda: jacobian_tables(h, n, pr, pc)))
 
     def _tangent_coefficients(self, samples: np.ndarray) -> np.ndarray:
         """Stacked ``[Re c; Im c]`` of the tangent's Fourier coefficients 0..2H."""
@@ -354,3 +297,81 @@ def _real(a):
 
 def _imag(a):
     return a.imag if sp.issparse(a) else np.imag(a)
+
+
+def jacobian_tables(n_harmonics: int, n: int, pr: np.ndarray, pc: np.ndarray) -> dict:
+    """Index and weight tables mapping tangent Fourier coefficients to Jacobian blocks.
+
+    With :math:`\\hat c_m` the complex coefficients of a tangent :math:`T(\\tau)`,
+    the Galerkin projection of :math:`T(\\tau)\\,\\delta q(\\tau)` couples harmonic rows
+    ``r`` and columns ``s`` through :math:`\\hat c_{|k-l|}` and :math:`\\hat c_{k+l}`
+    (product-to-sum formulas). Each entry is
+    ``a1 Re c[m1] + b1 Im c[m1] + a2 Re c[m2] + b2 Im c[m2]``.
+
+    ``pr``, ``pc``: the rows and columns of the ``n``-DOF tangent pattern. Returns the
+    attributes of :class:`JacobianAssembly` (``_idx1``, ``_w1``, ``_gc1``, ``_flat``, ...),
+    read-only: discretizations of the same layout share them.
+    """
+    t: dict = {}
+    h = n_harmonics
+    r = 2 * h + 1
+    kind = np.zeros(r, dtype=int)  # 0: a0, 1: cos, 2: sin
+    kind[1::2], kind[2::2] = 1, 2
+    kk = np.concatenate([[0], np.repeat(np.arange(1, h + 1), 2)])
+    K, L = np.meshgrid(kk, kk, indexing="ij")
+    RK, SK = np.meshgrid(kind, kind, indexing="ij")
+    sgn = np.sign(K - L)
+    m1, m2 = np.abs(K - L), K + L
+    a1, b1, a2, b2 = (np.zeros((r, r)) for _ in range(4))
+    # row a0
+    a1[(RK == 0) & (SK == 0)] = 1.0
+    a1[(RK == 0) & (SK == 1)] = 1.0
+    b1[(RK == 0) & (SK == 2)] = -1.0
+    # column a0
+    a1[(RK == 1) & (SK == 0)] = 2.0
+    b1[(RK == 2) & (SK == 0)] = -2.0
+    # cos/sin rows and columns
+    cc, cs = (RK == 1) & (SK == 1), (RK == 1) & (SK == 2)
+    sc, ss = (RK == 2) & (SK == 1), (RK == 2) & (SK == 2)
+    a1[cc], a2[cc] = 1.0, 1.0
+    b1[cs], b2[cs] = sgn[cs], -1.0
+    b1[sc], b2[sc] = -sgn[sc], -1.0
+    a1[ss], a2[ss] = 1.0, -1.0
+    m1[RK == 0] = L[RK == 0]
+    m1[SK == 0] = K[SK == 0]
+    m2[(RK == 0) | (SK == 0)] = 0
+    # every entry uses either Re or Im of each of c[m1], c[m2]: two gathers from the
+    # stacked array [Re c; Im c] (rows 0..2H real parts, 2H+1..4H+1 imaginary parts)
+    off = r
+    use_im1, use_im2 = b1 != 0, b2 != 0
+    t["_idx1"] = np.where(use_im1, m1 + off, m1)
+    t["_idx2"] = np.where(use_im2, m2 + off, m2)
+    t["_w1"] = np.where(use_im1, b1, a1)[..., None]
+    t["_w2"] = np.where(use_im2, b2, a2)[..., None]
+    # flat positions of the pattern blocks (r, s, p) in the dense Jacobian, and the
+    # same gathers per Jacobian entry sorted by position: the dense Jacobian is then
+    # written in memory order from a cache-resident coefficient array
+    nnz = len(pr)
+    rows = np.arange(r)[:, None, None] * n + pr[None, None, :]
+    cols = np.arange(r)[None, :, None] * n + pc[None, None, :]
+    flat = (rows * (r * n) + cols).ravel()
+    order = np.argsort(flat, kind="stable")
+    t["_flat"], t["_order"] = flat[order], order
+    # the weights are 0, +-1 or +-2: fold them into the gather as rows of the stacked
+    # [c, -c, 2c, -2c, 0] (no weight arrays, no multiplications; int32 indices)
+    slot = {1.0: 0, -1.0: 1, 2.0: 2, -2.0: 3, 0.0: 4}
+    rows2 = 2 * r  # rows of [Re c; Im c]
+    for name, idx, w in (("_gc1", t["_idx1"], t["_w1"][..., 0]),
+                         ("_gc2", t["_idx2"], t["_w2"][..., 0])):
+        code = np.vectorize(slot.__getitem__, otypes=[np.int64])(w)
+        g = ((code * rows2 + idx)[..., None] * nnz + np.arange(nnz)).ravel()[order]
+        t[name] = (g.astype(np.int32 if g.max(initial=0) < 2**31 else np.int64))
+    t["_flat"] = t["_flat"].astype(np.int32 if (r * n) ** 2 < 2**31 else np.int64)
+    # harmonic blocks of the linear part: (row, col, kind) with kind 0: K - (k w)^2 M,
+    # 1: +k w (C - xi M), 2: -k w (C - xi M)
+    k = np.arange(1, h + 1)
+    t["_lin_rows"] = np.concatenate([[0], 2 * k - 1, 2 * k, 2 * k - 1, 2 * k])
+    t["_lin_cols"] = np.concatenate([[0], 2 * k - 1, 2 * k, 2 * k, 2 * k - 1])
+    for a in t.values():
+        a.flags.writeable = False
+    return t
