@@ -63,7 +63,7 @@ def run(args) -> int:
     from contband.execution import cores
     from contband.paper.reproduce import check_out, check_sections, reproduce
 
-    if args.workers is None:  # the backbones of the surfaces are independent: every core
+    if args.workers is None:  # every section runs independent cases: every core
         args.workers = cores()
     sections = check_sections(args.sections.split(",")) if args.sections else None
     check_out(args.out)

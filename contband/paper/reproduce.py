@@ -110,7 +110,8 @@ def reproduce(mode: str = "default", out="reproduce", *, sections: Sequence[str]
         Names of :data:`SECTIONS` to run (default all).
     execution
         Keyword arguments of :func:`contband.execution.run_tasks` for the independent
-        backbones (``workers``, ``executor``, ``retries``).
+        cases of every section (``workers``, ``executor``, ``retries``; default: one
+        after the other in this process; the command line uses every core).
     force
         Overwrite ``out/reproduce.h5`` even if it is not a contband archive.
     log
