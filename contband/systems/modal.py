@@ -189,39 +189,146 @@ def neutral_modes(m, c, k, rtol: float, near: complex | None = None, count: int 
 
     ``neutral``: ``Im lambda > 0`` and purely imaginary (undamped: a periodic mode) or
     not growing (damped ``C``: a decaying mode, periodic under EPMC damping).
-    Shapes are the displacement parts, unit 2-norm. With ``near`` (and more than
-    :data:`DENSE_LIMIT` DOFs) only the ``count`` eigenvalues nearest to it are computed
-    (shift-invert Arnoldi on the companion pencil), which is what a tracking step needs;
-    below that the dense QZ is cheaper (measured, 47 DOFs: 7 ms against 0.34 s for the
-    Arnoldi iteration, which needs about 140 products per call here).
+    Shapes are the displacement parts, unit 2-norm. Without ``near`` every eigenpair is
+    returned (dense QZ with eigenvectors: the start of a track). With ``near`` only the
+    ``count`` eigenpairs nearest to it are returned, which is what a tracking step needs:
+    up to :data:`DENSE_LIMIT` DOFs all eigenvalues are computed without eigenvectors
+    (:func:`companion_eigenvalues`), the ``count`` nearest ones among those with
+    ``Im lambda >= 0`` are kept and their shapes are the null vectors of the
+    :math:`n \\times n` quadratic :math:`Q(\\lambda)` by inverse iteration
+    (:func:`null_vectors`); above it shift-invert Arnoldi on the companion pencil finds the
+    ``count`` nearest eigenvalues (of either sign of ``Im lambda``).
     """
     n = m.shape[0]
-    a = np.block([[np.zeros((n, n)), np.eye(n)], [-k, -c]])
-    b = np.block([[np.eye(n), np.zeros((n, n))], [np.zeros((n, n)), m]])
-    if near is None or n <= DENSE_LIMIT:
+    if near is not None and n <= DENSE_LIMIT:
+        lam = companion_eigenvalues(m, c, k)
+        lam = lam[np.isfinite(lam)]
+        tol = rtol * (np.max(np.abs(lam)) if lam.size else 1.0)
+        lam = lam[lam.imag >= -tol]
+        lam = lam[np.argsort(np.abs(lam - near), kind="stable")[:count]]
+        return lam, null_vectors(m, c, k, lam), _neutral(c, lam, tol)
+    if near is None:
+        a = np.block([[np.zeros((n, n)), np.eye(n)], [-k, -c]])
+        b = np.block([[np.eye(n), np.zeros((n, n))], [np.zeros((n, n)), m]])
         lam, vec = sla.eig(a, b)
         ok = np.isfinite(lam)
         lam, vec = lam[ok], vec[:n, ok]
         tol = rtol * (np.max(np.abs(lam)) if lam.size else 1.0)
     else:
-        import scipy.sparse.linalg as spla
-
-        lu = sla.lu_factor(a - near * b)
-        op = spla.LinearOperator((2 * n, 2 * n), dtype=complex,
-                                 matvec=lambda x: sla.lu_solve(lu, b @ x))
-        # a fixed start vector: ARPACK's default is random (a process-wide generator)
-        mu, vec = spla.eigs(op, k=min(count, 2 * n - 2), which="LM",
-                            v0=start_vector(2 * n).astype(complex))
-        lam = near + 1.0 / mu
-        vec = vec[:n]
+        lam, vec = _shift_invert(m, c, k, complex(near), count)
         tol = 1e-7 * max(np.max(np.abs(lam)), abs(near))
     keep = lam.imag >= -tol
     lam, vec = lam[keep], vec[:, keep]
     vec = vec / np.linalg.norm(vec, axis=0)
+    return lam, vec, _neutral(c, lam, tol)
+
+
+def _shift_invert(m, c, k, sigma: complex, count: int):
+    r"""The ``count`` eigenpairs nearest ``sigma``: shift-invert Arnoldi (ARPACK).
+
+    The operator :math:`(A - \sigma B)^{-1}B` of the companion pencil is applied with the
+    LU of the :math:`n \times n` :math:`Q(\sigma)`: for :math:`x = (x_1, x_2)`,
+    :math:`z_1 = -Q(\sigma)^{-1}(Mx_2 + (C + \sigma M)x_1)`, :math:`z_2 = x_1 + \sigma z_1`
+    (an eighth of the work of the :math:`2n \times 2n` LU). Returns the eigenvalues and
+    the displacement parts of the eigenvectors.
+    """
+    import scipy.sparse.linalg as spla
+
+    n = m.shape[0]
+    lu = sla.lu_factor((sigma * sigma) * m + sigma * c + k, check_finite=False)
+    cs = c + sigma * m
+
+    def apply(x):
+        z1 = -sla.lu_solve(lu, m @ x[n:] + cs @ x[:n], check_finite=False)
+        return np.concatenate([z1, x[:n] + sigma * z1])
+
+    op = spla.LinearOperator((2 * n, 2 * n), dtype=complex, matvec=apply)
+    # a fixed start vector: ARPACK's default is random (a process-wide generator)
+    mu, vec = spla.eigs(op, k=min(count, 2 * n - 2), which="LM",
+                        v0=start_vector(2 * n).astype(complex))
+    return sigma + 1.0 / mu, vec[:n]
+
+
+def _neutral(c, lam, tol):
+    """The neutral mask of :func:`neutral_modes` (``c`` skew: undamped)."""
     undamped = np.allclose(c, -c.T, atol=1e-14 * max(1.0, np.abs(c).max()))
     decays = np.abs(lam.real) <= tol if undamped else lam.real <= tol
-    neutral = decays & (lam.imag > tol)
-    return lam, vec, neutral
+    return decays & (lam.imag > tol)
+
+
+def companion_eigenvalues(m, c, k) -> np.ndarray:
+    r"""All :math:`2n` eigenvalues of :math:`\lambda^2M + \lambda C + K`, no eigenvectors.
+
+    With :math:`M = LL^T` symmetric positive definite the pencil is the standard problem
+    of :math:`[[0, I], [-L^{-1}KL^{-T}, -L^{-1}CL^{-T}]]` (congruence keeps :math:`K`
+    symmetric and the gyroscopic part of :math:`C` skew), solved by the unsymmetric QR
+    algorithm (``scipy.linalg.eigvals``): at 95 DOFs 12 ms against 39 ms for the QZ of the
+    pencil with eigenvectors and 22 ms without. Any other :math:`M` (singular: infinite
+    eigenvalues, or not symmetric) goes to the QZ of the pencil without eigenvectors.
+    """
+    n = m.shape[0]
+    eye, zero = np.eye(n), np.zeros((n, n))
+    chol = None
+    if np.abs(m - m.T).max(initial=0.0) <= 1e-13 * np.abs(m).max(initial=0.0):
+        try:
+            chol = sla.cholesky(m, lower=True, check_finite=False)
+        except np.linalg.LinAlgError:
+            chol = None
+    if chol is None:
+        return sla.eig(np.block([[zero, eye], [-k, -c]]),
+                       np.block([[eye, zero], [zero, m]]), right=False)
+
+    def congruent(x):
+        """:math:`L^{-1}XL^{-T}`."""
+        y = sla.solve_triangular(chol, x, lower=True, check_finite=False)
+        return sla.solve_triangular(chol, y.T, lower=True, check_finite=False).T
+
+    a = np.block([[zero, eye], [-congruent(k), -congruent(c)]])
+    return sla.eigvals(a, overwrite_a=True, check_finite=False)
+
+
+def null_vectors(m, c, k, lam: np.ndarray, steps: int = 3) -> np.ndarray:
+    r"""Unit null vectors of :math:`Q(\lambda) = \lambda^2M + \lambda C + K` at eigenvalues.
+
+    One column per entry of ``lam``, by inverse iteration with the LU of the
+    :math:`n \times n` :math:`Q(\lambda)` (a pivot below :math:`\varepsilon\|Q\|_F` is
+    raised to it, as LAPACK's ``xLAEIN`` does): the eigenvalue is accurate to rounding, so
+    one solve gives the eigenvector to rounding relative to the distance of the next
+    eigenvalue; the iteration stops when the residual :math:`\|Qx\| \le 10n\varepsilon
+    \|Q\|_F` (at most ``steps`` solves). The start is a fixed generic vector; for an
+    eigenvalue within :math:`10^{-8}|\lambda|` of an earlier entry the earlier shapes are
+    projected out of it, so that a semisimple multiple eigenvalue gets independent shapes
+    (a defective one still gives its single eigenvector).
+    """
+    n = m.shape[0]
+    out = np.empty((n, lam.size), complex)
+    if not lam.size:
+        return out
+    eps = np.finfo(float).eps
+    start = start_vector(n).astype(complex)
+    m, c, k = (np.asarray(x, dtype=complex) for x in (m, c, k))
+    getrf, getrs = sla.get_lapack_funcs(("getrf", "getrs"), (m,))
+    for i, z in enumerate(lam):
+        q = (z * z) * m + z * c + k
+        qnorm = float(np.linalg.norm(q)) or 1.0
+        lu, piv, _ = getrf(q, overwrite_a=True)
+        diag = np.abs(lu.diagonal())
+        small = np.flatnonzero(diag <= eps * qnorm)
+        lu[small, small] = eps * qnorm
+        x = start
+        mates = out[:, :i][:, np.abs(lam[:i] - z) <= 1e-8 * abs(z)]
+        if mates.shape[1]:
+            basis = np.linalg.qr(mates)[0]
+            x = x - basis @ (basis.conj().T @ x)
+        x = x / np.linalg.norm(x)
+        for _ in range(steps):
+            y, _ = getrs(lu, piv, x)
+            grow = float(np.linalg.norm(y))
+            x = y / grow
+            if grow * 10.0 * n * eps * qnorm >= 1.0:
+                break
+        out[:, i] = x
+    return out
 
 
 @threads.managed
@@ -231,7 +338,11 @@ def follow_mode(matrices, start: float, target: float, mode: int, *, max_step: f
     r"""Follow a neutral mode of :math:`(\lambda^2M + \lambda C + K)\varphi = 0` in a parameter.
 
     At ``start`` the mode is the ``mode``-th neutral eigenpair by ascending frequency.
-    Each step recomputes all eigenpairs and takes the one whose shape overlaps the previous
+    Each step computes the eigenpairs nearest to the eigenvalue extrapolated from the last
+    two (:func:`neutral_modes` with ``near``: the continuation of the mode and any
+    collision partner are among them, since colliding eigenvalues meet; on the rotating-wave
+    and supercritical string tracks no eigenpair outside the 8 nearest overlapped the
+    tracked shape by more than 0.66) and takes the one whose shape overlaps the previous
     shape most, :math:`|\varphi_{new}^H\varphi_{old}| \ge` ``match`` with every other
     overlap below ``distinct`` (otherwise the step is halved: near a collision two
     shapes become parallel). The track stops where the followed eigenvalue leaves the
