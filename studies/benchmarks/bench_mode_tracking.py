@@ -10,13 +10,18 @@ run as medians of repeats (CPU time of the process, one BLAS thread):
   the ``count`` nearest by inverse iteration on :math:`Q(\\lambda)` (the path now);
 * ``arnoldi``: shift-invert Arnoldi on the pencil (the path above ``DENSE_LIMIT``).
 
-Then end to end, the old path against the new one (the old one by calling the QZ path of
+With ``--tracks``, whole tracks with each path (``DENSE_LIMIT`` forced either way), which
+is what sets ``DENSE_LIMIT``: ARPACK's number of products depends on the spectrum (more
+with the air's added mass), so one step is not representative. Then end to end, the old
+path against the new one (the old one by calling the QZ path of
 ``neutral_modes`` for every dense step): ``Loaded(Mesh(96)).value("F14", 1.9)`` and
 ``rotating_wave(BandInAir(velocity=1.4, n_elements=48), 0.01)``, with the relative
 difference of their results. Run from the repository root (about 3 minutes)::
 
     python studies/benchmarks/bench_mode_tracking.py [--sizes 23,47,95,191] [--repeats 7]
-        [--no-end-to-end]
+        [--tracks 48,96,128,160,192] [--no-end-to-end]
+
+(``--tracks`` adds about 2 minutes per size, mostly the air's added mass at 160-192.)
 """
 
 from __future__ import annotations
@@ -58,7 +63,8 @@ def median_cpu(fn, repeats: int) -> float:
 
 @contextlib.contextmanager
 def old_path():
-    """Every dense step through the QZ with all eigenvectors (the code before)."""
+    """Every dense step (up to ``DENSE_LIMIT`` DOFs) through the QZ with all eigenvectors,
+    as before (``neutral_modes`` without ``near``)."""
     new = modal.neutral_modes
 
     def qz(m, c, k, rtol, near=None, count=8):
@@ -104,6 +110,32 @@ def per_call(sizes, repeats: int) -> None:
               f"{t_qz / t_new:9.2f} {t_arn / t_new:14.2f}")
 
 
+def tracks(elements) -> None:
+    """Whole tracks by the dense path and by Arnoldi: CPU time, calls and their ratio."""
+    from contband.systems.fluid.band import BandInAir
+    from contband.systems.string.rotating_wave import rotating_wave_branch
+
+    print(f"\nwhole tracks, Arnoldi / dense (CPU s; load {os.getloadavg()[0]:.1f})")
+    for ne in elements:
+        vac = cb.VacuumString(velocity=1.4, n_elements=ne)
+        band = BandInAir(velocity=1.4, n_elements=ne)
+        band.static_added_mass()
+        cases = {"rotating-wave branch, air": lambda: rotating_wave_branch(band)["F"][-1],
+                 "rotating-wave branch, vacuum": lambda: rotating_wave_branch(vac)["F"][-1],
+                 "mode 2 followed to V = 2, vacuum":
+                     lambda: vac.with_params(velocity=2.0).linear_mode(2)[0]}
+        for name, fn in cases.items():
+            out = {}
+            for limit in (10**9, 0):
+                with dense_limit(limit):
+                    t = time.process_time()
+                    f = fn()
+                    out[limit] = (time.process_time() - t, f)
+            (td, fd), (ta, fa) = out[10**9], out[0]
+            print(f"{ne:4d} el. ({ne - 1} DOFs) {name}: dense {td:.2f} s, Arnoldi {ta:.2f} s, "
+                  f"Arnoldi/dense {ta / td:.2f}; results differ by {abs(fa / fd - 1):.1e}")
+
+
 def end_to_end(repeats: int) -> None:
     """The loading section's F14 on 96 elements and the 48-element rotating wave."""
     from contband.analyses.supercritical import rotating_wave
@@ -140,11 +172,14 @@ def main() -> None:
     ap.add_argument("--sizes", default="23,47,95,191")
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--tracks", default="", help="element counts, e.g. 48,96,128")
     ap.add_argument("--no-end-to-end", action="store_true")
     args = ap.parse_args()
     warnings.simplefilter("ignore", modal.ComplexFrequencyWarning)
     with threadpool_limits(1):
         per_call([int(x) for x in args.sizes.split(",")], args.repeats)
+        if args.tracks:
+            tracks([int(x) for x in args.tracks.split(",")])
         if not args.no_end_to_end:
             end_to_end(args.rounds)
 
