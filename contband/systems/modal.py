@@ -181,12 +181,13 @@ class ModeTrack(NamedTuple):
 
 
 #: Largest transverse DOF count for which a tracking step uses the dense eigensolver
-#: (:func:`neutral_modes` with ``near``); above it, shift-invert Arnoldi. Measured on whole
-#: tracks (CPU time, one BLAS thread, load 3-5; ``studies/benchmarks/bench_mode_tracking.py
-#: --tracks``; one step alone is no guide), Arnoldi / dense: the rotating-wave branch of the band in air on 48,
-#: 96, 128, 160, 192 elements 4.3, 1.51, 0.93, 0.52, 0.44 (ARPACK needs more products
-#: with the air's added mass); in vacuum 1.51, 0.58, 0.41, 0.30, 0.27 (48 ... 192), and
-#: mode 2 followed to V = 2 2.62, 0.96, 0.75, 0.38, 0.43. The crossover is at 95-127 DOFs.
+#: (:func:`neutral_modes` with ``near``); above it, shift-invert Arnoldi. Measured on
+#: whole tracks (CPU time, one BLAS thread, load 3-5; ``studies/benchmarks/
+#: bench_mode_tracking.py --tracks``; one step alone is no guide), Arnoldi / dense: the
+#: rotating-wave branch of the band in air on 48, 96, 128, 160, 192 elements 4.3, 1.51,
+#: 0.93, 0.52, 0.44 (ARPACK needs more products with the air's added mass); in vacuum
+#: 1.51, 0.58, 0.41, 0.30, 0.27, and mode 2 followed to V = 2 2.62, 0.96, 0.75, 0.38,
+#: 0.43. The crossover is at 95-127 DOFs.
 DENSE_LIMIT = 100
 
 
