@@ -104,3 +104,20 @@ def test_arnoldi_path_agrees_with_the_dense_path(monkeypatch):
         assert abs(lam[j] - z) <= 1e-10 * abs(z)
         assert abs(abs(np.vdot(vec[:, j], x)) - 1.0) <= 1e-9
         assert neutral[j] == nz
+
+
+def test_arnoldi_without_convergence_falls_back_to_the_dense_step(monkeypatch):
+    import scipy.sparse.linalg as spla
+
+    m, c, k = _string(24)
+    near = 1j * 1.001 * np.sort(_qz(m, c, k)[0].imag)[24]
+    lam, vec, neutral = modal.neutral_modes(m, c, k, 1e-8, near=near)
+
+    def fails(*args):
+        raise spla.ArpackNoConvergence("no convergence", np.empty(0), np.empty((0, 0)))
+
+    monkeypatch.setattr(modal, "_shift_invert", fails)
+    monkeypatch.setattr(modal, "DENSE_LIMIT", 0)
+    lam_f, vec_f, neutral_f = modal.neutral_modes(m, c, k, 1e-8, near=near)
+    assert np.array_equal(lam_f, lam) and np.array_equal(neutral_f, neutral)
+    assert np.array_equal(vec_f, vec)

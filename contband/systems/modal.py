@@ -182,13 +182,14 @@ class ModeTrack(NamedTuple):
 
 #: Largest transverse DOF count for which a tracking step uses the dense eigensolver
 #: (:func:`neutral_modes` with ``near``); above it, shift-invert Arnoldi. Measured on
-#: whole tracks (CPU time, one BLAS thread, load 3-5; ``studies/benchmarks/
-#: bench_mode_tracking.py --tracks``; one step alone is no guide), Arnoldi / dense: the
-#: rotating-wave branch of the band in air on 48, 96, 128, 160, 192 elements 4.3, 1.51,
-#: 0.93, 0.52, 0.44 (ARPACK needs more products with the air's added mass); in vacuum
-#: 1.51, 0.58, 0.41, 0.30, 0.27, and mode 2 followed to V = 2 2.62, 0.96, 0.75, 0.38,
-#: 0.43. The crossover is at 95-127 DOFs.
-DENSE_LIMIT = 100
+#: whole tracks (CPU time, one BLAS thread, load 4.7; ``studies/benchmarks/
+#: bench_mode_tracking.py --tracks``; one step alone is no guide), Arnoldi / dense on 63,
+#: 95, 127 DOFs: the rotating-wave branch of the band in air 1.80, 0.92, 0.65 (ARPACK
+#: needs more products with the air's added mass), in vacuum 1.29, 0.53, 0.44, and mode 2
+#: followed to V = 2 in vacuum 1.18, 0.71, 0.56. The crossover is between 63 and 95 DOFs.
+DENSE_LIMIT = 80
+#: Lanczos vectors of a shift-invert Arnoldi step (at least ``2 count + 1``).
+NCV = 40
 
 
 def neutral_modes(m, c, k, rtol: float, near: complex | None = None, count: int = 8):
@@ -204,16 +205,12 @@ def neutral_modes(m, c, k, rtol: float, near: complex | None = None, count: int 
     ``Im lambda >= 0`` are kept and their shapes are the null vectors of the
     :math:`n \\times n` quadratic :math:`Q(\\lambda)` by inverse iteration
     (:func:`null_vectors`); above it shift-invert Arnoldi on the companion pencil finds the
-    ``count`` nearest eigenvalues (of either sign of ``Im lambda``).
+    ``count`` nearest eigenvalues (of either sign of ``Im lambda``; the dense step if
+    ARPACK does not converge).
     """
     n = m.shape[0]
     if near is not None and n <= DENSE_LIMIT:
-        lam = companion_eigenvalues(m, c, k)
-        lam = lam[np.isfinite(lam)]
-        tol = rtol * (np.max(np.abs(lam)) if lam.size else 1.0)
-        lam = lam[lam.imag >= -tol]
-        lam = lam[np.argsort(np.abs(lam - near), kind="stable")[:count]]
-        return lam, null_vectors(m, c, k, lam), _neutral(c, lam, tol)
+        return _dense_nearest(m, c, k, rtol, near, count)
     if near is None:
         a = np.block([[np.zeros((n, n)), np.eye(n)], [-k, -c]])
         b = np.block([[np.eye(n), np.zeros((n, n))], [np.zeros((n, n)), m]])
@@ -222,12 +219,27 @@ def neutral_modes(m, c, k, rtol: float, near: complex | None = None, count: int 
         lam, vec = lam[ok], vec[:n, ok]
         tol = rtol * (np.max(np.abs(lam)) if lam.size else 1.0)
     else:
-        lam, vec = _shift_invert(m, c, k, complex(near), count)
+        import scipy.sparse.linalg as spla
+
+        try:
+            lam, vec = _shift_invert(m, c, k, complex(near), count)
+        except spla.ArpackNoConvergence:  # rare: the dense path is exact, only slower
+            return _dense_nearest(m, c, k, rtol, near, count)
         tol = 1e-7 * max(np.max(np.abs(lam)), abs(near))
     keep = lam.imag >= -tol
     lam, vec = lam[keep], vec[:, keep]
     vec = vec / np.linalg.norm(vec, axis=0)
     return lam, vec, _neutral(c, lam, tol)
+
+
+def _dense_nearest(m, c, k, rtol: float, near: complex, count: int):
+    """The dense tracking step of :func:`neutral_modes`."""
+    lam = companion_eigenvalues(m, c, k)
+    lam = lam[np.isfinite(lam)]
+    tol = rtol * (np.max(np.abs(lam)) if lam.size else 1.0)
+    lam = lam[lam.imag >= -tol]
+    lam = lam[np.argsort(np.abs(lam - near), kind="stable")[:count]]
+    return lam, null_vectors(m, c, k, lam), _neutral(c, lam, tol)
 
 
 def _shift_invert(m, c, k, sigma: complex, count: int):
@@ -251,7 +263,10 @@ def _shift_invert(m, c, k, sigma: complex, count: int):
 
     op = spla.LinearOperator((2 * n, 2 * n), dtype=complex, matvec=apply)
     # a fixed start vector: ARPACK's default is random (a process-wide generator)
-    mu, vec = spla.eigs(op, k=min(count, 2 * n - 2), which="LM",
+    nev = min(count, 2 * n - 2)
+    # 40 Lanczos vectors rather than ARPACK's 2k + 1 = 17: the band in air's rotating-wave
+    # branch (96 elements) took 76 products per step instead of 170 (12: no convergence)
+    mu, vec = spla.eigs(op, k=nev, which="LM", ncv=min(2 * n - 1, max(2 * nev + 1, NCV)),
                         v0=start_vector(2 * n).astype(complex))
     return sigma + 1.0 / mu, vec[:n]
 

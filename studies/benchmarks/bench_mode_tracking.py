@@ -19,9 +19,9 @@ path against the new one (the old one by calling the QZ path of
 difference of their results. Run from the repository root (about 3 minutes)::
 
     python studies/benchmarks/bench_mode_tracking.py [--sizes 23,47,95,191] [--repeats 7]
-        [--tracks 48,96,128,160,192] [--no-end-to-end]
+        [--tracks 64,96,128] [--no-end-to-end]
 
-(``--tracks`` adds about 2 minutes per size, mostly the air's added mass at 160-192.)
+(``--tracks`` adds a minute or more per size: the air's added mass and both paths.)
 """
 
 from __future__ import annotations
@@ -61,14 +61,18 @@ def median_cpu(fn, repeats: int) -> float:
     return float(np.median(times))
 
 
+#: ``DENSE_LIMIT`` before (the old Arnoldi path above it is not reproduced here).
+OLD_DENSE_LIMIT = 200
+
+
 @contextlib.contextmanager
 def old_path():
-    """Every dense step (up to ``DENSE_LIMIT`` DOFs) through the QZ with all eigenvectors,
+    """Every step up to :data:`OLD_DENSE_LIMIT` DOFs through the QZ with all eigenvectors,
     as before (``neutral_modes`` without ``near``)."""
     new = modal.neutral_modes
 
     def qz(m, c, k, rtol, near=None, count=8):
-        if near is not None and m.shape[0] > modal.DENSE_LIMIT:
+        if near is not None and m.shape[0] > OLD_DENSE_LIMIT:
             return new(m, c, k, rtol, near, count)
         return new(m, c, k, rtol)
 
