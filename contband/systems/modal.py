@@ -262,10 +262,11 @@ def _shift_invert(m, c, k, sigma: complex, count: int):
         return np.concatenate([z1, x[:n] + sigma * z1])
 
     op = spla.LinearOperator((2 * n, 2 * n), dtype=complex, matvec=apply)
-    # a fixed start vector: ARPACK's default is random (a process-wide generator)
     nev = min(count, 2 * n - 2)
-    # 40 Lanczos vectors rather than ARPACK's 2k + 1 = 17: the band in air's rotating-wave
-    # branch (96 elements) took 76 products per step instead of 170 (12: no convergence)
+    # NCV = 40 Lanczos vectors rather than ARPACK's 2k + 1 = 17: the band in air's
+    # rotating-wave branch (96 elements) took 76 products per step instead of 170 (with 12:
+    # no convergence); a fixed start vector: ARPACK's default is random (a process-wide
+    # generator)
     mu, vec = spla.eigs(op, k=nev, which="LM", ncv=min(2 * n - 1, max(2 * nev + 1, NCV)),
                         v0=start_vector(2 * n).astype(complex))
     return sigma + 1.0 / mu, vec[:n]
@@ -284,9 +285,11 @@ def companion_eigenvalues(m, c, k) -> np.ndarray:
     With :math:`M = LL^T` symmetric positive definite the pencil is the standard problem
     of :math:`[[0, I], [-L^{-1}KL^{-T}, -L^{-1}CL^{-T}]]` (congruence keeps :math:`K`
     symmetric and the gyroscopic part of :math:`C` skew), solved by the unsymmetric QR
-    algorithm (``scipy.linalg.eigvals``): at 95 DOFs 12 ms against 39 ms for the QZ of the
-    pencil with eigenvectors and 22 ms without. Any other :math:`M` (singular: infinite
-    eigenvalues, or not symmetric) goes to the QZ of the pencil without eigenvectors.
+    algorithm (``scipy.linalg.eigvals``; with the 8 shapes of a tracking step 0.31 of the
+    time of the QZ with eigenvectors at 95 DOFs, 0.23 at 191:
+    ``studies/benchmarks/bench_mode_tracking.py``). Any other :math:`M` (singular:
+    infinite eigenvalues, or not symmetric) goes to the QZ of the pencil without
+    eigenvectors.
     """
     n = m.shape[0]
     eye, zero = np.eye(n), np.zeros((n, n))
