@@ -113,3 +113,20 @@ def test_supercritical_band_backbone_refuses_or_starts_at_finite_amplitude(capsy
     # (studies/backbone_band_supercritical)
     assert start.data["F"] == pytest.approx(est["F"], rel=1e-2)
     assert start.data["epsilon2"] < 1e-3
+
+
+def test_the_rotating_wave_branch_is_traced_once_per_run_for_equal_parameters():
+    """Several amplitudes of one model in one run (a study, a section's case) share one
+    traced branch; separate runs trace their own (nothing outlives a run); the estimate
+    is the same bits either way."""
+    from contband._core import scope
+    from contband.systems.string.rotating_wave import rotating_wave_branch
+
+    s = cb.VacuumString(velocity=1.4)
+    alone = [cb.rotating_wave(s, a)["F"] for a in (0.0078, 0.01)]
+    assert rotating_wave_branch(s) is not rotating_wave_branch(s)
+    with scope.run(fresh=True):
+        b = rotating_wave_branch(s)
+        assert rotating_wave_branch(cb.VacuumString(velocity=1.4)) is b
+        assert rotating_wave_branch(s.with_params(velocity=1.5)) is not b
+        assert [cb.rotating_wave(s, a)["F"] for a in (0.0078, 0.01)] == alone

@@ -178,11 +178,15 @@ def rotating_wave_case(n_elements: int, layout: str | None) -> dict:
     """F of the rotating wave at the :data:`REPORT` amplitudes (``layout`` None: vacuum).
 
     In air also ``n_fluid`` and ``range`` (the A/L over which the family exists); None
-    where it does not reach an amplitude.
+    where it does not reach an amplitude. ``curve``: ``(F, A/L)`` of the whole family
+    (the figure's), from the same branch (traced once per run:
+    :func:`~contband.systems.string.rotating_wave.rotating_wave_branch`).
     """
     if layout is None:
         s = cb.VacuumString(velocity=VELOCITY, n_elements=n_elements)
-        return {a: rotating_wave(s, a)["F"] for a in REPORT}
+        r = {a: rotating_wave(s, a)["F"] for a in REPORT}
+        b = rotating_wave_branch(s)
+        return dict(r, curve=(b["F"], b["amplitude"]))
     band = BandInAir(velocity=VELOCITY, n_elements=n_elements, fluid_mesh=layout)
     r = {"n_elements": n_elements, "fluid_mesh": layout, "n_fluid": band.n_fluid}
     for a in REPORT:
@@ -192,6 +196,8 @@ def rotating_wave_case(n_elements: int, layout: str | None) -> dict:
             r["range"] = (est["amplitude_min"], est["amplitude_max"])
         except ContbandError:
             r[a] = None
+    b = rotating_wave_branch(band)
+    r["curve"] = (b["F"], b["amplitude"])
     return r
 
 
@@ -209,14 +215,6 @@ def homotopy_case():
     hom.name = "air_density_homotopy_V1.4_12el_H8_paper_L1"
     hom.context = {}
     return hom
-
-
-def rotating_wave_curve(n_elements: int, air: bool) -> tuple[np.ndarray, np.ndarray]:
-    """``(F, A/L)`` of the whole rotating-wave family (the figure's curves)."""
-    system = (BandInAir(velocity=VELOCITY, n_elements=n_elements) if air
-              else cb.VacuumString(velocity=VELOCITY, n_elements=n_elements))
-    b = rotating_wave_branch(system)
-    return b["F"], b["amplitude"]
 
 
 def _cases(ctx: Context, plan: dict) -> list[tuple[str, object, dict, float]]:
@@ -238,9 +236,6 @@ def _cases(ctx: Context, plan: dict) -> list[tuple[str, object, dict, float]]:
               for ne, h, lv, lay, rng in plan["air"]]
     if ctx.mode == "full":
         cases.append(("air-density homotopy (paper L1, H = 8)", homotopy_case, {}, 100.0))
-    for ne, air in _curves(plan):
-        cases.append((f"{'air' if air else 'vacuum'} rotating-wave curve {ne} el.",
-                      rotating_wave_curve, dict(n_elements=ne, air=air), ne / 8))
     return sorted(cases, key=lambda c: -c[3])
 
 
@@ -268,7 +263,8 @@ def _compute(ctx: Context, plan: dict) -> dict:
         "air": {(ne, h, lv, lay): by[air_case, (ne, h, lv, lay, rng)]
                 for ne, h, lv, lay, rng in plan["air"]},
         "hom": by.get((homotopy_case, ())),
-        "rw_curves": {_curve_key(ne, air): by[rotating_wave_curve, (ne, air)]
+        "rw_curves": {_curve_key(ne, air): by[rotating_wave_case,
+                                              (ne, "graded" if air else None)]["curve"]
                       for ne, air in _curves(plan)},
     }
 

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from contband._core import threads
+from contband._core import scope, threads
 from contband._core.errors import NoSolutionError, ParameterError
 from contband.systems._base import System
 
@@ -50,7 +50,21 @@ def rotating_wave_branch(system: System, mode: int = 1, max_step: float = 0.01) 
     ``shapes`` (rows, :math:`\hat\varphi` on the string DOFs) and ``end`` (why the branch
     stops before :math:`T_0`, "" if it reaches it: then it ends in the linear mode at
     A = 0).
+
+    The branch is computed once per run (:mod:`contband._core.scope`) for equal
+    parameters: a study that asks for several amplitudes of one model traces it once.
     """
+    try:
+        key = ("rotating wave branch", type(system).__qualname__,
+               tuple(sorted(system.p.items())), int(mode), float(max_step))
+        hash(key)
+    except TypeError:  # parameters that do not hash (arrays): not kept
+        return _branch(system, mode, max_step)
+    return scope.cached(key, lambda: _branch(system, mode, max_step))
+
+
+def _branch(system: System, mode: int, max_step: float) -> dict:
+    """:func:`rotating_wave_branch`, computed."""
     from contband.systems.modal import follow_mode
 
     string, ma = _string_and_added_mass(system)
@@ -130,3 +144,4 @@ def rotating_wave_estimate(system: System, amplitude: float, mode: int = 1) -> d
             "omega": omega, "F": omega / system.frequency_scale(),
             "phi": phi * amplitude * float(system.p["length"]), "amplitude": amplitude,
             "amplitude_max": a_max, "amplitude_min": a_min}
+
