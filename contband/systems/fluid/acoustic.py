@@ -36,6 +36,7 @@ import scipy.sparse.linalg as spla
 
 from contband._core.errors import ParameterError
 from contband.systems.fluid.mesh import FACE_NAMES, BoxMesh
+from contband.systems.fluid.ordering import nested_dissection
 
 _G = 1.0 / np.sqrt(3.0)
 #: Local coordinates of the 8 hexahedron nodes in the standard trilinear order.
@@ -378,18 +379,25 @@ def static_added_mass(
     ([KL09] Eqs. 2, 9) makes the fluid load ``S^T p = -M_a q''`` with
     ``M_a = rho_f S^T H^+ S``.
 
+    It is solved in the symmetry class of the load (odd in ``z``, even in ``y``: a
+    quarter of the pressures, exact, :func:`_static_system`) by one sparse LU of the SPD
+    matrix in nested-dissection order (:mod:`~contband.systems.fluid.ordering`), all
+    string DOFs at once: at 45 745 DOFs (graded level 3, half model) 12 times faster than
+    the whole matrix in SuperLU's default order, with the same added mass to 5e-13.
+
     Parameters
     ----------
     matrices
         Output of :func:`assemble` on ``mesh``.
     mesh
-        The mesh (for the outer faces).
+        The mesh (for the outer faces and the mirror symmetries).
     density
         Fluid density ``rho_f`` [kg/m^3].
     pressure_release_faces
         Outer faces with ``p = 0`` (Dirichlet). Without any, the remaining faces are
-        rigid walls and ``H`` is singular (constant pressure): one node is grounded,
-        which is exact because every column of ``S`` sums to zero (``S^T 1 = 0``: the
+        rigid walls and ``H`` is singular (constant pressure), which is harmless: the
+        fields odd in ``z`` have no constant part, and without that mirror one node is
+        grounded, exact because every column of ``S`` sums to zero (``S^T 1 = 0``: the
         two faces of the slit carry opposite normals).
 
     Returns
@@ -404,12 +412,81 @@ def static_added_mass(
     fixed = np.zeros(n, dtype=bool)
     for f in pressure_release_faces:
         fixed[mesh.boundary_faces(f).ravel()] = True
-    if not fixed.any():
-        fixed[0] = True  # grounding node (a far corner of the box)
-    free = np.flatnonzero(~fixed)
-    h = matrices.H[free][:, free].tocsc()
-    rhs = matrices.S[free].toarray()
-    lu = spla.splu(h)
-    p = lu.solve(rhs)
-    ma = density * (rhs.T @ p)
+    h, rhs, ijk = _static_system(mesh, matrices.H, matrices.S, fixed)
+    # SPD: no pivoting, the nested-dissection order as it is (SuperLU only post-orders it)
+    order = nested_dissection(ijk)
+    lu = spla.splu(h[order][:, order].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0,
+                   options={"SymmetricMode": True})
+    rhs = rhs[order]
+    ma = density * (rhs.T @ lu.solve(rhs))
     return 0.5 * (ma + ma.T)
+
+
+def _static_system(mesh: BoxMesh, h: sp.csr_matrix, s: sp.csr_matrix, fixed: np.ndarray):
+    r"""``(H_c, S_c, ijk)``: the SPD system of :func:`static_added_mass` and its nodes' indices.
+
+    The load lies in the fields odd in ``z`` and even in ``y`` (opposite normals on the
+    two faces, uniform deflection across the width), and ``H`` keeps that class, so
+    :math:`S^TH^+S = S_c^TH_c^{-1}S_c` with :math:`H_c = T^THT`, :math:`S_c = T^TS` exactly
+    (:func:`parity_basis`; each mirror used only where ``H``, ``S`` and the ``p = 0``
+    faces have its symmetry, checked). That is a quarter of the unknowns (half in a half
+    model), and an odd field has no constant part: ``H_c`` is regular. Without the ``z``
+    mirror and without ``p = 0`` faces one node is grounded, which is exact because
+    :math:`S^T1 = 0`. ``ijk``: the grid indices of each unknown's representative node.
+    """
+    n = h.shape[0]
+    mirrors = []
+    for axis, parity in (("z", -1.0), ("y", 1.0)):
+        perm = mesh.mirror(axis)
+        if perm is None or np.any(fixed[perm] != fixed):
+            continue
+        if abs(h[perm][:, perm] - h).max() > 1e-12 * abs(h).max():
+            continue
+        if s.nnz and abs(s[perm] - parity * s).max() > 1e-12 * abs(s).max():
+            continue
+        mirrors.append((perm, parity))
+    if mirrors:
+        t, reps = parity_basis(mirrors)
+    else:
+        t, reps = None, np.arange(n)
+    free = ~fixed[reps]
+    if not fixed.any() and not any(parity < 0 for _, parity in mirrors):
+        free[0] = False  # the field class holds the constant: ground its first unknown
+    reps = reps[free]
+    if t is None:
+        return h[reps][:, reps], s[reps].toarray(), mesh.node_ijk[reps]
+    t = t[:, free]
+    tt = t.T.tocsr()
+    return tt @ h @ t, (tt @ s).toarray(), mesh.node_ijk[reps]
+
+
+def parity_basis(mirrors: Sequence[tuple[np.ndarray, float]]) -> tuple[sp.csr_matrix,
+                                                                       np.ndarray]:
+    """Orthonormal basis of the nodal fields with given parities under commuting mirrors.
+
+    Parameters
+    ----------
+    mirrors
+        ``(perm, parity)`` pairs: ``perm`` the node permutation of a reflection
+        (:meth:`~contband.systems.fluid.mesh.BoxMesh.mirror`), ``parity`` ``+1`` (even
+        fields, ``p[perm] = p``) or ``-1`` (odd); at least one.
+
+    Returns
+    -------
+    T, reps
+        ``T`` (CSR, ``n`` rows): one column per node orbit that carries such a field (at
+        most 4 nonzeros; nodes fixed by an odd reflection carry none); ``reps[m]``: the
+        smallest node number of the orbit of column ``m`` (increasing).
+    """
+    n = mirrors[0][0].size
+    eye = sp.identity(n, format="csr")
+    proj, reps = eye, np.arange(n)
+    for perm, parity in mirrors:
+        p = sp.csr_matrix((np.ones(n), (np.arange(n), perm)), shape=(n, n))
+        proj = proj @ (0.5 * (eye + parity * p))
+        reps = np.minimum(reps, reps[perm])  # smallest node index of each orbit
+    reps = np.unique(reps)
+    t = proj[:, reps].tocsc()
+    norms = np.sqrt(np.asarray(t.multiply(t).sum(axis=0))).ravel()
+    keep = norms > 1e-12  # nodes fixed by the odd reflection carry no odd field
+    return (t[:, keep] @ sp.diags(1.0 / norms[keep])).tocsr(), reps[keep]

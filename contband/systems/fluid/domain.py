@@ -23,7 +23,7 @@ import scipy.sparse.linalg as spla
 from contband._core import scope, threads
 from contband._core.symmetric import start_vector
 from contband.systems._base import Parameter
-from contband.systems.fluid.acoustic import assemble, static_added_mass
+from contband.systems.fluid.acoustic import assemble, parity_basis, static_added_mass
 from contband.systems.fluid.mesh import BoxMesh
 from contband.systems.fluid.reduced import CondensationBasis
 
@@ -166,8 +166,7 @@ def coupling_class_basis(mesh: BoxMesh, fluid, parity_z: float = -1.0,
     the mesh or the matrices lack the symmetry (checked).
     """
     n = fluid.n_fluid
-    eye = sp.identity(n, format="csr")
-    proj, reps = eye, np.arange(n)
+    mirrors = []
     for axis, parity in (("z", parity_z), ("y", parity_y)):
         perm = mesh.mirror(axis)
         if perm is None:
@@ -176,14 +175,10 @@ def coupling_class_basis(mesh: BoxMesh, fluid, parity_z: float = -1.0,
         for a in (fluid.H, fluid.L, fluid.D):
             if a.nnz and abs(p @ a @ p.T - a).max() > 1e-12 * abs(a).max():
                 return None
-        proj = proj @ (0.5 * (eye + parity * p))
-        reps = np.minimum(reps, reps[perm])  # smallest node index of each orbit
-    if proj is eye:
+        mirrors.append((perm, parity))
+    if not mirrors:
         return None
-    t = proj[:, np.unique(reps)].tocsc()
-    norms = np.sqrt(np.asarray(t.multiply(t).sum(axis=0))).ravel()
-    keep = norms > 1e-12  # nodes fixed by the odd reflection carry no odd field
-    t = (t[:, keep] @ sp.diags(1.0 / norms[keep])).tocsr()
+    t, _ = parity_basis(mirrors)
     if parity_z == -1.0 and parity_y == 1.0:
         # the reductions rely on the load lying in this class: check it
         s = fluid.S.toarray()
