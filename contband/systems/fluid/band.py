@@ -62,7 +62,6 @@ from contband.systems.fluid.domain import (
     fluid_domain,
     fluid_modes,
     modal_basis,
-    static_flexibility,
     unit_added_mass,
 )
 from contband.systems.fluid.domain import GRADED as GRADED  # the old path
@@ -339,7 +338,10 @@ class BandInAir(System):
         if truncated and self.p["static_correction"] == "yes":
             # residual flexibility S^T (H^+ - Phi Theta^-1 Phi^T) S
             kept = self._sigma.T @ (self._sigma / theta[:, None])
-            self._static = static_flexibility(self.fluid.H, S) - kept
+            # S^T H^+ S is the added mass per unit density (of the half model: / symmetry)
+            flex = np.zeros((self._n_s, self._n_s))
+            flex[np.ix_(self._wcols, self._wcols)] = unit_added_mass(self._key) / self._sym
+            self._static = flex - kept
         ix = np.ix_(self._wcols, self._wcols)
         self._sigma_w = np.ascontiguousarray(self._sigma[:, self._wcols])
         self._static_w = None if self._static is None else self._static[ix]

@@ -289,18 +289,3 @@ def unit_added_mass(key) -> np.ndarray:
     mesh, fl = fluid_domain(*key)
     return static_added_mass(fl, mesh, 1.0) * mesh.symmetry_factor
 
-
-def static_flexibility(H, S) -> np.ndarray:
-    """:math:`S^TH^+S`, the air's static flexibility at the band.
-
-    The modal model's static correction subtracts the kept modes' part. :math:`H^+` by
-    grounding one node: exact, because :math:`S^T1 = 0` (a uniform pressure loads both
-    faces of the band equally).
-    """
-    h = H.tolil()
-    h[0, :] = 0.0
-    h[:, 0] = 0.0
-    h[0, 0] = 1.0
-    rhs = S.toarray()
-    rhs[0] = 0.0
-    return np.asarray(S.T @ spla.splu(h.tocsc()).solve(rhs))
