@@ -14,9 +14,14 @@ thread, medians:
 * the whole evaluation before and after (``build`` + solve + eigenproblem);
 * ``dF/F``: the relative difference of F(V = 0) between the two solves, and the LU nonzeros.
 
-Run from the repository root (about 4 minutes at load 2; ``--quick``: levels 1-2 only)::
+``--orders``: the fill-reducing orders on the new solve's matrix (the loaded symmetry class
+of graded level 3, half model, z_extent 0.0948): LU nonzeros and factorization times of
+nested dissection (:mod:`contband.systems.fluid.ordering`) against SuperLU's
+``MMD_AT_PLUS_A`` and ``COLAMD``.
 
-    nice -n 10 python studies/benchmarks/bench_static_added_mass.py [--repeats 3]
+Run from the repository root (about 10 minutes at load 3; ``--quick``: levels 1-2 only)::
+
+    nice -n 10 python studies/benchmarks/bench_static_added_mass.py [--repeats 3] [--orders]
 """
 
 from __future__ import annotations
@@ -98,10 +103,41 @@ def _f0(band, w_cols, ma):
     return f0_of_added_mass(full[np.ix_(w, w)], s)
 
 
+def orders(repeats: int) -> None:
+    """LU fill and factorization time of three orders of the class system (graded L3)."""
+    from contband.systems.fluid.acoustic import _static_system
+    from contband.systems.fluid.ordering import nested_dissection
+
+    band = BandInAir(mesh_level=3, half_model="yes", slit_edges="single", z_extent=0.0948)
+    h, _, ijk = _static_system(band.mesh, band.fluid.H, band.fluid.S,
+                               np.zeros(band.n_fluid, dtype=bool))
+    o = nested_dissection(ijk)
+    sym = dict(diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    variants = {
+        "nested dissection": lambda: spla.splu(h[o][:, o].tocsc(), permc_spec="NATURAL", **sym),
+        "MMD_AT_PLUS_A": lambda: spla.splu(h.tocsc(), permc_spec="MMD_AT_PLUS_A", **sym),
+        "COLAMD (pivoting)": lambda: spla.splu(h.tocsc()),
+    }
+    times = {k: [] for k in variants}
+    fill = {}
+    for _ in range(repeats):
+        for k, fn in variants.items():
+            lu, t = _timed(fn)
+            times[k].append(t)
+            fill[k] = lu.L.nnz + lu.U.nnz
+    base = statistics.median(times["nested dissection"])
+    print(f"class system of graded L3 (half, z_extent 0.0948): {h.shape[0]} unknowns")
+    for k in variants:
+        t = statistics.median(times[k])
+        print(f"  {k:20s} LU nonzeros {fill[k] / 1e6:6.2f} M  factorize {t:6.2f} s "
+              f"({t / base:.2f} x nested dissection)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="levels 1 and 2 only")
+    ap.add_argument("--orders", action="store_true", help="also compare the LU orders")
     args = ap.parse_args()
     print(f"load: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} (1, 5 min); "
           f"{args.repeats} repeats, medians, one BLAS thread")
@@ -118,6 +154,8 @@ def main() -> None:
                   f"{r['new']:6.2f} {r['new'] / r['old']:7.3f} {before:11.2f} {after:6.2f} "
                   f"{after / before:6.3f} {abs(r['f_new'] / r['f_old'] - 1):8.1e} "
                   f"{r['d_ma']:8.1e}", flush=True)
+        if args.orders:
+            orders(args.repeats)
     print(f"load after: {os.getloadavg()[0]:.2f}")
 
 
