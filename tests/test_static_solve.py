@@ -131,3 +131,23 @@ def test_nested_dissection_reduces_fill():
     x[order] = nd.solve(b[order])
     assert np.linalg.norm(h @ x - b) < 1e-10 * np.linalg.norm(b)
     assert sp.issparse(h)
+
+
+def test_added_mass_has_the_same_bits_in_every_run():
+    """The per-geometry cache (process-wide) holds a value that no run history changes:
+    recomputed, or computed inside a fresh run (as a reproduce section), the same bits."""
+    from contband._core import scope
+    from contband.systems.fluid.band import BandInAir
+    from contband.systems.fluid.domain import fluid_domain, unit_added_mass
+
+    band = BandInAir(mesh_level=0, half_model="yes", slit_edges="single", z_extent=0.3)
+    first = band.static_added_mass()
+    unit_added_mass.cache_clear()
+    with scope.run(fresh=True):
+        again = BandInAir(mesh_level=0, half_model="yes", slit_edges="single",
+                          z_extent=0.3).static_added_mass()
+    mesh, fl = fluid_domain(*band._key)
+    direct = static_added_mass(fl, mesh, 1.0) * mesh.symmetry_factor * band.p["air_density"]
+    idx = np.asarray(band.string.w_dofs)[fl.string_nodes - 1]
+    assert np.array_equal(first, again)
+    assert np.array_equal(first[np.ix_(idx, idx)], direct)
