@@ -382,8 +382,9 @@ def static_added_mass(
     It is solved in the symmetry class of the load (odd in ``z``, even in ``y``: a
     quarter of the pressures, exact, :func:`_static_system`) by one sparse LU of the SPD
     matrix in nested-dissection order (:mod:`~contband.systems.fluid.ordering`), all
-    string DOFs at once: at 45 745 DOFs (graded level 3, half model) 12 times faster than
-    the whole matrix in SuperLU's default order, with the same added mass to 5e-13.
+    string DOFs at once: at graded level 3 (half model, 45 745 DOFs) in 1/30 to 1/40 of
+    the time of one LU of the whole grounded matrix in SuperLU's default order, the same
+    added mass to 5e-13 (studies/benchmarks/bench_static_added_mass.py).
 
     Parameters
     ----------

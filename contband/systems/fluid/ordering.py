@@ -10,8 +10,9 @@ so the order comes from the nodes' grid indices alone, without a graph partition
 On the air box of the band (:class:`~contband.systems.fluid.mesh.BoxMesh`; the loaded
 symmetry class of graded level 3, half model, 22 470 unknowns) the LU factors have 10.4 M
 nonzeros against 18.7 M in SuperLU's minimum-degree order (``MMD_AT_PLUS_A``) and 28.2 M
-in its default (``COLAMD``), and the factorization is 3 and 5 times faster
-(tests/test_static_solve.py checks the fill on a small box).
+in its default (``COLAMD``), and the factorization is 3.3 and 6.5 times faster
+(studies/benchmarks/bench_static_added_mass.py ``--orders``; tests/test_static_solve.py
+checks the fill on a small box).
 """
 
 from __future__ import annotations
