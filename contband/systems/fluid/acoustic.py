@@ -384,7 +384,8 @@ def static_added_mass(
     matrix in nested-dissection order (:mod:`~contband.systems.fluid.ordering`), all
     string DOFs at once: at graded level 3 (half model, 45 745 DOFs) in 1/30 to 1/40 of
     the time of one LU of the whole grounded matrix in SuperLU's default order, the same
-    added mass to 5e-13 (studies/benchmarks/bench_static_added_mass.py).
+    added mass to 5e-13 (2e-12 with 1.65 cm side margins, where the old solve is the less
+    accurate one; studies/benchmarks/bench_static_added_mass.py and its README).
 
     Parameters
     ----------
