@@ -80,7 +80,7 @@ INNER_FLOORS = {
         ["__init__"],
     ],
     "systems": [
-        ["modal", "fluid.mesh", "fluid.reduced"],       # matrices, no model
+        ["modal", "fluid.mesh", "fluid.reduced", "fluid.ordering"],  # matrices, no model
         ["_base", "fluid.acoustic"],                    # the System protocol; the air's FE
         ["duffing", "coupled_duffing", "subharmonic", "linear", "fluid.__init__",
          "string.rotating_wave", "fluid.domain"],

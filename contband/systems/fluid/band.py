@@ -335,14 +335,12 @@ class BandInAir(System):
         self._delta_diagonal = not np.any(delta - np.diag(np.diag(delta)))
         self._static = None
         truncated = 0 < n_modes < self.n_fluid - 1
-        if truncated and self.p["static_correction"] == "yes":
-            # residual flexibility S^T (H^+ - Phi Theta^-1 Phi^T) S
-            kept = self._sigma.T @ (self._sigma / theta[:, None])
-            # S^T H^+ S is the added mass per unit density (of the half model: / symmetry)
-            flex = np.zeros((self._n_s, self._n_s))
-            flex[np.ix_(self._wcols, self._wcols)] = unit_added_mass(self._key) / self._sym
-            self._static = flex - kept
         ix = np.ix_(self._wcols, self._wcols)
+        if truncated and self.p["static_correction"] == "yes":
+            # residual flexibility S^T (H^+ - Phi Theta^-1 Phi^T) S; S^T H^+ S is the
+            # added mass per unit density (of the half model: / symmetry)
+            self._static = -(self._sigma.T @ (self._sigma / theta[:, None]))
+            self._static[ix] += unit_added_mass(self._key) / self._sym
         self._sigma_w = np.ascontiguousarray(self._sigma[:, self._wcols])
         self._static_w = None if self._static is None else self._static[ix]
 
