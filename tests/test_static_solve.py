@@ -151,3 +151,23 @@ def test_added_mass_has_the_same_bits_in_every_run():
     idx = np.asarray(band.string.w_dofs)[fl.string_nodes - 1]
     assert np.array_equal(first, again)
     assert np.array_equal(first[np.ix_(idx, idx)], direct)
+
+
+@pytest.mark.parametrize("kw", [dict(mesh_level=1), dict(mesh_level=1, half_model="yes"),
+                                dict(mesh_level=1, fluid_mesh="paper", slit_edges="single")])
+def test_band_added_mass_factorizes_only_the_loaded_class(kw, monkeypatch):
+    """The speed of the band's added mass rests on the class reduction: the one LU it
+    makes has a quarter (a half in a half model) of the pressures, not all of them."""
+    import contband.systems.fluid.acoustic as acoustic
+    from contband.systems.fluid.band import BandInAir
+    from contband.systems.fluid.domain import fluid_domain
+
+    band = BandInAir(**kw)
+    mesh, fl = fluid_domain(*band._key)
+    sizes = []
+    real = acoustic.spla.splu
+    monkeypatch.setattr(acoustic.spla, "splu", lambda a, **o: sizes.append(a.shape[0])
+                        or real(a, **o))
+    static_added_mass(fl, mesh, 1.0)
+    share = 0.5 if mesh.symmetric_half else 0.25
+    assert len(sizes) == 1 and abs(sizes[0] / fl.n_fluid - share) < 0.03, sizes
