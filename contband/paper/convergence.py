@@ -26,6 +26,7 @@ from contband.paper.context import Context
 from contband.paper.results import Section, Value, markdown_table
 from contband.references import kirchhoff_carrier_frequency
 from contband.systems.fluid.band import BandInAir
+from contband.systems.fluid.domain import fluid_size
 from contband.systems.fluid.linear_air import linear_frequency
 
 #: F(V = 0) of the converged fluid: two single-edge (exact slit) families extrapolated to
@@ -58,12 +59,15 @@ def fluid_level(layout: str, level: int, slit_edges: str = "doubled") -> tuple[f
     number of elements across the band: every graded level, even paper levels).
     """
     t0 = time.perf_counter()
-    full = BandInAir(mesh_level=level, fluid_mesh=layout, slit_edges=slit_edges)
     across = (8 * level if layout == "graded" else level) if level else 1
     if slit_edges == "single":
         across *= 2 if layout == "paper" or level == 0 else 1
-    band = full.with_params(half_model="yes") if level and across % 2 == 0 else full
-    return f0_incompressible(band), full.n_fluid, time.perf_counter() - t0
+    half = "yes" if level and across % 2 == 0 else "no"
+    band = BandInAir(mesh_level=level, fluid_mesh=layout, slit_edges=slit_edges,
+                     half_model=half)
+    # the full model's DOFs counted, not built (its mesh is twice the half model's)
+    n_full = fluid_size(dict(band.p, half_model="no"))
+    return f0_incompressible(band), n_full, time.perf_counter() - t0
 
 
 def _backbone_at(system, harmonics, amplitude=0.01, max_points=60):
