@@ -30,14 +30,14 @@ def register(sub) -> None:
                     f"(load {EXPECTED['load']}, 2 workers; several times faster idle); "
                     f"--quick {EXPECTED['quick'] // 60} min there (coarse: a first look); "
                     f"--full: the paper's 34 speeds under the accuracy contract and the "
-                    f"finest meshes of the convergence studies (37 min measured at load "
-                    f"1.3-3.5).")
+                    f"finest meshes of the convergence studies (11 min measured at load "
+                    f"1.3-2.4).")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--quick", action="store_const", dest="mode", const="quick",
                    help="coarse meshes and few speeds (a first look) instead of the default "
                         "resolution")
     g.add_argument("--full", action="store_const", dest="mode", const="full",
-                   help="the finest resolution (37 min measured) instead of the default "
+                   help="the finest resolution (11 min measured) instead of the default "
                         "one")
     p.add_argument("--out", default="reproduce", metavar="DIR",
                    help="output folder: report.md, figures, reproduce.h5 (default: "

@@ -266,7 +266,7 @@ def _text(cfg, runs, levels, direct, rows5, system) -> list[str]:
         "**Table 1.** " + (
             f"Our full model takes {full.cpu:.3g} s, the direct condensation (the paper's "
             f"decomposed procedure) {d['cpu_total']:.3g} s"
-            + (" (extrapolated per point)" if d["extrapolated"] else "")
+            + (" (extrapolated per residual evaluation)" if d["extrapolated"] else "")
             + f", the modal model {runs[('modal', 'none')].cpu:.3g} s and the reduced basis "
             f"{(runs.get(('decomposed', 'none')) or runs[('reference', 'none')]).cpu:.3g} s. "
             "The paper's ordering decomposed ≫ modal (862 against 84 s) is the direct "

@@ -103,7 +103,7 @@ def reproduce(mode: str = "default", out="reproduce", *, sections: Sequence[str]
     ----------
     mode
         "quick" (about a minute), "default" (within 10 minutes on 2 cores) or "full"
-        (converged resolution, 37 minutes on 2 cores at load 1.3-3.5).
+        (converged resolution, 11 minutes on 2 cores at load 1.3-2.4).
     out
         Output folder (created).
     sections
