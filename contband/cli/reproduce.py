@@ -26,9 +26,9 @@ def register(sub) -> None:
         "reproduce", help="reproduce [KL09]: report.md with every quoted number beside "
                           "ours, the figures (Figs. 2-9, Table 1) and an archive",
         description=f"Reproduce Koivurova & Laukkanen (2009). Default: measured "
-                    f"{EXPECTED['default'] // 60} min on 2 cores shared with other jobs "
-                    f"(load {EXPECTED['load']}, 2 workers; several times faster idle); "
-                    f"--quick {EXPECTED['quick'] // 60} min there (coarse: a first look); "
+                    f"{EXPECTED['default'] / 60:.1f} min on 2 cores (load "
+                    f"{EXPECTED['load']}, 2 workers; longer when other jobs share the "
+                    f"cores); --quick {EXPECTED['quick']} s there (coarse: a first look); "
                     f"--full: the paper's 34 speeds under the accuracy contract and the "
                     f"finest meshes of the convergence studies (11 min measured at load "
                     f"1.3-2.4).")

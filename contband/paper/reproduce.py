@@ -40,12 +40,11 @@ from contband.paper.results import Section
 #: Sections in the order of the paper (module names of :mod:`contband.paper`).
 SECTIONS = ("linear", "formulations", "surfaces", "supercritical", "loading", "harmonics",
             "convergence", "domain")
-#: Wall time [s] with 2 workers on 2 cores shared with five other jobs, measured 2026-12-24:
-#: quick 389 s (load average 9), default 1245 s (load average 5-10, 2438 s at 12); an idle
-#: machine is several times faster
-#: (the longest worker of the default run, the formulations section's two fully coupled
-#: curves AB, needs 101 s and 110 s of CPU). The CLI's help quotes them.
-EXPECTED = {"quick": 390, "default": 1245, "load": "5-10"}
+#: Wall time [s] with 2 workers on 2 cores and no other job (load average 1-2, the run's
+#: own), measured 2026-12-24: quick 55 s, default 214 s (a fresh clone); with other jobs
+#: on the cores it grows with the load (default 1245 s at load 5-10, 2438 s at 12). The
+#: CLI's help quotes them.
+EXPECTED = {"quick": 55, "default": 214, "load": "1-2"}
 ARCHIVE, REPORT, VALUES = "reproduce.h5", "report.md", "values.json"
 
 
