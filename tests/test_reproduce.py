@@ -270,3 +270,17 @@ def test_context_map_runs_independent_cases_by_name_and_stops_on_a_failure(tmp_p
         ctx.map("study", [("12 el.", p1_string_frequency, {"n_elements": 12}),
                           ("0 el.", p1_string_frequency, {"n_elements": 0})])
     assert ctx.map("study", []) == {}
+
+
+def test_the_interrupt_line_names_only_what_the_run_kept(tmp_path):
+    """The archive is written with the first branch: a run interrupted after sections
+    without branches (or before any) does not claim one."""
+    from contband.cli.reproduce import _kept
+
+    assert _kept(tmp_path) == "no section finished; run the command again"
+    (tmp_path / "report.md").write_text("# report")
+    assert _kept(tmp_path) == (f"{tmp_path}/report.md keeps the sections that finished; "
+                               "run the command again for the others")
+    (tmp_path / "reproduce.h5").write_bytes(b"")
+    assert _kept(tmp_path).startswith(f"{tmp_path}/report.md and {tmp_path}/reproduce.h5 "
+                                      "keep the sections that finished")

@@ -73,8 +73,7 @@ def run(args) -> int:
     from contband.io.files import check_space
 
     check_space(Path(args.out) / "reproduce.h5", option="--out")  # before the folder exists
-    on_interrupt(lambda: f"{args.out}/report.md and {args.out}/reproduce.h5 keep the "
-                         f"sections that finished; run the command again for the others")
+    on_interrupt(lambda: _kept(Path(args.out)))
     with executor_from_args(args) as execution:
         done = reproduce(
             args.mode, args.out, sections=sections, execution=execution, force=args.force,
@@ -84,3 +83,16 @@ def run(args) -> int:
         print(f"contband: error: section {name} did not finish: {why}", file=sys.stderr)
     print(f"wrote {done.report}")
     return 1 if done.failures else 0
+
+
+def _kept(out) -> str:
+    """The interrupt line's account of what the run in ``out`` keeps.
+
+    The report, and the archive once a section archived a branch (it is written with the
+    first one).
+    """
+    kept = [str(out / name) for name in ("report.md", "reproduce.h5") if (out / name).exists()]
+    if not kept:
+        return "no section finished; run the command again"
+    return (" and ".join(kept) + (" keep" if len(kept) > 1 else " keeps")
+            + " the sections that finished; run the command again for the others")
