@@ -61,6 +61,7 @@ from contband.systems.fluid.domain import (
     condensation_basis,
     fluid_domain,
     fluid_modes,
+    inapplicable,
     modal_basis,
     unit_added_mass,
 )
@@ -102,11 +103,8 @@ class BandInAir(System):
                      p["z_extent"], p["mesh_level"], p["grading"], p["half_model"] == "yes",
                      p["sound_speed"], p["radiation"], p["slit_edges"], p["fluid_mesh"])
         self.mesh, self.fluid = fluid_domain(*self._key)
-        if p["formulation"] == "modal" and p["n_modes"] > self.n_fluid - 1:
-            # the mesh has no more modes (n_fluid - 1 and more mean all of them)
-            raise ParameterError(f"n_modes must be 0 (all) or an integer >= 1 and <= "
-                                 f"{self.n_fluid - 1} (the fluid DOFs of mesh_level = "
-                                 f"{p['mesh_level']} minus one), got {p['n_modes']}")
+        if why := inapplicable(p, self.n_fluid):  # what needs the mesh's size
+            raise ParameterError(why)
         s = self.string
         # fluid nodes of the string's interior transverse DOFs; a half model carries half
         # of the band: loads and added masses double (symmetry factor)
@@ -163,6 +161,8 @@ class BandInAir(System):
         g = self.p["grading"]
         if 0.0 < g < 1.0:
             raise ParameterError(f"grading must be 0 (the mesh family's own) or >= 1, got {g}")
+        if why := inapplicable(self.p):  # a parameter without effect, before the mesh
+            raise ParameterError(why)
 
     # -- sizes ---------------------------------------------------------------------------
     @property

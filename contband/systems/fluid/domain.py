@@ -75,6 +75,53 @@ FLUID_PARAMETERS = (
 )
 
 
+#: Where the fluid parameters without effect elsewhere act: ``(name, applies, where)``,
+#: ``applies(p)`` true when ``name`` enters the model of the parameters ``p`` and
+#: ``where`` saying so for the message. :func:`inapplicable` refuses a value other than
+#: the default where ``applies`` is false (a default never: it is what the model does
+#: anyway, and copies, pickles and archives carry every value).
+APPLICABILITY = (
+    ("n_modes", lambda p: p["formulation"] == "modal", ("formulation = modal", "formulation")),
+    ("modal_damping", lambda p: p["formulation"] == "modal",
+     ("formulation = modal", "formulation")),
+    # the projected damping is the radiation condition's; with none it is zero
+    ("modal_damping", lambda p: p["radiation"] != "none",
+     ("radiation other than none (the damping it approximates is the radiation "
+      "condition's)", "radiation")),
+    ("static_correction", lambda p: p["formulation"] == "modal",
+     ("formulation = modal", "formulation")),
+    ("static_correction", lambda p: p["n_modes"] >= 1,
+     ("a truncated mode set (n_modes >= 1; 0 = all modes)", "n_modes")),
+    ("fluid_solver", lambda p: p["formulation"] == "decomposed",
+     ("formulation = decomposed", "formulation")),
+    # level 0 is one coarse test mesh for both families
+    ("fluid_mesh", lambda p: p["mesh_level"] >= 1, ("mesh_level >= 1", "mesh_level")),
+)
+
+
+def inapplicable(p, n_fluid: int | None = None) -> str | None:
+    """The one-line refusal of a fluid parameter set where it has no effect, or ``None``.
+
+    ``p`` holds every parameter (validated). Only a value other than the parameter's
+    default is refused (:data:`APPLICABILITY`); the first such parameter is named. With
+    the mesh's pressure DOFs ``n_fluid`` (known once it is built), also a mode count the
+    mesh does not have and ``static_correction`` on all of its modes.
+    """
+    defaults = {par.name: par.default for par in FLUID_PARAMETERS}
+    for name, applies, (where, given) in APPLICABILITY:
+        if p[name] != defaults[name] and not applies(p):
+            return f"{name} = {p[name]} applies only with {where}; got {given} = {p[given]}"
+    if n_fluid is None or p["formulation"] != "modal":
+        return None
+    if p["n_modes"] > n_fluid - 1:  # n_fluid - 1 modes are all of them
+        return (f"n_modes must be 0 (all) or an integer >= 1 and <= {n_fluid - 1} (the fluid "
+                f"DOFs of mesh_level = {p['mesh_level']} minus one), got {p['n_modes']}")
+    if p["static_correction"] != "yes" and p["n_modes"] == n_fluid - 1:
+        return (f"static_correction = {p['static_correction']} applies only with a truncated "
+                f"mode set (1 <= n_modes < {n_fluid - 1}, the fluid DOFs minus one); got "
+                f"n_modes = {p['n_modes']}")
+    return None
+
 #: Graded family (``fluid_mesh="graded"``) at level 1: margin elements along x, elements
 #: across the full band width, across one y margin, above/below the band; edge grading of
 #: the band (centre/edge element width) and the margin grading.
