@@ -94,9 +94,14 @@ APPLICABILITY = (
      ("a truncated mode set (n_modes >= 1; 0 = all modes)", "n_modes")),
     ("fluid_solver", lambda p: p["formulation"] == "decomposed",
      ("formulation = decomposed", "formulation")),
-    # level 0 is one coarse test mesh for both families
-    ("fluid_mesh", lambda p: p["mesh_level"] >= 1, ("mesh_level >= 1", "mesh_level")),
 )
+# Not listed, because they act everywhere: grading (the margins of both families and of
+# level 0), slit_edges, half_model, radiation (every formulation's D; a half model drops
+# only the y- face, its symmetry plane), sound_speed. fluid_mesh = paper at mesh_level 0
+# is what is built (level 0 is one coarse mesh of the paper's layout: one element across
+# the band, grading 3); the default graded is the one without effect there.
+# air_density = 0 leaves every fluid parameter without effect, and is accepted: it is
+# continued from 0 (vacuum to air).
 
 
 def inapplicable(p, n_fluid: int | None = None) -> str | None:
