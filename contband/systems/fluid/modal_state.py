@@ -120,10 +120,14 @@ class ModalStateBand(System):
                 f"a modal state model needs a BandInAir, got {type(band).__name__}")
         params = dict(band.p)
         if band.formulation != "modal":
+            # the decomposed band's solver has no effect on a modal one (refused there)
             params.update(modal_damping="full", static_correction="yes",
+                          fluid_solver=BandInAir.parameter("fluid_solver").default,
                           n_modes=DEFAULT_STATE_MODES if n_modes is None else n_modes)
         elif n_modes is not None:
             params["n_modes"] = n_modes  # checked with the parameters
+            if n_modes == 0:  # all modes: nothing to correct (the same model either way)
+                params["static_correction"] = "yes"
         params["formulation"] = "modal"
         known = {p.name for p in cls.parameters}
         return cls(**{k: v for k, v in params.items() if k in known})
