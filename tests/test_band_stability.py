@@ -250,8 +250,9 @@ BACKBONE_STEP = cb.StepOptions(ds=0.3, ds_min=1e-6, ds_max=1.0)
 def damped_backbone(request):
     """The band with radiation and structural damping: its backbone with stability."""
     with threadpool_limits(1):
+        modes = {"n_modes": 10} if request.param == "modal" else {}  # modal only
         band = BandInAir(radiation="all", damping=0.002, formulation=request.param,
-                         n_modes=10, **COARSE)
+                         **modes, **COARSE)
         return request.param, band, cb.backbone(band, (0.0, 0.008), harmonics=4,
                                                 stability=True, step=BACKBONE_STEP)
 
@@ -259,7 +260,7 @@ def damped_backbone(request):
 def test_backbone_stability_in_air(damped_backbone):
     form, band, damped = damped_backbone
     step = BACKBONE_STEP
-    kw = dict(formulation=form, n_modes=10, **COARSE)
+    kw = dict(formulation=form, **({"n_modes": 10} if form == "modal" else {}), **COARSE)
     # closed box, no damping: a conservative family, multipliers on the unit circle
     # the decomposed orbit is not an exact solution of the truncated state model: its
     # trivial multipliers are off +1 by up to 0.024 (measured), which is reported
