@@ -1529,6 +1529,27 @@ EDGE_API = [
         _string(), [0.1], harmonics=5, h_range=(4, 8)), "h_range applies to"),
     ("surface harmonics=5 h_max=8", lambda: cb.surface(_string(), [0.1], harmonics=5, h_max=8),
      "h_max (the harmonic budget)"),
+    # band parameters without effect in the chosen formulation (issue 16's follow-up)
+    ("BandInAir full n_modes=20", lambda: cb.BandInAir(formulation="full", n_modes=20),
+     "n_modes = 20 applies only with formulation = modal; got formulation = full"),
+    ("BandInAir decomposed modal_damping", lambda: cb.BandInAir(
+        modal_damping="diagonal", radiation="all"),
+     "modal_damping = diagonal applies only with formulation = modal; got formulation = "
+     "decomposed"),
+    ("BandInAir modal diagonal without radiation", lambda: cb.BandInAir(
+        formulation="modal", n_modes=10, modal_damping="diagonal"),
+     "modal_damping = diagonal applies only with radiation other than none"),
+    ("BandInAir modal all modes static_correction=no", lambda: cb.BandInAir(
+        formulation="modal", static_correction="no"),
+     "static_correction = no applies only with a truncated mode set (n_modes >= 1; 0 = all "
+     "modes); got n_modes = 0"),
+    ("BandInAir modal fluid_solver=direct", lambda: cb.BandInAir(
+        formulation="modal", fluid_solver="direct"),
+     "fluid_solver = direct applies only with formulation = decomposed; got formulation = "
+     "modal"),
+    ("BandInAir.with_params away from modal", lambda: cb.BandInAir(
+        mesh_level=0, formulation="modal", n_modes=8).with_params(formulation="full"),
+     "n_modes = 8 applies only with formulation = modal; got formulation = full"),
 ]
 
 EDGE_CLI = [
@@ -1557,6 +1578,15 @@ EDGE_CLI = [
     (["backbone", "duffing", "--plot", "p"], "--plot p: the extension must be one of"),
     (["response", "duffing", "--set", "force=0.1", "--plot", "p"],
      "--plot p: the extension must be one of"),
+    # band parameters without effect in the chosen formulation
+    (["modes", "band", "--set", "formulation=full", "--set", "fluid_solver=direct"],
+     "fluid_solver = direct applies only with formulation = decomposed; got formulation = "
+     "full"),
+    (["backbone", "band", "--set", "static_correction=no"],
+     "static_correction = no applies only with formulation = modal; got formulation = "
+     "decomposed"),
+    (["response", "band", "--set", "force=0.5", "--set", "n_modes=40"],
+     "n_modes = 40 applies only with formulation = modal; got formulation = decomposed"),
 ]
 
 
@@ -1577,6 +1607,10 @@ def test_no_false_refusals_at_the_edges(capsys):
     assert cb.VacuumString(n_elements=np.int64(6), velocity=1).p["n_elements"] == 6
     assert cb.VacuumString(n_elements=6.0).p["n_elements"] == 6
     assert cb.VacuumString(strain="moderate").p["strain"] == "moderate"
+    # a band parameter named at its default, where it has no effect: accepted
+    band = cb.BandInAir(mesh_level=0, formulation="full", n_modes=0, fluid_solver="reduced",
+                        modal_damping="full", static_correction="yes")
+    assert band.with_params(velocity=0.5).formulation == "full"
     assert cb.NewtonOptions(max_iter=1000).max_iter == 1000
     assert cb.StepOptions(max_points=10_000_000).max_points == 10_000_000
     assert cb.HarmonicControl(h_start=512, h_min=512, h_max=512, tol=None).h_max == 512
