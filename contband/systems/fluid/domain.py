@@ -63,14 +63,15 @@ FLUID_PARAMETERS = (
                   "single (exact slit geometry, the jump vanishes at the edges)",
               kind="choice", choices=("doubled", "single")),
     Parameter("n_modes", 0, "-", "fluid modes of the modal formulation (0 = all; at most "
-              "the mesh's fluid DOFs - 1)", lower=0, upper=10_000_000, kind="int"),
-    Parameter("modal_damping", "full", doc="projected radiation damping", kind="choice",
-              choices=("full", "diagonal")),
-    Parameter("static_correction", "yes", doc="residual flexibility of truncated modes",
-              kind="choice", choices=("yes", "no")),
+              "the mesh's fluid DOFs - 1; modal only)", lower=0, upper=10_000_000, kind="int"),
+    Parameter("modal_damping", "full", doc="projected radiation damping (modal with "
+              "radiation only)", kind="choice", choices=("full", "diagonal")),
+    Parameter("static_correction", "yes", doc="residual flexibility of truncated modes (modal "
+              "with n_modes >= 1 only)", kind="choice", choices=("yes", "no")),
     Parameter("fluid_solver", "reduced",
               doc="decomposed condensation: reduced (certified reduced basis, residual "
-                  "<= 1e-8) or direct (one sparse LU per harmonic and frequency)",
+                  "<= 1e-8) or direct (one sparse LU per harmonic and frequency); "
+                  "decomposed only",
               kind="choice", choices=("reduced", "direct")),
 )
 
