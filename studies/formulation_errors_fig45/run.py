@@ -7,8 +7,9 @@ labelled ``UA``, located to the continuation's tolerance); the k-th crossing of 
 on one curve is compared with the k-th crossing on the full model's curve, before and
 after the folds. The error is 100 (F_model - F_full) / F_full, with no interpolation.
 
-Fig. 4: decomposed, modal (all modes, full projected damping), modal (diagonal damping,
-[KL09] Eq. 23), each with radiation none and all. Fig. 5: modal with truncated mode sets
+Fig. 4: decomposed, modal (all modes, full projected damping), each with radiation none
+and all, and modal (diagonal damping, [KL09] Eq. 23) with radiation all (without
+radiation there is no damping to approximate). Fig. 5: modal with truncated mode sets
 with and without the static correction (radiation none).
 
 Usage: ``python studies/formulation_errors_fig45/run.py [--level L] [--smoke]`` (level 1,
@@ -70,7 +71,10 @@ def run(level=1, f_range=F_RANGE, modes=MODES, fig4=FIG4, radiations=("none", "a
         amps = levels(level, f_range, rad)
         ref = curve(level, f_range, f"full_{rad}", amps, formulation="full", radiation=rad)
         branches.append(ref)
-        models = [(n, p) for n, p in fig4]
+        # without radiation there is no damping matrix to approximate (D = 0): the diagonal
+        # modal damping has no effect there and is refused
+        models = [(n, p) for n, p in fig4
+                  if not (rad == "none" and p.get("modal_damping") == "diagonal")]
         if rad == "none":
             for m in modes:
                 for sc in ("yes", "no"):
