@@ -63,17 +63,70 @@ FLUID_PARAMETERS = (
                   "single (exact slit geometry, the jump vanishes at the edges)",
               kind="choice", choices=("doubled", "single")),
     Parameter("n_modes", 0, "-", "fluid modes of the modal formulation (0 = all; at most "
-              "the mesh's fluid DOFs - 1)", lower=0, upper=10_000_000, kind="int"),
-    Parameter("modal_damping", "full", doc="projected radiation damping", kind="choice",
-              choices=("full", "diagonal")),
-    Parameter("static_correction", "yes", doc="residual flexibility of truncated modes",
-              kind="choice", choices=("yes", "no")),
+              "the mesh's fluid DOFs - 1; modal only)", lower=0, upper=10_000_000, kind="int"),
+    Parameter("modal_damping", "full", doc="projected radiation damping (modal with "
+              "radiation only)", kind="choice", choices=("full", "diagonal")),
+    Parameter("static_correction", "yes", doc="residual flexibility of truncated modes (modal "
+              "with n_modes >= 1 only)", kind="choice", choices=("yes", "no")),
     Parameter("fluid_solver", "reduced",
               doc="decomposed condensation: reduced (certified reduced basis, residual "
-                  "<= 1e-8) or direct (one sparse LU per harmonic and frequency)",
+                  "<= 1e-8) or direct (one sparse LU per harmonic and frequency); "
+                  "decomposed only",
               kind="choice", choices=("reduced", "direct")),
 )
 
+
+#: Where the fluid parameters without effect elsewhere act: ``(name, applies, where)``,
+#: ``applies(p)`` true when ``name`` enters the model of the parameters ``p`` and
+#: ``where`` saying so for the message. :func:`inapplicable` refuses a value other than
+#: the default where ``applies`` is false (a default never: it is what the model does
+#: anyway, and copies, pickles and archives carry every value).
+APPLICABILITY = (
+    ("n_modes", lambda p: p["formulation"] == "modal", ("formulation = modal", "formulation")),
+    ("modal_damping", lambda p: p["formulation"] == "modal",
+     ("formulation = modal", "formulation")),
+    # the projected damping is the radiation condition's; with none it is zero
+    ("modal_damping", lambda p: p["radiation"] != "none",
+     ("radiation other than none (the damping it approximates is the radiation "
+      "condition's)", "radiation")),
+    ("static_correction", lambda p: p["formulation"] == "modal",
+     ("formulation = modal", "formulation")),
+    ("static_correction", lambda p: p["n_modes"] >= 1,
+     ("a truncated mode set (n_modes >= 1; 0 = all modes)", "n_modes")),
+    ("fluid_solver", lambda p: p["formulation"] == "decomposed",
+     ("formulation = decomposed", "formulation")),
+)
+# Not listed, because they act everywhere: grading (the margins of both families and of
+# level 0), slit_edges, half_model, radiation (every formulation's D; a half model drops
+# only the y- face, its symmetry plane), sound_speed. fluid_mesh = paper at mesh_level 0
+# is what is built (level 0 is one coarse mesh of the paper's layout: one element across
+# the band, grading 3); the default graded is the one without effect there.
+# air_density = 0 leaves every fluid parameter without effect, and is accepted: it is
+# continued from 0 (vacuum to air).
+
+
+def inapplicable(p, n_fluid: int | None = None) -> str | None:
+    """The one-line refusal of a fluid parameter set where it has no effect, or ``None``.
+
+    ``p`` holds every parameter (validated). Only a value other than the parameter's
+    default is refused (:data:`APPLICABILITY`); the first such parameter is named. With
+    the mesh's pressure DOFs ``n_fluid`` (known once it is built), also a mode count the
+    mesh does not have and ``static_correction`` on all of its modes.
+    """
+    defaults = {par.name: par.default for par in FLUID_PARAMETERS}
+    for name, applies, (where, given) in APPLICABILITY:
+        if p[name] != defaults[name] and not applies(p):
+            return f"{name} = {p[name]} applies only with {where}; got {given} = {p[given]}"
+    if n_fluid is None or p["formulation"] != "modal":
+        return None
+    if p["n_modes"] > n_fluid - 1:  # n_fluid - 1 modes are all of them
+        return (f"n_modes must be 0 (all) or an integer >= 1 and <= {n_fluid - 1} (the fluid "
+                f"DOFs of mesh_level = {p['mesh_level']} minus one), got {p['n_modes']}")
+    if p["static_correction"] != "yes" and p["n_modes"] == n_fluid - 1:
+        return (f"static_correction = {p['static_correction']} applies only with a truncated "
+                f"mode set (1 <= n_modes < {n_fluid - 1}, the fluid DOFs minus one); got "
+                f"n_modes = {p['n_modes']}")
+    return None
 
 #: Graded family (``fluid_mesh="graded"``) at level 1: margin elements along x, elements
 #: across the full band width, across one y margin, above/below the band; edge grading of
