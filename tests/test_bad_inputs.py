@@ -98,13 +98,14 @@ CLI_CASES = [
     (["backbone", "duffing", "--harmonics", "x"], "--harmonics must be 'auto' or an integer"),
     (["backbone", "duffing", "--harmonics", "4.5"], "--harmonics must be 'auto' or an integer"),
     (["backbone", "duffing", "--harmonics", "0"], "--harmonics must be 'auto' or an integer"),
-    (["backbone", "duffing", "--harmonics", "65"], "--harmonics must be 'auto' or an integer"),
+    (["backbone", "duffing", "--harmonics", "513"],
+     "--harmonics must be 'auto' or an integer >= 1 and <= 512, got 513"),
     (["backbone", "duffing", "--harmonics", "-3"], "--harmonics must be 'auto' or an integer"),
     (["backbone", "duffing", "--h-range", "4.5:8"], "--h-range must be two integers"),
     (["backbone", "duffing", "--h-range", "8:4"], "--h-range must be two integers"),
     (["backbone", "duffing", "--h-range", "0:4"], "--h-range must be two integers"),
     (["backbone", "duffing", "--h-range", "4"], "--h-range must be two integers"),
-    (["backbone", "duffing", "--h-range", "4:100"], "--h-range must be two integers"),
+    (["backbone", "duffing", "--h-range", "4:1000"], "--h-range must be two integers"),
     (["backbone", "duffing", "--h-range", "-4:8"], "--h-range must be two integers"),
     (["backbone", "duffing", "--max-points", "0"], "--max-points: must be an integer >= 1"),
     (["backbone", "duffing", "--max-points", "-5"], "--max-points: must be an integer >= 1"),
@@ -612,10 +613,10 @@ NEW_CLI_CASES = [
     (SURF + ["--amplitudes", "-0.001"], "--amplitudes must lie in (0, 0.01]"),
     (SURF + ["--amplitudes", "x"], "--amplitudes must be numbers separated by commas"),
     (SURF + ["--amplitudes", "0.002,0.002"], "--amplitudes lists a value twice"),
-    (SURF + ["--amplitudes", "0.002,nan"], "--amplitudes must be at most 1000 finite"),
+    (SURF + ["--amplitudes", "0.002,nan"], "--amplitudes must be at most 10000 finite"),
     (SURF + ["--amplitudes", ""], "--amplitudes must not be empty"),
-    (SURF + ["--frequencies", "nan"], "--frequencies must be at most 1000 finite"),
-    (SURF + ["--frequencies", "inf"], "--frequencies must be at most 1000 finite"),
+    (SURF + ["--frequencies", "nan"], "--frequencies must be at most 10000 finite"),
+    (SURF + ["--frequencies", "inf"], "--frequencies must be at most 10000 finite"),
     (SURF + ["--frequencies", "-1"], "frequencies must be > 0"),
     (SURF + ["--frequencies", "0"], "frequencies must be > 0"),
     (SURF + ["--frequencies", "0.5,,0.6"], "--frequencies must be numbers separated by"),
@@ -628,7 +629,8 @@ NEW_CLI_CASES = [
     (SURF + ["--mode", "0"], "--mode: must be an integer >= 1"),
     (SURF + ["--mode", "-1"], "--mode: must be an integer >= 1"),
     (SURF + ["--max-points", "0"], "--max-points: must be an integer >= 1"),
-    (SURF + ["--max-points", "10000000"], "at most 1000000"),
+    (SURF + ["--max-points", "10000001"],
+     "--max-points: must be an integer >= 1 and <= 10000000, got '10000001'"),
     (["surface", "string", "--velocities", "0:1:10000", "--max-points", "1000000"],
      "needs about"),
     (SURF + ["--plot", "missing/p.png"], "does not exist"),
@@ -739,7 +741,8 @@ NEW_CLI_CASES = [
      "--fold-at needs --fold-in"),
     (["sweep", "duffing", "--set", "force=0.1", "--parameter", "k", "--values", "1:2",
       "--frequency", "1", "--mode", "1"], "--mode cannot be used with --frequency"),
-    (["backbone", "duffing", "--max-points", "10000000"], "at most 1000000"),
+    (["backbone", "duffing", "--max-points", "10000001"],
+     "--max-points: must be an integer >= 1 and <= 10000000, got '10000001'"),
     (["backbone", "string", "--set", "n_elements=400", "--max-points", "1000000"],
      "needs about"),
     (["backbone", "duffing", "--out", ""], "--out must not be empty"),
@@ -870,13 +873,15 @@ NEW_API_CASES = [
      "stability must be True or False"),
     ("backbone sink=object()", lambda: cb.backbone(_duffing(), (0, 1), sink=object()),
      "sink must be an archive writer"),
-    ("backbone tol=2", lambda: cb.backbone(_duffing(), (0, 1), tol=2), "tol must satisfy 0 <"),
+    ("backbone tol=2", lambda: cb.backbone(_duffing(), (0, 1), tol=2),
+     "tol must be a relative tolerance >= 1e-13 and <= 0.5, got 2"),
     ("backbone tol=0", lambda: cb.backbone(_duffing(), (0, 1), tol=0), "tol must be"),
     ("backbone tol='x'", lambda: cb.backbone(_duffing(), (0, 1), tol="x"), "tol must be"),
     ("backbone tol=nan", lambda: cb.backbone(_duffing(), (0, 1), tol=float("nan")), "tol"),
     ("backbone tol and eps2", lambda: cb.backbone(_duffing(), (0, 1), tol=1e-4, eps2=0.1),
      "not both"),
-    ("backbone eps2=1", lambda: cb.backbone(_duffing(), (0, 1), eps2=1), "eps2 must satisfy"),
+    ("backbone eps2=1", lambda: cb.backbone(_duffing(), (0, 1), eps2=1),
+     "eps2 must be a relative tolerance >= 1e-13 and <= 0.5, got 1"),
     ("backbone name=''", lambda: cb.backbone(_duffing(), (0, 1), name=""),
      "name must be a non-empty string"),
     ("backbone name=3", lambda: cb.backbone(_duffing(), (0, 1), name=3), "name must be"),
@@ -1183,16 +1188,17 @@ CORPUS_CLI = [
     (S6 + ["--amplitude", "0:1e400"], "--amplitude must be two finite numbers"),
     (S6 + ["--amplitude", "0.005"], "--amplitude must be START:END"),
     (S6 + ["--frequencies", "0.5,0.5"], "--frequencies lists a value twice"),
-    (S6[:-2] + ["--h-range", "4:600"], "1 <= HMIN <= HMAX <= 64"),
-    (S6[:-2] + ["--h-range", "0:8"], "1 <= HMIN <= HMAX <= 64"),
+    (S6[:-2] + ["--h-range", "4:600"], "1 <= HMIN <= HMAX <= 512"),
+    (S6[:-2] + ["--h-range", "0:8"], "1 <= HMIN <= HMAX <= 512"),
     (S6[:-2] + ["--h-range", "4.5:8"], "--h-range must be two integers"),
     (S6[:-2] + ["--h-range", "4"], "--h-range must be two integers"),
-    (S6[:-2] + ["--harmonics", "65"], "an integer in 1..64, got 65"),
+    (S6[:-2] + ["--harmonics", "513"], "an integer >= 1 and <= 512, got 513"),
     (S6[:-2] + ["--harmonics", "AUTO"], "--harmonics must be 'auto'"),
     (S6[:-2] + ["--harmonics", "1e3"], "--harmonics must be 'auto'"),
     (S6 + ["--mode", "1000"], "--mode must be between 1 and 10"),
     (S6 + ["--mode", "1.5"], "--mode: must be an integer >= 1, got '1.5'"),
-    (S6 + ["--max-points", "1e3"], "--max-points: must be an integer >= 1, got '1e3'"),
+    (S6 + ["--max-points", "1e3"],
+     "--max-points: must be an integer >= 1 and <= 10000000, got '1e3'"),
     (S6 + ["--workers", "2.0"], "--workers: must be an integer >= 1 and <="),
     (S6 + ["--workers", ""], "--workers: must be an integer >= 1 and <="),
     (S6 + ["--retries", ""], "--retries: must be an integer >= 0 and <= 100"),
@@ -1214,7 +1220,7 @@ CORPUS_CLI = [
     (B6 + ["--analysis", "response", "--set", "force=0.1", "--frequency", "1:1"],
      "--frequency must have START != END"),
     (B6 + ["--mode", "5"], "unrecognized arguments: --mode 5"),
-    (B6 + ["--harmonics", "600"], "an integer in 1..64, got 600"),
+    (B6 + ["--harmonics", "600"], "an integer >= 1 and <= 512, got 600"),
     (B6 + ["--out", "foreign.h5"], "exists and is not a contband archive"),
     (B6[:2] + ["--parameter", "mass", "--values", "-1:1"], "0 < mass <= inf"),
     (B6[:2] + ["--parameter", "mass", "--values", "0:1"], "0 < mass <= inf"),
@@ -1359,7 +1365,8 @@ CORPUS_API = [
     ("Duffing k3=[1]", lambda: cb.Duffing(k3=[1]), "k3 must be a number"),
     ("HarmonicBalance n_harmonics=True", lambda: cb.HarmonicBalance(_duffing(), True),
      "n_harmonics must be an integer"),
-    ("HarmonicControl tol=2", lambda: cb.HarmonicControl(tol=2), "tol must satisfy 0 < tol"),
+    ("HarmonicControl tol=2", lambda: cb.HarmonicControl(tol=2),
+     "tol must be a relative tolerance >= 1e-13 and <= 0.5, got 2"),
     ("Surface.from_tables of a backbone", lambda: cb.Surface.from_tables(cb.load("w.h5")),
      "the archive holds no surface 'surface'"),
 ]
@@ -1601,3 +1608,86 @@ def test_no_false_refusals_at_the_edges(capsys):
     assert main(["backbone", "duffing", "--set", "k3=0.5", "--amplitude", "0.1:0.2",
                  "--max-points", "3", "--quiet"]) == 1  # MAX_POINTS: ran, not refused
     capsys.readouterr()
+
+
+# -- one bound per quantity: the command line and the API refuse at the same value ------------
+def _verify_api(**kw):
+    return cb.verify(cb.backbone(_duffing(), (0.01, 0.5), max_points=3), **kw)
+
+
+def _tasks(n):
+    from contband.execution import Task, run_tasks
+
+    return run_tasks([Task(abs, {"x": -1.0}, f"t{i}") for i in range(n)])
+
+
+_LEVELS = ",".join(f"{0.5 + 1e-5 * i:.5f}" for i in range(10_001))
+#: (quantity, argv, api call, the text both one-line refusals hold)
+SAME_BOUND = [
+    ("harmonics", ["backbone", "duffing", "--harmonics", "513"],
+     lambda: cb.backbone(_duffing(), (0, 1), harmonics=513),
+     "an integer >= 1 and <= 512, got 513"),
+    ("harmonics (HarmonicControl.fixed)", ["response", "duffing", "--set", "force=0.1",
+                                           "--harmonics", "513"],
+     lambda: cb.HarmonicControl.fixed(513), "an integer >= 1 and <= 512, got 513"),
+    ("h_max", ["backbone", "duffing", "--h-max", "513"],
+     lambda: cb.backbone(_duffing(), (0, 1), h_max=513), "an integer >= 1 and <= 512, got"),
+    ("h_range", ["backbone", "duffing", "--h-range", "4:513"],
+     lambda: cb.backbone(_duffing(), (0, 1), h_range=(4, 513)), "<= 512"),
+    ("max_points", ["backbone", "duffing", "--max-points", "10000001"],
+     lambda: cb.backbone(_duffing(), (0, 1), max_points=10_000_001),
+     "must be an integer >= 1 and <= 10000000, got"),
+    ("tol above", ["backbone", "duffing", "--tol", "0.6"],
+     lambda: cb.backbone(_duffing(), (0, 1), tol=0.6),
+     "must be a relative tolerance >= 1e-13 and <= 0.5, got"),
+    ("tol below round-off", ["sweep", "duffing", "--parameter", "k3", "--values", "1:2",
+                             "--tol", "1e-14"],
+     lambda: cb.parameter_continuation(_duffing(), "k3", (1, 2), amplitude=1, tol=1e-14),
+     "must be a relative tolerance >= 1e-13 and <= 0.5, got"),
+    ("eps2", ["response", "duffing", "--set", "force=0.1", "--eps2", "0.7"],
+     lambda: cb.forced_response(_duffing(force=0.1), (0.5, 2), eps2=0.7),
+     "must be a relative tolerance >= 1e-13 and <= 0.5, got"),
+    ("HarmonicControl tol", ["backbone", "duffing", "--tol", "0.9"],
+     lambda: cb.HarmonicControl(tol=0.9), "must be a relative tolerance >= 1e-13 and <= 0.5"),
+    ("verify tol", ["verify", "good.h5", "--tol", "0.7"], lambda: _verify_api(tol=0.7),
+     "must be a relative tolerance >= 1e-13 and <= 0.5, got"),
+    ("verify periods", ["verify", "good.h5", "--periods", "1001"],
+     lambda: _verify_api(periods=1001), "must be an integer >= 1 and <= 1000, got"),
+    ("retries", BAT + ["--retries", "101"],
+     lambda: __import__("contband.execution").execution.run_tasks([], retries=101),
+     "must be an integer >= 0 and <= 100, got"),
+    ("tasks", BAT + ["--count", "10001"], lambda: _tasks(10_001), "10000"),
+    ("surface levels", SURF + ["--frequencies", _LEVELS],
+     lambda: cb.surface(_string(), [0.1], frequencies=[0.5 + 1e-5 * i for i in range(10_001)]),
+     "at most 10000"),
+]
+
+
+@pytest.mark.parametrize("argv, call, needle", [c[1:] for c in SAME_BOUND],
+                         ids=[c[0] for c in SAME_BOUND])
+def test_cli_and_api_refuse_at_the_same_bound(argv, call, needle, corpus_dir, monkeypatch,
+                                              capsys):
+    test_cli_corpus_of_malformed_values(argv, needle, corpus_dir, monkeypatch, capsys)
+    test_api_bad_input_everywhere(call, needle, corpus_dir, monkeypatch)
+
+
+def test_the_command_line_uses_the_analyses_bounds():
+    """Each bound is defined once, where its quantity lives, and the CLI takes it from there."""
+    from contband.analyses import harmonic_control, limits, verify
+    from contband.cli import _common, _execution
+    from contband.cli import verify as cli_verify
+    from contband.continuation import options
+    from contband.discretizations import harmonic_balance
+    from contband.execution import MAX_RETRIES, MAX_TASKS
+
+    assert _common.MAX_HARMONICS is harmonic_balance.MAX_HARMONICS == 512
+    assert harmonic_control.MAX_HARMONICS is limits.MAX_HARMONICS is _common.MAX_HARMONICS
+    assert _common.MAX_POINTS is options.MAX_POINTS == 10_000_000
+    assert _common.TOL_RANGE is harmonic_control.TOL_RANGE
+    assert _execution.MAX_RETRIES is MAX_RETRIES and _common.MAX_TASKS is MAX_TASKS
+    assert cli_verify.MAX_PERIODS is verify.MAX_PERIODS
+    # the largest values are accepted on both sides
+    assert _common.parse_harmonics("512") == 512 and _common.parse_h_range("4:512") == (4, 512)
+    assert _common.max_points("10000000") == 10_000_000
+    assert _common.tolerance("0.5") == 0.5 and _common.tolerance("1e-13") == 1e-13
+    assert cb.HarmonicControl(tol=0.5).tol == 0.5 and cb.HarmonicControl.kl09(1e-13).tol == 1e-13

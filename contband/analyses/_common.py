@@ -10,7 +10,7 @@ from contband._core import checks
 from contband._core.checks import integer, number
 from contband._core.errors import ContbandWarning, ParameterError
 from contband._core.resources import available_memory, format_bytes, require_memory
-from contband.analyses.limits import MAX_HARMONICS
+from contband.analyses.harmonic_control import MAX_HARMONICS, check_tolerance
 from contband.analyses.tracer import DEFAULT_TOL, HarmonicControl
 from contband.continuation.options import MAX_POINTS, NewtonOptions, StepOptions
 
@@ -264,8 +264,8 @@ def _sink(name, value):
 CHECKS = {
     "system": _system,
     "harmonics": _harmonics,
-    "tol": lambda n, v: checks.optional(checks.tolerance, n, v),
-    "eps2": lambda n, v: checks.optional(checks.tolerance, n, v),
+    "tol": lambda n, v: checks.optional(check_tolerance, n, v),
+    "eps2": lambda n, v: checks.optional(check_tolerance, n, v),
     "h_range": _h_range,
     "mode": lambda n, v: checks.optional(integer, n, v, 1),
     "ref_dof": lambda n, v: checks.optional(integer, n, v, 0),

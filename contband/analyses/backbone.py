@@ -63,8 +63,9 @@ def backbone(
         frequency, amplitude and Fourier coefficients below ``tol``), a fixed integer, or
         a :class:`~contband.analyses.harmonic_control.HarmonicControl` with every setting.
     tol
-        Accuracy tolerance (default 1e-4; docs/theory.md §5). With a fixed count, a given
-        ``tol`` checks and flags every point (``tolerance_met``, ``accuracy_flag``).
+        Accuracy tolerance, 1e-13 to 0.5 (default 1e-4; docs/theory.md §5). With a fixed
+        count, a given ``tol`` checks and flags every point (``tolerance_met``,
+        ``accuracy_flag``).
     eps2
         Use [KL09]'s criterion instead: keep :math:`\\varepsilon_2` below ``eps2`` (the
         paper uses 0.1, which allows errors of several percent and misses the internal

@@ -41,13 +41,33 @@ from contband._core import checks
 from contband._core.errors import ParameterError
 from contband.continuation.branch import Point
 from contband.continuation.options import MAX_POINTS
-
-#: Largest harmonic count an analysis accepts (the memory estimate decides below it).
-MAX_HARMONICS = 512
+from contband.discretizations.harmonic_balance import MAX_HARMONICS as MAX_HARMONICS
 
 #: Default tolerance of the accuracy contract: relative error of frequency, amplitude and
 #: Fourier coefficients.
 DEFAULT_TOL = 1e-4
+#: The range of the accuracy tolerances ``tol`` and ``eps2`` (of every analysis, of
+#: :class:`HarmonicControl` and of ``--tol``, ``--eps2``): relative errors above round-off
+#: (below 1e-13 the error estimate, a difference of two solutions, is round-off itself and
+#: the tolerance cannot be met) and at most 0.5 (1 or more is no accuracy at all).
+TOL_RANGE = (1e-13, 0.5)
+
+
+def check_tolerance(name: str, value) -> float:
+    """An accuracy tolerance in :data:`TOL_RANGE`, else one line naming ``name``.
+
+    ``tol must be a relative tolerance >= 1e-13 and <= 0.5, got 2`` (as ``--tol`` says).
+    """
+    lo, hi = TOL_RANGE
+    what = f"{name} must be a relative tolerance >= {lo:g} and <= {hi:g}"
+    try:
+        v = checks.number(name, value)
+    except ParameterError:
+        raise ParameterError(f"{what}, got {checks.show(value)}") from None
+    if not lo <= v <= hi:
+        raise ParameterError(f"{what}, got {checks.show(value)}")
+    return v
+
 
 #: Meaning of the per-point ``accuracy_flag``.
 ACCURACY_FLAGS = {
@@ -73,8 +93,8 @@ class HarmonicControl:
     tol
         Tolerance of the accuracy contract (``criterion="error"``: the relative error of
         frequency, amplitude and Fourier coefficients, see the module docstring) or of
-        :math:`\\varepsilon_2` (``criterion="eps2"``). ``None``: no tolerance (a fixed
-        count that only reports its error estimate).
+        :math:`\\varepsilon_2` (``criterion="eps2"``), in :data:`TOL_RANGE`. ``None``: no
+        tolerance (a fixed count that only reports its error estimate).
     criterion
         ``"error"`` (the contract) or ``"eps2"`` ([KL09]'s criterion, :meth:`kl09`).
     low
@@ -109,7 +129,7 @@ class HarmonicControl:
         object.__setattr__(self, "criterion", checks.text(
             "criterion", self.criterion, choices=("error", "eps2")))
         if self.tol is not None:
-            object.__setattr__(self, "tol", checks.number(
+            object.__setattr__(self, "tol", check_tolerance(
                 "eps2" if self.criterion == "eps2" else "tol", self.tol))
         object.__setattr__(self, "low", checks.number("low", self.low))
         for name in ("patience", "verify_every", "report_every"):
@@ -123,9 +143,6 @@ class HarmonicControl:
             raise ParameterError(f"criterion must be 'error' or 'eps2', got {self.criterion!r}")
         if self.tol is None and self.adaptive:
             raise ParameterError("an adaptive harmonic count needs a tolerance tol")
-        if self.tol is not None and not (0 < self.tol < 1):
-            name = "eps2" if self.criterion == "eps2" else "tol"
-            raise ParameterError(f"{name} must satisfy 0 < {name} < 1, got {self.tol}")
         if not 0 < self.low < 1:
             raise ParameterError(f"low must satisfy 0 < low < 1, got {self.low}")
         for name in ("patience", "verify_every", "report_every"):

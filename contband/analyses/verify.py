@@ -68,8 +68,9 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from contband._core import threads
-from contband._core.checks import integer, number, tolerance
+from contband._core.checks import integer, number
 from contband._core.errors import ContbandError, ParameterError
+from contband.analyses.harmonic_control import check_tolerance
 from contband.analyses.integration import FirstOrder, Orbit
 from contband.analyses.shooting import SHOOT_MAX, shoot
 from contband.analyses.tracer import DEFAULT_TOL, EPMC_NEGLIGIBLE
@@ -78,6 +79,8 @@ from contband.systems._base import System
 
 #: Periods integrated from the HB state of a point not known to be unstable.
 DEFAULT_PERIODS = 3
+#: Most periods integrated from one HB state (``periods``, ``--periods``).
+MAX_PERIODS = 1000
 #: Integrator rtol = min(RTOL_MAX, RTOL_FACTOR * tol): far below the tolerance checked
 #: (the measured floor of the defect and distance is about 0.4 rtol, tests/test_verify.py).
 RTOL_MAX, RTOL_FACTOR = 1e-7, 1e-3
@@ -487,8 +490,9 @@ def _options(settings: dict, tol, periods, rtol, method) -> tuple[float, int, fl
     """Checked ``tol``, ``periods`` and ``rtol`` (defaults filled in) and ``method``."""
     from contband.analyses.integration import METHODS
 
-    tol = tolerance("tol", settings.get("tol") or DEFAULT_TOL if tol is None else tol)
-    periods = DEFAULT_PERIODS if periods is None else integer("periods", periods, 1, 1000)
+    tol = check_tolerance("tol", settings.get("tol") or DEFAULT_TOL if tol is None else tol)
+    periods = DEFAULT_PERIODS if periods is None else integer("periods", periods, 1,
+                                                              MAX_PERIODS)
     if rtol is None:  # BDF's error grows over a period ~100 times more (measured)
         rtol = min(RTOL_MAX, RTOL_FACTOR * tol) * (1e-2 if method == "BDF" else 1.0)
     rtol = number("rtol", rtol, positive=True)
@@ -522,7 +526,8 @@ def verify(branch, system: System | None = None, *, points=None, periods: int | 
         Periods integrated from the HB state (default :data:`DEFAULT_PERIODS`, at most
         1000); one for a point known to be unstable.
     tol
-        The contract checked, 0 < tol < 1 (default: the branch's ``tol``, else 1e-4).
+        The contract checked, in :data:`~contband.analyses.harmonic_control.TOL_RANGE`
+        (1e-13 to 0.5; default: the branch's ``tol``, else 1e-4).
     method
         ``"Radau"`` (default) or ``"BDF"`` (:func:`scipy.integrate.solve_ivp`).
     rtol

@@ -12,7 +12,13 @@ import numpy as np
 
 from contband import quantities
 from contband._core import interrupts
+from contband._core.checks import MAX_LIST
 from contband._core.errors import ParameterError
+from contband.analyses.harmonic_control import TOL_RANGE
+from contband.continuation.options import MAX_POINTS
+from contband.discretizations.harmonic_balance import MAX_HARMONICS
+from contband.execution import MAX_RETRIES as MAX_RETRIES  # re-exported: the CLI modules
+from contband.execution import MAX_TASKS as MAX_TASKS
 from contband.systems._base import System
 from contband.systems.coupled_duffing import CoupledDuffing
 from contband.systems.duffing import Duffing
@@ -26,16 +32,13 @@ MODELS: dict[str, tuple[type[System], dict[str, str]]] = {
     "band": (BandInAir, {"amplitude": "0:0.01", "frequency": "0.2:0.3"}),
     "coupled_duffing": (CoupledDuffing, {"amplitude": "0.01:2", "frequency": "0.8:2.0"}),
 }
-#: Largest fixed or adaptive harmonic count the command line accepts.
-MAX_HARMONICS = 64
-#: Most points of one branch (``--max-points``); the memory they need is checked as well.
-MAX_POINTS = 1_000_000
-#: Most tasks of one run (``batch --count``, the velocities of ``surface``).
-MAX_TASKS = 10_000
-#: Most levels located on every backbone (``surface --frequencies``, ``--amplitudes``).
-MAX_LEVELS = 1000
-#: Most further attempts of a failed task (``--retries``).
-MAX_RETRIES = 100
+# The bounds of the quantities the analyses take as well are theirs (one bound, one place):
+# the harmonic count (MAX_HARMONICS), the points of a branch (MAX_POINTS, below it the
+# memory of the points is checked, check_run_size), the accuracy tolerances (TOL_RANGE),
+# the retries and the tasks of a run (MAX_RETRIES, MAX_TASKS), the levels of a surface.
+#: Most levels located on every backbone (``surface --frequencies``, ``--amplitudes``): the
+#: analyses' bound of a list such as ``report_at`` (``frequencies``, ``amplitudes``).
+MAX_LEVELS = MAX_LIST
 
 log = logging.getLogger("contband")
 
@@ -155,7 +158,7 @@ def parse_range(text: str, name: str) -> tuple[float, float]:
 
 
 def parse_h_range(text: str) -> tuple[int, int]:
-    """``"4:32"`` -> ``(4, 32)``: two integers with ``1 <= HMIN <= HMAX <= 64``."""
+    """``"4:32"`` -> ``(4, 32)``: two integers with ``1 <= HMIN <= HMAX <= MAX_HARMONICS``."""
     rule = f"two integers HMIN:HMAX with 1 <= HMIN <= HMAX <= {MAX_HARMONICS}"
     parts = str(text).split(":")
     try:
@@ -170,17 +173,16 @@ def parse_h_range(text: str) -> tuple[int, int]:
 
 
 def parse_harmonics(text: str):
-    """``"auto"`` or an integer number of harmonics in 1..64."""
+    """``"auto"`` or an integer number of harmonics in 1..:data:`MAX_HARMONICS`."""
     if text == "auto":
         return "auto"
+    rule = f"--harmonics must be 'auto' or an integer >= 1 and <= {MAX_HARMONICS}"
     try:
         n = int(text)
     except ValueError:
-        raise ParameterError(f"--harmonics must be 'auto' or an integer in 1..{MAX_HARMONICS}, "
-                             f"got {text!r}") from None
+        raise ParameterError(f"{rule}, got {text!r}") from None
     if not 1 <= n <= MAX_HARMONICS:
-        raise ParameterError(f"--harmonics must be 'auto' or an integer in 1..{MAX_HARMONICS}, "
-                             f"got {n}")
+        raise ParameterError(f"{rule}, got {n}")
     return n
 
 
@@ -195,13 +197,8 @@ def positive_int(text: str) -> int:
     return n
 
 
-def max_points(text: str) -> int:
-    """Argparse type of ``--max-points``: an integer in 1..:data:`MAX_POINTS`."""
-    n = positive_int(text)
-    if n > MAX_POINTS:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, at most {MAX_POINTS}, "
-                                         f"got {text!r}")
-    return n
+#: Argparse type of ``--max-points``: an integer in 1..:data:`MAX_POINTS` (the analyses').
+max_points = bounded_int(1, MAX_POINTS)
 
 
 def positive_float(text: str) -> float:
@@ -223,18 +220,13 @@ def seconds(text: str) -> float:
     return v
 
 
-#: The tolerances ``--tol`` and ``--eps2`` accept: relative errors above round-off, below 1.
-TOL_RANGE = (1e-13, 0.5)
-
-
 def tolerance(text: str) -> float:
-    """Argparse type: a relative tolerance in :data:`TOL_RANGE` (1e-13..0.5)."""
+    """Argparse type of ``--tol``, ``--eps2``: a tolerance in the analyses' ``TOL_RANGE``."""
     v = finite_float(text)
     lo, hi = TOL_RANGE
     if not lo <= v <= hi:
-        raise argparse.ArgumentTypeError(f"must be a relative tolerance in {lo:g}..{hi:g} "
-                                         f"(below round-off it cannot be met, 1 or more is no "
-                                         f"accuracy at all), got {text!r}")
+        raise argparse.ArgumentTypeError(f"must be a relative tolerance >= {lo:g} and <= "
+                                         f"{hi:g}, got {text!r}")
     return v
 
 
@@ -319,7 +311,7 @@ def add_accuracy_arguments(p: argparse.ArgumentParser) -> None:
                    default=None, metavar="N",
                    help="BLAS/OpenMP threads of the solves, at most the cores (default: 1, "
                         "more for large problems, unless OMP/OPENBLAS/MKL_NUM_THREADS is set)")
-    p.add_argument("--h-max", type=bounded_int(1, 512, ""), default=None, metavar="N",
+    p.add_argument("--h-max", type=bounded_int(1, MAX_HARMONICS), default=None, metavar="N",
                    help="harmonic budget: a branch whose error estimate exceeds --tol with N "
                         "harmonics ends there (status MAX_HARMONICS; default: the end of "
                         "--h-range, 32)")

@@ -416,8 +416,10 @@ def continue_hint(branch, argv) -> str:
 
 
 def _more(h) -> int:
+    from contband.cli._common import MAX_HARMONICS
+
     h = int(h)
-    return h + max(8, h // 2)
+    return min(MAX_HARMONICS, h + max(8, h // 2))
 
 
 def _quote(text: str) -> str:

@@ -13,11 +13,10 @@ from __future__ import annotations
 import logging
 
 from contband._core.errors import ContbandError, ParameterError
+from contband.analyses.verify import MAX_PERIODS
 from contband.cli._common import _cores, bounded_int, positive_float, tolerance
 
 log = logging.getLogger("contband")
-#: Most periods integrated from a point (as :func:`contband.verify`'s ``periods``).
-MAX_PERIODS = 1000
 
 
 def register(sub) -> None:

@@ -87,7 +87,11 @@ def harmonic_operators(n_harmonics: int) -> tuple[np.ndarray, np.ndarray]:
     return d, d @ d
 
 
-#: Largest harmonic count of a discretization (the analyses' memory check decides below).
+#: Largest harmonic count of a discretization, of every analysis (``harmonics``, ``h_range``,
+#: ``h_max``, :class:`~contband.analyses.harmonic_control.HarmonicControl`) and of the command
+#: line (``--harmonics``, ``--h-range``, ``--h-max``): the one bound of the quantity. Below it
+#: the memory estimate of the model decides (``System.analysis_memory``, checked before an
+#: analysis starts): 512 harmonics of Duffing need 40 MiB, of the 22-DOF string 18.9 GiB.
 MAX_HARMONICS = 512
 
 

@@ -224,6 +224,8 @@ def _check(tasks: Sequence[Task], workers, retries) -> list[Task]:
     for t in tasks:
         if not isinstance(t, Task):
             raise ParameterError(f"run_tasks expects Task objects, got {type(t).__name__}")
+    if len(tasks) > MAX_TASKS:
+        raise ParameterError(f"a run has at most {MAX_TASKS} tasks, got {len(tasks)}")
     names = [t.name for t in tasks]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
@@ -239,6 +241,9 @@ def max_workers() -> int:
 
 #: Most further attempts of a failed task.
 MAX_RETRIES = 100
+#: Most tasks of one run (:func:`run_tasks`, ``batch --count``, the velocities of ``surface``):
+#: every result is kept until the run ends; below it the memory of the results is checked.
+MAX_TASKS = 10_000
 
 
 def check_execution(workers=None, retries=1, threads=None) -> None:
