@@ -86,7 +86,8 @@ def test_kl09_criterion_is_available_under_its_own_name():
 
 
 @pytest.mark.parametrize("kw, msg", [
-    (dict(tol=0.0), "tol must satisfy"), (dict(tol=2.0), "tol must satisfy"),
+    (dict(tol=0.0), "tol must be a relative tolerance >= 1e-13"),
+    (dict(tol=2.0), "tol must be a relative tolerance >= 1e-13 and <= 0.5"),
     (dict(h_min=5, h_start=4), "h_min <= h_start"), (dict(criterion="x"), "criterion"),
     (dict(tol=None), "needs a tolerance"), (dict(verify_every=-1), "verify_every")])
 def test_bad_harmonic_control(kw, msg):

@@ -1691,3 +1691,54 @@ def test_the_command_line_uses_the_analyses_bounds():
     assert _common.max_points("10000000") == 10_000_000
     assert _common.tolerance("0.5") == 0.5 and _common.tolerance("1e-13") == 1e-13
     assert cb.HarmonicControl(tol=0.5).tol == 0.5 and cb.HarmonicControl.kl09(1e-13).tol == 1e-13
+
+
+# -- the settings of a HarmonicControl that a fixed count never uses (follow-up of issue 16) --
+def _fixed(**kw):
+    import dataclasses
+
+    return dataclasses.replace(cb.HarmonicControl.fixed(7, 1e-4), **kw)
+
+
+UNUSED_CONTROL = [
+    ("backbone fixed patience", lambda: cb.backbone(_duffing(), (0, 1),
+                                                    harmonics=_fixed(patience=2)),
+     "patience applies only to an adaptive count (h_min < h_max); got h_min = h_max = 7"),
+    ("forced_response fixed low", lambda: cb.forced_response(
+        _duffing(force=0.1), (0.5, 2), harmonics=_fixed(low=0.1)),
+     "low applies only to an adaptive count (h_min < h_max); got h_min = h_max = 7"),
+    ("parameter_continuation fixed verify_every", lambda: cb.parameter_continuation(
+        _duffing(), "k3", (1, 2), amplitude=1, harmonics=_fixed(verify_every=3)),
+     "verify_every applies only to an adaptive count"),
+    ("fold_continuation fixed patience", lambda: cb.fold_continuation(
+        _fr(), "force", (0, 1), harmonics=_fixed(patience=1)),
+     "patience applies only to an adaptive count"),
+    ("surface fixed verify_every=0", lambda: cb.surface(
+        _string(), [0.1], harmonics=_fixed(verify_every=0)),
+     "verify_every applies only to an adaptive count"),
+    ("backbone kl09 verify_every", lambda: cb.backbone(_duffing(), (0, 1), harmonics=__import__(
+        "dataclasses").replace(cb.HarmonicControl.kl09(), verify_every=5)),
+     "verify_every applies only to criterion='error' (the accuracy contract); got "
+     "criterion='eps2'"),
+]
+
+
+@pytest.mark.parametrize("call, needle", [c[1:] for c in UNUSED_CONTROL],
+                         ids=[c[0] for c in UNUSED_CONTROL])
+def test_unused_harmonic_control_settings_are_refused(call, needle, api_dir, monkeypatch):
+    test_api_bad_input_everywhere(call, needle, api_dir, monkeypatch)
+
+
+def test_harmonic_control_settings_with_an_effect_stay_allowed():
+    """What a fixed or [KL09] count does use is accepted: tol, report_every, the adaptive
+    settings of an adaptive control, the defaults of a fixed one."""
+    d = _duffing()
+    b = cb.backbone(d, (0.01, 0.5), harmonics=_fixed(report_every=2), max_points=4)
+    assert b.settings["tol"] == 1e-4 and len(b) == 4  # every point checked against tol
+    assert cb.backbone(d, (0.01, 0.5), harmonics=7, tol=1e-6, max_points=3).settings["tol"] \
+        == 1e-6
+    ctl = cb.HarmonicControl(patience=2, low=0.1, verify_every=3)
+    assert len(cb.backbone(d, (0.01, 0.5), harmonics=ctl, max_points=3)) == 3
+    kl = __import__("dataclasses").replace(cb.HarmonicControl.kl09(), patience=2, low=0.1)
+    assert len(cb.backbone(d, (0.01, 0.5), harmonics=kl, max_points=3)) == 3
+    assert cb.HarmonicControl.fixed(7).unused_settings() == []

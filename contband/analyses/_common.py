@@ -79,7 +79,9 @@ def refuse_unused_harmonic_options(harmonics, h_range=None, h_max=None) -> None:
     ``h_range`` is the range of ``harmonics="auto"``: a fixed count has none, and a
     :class:`~contband.analyses.harmonic_control.HarmonicControl` holds its own.
     ``h_max`` (the harmonic budget) ends an adaptive branch: a fixed count never reaches
-    it. Called by the public analyses (as the command line refuses ``--h-range`` and
+    it. The settings of a HarmonicControl that it never uses
+    (:meth:`~contband.analyses.harmonic_control.HarmonicControl.unused_settings`) are
+    refused too. Called by the public analyses (as the command line refuses ``--h-range`` and
     ``--h-max`` with a fixed ``--harmonics``), not by the internal starts that pass the
     checked range on.
     """
@@ -92,6 +94,8 @@ def refuse_unused_harmonic_options(harmonics, h_range=None, h_max=None) -> None:
         raise ParameterError(f"h_range applies to harmonics='auto' only; with harmonics="
                              f"{checks.show(harmonics)} the count is fixed (it would have "
                              "no effect)")
+    if control is not None and control.unused_settings():
+        raise ParameterError(control.unused_settings()[0] + " (it would have no effect)")
     if h_max is not None and not auto and (control is None or not control.adaptive):
         raise ParameterError(f"h_max (the harmonic budget) applies to an adaptive count "
                              f"only (harmonics='auto'); with harmonics="

@@ -33,7 +33,7 @@ instead: :math:`\\varepsilon_2 \\le` ``eps2`` alone.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -168,6 +168,28 @@ class HarmonicControl:
         1 % damping), and internal resonances of the string are missed (docs/theory.md §5).
         """
         return cls(h_start=h_min, h_min=h_min, h_max=h_max, tol=eps2, criterion="eps2")
+
+    def unused_settings(self) -> list[str]:
+        """One line for each setting given (not its default) that this control never uses.
+
+        ``low``, ``patience`` and ``verify_every`` decide when an adaptive count is lowered
+        or verified: a fixed count (``h_min == h_max``) has no such decision.
+        ``verify_every`` re-solves under the accuracy contract only (``criterion="error"``).
+        (``report_every`` always has an effect: it says where the estimate is computed
+        rather than extrapolated.) The analyses refuse these at their boundary
+        (:func:`~contband.analyses._common.refuse_unused_harmonic_options`); internal
+        controls derived from a user's (a period-doubled branch) may fix the count.
+        """
+        given = [f.name for f in fields(self)
+                 if f.name in ("low", "patience", "verify_every")
+                 and getattr(self, f.name) != f.default]
+        if not self.adaptive:
+            return [f"{name} applies only to an adaptive count (h_min < h_max); got h_min = "
+                    f"h_max = {self.h_max}" for name in given]
+        if self.criterion != "error" and "verify_every" in given:
+            return [f"verify_every applies only to criterion='error' (the accuracy contract); "
+                    f"got criterion={self.criterion!r}"]
+        return []
 
     @property
     def adaptive(self) -> bool:
