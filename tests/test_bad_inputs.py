@@ -190,8 +190,9 @@ CLI_CASES = [
       "--mode", "0"], "--mode: must be an integer >= 1"),
     # modes
     (["modes", "string", "--n-modes", "0"], "--n-modes: must be an integer >= 1"),
-    (["modes", "string", "--n-modes", "-2"], "--n-modes: must be an integer >= 1 and <= 1000"),
-    (["modes", "string", "--n-modes", "1000000000"], "--n-modes: must be an integer >= 1 and <="),
+    (["modes", "string", "--n-modes", "-2"], "--n-modes: must be an integer >= 1, got '-2'"),
+    (["modes", "string", "--n-modes", "1000000000"],
+     "--n-modes must be an integer >= 1 and <= 22 (model 'string' has 22 DOFs)"),
     (["modes", "nosuchmodel"], "valid models"),
     (["modes", "band", "--set", "mesh_lvl=0"], "unknown parameter(s) mesh_lvl"),
     (["modes", "band", "--set", "mesh_level=6"], "needs about"),

@@ -72,15 +72,21 @@ def get_threads() -> int | None:
     return _setting
 
 
+#: Most BLAS/OpenMP threads of a setting (:func:`set_threads`, :func:`limit_threads`, the
+#: ``threads`` of a run's tasks, which may run on a cluster's larger machines). The command
+#: line's ``--threads`` is bounded by the cores of the process instead.
+MAX_THREADS = 4096
+
+
 def _validate(n):
     if n is None:
         return None
     from contband._core.checks import integer, show
 
     try:
-        return integer("threads", n, 1, 4096)
+        return integer("threads", n, 1, MAX_THREADS)
     except ParameterError:
-        raise ParameterError(f"threads must be an integer >= 1 and <= 4096 (or None: "
+        raise ParameterError(f"threads must be an integer >= 1 and <= {MAX_THREADS} (or None: "
                              f"automatic), got {show(n)}") from None
 
 

@@ -10,9 +10,9 @@ from contband._core.resources import require_memory
 from contband.cli._common import (
     add_model_arguments,
     add_output_arguments,
-    bounded_int,
     build_model,
     check_paths,
+    positive_int,
 )
 from contband.systems.fluid.band import BandInAir
 from contband.systems.linear import check_n_modes
@@ -24,17 +24,15 @@ def register(sub) -> None:
                        description="Linear natural frequencies and damping ratios of a model "
                                    "(for band: coupled with the air).")
     add_model_arguments(m)
-    m.add_argument("--n-modes", type=bounded_int(1, MAX_MODES), default=None, metavar="N",
-                   help=f"number of modes, at most the model's DOFs and {MAX_MODES} "
-                        f"(default: {DEFAULT_TABLE_MODES}, or the DOFs if fewer)")
+    m.add_argument("--n-modes", type=positive_int, default=None, metavar="N",
+                   help=f"number of modes, at most the model's DOFs (as linear_modes' "
+                        f"n_modes; default: {DEFAULT_TABLE_MODES}, or the DOFs if fewer)")
     m.add_argument("--no-complex", action="store_true",
                    help="band: skip the true complex eigenvalue of the damped coupled problem")
     add_output_arguments(m, "the table")
     m.set_defaults(run=run)
 
 
-#: Most modes ``--n-modes`` asks for (each is a solve of its own for the string models).
-MAX_MODES = 1000
 #: Modes of the table without ``--n-modes`` (fewer for a model with fewer DOFs).
 DEFAULT_TABLE_MODES = 4
 #: Damping ratios and decay rates below this are the eigensolvers' round-off (printed as 0).

@@ -62,7 +62,7 @@ from typing import Any
 from contband._core import interrupts, scope
 from contband._core.errors import ParameterError
 from contband._core.status import Status
-from contband._core.threads import available_cores
+from contband._core.threads import MAX_THREADS, available_cores
 from contband.execution._workers import LocalPool, running
 
 log = logging.getLogger("contband")
@@ -256,7 +256,7 @@ def check_execution(workers=None, retries=1, threads=None) -> None:
 
     checks.optional(checks.integer, "workers", workers, 1, max_workers())
     checks.integer("retries", retries, 0, MAX_RETRIES)
-    checks.optional(checks.integer, "threads", threads, 1, 4096)
+    checks.optional(checks.integer, "threads", threads, 1, MAX_THREADS)
 
 
 def run_tasks(tasks: Sequence[Task], *, workers: int | None = None, executor=None,
