@@ -1305,7 +1305,7 @@ CORPUS_API = [
     ("backbone amplitude=None", lambda: cb.backbone(_duffing(), None),
      "amplitude must be a pair"),
     ("backbone harmonics='5'", lambda: cb.backbone(_duffing(), (0, 1), harmonics="5"),
-     "harmonics must be 'auto', an integer >= 1 or a HarmonicControl"),
+     "harmonics must be 'auto', an integer >= 1 and <= 512 or a HarmonicControl"),
     ("backbone max_points=True", lambda: cb.backbone(_duffing(), (0, 1), max_points=True),
      "max_points must be an integer"),
     ("backbone h_range=(4,)", lambda: cb.backbone(_duffing(), (0, 1), h_range=(4,)),

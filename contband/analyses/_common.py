@@ -162,8 +162,8 @@ def harmonic_control(harmonics, eps2: float | None, h_range: tuple[int, int] | N
         if n != harmonics:
             raise ValueError
     except (TypeError, ValueError):
-        raise ParameterError(f"harmonics must be 'auto' or an integer >= 1, got {harmonics!r}") \
-            from None
+        raise ParameterError(f"harmonics must be 'auto' or an integer >= 1 and <= "
+                             f"{MAX_HARMONICS}, got {harmonics!r}") from None
     if eps2 is not None:
         return HarmonicControl.fixed(n, eps2, criterion="eps2")
     return HarmonicControl.fixed(n, tol)
@@ -182,16 +182,16 @@ def check_harmonics(harmonics, eps2, h_range) -> None:
         h_range = DEFAULT_H_RANGE
     if not (isinstance(harmonics, str) and harmonics == "auto"):
         if isinstance(harmonics, str):
-            raise ParameterError(f"harmonics must be 'auto' or an integer >= 1, got "
-                                 f"{harmonics!r}")
-        integer("harmonics", harmonics, 1)
+            raise ParameterError(f"harmonics must be 'auto' or an integer >= 1 and <= "
+                                 f"{MAX_HARMONICS}, got {harmonics!r}")
+        integer("harmonics", harmonics, 1, MAX_HARMONICS)
     if eps2 is not None:
         number("eps2", eps2, positive=True)
     if isinstance(h_range, (str, bytes)) or not hasattr(h_range, "__len__") \
             or len(h_range) != 2:
         raise ParameterError(f"h_range must be a pair (h_min, h_max) of integers, got "
                              f"{h_range!r}")
-    lo, hi = (integer(f"h_range[{i}]", v, 1) for i, v in enumerate(h_range))
+    lo, hi = (integer(f"h_range[{i}]", v, 1, MAX_HARMONICS) for i, v in enumerate(h_range))
     if lo > hi:
         raise ParameterError(f"h_range must satisfy 1 <= h_min <= h_max, got {lo}:{hi}")
 
@@ -246,8 +246,8 @@ def _harmonics(name, value):
     if isinstance(value, HarmonicControl) or (isinstance(value, str) and value == "auto"):
         return value
     if isinstance(value, str):
-        raise ParameterError(f"{name} must be 'auto', an integer >= 1 or a HarmonicControl, "
-                             f"got {checks.show(value)}")
+        raise ParameterError(f"{name} must be 'auto', an integer >= 1 and <= {MAX_HARMONICS} "
+                             f"or a HarmonicControl, got {checks.show(value)}")
     return integer(name, value, 1, MAX_HARMONICS)
 
 

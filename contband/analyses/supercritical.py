@@ -33,6 +33,7 @@ from contband._core.checks import number, optional, show
 from contband._core.errors import ParameterError
 from contband.analyses._common import (
     DEFAULT_H_RANGE,
+    MAX_HARMONICS,
     check_arguments,
     check_range,
     refuse_unused_harmonic_options,
@@ -102,8 +103,8 @@ def supercritical_backbone(system: System, amplitude: tuple[float, float], *,
         raise ParameterError(f"start must be 'rotating_wave' or 'air_density', got "
                              f"{show(start)}")
     if not isinstance(harmonics, (str, int)):  # a HarmonicControl: the start sets the count
-        raise ParameterError(f"harmonics must be 'auto' or an integer >= 1, got "
-                             f"{show(harmonics, 40)}")
+        raise ParameterError(f"harmonics must be 'auto' or an integer >= 1 and <= "
+                             f"{MAX_HARMONICS}, got {show(harmonics, 40)}")
     return finite_amplitude_backbone(system, (a0, a1), start=start,
                                      start_amplitude=start_amplitude, harmonics=harmonics,
                                      eps2=eps2, h_range=h_range or DEFAULT_H_RANGE,

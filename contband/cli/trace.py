@@ -20,6 +20,7 @@ from contband import quantities
 from contband._core.errors import ParameterError
 from contband._core.status import Status
 from contband.cli._common import (
+    MAX_HARMONICS,
     MODELS,
     add_accuracy_arguments,
     add_model_arguments,
@@ -54,8 +55,8 @@ def _common_options() -> argparse.ArgumentParser:
     add_model_arguments(common)
     common.add_argument("--harmonics", default="auto",
                         help="'auto' (adapted within --h-range to meet --tol) or a fixed "
-                             "number 1..64 (without --tol a fixed count only reports its "
-                             "error estimate)")
+                             f"number 1..{MAX_HARMONICS} (without --tol a fixed count only "
+                             "reports its error estimate)")
     add_accuracy_arguments(common)
     common.add_argument("--h-range", default="4:32", metavar="HMIN:HMAX",
                         help="range of the adaptive harmonic count")
@@ -416,8 +417,6 @@ def continue_hint(branch, argv) -> str:
 
 
 def _more(h) -> int:
-    from contband.cli._common import MAX_HARMONICS
-
     h = int(h)
     return min(MAX_HARMONICS, h + max(8, h // 2))
 
