@@ -1046,7 +1046,7 @@ NEW_API_CASES = [
     ("HarmonicBalance n_harmonics=0", lambda: cb.HarmonicBalance(_duffing(), 0),
      "n_harmonics must be an integer"),
     ("HarmonicBalance n_harmonics=10**9", lambda: cb.HarmonicBalance(_duffing(), 10**9),
-     "n_harmonics must be an integer >= 1 and <= 512"),
+     "n_harmonics must be an integer >= 1 and <= 640"),
     ("HarmonicBalance n_time='x'", lambda: cb.HarmonicBalance(_duffing(), 4, n_time="x"),
      "n_time must be an integer"),
     ("HarmonicBalance n_time=3", lambda: cb.HarmonicBalance(_duffing(), 4, n_time=3),
@@ -1682,6 +1682,8 @@ def test_the_command_line_uses_the_analyses_bounds():
     from contband.execution import MAX_RETRIES, MAX_TASKS
 
     assert _common.MAX_HARMONICS is harmonic_balance.MAX_HARMONICS == 512
+    # the discretization holds the error estimate of H = 512: H' = 512 + 512 // 4
+    assert harmonic_balance.MAX_DISCRETIZATION_HARMONICS == 640
     assert harmonic_control.MAX_HARMONICS is limits.MAX_HARMONICS is _common.MAX_HARMONICS
     assert _common.MAX_POINTS is options.MAX_POINTS == 10_000_000
     assert _common.TOL_RANGE is harmonic_control.TOL_RANGE
@@ -1743,3 +1745,15 @@ def test_harmonic_control_settings_with_an_effect_stay_allowed():
     kl = __import__("dataclasses").replace(cb.HarmonicControl.kl09(), patience=2, low=0.1)
     assert len(cb.backbone(d, (0.01, 0.5), harmonics=kl, max_points=3)) == 3
     assert cb.HarmonicControl.fixed(7).unused_settings() == []
+
+
+def test_the_largest_harmonic_count_runs_and_its_memory_is_that_of_its_estimate(monkeypatch):
+    """H = 512 (the bound) runs: its error estimate needs H' = 639 > 512 harmonics, which the
+    discretization holds; the memory checked is the estimate's (it was H's, 1.6 times less)."""
+    b = cb.backbone(_duffing(), (0.01, 0.5), harmonics=512, tol=1e-4, max_points=2)
+    assert len(b) == 2 and b.points[-1].data["harmonics"] == 512
+    assert b.points[-1].data["tolerance_met"]  # estimated at 639 harmonics
+    monkeypatch.setenv("CONTBAND_MEMORY_LIMIT", "20GiB")  # the string: 18.9 GiB at 512
+    with pytest.raises(cb.ResourceError, match=r"22 DOFs, 640 harmonics: the error estimate "
+                                               r"of 512\) needs about 29.6 GiB"):
+        cb.backbone(cb.VacuumString(), (0, 0.01), harmonics=512)

@@ -302,15 +302,21 @@ def check_arguments(**arguments) -> dict:
 def check_memory(system, control: HarmonicControl) -> None:
     """Refuse an analysis that cannot fit in memory at its first harmonic count.
 
+    The count measured is the error estimate's, :math:`H' = H + \\max(2, \\lfloor H/4
+    \\rfloor)`: every analysis estimates its error (a fixed count at some points), and that
+    factorization is the largest.
+
     A :class:`~contband._core.errors.ResourceError` names the estimate
     (:meth:`~contband.systems._base.System.analysis_memory`) and the memory available.
     If only the largest adaptive count would not fit, a warning says so (the count is
     raised only where ε2 asks for it).
     """
-    need, detail = system.analysis_memory(control.h_start)
-    require_memory(need, f"an analysis of model '{system.name}' ({detail})")
+    # the peak is the error estimate's solve, with H' = beyond(H) harmonics
+    need, detail = system.analysis_memory(HarmonicControl.beyond(control.h_start))
+    require_memory(need, f"an analysis of model '{system.name}' ({detail}: the error "
+                         f"estimate of {control.h_start})")
     if control.h_max > control.h_start:
-        need_max, _ = system.analysis_memory(control.h_max)
+        need_max, _ = system.analysis_memory(HarmonicControl.beyond(control.h_max))
         if need_max > available_memory():
             import warnings
 

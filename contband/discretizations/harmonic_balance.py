@@ -87,12 +87,17 @@ def harmonic_operators(n_harmonics: int) -> tuple[np.ndarray, np.ndarray]:
     return d, d @ d
 
 
-#: Largest harmonic count of a discretization, of every analysis (``harmonics``, ``h_range``,
-#: ``h_max``, :class:`~contband.analyses.harmonic_control.HarmonicControl`) and of the command
-#: line (``--harmonics``, ``--h-range``, ``--h-max``): the one bound of the quantity. Below it
-#: the memory estimate of the model decides (``System.analysis_memory``, checked before an
-#: analysis starts): 512 harmonics of Duffing need 40 MiB, of the 22-DOF string 18.9 GiB.
+#: Largest harmonic count of every analysis (``harmonics``, ``h_range``, ``h_max``,
+#: :class:`~contband.analyses.harmonic_control.HarmonicControl`) and of the command line
+#: (``--harmonics``, ``--h-range``, ``--h-max``): the one bound of the quantity. Below it the
+#: memory estimate of the model decides (``System.analysis_memory`` at the error estimate's
+#: count, checked before an analysis starts): Duffing at H = 512 needs 63 MiB, the 22-DOF
+#: string 29.6 GiB (refused on a machine with less).
 MAX_HARMONICS = 512
+#: Largest count of a discretization: room above :data:`MAX_HARMONICS` for the count the
+#: error estimate of a solution with MAX_HARMONICS harmonics is measured with
+#: (:math:`H' = H + \max(2, \lfloor H/4 \rfloor)`, ``HarmonicControl.beyond``).
+MAX_DISCRETIZATION_HARMONICS = MAX_HARMONICS + MAX_HARMONICS // 4
 
 
 @final
@@ -136,7 +141,8 @@ class HarmonicBalance(JacobianAssembly, TruncationEstimate, FactorOrdering, Disc
     ) -> None:
         instance("system", system, System, "a contband System")
         super().__init__(system)
-        self.n_harmonics = h = integer("n_harmonics", n_harmonics, 1, MAX_HARMONICS)
+        self.n_harmonics = h = integer("n_harmonics", n_harmonics, 1,
+                                       MAX_DISCRETIZATION_HARMONICS)
         self.nonlinearity_degree = integer(
             "nonlinearity_degree", system.nonlinearity_degree if nonlinearity_degree is None
             else nonlinearity_degree, 1, 64)
