@@ -1619,7 +1619,7 @@ def _verify_api(**kw):
 def _tasks(n):
     from contband.execution import Task, run_tasks
 
-    return run_tasks([Task(abs, {"x": -1.0}, f"t{i}") for i in range(n)])
+    return run_tasks([Task(dict, {"x": 1.0}, f"t{i}") for i in range(n)])
 
 
 _LEVELS = ",".join(f"{0.5 + 1e-5 * i:.5f}" for i in range(10_001))
