@@ -1757,3 +1757,15 @@ def test_the_largest_harmonic_count_runs_and_its_memory_is_that_of_its_estimate(
     with pytest.raises(cb.ResourceError, match=r"22 DOFs, 640 harmonics: the error estimate "
                                                r"of 512\) needs about 29.6 GiB"):
         cb.backbone(cb.VacuumString(), (0, 0.01), harmonics=512)
+
+
+def test_the_go_on_hint_never_offers_more_than_max_harmonics():
+    """A branch ended at its harmonic budget is offered a larger one, at most 512; none at 512."""
+    from contband._core.status import Status
+    from contband.cli.trace import continue_hint
+
+    b = cb.Branch(name="b", status=Status.MAX_HARMONICS)
+    for h_max, hint in ((32, "--h-max 48"), (500, "--h-max 512"), (512, "")):
+        b.settings["h_max"] = h_max
+        got = continue_hint(b, ["backbone", "duffing", "--h-max", str(h_max)])
+        assert got.endswith(hint) and (hint or got == ""), got

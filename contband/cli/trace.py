@@ -400,6 +400,9 @@ def continue_hint(branch, argv) -> str:
            Status.MAX_SECONDS: ["--max-seconds", "<more>"]}.get(branch.status)
     if branch.status is Status.INTERNAL_RESONANCE and branch.settings.get("go_on"):
         add = list(branch.settings["go_on"])  # e.g. a finer mesh: ["--set", "n_elements=24"]
+    if add is not None and add[0] == "--h-max" and int(add[1]) <= int(
+            branch.settings.get("h_max", 32)):
+        return ""  # at MAX_HARMONICS already: no larger budget to offer
     if add is None or not argv:
         return ""
     args = list(argv)
