@@ -98,13 +98,14 @@ CLI_CASES = [
     (["backbone", "duffing", "--harmonics", "x"], "--harmonics must be 'auto' or an integer"),
     (["backbone", "duffing", "--harmonics", "4.5"], "--harmonics must be 'auto' or an integer"),
     (["backbone", "duffing", "--harmonics", "0"], "--harmonics must be 'auto' or an integer"),
-    (["backbone", "duffing", "--harmonics", "65"], "--harmonics must be 'auto' or an integer"),
+    (["backbone", "duffing", "--harmonics", "513"],
+     "--harmonics must be 'auto' or an integer >= 1 and <= 512, got 513"),
     (["backbone", "duffing", "--harmonics", "-3"], "--harmonics must be 'auto' or an integer"),
     (["backbone", "duffing", "--h-range", "4.5:8"], "--h-range must be two integers"),
     (["backbone", "duffing", "--h-range", "8:4"], "--h-range must be two integers"),
     (["backbone", "duffing", "--h-range", "0:4"], "--h-range must be two integers"),
     (["backbone", "duffing", "--h-range", "4"], "--h-range must be two integers"),
-    (["backbone", "duffing", "--h-range", "4:100"], "--h-range must be two integers"),
+    (["backbone", "duffing", "--h-range", "4:1000"], "--h-range must be two integers"),
     (["backbone", "duffing", "--h-range", "-4:8"], "--h-range must be two integers"),
     (["backbone", "duffing", "--max-points", "0"], "--max-points: must be an integer >= 1"),
     (["backbone", "duffing", "--max-points", "-5"], "--max-points: must be an integer >= 1"),
@@ -189,8 +190,9 @@ CLI_CASES = [
       "--mode", "0"], "--mode: must be an integer >= 1"),
     # modes
     (["modes", "string", "--n-modes", "0"], "--n-modes: must be an integer >= 1"),
-    (["modes", "string", "--n-modes", "-2"], "--n-modes: must be an integer >= 1 and <= 1000"),
-    (["modes", "string", "--n-modes", "1000000000"], "--n-modes: must be an integer >= 1 and <="),
+    (["modes", "string", "--n-modes", "-2"], "--n-modes: must be an integer >= 1, got '-2'"),
+    (["modes", "string", "--n-modes", "1000000000"],
+     "--n-modes must be an integer >= 1 and <= 22 (model 'string' has 22 DOFs)"),
     (["modes", "nosuchmodel"], "valid models"),
     (["modes", "band", "--set", "mesh_lvl=0"], "unknown parameter(s) mesh_lvl"),
     (["modes", "band", "--set", "mesh_level=6"], "needs about"),
@@ -612,10 +614,10 @@ NEW_CLI_CASES = [
     (SURF + ["--amplitudes", "-0.001"], "--amplitudes must lie in (0, 0.01]"),
     (SURF + ["--amplitudes", "x"], "--amplitudes must be numbers separated by commas"),
     (SURF + ["--amplitudes", "0.002,0.002"], "--amplitudes lists a value twice"),
-    (SURF + ["--amplitudes", "0.002,nan"], "--amplitudes must be at most 1000 finite"),
+    (SURF + ["--amplitudes", "0.002,nan"], "--amplitudes must be at most 10000 finite"),
     (SURF + ["--amplitudes", ""], "--amplitudes must not be empty"),
-    (SURF + ["--frequencies", "nan"], "--frequencies must be at most 1000 finite"),
-    (SURF + ["--frequencies", "inf"], "--frequencies must be at most 1000 finite"),
+    (SURF + ["--frequencies", "nan"], "--frequencies must be at most 10000 finite"),
+    (SURF + ["--frequencies", "inf"], "--frequencies must be at most 10000 finite"),
     (SURF + ["--frequencies", "-1"], "frequencies must be > 0"),
     (SURF + ["--frequencies", "0"], "frequencies must be > 0"),
     (SURF + ["--frequencies", "0.5,,0.6"], "--frequencies must be numbers separated by"),
@@ -628,7 +630,8 @@ NEW_CLI_CASES = [
     (SURF + ["--mode", "0"], "--mode: must be an integer >= 1"),
     (SURF + ["--mode", "-1"], "--mode: must be an integer >= 1"),
     (SURF + ["--max-points", "0"], "--max-points: must be an integer >= 1"),
-    (SURF + ["--max-points", "10000000"], "at most 1000000"),
+    (SURF + ["--max-points", "10000001"],
+     "--max-points: must be an integer >= 1 and <= 10000000, got '10000001'"),
     (["surface", "string", "--velocities", "0:1:10000", "--max-points", "1000000"],
      "needs about"),
     (SURF + ["--plot", "missing/p.png"], "does not exist"),
@@ -739,7 +742,8 @@ NEW_CLI_CASES = [
      "--fold-at needs --fold-in"),
     (["sweep", "duffing", "--set", "force=0.1", "--parameter", "k", "--values", "1:2",
       "--frequency", "1", "--mode", "1"], "--mode cannot be used with --frequency"),
-    (["backbone", "duffing", "--max-points", "10000000"], "at most 1000000"),
+    (["backbone", "duffing", "--max-points", "10000001"],
+     "--max-points: must be an integer >= 1 and <= 10000000, got '10000001'"),
     (["backbone", "string", "--set", "n_elements=400", "--max-points", "1000000"],
      "needs about"),
     (["backbone", "duffing", "--out", ""], "--out must not be empty"),
@@ -870,13 +874,15 @@ NEW_API_CASES = [
      "stability must be True or False"),
     ("backbone sink=object()", lambda: cb.backbone(_duffing(), (0, 1), sink=object()),
      "sink must be an archive writer"),
-    ("backbone tol=2", lambda: cb.backbone(_duffing(), (0, 1), tol=2), "tol must satisfy 0 <"),
+    ("backbone tol=2", lambda: cb.backbone(_duffing(), (0, 1), tol=2),
+     "tol must be a relative tolerance >= 1e-13 and <= 0.5, got 2"),
     ("backbone tol=0", lambda: cb.backbone(_duffing(), (0, 1), tol=0), "tol must be"),
     ("backbone tol='x'", lambda: cb.backbone(_duffing(), (0, 1), tol="x"), "tol must be"),
     ("backbone tol=nan", lambda: cb.backbone(_duffing(), (0, 1), tol=float("nan")), "tol"),
     ("backbone tol and eps2", lambda: cb.backbone(_duffing(), (0, 1), tol=1e-4, eps2=0.1),
      "not both"),
-    ("backbone eps2=1", lambda: cb.backbone(_duffing(), (0, 1), eps2=1), "eps2 must satisfy"),
+    ("backbone eps2=1", lambda: cb.backbone(_duffing(), (0, 1), eps2=1),
+     "eps2 must be a relative tolerance >= 1e-13 and <= 0.5, got 1"),
     ("backbone name=''", lambda: cb.backbone(_duffing(), (0, 1), name=""),
      "name must be a non-empty string"),
     ("backbone name=3", lambda: cb.backbone(_duffing(), (0, 1), name=3), "name must be"),
@@ -1040,7 +1046,7 @@ NEW_API_CASES = [
     ("HarmonicBalance n_harmonics=0", lambda: cb.HarmonicBalance(_duffing(), 0),
      "n_harmonics must be an integer"),
     ("HarmonicBalance n_harmonics=10**9", lambda: cb.HarmonicBalance(_duffing(), 10**9),
-     "n_harmonics must be an integer >= 1 and <= 512"),
+     "n_harmonics must be an integer >= 1 and <= 640"),
     ("HarmonicBalance n_time='x'", lambda: cb.HarmonicBalance(_duffing(), 4, n_time="x"),
      "n_time must be an integer"),
     ("HarmonicBalance n_time=3", lambda: cb.HarmonicBalance(_duffing(), 4, n_time=3),
@@ -1183,16 +1189,17 @@ CORPUS_CLI = [
     (S6 + ["--amplitude", "0:1e400"], "--amplitude must be two finite numbers"),
     (S6 + ["--amplitude", "0.005"], "--amplitude must be START:END"),
     (S6 + ["--frequencies", "0.5,0.5"], "--frequencies lists a value twice"),
-    (S6[:-2] + ["--h-range", "4:600"], "1 <= HMIN <= HMAX <= 64"),
-    (S6[:-2] + ["--h-range", "0:8"], "1 <= HMIN <= HMAX <= 64"),
+    (S6[:-2] + ["--h-range", "4:600"], "1 <= HMIN <= HMAX <= 512"),
+    (S6[:-2] + ["--h-range", "0:8"], "1 <= HMIN <= HMAX <= 512"),
     (S6[:-2] + ["--h-range", "4.5:8"], "--h-range must be two integers"),
     (S6[:-2] + ["--h-range", "4"], "--h-range must be two integers"),
-    (S6[:-2] + ["--harmonics", "65"], "an integer in 1..64, got 65"),
+    (S6[:-2] + ["--harmonics", "513"], "an integer >= 1 and <= 512, got 513"),
     (S6[:-2] + ["--harmonics", "AUTO"], "--harmonics must be 'auto'"),
     (S6[:-2] + ["--harmonics", "1e3"], "--harmonics must be 'auto'"),
     (S6 + ["--mode", "1000"], "--mode must be between 1 and 10"),
     (S6 + ["--mode", "1.5"], "--mode: must be an integer >= 1, got '1.5'"),
-    (S6 + ["--max-points", "1e3"], "--max-points: must be an integer >= 1, got '1e3'"),
+    (S6 + ["--max-points", "1e3"],
+     "--max-points: must be an integer >= 1 and <= 10000000, got '1e3'"),
     (S6 + ["--workers", "2.0"], "--workers: must be an integer >= 1 and <="),
     (S6 + ["--workers", ""], "--workers: must be an integer >= 1 and <="),
     (S6 + ["--retries", ""], "--retries: must be an integer >= 0 and <= 100"),
@@ -1214,7 +1221,7 @@ CORPUS_CLI = [
     (B6 + ["--analysis", "response", "--set", "force=0.1", "--frequency", "1:1"],
      "--frequency must have START != END"),
     (B6 + ["--mode", "5"], "unrecognized arguments: --mode 5"),
-    (B6 + ["--harmonics", "600"], "an integer in 1..64, got 600"),
+    (B6 + ["--harmonics", "600"], "an integer >= 1 and <= 512, got 600"),
     (B6 + ["--out", "foreign.h5"], "exists and is not a contband archive"),
     (B6[:2] + ["--parameter", "mass", "--values", "-1:1"], "0 < mass <= inf"),
     (B6[:2] + ["--parameter", "mass", "--values", "0:1"], "0 < mass <= inf"),
@@ -1298,7 +1305,7 @@ CORPUS_API = [
     ("backbone amplitude=None", lambda: cb.backbone(_duffing(), None),
      "amplitude must be a pair"),
     ("backbone harmonics='5'", lambda: cb.backbone(_duffing(), (0, 1), harmonics="5"),
-     "harmonics must be 'auto', an integer >= 1 or a HarmonicControl"),
+     "harmonics must be 'auto', an integer >= 1 and <= 512 or a HarmonicControl"),
     ("backbone max_points=True", lambda: cb.backbone(_duffing(), (0, 1), max_points=True),
      "max_points must be an integer"),
     ("backbone h_range=(4,)", lambda: cb.backbone(_duffing(), (0, 1), h_range=(4,)),
@@ -1359,7 +1366,8 @@ CORPUS_API = [
     ("Duffing k3=[1]", lambda: cb.Duffing(k3=[1]), "k3 must be a number"),
     ("HarmonicBalance n_harmonics=True", lambda: cb.HarmonicBalance(_duffing(), True),
      "n_harmonics must be an integer"),
-    ("HarmonicControl tol=2", lambda: cb.HarmonicControl(tol=2), "tol must satisfy 0 < tol"),
+    ("HarmonicControl tol=2", lambda: cb.HarmonicControl(tol=2),
+     "tol must be a relative tolerance >= 1e-13 and <= 0.5, got 2"),
     ("Surface.from_tables of a backbone", lambda: cb.Surface.from_tables(cb.load("w.h5")),
      "the archive holds no surface 'surface'"),
 ]
@@ -1635,3 +1643,163 @@ def test_no_false_refusals_at_the_edges(capsys):
     assert main(["backbone", "duffing", "--set", "k3=0.5", "--amplitude", "0.1:0.2",
                  "--max-points", "3", "--quiet"]) == 1  # MAX_POINTS: ran, not refused
     capsys.readouterr()
+
+
+# -- one bound per quantity: the command line and the API refuse at the same value ------------
+def _verify_api(**kw):
+    return cb.verify(cb.backbone(_duffing(), (0.01, 0.5), max_points=3), **kw)
+
+
+def _tasks(n):
+    from contband.execution import Task, run_tasks
+
+    return run_tasks([Task(dict, {"x": 1.0}, f"t{i}") for i in range(n)])
+
+
+_LEVELS = ",".join(f"{0.5 + 1e-5 * i:.5f}" for i in range(10_001))
+#: (quantity, argv, api call, the text both one-line refusals hold)
+SAME_BOUND = [
+    ("harmonics", ["backbone", "duffing", "--harmonics", "513"],
+     lambda: cb.backbone(_duffing(), (0, 1), harmonics=513),
+     "an integer >= 1 and <= 512, got 513"),
+    ("harmonics (HarmonicControl.fixed)", ["response", "duffing", "--set", "force=0.1",
+                                           "--harmonics", "513"],
+     lambda: cb.HarmonicControl.fixed(513), "an integer >= 1 and <= 512, got 513"),
+    ("h_max", ["backbone", "duffing", "--h-max", "513"],
+     lambda: cb.backbone(_duffing(), (0, 1), h_max=513), "an integer >= 1 and <= 512, got"),
+    ("h_range", ["backbone", "duffing", "--h-range", "4:513"],
+     lambda: cb.backbone(_duffing(), (0, 1), h_range=(4, 513)), "<= 512"),
+    ("max_points", ["backbone", "duffing", "--max-points", "10000001"],
+     lambda: cb.backbone(_duffing(), (0, 1), max_points=10_000_001),
+     "must be an integer >= 1 and <= 10000000, got"),
+    ("tol above", ["backbone", "duffing", "--tol", "0.6"],
+     lambda: cb.backbone(_duffing(), (0, 1), tol=0.6),
+     "must be a relative tolerance >= 1e-13 and <= 0.5, got"),
+    ("tol below round-off", ["sweep", "duffing", "--parameter", "k3", "--values", "1:2",
+                             "--tol", "1e-14"],
+     lambda: cb.parameter_continuation(_duffing(), "k3", (1, 2), amplitude=1, tol=1e-14),
+     "must be a relative tolerance >= 1e-13 and <= 0.5, got"),
+    ("eps2", ["response", "duffing", "--set", "force=0.1", "--eps2", "0.7"],
+     lambda: cb.forced_response(_duffing(force=0.1), (0.5, 2), eps2=0.7),
+     "must be a relative tolerance >= 1e-13 and <= 0.5, got"),
+    ("HarmonicControl tol", ["backbone", "duffing", "--tol", "0.9"],
+     lambda: cb.HarmonicControl(tol=0.9), "must be a relative tolerance >= 1e-13 and <= 0.5"),
+    ("verify tol", ["verify", "good.h5", "--tol", "0.7"], lambda: _verify_api(tol=0.7),
+     "must be a relative tolerance >= 1e-13 and <= 0.5, got"),
+    ("verify periods", ["verify", "good.h5", "--periods", "1001"],
+     lambda: _verify_api(periods=1001), "must be an integer >= 1 and <= 1000, got"),
+    ("retries", BAT + ["--retries", "101"],
+     lambda: __import__("contband.execution").execution.run_tasks([], retries=101),
+     "must be an integer >= 0 and <= 100, got"),
+    ("tasks", BAT + ["--count", "10001"], lambda: _tasks(10_001), "10000"),
+    ("surface levels", SURF + ["--frequencies", _LEVELS],
+     lambda: cb.surface(_string(), [0.1], frequencies=[0.5 + 1e-5 * i for i in range(10_001)]),
+     "at most 10000"),
+]
+
+
+@pytest.mark.parametrize("argv, call, needle", [c[1:] for c in SAME_BOUND],
+                         ids=[c[0] for c in SAME_BOUND])
+def test_cli_and_api_refuse_at_the_same_bound(argv, call, needle, corpus_dir, monkeypatch,
+                                              capsys):
+    test_cli_corpus_of_malformed_values(argv, needle, corpus_dir, monkeypatch, capsys)
+    test_api_bad_input_everywhere(call, needle, corpus_dir, monkeypatch)
+
+
+def test_the_command_line_uses_the_analyses_bounds():
+    """Each bound is defined once, where its quantity lives, and the CLI takes it from there."""
+    from contband.analyses import harmonic_control, limits, verify
+    from contband.cli import _common, _execution
+    from contband.cli import verify as cli_verify
+    from contband.continuation import options
+    from contband.discretizations import harmonic_balance
+    from contband.execution import MAX_RETRIES, MAX_TASKS
+
+    assert _common.MAX_HARMONICS is harmonic_balance.MAX_HARMONICS == 512
+    # the discretization holds the error estimate of H = 512: H' = 512 + 512 // 4
+    assert harmonic_balance.MAX_DISCRETIZATION_HARMONICS == 640
+    assert harmonic_control.MAX_HARMONICS is limits.MAX_HARMONICS is _common.MAX_HARMONICS
+    assert _common.MAX_POINTS is options.MAX_POINTS == 10_000_000
+    assert _common.TOL_RANGE is harmonic_control.TOL_RANGE
+    assert _execution.MAX_RETRIES is MAX_RETRIES and _common.MAX_TASKS is MAX_TASKS
+    assert cli_verify.MAX_PERIODS is verify.MAX_PERIODS
+    # the largest values are accepted on both sides
+    assert _common.parse_harmonics("512") == 512 and _common.parse_h_range("4:512") == (4, 512)
+    assert _common.max_points("10000000") == 10_000_000
+    assert _common.tolerance("0.5") == 0.5 and _common.tolerance("1e-13") == 1e-13
+    assert cb.HarmonicControl(tol=0.5).tol == 0.5 and cb.HarmonicControl.kl09(1e-13).tol == 1e-13
+
+
+# -- the settings of a HarmonicControl that a fixed count never uses (follow-up of issue 16) --
+def _fixed(**kw):
+    import dataclasses
+
+    return dataclasses.replace(cb.HarmonicControl.fixed(7, 1e-4), **kw)
+
+
+UNUSED_CONTROL = [
+    ("backbone fixed patience", lambda: cb.backbone(_duffing(), (0, 1),
+                                                    harmonics=_fixed(patience=2)),
+     "patience applies only to an adaptive count (h_min < h_max); got h_min = h_max = 7"),
+    ("forced_response fixed low", lambda: cb.forced_response(
+        _duffing(force=0.1), (0.5, 2), harmonics=_fixed(low=0.1)),
+     "low applies only to an adaptive count (h_min < h_max); got h_min = h_max = 7"),
+    ("parameter_continuation fixed verify_every", lambda: cb.parameter_continuation(
+        _duffing(), "k3", (1, 2), amplitude=1, harmonics=_fixed(verify_every=3)),
+     "verify_every applies only to an adaptive count"),
+    ("fold_continuation fixed patience", lambda: cb.fold_continuation(
+        _fr(), "force", (0, 1), harmonics=_fixed(patience=1)),
+     "patience applies only to an adaptive count"),
+    ("surface fixed verify_every=0", lambda: cb.surface(
+        _string(), [0.1], harmonics=_fixed(verify_every=0)),
+     "verify_every applies only to an adaptive count"),
+    ("backbone kl09 verify_every", lambda: cb.backbone(_duffing(), (0, 1), harmonics=__import__(
+        "dataclasses").replace(cb.HarmonicControl.kl09(), verify_every=5)),
+     "verify_every applies only to criterion='error' (the accuracy contract); got "
+     "criterion='eps2'"),
+]
+
+
+@pytest.mark.parametrize("call, needle", [c[1:] for c in UNUSED_CONTROL],
+                         ids=[c[0] for c in UNUSED_CONTROL])
+def test_unused_harmonic_control_settings_are_refused(call, needle, api_dir, monkeypatch):
+    test_api_bad_input_everywhere(call, needle, api_dir, monkeypatch)
+
+
+def test_harmonic_control_settings_with_an_effect_stay_allowed():
+    """What a fixed or [KL09] count does use is accepted: tol, report_every, the adaptive
+    settings of an adaptive control, the defaults of a fixed one."""
+    d = _duffing()
+    b = cb.backbone(d, (0.01, 0.5), harmonics=_fixed(report_every=2), max_points=4)
+    assert b.settings["tol"] == 1e-4 and len(b) == 4  # every point checked against tol
+    assert cb.backbone(d, (0.01, 0.5), harmonics=7, tol=1e-6, max_points=3).settings["tol"] \
+        == 1e-6
+    ctl = cb.HarmonicControl(patience=2, low=0.1, verify_every=3)
+    assert len(cb.backbone(d, (0.01, 0.5), harmonics=ctl, max_points=3)) == 3
+    kl = __import__("dataclasses").replace(cb.HarmonicControl.kl09(), patience=2, low=0.1)
+    assert len(cb.backbone(d, (0.01, 0.5), harmonics=kl, max_points=3)) == 3
+    assert cb.HarmonicControl.fixed(7).unused_settings() == []
+
+
+def test_the_largest_harmonic_count_runs_and_its_memory_is_that_of_its_estimate(monkeypatch):
+    """H = 512 (the bound) runs: its error estimate needs H' = 639 > 512 harmonics, which the
+    discretization holds; the memory checked is the estimate's (it was H's, 1.6 times less)."""
+    b = cb.backbone(_duffing(), (0.01, 0.5), harmonics=512, tol=1e-4, max_points=2)
+    assert len(b) == 2 and b.points[-1].data["harmonics"] == 512
+    assert b.points[-1].data["tolerance_met"]  # estimated at 639 harmonics
+    monkeypatch.setenv("CONTBAND_MEMORY_LIMIT", "20GiB")  # the string: 18.9 GiB at 512
+    with pytest.raises(cb.ResourceError, match=r"22 DOFs, 640 harmonics: the error estimate "
+                                               r"of 512\) needs about 29.6 GiB"):
+        cb.backbone(cb.VacuumString(), (0, 0.01), harmonics=512)
+
+
+def test_the_go_on_hint_never_offers_more_than_max_harmonics():
+    """A branch ended at its harmonic budget is offered a larger one, at most 512; none at 512."""
+    from contband._core.status import Status
+    from contband.cli.trace import continue_hint
+
+    b = cb.Branch(name="b", status=Status.MAX_HARMONICS)
+    for h_max, hint in ((32, "--h-max 48"), (500, "--h-max 512"), (512, "")):
+        b.settings["h_max"] = h_max
+        got = continue_hint(b, ["backbone", "duffing", "--h-max", str(h_max)])
+        assert got.endswith(hint) and (hint or got == ""), got

@@ -10,7 +10,7 @@ from contband._core import checks
 from contband._core.checks import integer, number
 from contband._core.errors import ContbandWarning, ParameterError
 from contband._core.resources import available_memory, format_bytes, require_memory
-from contband.analyses.limits import MAX_HARMONICS
+from contband.analyses.harmonic_control import MAX_HARMONICS, check_tolerance
 from contband.analyses.tracer import DEFAULT_TOL, HarmonicControl
 from contband.continuation.options import MAX_POINTS, NewtonOptions, StepOptions
 
@@ -79,7 +79,9 @@ def refuse_unused_harmonic_options(harmonics, h_range=None, h_max=None) -> None:
     ``h_range`` is the range of ``harmonics="auto"``: a fixed count has none, and a
     :class:`~contband.analyses.harmonic_control.HarmonicControl` holds its own.
     ``h_max`` (the harmonic budget) ends an adaptive branch: a fixed count never reaches
-    it. Called by the public analyses (as the command line refuses ``--h-range`` and
+    it. The settings of a HarmonicControl that it never uses
+    (:meth:`~contband.analyses.harmonic_control.HarmonicControl.unused_settings`) are
+    refused too. Called by the public analyses (as the command line refuses ``--h-range`` and
     ``--h-max`` with a fixed ``--harmonics``), not by the internal starts that pass the
     checked range on.
     """
@@ -92,6 +94,8 @@ def refuse_unused_harmonic_options(harmonics, h_range=None, h_max=None) -> None:
         raise ParameterError(f"h_range applies to harmonics='auto' only; with harmonics="
                              f"{checks.show(harmonics)} the count is fixed (it would have "
                              "no effect)")
+    if control is not None and control.unused_settings():
+        raise ParameterError(control.unused_settings()[0] + " (it would have no effect)")
     if h_max is not None and not auto and (control is None or not control.adaptive):
         raise ParameterError(f"h_max (the harmonic budget) applies to an adaptive count "
                              f"only (harmonics='auto'); with harmonics="
@@ -158,8 +162,8 @@ def harmonic_control(harmonics, eps2: float | None, h_range: tuple[int, int] | N
         if n != harmonics:
             raise ValueError
     except (TypeError, ValueError):
-        raise ParameterError(f"harmonics must be 'auto' or an integer >= 1, got {harmonics!r}") \
-            from None
+        raise ParameterError(f"harmonics must be 'auto' or an integer >= 1 and <= "
+                             f"{MAX_HARMONICS}, got {harmonics!r}") from None
     if eps2 is not None:
         return HarmonicControl.fixed(n, eps2, criterion="eps2")
     return HarmonicControl.fixed(n, tol)
@@ -178,16 +182,16 @@ def check_harmonics(harmonics, eps2, h_range) -> None:
         h_range = DEFAULT_H_RANGE
     if not (isinstance(harmonics, str) and harmonics == "auto"):
         if isinstance(harmonics, str):
-            raise ParameterError(f"harmonics must be 'auto' or an integer >= 1, got "
-                                 f"{harmonics!r}")
-        integer("harmonics", harmonics, 1)
+            raise ParameterError(f"harmonics must be 'auto' or an integer >= 1 and <= "
+                                 f"{MAX_HARMONICS}, got {harmonics!r}")
+        integer("harmonics", harmonics, 1, MAX_HARMONICS)
     if eps2 is not None:
         number("eps2", eps2, positive=True)
     if isinstance(h_range, (str, bytes)) or not hasattr(h_range, "__len__") \
             or len(h_range) != 2:
         raise ParameterError(f"h_range must be a pair (h_min, h_max) of integers, got "
                              f"{h_range!r}")
-    lo, hi = (integer(f"h_range[{i}]", v, 1) for i, v in enumerate(h_range))
+    lo, hi = (integer(f"h_range[{i}]", v, 1, MAX_HARMONICS) for i, v in enumerate(h_range))
     if lo > hi:
         raise ParameterError(f"h_range must satisfy 1 <= h_min <= h_max, got {lo}:{hi}")
 
@@ -242,8 +246,8 @@ def _harmonics(name, value):
     if isinstance(value, HarmonicControl) or (isinstance(value, str) and value == "auto"):
         return value
     if isinstance(value, str):
-        raise ParameterError(f"{name} must be 'auto', an integer >= 1 or a HarmonicControl, "
-                             f"got {checks.show(value)}")
+        raise ParameterError(f"{name} must be 'auto', an integer >= 1 and <= {MAX_HARMONICS} "
+                             f"or a HarmonicControl, got {checks.show(value)}")
     return integer(name, value, 1, MAX_HARMONICS)
 
 
@@ -264,8 +268,8 @@ def _sink(name, value):
 CHECKS = {
     "system": _system,
     "harmonics": _harmonics,
-    "tol": lambda n, v: checks.optional(checks.tolerance, n, v),
-    "eps2": lambda n, v: checks.optional(checks.tolerance, n, v),
+    "tol": lambda n, v: checks.optional(check_tolerance, n, v),
+    "eps2": lambda n, v: checks.optional(check_tolerance, n, v),
     "h_range": _h_range,
     "mode": lambda n, v: checks.optional(integer, n, v, 1),
     "ref_dof": lambda n, v: checks.optional(integer, n, v, 0),
@@ -298,15 +302,21 @@ def check_arguments(**arguments) -> dict:
 def check_memory(system, control: HarmonicControl) -> None:
     """Refuse an analysis that cannot fit in memory at its first harmonic count.
 
+    The count measured is the error estimate's, :math:`H' = H + \\max(2, \\lfloor H/4
+    \\rfloor)`: every analysis estimates its error (a fixed count at some points), and that
+    factorization is the largest.
+
     A :class:`~contband._core.errors.ResourceError` names the estimate
     (:meth:`~contband.systems._base.System.analysis_memory`) and the memory available.
     If only the largest adaptive count would not fit, a warning says so (the count is
     raised only where ε2 asks for it).
     """
-    need, detail = system.analysis_memory(control.h_start)
-    require_memory(need, f"an analysis of model '{system.name}' ({detail})")
+    # the peak is the error estimate's solve, with H' = beyond(H) harmonics
+    need, detail = system.analysis_memory(HarmonicControl.beyond(control.h_start))
+    require_memory(need, f"an analysis of model '{system.name}' ({detail}: the error "
+                         f"estimate of {control.h_start})")
     if control.h_max > control.h_start:
-        need_max, _ = system.analysis_memory(control.h_max)
+        need_max, _ = system.analysis_memory(HarmonicControl.beyond(control.h_max))
         if need_max > available_memory():
             import warnings
 

@@ -33,7 +33,7 @@ instead: :math:`\\varepsilon_2 \\le` ``eps2`` alone.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -41,13 +41,33 @@ from contband._core import checks
 from contband._core.errors import ParameterError
 from contband.continuation.branch import Point
 from contband.continuation.options import MAX_POINTS
-
-#: Largest harmonic count an analysis accepts (the memory estimate decides below it).
-MAX_HARMONICS = 512
+from contband.discretizations.harmonic_balance import MAX_HARMONICS as MAX_HARMONICS
 
 #: Default tolerance of the accuracy contract: relative error of frequency, amplitude and
 #: Fourier coefficients.
 DEFAULT_TOL = 1e-4
+#: The range of the accuracy tolerances ``tol`` and ``eps2`` (of every analysis, of
+#: :class:`HarmonicControl` and of ``--tol``, ``--eps2``): relative errors above round-off
+#: (below 1e-13 the error estimate, a difference of two solutions, is round-off itself and
+#: the tolerance cannot be met) and at most 0.5 (1 or more is no accuracy at all).
+TOL_RANGE = (1e-13, 0.5)
+
+
+def check_tolerance(name: str, value) -> float:
+    """An accuracy tolerance in :data:`TOL_RANGE`, else one line naming ``name``.
+
+    ``tol must be a relative tolerance >= 1e-13 and <= 0.5, got 2`` (as ``--tol`` says).
+    """
+    lo, hi = TOL_RANGE
+    what = f"{name} must be a relative tolerance >= {lo:g} and <= {hi:g}"
+    try:
+        v = checks.number(name, value)
+    except ParameterError:
+        raise ParameterError(f"{what}, got {checks.show(value)}") from None
+    if not lo <= v <= hi:
+        raise ParameterError(f"{what}, got {checks.show(value)}")
+    return v
+
 
 #: Meaning of the per-point ``accuracy_flag``.
 ACCURACY_FLAGS = {
@@ -73,8 +93,8 @@ class HarmonicControl:
     tol
         Tolerance of the accuracy contract (``criterion="error"``: the relative error of
         frequency, amplitude and Fourier coefficients, see the module docstring) or of
-        :math:`\\varepsilon_2` (``criterion="eps2"``). ``None``: no tolerance (a fixed
-        count that only reports its error estimate).
+        :math:`\\varepsilon_2` (``criterion="eps2"``), in :data:`TOL_RANGE`. ``None``: no
+        tolerance (a fixed count that only reports its error estimate).
     criterion
         ``"error"`` (the contract) or ``"eps2"`` ([KL09]'s criterion, :meth:`kl09`).
     low
@@ -109,7 +129,7 @@ class HarmonicControl:
         object.__setattr__(self, "criterion", checks.text(
             "criterion", self.criterion, choices=("error", "eps2")))
         if self.tol is not None:
-            object.__setattr__(self, "tol", checks.number(
+            object.__setattr__(self, "tol", check_tolerance(
                 "eps2" if self.criterion == "eps2" else "tol", self.tol))
         object.__setattr__(self, "low", checks.number("low", self.low))
         for name in ("patience", "verify_every", "report_every"):
@@ -123,9 +143,6 @@ class HarmonicControl:
             raise ParameterError(f"criterion must be 'error' or 'eps2', got {self.criterion!r}")
         if self.tol is None and self.adaptive:
             raise ParameterError("an adaptive harmonic count needs a tolerance tol")
-        if self.tol is not None and not (0 < self.tol < 1):
-            name = "eps2" if self.criterion == "eps2" else "tol"
-            raise ParameterError(f"{name} must satisfy 0 < {name} < 1, got {self.tol}")
         if not 0 < self.low < 1:
             raise ParameterError(f"low must satisfy 0 < low < 1, got {self.low}")
         for name in ("patience", "verify_every", "report_every"):
@@ -151,6 +168,28 @@ class HarmonicControl:
         1 % damping), and internal resonances of the string are missed (docs/theory.md §5).
         """
         return cls(h_start=h_min, h_min=h_min, h_max=h_max, tol=eps2, criterion="eps2")
+
+    def unused_settings(self) -> list[str]:
+        """One line for each setting given (not its default) that this control never uses.
+
+        ``low``, ``patience`` and ``verify_every`` decide when an adaptive count is lowered
+        or verified: a fixed count (``h_min == h_max``) has no such decision.
+        ``verify_every`` re-solves under the accuracy contract only (``criterion="error"``).
+        (``report_every`` always has an effect: it says where the estimate is computed
+        rather than extrapolated.) The analyses refuse these at their boundary
+        (:func:`~contband.analyses._common.refuse_unused_harmonic_options`); internal
+        controls derived from a user's (a period-doubled branch) may fix the count.
+        """
+        given = [f.name for f in fields(self)
+                 if f.name in ("low", "patience", "verify_every")
+                 and getattr(self, f.name) != f.default]
+        if not self.adaptive:
+            return [f"{name} applies only to an adaptive count (h_min < h_max); got h_min = "
+                    f"h_max = {self.h_max}" for name in given]
+        if self.criterion != "error" and "verify_every" in given:
+            return [f"verify_every applies only to criterion='error' (the accuracy contract); "
+                    f"got criterion={self.criterion!r}"]
+        return []
 
     @property
     def adaptive(self) -> bool:

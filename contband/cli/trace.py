@@ -20,6 +20,7 @@ from contband import quantities
 from contband._core.errors import ParameterError
 from contband._core.status import Status
 from contband.cli._common import (
+    MAX_HARMONICS,
     MODELS,
     add_accuracy_arguments,
     add_model_arguments,
@@ -54,8 +55,8 @@ def _common_options() -> argparse.ArgumentParser:
     add_model_arguments(common)
     common.add_argument("--harmonics", default="auto",
                         help="'auto' (adapted within --h-range to meet --tol) or a fixed "
-                             "number 1..64 (without --tol a fixed count only reports its "
-                             "error estimate)")
+                             f"number 1..{MAX_HARMONICS} (without --tol a fixed count only "
+                             "reports its error estimate)")
     add_accuracy_arguments(common)
     common.add_argument("--h-range", default="4:32", metavar="HMIN:HMAX",
                         help="range of the adaptive harmonic count")
@@ -399,6 +400,9 @@ def continue_hint(branch, argv) -> str:
            Status.MAX_SECONDS: ["--max-seconds", "<more>"]}.get(branch.status)
     if branch.status is Status.INTERNAL_RESONANCE and branch.settings.get("go_on"):
         add = list(branch.settings["go_on"])  # e.g. a finer mesh: ["--set", "n_elements=24"]
+    if add is not None and add[0] == "--h-max" and int(add[1]) <= int(
+            branch.settings.get("h_max", 32)):
+        return ""  # at MAX_HARMONICS already: no larger budget to offer
     if add is None or not argv:
         return ""
     args = list(argv)
@@ -417,7 +421,7 @@ def continue_hint(branch, argv) -> str:
 
 def _more(h) -> int:
     h = int(h)
-    return h + max(8, h // 2)
+    return min(MAX_HARMONICS, h + max(8, h // 2))
 
 
 def _quote(text: str) -> str:
