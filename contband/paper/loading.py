@@ -45,7 +45,6 @@ from contband.paper.loading_study import (  # noqa: F401 (the public names of th
     compressibility,
     compute,
     hb_case,
-    loadings,
     minimax,
     richardson,
     solve,

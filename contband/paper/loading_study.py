@@ -161,11 +161,6 @@ def _root(f, x: float, target: Target, rtol: float) -> Root:
     return Root(x, min(a, b), max(a, b), slope)
 
 
-def loadings(loaded: Loaded) -> dict[str, Root | None]:
-    """Per quote: the air density that reproduces it on this mesh."""
-    return {t.key: solve(lambda r, k=t.key: loaded.value(k, r), t, SCAN) for t in TARGETS}
-
-
 def richardson(n_elements, values) -> tuple[float, float] | None:
     """``(limit, observed order)`` from the last three string meshes (h halves); or None.
 
@@ -337,7 +332,7 @@ def compute(plan: Plan, log=lambda line: None, run=serial) -> Study:
 
 def _cost(case) -> float:
     """A case's relative cost: the rotating wave (F14) grows with the string, a level."""
-    name, _, kw = case
+    kw = case[2]
     if "mesh" not in kw:  # the walls: one fluid mesh per distance tried
         return 40.0 * len(kw["wall_meshes"])
     m = kw["mesh"]

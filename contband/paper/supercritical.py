@@ -213,8 +213,7 @@ def homotopy_case():
     band = BandInAir(velocity=VELOCITY, fluid_mesh="paper")
     hom = air_density_homotopy(band, 0.01, harmonics=8, max_points=400)
     hom.name = "air_density_homotopy_V1.4_12el_H8_paper_L1"
-    hom.context = {}
-    return hom
+    return hom  # its run-time context is dropped by the task (run_tasks)
 
 
 def _cases(ctx: Context, plan: dict) -> list[tuple[str, object, dict, float]]:
